@@ -1,0 +1,248 @@
+"""The channel model of Sections II-III: pure, vectorised functions shared by everything.
+
+Every function broadcasts over leading axes, so the same code serves one slot, a whole
+trajectory (``x`` of shape ``(N,)``), or a batch of environments. Positions are in metres.
+Functions of positions also accept Python floats and then return floats (NumPy scalars).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ris_uav_env._xp import ops
+from ris_uav_env.scenario import Scenario
+
+PhaseMode = Literal["optimal", "random", "zero"]
+PHASE_MODES: tuple[str, ...] = ("optimal", "random", "zero")
+
+_LN2 = float(np.log(2.0))
+
+
+@dataclass(frozen=True, eq=False)
+class Channel:
+    """One realisation of the random parts of the channel, fixed for a whole flight.
+
+    Attributes:
+        h_tilde: U-G small-scale fading, CN(0, 1) (eq. 2). Dimensionless.
+        h_rg: R-G channel h_RG of eq. (4), shape ``(M,)``, *including* its path loss
+            ``sqrt(rho d_RG^-alpha)``. Amplitude, dimensionless.
+    """
+
+    h_tilde: complex
+    h_rg: NDArray[np.complex128]
+
+    def __post_init__(self) -> None:
+        try:
+            h_tilde = complex(self.h_tilde)
+            h_rg = np.array(self.h_rg, dtype=np.complex128)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"Channel: h_tilde must be a complex number and h_rg a complex vector ({exc})") from exc
+        if not np.isfinite(h_tilde):
+            raise ValueError(f"Channel: h_tilde = {h_tilde} must be finite")
+        if h_rg.ndim != 1 or h_rg.size < 1 or not np.all(np.isfinite(h_rg)):
+            raise ValueError(f"Channel: h_rg must be a finite complex vector of shape (M,), got shape {h_rg.shape}")
+        h_rg.setflags(write=False)
+        object.__setattr__(self, "h_tilde", h_tilde)
+        object.__setattr__(self, "h_rg", h_rg)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Channel):
+            return NotImplemented
+        return self.h_tilde == other.h_tilde and np.array_equal(self.h_rg, other.h_rg)
+
+    def check(self, scenario: Scenario) -> None:
+        """Raise ``ValueError`` unless the channel has one R-G entry per RIS element."""
+        if self.h_rg.shape != (scenario.M,):
+            raise ValueError(f"Channel: h_rg has shape {self.h_rg.shape}, the scenario has M = {scenario.M} elements")
+
+
+def distances(scenario: Scenario, x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
+    """UAV-user and UAV-RIS distances d_UG, d_UR in m (eqs. 2 and 3) at horizontal (x, y)."""
+    x_G, y_G = scenario.w_G
+    x_R, y_R = scenario.w_R
+    d_UG = (scenario.z_U**2 + (x - x_G) ** 2 + (y - y_G) ** 2) ** 0.5
+    d_UR = ((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5
+    return d_UG, d_UR
+
+
+def rg_distance(scenario: Scenario) -> float:
+    """RIS-user distance d_RG in m (eq. 4, with the paper's z_I, w_I read as z_R, w_R)."""
+    return float(np.hypot(np.hypot(*np.subtract(scenario.w_R, scenario.w_G)), scenario.z_R))
+
+
+def ula_response(phi: ArrayLike, M: int, d_over_lambda: float) -> NDArray[np.complex128]:
+    """ULA response ``[1, e^{-j 2 pi d/lambda phi}, ..., e^{-j 2 pi d/lambda (M-1) phi}]``.
+
+    ``phi`` is the cosine of the angle to the array axis (eqs. 3-4); the result has shape
+    ``phi.shape + (M,)``.
+    """
+    i = np.arange(M)
+    return np.exp(-2j * np.pi * d_over_lambda * np.multiply.outer(phi, i))
+
+
+def draw_channel(scenario: Scenario, rng: np.random.Generator) -> Channel:
+    """Draw h_tilde (eq. 2) and h_RG (eq. 4) once, as the paper does for a whole flight.
+
+    The draw order is fixed (h_tilde, then the M NLoS entries) so that seeded draws are
+    reproducible across the single env, the vector env and the baselines.
+    """
+    h_tilde = _cn(rng, ())
+    h_nlos = _cn(rng, (scenario.M,))
+    x_G = scenario.w_G[0]
+    x_R = scenario.w_R[0]
+    d_RG = rg_distance(scenario)
+    phi_RG = (x_G - x_R) / d_RG
+    h_los = ula_response(phi_RG, scenario.M, scenario.d_over_lambda)
+    beta = scenario.beta
+    # eq. (4): path loss times the Rician mix of the LoS array response and CN(0, I) NLoS.
+    h_rg = np.sqrt(scenario.rho * d_RG**-scenario.alpha) * (
+        np.sqrt(beta / (1 + beta)) * h_los + np.sqrt(1 / (1 + beta)) * h_nlos
+    )
+    return Channel(h_tilde=complex(h_tilde), h_rg=h_rg)
+
+
+def draw_random_phases(M: int, rng: np.random.Generator) -> NDArray[np.float64]:
+    """i.i.d. uniform phases on [0, 2 pi), drawn once per flight (the NPB benchmarks), rad."""
+    return rng.uniform(0.0, 2 * np.pi, size=M)
+
+
+def _cn(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.complex128]:
+    """Zero-mean unit-variance circularly symmetric complex Gaussian samples."""
+    return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2.0)
+
+
+def gains(scenario: Scenario, channel: Channel) -> tuple[float, float]:
+    """A = sqrt(rho) |h_tilde| and B = sqrt(rho) sum_i |h_RG,i| of eq. (13), both amplitudes."""
+    sqrt_rho = np.sqrt(scenario.rho)
+    return float(sqrt_rho * abs(channel.h_tilde)), float(sqrt_rho * np.sum(np.abs(channel.h_rg)))
+
+
+def snr_aligned(scenario: Scenario, A: ArrayLike, B: ArrayLike, d_UG: ArrayLike, d_UR: ArrayLike) -> NDArray:
+    """SNR with the optimal phases: gamma0 |A d_UG^(-kappa/2) + B / d_UR|^2 (eq. 13), linear."""
+    return scenario.gamma0 * (A * d_UG ** (-0.5 * scenario.kappa) + B / d_UR) ** 2
+
+
+def optimal_phases(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
+    """RIS phases theta_i[n] of eq. (12) in [0, 2 pi), rad, shape ``x.shape + (M,)``."""
+    _, d_UR = distances(scenario, x, y)
+    phi_UR = (scenario.w_R[0] - np.asarray(x)) / d_UR
+    i = np.arange(scenario.M)
+    theta = (
+        np.angle(channel.h_tilde)
+        + np.angle(channel.h_rg)
+        + 2 * np.pi * scenario.d_over_lambda * np.multiply.outer(phi_UR, i)
+    )
+    return np.mod(theta, 2 * np.pi)
+
+
+def received_amplitude(
+    scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike, theta: ArrayLike
+) -> NDArray[np.complex128]:
+    """h_UG[n] + h_RG^H Theta[n] h_UR[n] of eq. (5), for phases ``theta`` of shape (..., M)."""
+    d_UG, d_UR = distances(scenario, x, y)
+    phi_UR = (scenario.w_R[0] - np.asarray(x)) / d_UR
+    rho = scenario.rho
+    h_UG = np.sqrt(rho * d_UG ** -scenario.kappa) * channel.h_tilde  # eq. (2)
+    h_UR = (np.sqrt(rho) / d_UR)[..., None] * ula_response(phi_UR, scenario.M, scenario.d_over_lambda)  # eq. (3)
+    cascade = np.sum(np.conj(channel.h_rg) * np.exp(1j * np.asarray(theta)) * h_UR, axis=-1)
+    return h_UG + cascade
+
+
+def snr_full(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike, theta: ArrayLike) -> NDArray:
+    """SNR gamma_UG[n] = P |h_UG + h_RG^H Theta h_UR|^2 / sigma^2 of eq. (5), linear."""
+    return scenario.gamma0 * np.abs(received_amplitude(scenario, channel, x, y, theta)) ** 2
+
+
+def rate(snr: ArrayLike) -> NDArray:
+    """Achievable rate log2(1 + SNR) of eq. (6), bps/Hz."""
+    return ops(snr).log1p(snr) / _LN2
+
+
+def phases_for(
+    scenario: Scenario,
+    channel: Channel,
+    x: ArrayLike,
+    y: ArrayLike,
+    phase_mode: PhaseMode,
+    theta: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """The RIS phases that ``phase_mode`` applies at positions (x, y), rad, shape (..., M).
+
+    "optimal" is eq. (12); "zero" sets every phase to 0; "random" uses the given
+    once-per-flight phase vector ``theta`` of shape (M,).
+    """
+    shape = np.shape(x) + (scenario.M,)
+    if phase_mode == "optimal":
+        return optimal_phases(scenario, channel, x, y)
+    if phase_mode == "zero":
+        return np.zeros(shape)
+    if phase_mode == "random":
+        if theta is None:
+            raise ValueError('phase_mode="random" needs the phase vector theta (M,), e.g. from draw_random_phases')
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (scenario.M,) or not np.all(np.isfinite(theta)):
+            raise ValueError(f"theta must be a finite vector of shape ({scenario.M},), got shape {theta.shape}")
+        return np.broadcast_to(theta, shape)
+    raise ValueError(f"phase_mode = {phase_mode!r}: expected one of {', '.join(PHASE_MODES)}")
+
+
+def slot_snr(
+    scenario: Scenario,
+    channel: Channel,
+    x: ArrayLike,
+    y: ArrayLike,
+    phase_mode: PhaseMode = "optimal",
+    theta: ArrayLike | None = None,
+) -> NDArray:
+    """SNR of each slot at positions (x, y) under ``phase_mode``, linear.
+
+    "optimal" uses the closed form of eq. (13), which equals eq. (5) with the phases of
+    eq. (12); the other modes evaluate eq. (5) in full.
+    """
+    if phase_mode == "optimal":
+        A, B = gains(scenario, channel)
+        d_UG, d_UR = distances(scenario, x, y)
+        return snr_aligned(scenario, A, B, d_UG, d_UR)
+    return snr_full(scenario, channel, x, y, phases_for(scenario, channel, x, y, phase_mode, theta))
+
+
+def check_trajectory(scenario: Scenario, trajectory: ArrayLike) -> NDArray[np.float64]:
+    """Return ``trajectory`` as a float array of shape (N, 2); raise ``ValueError`` otherwise."""
+    q = np.asarray(trajectory, dtype=float)
+    if q.shape != (scenario.N, 2):
+        raise ValueError(f"trajectory must have shape (N, 2) = ({scenario.N}, 2), got {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("trajectory must be finite")
+    return q
+
+
+def slot_rates(
+    scenario: Scenario,
+    channel: Channel,
+    trajectory: ArrayLike,
+    phase_mode: PhaseMode = "optimal",
+    theta: ArrayLike | None = None,
+) -> NDArray[np.float64]:
+    """Rate R_UG[n] of each slot n = 1..N of ``trajectory`` (N, 2), bps/Hz (eq. 7)."""
+    channel.check(scenario)
+    q = check_trajectory(scenario, trajectory)
+    return rate(slot_snr(scenario, channel, q[:, 0], q[:, 1], phase_mode, theta))
+
+
+def average_rate(
+    scenario: Scenario,
+    channel: Channel,
+    trajectory: ArrayLike,
+    phase_mode: PhaseMode = "optimal",
+    theta: ArrayLike | None = None,
+) -> float:
+    """Average achievable rate R-bar of eq. (8) of ``trajectory`` (N, 2) in m, bps/Hz.
+
+    Every comparison in the project goes through this function. ``phase_mode="random"``
+    needs ``theta``, the once-per-flight phase vector of shape (M,).
+    """
+    return float(np.mean(slot_rates(scenario, channel, trajectory, phase_mode, theta)))

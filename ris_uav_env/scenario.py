@@ -1,0 +1,162 @@
+"""The system parameters of Section IV of the paper, validated and with derived values."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+Vec2 = tuple[float, float]
+
+_POSITIVE = ("z_U", "z_R", "v_max", "delta_t", "T", "P", "alpha", "kappa", "d_over_lambda", "epsilon")
+_FINITE = ("sigma2_dBm", "beta_dB", "rho_dB")
+_POINTS = ("q_0", "q_F", "w_G", "w_R")
+
+
+def _as_point(name: str, value: Sequence[float]) -> Vec2:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} = {value!r}: expected two coordinates in metres") from exc
+    if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} = {value!r}: expected two finite coordinates [x, y] in metres")
+    return (float(arr[0]), float(arr[1]))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One instance of the RIS-assisted UAV downlink (Sections II and IV of the paper).
+
+    The defaults are the paper's Section IV values with ``T = 740`` s (Fig. 2), so
+    ``Scenario()`` is the paper and ``Scenario(T=100)`` changes one field. All positions
+    are horizontal coordinates ``[x, y]`` in metres.
+
+    Attributes:
+        q_0: UAV start position q0, m.
+        q_F: UAV final position qF, m (reached within ``D`` at slot N, eq. 1b).
+        w_G: ground user position, m.
+        w_R: horizontal position of the RIS reference element, m. The ULA lies along x.
+        z_U: UAV altitude, m.
+        z_R: RIS altitude, m. Must be below ``z_U`` (the U-R link is LoS, Sec. II).
+        v_max: maximum UAV speed, m/s.
+        delta_t: slot length, s.
+        T: flight time, s. ``T / delta_t`` must be a whole number of slots.
+        M: number of RIS elements.
+        d_over_lambda: element spacing d over the wavelength lambda (paper: 1/2).
+        P: UAV transmit power, W.
+        sigma2_dBm: noise power sigma^2, dBm.
+        alpha: R-G path-loss exponent.
+        kappa: U-G path-loss exponent.
+        beta_dB: Rician factor beta of the R-G link, dB.
+        rho_dB: path loss rho at the reference distance of 1 m, dB.
+        epsilon: SCA stopping tolerance of Algorithm 1.
+
+    Derived (read-only properties): ``D`` (m), ``N``, ``sigma2`` (W), ``gamma0``,
+    ``beta`` and ``rho`` (linear).
+
+    Raises:
+        ValueError: naming the parameter, when a value is invalid or the flight is
+            infeasible (``N * D < |qF - q0|``).
+    """
+
+    q_0: Vec2 = (-500.0, 20.0)
+    q_F: Vec2 = (500.0, 20.0)
+    w_G: Vec2 = (0.0, 70.0)
+    w_R: Vec2 = (0.0, 0.0)
+    z_U: float = 80.0
+    z_R: float = 40.0
+    v_max: float = 25.0
+    delta_t: float = 1.0
+    T: float = 740.0
+    M: int = 90
+    d_over_lambda: float = 0.5
+    P: float = 0.01
+    sigma2_dBm: float = -80.0
+    alpha: float = 2.8
+    kappa: float = 3.5
+    beta_dB: float = 3.0
+    rho_dB: float = -20.0
+    epsilon: float = 1e-4
+
+    D: float = field(init=False, repr=False, compare=False)
+    """Largest horizontal move in one slot, m: D = v_max * delta_t (eq. 1)."""
+    N: int = field(init=False, repr=False, compare=False)
+    """Number of slots, N = T / delta_t."""
+    sigma2: float = field(init=False, repr=False, compare=False)
+    """Noise power sigma^2, W."""
+    gamma0: float = field(init=False, repr=False, compare=False)
+    """Reference SNR gamma0 = P / sigma^2 (problem 14), linear."""
+    beta: float = field(init=False, repr=False, compare=False)
+    """Rician factor of the R-G link, linear."""
+    rho: float = field(init=False, repr=False, compare=False)
+    """Path loss at 1 m, linear."""
+    span: float = field(init=False, repr=False, compare=False)
+    """Straight-line distance |qF - q0|, m."""
+
+    def __post_init__(self) -> None:
+        for name in _POINTS:
+            object.__setattr__(self, name, _as_point(name, getattr(self, name)))
+        for name in _POSITIVE + _FINITE:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"{name} = {value!r}: expected a real number")
+            value = float(value)
+            if not math.isfinite(value):
+                raise ValueError(f"{name} = {value}: must be finite")
+            if name in _POSITIVE and value <= 0:
+                raise ValueError(f"{name} = {value}: must be positive")
+            object.__setattr__(self, name, value)
+        if isinstance(self.M, bool) or not isinstance(self.M, (int, np.integer)) or self.M < 1:
+            raise ValueError(f"M = {self.M!r}: the RIS needs a whole number M >= 1 of elements")
+        object.__setattr__(self, "M", int(self.M))
+        if self.z_R >= self.z_U:
+            raise ValueError(
+                f"z_R = {self.z_R:g} m: the RIS must sit below the UAV altitude z_U = {self.z_U:g} m "
+                "(the U-R link is LoS, Sec. II)"
+            )
+        derived = {
+            "D": self.v_max * self.delta_t,
+            "N": round(self.T / self.delta_t),
+            "sigma2": 10.0 ** ((self.sigma2_dBm - 30.0) / 10.0),
+            "beta": 10.0 ** (self.beta_dB / 10.0),
+            "rho": 10.0 ** (self.rho_dB / 10.0),
+            "span": math.dist(self.q_0, self.q_F),
+        }
+        derived["gamma0"] = self.P / derived["sigma2"]
+        for name, value in derived.items():
+            object.__setattr__(self, name, value)
+        slots = self.T / self.delta_t
+        if abs(slots - round(slots)) > 1e-9 * max(1.0, slots):
+            raise ValueError(
+                f"T = {self.T:g} s: T / delta_t = {slots:g} is not a whole number of slots "
+                f"(delta_t = {self.delta_t:g} s)"
+            )
+        span = self.span
+        if self.N < 1 or self.N * self.D < span * (1 - 1e-12):
+            needed = math.ceil(span / self.D - 1e-9) * self.delta_t
+            raise ValueError(
+                f"T = {self.T:g} s: flying {span:g} m at v_max = {self.v_max:g} m/s "
+                f"needs at least {needed:g} s"
+            )
+
+    def replace(self, **changes: object) -> Scenario:
+        """A copy with some fields changed, validated again."""
+        check_field_names(changes)
+        return dataclasses.replace(self, **changes)
+
+
+def field_names() -> tuple[str, ...]:
+    """The settable fields of ``Scenario`` (the derived ones excluded)."""
+    return tuple(f.name for f in fields(Scenario) if f.init)
+
+
+def check_field_names(values: Mapping[str, object]) -> None:
+    """Raise ``ValueError`` naming any key that is not a settable ``Scenario`` field."""
+    unknown = sorted(set(values) - set(field_names()))
+    if unknown:
+        raise ValueError(
+            f"unknown Scenario field(s): {', '.join(unknown)}; the fields are {', '.join(field_names())}"
+        )
