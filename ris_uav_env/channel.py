@@ -146,7 +146,7 @@ def received_amplitude(
     d_UG, d_UR = distances(scenario, x, y)
     phi_UR = (scenario.w_R[0] - np.asarray(x)) / d_UR
     rho = scenario.rho
-    h_UG = np.sqrt(rho * d_UG ** -scenario.kappa) * channel.h_tilde  # eq. (2)
+    h_UG = np.sqrt(rho * d_UG**-scenario.kappa) * channel.h_tilde  # eq. (2)
     h_UR = (np.sqrt(rho) / d_UR)[..., None] * ula_response(phi_UR, scenario.M, scenario.d_over_lambda)  # eq. (3)
     cascade = np.sum(np.conj(channel.h_rg) * np.exp(1j * np.asarray(theta)) * h_UR, axis=-1)
     return h_UG + cascade
@@ -175,7 +175,7 @@ def phases_for(
     "optimal" is eq. (12); "zero" sets every phase to 0; "random" uses the given
     once-per-flight phase vector ``theta`` of shape (M,).
     """
-    shape = np.shape(x) + (scenario.M,)
+    shape = (*np.shape(x), scenario.M)
     if phase_mode == "optimal":
         return optimal_phases(scenario, channel, x, y)
     if phase_mode == "zero":

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -95,9 +95,9 @@ def check_action(action: Any, batch_shape: tuple[int, ...] = ()) -> NDArray[np.f
     try:
         a = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"action must be numeric with shape {batch_shape + (2,)}, got {action!r}") from exc
-    if a.shape != batch_shape + (2,):
-        raise ValueError(f"action must have shape {batch_shape + (2,)}, got {a.shape}")
+        raise ValueError(f"action must be numeric with shape {(*batch_shape, 2)}, got {action!r}") from exc
+    if a.shape != (*batch_shape, 2):
+        raise ValueError(f"action must have shape {(*batch_shape, 2)}, got {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"action must be finite, got {action!r}")
     if np.any(np.abs(a) > 1.0):
@@ -188,7 +188,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * v0: initial release.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 30}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(
         self,
@@ -259,9 +259,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             info["average_rate"] = average_rate(sc, self.channel, trajectory, self.phase_mode, self.theta)
         else:
             x_F, y_F = sc.q_F
-            self._x, self._y, info["projected"] = move(
-                x, y, a_x, a_y, sc.D, x_F, y_F, (sc.N - n) * sc.D
-            )
+            self._x, self._y, info["projected"] = move(x, y, a_x, a_y, sc.D, x_F, y_F, (sc.N - n) * sc.D)
             self._path.append((self._x, self._y))
         self._n = n + 1
         self._last_rate = reward
@@ -274,9 +272,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return float(slot_snr(self.scenario, self.channel, x, y, self.phase_mode, self.theta))
 
     def _obs(self, k: int) -> NDArray[np.float32]:
-        return np.array(
-            self._observer.features(self._x, self._y, k, self._h_abs, self._g_mean), dtype=np.float32
-        )
+        return np.array(self._observer.features(self._x, self._y, k, self._h_abs, self._g_mean), dtype=np.float32)
 
     @property
     def trajectory(self) -> NDArray[np.float64]:
@@ -292,4 +288,3 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         from ris_uav_env.rendering import top_view
 
         return top_view(self.scenario, self.trajectory, self._last_rate, min(self._n, self.scenario.N))
-

@@ -138,8 +138,7 @@ class Scenario:
         if self.N < 1 or self.N * self.D < span * (1 - 1e-12):
             needed = math.ceil(span / self.D - 1e-9) * self.delta_t
             raise ValueError(
-                f"T = {self.T:g} s: flying {span:g} m at v_max = {self.v_max:g} m/s "
-                f"needs at least {needed:g} s"
+                f"T = {self.T:g} s: flying {span:g} m at v_max = {self.v_max:g} m/s needs at least {needed:g} s"
             )
 
     def replace(self, **changes: object) -> Scenario:
@@ -157,6 +156,4 @@ def check_field_names(values: Mapping[str, object]) -> None:
     """Raise ``ValueError`` naming any key that is not a settable ``Scenario`` field."""
     unknown = sorted(set(values) - set(field_names()))
     if unknown:
-        raise ValueError(
-            f"unknown Scenario field(s): {', '.join(unknown)}; the fields are {', '.join(field_names())}"
-        )
+        raise ValueError(f"unknown Scenario field(s): {', '.join(unknown)}; the fields are {', '.join(field_names())}")
