@@ -110,6 +110,17 @@ def draw_random_phases(M: int, rng: np.random.Generator) -> NDArray[np.float64]:
     return rng.uniform(0.0, 2 * np.pi, size=M)
 
 
+def draw_flight(
+    scenario: Scenario, seed: int | None, phase_mode: PhaseMode = "optimal"
+) -> tuple[Channel, NDArray[np.float64] | None]:
+    """The channel, and the random phases in "random" mode, that ``reset(seed=seed)`` of
+    ``RisUavEnv(phase_mode=phase_mode)`` draws: the same numbers, from the same stream."""
+    rng = np.random.default_rng(seed)
+    channel = draw_channel(scenario, rng)
+    theta = draw_random_phases(scenario.M, rng) if phase_mode == "random" else None
+    return channel, theta
+
+
 def _cn(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.complex128]:
     """Zero-mean unit-variance circularly symmetric complex Gaussian samples."""
     return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2.0)

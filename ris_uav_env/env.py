@@ -218,6 +218,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         super().reset(seed=seed)
         options = check_reset_options(options, self.phase_mode)
         sc = self.scenario
+        # Same draw order as channel.draw_flight: the channel, then the random phases.
         if "channel" in options:
             self.channel = channel_from_option(sc, options["channel"])
         else:
