@@ -7,7 +7,10 @@ import importlib
 import sys
 
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
-COMMANDS: dict[str, tuple[str, str]] = {}
+COMMANDS: dict[str, tuple[str, str]] = {
+    "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3)"),
+    "evaluate": ("agents.evaluate", "compare trained policies with SCA, the heuristic and the upper bound"),
+}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -139,9 +139,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | 0   | (x[n] - c_x) / L                              | -(ND/2+D)/L | (ND/2+D)/L | - |
     | 1   | (y[n] - c_y) / L                              | -(ND/2+D)/L | (ND/2+D)/L | - |
     | 2   | k / N, time left                              | 0        | 1      | -    |
-    | 3   | ((k-1)+ D - \\|q[n] - qF\\|) / L, slack to qF   | -2D/L    | ND/L   | -    |
-    | 4   | \\|h_tilde\\| = A / sqrt(rho)                   | 0        | inf    | -    |
-    | 5   | mean_i \\|h_RG,i\\| / sqrt(rho d_RG^-alpha)      | 0        | inf    | -    |
+    | 3   | (k D - \\|q[n] - qF\\|) / L, slack to qF        | -2D/L    | ND/L   | -    |
+    | 4   | c_A / (1 + c_A), c_A = \\|h_tilde\\| = A / sqrt(rho) | 0   | 1      | -    |
+    | 5   | c_B / (1 + c_B), c_B = mean_i \\|h_RG,i\\| / sqrt(rho d_RG^-alpha) | 0 | 1 | - |
 
     With the optimal phases the rate depends on the channel only through A and B of
     eq. (13), which entries 4-5 fix; so the observation is Markov and the best action is

@@ -11,7 +11,7 @@ from ris_uav_env._xp import ops
 from ris_uav_env.channel import Channel, rg_distance
 from ris_uav_env.scenario import Scenario
 
-OBS_NAMES: tuple[str, ...] = ("x", "y", "time_left", "slack", "h_tilde_abs", "h_rg_mean_abs")
+OBS_NAMES: tuple[str, ...] = ("x", "y", "time_left", "slack", "gain_A", "gain_B")
 
 
 def length_scale(scenario: Scenario) -> float:
@@ -25,13 +25,16 @@ def centre(scenario: Scenario) -> tuple[float, float]:
 
 
 def channel_features(scenario: Scenario, h_tilde: Any, h_rg: Any) -> tuple[Any, Any]:
-    """(|h_tilde|, mean_i |h_RG,i| / sqrt(rho d_RG^-alpha)): A and B of eq. (13), normalised.
+    """A and B of eq. (13), normalised and mapped one-to-one onto [0, 1) by ``c / (1 + c)``.
 
-    ``A = sqrt(rho) |h_tilde|`` and ``B = sqrt(rho) M sqrt(rho d_RG^-alpha) * mean``; both
-    features are about 1 for a typical draw. Broadcasts over a leading batch axis.
+    ``c_A = |h_tilde| = A / sqrt(rho)`` and ``c_B = mean_i |h_RG,i| / sqrt(rho d_RG^-alpha)``
+    ``= B / (sqrt(rho) M sqrt(rho d_RG^-alpha))`` are both about 1 for a typical draw; the
+    map keeps the Box finite for any installed channel. Broadcasts over a leading batch axis.
     """
     los_amplitude = np.sqrt(scenario.rho * rg_distance(scenario) ** -scenario.alpha)
-    return np.abs(h_tilde), np.mean(np.abs(h_rg), axis=-1) / los_amplitude
+    c_A = np.abs(h_tilde)
+    c_B = np.mean(np.abs(h_rg), axis=-1) / los_amplitude
+    return c_A / (1.0 + c_A), c_B / (1.0 + c_B)
 
 
 class ObservationModel:
@@ -39,8 +42,9 @@ class ObservationModel:
 
     ``features(x, y, k, h_abs, g_mean)`` takes the position (x, y) in m and ``k``, the slots
     left with the current one included (N, N-1, ..., 1 over the flight; 0 in the terminal
-    observation). The slack ``(k - 1) D - |q - qF|`` is how far the UAV may still stray
-    from the path that reaches qF just in time; it is >= 0 during a flight (eq. 1b).
+    observation). The slack ``k D - |q - qF|`` is how far the UAV may still stray from the
+    path that reaches qF just in time: eq. (1b) needs ``|q[n] - qF| <= (N - n + 1) D``, so
+    the slack is >= 0 during a flight and >= -D in the terminal observation.
     Floats in, floats out; arrays in, arrays out.
     """
 
@@ -55,8 +59,7 @@ class ObservationModel:
         xp = ops(x)
         L = self.L
         to_F = xp.sqrt((x - self.x_F) ** 2 + (y - self.y_F) ** 2)
-        moves_left = xp.maximum(k - 1, 0)
-        return ((x - self.c_x) / L, (y - self.c_y) / L, k / self.N, (moves_left * self.D - to_F) / L, h_abs, g_mean)
+        return ((x - self.c_x) / L, (y - self.c_y) / L, k / self.N, (k * self.D - to_F) / L, h_abs, g_mean)
 
 
 def observation_space(scenario: Scenario) -> spaces.Box:
@@ -65,7 +68,7 @@ def observation_space(scenario: Scenario) -> spaces.Box:
     L = length_scale(scenario)
     reach = (0.5 * scenario.N * scenario.D + scenario.D) / L
     low = np.array([-reach, -reach, 0.0, -2 * scenario.D / L, 0.0, 0.0], dtype=np.float32)
-    high = np.array([reach, reach, 1.0, scenario.N * scenario.D / L, np.inf, np.inf], dtype=np.float32)
+    high = np.array([reach, reach, 1.0, scenario.N * scenario.D / L, 1.0, 1.0], dtype=np.float32)
     return spaces.Box(low=low, high=high, dtype=np.float32)
 
 
