@@ -1,0 +1,203 @@
+"""One comparison path: every method, learned or not, scored on identical channel draws.
+
+A *method* maps ``(scenario, channel)`` to a trajectory; ``compare`` scores each one with
+``ris_uav_env.average_rate`` (eq. 8) under the method's phase mode, so R-bar is computed in
+one place for the SCA, the heuristic, T/NPB and any policy flying ``RisUavEnv``.
+
+>>> from ris_uav_env import Scenario, draw_flight
+>>> from baselines.compare import compare, paper_methods
+>>> sc = Scenario(T=60)
+>>> channel, theta = draw_flight(sc, seed=0, phase_mode="random")
+>>> results = compare(sc, channel, paper_methods(), theta=theta)
+>>> results["JT&PB"].average_rate > results["HT/PB"].average_rate
+True
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ris_uav_env.channel import PHASE_MODES, Channel, average_rate, draw_flight
+from ris_uav_env.scenario import Scenario
+
+UPPER_BOUND = "upper bound"
+"""Key of the upper bound in ``compare_with_bound``'s result."""
+
+
+@runtime_checkable
+class Method(Protocol):
+    """A trajectory design scored by ``compare``.
+
+    ``phase_mode`` is how the RIS phases are set along the trajectory: "optimal" (eq. 12),
+    "random" (i.i.d. uniform, once per flight: the NPB benchmarks) or "zero".
+    """
+
+    name: str
+    phase_mode: str
+
+    def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
+        """The trajectory (N, 2) in m that the method flies for this channel."""
+        ...
+
+
+@dataclass(frozen=True)
+class MethodResult:
+    """R-bar of one method on one channel draw.
+
+    Attributes:
+        name: the method's name.
+        phase_mode: the phase mode R-bar was computed with.
+        average_rate: R-bar of eq. (8), bps/Hz, from ``ris_uav_env.average_rate``.
+        trajectory: the flown trajectory, (N, 2) in m.
+        wall_time_s: time the method took to produce the trajectory, s.
+    """
+
+    name: str
+    phase_mode: str
+    average_rate: float
+    trajectory: NDArray[np.float64]
+    wall_time_s: float
+
+
+@dataclass
+class ScaMethod:
+    """JT&PB: the SCA trajectory of Algorithm 1 with the phases of eq. (12)."""
+
+    name: str = "JT&PB"
+    phase_mode: str = "optimal"
+    options: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of ``baselines.sca.solve``."""
+
+    def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
+        from baselines import sca
+
+        return sca.solve(scenario, channel, **self.options).trajectory
+
+
+@dataclass
+class NpbMethod:
+    """T/NPB: the trajectory optimised without passive beamforming, flown with random phases."""
+
+    name: str = "T/NPB"
+    phase_mode: str = "random"
+    options: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of ``baselines.npb.solve``."""
+
+    def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
+        from baselines import npb
+
+        return npb.solve(scenario, channel, **self.options).trajectory
+
+
+@dataclass
+class HeuristicMethod:
+    """HT/PB (``phase_mode="optimal"``) or HT/NPB (``"random"``): the heuristic trajectory."""
+
+    name: str = "HT/PB"
+    phase_mode: str = "optimal"
+
+    def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
+        from baselines import heuristic
+
+        return heuristic.trajectory(scenario)
+
+
+class PolicyMethod:
+    """A policy flying ``RisUavEnv``: any object with SB3's ``predict(obs, deterministic=True)``
+    returning ``(action, state)``.
+
+    The env is ``RisUavEnv(scenario=scenario, phase_mode=phase_mode)``, reset with
+    ``options={"channel": channel}``; the trajectory is ``info["trajectory"]`` of the last
+    step. ``phase_mode`` other than "optimal" is not offered: the env would need the random
+    phases, which a method does not receive.
+    """
+
+    def __init__(self, policy: Any, name: str = "policy", deterministic: bool = True) -> None:
+        if not callable(getattr(policy, "predict", None)):
+            raise ValueError(f"policy {policy!r} has no predict(obs, deterministic=...) method")
+        self.policy = policy
+        self.name = name
+        self.phase_mode = "optimal"
+        self.deterministic = deterministic
+
+    def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
+        from ris_uav_env.env import RisUavEnv
+
+        env = RisUavEnv(scenario=scenario, phase_mode=self.phase_mode)
+        obs, _ = env.reset(options={"channel": channel})
+        state = None
+        episode_start = np.ones((1,), dtype=bool)
+        while True:
+            action, state = self.policy.predict(
+                obs, state=state, episode_start=episode_start, deterministic=self.deterministic
+            )
+            episode_start = np.zeros((1,), dtype=bool)
+            obs, _, terminated, truncated, info = env.step(action)
+            if terminated or truncated:
+                return np.asarray(info["trajectory"], dtype=float)
+
+
+def paper_methods(**sca_options: Any) -> list[Method]:
+    """The four curves of the paper's Fig. 3: JT&PB, T/NPB, HT/PB and HT/NPB."""
+    return [
+        ScaMethod(options=dict(sca_options)),
+        NpbMethod(options=dict(sca_options)),
+        HeuristicMethod("HT/PB", "optimal"),
+        HeuristicMethod("HT/NPB", "random"),
+    ]
+
+
+def compare(
+    scenario: Scenario,
+    channel: Channel,
+    methods: Iterable[Method],
+    theta: NDArray[np.float64] | None = None,
+) -> dict[str, MethodResult]:
+    """R-bar of every method on the same channel, keyed by method name.
+
+    ``theta`` is the once-per-flight random phase vector (M,) in rad, required when a method
+    has ``phase_mode="random"``; take it from ``ris_uav_env.draw_flight(scenario, seed,
+    "random")`` to match ``env.reset(seed=seed)``.
+    """
+    channel.check(scenario)
+    results: dict[str, MethodResult] = {}
+    for method in methods:
+        if method.name in results:
+            raise ValueError(f"two methods are named {method.name!r}")
+        if method.phase_mode not in PHASE_MODES:
+            raise ValueError(f"method {method.name!r}: phase_mode = {method.phase_mode!r} not in {PHASE_MODES}")
+        if method.phase_mode == "random" and theta is None:
+            raise ValueError(f"method {method.name!r} uses random phases: pass theta (e.g. from draw_flight)")
+        start = time.perf_counter()
+        q = np.asarray(method.trajectory(scenario, channel), dtype=float)
+        elapsed = time.perf_counter() - start
+        phases = theta if method.phase_mode == "random" else None
+        rate = average_rate(scenario, channel, q, method.phase_mode, phases)
+        results[method.name] = MethodResult(method.name, method.phase_mode, rate, q, elapsed)
+    return results
+
+
+def compare_with_bound(
+    scenario: Scenario,
+    channel: Channel,
+    methods: Iterable[Method],
+    theta: NDArray[np.float64] | None = None,
+) -> tuple[dict[str, MethodResult], float]:
+    """``compare`` plus ``baselines.bounds.upper_bound``: no feasible trajectory beats the
+    bound with any phases, so ``rate / bound`` certifies how close a method is to optimal."""
+    from baselines.bounds import upper_bound
+
+    return compare(scenario, channel, methods, theta), upper_bound(scenario, channel)
+
+
+def compare_seed(scenario: Scenario, seed: int, methods: Iterable[Method]) -> tuple[dict[str, MethodResult], float]:
+    """``compare_with_bound`` on the draw of ``env.reset(seed=seed)``; random-phase methods
+    use the phases ``RisUavEnv(phase_mode="random").reset(seed=seed)`` draws."""
+    channel, theta = draw_flight(scenario, seed, "random")
+    return compare_with_bound(scenario, channel, methods, theta)
