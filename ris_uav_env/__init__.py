@@ -17,12 +17,14 @@ from ris_uav_env.channel import (
     slot_rates,
 )
 from ris_uav_env.env import RisUavEnv
+from ris_uav_env.random_env import RisUavRandomEnv
 from ris_uav_env.scenario import Scenario
 
 __all__ = [
     "PHASE_MODES",
     "Channel",
     "RisUavEnv",
+    "RisUavRandomEnv",
     "Scenario",
     "average_rate",
     "draw_channel",
@@ -35,4 +37,10 @@ __all__ = [
 __version__ = "0.1.0"
 
 if "RisUav-v0" not in registry:
-    register(id="RisUav-v0", entry_point="ris_uav_env.env:RisUavEnv")
+    register(
+        id="RisUav-v0",
+        entry_point="ris_uav_env.env:RisUavEnv",
+        vector_entry_point="ris_uav_env.vector:RisUavVectorEnv",
+    )
+if "RisUavRandom-v0" not in registry:
+    register(id="RisUavRandom-v0", entry_point="ris_uav_env.random_env:RisUavRandomEnv")

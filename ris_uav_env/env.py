@@ -64,14 +64,16 @@ def theta_from_option(scenario: Scenario, value: Any) -> NDArray[np.float64]:
     return theta
 
 
-def check_reset_options(options: dict[str, Any] | None, phase_mode: str) -> dict[str, Any]:
+def check_reset_options(
+    options: dict[str, Any] | None, phase_mode: str, known: tuple[str, ...] = RESET_OPTIONS
+) -> dict[str, Any]:
     """The reset options as a dict; unknown keys, or ``theta`` outside random mode, raise."""
     options = {} if options is None else options
     if not isinstance(options, dict):
         raise ValueError(f"options must be a dict, got {type(options).__name__}")
-    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    unknown = sorted(set(options) - set(known))
     if unknown:
-        raise ValueError(f"unknown reset option(s): {', '.join(unknown)}; known: {', '.join(RESET_OPTIONS)}")
+        raise ValueError(f"unknown reset option(s): {', '.join(unknown)}; known: {', '.join(known)}")
     if "theta" in options and phase_mode != "random":
         raise ValueError(f'options["theta"] applies only with phase_mode="random", not {phase_mode!r}')
     return options
@@ -189,6 +191,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
+    reset_options: ClassVar[tuple[str, ...]] = RESET_OPTIONS
 
     def __init__(
         self,
@@ -216,7 +219,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         super().reset(seed=seed)
-        options = check_reset_options(options, self.phase_mode)
+        options = check_reset_options(options, self.phase_mode, self.reset_options)
+        self._next_instance(options)
         sc = self.scenario
         # Same draw order as channel.draw_flight: the channel, then the random phases.
         if "channel" in options:
@@ -238,6 +242,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._path = [sc.q_0]
         self._last_rate = None
         return self._obs(sc.N), {"slot": 1}
+
+    def _next_instance(self, options: dict[str, Any]) -> None:
+        """Hook for variants that draw a new scenario at each reset; the paper's is fixed."""
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         n = self._n

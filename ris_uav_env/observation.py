@@ -42,18 +42,19 @@ class ObservationModel:
 
     ``features(x, y, k, h_abs, g_mean)`` takes the position (x, y) in m and ``k``, the slots
     left with the current one included (N, N-1, ..., 1 over the flight; 0 in the terminal
-    observation). The slack ``k D - |q - qF|`` is how far the UAV may still stray from the
+    observation); the time left is ``k / N`` (``k / N_scale`` when given, so that flights of
+    different length share one scale). The slack ``k D - |q - qF|`` is how far the UAV may still stray from the
     path that reaches qF just in time: eq. (1b) needs ``|q[n] - qF| <= (N - n + 1) D``, so
     the slack is >= 0 during a flight and >= -D in the terminal observation.
     Floats in, floats out; arrays in, arrays out.
     """
 
-    def __init__(self, scenario: Scenario) -> None:
+    def __init__(self, scenario: Scenario, N_scale: int | None = None) -> None:
         self.L = length_scale(scenario)
         self.c_x, self.c_y = centre(scenario)
         self.x_F, self.y_F = scenario.q_F
         self.D = scenario.D
-        self.N = scenario.N
+        self.N = scenario.N if N_scale is None else N_scale
 
     def features(self, x: Any, y: Any, k: Any, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
         xp = ops(x)

@@ -67,10 +67,11 @@ def test_registration_and_kwargs():
     assert env.unwrapped.scenario == Scenario(T=100)
     assert env.unwrapped.phase_mode == "random"
     assert env.spec.max_episode_steps is None
-    ris_uav_env.register = None  # a re-import must not register twice
     import importlib
 
-    importlib.reload(ris_uav_env)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # registering an id twice would warn "Overriding environment"
+        importlib.reload(ris_uav_env)
     assert gym.make("ris_uav_env:RisUav-v0").unwrapped.scenario == Scenario()
 
 
