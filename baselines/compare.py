@@ -73,11 +73,14 @@ class ScaMethod:
     phase_mode: str = "optimal"
     options: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments of ``baselines.sca.solve``."""
+    last_result: Any = field(default=None, repr=False)
+    """The ``ScaResult`` of the latest call (iterations, status, timing)."""
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
         from baselines import sca
 
-        return sca.solve(scenario, channel, **self.options).trajectory
+        self.last_result = sca.solve(scenario, channel, **self.options)
+        return self.last_result.trajectory
 
 
 @dataclass
@@ -88,11 +91,14 @@ class NpbMethod:
     phase_mode: str = "random"
     options: dict[str, Any] = field(default_factory=dict)
     """Keyword arguments of ``baselines.npb.solve``."""
+    last_result: Any = field(default=None, repr=False)
+    """The ``ScaResult`` of the latest call."""
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
         from baselines import npb
 
-        return npb.solve(scenario, channel, **self.options).trajectory
+        self.last_result = npb.solve(scenario, channel, **self.options)
+        return self.last_result.trajectory
 
 
 @dataclass
