@@ -10,6 +10,8 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3)"),
     "evaluate": ("agents.evaluate", "compare trained policies with SCA, the heuristic and the upper bound"),
+    "reproduce": ("baselines.reproduce", "reproduce the paper's Figs. 2 and 3 (SCA, T/NPB, HT, upper bound)"),
+    "sca-scaling": ("baselines.scaling", "time SCA against N and compare its forms (cone vs linearised, DPP)"),
 }
 
 
