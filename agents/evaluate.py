@@ -1,0 +1,210 @@
+"""``ris-uav evaluate``: trained policies against SCA (JT&PB), the heuristic (HT/PB) and the
+upper bound, on held-out channel draws, through ``baselines.compare``.
+
+Draw j is the channel of ``env.reset(seed=TEST_SEED_START + j)`` (``agents.seeds``), a seed
+that no training or training-time evaluation uses. Every method flies the same draw and is
+scored by ``baselines.compare`` (R-bar of eq. 8, one formula). The command prints a table and
+writes a JSON record, a markdown table and a plot of learned trajectories over SCA's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.records import provenance
+from agents.seeds import held_out_seeds
+
+SCA = "JT&PB"
+HEURISTIC = "HT/PB"
+BOOTSTRAP_RESAMPLES = 10_000
+DEFAULT_OUT = Path("results/agents")
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--model", type=Path, action="append", required=True, help="a model zip of `ris-uav train` (repeatable)"
+    )
+    parser.add_argument("--name", action="append", help="table name of each --model (default: PPO, SAC, ...)")
+    parser.add_argument("--episodes", type=int, default=50, help="held-out channel draws (default: %(default)s)")
+    parser.add_argument(
+        "--json", type=Path, default=DEFAULT_OUT / "evaluation.json", help="JSON record (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--plot",
+        type=Path,
+        default=DEFAULT_OUT / "trajectories.png",
+        help="trajectory figure (default: %(default)s)",
+    )
+    parser.add_argument("--plot-draws", type=int, default=3, help="draws shown in the figure (default: %(default)s)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def bootstrap_ci(values: NDArray[np.float64], level: float = 0.95, seed: int = 0) -> tuple[float, float]:
+    """Percentile-bootstrap CI of the mean of ``values`` (seeded, so reproducible)."""
+    values = np.asarray(values, dtype=float)
+    if values.size < 2:
+        return float(values.mean()), float(values.mean())
+    rng = np.random.default_rng(seed)
+    means = rng.choice(values, size=(BOOTSTRAP_RESAMPLES, values.size), replace=True).mean(axis=1)
+    tail = 100 * (1 - level) / 2
+    low, high = np.percentile(means, [tail, 100 - tail])
+    return float(low), float(high)
+
+
+def summarise(rates: dict[str, list[float]], times: dict[str, list[float]], bound: list[float]) -> dict[str, Any]:
+    """Per method: mean R-bar, ratio to SCA per draw (mean, 95% CI, worst), ratio to the bound,
+    and wall time per trajectory."""
+    sca = np.array(rates[SCA])
+    bound_arr = np.array(bound)
+    summary: dict[str, Any] = {}
+    for name, values in rates.items():
+        r = np.array(values)
+        ratio = r / sca
+        summary[name] = {
+            "mean_average_rate": float(r.mean()),
+            "ratio_to_sca_mean": float(ratio.mean()),
+            "ratio_to_sca_ci95": bootstrap_ci(ratio),
+            "ratio_to_sca_worst": float(ratio.min()),
+            "worst_draw_seed_index": int(ratio.argmin()),
+            "ratio_to_bound_mean": float((r / bound_arr).mean()),
+            "wall_time_s_mean": float(np.mean(times[name])),
+            "wall_time_s_median": float(np.median(times[name])),
+        }
+    sca_time = summary[SCA]["wall_time_s_mean"]
+    for entry in summary.values():
+        entry["speedup_vs_sca"] = sca_time / entry["wall_time_s_mean"]
+    return summary
+
+
+def table(summary: dict[str, Any], bound_mean: float, episodes: int) -> str:
+    """The comparison as a markdown table."""
+    lines = [
+        f"R-bar on {episodes} held-out channel draws (bps/Hz); ratio = method / SCA per draw; "
+        f"mean upper bound {bound_mean:.4f}",
+        "",
+        "| method | mean R-bar | ratio to SCA (95% CI) | worst ratio | ratio to bound "
+        "| wall time / trajectory | SCA time / this |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, s in summary.items():
+        low, high = s["ratio_to_sca_ci95"]
+        lines.append(
+            f"| {name} | {s['mean_average_rate']:.4f} | {s['ratio_to_sca_mean']:.4f} ({low:.4f}-{high:.4f}) "
+            f"| {s['ratio_to_sca_worst']:.4f} | {s['ratio_to_bound_mean']:.4f} | {1e3 * s['wall_time_s_mean']:.1f} ms "
+            f"| {s['speedup_vs_sca']:.0f}x |"
+        )
+    return "\n".join(lines)
+
+
+def plot(path: Path, scenario: Any, shown: list[dict[str, Any]], names: list[str]) -> None:
+    """Top view of the learned trajectories over SCA's, one panel per draw."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.6 * len(shown)), squeeze=False, sharex=True)
+    for ax, draw in zip(axes[:, 0], shown, strict=True):
+        q = draw["trajectories"]
+        ax.plot(q[SCA][:, 0], q[SCA][:, 1], "k-", lw=3, alpha=0.35, label=f"SCA (JT&PB) {draw['rates'][SCA]:.3f}")
+        ax.plot(
+            q[HEURISTIC][:, 0], q[HEURISTIC][:, 1], ":", color="grey", label=f"HT/PB {draw['rates'][HEURISTIC]:.3f}"
+        )
+        for name, style in zip(names, ("o-", "s--", "^-.", "d:"), strict=False):
+            ax.plot(q[name][:, 0], q[name][:, 1], style, ms=2.5, lw=1, label=f"{name} {draw['rates'][name]:.3f}")
+        ax.plot(*scenario.w_G, "r*", ms=12, label="user $w_G$")
+        ax.plot(*scenario.w_R, "bD", ms=7, label="RIS $w_R$")
+        ax.plot(*scenario.q_0, "g>", ms=8)
+        ax.plot(*scenario.q_F, "g<", ms=8)
+        ax.set_title(f"draw seed {draw['seed']}: R-bar in bps/Hz", fontsize=9)
+        ax.set_ylabel("y (m)")
+        ax.legend(fontsize=7, ncol=3, loc="lower center")
+        ax.set_aspect("equal", adjustable="datalim")
+    axes[-1, 0].set_xlabel("x (m)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from agents.policy import load_policy
+    from baselines.compare import HeuristicMethod, PolicyMethod, ScaMethod, compare_seed
+    from ris_uav_env.env import make_scenario
+
+    seeds = held_out_seeds(args.episodes)
+    if args.name is not None and len(args.name) != len(args.model):
+        raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
+    policies = [load_policy(path) for path in args.model]
+    names = list(args.name) if args.name else [str(p.metadata.get("algo", "policy")).upper() for p in policies]
+    names = [n if names.count(n) == 1 else f"{n}-{i}" for i, n in enumerate(names)]
+    settings = {
+        (p.metadata.get("env_id"), json.dumps(p.metadata.get("env_kwargs", {}), sort_keys=True)) for p in policies
+    }
+    if len(settings) != 1:
+        raise ValueError(f"the models were trained on different envs {sorted(settings)}; evaluate them separately")
+    env_id, env_kwargs = next(iter(settings))
+    scenario = make_scenario(None, json.loads(env_kwargs))
+    methods = [PolicyMethod(p, name=n) for p, n in zip(policies, names, strict=True)]
+    methods += [ScaMethod(), HeuristicMethod(HEURISTIC, "optimal")]
+    order = [*names, SCA, HEURISTIC]
+
+    rates: dict[str, list[float]] = {n: [] for n in order}
+    times: dict[str, list[float]] = {n: [] for n in order}
+    bound: list[float] = []
+    shown: list[dict[str, Any]] = []
+    for seed in tqdm(seeds, desc="held-out draws", disable=args.no_progress):
+        results, upper = compare_seed(scenario, seed, methods)
+        for name in order:
+            rates[name].append(results[name].average_rate)
+            times[name].append(results[name].wall_time_s)
+        bound.append(float(upper))
+        if len(shown) < args.plot_draws:
+            shown.append(
+                {
+                    "seed": seed,
+                    "rates": {n: results[n].average_rate for n in order},
+                    "trajectories": {n: results[n].trajectory for n in order},
+                }
+            )
+    summary = summarise(rates, times, bound)
+    text = table(summary, float(np.mean(bound)), len(seeds))
+    print(text)
+    record = {
+        **provenance(),
+        "env_id": env_id,
+        "env_kwargs": json.loads(env_kwargs),
+        "models": {n: str(p) for n, p in zip(names, args.model, strict=True)},
+        "seeds": seeds,
+        "summary": summary,
+        "average_rate": rates,
+        "wall_time_s": times,
+        "upper_bound": bound,
+    }
+    args.json.parent.mkdir(parents=True, exist_ok=True)
+    args.json.write_text(json.dumps(record, indent=1))
+    args.json.with_suffix(".md").write_text(text + "\n")
+    if shown:
+        plot(args.plot, scenario, shown, names)
+    print(f"wrote {args.json}, {args.json.with_suffix('.md')} and {args.plot if shown else 'no plot'}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.evaluate``: the same as ``ris-uav evaluate``."""
+    parser = argparse.ArgumentParser(prog="ris-uav evaluate", description=__doc__.splitlines()[0])
+    configure(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,258 @@
+"""``ris-uav train``: train PPO or SAC on a RisUav env with the hyperparameters of ``agents/hyperparams``.
+
+A run directory holds ``model.zip`` (final) and ``best_model.zip`` (best on the evaluation
+seeds), both with the observation normalisation packed inside (``agents.load_policy``),
+``vecnormalize.pkl`` (the final ``VecNormalize``, for SB3/rl-zoo3 tools),
+``checkpoints/`` for ``--resume``, ``tb/`` (TensorBoard), ``evaluations.json`` (R-bar per
+evaluation seed against environment steps and wall time) and ``run.json`` (command, seeds,
+wall time, machine).
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import json
+import re
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.hyperparams import ALGOS, load_hyperparams, split
+from agents.records import provenance
+from agents.seeds import check_train_seed, eval_seeds
+
+CHECKPOINT_PREFIX = "rl_model"
+
+
+def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
+    """``["T=100", "phase_mode='optimal'"]`` -> ``{"T": 100, "phase_mode": "optimal"}``; a value that
+    is not a Python literal is kept as a string. Also parses ``--params``."""
+    kwargs: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise ValueError(f"{item!r}: expected KEY=VALUE")
+        try:
+            kwargs[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            kwargs[key] = value
+    return kwargs
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--algo", choices=ALGOS, required=True, help="the SB3 algorithm")
+    parser.add_argument("--env", default="RisUav-v0", help="Gymnasium id (default: %(default)s)")
+    parser.add_argument("--timesteps", type=int, help="environment steps in total (default: n_timesteps of the yml)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the run; env i is seeded seed + i (default: 0)")
+    parser.add_argument("--n-envs", type=int, help="parallel envs (default: n_envs of the yml)")
+    parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="env arguments, e.g. T=100")
+    parser.add_argument("--out", type=Path, help="run directory (default: runs/ALGO-ENV-seedS)")
+    parser.add_argument(
+        "--params",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override entries of the yml, e.g. learning_starts=100 (as rl-zoo3's -params)",
+    )
+    parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument("--hyperparams", type=Path, help="yml file (default: agents/hyperparams/ALGO.yml)")
+    parser.add_argument(
+        "--eval-freq", type=int, default=25_000, help="env steps between evaluations (default: %(default)s)"
+    )
+    parser.add_argument("--eval-episodes", type=int, default=20, help="evaluation seeds (default: %(default)s)")
+    parser.add_argument(
+        "--checkpoint-freq", type=int, default=100_000, help="env steps between checkpoints (default: %(default)s)"
+    )
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar (for logs)")
+    parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default: %(default)s)")
+
+
+def latest_checkpoint(out: Path) -> tuple[int, Path] | None:
+    """(steps, model path) of the newest checkpoint in ``out/checkpoints``, or None."""
+    found = []
+    for path in (out / "checkpoints").glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
+        match = re.fullmatch(rf"{CHECKPOINT_PREFIX}_(\d+)_steps\.zip", path.name)
+        if match:
+            found.append((int(match.group(1)), path))
+    return max(found) if found else None
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import CheckpointCallback
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.policy import save_packed
+
+    torch.set_num_threads(args.threads)
+    params = {**load_hyperparams(args.algo, args.env, args.hyperparams), **parse_env_kwargs(args.params)}
+    settings, algo_kwargs = split(params)
+    n_envs = args.n_envs if args.n_envs is not None else int(settings.get("n_envs", 1))
+    total = args.timesteps if args.timesteps is not None else int(settings["n_timesteps"])
+    if n_envs < 1 or total < 1:
+        raise ValueError(f"--n-envs {n_envs} and --timesteps {total} must be >= 1")
+    check_train_seed(args.seed, n_envs)
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    normalize = settings.get("normalize")
+    out = args.out if args.out is not None else Path("runs") / f"{args.algo}-{args.env}-seed{args.seed}"
+    out.mkdir(parents=True, exist_ok=True)
+    algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
+    # "ris_uav_env:" makes the id resolvable where the package has not been imported yet.
+    env_id = args.env if ":" in args.env else f"ris_uav_env:{args.env}"
+    metadata = {"algo": args.algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
+
+    venv = make_vec_env(env_id, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
+    checkpoint = latest_checkpoint(out) if args.resume else None
+    previous_wall = 0.0
+    if args.resume and checkpoint is None:
+        print(f"--resume: no checkpoint in {out / 'checkpoints'}; starting afresh")
+    if checkpoint is not None:
+        steps, path = checkpoint
+        stats = path.with_name(f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl")
+        if stats.is_file():
+            venv = VecNormalize.load(str(stats), venv)
+        model = algo_cls.load(path, env=venv, tensorboard_log=str(out / "tb"), device="cpu")
+        buffer = path.with_name(f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl")
+        if args.algo == "sac" and buffer.is_file():
+            model.load_replay_buffer(buffer)
+        if (out / "run.json").is_file():
+            previous_wall = float(json.loads((out / "run.json").read_text()).get("wall_time_s", 0.0))
+        print(f"resuming from {path} at {model.num_timesteps} steps")
+    else:
+        if normalize is not None:
+            venv = VecNormalize(venv, **normalize)
+        model = algo_cls(
+            settings.get("policy", "MlpPolicy"),
+            venv,
+            seed=args.seed,
+            tensorboard_log=str(out / "tb"),
+            verbose=args.verbose,
+            device="cpu",
+            **algo_kwargs,
+        )
+
+    seeds = eval_seeds(args.eval_episodes)
+    eval_env = make_vec_env(env_id, n_envs=len(seeds), env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
+    if model.get_vec_normalize_env() is not None:
+        eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
+    start = time.perf_counter()
+    evaluation = HeldOutEval(
+        eval_env,
+        seeds=seeds,
+        out=out,
+        metadata=metadata,
+        clock=lambda: previous_wall + time.perf_counter() - start,
+        eval_freq=max(args.eval_freq // n_envs, 1),
+        n_eval_episodes=len(seeds),
+        log_path=str(out),
+        best_model_save_path=str(out),
+        deterministic=True,
+        verbose=args.verbose,
+    )
+    checkpoints = CheckpointCallback(
+        save_freq=max(args.checkpoint_freq // n_envs, 1),
+        save_path=str(out / "checkpoints"),
+        name_prefix=CHECKPOINT_PREFIX,
+        save_replay_buffer=args.algo == "sac",
+        save_vecnormalize=True,
+    )
+    remaining = total - model.num_timesteps
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=[evaluation, checkpoints],
+            progress_bar=not args.no_progress,
+            reset_num_timesteps=checkpoint is None,
+            tb_log_name=args.algo,
+        )
+    wall = previous_wall + time.perf_counter() - start
+    metadata["num_timesteps"] = int(model.num_timesteps)
+    final = save_packed(model, out / "model.zip", model.get_vec_normalize_env(), metadata)
+    if model.get_vec_normalize_env() is not None:
+        model.get_vec_normalize_env().save(str(out / "vecnormalize.pkl"))
+    record = {
+        **provenance(),
+        "algo": args.algo,
+        "env": args.env,
+        "env_kwargs": env_kwargs,
+        "seed": args.seed,
+        "n_envs": n_envs,
+        "timesteps": int(model.num_timesteps),
+        "hyperparams": params,
+        "wall_time_s": wall,
+        "torch_threads": args.threads,
+        "eval_seeds": [seeds[0], seeds[-1]],
+    }
+    (out / "run.json").write_text(json.dumps(record, indent=1, default=str))
+    print(f"trained {model.num_timesteps} steps in {wall:.0f} s; model: {final}")
+    return 0
+
+
+def _eval_callback_base() -> type:
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    return EvalCallback
+
+
+class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
+    """SB3's ``EvalCallback`` on fixed held-out seeds: env j of ``eval_env`` is reset with
+    ``seeds[0] + j`` at every evaluation, so every point of the learning curve scores the same
+    channel draws. Each evaluation appends R-bar per seed to ``out/evaluations.json`` and a
+    new best model is saved with its normalisation packed."""
+
+    def __init__(self, eval_env: Any, *, seeds: list[int], out: Path, metadata: dict[str, Any], clock: Any, **kw: Any):
+        super().__init__(eval_env, **kw)
+        self.seeds = seeds
+        self.out = out
+        self.metadata = metadata
+        self.clock = clock
+        path = out / "evaluations.json"
+        self.log: dict[str, Any] = (
+            json.loads(path.read_text())
+            if path.is_file()
+            else {"seeds": seeds, "timesteps": [], "wall_time_s": [], "average_rate": []}
+        )
+        if self.log["seeds"] != seeds:
+            raise ValueError(f"{path} was written for other evaluation seeds; use a new --out")
+        if self.log["average_rate"]:
+            self.best_mean_reward = max(sum(r) / len(r) for r in self.log["average_rate"]) * self._n_slots()
+
+    def _n_slots(self) -> int:
+        return int(self.eval_env.get_attr("scenario")[0].N)
+
+    def _on_step(self) -> bool:
+        if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            self.eval_env.seed(self.seeds[0])
+        best = self.best_mean_reward
+        evaluations = len(self.evaluations_timesteps)
+        keep_going = super()._on_step()
+        if len(self.evaluations_timesteps) > evaluations:
+            returns = self.evaluations_results[-1]
+            n_slots = self._n_slots()
+            self.log["timesteps"].append(int(self.num_timesteps))
+            self.log["wall_time_s"].append(round(self.clock(), 2))
+            self.log["average_rate"].append([float(r) / n_slots for r in returns])
+            (self.out / "evaluations.json").write_text(json.dumps(self.log))
+            self.logger.record("eval/average_rate", sum(returns) / len(returns) / n_slots)
+            if self.best_mean_reward > best:
+                from agents.policy import save_packed
+
+                meta = {**self.metadata, "num_timesteps": int(self.num_timesteps)}
+                save_packed(self.model, self.out / "best_model.zip", self.model.get_vec_normalize_env(), meta)
+        return keep_going
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.train``: the same as ``ris-uav train``."""
+    parser = argparse.ArgumentParser(prog="ris-uav train", description=__doc__.splitlines()[0])
+    configure(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
