@@ -37,7 +37,8 @@ def train(tmp: Path, algo: str, *extra: str) -> Path:
 @pytest.fixture(scope="module")
 def ppo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # One PPO rollout: n_steps * n_envs steps.
-    return train(tmp_path_factory.mktemp("runs"), "ppo", "--timesteps", "256", "--params", "n_steps=128", "batch_size=64")
+    runs = tmp_path_factory.mktemp("runs")
+    return train(runs, "ppo", "--timesteps", "256", "--params", "n_steps=128", "batch_size=64")
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +67,7 @@ def test_training_writes_models_checkpoints_and_evaluations(run_name: str, reque
     assert all(len(r) == 2 and all(0 < x < 20 for x in r) for r in evaluations["average_rate"])
     record = json.loads((out / "run.json").read_text())
     assert record["env_kwargs"] == {"T": T_SMALL} and record["timesteps"] >= 256
-    assert record["command"].startswith("ris-uav train") or "agents" in record["command"] or "pytest" in record["command"]
+    assert record["command"] and record["date_utc"] and record["machine"]["nproc"] >= 1
 
 
 def test_resume_continues_from_the_latest_checkpoint(sac_run: Path, tmp_path: Path) -> None:
@@ -109,7 +110,7 @@ def test_packed_normalisation_matches_vecnormalize(run_name: str, request: pytes
     out: Path = request.getfixturevalue(run_name)
     checkpoint = next((out / "checkpoints").glob("rl_model_*0_steps.zip"))
     # A checkpoint zip has no packed record: only save_packed writes one.
-    with pytest.raises(ValueError, match="no ris_uav_normalisation.json"):
+    with pytest.raises(ValueError, match=r"no ris_uav_normalisation\.json"):
         load_policy(checkpoint)
     vec = VecNormalize.load(str(out / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make("RisUav-v0", T=T_SMALL)]))
     policy = load_policy(out / "model.zip")
