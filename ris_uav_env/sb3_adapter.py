@@ -35,13 +35,25 @@ except ImportError as exc:
 def _split_info(info: dict[str, Any], num_envs: int) -> list[dict[str, Any]]:
     """Per-sub-env dicts from a vector info (arrays plus ``_key`` masks), with Python scalars
     where the single env's info has them."""
-    infos: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+    keys: list[str] = []
+    columns: list[list[Any]] = []
+    partial: list[tuple[str, list[Any], list[int]]] = []
     for key, value in info.items():
         if key.startswith("_") or key in ("final_obs", "final_info"):
             continue
-        mask = info.get(f"_{key}")
         entries = value.tolist() if isinstance(value, np.ndarray) and value.ndim == 1 else list(value)
-        indices = range(num_envs) if mask is None or mask.all() else np.flatnonzero(mask).tolist()
+        mask = info.get(f"_{key}")
+        if mask is None or mask.all():
+            keys.append(key)
+            columns.append(entries)
+        else:
+            partial.append((key, entries, np.flatnonzero(mask).tolist()))
+    infos: list[dict[str, Any]] = (
+        [dict(zip(keys, row, strict=True)) for row in zip(*columns, strict=True)]
+        if keys
+        else [{} for _ in range(num_envs)]
+    )
+    for key, entries, indices in partial:
         for i in indices:
             infos[i][key] = entries[i]
     return infos
