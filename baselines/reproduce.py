@@ -28,6 +28,10 @@ METHODS: tuple[str, ...] = ("JT&PB", "T/NPB", "HT/PB", "HT/NPB")
 BOUND = "upper bound"
 TARGET_RATIO = 0.998
 NPB_GAP = "T/NPB - HT/NPB"
+NPB_METHODS: tuple[str, ...] = ("T/NPB", "HT/NPB")
+PHASE_MEAN = " (phase mean)"
+PHASE_STREAM = 1
+"""Second key of the seed sequence of the extra NPB phase draws."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -37,21 +41,41 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (default results/, results/quick/)")
     parser.add_argument("--quick", action="store_true", help=f"a smoke run: T = {QUICK_T}, 3 draws")
+    parser.add_argument(
+        "--phase-draws", type=int, default=32, help="phase vectors averaged per flight for the NPB check (default 32)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _task(T: int, seed: int) -> dict[str, Any]:
-    """One (T, draw): R-bar of the four methods, the bound, and the SCA statistics."""
+def _task(T: int, seed: int, phase_draws: int) -> dict[str, Any]:
+    """One (T, draw): R-bar of the four methods, the bound, and the SCA statistics.
+
+    The NPB methods are also scored averaged over ``phase_draws`` phase vectors (the one of
+    ``draw_flight`` first, then draws of ``default_rng((seed, PHASE_STREAM))``), shared by
+    both methods: the same flights with the phase lottery averaged out.
+    """
+    import numpy as np
+
     from baselines.compare import compare_seed, paper_methods
+    from ris_uav_env.channel import average_rate, draw_flight, draw_random_phases
     from ris_uav_env.scenario import Scenario
 
-    methods = paper_methods()
-    results, bound = compare_seed(Scenario(T=float(T)), seed, methods)
+    sc = Scenario(T=float(T))
+    # A worker solves many draws of each scenario: the compiled DPP problem pays off (sca_scaling.md).
+    methods = paper_methods(dpp=True)
+    results, bound = compare_seed(sc, seed, methods)
     record: dict[str, Any] = {"T": T, "seed": seed, BOUND: bound}
     record.update({name: result.average_rate for name, result in results.items()})
+    channel, theta = draw_flight(sc, seed, "random")
+    rng = np.random.default_rng((seed, PHASE_STREAM))
+    thetas = [theta] + [draw_random_phases(sc.M, rng) for _ in range(phase_draws - 1)]
+    for name in NPB_METHODS:
+        q = results[name].trajectory
+        record[name + PHASE_MEAN] = float(np.mean([average_rate(sc, channel, q, "random", t) for t in thetas]))
     for method in methods[:2]:
         sca = method.last_result
         record[f"{method.name} stats"] = {
+            "iterations_all_starts": sum(run.iterations for run in sca.runs),
             "iterations": sca.iterations,
             "status": sca.status,
             "wall_time_s": sca.wall_time_s,
@@ -69,15 +93,23 @@ def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str
     for T in Ts:
         rows = [r for r in records if r["T"] == T]
         out[T] = {}
-        for name in (*METHODS, BOUND):
+        for name in (*METHODS, BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
             x = np.array([r[name] for r in rows])
             half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)) if x.size > 1 else 0.0
             out[T][name] = {"mean": float(x.mean()), "ci95": half, "min": float(x.min()), "max": float(x.max())}
-        diff = np.array([r["T/NPB"] - r["HT/NPB"] for r in rows])
-        half = (
-            float(stats.t.ppf(0.975, diff.size - 1) * diff.std(ddof=1) / np.sqrt(diff.size)) if diff.size > 1 else 0.0
-        )
-        out[T][NPB_GAP] = {"mean": float(diff.mean()), "ci95": half, "min": float(diff.min()), "max": float(diff.max())}
+        for suffix in ("", PHASE_MEAN):
+            diff = np.array([r["T/NPB" + suffix] - r["HT/NPB" + suffix] for r in rows])
+            half = (
+                float(stats.t.ppf(0.975, diff.size - 1) * diff.std(ddof=1) / np.sqrt(diff.size))
+                if diff.size > 1
+                else 0.0
+            )
+            out[T][NPB_GAP + suffix] = {
+                "mean": float(diff.mean()),
+                "ci95": half,
+                "min": float(diff.min()),
+                "max": float(diff.max()),
+            }
         ratio = np.array([r["JT&PB"] / r[BOUND] for r in rows])
         out[T]["JT&PB / bound"] = {"mean": float(ratio.mean()), "min": float(ratio.min()), "max": float(ratio.max())}
     return out
@@ -87,6 +119,17 @@ def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str
     ratios = [r["JT&PB"] / r[BOUND] for r in records]
     m = {T: {name: s[name]["mean"] for name in METHODS} for T, s in summary.items()}
     ordering = {T: bool(v["JT&PB"] > v["HT/PB"] > v["T/NPB"] >= v["HT/NPB"]) for T, v in m.items()}
+    averaged = {
+        T: bool(
+            s["JT&PB"]["mean"]
+            > s["HT/PB"]["mean"]
+            > s["T/NPB" + PHASE_MEAN]["mean"]
+            >= s["HT/NPB" + PHASE_MEAN]["mean"]
+        )
+        for T, s in summary.items()
+    }
+    # T/NPB >= HT/NPB not rejected: the paired difference's 95% CI reaches 0 or above.
+    tie_or_better = {T: bool(s[NPB_GAP]["mean"] + s[NPB_GAP]["ci95"] >= 0) for T, s in summary.items()}
     stats = [r["JT&PB stats"] for r in records]
     return {
         "min_sca_over_bound": float(min(ratios)),
@@ -95,9 +138,13 @@ def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str
         "bound_holds": bool(all(r[name] <= r[BOUND] for r in records for name in METHODS)),
         "ordering_JTPB_gt_HTPB_gt_TNPB_ge_HTNPB": {str(T): ok for T, ok in ordering.items()},
         "ordering_holds_at_every_T": all(ordering.values()),
+        "ordering_phase_mean_NPB": {str(T): ok for T, ok in averaged.items()},
+        "ordering_phase_mean_NPB_holds_at_every_T": all(averaged.values()),
+        "TNPB_ge_HTNPB_not_rejected_at_95": {str(T): ok for T, ok in tie_or_better.items()},
         "sca_status_counts": {s: sum(x["status"] == s for x in stats) for s in sorted({x["status"] for x in stats})},
         "sca_runs_stopped_by_max_iter": int(sum(bool(x["max_iter_starts"]) for x in stats)),
         "sca_iterations_max": int(max(x["iterations"] for x in stats)),
+        "sca_iterations_all_starts_max": int(max(x["iterations_all_starts"] for x in stats)),
         "sca_wall_time_s_max": float(max(x["wall_time_s"] for x in stats)),
     }
 
@@ -216,14 +263,24 @@ def _markdown(
             f"{checks['ordering_holds_at_every_T']}"
             + (f" (fails at T = {', '.join(failing)})" if failing else "")
             + ".",
-            "- T/NPB - HT/NPB, mean ± 95% CI per T (same channel and phases; T/NPB designs for the "
-            "expected power, the flight sees one phase draw): "
+            "- T/NPB - HT/NPB, mean ± 95% CI of the paired difference per T (same channel and phases; T/NPB "
+            "designs for the expected power over the phases, a flight sees one phase draw): "
             + "; ".join(
                 f"{T}: {s[NPB_GAP]['mean']:+.5f} ± {s[NPB_GAP]['ci95']:.5f}" for T, s in sorted(summary.items())
             )
-            + ".",
+            + ". T/NPB >= HT/NPB is consistent with the draws (not rejected at 95%) at every T: "
+            + f"{all(checks['TNPB_ge_HTNPB_not_rejected_at_95'].values())}.",
+            f"- With each NPB flight averaged over {meta['phase_draws']} phase draws (same draws for both), "
+            "T/NPB - HT/NPB per T: "
+            + "; ".join(
+                f"{T}: {s[NPB_GAP + PHASE_MEAN]['mean']:+.5f} ± {s[NPB_GAP + PHASE_MEAN]['ci95']:.5f}"
+                for T, s in sorted(summary.items())
+            )
+            + "; ordering JT&PB > HT/PB > T/NPB >= HT/NPB of these means at every T: "
+            + f"{checks['ordering_phase_mean_NPB_holds_at_every_T']}.",
             f"- SCA (JT&PB) statuses: {checks['sca_status_counts']}; runs where max_iter stopped a start: "
-            f"{checks['sca_runs_stopped_by_max_iter']}; most iterations {checks['sca_iterations_max']}; "
+            f"{checks['sca_runs_stopped_by_max_iter']}; most iterations of the best start "
+            f"{checks['sca_iterations_max']}, of all starts together {checks['sca_iterations_all_starts_max']}; "
             f"longest solve {checks['sca_wall_time_s_max']:.2f} s (both starts, construction included, "
             "in a parallel worker).",
             "",
@@ -240,6 +297,8 @@ def _markdown(
 def run(args: argparse.Namespace) -> int:
     K = args.draws if args.draws is not None else (3 if args.quick else 50)
     Ts = sorted(args.T if args.T is not None else (QUICK_T if args.quick else FIG3_T))
+    if args.phase_draws < 1:
+        raise ValueError(f"--phase-draws {args.phase_draws}: must be >= 1")
     if K < 2:
         raise ValueError(f"--draws {K}: need at least 2 draws for a confidence interval")
     if any(T <= 0 for T in Ts):
@@ -249,7 +308,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--jobs {jobs}: must be >= 1")
     out = args.out if args.out is not None else Path("results/quick" if args.quick else "results")
     out.mkdir(parents=True, exist_ok=True)
-    command = f"ris-uav reproduce --draws {K} --T {' '.join(map(str, Ts))} --seed {args.seed} --jobs {jobs}"
+    command = (
+        f"ris-uav reproduce --draws {K} --T {' '.join(map(str, Ts))} --seed {args.seed} --jobs {jobs} "
+        f"--phase-draws {args.phase_draws}"
+    )
     if args.out is not None:
         command += f" --out {args.out}"
 
@@ -259,7 +321,7 @@ def run(args: argparse.Namespace) -> int:
     tasks = [(T, args.seed + k) for T in sorted(Ts, reverse=True) for k in range(K)]
     records: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_task, T, seed) for T, seed in tasks]
+        futures = [pool.submit(_task, T, seed, args.phase_draws) for T, seed in tasks]
         for future in tqdm(as_completed(futures), total=len(futures), desc="Fig. 3 draws", disable=args.no_progress):
             records.append(future.result())
     records.sort(key=lambda r: (r["T"], r["seed"]))
@@ -275,6 +337,7 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "T": Ts,
         "jobs": jobs,
+        "phase_draws": args.phase_draws,
         "wall_time_s": time.perf_counter() - began,
         "fig2_seed": fig2_seed,
     }
@@ -283,7 +346,7 @@ def run(args: argparse.Namespace) -> int:
         writer = csv.writer(f)
         writer.writerow(["T_s", "curve", "mean_bps_hz", "ci95_bps_hz", "min_bps_hz", "max_bps_hz", "draws"])
         for T, s in sorted(summary.items()):
-            for name in (*METHODS, BOUND):
+            for name in (*METHODS, BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
                 v = s[name]
                 writer.writerow(
                     [T, name, f"{v['mean']:.6f}", f"{v['ci95']:.6f}", f"{v['min']:.6f}", f"{v['max']:.6f}", K]

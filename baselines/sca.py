@@ -18,6 +18,7 @@ weights are normalised to a largest value of 1, so Clarabel sees O(1) data.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -233,6 +234,18 @@ class Subproblem:
         return cp.Problem(objective, constraints), q
 
 
+@functools.lru_cache(maxsize=8)
+def _compiled(scenario: Scenario, form: Form, solver_options: tuple[tuple[str, Any], ...]) -> Subproblem:
+    """One DPP subproblem per (scenario, form, options), compiled at its first solve and
+    reused by later ``solve`` calls in this process (the channel enters only as parameters)."""
+    return Subproblem(scenario, form, dpp=True, **dict(solver_options))
+
+
+def clear_compiled() -> None:
+    """Forget the compiled DPP subproblems (to time the compile, or free memory)."""
+    _compiled.cache_clear()
+
+
 def best_hover_point(scenario: Scenario, lemma: Lemma1) -> NDArray[np.float64]:
     """The position (m) where one slot's rate ``f(d_UG, d_UR)`` is largest.
 
@@ -352,7 +365,8 @@ def solve_lemma1(
             raise ValueError(f"start_names = {list(start_names)!r}: expected a non-empty subset of {START_NAMES}")
         every = starts(scenario, lemma)
         initial = {name: every[name] for name in start_names}
-    sub = Subproblem(scenario, form, dpp, **(solver_options or {}))
+    options = solver_options or {}
+    sub = _compiled(scenario, form, tuple(sorted(options.items()))) if dpp else Subproblem(scenario, form, **options)
     runs = [
         run(scenario, lemma, objective, q0, start_name=name, max_iter=max_iter, epsilon=epsilon, subproblem=sub)
         for name, q0 in initial.items()
@@ -382,7 +396,8 @@ def solve(
         max_iter: subproblems per start at most; 0 returns the start itself.
         epsilon: stopping tolerance; default ``scenario.epsilon`` (the paper's 1e-4).
         form: "soc" (default) or "linear" (the paper's problem 14).
-        dpp: compile once with cvxpy Parameters instead of rebuilding each iteration.
+        dpp: solve a cvxpy DPP problem compiled once per scenario and form in this process
+            (cached across calls) instead of rebuilding it each iteration.
         solver_options: passed to Clarabel through ``cvxpy.Problem.solve``.
 
     Returns:

@@ -71,17 +71,22 @@ def run(args: argparse.Namespace) -> int:
     if args.draws < 1:
         raise ValueError(f"--draws {args.draws}: must be >= 1")
     seeds = range(args.draws)
-    _time(100, 0)  # import and first-call costs out of the measurements
+    _time(100, 0)  # import and first-use costs out of the measurements
+    _time(100, 0, form="linear")
     configs = [(form, dpp) for form in sca.FORMS for dpp in (False, True)]
     forms: list[dict[str, Any]] = []
     for N in args.form_N:
         for form, dpp in configs:
+            sca.clear_compiled()
+            cold = _time(N, seeds[0], form=form, dpp=dpp)
             rows = [_time(N, seed, form=form, dpp=dpp) for seed in seeds]
             forms.append(
                 {
                     "N": N,
                     "form": form,
                     "dpp": dpp,
+                    "first_call_wall_time_s": cold["wall_time_s"],
+                    "later_calls_median_wall_time_s": _median(rows, "wall_time_s"),
                     "median_wall_time_s": _median(rows, "wall_time_s"),
                     "median_iterations": _median(rows, "iterations"),
                     "median_time_per_iteration_s": _median(rows, "time_per_iteration_s"),
@@ -147,18 +152,22 @@ def _markdown(doc: dict[str, Any], draws: int) -> str:
         "",
         "## Subproblem form and DPP",
         "",
-        "| N | form | DPP | wall time (s) | iterations (both starts) | s / iteration | mean R-bar |",
-        "|---|---|---|---|---|---|---|",
+        "| N | form | DPP | first call, seed 0 (s) | later calls, median (s) | iterations (both starts) "
+        "| s / iteration | mean R-bar |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for row in doc["forms"]:
         lines.append(
-            f"| {row['N']} | {row['form']} | {'yes' if row['dpp'] else 'rebuild'} | {row['median_wall_time_s']:.3f} | "
+            f"| {row['N']} | {row['form']} | {'DPP' if row['dpp'] else 'rebuild'} | "
+            f"{row['first_call_wall_time_s']:.3f} | {row['later_calls_median_wall_time_s']:.3f} | "
             f"{row['median_iterations']:g} | {row['median_time_per_iteration_s']:.4f} | {row['mean_rate']:.6f} |"
         )
     lines += [
         "",
-        "DPP compiles once per `solve` call and re-solves with new parameter values; rebuilding constructs the "
-        "problem with constants at each iteration.",
+        "DPP compiles the problem at the first call (per scenario and form, cached in the process) and later "
+        "iterations and calls only set parameter values; rebuilding constructs the problem with constants at each "
+        "iteration. The first call is what one solve costs from cold; later calls are what a batch of draws of "
+        "the same scenario costs per draw. Each configuration first solves seed 0 from cold, then every seed again.",
         "",
         "## Time against N (default: cone form, rebuild)",
         "",

@@ -30,15 +30,16 @@ def test_reproduce_writes_figures_tables_and_provenance(tmp_path: Path) -> None:
     for name in ("fig2.png", "fig3.png", "fig3.csv", "fig3.json", "reproduce.md"):
         assert (tmp_path / name).stat().st_size > 0
     rows = list(csv.DictReader((tmp_path / "fig3.csv").open()))
-    assert len(rows) == 2 * 5
-    assert {row["curve"] for row in rows} == {"JT&PB", "T/NPB", "HT/PB", "HT/NPB", "upper bound"}
+    curves = {"JT&PB", "T/NPB", "HT/PB", "HT/NPB", "upper bound", "T/NPB (phase mean)", "HT/NPB (phase mean)"}
+    assert len(rows) == 2 * len(curves)
+    assert {row["curve"] for row in rows} == curves
     doc = json.loads((tmp_path / "fig3.json").read_text())
     assert len(doc["draws"]) == 4
     assert doc["checks"]["bound_holds"] is True
     assert doc["checks"]["min_sca_over_bound"] >= 0.998
     assert doc["meta"]["command"].startswith("ris-uav reproduce --draws 2 --T 60 100")
     for record in doc["draws"]:
-        assert record["JT&PB"] <= record["upper bound"]
+        assert max(record[name] for name in curves - {"upper bound"}) <= record["upper bound"]
     md = (tmp_path / "reproduce.md").read_text()
     assert "| T (s) | JT&PB | T/NPB | HT/PB | HT/NPB |" in md
     assert "Command: `ris-uav reproduce" in md and "Machine:" in md
