@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from typing import Any, ClassVar, NamedTuple, cast
 
@@ -17,7 +18,6 @@ from ris_uav_env import observation as obs_lib
 from ris_uav_env.channel import (
     Channel,
     PhaseMode,
-    average_rate,
     distances,
     draw_channel,
     draw_random_phases,
@@ -40,6 +40,9 @@ from ris_uav_env.scenario import Scenario
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected")
+# Position buffers kept for reuse. Fresh memory costs a page fault per 4 KiB on first
+# write, which at K = 8192 cost more than the physics of a step (results/profile.md).
+PATH_POOL_SIZE = 2
 
 
 class _ChannelBatch(NamedTuple):
@@ -159,6 +162,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._autoreset = False
         self._last_rate: NDArray[np.float64] | None = None
         self._theta: NDArray[np.float64] | None = None
+        self._path_pool: list[NDArray[np.float64]] = []
 
     # ------------------------------------------------------------------ reset
     def reset(
@@ -205,34 +209,29 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         K = self.num_envs
         assert self._rngs is not None
         random_mode = self.phase_mode == "random"
-        h_tilde = np.empty(K, dtype=np.complex128)
-        h_rg = np.empty((K, sc.M), dtype=np.complex128)
-        A = np.empty(K)
-        B = np.empty(K)
-        theta = np.empty((K, sc.M)) if random_mode else None
+        drawn: list[Channel] = []
+        theta_list: list[NDArray[np.float64]] = []
         # Same draw order per sub-env as RisUavEnv.reset: the channel, then the random phases.
         for i, rng in enumerate(self._rngs):
             channel = channels[i]
-            if channel is None:
-                channel = draw_channel(sc, rng)
-            h_tilde[i] = channel.h_tilde
-            h_rg[i] = channel.h_rg
-            A[i], B[i] = gains(sc, channel)
-            if theta is not None:
+            drawn.append(draw_channel(sc, rng) if channel is None else channel)
+            if random_mode:
                 theta_i = thetas[i]
-                theta[i] = draw_random_phases(sc.M, rng) if theta_i is None else theta_i
+                theta_list.append(draw_random_phases(sc.M, rng) if theta_i is None else theta_i)
+        h_tilde = np.array([channel.h_tilde for channel in drawn])
+        h_rg = np.stack([channel.h_rg for channel in drawn])
+        self._A, self._B = np.array([gains(sc, channel) for channel in drawn]).T
         self._channels = _ChannelBatch(h_tilde, h_rg)
-        self._theta = theta
-        self._A, self._B = A, B
+        self._theta = np.stack(theta_list) if random_mode else None
         self._h_abs, self._g_mean = obs_lib.channel_features(sc, h_tilde, h_rg)
         self._n = 1
         self._autoreset = False
         self._x = np.full(K, sc.q_0[0])
         self._y = np.full(K, sc.q_0[1])
-        # Slot-major, so that recording one slot writes contiguous memory.
-        self._path = np.empty((sc.N, K, 2))
+        self._path = self._path_buffer()
         self._path[0, :, 0] = self._x
         self._path[0, :, 1] = self._y
+        self._return = np.zeros(K)
         self._last_rate = None
         return self._obs(sc.N), {"slot": np.ones(K, dtype=np.int64), "_slot": self._all}
 
@@ -253,6 +252,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         d_UG, d_UR = distances(sc, x, y)
         snr = self._snr(x, y, d_UG, d_UR)
         reward = rate(snr)
+        self._return += reward
         terminated = n == sc.N
         if terminated:
             projected = np.zeros(K, dtype=np.bool_)
@@ -294,28 +294,25 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         return snr_full(sc, channels, x, y, theta)
 
     def _flight_summary(self) -> dict[str, NDArray[np.float64]]:
-        """The flown trajectories (K, N, 2) in m and their R-bar (eq. 8), bps/Hz."""
-        sc = self.scenario
-        trajectory = self._path.transpose(1, 0, 2)
-        if self.phase_mode == "optimal":
-            # eq. (8) for all sub-envs at once: slot_rates' closed form on the (N, K) positions.
-            d_UG, d_UR = distances(sc, self._path[..., 0], self._path[..., 1])
-            r_bar = np.mean(rate(snr_aligned(sc, self._A, self._B, d_UG, d_UR)), axis=0)
-        else:
-            h_tilde, h_rg = self._channels
-            r_bar = np.array(
-                [
-                    average_rate(
-                        sc,
-                        Channel(h_tilde=h_tilde[i], h_rg=h_rg[i]),
-                        trajectory[i],
-                        self.phase_mode,
-                        None if self._theta is None else self._theta[i],
-                    )
-                    for i in range(self.num_envs)
-                ]
-            )
-        return {"trajectory": trajectory, "average_rate": r_bar}
+        """The flown trajectories (K, N, 2) in m and their R-bar (eq. 8), bps/Hz.
+
+        R-bar is the mean of the N slot rates, which the steps already computed as rewards
+        (the same function at the same positions as ``average_rate`` of the trajectory).
+        """
+        return {"trajectory": self._path.transpose(1, 0, 2), "average_rate": self._return / self.scenario.N}
+
+    def _path_buffer(self) -> NDArray[np.float64]:
+        """A (N, K, 2) buffer for the next flight's positions, slot-major so that recording
+        a slot writes contiguous memory: a pooled one that no earlier info still holds a view
+        of (CPython reference count), else a new one."""
+        self._path = np.empty(0)
+        for buffer in self._path_pool:
+            # References: the pool's, the loop variable's and getrefcount's argument.
+            if sys.getrefcount(buffer) <= 3:
+                return buffer
+        buffer = np.empty((self.scenario.N, self.num_envs, 2))
+        self._path_pool = [*self._path_pool[1 - PATH_POOL_SIZE :], buffer]
+        return buffer
 
     def _masked(self, values: dict[str, Any]) -> dict[str, Any]:
         """``values`` with an all-True ``_key`` mask beside each key (every sub-env has it)."""
