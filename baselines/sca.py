@@ -14,6 +14,17 @@ expansion at the current trajectory, a global under-estimator, so R-bar never de
 
 Numerical scaling (DOMAIN.md): lengths are in km inside the subproblem and the objective
 weights are normalised to a largest value of 1, so Clarabel sees O(1) data.
+
+Defaults, from ``results/sca_scaling.md`` (``ris-uav sca-scaling``): the cone form is faster
+than the linearised one at every N measured, with one iteration fewer. Rebuilding the
+problem each iteration (``dpp=False``) is the faster *single* solve, since the DPP compile
+costs more than the whole rebuilt solve; a compiled DPP problem (``dpp=True``, cached per
+scenario in the process) is faster per draw once it is reused, so batch runs over many
+draws of one scenario (``ris-uav reproduce``) use it.
+
+Several starts (``starts``) are run and the best kept: from the heuristic the iterates can
+crawl when the best hover point is far from the user, while the flight to the best hover
+point starts next to the optimum (DOMAIN.md).
 """
 
 from __future__ import annotations
