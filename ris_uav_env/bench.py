@@ -13,8 +13,9 @@ Environments run the paper's scenario (T = 740 s, N = 740 slots) with uniform ra
 actions drawn beforehand (a bank of 16 batches, so the sampler is not timed). Each
 measurement is repeated ``--repeats`` times, alternating with its reference, and the best
 repetition is kept: the machine is shared, and interference only ever slows a run down.
-Wall-clock and process CPU time are both recorded. Writes ``bench.json`` and ``bench.md``
-(``bench_quick.*`` with ``--quick``) under ``--out``.
+Wall-clock and process CPU time are both recorded. Writes ``bench.json``, ``bench.md`` and
+``bench_profile.txt`` (a cProfile of two flights at the largest size) under ``--out``;
+``bench_quick.*`` with ``--quick``.
 """
 
 from __future__ import annotations
@@ -281,6 +282,8 @@ def _ppo_run(route: str, n_envs: int, settings: dict[str, Any]) -> dict[str, flo
 
 
 def bench_ppo(settings: dict[str, Any]) -> dict[str, Any]:
+    # Torch's first calls (thread pool, kernels) are slow: a discarded run warms them up.
+    _ppo_run("dummy", settings["ppo_n_envs"][0], {**settings, "quick": True, "ppo_rollouts": 1})
     rows = []
     for n_envs in settings["ppo_n_envs"]:
         results = _alternate(
@@ -288,8 +291,7 @@ def bench_ppo(settings: dict[str, Any]) -> dict[str, Any]:
                 "adapter": lambda n=n_envs: _ppo_run("adapter", n, settings),
                 "DummyVecEnv": lambda n=n_envs: _ppo_run("dummy", n, settings),
             },
-            # One repetition: a PPO run lasts seconds, so it averages over the load itself.
-            1,
+            min(settings["repeats"], 2),
         )
         rows.append(
             {
@@ -390,14 +392,41 @@ def profile_hot_path(sizes: list[int], seconds: float) -> dict[str, Any]:
         env.reset()
         row["reset_ms"] = 1e3 * _since(start)["cpu_s"]
         row["reset_us_per_step"] = 1e3 * row["reset_ms"] / env.scenario.N
+        # The steps of one flight without its last: no reset inside, projections near the end.
+        calls = env.scenario.N - 1
         start = _clock()
-        calls = 0
-        while calls < 20 or _since(start)["wall_s"] < seconds / 5:
-            env.step(actions[calls % ACTION_BANK])
-            calls += 1
+        for i in range(calls):
+            env.step(actions[i % ACTION_BANK])
         row["step_us"] = 1e6 * _since(start)["cpu_s"] / calls
         rows.append(row)
     return {"rows": rows, "clock": "process CPU time"}
+
+
+def cprofile_flight(num_envs: int) -> str:
+    """cProfile of ``RisUavVectorEnv`` over two flights (with their autoresets), by own time."""
+    import cProfile
+    import io
+    import pstats
+
+    import numpy as np
+
+    from ris_uav_env.vector import RisUavVectorEnv
+
+    env = RisUavVectorEnv(num_envs=num_envs)
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (ACTION_BANK, num_envs, 2)).astype(np.float32)
+    calls = 2 * (env.scenario.N + 1)
+    for i in range(env.scenario.N + 1):
+        env.step(actions[i % ACTION_BANK])
+    profiler = cProfile.Profile()
+    profiler.enable()
+    for i in range(calls):
+        env.step(actions[i % ACTION_BANK])
+    profiler.disable()
+    out = io.StringIO()
+    out.write(f"RisUavVectorEnv(num_envs={num_envs}), {calls} step calls (two flights with their autoresets)\n")
+    pstats.Stats(profiler, stream=out).sort_stats("tottime").print_stats(20)
+    return out.getvalue()
 
 
 # -------------------------------------------------------------------- report
@@ -504,21 +533,22 @@ def _markdown(report: dict[str, Any]) -> str:
         lines += [
             "## Hot path of RisUavVectorEnv.step (CPU microseconds per call)",
             "",
-            "| num_envs | " + " | ".join(names) + " | whole step | reset (per step of a flight) |",
+            "| num_envs | " + " | ".join(names) + " | whole step (in flight) | reset (per step of a flight) |",
             "|---" * (len(names) + 3) + "|",
         ]
         for row in profile["rows"]:
             parts = " | ".join(f"{row['us_per_call'][name]:.1f}" for name in names)
             lines.append(f"| {row['num_envs']} | {parts} | {row['step_us']:.1f} | {row['reset_us_per_step']:.1f} |")
-        lines.append("")
+        lines += ["", "A cProfile of two flights at the largest size is in the `_profile.txt` beside this file.", ""]
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
     settings = _settings(args)
-    via_cli = sys.argv[1:2] == ["bench"]
+    # ``main`` records its own argv; through the ``ris-uav`` console script it is sys.argv.
+    command = getattr(args, "command_line", None) or shlex.join(["ris-uav", *sys.argv[1:]])
     report: dict[str, Any] = {
-        "command": shlex.join(["ris-uav" if via_cli else "python -m ris_uav_env.bench", *sys.argv[1:]]),
+        "command": command,
         "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S UTC"),
         "machine": _machine(),
         "settings": settings,
@@ -532,19 +562,23 @@ def run(args: argparse.Namespace) -> int:
     if settings["sca_N"]:
         report["sca"] = bench_sca(settings)
     report["profile"] = profile_hot_path([K for K in settings["sizes"] if K >= 64] or settings["sizes"], 1.0)
+    cprofile = cprofile_flight(max(settings["sizes"]))
     report["load_after"] = [round(v, 2) for v in os.getloadavg()]
     stem = "bench_quick" if settings["quick"] else "bench"
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / f"{stem}.json").write_text(json.dumps(report, indent=2) + "\n")
     (args.out / f"{stem}.md").write_text(_markdown(report))
-    print(f"wrote {args.out / (stem + '.json')} and {args.out / (stem + '.md')}")
+    (args.out / f"{stem}_profile.txt").write_text(f"{report['command']}\n{report['date']}\n\n{cprofile}")
+    print(f"wrote {stem}.json, {stem}.md and {stem}_profile.txt under {args.out}")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m ris_uav_env.bench", description=__doc__)
     configure(parser)
-    return run(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    args.command_line = shlex.join(["python", "-m", "ris_uav_env.bench", *(sys.argv[1:] if argv is None else argv)])
+    return run(args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,29 @@
+"""Smoke test of ``ris-uav bench``: it runs and writes its report (no timing is asserted)."""
+
+import json
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+from ris_uav_env.bench import main
+
+
+def test_quick_bench_writes_json_markdown_and_profile(tmp_path):
+    args = ["--quick", "--out", str(tmp_path), "--sizes", "1", "8", "--seconds", "0.01", "--ppo-n-envs", "2"]
+    assert main([*args, "--sca-N"]) == 0
+    report = json.loads((tmp_path / "bench_quick.json").read_text())
+    assert [row["num_envs"] for row in report["vector"]["rows"]] == [1, 8]
+    for row in report["vector"]["rows"]:
+        assert set(row["results"]) == {"native", "CartPoleVectorEnv", "sync"}
+        assert all(r["steps_per_s"] > 0 for r in row["results"].values())
+    assert report["ppo"]["rows"][0]["n_envs"] == 2
+    assert "sca" not in report
+    assert report["command"] == "python -m ris_uav_env.bench " + " ".join([*args, "--sca-N"])
+    markdown = (tmp_path / "bench_quick.md").read_text()
+    assert "| 8 |" in markdown and "CartPoleVectorEnv" in markdown
+    assert "tottime" in (tmp_path / "bench_quick_profile.txt").read_text()
+
+
+def test_bad_arguments_raise():
+    with pytest.raises(ValueError, match="sizes"):
+        main(["--quick", "--sizes", "0"])
