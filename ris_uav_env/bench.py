@@ -451,6 +451,10 @@ def _fmt_rate(value: float) -> str:
     return f"{value / 1e6:.2f} M" if value >= 1e6 else f"{value / 1e3:.1f} k"
 
 
+def _fmt_ratio(value: float) -> str:
+    return f"{value:.2f}x" if value < 10 else f"{value:.0f}x"
+
+
 def _markdown(report: dict[str, Any]) -> str:
     lines = [
         "# Benchmarks",
@@ -489,7 +493,7 @@ def _markdown(report: dict[str, Any]) -> str:
             lines.append(
                 f"| {row['num_envs']} | {_fmt_rate(r['native']['steps_per_s'])} "
                 f"| {_fmt_rate(r['CartPoleVectorEnv']['steps_per_s'])} | {row['ratio_vs_cartpole_vector']:.2f}x "
-                f"| {_fmt_rate(r['sync']['steps_per_s'])} | {row['speedup_vs_sync']:.0f}x |"
+                f"| {_fmt_rate(r['sync']['steps_per_s'])} | {_fmt_ratio(row['speedup_vs_sync'])} |"
             )
         lines += [
             "",
