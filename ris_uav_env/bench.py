@@ -206,6 +206,8 @@ def bench_vector(settings: dict[str, Any]) -> dict[str, Any]:
                 "results": results,
                 "ratio_vs_cartpole_vector": results["native"]["steps_per_s"]
                 / results["CartPoleVectorEnv"]["steps_per_s"],
+                "cpu_ratio_vs_cartpole_vector": results["native"]["steps_per_cpu_s"]
+                / results["CartPoleVectorEnv"]["steps_per_cpu_s"],
                 "speedup_vs_sync": results["native"]["steps_per_s"] / results["sync"]["steps_per_s"],
             }
         )
@@ -485,14 +487,16 @@ def _markdown(report: dict[str, Any]) -> str:
         lines += [
             "## Vector environment (env-steps/s)",
             "",
-            "| num_envs | RisUavVectorEnv | CartPoleVectorEnv | ratio | SyncVectorEnv(RisUav-v0) | speed-up vs sync |",
-            "|---|---|---|---|---|---|",
+            "| num_envs | RisUavVectorEnv | CartPoleVectorEnv | ratio | ratio (CPU time) "
+            "| SyncVectorEnv(RisUav-v0) | speed-up vs sync |",
+            "|---|---|---|---|---|---|---|",
         ]
         for row in vector["rows"]:
             r = row["results"]
             lines.append(
                 f"| {row['num_envs']} | {_fmt_rate(r['native']['steps_per_s'])} "
                 f"| {_fmt_rate(r['CartPoleVectorEnv']['steps_per_s'])} | {row['ratio_vs_cartpole_vector']:.2f}x "
+                f"| {row['cpu_ratio_vs_cartpole_vector']:.2f}x "
                 f"| {_fmt_rate(r['sync']['steps_per_s'])} | {_fmt_ratio(row['speedup_vs_sync'])} |"
             )
         lines += [
