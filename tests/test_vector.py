@@ -240,3 +240,13 @@ def test_returned_arrays_are_not_internal_buffers():
     reward[:] = -1.0
     assert np.all(obs2[:, 0] != 0.0)
     assert venv.step(np.zeros((2, 2)))[1].min() > 0.0
+
+
+def test_render_gives_one_top_view_per_sub_env():
+    pytest.importorskip("matplotlib")
+    venv = RisUavVectorEnv(num_envs=2, T=T, render_mode="rgb_array")
+    venv.reset(seed=0)
+    venv.step(np.zeros((2, 2)))
+    frames = venv.render()
+    assert len(frames) == 2
+    assert all(frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 for frame in frames)
