@@ -115,28 +115,57 @@ class HeuristicMethod:
 
 
 class PolicyMethod:
-    """A policy flying ``RisUavEnv``: any object with SB3's ``predict(obs, deterministic=True)``
-    returning ``(action, state)``.
+    """A policy flying the environment it was trained on: any object with SB3's
+    ``predict(obs, deterministic=True)`` returning ``(action, state)``.
 
-    The env is ``RisUavEnv(scenario=scenario, phase_mode=phase_mode)``, reset with
-    ``options={"channel": channel}``; the trajectory is ``info["trajectory"]`` of the last
-    step. ``phase_mode`` other than "optimal" is not offered: the env would need the random
-    phases, which a method does not receive.
+    With ``env_id="RisUav-v0"`` (default) the env is ``RisUavEnv(scenario=scenario)``, reset
+    with ``options={"channel": channel}``. With ``env_id="RisUavRandom-v0"`` (a generalist)
+    it is ``RisUavRandomEnv(**env_kwargs)`` with the instance pinned through
+    ``options={"scenario": {T, w_G, w_R, z_R}, "channel": channel}``; the other fields of
+    ``scenario`` must be those of the random env's base scenario. The trajectory is
+    ``info["trajectory"]`` of the last step. The phases are always the optimal ones: the env
+    would need the random phases, which a method does not receive.
     """
 
-    def __init__(self, policy: Any, name: str = "policy", deterministic: bool = True) -> None:
+    ENV_IDS = ("RisUav-v0", "RisUavRandom-v0")
+
+    def __init__(
+        self,
+        policy: Any,
+        name: str = "policy",
+        deterministic: bool = True,
+        env_id: str = "RisUav-v0",
+        env_kwargs: dict[str, Any] | None = None,
+    ) -> None:
         if not callable(getattr(policy, "predict", None)):
             raise ValueError(f"policy {policy!r} has no predict(obs, deterministic=...) method")
+        if env_id not in self.ENV_IDS:
+            raise ValueError(f"env_id = {env_id!r}: expected one of {self.ENV_IDS}")
         self.policy = policy
         self.name = name
         self.phase_mode = "optimal"
         self.deterministic = deterministic
+        self.env_id = env_id
+        self.env_kwargs = dict(env_kwargs or {})
+
+    def _env_and_options(self, scenario: Scenario, channel: Channel) -> tuple[Any, dict[str, Any]]:
+        from ris_uav_env.env import RisUavEnv
+        from ris_uav_env.random_env import PINNABLE, RisUavRandomEnv
+
+        if self.env_id == "RisUav-v0":
+            return RisUavEnv(scenario=scenario, phase_mode=self.phase_mode), {"channel": channel}
+        env = RisUavRandomEnv(phase_mode=self.phase_mode, **self.env_kwargs)
+        pinned = {name: getattr(scenario, name) for name in PINNABLE}
+        if env.base_scenario.replace(**pinned) != scenario:
+            raise ValueError(
+                f"{self.name}: the scenario differs from the random env's instances"
+                f" beyond the pinnable fields {PINNABLE}"
+            )
+        return env, {"scenario": pinned, "channel": channel}
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
-        from ris_uav_env.env import RisUavEnv
-
-        env = RisUavEnv(scenario=scenario, phase_mode=self.phase_mode)
-        obs, _ = env.reset(options={"channel": channel})
+        env, options = self._env_and_options(scenario, channel)
+        obs, _ = env.reset(options=options)
         state = None
         episode_start = np.ones((1,), dtype=bool)
         while True:

@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ris_uav_env import observation as obs_lib
-from ris_uav_env.channel import PhaseMode
+from ris_uav_env.channel import Channel, PhaseMode
 from ris_uav_env.env import RESET_OPTIONS, RisUavEnv
 from ris_uav_env.scenario import Scenario
 
@@ -217,3 +217,11 @@ class RisUavRandomEnv(RisUavEnv):
         if problem is not None:
             raise ValueError(f'options["scenario"]: {problem}')
         return scenario
+
+
+def draw_instance(seed: int | None, **env_kwargs: Any) -> tuple[Scenario, Channel]:
+    """The instance and channel that ``RisUavRandomEnv(**env_kwargs).reset(seed=seed)`` draws."""
+    env = RisUavRandomEnv(**env_kwargs)
+    env.reset(seed=seed)
+    assert env.channel is not None
+    return env.scenario, env.channel

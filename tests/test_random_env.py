@@ -117,3 +117,27 @@ def test_observation_carries_the_geometry():
     np.testing.assert_allclose(obs[6:8], (np.asarray(sc.w_R) - sc.q_0) / 500.0, rtol=1e-6, atol=1e-7)
     assert obs[8] == pytest.approx(sc.z_R / 80.0)
     assert obs[2] == pytest.approx(sc.N / 740)
+
+
+class _TowardsUser:
+    """A stand-in policy for the random env: fly towards the user seen in the observation."""
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        d = obs[4:6]
+        return (d / max(np.linalg.norm(d), 1e-9)).astype(np.float32), state
+
+
+def test_policy_method_flies_a_pinned_random_instance():
+    from baselines.compare import PolicyMethod, compare
+    from ris_uav_env.random_env import draw_instance
+
+    sc, ch = draw_instance(17)
+    env = RisUavRandomEnv()
+    env.reset(seed=17)
+    assert env.scenario == sc and env.channel == ch
+    results = compare(sc, ch, [PolicyMethod(_TowardsUser(), "towards user", env_id="RisUavRandom-v0")])
+    q = results["towards user"].trajectory
+    assert_feasible(sc, q)
+    assert results["towards user"].average_rate == pytest.approx(average_rate(sc, ch, q))
+    with pytest.raises(ValueError, match="beyond the pinnable fields"):
+        PolicyMethod(_TowardsUser(), env_id="RisUavRandom-v0").trajectory(sc.replace(M=10), ch)
