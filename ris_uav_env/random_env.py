@@ -8,13 +8,16 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import NDArray
 
 from ris_uav_env import observation as obs_lib
-from ris_uav_env.channel import Channel, PhaseMode
+from ris_uav_env._xp import ops
+from ris_uav_env.channel import Channel, PhaseMode, distances, rate, snr_aligned
 from ris_uav_env.env import RESET_OPTIONS, RisUavEnv
 from ris_uav_env.scenario import Scenario
 
 PINNABLE = ("T", "w_G", "w_R", "z_R")
+_TINY_AMPLITUDE = 1e-300
 
 
 def _check_range(name: str, value: Any) -> tuple[float, float]:
@@ -87,9 +90,13 @@ class InstanceObservationModel:
     | 6, 7  | (w_R - q[n]) / L, the RIS seen from the UAV  | - |
     | 8     | z_R / z_U                               | -    |
     | 9, 10 | the channel gains of ``RisUav-v0`` (entries 4, 5) | - |
+    | 11    | RIS share of the received amplitude at q[n]: (B / d_UR) / (A d_UG^(-kappa/2) + B / d_UR) | - |
+    | 12    | r / (1 + r), r the rate of slot n at q[n] (eq. 13), bps/Hz | - |
 
     ``N_max`` is the longest flight of the ranges; with the geometry in the observation,
-    entry 10 (normalised by the instance's own R-G path loss) fixes B, so it stays Markov.
+    entry 10 (normalised by the instance's own R-G path loss) fixes B, so it is Markov.
+    Entries 11-12 are functions of the others; they tell the policy directly which link
+    dominates where it is, which across random geometries is hard to infer from 0-10.
     """
 
     def __init__(self, base: Scenario, ranges: InstanceRanges) -> None:
@@ -117,21 +124,32 @@ class InstanceObservationModel:
             (ranges.z_R[0] / base.z_U, ranges.z_R[1] / base.z_U),
             (0.0, 1.0),
             (0.0, 1.0),
+            (0.0, 1.0),
+            (0.0, 1.0),
         ]
         low, high = np.array(rows, dtype=np.float32).T
         self.space = spaces.Box(low=low, high=high, dtype=np.float32)
         self.bind(base)
 
-    def bind(self, scenario: Scenario) -> None:
-        """Use ``scenario``'s geometry from now on."""
+    def bind(self, scenario: Scenario, A: float = 0.0, B: float = 0.0) -> None:
+        """Use ``scenario``'s geometry and the gains A, B of eq. (13) from now on."""
+        self._scenario = scenario
         self._inner = obs_lib.ObservationModel(scenario, N_scale=self.N_max)
         self._w_G = scenario.w_G
         self._w_R = scenario.w_R
         self._z = scenario.z_R / scenario.z_U
+        self._A = A
+        self._B = B
 
     def features(self, x: Any, y: Any, k: Any, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
         L = self.L
         q_x, q_y, time_left, slack, a, b = self._inner.features(x, y, k, h_abs, g_mean)
+        sc = self._scenario
+        d_UG, d_UR = distances(sc, x, y)
+        direct = self._A * d_UG ** (-0.5 * sc.kappa)  # the two amplitudes of eq. (13)
+        reflected = self._B / d_UR
+        r = rate(snr_aligned(sc, self._A, self._B, d_UG, d_UR))
+        share = reflected / ops(x).maximum(direct + reflected, _TINY_AMPLITUDE)
         return (
             q_x,
             q_y,
@@ -144,6 +162,8 @@ class InstanceObservationModel:
             self._z,
             a,
             b,
+            share,
+            r / (1.0 + r),
         )
 
 
@@ -157,7 +177,7 @@ class RisUavRandomEnv(RisUavEnv):
     Action, reward, projection and episode end are those of ``RisUav-v0``.
 
     ## Observation Space
-    ``Box(11,)`` float32, one Box for every T: see ``InstanceObservationModel``.
+    ``Box(13,)`` float32, one Box for every T: see ``InstanceObservationModel``.
 
     ## Arguments
     ``gym.make("RisUavRandom-v0", T_range=(60, 740), x_G_range=(-400, 400),
@@ -195,6 +215,13 @@ class RisUavRandomEnv(RisUavEnv):
         self._observer = InstanceObservationModel(self.base_scenario, self.ranges)
         self.observation_space = self._observer.space
 
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        _, info = super().reset(seed=seed, options=options)
+        self._observer.bind(self.scenario, self._A, self._B)
+        return self._obs(self.scenario.N), info
+
     def _next_instance(self, options: dict[str, Any]) -> None:
         pinned = options.get("scenario", {})
         if not isinstance(pinned, dict):
@@ -203,7 +230,6 @@ class RisUavRandomEnv(RisUavEnv):
         if unknown:
             raise ValueError(f'options["scenario"]: unknown field(s) {", ".join(unknown)}; pinnable: {PINNABLE}')
         self.scenario = self.instance(self.np_random, pinned)
-        self._observer.bind(self.scenario)
 
     def instance(self, rng: np.random.Generator, pinned: dict[str, Any] | None = None) -> Scenario:
         """Draw an instance from ``rng`` (in the documented order), with ``pinned`` fields fixed."""

@@ -141,3 +141,18 @@ def test_policy_method_flies_a_pinned_random_instance():
     assert results["towards user"].average_rate == pytest.approx(average_rate(sc, ch, q))
     with pytest.raises(ValueError, match="beyond the pinnable fields"):
         PolicyMethod(_TowardsUser(), env_id="RisUavRandom-v0").trajectory(sc.replace(M=10), ch)
+
+
+def test_observation_carries_the_link_share_and_rate():
+    from ris_uav_env.channel import distances, gains
+
+    env = RisUavRandomEnv()
+    obs, _ = env.reset(seed=4)
+    obs, *_ = env.step(np.array([0.0, 0.0], dtype=np.float32))
+    sc = env.scenario
+    A, B = gains(sc, env.channel)
+    d_UG, d_UR = distances(sc, *env.trajectory[-1])
+    direct, reflected = A * d_UG ** (-sc.kappa / 2), B / d_UR
+    assert obs[11] == pytest.approx(reflected / (direct + reflected), rel=1e-6)
+    next_rate = np.log2(1 + sc.gamma0 * (direct + reflected) ** 2)
+    assert obs[12] == pytest.approx(next_rate / (1 + next_rate), rel=1e-6)
