@@ -78,6 +78,11 @@ class InstanceRanges:
         return None
 
 
+def hover_rate(scenario: Scenario, A: float, B: float, point: tuple[float, float]) -> float:
+    """Rate when hovering above ``point`` (m) with the optimal phases (eq. 13), bps/Hz."""
+    return float(rate(snr_aligned(scenario, A, B, *distances(scenario, *point))))
+
+
 class InstanceObservationModel:
     """Observation of ``RisUav-v0`` extended with the instance's geometry, one Box for all T.
 
@@ -92,11 +97,14 @@ class InstanceObservationModel:
     | 9, 10 | the channel gains of ``RisUav-v0`` (entries 4, 5) | - |
     | 11    | RIS share of the received amplitude at q[n]: (B / d_UR) / (A d_UG^(-kappa/2) + B / d_UR) | - |
     | 12    | r / (1 + r), r the rate of slot n at q[n] (eq. 13), bps/Hz | - |
+    | 13    | r_G / (1 + r_G), r_G the rate when hovering above the user w_G | - |
+    | 14    | r_R / (1 + r_R), r_R the rate when hovering above the RIS w_R | - |
 
     ``N_max`` is the longest flight of the ranges; with the geometry in the observation,
     entry 10 (normalised by the instance's own R-G path loss) fixes B, so it is Markov.
-    Entries 11-12 are functions of the others; they tell the policy directly which link
-    dominates where it is, which across random geometries is hard to infer from 0-10.
+    Entries 11-14 are functions of the others; they tell the policy directly which link
+    dominates where it is and at the two landmarks (the best hover point lies on the
+    segment between them), which across random geometries is hard to infer from 0-10.
     """
 
     def __init__(self, base: Scenario, ranges: InstanceRanges) -> None:
@@ -126,6 +134,8 @@ class InstanceObservationModel:
             (0.0, 1.0),
             (0.0, 1.0),
             (0.0, 1.0),
+            (0.0, 1.0),
+            (0.0, 1.0),
         ]
         low, high = np.array(rows, dtype=np.float32).T
         self.space = spaces.Box(low=low, high=high, dtype=np.float32)
@@ -140,6 +150,9 @@ class InstanceObservationModel:
         self._z = scenario.z_R / scenario.z_U
         self._A = A
         self._B = B
+        self._landmarks = tuple(
+            r / (1.0 + r) for r in (hover_rate(scenario, A, B, point) for point in (scenario.w_G, scenario.w_R))
+        )
 
     def features(self, x: Any, y: Any, k: Any, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
         L = self.L
@@ -164,6 +177,7 @@ class InstanceObservationModel:
             b,
             share,
             r / (1.0 + r),
+            *self._landmarks,
         )
 
 
@@ -177,7 +191,7 @@ class RisUavRandomEnv(RisUavEnv):
     Action, reward, projection and episode end are those of ``RisUav-v0``.
 
     ## Observation Space
-    ``Box(13,)`` float32, one Box for every T: see ``InstanceObservationModel``.
+    ``Box(15,)`` float32, one Box for every T: see ``InstanceObservationModel``.
 
     ## Arguments
     ``gym.make("RisUavRandom-v0", T_range=(60, 740), x_G_range=(-400, 400),

@@ -156,3 +156,15 @@ def test_observation_carries_the_link_share_and_rate():
     assert obs[11] == pytest.approx(reflected / (direct + reflected), rel=1e-6)
     next_rate = np.log2(1 + sc.gamma0 * (direct + reflected) ** 2)
     assert obs[12] == pytest.approx(next_rate / (1 + next_rate), rel=1e-6)
+
+
+def test_observation_carries_the_landmark_rates():
+    from ris_uav_env.channel import distances, gains, rate, snr_aligned
+
+    env = RisUavRandomEnv()
+    obs, _ = env.reset(seed=5)
+    sc = env.scenario
+    A, B = gains(sc, env.channel)
+    for index, point in ((13, sc.w_G), (14, sc.w_R)):
+        r = rate(snr_aligned(sc, A, B, *distances(sc, *point)))
+        assert obs[index] == pytest.approx(r / (1 + r), rel=1e-6)
