@@ -58,6 +58,27 @@ def bootstrap_ci(values: NDArray[np.float64], level: float = 0.95, seed: int = 0
     return float(low), float(high)
 
 
+def fly_batched(policy: Any, scenario: Any, seeds: list[int]) -> tuple[NDArray[np.float64], float]:
+    """R-bar (K,) of ``policy`` flying all ``seeds`` at once in ``RisUavVectorEnv`` (one
+    batched ``predict`` per slot), and the wall time of the whole batch, s. Sub-env i replays
+    ``reset(seed=seeds[i])``, the draw ``compare_seed`` scores, so the rates match the serial
+    ones up to float32 rounding."""
+    import time
+
+    from ris_uav_env.vector import RisUavVectorEnv
+
+    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario)
+    start = time.perf_counter()
+    obs, _ = envs.reset(seed=list(seeds))
+    for _ in range(scenario.N):
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, _, info = envs.step(action)
+    elapsed = time.perf_counter() - start
+    if not np.all(terminated):
+        raise RuntimeError("the vector env did not end its flights after N steps")
+    return np.asarray(info["average_rate"], dtype=float), elapsed
+
+
 def summarise(rates: dict[str, list[float]], times: dict[str, list[float]], bound: list[float]) -> dict[str, Any]:
     """Per method: mean R-bar, ratio to SCA per draw (mean, 95% CI, worst), ratio to the bound,
     and wall time per trajectory."""
@@ -84,7 +105,7 @@ def summarise(rates: dict[str, list[float]], times: dict[str, list[float]], boun
 
 
 def table(summary: dict[str, Any], bound_mean: float, episodes: int) -> str:
-    """The comparison as a markdown table."""
+    """The comparison as a markdown table, then the batched inference times."""
     lines = [
         f"R-bar on {episodes} held-out channel draws (bps/Hz); ratio = method / SCA per draw; "
         f"mean upper bound {bound_mean:.4f}",
@@ -100,6 +121,15 @@ def table(summary: dict[str, Any], bound_mean: float, episodes: int) -> str:
             f"| {s['ratio_to_sca_worst']:.4f} | {s['ratio_to_bound_mean']:.4f} | {1e3 * s['wall_time_s_mean']:.1f} ms "
             f"| {s['speedup_vs_sca']:.0f}x |"
         )
+    lines.append("")
+    for name, s in summary.items():
+        if "batched_wall_time_s_per_trajectory" in s:
+            lines.append(
+                f"{name} batched ({episodes} draws in one RisUavVectorEnv): "
+                f"{1e3 * s['batched_wall_time_s_per_trajectory']:.2f} ms per trajectory, "
+                f"{s['batched_speedup_vs_sca']:.0f}x faster than SCA; "
+                f"max |R-bar batched - serial| = {s['batched_max_abs_rate_difference']:.1e} bps/Hz"
+            )
     return "\n".join(lines)
 
 
@@ -177,6 +207,12 @@ def run(args: argparse.Namespace) -> int:
                 }
             )
     summary = summarise(rates, times, bound)
+    for policy, name in zip(policies, names, strict=True):
+        batched, elapsed = fly_batched(policy, scenario, seeds)
+        per_trajectory = elapsed / len(seeds)
+        summary[name]["batched_wall_time_s_per_trajectory"] = per_trajectory
+        summary[name]["batched_speedup_vs_sca"] = summary[SCA]["wall_time_s_mean"] / per_trajectory
+        summary[name]["batched_max_abs_rate_difference"] = float(np.max(np.abs(batched - np.array(rates[name]))))
     text = table(summary, float(np.mean(bound)), len(seeds))
     print(text)
     record = {

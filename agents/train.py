@@ -80,6 +80,17 @@ def latest_checkpoint(out: Path) -> tuple[int, Path] | None:
     return max(found) if found else None
 
 
+def wall_time_at(out: Path, steps: int) -> float:
+    """Training wall time (s) of the last evaluation at or before ``steps``: where the clock of a
+    run resumed from the checkpoint at ``steps`` starts."""
+    path = out / "evaluations.json"
+    if not path.is_file():
+        return 0.0
+    log = json.loads(path.read_text())
+    times = [w for t, w in zip(log["timesteps"], log["wall_time_s"], strict=True) if t <= steps]
+    return float(times[-1]) if times else 0.0
+
+
 def run(args: argparse.Namespace) -> int:
     import torch
     from stable_baselines3 import PPO, SAC
@@ -120,8 +131,7 @@ def run(args: argparse.Namespace) -> int:
         buffer = path.with_name(f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl")
         if args.algo == "sac" and buffer.is_file():
             model.load_replay_buffer(buffer)
-        if (out / "run.json").is_file():
-            previous_wall = float(json.loads((out / "run.json").read_text()).get("wall_time_s", 0.0))
+        previous_wall = wall_time_at(out, model.num_timesteps)
         print(f"resuming from {path} at {model.num_timesteps} steps")
     else:
         if normalize is not None:
@@ -219,6 +229,13 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
         )
         if self.log["seeds"] != seeds:
             raise ValueError(f"{path} was written for other evaluation seeds; use a new --out")
+
+    def _init_callback(self) -> None:
+        super()._init_callback()
+        # A run resumed from an earlier checkpoint re-evaluates the steps after it.
+        keep = [i for i, t in enumerate(self.log["timesteps"]) if t <= self.model.num_timesteps]
+        for key in ("timesteps", "wall_time_s", "average_rate"):
+            self.log[key] = [self.log[key][i] for i in keep]
         if self.log["average_rate"]:
             self.best_mean_reward = max(sum(r) / len(r) for r in self.log["average_rate"]) * self._n_slots()
 
