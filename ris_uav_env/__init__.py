@@ -43,4 +43,8 @@ if "RisUav-v0" not in registry:
         vector_entry_point="ris_uav_env.vector:RisUavVectorEnv",
     )
 if "RisUavRandom-v0" not in registry:
-    register(id="RisUavRandom-v0", entry_point="ris_uav_env.random_env:RisUavRandomEnv")
+    register(
+        id="RisUavRandom-v0",
+        entry_point="ris_uav_env.random_env:RisUavRandomEnv",
+        vector_entry_point="ris_uav_env.random_vector:RisUavRandomVectorEnv",
+    )

@@ -78,9 +78,11 @@ class InstanceRanges:
         return None
 
 
-def hover_rate(scenario: Scenario, A: float, B: float, point: tuple[float, float]) -> float:
-    """Rate when hovering above ``point`` (m) with the optimal phases (eq. 13), bps/Hz."""
-    return float(rate(snr_aligned(scenario, A, B, *distances(scenario, *point))))
+def hover_rate(scenario: Any, A: Any, B: Any, point: tuple[Any, Any]) -> Any:
+    """Rate when hovering above ``point`` (m) with the optimal phases (eq. 13), bps/Hz.
+
+    Floats in, float out; a ``ScenarioBatch`` and arrays in, an array out."""
+    return rate(snr_aligned(scenario, A, B, *distances(scenario, *point)))
 
 
 class InstanceObservationModel:
