@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import os
 import platform
@@ -32,6 +33,10 @@ NPB_METHODS: tuple[str, ...] = ("T/NPB", "HT/NPB")
 PHASE_MEAN = " (phase mean)"
 PHASE_STREAM = 1
 """Second key of the seed sequence of the extra NPB phase draws."""
+LEARNED = "learned (generalist)"
+"""The curve of ``--policy``: a RisUavRandom-v0 policy pinned to the paper instance."""
+LEARNED_GAP = 0.02
+"""Largest |mean over draws of learned / JT&PB - 1| per T that the check accepts."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -44,10 +49,29 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--phase-draws", type=int, default=32, help="phase vectors averaged per flight for the NPB check (default 32)"
     )
+    parser.add_argument(
+        "--policy",
+        type=Path,
+        default=None,
+        help=f"a RisUavRandom-v0 model zip: adds the curve {LEARNED!r} next to JT&PB",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _task(T: int, seed: int, phase_draws: int) -> dict[str, Any]:
+@functools.cache
+def _load_generalist(path: str) -> Any:
+    """The policy of ``--policy``, loaded once per worker process."""
+    from agents.policy import load_policy
+
+    return load_policy(path)
+
+
+def _curves(records: list[dict[str, Any]]) -> tuple[str, ...]:
+    """The method curves of the run: the paper's four, then the learned one if ``--policy``."""
+    return (*METHODS, LEARNED) if records and LEARNED in records[0] else METHODS
+
+
+def _task(T: int, seed: int, phase_draws: int, policy: str | None = None) -> dict[str, Any]:
     """One (T, draw): R-bar of the four methods, the bound, and the SCA statistics.
 
     The NPB methods are also scored averaged over ``phase_draws`` phase vectors (the one of
@@ -63,6 +87,12 @@ def _task(T: int, seed: int, phase_draws: int) -> dict[str, Any]:
     sc = Scenario(T=float(T))
     # A worker solves many draws of each scenario: the compiled DPP problem pays off (sca_scaling.md).
     methods = paper_methods(dpp=True)
+    if policy is not None:
+        from baselines.compare import PolicyMethod
+
+        generalist = _load_generalist(policy)
+        env_kwargs = generalist.metadata.get("env_kwargs", {})
+        methods.append(PolicyMethod(generalist, LEARNED, env_id="RisUavRandom-v0", env_kwargs=env_kwargs))
     results, bound = compare_seed(sc, seed, methods)
     record: dict[str, Any] = {"T": T, "seed": seed, BOUND: bound}
     record.update({name: result.average_rate for name, result in results.items()})
@@ -93,7 +123,7 @@ def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str
     for T in Ts:
         rows = [r for r in records if r["T"] == T]
         out[T] = {}
-        for name in (*METHODS, BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
+        for name in (*_curves(records), BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
             x = np.array([r[name] for r in rows])
             half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)) if x.size > 1 else 0.0
             out[T][name] = {"mean": float(x.mean()), "ci95": half, "min": float(x.min()), "max": float(x.max())}
@@ -112,6 +142,14 @@ def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str
             }
         ratio = np.array([r["JT&PB"] / r[BOUND] for r in rows])
         out[T]["JT&PB / bound"] = {"mean": float(ratio.mean()), "min": float(ratio.min()), "max": float(ratio.max())}
+        if LEARNED in _curves(records):
+            ratio = np.array([r[LEARNED] / r["JT&PB"] for r in rows])
+            out[T][LEARNED + " / JT&PB"] = {
+                "mean": float(ratio.mean()),
+                "min": float(ratio.min()),
+                "max": float(ratio.max()),
+                "of_means": out[T][LEARNED]["mean"] / out[T]["JT&PB"]["mean"],
+            }
     return out
 
 
@@ -131,7 +169,16 @@ def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str
     # T/NPB >= HT/NPB not rejected: the paired difference's 95% CI reaches 0 or above.
     tie_or_better = {T: bool(s[NPB_GAP]["mean"] + s[NPB_GAP]["ci95"] >= 0) for T, s in summary.items()}
     stats = [r["JT&PB stats"] for r in records]
+    learned: dict[str, Any] = {}
+    if LEARNED in _curves(records):
+        within = {T: bool(abs(s[LEARNED + " / JT&PB"]["mean"] - 1) <= LEARNED_GAP) for T, s in summary.items()}
+        learned = {
+            "learned_within_2pct_of_JTPB": {str(T): ok for T, ok in within.items()},
+            "learned_within_2pct_at_every_T": all(within.values()),
+            "learned_bound_holds": bool(all(r[LEARNED] <= r[BOUND] for r in records)),
+        }
     return {
+        **learned,
         "min_sca_over_bound": float(min(ratios)),
         "draws_below_target": int(sum(x < TARGET_RATIO for x in ratios)),
         "target_ratio": TARGET_RATIO,
@@ -216,6 +263,8 @@ def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) ->
         "HT/PB": ("tab:green", "-^"),
         "HT/NPB": ("tab:purple", "-v"),
     }
+    if LEARNED in summary[Ts[0]]:
+        styles[LEARNED] = ("tab:orange", "--D")
     for name, (color, fmt) in styles.items():
         mean = np.array([summary[T][name]["mean"] for T in Ts])
         half = np.array([summary[T][name]["ci95"] for T in Ts])
@@ -235,11 +284,23 @@ def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) ->
 def _markdown(
     command: str, summary: dict[int, dict[str, dict[str, float]]], checks: dict[str, Any], meta: dict[str, Any]
 ) -> str:
-    head = "| T (s) | " + " | ".join(METHODS) + " | upper bound | JT&PB / bound (min) |"
-    lines = [head, "|" + "---|" * (len(METHODS) + 3)]
+    curves = (*METHODS, LEARNED) if LEARNED in next(iter(summary.values())) else METHODS
+    head = "| T (s) | " + " | ".join(curves) + " | upper bound | JT&PB / bound (min) |"
+    lines = [head, "|" + "---|" * (len(curves) + 3)]
     for T, s in sorted(summary.items()):
-        cells = [f"{s[name]['mean']:.4f} ± {s[name]['ci95']:.4f}" for name in (*METHODS, BOUND)]
+        cells = [f"{s[name]['mean']:.4f} ± {s[name]['ci95']:.4f}" for name in (*curves, BOUND)]
         lines.append(f"| {T} | " + " | ".join(cells) + f" | {s['JT&PB / bound']['min']:.5f} |")
+    learned_checks = []
+    if LEARNED in curves:
+        learned_checks = [
+            f"- {LEARNED} / JT&PB per T (mean over draws; min): "
+            + "; ".join(
+                f"{T}: {s[LEARNED + ' / JT&PB']['mean']:.4f} ({s[LEARNED + ' / JT&PB']['min']:.4f})"
+                for T, s in sorted(summary.items())
+            )
+            + f". Within {100 * LEARNED_GAP:.0f}% at every T: {checks['learned_within_2pct_at_every_T']}; "
+            f"below the bound on every draw: {checks['learned_bound_holds']}.",
+        ]
     ordering = checks["ordering_JTPB_gt_HTPB_gt_TNPB_ge_HTNPB"]
     failing = [T for T, ok in ordering.items() if not ok]
     return "\n".join(
@@ -283,6 +344,7 @@ def _markdown(
             f"{checks['sca_iterations_max']}, of all starts together {checks['sca_iterations_all_starts_max']}; "
             f"longest solve {checks['sca_wall_time_s_max']:.2f} s (both starts, construction included, "
             "in a parallel worker).",
+            *learned_checks,
             "",
             "## Provenance",
             f"- Command: `{command}`",
@@ -314,6 +376,12 @@ def run(args: argparse.Namespace) -> int:
     )
     if args.out is not None:
         command += f" --out {args.out}"
+    policy = None
+    if args.policy is not None:
+        if not args.policy.is_file():
+            raise ValueError(f"--policy {args.policy}: no such file")
+        policy = str(args.policy)
+        command += f" --policy {args.policy}"
 
     from tqdm import tqdm
 
@@ -321,7 +389,7 @@ def run(args: argparse.Namespace) -> int:
     tasks = [(T, args.seed + k) for T in sorted(Ts, reverse=True) for k in range(K)]
     records: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_task, T, seed, args.phase_draws) for T, seed in tasks]
+        futures = [pool.submit(_task, T, seed, args.phase_draws, policy) for T, seed in tasks]
         for future in tqdm(as_completed(futures), total=len(futures), desc="Fig. 3 draws", disable=args.no_progress):
             records.append(future.result())
     records.sort(key=lambda r: (r["T"], r["seed"]))
@@ -346,7 +414,7 @@ def run(args: argparse.Namespace) -> int:
         writer = csv.writer(f)
         writer.writerow(["T_s", "curve", "mean_bps_hz", "ci95_bps_hz", "min_bps_hz", "max_bps_hz", "draws"])
         for T, s in sorted(summary.items()):
-            for name in (*METHODS, BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
+            for name in (*_curves(records), BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
                 v = s[name]
                 writer.writerow(
                     [T, name, f"{v['mean']:.6f}", f"{v['ci95']:.6f}", f"{v['min']:.6f}", f"{v['max']:.6f}", K]
@@ -365,4 +433,8 @@ def run(args: argparse.Namespace) -> int:
         f"min JT&PB / bound = {checks['min_sca_over_bound']:.5f}; "
         f"ordering at every T: {checks['ordering_holds_at_every_T']}"
     )
+    if policy is not None:
+        print(
+            f"{LEARNED} within {100 * LEARNED_GAP:.0f}% of JT&PB at every T: {checks['learned_within_2pct_at_every_T']}"
+        )
     return 0

@@ -1,0 +1,123 @@
+"""``ris-uav generalist``: a smoke run with a tiny RisUavRandom-v0 PPO writes every output."""
+
+import argparse
+import json
+from pathlib import Path
+
+import pytest
+
+from agents import generalist
+from agents.train import main as train_main
+from baselines import reproduce
+from ris_uav_env.channel import draw_flight
+from ris_uav_env.cli import COMMANDS, main
+from ris_uav_env.scenario import Scenario
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    # One PPO rollout on the random env: n_steps * n_envs = 256 steps.
+    runs = tmp_path_factory.mktemp("runs")
+    out = runs / "gen"
+    hyperparams = runs / "ppo.yml"
+    hyperparams.write_text(
+        "RisUavRandom-v0:\n  policy: 'MlpPolicy'\n  normalize: true\n"
+        "  policy_kwargs: 'dict(net_arch=dict(pi=[16], vf=[16]))'\n"
+    )
+    argv = ["--algo", "ppo", "--env", "RisUavRandom-v0", "--n-envs", "2", "--out", str(out)]
+    argv += ["--hyperparams", str(hyperparams)]
+    argv += ["--timesteps", "256", "--params", "n_steps=128", "batch_size=64", "--eval-freq", "100000"]
+    argv += ["--eval-episodes", "1", "--checkpoint-freq", "100000", "--no-progress"]
+    assert train_main(argv) == 0
+    return out / "model.zip"
+
+
+def _args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser()
+    generalist.configure(parser)
+    return parser.parse_args(argv)
+
+
+def test_registered_and_help(capsys: pytest.CaptureFixture[str]) -> None:
+    assert COMMANDS["generalist"][0] == "agents.generalist"
+    with pytest.raises(SystemExit) as exit_info:
+        main(["generalist", "--help"])
+    assert exit_info.value.code == 0
+    assert "--paper-draws" in capsys.readouterr().out
+
+
+def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> None:
+    argv = ["--model", str(tiny_model), "--instances", "2", "--paper-draws", "1", "--paper-T", "60"]
+    argv += ["--jobs", "2", "--worst", "2", "--sca-max-iter", "5", "--out", str(tmp_path), "--no-progress"]
+    assert generalist.run(_args(argv)) == 0
+    for name in ("evaluation.json", "summary.md", "ratio_hist.png", "worst_trajectories.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    doc = json.loads((tmp_path / "evaluation.json").read_text())
+    assert [r["seed"] for r in doc["instances"]] == [20000, 20001]
+    for r in doc["instances"]:
+        assert r["ratio"] == pytest.approx(r["generalist_rate"] / r["sca_rate"])
+        assert max(r["sca_rate"], r["generalist_rate"], r["heuristic_rate"]) <= r["upper_bound"]
+        assert r["classes"]
+    cost = doc["summary"]["cost"]
+    # The batched flights replay the per-instance ones: same R-bar up to float32 observations.
+    assert cost["batch_max_abs_diff"] < 1e-6
+    assert cost["batch_steps"] == max(r["N"] for r in doc["instances"])
+    assert cost["sca_total_s"] == pytest.approx(sum(r["sca_wall_time_s"] for r in doc["instances"]))
+    assert [(p["T"], p["seed"]) for p in doc["paper"]] == [(60, 0)]
+    channel, _ = draw_flight(Scenario(T=60.0), 0)
+    assert doc["paper"][0]["sca_rate"] > 0 and abs(channel.h_tilde) > 0
+    assert set(doc["summary"]["targets"]) == {
+        "mean_ratio_ge_0.98",
+        "no_instance_below_0.90",
+        "batch_speedup_ge_1000",
+        "paper_within_2pct_every_T",
+    }
+    assert doc["meta"]["command"].startswith("ris-uav generalist --model")
+    assert "machine" in doc["meta"] and "date_utc" in doc["meta"]
+    md = (tmp_path / "summary.md").read_text()
+    assert "| target | measured | met |" in md and "Command: `ris-uav generalist" in md
+
+
+def test_classify_the_paper_instance() -> None:
+    sc = Scenario(T=60.0)
+    channel, _ = draw_flight(sc, 0)
+    geometry = generalist.landmarks(sc, channel)
+    # The q0-qF segment is y = 20 m: the paper's user (y = 70 m) sits 50 m off it, the RIS 20 m.
+    off = 20.0 if geometry["better_landmark"] == "RIS" else 50.0
+    assert geometry["off_route_m"] == pytest.approx(off)
+    assert geometry["flight_m"] == pytest.approx(60 * sc.D)
+    assert geometry["route_m"] == pytest.approx(2 * (500**2 + off**2) ** 0.5)
+    assert geometry["better_landmark"] == (
+        "RIS" if geometry["hover_rate_ris"] > geometry["hover_rate_user"] else "user"
+    )
+    user_wins = {**geometry, "hover_rate_user": 1.0, "hover_rate_ris": 0.5}
+    assert generalist.classify(user_wins) == [generalist.OTHER]
+    ris_wins = {**geometry, "hover_rate_user": 0.5, "hover_rate_ris": 1.0}
+    assert generalist.classify(ris_wins) == [generalist.RIS_DOMINATED]
+    short = {**geometry, "flight_m": geometry["route_m"] - 1.0, "off_route_m": 150.0}
+    assert generalist.SHORT_T in generalist.classify(short)
+    assert generalist.LONG_DETOUR in generalist.classify(short)
+
+
+def test_rejects_bad_options(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="instances"):
+        generalist.run(_args(["--model", str(tmp_path / "none.zip"), "--instances", "0"]))
+    with pytest.raises(ValueError, match="model"):
+        generalist.run(_args(["--model", str(tmp_path / "none.zip")]))
+
+
+def test_reproduce_adds_the_learned_curve(tiny_model: Path, tmp_path: Path) -> None:
+    parser = argparse.ArgumentParser()
+    reproduce.configure(parser)
+    argv = ["--draws", "2", "--T", "60", "--jobs", "2", "--out", str(tmp_path), "--no-progress"]
+    assert reproduce.run(parser.parse_args([*argv, "--policy", str(tiny_model)])) == 0
+    doc = json.loads((tmp_path / "fig3.json").read_text())
+    for record in doc["draws"]:
+        assert 0 < record[reproduce.LEARNED] <= record["upper bound"]
+    ratio = doc["summary"]["60"][reproduce.LEARNED + " / JT&PB"]
+    assert ratio["min"] <= ratio["of_means"] <= ratio["max"]
+    assert doc["checks"]["learned_within_2pct_at_every_T"] == (abs(ratio["mean"] - 1) <= 0.02)
+    assert doc["meta"]["command"].endswith(f"--policy {tiny_model}")
+    md = (tmp_path / "reproduce.md").read_text()
+    assert f"| T (s) | JT&PB | T/NPB | HT/PB | HT/NPB | {reproduce.LEARNED} |" in md
+    assert reproduce.LEARNED in {row.split(",")[1] for row in (tmp_path / "fig3.csv").read_text().splitlines()}
