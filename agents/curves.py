@@ -95,7 +95,7 @@ def plot(curves: list[dict[str, Any]], path: Path) -> None:
     fig, axes = plt.subplots(2, len(algos), figsize=(5.5 * len(algos), 7), squeeze=False)
     for j, algo in enumerate(algos):
         for c in (c for c in curves if c["algo"] == algo):
-            label = f"seed {c['seed']}"
+            label = Path(c["run"]).name
             axes[0, j].plot(c["timesteps"], c["ratio_to_sca_mean"], "-", label=label)
             axes[1, j].plot(np.array(c["wall_time_s"]) / 60, c["ratio_to_sca_mean"], "-", label=label)
         for i, xlabel in enumerate(("environment steps", "training wall time (min)")):

@@ -1,10 +1,10 @@
 # SAC for RisUav-v0, in the rl-zoo3 format (keyed by env id). Read by `ris-uav train --algo sac`
 # and by `python -m rl_zoo3.train --algo sac --env RisUav-v0 --gym-packages ris_uav_env -conf agents/hyperparams/sac.yml`.
 # Gradient steps dominate SAC's cost on a CPU, so 4 envs share one gradient step per vector step.
-# gamma: measured on seed 0 (runs of 220k-330k steps, 20 evaluation seeds), R-bar / SCA reached
-# 0.90 with gamma = 0.99, 0.97 with 0.95 and 0.98 (at 140k steps) with 0.9. The rate rises
-# monotonically towards the best hover point, so a short horizon loses nothing, and the
-# smaller Q values are learnt more precisely, which the hover needs.
+# gamma: measured on seed 0 (20 evaluation seeds, results/agents/sac_gamma_tuning.json), mean
+# R-bar / SCA at 220k steps was 0.90 with gamma = 0.99, 0.97 with 0.95 and 0.985 with 0.9
+# (0.998 at 400k). The rate rises monotonically towards the best hover point, so a short
+# horizon loses nothing, and the smaller Q values are learnt more precisely, which the hover needs.
 RisUav-v0:
   n_envs: 4
   n_timesteps: !!float 4e5

@@ -1,0 +1,158 @@
+"""``ris-uav imitate``: a generalist for RisUavRandom-v0, cloned from a hover-point expert (DAgger).
+
+The expert flies at v_max to the best single hover point ``p*`` of the instance (on the
+segment [w_G, w_R], ``baselines.sca.best_hover_point``) and hovers; the env's projection
+makes it leave just in time. Over random instances this reaches 0.999 of per-instance SCA
+on average (the "hover" start of ``baselines.sca``). A policy network of SB3's PPO
+``MlpPolicy`` is trained to reproduce the expert's action from the observation alone, by
+DAgger (Ross et al., 2011): the states come from rolling out the current policy (the expert,
+with action noise, in the first round), and every visited state is labelled with the
+expert's action. The result is saved as a PPO zip with its observation normalisation
+packed in, so ``agents.load_policy`` and ``ris-uav generalist`` use it like any other.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.records import provenance
+
+ENV_ID = "RisUavRandom-v0"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", type=Path, default=Path("runs/imitate"), help="run directory (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of instances and network (default: %(default)s)")
+    parser.add_argument("--rounds", type=int, default=4, help="DAgger rounds (default: %(default)s)")
+    parser.add_argument("--n-envs", type=int, default=64, help="flights rolled out together (default: %(default)s)")
+    parser.add_argument("--steps", type=int, default=600, help="vector steps per round (default: %(default)s)")
+    parser.add_argument("--epochs", type=int, default=20, help="passes over the data per round (default: %(default)s)")
+    parser.add_argument("--noise", type=float, default=0.3, help="action noise std of round 0 (default: %(default)s)")
+    parser.add_argument("--net", type=int, nargs="+", default=[128, 128], help="hidden layers (default: %(default)s)")
+    parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
+
+
+def expert_action(x: NDArray, y: NDArray, target: NDArray, D: float) -> NDArray[np.float32]:
+    """Full speed towards ``target``, landing on it: ``(p* - q) / max(|p* - q|, D)``."""
+    d = target - np.stack([x, y], axis=1)
+    norm = np.maximum(np.linalg.norm(d, axis=1, keepdims=True), D)
+    return (d / norm).astype(np.float32)
+
+
+def collect(
+    vec: Any, act: Any, steps: int, rng: np.random.Generator, noise: float
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Roll out ``act(obs, expert_actions)`` plus Gaussian noise for ``steps`` vector steps;
+    return the visited observations and the expert's actions there."""
+    obs, _ = vec.reset(seed=int(rng.integers(0, 2**31 - vec.num_envs)))
+    targets = np.array([expert_target(env) for env in vec.envs])
+    observations, labels = [], []
+    pending = np.zeros(vec.num_envs, dtype=bool)
+    for _ in range(steps):
+        positions = vec.positions
+        label = expert_action(positions[:, 0], positions[:, 1], targets, vec.scenarios.D)
+        live = ~pending  # a sub-env that just finished is reset by this step, whatever the action
+        observations.append(obs[live])
+        labels.append(label[live])
+        action = act(obs, label) + noise * rng.standard_normal(label.shape).astype(np.float32)
+        obs, _, terminated, _, _ = vec.step(np.clip(action, -1.0, 1.0))
+        for i in np.flatnonzero(pending):
+            targets[i] = expert_target(vec.envs[i])
+        pending = terminated
+    return np.concatenate(observations), np.concatenate(labels)
+
+
+def expert_target(env: Any) -> NDArray[np.float64]:
+    """The best hover point p* (2,) in m of ``env``'s current instance and channel."""
+    from baselines.sca import Lemma1, best_hover_point
+
+    return best_hover_point(env.scenario, Lemma1.beamforming(env.scenario, env.channel))
+
+
+def run(args: argparse.Namespace) -> int:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+    from agents.policy import save_packed
+    from ris_uav_env.random_vector import RisUavRandomVectorEnv
+
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    vec = RisUavRandomVectorEnv(num_envs=args.n_envs)
+    venv = VecNormalize(make_vec_env(f"ris_uav_env:{ENV_ID}", n_envs=1, vec_env_cls=DummyVecEnv), norm_reward=False)
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        seed=args.seed,
+        device="cpu",
+        policy_kwargs={"log_std_init": -1.0, "net_arch": {"pi": list(args.net), "vf": list(args.net)}},
+    )
+    policy = model.policy
+    actor = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+    optimiser = torch.optim.Adam(actor, lr=1e-3)
+
+    def expert(obs: NDArray, label: NDArray[np.float32]) -> NDArray[np.float32]:
+        return label
+
+    def learner(obs: NDArray, label: NDArray[np.float32]) -> NDArray[np.float32]:
+        with torch.no_grad():
+            z = torch.as_tensor(venv.normalize_obs(obs), dtype=torch.float32)
+            return policy.action_net(policy.mlp_extractor.forward_actor(z)).numpy().clip(-1, 1)
+
+    data_obs: list[NDArray] = []
+    data_act: list[NDArray] = []
+    history = []
+    for k in range(args.rounds):
+        behaviour, noise = (expert, args.noise) if k == 0 else (learner, 0.0)
+        obs_k, act_k = collect(vec, behaviour, args.steps, rng, noise)
+        data_obs.append(obs_k)
+        data_act.append(act_k)
+        X = np.concatenate(data_obs)
+        Y = np.concatenate(data_act)
+        venv.obs_rms.mean = X.mean(axis=0).astype(np.float64)
+        venv.obs_rms.var = X.var(axis=0).astype(np.float64)
+        venv.obs_rms.count = float(len(X))
+        Xn = torch.as_tensor(venv.normalize_obs(X), dtype=torch.float32)
+        Yt = torch.as_tensor(Y)
+        loss_value = 0.0
+        for _ in range(args.epochs):
+            order = torch.randperm(len(Xn))
+            for batch in order.split(1024):
+                prediction = policy.action_net(policy.mlp_extractor.forward_actor(Xn[batch]))
+                loss = torch.mean((prediction - Yt[batch]) ** 2)
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+                loss_value = float(loss.detach())
+        history.append({"round": k, "samples": len(X), "loss": loss_value, "wall_time_s": time.perf_counter() - start})
+        print(f"round {k}: {len(X)} samples, loss {loss_value:.5f}, {time.perf_counter() - start:.0f} s", flush=True)
+    metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": {}, "seed": args.seed, "trained_by": "dagger"}
+    path = save_packed(model, args.out / "model.zip", venv, metadata)
+    record = {**provenance(), "seed": args.seed, "rounds": history, "args": {k: str(v) for k, v in vars(args).items()}}
+    (args.out / "run.json").write_text(json.dumps(record, indent=1))
+    print(f"model: {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ris-uav imitate", description=__doc__.splitlines()[0])
+    configure(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
