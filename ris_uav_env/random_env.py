@@ -101,12 +101,17 @@ class InstanceObservationModel:
     | 12    | r / (1 + r), r the rate of slot n at q[n] (eq. 13), bps/Hz | - |
     | 13    | r_G / (1 + r_G), r_G the rate when hovering above the user w_G | - |
     | 14    | r_R / (1 + r_R), r_R the rate when hovering above the RIS w_R | - |
+    | 15    | r_R / (r_G + r_R), which landmark is better, scale-free | - |
+    | 16    | entry 11 at w_G, the RIS share of the amplitude above the user | - |
+    | 17    | entry 11 at w_R, the RIS share of the amplitude above the RIS | - |
 
     ``N_max`` is the longest flight of the ranges; with the geometry in the observation,
     entry 10 (normalised by the instance's own R-G path loss) fixes B, so it is Markov.
-    Entries 11-14 are functions of the others; they tell the policy directly which link
+    Entries 11-17 are functions of the others; they tell the policy directly which link
     dominates where it is and at the two landmarks (the best hover point lies on the
     segment between them), which across random geometries is hard to infer from 0-10.
+    The best hover point depends on the gains only through B / A (the rate grows with
+    the amplitude), and entries 15-17 resolve that ratio even when both rates are tiny.
     """
 
     def __init__(self, base: Scenario, ranges: InstanceRanges) -> None:
@@ -132,12 +137,7 @@ class InstanceObservationModel:
             rel(*ranges.x_R, self.c_x),
             rel(0.0, 0.0, self.c_y),
             (ranges.z_R[0] / base.z_U, ranges.z_R[1] / base.z_U),
-            (0.0, 1.0),
-            (0.0, 1.0),
-            (0.0, 1.0),
-            (0.0, 1.0),
-            (0.0, 1.0),
-            (0.0, 1.0),
+            *[(0.0, 1.0)] * 9,
         ]
         low, high = np.array(rows, dtype=np.float32).T
         self.space = spaces.Box(low=low, high=high, dtype=np.float32)
@@ -152,19 +152,28 @@ class InstanceObservationModel:
         self._z = scenario.z_R / scenario.z_U
         self._A = A
         self._B = B
-        self._landmarks = tuple(
-            r / (1.0 + r) for r in (hover_rate(scenario, A, B, point) for point in (scenario.w_G, scenario.w_R))
-        )
+        r_G, r_R = (hover_rate(scenario, A, B, point) for point in (scenario.w_G, scenario.w_R))
+        s_G, s_R = (self._share(*point) for point in (scenario.w_G, scenario.w_R))
+        xp = ops(r_G)
+        self._landmarks = (r_G / (1.0 + r_G), r_R / (1.0 + r_R), r_R / xp.maximum(r_G + r_R, _TINY_AMPLITUDE), s_G, s_R)
+
+    def _share(self, x: Any, y: Any) -> Any:
+        return self._share_and_rate(x, y)[0]
+
+    def _share_and_rate(self, x: Any, y: Any) -> tuple[Any, Any]:
+        """RIS share of the received amplitude at (x, y), from the two terms of eq. (13),
+        and the rate there."""
+        sc = self._scenario
+        d_UG, d_UR = distances(sc, x, y)
+        direct = self._A * d_UG ** (-0.5 * sc.kappa)
+        reflected = self._B / d_UR
+        total = direct + reflected
+        return reflected / ops(x).maximum(total, _TINY_AMPLITUDE), rate(sc.gamma0 * total * total)
 
     def features(self, x: Any, y: Any, k: Any, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
         L = self.L
         q_x, q_y, time_left, slack, a, b = self._inner.features(x, y, k, h_abs, g_mean)
-        sc = self._scenario
-        d_UG, d_UR = distances(sc, x, y)
-        direct = self._A * d_UG ** (-0.5 * sc.kappa)  # the two amplitudes of eq. (13)
-        reflected = self._B / d_UR
-        r = rate(snr_aligned(sc, self._A, self._B, d_UG, d_UR))
-        share = reflected / ops(x).maximum(direct + reflected, _TINY_AMPLITUDE)
+        share, r = self._share_and_rate(x, y)
         return (
             q_x,
             q_y,
@@ -193,7 +202,7 @@ class RisUavRandomEnv(RisUavEnv):
     Action, reward, projection and episode end are those of ``RisUav-v0``.
 
     ## Observation Space
-    ``Box(15,)`` float32, one Box for every T: see ``InstanceObservationModel``.
+    ``Box(18,)`` float32, one Box for every T: see ``InstanceObservationModel``.
 
     ## Arguments
     ``gym.make("RisUavRandom-v0", T_range=(60, 740), x_G_range=(-400, 400),

@@ -227,6 +227,11 @@ class RisUavRandomVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             info = {"final_obs": final_obs, "_final_obs": terminated, "final_info": info, "_final_info": terminated}
         return obs, reward, terminated, truncated, info
 
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """The UAV position q[n] of every sub-env, (K, 2) in m."""
+        return np.stack([self._x, self._y], axis=1)
+
     def _summaries(self, terminated: NDArray[np.bool_]) -> dict[str, Any]:
         K = self.num_envs
         trajectories = np.empty(K, dtype=object)
