@@ -7,6 +7,7 @@ Functions of positions also accept Python floats and then return floats (NumPy s
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -90,19 +91,32 @@ def draw_channel(scenario: Scenario, rng: np.random.Generator) -> Channel:
     The draw order is fixed (h_tilde, then the M NLoS entries) so that seeded draws are
     reproducible across the single env, the vector env and the baselines.
     """
-    h_tilde = _cn(rng, ())
-    h_nlos = _cn(rng, (scenario.M,))
+    h_tilde, h_rg = draw_channels(scenario, [rng])
+    return Channel(h_tilde=complex(h_tilde[0]), h_rg=h_rg[0])
+
+
+def draw_channels(
+    scenario: Scenario, rngs: Sequence[np.random.Generator]
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    """``draw_channel`` with each generator of ``rngs``: h_tilde (K,) and h_RG (K, M), the
+    same numbers from the same streams, with eq. (4) evaluated once for the whole batch."""
+    M = scenario.M
+    h_tilde = np.empty(len(rngs), dtype=np.complex128)
+    h_nlos = np.empty((len(rngs), M), dtype=np.complex128)
+    for i, rng in enumerate(rngs):
+        h_tilde[i] = _cn(rng, ())
+        h_nlos[i] = _cn(rng, (M,))
     x_G = scenario.w_G[0]
     x_R = scenario.w_R[0]
     d_RG = rg_distance(scenario)
     phi_RG = (x_G - x_R) / d_RG
-    h_los = ula_response(phi_RG, scenario.M, scenario.d_over_lambda)
+    h_los = ula_response(phi_RG, M, scenario.d_over_lambda)
     beta = scenario.beta
     # eq. (4): path loss times the Rician mix of the LoS array response and CN(0, I) NLoS.
     h_rg = np.sqrt(scenario.rho * d_RG**-scenario.alpha) * (
         np.sqrt(beta / (1 + beta)) * h_los + np.sqrt(1 / (1 + beta)) * h_nlos
     )
-    return Channel(h_tilde=complex(h_tilde), h_rg=h_rg)
+    return h_tilde, h_rg
 
 
 def draw_random_phases(M: int, rng: np.random.Generator) -> NDArray[np.float64]:
@@ -128,8 +142,14 @@ def _cn(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.complex1
 
 def gains(scenario: Scenario, channel: Channel) -> tuple[float, float]:
     """A = sqrt(rho) |h_tilde| and B = sqrt(rho) sum_i |h_RG,i| of eq. (13), both amplitudes."""
+    A, B = gains_of(scenario, channel.h_tilde, channel.h_rg)
+    return float(A), float(B)
+
+
+def gains_of(scenario: Scenario, h_tilde: ArrayLike, h_rg: ArrayLike) -> tuple[NDArray, NDArray]:
+    """``gains`` of channels given as arrays, h_tilde (...,) and h_RG (..., M): A and B (...,)."""
     sqrt_rho = np.sqrt(scenario.rho)
-    return float(sqrt_rho * abs(channel.h_tilde)), float(sqrt_rho * np.sum(np.abs(channel.h_rg)))
+    return sqrt_rho * np.abs(h_tilde), sqrt_rho * np.sum(np.abs(h_rg), axis=-1)
 
 
 def snr_aligned(scenario: Scenario, A: ArrayLike, B: ArrayLike, d_UG: ArrayLike, d_UR: ArrayLike) -> NDArray:

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ris_uav_env._xp import SCALAR, ops
 
 _TINY = 1e-300
@@ -34,13 +36,48 @@ def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, r
     e_y = p_y - y_F
     dist = xp.sqrt(e_x * e_x + e_y * e_y)
     outside = dist > reach
-    if xp is SCALAR and not outside:
-        return p_x, p_y, False
+    if xp is SCALAR:
+        if not outside:
+            return p_x, p_y, False
+        n_x, n_y = _project(xp, x, y, p_x, p_y, e_x, e_y, dist, D, x_F, y_F, reach)
+        return n_x, n_y, True
+    if not outside.any():
+        return p_x, p_y, outside
+    # Only the few UAVs that must turn for qF pay for the projection.
+    rows = np.flatnonzero(outside)
+    reach_rows = np.broadcast_to(reach, outside.shape)[rows]
+    x_rows = np.broadcast_to(x, outside.shape)[rows]
+    y_rows = np.broadcast_to(y, outside.shape)[rows]
+    n_x, n_y = _project(
+        xp, x_rows, y_rows, p_x[rows], p_y[rows], e_x[rows], e_y[rows], dist[rows], D, x_F, y_F, reach_rows
+    )
+    x_next = p_x.copy()
+    y_next = p_y.copy()
+    x_next[rows] = n_x
+    y_next[rows] = n_y
+    return x_next, y_next, outside
 
+
+def _project(
+    xp: Any,
+    x: Any,
+    y: Any,
+    p_x: Any,
+    p_y: Any,
+    e_x: Any,
+    e_y: Any,
+    dist: Any,
+    D: float,
+    x_F: float,
+    y_F: float,
+    reach: Any,
+) -> tuple[Any, Any]:
+    """Euclidean projection of the commanded points p (outside ``disk(qF, reach)``) onto
+    ``disk(q, D) ∩ disk(qF, reach)``; ``e = p - qF`` and ``dist = |e|``."""
     shrink = reach / xp.maximum(dist, _TINY)
     c_x = x_F + shrink * e_x
     c_y = y_F + shrink * e_y
-    corner = outside & ((c_x - x) ** 2 + (c_y - y) ** 2 > D * D)
+    corner = (c_x - x) ** 2 + (c_y - y) ** 2 > D * D
 
     # Intersection of the circles |z - q[n]| = D and |z - qF| = reach.
     g_x = x_F - x
@@ -57,7 +94,4 @@ def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, r
     first = (k1_x - p_x) ** 2 + (k1_y - p_y) ** 2 <= (k2_x - p_x) ** 2 + (k2_y - p_y) ** 2
     k_x = xp.where(first, k1_x, k2_x)
     k_y = xp.where(first, k1_y, k2_y)
-
-    x_next = xp.where(outside, xp.where(corner, k_x, c_x), p_x)
-    y_next = xp.where(outside, xp.where(corner, k_y, c_y), p_y)
-    return x_next, y_next, outside
+    return xp.where(corner, k_x, c_x), xp.where(corner, k_y, c_y)

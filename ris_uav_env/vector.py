@@ -19,9 +19,9 @@ from ris_uav_env.channel import (
     Channel,
     PhaseMode,
     distances,
-    draw_channel,
+    draw_channels,
     draw_random_phases,
-    gains,
+    gains_of,
     phases_for,
     rate,
     snr_aligned,
@@ -209,18 +209,22 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         K = self.num_envs
         assert self._rngs is not None
         random_mode = self.phase_mode == "random"
-        drawn: list[Channel] = []
-        theta_list: list[NDArray[np.float64]] = []
-        # Same draw order per sub-env as RisUavEnv.reset: the channel, then the random phases.
-        for i, rng in enumerate(self._rngs):
-            channel = channels[i]
-            drawn.append(draw_channel(sc, rng) if channel is None else channel)
-            if random_mode:
-                theta_i = thetas[i]
-                theta_list.append(draw_random_phases(sc.M, rng) if theta_i is None else theta_i)
-        h_tilde = np.array([channel.h_tilde for channel in drawn])
-        h_rg = np.stack([channel.h_rg for channel in drawn])
-        self._A, self._B = np.array([gains(sc, channel) for channel in drawn]).T
+        h_tilde = np.empty(K, dtype=np.complex128)
+        h_rg = np.empty((K, sc.M), dtype=np.complex128)
+        drawn = [i for i, channel in enumerate(channels) if channel is None]
+        for i, channel in enumerate(channels):
+            if channel is not None:
+                h_tilde[i] = channel.h_tilde
+                h_rg[i] = channel.h_rg
+        if drawn:
+            h_tilde[drawn], h_rg[drawn] = draw_channels(sc, [self._rngs[i] for i in drawn])
+        # Per sub-env, as RisUavEnv.reset: the channel, then the random phases, from its stream.
+        theta_list = (
+            [draw_random_phases(sc.M, rng) if t is None else t for rng, t in zip(self._rngs, thetas, strict=True)]
+            if random_mode
+            else []
+        )
+        self._A, self._B = gains_of(sc, h_tilde, h_rg)
         self._channels = _ChannelBatch(h_tilde, h_rg)
         self._theta = np.stack(theta_list) if random_mode else None
         self._h_abs, self._g_mean = obs_lib.channel_features(sc, h_tilde, h_rg)

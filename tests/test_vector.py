@@ -6,7 +6,8 @@ import pytest
 from conftest import assert_feasible
 from gymnasium.vector import AutoresetMode
 
-from ris_uav_env import Channel, RisUavEnv, draw_channel
+from ris_uav_env import Channel, RisUavEnv, Scenario, draw_channel
+from ris_uav_env.channel import draw_channels, gains, gains_of
 from ris_uav_env.vector import RisUavVectorEnv
 
 T = 40  # the shortest paper flight: 40 slots, so episodes end quickly
@@ -250,3 +251,14 @@ def test_render_gives_one_top_view_per_sub_env():
     frames = venv.render()
     assert len(frames) == 2
     assert all(frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 for frame in frames)
+
+
+def test_draw_channels_gives_each_stream_the_draw_of_draw_channel():
+    sc = Scenario(M=17)
+    h_tilde, h_rg = draw_channels(sc, [np.random.default_rng(s) for s in range(6)])
+    A, B = gains_of(sc, h_tilde, h_rg)
+    for s in range(6):
+        channel = draw_channel(sc, np.random.default_rng(s))
+        assert h_tilde[s] == channel.h_tilde
+        np.testing.assert_array_equal(h_rg[s], channel.h_rg)
+        assert (A[s], B[s]) == gains(sc, channel)
