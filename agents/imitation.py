@@ -38,6 +38,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", type=float, default=0.3, help="action noise std of round 0 (default: %(default)s)")
     parser.add_argument("--net", type=int, nargs="+", default=[128, 128], help="hidden layers (default: %(default)s)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
+    parser.add_argument(
+        "--finetune-steps", type=int, default=0, help="PPO env steps after cloning, 0 for none (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--warmup-steps", type=int, default=200_000, help="PPO steps fitting only the value net (default: %(default)s)"
+    )
 
 
 def expert_action(x: NDArray, y: NDArray, target: NDArray, D: float) -> NDArray[np.float32]:
@@ -93,7 +99,21 @@ def run(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     vec = RisUavRandomVectorEnv(num_envs=args.n_envs)
-    venv = VecNormalize(make_vec_env(f"ris_uav_env:{ENV_ID}", n_envs=1, vec_env_cls=DummyVecEnv), norm_reward=False)
+    from agents.wrappers import InstanceScaledReward
+
+    # The normalisation statistics come from the cloning data and stay frozen (training=False);
+    # the env itself is used only by the PPO fine-tuning.
+    venv = VecNormalize(
+        make_vec_env(
+            f"ris_uav_env:{ENV_ID}",
+            n_envs=8,
+            seed=args.seed + 1,
+            wrapper_class=InstanceScaledReward,
+            vec_env_cls=DummyVecEnv,
+        ),
+        norm_reward=False,
+        training=False,
+    )
     model = PPO(
         "MlpPolicy",
         venv,
@@ -140,12 +160,32 @@ def run(args: argparse.Namespace) -> int:
                 loss_value = float(loss.detach())
         history.append({"round": k, "samples": len(X), "loss": loss_value, "wall_time_s": time.perf_counter() - start})
         print(f"round {k}: {len(X)} samples, loss {loss_value:.5f}, {time.perf_counter() - start:.0f} s", flush=True)
-    metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": {}, "seed": args.seed, "trained_by": "dagger"}
+    if args.finetune_steps > 0:
+        finetune(model, actor, args)
+        history.append({"finetune_steps": args.finetune_steps, "wall_time_s": time.perf_counter() - start})
+    trained_by = "dagger" + ("+ppo" if args.finetune_steps > 0 else "")
+    metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": {}, "seed": args.seed, "trained_by": trained_by}
     path = save_packed(model, args.out / "model.zip", venv, metadata)
     record = {**provenance(), "seed": args.seed, "rounds": history, "args": {k: str(v) for k, v in vars(args).items()}}
     (args.out / "run.json").write_text(json.dumps(record, indent=1))
     print(f"model: {path}")
     return 0
+
+
+def finetune(model: Any, actor: list[Any], args: argparse.Namespace) -> None:
+    """PPO from the cloned policy, on instance-scaled rewards (``agents.wrappers``), with the
+    cloning's observation statistics frozen: first ``warmup_steps`` that train only the
+    value net (the clone has none), then ``finetune_steps`` of full PPO at a small learning
+    rate."""
+    frozen = [*actor, model.policy.log_std]
+    for parameter in frozen:
+        parameter.requires_grad_(False)
+    model.learn(args.warmup_steps)
+    for parameter in frozen:
+        parameter.requires_grad_(True)
+    model.learning_rate = 3e-5
+    model._setup_lr_schedule()
+    model.learn(args.finetune_steps, reset_num_timesteps=False)
 
 
 def main(argv: list[str] | None = None) -> int:
