@@ -39,6 +39,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--net", type=int, nargs="+", default=[128, 128], help="hidden layers (default: %(default)s)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
     parser.add_argument(
+        "--from-model", type=Path, help="skip cloning: fine-tune this model of an earlier `ris-uav imitate` run"
+    )
+    parser.add_argument(
         "--finetune-steps", type=int, default=0, help="PPO env steps after cloning, 0 for none (default: %(default)s)"
     )
     parser.add_argument(
@@ -135,8 +138,11 @@ def run(args: argparse.Namespace) -> int:
 
     data_obs: list[NDArray] = []
     data_act: list[NDArray] = []
-    history = []
-    for k in range(args.rounds):
+    history: list[dict[str, Any]] = []
+    if args.from_model is not None:
+        model, actor = load_clone(args.from_model, venv)
+        policy = model.policy
+    for k in range(0 if args.from_model is not None else args.rounds):
         behaviour, noise = (expert, args.noise) if k == 0 else (learner, 0.0)
         obs_k, act_k = collect(vec, behaviour, args.steps, rng, noise)
         data_obs.append(obs_k)
@@ -170,6 +176,21 @@ def run(args: argparse.Namespace) -> int:
     (args.out / "run.json").write_text(json.dumps(record, indent=1))
     print(f"model: {path}")
     return 0
+
+
+def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
+    """The PPO model at ``path`` on ``venv``, with its packed observation statistics installed."""
+    from stable_baselines3 import PPO
+
+    from agents.policy import read_record
+
+    record = read_record(path)
+    venv.obs_rms.mean = np.array(record["mean"])
+    venv.obs_rms.var = np.array(record["var"])
+    venv.obs_rms.count = record["count"]
+    model = PPO.load(path, env=venv, device="cpu")
+    policy = model.policy
+    return model, [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
 
 
 def finetune(model: Any, actor: list[Any], args: argparse.Namespace) -> None:

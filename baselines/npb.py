@@ -56,14 +56,4 @@ def solve(scenario: Scenario, channel: Channel, theta: NDArray[np.float64] | Non
     best, runs, wall = solve_lemma1(scenario, lemma, objective, **options)
     q = best.trajectory
     achieved = objective(q) if theta is None else average_rate(scenario, channel, q, "random", theta)
-    return ScaResult(
-        trajectory=q,
-        average_rate=achieved,
-        history=best.history,
-        iterations=best.iterations,
-        status=best.status,
-        stop_reason=best.stop_reason,
-        solver_status=best.solver_status,
-        wall_time_s=wall,
-        runs=runs,
-    )
+    return ScaResult.of_best(best, runs, wall, achieved)

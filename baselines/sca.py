@@ -155,6 +155,21 @@ class ScaResult:
     wall_time_s: float
     runs: list[ScaRun] = field(default_factory=list)
 
+    @classmethod
+    def of_best(cls, best: ScaRun, runs: list[ScaRun], wall_time_s: float, achieved: float) -> ScaResult:
+        """The result of the best run of a multi-start, whose trajectory achieves ``achieved``."""
+        return cls(
+            trajectory=best.trajectory,
+            average_rate=achieved,
+            history=best.history,
+            iterations=best.iterations,
+            status=best.status,
+            stop_reason=best.stop_reason,
+            solver_status=best.solver_status,
+            wall_time_s=wall_time_s,
+            runs=runs,
+        )
+
     @property
     def converged(self) -> bool:
         return self.status == "converged"
@@ -432,14 +447,4 @@ def solve(
         dpp=dpp,
         solver_options=solver_options,
     )
-    return ScaResult(
-        trajectory=best.trajectory,
-        average_rate=average_rate(scenario, channel, best.trajectory),
-        history=best.history,
-        iterations=best.iterations,
-        status=best.status,
-        stop_reason=best.stop_reason,
-        solver_status=best.solver_status,
-        wall_time_s=wall,
-        runs=runs,
-    )
+    return ScaResult.of_best(best, runs, wall, average_rate(scenario, channel, best.trajectory))
