@@ -237,9 +237,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.evaluate``: the same as ``ris-uav evaluate``."""
-    parser = argparse.ArgumentParser(prog="ris-uav evaluate", description=__doc__.splitlines()[0])
-    configure(parser)
-    return run(parser.parse_args(argv))
+    from ris_uav_env.cli import run_standalone
+
+    return run_standalone("evaluate", argv)
 
 
 if __name__ == "__main__":

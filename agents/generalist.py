@@ -621,9 +621,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.generalist``: the same as ``ris-uav generalist``."""
-    parser = argparse.ArgumentParser(prog="ris-uav generalist", description=__doc__.splitlines()[0])
-    configure(parser)
-    return run(parser.parse_args(argv))
+    from ris_uav_env.cli import run_standalone
+
+    return run_standalone("generalist", argv)
 
 
 if __name__ == "__main__":

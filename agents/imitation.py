@@ -210,9 +210,10 @@ def finetune(model: Any, actor: list[Any], args: argparse.Namespace) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="ris-uav imitate", description=__doc__.splitlines()[0])
-    configure(parser)
-    return run(parser.parse_args(argv))
+    """The same as ``ris-uav imitate``."""
+    from ris_uav_env.cli import run_standalone
+
+    return run_standalone("imitate", argv)
 
 
 if __name__ == "__main__":

@@ -266,9 +266,9 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.train``: the same as ``ris-uav train``."""
-    parser = argparse.ArgumentParser(prog="ris-uav train", description=__doc__.splitlines()[0])
-    configure(parser)
-    return run(parser.parse_args(argv))
+    from ris_uav_env.cli import run_standalone
+
+    return run_standalone("train", argv)
 
 
 if __name__ == "__main__":

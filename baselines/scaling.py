@@ -201,9 +201,10 @@ def _markdown(doc: dict[str, Any], draws: int) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m baselines.scaling", description=__doc__)
-    configure(parser)
-    return run(parser.parse_args(argv))
+    """The same as ``ris-uav sca-scaling``."""
+    from ris_uav_env.cli import run_standalone
+
+    return run_standalone("sca-scaling", argv)
 
 
 if __name__ == "__main__":

@@ -33,5 +33,10 @@ def main(argv: list[str] | None = None) -> int:
     return int(importlib.import_module(args._module).run(args) or 0)
 
 
+def run_standalone(command: str, argv: list[str] | None = None) -> int:
+    """``python -m MODULE [ARGS]`` of a subcommand's module: the same as ``ris-uav COMMAND [ARGS]``."""
+    return main([command, *(sys.argv[1:] if argv is None else argv)])
+
+
 if __name__ == "__main__":
     sys.exit(main())
