@@ -15,6 +15,7 @@ True
 
 from __future__ import annotations
 
+import importlib
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -72,33 +73,26 @@ class ScaMethod:
     name: str = "JT&PB"
     phase_mode: str = "optimal"
     options: dict[str, Any] = field(default_factory=dict)
-    """Keyword arguments of ``baselines.sca.solve``."""
+    """Keyword arguments of the solver's ``solve``."""
     last_result: Any = field(default=None, repr=False)
     """The ``ScaResult`` of the latest call (iterations, status, timing)."""
+    solver: str = "sca"
+    """The module of ``baselines`` whose ``solve(scenario, channel, **options)`` designs the trajectory."""
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
-        from baselines import sca
-
-        self.last_result = sca.solve(scenario, channel, **self.options)
+        solve = importlib.import_module(f"baselines.{self.solver}").solve
+        self.last_result = solve(scenario, channel, **self.options)
         return self.last_result.trajectory
 
 
 @dataclass
-class NpbMethod:
-    """T/NPB: the trajectory optimised without passive beamforming, flown with random phases."""
+class NpbMethod(ScaMethod):
+    """T/NPB: the trajectory optimised without passive beamforming (``baselines.npb``),
+    flown with random phases."""
 
     name: str = "T/NPB"
     phase_mode: str = "random"
-    options: dict[str, Any] = field(default_factory=dict)
-    """Keyword arguments of ``baselines.npb.solve``."""
-    last_result: Any = field(default=None, repr=False)
-    """The ``ScaResult`` of the latest call."""
-
-    def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
-        from baselines import npb
-
-        self.last_result = npb.solve(scenario, channel, **self.options)
-        return self.last_result.trajectory
+    solver: str = "npb"
 
 
 @dataclass
