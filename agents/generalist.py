@@ -7,8 +7,8 @@ Three measurements, each through ``baselines.compare`` (R-bar of eq. 8, one form
    SCA (JT&PB), HT/PB and the generalist fly it, with the upper bound of ``baselines.bounds``.
    The worst instances are classified from their geometry (``classify``).
 2. Cost of the trajectories: SCA's summed solve times against the generalist flying every
-   instance at once in ``RisUavRandomVectorEnv`` (one batched ``predict`` per slot), and one
-   at a time.
+   instance at once in ``RisUavRandomVectorEnv.fly`` (one batched ``predict`` per slot, no
+   rewards computed), and one at a time through ``compare``.
 3. The paper scenario at each Fig. 3 T: the generalist, pinned to ``Scenario(T=T)``, against
    JT&PB on the draws of ``draw_flight(Scenario(T=T), seed)``, seeds 0..K-1.
 
@@ -213,11 +213,13 @@ def _paper_task(T: int, seed: int) -> dict[str, Any]:
     }
 
 
-def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """Every instance of ``seeds`` flown at once: ``RisUavRandomVectorEnv(num_envs=len(seeds))``
-    with the instances pinned, the policy called on the (K, obs_dim) batch each slot, until
-    every sub-env has finished once. Returns R-bar per instance (bps/Hz), the wall time of
-    reset and flights (s) and that of building the vector env (s)."""
+def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any], repeats: int = 5) -> dict[str, Any]:
+    """Every instance of ``seeds`` flown at once, ``repeats`` times: a reset of
+    ``RisUavRandomVectorEnv(num_envs=len(seeds))`` with the instances pinned, then
+    ``fly`` with the policy called on the (K, obs_dim) batch each slot. Returns R-bar per
+    instance (bps/Hz, scored after the timing by ``channel.average_rate``), the median wall
+    time of reset and flight (s) with every repeat's, and the time of building the env (s)."""
+    from ris_uav_env.channel import average_rate
     from ris_uav_env.random_env import PINNABLE, draw_instance
     from ris_uav_env.random_vector import RisUavRandomVectorEnv
 
@@ -228,20 +230,20 @@ def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any]) 
     began = time.perf_counter()
     envs = RisUavRandomVectorEnv(num_envs=len(seeds), **env_kwargs)
     built = time.perf_counter()
-    obs, _ = envs.reset(options=options)
-    rates = np.full(len(seeds), np.nan)
-    done = np.zeros(len(seeds), dtype=bool)
-    steps = 0
-    while not done.all():
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, _, info = envs.step(action)
-        steps += 1
-        first = terminated & ~done
-        if first.any():
-            rates[first] = info["average_rate"][first]
-        done |= terminated
-    flown = time.perf_counter()
-    return {"average_rate": rates, "wall_time_s": flown - built, "construction_s": built - began, "steps": steps}
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        envs.reset(options=options)
+        trajectories = envs.fly(lambda obs: policy.predict(obs, deterministic=True)[0])
+        times.append(time.perf_counter() - start)
+    rates = np.array([average_rate(sc, ch, q) for (sc, ch), q in zip(instances, trajectories, strict=True)])
+    return {
+        "average_rate": rates,
+        "wall_time_s": float(np.median(times)),
+        "repeats_s": times,
+        "construction_s": built - began,
+        "policy_calls": max(len(q) for q in trajectories) - 1,
+    }
 
 
 def _ratio_stats(values: NDArray[np.float64]) -> dict[str, Any]:
@@ -403,13 +405,15 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
         "|---|---|---|---|",
         f"| SCA (JT&PB), summed per-instance solves (both starts, construction included) | {c['sca_total_s']:.2f} "
         f"| {1e3 * c['sca_total_s'] / n:.1f} | 1x |",
-        f"| generalist, one batch in `RisUavRandomVectorEnv(num_envs={n})`, {c['batch_steps']} steps "
+        f"| generalist, one batch: `RisUavRandomVectorEnv(num_envs={n})` reset pinned, then `fly`, "
+        f"{c['batch_policy_calls']} batched policy calls (median of {len(c['batch_repeats_s'])} runs) "
         f"| {c['batch_s']:.4f} | {1e3 * c['batch_s'] / n:.3f} | {c['batch_speedup']:.0f}x |",
         f"| generalist, one at a time (`PolicyMethod`, summed) | {c['serial_total_s']:.3f} "
         f"| {1e3 * c['serial_total_s'] / n:.2f} | {c['serial_speedup']:.0f}x |",
         "",
         f"SCA and one-at-a-time times are measured inside the {meta['jobs']} worker processes, the batch in the "
-        f"main process after them, every process on {BLAS_THREADS} BLAS thread; building the vector env took "
+        f"main process after them ({', '.join(f'{t:.4f}' for t in c['batch_repeats_s'])} s), every process on "
+        f"{BLAS_THREADS} BLAS thread; building the vector env took "
         f"{c['batch_construction_s']:.3f} s more (not counted). SCA per instance: median {c['sca_median_s']:.2f} s, "
         f"max {c['sca_max_s']:.2f} s; {c['sca_instances_max_iter']} instance(s) had a start stopped by max_iter "
         "(the heuristic start crawling when the best hover point is far from the user). "
@@ -577,7 +581,8 @@ def run(args: argparse.Namespace) -> int:
         "serial_speedup": sca_total / serial_total,
         "batch_s": batch["wall_time_s"],
         "batch_construction_s": batch["construction_s"],
-        "batch_steps": batch["steps"],
+        "batch_policy_calls": batch["policy_calls"],
+        "batch_repeats_s": batch["repeats_s"],
         "batch_speedup": sca_total / batch["wall_time_s"],
         "batch_max_abs_diff": float(
             np.max(np.abs(batch["average_rate"] - np.array([r["generalist_rate"] for r in instances])))

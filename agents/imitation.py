@@ -1,14 +1,19 @@
 """``ris-uav imitate``: a generalist for RisUavRandom-v0, cloned from a hover-point expert (DAgger).
 
-The expert flies at v_max to the best single hover point ``p*`` of the instance (on the
-segment [w_G, w_R], ``baselines.sca.best_hover_point``) and hovers; the env's projection
-makes it leave just in time. Over random instances this reaches 0.999 of per-instance SCA
-on average (the "hover" start of ``baselines.sca``). A policy network of SB3's PPO
-``MlpPolicy`` is trained to reproduce the expert's action from the observation alone, by
-DAgger (Ross et al., 2011): the states come from rolling out the current policy (the expert,
-with action noise, in the first round), and every visited state is labelled with the
-expert's action. The result is saved as a PPO zip with its observation normalisation
-packed in, so ``agents.load_policy`` and ``ris-uav generalist`` use it like any other.
+The expert flies at v_max to a hover point and hovers; the env's projection makes it leave
+just in time. Its hover points are the local maxima of one slot's rate on the segment
+[w_G, w_R] (``baselines.sca.hover_modes``: one, or two when hovering above the user and
+above the RIS give similar rates). From each state it picks the maximum with the most rate
+left, ``r(p) * (slots left - flight via p to qF)``, so from q0 it goes for the best one
+unless another is much nearer, and once it is near a maximum it stays there. That second
+part matters for cloning: with a target fixed per instance, the network learned a smooth
+blend of the two maxima on instances near the switch and hovered in the dip between them
+(0.88 of SCA on one instance). A policy network of SB3's PPO ``MlpPolicy`` is trained to
+reproduce the expert's action from the observation alone, by DAgger (Ross et al., 2011):
+the states come from rolling out the current policy (the expert, with action noise, in the
+first round), and every visited state is labelled with the expert's action there. The
+result is saved as a PPO zip with its observation normalisation packed in, so
+``agents.load_policy`` and ``ris-uav generalist`` use it like any other.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.records import provenance
+from agents.seeds import TRAIN_SEED_LIMIT
 
 ENV_ID = "RisUavRandom-v0"
 
@@ -56,17 +62,56 @@ def expert_action(x: NDArray, y: NDArray, target: NDArray, D: float) -> NDArray[
     return (d / norm).astype(np.float32)
 
 
+class HoverExpert:
+    """The hover points of K flights' instances and the choice among them from a state.
+
+    ``points`` (K, m, 2) in m and ``rates`` (K, m) in bps/Hz hold each instance's
+    ``hover_modes``, padded with rate -inf. ``target`` picks, per flight, the maximum p with
+    the largest ``r(p) * (moves_left D - |q - p| - |p - qF|)`` (hover slots times rate,
+    transit ignored), or the best maximum when no route through one fits in the time left.
+    """
+
+    def __init__(self, num_envs: int, q_F: tuple[float, float], D: float, most: int = 3) -> None:
+        self.points = np.zeros((num_envs, most, 2))
+        self.rates = np.full((num_envs, most), -np.inf)
+        self.q_F = np.asarray(q_F, dtype=float)
+        self.D = D
+
+    def bind(self, i: int, env: Any) -> None:
+        """Use the instance and channel of ``env`` (a ``RisUavRandomEnv``) for flight i."""
+        from baselines.sca import Lemma1, hover_modes
+
+        points, rates = hover_modes(env.scenario, Lemma1.beamforming(env.scenario, env.channel), self.rates.shape[1])
+        self.points[i] = 0.0
+        self.rates[i] = -np.inf
+        self.points[i, : len(rates)] = points
+        self.rates[i, : len(rates)] = rates
+
+    def target(self, positions: NDArray, moves_left: NDArray) -> NDArray[np.float64]:
+        """The hover point (K, 2), m, for UAVs at ``positions`` (K, 2) with ``moves_left`` (K,)."""
+        to_p = np.linalg.norm(self.points - positions[:, None, :], axis=2)
+        p_to_F = np.linalg.norm(self.points - self.q_F, axis=2)
+        hover = moves_left[:, None] * self.D - to_p - p_to_F
+        value = np.where(np.isfinite(self.rates), self.rates * hover, -np.inf)
+        choice = np.where(value.max(axis=1) > 0.0, value.argmax(axis=1), 0)
+        return self.points[np.arange(len(choice)), choice]
+
+
 def collect(
     vec: Any, act: Any, steps: int, rng: np.random.Generator, noise: float
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Roll out ``act(obs, expert_actions)`` plus Gaussian noise for ``steps`` vector steps;
     return the visited observations and the expert's actions there."""
-    obs, _ = vec.reset(seed=int(rng.integers(0, 2**31 - vec.num_envs)))
-    targets = np.array([expert_target(env) for env in vec.envs])
+    # Training seeds stay below TRAIN_SEED_LIMIT, disjoint from every evaluation's (agents.seeds).
+    obs, _ = vec.reset(seed=int(rng.integers(0, TRAIN_SEED_LIMIT - vec.num_envs + 1)))
+    expert = HoverExpert(vec.num_envs, vec.scenarios.q_F, vec.scenarios.D)
+    for i, env in enumerate(vec.envs):
+        expert.bind(i, env)
     observations, labels = [], []
     pending = np.zeros(vec.num_envs, dtype=bool)
     for _ in range(steps):
         positions = vec.positions
+        targets = expert.target(positions, vec.scenarios.N - vec.slots)
         label = expert_action(positions[:, 0], positions[:, 1], targets, vec.scenarios.D)
         live = ~pending  # a sub-env that just finished is reset by this step, whatever the action
         observations.append(obs[live])
@@ -74,16 +119,9 @@ def collect(
         action = act(obs, label) + noise * rng.standard_normal(label.shape).astype(np.float32)
         obs, _, terminated, _, _ = vec.step(np.clip(action, -1.0, 1.0))
         for i in np.flatnonzero(pending):
-            targets[i] = expert_target(vec.envs[i])
+            expert.bind(i, vec.envs[i])
         pending = terminated
     return np.concatenate(observations), np.concatenate(labels)
-
-
-def expert_target(env: Any) -> NDArray[np.float64]:
-    """The best hover point p* (2,) in m of ``env``'s current instance and channel."""
-    from baselines.sca import Lemma1, best_hover_point
-
-    return best_hover_point(env.scenario, Lemma1.beamforming(env.scenario, env.channel))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -96,6 +134,11 @@ def run(args: argparse.Namespace) -> int:
     from agents.policy import save_packed
     from ris_uav_env.random_vector import RisUavRandomVectorEnv
 
+    if not 1 <= args.n_envs <= TRAIN_SEED_LIMIT:
+        raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {TRAIN_SEED_LIMIT}")
+    for name in ("rounds", "steps", "epochs"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)

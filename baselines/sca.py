@@ -272,6 +272,19 @@ def clear_compiled() -> None:
     _compiled.cache_clear()
 
 
+def _segment_rates(
+    scenario: Scenario, lemma: Lemma1, lo: float, hi: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """``_HOVER_SAMPLES`` points ``w_G + t (w_R - w_G)``, t in [lo, hi]: t, the points (m) and
+    one slot's rate above each (bps/Hz)."""
+    w_G = np.asarray(scenario.w_G)
+    w_R = np.asarray(scenario.w_R)
+    t = np.linspace(lo, hi, _HOVER_SAMPLES)
+    points = w_G + np.multiply.outer(t, w_R - w_G)
+    d_UG, d_UR = distances(scenario, points[:, 0], points[:, 1])
+    return t, points, lemma.rate(d_UG, d_UR)
+
+
 def best_hover_point(scenario: Scenario, lemma: Lemma1) -> NDArray[np.float64]:
     """The position (m) where one slot's rate ``f(d_UG, d_UR)`` is largest.
 
@@ -279,19 +292,27 @@ def best_hover_point(scenario: Scenario, lemma: Lemma1) -> NDArray[np.float64]:
     (projection onto the line, then clipping) shortens both: the maximiser lies on that
     segment. It is found by sampling the segment, then resampling around the best sample.
     """
-    w_G = np.asarray(scenario.w_G)
-    w_R = np.asarray(scenario.w_R)
     lo, hi = 0.0, 1.0
     best = 0.0
     for _ in range(3):
-        t = np.linspace(lo, hi, _HOVER_SAMPLES)
-        points = w_G + np.multiply.outer(t, w_R - w_G)
-        d_UG, d_UR = distances(scenario, points[:, 0], points[:, 1])
-        k = int(np.argmax(lemma.rate(d_UG, d_UR)))
-        best = float(t[k])
+        t, _, rates = _segment_rates(scenario, lemma, lo, hi)
+        best = float(t[int(np.argmax(rates))])
         step = (hi - lo) / (_HOVER_SAMPLES - 1)
         lo, hi = max(0.0, best - step), min(1.0, best + step)
-    return w_G + best * (w_R - w_G)
+    return np.asarray(scenario.w_G) + best * (np.asarray(scenario.w_R) - np.asarray(scenario.w_G))
+
+
+def hover_modes(scenario: Scenario, lemma: Lemma1, most: int = 3) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The local maxima of one slot's rate along [w_G, w_R], best first, at most ``most``:
+    their positions (m, 2) in m and rates (m,) in bps/Hz, on the segment's first sampling
+    (spacing |w_R - w_G| / 2000). When hovering above the user and above the RIS give
+    nearly the same rate, the rate has one maximum near each and a dip between them."""
+    _, points, rates = _segment_rates(scenario, lemma, 0.0, 1.0)
+    up = np.concatenate(([True], rates[1:] > rates[:-1]))
+    not_down = np.concatenate((rates[:-1] >= rates[1:], [True]))
+    peaks = np.flatnonzero(up & not_down)
+    peaks = peaks[np.argsort(-rates[peaks], kind="stable")][:most]
+    return points[peaks], rates[peaks]
 
 
 def starts(scenario: Scenario, lemma: Lemma1) -> dict[str, NDArray[np.float64]]:

@@ -45,17 +45,30 @@ def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, r
         return p_x, p_y, outside
     # Only the few UAVs that must turn for qF pay for the projection.
     rows = np.flatnonzero(outside)
-    reach_rows = np.broadcast_to(reach, outside.shape)[rows]
-    x_rows = np.broadcast_to(x, outside.shape)[rows]
-    y_rows = np.broadcast_to(y, outside.shape)[rows]
     n_x, n_y = _project(
-        xp, x_rows, y_rows, p_x[rows], p_y[rows], e_x[rows], e_y[rows], dist[rows], D, x_F, y_F, reach_rows
+        xp,
+        _rows(x, rows),
+        _rows(y, rows),
+        p_x[rows],
+        p_y[rows],
+        e_x[rows],
+        e_y[rows],
+        dist[rows],
+        D,
+        x_F,
+        y_F,
+        _rows(reach, rows),
     )
     x_next = p_x.copy()
     y_next = p_y.copy()
     x_next[rows] = n_x
     y_next[rows] = n_y
     return x_next, y_next, outside
+
+
+def _rows(value: Any, rows: Any) -> Any:
+    """``value[rows]`` for a per-UAV array; a shared scalar as it is."""
+    return value[rows] if np.ndim(value) else value
 
 
 def _project(
@@ -78,6 +91,8 @@ def _project(
     c_x = x_F + shrink * e_x
     c_y = y_F + shrink * e_y
     corner = (c_x - x) ** 2 + (c_y - y) ** 2 > D * D
+    if not (corner if xp is SCALAR else corner.any()):
+        return c_x, c_y
 
     # Intersection of the circles |z - q[n]| = D and |z - qF| = reach.
     g_x = x_F - x

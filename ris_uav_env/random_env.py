@@ -170,9 +170,19 @@ class InstanceObservationModel:
         total = direct + reflected
         return reflected / ops(x).maximum(total, _TINY_AMPLITUDE), rate(sc.gamma0 * total * total)
 
-    def features(self, x: Any, y: Any, k: Any, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
+    CONSTANT: tuple[int, ...] = (8, 9, 10, 13, 14, 15, 16, 17)
+    """Entries fixed for a flight: ``constant_features``."""
+    DYNAMIC: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6, 7, 11, 12)
+    """Entries that change with q[n] and k: ``dynamic_features``."""
+
+    def constant_features(self, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
+        """Entries ``CONSTANT`` of the bound instance, with its channel features."""
+        return (self._z, h_abs, g_mean, *self._landmarks)
+
+    def dynamic_features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
+        """Entries ``DYNAMIC`` at position (x, y) (m) with k slots left."""
         L = self.L
-        q_x, q_y, time_left, slack, a, b = self._inner.features(x, y, k, h_abs, g_mean)
+        q_x, q_y, time_left, slack, _, _ = self._inner.features(x, y, k, None, None)
         share, r = self._share_and_rate(x, y)
         return (
             q_x,
@@ -183,13 +193,15 @@ class InstanceObservationModel:
             (self._w_G[1] - y) / L,
             (self._w_R[0] - x) / L,
             (self._w_R[1] - y) / L,
-            self._z,
-            a,
-            b,
             share,
             r / (1.0 + r),
-            *self._landmarks,
         )
+
+    def features(self, x: Any, y: Any, k: Any, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
+        """All 18 entries, in order."""
+        dynamic = self.dynamic_features(x, y, k)
+        constant = self.constant_features(h_abs, g_mean)
+        return (*dynamic[:8], *constant[:3], *dynamic[8:], *constant[3:])
 
 
 class RisUavRandomEnv(RisUavEnv):

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -123,6 +123,7 @@ class RisUavRandomVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         self._return = np.zeros(K)
         self._pending = np.zeros(K, dtype=np.bool_)
         self._started = False
+        self._obs_buffer = np.zeros((K, self.single_observation_space.shape[0]), dtype=np.float32)
 
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | list[Any] | None = None
@@ -143,7 +144,7 @@ class RisUavRandomVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             per_env = [options] * K
         for i in range(K):
             self._reset_one(i, seeds[i], per_env[i])
-        self._observer.bind(self.scenarios, self._A, self._B)
+        self._bind()
         self._started = True
         self._pending[:] = False
         return self._obs(), {"slot": self._n.copy(), "_slot": np.ones(K, dtype=np.bool_)}
@@ -180,7 +181,7 @@ class RisUavRandomVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         for i in np.flatnonzero(pending):
             self._reset_one(i, None, None)
         if pending.any():
-            self._observer.bind(self.scenarios, self._A, self._B)
+            self._bind()
         b = self.scenarios
         n = self._n
         x, y = self._x, self._y
@@ -222,15 +223,46 @@ class RisUavRandomVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
             final_obs[i] = obs[i]
             self._reset_one(i, None, None)
         if terminated.any():
-            self._observer.bind(self.scenarios, self._A, self._B)
+            self._bind()
             obs = self._obs()
             info = {"final_obs": final_obs, "_final_obs": terminated, "final_info": info, "_final_info": terminated}
         return obs, reward, terminated, truncated, info
+
+    def fly(self, act: Callable[[NDArray[np.float32]], Any]) -> list[NDArray[np.float64]]:
+        """Fly every sub-env from its reset to the end of its flight, ``act(obs)`` giving the
+        (K, 2) actions each slot, and return the trajectories ((N_i, 2) arrays, m).
+
+        Observations and moves are those of ``step``, but no rate, reward or info is
+        computed: this is what producing trajectories with a policy costs. Call it right
+        after ``reset``; ``step`` needs a new ``reset`` afterwards.
+        """
+        if not self._started or self._pending.any() or (self._n != 1).any():
+            raise RuntimeError("fly() starts from a fresh reset(): call reset() first")
+        self._started = False
+        b = self.scenarios
+        K = self.num_envs
+        x, y, n = self._x, self._y, self._n
+        for j in range(1, int(b.N.max())):
+            a = check_action(act(self._obs()), batch_shape=(K,))
+            reach = np.maximum(b.N - n, 1) * b.D
+            x_new, y_new, _ = move(x, y, a[:, 0], a[:, 1], b.D, b.q_F[0], b.q_F[1], reach)
+            moving = n < b.N
+            self._x = x = np.where(moving, x_new, x)
+            self._y = y = np.where(moving, y_new, y)
+            self._path[j, :, 0] = x
+            self._path[j, :, 1] = y
+            self._n = n = n + moving
+        return [self._path[:N_i, i].copy() for i, N_i in enumerate(b.N)]
 
     @property
     def positions(self) -> NDArray[np.float64]:
         """The UAV position q[n] of every sub-env, (K, 2) in m."""
         return np.stack([self._x, self._y], axis=1)
+
+    @property
+    def slots(self) -> NDArray[np.int64]:
+        """The slot index n (1..N_i) of every sub-env's current position q[n]."""
+        return self._n.copy()
 
     def _summaries(self, terminated: NDArray[np.bool_]) -> dict[str, Any]:
         K = self.num_envs
@@ -255,16 +287,23 @@ class RisUavRandomVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], 
         theta = self._theta if self.phase_mode == "random" else phases_for(b, self._channels, x, y, "zero")
         return snr_full(b, self._channels, x, y, theta)
 
+    def _bind(self) -> None:
+        """Give the observation model the current instances; their constant entries are
+        written once here, not every step."""
+        self._observer.bind(self.scenarios, self._A, self._B)
+        constant = self._observer.constant_features(self._h_abs, self._g_mean)
+        for j, feature in zip(self._observer.CONSTANT, constant, strict=True):
+            self._obs_buffer[:, j] = feature
+
     def _obs(self, done: NDArray[np.bool_] | None = None) -> NDArray[np.float32]:
         """Observations; ``k`` (slots left) is 0 for a sub-env whose flight just ended."""
         k = self.scenarios.N - self._n + 1
         if done is not None:
             k = np.where(done, 0, k)
-        features = self._observer.features(self._x, self._y, k, self._h_abs, self._g_mean)
-        obs = np.empty((self.num_envs, len(features)), dtype=np.float32)
-        for j, feature in enumerate(features):
-            obs[:, j] = feature
-        return obs
+        dynamic = self._observer.dynamic_features(self._x, self._y, k)
+        for j, feature in zip(self._observer.DYNAMIC, dynamic, strict=True):
+            self._obs_buffer[:, j] = feature
+        return self._obs_buffer.copy()
 
 
 __all__ = ["AUTORESET_MODES", "RisUavRandomVectorEnv", "ScenarioBatch"]

@@ -61,7 +61,8 @@ def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> Non
     cost = doc["summary"]["cost"]
     # The batched flights replay the per-instance ones: same R-bar up to float32 observations.
     assert cost["batch_max_abs_diff"] < 1e-6
-    assert cost["batch_steps"] == max(r["N"] for r in doc["instances"])
+    assert cost["batch_policy_calls"] == max(r["N"] for r in doc["instances"]) - 1
+    assert cost["batch_s"] == pytest.approx(sorted(cost["batch_repeats_s"])[2])
     assert cost["sca_total_s"] == pytest.approx(sum(r["sca_wall_time_s"] for r in doc["instances"]))
     assert [(p["T"], p["seed"]) for p in doc["paper"]] == [(60, 0)]
     channel, _ = draw_flight(Scenario(T=60.0), 0)

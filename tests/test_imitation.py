@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 from agents import load_policy
-from agents.imitation import expert_action, expert_target
+from agents.imitation import HoverExpert, expert_action
 from agents.wrappers import InstanceScaledReward
+from baselines.sca import Lemma1, best_hover_point, hover_modes
 from ris_uav_env import RisUavRandomEnv
 from ris_uav_env.channel import gains
 from ris_uav_env.cli import main
@@ -17,15 +18,42 @@ def test_expert_flies_at_full_speed_and_lands_on_its_target():
     np.testing.assert_allclose(a, [[1.0, 0.0], [0.4, 0.0]], rtol=1e-6)
 
 
-def test_expert_target_is_on_the_user_ris_segment_and_beats_both_landmarks():
+def _modes(seed):
     env = RisUavRandomEnv()
-    env.reset(seed=3)
-    p = expert_target(env)
-    w_G, w_R = np.asarray(env.scenario.w_G), np.asarray(env.scenario.w_R)
-    t = (p - w_G) @ (w_R - w_G) / np.sum((w_R - w_G) ** 2)
-    np.testing.assert_allclose(p, w_G + t * (w_R - w_G), atol=1e-9)
-    A, B = gains(env.scenario, env.channel)
-    assert hover_rate(env.scenario, A, B, p) >= max(hover_rate(env.scenario, A, B, q) for q in (w_G, w_R)) - 1e-12
+    env.reset(seed=seed)
+    return env, *hover_modes(env.scenario, Lemma1.beamforming(env.scenario, env.channel))
+
+
+def test_hover_modes_lie_on_the_user_ris_segment_and_the_first_is_the_best_hover_point():
+    for seed in (3, 20072):
+        env, points, rates = _modes(seed)
+        sc = env.scenario
+        w_G, w_R = np.asarray(sc.w_G), np.asarray(sc.w_R)
+        t = (points - w_G) @ (w_R - w_G) / np.sum((w_R - w_G) ** 2)
+        np.testing.assert_allclose(points, w_G + np.outer(t, w_R - w_G), atol=1e-9)
+        assert np.all(np.diff(rates) <= 0)
+        A, B = gains(sc, env.channel)
+        np.testing.assert_allclose(hover_rate(sc, A, B, (points[:, 0], points[:, 1])), rates, rtol=1e-9)
+        best = best_hover_point(sc, Lemma1.beamforming(sc, env.channel))
+        assert np.linalg.norm(points[0] - best) <= np.linalg.norm(w_R - w_G) / 2000
+        assert hover_rate(sc, A, B, best) >= max(hover_rate(sc, A, B, q) for q in (w_G, w_R)) - 1e-12
+
+
+def test_expert_commits_to_the_hover_point_it_is_near():
+    # Instance 20072: hovering above the user (0.621 bps/Hz) and above the RIS (0.613) are
+    # nearly as good, with a dip between them.
+    env, points, rates = _modes(20072)
+    assert len(rates) == 2
+    sc = env.scenario
+    np.testing.assert_allclose(points, [sc.w_G, sc.w_R], atol=np.linalg.norm(np.subtract(sc.w_R, sc.w_G)) / 20)
+    expert = HoverExpert(3, sc.q_F, sc.D)
+    for i in range(3):
+        expert.bind(i, env)
+    positions = np.array([sc.q_0, points[0] + 1.0, points[1] - 1.0])
+    targets = expert.target(positions, np.full(3, sc.N - 1))
+    np.testing.assert_array_equal(targets, points[[0, 0, 1]])
+    # With no time for any detour it aims at the best point and leaves the turn to the env.
+    np.testing.assert_array_equal(expert.target(positions, np.ones(3, dtype=int)), points[[0, 0, 0]])
 
 
 def test_instance_scaled_reward_divides_by_a_constant_per_flight():
@@ -71,3 +99,9 @@ def test_imitate_cli_trains_a_policy_that_acts_on_raw_observations(tmp_path):
     action, _ = policy.predict(obs, deterministic=True)
     assert action.shape == (2,) and env.action_space.contains(action.astype(np.float32))
     assert (out / "run.json").is_file()
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--n-envs", "0"), ("--n-envs", "20000"), ("--rounds", "0")])
+def test_imitate_rejects_bad_sizes(tmp_path, flag, value):
+    with pytest.raises(ValueError, match=flag):
+        main(["imitate", "--out", str(tmp_path / "run"), flag, value])

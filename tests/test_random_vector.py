@@ -84,3 +84,33 @@ def test_pinned_options_per_sub_env():
     assert vec.envs[0].scenario.T == 100 and vec.scenarios.N[0] == 100
     with pytest.raises(ValueError, match="z_R"):
         vec.reset(seed=0, options={"scenario": {"z_R": 100}})
+
+
+def _steer(obs):
+    """A deterministic closed-loop policy: head for the user, slowing as the time runs out."""
+    return np.clip(np.stack([obs[:, 4], obs[:, 5]], axis=1) * 4.0 * obs[:, 2:3] * 20.0, -1.0, 1.0)
+
+
+def test_fly_gives_the_trajectories_of_stepping_the_same_policy():
+    K = 4
+    kwargs = {"T_range": (40, 90)}
+    flown = RisUavRandomVectorEnv(num_envs=K, **kwargs)
+    stepped = RisUavRandomVectorEnv(num_envs=K, **kwargs)
+    flown.reset(seed=5)
+    trajectories = flown.fly(_steer)
+    obs, _ = stepped.reset(seed=5)
+    expected = [None] * K
+    while any(q is None for q in expected):
+        obs, _, terminated, _, info = stepped.step(_steer(obs))
+        for i in np.flatnonzero(terminated):
+            expected[i] = expected[i] if expected[i] is not None else info["trajectory"][i]
+    assert len({len(q) for q in trajectories}) > 1
+    for q, q_ref, sc in zip(trajectories, expected, flown.scenarios.N, strict=True):
+        assert q.shape == (sc, 2)
+        np.testing.assert_array_equal(q, q_ref)
+    with pytest.raises(RuntimeError, match="fresh reset"):
+        flown.fly(_steer)
+    obs, _ = flown.reset(seed=5)
+    flown.step(_steer(obs))
+    with pytest.raises(RuntimeError, match="fresh reset"):
+        flown.fly(_steer)
