@@ -70,6 +70,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", type=Path, required=True, help="a RisUavRandom-v0 model zip of `ris-uav train`")
     parser.add_argument("--instances", type=int, default=100, help="held-out random instances (default: %(default)s)")
     parser.add_argument(
+        "--first-instance",
+        type=int,
+        default=0,
+        help="index j of the first held-out instance, seed 20000 + j (default: %(default)s)",
+    )
+    parser.add_argument(
         "--paper-draws", type=int, default=10, help="channel draws K per T on the paper scenario (default: %(default)s)"
     )
     parser.add_argument(
@@ -213,33 +219,76 @@ def _paper_task(T: int, seed: int) -> dict[str, Any]:
     }
 
 
-def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any], repeats: int = 5) -> dict[str, Any]:
-    """Every instance of ``seeds`` flown at once, ``repeats`` times: a reset of
-    ``RisUavRandomVectorEnv(num_envs=len(seeds))`` with the instances pinned, then
-    ``fly`` with the policy called on the (K, obs_dim) batch each slot. Returns R-bar per
-    instance (bps/Hz, scored after the timing by ``channel.average_rate``), the median wall
-    time of reset and flight (s) with every repeat's, and the time of building the env (s)."""
-    from ris_uav_env.channel import average_rate
+def _pinned(seeds: list[int], env_kwargs: dict[str, Any]) -> tuple[list[Any], list[dict[str, Any]]]:
+    """The (scenario, channel) of every seed and the reset options that pin them."""
     from ris_uav_env.random_env import PINNABLE, draw_instance
-    from ris_uav_env.random_vector import RisUavRandomVectorEnv
 
     instances = [draw_instance(seed, **env_kwargs) for seed in seeds]
     options = [
         {"scenario": {name: getattr(sc, name) for name in PINNABLE}, "channel": channel} for sc, channel in instances
     ]
+    return instances, options
+
+
+def _score(instances: list[Any], trajectories: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+    """R-bar (eq. 8, bps/Hz) of each instance's trajectory."""
+    from ris_uav_env.channel import average_rate
+
+    return np.array([average_rate(sc, ch, q) for (sc, ch), q in zip(instances, trajectories, strict=True)])
+
+
+def fly_expert(seeds: list[int], env_kwargs: dict[str, Any]) -> NDArray[np.float64]:
+    """R-bar (bps/Hz) per instance of the generalist's teacher, ``agents.imitation.HoverExpert``,
+    flown like the generalist in ``RisUavRandomVectorEnv.fly``."""
+    from agents.imitation import HoverExpert
+    from ris_uav_env.random_vector import RisUavRandomVectorEnv
+
+    instances, options = _pinned(seeds, env_kwargs)
+    envs = RisUavRandomVectorEnv(num_envs=len(seeds), **env_kwargs)
+    envs.reset(options=options)
+    expert = HoverExpert.of(envs)
+    return _score(instances, envs.fly(lambda obs: np.clip(expert.act(envs), -1.0, 1.0)))
+
+
+def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any], repeats: int = 5) -> dict[str, Any]:
+    """Every instance of ``seeds`` flown at once, ``repeats`` times: a reset of
+    ``RisUavRandomVectorEnv(num_envs=len(seeds))`` with the instances pinned, then
+    ``fly`` with the policy called on the (K, obs_dim) batch each slot. Returns R-bar per
+    instance (bps/Hz, scored after the timing by ``channel.average_rate``), the wall time of
+    reset and flight (s) of the median repeat, with its parts in the reset and in the
+    policy's calls (normalisation and network, s), every repeat's time, and the time of
+    building the env (s)."""
+    from ris_uav_env.random_vector import RisUavRandomVectorEnv
+
+    instances, options = _pinned(seeds, env_kwargs)
     began = time.perf_counter()
     envs = RisUavRandomVectorEnv(num_envs=len(seeds), **env_kwargs)
     built = time.perf_counter()
-    times = []
+    times, inference, resets = [], [], []
+    in_policy = [0.0]
+
+    def act(obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        start = time.perf_counter()
+        action = policy.predict(obs, deterministic=True)[0]
+        in_policy[0] += time.perf_counter() - start
+        return action
+
     for _ in range(repeats):
+        in_policy[0] = 0.0
         start = time.perf_counter()
         envs.reset(options=options)
-        trajectories = envs.fly(lambda obs: policy.predict(obs, deterministic=True)[0])
+        reset = time.perf_counter()
+        trajectories = envs.fly(act)
         times.append(time.perf_counter() - start)
-    rates = np.array([average_rate(sc, ch, q) for (sc, ch), q in zip(instances, trajectories, strict=True)])
+        resets.append(reset - start)
+        inference.append(in_policy[0])
+    rates = _score(instances, trajectories)
+    middle = int(np.argsort(times)[len(times) // 2])
     return {
         "average_rate": rates,
-        "wall_time_s": float(np.median(times)),
+        "wall_time_s": times[middle],
+        "reset_s": resets[middle],
+        "inference_s": inference[middle],
         "repeats_s": times,
         "construction_s": built - began,
         "policy_calls": max(len(q) for q in trajectories) - 1,
@@ -288,6 +337,7 @@ def summarise(instances: list[dict[str, Any]], paper: list[dict[str, Any]], cost
     return {
         "generalist_over_sca": stats,
         "heuristic_over_sca": _ratio_stats(np.array([r["heuristic_ratio"] for r in instances])),
+        "expert_over_sca": _ratio_stats(np.array([r["expert_rate"] / r["sca_rate"] for r in instances])),
         "generalist_over_heuristic": _ratio_stats(
             np.array([r["generalist_rate"] / r["heuristic_rate"] for r in instances])
         ),
@@ -305,13 +355,13 @@ def summarise(instances: list[dict[str, Any]], paper: list[dict[str, Any]], cost
             "mean_ratio_ge_0.98": bool(stats["mean"] >= TARGET_MEAN_RATIO),
             "no_instance_below_0.90": bool(stats["min"] >= TARGET_WORST_RATIO),
             "batch_speedup_ge_1000": bool(cost["batch_speedup"] >= TARGET_SPEEDUP),
-            "paper_within_2pct_every_T": bool(per_T) and all(v["within_2pct"] for v in per_T.values()),
+            "paper_within_2pct_every_T": all(v["within_2pct"] for v in per_T.values()) if per_T else None,
         },
     }
 
 
-def _yes(ok: bool) -> str:
-    return "yes" if ok else "**no**"
+def _yes(ok: bool | None) -> str:
+    return "not measured" if ok is None else "yes" if ok else "**no**"
 
 
 def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dict[str, Any]) -> str:
@@ -319,6 +369,7 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
     g, c, t = summary["generalist_over_sca"], summary["cost"], summary["targets"]
     paper = summary["paper"]
     worst_gap = max((abs(v["mean_ratio"] - 1) for v in paper.values()), default=math.nan)
+    gap = f"largest gap {100 * worst_gap:.2f}%" if paper else "no draws (--paper-draws 0)"
     n = len(instances)
     lines = [
         f"# Generalist ({ENV_ID}) against per-instance SCA",
@@ -333,10 +384,11 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
         f"(95% CI {g['ci95'][0]:.4f}-{g['ci95'][1]:.4f}) | {_yes(t['mean_ratio_ge_0.98'])} |",
         f"| no instance below {TARGET_WORST_RATIO} | min {g['min']:.4f}; {g['below_0.90']} of {n} below "
         f"| {_yes(t['no_instance_below_0.90'])} |",
-        f"| 100 trajectories >= {TARGET_SPEEDUP:.0f}x cheaper than SCA (batched) | {c['batch_speedup']:.0f}x "
-        f"({c['sca_total_s']:.1f} s vs {c['batch_s']:.3f} s) | {_yes(t['batch_speedup_ge_1000'])} |",
-        f"| paper scenario within {100 * TARGET_PAPER_GAP:.0f}% of JT&PB at every T (mean ratio) | largest gap "
-        f"{100 * worst_gap:.2f}% | {_yes(t['paper_within_2pct_every_T'])} |",
+        f"| {n} trajectories >= {TARGET_SPEEDUP:.0f}x cheaper than SCA (batched, reset + observations + "
+        f"network + motion) | {c['batch_speedup']:.0f}x ({c['sca_total_s']:.1f} s vs {c['batch_s']:.3f} s; the "
+        f"network calls alone: {c['inference_speedup']:.0f}x) | {_yes(t['batch_speedup_ge_1000'])} |",
+        f"| paper scenario within {100 * TARGET_PAPER_GAP:.0f}% of JT&PB at every T (mean ratio) | {gap} "
+        f"| {_yes(t['paper_within_2pct_every_T'])} |",
         "",
         "## Ratios on the held-out instances",
         "",
@@ -345,6 +397,7 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
     ]
     for label, key in (
         ("generalist / SCA", "generalist_over_sca"),
+        ("expert (the generalist's DAgger teacher) / SCA", "expert_over_sca"),
         ("HT/PB / SCA", "heuristic_over_sca"),
         ("generalist / HT/PB", "generalist_over_heuristic"),
         ("SCA / upper bound", "sca_over_bound"),
@@ -382,8 +435,8 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
         f"The {WORST_TABLE_ROWS} worst instances (hover rates r_G above the user and r_R above the RIS, bps/Hz):",
         "",
         "| seed | T (s) | w_G (m) | x_R (m) | z_R (m) | \\|h_tilde\\| | r_G | r_R | route / N D | off route (m) "
-        "| SCA | generalist | ratio | HT/PB ratio | bound | classes |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| SCA | generalist | ratio | expert ratio | HT/PB ratio | bound | classes |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     by_seed = {r["seed"]: r for r in instances}
     for seed in summary["worst_seeds"]:
@@ -392,7 +445,8 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
             f"| {seed} | {r['T']:.0f} | ({r['w_G'][0]:.0f}, {r['w_G'][1]:.0f}) | {r['w_R'][0]:.0f} | {r['z_R']:.1f} "
             f"| {r['abs_h_tilde']:.2f} | {r['hover_rate_user']:.3f} | {r['hover_rate_ris']:.3f} "
             f"| {r['route_m'] / r['flight_m']:.2f} | {r['off_route_m']:.0f} | {r['sca_rate']:.4f} "
-            f"| {r['generalist_rate']:.4f} | {r['ratio']:.4f} | {r['heuristic_ratio']:.4f} | {r['upper_bound']:.4f} "
+            f"| {r['generalist_rate']:.4f} | {r['ratio']:.4f} | {r['expert_rate'] / r['sca_rate']:.4f} "
+            f"| {r['heuristic_ratio']:.4f} | {r['upper_bound']:.4f} "
             f"| {', '.join(r['classes'])} |"
         )
     lines += [
@@ -408,6 +462,10 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
         f"| generalist, one batch: `RisUavRandomVectorEnv(num_envs={n})` reset pinned, then `fly`, "
         f"{c['batch_policy_calls']} batched policy calls (median of {len(c['batch_repeats_s'])} runs) "
         f"| {c['batch_s']:.4f} | {1e3 * c['batch_s'] / n:.3f} | {c['batch_speedup']:.0f}x |",
+        f"| of which the reset (instances pinned, channels installed, constant observation entries) "
+        f"| {c['batch_reset_s']:.4f} | {1e3 * c['batch_reset_s'] / n:.3f} | |",
+        f"| of which the policy's calls alone (normalisation and network, no observation or motion) "
+        f"| {c['batch_inference_s']:.4f} | {1e3 * c['batch_inference_s'] / n:.3f} | {c['inference_speedup']:.0f}x |",
         f"| generalist, one at a time (`PolicyMethod`, summed) | {c['serial_total_s']:.3f} "
         f"| {1e3 * c['serial_total_s'] / n:.2f} | {c['serial_speedup']:.0f}x |",
         "",
@@ -420,15 +478,19 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
         f"Batched R-bar vs per-instance `compare`: max |difference| = {c['batch_max_abs_diff']:.1e} "
         "bps/Hz.",
         "",
-        "## Paper scenario (Fig. 3 T sweep)",
-        "",
-        f"`Scenario(T=T)` (w_G = (0, 70), w_R = (0, 0), z_R = 40 m), channels of `draw_flight(Scenario(T=T), seed)`, "
-        f"seeds 0..{meta['paper_draws'] - 1}; the generalist flies `{ENV_ID}` pinned to the instance.",
-        "",
-        "| T (s) | draws | RIS-dominated draws | JT&PB mean | generalist mean | mean ratio | min ratio "
-        "| ratio of means | within 2% |",
-        "|---|---|---|---|---|---|---|---|---|",
     ]
+    if paper:
+        lines += [
+            "## Paper scenario (Fig. 3 T sweep)",
+            "",
+            "`Scenario(T=T)` (w_G = (0, 70), w_R = (0, 0), z_R = 40 m), channels of "
+            f"`draw_flight(Scenario(T=T), seed)`, seeds 0..{meta['paper_draws'] - 1}; the generalist flies "
+            f"`{ENV_ID}` pinned to the instance.",
+            "",
+            "| T (s) | draws | RIS-dominated draws | JT&PB mean | generalist mean | mean ratio | min ratio "
+            "| ratio of means | within 2% |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
     for T, v in paper.items():
         lines.append(
             f"| {T} | {v['draws']} | {v['ris_dominated_draws']} | {v['sca_mean']:.4f} | {v['generalist_mean']:.4f} "
@@ -511,6 +573,7 @@ def plot_worst(path: Path, shown: list[tuple[dict[str, Any], dict[str, NDArray[n
 def _check(args: argparse.Namespace) -> None:
     if args.instances < 1:
         raise ValueError(f"--instances {args.instances}: must be >= 1")
+    held_out_seeds(args.instances, args.first_instance)
     if args.paper_draws < 0:
         raise ValueError(f"--paper-draws {args.paper_draws}: must be >= 0")
     if args.jobs < 1:
@@ -526,7 +589,9 @@ def _check(args: argparse.Namespace) -> None:
 def command(args: argparse.Namespace) -> str:
     """The command line that reproduces this run."""
     line = (
-        f"ris-uav generalist --model {args.model} --instances {args.instances} --paper-draws {args.paper_draws} "
+        f"ris-uav generalist --model {args.model} --instances {args.instances} "
+        + (f"--first-instance {args.first_instance} " if args.first_instance else "")
+        + f"--paper-draws {args.paper_draws} "
         f"--paper-T {' '.join(map(str, args.paper_T))} --jobs {args.jobs} --worst {args.worst} --out {args.out}"
     )
     return line if args.sca_max_iter is None else f"{line} --sca-max-iter {args.sca_max_iter}"
@@ -546,7 +611,7 @@ def run(args: argparse.Namespace) -> int:
     if env_id != ENV_ID:
         raise ValueError(f"--model {args.model} was trained on {env_id!r}; the generalist must be a {ENV_ID} policy")
     env_kwargs = dict(policy.metadata.get("env_kwargs", {}))
-    seeds = held_out_seeds(args.instances)
+    seeds = held_out_seeds(args.instances, args.first_instance)
     sca_options = {} if args.sca_max_iter is None else {"max_iter": args.sca_max_iter}
     paper_tasks = [(T, k) for T in sorted(args.paper_T, reverse=True) for k in range(args.paper_draws)]
 
@@ -569,6 +634,8 @@ def run(args: argparse.Namespace) -> int:
     paper.sort(key=lambda r: (r["T"], r["seed"]))
 
     batch = fly_pinned_batch(policy, seeds, env_kwargs)
+    for record, rate in zip(instances, fly_expert(seeds, env_kwargs), strict=True):
+        record["expert_rate"] = float(rate)
     sca_total = float(sum(r["sca_wall_time_s"] for r in instances))
     serial_total = float(sum(r["generalist_wall_time_s"] for r in instances))
     cost = {
@@ -583,7 +650,10 @@ def run(args: argparse.Namespace) -> int:
         "batch_construction_s": batch["construction_s"],
         "batch_policy_calls": batch["policy_calls"],
         "batch_repeats_s": batch["repeats_s"],
+        "batch_reset_s": batch["reset_s"],
+        "batch_inference_s": batch["inference_s"],
         "batch_speedup": sca_total / batch["wall_time_s"],
+        "inference_speedup": sca_total / batch["inference_s"],
         "batch_max_abs_diff": float(
             np.max(np.abs(batch["average_rate"] - np.array([r["generalist_rate"] for r in instances])))
         ),

@@ -87,6 +87,20 @@ class HoverExpert:
         self.points[i, : len(rates)] = points
         self.rates[i, : len(rates)] = rates
 
+    @classmethod
+    def of(cls, vec: Any) -> HoverExpert:
+        """The expert of every flight of ``vec`` (a reset ``RisUavRandomVectorEnv``)."""
+        expert = cls(vec.num_envs, vec.scenarios.q_F, vec.scenarios.D)
+        for i, env in enumerate(vec.envs):
+            expert.bind(i, env)
+        return expert
+
+    def act(self, vec: Any) -> NDArray[np.float32]:
+        """The expert's actions (K, 2) for the UAVs of ``vec`` where they are now."""
+        positions = vec.positions
+        targets = self.target(positions, vec.scenarios.N - vec.slots)
+        return expert_action(positions[:, 0], positions[:, 1], targets, vec.scenarios.D)
+
     def target(self, positions: NDArray, moves_left: NDArray) -> NDArray[np.float64]:
         """The hover point (K, 2), m, for UAVs at ``positions`` (K, 2) with ``moves_left`` (K,)."""
         to_p = np.linalg.norm(self.points - positions[:, None, :], axis=2)
@@ -104,15 +118,11 @@ def collect(
     return the visited observations and the expert's actions there."""
     # Training seeds stay below TRAIN_SEED_LIMIT, disjoint from every evaluation's (agents.seeds).
     obs, _ = vec.reset(seed=int(rng.integers(0, TRAIN_SEED_LIMIT - vec.num_envs + 1)))
-    expert = HoverExpert(vec.num_envs, vec.scenarios.q_F, vec.scenarios.D)
-    for i, env in enumerate(vec.envs):
-        expert.bind(i, env)
+    expert = HoverExpert.of(vec)
     observations, labels = [], []
     pending = np.zeros(vec.num_envs, dtype=bool)
     for _ in range(steps):
-        positions = vec.positions
-        targets = expert.target(positions, vec.scenarios.N - vec.slots)
-        label = expert_action(positions[:, 0], positions[:, 1], targets, vec.scenarios.D)
+        label = expert.act(vec)
         live = ~pending  # a sub-env that just finished is reset by this step, whatever the action
         observations.append(obs[live])
         labels.append(label[live])

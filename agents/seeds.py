@@ -32,7 +32,9 @@ def eval_seeds(episodes: int) -> list[int]:
     return [EVAL_SEED_START + j for j in range(episodes)]
 
 
-def held_out_seeds(episodes: int) -> list[int]:
-    """Seeds of the held-out draws of ``ris-uav evaluate``."""
+def held_out_seeds(episodes: int, first: int = 0) -> list[int]:
+    """Seeds of the held-out draws of ``ris-uav evaluate``: draws ``first .. first + episodes - 1``."""
     check_episodes(episodes)
-    return [TEST_SEED_START + j for j in range(episodes)]
+    if first < 0 or first + episodes > MAX_EPISODES:
+        raise ValueError(f"held-out draws {first} .. {first + episodes - 1}: expected within 0 .. {MAX_EPISODES - 1}")
+    return [TEST_SEED_START + first + j for j in range(episodes)]

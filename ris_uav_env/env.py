@@ -100,9 +100,10 @@ def check_action(action: Any, batch_shape: tuple[int, ...] = ()) -> NDArray[np.f
         raise ValueError(f"action must be numeric with shape {(*batch_shape, 2)}, got {action!r}") from exc
     if a.shape != (*batch_shape, 2):
         raise ValueError(f"action must have shape {(*batch_shape, 2)}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"action must be finite, got {action!r}")
-    if np.any(np.abs(a) > 1.0):
+    # One pass in the common case: NaN fails ``<=`` as well as values outside [-1, 1].
+    if not np.all(np.abs(a) <= 1.0):
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {action!r}")
         raise ValueError(f"action {action!r} lies outside the action space Box(-1, 1, (2,))")
     return a
 

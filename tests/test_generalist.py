@@ -56,7 +56,8 @@ def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> Non
     assert [r["seed"] for r in doc["instances"]] == [20000, 20001]
     for r in doc["instances"]:
         assert r["ratio"] == pytest.approx(r["generalist_rate"] / r["sca_rate"])
-        assert max(r["sca_rate"], r["generalist_rate"], r["heuristic_rate"]) <= r["upper_bound"]
+        assert max(r["sca_rate"], r["generalist_rate"], r["heuristic_rate"], r["expert_rate"]) <= r["upper_bound"]
+        assert r["expert_rate"] > 0
         assert r["classes"]
     cost = doc["summary"]["cost"]
     # The batched flights replay the per-instance ones: same R-bar up to float32 observations.
@@ -122,3 +123,23 @@ def test_reproduce_adds_the_learned_curve(tiny_model: Path, tmp_path: Path) -> N
     md = (tmp_path / "reproduce.md").read_text()
     assert f"| T (s) | JT&PB | T/NPB | HT/PB | HT/NPB | {reproduce.LEARNED} |" in md
     assert reproduce.LEARNED in {row.split(",")[1] for row in (tmp_path / "fig3.csv").read_text().splitlines()}
+
+
+def test_first_instance_shifts_the_held_out_seeds(tiny_model: Path) -> None:
+    from agents.seeds import held_out_seeds
+
+    assert held_out_seeds(3, 100) == [20100, 20101, 20102]
+    with pytest.raises(ValueError, match="held-out draws"):
+        generalist.run(_args(["--model", str(tiny_model), "--instances", "10", "--first-instance", "9995"]))
+    assert "--first-instance 7 " in generalist.command(_args(["--model", str(tiny_model), "--first-instance", "7"]))
+
+
+def test_without_paper_draws_the_paper_target_is_not_measured(tiny_model: Path, tmp_path: Path) -> None:
+    argv = ["--model", str(tiny_model), "--instances", "1", "--paper-draws", "0", "--jobs", "1", "--worst", "1"]
+    argv += ["--sca-max-iter", "3", "--out", str(tmp_path), "--no-progress"]
+    assert generalist.run(_args(argv)) == 0
+    doc = json.loads((tmp_path / "evaluation.json").read_text())
+    assert doc["summary"]["targets"]["paper_within_2pct_every_T"] is None and doc["paper"] == []
+    md = (tmp_path / "summary.md").read_text()
+    assert "| no draws (--paper-draws 0) | not measured |" in md and "## Paper scenario" not in md
+    assert "| 1 trajectories >= 1000x" in md
