@@ -37,12 +37,12 @@ ENV_ID = "RisUavRandom-v0"
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/imitate"), help="run directory (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="seed of instances and network (default: %(default)s)")
-    parser.add_argument("--rounds", type=int, default=4, help="DAgger rounds (default: %(default)s)")
+    parser.add_argument("--rounds", type=int, default=14, help="DAgger rounds (default: %(default)s)")
     parser.add_argument("--n-envs", type=int, default=64, help="flights rolled out together (default: %(default)s)")
-    parser.add_argument("--steps", type=int, default=600, help="vector steps per round (default: %(default)s)")
+    parser.add_argument("--steps", type=int, default=800, help="vector steps per round (default: %(default)s)")
     parser.add_argument("--epochs", type=int, default=20, help="passes over the data per round (default: %(default)s)")
     parser.add_argument("--noise", type=float, default=0.3, help="action noise std of round 0 (default: %(default)s)")
-    parser.add_argument("--net", type=int, nargs="+", default=[128, 128], help="hidden layers (default: %(default)s)")
+    parser.add_argument("--net", type=int, nargs="+", default=[64, 64], help="hidden layers (default: %(default)s)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
     parser.add_argument(
         "--from-model", type=Path, help="skip cloning: fine-tune this model of an earlier `ris-uav imitate` run"

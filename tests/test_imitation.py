@@ -105,3 +105,20 @@ def test_imitate_cli_trains_a_policy_that_acts_on_raw_observations(tmp_path):
 def test_imitate_rejects_bad_sizes(tmp_path, flag, value):
     with pytest.raises(ValueError, match=flag):
         main(["imitate", "--out", str(tmp_path / "run"), flag, value])
+
+
+def test_defaults_are_the_shipped_generalists_training_arguments():
+    import argparse
+    import json
+    from pathlib import Path
+
+    from agents import imitation
+
+    parser = argparse.ArgumentParser()
+    imitation.configure(parser)
+    defaults = {k: str(v) for k, v in vars(parser.parse_args([])).items()}
+    run_json = Path(__file__).parents[1] / "agents/pretrained/ppo-RisUavRandom-v0.run.json"
+    shipped = json.loads(run_json.read_text())["args"]
+    assert {k: v for k, v in shipped.items() if k not in ("out", "command", "_module")} == {
+        k: v for k, v in defaults.items() if k != "out"
+    }
