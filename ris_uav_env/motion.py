@@ -12,6 +12,7 @@ import numpy as np
 from ris_uav_env._xp import SCALAR, ops
 
 _TINY = 1e-300
+_CORNER_MARGIN = 1.0 + 1e-12
 
 
 def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, reach: Any) -> tuple[Any, Any, Any]:
@@ -90,7 +91,9 @@ def _project(
     shrink = reach / xp.maximum(dist, _TINY)
     c_x = x_F + shrink * e_x
     c_y = y_F + shrink * e_y
-    corner = (c_x - x) ** 2 + (c_y - y) ** 2 > D * D
+    # The margin keeps rounding from sending a point of the disk's boundary to the corner
+    # branch, whose circle intersection degenerates when q[n] is at (or next to) qF.
+    corner = (c_x - x) ** 2 + (c_y - y) ** 2 > D * D * _CORNER_MARGIN
     if not (corner if xp is SCALAR else corner.any()):
         return c_x, c_y
 

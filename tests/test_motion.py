@@ -1,5 +1,5 @@
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ris_uav_env.motion import move
@@ -18,6 +18,8 @@ def _feasible_start(x, y, x_F, y_F, moves):
 
 
 @settings(max_examples=300, deadline=None)
+# q[n] = qF with one move left: a commanded point on the disk's boundary, rounded outside.
+@example(x=87.0, y=0.0, x_F=87.0, y_F=0.0, angle=3.625, norm=1.0, moves=1)
 @given(
     x=coords,
     y=coords,
@@ -45,7 +47,10 @@ def test_move_is_feasible_and_the_nearest_feasible_point(x, y, x_F, y_F, angle, 
     cx, cy = x + r * np.cos(phi), y + r * np.sin(phi)
     ok = np.hypot(cx - x_F, cy - y_F) <= reach
     best = np.hypot(cx - p_x, cy - p_y)[ok].min() if ok.any() else np.inf
-    assert np.hypot(nx - p_x, ny - p_y) <= best + 1e-9
+    # When q[n] lies on the boundary of its disk the two disks touch and the lens is one
+    # point, fixed by a square root of rounding errors: micrometres, not nanometres.
+    tangent = abs(np.hypot(x - x_F, y - y_F) - (reach + D)) < 1e-6
+    assert np.hypot(nx - p_x, ny - p_y) <= best + (1e-5 if tangent else 1e-9)
 
 
 @settings(max_examples=100, deadline=None)
