@@ -66,14 +66,15 @@ class HoverExpert:
     """The hover points of K flights' instances and the choice among them from a state.
 
     ``points`` (K, m, 2) in m and ``rates`` (K, m) in bps/Hz hold each instance's
-    ``hover_modes``, padded with rate -inf. ``target`` picks, per flight, the maximum p with
+    ``hover_modes``, padded with zeros where ``valid`` (K, m) is false. ``target`` picks, per flight, the maximum p with
     the largest ``r(p) * (moves_left D - |q - p| - |p - qF|)`` (hover slots times rate,
     transit ignored), or the best maximum when no route through one fits in the time left.
     """
 
     def __init__(self, num_envs: int, q_F: tuple[float, float], D: float, most: int = 3) -> None:
         self.points = np.zeros((num_envs, most, 2))
-        self.rates = np.full((num_envs, most), -np.inf)
+        self.rates = np.zeros((num_envs, most))
+        self.valid = np.zeros((num_envs, most), dtype=bool)
         self.q_F = np.asarray(q_F, dtype=float)
         self.D = D
 
@@ -82,10 +83,9 @@ class HoverExpert:
         from baselines.sca import Lemma1, hover_modes
 
         points, rates = hover_modes(env.scenario, Lemma1.beamforming(env.scenario, env.channel), self.rates.shape[1])
-        self.points[i] = 0.0
-        self.rates[i] = -np.inf
-        self.points[i, : len(rates)] = points
-        self.rates[i, : len(rates)] = rates
+        m = len(rates)
+        self.points[i], self.rates[i], self.valid[i] = 0.0, 0.0, False
+        self.points[i, :m], self.rates[i, :m], self.valid[i, :m] = points, rates, True
 
     @classmethod
     def of(cls, vec: Any) -> HoverExpert:
@@ -106,7 +106,7 @@ class HoverExpert:
         to_p = np.linalg.norm(self.points - positions[:, None, :], axis=2)
         p_to_F = np.linalg.norm(self.points - self.q_F, axis=2)
         hover = moves_left[:, None] * self.D - to_p - p_to_F
-        value = np.where(np.isfinite(self.rates), self.rates * hover, -np.inf)
+        value = np.where(self.valid, self.rates * hover, -np.inf)
         choice = np.where(value.max(axis=1) > 0.0, value.argmax(axis=1), 0)
         return self.points[np.arange(len(choice)), choice]
 
