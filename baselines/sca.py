@@ -293,13 +293,12 @@ def best_hover_point(scenario: Scenario, lemma: Lemma1) -> NDArray[np.float64]:
     segment. It is found by sampling the segment, then resampling around the best sample.
     """
     lo, hi = 0.0, 1.0
-    best = 0.0
     for _ in range(3):
-        t, _, rates = _segment_rates(scenario, lemma, lo, hi)
-        best = float(t[int(np.argmax(rates))])
+        t, points, rates = _segment_rates(scenario, lemma, lo, hi)
+        k = int(np.argmax(rates))
         step = (hi - lo) / (_HOVER_SAMPLES - 1)
-        lo, hi = max(0.0, best - step), min(1.0, best + step)
-    return np.asarray(scenario.w_G) + best * (np.asarray(scenario.w_R) - np.asarray(scenario.w_G))
+        lo, hi = max(0.0, t[k] - step), min(1.0, t[k] + step)
+    return points[k]
 
 
 def hover_modes(scenario: Scenario, lemma: Lemma1, most: int = 3) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -197,11 +198,12 @@ class InstanceObservationModel:
             r / (1.0 + r),
         )
 
+    _IN_ORDER = operator.itemgetter(*np.argsort(DYNAMIC + CONSTANT).tolist())
+    """Picks entries 0..17 out of ``(*dynamic_features, *constant_features)``."""
+
     def features(self, x: Any, y: Any, k: Any, h_abs: Any, g_mean: Any) -> tuple[Any, ...]:
         """All 18 entries, in order."""
-        dynamic = self.dynamic_features(x, y, k)
-        constant = self.constant_features(h_abs, g_mean)
-        return (*dynamic[:8], *constant[:3], *dynamic[8:], *constant[3:])
+        return self._IN_ORDER((*self.dynamic_features(x, y, k), *self.constant_features(h_abs, g_mean)))
 
 
 class RisUavRandomEnv(RisUavEnv):
