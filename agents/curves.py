@@ -26,7 +26,7 @@ TARGETS = (0.95, 0.99)
 def sca_rates(seeds: list[int], env_kwargs: dict[str, Any], cache: Path) -> dict[int, float]:
     """SCA's R-bar for each seed, from ``cache`` where present; the rest are solved and added."""
     from baselines.compare import ScaMethod, compare_seed
-    from ris_uav_env.env import make_scenario
+    from ris_uav_env.scenario import make_scenario
 
     key = json.dumps(env_kwargs, sort_keys=True)
     table: dict[str, Any] = json.loads(cache.read_text()) if cache.is_file() else {}

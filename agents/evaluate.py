@@ -169,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
 
     from agents.policy import load_policy
     from baselines.compare import HeuristicMethod, PolicyMethod, ScaMethod, compare_seed
-    from ris_uav_env.env import make_scenario
+    from ris_uav_env.scenario import make_scenario
 
     seeds = held_out_seeds(args.episodes)
     if args.name is not None and len(args.name) != len(args.model):
@@ -237,7 +237,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.evaluate``: the same as ``ris-uav evaluate``."""
-    from ris_uav_env.cli import run_standalone
+    from agents.cli import run_standalone
 
     return run_standalone("evaluate", argv)
 

@@ -128,7 +128,7 @@ def landmarks(scenario: Any, channel: Any) -> dict[str, Any]:
     ``|q0 - p| + |p - qF|`` (m), the longest flight ``N D`` (m), and its distance from the
     q0-qF segment (m)."""
     from ris_uav_env.channel import gains
-    from ris_uav_env.random_env import hover_rate
+    from ris_uav_env.channel import hover_rate
 
     A, B = gains(scenario, channel)
     r_G = float(hover_rate(scenario, A, B, scenario.w_G))
@@ -166,7 +166,7 @@ def classify(record: dict[str, Any]) -> list[str]:
 def _instance_task(seed: int) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
     """One held-out instance: its geometry, the three methods' R-bar and times, the bound."""
     from baselines.compare import compare_with_bound
-    from ris_uav_env.random_env import draw_instance
+    from ris_uav_env.variants import draw_instance
 
     scenario, channel = draw_instance(seed, **_env_kwargs)
     methods = _methods()
@@ -201,7 +201,7 @@ def _instance_task(seed: int) -> tuple[dict[str, Any], dict[str, NDArray[np.floa
 def _paper_task(T: int, seed: int) -> dict[str, Any]:
     """One paper-scenario draw: JT&PB and the generalist pinned to ``Scenario(T=T)``."""
     from baselines.compare import compare
-    from ris_uav_env.channel import draw_flight
+    from ris_uav_env.phases import draw_flight
     from ris_uav_env.scenario import Scenario
 
     scenario = Scenario(T=float(T))
@@ -221,7 +221,8 @@ def _paper_task(T: int, seed: int) -> dict[str, Any]:
 
 def _pinned(seeds: list[int], env_kwargs: dict[str, Any]) -> tuple[list[Any], list[dict[str, Any]]]:
     """The (scenario, channel) of every seed and the reset options that pin them."""
-    from ris_uav_env.random_env import PINNABLE, draw_instance
+    from ris_uav_env.instances import PINNABLE
+    from ris_uav_env.variants import draw_instance
 
     instances = [draw_instance(seed, **env_kwargs) for seed in seeds]
     options = [
@@ -232,7 +233,7 @@ def _pinned(seeds: list[int], env_kwargs: dict[str, Any]) -> tuple[list[Any], li
 
 def _score(instances: list[Any], trajectories: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     """R-bar (eq. 8, bps/Hz) of each instance's trajectory."""
-    from ris_uav_env.channel import average_rate
+    from ris_uav_env.phases import average_rate
 
     return np.array([average_rate(sc, ch, q) for (sc, ch), q in zip(instances, trajectories, strict=True)])
 
@@ -241,7 +242,7 @@ def fly_expert(seeds: list[int], env_kwargs: dict[str, Any]) -> NDArray[np.float
     """R-bar (bps/Hz) per instance of the generalist's teacher, ``agents.imitation.HoverExpert``,
     flown like the generalist in ``RisUavRandomVectorEnv.fly``."""
     from agents.imitation import HoverExpert
-    from ris_uav_env.random_vector import RisUavRandomVectorEnv
+    from ris_uav_env.vector import RisUavRandomVectorEnv
 
     instances, options = _pinned(seeds, env_kwargs)
     envs = RisUavRandomVectorEnv(num_envs=len(seeds), **env_kwargs)
@@ -258,7 +259,7 @@ def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any], 
     reset and flight (s) of the median repeat, with its parts in the reset and in the
     policy's calls (normalisation and network, s), every repeat's time, and the time of
     building the env (s)."""
-    from ris_uav_env.random_vector import RisUavRandomVectorEnv
+    from ris_uav_env.vector import RisUavRandomVectorEnv
 
     instances, options = _pinned(seeds, env_kwargs)
     began = time.perf_counter()
@@ -696,7 +697,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.generalist``: the same as ``ris-uav generalist``."""
-    from ris_uav_env.cli import run_standalone
+    from agents.cli import run_standalone
 
     return run_standalone("generalist", argv)
 

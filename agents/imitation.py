@@ -78,11 +78,11 @@ class HoverExpert:
         self.q_F = np.asarray(q_F, dtype=float)
         self.D = D
 
-    def bind(self, i: int, env: Any) -> None:
-        """Use the instance and channel of ``env`` (a ``RisUavRandomEnv``) for flight i."""
+    def bind(self, i: int, scenario: Any, channel: Any) -> None:
+        """Use this instance and channel for flight i."""
         from baselines.sca import Lemma1, hover_modes
 
-        points, rates = hover_modes(env.scenario, Lemma1.beamforming(env.scenario, env.channel), self.rates.shape[1])
+        points, rates = hover_modes(scenario, Lemma1.beamforming(scenario, channel), self.rates.shape[1])
         m = len(rates)
         self.points[i], self.rates[i], self.valid[i] = 0.0, 0.0, False
         self.points[i, :m], self.rates[i, :m], self.valid[i, :m] = points, rates, True
@@ -91,8 +91,8 @@ class HoverExpert:
     def of(cls, vec: Any) -> HoverExpert:
         """The expert of every flight of ``vec`` (a reset ``RisUavRandomVectorEnv``)."""
         expert = cls(vec.num_envs, vec.scenarios.q_F, vec.scenarios.D)
-        for i, env in enumerate(vec.envs):
-            expert.bind(i, env)
+        for i in range(vec.num_envs):
+            expert.bind(i, *vec.flight(i))
         return expert
 
     def act(self, vec: Any) -> NDArray[np.float32]:
@@ -129,7 +129,7 @@ def collect(
         action = act(obs, label) + noise * rng.standard_normal(label.shape).astype(np.float32)
         obs, _, terminated, _, _ = vec.step(np.clip(action, -1.0, 1.0))
         for i in np.flatnonzero(pending):
-            expert.bind(i, vec.envs[i])
+            expert.bind(i, *vec.flight(i))
         pending = terminated
     return np.concatenate(observations), np.concatenate(labels)
 
@@ -142,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
 
     import ris_uav_env  # noqa: F401  (registers the ids)
     from agents.policy import save_packed
-    from ris_uav_env.random_vector import RisUavRandomVectorEnv
+    from ris_uav_env.vector import RisUavRandomVectorEnv
 
     if not 1 <= args.n_envs <= TRAIN_SEED_LIMIT:
         raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {TRAIN_SEED_LIMIT}")
@@ -264,7 +264,7 @@ def finetune(model: Any, actor: list[Any], args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """The same as ``ris-uav imitate``."""
-    from ris_uav_env.cli import run_standalone
+    from agents.cli import run_standalone
 
     return run_standalone("imitate", argv)
 

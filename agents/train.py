@@ -266,7 +266,7 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.train``: the same as ``ris-uav train``."""
-    from ris_uav_env.cli import run_standalone
+    from agents.cli import run_standalone
 
     return run_standalone("train", argv)
 

@@ -24,7 +24,8 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from ris_uav_env.channel import PHASE_MODES, Channel, average_rate, draw_flight
+from ris_uav_env.channel import Channel
+from ris_uav_env.phases import average_rate, draw_flight, phase_model
 from ris_uav_env.scenario import Scenario
 
 UPPER_BOUND = "upper bound"
@@ -144,7 +145,8 @@ class PolicyMethod:
 
     def _env_and_options(self, scenario: Scenario, channel: Channel) -> tuple[Any, dict[str, Any]]:
         from ris_uav_env.env import RisUavEnv
-        from ris_uav_env.random_env import PINNABLE, RisUavRandomEnv
+        from ris_uav_env.env import RisUavRandomEnv
+        from ris_uav_env.instances import PINNABLE
 
         if self.env_id == "RisUav-v0":
             return RisUavEnv(scenario=scenario, phase_mode=self.phase_mode), {"channel": channel}
@@ -199,8 +201,10 @@ def compare(
     for method in methods:
         if method.name in results:
             raise ValueError(f"two methods are named {method.name!r}")
-        if method.phase_mode not in PHASE_MODES:
-            raise ValueError(f"method {method.name!r}: phase_mode = {method.phase_mode!r} not in {PHASE_MODES}")
+        try:
+            phase_model(method.phase_mode)
+        except ValueError as exc:
+            raise ValueError(f"method {method.name!r}: {exc}") from exc
         if method.phase_mode == "random" and theta is None:
             raise ValueError(f"method {method.name!r} uses random phases: pass theta (e.g. from draw_flight)")
         start = time.perf_counter()

@@ -17,7 +17,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from baselines.sca import Lemma1, ScaResult, solve_lemma1
-from ris_uav_env.channel import Channel, average_rate, check_trajectory, distances, gains
+from ris_uav_env.channel import Channel, check_trajectory, distances, gains
+from ris_uav_env.phases import average_rate
 from ris_uav_env.scenario import Scenario
 
 

@@ -81,7 +81,7 @@ def _task(T: int, seed: int, phase_draws: int, policy: str | None = None) -> dic
     import numpy as np
 
     from baselines.compare import compare_seed, paper_methods
-    from ris_uav_env.channel import average_rate, draw_flight, draw_random_phases
+    from ris_uav_env.phases import average_rate, draw_flight, draw_random_phases
     from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(T))
@@ -209,7 +209,7 @@ def _median_draw(seeds: list[int]) -> int:
     """The seed whose direct-link fading |h_tilde| is the median of ``seeds``: a typical draw."""
     import numpy as np
 
-    from ris_uav_env.channel import draw_flight
+    from ris_uav_env.phases import draw_flight
     from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(FIG2_T))

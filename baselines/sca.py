@@ -41,7 +41,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from baselines import heuristic
 from baselines.feasibility import check_feasible, is_feasible
-from ris_uav_env.channel import Channel, average_rate, distances, gains
+from ris_uav_env.channel import Channel, distances, gains
+from ris_uav_env.phases import average_rate
 from ris_uav_env.scenario import Scenario
 
 Form = Literal["soc", "linear"]

@@ -30,7 +30,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def _time(N: int, seed: int, **options: Any) -> dict[str, Any]:
     from baselines import sca
-    from ris_uav_env.channel import draw_flight
+    from ris_uav_env.phases import draw_flight
     from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(N))
@@ -202,7 +202,7 @@ def _markdown(doc: dict[str, Any], draws: int) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """The same as ``ris-uav sca-scaling``."""
-    from ris_uav_env.cli import run_standalone
+    from agents.cli import run_standalone
 
     return run_standalone("sca-scaling", argv)
 

@@ -229,7 +229,7 @@ def _ppo_run(route: str, n_envs: int, settings: dict[str, Any]) -> dict[str, flo
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from agents.hyperparams import load_hyperparams, split
-    from ris_uav_env.sb3_adapter import make_sb3_vec_env
+    from agents.sb3_adapter import make_sb3_vec_env
 
     run_keys, algo_kwargs = split(load_hyperparams("ppo", "RisUav-v0"))
     # The yml's rollout size (n_envs * n_steps) is kept whatever n_envs.

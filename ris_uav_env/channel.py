@@ -9,16 +9,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ris_uav_env._xp import ops
 from ris_uav_env.scenario import Scenario
-
-PhaseMode = Literal["optimal", "random", "zero"]
-PHASE_MODES: tuple[str, ...] = ("optimal", "random", "zero")
 
 _LN2 = float(np.log(2.0))
 
@@ -59,6 +56,14 @@ class Channel:
         """Raise ``ValueError`` unless the channel has one R-G entry per RIS element."""
         if self.h_rg.shape != (scenario.M,):
             raise ValueError(f"Channel: h_rg has shape {self.h_rg.shape}, the scenario has M = {scenario.M} elements")
+
+
+class ChannelBatch(NamedTuple):
+    """The channels of K flights: ``h_tilde`` (K,) and ``h_rg`` (K, M). The functions of
+    this module broadcast over leading axes, so they take this in place of one ``Channel``."""
+
+    h_tilde: NDArray[np.complex128]
+    h_rg: NDArray[np.complex128]
 
 
 def distances(scenario: Scenario, x: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray]:
@@ -119,22 +124,6 @@ def draw_channels(
     return h_tilde, h_rg
 
 
-def draw_random_phases(M: int, rng: np.random.Generator) -> NDArray[np.float64]:
-    """i.i.d. uniform phases on [0, 2 pi), drawn once per flight (the NPB benchmarks), rad."""
-    return rng.uniform(0.0, 2 * np.pi, size=M)
-
-
-def draw_flight(
-    scenario: Scenario, seed: int | None, phase_mode: PhaseMode = "optimal"
-) -> tuple[Channel, NDArray[np.float64] | None]:
-    """The channel, and the random phases in "random" mode, that ``reset(seed=seed)`` of
-    ``RisUavEnv(phase_mode=phase_mode)`` draws: the same numbers, from the same stream."""
-    rng = np.random.default_rng(seed)
-    channel = draw_channel(scenario, rng)
-    theta = draw_random_phases(scenario.M, rng) if phase_mode == "random" else None
-    return channel, theta
-
-
 def _cn(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.complex128]:
     """Zero-mean unit-variance circularly symmetric complex Gaussian samples."""
     return (rng.standard_normal(shape) + 1j * rng.standard_normal(shape)) / np.sqrt(2.0)
@@ -193,52 +182,11 @@ def rate(snr: ArrayLike) -> NDArray:
     return ops(snr).log1p(snr) / _LN2
 
 
-def phases_for(
-    scenario: Scenario,
-    channel: Channel,
-    x: ArrayLike,
-    y: ArrayLike,
-    phase_mode: PhaseMode,
-    theta: ArrayLike | None = None,
-) -> NDArray[np.float64]:
-    """The RIS phases that ``phase_mode`` applies at positions (x, y), rad, shape (..., M).
+def hover_rate(scenario: Any, A: Any, B: Any, point: tuple[Any, Any]) -> Any:
+    """Rate when hovering above ``point`` (m) with the optimal phases (eq. 13), bps/Hz.
 
-    "optimal" is eq. (12); "zero" sets every phase to 0; "random" uses the given
-    once-per-flight phase vector ``theta`` of shape (M,).
-    """
-    shape = (*np.shape(x), scenario.M)
-    if phase_mode == "optimal":
-        return optimal_phases(scenario, channel, x, y)
-    if phase_mode == "zero":
-        return np.zeros(shape)
-    if phase_mode == "random":
-        if theta is None:
-            raise ValueError('phase_mode="random" needs the phase vector theta (M,), e.g. from draw_random_phases')
-        theta = np.asarray(theta, dtype=float)
-        if theta.shape != (scenario.M,) or not np.all(np.isfinite(theta)):
-            raise ValueError(f"theta must be a finite vector of shape ({scenario.M},), got shape {theta.shape}")
-        return np.broadcast_to(theta, shape)
-    raise ValueError(f"phase_mode = {phase_mode!r}: expected one of {', '.join(PHASE_MODES)}")
-
-
-def slot_snr(
-    scenario: Scenario,
-    channel: Channel,
-    x: ArrayLike,
-    y: ArrayLike,
-    phase_mode: PhaseMode = "optimal",
-    theta: ArrayLike | None = None,
-) -> NDArray:
-    """SNR of each slot at positions (x, y) under ``phase_mode``, linear.
-
-    "optimal" uses the closed form of eq. (13), which equals eq. (5) with the phases of
-    eq. (12); the other modes evaluate eq. (5) in full.
-    """
-    if phase_mode == "optimal":
-        A, B = gains(scenario, channel)
-        d_UG, d_UR = distances(scenario, x, y)
-        return snr_aligned(scenario, A, B, d_UG, d_UR)
-    return snr_full(scenario, channel, x, y, phases_for(scenario, channel, x, y, phase_mode, theta))
+    Floats in, float out; a ``ScenarioBatch`` and arrays in, an array out."""
+    return rate(snr_aligned(scenario, A, B, *distances(scenario, *point)))
 
 
 def check_trajectory(scenario: Scenario, trajectory: ArrayLike) -> NDArray[np.float64]:
@@ -249,31 +197,3 @@ def check_trajectory(scenario: Scenario, trajectory: ArrayLike) -> NDArray[np.fl
     if not np.all(np.isfinite(q)):
         raise ValueError("trajectory must be finite")
     return q
-
-
-def slot_rates(
-    scenario: Scenario,
-    channel: Channel,
-    trajectory: ArrayLike,
-    phase_mode: PhaseMode = "optimal",
-    theta: ArrayLike | None = None,
-) -> NDArray[np.float64]:
-    """Rate R_UG[n] of each slot n = 1..N of ``trajectory`` (N, 2), bps/Hz (eq. 7)."""
-    channel.check(scenario)
-    q = check_trajectory(scenario, trajectory)
-    return rate(slot_snr(scenario, channel, q[:, 0], q[:, 1], phase_mode, theta))
-
-
-def average_rate(
-    scenario: Scenario,
-    channel: Channel,
-    trajectory: ArrayLike,
-    phase_mode: PhaseMode = "optimal",
-    theta: ArrayLike | None = None,
-) -> float:
-    """Average achievable rate R-bar of eq. (8) of ``trajectory`` (N, 2) in m, bps/Hz.
-
-    Every comparison in the project goes through this function. ``phase_mode="random"``
-    needs ``theta``, the once-per-flight phase vector of shape (M,).
-    """
-    return float(np.mean(slot_rates(scenario, channel, trajectory, phase_mode, theta)))

@@ -1,4 +1,9 @@
-"""``RisUav-v0``: the paper's RIS-assisted UAV downlink as a Gymnasium environment."""
+"""``RisUav-v0`` and ``RisUavRandom-v0``: the single-flight Gymnasium shell over a ``Variant``.
+
+The shell holds one flight's state (its scenario, channel, phase state, position, slot and
+path) and calls ``flight.transition`` for every step; the variant (``variants.py``) says how
+an instance is drawn and observed, the phase model (``phases.py``) how the RIS is set.
+"""
 
 from __future__ import annotations
 
@@ -9,103 +14,25 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from ris_uav_env import observation as obs_lib
-from ris_uav_env.channel import (
-    PHASE_MODES,
-    Channel,
-    PhaseMode,
-    average_rate,
-    distances,
-    draw_channel,
-    draw_random_phases,
-    gains,
-    rate,
-    slot_snr,
-    snr_aligned,
+from ris_uav_env.channel import Channel
+from ris_uav_env.flight import (
+    action_components,
+    check_options,
+    plan_reset,
+    reset_options,
+    start_flight,
+    transition,
 )
-from ris_uav_env.motion import move
-from ris_uav_env.scenario import Scenario, check_field_names
-
-RESET_OPTIONS = ("channel", "theta")
-
-
-def check_phase_mode(phase_mode: str) -> None:
-    """Raise ``ValueError`` unless ``phase_mode`` is one of ``PHASE_MODES``."""
-    if phase_mode not in PHASE_MODES:
-        raise ValueError(f"phase_mode = {phase_mode!r}: expected one of {', '.join(PHASE_MODES)}")
+from ris_uav_env.observation import flight_constants
+from ris_uav_env.phases import PhaseModel, average_rate
+from ris_uav_env.scenario import Scenario
+from ris_uav_env.variants import Variant, get_variant
 
 
-def make_scenario(scenario: Scenario | None, overrides: dict[str, Any]) -> Scenario:
-    """``scenario`` (default: the paper's) with ``overrides`` applied to its fields."""
-    if scenario is not None and not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario must be a ris_uav_env.Scenario, got {type(scenario).__name__}")
-    check_field_names(overrides)
-    base = scenario if scenario is not None else Scenario()
-    return base.replace(**overrides) if overrides else base
-
-
-def channel_from_option(scenario: Scenario, value: Any) -> Channel:
-    """A ``Channel`` from ``reset(options={"channel": ...})``: a Channel or a mapping."""
-    if isinstance(value, Channel):
-        channel = value
-    elif isinstance(value, dict) and set(value) == {"h_tilde", "h_rg"}:
-        channel = Channel(h_tilde=value["h_tilde"], h_rg=value["h_rg"])
-    else:
-        raise ValueError('options["channel"] must be a Channel or a dict with exactly the keys "h_tilde" and "h_rg"')
-    channel.check(scenario)
-    return channel
-
-
-def theta_from_option(scenario: Scenario, value: Any) -> NDArray[np.float64]:
-    """The random-mode phase vector from ``reset(options={"theta": ...})``, rad."""
-    theta = np.array(value, dtype=float)
-    if theta.shape != (scenario.M,) or not np.all(np.isfinite(theta)):
-        raise ValueError(f'options["theta"] must be a finite vector of shape ({scenario.M},), got shape {theta.shape}')
-    return theta
-
-
-def check_reset_options(
-    options: dict[str, Any] | None, phase_mode: str, known: tuple[str, ...] = RESET_OPTIONS
-) -> dict[str, Any]:
-    """The reset options as a dict; unknown keys, or ``theta`` outside random mode, raise."""
-    options = {} if options is None else options
-    if not isinstance(options, dict):
-        raise ValueError(f"options must be a dict, got {type(options).__name__}")
-    unknown = sorted(set(options) - set(known))
-    if unknown:
-        raise ValueError(f"unknown reset option(s): {', '.join(unknown)}; known: {', '.join(known)}")
-    if "theta" in options and phase_mode != "random":
-        raise ValueError(f'options["theta"] applies only with phase_mode="random", not {phase_mode!r}')
-    return options
-
-
-def action_components(action: Any) -> tuple[float, float]:
-    """The two components of one action as floats, checked as ``check_action`` does."""
-    if type(action) is np.ndarray and action.shape == (2,):
-        a_x = float(action[0])
-        a_y = float(action[1])
-        # A NaN fails both comparisons, so this also screens non-finite values.
-        if -1.0 <= a_x <= 1.0 and -1.0 <= a_y <= 1.0:
-            return a_x, a_y
-    a = check_action(action)
-    return float(a[0]), float(a[1])
-
-
-def check_action(action: Any, batch_shape: tuple[int, ...] = ()) -> NDArray[np.float64]:
-    """``action`` as float64 of shape ``batch_shape + (2,)``; NaN/inf, a wrong shape or a
-    value outside ``[-1, 1]`` raise ``ValueError``."""
-    try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"action must be numeric with shape {(*batch_shape, 2)}, got {action!r}") from exc
-    if a.shape != (*batch_shape, 2):
-        raise ValueError(f"action must have shape {(*batch_shape, 2)}, got {a.shape}")
-    # One pass in the common case: NaN fails ``<=`` as well as values outside [-1, 1].
-    if not np.all(np.abs(a) <= 1.0):
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        raise ValueError(f"action {action!r} lies outside the action space Box(-1, 1, (2,))")
-    return a
+def check_render_mode(render_mode: str | None, modes: list[str]) -> None:
+    """Raise ``ValueError`` unless ``render_mode`` is None or one of ``modes``."""
+    if render_mode is not None and render_mode not in modes:
+        raise ValueError(f"render_mode = {render_mode!r}: expected None or one of {modes}")
 
 
 class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -126,12 +53,15 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | 0   | x-move / D     | -1  | 1   | -    |
     | 1   | y-move / D     | -1  | 1   | -    |
 
-    The UAV moves ``D * a``. A vector with ``|a| > 1`` (a corner of the Box) is scaled back
-    to the unit disk. When the commanded point would leave ``qF`` unreachable in the slots
+    A finite action outside the Box is first clipped to it, component-wise: Gymnasium's
+    convention for Box actions (the effect of the action at the bound), which SB3, CleanRL's
+    ``ClipAction`` and RLlib's unclipped Gaussian samples all rely on; ``info["clipped"]``
+    says when. The UAV then moves ``D * a``. A vector with ``|a| > 1`` (a corner of the
+    Box) is scaled back to the unit disk. When the commanded point would leave ``qF`` unreachable in the slots
     left, it is replaced by its Euclidean projection onto the points that keep ``qF``
     reachable (``disk(q[n], D) ∩ disk(qF, (N - n) D)``), so every flown trajectory meets
     constraint (1), ``|q[N] - qF| <= D`` included; ``info["projected"]`` says when.
-    An action outside the Box, NaN/inf or of the wrong shape raises ``ValueError``.
+    NaN/inf, a complex or non-numeric value or a wrong shape raises ``ValueError``.
 
     ## Observation Space
     ``Box(6,)`` float32. ``L = |qF - q0| / 2`` (500 m), ``c = (q0 + qF) / 2``, ``k`` = slots
@@ -168,8 +98,11 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ## Arguments
     ``gym.make("RisUav-v0", phase_mode="optimal", render_mode=None, scenario=None, **fields)``
 
-    * ``phase_mode``: "optimal" (eq. 12, default), "random" (i.i.d. uniform phases drawn
-      once per flight: the NPB benchmarks) or "zero".
+    * ``phase_mode``: a name in ``ris_uav_env.phases.PHASE_MODELS``: "optimal" (eq. 12,
+      default), "random" (i.i.d. uniform phases drawn once per flight: the NPB benchmarks)
+      or "zero"; or a ``PhaseModel``. An unknown name raises ``ValueError``.
+    * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
+      registered ids set it. Its sampler's keyword arguments are accepted too.
     * ``scenario``: a ``ris_uav_env.Scenario``; keyword ``fields`` override its fields,
       e.g. ``T=100``.
     * ``render_mode``: "rgb_array" (a top view), or "human" through Gymnasium's wrapper.
@@ -178,7 +111,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     and, in random mode, ``{"theta": (M,) phases in rad}``.
 
     ``info`` of every step: ``rate`` (bps/Hz), ``snr`` (linear), ``d_UG``, ``d_UR`` (m),
-    ``slot`` (n), ``projected``; the last step adds ``trajectory`` (N, 2) in m and
+    ``slot`` (n), ``projected``, ``clipped``; the last step adds ``trajectory`` (N, 2) in m and
     ``average_rate`` (bps/Hz).
 
     >>> import gymnasium as gym, ris_uav_env
@@ -188,30 +121,32 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ((6,), 100)
 
     ## Version History
-    * v0: initial release.
+    * v0: initial release. Out-of-bound finite actions are clipped to the Box (they raised
+      before); ``info["clipped"]`` added.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
-    reset_options: ClassVar[tuple[str, ...]] = RESET_OPTIONS
 
     def __init__(
         self,
-        phase_mode: PhaseMode = "optimal",
+        phase_mode: str | PhaseModel | None = None,
         render_mode: str | None = None,
         scenario: Scenario | None = None,
-        **fields: Any,
+        variant: str | Variant = "paper",
+        **kwargs: Any,
     ) -> None:
-        check_phase_mode(phase_mode)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode = {render_mode!r}: expected None or one of {self.metadata['render_modes']}")
-        self.scenario = make_scenario(scenario, fields)
-        self.phase_mode = phase_mode
+        self.variant = get_variant(variant)
+        self.sampler, self._observer, self.phase_model = self.variant.build(scenario, kwargs, phase_mode)
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        self.phase_mode = self.phase_model.name
+        self.base_scenario = self.sampler.base
+        self.scenario = self.base_scenario
+        self.reset_options = reset_options(self.sampler)
         self.render_mode = render_mode
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = obs_lib.observation_space(self.scenario)
-        self._observer = obs_lib.ObservationModel(self.scenario)
+        self.observation_space = self._observer.space
         self.channel: Channel | None = None
-        self.theta: NDArray[np.float64] | None = None
+        self.theta: Any = None
         self._n = 0
         self._path: list[tuple[float, float]] = []
         self._last_rate: float | None = None
@@ -219,33 +154,18 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        # Every option is validated before the generator or the flight changes.
+        plan = plan_reset(check_options(options, self.reset_options), self.sampler, self.phase_model)
         super().reset(seed=seed)
-        options = check_reset_options(options, self.phase_mode, self.reset_options)
-        self._next_instance(options)
+        self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
         sc = self.scenario
-        # Same draw order as channel.draw_flight: the channel, then the random phases.
-        if "channel" in options:
-            self.channel = channel_from_option(sc, options["channel"])
-        else:
-            self.channel = draw_channel(sc, self.np_random)
-        if self.phase_mode == "random":
-            self.theta = (
-                theta_from_option(sc, options["theta"])
-                if "theta" in options
-                else draw_random_phases(sc.M, self.np_random)
-            )
-        else:
-            self.theta = None
-        self._A, self._B = gains(sc, self.channel)
-        self._h_abs, self._g_mean = obs_lib.channel_observation(sc, self.channel)
+        self._snr = self.phase_model.bind(sc, self.channel, self.theta)
+        self._observer.bind(sc, flight_constants(sc, self.channel.h_tilde, self.channel.h_rg))
         self._n = 1
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]
         self._last_rate = None
         return self._obs(sc.N), {"slot": 1}
-
-    def _next_instance(self, options: dict[str, Any]) -> None:
-        """Hook for variants that draw a new scenario at each reset; the paper's is fixed."""
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         n = self._n
@@ -254,34 +174,31 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError("call reset() before step()")
         if n > sc.N:
             raise RuntimeError(f"the flight is over (all N = {sc.N} slots served): call reset()")
-        a_x, a_y = action_components(action)
-        x, y = self._x, self._y
-        d_UG, d_UR = distances(sc, x, y)
-        snr = self._snr(x, y, d_UG, d_UR)
-        reward = float(rate(snr))
-        info: dict[str, Any] = {"rate": reward, "snr": snr, "d_UG": d_UG, "d_UR": d_UR, "slot": n}
-        terminated = n == sc.N
-        if terminated:
-            info["projected"] = False
+        a_x, a_y, clipped = action_components(action)
+        r, snr, d_UG, d_UR, x, y, projected, last = transition(sc, self._snr, self._x, self._y, n, sc.N, a_x, a_y)
+        reward = float(r)
+        info: dict[str, Any] = {
+            "rate": reward,
+            "snr": snr,
+            "d_UG": d_UG,
+            "d_UR": d_UR,
+            "slot": n,
+            "projected": projected,
+            "clipped": clipped,
+        }
+        if last:
             trajectory = np.array(self._path)
             info["trajectory"] = trajectory
-            info["average_rate"] = average_rate(sc, self.channel, trajectory, self.phase_mode, self.theta)
+            info["average_rate"] = average_rate(sc, self.channel, trajectory, self.phase_model, self.theta)
         else:
-            x_F, y_F = sc.q_F
-            self._x, self._y, info["projected"] = move(x, y, a_x, a_y, sc.D, x_F, y_F, (sc.N - n) * sc.D)
-            self._path.append((self._x, self._y))
+            self._x, self._y = x, y
+            self._path.append((x, y))
         self._n = n + 1
         self._last_rate = reward
-        return self._obs(sc.N - n), reward, terminated, False, info
-
-    def _snr(self, x: float, y: float, d_UG: float, d_UR: float) -> float:
-        """SNR of the slot at (x, y); closed form (eq. 13) with the optimal phases."""
-        if self.phase_mode == "optimal":
-            return snr_aligned(self.scenario, self._A, self._B, d_UG, d_UR)
-        return float(slot_snr(self.scenario, self.channel, x, y, self.phase_mode, self.theta))
+        return self._obs(sc.N - n), reward, last, False, info
 
     def _obs(self, k: int) -> NDArray[np.float32]:
-        return np.array(self._observer.features(self._x, self._y, k, self._h_abs, self._g_mean), dtype=np.float32)
+        return np.array(self._observer.features(self._x, self._y, k), dtype=np.float32)
 
     @property
     def trajectory(self) -> NDArray[np.float64]:
@@ -297,3 +214,35 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         from ris_uav_env.rendering import top_view
 
         return top_view(self.scenario, self.trajectory, self._last_rate, min(self._n, self.scenario.N))
+
+
+class RisUavRandomEnv(RisUavEnv):
+    """
+    ## Description
+    ``RisUav-v0`` with a new instance at every reset: the flight time T (whole seconds,
+    uniform in [60, 740] s), the user ``w_G`` (x uniform in [-400, 400] m, y in [-100, 150] m),
+    the RIS (``x_R`` uniform in [-400, 400] m, ``y_R = 0``, ``z_R`` uniform in [20, 60] m), and
+    a new channel draw. Everything else, q0, qF and z_U included, is the paper's scenario.
+    Action, reward, projection and episode end are those of ``RisUav-v0``. It is the
+    ``"random"`` variant: ``instances.UniformInstances`` with ``observation.InstanceObservation``.
+
+    ## Observation Space
+    ``Box(18,)`` float32, one Box for every T: see ``observation.InstanceObservation``.
+
+    ## Arguments
+    ``gym.make("RisUavRandom-v0", T_range=(60, 740), x_G_range=(-400, 400),
+    y_G_range=(-100, 150), x_R_range=(-400, 400), z_R_range=(20, 60), phase_mode="optimal",
+    scenario=None, **fields)``; ``fields`` change the fixed part of the scenario.
+
+    Reset options: ``{"scenario": {"T": s, "w_G": (x, y), "w_R": (x, 0), "z_R": m}}`` pins
+    the instance (any subset of the keys; the rest is drawn) and ``{"channel": ...}`` the
+    channel, as in ``RisUav-v0``. A pinned value must be valid and inside the ranges (so the
+    observation stays in its Box); otherwise ``ValueError`` names the field and the env is
+    left as it was. The draw order from ``np_random`` is T, x_G, y_G, x_R, z_R, then the channel.
+
+    ## Version History
+    * v0: initial release. Out-of-bound finite actions are clipped to the Box.
+    """
+
+    def __init__(self, variant: str | Variant = "random", **kwargs: Any) -> None:
+        super().__init__(variant=variant, **kwargs)

@@ -157,3 +157,53 @@ def check_field_names(values: Mapping[str, object]) -> None:
     unknown = sorted(set(values) - set(field_names()))
     if unknown:
         raise ValueError(f"unknown Scenario field(s): {', '.join(unknown)}; the fields are {', '.join(field_names())}")
+
+
+def make_scenario(scenario: Scenario | None, overrides: Mapping[str, object]) -> Scenario:
+    """``scenario`` (default: the paper's) with ``overrides`` applied to its fields."""
+    if scenario is not None and not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a ris_uav_env.Scenario, got {type(scenario).__name__}")
+    check_field_names(overrides)
+    base = scenario if scenario is not None else Scenario()
+    return base.replace(**overrides) if overrides else base
+
+
+class ScenarioBatch:
+    """K instances that differ from ``base`` only in the fields ``varying``.
+
+    A shared field keeps ``base``'s value; a varying one is an array over the K instances
+    (a point, a pair of arrays). The physics of ``channel`` and ``motion`` broadcasts, so it
+    takes this in place of one ``Scenario``. Derived fields that follow from a varying one
+    (``N`` from ``T``) must be listed too.
+    """
+
+    def __init__(self, base: Scenario, num_envs: int, varying: Sequence[str]) -> None:
+        names = tuple(f.name for f in fields(Scenario))
+        unknown = sorted(set(varying) - set(names))
+        if unknown:
+            raise ValueError(f"ScenarioBatch: unknown field(s) {', '.join(unknown)}")
+        self.base = base
+        self.num_envs = num_envs
+        self.varying = tuple(varying)
+        self._shared = tuple(name for name in names if name not in self.varying)
+        for name in names:
+            setattr(self, name, getattr(base, name))
+        for name in self.varying:
+            value = getattr(base, name)
+            if name in _POINTS:
+                setattr(self, name, (np.full(num_envs, value[0]), np.full(num_envs, value[1])))
+            else:
+                setattr(self, name, np.full(num_envs, value))
+
+    def set(self, i: int, scenario: Scenario) -> None:
+        """Make instance i ``scenario``, which must share ``base``'s other fields."""
+        for name in self._shared:
+            if getattr(scenario, name) != getattr(self.base, name):
+                raise ValueError(f"ScenarioBatch: instance {i} changes the shared field {name}")
+        for name in self.varying:
+            value = getattr(scenario, name)
+            if name in _POINTS:
+                x, y = getattr(self, name)
+                x[i], y[i] = value
+            else:
+                getattr(self, name)[i] = value

@@ -1,10 +1,18 @@
-"""``RisUav-v0`` batched: ``num_envs`` flights stepped together with NumPy (the vector entry point)."""
+"""The native vector env: K flights of any variant stepped together with NumPy.
+
+``RisUavVectorEnv`` is the vector entry point of every registered variant
+(``gym.make_vec(id, num_envs=K)``). It holds the state of K flights as arrays and steps
+them with the same ``flight.transition`` as the single env. When the variant's instances
+all have the same N (``RisUav-v0``) the flights advance in lockstep and the slot index is
+one int; otherwise (``RisUavRandom-v0``) every flight has its own slot index and resets on
+its own.
+"""
 
 from __future__ import annotations
 
 import sys
-from collections.abc import Sequence
-from typing import Any, ClassVar, NamedTuple, cast
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -14,43 +22,30 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from ris_uav_env import observation as obs_lib
-from ris_uav_env.channel import (
-    Channel,
-    PhaseMode,
-    distances,
-    draw_channels,
-    draw_random_phases,
-    gains_of,
-    phases_for,
-    rate,
-    snr_aligned,
-    snr_full,
-)
-from ris_uav_env.env import (
-    channel_from_option,
-    check_action,
-    check_phase_mode,
-    check_reset_options,
-    make_scenario,
-    theta_from_option,
+from ris_uav_env.channel import Channel, ChannelBatch, draw_channels
+from ris_uav_env.env import check_render_mode
+from ris_uav_env.flight import (
+    ResetPlan,
+    Slot,
+    check_options,
+    clip_action,
+    plan_reset,
+    reset_options,
+    start_flight,
+    transition,
 )
 from ris_uav_env.motion import move
-from ris_uav_env.scenario import Scenario
+from ris_uav_env.observation import FlightConstants, flight_constants
+from ris_uav_env.phases import PhaseModel
+from ris_uav_env.scenario import Scenario, ScenarioBatch
+from ris_uav_env.variants import Variant, get_variant
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected")
-# Position buffers kept for reuse. Fresh memory costs a page fault per 4 KiB on first
-# write, which at K = 8192 cost more than the physics of a step (results/profile.md).
+STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected", "clipped")
+# Position buffers kept for reuse in lockstep. Fresh memory costs a page fault per 4 KiB on
+# first write, which at K = 8192 cost more than the physics of a step (measured with the
+# bench's cProfile, results/bench_profile.txt).
 PATH_POOL_SIZE = 2
-
-
-class _ChannelBatch(NamedTuple):
-    """The channels of all sub-envs: ``h_tilde`` (K,) and ``h_rg`` (K, M). The physics of
-    ``channel`` broadcasts over leading axes, so it takes this in place of one ``Channel``."""
-
-    h_tilde: NDArray[np.complex128]
-    h_rg: NDArray[np.complex128]
 
 
 def check_autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
@@ -64,9 +59,15 @@ def check_autoreset_mode(mode: AutoresetMode | str) -> AutoresetMode:
     return mode
 
 
+def check_num_envs(num_envs: Any) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs = {num_envs!r}: expected a whole number >= 1")
+    return int(num_envs)
+
+
 def _per_env(value: Any, num_envs: int) -> list[Any] | None:
-    """The entries of a per-sub-env option (a list or tuple of ``num_envs`` items, each
-    non-scalar or None), or None when ``value`` is one value for every sub-env."""
+    """The entries of a per-sub-env option value (a list or tuple of ``num_envs`` items, each
+    non-scalar or None, or a 2-D array), or None when ``value`` is one value for all."""
     if isinstance(value, np.ndarray) and value.ndim == 2 and value.shape[0] == num_envs:
         return list(value)
     if isinstance(value, (list, tuple)) and len(value) == num_envs:
@@ -76,46 +77,46 @@ def _per_env(value: Any, num_envs: int) -> list[Any] | None:
 
 
 class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):
-    """``num_envs`` independent flights of ``RisUav-v0``, batched with NumPy.
+    """``num_envs`` independent flights of a variant (default: ``RisUav-v0``), batched with NumPy.
 
-    The vector entry point of ``RisUav-v0``: ``gym.make_vec("RisUav-v0", num_envs=K, T=100)``
-    returns this class. Each sub-env is the single ``RisUavEnv`` (same spaces, rewards,
-    dynamics and checks, computed by the same functions of ``channel``, ``motion`` and
-    ``observation`` on arrays of shape ``(K,)``).
+    ``gym.make_vec("RisUav-v0", num_envs=K, T=100)`` returns this class. Each sub-env is the
+    single env of the same variant (same spaces, rewards, dynamics and checks, computed by
+    the same functions on arrays of shape ``(K,)``).
 
     ## Seeding
     ``reset(seed=s)`` seeds sub-env i with ``s + i`` (a list of K seeds sets each one), so
-    sub-env i replays ``RisUavEnv().reset(seed=s + i)`` step for step: every sub-env draws
-    its channel, then its random phases, from its own generator, in the single env's order.
-    Autoresets draw from the same generators, as the single env does on ``reset()``.
+    sub-env i replays the single env's ``reset(seed=s + i)`` step for step: every sub-env
+    draws its instance, its channel, then its phase state from its own generator, in the
+    single env's order. Autoresets draw from the same generators.
 
     ## Episodes
-    Every flight lasts exactly N steps and ``reset`` resets all sub-envs, so the sub-envs
-    always share the slot index n and finish together (``terminated`` is all True at step N).
-    ``truncated`` is always False.
+    With one N for every instance (``RisUav-v0``) the sub-envs share the slot index n and
+    finish together (``terminated`` is all True at step N). Otherwise each flight ends and
+    resets on its own. ``truncated`` is always False.
 
     ## Autoreset
     ``autoreset_mode`` (``metadata["autoreset_mode"]``) is ``AutoresetMode.NEXT_STEP``
-    (default: the step after the last returns the reset observation, reward 0 and the
-    reset info, ignoring the action) or ``AutoresetMode.SAME_STEP`` (the last step returns
-    the reset observation; the terminal observation and info are in ``info["final_obs"]``,
-    an object array of (6,) observations, and ``info["final_info"]``).
+    (default: the step after a flight's last returns its reset observation, reward 0,
+    ignoring its action) or ``AutoresetMode.SAME_STEP`` (the last step returns the reset
+    observation; the terminal observation and info are in ``info["final_obs"]`` (an object
+    array) and ``info["final_info"]``, masked by ``_final_obs`` / ``_final_info``).
 
     ## Info
     Gymnasium's vector convention: each key holds an array over the sub-envs and ``_key``
     its mask. Every step: ``rate`` (bps/Hz), ``snr`` (linear), ``d_UG``, ``d_UR`` (m),
-    ``slot`` (n), ``projected``; the last step of a flight adds ``trajectory`` (K, N, 2) in m
-    and ``average_rate`` (K,) in bps/Hz (eq. 8). ``reset`` gives ``slot`` (all 1).
+    ``slot`` (n), ``projected``, ``clipped``; the last step of a flight adds ``trajectory``
+    and ``average_rate`` (bps/Hz, eq. 8): in lockstep a (K, N, 2) array in m, else an object
+    array of (N_i, 2) arrays. ``reset`` gives ``slot`` (all 1).
 
     ## Arguments
-    ``RisUavVectorEnv(num_envs=1, phase_mode="optimal", render_mode=None, scenario=None,
-    autoreset_mode=AutoresetMode.NEXT_STEP, **fields)``; ``fields`` override the
-    scenario's, as in ``RisUavEnv``.
+    ``RisUavVectorEnv(num_envs=1, phase_mode=None, render_mode=None, scenario=None,
+    autoreset_mode=AutoresetMode.NEXT_STEP, variant="paper", **kwargs)``; ``kwargs`` are
+    those of the single env.
 
-    Reset options: ``{"channel": Channel | dict}`` installs one channel in every sub-env;
-    a list of K entries (Channel, dict, or None to draw) sets each one. In random mode,
-    ``{"theta": (M,) phases}`` applies to all, a (K, M) array or a list of K entries
-    (None to draw) to each.
+    Reset options: a dict applies to every sub-env, and within it ``"channel"`` and
+    ``"theta"`` may hold a list of K entries (None to draw) or a (K, M) array, one per
+    sub-env; a list of K dicts (or None) gives each sub-env its own options. Every option
+    is validated before any sub-env changes.
 
     >>> import gymnasium as gym, ris_uav_env
     >>> envs = gym.make_vec("RisUav-v0", num_envs=4, T=100)
@@ -133,236 +134,405 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
     def __init__(
         self,
         num_envs: int = 1,
-        phase_mode: PhaseMode = "optimal",
+        phase_mode: str | PhaseModel | None = None,
         render_mode: str | None = None,
         scenario: Scenario | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
-        **fields: Any,
+        variant: str | Variant = "paper",
+        **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs = {num_envs!r}: expected a whole number >= 1")
-        check_phase_mode(phase_mode)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode = {render_mode!r}: expected None or one of {self.metadata['render_modes']}")
+        self.num_envs = K = check_num_envs(num_envs)
+        self.variant = get_variant(variant)
+        self.sampler, self._observer, self.phase_model = self.variant.build(scenario, kwargs, phase_mode)
+        check_render_mode(render_mode, self.metadata["render_modes"])
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
-        self.num_envs = int(num_envs)
-        self.scenario = make_scenario(scenario, fields)
-        self.phase_mode = phase_mode
+        self.phase_mode = self.phase_model.name
         self.render_mode = render_mode
+        self.base_scenario = base = self.sampler.base
+        self.scenario = base
+        """The scenario the instances share (the paper's in ``RisUav-v0``); ``flight(i)``
+        gives sub-env i's instance."""
+        self.reset_options = reset_options(self.sampler)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.single_observation_space = obs_lib.observation_space(self.scenario)
-        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
-        self._observer = obs_lib.ObservationModel(self.scenario)
-        self._all = np.ones(self.num_envs, dtype=np.bool_)
+        self.action_space = batch_space(self.single_action_space, K)
+        self.single_observation_space = self._observer.space
+        self.observation_space = batch_space(self.single_observation_space, K)
+        # Lockstep when every instance has the same N: the slot index is one int.
+        self._lockstep = "N" not in self.sampler.varying
+        self.scenarios: Any = ScenarioBatch(base, K, self.sampler.varying) if self.sampler.varying else base
+        self._instances: list[Scenario] = [base] * K
+        self._all = np.ones(K, dtype=np.bool_)
         self._all.setflags(write=False)
+        self._none = np.zeros(K, dtype=np.bool_)
+        self._none.setflags(write=False)
         self._rngs: list[np.random.Generator] | None = None
-        self._n = 0
-        self._autoreset = False
+        self._h_tilde = np.zeros(K, dtype=np.complex128)
+        self._h_rg = np.zeros((K, base.M), dtype=np.complex128)
+        self._states: list[Any] = [None] * K
+        self._constants = FlightConstants(*(np.zeros(K) for _ in FlightConstants._fields))
+        self._x = np.zeros(K)
+        self._y = np.zeros(K)
+        self._n: Any = 0 if self._lockstep else np.zeros(K, dtype=np.int64)
+        self._return = np.zeros(K)
+        self._pending = np.zeros(K, dtype=np.bool_)
+        self._started = False
         self._last_rate: NDArray[np.float64] | None = None
-        self._theta: NDArray[np.float64] | None = None
         self._path_pool: list[NDArray[np.float64]] = []
+        self._path = np.zeros((self.sampler.N_max, K, 2))
+        self._obs_buffer = np.zeros((K, self.single_observation_space.shape[0]), dtype=np.float32)
 
     # ------------------------------------------------------------------ reset
     def reset(
         self,
         *,
         seed: int | Sequence[int | None] | None = None,
-        options: dict[str, Any] | None = None,
+        options: dict[str, Any] | Sequence[dict[str, Any] | None] | None = None,
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start a new flight in every sub-env; ``seed`` is one int (sub-env i gets seed + i),
         a list of K ints (or None: keep that sub-env's stream), or None."""
         K = self.num_envs
         if seed is None or isinstance(seed, (int, np.integer)):
-            super().reset(seed=None if seed is None else int(seed))
             seeds: list[int | None] = [None if seed is None else int(seed) + i for i in range(K)]
         elif isinstance(seed, Sequence) and len(seed) == K:
             seeds = list(seed)
         else:
             raise ValueError(f"seed must be None, an int or a list of num_envs = {K} ints/None, got {seed!r}")
-        options = check_reset_options(options, self.phase_mode)
+        plans = self._plans(options)
+        # Seeds are checked (by building their generators) before any stream is replaced.
+        fresh = [None if s is None else seeding.np_random(s)[0] for s in seeds]
+        if isinstance(seed, (int, np.integer)):
+            super().reset(seed=int(seed))
         if self._rngs is None:
-            fresh = np.random.SeedSequence().spawn(K)
-            self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in fresh]
-        for i, s in enumerate(seeds):
-            if s is not None:
-                self._rngs[i] = seeding.np_random(s)[0]
-        return self._reset_all(self._option_entries(options, "channel"), self._option_entries(options, "theta"))
+            self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in np.random.SeedSequence().spawn(K)]
+        for i, rng in enumerate(fresh):
+            if rng is not None:
+                self._rngs[i] = rng
+        self._start(np.arange(K), plans)
+        self._started = True
+        self._pending[:] = False
+        return self._obs(), self._reset_info()
 
-    def _option_entries(self, options: dict[str, Any], key: str) -> list[Any]:
-        """One entry of reset option ``key`` per sub-env, None where the sub-env draws it."""
+    def _plans(self, options: Any) -> list[ResetPlan]:
+        """One validated ``ResetPlan`` per sub-env from the reset options."""
         K = self.num_envs
-        if key not in options:
-            return [None] * K
-        value = options[key]
-        entries = _per_env(value, K)
-        if entries is None:
-            entries = [value] * K
-        parse = channel_from_option if key == "channel" else theta_from_option
-        return [None if v is None else parse(self.scenario, v) for v in entries]
+        if isinstance(options, (list, tuple)):
+            if len(options) != K:
+                raise ValueError(f"a list of reset options needs num_envs = {K} entries, got {len(options)}")
+            per_env = [check_options(o, self.reset_options) for o in options]
+        else:
+            common = check_options(options, self.reset_options)
+            per_env = [{} for _ in range(K)]
+            for key, value in common.items():
+                entries = _per_env(value, K) if key in ("channel", "theta") else None
+                for i in range(K):
+                    per_env[i][key] = value if entries is None else entries[i]
+        return [plan_reset(o, self.sampler, self.phase_model) for o in per_env]
 
-    def _reset_all(
-        self, channels: list[Channel | None], thetas: list[NDArray[np.float64] | None]
-    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        sc = self.scenario
-        K = self.num_envs
+    def _start(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
+        """New flights in sub-envs ``rows`` (``plans[j]`` for row ``rows[j]``)."""
         assert self._rngs is not None
-        random_mode = self.phase_mode == "random"
-        h_tilde = np.empty(K, dtype=np.complex128)
-        h_rg = np.empty((K, sc.M), dtype=np.complex128)
-        drawn = [i for i, channel in enumerate(channels) if channel is None]
-        for i, channel in enumerate(channels):
-            if channel is not None:
-                h_tilde[i] = channel.h_tilde
-                h_rg[i] = channel.h_rg
-        if drawn:
-            h_tilde[drawn], h_rg[drawn] = draw_channels(sc, [self._rngs[i] for i in drawn])
-        # Per sub-env, as RisUavEnv.reset: the channel, then the random phases, from its stream.
-        theta_list = (
-            [draw_random_phases(sc.M, rng) if t is None else t for rng, t in zip(self._rngs, thetas, strict=True)]
-            if random_mode
-            else []
-        )
-        self._A, self._B = gains_of(sc, h_tilde, h_rg)
-        self._channels = _ChannelBatch(h_tilde, h_rg)
-        self._theta = np.stack(theta_list) if random_mode else None
-        self._h_abs, self._g_mean = obs_lib.channel_features(sc, h_tilde, h_rg)
-        self._n = 1
-        self._autoreset = False
-        self._x = np.full(K, sc.q_0[0])
-        self._y = np.full(K, sc.q_0[1])
-        self._path = self._path_buffer()
-        self._path[0, :, 0] = self._x
-        self._path[0, :, 1] = self._y
-        self._return = np.zeros(K)
+        sampler, model = self.sampler, self.phase_model
+        if not self.sampler.varying:
+            self._start_shared(rows, plans)
+        else:
+            for i, plan in zip(rows.tolist(), plans, strict=True):
+                scenario, channel, state = start_flight(plan, sampler, model, self._rngs[i])
+                self.scenarios.set(i, scenario)
+                self._instances[i] = scenario
+                self._h_tilde[i] = channel.h_tilde
+                self._h_rg[i] = channel.h_rg
+                self._states[i] = state
+                # Per flight, as the single env computes them (bit for bit).
+                for array, value in zip(self._constants, flight_constants(scenario, channel.h_tilde, channel.h_rg)):
+                    array[i] = value
+        self._bind()
+        q_0 = self.base_scenario.q_0
+        if self._lockstep:
+            self._n = 1
+            self._path = self._path_buffer()
+        else:
+            self._n[rows] = 1
+        self._x[rows], self._y[rows] = q_0
+        self._path[0, rows] = q_0
+        self._return[rows] = 0.0
         self._last_rate = None
-        return self._obs(sc.N), {"slot": np.ones(K, dtype=np.int64), "_slot": self._all}
+
+    def _start_shared(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
+        """``_start`` when every flight has the same scenario: the channels of all the rows
+        drawn in one batch (eq. 4 evaluated once), the phase states after them per stream."""
+        assert self._rngs is not None
+        sc = self.base_scenario
+        drawn = [i for i, plan in zip(rows.tolist(), plans, strict=True) if plan.channel is None]
+        for i, plan in zip(rows.tolist(), plans, strict=True):
+            if plan.channel is not None:
+                self._h_tilde[i] = plan.channel.h_tilde
+                self._h_rg[i] = plan.channel.h_rg
+        if drawn:
+            self._h_tilde[drawn], self._h_rg[drawn] = draw_channels(sc, [self._rngs[i] for i in drawn])
+        for i, plan in zip(rows.tolist(), plans, strict=True):
+            self._states[i] = plan.state if plan.state is not None else self.phase_model.draw(sc, self._rngs[i])
+        constants = flight_constants(sc, self._h_tilde[rows], self._h_rg[rows])
+        for array, value in zip(self._constants, constants, strict=True):
+            array[rows] = value
+
+    def _bind(self) -> None:
+        """Bind the phase model and the observation to the current flights; the constant
+        observation entries are written once here, not every step."""
+        states = None if self._states[0] is None else np.stack(self._states)
+        self._snr = self.phase_model.bind(self.scenarios, ChannelBatch(self._h_tilde, self._h_rg), states)
+        self._observer.bind(self.scenarios, self._constants)
+        for j, feature in zip(self._observer.CONSTANT, self._observer.constant_features(), strict=True):
+            self._obs_buffer[:, j] = feature
+
+    def _reset_info(self) -> dict[str, Any]:
+        slots = np.full(self.num_envs, self._n) if self._lockstep else self._n.copy()
+        return {"slot": slots, "_slot": self._all}
 
     # ------------------------------------------------------------------- step
     def step(
         self, actions: Any
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
-        n = self._n
-        sc = self.scenario
-        K = self.num_envs
-        if n == 0:
+        if not self._started:
             raise RuntimeError("call reset() before step()")
-        a = check_action(actions, batch_shape=(K,))
-        if self._autoreset:
-            obs, info = self._reset_all([None] * K, [None] * K)
-            return obs, np.zeros(K), np.zeros(K, dtype=np.bool_), np.zeros(K, dtype=np.bool_), info
-        x, y = self._x, self._y
-        d_UG, d_UR = distances(sc, x, y)
-        snr = self._snr(x, y, d_UG, d_UR)
-        reward = rate(snr)
-        self._return += reward
-        terminated = n == sc.N
-        if terminated:
-            projected = np.zeros(K, dtype=np.bool_)
+        K = self.num_envs
+        a, clipped = clip_action(actions, batch_shape=(K,))
+        active = self._all
+        if self._pending.any():
+            rows = np.flatnonzero(self._pending)
+            self._start(rows, [ResetPlan(None, None, None)] * len(rows))
+            if self._lockstep:
+                # Every flight ended together: this step only resets.
+                self._pending = np.zeros(K, dtype=np.bool_)
+                return (
+                    self._obs(),
+                    np.zeros(K),
+                    np.zeros(K, dtype=np.bool_),
+                    np.zeros(K, dtype=np.bool_),
+                    self._reset_info(),
+                )
+            active = ~self._pending
+            self._pending = np.zeros(K, dtype=np.bool_)
+        sc = self.scenarios
+        n = self._n
+        slot = Slot(*transition(sc, self._snr, self._x, self._y, n, sc.N, a[:, 0], a[:, 1]))
+        reward = slot.rate
+        projected = slot.projected
+        if self._lockstep:
+            terminated = np.full(K, slot.last)
+            if not slot.last:
+                self._path[n, :, 0] = slot.x
+                self._path[n, :, 1] = slot.y
+            self._n = n + 1
+            k: Any = sc.N - n
+            slots = np.full(K, n)
+            self._x, self._y = slot.x, slot.y
         else:
-            x_F, y_F = sc.q_F
-            self._x, self._y, projected = move(x, y, a[:, 0], a[:, 1], sc.D, x_F, y_F, (sc.N - n) * sc.D)
-            self._path[n, :, 0] = self._x
-            self._path[n, :, 1] = self._y
-        self._n = n + 1
+            terminated = slot.last
+            if active is not self._all:
+                # The flights reset by this step stay at q0 and earn nothing.
+                terminated = terminated & active
+                reward = np.where(active, reward, 0.0)
+                projected = projected & active
+                clipped = None if clipped is None else clipped & active
+                self._x = np.where(active, slot.x, self._x)
+                self._y = np.where(active, slot.y, self._y)
+            else:
+                self._x, self._y = slot.x, slot.y
+            moving = ~terminated & active
+            rows = np.flatnonzero(moving)
+            self._path[n[rows], rows, 0] = slot.x[rows]
+            self._path[n[rows], rows, 1] = slot.y[rows]
+            self._n = n + moving
+            k = np.where(terminated, 0, sc.N - self._n + 1)
+            slots = n
+        self._return += reward
         self._last_rate = reward
-        obs = self._obs(sc.N - n)
-        info = self._masked(
-            {"rate": reward, "snr": snr, "d_UG": d_UG, "d_UR": d_UR, "slot": np.full(K, n), "projected": projected}
-        )
-        done = np.full(K, terminated)
+        obs = self._obs(k)
+        values = {
+            "rate": reward,
+            "snr": slot.snr,
+            "d_UG": slot.d_UG,
+            "d_UR": slot.d_UR,
+            "slot": slots,
+            "projected": projected,
+            "clipped": self._none if clipped is None else clipped,
+        }
+        info: dict[str, Any] = {}
+        for key, value in values.items():
+            info[key] = value
+            info[f"_{key}"] = active
         truncated = np.zeros(K, dtype=np.bool_)
-        if not terminated:
-            return obs, reward.copy(), done, truncated, info
-        info.update(self._masked(self._flight_summary()))
+        if not terminated.any():
+            return obs, reward.copy(), terminated, truncated, info
+        info.update(self._summaries(terminated))
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            self._autoreset = True
-            return obs, reward.copy(), done, truncated, info
+            self._pending = terminated
+            return obs, reward.copy(), terminated, truncated, info
+        return self._same_step_reset(obs, reward, terminated, info)
+
+    def _same_step_reset(
+        self, obs: NDArray[np.float32], reward: NDArray[np.float64], terminated: NDArray[np.bool_], info: dict[str, Any]
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        """SAME_STEP autoreset of the flights that just ended, in Gymnasium's layout: their
+        entries of ``info`` become the reset info, the step's go to ``final_info``."""
+        K = self.num_envs
+        rows = np.flatnonzero(terminated)
         final_obs = np.empty(K, dtype=object)
-        for i in range(K):
+        for i in rows:
             final_obs[i] = obs[i]
-        obs, reset_info = self._reset_all([None] * K, [None] * K)
+        self._start(rows, [ResetPlan(None, None, None)] * len(rows))
+        live = ~terminated
+        reset_info: dict[str, Any] = {}
+        for key in STEP_INFO_KEYS:
+            if live.any():
+                reset_info[key] = info[key]
+                reset_info[f"_{key}"] = info[f"_{key}"] & live
+        slots = info["slot"].copy() if live.any() else np.zeros(K, dtype=np.int64)
+        slots[rows] = 1
+        reset_info.update({"slot": slots, "_slot": (info["_slot"] & live) | terminated})
         reset_info.update(
-            {"final_obs": final_obs, "_final_obs": self._all, "final_info": info, "_final_info": self._all}
+            {"final_obs": final_obs, "_final_obs": terminated, "final_info": info, "_final_info": terminated}
         )
-        return obs, reward.copy(), done, truncated, reset_info
+        return self._obs(), reward.copy(), terminated, np.zeros(K, dtype=np.bool_), reset_info
 
-    def _snr(self, x: NDArray, y: NDArray, d_UG: NDArray, d_UR: NDArray) -> NDArray[np.float64]:
-        """SNR of each sub-env's slot at (x, y): eq. (13) with the optimal phases, else eq. (5)."""
-        sc = self.scenario
-        if self.phase_mode == "optimal":
-            return snr_aligned(sc, self._A, self._B, d_UG, d_UR)
-        channels = cast(Channel, self._channels)
-        theta = self._theta if self.phase_mode == "random" else phases_for(sc, channels, x, y, "zero")
-        return snr_full(sc, channels, x, y, theta)
-
-    def _flight_summary(self) -> dict[str, NDArray[np.float64]]:
-        """The flown trajectories (K, N, 2) in m and their R-bar (eq. 8), bps/Hz.
-
-        R-bar is the mean of the N slot rates, which the steps already computed as rewards
-        (the same function at the same positions as ``average_rate`` of the trajectory).
-        """
-        return {"trajectory": self._path.transpose(1, 0, 2), "average_rate": self._return / self.scenario.N}
+    def _summaries(self, terminated: NDArray[np.bool_]) -> dict[str, Any]:
+        """The flown trajectories in m and their R-bar (eq. 8), bps/Hz, of the flights that
+        ended. R-bar is the mean of the N slot rates the steps already computed as rewards
+        (the same function at the same positions as ``average_rate`` of the trajectory)."""
+        if self._lockstep:
+            trajectories: Any = self._path.transpose(1, 0, 2)
+            average = self._return / self.scenarios.N
+        else:
+            trajectories = np.empty(self.num_envs, dtype=object)
+            average = np.zeros(self.num_envs)
+            for i in np.flatnonzero(terminated):
+                N_i = int(self.scenarios.N[i])
+                trajectories[i] = self._path[:N_i, i].copy()
+                average[i] = self._return[i] / N_i
+        return {
+            "trajectory": trajectories,
+            "_trajectory": terminated,
+            "average_rate": average,
+            "_average_rate": terminated,
+        }
 
     def _path_buffer(self) -> NDArray[np.float64]:
-        """A (N, K, 2) buffer for the next flight's positions, slot-major so that recording
-        a slot writes contiguous memory: a pooled one that no earlier info still holds a view
-        of (CPython reference count), else a new one."""
+        """A (N, K, 2) buffer for the next lockstep flights' positions, slot-major so that
+        recording a slot writes contiguous memory: a pooled one that no earlier info still
+        holds a view of (CPython reference count), else a new one."""
         self._path = np.empty(0)
         for buffer in self._path_pool:
             # References: the pool's, the loop variable's and getrefcount's argument.
             if sys.getrefcount(buffer) <= 3:
                 return buffer
-        buffer = np.empty((self.scenario.N, self.num_envs, 2))
+        buffer = np.empty((self.sampler.N_max, self.num_envs, 2))
         self._path_pool = [*self._path_pool[1 - PATH_POOL_SIZE :], buffer]
         return buffer
 
-    def _masked(self, values: dict[str, Any]) -> dict[str, Any]:
-        """``values`` with an all-True ``_key`` mask beside each key (every sub-env has it)."""
-        info: dict[str, Any] = {}
-        for key, value in values.items():
-            info[key] = value
-            info[f"_{key}"] = self._all
-        return info
+    def _obs(self, k: Any = None) -> NDArray[np.float32]:
+        """Observations with ``k`` slots left (default: those of flights at their q[n])."""
+        if k is None:
+            k = self.scenarios.N - self._n + 1
+        dynamic = self._observer.dynamic_features(self._x, self._y, k)
+        for j, feature in zip(self._observer.DYNAMIC, dynamic, strict=True):
+            self._obs_buffer[:, j] = feature
+        return self._obs_buffer.copy()
 
-    def _obs(self, k: int) -> NDArray[np.float32]:
-        features = self._observer.features(self._x, self._y, k, self._h_abs, self._g_mean)
-        obs = np.empty((self.num_envs, len(features)), dtype=np.float32)
-        for j, feature in enumerate(features):
-            obs[:, j] = feature
-        return obs
+    # ------------------------------------------------------------------- fly
+    def fly(self, act: Callable[[NDArray[np.float32]], Any]) -> list[NDArray[np.float64]]:
+        """Fly every sub-env from its reset to the end of its flight, ``act(obs)`` giving the
+        (K, 2) actions each slot, and return the trajectories ((N_i, 2) arrays, m).
+
+        Observations and moves are those of ``step``, but no rate, reward or info is
+        computed: this is what producing trajectories with a policy costs. Call it right
+        after ``reset``; ``step`` needs a new ``reset`` afterwards.
+        """
+        if not self._started or self._pending.any() or np.any(self._n != 1):
+            raise RuntimeError("fly() starts from a fresh reset(): call reset() first")
+        self._started = False
+        K = self.num_envs
+        sc = self.scenarios
+        N = np.broadcast_to(sc.N, (K,))
+        x, y = self._x, self._y
+        n = np.ones(K, dtype=np.int64)
+        for j in range(1, int(N.max())):
+            a, _ = clip_action(act(self._obs(N - n + 1)), batch_shape=(K,))
+            x_new, y_new, _ = move(x, y, a[:, 0], a[:, 1], sc.D, sc.q_F[0], sc.q_F[1], np.maximum(N - n, 1) * sc.D)
+            moving = n < N
+            self._x = x = np.where(moving, x_new, x)
+            self._y = y = np.where(moving, y_new, y)
+            self._path[j, :, 0] = x
+            self._path[j, :, 1] = y
+            n = n + moving
+        return [self._path[:N_i, i].copy() for i, N_i in enumerate(N.tolist())]
 
     # ------------------------------------------------------------- accessors
+    def _require_reset(self, what: str) -> None:
+        if self._rngs is None:
+            raise RuntimeError(f"call reset() before reading {what}")
+
     @property
-    def trajectories(self) -> NDArray[np.float64]:
-        """Positions q[1..n] flown so far by each sub-env, (K, n, 2) in m."""
-        if self._n == 0:
-            raise RuntimeError("call reset() before reading trajectories")
-        return self._path[: min(self._n, self.scenario.N)].transpose(1, 0, 2).copy()
+    def positions(self) -> NDArray[np.float64]:
+        """The UAV position q[n] of every sub-env, (K, 2) in m."""
+        return np.stack([self._x, self._y], axis=1)
+
+    @property
+    def slots(self) -> NDArray[np.int64]:
+        """The slot index n (1..N_i) of every sub-env's current position q[n]."""
+        return np.broadcast_to(self._n, (self.num_envs,)).copy()
+
+    @property
+    def trajectories(self) -> list[NDArray[np.float64]] | NDArray[np.float64]:
+        """Positions q[1..n] flown so far by each sub-env, in m: (K, n, 2) in lockstep, else
+        a list of (n_i, 2) arrays."""
+        self._require_reset("trajectories")
+        if self._lockstep:
+            return self._path[: min(self._n, self.base_scenario.N)].transpose(1, 0, 2).copy()
+        N = self.scenarios.N
+        return [self._path[: min(n, N[i]), i].copy() for i, n in enumerate(self._n.tolist())]
 
     @property
     def channels(self) -> list[Channel]:
         """The channel of each sub-env's current flight."""
-        if self._n == 0:
-            raise RuntimeError("call reset() before reading channels")
-        h_tilde, h_rg = self._channels
-        return [Channel(h_tilde=h_tilde[i], h_rg=h_rg[i]) for i in range(self.num_envs)]
+        self._require_reset("channels")
+        return [Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i]) for i in range(self.num_envs)]
 
     @property
     def thetas(self) -> NDArray[np.float64] | None:
-        """The random-mode phase vectors (K, M) in rad; None in the other modes."""
-        return None if self._theta is None else self._theta.copy()
+        """The phase model's per-flight states (K, ...) (the random phases in rad); None
+        for models without one."""
+        return None if self._states[0] is None else np.stack(self._states)
+
+    def flight(self, i: int) -> tuple[Scenario, Channel]:
+        """The scenario and channel of sub-env i's current flight."""
+        self._require_reset("flights")
+        return self._instances[i], Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i])
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         if self.render_mode is None:
             gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array"')
             return None
-        if self._n == 0:
-            raise RuntimeError("call reset() before render()")
+        self._require_reset("render")
         from ris_uav_env.rendering import top_view
 
-        slot = min(self._n, self.scenario.N)
-        path = self.trajectories
+        paths = self.trajectories
         rates = [None] * self.num_envs if self._last_rate is None else self._last_rate.tolist()
-        return tuple(top_view(self.scenario, path[i], rates[i], slot) for i in range(self.num_envs))
+        slots = self.slots
+        return tuple(
+            top_view(self._instances[i], paths[i], rates[i], min(int(slots[i]), self._instances[i].N))
+            for i in range(self.num_envs)
+        )
+
+
+class RisUavRandomVectorEnv(RisUavVectorEnv):
+    """``RisUavRandom-v0`` batched: K flights, each its own instance and length.
+
+    The vector entry point of ``RisUavRandom-v0``: ``gym.make_vec("RisUavRandom-v0",
+    num_envs=K)``. Sub-env i draws its instance, channel and phases exactly as a single
+    ``RisUavRandomEnv`` reset with seed ``s + i``. Arguments are those of
+    ``RisUavRandomEnv`` plus ``num_envs`` and ``autoreset_mode``.
+    """
+
+    def __init__(self, num_envs: int = 1, variant: str | Variant = "random", **kwargs: Any) -> None:
+        super().__init__(num_envs=num_envs, variant=variant, **kwargs)

@@ -21,7 +21,7 @@ from agents.hyperparams import load_hyperparams
 from agents.policy import NumpyActor, read_record
 from agents.seeds import EVAL_SEED_START, check_train_seed, eval_seeds, held_out_seeds
 from agents.train import parse_env_kwargs
-from ris_uav_env.cli import COMMANDS, main
+from agents.cli import COMMANDS, main
 
 T_SMALL = 60
 

@@ -3,12 +3,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ris_uav_env import Channel, Scenario, average_rate, draw_channel, draw_flight, gains, optimal_phases
+from ris_uav_env import Channel, Scenario, average_rate, draw_channel, draw_flight, gains, optimal_phases, slot_rates
 from ris_uav_env.channel import (
     distances,
     rate,
     rg_distance,
-    slot_rates,
     snr_aligned,
     snr_full,
 )

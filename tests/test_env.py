@@ -227,8 +227,9 @@ def test_info_keys():
         (np.array([np.inf, 0.0]), "finite"),
         (np.array([0.0, 0.0, 0.0]), r"shape \(2,\)"),
         (np.zeros((1, 2)), r"shape \(2,\)"),
-        (np.array([1.5, 0.0]), "outside the action space"),
         ("left", "numeric"),
+        (np.array([0.5 + 0.1j, 0.0]), "real"),
+        ([0.5j, 0.0], "real"),
     ],
 )
 def test_bad_actions_raise(action, message):

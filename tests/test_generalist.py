@@ -9,8 +9,8 @@ import pytest
 from agents import generalist
 from agents.train import main as train_main
 from baselines import reproduce
-from ris_uav_env.channel import draw_flight
-from ris_uav_env.cli import COMMANDS, main
+from ris_uav_env.phases import draw_flight
+from agents.cli import COMMANDS, main
 from ris_uav_env.scenario import Scenario
 
 

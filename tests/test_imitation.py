@@ -8,8 +8,8 @@ from agents.wrappers import InstanceScaledReward
 from baselines.sca import Lemma1, best_hover_point, hover_modes
 from ris_uav_env import RisUavRandomEnv
 from ris_uav_env.channel import gains
-from ris_uav_env.cli import main
-from ris_uav_env.random_env import hover_rate
+from agents.cli import main
+from ris_uav_env.channel import hover_rate
 
 
 def test_expert_flies_at_full_speed_and_lands_on_its_target():
@@ -48,7 +48,7 @@ def test_expert_commits_to_the_hover_point_it_is_near():
     np.testing.assert_allclose(points, [sc.w_G, sc.w_R], atol=np.linalg.norm(np.subtract(sc.w_R, sc.w_G)) / 20)
     expert = HoverExpert(3, sc.q_F, sc.D)
     for i in range(3):
-        expert.bind(i, env)
+        expert.bind(i, env.scenario, env.channel)
     positions = np.array([sc.q_0, points[0] + 1.0, points[1] - 1.0])
     targets = expert.target(positions, np.full(3, sc.N - 1))
     np.testing.assert_array_equal(targets, points[[0, 0, 1]])

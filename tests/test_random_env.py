@@ -129,7 +129,7 @@ class _TowardsUser:
 
 def test_policy_method_flies_a_pinned_random_instance():
     from baselines.compare import PolicyMethod, compare
-    from ris_uav_env.random_env import draw_instance
+    from ris_uav_env.variants import draw_instance
 
     sc, ch = draw_instance(17)
     env = RisUavRandomEnv()

@@ -4,7 +4,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 from ris_uav_env import RisUavRandomEnv
-from ris_uav_env.random_vector import RisUavRandomVectorEnv
+from ris_uav_env.vector import RisUavRandomVectorEnv
 
 SHORT = {"T_range": (40, 47)}
 
@@ -81,7 +81,7 @@ def test_make_vec_uses_the_native_vector_env_and_checks_inputs():
 def test_pinned_options_per_sub_env():
     vec = RisUavRandomVectorEnv(num_envs=2)
     vec.reset(seed=0, options=[{"scenario": {"T": 100}}, None])
-    assert vec.envs[0].scenario.T == 100 and vec.scenarios.N[0] == 100
+    assert vec.flight(0)[0].T == 100 and vec.scenarios.N[0] == 100
     with pytest.raises(ValueError, match="z_R"):
         vec.reset(seed=0, options={"scenario": {"z_R": 100}})
 

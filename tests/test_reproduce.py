@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from baselines import reproduce, scaling
-from ris_uav_env.cli import COMMANDS
+from agents.cli import COMMANDS
 
 
 def _args(module, argv: list[str]) -> argparse.Namespace:  # type: ignore[no-untyped-def]

@@ -196,7 +196,7 @@ def test_theta_outside_random_mode_raises():
 
 @pytest.mark.parametrize(
     "actions",
-    [np.zeros((3, 2)), np.zeros(2), np.full((2, 2), np.nan), np.full((2, 2), 1.5), [["a", "b"], ["c", "d"]]],
+    [np.zeros((3, 2)), np.zeros(2), np.full((2, 2), np.nan), np.full((2, 2), 0.5j), [["a", "b"], ["c", "d"]]],
 )
 def test_bad_actions_raise_value_error(actions):
     venv = RisUavVectorEnv(num_envs=2, T=T)

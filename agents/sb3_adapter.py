@@ -8,7 +8,7 @@ first. ``infos[i]["TimeLimit.truncated"]`` is ``truncated and not terminated``, 
 False here (flights end by termination). Importing this module needs stable-baselines3;
 ``import ris_uav_env`` does not.
 
->>> from ris_uav_env.sb3_adapter import make_sb3_vec_env
+>>> from agents.sb3_adapter import make_sb3_vec_env
 >>> venv = make_sb3_vec_env(num_envs=8, seed=0, T=100)
 >>> venv.reset().shape
 (8, 6)
@@ -29,7 +29,7 @@ try:
     from stable_baselines3.common.vec_env import VecEnv, VecMonitor
     from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 except ImportError as exc:
-    raise ImportError('ris_uav_env.sb3_adapter needs stable-baselines3: pip install "ris-uav-env[agents]"') from exc
+    raise ImportError('agents.sb3_adapter needs stable-baselines3: pip install "ris-uav-env[agents]"') from exc
 
 
 def _split_info(info: dict[str, Any], num_envs: int) -> list[dict[str, Any]]:

@@ -1,0 +1,180 @@
+"""One slot of a flight, written once for one UAV (Python floats) and for K UAVs (arrays).
+
+``transition`` serves slot n at q[n] (the rate of eqs. 5-7 under the flight's phase model)
+and then moves the UAV to q[n+1] under constraint (1). The single env calls it with floats,
+the vector env with (K,) arrays; the slot index ``n`` and the slot count ``N`` are ints
+when the flights advance in lockstep, or (K,) arrays when each flight has its own length.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ris_uav_env.channel import Channel, distances, draw_channel, rate
+from ris_uav_env.instances import InstanceSampler
+from ris_uav_env.motion import move
+from ris_uav_env.phases import PhaseModel, SnrFunction
+from ris_uav_env.scenario import Scenario
+
+
+class Slot(NamedTuple):
+    """What ``transition`` returns: the served slot n and the next position q[n+1].
+
+    ``transition`` builds a plain tuple in this order (a NamedTuple's constructor is a
+    Python call, a tenth of the single env's step); ``Slot(*values)`` names the fields.
+
+    Attributes:
+        rate: R_UG[n], bps/Hz (eq. 7).
+        snr: gamma_UG[n], linear (eq. 5).
+        d_UG, d_UR: distances at q[n], m.
+        x, y: q[n+1], m (q[n] where n = N: the flight is over).
+        projected: where the move was projected to keep qF reachable.
+        last: where n = N.
+    """
+
+    rate: Any
+    snr: Any
+    d_UG: Any
+    d_UR: Any
+    x: Any
+    y: Any
+    projected: Any
+    last: Any
+
+
+def transition(
+    scenario: Any, snr: SnrFunction, x: Any, y: Any, n: Any, N: Any, a_x: Any, a_y: Any
+) -> tuple[Any, Any, Any, Any, Any, Any, Any, Any]:
+    """Serve slot n at q[n] = (x, y), then move by the action (a_x, a_y) (units of D).
+
+    ``reach = (N - n) D`` is how far from qF the UAV may be after the move so that the
+    remaining moves still meet |q[N] - qF| <= D (eq. 1b); ``motion.move`` projects onto it.
+    """
+    d_UG, d_UR = distances(scenario, x, y)
+    gamma = snr(x, y, d_UG, d_UR)
+    r = rate(gamma)
+    last = n == N
+    x_F, y_F = scenario.q_F
+    D = scenario.D
+    if type(last) is bool:
+        # One flight, or K flights in lockstep.
+        if last:
+            return r, gamma, d_UG, d_UR, x, y, _none_projected(x), last
+        x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, (N - n) * D)
+        return r, gamma, d_UG, d_UR, x_next, y_next, projected, last
+    # Flights of different lengths: those that end keep their position.
+    x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, np.maximum(N - n, 1) * D)
+    if np.any(last):
+        x_next = np.where(last, x, x_next)
+        y_next = np.where(last, y, y_next)
+        projected = projected & ~last
+    return r, gamma, d_UG, d_UR, x_next, y_next, projected, last
+
+
+def _none_projected(x: Any) -> Any:
+    return np.zeros(np.shape(x), dtype=np.bool_) if isinstance(x, np.ndarray) else False
+
+
+def clip_action(action: Any, batch_shape: tuple[int, ...] = ()) -> tuple[NDArray[np.float64], Any]:
+    """``action`` as float64 of shape ``batch_shape + (2,)``, clipped to the Box [-1, 1].
+
+    Gymnasium's convention for Box actions: an out-of-bound finite action has the effect of
+    the action at the bound. Returns the clipped action and where clipping acted (a bool,
+    or a (K,) mask; None for a batch that needed none, to spare the mask). NaN/inf, a wrong shape, a complex or non-numeric value raise
+    ``ValueError``.
+    """
+    if np.iscomplexobj(action) or (isinstance(action, (list, tuple)) and any(isinstance(v, complex) for v in action)):
+        raise ValueError(f"action must be real, got {action!r}")
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"action must be numeric with shape {(*batch_shape, 2)}, got {action!r}") from exc
+    if a.shape != (*batch_shape, 2):
+        raise ValueError(f"action must have shape {(*batch_shape, 2)}, got {a.shape}")
+    # One pass in the common case: NaN fails ``<=`` as well as values outside [-1, 1].
+    if np.all(np.abs(a) <= 1.0):
+        return a, (None if batch_shape else False)
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"action must be finite, got {action!r}")
+    clipped = np.abs(a) > 1.0
+    return np.clip(a, -1.0, 1.0), (clipped.any(axis=-1) if batch_shape else bool(clipped.any()))
+
+
+_REAL = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def action_components(action: Any) -> tuple[float, float, bool]:
+    """The two components of one action as floats (clipped to [-1, 1]) and whether it was
+    clipped; the fast path of ``clip_action`` for the single env."""
+    if type(action) is np.ndarray and action.shape == (2,) and action.dtype in _REAL:
+        a_x = float(action[0])
+        a_y = float(action[1])
+        # A NaN fails both comparisons, so this also screens non-finite values.
+        if -1.0 <= a_x <= 1.0 and -1.0 <= a_y <= 1.0:
+            return a_x, a_y, False
+    a, clipped = clip_action(action)
+    return float(a[0]), float(a[1]), clipped
+
+
+RESET_OPTIONS = ("channel", "theta", "scenario")
+"""Keys ``reset(options=...)`` knows; ``scenario`` only where the variant draws instances."""
+
+
+class ResetPlan(NamedTuple):
+    """One flight's validated reset options: what to fix instead of drawing (None: draw it)."""
+
+    pinned: dict[str, Any] | None
+    channel: Channel | None
+    state: Any
+
+
+def channel_from_option(scenario: Scenario, value: Any) -> Channel:
+    """A ``Channel`` from ``reset(options={"channel": ...})``: a Channel or a mapping."""
+    if isinstance(value, Channel):
+        channel = value
+    elif isinstance(value, dict) and set(value) == {"h_tilde", "h_rg"}:
+        channel = Channel(h_tilde=value["h_tilde"], h_rg=value["h_rg"])
+    else:
+        raise ValueError('options["channel"] must be a Channel or a dict with exactly the keys "h_tilde" and "h_rg"')
+    channel.check(scenario)
+    return channel
+
+
+def reset_options(sampler: InstanceSampler) -> tuple[str, ...]:
+    """The reset options of an env drawing its instances from ``sampler``."""
+    return RESET_OPTIONS if sampler.pinnable else RESET_OPTIONS[:2]
+
+
+def check_options(options: Any, known: tuple[str, ...]) -> dict[str, Any]:
+    """The reset options as a dict whose keys are all ``known``."""
+    options = {} if options is None else options
+    if not isinstance(options, dict):
+        raise ValueError(f"options must be a dict, got {type(options).__name__}")
+    unknown = sorted(set(options) - set(known))
+    if unknown:
+        raise ValueError(f"unknown reset option(s): {', '.join(unknown)}; known: {', '.join(known)}")
+    return options
+
+
+def plan_reset(options: Mapping[str, Any], sampler: InstanceSampler, model: PhaseModel) -> ResetPlan:
+    """Validate one flight's reset options completely before anything changes."""
+    base = sampler.base
+    pinned = sampler.check_pinned(options["scenario"]) if options.get("scenario") is not None else None
+    channel = channel_from_option(base, options["channel"]) if options.get("channel") is not None else None
+    state = model.state_from_option(base, options["theta"]) if options.get("theta") is not None else None
+    return ResetPlan(pinned, channel, state)
+
+
+def start_flight(
+    plan: ResetPlan, sampler: InstanceSampler, model: PhaseModel, rng: np.random.Generator
+) -> tuple[Scenario, Channel, Any]:
+    """The scenario, channel and phase state of a new flight: what ``plan`` fixes, the rest
+    drawn from ``rng`` in this order (instance, channel, phase state)."""
+    scenario = sampler.sample(rng, plan.pinned)
+    channel = plan.channel if plan.channel is not None else draw_channel(scenario, rng)
+    state = plan.state if plan.state is not None else model.draw(scenario, rng)
+    return scenario, channel, state

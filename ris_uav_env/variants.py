@@ -1,0 +1,140 @@
+"""Variants: an instance sampler, an observation model and a default phase model, in one place.
+
+The single env (``env.RisUavEnv``) and the vector env (``vector.RisUavVectorEnv``) are shells
+over a ``Variant``; nothing else distinguishes ``RisUav-v0`` from ``RisUavRandom-v0``.
+``register_variant`` adds one to ``VARIANTS`` and registers its Gymnasium id with both entry
+points, so ``gym.make``, the native ``gym.make_vec``, ``baselines.compare`` and the bench work
+on it at once::
+
+    register_variant(Variant("toy", sampler=MySampler, observation=MyObservation), env_id="Toy-v0")
+    env = gym.make("Toy-v0", my_sampler_argument=3)
+
+Keyword arguments of an env are routed by name: those of the variant's ``sampler`` factory
+go to it, the rest must be ``Scenario`` fields.
+"""
+
+from __future__ import annotations
+
+import inspect
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium.envs.registration import register, registry
+
+from ris_uav_env.channel import Channel, draw_channel
+from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instances
+from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
+from ris_uav_env.phases import PhaseModel, phase_model
+from ris_uav_env.scenario import Scenario, make_scenario
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One research setting of the environment.
+
+    Attributes:
+        name: the key in ``VARIANTS``.
+        sampler: ``sampler(base, **kwargs) -> InstanceSampler``; its keyword arguments are
+            the variant's own env arguments (e.g. ``T_range``).
+        observation: ``observation(sampler) -> ObservationModel``.
+        phase_mode: the phase model used when the env is not given one.
+    """
+
+    name: str
+    sampler: Callable[..., InstanceSampler]
+    observation: Callable[[InstanceSampler], ObservationModel]
+    phase_mode: str | PhaseModel = "optimal"
+
+    def argument_names(self) -> tuple[str, ...]:
+        """The keyword arguments of ``sampler`` after the base scenario."""
+        parameters = list(inspect.signature(self.sampler).parameters.values())[1:]
+        return tuple(p.name for p in parameters if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD))
+
+    def build(
+        self, scenario: Scenario | None, kwargs: Mapping[str, Any], phase_mode: str | PhaseModel | None = None
+    ) -> tuple[InstanceSampler, ObservationModel, PhaseModel]:
+        """The sampler, observation and phase model of an env made with ``kwargs``: the
+        sampler's arguments by name, ``Scenario`` fields for the rest (``ValueError`` names
+        any other)."""
+        model = phase_model(self.phase_mode if phase_mode is None else phase_mode)
+        sampler = self.make_sampler(scenario, kwargs)
+        return sampler, self.observation(sampler), model
+
+    def make_sampler(self, scenario: Scenario | None, kwargs: Mapping[str, Any]) -> InstanceSampler:
+        """The instance sampler of an env made with ``kwargs`` (see ``build``)."""
+        own = self.argument_names()
+        base = make_scenario(scenario, {k: v for k, v in kwargs.items() if k not in own})
+        return self.sampler(base, **{k: v for k, v in kwargs.items() if k in own})
+
+
+def paper_instance(base: Scenario) -> FixedInstance:
+    """The paper's fixed scenario (``RisUav-v0``)."""
+    return FixedInstance(base)
+
+
+def paper_observation(sampler: InstanceSampler) -> PaperObservation:
+    return PaperObservation(sampler.base)
+
+
+def instance_observation(sampler: InstanceSampler) -> InstanceObservation:
+    return InstanceObservation(sampler.base, sampler.ranges, sampler.N_max)  # type: ignore[attr-defined]
+
+
+VARIANTS: dict[str, Variant] = {}
+"""The registry: variant name -> ``Variant``."""
+
+
+def register_variant(
+    variant: Variant,
+    env_id: str | None = None,
+    entry_point: str = "ris_uav_env.env:RisUavEnv",
+    vector_entry_point: str = "ris_uav_env.vector:RisUavVectorEnv",
+) -> Variant:
+    """Add ``variant`` to ``VARIANTS`` and, with ``env_id``, register it with Gymnasium
+    (both entry points get ``variant=variant.name``). Registering the same id again is a no-op."""
+    VARIANTS[variant.name] = variant
+    if env_id is not None and env_id not in registry:
+        register(
+            id=env_id,
+            entry_point=entry_point,
+            vector_entry_point=vector_entry_point,
+            kwargs={"variant": variant.name},
+        )
+    return variant
+
+
+def get_variant(variant: str | Variant) -> Variant:
+    """The registered variant of that name (a ``Variant`` is returned as it is)."""
+    if isinstance(variant, Variant):
+        return variant
+    found = VARIANTS.get(variant) if isinstance(variant, str) else None
+    if found is None:
+        raise ValueError(f"variant = {variant!r}: expected one of {', '.join(VARIANTS)}")
+    return found
+
+
+def draw_instance(seed: int | None, variant: str | Variant = "random", **env_kwargs: Any) -> tuple[Scenario, Channel]:
+    """The instance and channel that ``reset(seed=seed)`` of the env made with ``env_kwargs``
+    draws: the same numbers from the same stream, without building an env."""
+    env_kwargs = dict(env_kwargs)
+    env_kwargs.pop("phase_mode", None)  # the phase state is drawn after the channel
+    sampler = get_variant(variant).make_sampler(env_kwargs.pop("scenario", None), env_kwargs)
+    rng = np.random.default_rng(seed)
+    scenario = sampler.sample(rng)
+    return scenario, draw_channel(scenario, rng)
+
+
+PAPER = register_variant(
+    Variant("paper", sampler=paper_instance, observation=paper_observation),
+    env_id="RisUav-v0",
+    entry_point="ris_uav_env.env:RisUavEnv",
+    vector_entry_point="ris_uav_env.vector:RisUavVectorEnv",
+)
+RANDOM = register_variant(
+    Variant("random", sampler=random_instances, observation=instance_observation),
+    env_id="RisUavRandom-v0",
+    entry_point="ris_uav_env.env:RisUavRandomEnv",
+    vector_entry_point="ris_uav_env.vector:RisUavRandomVectorEnv",
+)
