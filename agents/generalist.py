@@ -127,8 +127,7 @@ def landmarks(scenario: Any, channel: Any) -> dict[str, Any]:
     better one p (higher hover rate, eq. 13 with the optimal phases): its route
     ``|q0 - p| + |p - qF|`` (m), the longest flight ``N D`` (m), and its distance from the
     q0-qF segment (m)."""
-    from ris_uav_env.channel import gains
-    from ris_uav_env.channel import hover_rate
+    from ris_uav_env.channel import gains, hover_rate
 
     A, B = gains(scenario, channel)
     r_G = float(hover_rate(scenario, A, B, scenario.w_G))

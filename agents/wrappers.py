@@ -6,8 +6,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from ris_uav_env.channel import gains
-from ris_uav_env.channel import hover_rate
+from ris_uav_env.channel import gains, hover_rate
 
 
 class InstanceScaledReward(gym.Wrapper):

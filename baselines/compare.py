@@ -144,8 +144,7 @@ class PolicyMethod:
         self.env_kwargs = dict(env_kwargs or {})
 
     def _env_and_options(self, scenario: Scenario, channel: Channel) -> tuple[Any, dict[str, Any]]:
-        from ris_uav_env.env import RisUavEnv
-        from ris_uav_env.env import RisUavRandomEnv
+        from ris_uav_env.env import RisUavEnv, RisUavRandomEnv
         from ris_uav_env.instances import PINNABLE
 
         if self.env_id == "RisUav-v0":

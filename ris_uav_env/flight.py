@@ -84,8 +84,8 @@ def clip_action(action: Any, batch_shape: tuple[int, ...] = ()) -> tuple[NDArray
 
     Gymnasium's convention for Box actions: an out-of-bound finite action has the effect of
     the action at the bound. Returns the clipped action and where clipping acted (a bool,
-    or a (K,) mask; None for a batch that needed none, to spare the mask). NaN/inf, a wrong shape, a complex or non-numeric value raise
-    ``ValueError``.
+    or a (K,) mask; None for a batch that needed none, to spare the mask). NaN/inf, a wrong
+    shape, a complex or non-numeric value raise ``ValueError``.
     """
     if np.iscomplexobj(action) or (isinstance(action, (list, tuple)) and any(isinstance(v, complex) for v in action)):
         raise ValueError(f"action must be real, got {action!r}")

@@ -244,7 +244,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 self._h_rg[i] = channel.h_rg
                 self._states[i] = state
                 # Per flight, as the single env computes them (bit for bit).
-                for array, value in zip(self._constants, flight_constants(scenario, channel.h_tilde, channel.h_rg)):
+                constants = flight_constants(scenario, channel.h_tilde, channel.h_rg)
+                for array, value in zip(self._constants, constants, strict=True):
                     array[i] = value
         self._bind()
         q_0 = self.base_scenario.q_0

@@ -17,11 +17,11 @@ pytest.importorskip("stable_baselines3")
 
 import ris_uav_env  # noqa: F401  (registers RisUav-v0)
 from agents import load_policy
+from agents.cli import COMMANDS, main
 from agents.hyperparams import load_hyperparams
 from agents.policy import NumpyActor, read_record
 from agents.seeds import EVAL_SEED_START, check_train_seed, eval_seeds, held_out_seeds
 from agents.train import parse_env_kwargs
-from agents.cli import COMMANDS, main
 
 T_SMALL = 60
 

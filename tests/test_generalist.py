@@ -7,10 +7,10 @@ from pathlib import Path
 import pytest
 
 from agents import generalist
+from agents.cli import COMMANDS, main
 from agents.train import main as train_main
 from baselines import reproduce
 from ris_uav_env.phases import draw_flight
-from agents.cli import COMMANDS, main
 from ris_uav_env.scenario import Scenario
 
 

@@ -3,13 +3,12 @@ import numpy as np
 import pytest
 
 from agents import load_policy
+from agents.cli import main
 from agents.imitation import HoverExpert, expert_action
 from agents.wrappers import InstanceScaledReward
 from baselines.sca import Lemma1, best_hover_point, hover_modes
 from ris_uav_env import RisUavRandomEnv
-from ris_uav_env.channel import gains
-from agents.cli import main
-from ris_uav_env.channel import hover_rate
+from ris_uav_env.channel import gains, hover_rate
 
 
 def test_expert_flies_at_full_speed_and_lands_on_its_target():

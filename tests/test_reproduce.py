@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from baselines import reproduce, scaling
 from agents.cli import COMMANDS
+from baselines import reproduce, scaling
 
 
 def _args(module, argv: list[str]) -> argparse.Namespace:  # type: ignore[no-untyped-def]

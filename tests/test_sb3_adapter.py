@@ -9,8 +9,8 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.env_util import make_vec_env
 
-from ris_uav_env import RisUavEnv, draw_channel
 from agents.sb3_adapter import RisUavSB3VecEnv, make_sb3_vec_env
+from ris_uav_env import RisUavEnv, draw_channel
 from ris_uav_env.vector import RisUavVectorEnv
 
 T = 40
