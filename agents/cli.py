@@ -1,20 +1,25 @@
-"""The ``ris-uav`` command line: one subcommand per module, imported only when run."""
+"""The ``ris-uav`` command line: one subcommand per module, imported only when run.
+
+It lives in ``agents``, the top layer, because its commands span every layer; the core
+package and ``baselines`` never import it (their modules run standalone through
+``ris_uav_env.records.standalone``)."""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import shlex
 import sys
 
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3)"),
     "evaluate": ("agents.evaluate", "compare trained policies with SCA, the heuristic and the upper bound"),
-    "reproduce": ("baselines.reproduce", "reproduce the paper's Figs. 2 and 3 (SCA, T/NPB, HT, upper bound)"),
+    "reproduce": ("agents.reproduce", "reproduce the paper's Figs. 2 and 3 (SCA, T/NPB, HT, upper bound)"),
     "sca-scaling": ("baselines.scaling", "time SCA against N and compare its forms (cone vs linearised, DPP)"),
     "imitate": ("agents.imitation", "train a RisUavRandom-v0 generalist by DAgger from the hover-point expert"),
     "generalist": ("agents.generalist", "evaluate a RisUavRandom-v0 generalist against per-instance SCA and JT&PB"),
-    "bench": ("ris_uav_env.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
+    "bench": ("agents.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
 }
 
 
@@ -28,14 +33,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, program: str = "ris-uav") -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    # What the run records as its command: ``ris-uav ...``, or ``python -m MODULE ...``.
+    args.command_line = (
+        shlex.join([program, *argv]) if program == "ris-uav" else shlex.join([*shlex.split(program), *argv[1:]])
+    )
     return int(importlib.import_module(args._module).run(args) or 0)
 
 
 def run_standalone(command: str, argv: list[str] | None = None) -> int:
     """``python -m MODULE [ARGS]`` of a subcommand's module: the same as ``ris-uav COMMAND [ARGS]``."""
-    return main([command, *(sys.argv[1:] if argv is None else argv)])
+    module = COMMANDS[command][0]
+    return main([command, *(sys.argv[1:] if argv is None else argv)], program=f"python -m {module}")
 
 
 if __name__ == "__main__":

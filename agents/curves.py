@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.records import provenance
+from ris_uav_env.records import provenance
 
 TARGETS = (0.95, 0.99)
 

@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.records import provenance
 from agents.seeds import held_out_seeds
+from ris_uav_env.records import provenance
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"

@@ -32,9 +32,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.evaluate import bootstrap_ci
-from agents.records import provenance
 from agents.seeds import held_out_seeds
 from baselines.reproduce import FIG3_T
+from ris_uav_env.records import provenance, provenance_markdown
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"
@@ -497,13 +497,12 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
             f"| {v['mean_ratio']:.4f} "
             f"| {v['min_ratio']:.4f} | {v['ratio_of_means']:.4f} | {_yes(v['within_2pct'])} |"
         )
-    m = meta["machine"]
     lines += [
         "",
         "## Provenance",
-        f"- Command: `{meta['command']}`",
-        f"- Date (UTC): {meta['date_utc']}; wall time {meta['wall_time_s']:.0f} s with {meta['jobs']} worker(s).",
-        f"- Machine: `{m['uname']}`, nproc = {m['nproc']}, Python {m['python']}.",
+        "",
+        *provenance_markdown(meta),
+        f"Wall time {meta['wall_time_s']:.0f} s with {meta['jobs']} worker(s).",
         "",
     ]
     return "\n".join(lines)

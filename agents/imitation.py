@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.records import provenance
 from agents.seeds import TRAIN_SEED_LIMIT
+from ris_uav_env.records import provenance
 
 ENV_ID = "RisUavRandom-v0"
 

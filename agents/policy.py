@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import zipfile
 from pathlib import Path
@@ -157,3 +158,18 @@ def load_policy(path: str | Path, device: str = "cpu") -> Policy:
     if algo not in classes:
         raise ValueError(f"{path}: unknown algo {algo!r} in the packed metadata; expected ppo or sac")
     return Policy(classes[algo].load(path, device=device), record)
+
+
+@functools.cache
+def _cached_policy(path: str) -> Policy:
+    return load_policy(path)
+
+
+def generalist_method(path: str, name: str) -> Any:
+    """A ``baselines.compare.PolicyMethod`` flying the ``RisUavRandom-v0`` policy at ``path``
+    (loaded once per process) on pinned instances: a picklable factory for sweeps."""
+    from baselines.compare import PolicyMethod
+
+    policy = _cached_policy(path)
+    env_kwargs = policy.metadata.get("env_kwargs", {})
+    return PolicyMethod(policy, name, env_id="RisUavRandom-v0", env_kwargs=env_kwargs)

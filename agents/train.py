@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from agents.hyperparams import ALGOS, load_hyperparams, split
-from agents.records import provenance
 from agents.seeds import check_train_seed, eval_seeds
+from ris_uav_env.records import provenance
 
 CHECKPOINT_PREFIX = "rl_model"
 

@@ -1,26 +1,25 @@
-"""``ris-uav reproduce``: the paper's Fig. 2 (trajectories at T = 740 s) and Fig. 3 (R-bar vs T).
+"""The paper's Fig. 2 (trajectories at T = 740 s) and Fig. 3 (R-bar vs T): the sweep and its report.
 
-Every draw k uses seed ``seed + k`` at every T, through ``ris_uav_env.draw_flight`` (the
+The ``ris-uav reproduce`` command (``agents.reproduce``) parses the arguments and calls
+``sweep`` and ``write_report``. Every draw k uses seed ``seed + k`` at every T, through ``ris_uav_env.draw_flight`` (the
 draw of ``env.reset(seed=seed + k)``); JT&PB, T/NPB, HT/PB and HT/NPB are scored on it by
 ``baselines.compare`` together with the upper bound of ``baselines.bounds``. The (T, draw)
-tasks run in parallel processes. Outputs, under ``--out``: ``fig2.png``, ``fig3.png``,
+tasks run in parallel processes; a learned curve is any ``Method`` passed in from above as a
+picklable factory (``extra``), so this module never imports ``agents``. Outputs: ``fig2.png``, ``fig3.png``,
 ``fig3.csv`` (one row per T and curve), ``fig3.json`` (every draw, the summary, the checks)
 and ``reproduce.md`` (the table, the checks, the command, date and machine).
 """
 
 from __future__ import annotations
 
-import argparse
 import csv
-import functools
-import json
-import os
-import platform
-import time
+import io
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+from ris_uav_env.records import provenance_markdown, save_figure, write_json, write_text
 
 FIG3_T: tuple[int, ...] = (60, 100, 200, 300, 400, 500, 600, 740)
 QUICK_T: tuple[int, ...] = (60, 100, 200)
@@ -39,39 +38,12 @@ LEARNED_GAP = 0.02
 """Largest |mean over draws of learned / JT&PB - 1| per T that the check accepts."""
 
 
-def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--draws", type=int, default=None, help="channel draws K per T (default 50; 3 with --quick)")
-    parser.add_argument("--T", type=int, nargs="+", default=None, help=f"flight times in s (default {FIG3_T})")
-    parser.add_argument("--seed", type=int, default=0, help="draw k uses seed SEED + k (default 0)")
-    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default results/, results/quick/)")
-    parser.add_argument("--quick", action="store_true", help=f"a smoke run: T = {QUICK_T}, 3 draws")
-    parser.add_argument(
-        "--phase-draws", type=int, default=32, help="phase vectors averaged per flight for the NPB check (default 32)"
-    )
-    parser.add_argument(
-        "--policy",
-        type=Path,
-        default=None,
-        help=f"a RisUavRandom-v0 model zip: adds the curve {LEARNED!r} next to JT&PB",
-    )
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-@functools.cache
-def _load_generalist(path: str) -> Any:
-    """The policy of ``--policy``, loaded once per worker process."""
-    from agents.policy import load_policy
-
-    return load_policy(path)
-
-
 def _curves(records: list[dict[str, Any]]) -> tuple[str, ...]:
     """The method curves of the run: the paper's four, then the learned one if ``--policy``."""
     return (*METHODS, LEARNED) if records and LEARNED in records[0] else METHODS
 
 
-def _task(T: int, seed: int, phase_draws: int, policy: str | None = None) -> dict[str, Any]:
+def _task(T: int, seed: int, phase_draws: int, extra: Callable[[], Any] | None = None) -> dict[str, Any]:
     """One (T, draw): R-bar of the four methods, the bound, and the SCA statistics.
 
     The NPB methods are also scored averaged over ``phase_draws`` phase vectors (the one of
@@ -87,12 +59,8 @@ def _task(T: int, seed: int, phase_draws: int, policy: str | None = None) -> dic
     sc = Scenario(T=float(T))
     # A worker solves many draws of each scenario: the compiled DPP problem pays off (sca_scaling.md).
     methods = paper_methods(dpp=True)
-    if policy is not None:
-        from baselines.compare import PolicyMethod
-
-        generalist = _load_generalist(policy)
-        env_kwargs = generalist.metadata.get("env_kwargs", {})
-        methods.append(PolicyMethod(generalist, LEARNED, env_id="RisUavRandom-v0", env_kwargs=env_kwargs))
+    if extra is not None:
+        methods.append(extra())
     results, bound = compare_seed(sc, seed, methods)
     record: dict[str, Any] = {"T": T, "seed": seed, BOUND: bound}
     record.update({name: result.average_rate for name, result in results.items()})
@@ -196,15 +164,6 @@ def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str
     }
 
 
-def _machine() -> dict[str, Any]:
-    u = platform.uname()
-    return {
-        "uname": f"{u.system} {u.node} {u.release} {u.version} {u.machine}",
-        "nproc": os.cpu_count(),
-        "python": platform.python_version(),
-    }
-
-
 def _median_draw(seeds: list[int]) -> int:
     """The seed whose direct-link fading |h_tilde| is the median of ``seeds``: a typical draw."""
     import numpy as np
@@ -243,7 +202,7 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "fig2.png", dpi=150)
+    save_figure(fig, out / "fig2.png", dpi=150)
     plt.close(fig)
     return {name: r.average_rate for name, r in results.items()}
 
@@ -277,7 +236,7 @@ def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) ->
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "fig3.png", dpi=150)
+    save_figure(fig, out / "fig3.png", dpi=150)
     plt.close(fig)
 
 
@@ -347,78 +306,60 @@ def _markdown(
             *learned_checks,
             "",
             "## Provenance",
-            f"- Command: `{command}`",
-            f"- Date (UTC): {meta['date']}; wall time {meta['wall_time_s']:.0f} s with {meta['jobs']} worker(s).",
-            f"- Machine: `{meta['machine']['uname']}`, nproc = {meta['machine']['nproc']}, "
-            f"Python {meta['machine']['python']}.",
+            "",
+            *provenance_markdown(meta),
+            f"Wall time {meta['wall_time_s']:.0f} s with {meta['jobs']} worker(s).",
             "",
         ]
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    K = args.draws if args.draws is not None else (3 if args.quick else 50)
-    Ts = sorted(args.T if args.T is not None else (QUICK_T if args.quick else FIG3_T))
-    if args.phase_draws < 1:
-        raise ValueError(f"--phase-draws {args.phase_draws}: must be >= 1")
-    if K < 2:
-        raise ValueError(f"--draws {K}: need at least 2 draws for a confidence interval")
-    if any(T <= 0 for T in Ts):
-        raise ValueError(f"--T {Ts}: flight times must be positive")
-    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
-    if jobs < 1:
-        raise ValueError(f"--jobs {jobs}: must be >= 1")
-    out = args.out if args.out is not None else Path("results/quick" if args.quick else "results")
-    out.mkdir(parents=True, exist_ok=True)
-    command = (
-        f"ris-uav reproduce --draws {K} --T {' '.join(map(str, Ts))} --seed {args.seed} --jobs {jobs} "
-        f"--phase-draws {args.phase_draws}"
-    )
-    if args.out is not None:
-        command += f" --out {args.out}"
-    policy = None
-    if args.policy is not None:
-        if not args.policy.is_file():
-            raise ValueError(f"--policy {args.policy}: no such file")
-        policy = str(args.policy)
-        command += f" --policy {args.policy}"
+def sweep(
+    Ts: list[int],
+    draws: int,
+    seed: int = 0,
+    phase_draws: int = 32,
+    jobs: int = 1,
+    extra: Callable[[], Any] | None = None,
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Every (T, draw) task of Fig. 3, in parallel processes; records sorted by (T, seed).
 
+    ``extra`` (picklable, called once per task) gives one more ``Method`` to score on every
+    draw, e.g. a learned policy; its curve is named by the method (``LEARNED`` for the
+    generalist of ``ris-uav reproduce --policy``).
+    """
     from tqdm import tqdm
 
-    began = time.perf_counter()
-    tasks = [(T, args.seed + k) for T in sorted(Ts, reverse=True) for k in range(K)]
+    tasks = [(T, seed + k) for T in sorted(Ts, reverse=True) for k in range(draws)]
     records: list[dict[str, Any]] = []
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_task, T, seed, args.phase_draws, policy) for T, seed in tasks]
-        for future in tqdm(as_completed(futures), total=len(futures), desc="Fig. 3 draws", disable=args.no_progress):
+        futures = [pool.submit(_task, T, s, phase_draws, extra) for T, s in tasks]
+        for future in tqdm(as_completed(futures), total=len(futures), desc="Fig. 3 draws", disable=not progress):
             records.append(future.result())
     records.sort(key=lambda r: (r["T"], r["seed"]))
-    fig2_seed = _median_draw([args.seed + k for k in range(K)])
+    return records
+
+
+def write_report(out: Path, records: list[dict[str, Any]], meta: dict[str, Any]) -> dict[str, Any]:
+    """Fig. 2 (on the median draw), Fig. 3, ``fig3.csv``, ``fig3.json`` and ``reproduce.md``
+    under ``out``; ``meta`` is the provenance plus ``draws``, ``seed``, ``T``, ``jobs``,
+    ``phase_draws`` and ``wall_time_s``. Returns the checks."""
+    K, Ts = meta["draws"], meta["T"]
+    fig2_seed = _median_draw([meta["seed"] + k for k in range(K)])
     fig2_rates = _fig2(out, fig2_seed)
     summary = _summary(records, Ts)
     checks = _checks(records, summary)
-    meta = {
-        "command": command,
-        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S"),
-        "machine": _machine(),
-        "draws": K,
-        "seed": args.seed,
-        "T": Ts,
-        "jobs": jobs,
-        "phase_draws": args.phase_draws,
-        "wall_time_s": time.perf_counter() - began,
-        "fig2_seed": fig2_seed,
-    }
+    meta = {**meta, "fig2_seed": fig2_seed}
     _fig3(out, summary, K)
-    with open(out / "fig3.csv", "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["T_s", "curve", "mean_bps_hz", "ci95_bps_hz", "min_bps_hz", "max_bps_hz", "draws"])
-        for T, s in sorted(summary.items()):
-            for name in (*_curves(records), BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
-                v = s[name]
-                writer.writerow(
-                    [T, name, f"{v['mean']:.6f}", f"{v['ci95']:.6f}", f"{v['min']:.6f}", f"{v['max']:.6f}", K]
-                )
+    rows = [["T_s", "curve", "mean_bps_hz", "ci95_bps_hz", "min_bps_hz", "max_bps_hz", "draws"]]
+    for T, s in sorted(summary.items()):
+        for name in (*_curves(records), BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
+            v = s[name]
+            rows.append([T, name, f"{v['mean']:.6f}", f"{v['ci95']:.6f}", f"{v['min']:.6f}", f"{v['max']:.6f}", K])
+    buffer = io.StringIO(newline="")
+    csv.writer(buffer).writerows(rows)
+    write_text(out / "fig3.csv", buffer.getvalue())
     document = {
         "meta": meta,
         "checks": checks,
@@ -426,15 +367,6 @@ def run(args: argparse.Namespace) -> int:
         "fig2": {"seed": fig2_seed, "T": FIG2_T, "rates": fig2_rates},
         "draws": records,
     }
-    (out / "fig3.json").write_text(json.dumps(document, indent=1) + "\n")
-    (out / "reproduce.md").write_text(_markdown(command, summary, checks, meta))
-    print(f"wrote {out}/fig2.png, fig3.png, fig3.csv, fig3.json, reproduce.md in {meta['wall_time_s']:.0f} s")
-    print(
-        f"min JT&PB / bound = {checks['min_sca_over_bound']:.5f}; "
-        f"ordering at every T: {checks['ordering_holds_at_every_T']}"
-    )
-    if policy is not None:
-        print(
-            f"{LEARNED} within {100 * LEARNED_GAP:.0f}% of JT&PB at every T: {checks['learned_within_2pct_at_every_T']}"
-        )
-    return 0
+    write_json(out / "fig3.json", document)
+    write_text(out / "reproduce.md", _markdown(meta["command"], summary, checks, meta))
+    return checks

@@ -9,13 +9,13 @@ over the draws is reported. Writes ``sca_scaling.md`` and ``sca_scaling.json`` u
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
 import time
-from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+from ris_uav_env.records import provenance, provenance_markdown, standalone, write_json, write_text
 
 SCALING_N: tuple[int, ...] = (100, 300, 740, 1500)
 FORM_N: tuple[int, ...] = (300, 740)
@@ -64,8 +64,6 @@ def _fit(Ns: list[int], values: list[float]) -> float:
 
 
 def run(args: argparse.Namespace) -> int:
-    import platform
-
     from baselines import sca
 
     if args.draws < 1:
@@ -122,23 +120,15 @@ def run(args: argparse.Namespace) -> int:
         if len(Ns) > 1
         else {}
     )
-    u = platform.uname()
     command = (
         f"ris-uav sca-scaling --draws {args.draws} --N {' '.join(map(str, args.N))} "
         f"--form-N {' '.join(map(str, args.form_N))}"
     )
-    meta = {
-        "command": command,
-        "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M:%S"),
-        "machine": f"{u.system} {u.node} {u.release} {u.version} {u.machine}",
-        "nproc": __import__("os").cpu_count(),
-        "python": platform.python_version(),
-    }
-    args.out.mkdir(parents=True, exist_ok=True)
-    doc = {"meta": meta, "forms": forms, "scaling": scaling, "exponents": exponents}
-    (args.out / "sca_scaling.json").write_text(json.dumps(doc, indent=1) + "\n")
-    (args.out / "sca_scaling.md").write_text(_markdown(doc, args.draws))
-    print((args.out / "sca_scaling.md").read_text())
+    doc = {"meta": provenance(command), "forms": forms, "scaling": scaling, "exponents": exponents}
+    write_json(args.out / "sca_scaling.json", doc)
+    text = _markdown(doc, args.draws)
+    write_text(args.out / "sca_scaling.md", text)
+    print(text)
     return 0
 
 
@@ -190,21 +180,39 @@ def _markdown(doc: dict[str, Any], draws: int) -> str:
             f"~ N^{e['time_per_iteration']:.2f}, hover-start wall time ~ N^{e['hover_start_wall_time']:.2f}; the "
             "paper states O(K_ite N^3.5) for a generic interior-point bound.",
         ]
-    lines += [
-        "",
-        f"Command: `{meta['command']}`  ",
-        f"Date (UTC): {meta['date']}  ",
-        f"Machine: `{meta['machine']}`, nproc = {meta['nproc']}, Python {meta['python']}",
-        "",
-    ]
+    lines += ["", *provenance_markdown(meta), ""]
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """The same as ``ris-uav sca-scaling``."""
-    from agents.cli import run_standalone
+def bench_sca(slot_counts: list[int], seed: int = 0) -> dict[str, Any]:
+    """Wall time of one ``baselines.sca.solve`` (all starts, construction included) at each N
+    of the paper's scenario with T = N delta_t, on the channel of ``draw_flight(seed)``."""
+    from baselines import sca
+    from ris_uav_env.phases import draw_flight
+    from ris_uav_env.scenario import Scenario
 
-    return run_standalone("sca-scaling", argv)
+    rows = []
+    for N in slot_counts:
+        sc = Scenario(T=N * Scenario().delta_t)
+        channel, _ = draw_flight(sc, seed)
+        start = time.perf_counter()
+        result = sca.solve(sc, channel)
+        rows.append(
+            {
+                "N": N,
+                "wall_s": time.perf_counter() - start,
+                "iterations": sum(run.iterations for run in result.runs),
+                "status": result.status,
+                "average_rate": result.average_rate,
+            }
+        )
+        print(f"SCA N={N}: {rows[-1]['wall_s']:.2f} s", flush=True)
+    return {"rows": rows, "seed": seed}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m baselines.scaling``: the same as ``ris-uav sca-scaling``."""
+    return standalone("python -m baselines.scaling", configure, run, argv, __doc__)
 
 
 if __name__ == "__main__":

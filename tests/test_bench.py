@@ -5,7 +5,7 @@ import json
 import pytest
 
 pytest.importorskip("stable_baselines3")
-from ris_uav_env.bench import main
+from agents.bench import main
 
 
 def test_quick_bench_writes_json_markdown_and_profile(tmp_path):
@@ -18,7 +18,7 @@ def test_quick_bench_writes_json_markdown_and_profile(tmp_path):
         assert all(r["steps_per_s"] > 0 for r in row["results"].values())
     assert report["ppo"]["rows"][0]["n_envs"] == 2
     assert "sca" not in report
-    assert report["command"] == "python -m ris_uav_env.bench " + " ".join([*args, "--sca-N"])
+    assert report["command"] == "python -m agents.bench " + " ".join([*args, "--sca-N"])
     markdown = (tmp_path / "bench_quick.md").read_text()
     assert "| 8 |" in markdown and "CartPoleVectorEnv" in markdown
     assert "tottime" in (tmp_path / "bench_quick_profile.txt").read_text()

@@ -6,10 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from agents import generalist
+from agents import generalist, reproduce
 from agents.cli import COMMANDS, main
 from agents.train import main as train_main
-from baselines import reproduce
 from ris_uav_env.phases import draw_flight
 from ris_uav_env.scenario import Scenario
 

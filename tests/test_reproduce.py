@@ -7,8 +7,9 @@ from pathlib import Path
 
 import pytest
 
+from agents import reproduce
 from agents.cli import COMMANDS
-from baselines import reproduce, scaling
+from baselines import scaling
 
 
 def _args(module, argv: list[str]) -> argparse.Namespace:  # type: ignore[no-untyped-def]
@@ -18,7 +19,7 @@ def _args(module, argv: list[str]) -> argparse.Namespace:  # type: ignore[no-unt
 
 
 def test_registered_commands() -> None:
-    assert COMMANDS["reproduce"][0] == "baselines.reproduce"
+    assert COMMANDS["reproduce"][0] == "agents.reproduce"
     assert COMMANDS["sca-scaling"][0] == "baselines.scaling"
 
 

@@ -1,0 +1,302 @@
+"""``ris-uav bench`` (or ``python -m agents.bench``): throughput benchmarks, each against its
+reference measured in the same run.
+
+* single and vector env of ``--env`` (default ``RisUav-v0``) against CartPole
+  (``ris_uav_env.bench``);
+* SB3 PPO (``agents/hyperparams/ppo.yml``) through ``agents.sb3_adapter`` against
+  ``make_vec_env`` (DummyVecEnv) at the same ``n_envs``;
+* SCA (``baselines.scaling.bench_sca``) wall time against N;
+* a profile of the vector env's hot path (per-call cost of each part of a step).
+
+Writes ``bench.json``, ``bench.md`` and ``bench_profile.txt`` (a cProfile of two flights at
+the largest size) under ``--out``; ``bench_quick.*`` with ``--quick``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ris_uav_env.bench import (
+    alternate,
+    bench_single,
+    bench_vector,
+    clock,
+    cprofile_flight,
+    profile_hot_path,
+    since,
+    steps_rate,
+)
+from ris_uav_env.records import provenance, provenance_markdown, write_json, write_text
+
+VECTOR_SIZES = (1, 64, 1024, 8192)
+PPO_N_ENVS = (8, 64, 256)
+SCA_N = (100, 300, 740)
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quick", action="store_true", help="CI smoke: small sizes and budgets, writes bench_quick.*")
+    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    parser.add_argument("--sizes", type=int, nargs="+", help=f"vector env sizes (default {VECTOR_SIZES})")
+    parser.add_argument("--seconds", type=float, help="time budget of one measurement, s (default 1.0; quick 0.1)")
+    parser.add_argument("--repeats", type=int, help="repetitions, best kept (default 3; quick 1)")
+    parser.add_argument("--ppo-n-envs", type=int, nargs="*", help=f"PPO n_envs (default {PPO_N_ENVS}; none to skip)")
+    parser.add_argument("--ppo-rollouts", type=int, help="PPO rollouts per measurement (default 2; quick 1)")
+    parser.add_argument("--sca-N", type=int, nargs="*", help=f"SCA slot counts (default {SCA_N}; none to skip)")
+    parser.add_argument(
+        "--env", default="RisUav-v0", help="registered id of the single and vector env benchmarks (default RisUav-v0)"
+    )
+
+
+def _settings(args: argparse.Namespace) -> dict[str, Any]:
+    quick = bool(args.quick)
+    settings = {
+        "quick": quick,
+        "sizes": args.sizes or ([1, 64, 1024] if quick else list(VECTOR_SIZES)),
+        "seconds": args.seconds if args.seconds is not None else (0.1 if quick else 1.0),
+        "repeats": args.repeats if args.repeats is not None else (1 if quick else 3),
+        "ppo_n_envs": args.ppo_n_envs if args.ppo_n_envs is not None else ([8] if quick else list(PPO_N_ENVS)),
+        "ppo_rollouts": args.ppo_rollouts if args.ppo_rollouts is not None else 1 if quick else 2,
+        "sca_N": args.sca_N if args.sca_N is not None else ([100] if quick else list(SCA_N)),
+        "T": 740.0,
+        "env_id": args.env,
+        "env_kwargs": {"T": 740.0} if args.env == "RisUav-v0" else {},
+    }
+    for name in ("sizes", "ppo_n_envs", "sca_N"):
+        if any(v < 1 for v in settings[name]):
+            raise ValueError(f"--{name.replace('_', '-')}: values must be >= 1, got {settings[name]}")
+    if settings["seconds"] <= 0 or settings["repeats"] < 1 or settings["ppo_rollouts"] < 1:
+        raise ValueError("--seconds must be > 0, --repeats and --ppo-rollouts >= 1")
+    return settings
+
+
+# ----------------------------------------------------------------------- PPO
+def _ppo_run(route: str, n_envs: int, settings: dict[str, Any]) -> dict[str, float]:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.hyperparams import load_hyperparams, split
+    from agents.sb3_adapter import make_sb3_vec_env
+
+    run_keys, algo_kwargs = split(load_hyperparams("ppo", "RisUav-v0"))
+    # The yml's rollout size (n_envs * n_steps) is kept whatever n_envs.
+    rollout = run_keys["n_envs"] * algo_kwargs["n_steps"]
+    if settings["quick"]:
+        rollout = 64 * n_envs
+        algo_kwargs["batch_size"] = min(algo_kwargs["batch_size"], rollout)
+    algo_kwargs["n_steps"] = max(1, rollout // n_envs)
+    env_kwargs = {"T": settings["T"]}
+    if route == "adapter":
+        venv = make_sb3_vec_env(num_envs=n_envs, seed=0, **env_kwargs)
+    else:
+        venv = make_vec_env("RisUav-v0", n_envs=n_envs, seed=0, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
+    normalize = run_keys.get("normalize")
+    if normalize is not None and normalize is not False:
+        venv = VecNormalize(venv, **normalize)
+    torch.set_num_threads(1)
+    model = PPO(run_keys["policy"], venv, seed=0, device="cpu", verbose=0, **algo_kwargs)
+
+    class RolloutTimer(BaseCallback):
+        """Time spent collecting rollouts (env plus policy forward), the rest being training."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.seconds = 0.0
+            self._began = 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._began = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.seconds += time.perf_counter() - self._began
+
+        def _on_step(self) -> bool:
+            return True
+
+    timer = RolloutTimer()
+    total = settings["ppo_rollouts"] * algo_kwargs["n_steps"] * n_envs
+    start = clock()
+    model.learn(total_timesteps=total, callback=timer)
+    timing = since(start)
+    venv.close()
+    steps = int(model.num_timesteps)
+    return {
+        **steps_rate(steps, timing),
+        "rollout_s": timer.seconds,
+        "rollout_steps_per_s": steps / timer.seconds,
+        "n_steps": algo_kwargs["n_steps"],
+        "batch_size": algo_kwargs["batch_size"],
+        "n_epochs": algo_kwargs.get("n_epochs", 10),
+    }
+
+
+def bench_ppo(settings: dict[str, Any]) -> dict[str, Any]:
+    # Torch's first calls (thread pool, kernels) are slow: a discarded run warms them up.
+    _ppo_run("dummy", settings["ppo_n_envs"][0], {**settings, "quick": True, "ppo_rollouts": 1})
+    rows = []
+    for n_envs in settings["ppo_n_envs"]:
+        results = alternate(
+            {
+                "adapter": lambda n=n_envs: _ppo_run("adapter", n, settings),
+                "DummyVecEnv": lambda n=n_envs: _ppo_run("dummy", n, settings),
+            },
+            min(settings["repeats"], 2),
+        )
+        rows.append(
+            {
+                "n_envs": n_envs,
+                "results": results,
+                "speedup": results["adapter"]["steps_per_s"] / results["DummyVecEnv"]["steps_per_s"],
+                "rollout_speedup": results["adapter"]["rollout_steps_per_s"]
+                / results["DummyVecEnv"]["rollout_steps_per_s"],
+            }
+        )
+        print(f"PPO n_envs={n_envs}: adapter / DummyVecEnv = {rows[-1]['speedup']:.2f}x", flush=True)
+    return {"rows": rows, "target_speedup": 1.5}
+
+
+def _fmt_rate(value: float) -> str:
+    return f"{value / 1e6:.2f} M" if value >= 1e6 else f"{value / 1e3:.1f} k"
+
+
+def _fmt_ratio(value: float) -> str:
+    return f"{value:.2f}x" if value < 10 else f"{value:.0f}x"
+
+
+def _markdown(report: dict[str, Any]) -> str:
+    lines = [
+        "# Benchmarks",
+        "",
+        *provenance_markdown(report),
+        "",
+        f"Load average (1/5/15 min) before: {report['load_before']}, after: {report['load_after']}  ",
+        f"Scenario: T = {report['settings']['T']:g} s; best of {report['settings']['repeats']} interleaved "
+        "repetitions; steps/s from wall-clock time (CPU-time figures in bench.json).",
+        "",
+    ]
+    single = report.get("single")
+    env_id = report["settings"]["env_id"]
+    if single:
+        r = single["results"]
+        lines += [
+            "## Single environment (unwrapped)",
+            "",
+            "| env | steps/s | ratio | target |",
+            "|---|---|---|---|",
+            f"| {env_id} | {_fmt_rate(r[env_id]['steps_per_s'])} | {single['ratio_vs_cartpole']:.2f}x CartPole "
+            f"| >= {single['target_ratio']}x |",
+            f"| CartPole-v1 | {_fmt_rate(r['CartPole-v1']['steps_per_s'])} | 1 | |",
+            "",
+        ]
+    vector = report.get("vector")
+    if vector:
+        lines += [
+            "## Vector environment (env-steps/s)",
+            "",
+            f"| num_envs | {env_id} native | CartPoleVectorEnv | ratio | ratio (CPU time) "
+            f"| SyncVectorEnv({env_id}) | speed-up vs sync |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for row in vector["rows"]:
+            r = row["results"]
+            lines.append(
+                f"| {row['num_envs']} | {_fmt_rate(r['native']['steps_per_s'])} "
+                f"| {_fmt_rate(r['CartPoleVectorEnv']['steps_per_s'])} | {row['ratio_vs_cartpole_vector']:.2f}x "
+                f"| {row['cpu_ratio_vs_cartpole_vector']:.2f}x "
+                f"| {_fmt_rate(r['sync']['steps_per_s'])} | {_fmt_ratio(row['speedup_vs_sync'])} |"
+            )
+        lines += [
+            "",
+            "Targets: >= 5 M env-steps/s at 8192 envs; >= 0.5x CartPoleVectorEnv at 1024 envs. The native runs",
+            "include their autoresets (whole flights); the sync runs are too short to reach one at large sizes.",
+            "",
+        ]
+    ppo = report.get("ppo")
+    if ppo and ppo.get("rows"):
+        lines += [
+            "## SB3 PPO (agents/hyperparams/ppo.yml, VecNormalize), training steps/s",
+            "",
+            "| n_envs | n_steps | adapter | DummyVecEnv | speed-up | rollout-only speed-up |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in ppo["rows"]:
+            r = row["results"]
+            lines.append(
+                f"| {row['n_envs']} | {r['adapter']['n_steps']} | {r['adapter']['steps_per_s']:.0f} "
+                f"| {r['DummyVecEnv']['steps_per_s']:.0f} | {row['speedup']:.2f}x | {row['rollout_speedup']:.2f}x |"
+            )
+        lines += [
+            "",
+            f"Target: >= {ppo['target_speedup']}x. Rollout-only: the time SB3 spends collecting (env and policy",
+            "forward), without the gradient epochs.",
+            "",
+        ]
+    sca = report.get("sca")
+    if sca:
+        lines += ["## SCA (baselines.sca.solve, all starts, seed 0)", ""]
+        if "skipped" in sca:
+            lines += [f"Skipped: {sca['skipped']}", ""]
+        else:
+            lines += ["| N | wall time | iterations | status |", "|---|---|---|---|"]
+            for row in sca["rows"]:
+                lines.append(f"| {row['N']} | {row['wall_s']:.2f} s | {row['iterations']} | {row['status']} |")
+            lines.append("")
+    profile = report.get("profile")
+    if profile:
+        names = list(profile["rows"][0]["us_per_call"])
+        lines += [
+            "## Hot path of RisUavVectorEnv.step (CPU microseconds per call)",
+            "",
+            "| num_envs | " + " | ".join(names) + " | whole step (in flight) | reset (per step of a flight) |",
+            "|---" * (len(names) + 3) + "|",
+        ]
+        for row in profile["rows"]:
+            parts = " | ".join(f"{row['us_per_call'][name]:.1f}" for name in names)
+            lines.append(f"| {row['num_envs']} | {parts} | {row['step_us']:.1f} | {row['reset_us_per_step']:.1f} |")
+        lines += ["", "A cProfile of two flights at the largest size is in the `_profile.txt` beside this file.", ""]
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    settings = _settings(args)
+    report: dict[str, Any] = {
+        **provenance(getattr(args, "command_line", None)),
+        "settings": settings,
+        "load_before": [round(v, 2) for v in os.getloadavg()],
+    }
+    report["single"] = bench_single(settings, settings["env_id"])
+    print(f"single: {report['single']['ratio_vs_cartpole']:.2f}x CartPole-v1", flush=True)
+    report["vector"] = bench_vector(settings, settings["env_id"])
+    if settings["ppo_n_envs"]:
+        report["ppo"] = bench_ppo(settings)
+    if settings["sca_N"]:
+        from baselines.scaling import bench_sca
+
+        report["sca"] = bench_sca(settings["sca_N"])
+    report["profile"] = profile_hot_path([K for K in settings["sizes"] if K >= 64] or settings["sizes"], 1.0)
+    cprofile = cprofile_flight(max(settings["sizes"]))
+    report["load_after"] = [round(v, 2) for v in os.getloadavg()]
+    stem = "bench_quick" if settings["quick"] else "bench"
+    write_json(args.out / f"{stem}.json", report, indent=2)
+    write_text(args.out / f"{stem}.md", _markdown(report))
+    write_text(args.out / f"{stem}_profile.txt", f"{report['command']}\n{report['date_utc']}\n\n{cprofile}")
+    print(f"wrote {stem}.json, {stem}.md and {stem}_profile.txt under {args.out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.bench``: the same as ``ris-uav bench``."""
+    from agents.cli import run_standalone
+
+    return run_standalone("bench", argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
