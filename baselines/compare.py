@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
 from ris_uav_env.phases import average_rate, draw_flight, phase_model
-from ris_uav_env.scenario import Scenario
+from ris_uav_env.scenario import Scenario, field_names
 
 UPPER_BOUND = "upper bound"
 """Key of the upper bound in ``compare_with_bound``'s result."""
@@ -113,16 +113,14 @@ class PolicyMethod:
     """A policy flying the environment it was trained on: any object with SB3's
     ``predict(obs, deterministic=True)`` returning ``(action, state)``.
 
-    With ``env_id="RisUav-v0"`` (default) the env is ``RisUavEnv(scenario=scenario)``, reset
-    with ``options={"channel": channel}``. With ``env_id="RisUavRandom-v0"`` (a generalist)
-    it is ``RisUavRandomEnv(**env_kwargs)`` with the instance pinned through
-    ``options={"scenario": {T, w_G, w_R, z_R}, "channel": channel}``; the other fields of
-    ``scenario`` must be those of the random env's base scenario. The trajectory is
-    ``info["trajectory"]`` of the last step. The phases are always the optimal ones: the env
-    would need the random phases, which a method does not receive.
+    ``env_id`` is any registered id (default ``RisUav-v0``), made with ``env_kwargs`` and
+    ``phase_mode``. The env is reset with ``options={"channel": channel}``; where its variant
+    draws instances (``RisUavRandom-v0``, a generalist) the instance is pinned too, through
+    ``options={"scenario": {...}}`` with the sampler's pinnable fields, and the other fields
+    of ``scenario`` must be those of the env's base scenario. The trajectory is
+    ``info["trajectory"]`` of the last step. A phase model with a per-flight state (random
+    phases) would need that state, which a method does not receive: the env draws its own.
     """
-
-    ENV_IDS = ("RisUav-v0", "RisUavRandom-v0")
 
     def __init__(
         self,
@@ -131,32 +129,41 @@ class PolicyMethod:
         deterministic: bool = True,
         env_id: str = "RisUav-v0",
         env_kwargs: dict[str, Any] | None = None,
+        phase_mode: str = "optimal",
     ) -> None:
+        from gymnasium.envs.registration import registry
+
         if not callable(getattr(policy, "predict", None)):
             raise ValueError(f"policy {policy!r} has no predict(obs, deterministic=...) method")
-        if env_id not in self.ENV_IDS:
-            raise ValueError(f"env_id = {env_id!r}: expected one of {self.ENV_IDS}")
+        if env_id not in registry:
+            raise ValueError(f"env_id = {env_id!r} is not registered (import its package first)")
+        phase_model(phase_mode)
         self.policy = policy
         self.name = name
-        self.phase_mode = "optimal"
+        self.phase_mode = phase_mode
         self.deterministic = deterministic
         self.env_id = env_id
         self.env_kwargs = dict(env_kwargs or {})
 
     def _env_and_options(self, scenario: Scenario, channel: Channel) -> tuple[Any, dict[str, Any]]:
-        from ris_uav_env.env import RisUavEnv, RisUavRandomEnv
-        from ris_uav_env.instances import PINNABLE
+        import gymnasium as gym
 
-        if self.env_id == "RisUav-v0":
-            return RisUavEnv(scenario=scenario, phase_mode=self.phase_mode), {"channel": channel}
-        env = RisUavRandomEnv(phase_mode=self.phase_mode, **self.env_kwargs)
-        pinned = {name: getattr(scenario, name) for name in PINNABLE}
-        if env.base_scenario.replace(**pinned) != scenario:
+        env = gym.make(self.env_id, phase_mode=self.phase_mode, **self.env_kwargs).unwrapped
+        if not env.sampler.pinnable and env.sampler.base != scenario:
+            # A variant of one fixed instance (``RisUav-v0``) flies the given scenario itself.
+            own = {k: v for k, v in self.env_kwargs.items() if k not in field_names()}
+            env = gym.make(self.env_id, phase_mode=self.phase_mode, scenario=scenario, **own).unwrapped
+        sampler = env.sampler
+        options: dict[str, Any] = {"channel": channel}
+        pinned = {name: getattr(scenario, name) for name in sampler.pinnable}
+        if pinned:
+            options["scenario"] = pinned
+        if sampler.base.replace(**pinned) != scenario:
             raise ValueError(
-                f"{self.name}: the scenario differs from the random env's instances"
-                f" beyond the pinnable fields {PINNABLE}"
+                f"{self.name}: the scenario differs from the {self.env_id} instances"
+                f" beyond the pinnable fields {sampler.pinnable}"
             )
-        return env, {"scenario": pinned, "channel": channel}
+        return env, options
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
         env, options = self._env_and_options(scenario, channel)

@@ -152,7 +152,7 @@ def optimal_phases(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayL
     phi_UR = (scenario.w_R[0] - np.asarray(x)) / d_UR
     i = np.arange(scenario.M)
     theta = (
-        np.angle(channel.h_tilde)
+        np.angle(channel.h_tilde)[..., None]
         + np.angle(channel.h_rg)
         + 2 * np.pi * scenario.d_over_lambda * np.multiply.outer(phi_UR, i)
     )

@@ -140,19 +140,10 @@ class _Kinematics:
 
 
 class PaperObservation(ObservationModel):
-    """The observation of ``RisUav-v0``. ``L = |qF - q0| / 2``, ``c = (q0 + qF) / 2``.
-
-    | Num | Observation                                   | Min      | Max    | Unit |
-    |-----|-----------------------------------------------|----------|--------|------|
-    | 0   | (x[n] - c_x) / L                              | -(ND/2+D)/L | (ND/2+D)/L | - |
-    | 1   | (y[n] - c_y) / L                              | -(ND/2+D)/L | (ND/2+D)/L | - |
-    | 2   | k / N, time left                              | 0        | 1      | -    |
-    | 3   | (k D - \\|q[n] - qF\\|) / L, slack to qF        | -2D/L    | ND/L   | -    |
-    | 4   | c_A / (1 + c_A), c_A = \\|h_tilde\\| = A / sqrt(rho) | 0   | 1      | -    |
-    | 5   | c_B / (1 + c_B), c_B = mean_i \\|h_RG,i\\| / sqrt(rho d_RG^-alpha) | 0 | 1 | - |
-
-    With the optimal phases the rate depends on the channel only through A and B of
-    eq. (13), which entries 4-5 fix; so the observation is Markov.
+    """The 6 entries of ``RisUav-v0``: position, time left, slack to qF (``DYNAMIC``) and the
+    two channel gains (``CONSTANT``); the env's docstring (``RisUavEnv``) tables them with
+    their bounds. With the optimal phases the rate depends on the channel only through A
+    and B of eq. (13), which entries 4-5 fix; so the observation is Markov.
     """
 
     names = ("x", "y", "time_left", "slack", "gain_A", "gain_B")

@@ -36,6 +36,7 @@ from ris_uav_env.channel import (
     snr_aligned,
     snr_full,
 )
+from ris_uav_env.registry import lookup
 from ris_uav_env.scenario import Scenario
 
 SnrFunction = Callable[[Any, Any, Any, Any], Any]
@@ -165,12 +166,7 @@ def phase_model(phase_mode: str | PhaseModel) -> PhaseModel:
     Raises:
         ValueError: naming ``phase_mode`` and the known modes, when it is not registered.
     """
-    if isinstance(phase_mode, PhaseModel):
-        return phase_mode
-    model = PHASE_MODELS.get(phase_mode) if isinstance(phase_mode, str) else None
-    if model is None:
-        raise ValueError(f"phase_mode = {phase_mode!r}: expected one of {', '.join(PHASE_MODELS)}")
-    return model
+    return lookup(PHASE_MODELS, phase_mode, "phase_mode", PhaseModel)
 
 
 for _model in (OptimalPhases(), RandomPhases(), ZeroPhases()):

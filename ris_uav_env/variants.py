@@ -27,6 +27,7 @@ from ris_uav_env.channel import Channel, draw_channel
 from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instances
 from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
 from ris_uav_env.phases import PhaseModel, phase_model
+from ris_uav_env.registry import lookup
 from ris_uav_env.scenario import Scenario, make_scenario
 
 
@@ -107,12 +108,7 @@ def register_variant(
 
 def get_variant(variant: str | Variant) -> Variant:
     """The registered variant of that name (a ``Variant`` is returned as it is)."""
-    if isinstance(variant, Variant):
-        return variant
-    found = VARIANTS.get(variant) if isinstance(variant, str) else None
-    if found is None:
-        raise ValueError(f"variant = {variant!r}: expected one of {', '.join(VARIANTS)}")
-    return found
+    return lookup(VARIANTS, variant, "variant", Variant)
 
 
 def draw_instance(seed: int | None, variant: str | Variant = "random", **env_kwargs: Any) -> tuple[Scenario, Channel]:

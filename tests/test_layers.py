@@ -1,0 +1,83 @@
+"""Layers point down: ``agents -> baselines -> ris_uav_env``, checked in fresh interpreters
+whose import system refuses the layers above (a meta-path hook that raises on them)."""
+
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+BLOCKER = """
+import sys
+
+class Blocker:
+    def __init__(self, blocked):
+        self.blocked = blocked
+
+    def find_spec(self, name, path=None, target=None):
+        if name.split(".")[0] in self.blocked:
+            raise ImportError("layer violation: " + name + " imported")
+        return None
+
+sys.meta_path.insert(0, Blocker(BLOCKED))
+"""
+
+CORE_EPISODES = """
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.registration import registry
+
+import ris_uav_env
+from ris_uav_env import average_rate, draw_flight, Scenario
+
+ids = sorted(i for i in registry if i.startswith("RisUav"))
+assert {"RisUav-v0", "RisUavRandom-v0"} <= set(ids), ids
+for env_id in ids:
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    done = False
+    while not done:
+        obs, reward, done, truncated, info = env.step(env.action_space.sample())
+    assert info["average_rate"] > 0
+    envs = gym.make_vec(env_id, num_envs=2)
+    envs.reset(seed=0)
+    envs.step(envs.action_space.sample())
+sc = Scenario(T=60)
+channel, theta = draw_flight(sc, 0, "random")
+assert average_rate(sc, channel, np.linspace(sc.q_0, sc.q_F, sc.N), "random", theta) > 0
+import ris_uav_env.bench, ris_uav_env.records, ris_uav_env.rendering
+print("episodes", len(ids))
+"""
+
+BASELINES_RUN = """
+import numpy as np
+
+import baselines
+from baselines import bounds, compare, feasibility, heuristic, npb, reproduce, scaling, sca
+from ris_uav_env import Scenario, draw_flight
+
+sc = Scenario(T=60)
+results, bound = compare.compare_seed(sc, 0, compare.paper_methods())
+assert all(r.average_rate <= bound for r in results.values())
+print("baselines ok")
+"""
+
+
+def _run(blocked: set[str], code: str) -> str:
+    script = f"BLOCKED = {sorted(blocked)!r}\n" + BLOCKER + textwrap.dedent(code)
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return done.stdout
+
+
+def test_the_blocker_blocks():
+    with pytest.raises(AssertionError, match="layer violation"):
+        _run({"agents"}, "import agents")
+
+
+def test_core_runs_every_registered_env_without_baselines_or_agents():
+    assert "episodes" in _run({"baselines", "agents"}, CORE_EPISODES)
+
+
+def test_baselines_run_without_agents():
+    assert "baselines ok" in _run({"agents"}, BASELINES_RUN)
