@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from ris_uav_env.records import provenance
+from ris_uav_env.records import provenance, save_figure, write_json
 
 TARGETS = (0.95, 0.99)
 
@@ -42,7 +42,7 @@ def sca_rates(seeds: list[int], env_kwargs: dict[str, Any], cache: Path) -> dict
                 "wall_time_s": sca.wall_time_s,
             }
             cache.parent.mkdir(parents=True, exist_ok=True)
-            cache.write_text(json.dumps(table, indent=1))
+            write_json(cache, table)
     return {seed: float(entries[str(seed)]["average_rate"]) for seed in seeds}
 
 
@@ -110,7 +110,7 @@ def plot(curves: list[dict[str, Any]], path: Path) -> None:
             ax.legend(fontsize=8, loc="lower right")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
 
 
@@ -125,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     curves = [curve(run, args.sca_cache) for run in args.runs]
     record = {**provenance(), "curves": curves}
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.with_suffix(".json").write_text(json.dumps(record, indent=1))
+    write_json(args.out.with_suffix(".json"), record)
     plot(curves, args.out.with_suffix(".png"))
     for c in curves:
         print(

@@ -19,11 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.seeds import held_out_seeds
-from ris_uav_env.records import provenance
+from baselines.stats import bootstrap_ci
+from ris_uav_env.records import provenance, save_figure, write_json, write_text
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"
-BOOTSTRAP_RESAMPLES = 10_000
 DEFAULT_OUT = Path("results/agents")
 
 
@@ -44,18 +44,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--plot-draws", type=int, default=3, help="draws shown in the figure (default: %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def bootstrap_ci(values: NDArray[np.float64], level: float = 0.95, seed: int = 0) -> tuple[float, float]:
-    """Percentile-bootstrap CI of the mean of ``values`` (seeded, so reproducible)."""
-    values = np.asarray(values, dtype=float)
-    if values.size < 2:
-        return float(values.mean()), float(values.mean())
-    rng = np.random.default_rng(seed)
-    means = rng.choice(values, size=(BOOTSTRAP_RESAMPLES, values.size), replace=True).mean(axis=1)
-    tail = 100 * (1 - level) / 2
-    low, high = np.percentile(means, [tail, 100 - tail])
-    return float(low), float(high)
 
 
 def fly_batched(policy: Any, scenario: Any, seeds: list[int]) -> tuple[NDArray[np.float64], float]:
@@ -160,7 +148,7 @@ def plot(path: Path, scenario: Any, shown: list[dict[str, Any]], names: list[str
     axes[-1, 0].set_xlabel("x (m)")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=130)
+    save_figure(fig, path, dpi=130)
     plt.close(fig)
 
 
@@ -227,8 +215,8 @@ def run(args: argparse.Namespace) -> int:
         "upper_bound": bound,
     }
     args.json.parent.mkdir(parents=True, exist_ok=True)
-    args.json.write_text(json.dumps(record, indent=1))
-    args.json.with_suffix(".md").write_text(text + "\n")
+    write_json(args.json, record)
+    write_text(args.json.with_suffix(".md"), text + "\n")
     if shown:
         plot(args.plot, scenario, shown, names)
     print(f"wrote {args.json}, {args.json.with_suffix('.md')} and {args.plot if shown else 'no plot'}")

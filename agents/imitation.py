@@ -19,7 +19,6 @@ result is saved as a PPO zip with its observation normalisation packed in, so
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -29,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.seeds import TRAIN_SEED_LIMIT
-from ris_uav_env.records import provenance
+from ris_uav_env.records import provenance, write_json
 
 ENV_ID = "RisUavRandom-v0"
 
@@ -226,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
     metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": {}, "seed": args.seed, "trained_by": trained_by}
     path = save_packed(model, args.out / "model.zip", venv, metadata)
     record = {**provenance(), "seed": args.seed, "rounds": history, "args": {k: str(v) for k, v in vars(args).items()}}
-    (args.out / "run.json").write_text(json.dumps(record, indent=1))
+    write_json(args.out / "run.json", record)
     print(f"model: {path}")
     return 0
 

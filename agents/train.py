@@ -21,7 +21,7 @@ from typing import Any
 
 from agents.hyperparams import ALGOS, load_hyperparams, split
 from agents.seeds import check_train_seed, eval_seeds
-from ris_uav_env.records import provenance
+from ris_uav_env.records import provenance, write_json
 
 CHECKPOINT_PREFIX = "rl_model"
 
@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         "torch_threads": args.threads,
         "eval_seeds": [seeds[0], seeds[-1]],
     }
-    (out / "run.json").write_text(json.dumps(record, indent=1, default=str))
+    write_json(out / "run.json", record)
     print(f"trained {model.num_timesteps} steps in {wall:.0f} s; model: {final}")
     return 0
 
@@ -254,7 +254,7 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
             self.log["timesteps"].append(int(self.num_timesteps))
             self.log["wall_time_s"].append(round(self.clock(), 2))
             self.log["average_rate"].append([float(r) / n_slots for r in returns])
-            (self.out / "evaluations.json").write_text(json.dumps(self.log))
+            write_json(self.out / "evaluations.json", self.log)
             self.logger.record("eval/average_rate", sum(returns) / len(returns) / n_slots)
             if self.best_mean_reward > best:
                 from agents.policy import save_packed

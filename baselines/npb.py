@@ -1,7 +1,9 @@
 """T/NPB: the trajectory optimised without passive beamforming (Sec. IV benchmarks).
 
-Without beamforming the RIS phases are i.i.d. uniform, drawn once per flight (DOMAIN.md),
-so the design cannot align the two paths. The trajectory maximises the rate of the
+Without beamforming (NPB) the RIS is present but its phases are not optimised: they are
+i.i.d. uniform on [0, 2 pi), drawn once per flight (the paper is silent; this project's
+definition, with zero phases offered as ``phase_mode="zero"``), so the design cannot align
+the two paths. The trajectory maximises the rate of the
 *expected* received power over the phases,
 ``E|h_UG + h_RG^H Theta h_UR|^2 = rho |h_tilde|^2 d_UG^-kappa + rho sum_i |h_RG,i|^2 d_UR^-2``
 (the cross terms have zero mean), which is Lemma 1's function with ``K1 = gamma0 A^2``,

@@ -19,6 +19,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from baselines.stats import t_half_width
 from ris_uav_env.records import provenance_markdown, save_figure, write_json, write_text
 
 FIG3_T: tuple[int, ...] = (60, 100, 200, 300, 400, 500, 600, 740)
@@ -85,7 +86,6 @@ def _task(T: int, seed: int, phase_draws: int, extra: Callable[[], Any] | None =
 
 def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str, dict[str, float]]]:
     import numpy as np
-    from scipy import stats
 
     out: dict[int, dict[str, dict[str, float]]] = {}
     for T in Ts:
@@ -93,15 +93,11 @@ def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str
         out[T] = {}
         for name in (*_curves(records), BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
             x = np.array([r[name] for r in rows])
-            half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size)) if x.size > 1 else 0.0
+            half = t_half_width(x)
             out[T][name] = {"mean": float(x.mean()), "ci95": half, "min": float(x.min()), "max": float(x.max())}
         for suffix in ("", PHASE_MEAN):
             diff = np.array([r["T/NPB" + suffix] - r["HT/NPB" + suffix] for r in rows])
-            half = (
-                float(stats.t.ppf(0.975, diff.size - 1) * diff.std(ddof=1) / np.sqrt(diff.size))
-                if diff.size > 1
-                else 0.0
-            )
+            half = t_half_width(diff)
             out[T][NPB_GAP + suffix] = {
                 "mean": float(diff.mean()),
                 "ci95": half,

@@ -12,8 +12,11 @@ expansion at the current trajectory, a global under-estimator, so R-bar never de
 * ``form="linear"``: the paper's problem (14), with ``u^2`` and ``v^2`` linearised
   (constraints 14b, 14c), a tighter restriction of the same step.
 
-Numerical scaling (DOMAIN.md): lengths are in km inside the subproblem and the objective
-weights are normalised to a largest value of 1, so Clarabel sees O(1) data.
+Numerical scaling: the subproblem's coefficients are tiny in SI units (1e-10 and below);
+unscaled, Clarabel stopped with ``InsufficientProgress`` / ``optimal_inaccurate`` and the
+iterates stalled, even below the heuristic start. So lengths are in km inside the
+subproblem and the objective weights are normalised to a largest value of 1, so Clarabel
+sees O(1) data.
 
 Defaults, from ``results/sca_scaling.md`` (``ris-uav sca-scaling``): the cone form is faster
 than the linearised one at every N measured, with one iteration fewer. Rebuilding the
@@ -22,9 +25,10 @@ costs more than the whole rebuilt solve; a compiled DPP problem (``dpp=True``, c
 scenario in the process) is faster per draw once it is reused, so batch runs over many
 draws of one scenario (``ris-uav reproduce``) use it.
 
-Several starts (``starts``) are run and the best kept: from the heuristic the iterates can
-crawl when the best hover point is far from the user, while the flight to the best hover
-point starts next to the optimum (DOMAIN.md).
+Several starts (``starts``) are run and the best kept: from the heuristic (fly to the
+user) the iterates can crawl through hundreds of tiny iterations when the best hover point
+is far from the user (near the RIS when the RIS link dominates), while the flight to the
+best hover point, hover and leave starts next to the optimum and converges in a few.
 """
 
 from __future__ import annotations
@@ -317,7 +321,8 @@ def hover_modes(scenario: Scenario, lemma: Lemma1, most: int = 3) -> tuple[NDArr
 
 def starts(scenario: Scenario, lemma: Lemma1) -> dict[str, NDArray[np.float64]]:
     """The default starts: the heuristic (hover over the user) and the flight to the best
-    hover point (``best_hover_point``), hover, leave (DOMAIN.md: the start matters)."""
+    hover point (``best_hover_point``), hover, leave (see the module docstring: the start
+    decides how many iterations SCA needs)."""
     return {
         "heuristic": heuristic.trajectory(scenario),
         "hover": heuristic.hover_trajectory(scenario, best_hover_point(scenario, lemma)),

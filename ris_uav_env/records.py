@@ -90,7 +90,7 @@ def write_bytes(path: Path | str, data: bytes) -> None:
 
 
 def write_json(path: Path | str, record: Any, indent: int = 1) -> None:
-    """``record`` as JSON (NumPy scalars and paths as plain values), atomically."""
+    """``record`` as JSON (NumPy values as numbers, other objects as their text), atomically."""
     write_text(path, json.dumps(record, indent=indent, default=_plain) + "\n")
 
 
@@ -102,11 +102,8 @@ def save_figure(fig: Any, path: Path | str, **kwargs: Any) -> None:
 
 
 def _plain(value: Any) -> Any:
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+    """NumPy values as lists or numbers; anything else JSON lacks (paths, classes) as text."""
+    return value.tolist() if hasattr(value, "tolist") else str(value)
 
 
 def markdown_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> list[str]:

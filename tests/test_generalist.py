@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from agents import generalist, reproduce
+from agents import generalist, generalist_eval, reproduce
 from agents.cli import COMMANDS, main
 from agents.train import main as train_main
 from ris_uav_env.phases import draw_flight
@@ -82,7 +82,7 @@ def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> Non
 def test_classify_the_paper_instance() -> None:
     sc = Scenario(T=60.0)
     channel, _ = draw_flight(sc, 0)
-    geometry = generalist.landmarks(sc, channel)
+    geometry = generalist_eval.landmarks(sc, channel)
     # The q0-qF segment is y = 20 m: the paper's user (y = 70 m) sits 50 m off it, the RIS 20 m.
     off = 20.0 if geometry["better_landmark"] == "RIS" else 50.0
     assert geometry["off_route_m"] == pytest.approx(off)
@@ -92,12 +92,12 @@ def test_classify_the_paper_instance() -> None:
         "RIS" if geometry["hover_rate_ris"] > geometry["hover_rate_user"] else "user"
     )
     user_wins = {**geometry, "hover_rate_user": 1.0, "hover_rate_ris": 0.5}
-    assert generalist.classify(user_wins) == [generalist.OTHER]
+    assert generalist_eval.classify(user_wins) == [generalist_eval.OTHER]
     ris_wins = {**geometry, "hover_rate_user": 0.5, "hover_rate_ris": 1.0}
-    assert generalist.classify(ris_wins) == [generalist.RIS_DOMINATED]
+    assert generalist_eval.classify(ris_wins) == [generalist_eval.RIS_DOMINATED]
     short = {**geometry, "flight_m": geometry["route_m"] - 1.0, "off_route_m": 150.0}
-    assert generalist.SHORT_T in generalist.classify(short)
-    assert generalist.LONG_DETOUR in generalist.classify(short)
+    assert generalist_eval.SHORT_T in generalist_eval.classify(short)
+    assert generalist_eval.LONG_DETOUR in generalist_eval.classify(short)
 
 
 def test_rejects_bad_options(tmp_path: Path) -> None:

@@ -1,6 +1,7 @@
 """A variant defined here, outside the package, gets every surface of the project: gym.make,
 the native gym.make_vec, both env checkers, vector/single equivalence and ``compare``."""
 
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -9,55 +10,22 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from baselines.compare import HeuristicMethod, PolicyMethod, compare
-from ris_uav_env import (
-    FixedInstance,
-    InstanceSampler,
-    PhaseModel,
-    RisUavEnv,
-    RisUavVectorEnv,
-    Scenario,
-    Variant,
-    average_rate,
-    optimal_phases,
-    register_phase_model,
-    register_variant,
-)
-from ris_uav_env.observation import PaperObservation
+from ris_uav_env import VARIANTS, FixedInstance, RisUavEnv, RisUavVectorEnv, Scenario, average_rate
 from ris_uav_env.variants import draw_instance
 
 
-class RingUser(InstanceSampler):
-    """The user anywhere on a circle of ``radius`` m around the paper's user."""
-
-    varying = ("w_G",)
-    pinnable = ("w_G",)
-
-    def __init__(self, base: Scenario, radius: float = 100.0) -> None:
-        self.base = base
-        self.radius = float(radius)
-
-    def sample(self, rng: np.random.Generator, pinned: Any = None) -> Scenario:
-        angle = rng.uniform(0.0, 2 * np.pi)
-        x, y = Scenario().w_G
-        drawn = (x + self.radius * np.cos(angle), y + self.radius * np.sin(angle))
-        return self.base.replace(w_G=(pinned or {}).get("w_G", drawn))
+def _readme_example() -> dict[str, Any]:
+    """Run the README's "Adding a variant" block, as a user would paste it."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = readme[readme.index("### Adding a variant") :]
+    code = section[section.index("```python") + len("```python") : section.index("```", section.index("```python") + 9)]
+    namespace: dict[str, Any] = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    return namespace
 
 
-class SignPhases(PhaseModel):
-    """Eq. (12)'s phases rounded to {0, pi}: a 1-bit RIS, to exercise eq. (5)."""
-
-    name = "toy-sign"
-
-    def phases(self, scenario: Any, channel: Any, x: Any, y: Any, state: Any) -> np.ndarray:
-        theta = optimal_phases(scenario, channel, x, y)
-        return np.where(np.cos(theta) >= 0.0, 0.0, np.pi)
-
-
-register_phase_model(SignPhases())
-TOY = register_variant(
-    Variant("toy-ring", sampler=RingUser, observation=lambda s: PaperObservation(s.base), phase_mode="toy-sign"),
-    env_id="ToyRing-v0",
-)
+EXAMPLE = _readme_example()
+TOY = VARIANTS["ring"]
 KW = {"T": 45, "radius": 60.0}
 
 
@@ -71,32 +39,33 @@ def _fly(env: Any, actions: np.ndarray) -> list[Any]:
 
 
 def test_make_builds_the_variant_with_its_arguments_and_phase_model():
-    env = gym.make("ToyRing-v0", **KW)
+    env = gym.make("Ring-v0", **KW)
     u = env.unwrapped
-    assert isinstance(u, RisUavEnv) and u.variant is TOY and u.phase_mode == "toy-sign"
+    assert isinstance(u, RisUavEnv) and u.variant is TOY and u.phase_mode == "sign"
     assert u.sampler.radius == 60.0 and u.scenario.N == 45
+    assert EXAMPLE["env"].unwrapped.scenario.N == 100
     env.reset(seed=1)
     assert np.hypot(*np.subtract(u.scenario.w_G, Scenario().w_G)) == pytest.approx(60.0)
     with pytest.raises(ValueError, match="unknown Scenario field"):
-        gym.make("ToyRing-v0", radiu=3)
+        gym.make("Ring-v0", radiu=3)
 
 
 def test_both_checkers_pass():
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    check_env(gym.make("ToyRing-v0", **KW).unwrapped, skip_render_check=True)
-    sb3_check_env(gym.make("ToyRing-v0", **KW).unwrapped, warn=True)
+    check_env(gym.make("Ring-v0", **KW).unwrapped, skip_render_check=True)
+    sb3_check_env(gym.make("Ring-v0", **KW).unwrapped, warn=True)
 
 
 def test_return_is_average_rate_under_the_toy_phases():
-    env = gym.make("ToyRing-v0", **KW).unwrapped
+    env = gym.make("Ring-v0", **KW).unwrapped
     env.reset(seed=4)
     steps = _fly(env, np.random.default_rng(0).uniform(-1, 1, (45, 2)).astype(np.float32))
     info = steps[-1][4]
     rewards = [s[1] for s in steps]
     assert np.mean(rewards) == pytest.approx(info["average_rate"], rel=1e-12)
     assert info["average_rate"] == pytest.approx(
-        average_rate(env.scenario, env.channel, info["trajectory"], "toy-sign"), rel=1e-12
+        average_rate(env.scenario, env.channel, info["trajectory"], "sign"), rel=1e-12
     )
     aligned = average_rate(env.scenario, env.channel, info["trajectory"], "optimal")
     assert info["average_rate"] < aligned
@@ -104,9 +73,9 @@ def test_return_is_average_rate_under_the_toy_phases():
 
 def test_make_vec_is_native_and_matches_k_single_envs():
     K = 3
-    envs = gym.make_vec("ToyRing-v0", num_envs=K, **KW)
+    envs = gym.make_vec("Ring-v0", num_envs=K, **KW)
     assert isinstance(envs, RisUavVectorEnv)
-    singles = [gym.make("ToyRing-v0", **KW).unwrapped for _ in range(K)]
+    singles = [gym.make("Ring-v0", **KW).unwrapped for _ in range(K)]
     obs, _ = envs.reset(seed=10)
     np.testing.assert_allclose(obs, np.stack([e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]), rtol=1e-6)
     for i, env in enumerate(singles):
@@ -129,16 +98,16 @@ class _East:
 
 
 def test_compare_scores_methods_on_a_toy_instance():
-    sc, channel = draw_instance(3, variant="toy-ring", **KW)
+    sc, channel = draw_instance(3, variant="ring", **KW)
     assert sc.w_G != Scenario().w_G
     methods = [
-        HeuristicMethod("HT/sign", "toy-sign"),
-        PolicyMethod(_East(), "east", env_id="ToyRing-v0", env_kwargs=KW, phase_mode="toy-sign"),
+        HeuristicMethod("HT/sign", "sign"),
+        PolicyMethod(_East(), "east", env_id="Ring-v0", env_kwargs=KW, phase_mode="sign"),
     ]
     results = compare(sc, channel, methods)
-    assert results["HT/sign"].phase_mode == "toy-sign"
+    assert results["HT/sign"].phase_mode == "sign"
     for r in results.values():
-        assert r.average_rate == pytest.approx(average_rate(sc, channel, r.trajectory, "toy-sign"))
+        assert r.average_rate == pytest.approx(average_rate(sc, channel, r.trajectory, "sign"))
     assert results["east"].trajectory.shape == (sc.N, 2)
 
 
