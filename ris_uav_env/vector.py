@@ -466,6 +466,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             self._path[j, :, 0] = x
             self._path[j, :, 1] = y
             n = n + moving
+            # ``slots`` and ``positions`` follow the flight, for experts that read them in ``act``.
+            self._n = int(n[0]) if self._lockstep else n
         return [self._path[:N_i, i].copy() for i, N_i in enumerate(N.tolist())]
 
     # ------------------------------------------------------------- accessors
