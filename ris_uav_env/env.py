@@ -160,7 +160,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
         sc = self.scenario
         self._snr = self.phase_model.bind(sc, self.channel, self.theta)
-        self._observer.bind(sc, flight_constants(sc, self.channel.h_tilde, self.channel.h_rg))
+        seen = self.phase_model.observed(self.channel, self.theta)
+        self._observer.bind(sc, flight_constants(sc, seen.h_tilde, seen.h_rg))
         self._n = 1
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]

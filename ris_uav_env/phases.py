@@ -62,6 +62,12 @@ class PhaseModel(ABC):
         """The state given by ``reset(options={"theta": value})``; models without one refuse."""
         raise ValueError(f'options["theta"] applies only with phase_mode="random", not {self.name!r}')
 
+    def observed(self, channel: Any, state: Any) -> Any:
+        """The channel the agent's observation may read (a ``Channel`` or ``ChannelBatch``):
+        the true one by default; a model of imperfect CSI returns its estimate, so that
+        nothing in the observation leaks the true channel."""
+        return channel
+
     def require_state(self, scenario: Scenario, state: Any) -> Any:
         """``state`` checked for ``average_rate``; None is fine for stateless models."""
         return state

@@ -244,7 +244,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 self._h_rg[i] = channel.h_rg
                 self._states[i] = state
                 # Per flight, as the single env computes them (bit for bit).
-                constants = flight_constants(scenario, channel.h_tilde, channel.h_rg)
+                seen = model.observed(channel, state)
+                constants = flight_constants(scenario, seen.h_tilde, seen.h_rg)
                 for array, value in zip(self._constants, constants, strict=True):
                     array[i] = value
         self._bind()
@@ -273,7 +274,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             self._h_tilde[drawn], self._h_rg[drawn] = draw_channels(sc, [self._rngs[i] for i in drawn])
         for i, plan in zip(rows.tolist(), plans, strict=True):
             self._states[i] = plan.state if plan.state is not None else self.phase_model.draw(sc, self._rngs[i])
-        constants = flight_constants(sc, self._h_tilde[rows], self._h_rg[rows])
+        states = None if self._states[0] is None else np.stack([self._states[i] for i in rows.tolist()])
+        seen = self.phase_model.observed(ChannelBatch(self._h_tilde[rows], self._h_rg[rows]), states)
+        constants = flight_constants(sc, seen.h_tilde, seen.h_rg)
         for array, value in zip(self._constants, constants, strict=True):
             array[rows] = value
 
