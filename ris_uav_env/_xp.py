@@ -28,5 +28,8 @@ SCALAR = _ScalarOps()
 
 
 def ops(x: Any) -> Any:
-    """``np`` for arrays, the scalar stand-in for Python numbers."""
+    """``np`` for arrays, the scalar stand-in for Python numbers (NumPy scalars included)."""
+    kind = type(x)
+    if kind is float or kind is int:  # the single env's hot path: no isinstance walk
+        return SCALAR
     return SCALAR if isinstance(x, (float, int)) else np

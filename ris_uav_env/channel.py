@@ -7,6 +7,7 @@ Functions of positions also accept Python floats and then return floats (NumPy s
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -14,7 +15,6 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env._xp import ops
 from ris_uav_env.scenario import Scenario
 
 _LN2 = float(np.log(2.0))
@@ -178,8 +178,9 @@ def snr_full(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike, t
 
 
 def rate(snr: ArrayLike) -> NDArray:
-    """Achievable rate log2(1 + SNR) of eq. (6), bps/Hz."""
-    return ops(snr).log1p(snr) / _LN2
+    """Achievable rate log2(1 + SNR) of eq. (6), bps/Hz (``math`` for one slot, as ``_xp.ops``
+    would pick, without its call on the single env's hot path)."""
+    return np.log1p(snr) / _LN2 if isinstance(snr, np.ndarray) else math.log1p(snr) / _LN2
 
 
 def hover_rate(scenario: Any, A: Any, B: Any, point: tuple[Any, Any]) -> Any:

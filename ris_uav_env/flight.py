@@ -58,14 +58,15 @@ def transition(
     gamma = snr(x, y, d_UG, d_UR)
     r = rate(gamma)
     last = n == N
-    x_F, y_F = scenario.q_F
-    D = scenario.D
     if type(last) is bool:
         # One flight, or K flights in lockstep.
         if last:
             return r, gamma, d_UG, d_UR, x, y, _none_projected(x), last
-        x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, (N - n) * D)
+        D = scenario.D
+        x_next, y_next, projected = move(x, y, a_x, a_y, D, *scenario.q_F, (N - n) * D)
         return r, gamma, d_UG, d_UR, x_next, y_next, projected, last
+    x_F, y_F = scenario.q_F
+    D = scenario.D
     # Flights of different lengths: those that end keep their position.
     x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, np.maximum(N - n, 1) * D)
     if np.any(last):
@@ -104,13 +105,14 @@ def clip_action(action: Any, batch_shape: tuple[int, ...] = ()) -> tuple[NDArray
     return np.clip(a, -1.0, 1.0), (clipped.any(axis=-1) if batch_shape else bool(clipped.any()))
 
 
-_REAL = (np.dtype(np.float32), np.dtype(np.float64))
+_F32 = np.dtype(np.float32)
+_F64 = np.dtype(np.float64)
 
 
 def action_components(action: Any) -> tuple[float, float, bool]:
     """The two components of one action as floats (clipped to [-1, 1]) and whether it was
     clipped; the fast path of ``clip_action`` for the single env."""
-    if type(action) is np.ndarray and action.shape == (2,) and action.dtype in _REAL:
+    if type(action) is np.ndarray and action.shape == (2,) and ((kind := action.dtype) is _F32 or kind is _F64):
         a_x = float(action[0])
         a_y = float(action[1])
         # A NaN fails both comparisons, so this also screens non-finite values.
