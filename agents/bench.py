@@ -31,7 +31,7 @@ from ris_uav_env.bench import (
     since,
     steps_rate,
 )
-from ris_uav_env.records import provenance, provenance_markdown, write_json, write_text
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance, provenance_markdown, write_json, write_text
 
 VECTOR_SIZES = (1, 64, 1024, 8192)
 PPO_N_ENVS = (8, 64, 256)
@@ -40,7 +40,9 @@ SCA_N = (100, 300, 740)
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="CI smoke: small sizes and budgets, writes bench_quick.*")
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: a fresh runs/bench-<timestamp>/)"
+    )
     parser.add_argument("--sizes", type=int, nargs="+", help=f"vector env sizes (default {VECTOR_SIZES})")
     parser.add_argument("--seconds", type=float, help="time budget of one measurement, s (default 1.0; quick 0.1)")
     parser.add_argument("--repeats", type=int, help="repetitions, best kept (default 3; quick 1)")
@@ -266,6 +268,7 @@ def _markdown(report: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     settings = _settings(args)
+    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("bench"))
     report: dict[str, Any] = {
         **provenance(getattr(args, "command_line", None)),
         "settings": settings,

@@ -10,6 +10,7 @@ import argparse
 import importlib
 import shlex
 import sys
+from typing import NoReturn
 
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -23,12 +24,26 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Argument errors as one line, ``ris-uav COMMAND: error: ...``, exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+# The project's own errors: bad input, missing files, refused operations. Anything else is a
+# bug and keeps its traceback.
+USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, PermissionError, RuntimeError)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="ris-uav", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser = _OneLineParser(prog="ris-uav", description=__doc__)
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_OneLineParser)
     for name, (module, help_text) in COMMANDS.items():
         sub_parser = sub.add_parser(name, help=help_text, description=help_text)
         importlib.import_module(module).configure(sub_parser)
+        sub_parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
         sub_parser.set_defaults(_module=module)
     return parser
 
@@ -40,7 +55,14 @@ def main(argv: list[str] | None = None, program: str = "ris-uav") -> int:
     args.command_line = (
         shlex.join([program, *argv]) if program == "ris-uav" else shlex.join([*shlex.split(program), *argv[1:]])
     )
-    return int(importlib.import_module(args._module).run(args) or 0)
+    try:
+        return int(importlib.import_module(args._module).run(args) or 0)
+    except USER_ERRORS as exc:
+        if args.debug:
+            raise
+        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"ris-uav {args.command}: error: {message}", file=sys.stderr)
+        return 2
 
 
 def run_standalone(command: str, argv: list[str] | None = None) -> int:

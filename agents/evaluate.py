@@ -20,11 +20,10 @@ from numpy.typing import NDArray
 
 from agents.seeds import held_out_seeds
 from baselines.stats import bootstrap_ci
-from ris_uav_env.records import provenance, save_figure, write_json, write_text
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance, save_figure, write_json, write_text
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"
-DEFAULT_OUT = Path("results/agents")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -34,19 +33,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--name", action="append", help="table name of each --model (default: PPO, SAC, ...)")
     parser.add_argument("--episodes", type=int, default=50, help="held-out channel draws (default: %(default)s)")
     parser.add_argument(
-        "--json", type=Path, default=DEFAULT_OUT / "evaluation.json", help="JSON record (default: %(default)s)"
+        "--json", type=Path, default=None, help="JSON record (default: runs/evaluate-<timestamp>/evaluation.json)"
     )
     parser.add_argument(
-        "--plot",
-        type=Path,
-        default=DEFAULT_OUT / "trajectories.png",
-        help="trajectory figure (default: %(default)s)",
+        "--plot", type=Path, default=None, help="trajectory figure (default: trajectories.png beside the JSON record)"
     )
     parser.add_argument("--plot-draws", type=int, default=3, help="draws shown in the figure (default: %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def fly_batched(policy: Any, scenario: Any, seeds: list[int]) -> tuple[NDArray[np.float64], float]:
+def fly_batched(
+    policy: Any, scenario: Any, seeds: list[int], phase_mode: str = "optimal"
+) -> tuple[NDArray[np.float64], float]:
     """R-bar (K,) of ``policy`` flying all ``seeds`` at once in ``RisUavVectorEnv`` (one
     batched ``predict`` per slot), and the wall time of the whole batch, s. Sub-env i replays
     ``reset(seed=seeds[i])``, the draw ``compare_seed`` scores, so the rates match the serial
@@ -55,7 +53,7 @@ def fly_batched(policy: Any, scenario: Any, seeds: list[int]) -> tuple[NDArray[n
 
     from ris_uav_env.vector import RisUavVectorEnv
 
-    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario)
+    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, phase_mode=phase_mode)
     start = time.perf_counter()
     obs, _ = envs.reset(seed=list(seeds))
     for _ in range(scenario.N):
@@ -162,6 +160,12 @@ def run(args: argparse.Namespace) -> int:
     seeds = held_out_seeds(args.episodes)
     if args.name is not None and len(args.name) != len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
+    if args.plot_draws < 0:
+        raise ValueError(f"--plot-draws {args.plot_draws}: must be >= 0")
+    json_path = args.json if args.json is not None else fresh_run_dir("evaluate") / "evaluation.json"
+    plot_path = args.plot if args.plot is not None else json_path.with_name("trajectories.png")
+    check_writable(json_path.parent)
+    check_writable(plot_path.parent)
     policies = [load_policy(path) for path in args.model]
     names = list(args.name) if args.name else [str(p.metadata.get("algo", "policy")).upper() for p in policies]
     names = [n if names.count(n) == 1 else f"{n}-{i}" for i, n in enumerate(names)]
@@ -171,8 +175,15 @@ def run(args: argparse.Namespace) -> int:
     if len(settings) != 1:
         raise ValueError(f"the models were trained on different envs {sorted(settings)}; evaluate them separately")
     env_id, env_kwargs = next(iter(settings))
-    scenario = make_scenario(None, json.loads(env_kwargs))
-    methods = [PolicyMethod(p, name=n) for p, n in zip(policies, names, strict=True)]
+    if env_id != "RisUav-v0":
+        raise ValueError(
+            f"the models were trained on {env_id}; evaluate compares RisUav-v0 policies "
+            "(use ris-uav generalist for RisUavRandom-v0)"
+        )
+    fields = json.loads(env_kwargs)
+    phase_mode = fields.pop("phase_mode", "optimal")
+    scenario = make_scenario(None, fields)
+    methods = [PolicyMethod(p, name=n, phase_mode=phase_mode) for p, n in zip(policies, names, strict=True)]
     methods += [ScaMethod(), HeuristicMethod(HEURISTIC, "optimal")]
     order = [*names, SCA, HEURISTIC]
 
@@ -196,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
             )
     summary = summarise(rates, times, bound)
     for policy, name in zip(policies, names, strict=True):
-        batched, elapsed = fly_batched(policy, scenario, seeds)
+        batched, elapsed = fly_batched(policy, scenario, seeds, phase_mode)
         per_trajectory = elapsed / len(seeds)
         summary[name]["batched_wall_time_s_per_trajectory"] = per_trajectory
         summary[name]["batched_speedup_vs_sca"] = summary[SCA]["wall_time_s_mean"] / per_trajectory
@@ -214,12 +225,11 @@ def run(args: argparse.Namespace) -> int:
         "wall_time_s": times,
         "upper_bound": bound,
     }
-    args.json.parent.mkdir(parents=True, exist_ok=True)
-    write_json(args.json, record)
-    write_text(args.json.with_suffix(".md"), text + "\n")
+    write_json(json_path, record)
+    write_text(json_path.with_suffix(".md"), text + "\n")
     if shown:
-        plot(args.plot, scenario, shown, names)
-    print(f"wrote {args.json}, {args.json.with_suffix('.md')} and {args.plot if shown else 'no plot'}")
+        plot(plot_path, scenario, shown, names)
+    print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path if shown else 'no plot'}")
     return 0
 
 

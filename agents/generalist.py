@@ -25,9 +25,7 @@ from agents.generalist_eval import (
 from agents.generalist_report import markdown, plot_histogram, plot_worst
 from agents.seeds import held_out_seeds
 from baselines.reproduce import FIG3_T
-from ris_uav_env.records import provenance, write_json, write_text
-
-DEFAULT_OUT = Path("results/generalist")
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json, write_text
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -57,7 +55,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default: %(default)s)")
     parser.add_argument("--worst", type=int, default=4, help="worst instances plotted (default: %(default)s)")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="output folder (default: %(default)s)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: a fresh runs/generalist-<timestamp>/)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -95,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from agents.policy import load_policy
 
     _check(args)
+    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("generalist"))
     threadpool_limits(BLAS_THREADS)
     began = time.perf_counter()
     policy = load_policy(args.model)
@@ -128,7 +129,6 @@ def run(args: argparse.Namespace) -> int:
         "wall_time_s": time.perf_counter() - began,
     }
     out: Path = args.out
-    out.mkdir(parents=True, exist_ok=True)
     worst = sorted(instances, key=lambda r: r["ratio"])[: args.worst]
     shown = [(r, trajectories[r["seed"]]) for r in worst]
     plot_histogram(out / "ratio_hist.png", instances)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import functools
 import json
+import os
+import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -31,23 +33,46 @@ def normalisation_record(vec_normalize: Any, metadata: dict[str, Any]) -> dict[s
 
 
 def save_packed(model: Any, path: str | Path, vec_normalize: Any, metadata: dict[str, Any]) -> Path:
-    """``model.save(path)`` plus the normalisation record inside the same zip (SB3's loader
-    ignores members it does not know)."""
+    """``model.save`` plus the normalisation record inside the same zip (SB3's loader ignores
+    members it does not know), written atomically: the zip is completed and fsynced under a
+    temporary name in the same folder, then renamed over ``path``, so a kill at any moment
+    leaves either the previous model or the new one, never a truncated file."""
     path = Path(path)
     if path.suffix != ".zip":
         path = path.with_suffix(".zip")
-    model.save(path)
-    with zipfile.ZipFile(path, "a") as archive:
-        archive.writestr(NORMALISATION_MEMBER, json.dumps(normalisation_record(vec_normalize, metadata), indent=1))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=".zip", dir=path.parent)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        model.save(tmp)
+        with zipfile.ZipFile(tmp, "a") as archive:
+            archive.writestr(NORMALISATION_MEMBER, json.dumps(normalisation_record(vec_normalize, metadata), indent=1))
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
 
 
 def read_record(path: str | Path) -> dict[str, Any]:
-    """The normalisation record packed in the zip at ``path``."""
-    with zipfile.ZipFile(path) as archive:
-        if NORMALISATION_MEMBER not in archive.namelist():
-            raise ValueError(f"{path}: no {NORMALISATION_MEMBER} inside; save models with agents.policy.save_packed")
-        return json.loads(archive.read(NORMALISATION_MEMBER))
+    """The normalisation record packed in the zip at ``path``.
+
+    Raises:
+        ValueError: naming ``path``, when it is not a zip of ``save_packed`` (empty, corrupt,
+            or a plain SB3 save).
+    """
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if NORMALISATION_MEMBER not in archive.namelist():
+                raise ValueError(
+                    f"{path}: no {NORMALISATION_MEMBER} inside; save models with agents.policy.save_packed"
+                )
+            return json.loads(archive.read(NORMALISATION_MEMBER))
+    except (zipfile.BadZipFile, json.JSONDecodeError, EOFError) as exc:
+        raise ValueError(f"{path}: not a model zip of ris-uav train ({type(exc).__name__}: {exc})") from exc
 
 
 _ACTIVATIONS = {"Tanh": np.tanh, "ReLU": lambda z: np.maximum(z, 0.0)}
@@ -138,6 +163,12 @@ class Policy:
         episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[NDArray[np.float32], None]:
+        shape = self.model.observation_space.shape
+        if np.shape(obs)[-len(shape) :] != shape:
+            raise ValueError(
+                f"this policy was trained on {self.metadata.get('env_id', 'an env')} with observations of shape "
+                f"{shape}; got {np.shape(obs)}: fly it on the env it was trained on"
+            )
         obs = self.normalise(obs)
         if deterministic and self.actor is not None:
             return self.actor(obs), None

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from baselines.reproduce import FIG3_T, LEARNED, LEARNED_GAP, QUICK_T, sweep, write_report
-from ris_uav_env.records import provenance
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -22,7 +22,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--T", type=int, nargs="+", default=None, help=f"flight times in s (default {FIG3_T})")
     parser.add_argument("--seed", type=int, default=0, help="draw k uses seed SEED + k (default 0)")
     parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    parser.add_argument("--out", type=Path, default=None, help="output folder (default results/, results/quick/)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: a fresh runs/reproduce-<timestamp>/)"
+    )
     parser.add_argument("--quick", action="store_true", help=f"a smoke run: T = {QUICK_T}, 3 draws")
     parser.add_argument(
         "--phase-draws", type=int, default=32, help="phase vectors averaged per flight for the NPB check (default 32)"
@@ -48,8 +50,7 @@ def run(args: argparse.Namespace) -> int:
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         raise ValueError(f"--jobs {jobs}: must be >= 1")
-    out = args.out if args.out is not None else Path("results/quick" if args.quick else "results")
-    out.mkdir(parents=True, exist_ok=True)
+    out = check_writable(args.out if args.out is not None else fresh_run_dir("reproduce"))
     command = (
         f"ris-uav reproduce --draws {K} --T {' '.join(map(str, Ts))} --seed {args.seed} --jobs {jobs} "
         f"--phase-draws {args.phase_draws}"

@@ -1,11 +1,18 @@
 """``ris-uav train``: train PPO or SAC on a RisUav env with the hyperparameters of ``agents/hyperparams``.
 
-A run directory holds ``model.zip`` (final) and ``best_model.zip`` (best on the evaluation
-seeds), both with the observation normalisation packed inside (``agents.load_policy``),
-``vecnormalize.pkl`` (the final ``VecNormalize``, for SB3/rl-zoo3 tools),
-``checkpoints/`` for ``--resume``, ``tb/`` (TensorBoard), ``evaluations.json`` (R-bar per
-evaluation seed against environment steps and wall time) and ``run.json`` (command, seeds,
-wall time, machine).
+A run directory belongs to one run. It holds ``config.json`` (algorithm, env, env kwargs,
+seed: what ``--resume`` checks before continuing), ``model.zip`` (final) and
+``best_model.zip`` (best on the evaluation seeds), both with the observation normalisation
+packed inside (``agents.load_policy``), ``vecnormalize.pkl`` (the final ``VecNormalize``, for
+SB3/rl-zoo3 tools), ``checkpoints/`` for ``--resume``, ``tb/`` (TensorBoard),
+``evaluations.json`` (R-bar per evaluation seed against environment steps and wall time)
+and ``run.json`` (command, seeds, wall time, machine).
+
+Nothing is lost: every file is written atomically (temporary file, fsync, rename);
+checkpoints come every ``--checkpoint-freq`` steps and every ``--checkpoint-minutes`` of wall
+time; SIGINT (Ctrl-C) and SIGTERM save a checkpoint and ``model.zip`` and exit with one line.
+Training into a used folder without ``--resume`` is refused, and so is a ``--resume`` whose
+configuration differs from the folder's.
 """
 
 from __future__ import annotations
@@ -13,7 +20,9 @@ from __future__ import annotations
 import argparse
 import ast
 import json
+import os
 import re
+import signal
 import sys
 import time
 from pathlib import Path
@@ -21,9 +30,12 @@ from typing import Any
 
 from agents.hyperparams import ALGOS, load_hyperparams, split
 from agents.seeds import check_train_seed, eval_seeds
-from ris_uav_env.records import provenance, write_json
+from ris_uav_env.records import check_writable, provenance, write_json
 
 CHECKPOINT_PREFIX = "rl_model"
+CONFIG = "config.json"
+"""What makes two runs the same run: a ``--resume`` must match it."""
+CONFIG_KEYS = ("algo", "env", "env_kwargs", "seed")
 
 
 def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
@@ -65,8 +77,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint-freq", type=int, default=100_000, help="env steps between checkpoints (default: %(default)s)"
     )
+    parser.add_argument(
+        "--checkpoint-minutes",
+        type=float,
+        default=10.0,
+        help="wall-clock minutes between checkpoints, besides --checkpoint-freq (default: %(default)s)",
+    )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar (for logs)")
+    parser.add_argument(
+        "--no-progress", action="store_true", help="no progress bar (a log line every --log-seconds instead)"
+    )
+    parser.add_argument(
+        "--log-seconds",
+        type=float,
+        default=30.0,
+        help="seconds between progress lines without a progress bar (default: %(default)s)",
+    )
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default: %(default)s)")
 
 
@@ -91,15 +117,46 @@ def wall_time_at(out: Path, steps: int) -> float:
     return float(times[-1]) if times else 0.0
 
 
+def check_arguments(args: argparse.Namespace) -> None:
+    """Every count and frequency >= 1 (0 would checkpoint or evaluate every step)."""
+    for name in ("eval_freq", "eval_episodes", "checkpoint_freq", "threads"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}: must be >= 1")
+    for name in ("checkpoint_minutes", "log_seconds"):
+        value = getattr(args, name)
+        if not value > 0:
+            raise ValueError(f"--{name.replace('_', '-')} {value}: must be > 0")
+
+
+def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> None:
+    """Make ``out`` this run's folder, or refuse: a used folder needs ``--resume``, and a
+    ``--resume`` must be the run that wrote the folder (same ``CONFIG_KEYS``)."""
+    path = out / CONFIG
+    used = out.is_dir() and any(out.iterdir())
+    if used and not resume:
+        raise FileExistsError(f"{out} already holds a run; pass --resume to continue it, or choose another --out")
+    if used and resume:
+        if not path.is_file():
+            raise FileExistsError(f"{out} has no {CONFIG}: ris-uav train did not write it, so it cannot be resumed")
+        previous = json.loads(path.read_text())
+        differ = [k for k in CONFIG_KEYS if previous.get(k) != config[k]]
+        if differ:
+            detail = ", ".join(f"{k}: {previous.get(k)!r} there, {config[k]!r} here" for k in differ)
+            raise ValueError(f"--resume: {out} is another run ({detail}); use its settings or another --out")
+        return
+    write_json(path, config)
+
+
 def run(args: argparse.Namespace) -> int:
+    import gymnasium as gym
     import torch
     from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.callbacks import CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from agents.policy import save_packed
 
+    check_arguments(args)
     torch.set_num_threads(args.threads)
     params = {**load_hyperparams(args.algo, args.env, args.hyperparams), **parse_env_kwargs(args.params)}
     settings, algo_kwargs = split(params)
@@ -111,11 +168,14 @@ def run(args: argparse.Namespace) -> int:
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     normalize = settings.get("normalize")
     out = args.out if args.out is not None else Path("runs") / f"{args.algo}-{args.env}-seed{args.seed}"
-    out.mkdir(parents=True, exist_ok=True)
     algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
     # "ris_uav_env:" makes the id resolvable where the package has not been imported yet.
     env_id = args.env if ":" in args.env else f"ris_uav_env:{args.env}"
+    # The env's own validation (unknown Scenario fields, bad values) before any file or step.
+    gym.make(env_id, **env_kwargs).close()
     metadata = {"algo": args.algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
+    check_writable(out)
+    claim_run_dir(out, {"algo": args.algo, "env": args.env, "env_kwargs": env_kwargs, "seed": args.seed}, args.resume)
 
     venv = make_vec_env(env_id, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
     checkpoint = latest_checkpoint(out) if args.resume else None
@@ -164,22 +224,28 @@ def run(args: argparse.Namespace) -> int:
         deterministic=True,
         verbose=args.verbose,
     )
-    checkpoints = CheckpointCallback(
-        save_freq=max(args.checkpoint_freq // n_envs, 1),
-        save_path=str(out / "checkpoints"),
-        name_prefix=CHECKPOINT_PREFIX,
-        save_replay_buffer=args.algo == "sac",
-        save_vecnormalize=True,
+    checkpoints = Checkpoints(
+        out / "checkpoints",
+        metadata,
+        every_steps=args.checkpoint_freq,
+        every_seconds=60.0 * args.checkpoint_minutes,
+        replay_buffer=args.algo == "sac",
     )
+    callbacks = [evaluation, checkpoints]
+    bar = not args.no_progress and sys.stdout.isatty()
+    if not bar:
+        callbacks.append(ProgressLog(total, args.log_seconds))
     remaining = total - model.num_timesteps
-    if remaining > 0:
-        model.learn(
-            total_timesteps=remaining,
-            callback=[evaluation, checkpoints],
-            progress_bar=not args.no_progress,
-            reset_num_timesteps=checkpoint is None,
-            tb_log_name=args.algo,
-        )
+    with StopOnSignal() as stop:
+        checkpoints.stop = stop
+        if remaining > 0:
+            model.learn(
+                total_timesteps=remaining,
+                callback=callbacks,
+                progress_bar=bar,
+                reset_num_timesteps=checkpoint is None,
+                tb_log_name=args.algo,
+            )
     wall = previous_wall + time.perf_counter() - start
     metadata["num_timesteps"] = int(model.num_timesteps)
     final = save_packed(model, out / "model.zip", model.get_vec_normalize_env(), metadata)
@@ -199,8 +265,134 @@ def run(args: argparse.Namespace) -> int:
         "eval_seeds": [seeds[0], seeds[-1]],
     }
     write_json(out / "run.json", record)
+    if stop.signal is not None:
+        print(
+            f"ris-uav train: stopped by {stop.signal} at {model.num_timesteps} steps; saved {final} and a checkpoint"
+            f" (continue with --resume --out {out})"
+        )
+        return 128 + stop.number
     print(f"trained {model.num_timesteps} steps in {wall:.0f} s; model: {final}")
     return 0
+
+
+def _callback_base() -> type:
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    return BaseCallback
+
+
+class StopOnSignal:
+    """While active, SIGINT and SIGTERM only set ``signal``: the training loop stops at the
+    next step, saves a checkpoint and the model, and the run ends with one line."""
+
+    def __init__(self) -> None:
+        self.signal: str | None = None
+        self.number = 0
+        self._previous: dict[int, Any] = {}
+
+    def _handle(self, number: int, frame: Any) -> None:
+        self.signal = signal.Signals(number).name
+        self.number = number
+
+    def __enter__(self) -> StopOnSignal:
+        for number in (signal.SIGINT, signal.SIGTERM):
+            self._previous[number] = signal.signal(number, self._handle)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for number, handler in self._previous.items():
+            signal.signal(number, handler)
+
+
+class Checkpoints(_callback_base()):  # type: ignore[misc]
+    """Checkpoints every ``every_steps`` env steps and every ``every_seconds`` of wall time,
+    and one when ``stop`` (a ``StopOnSignal``) has caught a signal, which also ends training.
+
+    A checkpoint is ``rl_model_{steps}_steps.zip`` (``save_packed``: atomic, normalisation
+    inside) with the ``VecNormalize`` statistics and, for SAC, the replay buffer beside it;
+    those are written first and the zip last, so ``latest_checkpoint`` (which looks for the
+    zip) only ever finds complete checkpoints."""
+
+    def __init__(
+        self, folder: Path, metadata: dict[str, Any], every_steps: int, every_seconds: float, replay_buffer: bool
+    ) -> None:
+        super().__init__()
+        self.folder = folder
+        self.metadata = metadata
+        self.every_steps = every_steps
+        self.every_seconds = every_seconds
+        self.replay_buffer = replay_buffer
+        self.stop: StopOnSignal | None = None
+        self._last_steps = 0
+        self._last_time = time.monotonic()
+
+    def _on_training_start(self) -> None:
+        self._last_steps = self.num_timesteps
+        self._last_time = time.monotonic()
+
+    def save(self) -> Path:
+        from agents.policy import save_packed
+
+        steps = self.num_timesteps
+        self.folder.mkdir(parents=True, exist_ok=True)
+        vec_normalize = self.model.get_vec_normalize_env()
+        if vec_normalize is not None:
+            _save_atomically(self.folder / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl", vec_normalize.save)
+        if self.replay_buffer:
+            _save_atomically(
+                self.folder / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl", self.model.save_replay_buffer
+            )
+        meta = {**self.metadata, "num_timesteps": int(steps)}
+        path = save_packed(self.model, self.folder / f"{CHECKPOINT_PREFIX}_{steps}_steps.zip", vec_normalize, meta)
+        self._last_steps = steps
+        self._last_time = time.monotonic()
+        return path
+
+    def _on_step(self) -> bool:
+        stopping = self.stop is not None and self.stop.signal is not None
+        due = (
+            self.num_timesteps - self._last_steps >= self.every_steps
+            or time.monotonic() - self._last_time >= self.every_seconds
+        )
+        if stopping or due:
+            self.save()
+        return not stopping
+
+
+def _save_atomically(path: Path, save: Any) -> None:
+    """``save(tmp)`` into a temporary file beside ``path``, then rename it over ``path``."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    save(str(tmp))
+    os.replace(tmp, path)
+
+
+class ProgressLog(_callback_base()):  # type: ignore[misc]
+    """A progress line every ``seconds`` (steps, share done, steps/s): what a log file of a
+    run whose stdout is not a terminal shows, where a progress bar would stay blank."""
+
+    def __init__(self, total: int, seconds: float) -> None:
+        super().__init__()
+        self.total = total
+        self.seconds = seconds
+        self._began = time.monotonic()
+        self._last = self._began
+        self._first = 0
+
+    def _on_training_start(self) -> None:
+        self._began = self._last = time.monotonic()
+        self._first = self.num_timesteps
+
+    def _on_step(self) -> bool:
+        now = time.monotonic()
+        if now - self._last >= self.seconds:
+            self._last = now
+            rate = (self.num_timesteps - self._first) / max(now - self._began, 1e-9)
+            print(
+                f"step {self.num_timesteps} of {self.total} ({min(100.0, 100 * self.num_timesteps / self.total):.0f}%), "
+                f"{rate:.0f} steps/s",
+                flush=True,
+            )
+        return True
 
 
 def _eval_callback_base() -> type:

@@ -36,11 +36,17 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.feasibility import TOLERANCE_M
 from ris_uav_env.channel import Channel, distances, gains, rate, snr_aligned
 from ris_uav_env.scenario import Scenario
 
 RTOL = 1e-6
 """Relative gap left between a slot's bound and the best rate found in its reachable set."""
+MIN_RTOL = 1e-10
+"""The finest ``rtol`` accepted: near float rounding the pieces would split without end."""
+MAX_PIECES = 2_000_000
+"""Open pieces at most; beyond, the open pieces' upper bounds are taken as they are (valid,
+looser), so memory stays bounded whatever the geometry."""
 _ROUNDING = 1e-12
 """Relative margin for float rounding: the rate evaluated in another operation order."""
 _INITIAL_PIECES = 16
@@ -150,6 +156,11 @@ def _branch_and_bound(
         pieces = pieces.take(open_)
         if pieces.slot.size == 0:
             break
+        if 2 * pieces.slot.size > MAX_PIECES:
+            np.maximum.at(
+                upper, pieces.slot, _slot_rate(scenario, A, B, pieces.min_distance(w_G), pieces.min_distance(w_R))
+            )
+            break
         pieces = pieces.split(2)
     else:
         np.maximum.at(
@@ -201,9 +212,14 @@ def _make(slot: int, kind: int, params: tuple[float, float, float, float], span:
 def slot_bounds(scenario: Scenario, channel: Channel, rtol: float = RTOL) -> NDArray[np.float64]:
     """Upper bound on the rate of each slot n = 1..N over its reachable set, bps/Hz, shape (N,)."""
     channel.check(scenario)
-    if not 0 < rtol < 1:
-        raise ValueError(f"rtol = {rtol}: expected 0 < rtol < 1")
-    N, D = scenario.N, scenario.D
+    if not MIN_RTOL <= rtol < 1:
+        raise ValueError(f"rtol = {rtol}: expected {MIN_RTOL:g} <= rtol < 1 (finer than rounding cannot converge)")
+    N = scenario.N
+    # Every trajectory that ``feasibility.is_feasible`` accepts (each step within D + tol)
+    # stays in the reachable sets grown by tol per step. At the shortest T the sets are
+    # single points (tangent disks), and a trajectory bent within that tolerance would
+    # otherwise beat the bound.
+    D = scenario.D + TOLERANCE_M
     q0 = np.asarray(scenario.q_0)
     qF = np.asarray(scenario.q_F)
     w_G = np.asarray(scenario.w_G)

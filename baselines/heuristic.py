@@ -85,6 +85,14 @@ def hover_trajectory(scenario: Scenario, target: ArrayLike) -> NDArray[np.float6
     return q
 
 
+def straight_line(scenario: Scenario) -> NDArray[np.float64]:
+    """q[n] = q0 + (n - 1) D (qF - q0) / |qF - q0|, m: the flight at v_max along the segment,
+    the only feasible trajectory when N D = |qF - q0| (no slack)."""
+    q0 = np.asarray(scenario.q_0)
+    direction = (np.asarray(scenario.q_F) - q0) / max(scenario.span, 1e-300)
+    return q0 + np.arange(scenario.N)[:, None] * scenario.D * direction
+
+
 def trajectory(scenario: Scenario) -> NDArray[np.float64]:
     """The paper's heuristic trajectory HT, (N, 2) in m: ``hover_trajectory`` over the user w_G.
 

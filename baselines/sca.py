@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from baselines import heuristic
-from baselines.feasibility import check_feasible, is_feasible
+from baselines.feasibility import TOLERANCE_M, check_feasible, is_feasible
 from ris_uav_env.channel import Channel, distances, gains
 from ris_uav_env.phases import average_rate
 from ris_uav_env.scenario import Scenario
@@ -355,6 +355,12 @@ def run(
     if not eps > 0:
         raise ValueError(f"epsilon = {epsilon}: must be positive")
     q = check_feasible(scenario, start, f"start {start_name!r}").copy()
+    if scenario.N * scenario.D - scenario.span <= TOLERANCE_M:
+        # Without slack the feasible set is one point per slot (tangent disks): the conic
+        # subproblem has no interior and Clarabel fails on it, yet there is nothing to solve.
+        q = heuristic.straight_line(scenario)
+        reason = "no slack (N D = |qF - q0|): the straight flight at v_max is the only feasible trajectory"
+        return ScaRun(start_name, q, [objective(q)], 0, "converged", reason, "", time.perf_counter() - began)
     sub = subproblem if subproblem is not None else Subproblem(scenario)
     history = [objective(q)]
     status, reason, solver_status = "max_iter", f"max_iter = {max_iter} subproblems solved before epsilon", ""

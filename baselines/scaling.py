@@ -15,7 +15,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ris_uav_env.records import provenance, provenance_markdown, standalone, write_json, write_text
+from ris_uav_env.records import (
+    check_writable,
+    fresh_run_dir,
+    provenance,
+    provenance_markdown,
+    standalone,
+    write_json,
+    write_text,
+)
 
 SCALING_N: tuple[int, ...] = (100, 300, 740, 1500)
 FORM_N: tuple[int, ...] = (300, 740)
@@ -25,7 +33,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--draws", type=int, default=5, help="channel draws (seeds 0..K-1) per N (default 5)")
     parser.add_argument("--N", type=int, nargs="+", default=list(SCALING_N), help=f"slot counts (default {SCALING_N})")
     parser.add_argument("--form-N", type=int, nargs="+", default=list(FORM_N), help="N for the form/DPP comparison")
-    parser.add_argument("--out", type=Path, default=Path("results"), help="output folder (default results/)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="output folder (default: a fresh runs/sca-scaling-<timestamp>/)"
+    )
 
 
 def _time(N: int, seed: int, **options: Any) -> dict[str, Any]:
@@ -68,6 +78,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.draws < 1:
         raise ValueError(f"--draws {args.draws}: must be >= 1")
+    if min(args.N + args.form_N) < 1:
+        raise ValueError(f"--N {args.N} and --form-N {args.form_N}: slot counts must be >= 1")
+    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("sca-scaling"))
     seeds = range(args.draws)
     _time(100, 0)  # import and first-use costs out of the measurements
     _time(100, 0, form="linear")

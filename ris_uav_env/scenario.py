@@ -131,15 +131,59 @@ class Scenario:
         slots = self.T / self.delta_t
         if abs(slots - round(slots)) > 1e-9 * max(1.0, slots):
             raise ValueError(
-                f"T = {self.T:g} s: T / delta_t = {slots:g} is not a whole number of slots "
-                f"(delta_t = {self.delta_t:g} s)"
+                f"T = {self.T!r} s: T / delta_t = {slots!r} is not a whole number of slots "
+                f"(delta_t = {self.delta_t!r} s)"
             )
+        self._check_magnitudes()
         span = self.span
         if self.N < 1 or self.N * self.D < span * (1 - 1e-12):
             needed = math.ceil(span / self.D - 1e-9) * self.delta_t
             raise ValueError(
                 f"T = {self.T:g} s: flying {span:g} m at v_max = {self.v_max:g} m/s needs at least {needed:g} s"
             )
+
+    def _check_magnitudes(self) -> None:
+        """Raise ``ValueError`` naming the fields whose values overflow or underflow the SNR
+        (eqs. 2-5, 13) or the observation: every path loss over the distances a flight can
+        reach must be a positive finite number, and so must gamma0 and the largest SNR."""
+        if not (math.isfinite(self.gamma0) and self.gamma0 > 0):
+            raise ValueError(
+                f"P = {self.P:g} W, sigma2_dBm = {self.sigma2_dBm:g}: gamma0 = P / sigma^2 = {self.gamma0:g} "
+                "is not a positive finite number"
+            )
+        for name, value in (("beta_dB", self.beta), ("rho_dB", self.rho)):
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(
+                    f"{name} = {getattr(self, name):g}: {value:g} in linear units is not positive and finite"
+                )
+        # Any reachable position lies within N D / 2 + D of the midpoint of q0 and qF.
+        c = (0.5 * (self.q_0[0] + self.q_F[0]), 0.5 * (self.q_0[1] + self.q_F[1]))
+        reach = 0.5 * round(self.T / self.delta_t) * self.D + self.D
+        far_G = math.hypot(self.z_U, math.dist(c, self.w_G) + reach)
+        far_R = math.hypot(self.z_U - self.z_R, math.dist(c, self.w_R) + reach)
+        d_RG = math.hypot(math.dist(self.w_R, self.w_G), self.z_R)
+        losses = {
+            "kappa (U-G path loss rho d_UG^-kappa)": [self.rho * d**-self.kappa for d in (self.z_U, far_G)],
+            "alpha (R-G path loss rho d_RG^-alpha)": [self.rho * d_RG**-self.alpha],
+            "rho_dB (U-R path loss rho d_UR^-2)": [self.rho * d**-2 for d in (self.z_U - self.z_R, far_R)],
+        }
+        for name, values in losses.items():
+            if not all(math.isfinite(v) and v > 0 for v in values):
+                raise ValueError(
+                    f"{name} = {', '.join(f'{v:.3g}' for v in values)} over the reachable distances: "
+                    "not a positive finite number (rates and observations would be 0/0 or inf)"
+                )
+        # The largest SNR with unit-modulus fading: the closest point of both links, eq. (13).
+        peak = (
+            self.gamma0
+            * (
+                math.sqrt(losses["kappa (U-G path loss rho d_UG^-kappa)"][0])
+                + self.M * math.sqrt(self.rho) * math.sqrt(self.rho * d_RG**-self.alpha) / (self.z_U - self.z_R)
+            )
+            ** 2
+        )
+        if not math.isfinite(peak):
+            raise ValueError(f"P = {self.P:g} W: the SNR (eq. 13) near the RIS overflows ({peak:g})")
 
     def replace(self, **changes: object) -> Scenario:
         """A copy with some fields changed, validated again."""

@@ -109,9 +109,14 @@ def test_packed_normalisation_matches_vecnormalize(run_name: str, request: pytes
 
     out: Path = request.getfixturevalue(run_name)
     checkpoint = next((out / "checkpoints").glob("rl_model_*0_steps.zip"))
-    # A checkpoint zip has no packed record: only save_packed writes one.
+    # Checkpoints are packed too: a run stopped at any point leaves a loadable policy.
+    steps = int(checkpoint.name.split("_")[2])
+    assert load_policy(checkpoint).metadata["num_timesteps"] == steps
+    # A plain SB3 save has no packed record.
+    plain = out.parent / f"plain-{run_name}.zip"
+    load_policy(out / "model.zip").model.save(plain)
     with pytest.raises(ValueError, match=r"no ris_uav_normalisation\.json"):
-        load_policy(checkpoint)
+        load_policy(plain)
     vec = VecNormalize.load(str(out / "vecnormalize.pkl"), DummyVecEnv([lambda: gym.make("RisUav-v0", T=T_SMALL)]))
     policy = load_policy(out / "model.zip")
     obs = np.stack([vec.observation_space.sample() for _ in range(8)]).astype(np.float32)

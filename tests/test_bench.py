@@ -24,6 +24,6 @@ def test_quick_bench_writes_json_markdown_and_profile(tmp_path):
     assert "tottime" in (tmp_path / "bench_quick_profile.txt").read_text()
 
 
-def test_bad_arguments_raise():
-    with pytest.raises(ValueError, match="sizes"):
-        main(["--quick", "--sizes", "0"])
+def test_bad_arguments_give_one_line_and_status_2(capsys):
+    assert main(["--quick", "--sizes", "0"]) == 2
+    assert capsys.readouterr().err.strip() == "ris-uav bench: error: --sizes: values must be >= 1, got [0]"

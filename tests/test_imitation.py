@@ -101,9 +101,9 @@ def test_imitate_cli_trains_a_policy_that_acts_on_raw_observations(tmp_path):
 
 
 @pytest.mark.parametrize(("flag", "value"), [("--n-envs", "0"), ("--n-envs", "20000"), ("--rounds", "0")])
-def test_imitate_rejects_bad_sizes(tmp_path, flag, value):
-    with pytest.raises(ValueError, match=flag):
-        main(["imitate", "--out", str(tmp_path / "run"), flag, value])
+def test_imitate_rejects_bad_sizes(tmp_path, flag, value, capsys):
+    assert main(["imitate", "--out", str(tmp_path / "run"), flag, value]) == 2
+    assert flag in capsys.readouterr().err
 
 
 def test_defaults_are_the_shipped_generalists_training_arguments():

@@ -30,7 +30,9 @@ def test_fig3_first_draw_at_T_60():
     methods = paper_methods(dpp=True)
     methods.append(generalist_method(str(PRETRAINED / "ppo-RisUavRandom-v0.zip"), "learned (generalist)"))
     results, bound = compare_seed(Scenario(T=60.0), 0, methods)
-    assert bound == pytest.approx(record["upper bound"], rel=1e-12)
+    # The bound's reachable sets now grow by the feasibility tolerance (1 nm a slot), so that
+    # it holds at the shortest T too: a 5e-11 relative change from the committed value.
+    assert bound == pytest.approx(record["upper bound"], rel=1e-9)
     for name, result in results.items():
         assert result.average_rate == pytest.approx(record[name], rel=1e-9), name
 

@@ -93,7 +93,9 @@ def main() -> int:
             for name, env in single.items():
                 measure = cartpole_rate if name == "CartPole-v1" else single_rate
                 best[name] = max(best[name], measure(env, args.steps))
-        rows = [["single", name, f"{best[name] / 1e3:.1f} k", f"{best[name] / best['CartPole-v1']:.3f}x"] for name in best]
+        rows = [
+            ["single", name, f"{best[name] / 1e3:.1f} k", f"{best[name] / best['CartPole-v1']:.3f}x"] for name in best
+        ]
         record = {**provenance(), "before": args.before, "repeats": args.repeats, "single": best, "vector": {}}
         for K in args.sizes:
             vector = {
