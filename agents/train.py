@@ -387,9 +387,9 @@ class ProgressLog(_callback_base()):  # type: ignore[misc]
         if now - self._last >= self.seconds:
             self._last = now
             rate = (self.num_timesteps - self._first) / max(now - self._began, 1e-9)
+            share = min(100.0, 100 * self.num_timesteps / self.total)
             print(
-                f"step {self.num_timesteps} of {self.total} ({min(100.0, 100 * self.num_timesteps / self.total):.0f}%), "
-                f"{rate:.0f} steps/s",
+                f"step {self.num_timesteps} of {self.total} ({share:.0f}%), {rate:.0f} steps/s",
                 flush=True,
             )
         return True
