@@ -28,13 +28,15 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.seeds import TRAIN_SEED_LIMIT
-from ris_uav_env.records import provenance, write_json
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 
 ENV_ID = "RisUavRandom-v0"
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", type=Path, default=Path("runs/imitate"), help="run directory (default: %(default)s)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="run directory, new or empty (default: runs/imitate-<timestamp>/)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of instances and network (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=14, help="DAgger rounds (default: %(default)s)")
     parser.add_argument("--n-envs", type=int, default=64, help="flights rolled out together (default: %(default)s)")
@@ -145,13 +147,22 @@ def run(args: argparse.Namespace) -> int:
 
     if not 1 <= args.n_envs <= TRAIN_SEED_LIMIT:
         raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {TRAIN_SEED_LIMIT}")
-    for name in ("rounds", "steps", "epochs"):
+    for name in ("rounds", "steps", "epochs", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
+    for name in ("finetune_steps", "warmup_steps"):
+        if getattr(args, name) < 0:
+            raise ValueError(f"--{name.replace('_', '-')} {getattr(args, name)}: expected >= 0")
+    if min(args.net) < 1:
+        raise ValueError(f"--net {' '.join(map(str, args.net))}: every hidden layer needs >= 1 unit")
+    if not (np.isfinite(args.noise) and args.noise >= 0):
+        raise ValueError(f"--noise {args.noise}: expected a finite value >= 0")
+    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate"))
+    if any(args.out.iterdir()):
+        raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    args.out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     vec = RisUavRandomVectorEnv(num_envs=args.n_envs)
     from agents.wrappers import InstanceScaledReward

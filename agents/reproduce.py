@@ -79,9 +79,11 @@ def run(args: argparse.Namespace) -> int:
     }
     checks = write_report(out, records, meta)
     print(f"wrote {out}/fig2.png, fig3.png, fig3.csv, fig3.json, reproduce.md in {meta['wall_time_s']:.0f} s")
+    failing = [T for T, ok in checks["ordering_JTPB_gt_HTPB_gt_TNPB_ge_HTNPB"].items() if not ok]
+    ordering = "holds at every T" if not failing else f"not met at T = {', '.join(failing)} s (K = {K} draws)"
     print(
-        f"min JT&PB / bound = {checks['min_sca_over_bound']:.5f}; "
-        f"ordering at every T: {checks['ordering_holds_at_every_T']}"
+        f"min JT&PB / bound = {checks['min_sca_over_bound']:.5f} (bound holds: {checks['bound_holds']}); "
+        f"ordering of the means JT&PB > HT/PB > T/NPB >= HT/NPB: {ordering}"
     )
     if extra is not None:
         print(

@@ -24,6 +24,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.feasibility import check_feasible
 from ris_uav_env.channel import Channel
 from ris_uav_env.phases import average_rate, draw_flight, phase_model
 from ris_uav_env.scenario import Scenario, field_names
@@ -216,6 +217,8 @@ def compare(
         start = time.perf_counter()
         q = np.asarray(method.trajectory(scenario, channel), dtype=float)
         elapsed = time.perf_counter() - start
+        # A trajectory outside constraint (1) would score rates no flight can reach.
+        check_feasible(scenario, q, f"method {method.name!r}'s trajectory")
         phases = theta if method.phase_mode == "random" else None
         rate = average_rate(scenario, channel, q, method.phase_mode, phases)
         results[method.name] = MethodResult(method.name, method.phase_mode, rate, q, elapsed)

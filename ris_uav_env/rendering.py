@@ -7,27 +7,46 @@ from numpy.typing import NDArray
 
 from ris_uav_env.scenario import Scenario
 
-FRAME_SIZE_PX = (480, 480)
+FRAME_WIDTH_PX = 640
+_MARGIN_M = 60.0
+_LEFT_PX, _RIGHT_PX, _TOP_PX, _BOTTOM_PX = 76, 16, 28, 84
+"""Pixels of the frame around the map: y label; title; x label and legend."""
+
+
+def frame(scenario: Scenario) -> tuple[tuple[float, float], tuple[float, float], tuple[int, int]]:
+    """The fixed view of a flight: x and y limits in m around q0, qF, the user and the RIS
+    (a margin of 60 m or a quarter of the scene, room for a UAV that strays), and the
+    frame size (width, height) in px that shows them at equal scale. It depends on the scenario only, so every frame of a
+    flight has the same view and size (no jitter in videos)."""
+    points = np.array([scenario.q_0, scenario.q_F, scenario.w_G, scenario.w_R])
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    margin = max(_MARGIN_M, 0.25 * float(np.max(hi - lo)))
+    lo, hi = lo - margin, hi + margin
+    width_m, height_m = hi - lo
+    map_px = FRAME_WIDTH_PX - _LEFT_PX - _RIGHT_PX
+    height_px = int(np.clip(map_px * height_m / width_m, 160, FRAME_WIDTH_PX)) + _TOP_PX + _BOTTOM_PX
+    # Whole macroblocks (16 px) keep video encoders from resizing the frames.
+    height_px = 16 * int(np.ceil(height_px / 16))
+    return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), (FRAME_WIDTH_PX, height_px)
 
 
 def top_view(scenario: Scenario, path: NDArray[np.float64], rate_bps_hz: float | None, slot: int) -> NDArray[np.uint8]:
-    """An RGB frame (H, W, 3) uint8: user, RIS, q0/qF, the flown ``path`` (K, 2) in m and the rate."""
+    """An RGB frame (H, W, 3) uint8 of ``frame(scenario)``: user, RIS, q0/qF, the flown
+    ``path`` (K, 2) in m (clipped to the view) and the rate."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:
         raise ImportError('render_mode="rgb_array" needs matplotlib: pip install "ris-uav-env[render]"') from exc
 
-    width, height = FRAME_SIZE_PX
+    (x_lo, x_hi), (y_lo, y_hi), (width, height) = frame(scenario)
     fig = Figure(figsize=(width / 100, height / 100), dpi=100)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    points = np.array([scenario.q_0, scenario.q_F, scenario.w_G, scenario.w_R, *path])
-    lo = points.min(axis=0) - 60.0
-    hi = points.max(axis=0) + 60.0
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlim(x_lo, x_hi)
+    ax.set_ylim(y_lo, y_hi)
+    # Fixed limits, equal scale: the axes box adapts, never the limits.
+    ax.set_aspect("equal", adjustable="box")
     ax.plot(path[:, 0], path[:, 1], "-", color="tab:blue", lw=1.5, label="UAV path")
     ax.plot(*path[-1], "o", color="tab:blue", ms=7)
     ax.plot(*scenario.q_0, "k^", ms=8, label="q0")
@@ -40,7 +59,9 @@ def top_view(scenario: Scenario, path: NDArray[np.float64], rate_bps_hz: float |
     ax.set_title(status, fontsize=10)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
+    fig.subplots_adjust(
+        left=_LEFT_PX / width, right=1 - _RIGHT_PX / width, top=1 - _TOP_PX / height, bottom=_BOTTOM_PX / height
+    )
+    fig.legend(loc="lower center", ncol=5, fontsize=8, frameon=False)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()

@@ -54,3 +54,23 @@ def _wrappers(env):
     while isinstance(env, gym.Wrapper):
         yield env
         env = env.env
+
+
+def test_frames_have_one_view_and_no_warnings():
+    import warnings
+
+    from ris_uav_env.rendering import frame
+
+    env = gym.make("RisUav-v0", T=60, render_mode="rgb_array")
+    env.reset(seed=0)
+    x_lim, y_lim, size = frame(env.unwrapped.scenario)
+    # The paper's scene is 1000 m wide and 70 m tall: the view is wide, not a square box.
+    assert x_lim[1] - x_lim[0] > 2 * (y_lim[1] - y_lim[0])
+    shapes = set()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for action in ([1.0, 0.6], [-1.0, -1.0], [1.0, 0.0]):
+            for _ in range(10):
+                env.step(np.array(action, dtype=np.float32))
+            shapes.add(env.render().shape)
+    assert shapes == {(size[1], size[0], 3)}
