@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from pathlib import Path
 from typing import Any
@@ -85,6 +86,18 @@ def curve(run: Path, cache: Path) -> dict[str, Any]:
     return record
 
 
+def curve_label(c: dict[str, Any]) -> str:
+    """``seed S``, with the run's ``--params`` overrides when it had any (same words everywhere)."""
+    words = shlex.split(c.get("command", ""))
+    params = []
+    if "--params" in words:
+        for word in words[words.index("--params") + 1 :]:
+            if word.startswith("--"):
+                break
+            params.append(word if len(word) <= 24 else word[:21] + "...")
+    return f"seed {c['seed']}" + (f" ({', '.join(params)})" if params else "")
+
+
 def plot(curves: list[dict[str, Any]], path: Path) -> None:
     import matplotlib
 
@@ -94,20 +107,24 @@ def plot(curves: list[dict[str, Any]], path: Path) -> None:
     algos = sorted({c["algo"] for c in curves})
     fig, axes = plt.subplots(2, len(algos), figsize=(5.5 * len(algos), 7), squeeze=False)
     for j, algo in enumerate(algos):
-        for c in (c for c in curves if c["algo"] == algo):
-            label = Path(c["run"]).name
-            axes[0, j].plot(c["timesteps"], c["ratio_to_sca_mean"], "-", label=label)
-            axes[1, j].plot(np.array(c["wall_time_s"]) / 60, c["ratio_to_sca_mean"], "-", label=label)
-        for i, xlabel in enumerate(("environment steps", "training wall time (min)")):
+        for c in sorted((c for c in curves if c["algo"] == algo), key=lambda c: c["seed"]):
+            axes[0, j].plot(c["timesteps"], c["ratio_to_sca_mean"], "-", label=curve_label(c))
+            axes[1, j].plot(np.array(c["wall_time_s"]) / 60, c["ratio_to_sca_mean"], "-", label=curve_label(c))
+        for i, (xlabel, by) in enumerate((("environment steps", "steps"), ("training wall time (min)", "wall time"))):
             ax = axes[i, j]
             for target in TARGETS:
                 ax.axhline(target, color="grey", ls=":", lw=1)
             ax.set_ylim(0.8, 1.005)
             ax.set_xlabel(xlabel)
-            ax.set_ylabel("mean R-bar / SCA (eval seeds)")
-            ax.set_title(algo.upper())
+            ax.set_ylabel("mean R-bar / SCA R-bar (eval seeds)")
+            ax.set_title(f"{algo.upper()} on RisUav-v0, by {by}")
             ax.grid(alpha=0.3)
-            ax.legend(fontsize=8, loc="lower right")
+            ax.legend(
+                fontsize=8,
+                title_fontsize=8,
+                loc="lower right",
+                title=f"dotted: {' and '.join(map(str, TARGETS))} of SCA",
+            )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     save_figure(fig, path, dpi=130)
@@ -116,12 +133,18 @@ def plot(curves: list[dict[str, Any]], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m agents.curves", description=__doc__.splitlines()[0])
-    parser.add_argument("--runs", type=Path, nargs="+", required=True, help="run directories of ris-uav train")
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--runs", type=Path, nargs="+", help="run directories of ris-uav train")
+    source.add_argument("--from-json", type=Path, help="draw the figure of an earlier OUT.json again (no runs needed)")
     parser.add_argument("--out", type=Path, default=Path("results/agents/learning_curves"), help="OUT.json, OUT.png")
     parser.add_argument(
         "--sca-cache", type=Path, default=Path("results/agents/sca_eval_seeds.json"), help="SCA R-bar per seed"
     )
     args = parser.parse_args(argv)
+    if args.from_json is not None:
+        plot(json.loads(args.from_json.read_text())["curves"], args.out.with_suffix(".png"))
+        print(f"wrote {args.out.with_suffix('.png')} from {args.from_json}")
+        return 0
     curves = [curve(run, args.sca_cache) for run in args.runs]
     record = {**provenance(), "curves": curves}
     args.out.parent.mkdir(parents=True, exist_ok=True)

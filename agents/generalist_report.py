@@ -185,20 +185,32 @@ def plot_histogram(path: Path, instances: list[dict[str, Any]]) -> None:
 
     learned = np.array([r["ratio"] for r in instances])
     heuristic = np.array([r["heuristic_ratio"] for r in instances])
-    low = min(learned.min(), heuristic.min(), TARGET_WORST_RATIO) - 0.01
-    high = max(learned.max(), heuristic.max(), 1.0) + 0.005
-    bins = np.linspace(low, high, 41)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.hist(heuristic, bins=bins, color="grey", alpha=0.45, label="HT/PB / SCA")
-    ax.hist(learned, bins=bins, color="tab:blue", alpha=0.8, label="generalist / SCA")
-    ax.axvline(TARGET_WORST_RATIO, color="tab:red", ls=":", label=f"worst-instance target {TARGET_WORST_RATIO}")
-    ax.axvline(TARGET_MEAN_RATIO, color="tab:red", ls="--", label=f"mean target {TARGET_MEAN_RATIO}")
-    ax.axvline(learned.mean(), color="tab:blue", ls="-", label=f"generalist mean {learned.mean():.4f}")
-    ax.set_xlabel("R-bar / SCA's R-bar, per instance")
+    # The shortfall 1 - ratio on a log axis: the generalist's ratios crowd just below 1,
+    # where a linear axis puts them all in one or two bins.
+    floor = 1e-6
+    bins = np.logspace(np.log10(floor), 0, 37)
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    for values, name, color, alpha in ((heuristic, "HT/PB", "grey", 0.45), (learned, "generalist", "tab:blue", 0.8)):
+        short = 1.0 - values
+        at_or_above = int(np.sum(short < floor))
+        ax.hist(
+            np.clip(short, floor, None),
+            bins=bins,
+            color=color,
+            alpha=alpha,
+            label=f"{name} ({at_or_above} with shortfall < {floor:g}, drawn in the first bin)",
+        )
+    ax.axvline(
+        1 - TARGET_WORST_RATIO, color="tab:red", ls=":", label=f"worst-instance target (ratio {TARGET_WORST_RATIO})"
+    )
+    ax.axvline(1 - TARGET_MEAN_RATIO, color="tab:red", ls="--", label=f"mean target (ratio {TARGET_MEAN_RATIO})")
+    ax.axvline(1 - learned.mean(), color="tab:blue", ls="-", label=f"generalist mean (ratio {learned.mean():.4f})")
+    ax.set_xscale("log")
+    ax.set_xlabel("shortfall to SCA, 1 - R-bar / SCA's R-bar, per instance (log scale)")
     ax.set_ylabel("instances")
     ax.set_title(f"{len(instances)} held-out RisUavRandom-v0 instances", fontsize=10)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
+    fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.27)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_figure(fig, path, dpi=130)
     plt.close(fig)

@@ -204,6 +204,8 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
 
 
 def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) -> None:
+    """Fig. 3 in two panels: R-bar vs T with 95% CI bands, and below it the curves that
+    overlap JT&PB at this scale (the learned one, the bound) as their gap to JT&PB in %."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -211,27 +213,41 @@ def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) ->
     import numpy as np
 
     Ts = sorted(summary)
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, (ax, gap) = plt.subplots(
+        2, 1, figsize=(6.4, 6.0), sharex=True, gridspec_kw={"height_ratios": [2.2, 1.0], "hspace": 0.08}
+    )
+    # JT&PB last and on top; the curves that lie on it are hollow or dotted, so it shows through.
     styles = {
-        "JT&PB": ("tab:red", "-o"),
-        "T/NPB": ("tab:blue", "-s"),
-        "HT/PB": ("tab:green", "-^"),
-        "HT/NPB": ("tab:purple", "-v"),
+        "HT/NPB": {"color": "tab:purple", "ls": "-", "marker": "v", "ms": 4},
+        "T/NPB": {"color": "tab:blue", "ls": "--", "marker": "s", "ms": 4, "mfc": "none"},
+        "HT/PB": {"color": "tab:green", "ls": "-", "marker": "^", "ms": 4},
+        LEARNED: {"color": "tab:orange", "ls": "--", "marker": "D", "ms": 8, "mfc": "none", "mew": 1.2},
+        "JT&PB": {"color": "tab:red", "ls": "-", "marker": "o", "ms": 4, "lw": 1.6},
     }
-    if LEARNED in summary[Ts[0]]:
-        styles[LEARNED] = ("tab:orange", "--D")
-    for name, (color, fmt) in styles.items():
+    for name, style in styles.items():
+        if name not in summary[Ts[0]]:
+            continue
         mean = np.array([summary[T][name]["mean"] for T in Ts])
         half = np.array([summary[T][name]["ci95"] for T in Ts])
-        ax.plot(Ts, mean, fmt, color=color, ms=4, label=name)
-        ax.fill_between(Ts, mean - half, mean + half, color=color, alpha=0.2)
-    ax.plot(Ts, [summary[T][BOUND]["mean"] for T in Ts], "k--", label="upper bound")
-    ax.set_xlabel("T (s)")
-    ax.set_ylabel("average achievable rate (bps/Hz)")
-    ax.set_title(f"Fig. 3: R-bar vs T, mean of K = {K} draws, 95% CI bands")
+        ax.plot(Ts, mean, label=name, zorder=3, **style)
+        ax.fill_between(Ts, mean - half, mean + half, color=style["color"], alpha=0.15, lw=0)
+    ax.plot(Ts, [summary[T][BOUND]["mean"] for T in Ts], ":", color="k", lw=1.4, label=BOUND, zorder=4)
+    ax.set_ylabel("average achievable rate R-bar (bps/Hz)")
+    ax.set_title(f"Fig. 3: R-bar vs T, mean of K = {K} draws, 95% CI bands", fontsize=10)
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    ax.legend(fontsize=8, ncol=2, loc="lower right")
+    sca = np.array([summary[T]["JT&PB"]["mean"] for T in Ts])
+    for name in (LEARNED, BOUND):
+        if name in summary[Ts[0]]:
+            style = styles.get(name, {"color": "k", "ls": ":", "lw": 1.4})
+            ratio = np.array([summary[T][name]["mean"] for T in Ts]) / sca
+            gap.plot(Ts, 100 * (ratio - 1), label=name, **style)
+    gap.axhline(0.0, color="tab:red", lw=1.6, label="JT&PB")
+    gap.set_xlabel("flight time T (s)")
+    gap.set_ylabel("mean / JT&PB mean - 1 (%)")
+    gap.grid(alpha=0.3)
+    gap.legend(fontsize=8, loc="lower right")
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.95, bottom=0.09)
     save_figure(fig, out / "fig3.png", dpi=150)
     plt.close(fig)
 
