@@ -50,7 +50,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None, program: str = "ris-uav") -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    args, unknown = build_parser().parse_known_args(argv)
+    if unknown:
+        # Named by the subcommand, as its own parser would (argparse leaves them to the top).
+        words = " ".join(unknown)
+        print(f"ris-uav {args.command}: error: unrecognized arguments: {words} (see --help)", file=sys.stderr)
+        return 2
     # What the run records as its command: ``ris-uav ...``, or ``python -m MODULE ...``.
     args.command_line = (
         shlex.join([program, *argv]) if program == "ris-uav" else shlex.join([*shlex.split(program), *argv[1:]])

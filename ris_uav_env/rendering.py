@@ -16,8 +16,8 @@ _LEFT_PX, _RIGHT_PX, _TOP_PX, _BOTTOM_PX = 76, 16, 28, 84
 def frame(scenario: Scenario) -> tuple[tuple[float, float], tuple[float, float], tuple[int, int]]:
     """The fixed view of a flight: x and y limits in m around q0, qF, the user and the RIS
     (a margin of 60 m or a quarter of the scene, room for a UAV that strays), and the
-    frame size (width, height) in px that shows them at equal scale. It depends on the scenario only, so every frame of a
-    flight has the same view and size (no jitter in videos)."""
+    frame size (width, height) in px that shows them at equal scale. It depends on the
+    scenario only, so every frame of a flight has the same view and size (no jitter)."""
     points = np.array([scenario.q_0, scenario.q_F, scenario.w_G, scenario.w_R])
     lo, hi = points.min(axis=0), points.max(axis=0)
     margin = max(_MARGIN_M, 0.25 * float(np.max(hi - lo)))

@@ -125,7 +125,8 @@ class Scenario:
             "rho": 10.0 ** (self.rho_dB / 10.0),
             "span": math.dist(self.q_0, self.q_F),
         }
-        derived["gamma0"] = self.P / derived["sigma2"]
+        # sigma^2 underflows to 0 W below about -3000 dBm; _check_magnitudes then names it.
+        derived["gamma0"] = self.P / derived["sigma2"] if derived["sigma2"] > 0 else math.inf
         for name, value in derived.items():
             object.__setattr__(self, name, value)
         slots = self.T / self.delta_t

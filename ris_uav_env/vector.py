@@ -198,6 +198,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             seeds = list(seed)
         else:
             raise ValueError(f"seed must be None, an int or a list of num_envs = {K} ints/None, got {seed!r}")
+        for i, s in enumerate(seeds):
+            if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+                raise ValueError(f"seed of sub-env {i} = {s!r}: expected a non-negative integer or None")
         plans = self._plans(options)
         # Seeds are checked (by building their generators) before any stream is replaced.
         fresh = [None if s is None else seeding.np_random(s)[0] for s in seeds]
