@@ -448,7 +448,8 @@ def solve(
     """JT&PB: Algorithm 1 for ``channel``, the best of several SCA starts.
 
     Args:
-        scenario, channel: the problem; the channel is fixed for the flight.
+        scenario: the problem's parameters.
+        channel: the channel realisation, fixed for the flight.
         init: a feasible start (N, 2) in m; when given, the only start.
         start_names: the default starts to run when ``init`` is None (see ``starts``).
         max_iter: subproblems per start at most; 0 returns the start itself.
