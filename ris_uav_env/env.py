@@ -171,13 +171,14 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         n = self._n
         sc = self.scenario
+        N = sc.N
         if n == 0:
             raise RuntimeError("call reset() before step()")
-        if n > sc.N:
-            raise RuntimeError(f"the flight is over (all N = {sc.N} slots served): call reset()")
+        if n > N:
+            raise RuntimeError(f"the flight is over (all N = {N} slots served): call reset()")
         a_x, a_y, clipped = action_components(action)
-        r, snr, d_UG, d_UR, x, y, projected, last = transition(sc, self._snr, self._x, self._y, n, sc.N, a_x, a_y)
-        reward = float(r)
+        r, snr, d_UG, d_UR, x, y, projected, last = transition(sc, self._snr, self._x, self._y, n, N, a_x, a_y)
+        reward = r if type(r) is float else float(r)
         info: dict[str, Any] = {
             "rate": reward,
             "snr": snr,
@@ -192,11 +193,14 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             info["trajectory"] = trajectory
             info["average_rate"] = average_rate(sc, self.channel, trajectory, self.phase_model, self.theta)
         else:
-            self._x, self._y = x, y
+            self._x = x
+            self._y = y
             self._path.append((x, y))
         self._n = n + 1
         self._last_rate = reward
-        return self._obs(sc.N - n), reward, last, False, info
+        # ``_obs`` inlined: the single env's step is a few microseconds, a call is a tenth of one.
+        obs = np.array(self._observer.features(self._x, self._y, N - n), dtype=np.float32)
+        return obs, reward, last, False, info
 
     def _obs(self, k: int) -> NDArray[np.float32]:
         return np.array(self._observer.features(self._x, self._y, k), dtype=np.float32)

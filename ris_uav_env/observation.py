@@ -151,8 +151,17 @@ class PaperObservation(ObservationModel):
     CONSTANT = (4, 5)
 
     def __init__(self, scenario: Scenario, N_scale: int | None = None) -> None:
-        self._kinematics = _Kinematics(scenario, scenario.N if N_scale is None else N_scale)
-        super().__init__([*self._kinematics.bounds(scenario.N), (0.0, 1.0), (0.0, 1.0)])
+        kin = self._kinematics = _Kinematics(scenario, scenario.N if N_scale is None else N_scale)
+        super().__init__([*kin.bounds(scenario.N), (0.0, 1.0), (0.0, 1.0)])
+        self._L, self._c_x, self._c_y, self._x_F, self._y_F, self._D, self._N = (
+            kin.L,
+            kin.c_x,
+            kin.c_y,
+            kin.x_F,
+            kin.y_F,
+            kin.D,
+            kin.N,
+        )
         self._constant: tuple[Any, ...] = (0.0, 0.0)
 
     def bind(self, scenario: Any, flight: FlightConstants) -> None:
@@ -165,12 +174,12 @@ class PaperObservation(ObservationModel):
         return self._kinematics.features(x, y, k)
 
     def features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
-        # The single env's hot path (one call, no unpacking): ``_Kinematics.features`` inlined.
-        kin = self._kinematics
-        L = kin.L
-        to_F = ops(x).sqrt((x - kin.x_F) ** 2 + (y - kin.y_F) ** 2)
+        # The single env's hot path: ``_Kinematics.features`` inlined on attributes of this
+        # object (a call and ten attribute loads of another object are a tenth of the step).
+        L = self._L
+        to_F = ops(x).sqrt((x - self._x_F) ** 2 + (y - self._y_F) ** 2)
         h_abs, g_mean = self._constant
-        return ((x - kin.c_x) / L, (y - kin.c_y) / L, k / kin.N, (k * kin.D - to_F) / L, h_abs, g_mean)
+        return ((x - self._c_x) / L, (y - self._c_y) / L, k / self._N, (k * self._D - to_F) / L, h_abs, g_mean)
 
 
 class InstanceObservation(ObservationModel):
