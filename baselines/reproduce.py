@@ -17,10 +17,11 @@ import json
 import os
 import platform
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+from baselines.executor import add_backend_arguments, backend_flags, executor_from_args
 
 FIG3_T: tuple[int, ...] = (60, 100, 200, 300, 400, 500, 600, 740)
 QUICK_T: tuple[int, ...] = (60, 100, 200)
@@ -56,6 +57,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help=f"a RisUavRandom-v0 model zip: adds the curve {LEARNED!r} next to JT&PB",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_arguments(parser)
 
 
 @functools.cache
@@ -368,11 +370,12 @@ def run(args: argparse.Namespace) -> int:
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         raise ValueError(f"--jobs {jobs}: must be >= 1")
+    executor = executor_from_args(args)
     out = args.out if args.out is not None else Path("results/quick" if args.quick else "results")
     out.mkdir(parents=True, exist_ok=True)
     command = (
         f"ris-uav reproduce --draws {K} --T {' '.join(map(str, Ts))} --seed {args.seed} --jobs {jobs} "
-        f"--phase-draws {args.phase_draws}"
+        f"--phase-draws {args.phase_draws}{backend_flags(executor)}"
     )
     if args.out is not None:
         command += f" --out {args.out}"
@@ -387,11 +390,8 @@ def run(args: argparse.Namespace) -> int:
 
     began = time.perf_counter()
     tasks = [(T, args.seed + k) for T in sorted(Ts, reverse=True) for k in range(K)]
-    records: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_task, T, seed, args.phase_draws, policy) for T, seed in tasks]
-        for future in tqdm(as_completed(futures), total=len(futures), desc="Fig. 3 draws", disable=args.no_progress):
-            records.append(future.result())
+    with tqdm(total=len(tasks), desc="Fig. 3 draws", disable=args.no_progress) as bar:
+        records = executor.map(_task, [(T, seed, args.phase_draws, policy) for T, seed in tasks], bar.update)
     records.sort(key=lambda r: (r["T"], r["seed"]))
     fig2_seed = _median_draw([args.seed + k for k in range(K)])
     fig2_rates = _fig2(out, fig2_seed)
@@ -405,6 +405,7 @@ def run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "T": Ts,
         "jobs": jobs,
+        "backend": executor.describe(),
         "phase_draws": args.phase_draws,
         "wall_time_s": time.perf_counter() - began,
         "fig2_seed": fig2_seed,
