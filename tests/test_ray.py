@@ -1,0 +1,181 @@
+"""The sweeps on a real multi-node Ray cluster (a head and one more node on this machine).
+
+Skipped when Ray is not installed (the ``ray`` extra; ``.ci/run`` installs it through ``all``).
+One cluster (``ray.cluster_utils.Cluster``, 1 CPU per node) serves the whole module. Small on
+purpose: a few draws at T = 60-100 s, a few hundred training steps.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+ray = pytest.importorskip("ray")
+pytest.importorskip("ray.tune")
+pytest.importorskip("stable_baselines3")
+
+from ray.cluster_utils import Cluster  # noqa: E402
+
+from baselines.executor import Executor, map_tasks  # noqa: E402
+from baselines.reproduce import _task  # noqa: E402
+
+pytestmark = pytest.mark.ray
+
+SWEEP_T = (100, 60)
+DRAWS = 6
+PHASE_DRAWS = 4
+TASKS = [(T, seed, PHASE_DRAWS, None) for T in SWEEP_T for seed in range(DRAWS)]
+
+
+def numbers(record: Any) -> Any:
+    """A record without its wall-clock timings (measurements of the machine, not results)."""
+    if isinstance(record, dict):
+        return {k: numbers(v) for k, v in record.items() if k != "wall_time_s"}
+    return record
+
+
+@pytest.fixture(scope="module")
+def cluster() -> Iterator[Cluster]:
+    c = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    c.add_node(num_cpus=1)
+    ray.init(address=c.address, log_to_driver=False)
+    try:
+        yield c
+    finally:
+        ray.shutdown()
+        c.shutdown()
+
+
+@pytest.fixture(scope="module")
+def local_records() -> list[dict[str, Any]]:
+    return map_tasks(_task, TASKS, jobs=2)
+
+
+def test_cluster_has_two_nodes(cluster: Cluster) -> None:
+    alive = [n for n in ray.nodes() if n["Alive"]]
+    assert len(alive) == 2
+    assert ray.cluster_resources()["CPU"] == 2
+
+
+def test_sweep_on_ray_equals_the_local_pool(cluster: Cluster, local_records: list[dict[str, Any]]) -> None:
+    records = map_tasks(_task, TASKS, backend="ray")
+    assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in TASKS]
+    assert [numbers(r) for r in records] == [numbers(r) for r in local_records]
+    # The in-process path (jobs=1) and another chunking give the same numbers too.
+    assert [numbers(r) for r in map_tasks(_task, TASKS[:3], jobs=1)] == [numbers(r) for r in local_records[:3]]
+    assert [numbers(r) for r in map_tasks(_task, TASKS, backend="ray", batch_size=5)] == [
+        numbers(r) for r in local_records
+    ]
+
+
+def _kill_a_running_chunk(killed: list[int], stop: threading.Event) -> None:
+    from ray.util.state import list_tasks
+
+    while not stop.is_set() and not killed:
+        running = list_tasks(filters=[("func_or_class_name", "=", "_run_chunk"), ("state", "=", "RUNNING")])
+        pids = [t.worker_pid for t in running if t.worker_pid]
+        if pids:
+            os.kill(pids[0], signal.SIGKILL)
+            killed.append(pids[0])
+            return
+        time.sleep(0.05)
+
+
+def test_sweep_survives_a_killed_worker(cluster: Cluster, local_records: list[dict[str, Any]]) -> None:
+    from ray.util.state import list_tasks
+
+    killed: list[int] = []
+    stop = threading.Event()
+    killer = threading.Thread(target=_kill_a_running_chunk, args=(killed, stop))
+    killer.start()
+    try:
+        # Chunks of 3 draws: long enough (seconds) that the killer finds one running.
+        records = Executor("ray", batch_size=3).map(_task, TASKS)
+    finally:
+        stop.set()
+        killer.join()
+    assert len(killed) == 1, "no chunk was seen running: nothing was killed"
+    with pytest.raises(ProcessLookupError):
+        os.kill(killed[0], 0)
+    assert len(records) == len(TASKS)
+    assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in TASKS]
+    assert [numbers(r) for r in records] == [numbers(r) for r in local_records]
+    # Ray reran the killed chunk: some attempt of a chunk is a retry (task events arrive late).
+    deadline = time.monotonic() + 30
+    retried: list[Any] = []
+    while not retried and time.monotonic() < deadline:
+        chunks = list_tasks(filters=[("func_or_class_name", "=", "_run_chunk")], limit=10_000)
+        retried = [t for t in chunks if t.attempt_number > 0]
+        time.sleep(0.5)
+    assert retried, "the killed chunk was not retried"
+
+
+def test_rllib_ppo_example_trains_on_the_native_vector_env(cluster: Cluster) -> None:
+    pytest.importorskip("ray.rllib")
+    from agents.rllib import env_creator, train_ppo_example
+
+    vec = env_creator({"T": 60, "num_envs": 3})
+    assert type(vec.unwrapped).__name__ == "RisUavVectorEnv"
+    assert vec.metadata["autoreset_mode"].value == "NextStep"
+    rows = train_ppo_example(iterations=2, T=60, num_env_runners=1, num_envs_per_env_runner=4)
+    assert [r["iteration"] for r in rows] == [1, 2]
+    assert rows[0]["env_classes"] == ["RisUavVectorEnv"]
+    assert rows[-1]["env_steps"] >= 2 * 60 * 4
+    # R-bar of a real flight: positive and below the rate of the best slot of the paper scenario.
+    assert all(r["average_rate"] is not None and 0 < r["average_rate"] < 10 for r in rows)
+
+
+def _kill_after_second_checkpoint(run_dir: Path, killed: list[int], stop: threading.Event) -> None:
+    # Once the second checkpoint's zip appears, the first is whole: the restart must resume from it
+    # or later (a half-written second one is dropped by agents.sweep.drop_incomplete_checkpoints).
+    attempts = run_dir / "attempts.json"
+    while not stop.is_set():
+        if attempts.is_file() and len(list((run_dir / "checkpoints").glob("rl_model_*_steps.zip"))) >= 2:
+            os.kill(json.loads(attempts.read_text())[0]["pid"], signal.SIGKILL)
+            killed.append(1)
+            return
+        time.sleep(0.02)
+
+
+def test_tune_sweep_of_two_trials_resumes_a_killed_trial(cluster: Cluster, tmp_path: Path) -> None:
+    from agents.sweep import _run_dir, grid, parse_grid
+    from ris_uav_env.cli import main
+
+    out = tmp_path / "sweep"
+    steps = 2048
+    argv = ["sweep", "--algo", "ppo", "--seeds", "0", "--params", "learning_rate=3e-4,1e-3", "n_steps=64"]
+    argv += ["batch_size=64", "n_epochs=2", "--timesteps", str(steps), "--n-envs", "2", "--env-kwargs", "T=60"]
+    argv += ["--eval-freq", "512", "--eval-episodes", "2", "--checkpoint-freq", "256", "--out", str(out)]
+    argv += ["--backend", "ray", "--max-failures", "2"]
+    trials = grid(*parse_grid(["learning_rate=3e-4,1e-3", "n_steps=64", "batch_size=64", "n_epochs=2"]), [0])
+    victim = _run_dir(out.resolve(), trials[0])
+    killed: list[int] = []
+    stop = threading.Event()
+    killer = threading.Thread(target=_kill_after_second_checkpoint, args=(victim, killed, stop))
+    killer.start()
+    try:
+        assert main(argv) == 0
+    finally:
+        stop.set()
+        killer.join()
+    assert killed, "the trial finished before its worker could be killed"
+    attempts = json.loads((victim / "attempts.json").read_text())
+    assert len(attempts) == 2 and attempts[1]["started_from_steps"] > 0
+    assert attempts[1]["pid"] != attempts[0]["pid"]
+    doc = json.loads((out / "sweep.json").read_text())
+    assert [r["tag"] for r in doc["configurations"]] == ["learning_rate=0.0003", "learning_rate=0.001"]
+    for row in doc["configurations"]:
+        assert row["final_timesteps"] == [steps]
+        assert 0 < row["final_ratio_mean"] <= 1.0001
+    for trial in trials:
+        assert json.loads((_run_dir(out.resolve(), trial) / "run.json").read_text())["timesteps"] == steps
+    assert "| configuration |" in (out / "sweep.md").read_text()
+    assert (out / "learning_curves.png").stat().st_size > 0
