@@ -5,7 +5,7 @@
 ``--params KEY=V1,V2`` sweeps KEY over the values (the value is read as a Python literal, so a
 comma makes a tuple of candidates; ``KEY=V`` fixes KEY). The grid is every combination of the
 swept values, each trained with every seed of ``--seeds`` (``0-4`` or ``0,3,7``). Run ``i`` of
-the grid goes to ``OUT/runs/TAG-seedS`` (TAG names the configuration) and is trained by
+the grid goes to ``RUNS/TAG-seedS`` (``--runs``, default ``OUT/runs``; TAG names the configuration) and is trained by
 ``agents.train`` with ``--resume``, so a run that stops, or whose Ray worker dies, continues
 from its latest checkpoint (``--checkpoint-freq``) when it is run again. Runs already finished
 are skipped, so rerunning the command after an interruption completes the sweep.
@@ -95,9 +95,9 @@ def grid(fixed: dict[str, Any], swept: dict[str, list[Any]], seeds: list[int]) -
     return trials
 
 
-def _run_dir(out: Path, trial: dict[str, Any]) -> Path:
+def _run_dir(runs: Path, trial: dict[str, Any]) -> Path:
     safe = "".join(c if c.isalnum() or c in "=.-_," else "_" for c in trial["tag"])
-    return (out / "runs" / f"{safe}-seed{trial['seed']}").resolve()
+    return (runs / f"{safe}-seed{trial['seed']}").resolve()
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -123,6 +123,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--checkpoint-freq", type=int, default=25_000, help="env steps between checkpoints (default: %(default)s)"
     )
     parser.add_argument("--out", type=Path, default=Path("runs/sweep"), help="sweep folder (default: %(default)s)")
+    parser.add_argument("--runs", type=Path, default=None, help="where the run folders go (default: OUT/runs)")
     parser.add_argument(
         "--backend", choices=("local", "ray"), default="local", help="runs one after the other (local) or Ray Tune"
     )
@@ -257,7 +258,7 @@ def _tune_trial(config: dict[str, Any]) -> None:
     tune.report({"finished": 1, "attempts": int(result.get("attempts", 0))})
 
 
-def _run_with_tune(args: argparse.Namespace, specs: list[dict[str, Any]], out: Path) -> None:
+def _run_with_tune(args: argparse.Namespace, specs: list[dict[str, Any]], storage: Path) -> None:
     try:
         import ray
         from ray import tune
@@ -274,7 +275,7 @@ def _run_with_tune(args: argparse.Namespace, specs: list[dict[str, Any]], out: P
             tune_config=tune.TuneConfig(num_samples=1),
             run_config=tune.RunConfig(
                 name="tune",
-                storage_path=str((out / "tune_storage").resolve()),
+                storage_path=str(storage.resolve()),
                 failure_config=tune.FailureConfig(max_failures=args.max_failures),
                 verbose=0,
             ),
@@ -403,13 +404,14 @@ def run(args: argparse.Namespace) -> int:
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     trials = grid(fixed, swept, seeds)
+    runs = args.runs if args.runs is not None else out / "runs"
     specs = []
     for trial in trials:
-        run_dir = _run_dir(out, trial)
+        run_dir = _run_dir(runs, trial)
         specs.append({"argv": train_argv(args, trial, run_dir), "run_dir": str(run_dir), "timesteps": args.timesteps})
     began = time.perf_counter()
     if args.backend == "ray":
-        _run_with_tune(args, specs, out)
+        _run_with_tune(args, specs, runs / "_tune")
     else:
         for i, spec in enumerate(specs, 1):
             print(f"sweep: run {i}/{len(specs)}: {Path(spec['run_dir']).name}")

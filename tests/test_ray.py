@@ -156,7 +156,7 @@ def test_tune_sweep_of_two_trials_resumes_a_killed_trial(cluster: Cluster, tmp_p
     argv += ["--eval-freq", "512", "--eval-episodes", "2", "--checkpoint-freq", "256", "--out", str(out)]
     argv += ["--backend", "ray", "--max-failures", "2"]
     trials = grid(*parse_grid(["learning_rate=3e-4,1e-3", "n_steps=64", "batch_size=64", "n_epochs=2"]), [0])
-    victim = _run_dir(out.resolve(), trials[0])
+    victim = _run_dir(out.resolve() / "runs", trials[0])
     killed: list[int] = []
     stop = threading.Event()
     killer = threading.Thread(target=_kill_after_second_checkpoint, args=(victim, killed, stop))
@@ -176,6 +176,6 @@ def test_tune_sweep_of_two_trials_resumes_a_killed_trial(cluster: Cluster, tmp_p
         assert row["final_timesteps"] == [steps]
         assert 0 < row["final_ratio_mean"] <= 1.0001
     for trial in trials:
-        assert json.loads((_run_dir(out.resolve(), trial) / "run.json").read_text())["timesteps"] == steps
+        assert json.loads((_run_dir(out.resolve() / "runs", trial) / "run.json").read_text())["timesteps"] == steps
     assert "| configuration |" in (out / "sweep.md").read_text()
     assert (out / "learning_curves.png").stat().st_size > 0
