@@ -124,6 +124,20 @@ class ForeignLoad:
         return sum(self.last[pid] - self.first[pid] for pid in self.last)
 
 
+def _wait_quiet(max_wait_s: float, window_s: float = 3.0, busy_cores: float = 0.1) -> float:
+    """Wait (at most ``max_wait_s``) until other processes use under ``busy_cores`` cores over
+    ``window_s``; return the foreign load of the last window in cores. Only waits: never touches
+    the other processes."""
+    deadline = time.monotonic() + max_wait_s
+    while True:
+        with ForeignLoad() as foreign:
+            time.sleep(window_s)
+        load = foreign.cpu_s / window_s
+        if load < busy_cores or time.monotonic() > deadline:
+            return load
+        print(f"waiting: other processes use {load:.2f} cores", flush=True)
+
+
 def _sweep(executor: Executor, tasks: list[tuple[int, int, int]]) -> dict[str, Any]:
     with ForeignLoad() as foreign:
         began = time.perf_counter()
@@ -175,6 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cpus-per-node", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=1, help="pairs of runs (local, Ray), in ABBA order")
     parser.add_argument("--out", type=Path, default=Path("results/ray"))
+    parser.add_argument(
+        "--max-wait", type=float, default=600, help="s to wait before a run for other users' load to end"
+    )
     args = parser.parse_args(argv)
     if args.draws < 1 or args.nodes < 1 or args.cpus_per_node < 1 or args.repeats < 1:
         raise ValueError("--draws, --nodes, --cpus-per-node and --repeats must be >= 1")
@@ -198,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         order = [b for i in range(args.repeats) for b in (("local", "ray") if i % 2 == 0 else ("ray", "local"))]
         for backend in order:
+            _wait_quiet(args.max_wait)
             # A fresh pool of workers for each Ray run, as the local pool starts fresh processes.
             if backend == "ray":
                 runs["ray"].append(_sweep(on_ray, tasks))
@@ -231,6 +249,14 @@ def main(argv: list[str] | None = None) -> int:
         ray.shutdown()
         cluster.shutdown()
 
+    # ABBA order: runs 2i and 2i+1 are one local and one Ray run next to each other in time.
+    pairs = [
+        {
+            "ray_over_local": runs["ray"][i]["wall_s"] / runs["local"][i]["wall_s"],
+            "foreign_cpu_s": runs["ray"][i]["foreign_cpu_s"] + runs["local"][i]["foreign_cpu_s"],
+        }
+        for i in range(args.repeats)
+    ]
     local_wall = statistics.median(r["wall_s"] for r in runs["local"])
     ray_wall = statistics.median(r["wall_s"] for r in runs["ray"])
     task_s = [t for b in runs for r in runs[b] for t in r["task_s"]]
@@ -278,6 +304,7 @@ def main(argv: list[str] | None = None) -> int:
         "local_wall_s": local_wall,
         "ray_wall_s": ray_wall,
         "ray_over_local": ray_wall / local_wall,
+        "pairs": pairs,
         "identical_numbers": identical,
         "task_s": {"mean": mean_task, "median": statistics.median(task_s), "max": max(task_s), "steady": steady_task},
         "warmup": warm,
@@ -323,8 +350,11 @@ def markdown(doc: dict[str, Any]) -> str:
         "leaves idle or spends itself. The last column is CPU time that processes outside this benchmark (other "
         "users of the shared machine) used during each run: runs with much of it are not comparable.",
         "",
-        f"- Ray / local = **{ratio:.3f}** (target <= 1.2: {'met' if ratio <= 1.2 else '**missed**'}); the cluster's "
-        f"start ({c['start_s']:.1f} s, once per cluster, not per sweep) is not in the Ray time.",
+        f"- Ray / local, medians = **{ratio:.3f}** (target <= 1.2: {'met' if ratio <= 1.2 else '**missed**'}); "
+        f"the cluster's start ({c['start_s']:.1f} s, once per cluster, not per sweep) is not in the Ray time.",
+        "- Per pair of neighbouring runs (Ray / local, other processes' CPU in both): "
+        + "; ".join(f"{p['ray_over_local']:.3f} ({p['foreign_cpu_s']:.0f} s)" for p in doc["pairs"])
+        + f"; the quietest pair gives {min(doc['pairs'], key=lambda p: p['foreign_cpu_s'])['ray_over_local']:.3f}.",
         "- Identical numbers in every run (every draw's record, wall-clock timings aside): "
         f"{doc['identical_numbers']}.",
         f"- Task time where it runs: mean {doc['task_s']['mean']:.3f} s, median {doc['task_s']['median']:.3f} s, max "
