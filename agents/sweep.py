@@ -397,6 +397,8 @@ def run(args: argparse.Namespace) -> int:
     parse_env_kwargs(args.env_kwargs)  # a malformed KEY=VALUE fails before any training
     if args.timesteps is not None and args.timesteps < 1:
         raise ValueError(f"--timesteps {args.timesteps}: must be >= 1")
+    if args.timesteps is not None and args.eval_freq > args.timesteps:
+        raise ValueError(f"--eval-freq {args.eval_freq} > --timesteps {args.timesteps}: a run would have no evaluation")
     if args.cpus_per_trial < 1 or args.max_failures < 0:
         raise ValueError("--cpus-per-trial must be >= 1 and --max-failures >= 0")
     if args.address is not None and args.backend != "ray":
