@@ -192,7 +192,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--max-wait", type=float, default=600, help="s to wait before a run for other users' load to end"
     )
+    parser.add_argument("--render", type=Path, help="only rewrite bench.md from this bench.json (no runs)")
     args = parser.parse_args(argv)
+    if args.render is not None:
+        doc = json.loads(args.render.read_text())
+        _write_atomic(args.render.with_name("bench.md"), markdown(doc))
+        print(args.render.with_name("bench.md").read_text())
+        return 0
     if args.draws < 1 or args.nodes < 1 or args.cpus_per_node < 1 or args.repeats < 1:
         raise ValueError("--draws, --nodes, --cpus-per-node and --repeats must be >= 1")
     import ray
@@ -348,13 +354,24 @@ def markdown(doc: dict[str, Any]) -> str:
         "",
         "The sum of task times is the work measured inside the tasks; wall x CPUs minus it is what the backend "
         "leaves idle or spends itself. The last column is CPU time that processes outside this benchmark (other "
-        "users of the shared machine) used during each run: runs with much of it are not comparable.",
+        "users of the shared machine) used during each run: runs with much of it are not comparable by wall time.",
+        "",
+        "Utilisation, the sum of task times / (wall x CPUs), does not depend on such load as much (other "
+        "processes slow the tasks and the wall clock alike): "
+        + "; ".join(
+            f"{label} {_join([100 * u for u in _utilisation(doc, b)])}%"
+            for b, label in (("local", "local pool"), ("ray", "Ray"))
+        )
+        + f". Their ratio, local / Ray = **{_load_free_ratio(doc):.3f}**, is the Ray / local wall-time ratio "
+        "at equal load and equal task speed; the mean task time of each backend's quietest run: "
+        + "; ".join(f"{b} {_quiet_task_mean(doc, b):.3f} s" for b in ("local", "ray"))
+        + ".",
         "",
         f"- Ray / local, medians = **{ratio:.3f}** (target <= 1.2: {'met' if ratio <= 1.2 else '**missed**'}); "
         f"the cluster's start ({c['start_s']:.1f} s, once per cluster, not per sweep) is not in the Ray time.",
         "- Per pair of neighbouring runs (Ray / local, other processes' CPU in both): "
-        + "; ".join(f"{p['ray_over_local']:.3f} ({p['foreign_cpu_s']:.0f} s)" for p in doc["pairs"])
-        + f"; the quietest pair gives {min(doc['pairs'], key=lambda p: p['foreign_cpu_s'])['ray_over_local']:.3f}.",
+        + "; ".join(f"{p['ray_over_local']:.3f} ({p['foreign_cpu_s']:.0f} s)" for p in _pairs(doc))
+        + f"; the quietest pair gives {min(_pairs(doc), key=lambda p: p['foreign_cpu_s'])['ray_over_local']:.3f}.",
         "- Identical numbers in every run (every draw's record, wall-clock timings aside): "
         f"{doc['identical_numbers']}.",
         f"- Task time where it runs: mean {doc['task_s']['mean']:.3f} s, median {doc['task_s']['median']:.3f} s, max "
@@ -405,6 +422,29 @@ def markdown(doc: dict[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _pairs(doc: dict[str, Any]) -> list[dict[str, float]]:
+    """ABBA order: local run i and Ray run i are neighbours in time."""
+    runs, foreign = doc["runs"], doc["foreign_cpu_s"]
+    return [
+        {"ray_over_local": r / w, "foreign_cpu_s": fr + fl}
+        for r, w, fr, fl in zip(runs["ray"], runs["local"], foreign["ray"], foreign["local"], strict=True)
+    ]
+
+
+def _utilisation(doc: dict[str, Any], backend: str) -> list[float]:
+    cpus = doc["cluster"]["nodes"] * doc["cluster"]["cpus_per_node"]
+    return [t / (w * cpus) for t, w in zip(doc["task_sum_s"][backend], doc["runs"][backend], strict=True)]
+
+
+def _load_free_ratio(doc: dict[str, Any]) -> float:
+    return statistics.median(_utilisation(doc, "local")) / statistics.median(_utilisation(doc, "ray"))
+
+
+def _quiet_task_mean(doc: dict[str, Any], backend: str) -> float:
+    i = min(range(len(doc["runs"][backend])), key=lambda j: doc["foreign_cpu_s"][backend][j])
+    return doc["task_sum_s"][backend][i] / doc["sweep"]["tasks"]
 
 
 def _join(values: list[float]) -> str:
