@@ -20,6 +20,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sca-scaling": ("baselines.scaling", "time SCA against N and compare its forms (cone vs linearised, DPP)"),
     "imitate": ("agents.imitation", "train a RisUavRandom-v0 generalist by DAgger from the hover-point expert"),
     "generalist": ("agents.generalist", "evaluate a RisUavRandom-v0 generalist against per-instance SCA and JT&PB"),
+    "sweep": ("agents.sweep", "train one run per (configuration, seed), locally or as Ray Tune trials; one table"),
     "bench": ("agents.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
 }
 
@@ -33,7 +34,15 @@ class _OneLineParser(argparse.ArgumentParser):
 
 # The project's own errors: bad input, missing files, refused operations. Anything else is a
 # bug and keeps its traceback.
-USER_ERRORS = (ValueError, FileNotFoundError, FileExistsError, NotADirectoryError, PermissionError, RuntimeError)
+USER_ERRORS = (
+    ValueError,
+    FileNotFoundError,
+    FileExistsError,
+    NotADirectoryError,
+    PermissionError,
+    RuntimeError,
+    ImportError,  # an optional extra that is not installed (the message says how to install it)
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -13,6 +13,7 @@ import os
 import time
 from pathlib import Path
 
+from baselines.executor import add_backend_arguments, backend_flags, executor_from_args
 from baselines.reproduce import FIG3_T, LEARNED, LEARNED_GAP, QUICK_T, sweep, write_report
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance
 
@@ -36,6 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help=f"a RisUavRandom-v0 model zip: adds the curve {LEARNED!r} next to JT&PB",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_backend_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -50,10 +52,12 @@ def run(args: argparse.Namespace) -> int:
     jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
     if jobs < 1:
         raise ValueError(f"--jobs {jobs}: must be >= 1")
+    args.jobs = jobs
+    executor = executor_from_args(args)
     out = check_writable(args.out if args.out is not None else fresh_run_dir("reproduce"))
     command = (
         f"ris-uav reproduce --draws {K} --T {' '.join(map(str, Ts))} --seed {args.seed} --jobs {jobs} "
-        f"--phase-draws {args.phase_draws}"
+        f"--phase-draws {args.phase_draws}{backend_flags(executor)}"
     )
     if args.out is not None:
         command += f" --out {args.out}"
@@ -67,13 +71,14 @@ def run(args: argparse.Namespace) -> int:
         command += f" --policy {args.policy}"
 
     began = time.perf_counter()
-    records = sweep(Ts, K, args.seed, args.phase_draws, jobs, extra, progress=not args.no_progress)
+    records = sweep(Ts, K, args.seed, args.phase_draws, jobs, extra, not args.no_progress, executor)
     meta = {
         **provenance(command),
         "draws": K,
         "seed": args.seed,
         "T": Ts,
         "jobs": jobs,
+        "backend": executor.describe(),
         "phase_draws": args.phase_draws,
         "wall_time_s": time.perf_counter() - began,
     }

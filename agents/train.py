@@ -135,7 +135,9 @@ def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> None:
     used = out.is_dir() and any(out.iterdir())
     if used and not resume:
         raise FileExistsError(f"{out} already holds a run; pass --resume to continue it, or choose another --out")
-    if used and resume:
+    # A folder with no run in it yet (a sweep's log, say) is resumed by starting afresh.
+    has_run = path.is_file() or (out / "model.zip").is_file() or latest_checkpoint(out) is not None
+    if used and resume and has_run:
         if not path.is_file():
             raise FileExistsError(f"{out} has no {CONFIG}: ris-uav train did not write it, so it cannot be resumed")
         previous = json.loads(path.read_text())

@@ -1,13 +1,15 @@
 """The paper's Fig. 2 (trajectories at T = 740 s) and Fig. 3 (R-bar vs T): the sweep and its report.
 
 The ``ris-uav reproduce`` command (``agents.reproduce``) parses the arguments and calls
-``sweep`` and ``write_report``. Every draw k uses seed ``seed + k`` at every T, through ``ris_uav_env.draw_flight`` (the
-draw of ``env.reset(seed=seed + k)``); JT&PB, T/NPB, HT/PB and HT/NPB are scored on it by
-``baselines.compare`` together with the upper bound of ``baselines.bounds``. The (T, draw)
-tasks run in parallel processes; a learned curve is any ``Method`` passed in from above as a
-picklable factory (``extra``), so this module never imports ``agents``. Outputs: ``fig2.png``, ``fig3.png``,
-``fig3.csv`` (one row per T and curve), ``fig3.json`` (every draw, the summary, the checks)
-and ``reproduce.md`` (the table, the checks, the command, date and machine).
+``sweep`` and ``write_report``. Every draw k uses seed ``seed + k`` at every T, through
+``ris_uav_env.draw_flight`` (the draw of ``env.reset(seed=seed + k)``); JT&PB, T/NPB, HT/PB
+and HT/NPB are scored on it by ``baselines.compare`` together with the upper bound of
+``baselines.bounds``. The (T, draw) tasks run in parallel processes or on Ray
+(``baselines.executor``); a learned curve is any ``Method`` passed in from above as a
+picklable factory (``extra``), so this module never imports ``agents``. Outputs:
+``fig2.png``, ``fig3.png``, ``fig3.csv`` (one row per T and curve), ``fig3.json`` (every
+draw, the summary, the checks) and ``reproduce.md`` (the table, the checks, the command,
+date and machine).
 """
 
 from __future__ import annotations
@@ -15,10 +17,10 @@ from __future__ import annotations
 import csv
 import io
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
+from baselines.executor import Executor
 from baselines.stats import t_half_width
 from ris_uav_env.records import provenance_markdown, save_figure, write_json, write_text
 
@@ -334,8 +336,11 @@ def sweep(
     jobs: int = 1,
     extra: Callable[[], Any] | None = None,
     progress: bool = True,
+    executor: Executor | None = None,
 ) -> list[dict[str, Any]]:
-    """Every (T, draw) task of Fig. 3, in parallel processes; records sorted by (T, seed).
+    """Every (T, draw) task of Fig. 3 through ``executor`` (default: a local pool of ``jobs``
+    processes; ``baselines.executor`` also runs them on Ray); records sorted by (T, seed).
+    Each task carries its seed, so the records are the same whatever the backend.
 
     ``extra`` (picklable, called once per task) gives one more ``Method`` to score on every
     draw, e.g. a learned policy; its curve is named by the method (``LEARNED`` for the
@@ -343,12 +348,10 @@ def sweep(
     """
     from tqdm import tqdm
 
-    tasks = [(T, seed + k) for T in sorted(Ts, reverse=True) for k in range(draws)]
-    records: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        futures = [pool.submit(_task, T, s, phase_draws, extra) for T, s in tasks]
-        for future in tqdm(as_completed(futures), total=len(futures), desc="Fig. 3 draws", disable=not progress):
-            records.append(future.result())
+    executor = executor if executor is not None else Executor("local", jobs)
+    tasks = [(T, seed + k, phase_draws, extra) for T in sorted(Ts, reverse=True) for k in range(draws)]
+    with tqdm(total=len(tasks), desc="Fig. 3 draws", disable=not progress) as bar:
+        records = executor.map(_task, tasks, bar.update)
     records.sort(key=lambda r: (r["T"], r["seed"]))
     return records
 

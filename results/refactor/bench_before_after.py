@@ -6,12 +6,18 @@ interleaved in the same process with the same CartPole references: the machine i
 and noisy, and only ratios measured side by side compare. Each measurement is repeated
 ``--repeats`` times, alternating, and the best kept (interference only slows a run down).
 
-    python results/refactor/bench_before_after.py --before ef7ff01 --out results/refactor
+    python results/refactor/bench_before_after.py --before ef7ff01 --instructions --out results/refactor
+
+``--instructions`` adds a load-independent measure: the CPU instructions of one single-env
+step, counted by valgrind's callgrind (the difference between runs of 40 000 and 20 000
+steps, so imports and set-up cancel), for both versions.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -66,6 +72,44 @@ def vector_rate(env, calls: int, discrete: bool = False) -> float:
     return K * calls / (time.perf_counter() - start)
 
 
+def _steps_only(version: str, steps: int, before: str) -> None:
+    """Fly ``steps`` single-env steps of ``version`` ("before" or "after"), nothing else."""
+    if version == "before":
+        tmp = tempfile.mkdtemp()
+        extract(before, Path(tmp))
+        sys.path.insert(0, tmp)
+        from before_ris_uav_env.env import RisUavEnv as Env
+    else:
+        from ris_uav_env import RisUavEnv as Env
+    single_rate(Env(), steps)
+
+
+def instructions_per_step(version: str, before: str) -> float:
+    counts = []
+    for steps in (20_000, 40_000):
+        done = subprocess.run(
+            [
+                "valgrind",
+                "--tool=callgrind",
+                "--callgrind-out-file=/dev/null",
+                sys.executable,
+                __file__,
+                "--steps-only",
+                version,
+                "--steps",
+                str(steps),
+                "--before",
+                before,
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONHASHSEED": "0"},
+        )
+        counts.append(int(re.search(r"Collected : (\d+)", done.stderr).group(1)))
+    return (counts[1] - counts[0]) / 20_000
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default="ef7ff01", help="git revision of the 'before' package")
@@ -74,7 +118,12 @@ def main() -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[1024])
     parser.add_argument("--calls", type=int, default=740, help="vector steps per measurement (one flight)")
     parser.add_argument("--out", type=Path, default=None, help="folder for before_after.md/json (default: print)")
+    parser.add_argument("--instructions", action="store_true", help="also count instructions per step (valgrind)")
+    parser.add_argument("--steps-only", choices=["before", "after"], help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.steps_only:
+        _steps_only(args.steps_only, args.steps, args.before)
+        return 0
 
     from gymnasium.envs.classic_control.cartpole import CartPoleEnv, CartPoleVectorEnv
 
@@ -112,6 +161,8 @@ def main() -> int:
                 [f"vector, {K} envs", name, f"{v / 1e6:.2f} M", f"{v / vbest['CartPoleVectorEnv']:.3f}x"]
                 for name, v in vbest.items()
             ]
+    if args.instructions:
+        record["instructions_per_step"] = {v: instructions_per_step(v, args.before) for v in ("before", "after")}
     lines = [
         "# Env throughput before and after the architecture refactor",
         "",
@@ -126,6 +177,14 @@ def main() -> int:
         + "; ".join(f"vector {K} {v['after'] / v['before']:.3f}" for K, v in record["vector"].items()),
         "",
     ]
+    if args.instructions:
+        counts = record["instructions_per_step"]
+        lines += [
+            "Instructions per single-env step (callgrind, independent of the machine's load): "
+            f"before {counts['before']:.0f}, after {counts['after']:.0f}, "
+            f"after / before {counts['after'] / counts['before']:.3f}.",
+            "",
+        ]
     text = "\n".join(lines)
     print(text)
     if args.out is not None:
