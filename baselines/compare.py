@@ -198,9 +198,14 @@ def compare(
 ) -> dict[str, MethodResult]:
     """R-bar of every method on the same channel, keyed by method name.
 
-    ``theta`` is the once-per-flight random phase vector (M,) in rad, required when a method
-    has ``phase_mode="random"``; take it from ``ris_uav_env.draw_flight(scenario, seed,
-    "random")`` to match ``env.reset(seed=seed)``.
+    ``theta`` is the phase model's per-flight state, required when a method's model has one
+    (``PhaseModel.needs_state``): the random phase vector (M,) in rad for
+    ``phase_mode="random"``, the estimation error (M + 1,) under imperfect CSI; take it from
+    ``ris_uav_env.draw_flight(scenario, seed, phase_mode)`` to match ``env.reset(seed=seed)``.
+
+    Each method designs its trajectory from what its phase model lets it know,
+    ``model.observed(channel, theta)`` (the true channel, or the estimate under imperfect
+    CSI), and is scored on the true channel.
     """
     channel.check(scenario)
     results: dict[str, MethodResult] = {}
@@ -208,17 +213,21 @@ def compare(
         if method.name in results:
             raise ValueError(f"two methods are named {method.name!r}")
         try:
-            phase_model(method.phase_mode)
+            model = phase_model(method.phase_mode)
         except ValueError as exc:
             raise ValueError(f"method {method.name!r}: {exc}") from exc
-        if method.phase_mode == "random" and theta is None:
-            raise ValueError(f"method {method.name!r} uses random phases: pass theta (e.g. from draw_flight)")
+        if model.needs_state and theta is None:
+            raise ValueError(
+                f"method {method.name!r}: phase mode {model.name!r} needs its per-flight state: pass theta"
+                " (e.g. from draw_flight)"
+            )
+        phases = theta if model.needs_state else None
+        known = model.observed(channel, phases) if model.needs_state else channel
         start = time.perf_counter()
-        q = np.asarray(method.trajectory(scenario, channel), dtype=float)
+        q = np.asarray(method.trajectory(scenario, known), dtype=float)
         elapsed = time.perf_counter() - start
-        phases = theta if method.phase_mode == "random" else None
-        rate = average_rate(scenario, channel, q, method.phase_mode, phases)
-        results[method.name] = MethodResult(method.name, method.phase_mode, rate, q, elapsed)
+        rate = average_rate(scenario, channel, q, model, phases)
+        results[method.name] = MethodResult(method.name, model.name, rate, q, elapsed)
     return results
 
 

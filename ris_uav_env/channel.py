@@ -159,17 +159,46 @@ def optimal_phases(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayL
     return np.mod(theta, 2 * np.pi)
 
 
+def cascade_polar(scenario: Scenario, channel: Channel) -> tuple[NDArray, NDArray, NDArray]:
+    """The per-flight parts of the cascaded coefficients in polar form: element i's
+    ``c_i[n] = conj(h_RG,i) h_UR,i[n]`` (eqs. 3-4) is ``magnitude_i / d_UR[n] *
+    exp(j (angle_i + slope_i phi_UR[n]))`` with ``phi_UR[n] = (x_R - x[n]) / d_UR[n]``.
+
+    Returns ``magnitude = sqrt(rho) |h_RG,i|`` (amplitude times m), ``angle = -arg h_RG,i``
+    (rad), both (..., M), and ``slope = -2 pi (d / lambda) (i - 1)`` (rad), (M,)."""
+    magnitude = np.sqrt(scenario.rho) * np.abs(channel.h_rg)
+    slope = -2 * np.pi * scenario.d_over_lambda * np.arange(scenario.M)
+    return magnitude, -np.angle(channel.h_rg), slope
+
+
+def cascade_coefficients(
+    scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    """The pieces of eq. (5)'s amplitude at (x, y): the direct U-G term ``a0 = h_UG[n]`` (eq. 2)
+    and element i's cascaded coefficient ``c_i = conj(h_RG,i) h_UR,i[n]`` (eqs. 3-4, from
+    ``cascade_polar``), so that the amplitude with phases theta is ``a0 + sum_i c_i
+    e^{j theta_i}``. Amplitudes, dimensionless; ``a0`` has shape ``x.shape``, ``c`` shape
+    ``x.shape + (M,)``. ``received_amplitude`` and the discrete phase rules
+    (``ris_uav_env.phases``) read them from here."""
+    d_UG, d_UR = distances(scenario, x, y)
+    phi_UR = np.asarray((scenario.w_R[0] - np.asarray(x)) / d_UR)
+    h_UG = np.sqrt(scenario.rho * d_UG**-scenario.kappa) * channel.h_tilde  # eq. (2)
+    magnitude, angle, slope = cascade_polar(scenario, channel)
+    c = magnitude / np.asarray(d_UR)[..., None] * np.exp(1j * (angle + slope * phi_UR[..., None]))
+    return h_UG, c
+
+
 def received_amplitude(
     scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike, theta: ArrayLike
 ) -> NDArray[np.complex128]:
     """h_UG[n] + h_RG^H Theta[n] h_UR[n] of eq. (5), for phases ``theta`` of shape (..., M)."""
-    d_UG, d_UR = distances(scenario, x, y)
-    phi_UR = (scenario.w_R[0] - np.asarray(x)) / d_UR
-    rho = scenario.rho
-    h_UG = np.sqrt(rho * d_UG**-scenario.kappa) * channel.h_tilde  # eq. (2)
-    h_UR = (np.sqrt(rho) / d_UR)[..., None] * ula_response(phi_UR, scenario.M, scenario.d_over_lambda)  # eq. (3)
-    cascade = np.sum(np.conj(channel.h_rg) * np.exp(1j * np.asarray(theta)) * h_UR, axis=-1)
-    return h_UG + cascade
+    a0, c = cascade_coefficients(scenario, channel, x, y)
+    return amplitude_with(a0, c, theta)
+
+
+def amplitude_with(a0: ArrayLike, c: ArrayLike, theta: ArrayLike) -> NDArray[np.complex128]:
+    """``a0 + sum_i c_i e^{j theta_i}``: eq. (5)'s amplitude from ``cascade_coefficients``."""
+    return a0 + np.sum(c * np.exp(1j * np.asarray(theta)), axis=-1)
 
 
 def snr_full(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike, theta: ArrayLike) -> NDArray:

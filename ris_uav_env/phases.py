@@ -13,6 +13,15 @@ Built in:
 * ``"random"``: i.i.d. uniform phases on [0, 2 pi), drawn once per flight after the channel
   (the no-passive-beamforming benchmarks HT/NPB and T/NPB); SNR of eq. (5) in full.
 * ``"zero"``: every phase 0; SNR of eq. (5).
+
+Parameterised (made by ``make_phase_model`` from the env arguments ``phase_bits``,
+``phase_rule``, ``csi_error``, ``csi_refresh``, and registered under their own names):
+
+* ``DiscretePhases(bits, rule)``: a b-bit RIS, phases in {0, 2 pi / L, ...}, L = 2^b, set by
+  the exact discrete maximiser of eq. (5)'s amplitude ("optimal") or by rounding eq. (12)
+  ("nearest"); SNR of eq. (5) in full with those phases.
+* ``EstimatedCsiPhases(eps)``: eq. (12) on an estimate of the small-scale fading with NMSE
+  eps; the agent observes the estimate, the reward is the true channel's eq. (5).
 """
 
 from __future__ import annotations
@@ -27,12 +36,17 @@ from numpy.typing import ArrayLike, NDArray
 
 from ris_uav_env.channel import (
     Channel,
+    ChannelBatch,
+    _cn,
+    cascade_coefficients,
+    cascade_polar,
     check_trajectory,
     distances,
     draw_channel,
     gains_of,
     optimal_phases,
     rate,
+    rg_distance,
     snr_aligned,
     snr_full,
 )
@@ -53,6 +67,8 @@ class PhaseModel(ABC):
 
     name: str
     """The ``phase_mode`` string that selects this model."""
+    needs_state: bool = False
+    """Whether ``average_rate`` needs the per-flight state (``draw``'s), e.g. random phases."""
 
     def draw(self, scenario: Scenario, rng: np.random.Generator) -> Any:
         """The per-flight state, drawn from ``rng`` right after the channel; None by default."""
@@ -115,6 +131,7 @@ class RandomPhases(PhaseModel):
     """i.i.d. uniform phases on [0, 2 pi), drawn once per flight (the NPB benchmarks), rad."""
 
     name = "random"
+    needs_state = True
 
     def draw(self, scenario: Scenario, rng: np.random.Generator) -> NDArray[np.float64]:
         return draw_random_phases(scenario.M, rng)
@@ -151,6 +168,226 @@ class ZeroPhases(PhaseModel):
         return np.zeros((*np.shape(x), scenario.M))
 
 
+def phase_levels(bits: int) -> int:
+    """L = 2^b phase levels of a b-bit RIS."""
+    return 1 << bits
+
+
+def nearest_levels(a0: ArrayLike, c: ArrayLike, L: int) -> NDArray[np.int64]:
+    """Level index l_i in 0..L-1 (phase 2 pi l_i / L) nearest to eq. (12)'s phase
+    ``arg a0 - arg c_i`` of every element; ``a0`` (...,), ``c`` (..., M) from
+    ``channel.cascade_coefficients``."""
+    u = (np.angle(a0)[..., None] - np.angle(c)) * (L / (2 * np.pi)) + 0.5
+    return np.mod(np.floor(u), L).astype(np.int64)
+
+
+# A crossing is taken over the nearest assignment only if it beats it by more than float
+# rounding of the running sums, so that "optimal" is never below "nearest" in eq. (5).
+_GAIN_RTOL = 1e-12
+
+
+def optimal_levels(a0: ArrayLike, c: ArrayLike, L: int) -> NDArray[np.int64]:
+    """The exact maximiser of ``|a0 + sum_i c_i e^{j 2 pi l_i / L}|`` over the L^M level
+    assignments, vectorised over leading axes (``a0`` (...,), ``c`` (..., M)).
+
+    |S| = max_phi Re(e^{-j phi} S), so max_l |S(l)| = max_phi [Re(e^{-j phi} a0) +
+    sum_i max_l Re(e^{-j phi} c_i e^{j 2 pi l / L})]: for a fixed direction phi the elements
+    separate, each taking the level nearest to phi - arg c_i. That assignment changes only
+    where phi crosses one of the M L breakpoints arg c_i + (l + 1/2) 2 pi / L, so sweeping phi
+    once around the circle from phi = arg a0 (the "nearest" assignment) and keeping the best
+    running sum finds the optimum (the sweep of e.g. Zhang, Shen, Ren et al., "Configuring
+    intelligent reflecting surface with performance guarantees: optimal beamforming", IEEE
+    JSTSP 2022).
+    Element i's crossings lie at offsets (first_i + m) 2 pi / L, first_i in (0, 1], so sorting
+    the M values first_i orders all M L crossings (round m, then first_i): O(M log M + M L).
+    """
+    a0 = np.asarray(a0)
+    c = np.asarray(c)
+    M = c.shape[-1]
+    u = (np.angle(a0)[..., None] - np.angle(c)) * (L / (2 * np.pi)) + 0.5
+    f = np.floor(u)
+    l0 = np.mod(f, L).astype(np.int64)
+    first = 1.0 - (u - f)  # offset of element i's first crossing, in units of 2 pi / L
+    order = np.argsort(first, axis=-1)
+    powers = np.exp(2j * np.pi * np.arange(L) / L)
+    base = np.take_along_axis(c * powers[l0], order, axis=-1)  # c_i e^{j theta_i} at phi = arg a0
+    s0 = a0 + np.sum(base, axis=-1)
+    # Crossing m of element i moves it from level l0 + m to l0 + m + 1 (mod L).
+    deltas = base[..., None, :] * (powers * (powers[1 % L] - 1.0))[:, None]
+    sums = s0[..., None] + np.cumsum(deltas.reshape(*deltas.shape[:-2], L * M), axis=-1)
+    magnitude = np.abs(sums)
+    k = np.argmax(magnitude, axis=-1)
+    better = np.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > np.abs(s0) * (1 + _GAIN_RTOL)
+    # After crossing k = m M + j: every element crossed m times, the first j + 1 once more.
+    rounds, j = np.divmod(k, M)
+    crossed = np.where(better[..., None], rounds[..., None] + (np.arange(M) <= j[..., None]), 0)
+    levels = np.empty_like(l0)
+    np.put_along_axis(levels, order, np.mod(np.take_along_axis(l0, order, axis=-1) + crossed, L), axis=-1)
+    return levels
+
+
+PHASE_RULES: tuple[str, ...] = ("optimal", "nearest")
+CSI_REFRESH: tuple[str, ...] = ("flight", "slot")
+
+
+class DiscretePhases(PhaseModel):
+    """A b-bit RIS: phases in {0, 2 pi / L, ..., 2 pi (L - 1) / L} rad, L = 2^b, per slot.
+
+    ``rule="optimal"`` takes the exact discrete maximiser of eq. (5)'s amplitude
+    (``optimal_levels``); ``rule="nearest"`` rounds each eq. (12) phase to the nearest level
+    (``nearest_levels``), which is the sweep's starting assignment, so optimal >= nearest on
+    every slot. The SNR is eq. (5) in full with the chosen phases (``amplitude_with``), not
+    the closed form (13).
+    """
+
+    def __init__(self, bits: int, rule: str = "optimal") -> None:
+        self.bits = int(bits)
+        self.rule = rule
+        self.L = phase_levels(self.bits)
+        self.name = f"{self.bits}-bit {rule}"
+        self._levels = optimal_levels if rule == "optimal" else nearest_levels
+
+    def levels(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike) -> NDArray[np.int64]:
+        """The chosen level index per slot and element, shape ``x.shape + (M,)``."""
+        a0, c = cascade_coefficients(scenario, channel, x, y)
+        return self._levels(a0, c, self.L)
+
+    def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
+        return self.levels(scenario, channel, x, y) * (2 * np.pi / self.L)
+
+    def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
+        # Eq. (5)'s amplitude rotated by -arg a0 (arg a0 = arg h_tilde for the whole flight):
+        # |a0| + sum_i |c_i| e^{j psi_i}, where psi_i in (-pi/L, pi/L] is what rounding eq. (12)'s
+        # phase of element i to its nearest level leaves, 2 pi / L (1/2 - r_i), and r_i the
+        # fractional part of u_i = (arg a0 - arg c_i) L / (2 pi) + 1/2 (``nearest_levels``).
+        # The per-flight parts are computed here once; ``phases`` gives the same phases
+        # explicitly, and the tests check that the two agree with eq. (5).
+        magnitude, angle, slope = cascade_polar(scenario, channel)
+        per_level = self.L / (2 * np.pi)
+        offset = (np.angle(channel.h_tilde)[..., None] - angle) * per_level + 0.5
+        direct = np.sqrt(scenario.rho) * np.abs(channel.h_tilde)
+        if np.ndim(direct) == 0:
+            direct = float(direct)
+        return functools.partial(
+            _snr_discrete, self.rule == "optimal", self.L, scenario, direct, magnitude, offset, -slope * per_level
+        )
+
+
+def _snr_discrete(
+    optimal: bool, L: int, scenario: Any, direct: Any, magnitude: Any, offset: Any, rate_of_u: Any,
+    x: Any, y: Any, d_UG: Any, d_UR: Any,
+) -> Any:  # fmt: skip
+    phi_UR = (scenario.w_R[0] - x) / d_UR
+    u = offset + rate_of_u * (phi_UR[..., None] if isinstance(phi_UR, np.ndarray) else phi_UR)
+    r = u - np.floor(u)
+    # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight.
+    a = direct * d_UG ** (-0.5 * scenario.kappa) * d_UR
+    terms = magnitude * np.exp((0.5 - r) * (2j * np.pi / L))
+    s0 = a + np.sum(terms, axis=-1)  # the "nearest" assignment
+    best = np.abs(s0)
+    if optimal:
+        # The sweep of ``optimal_levels``: crossings in the order (round m, then r_i descending).
+        # With C_j the running sum of the ranked terms and T = C_{M-1}, the sum after the
+        # first j + 1 crossings of round m is s0 + (w^m - 1) T + w^m (w - 1) C_j, w = e^{j 2 pi/L}
+        # (the rounds before m telescope), so one cumulative sum of M terms serves all L rounds.
+        order = np.argsort(r, axis=-1)[..., ::-1]
+        ranked = terms[order] if terms.ndim == 1 else np.take_along_axis(terms, order, axis=-1)
+        C = np.cumsum(ranked, axis=-1)
+        rounds, factors = _crossing_factors(L)
+        start = s0[..., None] + rounds * C[..., -1:]
+        swept = np.abs(start[..., :, None] + factors[:, None] * C[..., None, :])
+        best = np.maximum(best, swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
+    return scenario.gamma0 * (best / d_UR) ** 2
+
+
+@functools.lru_cache(maxsize=32)
+def _crossing_factors(L: int) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    """``(w^m - 1, w^m (w - 1))``, w = e^{j 2 pi / L}, m = 0..L-1: the change of the sum over
+    the rounds before m, and the change of one term c_i e^{j theta_i} (relative to its value
+    at the start) when element i moves up one level in round m."""
+    powers = np.exp(2j * np.pi * np.arange(L) / L)
+    return powers - 1.0, powers * (powers[1 % L] - 1.0)
+
+
+def draw_estimation_error(scenario: Scenario, csi_error: float, rng: np.random.Generator) -> NDArray[np.complex128]:
+    """The channel-estimation error of one flight, (M + 1,) complex: e_tilde (of h_tilde)
+    then e_RG (M,) (of h_RG), so that the estimate is ``h_hat = h + e``.
+
+    The common additive model of imperfect CSI (the statistical CSI-error model of the IRS
+    literature, e.g. Zhou, Pan, Ren, Wang, Nallanathan, "A framework of robust transmission
+    design for IRS-aided MISO communications with imperfect cascaded channels", IEEE TSP
+    2020: h_hat = h + e with e complex Gaussian and independent of h): only the small-scale parts are
+    estimated; e ~ CN(0, eps E|h|^2) independent of h, so the NMSE of each estimated entry is
+    eps. For h_tilde ~ CN(0, 1) the variance is eps; for the NLoS part of eq. (4) it is
+    eps rho d_RG^-alpha / (1 + beta). The LoS part of h_RG and the U-R link (eq. 3), known
+    from the geometry, stay exact. Draw order: e_tilde, then the M entries of e_RG.
+    """
+    nlos = np.sqrt(scenario.rho * rg_distance(scenario) ** -scenario.alpha / (1 + scenario.beta))
+    e = np.empty(scenario.M + 1, dtype=np.complex128)
+    e[0] = _cn(rng, ())
+    e[1:] = nlos * _cn(rng, (scenario.M,))
+    return np.sqrt(csi_error) * e
+
+
+class EstimatedCsiPhases(PhaseModel):
+    """Imperfect CSI: eq. (12) on the estimate ``h_hat = h + e`` (``draw_estimation_error``),
+    the reward the true channel's eq. (5) with those phases.
+
+    The state is the flight's error e, (M + 1,) complex, drawn after the channel from the
+    env's generator (a fresh estimate per flight). ``observed`` returns the estimate, so the
+    observation carries only estimated quantities.
+
+    With eq. (12) on the estimate, ``c_i e^{j theta_i} = sqrt(rho) / d_UR conj(h_RG,i)
+    e^{j arg h_hat_RG,i} e^{j arg h_hat_tilde}``: the ULA phase of eq. (3), known exactly,
+    cancels, so eq. (5) is ``gamma0 |A' d_UG^(-kappa/2) + B' / d_UR|^2`` with the complex
+    per-flight constants ``A' = sqrt(rho) h_tilde`` and ``B' = sqrt(rho) e^{j arg h_hat_tilde}
+    sum_i conj(h_RG,i) e^{j arg h_hat_RG,i}``; ``bind`` uses that (O(1) per slot), and the
+    tests check it against eq. (5) with ``phases``.
+    """
+
+    needs_state = True
+
+    def __init__(self, csi_error: float, refresh: str = "flight") -> None:
+        self.csi_error = float(csi_error)
+        self.refresh = refresh
+        self.name = f"csi {self.csi_error:g}"
+
+    def draw(self, scenario: Scenario, rng: np.random.Generator) -> NDArray[np.complex128]:
+        return draw_estimation_error(scenario, self.csi_error, rng)
+
+    def require_state(self, scenario: Scenario, state: Any) -> NDArray[np.complex128]:
+        if state is None:
+            raise ValueError(f"phase_mode={self.name!r} needs the estimation error (M + 1,), e.g. from draw_flight")
+        e = np.asarray(state, dtype=np.complex128)
+        if e.shape != (scenario.M + 1,) or not np.all(np.isfinite(e)):
+            raise ValueError(f"the estimation error must be finite of shape ({scenario.M + 1},), got {e.shape}")
+        return e
+
+    def observed(self, channel: Any, state: Any) -> Any:
+        e = np.asarray(state)
+        if isinstance(channel, Channel):
+            return Channel(h_tilde=channel.h_tilde + complex(e[0]), h_rg=channel.h_rg + e[1:])
+        return ChannelBatch(channel.h_tilde + e[..., 0], channel.h_rg + e[..., 1:])
+
+    def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
+        return optimal_phases(scenario, self.observed(channel, state), x, y)
+
+    def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
+        estimate = self.observed(channel, state)
+        sqrt_rho = np.sqrt(scenario.rho)
+        h_hat = np.asarray(estimate.h_tilde)
+        aligned = np.sum(np.conj(channel.h_rg) * np.exp(1j * np.angle(estimate.h_rg)), axis=-1)
+        A = sqrt_rho * np.asarray(channel.h_tilde)
+        B = sqrt_rho * np.exp(1j * np.angle(h_hat)) * aligned
+        if np.ndim(A) == 0:
+            A, B = complex(A), complex(B)
+        return functools.partial(_snr_mismatched, scenario, A, B)
+
+
+def _snr_mismatched(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any) -> Any:
+    return scenario.gamma0 * abs(A * d_UG ** (-0.5 * scenario.kappa) + B / d_UR) ** 2
+
+
 PHASE_MODELS: dict[str, PhaseModel] = {}
 """The registry: phase mode name -> model."""
 
@@ -180,6 +417,70 @@ for _model in (OptimalPhases(), RandomPhases(), ZeroPhases()):
 
 PHASE_MODES: tuple[str, ...] = tuple(PHASE_MODELS)
 """The built-in phase modes; ``PHASE_MODELS`` also holds any registered later."""
+
+
+PHASE_ARGUMENTS: tuple[str, ...] = ("phase_bits", "phase_rule", "csi_error", "csi_refresh")
+"""Env keyword arguments that ``make_phase_model`` turns into a phase model."""
+
+
+def make_phase_model(
+    phase_mode: str | PhaseModel = "optimal",
+    *,
+    phase_bits: Any = None,
+    phase_rule: Any = None,
+    csi_error: Any = None,
+    csi_refresh: Any = None,
+) -> PhaseModel:
+    """The phase model of an env made with these arguments: the one place they are read.
+
+    Args:
+        phase_mode: the registered model (default "optimal"); ``phase_bits`` and
+            ``csi_error`` refine "optimal" only.
+        phase_bits: None (continuous phases, the paper) or an int b >= 1: a b-bit RIS.
+        phase_rule: "optimal" (default, the exact discrete maximiser) or "nearest"
+            (eq. 12 rounded); only with ``phase_bits``.
+        csi_error: NMSE eps >= 0 of the small-scale channel estimate; 0 (default) is
+            perfect CSI.
+        csi_refresh: "flight" (default: one estimate per flight). "slot" is refused: the
+            slot's SNR function (``SnrFunction``) and the observation's per-flight constants
+            do not see the slot index, so a per-slot estimate would need either the slot in
+            that interface or N (M + 1) errors stored per flight.
+
+    With every argument at its default the registered model itself is returned, so the
+    paper's numbers are unchanged bit for bit. Bad values raise ``ValueError`` naming the argument.
+    """
+    model = phase_model(phase_mode)
+    if phase_bits is not None:
+        if isinstance(phase_bits, bool) or not isinstance(phase_bits, (int, np.integer)):
+            raise ValueError(f"phase_bits = {phase_bits!r}: expected None or a whole number of bits >= 1")
+        if not 1 <= phase_bits <= 16:
+            raise ValueError(f"phase_bits = {phase_bits!r}: expected 1 <= phase_bits <= 16")
+    if phase_rule is not None and phase_rule not in PHASE_RULES:
+        raise ValueError(f"phase_rule = {phase_rule!r}: expected one of {', '.join(PHASE_RULES)}")
+    if phase_rule is not None and phase_bits is None and phase_rule != "optimal":
+        raise ValueError(f"phase_rule = {phase_rule!r} applies only with phase_bits (discrete phases)")
+    if csi_error is not None:
+        if isinstance(csi_error, bool) or not isinstance(csi_error, (int, float, np.integer, np.floating)):
+            raise ValueError(f"csi_error = {csi_error!r}: expected a real NMSE >= 0")
+        if not (np.isfinite(csi_error) and csi_error >= 0):
+            raise ValueError(f"csi_error = {csi_error!r}: expected a finite NMSE >= 0")
+    if csi_refresh is not None and csi_refresh not in CSI_REFRESH:
+        raise ValueError(f"csi_refresh = {csi_refresh!r}: expected one of {', '.join(CSI_REFRESH)}")
+    if csi_refresh == "slot":
+        raise ValueError(
+            'csi_refresh = "slot" is not supported: the per-slot SNR function and the observation'
+            ' do not see the slot index (see make_phase_model); use "flight"'
+        )
+    imperfect = csi_error is not None and csi_error > 0
+    if phase_bits is None and not imperfect:
+        return model
+    if model.name != "optimal":
+        raise ValueError(f"phase_mode = {model.name!r}: phase_bits and csi_error refine phase_mode='optimal' only")
+    if phase_bits is not None and imperfect:
+        raise ValueError("phase_bits and csi_error > 0 cannot be combined (not supported yet)")
+    if phase_bits is not None:
+        return register_phase_model(DiscretePhases(int(phase_bits), phase_rule or "optimal"))
+    return register_phase_model(EstimatedCsiPhases(float(csi_error), csi_refresh or "flight"))
 
 
 def draw_random_phases(M: int, rng: np.random.Generator) -> NDArray[np.float64]:

@@ -26,7 +26,7 @@ from gymnasium.envs.registration import register, registry
 from ris_uav_env.channel import Channel, draw_channel
 from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instances
 from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
-from ris_uav_env.phases import PhaseModel, phase_model
+from ris_uav_env.phases import PHASE_ARGUMENTS, PhaseModel, make_phase_model
 from ris_uav_env.registry import lookup
 from ris_uav_env.scenario import Scenario, make_scenario
 
@@ -57,10 +57,12 @@ class Variant:
         self, scenario: Scenario | None, kwargs: Mapping[str, Any], phase_mode: str | PhaseModel | None = None
     ) -> tuple[InstanceSampler, ObservationModel, PhaseModel]:
         """The sampler, observation and phase model of an env made with ``kwargs``: the
-        sampler's arguments by name, ``Scenario`` fields for the rest (``ValueError`` names
-        any other)."""
-        model = phase_model(self.phase_mode if phase_mode is None else phase_mode)
-        sampler = self.make_sampler(scenario, kwargs)
+        phase arguments (``phases.PHASE_ARGUMENTS``: ``phase_bits``, ``phase_rule``,
+        ``csi_error``, ``csi_refresh``) go to ``phases.make_phase_model``, the sampler's
+        arguments by name to it, ``Scenario`` fields for the rest (``ValueError`` names any other)."""
+        phase_kwargs = {k: v for k, v in kwargs.items() if k in PHASE_ARGUMENTS}
+        model = make_phase_model(self.phase_mode if phase_mode is None else phase_mode, **phase_kwargs)
+        sampler = self.make_sampler(scenario, {k: v for k, v in kwargs.items() if k not in PHASE_ARGUMENTS})
         return sampler, self.observation(sampler), model
 
     def make_sampler(self, scenario: Scenario | None, kwargs: Mapping[str, Any]) -> InstanceSampler:
@@ -115,7 +117,8 @@ def draw_instance(seed: int | None, variant: str | Variant = "random", **env_kwa
     """The instance and channel that ``reset(seed=seed)`` of the env made with ``env_kwargs``
     draws: the same numbers from the same stream, without building an env."""
     env_kwargs = dict(env_kwargs)
-    env_kwargs.pop("phase_mode", None)  # the phase state is drawn after the channel
+    for name in ("phase_mode", *PHASE_ARGUMENTS):
+        env_kwargs.pop(name, None)  # the phase state is drawn after the channel
     sampler = get_variant(variant).make_sampler(env_kwargs.pop("scenario", None), env_kwargs)
     rng = np.random.default_rng(seed)
     scenario = sampler.sample(rng)
