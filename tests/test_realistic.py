@@ -304,3 +304,26 @@ def test_quantisation_aware_sca():
     )
     with pytest.raises(ValueError, match="phase_bits"):
         discrete.quantisation_factor(0)
+
+
+def test_variants_command_writes_tables_and_figures(tmp_path):
+    from agents.cli import main
+
+    argv = "variants --draws 2 --jobs 1 --bits 1 --bits-T 60 --csi-T 60 --eps 0 0.2 --parts sweep --out"
+    main([*argv.split(), str(tmp_path)])
+    import json
+
+    record = json.loads((tmp_path / "variants.json").read_text())
+    assert record["command"].startswith("ris-uav variants --draws 2")
+    assert record["summary"]["checks"]["bound_holds_for_every_method_and_draw"]
+    assert record["summary"]["checks"]["optimal_never_below_nearest_on_any_slot"]
+    ht = [r["1"]["HT"] for r in record["bits_draws"]]
+    sc = Scenario(T=60)
+    for r, value in zip(record["bits_draws"], ht, strict=True):
+        channel, _ = draw_flight(sc, r["seed"])
+        assert value == pytest.approx(
+            average_rate(sc, channel, heuristic.trajectory(sc), make_phase_model(phase_bits=1))
+        )
+    text = (tmp_path / "variants.md").read_text()
+    assert "T = 60 s" in text and "SCA on the estimate" in text
+    assert (tmp_path / "bits.png").stat().st_size > 10_000 and (tmp_path / "csi.png").stat().st_size > 10_000
