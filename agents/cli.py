@@ -20,6 +20,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "imitate": ("agents.imitation", "train a RisUavRandom-v0 generalist by DAgger from the hover-point expert"),
     "generalist": ("agents.generalist", "evaluate a RisUavRandom-v0 generalist against per-instance SCA and JT&PB"),
     "variants": ("baselines.variants", "R-bar against b-bit phases and CSI error: SCA baselines, heuristic, bound"),
+    "variants-agent": (
+        "agents.variants_eval",
+        "a policy trained with phase_bits=b against that variant's SCA baselines",
+    ),
     "bench": ("agents.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
 }
 

@@ -120,6 +120,8 @@ class PolicyMethod:
     of ``scenario`` must be those of the env's base scenario. The trajectory is
     ``info["trajectory"]`` of the last step. A phase model with a per-flight state (random
     phases) would need that state, which a method does not receive: the env draws its own.
+    Under imperfect CSI ``compare`` hands methods the estimate, which this method would
+    install as the true channel, so a policy of a CSI env is not scored correctly here.
     """
 
     def __init__(

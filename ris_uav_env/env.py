@@ -101,6 +101,12 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * ``phase_mode``: a name in ``ris_uav_env.phases.PHASE_MODELS``: "optimal" (eq. 12,
       default), "random" (i.i.d. uniform phases drawn once per flight: the NPB benchmarks)
       or "zero"; or a ``PhaseModel``. An unknown name raises ``ValueError``.
+    * ``phase_bits`` (None: continuous, default; an int b >= 1: a b-bit RIS), ``phase_rule``
+      ("optimal", the exact discrete maximiser, default; or "nearest", eq. 12 rounded),
+      ``csi_error`` (NMSE eps >= 0 of the channel estimate; 0 default) and ``csi_refresh``
+      ("flight", default; "slot" is refused): refine ``phase_mode="optimal"`` through
+      ``ris_uav_env.phases.make_phase_model``. Under imperfect CSI the observation's channel
+      entries are those of the estimate and the reward is the true channel's rate.
     * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
       registered ids set it. Its sampler's keyword arguments are accepted too.
     * ``scenario``: a ``ris_uav_env.Scenario``; keyword ``fields`` override its fields,
