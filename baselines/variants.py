@@ -344,8 +344,10 @@ def _figures(out: Path, summary: dict[str, Any]) -> list[Path]:
             axes[0].set_title(f"T = {T} s: R-bar, mean ± 95% CI")
             axes[1].set_ylabel("R-bar / genie JT&PB (same draw)")
             axes[1].set_title(f"T = {T} s: paired ratio, mean ± 95% CI")
-            axes[0].legend(fontsize=8, loc="lower left")
-            fig.tight_layout()
+            handles, labels = axes[0].get_legend_handles_labels()
+            # Below the panels, where it hides no error bar.
+            fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+            fig.tight_layout(rect=(0, 0.07, 1, 1))
             path = out / "csi.png"
             save_figure(fig, path, dpi=120)
             plt.close(fig)
