@@ -264,39 +264,56 @@ class DiscretePhases(PhaseModel):
         # explicitly, and the tests check that the two agree with eq. (5).
         magnitude, angle, slope = cascade_polar(scenario, channel)
         per_level = self.L / (2 * np.pi)
-        offset = (np.angle(channel.h_tilde)[..., None] - angle) * per_level + 0.5
+        # -u_i = -(arg a0 - arg c_i) L / (2 pi) - 1/2, shifted by a multiple of L that keeps it
+        # positive (|arg| <= pi, |slope_i phi_UR| <= 2 pi (d / lambda) (M - 1)), so "% 1" is
+        # its fractional part and the level mod L is unchanged.
+        shift = self.L * np.ceil(1.0 + scenario.d_over_lambda * scenario.M)
+        offset = shift - (np.angle(channel.h_tilde)[..., None] - angle) * per_level - 0.5
         direct = np.sqrt(scenario.rho) * np.abs(channel.h_tilde)
         if np.ndim(direct) == 0:
             direct = float(direct)
+        rounds, factors = _crossing_factors(self.L)
         return functools.partial(
-            _snr_discrete, self.rule == "optimal", self.L, scenario, direct, magnitude, offset, -slope * per_level
+            _snr_discrete,
+            self.rule == "optimal",
+            scenario,
+            direct,
+            magnitude * np.exp(-1j * np.pi / self.L),
+            offset,
+            slope * per_level,
+            complex(2j * np.pi / self.L),
+            rounds[:, None],
+            factors[:, None],
         )
 
 
 def _snr_discrete(
-    optimal: bool, L: int, scenario: Any, direct: Any, magnitude: Any, offset: Any, rate_of_u: Any,
-    x: Any, y: Any, d_UG: Any, d_UR: Any,
+    optimal: bool, scenario: Any, direct: Any, weights: Any, offset: Any, rate_of_u: Any, spin: complex,
+    rounds: Any, factors: Any, x: Any, y: Any, d_UG: Any, d_UR: Any,
 ) -> Any:  # fmt: skip
     phi_UR = (scenario.w_R[0] - x) / d_UR
-    u = offset + rate_of_u * (phi_UR[..., None] if isinstance(phi_UR, np.ndarray) else phi_UR)
-    r = u - np.floor(u)
-    # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight.
+    batch = isinstance(phi_UR, np.ndarray)
+    # first_i = 1 - r_i in units of 2 pi / L: the offset of element i's first crossing
+    # (``optimal_levels``); ``offset`` and ``rate_of_u`` give -u_i + a multiple of L > 0.
+    first = (offset + rate_of_u * (phi_UR[..., None] if batch else phi_UR)) % 1.0
+    # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight. A term is
+    # magnitude_i e^{j psi_i}, psi_i = 2 pi / L (first_i - 1/2) (``weights``, ``spin``).
     a = direct * d_UG ** (-0.5 * scenario.kappa) * d_UR
-    terms = magnitude * np.exp((0.5 - r) * (2j * np.pi / L))
-    s0 = a + np.sum(terms, axis=-1)  # the "nearest" assignment
-    best = np.abs(s0)
-    if optimal:
-        # The sweep of ``optimal_levels``: crossings in the order (round m, then r_i descending).
-        # With C_j the running sum of the ranked terms and T = C_{M-1}, the sum after the
-        # first j + 1 crossings of round m is s0 + (w^m - 1) T + w^m (w - 1) C_j, w = e^{j 2 pi/L}
-        # (the rounds before m telescope), so one cumulative sum of M terms serves all L rounds.
-        order = np.argsort(r, axis=-1)[..., ::-1]
-        ranked = terms[order] if terms.ndim == 1 else np.take_along_axis(terms, order, axis=-1)
-        C = np.cumsum(ranked, axis=-1)
-        rounds, factors = _crossing_factors(L)
-        start = s0[..., None] + rounds * C[..., -1:]
-        swept = np.abs(start[..., :, None] + factors[:, None] * C[..., None, :])
-        best = np.maximum(best, swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
+    terms = weights * np.exp(first * spin)
+    s0 = a + terms.sum(axis=-1)  # the "nearest" assignment
+    if not optimal:
+        return scenario.gamma0 * (np.abs(s0) / d_UR) ** 2
+    # The sweep of ``optimal_levels``: crossings in the order (round m, then first_i ascending).
+    # With C_j the running sum of the ranked terms and T = C_{M-1}, the sum after the first
+    # j + 1 crossings of round m is s0 + (w^m - 1) T + w^m (w - 1) C_j, w = e^{j 2 pi / L} (the
+    # rounds before m telescope), so one cumulative sum of M terms serves all L rounds.
+    if not batch:
+        C = terms[first.argsort()].cumsum()
+        swept = np.abs((s0 + rounds * C[-1]) + factors * C).max()
+        return scenario.gamma0 * (max(abs(s0), swept) / d_UR) ** 2
+    C = np.cumsum(np.take_along_axis(terms, np.argsort(first, axis=-1), axis=-1), axis=-1)
+    swept = np.abs((s0[..., None, None] + rounds * C[..., None, -1:]) + factors * C[..., None, :])
+    best = np.maximum(np.abs(s0), swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
     return scenario.gamma0 * (best / d_UR) ** 2
 
 
