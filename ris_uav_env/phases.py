@@ -264,42 +264,60 @@ class DiscretePhases(PhaseModel):
         # explicitly, and the tests check that the two agree with eq. (5).
         magnitude, angle, slope = cascade_polar(scenario, channel)
         per_level = self.L / (2 * np.pi)
-        # -u_i = -(arg a0 - arg c_i) L / (2 pi) - 1/2, shifted by a multiple of L that keeps it
-        # positive (|arg| <= pi, |slope_i phi_UR| <= 2 pi (d / lambda) (M - 1)), so "% 1" is
-        # its fractional part and the level mod L is unchanged.
-        shift = self.L * np.ceil(1.0 + scenario.d_over_lambda * scenario.M)
-        offset = shift - (np.angle(channel.h_tilde)[..., None] - angle) * per_level - 0.5
+        # -u_i = -(arg a0 - arg c_i) L / (2 pi) - 1/2 (``nearest_levels``' u_i), whose fractional
+        # part is first_i.
+        offset = -(np.angle(channel.h_tilde)[..., None] - angle) * per_level - 0.5
         direct = np.sqrt(scenario.rho) * np.abs(channel.h_tilde)
         if np.ndim(direct) == 0:
             direct = float(direct)
         rounds, factors = _crossing_factors(self.L)
+        weights = magnitude * np.exp(-1j * np.pi / self.L)
+        # Batches build e^{j 2 pi first_i / L} without a complex exp per element (the costliest
+        # ufunc at K = 1024): it is e^{j 2 pi offset_i / L} w^i e^{-j 2 pi floor(-u_i) / L} with
+        # w = e^{-j 2 pi (d / lambda) phi_UR}, since 2 pi / L * rate_of_u_i = slope_i.
+        batch = (
+            weights * np.exp(2j * np.pi / self.L * offset),
+            complex(-2j * np.pi * scenario.d_over_lambda),
+            np.exp(-2j * np.pi * np.arange(self.L) / self.L),
+        )
         return functools.partial(
             _snr_discrete,
             self.rule == "optimal",
             scenario,
             direct,
-            magnitude * np.exp(-1j * np.pi / self.L),
+            weights,
             offset,
             slope * per_level,
             complex(2j * np.pi / self.L),
             rounds[:, None],
             factors[:, None],
+            batch,
         )
 
 
 def _snr_discrete(
     optimal: bool, scenario: Any, direct: Any, weights: Any, offset: Any, rate_of_u: Any, spin: complex,
-    rounds: Any, factors: Any, x: Any, y: Any, d_UG: Any, d_UR: Any,
+    rounds: Any, factors: Any, batch_parts: Any, x: Any, y: Any, d_UG: Any, d_UR: Any,
 ) -> Any:  # fmt: skip
     phi_UR = (scenario.w_R[0] - x) / d_UR
     batch = isinstance(phi_UR, np.ndarray)
     # first_i = 1 - r_i in units of 2 pi / L: the offset of element i's first crossing
-    # (``optimal_levels``); ``offset`` and ``rate_of_u`` give -u_i + a multiple of L > 0.
-    first = (offset + rate_of_u * (phi_UR[..., None] if batch else phi_UR)) % 1.0
+    # (``optimal_levels``); ``offset + rate_of_u phi_UR`` is -u_i.
+    minus_u = offset + rate_of_u * (phi_UR[..., None] if batch else phi_UR)
+    whole = np.floor(minus_u)
+    first = minus_u - whole  # 5x faster than "% 1.0" on arrays
     # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight. A term is
     # magnitude_i e^{j psi_i}, psi_i = 2 pi / L (first_i - 1/2) (``weights``, ``spin``).
     a = direct * d_UG ** (-0.5 * scenario.kappa) * d_UR
-    terms = weights * np.exp(first * spin)
+    if batch:
+        base, step, unwind = batch_parts
+        progression = np.empty(first.shape, dtype=np.complex128)
+        progression[..., 0] = 1.0
+        progression[..., 1:] = np.exp(step * phi_UR)[..., None]
+        np.cumprod(progression, axis=-1, out=progression)  # w^i
+        terms = base * progression * unwind[whole.astype(np.int64) & (len(unwind) - 1)]
+    else:
+        terms = weights * np.exp(first * spin)
     s0 = a + terms.sum(axis=-1)  # the "nearest" assignment
     if not optimal:
         return scenario.gamma0 * (np.abs(s0) / d_UR) ** 2
