@@ -56,6 +56,8 @@ GENIE_ESTIMATED = "genie trajectory, estimated phases"
 CSI_HEURISTIC = "HT/PB"
 CSI_METHODS: tuple[str, ...] = (ON_ESTIMATE, GENIE, GENIE_ESTIMATED, CSI_HEURISTIC)
 BOUND = "upper bound"
+GAIN_RESOLUTION = 1e-9
+"""bps/Hz: a per-slot gain of the optimal rule over the nearest one counts above this."""
 
 
 @dataclass
@@ -108,7 +110,9 @@ def _bits_task(T: int, seed: int, bits: tuple[int, ...]) -> dict[str, Any]:
         entry[NEAREST] = float(nearest.mean())
         entry["optimal - nearest, mean per slot"] = float(gain.mean())
         entry["optimal - nearest, min per slot"] = float(gain.min())
-        entry["slots where optimal > nearest"] = float(np.mean(gain > 0))
+        # Beyond float rounding: the sweep's running sums can differ from the nearest rule's
+        # by an ulp on slots where the two choose the same phases.
+        entry["slots where optimal > nearest"] = float(np.mean(gain > GAIN_RESOLUTION))
         entry[MODEL] = discrete.model_rate(sc, channel, results[QUANT_AWARE].trajectory, b)
         record[str(b)] = entry
     return record
@@ -262,7 +266,7 @@ def report_markdown(summary: dict[str, Any], meta: dict[str, Any]) -> str:
                 "sinc model R-bar vs achieved (quantisation-aware trajectory)",
                 "nearest rule R-bar (quantise-after trajectory)",
                 "optimal - nearest, mean per slot (bps/Hz)",
-                "slots where optimal > nearest",
+                "slots where optimal > nearest (by > 1e-9 bps/Hz)",
             ],
             rows,
         )

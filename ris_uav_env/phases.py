@@ -236,8 +236,9 @@ class DiscretePhases(PhaseModel):
     ``rule="optimal"`` takes the exact discrete maximiser of eq. (5)'s amplitude
     (``optimal_levels``); ``rule="nearest"`` rounds each eq. (12) phase to the nearest level
     (``nearest_levels``), which is the sweep's starting assignment, so optimal >= nearest on
-    every slot. The SNR is eq. (5) in full with the chosen phases (``amplitude_with``), not
-    the closed form (13).
+    every slot. The SNR is eq. (5) in full with the chosen phases, not the closed form (13):
+    ``bind`` accumulates eq. (5)'s sum along the sweep without listing the phases, and the
+    tests check it against ``channel.snr_full`` with the phases of ``phases``.
     """
 
     def __init__(self, bits: int, rule: str = "optimal") -> None:
