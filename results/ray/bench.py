@@ -376,8 +376,12 @@ def markdown(doc: dict[str, Any]) -> str:
         f"{doc['identical_numbers']}.",
         f"- Task time where it runs: mean {doc['task_s']['mean']:.3f} s, median {doc['task_s']['median']:.3f} s, max "
         f"{doc['task_s']['max']:.3f} s. A worker's first task costs {doc['warmup']['import_s']:.2f} s more "
-        f"(imports), its first at each T {doc['warmup']['compile_s']:.3f} s more (the DPP compile); "
-        f"warm, a task costs {doc['task_s']['steady']:.3f} s on average.",
+        + (
+            f"(imports), its first at each T {doc['warmup']['compile_s']:.3f} s more (the DPP compile); "
+            if doc["warmup"]["compile_s"] > 0
+            else "(imports); its first at each other T is not measurably slower (the DPP compile is in the noise); "
+        )
+        + f"warm, a task costs {doc['task_s']['steady']:.3f} s on average.",
         "",
         "## Scheduler overhead per task",
         "",
@@ -391,30 +395,8 @@ def markdown(doc: dict[str, Any]) -> str:
         f"Unbatched, Ray's cost per task is {100 * o['ray_per_task_unbatched_s'] / doc['task_s']['mean']:.2f}% of "
         f"a mean task; chunked, {100 * o['ray_per_task_chunked_s'] / doc['task_s']['mean']:.4f}%.",
         "",
-        "## Predicted wall time of the K = 1000, 8-T, 3-variant sweep",
-        "",
-        f"{PREDICT_K * PREDICT_T * PREDICT_VARIANTS} tasks, each costing the steady task time measured above (a "
-        "variant assumed to cost what a paper task costs), on nodes of 2 cores. Model: wall = the driver's "
-        "connection + n_tasks * t_task / P "
-        "(P = 2 x nodes CPUs) + warm-up (a worker's imports, then one DPP compile for each of the 24 (T, variant) "
-        "problems) + overhead (on the driver: chunks x the chunk round trip + n_tasks x the per-task cost inside a "
-        "chunk); the upper column adds one chunk's time for the last chunk to finish alone (the tail). "
-        "Cluster start and data transfer of the records (about 2 kB each) are not counted.",
-        "",
-        "| nodes | CPUs | compute (s) | warm-up (s) | overhead (s) | predicted wall | upper (with tail) |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for n, p in doc["predictions"].items():
-        lines.append(
-            f"| {n} | {p['cpus']} | {p['compute_s']:.0f} | {p['warmup_s']:.1f} | {p['overhead_s']:.2f} | "
-            f"{_hms(p['wall_s'])} | {_hms(p['wall_upper_s'])} |"
-        )
-    mc = doc["model_check"]
-    lines += [
-        "",
-        f"Check of the model on this run ({s['tasks']} tasks, {len(s['T'])} T, {mc['nodes']:g} node(s) of 2 cores): "
-        f"predicted {mc['predicted']['wall_s']:.1f} s (upper {mc['predicted']['wall_upper_s']:.1f} s), measured "
-        f"{mc['measured_ray_wall_s']:.1f} s.",
+        "The predicted wall time of the K = 1000, 8-T, 3-variant sweep on 1, 8 and 64 nodes, from these "
+        "overheads and per-task CPU times: `scaling.md` (`results/ray/scaling.py`).",
         "",
         f"- Command: `{m['command']}`",
         f"- Date (UTC): {m['date_utc']}; Ray {m['ray']}.",
