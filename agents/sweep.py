@@ -16,7 +16,7 @@ a filesystem every node sees); otherwise the runs go one after the other in this
 
 Afterwards the learning curves are scored against SCA on the training-time evaluation seeds
 (``agents.curves``, solved once per seed and cached) and the command writes
-``OUT/sweep.md`` and ``OUT/sweep.json`` (final learned/SCA ratio per configuration, mean and
+``OUT/sweep.md`` and ``OUT/sweep.json`` (the final model's learned/SCA ratio per configuration, mean and
 95% CI across seeds) and ``OUT/learning_curves.png``.
 """
 
@@ -299,26 +299,60 @@ def _ci95(values: list[float]) -> float:
     return float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
 
 
-def summarise(trials: list[dict[str, Any]], curves: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per configuration: the final learned/SCA ratio across its seeds (mean, 95% CI
-    half-width of the t distribution, min, max) and the mean training wall time."""
+def final_scores(run_dir: Path, cache: Path) -> dict[str, Any]:
+    """The final model of ``run_dir`` (``model.zip``) flown on the training-time evaluation seeds in
+    one ``RisUavVectorEnv``: its R-bar / SCA's on each seed (SCA cached in ``cache``), with the
+    run's steps and wall time. The final model, not the last evaluation during training, because
+    a run resumed from a checkpoint evaluates on a schedule shifted from the end."""
+    import numpy as np
+
+    from agents.curves import sca_rates
+    from agents.policy import load_policy
+    from ris_uav_env.env import make_scenario
+    from ris_uav_env.vector import RisUavVectorEnv
+
+    seeds = json.loads((run_dir / "evaluations.json").read_text())["seeds"]
+    policy = load_policy(run_dir / "model.zip")
+    env_kwargs = dict(policy.metadata.get("env_kwargs", {}))
+    scenario = make_scenario(None, env_kwargs)
+    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario)
+    obs, _ = envs.reset(seed=list(seeds))
+    for _ in range(scenario.N):
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, _, info = envs.step(action)
+    if not np.all(terminated):
+        raise RuntimeError(f"{run_dir}: the flights did not end after N = {scenario.N} steps")
+    sca = sca_rates(seeds, env_kwargs, cache)
+    ratios = np.asarray(info["average_rate"], dtype=float) / np.array([sca[s] for s in seeds])
+    record = json.loads((run_dir / "run.json").read_text())
+    return {
+        "ratio_to_sca_mean": float(ratios.mean()),
+        "ratio_to_sca_worst": float(ratios.min()),
+        "timesteps": int(record["timesteps"]),
+        "wall_time_s": float(record["wall_time_s"]),
+    }
+
+
+def summarise(trials: list[dict[str, Any]], finals: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per configuration: the final model's learned/SCA ratio across its seeds (mean, 95%
+    CI half-width of the t distribution, min, max) and the mean training wall time."""
     import numpy as np
 
     rows = []
     for tag in dict.fromkeys(t["tag"] for t in trials):
-        mine = [c for t, c in zip(trials, curves, strict=True) if t["tag"] == tag]
-        final = [c["ratio_to_sca_mean"][-1] for c in mine]
+        mine = [f for t, f in zip(trials, finals, strict=True) if t["tag"] == tag]
+        final = [f["ratio_to_sca_mean"] for f in mine]
         rows.append(
             {
                 "tag": tag,
-                "seeds": [c["seed"] for c in mine],
+                "seeds": [t["seed"] for t in trials if t["tag"] == tag],
                 "final_ratio_mean": float(np.mean(final)),
                 "final_ratio_ci95": _ci95(final),
                 "final_ratio_min": float(np.min(final)),
                 "final_ratio_max": float(np.max(final)),
                 "final_ratios": final,
-                "final_timesteps": [c["timesteps"][-1] for c in mine],
-                "wall_time_s_mean": float(np.mean([c["wall_time_s"][-1] for c in mine])),
+                "final_timesteps": [f["timesteps"] for f in mine],
+                "wall_time_s_mean": float(np.mean([f["wall_time_s"] for f in mine])),
             }
         )
     return rows
@@ -329,8 +363,8 @@ def markdown(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         "# Training sweep",
         "",
         f"{meta['algo'].upper()} on {meta['env']} {meta['env_kwargs'] or ''}, seeds {meta['seeds']}; final "
-        f"learned/SCA ratio = mean R-bar over the {meta['eval_episodes']} training-time evaluation seeds of the "
-        "last evaluation, divided by SCA's on the same seeds; 95% CI across seeds (t distribution).",
+        f"learned/SCA ratio = the final model's R-bar / SCA's, averaged over the {meta['eval_episodes']} "
+        "training-time evaluation seeds; 95% CI across seeds (t distribution).",
         "",
         "| configuration | seeds | final ratio to SCA (95% CI) | min | max | steps | wall time / run (s) |",
         "|---|---|---|---|---|---|---|",
@@ -421,7 +455,8 @@ def run(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - began
     cache = out / "sca_eval_seeds.json"
     curves = [curve(Path(spec["run_dir"]), cache) for spec in specs]
-    rows = summarise(trials, curves)
+    finals = [final_scores(Path(spec["run_dir"]), cache) for spec in specs]
+    rows = summarise(trials, finals)
     meta = {
         **provenance(),
         "algo": args.algo,
@@ -432,7 +467,7 @@ def run(args: argparse.Namespace) -> int:
         "backend": "Ray Tune" + (f" at {args.address}" if args.address else "") if args.backend == "ray" else "local",
         "wall_time_s": wall,
     }
-    doc = {"meta": meta, "configurations": rows, "trials": trials, "curves": curves}
+    doc = {"meta": meta, "configurations": rows, "trials": trials, "finals": finals, "curves": curves}
     _write_atomic(out / "sweep.json", json.dumps(doc, indent=1, default=str) + "\n")
     _write_atomic(out / "sweep.md", markdown(rows, meta))
     plot(out / "learning_curves.png", trials, curves)
