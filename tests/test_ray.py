@@ -89,25 +89,28 @@ def _kill_a_running_chunk(killed: list[int], stop: threading.Event) -> None:
         time.sleep(0.05)
 
 
-def test_sweep_survives_a_killed_worker(cluster: Cluster, local_records: list[dict[str, Any]]) -> None:
+def test_sweep_survives_a_killed_worker(cluster: Cluster) -> None:
     from ray.util.state import list_tasks
 
+    # Two chunks of 4 draws at T = 740 s: seconds each, well above the ~1 s it takes Ray's task events
+    # to show a chunk as running, so the killer finds one in flight.
+    tasks = [(740, seed, PHASE_DRAWS, None) for seed in range(8)]
+    reference = map_tasks(_task, tasks, jobs=2)
     killed: list[int] = []
     stop = threading.Event()
     killer = threading.Thread(target=_kill_a_running_chunk, args=(killed, stop))
     killer.start()
     try:
-        # Chunks of 3 draws: long enough (seconds) that the killer finds one running.
-        records = Executor("ray", batch_size=3).map(_task, TASKS)
+        records = Executor("ray", batch_size=4).map(_task, tasks)
     finally:
         stop.set()
         killer.join()
     assert len(killed) == 1, "no chunk was seen running: nothing was killed"
     with pytest.raises(ProcessLookupError):
         os.kill(killed[0], 0)
-    assert len(records) == len(TASKS)
-    assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in TASKS]
-    assert [numbers(r) for r in records] == [numbers(r) for r in local_records]
+    assert len(records) == len(tasks)
+    assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in tasks]
+    assert [numbers(r) for r in records] == [numbers(r) for r in reference]
     # Ray reran the killed chunk: some attempt of a chunk is a retry (task events arrive late).
     deadline = time.monotonic() + 30
     retried: list[Any] = []
