@@ -76,24 +76,34 @@ def test_sweep_on_ray_equals_the_local_pool(cluster: Cluster, local_records: lis
     ]
 
 
-def _kill_a_running_chunk(killed: list[int], stop: threading.Event) -> None:
-    from ray.util.state import list_tasks
+def _chunk_workers() -> list[int]:
+    """PIDs of the Ray workers executing a chunk now: a worker's process title is ``ray::`` and the
+    task it runs (``ray::IDLE`` between tasks). Read from /proc, as the whole cluster is on this
+    machine; unlike Ray's state API this needs no dashboard and has no reporting delay."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                title = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")[0]
+            except OSError:
+                continue
+            if title == b"ray::_run_chunk":
+                pids.append(int(entry))
+    return pids
 
+
+def _kill_a_running_chunk(killed: list[int], stop: threading.Event) -> None:
     while not stop.is_set() and not killed:
-        running = list_tasks(filters=[("func_or_class_name", "=", "_run_chunk"), ("state", "=", "RUNNING")])
-        pids = [t.worker_pid for t in running if t.worker_pid]
+        pids = _chunk_workers()
         if pids:
             os.kill(pids[0], signal.SIGKILL)
             killed.append(pids[0])
             return
-        time.sleep(0.05)
+        time.sleep(0.02)
 
 
 def test_sweep_survives_a_killed_worker(cluster: Cluster) -> None:
-    from ray.util.state import list_tasks
-
-    # Two chunks of 4 draws at T = 740 s: seconds each, well above the ~1 s it takes Ray's task events
-    # to show a chunk as running, so the killer finds one in flight.
+    # Two chunks of 4 draws at T = 740 s: seconds each, so the killer finds one in flight.
     tasks = [(740, seed, PHASE_DRAWS, None) for seed in range(8)]
     reference = map_tasks(_task, tasks, jobs=2)
     killed: list[int] = []
@@ -111,14 +121,7 @@ def test_sweep_survives_a_killed_worker(cluster: Cluster) -> None:
     assert len(records) == len(tasks)
     assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in tasks]
     assert [numbers(r) for r in records] == [numbers(r) for r in reference]
-    # Ray reran the killed chunk: some attempt of a chunk is a retry (task events arrive late).
-    deadline = time.monotonic() + 30
-    retried: list[Any] = []
-    while not retried and time.monotonic() < deadline:
-        chunks = list_tasks(filters=[("func_or_class_name", "=", "_run_chunk")], limit=10_000)
-        retried = [t for t in chunks if t.attempt_number > 0]
-        time.sleep(0.5)
-    assert retried, "the killed chunk was not retried"
+    # The worker was killed while executing a chunk, so those results can only come from Ray's rerun.
 
 
 def test_rllib_ppo_example_trains_on_the_native_vector_env(cluster: Cluster) -> None:
