@@ -76,50 +76,52 @@ def test_sweep_on_ray_equals_the_local_pool(cluster: Cluster, local_records: lis
     ]
 
 
-def _announced_task(marks: str, T: int, seed: int, phase_draws: int, extra: Any) -> dict[str, Any]:
-    """``_task``, after leaving a file named by this worker's pid in ``marks``: the test finds
-    a worker that is running a task there, without the lag of Ray's state API."""
-    Path(marks, str(os.getpid())).touch()
-    return _task(T, seed, phase_draws, extra)
+def _chunk_workers() -> list[int]:
+    """PIDs of the Ray workers executing a chunk now: a worker's process title is ``ray::`` and the
+    task it runs (``ray::IDLE`` between tasks). Read from /proc, as the whole cluster is on this
+    machine; unlike Ray's state API this needs no dashboard and has no reporting delay."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                title = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")[0]
+            except OSError:
+                continue
+            if title == b"ray::_run_chunk":
+                pids.append(int(entry))
+    return pids
 
 
-def _kill_a_running_chunk(marks: Path, killed: list[int], stop: threading.Event) -> None:
+def _kill_a_running_chunk(killed: list[int], stop: threading.Event) -> None:
     while not stop.is_set() and not killed:
-        pids = [int(p.name) for p in marks.iterdir()]
+        pids = _chunk_workers()
         if pids:
             os.kill(pids[0], signal.SIGKILL)
             killed.append(pids[0])
             return
-        time.sleep(0.01)
+        time.sleep(0.02)
 
 
-def test_sweep_survives_a_killed_worker(cluster: Cluster, local_records: list[dict[str, Any]], tmp_path: Path) -> None:
-    import sys
-
-    from ray import cloudpickle
-
-    # The workers cannot import this test file: its functions travel by value.
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])
-    marks = tmp_path / "marks"
-    marks.mkdir()
+def test_sweep_survives_a_killed_worker(cluster: Cluster) -> None:
+    # Two chunks of 4 draws at T = 740 s: seconds each, so the killer finds one in flight.
+    tasks = [(740, seed, PHASE_DRAWS, None) for seed in range(8)]
+    reference = map_tasks(_task, tasks, jobs=2)
     killed: list[int] = []
     stop = threading.Event()
-    killer = threading.Thread(target=_kill_a_running_chunk, args=(marks, killed, stop))
+    killer = threading.Thread(target=_kill_a_running_chunk, args=(killed, stop))
     killer.start()
     try:
-        records = Executor("ray", batch_size=3).map(_announced_task, [(str(marks), *task) for task in TASKS])
+        records = Executor("ray", batch_size=4).map(_task, tasks)
     finally:
         stop.set()
         killer.join()
     assert len(killed) == 1, "no chunk was seen running: nothing was killed"
     with pytest.raises(ProcessLookupError):
         os.kill(killed[0], 0)
-    assert len(records) == len(TASKS)
-    assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in TASKS]
-    assert [numbers(r) for r in records] == [numbers(r) for r in local_records]
-    # Every task's result is there although a worker died running a chunk: Ray reran that chunk
-    # (a worker of another pid announced itself for it).
-    assert len(list(marks.iterdir())) >= 2
+    assert len(records) == len(tasks)
+    assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in tasks]
+    assert [numbers(r) for r in records] == [numbers(r) for r in reference]
+    # The worker was killed while executing a chunk, so those results can only come from Ray's rerun.
 
 
 def test_rllib_ppo_example_trains_on_the_native_vector_env(cluster: Cluster) -> None:
