@@ -186,11 +186,17 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
     sc = Scenario(T=float(FIG2_T))
     results, _ = compare_seed(sc, seed, paper_methods())
     fig, ax = plt.subplots(figsize=(6.4, 4.4))
-    styles = {"JT&PB": ("tab:red", "-", "o"), "T/NPB": ("tab:blue", "--", "s"), "HT/PB": ("k", ":", "^")}
-    for name, (color, line, marker) in styles.items():
+    # T/NPB and HT often fly the same path (both hover above the user): T/NPB is drawn wide and
+    # pale underneath, so both stay visible where they coincide.
+    styles = {
+        "T/NPB": {"color": "tab:blue", "ls": "-", "lw": 5, "alpha": 0.35, "marker": "s", "ms": 7},
+        "HT/PB": {"color": "k", "ls": ":", "lw": 1.5, "marker": "^", "ms": 4},
+        "JT&PB": {"color": "tab:red", "ls": "-", "lw": 1.5, "marker": "o", "ms": 4},
+    }
+    for name, style in styles.items():
         q = results[name].trajectory
         label = "HT (HT/PB = HT/NPB)" if name == "HT/PB" else name
-        ax.plot(q[:, 0], q[:, 1], line, color=color, marker=marker, markevery=20, ms=4, label=label)
+        ax.plot(q[:, 0], q[:, 1], markevery=20, label=label, **style)
     ax.plot(*sc.w_G, "g*", ms=14, label="user $w_G$")
     ax.plot(*sc.w_R, "mD", ms=9, label="RIS $w_R$")
     ax.plot(*zip(sc.q_0, sc.q_F, strict=True), "kx", ms=8, label="$q_0$, $q_F$")
