@@ -63,7 +63,8 @@ def transition(
         if last:
             return r, gamma, d_UG, d_UR, x, y, _none_projected(x), last
         D = scenario.D
-        x_next, y_next, projected = move(x, y, a_x, a_y, D, *scenario.q_F, (N - n) * D)
+        x_F, y_F = scenario.q_F
+        x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, (N - n) * D)
         return r, gamma, d_UG, d_UR, x_next, y_next, projected, last
     x_F, y_F = scenario.q_F
     D = scenario.D
