@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from ris_uav_env.records import provenance, save_figure, write_json
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance, save_figure, write_json
 
 TARGETS = (0.95, 0.99)
 
@@ -136,18 +136,28 @@ def main(argv: list[str] | None = None) -> int:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--runs", type=Path, nargs="+", help="run directories of ris-uav train")
     source.add_argument("--from-json", type=Path, help="draw the figure of an earlier OUT.json again (no runs needed)")
-    parser.add_argument("--out", type=Path, default=Path("results/agents/learning_curves"), help="OUT.json, OUT.png")
     parser.add_argument(
-        "--sca-cache", type=Path, default=Path("results/agents/sca_eval_seeds.json"), help="SCA R-bar per seed"
+        "--out", type=Path, default=None, help="writes OUT.json, OUT.png (default: runs/curves-<timestamp>/curves)"
+    )
+    parser.add_argument(
+        "--sca-cache",
+        type=Path,
+        default=None,
+        help="SCA R-bar per evaluation seed, read and extended (default: beside OUT; the committed one is "
+        "results/agents/sca_eval_seeds.json)",
     )
     args = parser.parse_args(argv)
+    if args.out is None:
+        args.out = fresh_run_dir("curves") / "curves"
+    check_writable(args.out.parent)
+    if args.sca_cache is None:
+        args.sca_cache = args.out.with_name("sca_eval_seeds.json")
     if args.from_json is not None:
         plot(json.loads(args.from_json.read_text())["curves"], args.out.with_suffix(".png"))
         print(f"wrote {args.out.with_suffix('.png')} from {args.from_json}")
         return 0
     curves = [curve(run, args.sca_cache) for run in args.runs]
     record = {**provenance(), "curves": curves}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
     write_json(args.out.with_suffix(".json"), record)
     plot(curves, args.out.with_suffix(".png"))
     for c in curves:

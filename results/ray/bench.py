@@ -32,6 +32,7 @@ from typing import Any
 
 from baselines.executor import CHUNKS_PER_CPU, Executor, map_tasks
 from baselines.reproduce import FIG3_T, _task
+from ris_uav_env.records import check_writable, fresh_run_dir, write_text
 
 PREDICT_K = 1000
 PREDICT_T = 8
@@ -56,12 +57,6 @@ def numbers(record: Any) -> Any:
     if isinstance(record, dict):
         return {k: numbers(v) for k, v in record.items() if k != "wall_time_s"}
     return record
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _cpu_by_pid() -> dict[int, tuple[int, float]]:
@@ -188,15 +183,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--nodes", type=int, default=2)
     parser.add_argument("--cpus-per-node", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=1, help="pairs of runs (local, Ray), in ABBA order")
-    parser.add_argument("--out", type=Path, default=Path("results/ray"))
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: runs/ray-bench-<timestamp>/)",
+    )
     parser.add_argument(
         "--max-wait", type=float, default=600, help="s to wait before a run for other users' load to end"
     )
     parser.add_argument("--render", type=Path, help="only rewrite bench.md from this bench.json (no runs)")
     args = parser.parse_args(argv)
+    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("ray-bench"))
     if args.render is not None:
         doc = json.loads(args.render.read_text())
-        _write_atomic(args.render.with_name("bench.md"), markdown(doc))
+        write_text(args.render.with_name("bench.md"), markdown(doc))
         print(args.render.with_name("bench.md").read_text())
         return 0
     if args.draws < 1 or args.nodes < 1 or args.cpus_per_node < 1 or args.repeats < 1:
@@ -325,9 +326,8 @@ def main(argv: list[str] | None = None) -> int:
         "model_check": {"nodes": check_nodes, "predicted": model_check, "measured_ray_wall_s": ray_wall},
         "predictions": {str(n): p for n, p in predictions.items()},
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    _write_atomic(args.out / "bench.json", json.dumps(doc, indent=1) + "\n")
-    _write_atomic(args.out / "bench.md", markdown(doc))
+    write_text(args.out / "bench.json", json.dumps(doc, indent=1) + "\n")
+    write_text(args.out / "bench.md", markdown(doc))
     print((args.out / "bench.md").read_text())
     return 0 if identical else 1
 

@@ -26,18 +26,13 @@ from typing import Any
 
 from baselines.executor import CHUNKS_PER_CPU
 from baselines.reproduce import FIG3_T, _task
+from ris_uav_env.records import check_writable, fresh_run_dir, write_text
 
 K = 1000
 N_T = 8
 VARIANTS = 3
 NODES = (1, 8, 64)
 CORES_PER_NODE = 2
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def measure(draws: int, phase_draws: int) -> dict[str, Any]:
@@ -146,8 +141,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--draws", type=int, default=5, help="draws per T for the per-task CPU time (>= 2)")
     parser.add_argument("--phase-draws", type=int, default=32)
     parser.add_argument("--bench", type=Path, default=Path("results/ray/bench.json"))
-    parser.add_argument("--out", type=Path, default=Path("results/ray"))
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: runs/ray-scaling-<timestamp>/)",
+    )
     args = parser.parse_args(argv)
+    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("ray-scaling"))
     if args.draws < 2:
         raise ValueError(f"--draws {args.draws}: need >= 2 (the first at each T also compiles)")
     bench = json.loads(args.bench.read_text())
@@ -182,9 +183,8 @@ def main(argv: list[str] | None = None) -> int:
         "predictions": predictions,
         "check": check,
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    _write_atomic(args.out / "scaling.json", json.dumps(doc, indent=1) + "\n")
-    _write_atomic(args.out / "scaling.md", markdown(doc))
+    write_text(args.out / "scaling.json", json.dumps(doc, indent=1) + "\n")
+    write_text(args.out / "scaling.md", markdown(doc))
     print((args.out / "scaling.md").read_text())
     return 0
 
