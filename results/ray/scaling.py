@@ -24,6 +24,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from bench import _hms  # results/ray/bench.py, beside this script
+
 from baselines.executor import CHUNKS_PER_CPU
 from baselines.reproduce import FIG3_T, _task
 from ris_uav_env.records import check_writable, fresh_run_dir, write_text
@@ -78,14 +80,6 @@ def predict(m: dict[str, Any], overhead: dict[str, float], nodes: int) -> dict[s
         "wall_s": compute + warmup + driver,
         "wall_upper_s": compute + warmup + driver + tail,
     }
-
-
-def _hms(seconds: float) -> str:
-    if seconds < 120:
-        return f"{seconds:.0f} s"
-    if seconds < 7200:
-        return f"{seconds / 60:.1f} min"
-    return f"{seconds / 3600:.2f} h"
 
 
 def markdown(doc: dict[str, Any]) -> str:
