@@ -81,8 +81,8 @@ def _none_projected(x: Any) -> Any:
     return np.zeros(np.shape(x), dtype=np.bool_) if isinstance(x, np.ndarray) else False
 
 
-def clip_action(action: Any, batch_shape: tuple[int, ...] = ()) -> tuple[NDArray[np.float64], Any]:
-    """``action`` as float64 of shape ``batch_shape + (2,)``, clipped to the Box [-1, 1].
+def clip_action(action: Any, batch_shape: tuple[int, ...] = (), size: int = 2) -> tuple[NDArray[np.float64], Any]:
+    """``action`` as float64 of shape ``batch_shape + (size,)``, clipped to the Box [-1, 1].
 
     Gymnasium's convention for Box actions: an out-of-bound finite action has the effect of
     the action at the bound. Returns the clipped action and where clipping acted (a bool,
@@ -94,9 +94,9 @@ def clip_action(action: Any, batch_shape: tuple[int, ...] = ()) -> tuple[NDArray
     try:
         a = np.asarray(action, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ValueError(f"action must be numeric with shape {(*batch_shape, 2)}, got {action!r}") from exc
-    if a.shape != (*batch_shape, 2):
-        raise ValueError(f"action must have shape {(*batch_shape, 2)}, got {a.shape}")
+        raise ValueError(f"action must be numeric with shape {(*batch_shape, size)}, got {action!r}") from exc
+    if a.shape != (*batch_shape, size):
+        raise ValueError(f"action must have shape {(*batch_shape, size)}, got {a.shape}")
     # One pass in the common case: NaN fails ``<=`` as well as values outside [-1, 1].
     if np.all(np.abs(a) <= 1.0):
         return a, (None if batch_shape else False)

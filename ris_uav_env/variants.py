@@ -25,6 +25,7 @@ from gymnasium.envs.registration import register, registry
 
 from ris_uav_env.channel import Channel, draw_channel
 from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instances
+from ris_uav_env.multiuser import MultiUserObservation, UsersInstance
 from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
 from ris_uav_env.phases import PHASE_ARGUMENTS, PhaseModel, make_phase_model
 from ris_uav_env.registry import lookup
@@ -75,6 +76,15 @@ class Variant:
 def paper_instance(base: Scenario) -> FixedInstance:
     """The paper's fixed scenario (``RisUav-v0``)."""
     return FixedInstance(base)
+
+
+def multiuser_instance(base: Scenario, users: Any = None) -> UsersInstance:
+    """The paper's scenario with U users (``multiuser.DEFAULT_USERS`` by default)."""
+    return UsersInstance(base, users)
+
+
+def multiuser_observation(sampler: InstanceSampler) -> MultiUserObservation:
+    return MultiUserObservation(sampler.base, len(sampler.users))  # type: ignore[attr-defined]
 
 
 def paper_observation(sampler: InstanceSampler) -> PaperObservation:
@@ -136,4 +146,10 @@ RANDOM = register_variant(
     env_id="RisUavRandom-v0",
     entry_point="ris_uav_env.env:RisUavRandomEnv",
     vector_entry_point="ris_uav_env.vector:RisUavRandomVectorEnv",
+)
+MULTIUSER = register_variant(
+    Variant("multiuser", sampler=multiuser_instance, observation=multiuser_observation),  # type: ignore[arg-type]
+    env_id="RisUavMultiUser-v0",
+    entry_point="ris_uav_env.multiuser_env:RisUavMultiUserEnv",
+    vector_entry_point="ris_uav_env.multiuser_env:RisUavMultiUserVectorEnv",
 )

@@ -8,7 +8,7 @@ from gymnasium.envs.registration import registry
 import ris_uav_env  # noqa: F401  (registers the ids)
 
 IDS = sorted(env_id for env_id in registry if env_id.startswith("RisUav"))
-KWARGS = {"RisUav-v0": {"T": 40}, "RisUavRandom-v0": {"T_range": (40, 45)}}
+KWARGS = {"RisUav-v0": {"T": 40}, "RisUavRandom-v0": {"T_range": (40, 45)}, "RisUavMultiUser-v0": {"T": 40}}
 
 
 def _bounds(env_id, component, side, shape):
@@ -25,9 +25,11 @@ def test_every_registered_id_is_covered():
 
 
 @pytest.mark.parametrize("env_id", IDS)
-@pytest.mark.parametrize(("component", "side"), [(0, 1), (0, -1), (1, 1), (1, -1)])
+@pytest.mark.parametrize(("component", "side"), [(0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)])
 def test_out_of_bound_action_equals_the_bound_in_the_single_env(env_id, component, side):
-    at, beyond = _bounds(env_id, component, side, (2,))
+    # Component -1 is the last entry: the y-move, or a user's score in the multi-user env.
+    shape = gym.make(env_id, **KWARGS.get(env_id, {})).action_space.shape
+    at, beyond = _bounds(env_id, component, side, shape)
     runs = []
     for action in (at, beyond):
         env = gym.make(env_id, **KWARGS.get(env_id, {}))
@@ -45,10 +47,11 @@ def test_out_of_bound_action_equals_the_bound_in_the_single_env(env_id, componen
 
 
 @pytest.mark.parametrize("env_id", IDS)
-@pytest.mark.parametrize(("component", "side"), [(0, 1), (1, -1)])
+@pytest.mark.parametrize(("component", "side"), [(0, 1), (1, -1), (-1, 1)])
 def test_out_of_bound_action_equals_the_bound_in_the_vector_env(env_id, component, side):
     K = 3
-    at, beyond = _bounds(env_id, component, side, (K, 2))
+    shape = gym.make(env_id, **KWARGS.get(env_id, {})).action_space.shape
+    at, beyond = _bounds(env_id, component, side, (K, *shape))
     beyond[0] = at[0]  # sub-env 0 in bounds: only the others are clipped
     runs = []
     for action in (at, beyond):

@@ -38,7 +38,8 @@ for env_id in ids:
     done = False
     while not done:
         obs, reward, done, truncated, info = env.step(env.action_space.sample())
-    assert info["average_rate"] > 0
+    # R-bar of eq. (8), or the objective of a multi-user variant (min or sum of the R-bar_k).
+    assert info["objective" if "objective" in info else "average_rate"] > 0
     envs = gym.make_vec(env_id, num_envs=2)
     envs.reset(seed=0)
     envs.step(envs.action_space.sample())

@@ -1,0 +1,224 @@
+"""Several ground users served by TDMA: the physics, objectives and observation of
+``RisUavMultiUser-v0``, shared by its single env, its vector env and the baselines.
+
+The UAV, the RIS and the channel model are the paper's (Li et al., IEEE WCL 2020); there are
+U users at ``users[k] = (x_k, y_k)`` m on the ground. User k has its own U-G fading
+``h_tilde_k`` (eq. 2) and its own R-G channel ``h_RG,k`` (eq. 4, with w_G = users[k]); the
+U-R link (eq. 3) is common. In each slot the UAV serves one user (TDMA) and the RIS aligns
+its phases to that user in closed form (eq. 12), so the served user's SNR is eq. (13) with
+its own gains and distances:
+
+    gamma_k[n] = gamma0 (A_k d_UG,k[n]^(-kappa/2) + B_k / d_UR[n])^2,
+    A_k = sqrt(rho) |h_tilde_k|,  B_k = sqrt(rho) sum_i |h_RG,k,i|.
+
+The schedule a_k[n] in {0, 1}, sum_k a_k[n] = 1, gives user k the average rate
+``Rbar_k = (1/N) sum_n a_k[n] log2(1 + gamma_k[n])`` (bps/Hz). The objective is max-min
+fairness, ``min_k Rbar_k`` (Wu, Zeng and Zhang, "Joint trajectory and communication design
+for multi-UAV enabled wireless networks", IEEE TWC 2018), or the sum ``sum_k Rbar_k``.
+
+Functions broadcast: positions ``x, y`` of shape (...) and per-user arrays of shape (..., U).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from ris_uav_env.channel import Channel, draw_channel, gains_of, optimal_phases, rate
+from ris_uav_env.instances import FixedInstance
+from ris_uav_env.observation import _Kinematics, channel_features
+from ris_uav_env.registry import lookup
+from ris_uav_env.scenario import Scenario
+
+DEFAULT_USERS: tuple[tuple[float, float], ...] = ((0.0, 70.0), (-150.0, 50.0), (150.0, 50.0), (0.0, -100.0))
+"""The default layout (m): the paper's user w_G = (0, 70) first, then three users around the
+RIS at (0, 0): 150 m to its west and east at y = 50 m, and 100 m to its south. All lie
+within 160 m of the RIS and between q0 = (-500, 20) and qF = (500, 20)."""
+
+
+def check_users(users: Any) -> NDArray[np.float64]:
+    """``users`` as a finite float (U, 2) array in m, U >= 1; ``ValueError`` names the argument."""
+    try:
+        array = np.array(users, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"users must be a (U, 2) array of positions in m, got {users!r}") from exc
+    if array.ndim != 2 or array.shape[1] != 2:
+        raise ValueError(f"users must have shape (U, 2), got {array.shape}")
+    if array.shape[0] < 1:
+        raise ValueError("users must hold at least one user, got U = 0")
+    if not np.all(np.isfinite(array)):
+        raise ValueError("users must be finite positions in m")
+    array.setflags(write=False)
+    return array
+
+
+def user_scenarios(scenario: Scenario, users: NDArray[np.float64]) -> tuple[Scenario, ...]:
+    """The single-user scenario of each user: ``scenario`` with w_G = users[k]."""
+    return tuple(scenario.replace(w_G=(float(x), float(y))) for x, y in users)
+
+
+def draw_user_channels(scenarios: Sequence[Scenario], rng: np.random.Generator) -> tuple[Channel, ...]:
+    """One flight's channels, user after user (each ``channel.draw_channel``'s order)."""
+    return tuple(draw_channel(sc, rng) for sc in scenarios)
+
+
+def check_channels(scenarios: Sequence[Scenario], channels: Any) -> tuple[Channel, ...]:
+    """``channels`` (one ``Channel`` or ``{"h_tilde", "h_rg"}`` dict per user) as Channels."""
+    if not isinstance(channels, (list, tuple)) or len(channels) != len(scenarios):
+        raise ValueError(f'options["channels"] must be a list of U = {len(scenarios)} channels, one per user')
+    out = []
+    for sc, value in zip(scenarios, channels, strict=True):
+        if isinstance(value, dict) and set(value) == {"h_tilde", "h_rg"}:
+            value = Channel(h_tilde=value["h_tilde"], h_rg=value["h_rg"])
+        if not isinstance(value, Channel):
+            raise ValueError('options["channels"]: each entry must be a Channel or a dict with keys "h_tilde", "h_rg"')
+        value.check(sc)
+        out.append(value)
+    return tuple(out)
+
+
+def user_gains(scenario: Scenario, channels: Sequence[Channel]) -> tuple[NDArray, NDArray]:
+    """A_k and B_k of eq. (13) for each user, (U,) amplitudes."""
+    h_tilde = np.array([c.h_tilde for c in channels])
+    h_rg = np.stack([c.h_rg for c in channels])
+    return gains_of(scenario, h_tilde, h_rg)
+
+
+def user_snr(scenario: Scenario, users: NDArray, A: ArrayLike, B: ArrayLike, x: ArrayLike, y: ArrayLike) -> NDArray:
+    """SNR of each user at q = (x, y) m with the RIS aligned to that user (eq. 13), linear,
+    shape ``x.shape + (U,)``. ``A``, ``B``: (U,) or ``x.shape + (U,)``."""
+    x = np.asarray(x)[..., None]
+    y = np.asarray(y)[..., None]
+    x_R, y_R = scenario.w_R
+    d_UG = np.sqrt(scenario.z_U**2 + (x - users[:, 0]) ** 2 + (y - users[:, 1]) ** 2)  # eq. (2)
+    d_UR = np.sqrt((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2)  # eq. (3)
+    return scenario.gamma0 * (A * d_UG ** (-0.5 * scenario.kappa) + B / d_UR) ** 2
+
+
+def user_rates(scenario: Scenario, users: NDArray, A: ArrayLike, B: ArrayLike, x: ArrayLike, y: ArrayLike) -> NDArray:
+    """Rate of each user if served at q = (x, y), bps/Hz (eqs. 6, 13), shape ``x.shape + (U,)``."""
+    return rate(user_snr(scenario, users, A, B, x, y))
+
+
+def served_phases(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
+    """The RIS phases (rad) while serving the user of ``scenario``/``channel``: eq. (12)."""
+    return optimal_phases(scenario, channel, x, y)
+
+
+def schedule_rates(
+    scenario: Scenario, users: NDArray, channels: Sequence[Channel], trajectory: ArrayLike, schedule: ArrayLike
+) -> NDArray[np.float64]:
+    """Each user's average rate Rbar_k (bps/Hz) of a TDMA flight: ``trajectory`` (N, 2) m,
+    ``schedule`` (N,) served-user indices; (U,)."""
+    q = np.asarray(trajectory, dtype=float)
+    s = np.asarray(schedule)
+    A, B = user_gains(scenario, channels)
+    r = user_rates(scenario, users, A, B, q[:, 0], q[:, 1])
+    received = np.zeros(len(users))
+    np.add.at(received, s, r[np.arange(len(s)), s])
+    return received / scenario.N
+
+
+class UsersInstance(FixedInstance):
+    """The fixed scenario of ``RisUavMultiUser-v0`` and its users (``check_users``, m).
+
+    ``scenario.w_G`` is not used; ``scenarios[k]`` is the scenario with w_G = users[k]."""
+
+    def __init__(self, base: Scenario, users: Any = None) -> None:
+        super().__init__(base)
+        self.users = check_users(DEFAULT_USERS if users is None else users)
+        self.scenarios = user_scenarios(base, self.users)
+
+
+def serve(objective: Objective, S: NDArray, rates: NDArray, served: Any, N: int) -> tuple[NDArray, Any, Any]:
+    """Serve user ``served`` (an int, or (K,) ints) for one slot of N: its rate ``rates[served]``
+    (bps/Hz, the users' rates at q[n], (..., U)) is added to its share of S (..., U), the
+    rate received so far divided by N. Returns the new S, the served rate and the reward,
+    the change of the objective: summed over the N slots it is ``objective.value`` of the
+    final S (the return equals the objective; Wu, Zeng and Zhang's eta for "maxmin")."""
+    U = S.shape[-1]
+    chosen = np.arange(U) == np.asarray(served)[..., None]
+    r = (rates * chosen).sum(axis=-1)
+    S_next = S + chosen * (r / N)[..., None]
+    return S_next, r, objective.value(S_next) - objective.value(S)
+
+
+@dataclass(frozen=True)
+class Objective:
+    """A fairness objective of the users' average rates S (..., U), bps/Hz.
+
+    ``value(S)`` reduces the last axis. The env's reward is the change of ``value`` from one
+    slot to the next, so the return of a flight telescopes to ``value`` of the final rates.
+    """
+
+    name: str
+    value: Callable[[NDArray], Any]
+
+
+def _min_rate(S: NDArray) -> Any:
+    return S.min(axis=-1)
+
+
+def _sum_rate(S: NDArray) -> Any:
+    return S.sum(axis=-1)
+
+
+OBJECTIVES: dict[str, Objective] = {
+    "maxmin": Objective("maxmin", _min_rate),
+    "sum": Objective("sum", _sum_rate),
+}
+"""The registry: objective name -> ``Objective``."""
+
+
+def get_objective(objective: str | Objective) -> Objective:
+    """The registered objective of that name (an ``Objective`` is returned as it is)."""
+    return lookup(OBJECTIVES, objective, "objective", Objective)
+
+
+class MultiUserObservation:
+    """The observation of ``RisUavMultiUser-v0``, ``Box(4 + 4 U,)`` float32.
+
+    | Index          | Observation                                              | Unit |
+    |----------------|----------------------------------------------------------|------|
+    | 0, 1           | (q[n] - c) / L (``RisUav-v0``'s entries 0-1)              | -    |
+    | 2              | k / N, time left                                         | -    |
+    | 3              | (k D - \\|q[n] - qF\\|) / L, slack to qF                   | -    |
+    | 4 .. 3+U       | c_A,k / (1 + c_A,k), user k's U-G gain (``RisUav-v0``'s 4) | -    |
+    | 4+U .. 3+2U    | c_B,k / (1 + c_B,k), user k's R-G gain (``RisUav-v0``'s 5) | -    |
+    | 4+2U .. 3+3U   | r_k / (1 + r_k), r_k user k's rate if served at q[n], bps/Hz | - |
+    | 4+3U .. 3+4U   | S_k / (1 + S_k), S_k[n] = (1/N) sum_{m<n} a_k[m] R_k[m] the rate received so far, bps/Hz | - |
+
+    Entries 0-3+2U fix the state of every user's link, and S_k[n] is what each user has
+    received (mapped one-to-one onto [0, 1) to keep the Box finite): the max-min objective
+    is not a sum of per-slot terms, so without S the problem would not be Markov. The r_k are functions of the others; they tell the policy directly
+    whom it could serve well from where it is.
+    """
+
+    def __init__(self, scenario: Scenario, U: int) -> None:
+        self._kinematics = _Kinematics(scenario, scenario.N)
+        self.U = U
+        kin_bounds = self._kinematics.bounds(scenario.N)
+        low, high = np.array([*kin_bounds, *[(0.0, 1.0)] * (4 * U)], dtype=np.float32).T
+        self.space = spaces.Box(low=low, high=high, dtype=np.float32)
+
+    def gain_features(self, scenarios: Sequence[Scenario], h_tilde: ArrayLike, h_rg: ArrayLike) -> NDArray:
+        """Entries 4 .. 3+2U from the users' channels, h_tilde (..., U) and h_RG (..., U, M)."""
+        h_tilde = np.asarray(h_tilde)
+        h_rg = np.asarray(h_rg)
+        per_user = [channel_features(sc, h_tilde[..., k], h_rg[..., k, :]) for k, sc in enumerate(scenarios)]
+        c_A = np.stack([f[0] for f in per_user], axis=-1)
+        c_B = np.stack([f[1] for f in per_user], axis=-1)
+        return np.concatenate([c_A, c_B], axis=-1)
+
+    def features(self, x: Any, y: Any, k: Any, gains: NDArray, rates: NDArray, S: NDArray) -> NDArray[np.float32]:
+        """The observation at q[n] = (x, y) with ``k`` slots left; ``gains`` (..., 2U) from
+        ``gain_features``, ``rates`` (..., U) the users' rates at q[n], ``S`` (..., U)."""
+        kin = self._kinematics.features(x, y, k)
+        batch = np.shape(x)
+        head = np.stack([np.broadcast_to(np.asarray(v, dtype=np.float64), batch) for v in kin], axis=-1)
+        return np.concatenate([head, gains, rates / (1.0 + rates), S / (1.0 + S)], axis=-1).astype(np.float32)

@@ -1,0 +1,369 @@
+"""``RisUavMultiUser-v0``: U ground users served by TDMA, as a single env and a native vector env.
+
+Both shells keep the state of their flights (position, slot, each user's received rate) and
+call the same functions of ``multiuser`` (the users' rates, ``serve``) and ``motion.move``
+(constraint 1), on floats and (U,) arrays for one flight or on (K,) and (K, U) arrays for K.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from ris_uav_env.channel import Channel
+from ris_uav_env.flight import check_options, clip_action
+from ris_uav_env.motion import move
+from ris_uav_env.multiuser import (
+    MultiUserObservation,
+    Objective,
+    UsersInstance,
+    check_channels,
+    draw_user_channels,
+    get_objective,
+    serve,
+    user_rates,
+)
+from ris_uav_env.scenario import Scenario
+from ris_uav_env.variants import Variant, get_variant
+from ris_uav_env.vector import check_num_envs
+
+RESET_OPTIONS = ("channels",)
+
+
+class _Setting:
+    """What a multi-user env is made of: its instance (scenario and users), objective and
+    observation; built the same way by the single and the vector env."""
+
+    def __init__(
+        self, variant: str | Variant, scenario: Scenario | None, objective: Any, kwargs: dict[str, Any]
+    ) -> None:
+        self.variant = get_variant(variant)
+        sampler, observer, model = self.variant.build(scenario, kwargs)
+        if model.name != "optimal":
+            raise ValueError(
+                f"phase model {model.name!r}: RisUavMultiUser-v0 aligns the RIS to the served user"
+                " in closed form (eq. 12) only"
+            )
+        assert isinstance(sampler, UsersInstance) and isinstance(observer, MultiUserObservation)
+        self.sampler: UsersInstance = sampler
+        self.observer: MultiUserObservation = observer
+        self.objective: Objective = get_objective(objective)
+        self.scenario = sampler.base
+        self.users = sampler.users
+        self.U = len(self.users)
+
+    def flight(self, channels: Sequence[Channel]) -> tuple[NDArray, NDArray, NDArray]:
+        """A_k, B_k (U,) of eq. (13) and the gain entries of the observation (2U,)."""
+        h_tilde = np.array([c.h_tilde for c in channels])
+        h_rg = np.stack([c.h_rg for c in channels])
+        sc = self.scenario
+        A = np.sqrt(sc.rho) * np.abs(h_tilde)
+        B = np.sqrt(sc.rho) * np.abs(h_rg).sum(axis=-1)
+        return A, B, self.observer.gain_features(self.sampler.scenarios, h_tilde, h_rg)
+
+    def plan(self, options: Any) -> tuple[Channel, ...] | None:
+        """The channels that reset ``options`` install (None: draw them), validated."""
+        options = check_options(options, RESET_OPTIONS)
+        value = options.get("channels")
+        return None if value is None else check_channels(self.sampler.scenarios, value)
+
+
+class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """
+    ## Description
+    The paper's UAV, RIS and channel model with U ground users (default 4, at
+    ``multiuser.DEFAULT_USERS``: (0, 70) (the paper's user), (-150, 50), (150, 50), (0, -100) m).
+    Each user k has its own U-G fading h_tilde_k and R-G channel h_RG,k, drawn at every reset
+    (user after user). TDMA: in each slot the UAV serves one user and the RIS aligns its
+    phases to that user in closed form (eq. 12), so the served user's rate is eq. (13) with
+    its own gains and distances (``multiuser.user_rates``); the others receive nothing.
+
+    ## Action Space
+    ``Box(-1, 1, (2 + U,), float32)``: entries 0-1 are the move of the next slot in units of
+    ``D = v_max delta_t``, as in ``RisUav-v0``; entries 2 .. 1+U are scores, and the served
+    user is the argmax (the lowest index on a tie). One Box serves PPO's Gaussian and SAC's
+    squashed Gaussian alike. Out-of-bound finite actions are clipped first (Gymnasium's Box
+    convention, ``info["clipped"]``); the move is then scaled back to the unit disk and
+    projected to keep qF reachable exactly as in ``RisUav-v0`` (constraint 1).
+
+    ## Observation Space
+    ``Box(4 + 4U,)`` float32: position, time left, slack to qF, each user's two channel gains,
+    each user's rate if served here, and each user's received rate so far S_k[n]
+    (``multiuser.MultiUserObservation`` tables them).
+
+    ## Rewards
+    With S_k[n] = (1/N) sum_{m<=n} a_k[m] R_k[m] (bps/Hz), step n returns
+    ``f(S[n]) - f(S[n-1])``, f the objective: ``min_k`` (``objective="maxmin"``, default) or
+    ``sum_k`` (``objective="sum"``). The return telescopes to f(S[N]): the min (or sum) of
+    the users' average rates, the problem's objective, exactly.
+
+    ## Starting State, Episode End
+    ``q[1] = q0``; N = T / delta_t steps, ``terminated=True`` after step N, ``truncated``
+    always False.
+
+    ## Arguments
+    ``gym.make("RisUavMultiUser-v0", users=None, objective="maxmin", scenario=None, **fields)``:
+    ``users`` any (U, 2) array of positions in m (U >= 1; a wrong shape, NaN or U = 0 raise
+    ``ValueError``); ``fields`` override ``Scenario`` fields (e.g. ``T=200``; ``w_G`` is
+    ignored, the users replace it).
+
+    Reset options: ``{"channels": [Channel | {"h_tilde", "h_rg"}, ...]}``, one per user.
+
+    ``info`` of every step: ``rate`` (the served user's, bps/Hz), ``served``, ``slot``,
+    ``projected``, ``clipped``; the last step adds ``trajectory`` (N, 2) m, ``schedule`` (N,)
+    served users, ``user_rates`` (U,) each user's average rate in bps/Hz, and ``objective``.
+
+    ## Version History
+    * v0: initial release.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+
+    def __init__(
+        self,
+        objective: str | Objective = "maxmin",
+        scenario: Scenario | None = None,
+        variant: str | Variant = "multiuser",
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode = {render_mode!r}: RisUavMultiUser-v0 does not render")
+        self._setting = setting = _Setting(variant, scenario, objective, kwargs)
+        self.variant = setting.variant
+        self.scenario = setting.scenario
+        self.users = setting.users
+        self.objective = setting.objective
+        self.U = setting.U
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2 + self.U,), dtype=np.float32)
+        self.observation_space = setting.observer.space
+        self.channels: tuple[Channel, ...] | None = None
+        self._n = 0
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        installed = self._setting.plan(options)
+        super().reset(seed=seed)
+        setting = self._setting
+        self.channels = (
+            installed if installed is not None else draw_user_channels(setting.sampler.scenarios, self.np_random)
+        )
+        self._A, self._B, self._gains = setting.flight(self.channels)
+        self._n = 1
+        self._x, self._y = self.scenario.q_0
+        self._S = np.zeros(self.U)
+        self._path = [self.scenario.q_0]
+        self._schedule: list[int] = []
+        self._rates = self._rates_at(self._x, self._y)
+        return self._obs(self.scenario.N), {"slot": 1}
+
+    def _rates_at(self, x: float, y: float) -> NDArray:
+        return user_rates(self.scenario, self.users, self._A, self._B, x, y)
+
+    def _obs(self, k: int) -> NDArray[np.float32]:
+        return self._setting.observer.features(self._x, self._y, k, self._gains, self._rates, self._S)
+
+    def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        n = self._n
+        sc = self.scenario
+        N = sc.N
+        if n == 0:
+            raise RuntimeError("call reset() before step()")
+        if n > N:
+            raise RuntimeError(f"the flight is over (all N = {N} slots served): call reset()")
+        a, clipped = clip_action(action, size=2 + self.U)
+        served = int(np.argmax(a[2:]))
+        self._S, r, reward = serve(self.objective, self._S, self._rates, served, N)
+        self._schedule.append(served)
+        info: dict[str, Any] = {"rate": float(r), "served": served, "slot": n, "clipped": clipped}
+        last = n == N
+        if last:
+            info["projected"] = False
+            info["trajectory"] = np.array(self._path)
+            info["schedule"] = np.array(self._schedule)
+            info["user_rates"] = self._S.copy()
+            info["objective"] = float(self.objective.value(self._S))
+        else:
+            x_F, y_F = sc.q_F
+            self._x, self._y, info["projected"] = move(self._x, self._y, a[0], a[1], sc.D, x_F, y_F, (N - n) * sc.D)
+            self._path.append((self._x, self._y))
+            self._rates = self._rates_at(self._x, self._y)
+        self._n = n + 1
+        return self._obs(N - n), float(reward), last, False, info
+
+    @property
+    def trajectory(self) -> NDArray[np.float64]:
+        """Positions q[1..n] flown so far, (n, 2) in m."""
+        return np.array(self._path)
+
+
+class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):
+    """``num_envs`` flights of ``RisUavMultiUser-v0`` in lockstep, batched with NumPy.
+
+    ``gym.make_vec("RisUavMultiUser-v0", num_envs=K)``. Sub-env i is the single env with
+    ``reset(seed=s + i)``: the same channels, rates, rewards and moves, computed by the same
+    functions on (K, U) arrays. All flights share N and end together; autoreset is
+    ``AutoresetMode.NEXT_STEP`` (the step after the last returns the reset observation,
+    reward 0). Info keys are those of the single env, as arrays with ``_key`` masks; the
+    last step adds ``trajectory`` (K, N, 2), ``schedule`` (K, N), ``user_rates`` (K, U) and
+    ``objective`` (K,).
+
+    Reset options: a dict for every sub-env, or a list of K dicts (or None).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        objective: str | Objective = "maxmin",
+        scenario: Scenario | None = None,
+        variant: str | Variant = "multiuser",
+        render_mode: str | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        **kwargs: Any,
+    ) -> None:
+        if render_mode is not None:
+            raise ValueError(f"render_mode = {render_mode!r}: RisUavMultiUser-v0 does not render")
+        if AutoresetMode(autoreset_mode) != AutoresetMode.NEXT_STEP:
+            raise ValueError(f"autoreset_mode = {autoreset_mode!r}: only next_step is supported")
+        self.num_envs = K = check_num_envs(num_envs)
+        self._setting = setting = _Setting(variant, scenario, objective, kwargs)
+        self.variant = setting.variant
+        self.scenario = sc = setting.scenario
+        self.users = setting.users
+        self.objective = setting.objective
+        self.U = U = setting.U
+        self.render_mode = None
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2 + U,), dtype=np.float32)
+        self.action_space = batch_space(self.single_action_space, K)
+        self.single_observation_space = setting.observer.space
+        self.observation_space = batch_space(self.single_observation_space, K)
+        self._rngs: list[np.random.Generator] | None = None
+        self._channels: list[tuple[Channel, ...]] = []
+        self._A = np.zeros((K, U))
+        self._B = np.zeros((K, U))
+        self._gains = np.zeros((K, 2 * U))
+        self._x = np.zeros(K)
+        self._y = np.zeros(K)
+        self._S = np.zeros((K, U))
+        self._n = 0
+        self._pending = False
+        self._path = np.zeros((sc.N, K, 2))
+        self._schedule = np.zeros((sc.N, K), dtype=np.int64)
+        self._all = np.ones(K, dtype=np.bool_)
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | Sequence[dict[str, Any] | None] | None = None,
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """New flights in every sub-env; ``seed`` is an int (sub-env i gets seed + i), a list
+        of K ints (None keeps that stream) or None."""
+        K = self.num_envs
+        if seed is None or isinstance(seed, (int, np.integer)):
+            seeds: list[int | None] = [None if seed is None else int(seed) + i for i in range(K)]
+        elif isinstance(seed, Sequence) and len(seed) == K:
+            seeds = list(seed)
+        else:
+            raise ValueError(f"seed must be None, an int or a list of num_envs = {K} ints/None, got {seed!r}")
+        if isinstance(options, (list, tuple)):
+            if len(options) != K:
+                raise ValueError(f"a list of reset options needs num_envs = {K} entries, got {len(options)}")
+            plans = [self._setting.plan(o) for o in options]
+        else:
+            plans = [self._setting.plan(options)] * K
+        fresh = [None if s is None else seeding.np_random(s)[0] for s in seeds]
+        if self._rngs is None:
+            self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in np.random.SeedSequence().spawn(K)]
+        for i, rng in enumerate(fresh):
+            if rng is not None:
+                self._rngs[i] = rng
+        self._start(plans)
+        return self._obs(self.scenario.N), {"slot": np.ones(K, dtype=np.int64), "_slot": self._all}
+
+    def _start(self, plans: Sequence[tuple[Channel, ...] | None]) -> None:
+        assert self._rngs is not None
+        scenarios = self._setting.sampler.scenarios
+        self._channels = [
+            plan if plan is not None else draw_user_channels(scenarios, rng)
+            for plan, rng in zip(plans, self._rngs, strict=True)
+        ]
+        for i, channels in enumerate(self._channels):
+            self._A[i], self._B[i], self._gains[i] = self._setting.flight(channels)
+        self._n = 1
+        self._x[:], self._y[:] = self.scenario.q_0
+        self._path[0] = self.scenario.q_0
+        self._S = np.zeros((self.num_envs, self.U))
+        self._pending = False
+        self._rates = user_rates(self.scenario, self.users, self._A, self._B, self._x, self._y)
+
+    def _obs(self, k: int) -> NDArray[np.float32]:
+        return self._setting.observer.features(self._x, self._y, k, self._gains, self._rates, self._S)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        if self._n == 0:
+            raise RuntimeError("call reset() before step()")
+        K = self.num_envs
+        a, clipped = clip_action(actions, batch_shape=(K,), size=2 + self.U)
+        none = np.zeros(K, dtype=np.bool_)
+        if self._pending:
+            self._start([None] * K)
+            info = {"slot": np.ones(K, dtype=np.int64), "_slot": self._all}
+            return self._obs(self.scenario.N), np.zeros(K), none, none.copy(), info
+        sc = self.scenario
+        n, N = self._n, sc.N
+        served = np.argmax(a[:, 2:], axis=1)
+        self._S, r, reward = serve(self.objective, self._S, self._rates, served, N)
+        self._schedule[n - 1] = served
+        last = n == N
+        projected = none
+        if not last:
+            x_F, y_F = sc.q_F
+            self._x, self._y, projected = move(self._x, self._y, a[:, 0], a[:, 1], sc.D, x_F, y_F, (N - n) * sc.D)
+            self._path[n, :, 0] = self._x
+            self._path[n, :, 1] = self._y
+            self._rates = user_rates(sc, self.users, self._A, self._B, self._x, self._y)
+        values = {
+            "rate": r,
+            "served": served,
+            "slot": np.full(K, n),
+            "projected": projected,
+            "clipped": none if clipped is None else clipped,
+        }
+        info: dict[str, Any] = {}
+        for key, value in values.items():
+            info[key] = value
+            info[f"_{key}"] = self._all
+        if last:
+            self._pending = True
+            summary = {
+                "trajectory": self._path.transpose(1, 0, 2).copy(),
+                "schedule": self._schedule.T.copy(),
+                "user_rates": self._S.copy(),
+                "objective": self.objective.value(self._S),
+            }
+            for key, value in summary.items():
+                info[key] = value
+                info[f"_{key}"] = self._all
+        self._n = n + 1
+        return self._obs(N - n), np.asarray(reward, dtype=np.float64), np.full(K, last), none.copy(), info
+
+    @property
+    def channels(self) -> list[tuple[Channel, ...]]:
+        """Each sub-env's channels, one per user."""
+        if self._rngs is None:
+            raise RuntimeError("call reset() before reading channels")
+        return list(self._channels)
