@@ -191,12 +191,13 @@ class MultiUserObservation:
     | 4 .. 3+U       | c_A,k / (1 + c_A,k), user k's U-G gain (``RisUav-v0``'s 4) | -    |
     | 4+U .. 3+2U    | c_B,k / (1 + c_B,k), user k's R-G gain (``RisUav-v0``'s 5) | -    |
     | 4+2U .. 3+3U   | r_k / (1 + r_k), r_k user k's rate if served at q[n], bps/Hz | - |
-    | 4+3U .. 3+4U   | S_k / (1 + S_k), S_k[n] = (1/N) sum_{m<n} a_k[m] R_k[m] the rate received so far, bps/Hz | - |
+    | 4+3U .. 3+4U   | S_k / (1 + S_k), S_k[n] = (1/N) sum_{m<n} a_k[m] R_k[m] (bps/Hz) | - |
 
     Entries 0-3+2U fix the state of every user's link, and S_k[n] is what each user has
     received (mapped one-to-one onto [0, 1) to keep the Box finite): the max-min objective
-    is not a sum of per-slot terms, so without S the problem would not be Markov. The r_k are functions of the others; they tell the policy directly
-    whom it could serve well from where it is.
+    is not a sum of per-slot terms, so without S the problem would not be Markov. The r_k
+    are functions of the others; they tell the policy directly whom it could serve well
+    from where it is.
     """
 
     def __init__(self, scenario: Scenario, U: int) -> None:
