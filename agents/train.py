@@ -435,10 +435,12 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
         for key in ("timesteps", "wall_time_s", "average_rate"):
             self.log[key] = [self.log[key][i] for i in keep]
         if self.log["average_rate"]:
-            self.best_mean_reward = max(sum(r) / len(r) for r in self.log["average_rate"]) * self._n_slots()
+            self.best_mean_reward = max(sum(r) / len(r) for r in self.log["average_rate"]) * self._return_scale()
 
-    def _n_slots(self) -> int:
-        return int(self.eval_env.get_attr("scenario")[0].N)
+    def _return_scale(self) -> float:
+        """Return / this = the env's score: N for R-bar of eq. (8) (``RisUav*``), 1 where the
+        return is the objective itself (``RisUavMultiUser-v0``: the min or sum of the R-bar_k)."""
+        return float(self.eval_env.get_attr("return_scale")[0])
 
     def _on_step(self) -> bool:
         if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
@@ -448,7 +450,7 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
         keep_going = super()._on_step()
         if len(self.evaluations_timesteps) > evaluations:
             returns = self.evaluations_results[-1]
-            n_slots = self._n_slots()
+            n_slots = self._return_scale()
             self.log["timesteps"].append(int(self.num_timesteps))
             self.log["wall_time_s"].append(round(self.clock(), 2))
             self.log["average_rate"].append([float(r) / n_slots for r in returns])

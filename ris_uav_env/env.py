@@ -212,6 +212,11 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return np.array(self._observer.features(self._x, self._y, k), dtype=np.float32)
 
     @property
+    def return_scale(self) -> int:
+        """N: a flight's return divided by this is its R-bar (eq. 8), bps/Hz."""
+        return self.scenario.N
+
+    @property
     def trajectory(self) -> NDArray[np.float64]:
         """Positions q[1..n] flown so far, (n, 2) in m."""
         return np.array(self._path)

@@ -123,6 +123,18 @@ def action_components(action: Any) -> tuple[float, float, bool]:
     return float(a[0]), float(a[1]), clipped
 
 
+def action_values(action: Any, size: int) -> tuple[list[float], bool]:
+    """One action of ``size`` entries as a list of floats (clipped to [-1, 1]) and whether it
+    was clipped: ``action_components`` for a Box of any size."""
+    if type(action) is np.ndarray and action.shape == (size,) and ((kind := action.dtype) is _F32 or kind is _F64):
+        values = action.tolist()
+        # A NaN fails the comparisons, so this also screens non-finite values.
+        if all(-1.0 <= v <= 1.0 for v in values):
+            return values, False
+    a, clipped = clip_action(action, size=size)
+    return a.tolist(), clipped
+
+
 RESET_OPTIONS = ("channel", "theta", "scenario")
 """Keys ``reset(options=...)`` knows; ``scenario`` only where the variant draws instances."""
 

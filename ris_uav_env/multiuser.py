@@ -21,6 +21,7 @@ Functions broadcast: positions ``x, y`` of shape (...) and per-user arrays of sh
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -89,20 +90,38 @@ def user_gains(scenario: Scenario, channels: Sequence[Channel]) -> tuple[NDArray
     return gains_of(scenario, h_tilde, h_rg)
 
 
-def user_snr(scenario: Scenario, users: NDArray, A: ArrayLike, B: ArrayLike, x: ArrayLike, y: ArrayLike) -> NDArray:
-    """SNR of each user at q = (x, y) m with the RIS aligned to that user (eq. 13), linear,
-    shape ``x.shape + (U,)``. ``A``, ``B``: (U,) or ``x.shape + (U,)``."""
+def user_snr(scenario: Scenario, users: Any, A: Any, B: Any, x: Any, y: Any) -> Any:
+    """SNR of each user at q = (x, y) m with the RIS aligned to that user (eq. 13), linear.
+
+    Arrays in (``x`` (...), ``A``, ``B`` (U,) or (..., U)): an array of shape (..., U) out.
+    Floats in (one UAV; ``users``, ``A``, ``B`` as lists): a list of U floats, computed
+    with Python floats (NumPy on four entries costs more than the arithmetic)."""
+    x_R, y_R = scenario.w_R
+    if isinstance(x, float):
+        d_UR = ((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5  # eq. (3)
+        return [
+            _aligned(scenario, x_k, y_k, A_k, B_k, x, y, d_UR)
+            for (x_k, y_k), A_k, B_k in zip(users, A, B, strict=True)
+        ]
+    users = np.asarray(users)
     x = np.asarray(x)[..., None]
     y = np.asarray(y)[..., None]
-    x_R, y_R = scenario.w_R
-    d_UG = np.sqrt(scenario.z_U**2 + (x - users[:, 0]) ** 2 + (y - users[:, 1]) ** 2)  # eq. (2)
-    d_UR = np.sqrt((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2)  # eq. (3)
-    return scenario.gamma0 * (A * d_UG ** (-0.5 * scenario.kappa) + B / d_UR) ** 2
+    d_UR = ((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5
+    return _aligned(scenario, users[:, 0], users[:, 1], A, B, x, y, d_UR)
 
 
-def user_rates(scenario: Scenario, users: NDArray, A: ArrayLike, B: ArrayLike, x: ArrayLike, y: ArrayLike) -> NDArray:
-    """Rate of each user if served at q = (x, y), bps/Hz (eqs. 6, 13), shape ``x.shape + (U,)``."""
-    return rate(user_snr(scenario, users, A, B, x, y))
+def _aligned(scenario: Scenario, x_k: Any, y_k: Any, A: Any, B: Any, x: Any, y: Any, d_UR: Any) -> Any:
+    """Eq. (13) for the user at (x_k, y_k): gamma0 (A d_UG^(-kappa/2) + B / d_UR)^2."""
+    d_UG_squared = scenario.z_U**2 + (x - x_k) ** 2 + (y - y_k) ** 2  # eq. (2)
+    amplitude = A * d_UG_squared ** (-0.25 * scenario.kappa) + B / d_UR
+    return scenario.gamma0 * amplitude * amplitude
+
+
+def user_rates(scenario: Scenario, users: Any, A: Any, B: Any, x: Any, y: Any) -> Any:
+    """Rate of each user if served at q = (x, y), bps/Hz (eqs. 6, 13): (..., U) for arrays,
+    a list of U floats for floats (``user_snr``)."""
+    snr = user_snr(scenario, users, A, B, x, y)
+    return [rate(g) for g in snr] if isinstance(snr, list) else rate(snr)
 
 
 def served_phases(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
@@ -141,6 +160,12 @@ def serve(objective: Objective, S: NDArray, rates: NDArray, served: Any, N: int)
     rate received so far divided by N. Returns the new S, the served rate and the reward,
     the change of the objective: summed over the N slots it is ``objective.value`` of the
     final S (the return equals the objective; Wu, Zeng and Zhang's eta for "maxmin")."""
+    if type(served) is int:
+        # One flight: S and rates are lists of U floats.
+        r = rates[served]
+        S_next = list(S)
+        S_next[served] += r / N
+        return S_next, r, objective.value(S_next) - objective.value(S)
     U = S.shape[-1]
     chosen = np.arange(U) == np.asarray(served)[..., None]
     r = (rates * chosen).sum(axis=-1)
@@ -160,12 +185,12 @@ class Objective:
     value: Callable[[NDArray], Any]
 
 
-def _min_rate(S: NDArray) -> Any:
-    return S.min(axis=-1)
+def _min_rate(S: Any) -> Any:
+    return S.min(axis=-1) if isinstance(S, np.ndarray) else min(S)
 
 
-def _sum_rate(S: NDArray) -> Any:
-    return S.sum(axis=-1)
+def _sum_rate(S: Any) -> Any:
+    return S.sum(axis=-1) if isinstance(S, np.ndarray) else math.fsum(S)
 
 
 OBJECTIVES: dict[str, Objective] = {
@@ -216,10 +241,15 @@ class MultiUserObservation:
         c_B = np.stack([f[1] for f in per_user], axis=-1)
         return np.concatenate([c_A, c_B], axis=-1)
 
-    def features(self, x: Any, y: Any, k: Any, gains: NDArray, rates: NDArray, S: NDArray) -> NDArray[np.float32]:
+    def features(self, x: Any, y: Any, k: Any, gains: Any, rates: Any, S: Any) -> NDArray[np.float32]:
         """The observation at q[n] = (x, y) with ``k`` slots left; ``gains`` (..., 2U) from
-        ``gain_features``, ``rates`` (..., U) the users' rates at q[n], ``S`` (..., U)."""
+        ``gain_features``, ``rates`` (..., U) the users' rates at q[n], ``S`` (..., U): arrays
+        for a batch, sequences of floats for one flight."""
         kin = self._kinematics.features(x, y, k)
+        if isinstance(x, float):
+            return np.array(
+                (*kin, *gains, *[r / (1.0 + r) for r in rates], *[s / (1.0 + s) for s in S]), dtype=np.float32
+            )
         batch = np.shape(x)
         head = np.stack([np.broadcast_to(np.asarray(v, dtype=np.float64), batch) for v in kin], axis=-1)
         return np.concatenate([head, gains, rates / (1.0 + rates), S / (1.0 + S)], axis=-1).astype(np.float32)

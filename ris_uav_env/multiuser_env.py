@@ -19,7 +19,8 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
-from ris_uav_env.flight import check_options, clip_action
+from ris_uav_env.env import check_render_mode
+from ris_uav_env.flight import action_values, check_options, clip_action
 from ris_uav_env.motion import move
 from ris_uav_env.multiuser import (
     MultiUserObservation,
@@ -110,7 +111,8 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     always False.
 
     ## Arguments
-    ``gym.make("RisUavMultiUser-v0", users=None, objective="maxmin", scenario=None, **fields)``:
+    ``gym.make("RisUavMultiUser-v0", users=None, objective="maxmin", scenario=None,
+    render_mode=None, **fields)``; ``render_mode="rgb_array"`` gives a top view with the users:
     ``users`` any (U, 2) array of positions in m (U >= 1; a wrong shape, NaN or U = 0 raise
     ``ValueError``); ``fields`` override ``Scenario`` fields (e.g. ``T=200``; ``w_G`` is
     ignored, the users replace it).
@@ -125,7 +127,7 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * v0: initial release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": []}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 30}
 
     def __init__(
         self,
@@ -135,18 +137,20 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode = {render_mode!r}: RisUavMultiUser-v0 does not render")
+        check_render_mode(render_mode, self.metadata["render_modes"])
+        self.render_mode = render_mode
         self._setting = setting = _Setting(variant, scenario, objective, kwargs)
         self.variant = setting.variant
         self.scenario = setting.scenario
         self.users = setting.users
         self.objective = setting.objective
         self.U = setting.U
+        self._users = self.users.tolist()
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2 + self.U,), dtype=np.float32)
         self.observation_space = setting.observer.space
         self.channels: tuple[Channel, ...] | None = None
         self._n = 0
+        self._last_rate: float | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -157,17 +161,20 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.channels = (
             installed if installed is not None else draw_user_channels(setting.sampler.scenarios, self.np_random)
         )
-        self._A, self._B, self._gains = setting.flight(self.channels)
+        A, B, gains = setting.flight(self.channels)
+        # Python floats: one flight's step is a few microseconds of arithmetic.
+        self._A, self._B, self._gains = A.tolist(), B.tolist(), gains.tolist()
         self._n = 1
         self._x, self._y = self.scenario.q_0
-        self._S = np.zeros(self.U)
+        self._S = [0.0] * self.U
         self._path = [self.scenario.q_0]
         self._schedule: list[int] = []
         self._rates = self._rates_at(self._x, self._y)
+        self._last_rate = None
         return self._obs(self.scenario.N), {"slot": 1}
 
-    def _rates_at(self, x: float, y: float) -> NDArray:
-        return user_rates(self.scenario, self.users, self._A, self._B, x, y)
+    def _rates_at(self, x: float, y: float) -> Any:
+        return user_rates(self.scenario, self._users, self._A, self._B, x, y)
 
     def _obs(self, k: int) -> NDArray[np.float32]:
         return self._setting.observer.features(self._x, self._y, k, self._gains, self._rates, self._S)
@@ -180,30 +187,46 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError("call reset() before step()")
         if n > N:
             raise RuntimeError(f"the flight is over (all N = {N} slots served): call reset()")
-        a, clipped = clip_action(action, size=2 + self.U)
-        served = int(np.argmax(a[2:]))
+        a, clipped = action_values(action, 2 + self.U)
+        a_x, a_y, *scores = a
+        served = scores.index(max(scores))  # the lowest index on a tie, as np.argmax
         self._S, r, reward = serve(self.objective, self._S, self._rates, served, N)
         self._schedule.append(served)
+        self._last_rate = r
         info: dict[str, Any] = {"rate": float(r), "served": served, "slot": n, "clipped": clipped}
         last = n == N
         if last:
             info["projected"] = False
             info["trajectory"] = np.array(self._path)
             info["schedule"] = np.array(self._schedule)
-            info["user_rates"] = self._S.copy()
+            info["user_rates"] = np.array(self._S)
             info["objective"] = float(self.objective.value(self._S))
         else:
             x_F, y_F = sc.q_F
-            self._x, self._y, info["projected"] = move(self._x, self._y, a[0], a[1], sc.D, x_F, y_F, (N - n) * sc.D)
+            self._x, self._y, info["projected"] = move(self._x, self._y, a_x, a_y, sc.D, x_F, y_F, (N - n) * sc.D)
             self._path.append((self._x, self._y))
             self._rates = self._rates_at(self._x, self._y)
         self._n = n + 1
-        return self._obs(N - n), float(reward), last, False, info
+        return self._obs(N - n), reward, last, False, info
+
+    return_scale = 1
+    """A flight's return is its objective (bps/Hz) as it is (``RisUavEnv.return_scale`` is N)."""
 
     @property
     def trajectory(self) -> NDArray[np.float64]:
         """Positions q[1..n] flown so far, (n, 2) in m."""
         return np.array(self._path)
+
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array"')
+            return None
+        if self._n == 0:
+            raise RuntimeError("call reset() before render()")
+        from ris_uav_env.rendering import top_view
+
+        slot = min(self._n, self.scenario.N)
+        return top_view(self.scenario, self.trajectory, self._last_rate, slot, users=self.users)
 
 
 class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):
@@ -233,7 +256,7 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         **kwargs: Any,
     ) -> None:
         if render_mode is not None:
-            raise ValueError(f"render_mode = {render_mode!r}: RisUavMultiUser-v0 does not render")
+            raise ValueError(f"render_mode = {render_mode!r}: the vector env does not render; render a single env")
         if AutoresetMode(autoreset_mode) != AutoresetMode.NEXT_STEP:
             raise ValueError(f"autoreset_mode = {autoreset_mode!r}: only next_step is supported")
         self.num_envs = K = check_num_envs(num_envs)

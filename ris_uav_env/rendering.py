@@ -13,12 +13,16 @@ _LEFT_PX, _RIGHT_PX, _TOP_PX, _BOTTOM_PX = 76, 16, 28, 84
 """Pixels of the frame around the map: y label; title; x label and legend."""
 
 
-def frame(scenario: Scenario) -> tuple[tuple[float, float], tuple[float, float], tuple[int, int]]:
+def frame(
+    scenario: Scenario, users: NDArray[np.float64] | None = None
+) -> tuple[tuple[float, float], tuple[float, float], tuple[int, int]]:
     """The fixed view of a flight: x and y limits in m around q0, qF, the user and the RIS
     (a margin of 60 m or a quarter of the scene, room for a UAV that strays), and the
     frame size (width, height) in px that shows them at equal scale. It depends on the
-    scenario only, so every frame of a flight has the same view and size (no jitter)."""
-    points = np.array([scenario.q_0, scenario.q_F, scenario.w_G, scenario.w_R])
+    scenario only, so every frame of a flight has the same view and size (no jitter).
+    ``users`` (U, 2) m replace the user w_G (``RisUavMultiUser-v0``)."""
+    ground = [scenario.w_G] if users is None else list(users)
+    points = np.array([scenario.q_0, scenario.q_F, *ground, scenario.w_R])
     lo, hi = points.min(axis=0), points.max(axis=0)
     margin = max(_MARGIN_M, 0.25 * float(np.max(hi - lo)))
     lo, hi = lo - margin, hi + margin
@@ -30,16 +34,22 @@ def frame(scenario: Scenario) -> tuple[tuple[float, float], tuple[float, float],
     return (float(lo[0]), float(hi[0])), (float(lo[1]), float(hi[1])), (FRAME_WIDTH_PX, height_px)
 
 
-def top_view(scenario: Scenario, path: NDArray[np.float64], rate_bps_hz: float | None, slot: int) -> NDArray[np.uint8]:
-    """An RGB frame (H, W, 3) uint8 of ``frame(scenario)``: user, RIS, q0/qF, the flown
-    ``path`` (K, 2) in m (clipped to the view) and the rate."""
+def top_view(
+    scenario: Scenario,
+    path: NDArray[np.float64],
+    rate_bps_hz: float | None,
+    slot: int,
+    users: NDArray[np.float64] | None = None,
+) -> NDArray[np.uint8]:
+    """An RGB frame (H, W, 3) uint8 of ``frame(scenario, users)``: the user (or ``users``),
+    RIS, q0/qF, the flown ``path`` (K, 2) in m (clipped to the view) and the rate."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError as exc:
         raise ImportError('render_mode="rgb_array" needs matplotlib: pip install "ris-uav-env[render]"') from exc
 
-    (x_lo, x_hi), (y_lo, y_hi), (width, height) = frame(scenario)
+    (x_lo, x_hi), (y_lo, y_hi), (width, height) = frame(scenario, users)
     fig = Figure(figsize=(width / 100, height / 100), dpi=100)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
@@ -51,7 +61,8 @@ def top_view(scenario: Scenario, path: NDArray[np.float64], rate_bps_hz: float |
     ax.plot(*path[-1], "o", color="tab:blue", ms=7)
     ax.plot(*scenario.q_0, "k^", ms=8, label="q0")
     ax.plot(*scenario.q_F, "kv", ms=8, label="qF")
-    ax.plot(*scenario.w_G, "r*", ms=12, label="user")
+    ground = np.atleast_2d(scenario.w_G if users is None else users)
+    ax.plot(ground[:, 0], ground[:, 1], "r*", ms=12, ls="none", label="user" if users is None else "users")
     ax.plot(*scenario.w_R, "gs", ms=9, label="RIS")
     status = f"slot {slot}/{scenario.N}"
     if rate_bps_hz is not None:

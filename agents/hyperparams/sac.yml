@@ -20,3 +20,20 @@ RisUav-v0:
   tau: 0.02
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
+# Several users (TDMA, max-min return): the RisUav-v0 settings with gamma 0.99, since the
+# max-min reward of a slot depends on the whole schedule, not on where the UAV is.
+RisUavMultiUser-v0:
+  n_envs: 4
+  n_timesteps: !!float 4e5
+  policy: 'MlpPolicy'
+  normalize: "{'norm_obs': True, 'norm_reward': True, 'gamma': 0.99}"
+  learning_rate: !!float 7.3e-4
+  buffer_size: 400000
+  batch_size: 256
+  learning_starts: 10000
+  train_freq: 1
+  gradient_steps: 1
+  gamma: 0.99
+  tau: 0.02
+  ent_coef: 'auto'
+  policy_kwargs: "dict(net_arch=[64, 64])"
