@@ -82,7 +82,7 @@ def bench_single(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[st
     ours = gym.make(env_id, **settings.get("env_kwargs", {})).unwrapped
     cartpole = gym.make("CartPole-v1").unwrapped
     rng = np.random.default_rng(0)
-    ours_actions = list(rng.uniform(-1, 1, (ACTION_BANK, 2)).astype(np.float32))
+    ours_actions = list(rng.uniform(-1, 1, (ACTION_BANK, *ours.action_space.shape)).astype(np.float32))
     cartpole_actions = rng.integers(0, 2, ACTION_BANK).tolist()
     # Size the run from a short probe so that one measurement takes about --seconds.
     probe = 2000
@@ -139,9 +139,9 @@ def bench_vector(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[st
     rows = []
     for K in settings["sizes"]:
         rng = np.random.default_rng(K)
-        actions = rng.uniform(-1, 1, (ACTION_BANK, K, 2)).astype(np.float32)
-        cartpole_actions = rng.integers(0, 2, (ACTION_BANK, K))
         native = gym.make_vec(env_id, num_envs=K, **env_kwargs)
+        actions = rng.uniform(-1, 1, (ACTION_BANK, *native.action_space.shape)).astype(np.float32)
+        cartpole_actions = rng.integers(0, 2, (ACTION_BANK, K))
         native.reset(seed=0)
         # One whole flight first: the pooled position buffers then exist and are paged in.
         _vector_calls(native, actions, native.scenario.N + 1)

@@ -100,8 +100,7 @@ def user_snr(scenario: Scenario, users: Any, A: Any, B: Any, x: Any, y: Any) -> 
     if isinstance(x, float):
         d_UR = ((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5  # eq. (3)
         return [
-            _aligned(scenario, x_k, y_k, A_k, B_k, x, y, d_UR)
-            for (x_k, y_k), A_k, B_k in zip(users, A, B, strict=True)
+            _aligned(scenario, x_k, y_k, A_k, B_k, x, y, d_UR) for (x_k, y_k), A_k, B_k in zip(users, A, B, strict=True)
         ]
     users = np.asarray(users)
     x = np.asarray(x)[..., None]

@@ -18,7 +18,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from ris_uav_env.channel import Channel
+from ris_uav_env.channel import Channel, draw_channels, gains_of
 from ris_uav_env.env import check_render_mode
 from ris_uav_env.flight import action_values, check_options, clip_action
 from ris_uav_env.motion import move
@@ -63,11 +63,11 @@ class _Setting:
 
     def flight(self, channels: Sequence[Channel]) -> tuple[NDArray, NDArray, NDArray]:
         """A_k, B_k (U,) of eq. (13) and the gain entries of the observation (2U,)."""
-        h_tilde = np.array([c.h_tilde for c in channels])
-        h_rg = np.stack([c.h_rg for c in channels])
-        sc = self.scenario
-        A = np.sqrt(sc.rho) * np.abs(h_tilde)
-        B = np.sqrt(sc.rho) * np.abs(h_rg).sum(axis=-1)
+        return self.gains(np.array([c.h_tilde for c in channels]), np.stack([c.h_rg for c in channels]))
+
+    def gains(self, h_tilde: NDArray, h_rg: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """``flight`` of channels as arrays, h_tilde (..., U) and h_RG (..., U, M)."""
+        A, B = gains_of(self.scenario, h_tilde, h_rg)
         return A, B, self.observer.gain_features(self.sampler.scenarios, h_tilde, h_rg)
 
     def plan(self, options: Any) -> tuple[Channel, ...] | None:
@@ -272,10 +272,8 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         self.single_observation_space = setting.observer.space
         self.observation_space = batch_space(self.single_observation_space, K)
         self._rngs: list[np.random.Generator] | None = None
-        self._channels: list[tuple[Channel, ...]] = []
-        self._A = np.zeros((K, U))
-        self._B = np.zeros((K, U))
-        self._gains = np.zeros((K, 2 * U))
+        self._h_tilde = np.zeros((K, U), dtype=np.complex128)
+        self._h_rg = np.zeros((K, U, sc.M), dtype=np.complex128)
         self._x = np.zeros(K)
         self._y = np.zeros(K)
         self._S = np.zeros((K, U))
@@ -316,14 +314,21 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         return self._obs(self.scenario.N), {"slot": np.ones(K, dtype=np.int64), "_slot": self._all}
 
     def _start(self, plans: Sequence[tuple[Channel, ...] | None]) -> None:
+        """New flights in every sub-env. Each generator draws its users' channels in the
+        single env's order (user after user), so drawing user k for all the generators
+        before user k + 1 (eq. 4's LoS part evaluated once per user) gives the same numbers."""
         assert self._rngs is not None
-        scenarios = self._setting.sampler.scenarios
-        self._channels = [
-            plan if plan is not None else draw_user_channels(scenarios, rng)
-            for plan, rng in zip(plans, self._rngs, strict=True)
-        ]
-        for i, channels in enumerate(self._channels):
-            self._A[i], self._B[i], self._gains[i] = self._setting.flight(channels)
+        setting = self._setting
+        scenarios = setting.sampler.scenarios
+        drawn = [i for i, plan in enumerate(plans) if plan is None]
+        for k, sc_k in enumerate(scenarios):
+            if drawn:
+                self._h_tilde[drawn, k], self._h_rg[drawn, k] = draw_channels(sc_k, [self._rngs[i] for i in drawn])
+            for i, plan in enumerate(plans):
+                if plan is not None:
+                    self._h_tilde[i, k] = plan[k].h_tilde
+                    self._h_rg[i, k] = plan[k].h_rg
+        self._A, self._B, self._gains = setting.gains(self._h_tilde, self._h_rg)
         self._n = 1
         self._x[:], self._y[:] = self.scenario.q_0
         self._path[0] = self.scenario.q_0
@@ -389,4 +394,7 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         """Each sub-env's channels, one per user."""
         if self._rngs is None:
             raise RuntimeError("call reset() before reading channels")
-        return list(self._channels)
+        return [
+            tuple(Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]) for k in range(self.U))
+            for i in range(self.num_envs)
+        ]
