@@ -38,6 +38,7 @@ nav:
   - Environments:
       - RisUav-v0: envs/risuav-v0.md
       - RisUavRandom-v0: envs/risuav-random-v0.md
+      - RisUavMultiUser-v0: envs/risuav-multiuser-v0.md
       - Vector envs: envs/vector.md
   - Tutorials:
       - Training an agent: tutorials/training.md

@@ -39,6 +39,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--plot", type=Path, default=None, help="trajectory figure (default: trajectories.png beside the JSON record)"
     )
     parser.add_argument("--plot-draws", type=int, default=3, help="draws shown in the figure (default: %(default)s)")
+    parser.add_argument(
+        "--jobs", type=int, default=1, help="processes for the baselines of RisUavMultiUser-v0 (default: %(default)s)"
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -175,10 +178,12 @@ def run(args: argparse.Namespace) -> int:
     if len(settings) != 1:
         raise ValueError(f"the models were trained on different envs {sorted(settings)}; evaluate them separately")
     env_id, env_kwargs = next(iter(settings))
+    if env_id == "RisUavMultiUser-v0":
+        return _run_multiuser(args, policies, names, json.loads(env_kwargs), seeds, json_path, plot_path)
     if env_id != "RisUav-v0":
         raise ValueError(
             f"the models were trained on {env_id}; evaluate compares RisUav-v0 policies "
-            "(use ris-uav generalist for RisUavRandom-v0)"
+            "or RisUavMultiUser-v0 policies (use ris-uav generalist for RisUavRandom-v0)"
         )
     fields = json.loads(env_kwargs)
     phase_mode = fields.pop("phase_mode", "optimal")
@@ -230,6 +235,34 @@ def run(args: argparse.Namespace) -> int:
     if shown:
         plot(plot_path, scenario, shown, names)
     print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path if shown else 'no plot'}")
+    return 0
+
+
+def _run_multiuser(
+    args: argparse.Namespace,
+    policies: list[Any],
+    names: list[str],
+    env_kwargs: dict[str, Any],
+    seeds: list[int],
+    json_path: Path,
+    plot_path: Path,
+) -> int:
+    """``run`` for ``RisUavMultiUser-v0`` policies: against BCD-SCA and the heuristic."""
+    from agents.multiuser_eval import evaluate, plot
+
+    if args.jobs < 1:
+        raise ValueError(f"--jobs {args.jobs}: must be >= 1")
+    record, text, first = evaluate(policies, names, env_kwargs, seeds, args.jobs, not args.no_progress)
+    print(text)
+    models = {n: str(p) for n, p in zip(names, args.model, strict=True)}
+    write_json(
+        json_path,
+        {**provenance(), "env_id": "RisUavMultiUser-v0", "env_kwargs": env_kwargs, "models": models, **record},
+    )
+    write_text(json_path.with_suffix(".md"), text + "\n")
+    if args.plot_draws:
+        plot(plot_path, env_kwargs, first, seeds[0])
+    print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path if args.plot_draws else 'no plot'}")
     return 0
 
 

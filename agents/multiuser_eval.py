@@ -1,0 +1,184 @@
+"""``ris-uav evaluate`` for ``RisUavMultiUser-v0`` policies: max-min rate against BCD-SCA, the
+cyclic hover heuristic and the upper bound of ``baselines.multiuser``, on held-out draws.
+
+Draw j is the users' channels of ``env.reset(seed=TEST_SEED_START + j)``; the policies fly all
+draws at once in ``RisUavMultiUserVectorEnv`` (the same numbers as the single env), the
+baselines solve each draw's ``baselines.multiuser.Flight``. Every method is scored by the same
+function (``multiuser.schedule_rates``: the env's return equals it, a test checks).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.stats import bootstrap_ci
+from ris_uav_env.records import save_figure
+
+BCD = "BCD-SCA"
+HEURISTIC = "heuristic"
+
+
+def fly(policy: Any, env_kwargs: dict[str, Any], seeds: list[int]) -> tuple[dict[str, Any], float]:
+    """Fly ``policy`` (deterministic) on every seed at once; the last step's info (objective,
+    trajectory, schedule, user_rates as arrays over the seeds) and the wall time, s."""
+    from ris_uav_env.multiuser_env import RisUavMultiUserVectorEnv
+
+    envs = RisUavMultiUserVectorEnv(num_envs=len(seeds), **env_kwargs)
+    start = time.perf_counter()
+    obs, _ = envs.reset(seed=list(seeds))
+    terminated = np.zeros(len(seeds), dtype=bool)
+    info: dict[str, Any] = {}
+    while not terminated.all():
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, _, info = envs.step(action)
+    return info, time.perf_counter() - start
+
+
+def solve_draw(env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
+    """BCD-SCA, the heuristic and the upper bound on the draw of ``seed`` (picklable for joblib)."""
+    import gymnasium as gym
+    from baselines.multiuser import Flight, bcd_sca, draw, hover_heuristic, upper_bound
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    env = gym.make("RisUavMultiUser-v0", **env_kwargs).unwrapped
+    flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
+    out: dict[str, Any] = {"seed": seed}
+    for name, result in ((BCD, bcd_sca(flight)), (HEURISTIC, hover_heuristic(flight))):
+        out[name] = {
+            "min_rate": result.min_rate,
+            "user_rates": result.user_rates.tolist(),
+            "trajectory": result.trajectory,
+            "schedule": result.schedule,
+            "wall_time_s": result.wall_time_s,
+            "relaxed_min_rate": result.relaxed_min_rate,
+        }
+    begun = time.perf_counter()
+    out["upper_bound"] = float(upper_bound(flight))
+    out["upper_bound_wall_time_s"] = time.perf_counter() - begun
+    return out
+
+
+def summarise(min_rates: dict[str, NDArray], times: dict[str, float], bound: NDArray) -> dict[str, Any]:
+    """Per method: mean min rate, ratio to BCD-SCA per draw (mean, 95% CI, worst), the draws
+    where it beats BCD-SCA and by how much, and its wall time per flight."""
+    reference = min_rates[BCD]
+    summary: dict[str, Any] = {}
+    for name, values in min_rates.items():
+        ratio = values / reference
+        above = values > reference
+        summary[name] = {
+            "mean_min_rate": float(values.mean()),
+            "ratio_to_bcd_mean": float(ratio.mean()),
+            "ratio_to_bcd_ci95": bootstrap_ci(ratio),
+            "ratio_to_bcd_worst": float(ratio.min()),
+            "draws_above_bcd": int(above.sum()),
+            "mean_gain_where_above_bcd": float((values - reference)[above].mean()) if above.any() else 0.0,
+            "ratio_to_bound_mean": float((values / bound).mean()),
+            "at_most_bound": bool(np.all(values <= bound * (1 + 1e-9))),
+            "wall_time_s_per_flight": times[name],
+        }
+    return summary
+
+
+def table(summary: dict[str, Any], bound: NDArray, episodes: int, T: float) -> str:
+    lines = [
+        f"Min user rate min_k R-bar_k (bps/Hz) on {episodes} held-out draws (seeds from 20000), T = {T:g} s; "
+        f"ratio = method / BCD-SCA per draw; mean upper bound {bound.mean():.4f}.",
+        "",
+        "| method | mean min rate | ratio to BCD-SCA (95% CI) | worst ratio | draws above BCD-SCA "
+        "(mean gain) | ratio to bound | <= bound | time / flight |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, s in summary.items():
+        low, high = s["ratio_to_bcd_ci95"]
+        lines.append(
+            f"| {name} | {s['mean_min_rate']:.4f} | {s['ratio_to_bcd_mean']:.4f} ({low:.4f}-{high:.4f}) "
+            f"| {s['ratio_to_bcd_worst']:.4f} | {s['draws_above_bcd']} ({s['mean_gain_where_above_bcd']:.2e}) "
+            f"| {s['ratio_to_bound_mean']:.4f} | {s['at_most_bound']} | {1e3 * s['wall_time_s_per_flight']:.1f} ms |"
+        )
+    return "\n".join(lines)
+
+
+def plot(path: Path, env_kwargs: dict[str, Any], shown: dict[str, dict[str, Any]], seed: int) -> None:
+    """Fig. 2 style top views of one draw, one panel per method: the trajectory with each slot
+    coloured by the user it serves, the users, the RIS, q0 and qF."""
+    import gymnasium as gym
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    env = gym.make("RisUavMultiUser-v0", **env_kwargs).unwrapped
+    sc, users = env.scenario, env.users
+    colours = plt.get_cmap("tab10").colors
+    fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.9 * len(shown)), squeeze=False, sharex=True)
+    for ax, (name, design) in zip(axes[:, 0], shown.items(), strict=True):
+        q, s = np.asarray(design["trajectory"]), np.asarray(design["schedule"])
+        ax.plot(q[:, 0], q[:, 1], "-", color="0.6", lw=0.8, zorder=1)
+        for k in range(len(users)):
+            served = s == k
+            ax.scatter(q[served, 0], q[served, 1], s=6, color=colours[k], zorder=2, label=f"serves user {k + 1}")
+            ax.plot(*users[k], "*", ms=13, color=colours[k], mec="k", zorder=3)
+        ax.plot(*sc.w_R, "kD", ms=7, label="RIS $w_R$")
+        ax.plot(*sc.q_0, "g>", ms=8, label="$q_0$")
+        ax.plot(*sc.q_F, "g<", ms=8, label="$q_F$")
+        rates = ", ".join(f"{r:.3f}" for r in design["user_rates"])
+        ax.set_title(f"{name}: min rate {design['min_rate']:.4f} bps/Hz (users: {rates})", fontsize=9)
+        ax.set_ylabel("y (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+    axes[0, 0].legend(fontsize=7, ncol=4, loc="lower center")
+    axes[-1, 0].set_xlabel("x (m)")
+    fig.suptitle(f"draw seed {seed}, T = {sc.T:g} s; stars: users (colour = served user)", fontsize=10)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=130)
+    plt.close(fig)
+
+
+def evaluate(
+    policies: list[Any], names: list[str], env_kwargs: dict[str, Any], seeds: list[int], jobs: int, progress: bool
+) -> tuple[dict[str, Any], str, dict[str, dict[str, Any]]]:
+    """The record, the markdown table, and the designs of the first draw (for ``plot``)."""
+    from joblib import Parallel, delayed
+    from tqdm import tqdm
+
+    solved = Parallel(n_jobs=jobs)(
+        delayed(solve_draw)(env_kwargs, seed) for seed in tqdm(seeds, desc="baselines", disable=not progress)
+    )
+    min_rates: dict[str, NDArray] = {}
+    times: dict[str, float] = {}
+    first: dict[str, dict[str, Any]] = {}
+    per_draw: dict[str, Any] = {}
+    for policy, name in zip(policies, names, strict=True):
+        info, elapsed = fly(policy, env_kwargs, seeds)
+        min_rates[name] = np.asarray(info["objective"], dtype=float)
+        times[name] = elapsed / len(seeds)
+        per_draw[name] = {"min_rate": min_rates[name].tolist(), "user_rates": np.asarray(info["user_rates"]).tolist()}
+        first[name] = {
+            "trajectory": info["trajectory"][0],
+            "schedule": info["schedule"][0],
+            "user_rates": info["user_rates"][0].tolist(),
+            "min_rate": float(info["objective"][0]),
+        }
+    for name in (BCD, HEURISTIC):
+        min_rates[name] = np.array([d[name]["min_rate"] for d in solved])
+        times[name] = float(np.mean([d[name]["wall_time_s"] for d in solved]))
+        per_draw[name] = {
+            "min_rate": min_rates[name].tolist(),
+            "user_rates": [d[name]["user_rates"] for d in solved],
+            "relaxed_min_rate": [d[name]["relaxed_min_rate"] for d in solved],
+        }
+        first[name] = {key: solved[0][name][key] for key in ("trajectory", "schedule", "user_rates", "min_rate")}
+    bound = np.array([d["upper_bound"] for d in solved])
+    summary = summarise(min_rates, times, bound)
+    T = float(env_kwargs.get("T", 740.0))
+    record = {"seeds": seeds, "summary": summary, "per_draw": per_draw, "upper_bound": bound.tolist()}
+    order = [BCD, *names, HEURISTIC]
+    return record, table({n: summary[n] for n in order}, bound, len(seeds), T), {n: first[n] for n in order}
