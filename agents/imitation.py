@@ -211,22 +211,7 @@ def run(args: argparse.Namespace) -> int:
         data_obs.append(obs_k)
         data_act.append(act_k)
         X = np.concatenate(data_obs)
-        Y = np.concatenate(data_act)
-        venv.obs_rms.mean = X.mean(axis=0).astype(np.float64)
-        venv.obs_rms.var = X.var(axis=0).astype(np.float64)
-        venv.obs_rms.count = float(len(X))
-        Xn = torch.as_tensor(venv.normalize_obs(X), dtype=torch.float32)
-        Yt = torch.as_tensor(Y)
-        loss_value = 0.0
-        for _ in range(args.epochs):
-            order = torch.randperm(len(Xn))
-            for batch in order.split(1024):
-                prediction = policy.action_net(policy.mlp_extractor.forward_actor(Xn[batch]))
-                loss = torch.mean((prediction - Yt[batch]) ** 2)
-                optimiser.zero_grad()
-                loss.backward()
-                optimiser.step()
-                loss_value = float(loss.detach())
+        loss_value = fit_actor(policy, venv, optimiser, X, np.concatenate(data_act), args.epochs)
         history.append({"round": k, "samples": len(X), "loss": loss_value, "wall_time_s": time.perf_counter() - start})
         print(f"round {k}: {len(X)} samples, loss {loss_value:.5f}, {time.perf_counter() - start:.0f} s", flush=True)
     if args.finetune_steps > 0:
@@ -239,6 +224,30 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.out / "run.json", record)
     print(f"model: {path}")
     return 0
+
+
+def fit_actor(policy: Any, venv: Any, optimiser: Any, X: NDArray, Y: NDArray, epochs: int) -> float:
+    """Fit the mean action of SB3's ``policy`` to the labels ``Y`` at the observations ``X``
+    (mean squared error, minibatches of 1024), with ``venv``'s observation statistics set to
+    those of ``X`` first; returns the last minibatch's loss."""
+    import torch
+
+    venv.obs_rms.mean = X.mean(axis=0).astype(np.float64)
+    venv.obs_rms.var = X.var(axis=0).astype(np.float64)
+    venv.obs_rms.count = float(len(X))
+    Xn = torch.as_tensor(venv.normalize_obs(X), dtype=torch.float32)
+    Yt = torch.as_tensor(Y, dtype=torch.float32)
+    loss_value = 0.0
+    for _ in range(epochs):
+        order = torch.randperm(len(Xn))
+        for batch in order.split(1024):
+            prediction = policy.action_net(policy.mlp_extractor.forward_actor(Xn[batch]))
+            loss = torch.mean((prediction - Yt[batch]) ** 2)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            loss_value = float(loss.detach())
+    return loss_value
 
 
 def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
