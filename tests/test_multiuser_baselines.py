@@ -1,0 +1,124 @@
+"""BCD-SCA, the cyclic hover heuristic and the upper bound of ``baselines.multiuser`` (issue 13)."""
+
+from __future__ import annotations
+
+import functools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ris_uav_env  # noqa: F401  (registers the envs)
+from baselines import multiuser as mu
+from baselines.feasibility import is_feasible
+from baselines.heuristic import hover_trajectory
+from ris_uav_env.multiuser import DEFAULT_USERS, schedule_rates
+from ris_uav_env.scenario import Scenario
+
+T_VALUES = (50.0, 60.0)
+SEEDS = (0, 1, 2)
+USERS = np.array(DEFAULT_USERS)
+
+
+@functools.cache
+def solved(T: float, seed: int) -> tuple[mu.Flight, mu.MultiUserResult, mu.MultiUserResult, float]:
+    sc = Scenario(T=T)
+    flight = mu.Flight(sc, USERS, mu.draw(seed, sc, USERS))
+    return flight, mu.bcd_sca(flight), mu.hover_heuristic(flight), mu.upper_bound(flight)
+
+
+CASES = [(T, seed) for T in T_VALUES for seed in SEEDS]
+
+
+@pytest.mark.parametrize(("T", "seed"), CASES)
+def test_feasible_and_consistent(T: float, seed: int) -> None:
+    flight, bcd, heur, _ = solved(T, seed)
+    for result in (bcd, heur):
+        assert is_feasible(flight.scenario, result.trajectory)
+        assert result.schedule.shape == (flight.scenario.N,)
+        assert set(np.unique(result.schedule)) <= set(range(flight.U))
+        expected = schedule_rates(flight.scenario, USERS, flight.channels, result.trajectory, result.schedule)
+        np.testing.assert_allclose(result.user_rates, expected, rtol=0, atol=0)
+        assert result.min_rate == pytest.approx(expected.min(), abs=0)
+        assert result.relaxed_min_rate >= result.min_rate * (1 - 1e-9)
+
+
+@pytest.mark.parametrize(("T", "seed"), CASES)
+def test_histories_are_monotone(T: float, seed: int) -> None:
+    _, bcd, _, _ = solved(T, seed)
+    for history in (bcd.history, bcd.rounded_history):
+        assert np.all(np.diff(history) >= -1e-12 * np.abs(history[1:]))
+    assert bcd.rounded_history[-1] == pytest.approx(bcd.min_rate, rel=1e-12)
+
+
+def test_relaxed_history_of_a_start_is_monotone() -> None:
+    flight, *_ = solved(60.0, 0)
+    result = mu.bcd_sca(flight, start_names=("straight",))
+    assert len(result.history) >= 3
+    assert np.all(np.diff(result.history) >= -1e-12 * np.abs(result.history[1:]))
+    assert result.history[-1] > result.history[0]
+
+
+@pytest.mark.parametrize(("T", "seed"), CASES)
+def test_bcd_at_least_heuristic_and_bound_above_all(T: float, seed: int) -> None:
+    _, bcd, heur, bound = solved(T, seed)
+    assert bcd.min_rate >= heur.min_rate
+    assert bound >= bcd.relaxed_min_rate
+    assert bound >= heur.relaxed_min_rate
+    assert bound >= bcd.min_rate and bound >= heur.min_rate
+
+
+def test_bound_against_schedules_on_random_trajectories() -> None:
+    """Mixtures of feasible trajectories are feasible (constraint (1) is convex); with the best
+    fractional schedule on each, the min rate stays below the bound."""
+    flight, bcd, heur, bound = solved(50.0, 1)
+    sc = flight.scenario
+    corners = np.stack([bcd.trajectory, heur.trajectory, mu.straight(sc), hover_trajectory(sc, sc.w_R)])
+    rng = np.random.default_rng(0)
+    for weights in rng.dirichlet(np.ones(len(corners)), size=8):
+        q = np.tensordot(weights, corners, axes=1)
+        assert is_feasible(sc, q)
+        assert mu.schedule_lp(flight.rates(q))[1] <= bound
+
+
+def test_draw_reproduces_the_env() -> None:
+    for seed in (0, 7):
+        env = gym.make("RisUavMultiUser-v0", T=40)
+        env.reset(seed=seed)
+        expected = env.unwrapped.channels
+        got = mu.draw(seed, env.unwrapped.scenario, env.unwrapped.users)
+        for a, b in zip(got, expected, strict=True):
+            np.testing.assert_array_equal(a.h_tilde, b.h_tilde)
+            np.testing.assert_array_equal(a.h_rg, b.h_rg)
+
+
+@pytest.mark.parametrize("method", ["bcd", "heuristic"])
+def test_flown_in_the_env_the_return_is_the_min_rate(method: str) -> None:
+    T, seed = 60.0, 2
+    flight, bcd, heur, _ = solved(T, seed)
+    result = bcd if method == "bcd" else heur
+    env = gym.make("RisUavMultiUser-v0", T=T)
+    env.reset(seed=seed)
+    sc = flight.scenario
+    total = 0.0
+    q = result.trajectory
+    for n in range(sc.N):
+        here = env.unwrapped.trajectory[-1]
+        move = (q[n + 1] - here) / sc.D if n + 1 < sc.N else np.zeros(2)
+        scores = np.eye(flight.U)[result.schedule[n]]
+        _, reward, terminated, _, info = env.step(np.concatenate([move, scores]))
+        total += reward
+        assert not info["projected"]
+    assert terminated
+    np.testing.assert_allclose(info["trajectory"], q, atol=1e-9)
+    np.testing.assert_array_equal(info["schedule"], result.schedule)
+    assert total == pytest.approx(result.min_rate, rel=1e-9)
+    np.testing.assert_allclose(info["user_rates"], result.user_rates, rtol=1e-9)
+
+
+def test_no_slack_flies_the_straight_line() -> None:
+    sc = Scenario(T=40.0)  # N D = 1000 m = |qF - q0|
+    flight = mu.Flight(sc, USERS, mu.draw(3, sc, USERS))
+    bcd, heur = mu.bcd_sca(flight), mu.hover_heuristic(flight)
+    assert is_feasible(sc, bcd.trajectory) and is_feasible(sc, heur.trajectory)
+    assert bcd.min_rate >= heur.min_rate
