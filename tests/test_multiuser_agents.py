@@ -1,0 +1,67 @@
+"""The multi-user agents' commands end to end: cloning from designs, PPO training, evaluation."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ris_uav_env  # noqa: F401  (registers the ids)
+from agents import load_policy
+from agents.cli import main
+from agents.multiuser_imitation import design_actions
+from agents.seeds import held_out_seeds
+from baselines.multiuser import Flight, hover_heuristic
+
+T = 50
+
+
+def test_design_actions_fly_the_design_and_return_its_min_rate() -> None:
+    env = gym.make("RisUavMultiUser-v0", T=T).unwrapped
+    env.reset(seed=3)
+    design = hover_heuristic(Flight(env.scenario, env.users, env.channels))
+    ret = 0.0
+    for a in design_actions(design.trajectory, design.schedule, env.scenario.D, env.U):
+        _, reward, done, _, info = env.step(a)
+        ret += reward
+    assert done
+    np.testing.assert_array_equal(info["schedule"], design.schedule)
+    np.testing.assert_allclose(info["trajectory"], design.trajectory, atol=1e-4)
+    assert ret == pytest.approx(design.min_rate, rel=1e-6)
+
+
+@pytest.fixture(scope="module")
+def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("clone")
+    argv = ["imitate-multiuser", "--T", str(T), "--draws", "3", "--epochs", "2", "--jobs", "1", "--net", "16"]
+    assert main([*argv, "--out", str(out), "--no-progress"]) == 0
+    return out / "model.zip"
+
+
+def test_clone_loads_and_evaluates_against_bcd_sca(clone: Path, tmp_path: Path) -> None:
+    policy = load_policy(clone)
+    assert policy.metadata["env_id"] == "RisUavMultiUser-v0" and policy.metadata["trained_by"] == "bc"
+    out = tmp_path / "evaluation.json"
+    argv = ["evaluate", "--model", str(clone), "--name", "BC", "--episodes", "2", "--json", str(out), "--no-progress"]
+    assert main(argv) == 0
+    record = json.loads(out.read_text())
+    assert record["seeds"] == held_out_seeds(2)
+    summary = record["summary"]
+    assert set(summary) == {"BC", "BCD-SCA", "heuristic"}
+    assert summary["BCD-SCA"]["ratio_to_bcd_mean"] == pytest.approx(1.0)
+    for name, s in summary.items():
+        assert s["at_most_bound"], name
+    bcd = np.array(record["per_draw"]["BCD-SCA"]["min_rate"])
+    assert np.all(bcd >= np.array(record["per_draw"]["heuristic"]["min_rate"]) - 1e-12)
+    assert (tmp_path / "trajectories.png").stat().st_size > 0
+
+
+def test_ppo_trains_on_the_multiuser_env(tmp_path: Path) -> None:
+    argv = ["train", "--algo", "ppo", "--env", "RisUavMultiUser-v0", "--n-envs", "2", "--env-kwargs", f"T={T}"]
+    argv += ["--timesteps", "256", "--params", "n_steps=128", "batch_size=64", "--eval-freq", "200"]
+    argv += ["--eval-episodes", "2", "--out", str(tmp_path / "ppo"), "--no-progress"]
+    assert main(argv) == 0
+    log = json.loads((tmp_path / "ppo" / "evaluations.json").read_text())
+    # The return of RisUavMultiUser-v0 is the min rate itself (return_scale 1), in bps/Hz.
+    assert all(0.0 <= r < 10.0 for rates in log["average_rate"] for r in rates)
