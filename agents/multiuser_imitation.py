@@ -1,17 +1,21 @@
-"""``ris-uav imitate-multiuser``: a ``RisUavMultiUser-v0`` policy cloned from optimiser designs.
+"""``ris-uav imitate-multiuser``: a ``RisUavMultiUser-v0`` policy cloned from optimiser designs by DAgger.
 
 PPO from scratch learns the max-min schedule slowly (the reward of a slot is zero unless it
-serves the user that has received least; ``results/multiuser/`` has its learning curve), so
-this command clones the designs of a ``baselines.multiuser`` method instead: on every
-training draw (seeds ``--seed`` onwards, disjoint from the evaluation seeds) the expert's
-trajectory and schedule are flown in the env as actions (the move ``(q[n+1] - q[n]) / D``,
-score +1 for the served user and -1 for the others), and the actor of SB3's PPO
-``MlpPolicy`` is fitted to those actions from the observations met on the way (behaviour
-cloning; ``agents.imitation.fit_actor``). The env's return on each demonstration equals the
-expert's min rate (checked), so the demonstrations are the designs. The result is a PPO zip
-with its observation normalisation packed in (``"trained_by": "bc"``), which ``ris-uav
-evaluate`` scores like any other; ``--finetune-steps`` continues it with PPO on the env's own
-(max-min) reward.
+serves the user that has received least; ``results/multiuser/agents.md`` has its figures),
+so this command clones designs of ``baselines.multiuser`` instead. The expert of a training
+draw is the cyclic hover heuristic with one user order for every draw
+(``baselines.multiuser.sweep_order``, west to east: with the heuristic's best order, which
+changes from draw to draw, the demonstrations were multimodal and plain behaviour cloning
+averaged them into a policy at 0.37 of the heuristic), made a feedback law by tracking: at
+slot n, wherever the UAV is, it commands the move towards the design's q[n+1] (scaled back
+to one slot's reach) and serves the design's user of slot n. Flown from q0 it reproduces the
+design, so its return is the design's min rate (checked). DAgger (Ross et al., 2011): the
+first round flies the expert with action noise, every later round the current policy; every
+visited state is labelled with the expert's action there (the move, and score +1 for the
+served user, -1 for the others), and the actor of SB3's PPO ``MlpPolicy`` is fitted to all
+labels so far (``agents.imitation.fit_actor``). The result is a PPO zip with its observation
+normalisation packed in (``"trained_by": "dagger"``), which ``ris-uav evaluate`` scores like
+any other; ``--finetune-steps`` continues it with PPO on the env's own (max-min) reward.
 """
 
 from __future__ import annotations
@@ -29,7 +33,6 @@ from agents.seeds import TRAIN_SEED_LIMIT
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 
 ENV_ID = "RisUavMultiUser-v0"
-EXPERTS = ("heuristic", "bcd-sca")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -37,10 +40,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=None, help="run directory, new or empty (default: runs/imitate-multiuser-<ts>/)"
     )
     parser.add_argument("--T", type=float, default=740.0, help="flight time, s (default: %(default)s)")
-    parser.add_argument("--expert", choices=EXPERTS, default="heuristic", help="designs cloned (default: %(default)s)")
-    parser.add_argument("--draws", type=int, default=1000, help="training draws (default: %(default)s)")
+    parser.add_argument("--rounds", type=int, default=6, help="DAgger rounds (default: %(default)s)")
+    parser.add_argument("--draws", type=int, default=128, help="training draws per round (default: %(default)s)")
     parser.add_argument("--seed", type=int, default=0, help="first training draw and network seed (default: 0)")
-    parser.add_argument("--epochs", type=int, default=30, help="passes over the data (default: %(default)s)")
+    parser.add_argument("--noise", type=float, default=0.3, help="action noise of round 0 (default: %(default)s)")
+    parser.add_argument("--epochs", type=int, default=15, help="passes over the data per round (default: %(default)s)")
     parser.add_argument("--net", type=int, nargs="+", default=[256, 256], help="hidden layers (default: 256 256)")
     parser.add_argument("--jobs", type=int, default=2, help="processes for the expert designs (default: 2)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
@@ -63,25 +67,62 @@ def design_actions(trajectory: NDArray, schedule: NDArray, D: float, U: int) -> 
     return actions.astype(np.float32)
 
 
-def demonstration(env_kwargs: dict[str, Any], seed: int, expert: str) -> tuple[NDArray, NDArray, float, float]:
-    """The (observation, action) pairs of the expert's design on the draw of ``seed``, its min
-    rate and the env's return flying it (equal up to float rounding)."""
+def expert_design(env_kwargs: dict[str, Any], seed: int) -> tuple[NDArray, NDArray, float]:
+    """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,) and its
+    min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order."""
     import gymnasium as gym
 
-    from baselines.multiuser import Flight, bcd_sca, hover_heuristic
+    import ris_uav_env  # noqa: F401  (registers the ids)
+    from baselines.multiuser import Flight, draw, ordered_heuristic, sweep_order
 
     env = gym.make(ENV_ID, **env_kwargs).unwrapped
-    obs, _ = env.reset(seed=seed)
-    flight = Flight(env.scenario, env.users, env.channels)
-    design = hover_heuristic(flight) if expert == "heuristic" else bcd_sca(flight)
-    actions = design_actions(design.trajectory, design.schedule, env.scenario.D, env.U)
-    seen = []
-    ret = 0.0
-    for a in actions:
+    flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
+    design = ordered_heuristic(flight, sweep_order(env.users))
+    return design.trajectory, design.schedule, design.min_rate
+
+
+class TrackingExpert:
+    """The feedback expert of K flights: at slot n, from q, the move towards the design's
+    q[n+1] (one slot's reach at most) and the design's served user of slot n."""
+
+    def __init__(self, trajectories: NDArray, schedules: NDArray, D: float, U: int) -> None:
+        self.q = trajectories  # (K, N, 2) m
+        self.s = schedules  # (K, N)
+        self.D = D
+        self.U = U
+
+    def act(self, positions: NDArray, n: int) -> NDArray[np.float32]:
+        K, N = self.s.shape
+        target = self.q[:, min(n, N - 1)]  # q[n+1] of slot n (1-based): index n
+        move = (target - positions) / self.D
+        norm = np.linalg.norm(move, axis=1, keepdims=True)
+        actions = np.full((K, 2 + self.U), -1.0)
+        actions[:, :2] = move / np.maximum(norm, 1.0)
+        actions[np.arange(K), 2 + self.s[:, n - 1]] = 1.0
+        return actions.astype(np.float32)
+
+
+def rollout(
+    env_kwargs: dict[str, Any], seeds: list[int], expert: TrackingExpert, act: Any, noise: float, rng: Any
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Fly the K draws of ``seeds`` with ``act(obs, expert_actions)`` (plus Gaussian noise of
+    std ``noise`` on the moves); the visited observations, the expert's labels there, and
+    the min rate of each flight."""
+    from ris_uav_env.multiuser_env import RisUavMultiUserVectorEnv
+
+    envs = RisUavMultiUserVectorEnv(num_envs=len(seeds), **env_kwargs)
+    obs, _ = envs.reset(seed=list(seeds))
+    seen, labels = [], []
+    for n in range(1, envs.scenario.N + 1):
+        label = expert.act(np.stack([envs._x, envs._y], axis=1), n)
         seen.append(obs)
-        obs, reward, _, _, _ = env.step(a)
-        ret += reward
-    return np.array(seen), actions, design.min_rate, ret
+        labels.append(label)
+        action = np.asarray(act(obs, label), dtype=np.float32).copy()
+        if noise > 0:
+            action[:, :2] += noise * rng.standard_normal((len(seeds), 2)).astype(np.float32)
+        obs, _, terminated, _, info = envs.step(np.clip(action, -1.0, 1.0))
+    assert terminated.all()
+    return np.concatenate(seen), np.concatenate(labels), np.asarray(info["objective"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,40 +134,32 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import ris_uav_env  # noqa: F401  (registers the ids)
-    from agents.imitation import fit_actor
+    from agents.imitation import finetune, fit_actor
     from agents.policy import save_packed
 
-    if not (args.draws >= 1 and 0 <= args.seed and args.seed + args.draws <= TRAIN_SEED_LIMIT):
-        raise ValueError(f"--seed {args.seed} --draws {args.draws}: training draws must lie in [0, {TRAIN_SEED_LIMIT})")
-    for name in ("epochs", "jobs", "threads"):
+    total = args.rounds * args.draws
+    if not (args.draws >= 1 and args.seed >= 0 and args.seed + total <= TRAIN_SEED_LIMIT):
+        raise ValueError(f"--seed {args.seed}, {total} draws: training draws must lie in [0, {TRAIN_SEED_LIMIT})")
+    for name in ("rounds", "epochs", "jobs", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
-    if args.finetune_steps < 0 or min(args.net) < 1:
-        raise ValueError("--finetune-steps must be >= 0 and every --net layer >= 1 unit")
+    if args.finetune_steps < 0 or min(args.net) < 1 or not (np.isfinite(args.noise) and args.noise >= 0):
+        raise ValueError("--finetune-steps and --noise must be >= 0 and every --net layer >= 1 unit")
     args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate-multiuser"))
     if any(args.out.iterdir()):
         raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
     env_kwargs = {"T": args.T}
     torch.set_num_threads(args.threads)
     torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
     start = time.perf_counter()
-    seeds = range(args.seed, args.seed + args.draws)
-    demos = Parallel(n_jobs=args.jobs)(
-        delayed(demonstration)(env_kwargs, s, args.expert)
-        for s in tqdm(seeds, desc=f"{args.expert} designs", disable=args.no_progress)
+    seeds = list(range(args.seed, args.seed + total))
+    designs = Parallel(n_jobs=args.jobs)(
+        delayed(expert_design)(env_kwargs, s) for s in tqdm(seeds, desc="expert designs", disable=args.no_progress)
     )
-    # float32 actions move the UAV within ~1e-5 m of the design, so the return matches the
-    # design's min rate to ~1e-8 relative, not to the last bit.
-    gap = max(abs(ret - rate) / max(rate, 1e-12) for _, _, rate, ret in demos)
-    if gap > 1e-6:
-        raise RuntimeError(f"an expert design flown in the env returned {gap:.2e} (relative) off its min rate")
-    X = np.concatenate([d[0] for d in demos])
-    Y = np.concatenate([d[1] for d in demos])
-    collected = time.perf_counter() - start
-    expert_mean = float(np.mean([d[2] for d in demos]))
-    print(f"{len(seeds)} designs, {len(X)} states, {collected:.0f} s; expert mean min rate {expert_mean:.4f}")
-    # Normalisation statistics from the data, frozen (training=False); the env is used only
-    # by the PPO fine-tuning.
+    expert_rates = np.array([d[2] for d in designs])
+    print(f"{total} designs in {time.perf_counter() - start:.0f} s; expert mean min rate {expert_rates.mean():.4f}")
+    # Normalisation statistics from the data, frozen (training=False) while cloning.
     venv = VecNormalize(
         make_vec_env(ENV_ID, n_envs=8, seed=args.seed, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv),
         norm_reward=True,
@@ -137,35 +170,55 @@ def run(args: argparse.Namespace) -> int:
         venv,
         seed=args.seed,
         device="cpu",
-        learning_rate=3e-5,
         policy_kwargs={"log_std_init": -2.0, "net_arch": {"pi": list(args.net), "vf": list(args.net)}},
     )
     policy = model.policy
     actor = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
-    loss = fit_actor(policy, venv, torch.optim.Adam(actor, lr=1e-3), X, Y, args.epochs)
-    print(f"cloned: loss {loss:.5f}, {time.perf_counter() - start:.0f} s", flush=True)
-    if args.finetune_steps > 0:
-        from agents.imitation import finetune
+    optimiser = torch.optim.Adam(actor, lr=1e-3)
 
+    def learner(obs: NDArray, label: NDArray) -> NDArray:
+        with torch.no_grad():
+            z = torch.as_tensor(venv.normalize_obs(obs), dtype=torch.float32)
+            return policy.action_net(policy.mlp_extractor.forward_actor(z)).numpy()
+
+    data_obs: list[NDArray] = []
+    data_act: list[NDArray] = []
+    history: list[dict[str, Any]] = []
+    D = venv.get_attr("scenario")[0].D
+    U = len(venv.get_attr("users")[0])
+    for k in range(args.rounds):
+        rows = slice(k * args.draws, (k + 1) * args.draws)
+        chunk = designs[rows]
+        expert = TrackingExpert(np.stack([d[0] for d in chunk]), np.stack([d[1] for d in chunk]), D, U)
+        behaviour = (lambda obs, label: label) if k == 0 else learner
+        obs_k, act_k, flown = rollout(env_kwargs, seeds[rows], expert, behaviour, args.noise if k == 0 else 0.0, rng)
+        if k == 0 and args.noise == 0:
+            gap = float(np.max(np.abs(flown - expert_rates[rows]) / np.maximum(expert_rates[rows], 1e-12)))
+            if gap > 1e-6:
+                raise RuntimeError(f"the tracking expert flew its designs {gap:.2e} (relative) off their min rate")
+        data_obs.append(obs_k)
+        data_act.append(act_k)
+        loss = fit_actor(policy, venv, optimiser, np.concatenate(data_obs), np.concatenate(data_act), args.epochs)
+        ratio = float(np.mean(flown / expert_rates[rows]))
+        entry = {"round": k, "samples": sum(len(x) for x in data_obs), "loss": loss, "flown_over_expert": ratio}
+        history.append({**entry, "wall_time_s": time.perf_counter() - start})
+        print(f"round {k}: {entry}, {time.perf_counter() - start:.0f} s", flush=True)
+    if args.finetune_steps > 0:
         venv.training = True
-        finetune(
-            model,
-            actor,
-            argparse.Namespace(warmup_steps=min(args.finetune_steps, 100_000), finetune_steps=args.finetune_steps),
+        schedule = argparse.Namespace(
+            warmup_steps=min(args.finetune_steps, 100_000), finetune_steps=args.finetune_steps
         )
-    trained_by = "bc" + ("+ppo" if args.finetune_steps > 0 else "")
+        finetune(model, actor, schedule)
+    trained_by = "dagger" + ("+ppo" if args.finetune_steps > 0 else "")
     metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": env_kwargs, "seed": args.seed, "trained_by": trained_by}
     path = save_packed(model, args.out / "model.zip", venv, metadata)
     record = {
         **provenance(),
         "env_kwargs": env_kwargs,
-        "expert": args.expert,
-        "max_relative_return_gap": gap,
-        "draws": [args.seed, args.seed + args.draws - 1],
-        "states": len(X),
-        "expert_mean_min_rate": expert_mean,
-        "loss": loss,
-        "collect_wall_time_s": collected,
+        "expert": "heuristic, sweep_order, tracked",
+        "draws": [seeds[0], seeds[-1]],
+        "expert_mean_min_rate": float(expert_rates.mean()),
+        "rounds": history,
         "wall_time_s": time.perf_counter() - start,
         "args": {k: str(v) for k, v in vars(args).items()},
     }

@@ -653,3 +653,26 @@ def upper_bound(flight: Flight, rtol: float = bounds.RTOL) -> float:
     """
     g = np.stack([bounds.slot_bounds(s, c, rtol) for s, c in zip(flight.scenarios, flight.channels, strict=True)], 1)
     return dual_bound(g)
+
+
+def sweep_order(users: ArrayLike) -> tuple[int, ...]:
+    """The users from west to east (x ascending; north first where x ties): the route the
+    heuristic's best order follows on most draws of the default layout (1-0-3-2 or 1-3-0-2),
+    used where one order for every draw is wanted (the demonstrations of
+    ``agents.multiuser_imitation``)."""
+    u = check_users(users)
+    return tuple(int(k) for k in np.lexsort((-u[:, 1], u[:, 0])))
+
+
+def ordered_heuristic(flight: Flight, order: Sequence[int]) -> MultiUserResult:
+    """The cyclic hover heuristic with the user order fixed to ``order`` (``hover_heuristic``
+    tries them all); the straight flight with the greedy schedule when it does not fit."""
+    began = time.perf_counter()
+    design = _cyclic_design(flight, tuple(order), hover_points(flight))
+    name = "-".join(str(k) for k in order)
+    if design is None:
+        q = straight(flight.scenario)
+        rates = flight.rates(q)
+        design, name = (q, improve_schedule(rates, np.argmax(rates, axis=1))), "straight"
+    exact = [float(flight.user_rates(*design).min())]
+    return _result(flight, "heuristic", name, *design, ([], exact), 0, began, {})
