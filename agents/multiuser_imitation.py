@@ -54,19 +54,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def design_actions(trajectory: NDArray, schedule: NDArray, D: float, U: int) -> NDArray[np.float32]:
-    """The env actions (N, 2 + U) that fly ``trajectory`` (N, 2) m and serve ``schedule`` (N,):
-    slot n moves to q[n+1] (the last slot's move is unused) and scores the served user +1."""
-    N = len(schedule)
-    actions = np.full((N, 2 + U), -1.0, dtype=np.float64)
-    moves = np.zeros((N, 2))
-    moves[:-1] = np.diff(trajectory, axis=0) / D
-    # Feasible moves have |move| <= 1 up to rounding; the env scales |a| > 1 back to the disk.
-    actions[:, :2] = np.clip(moves, -1.0, 1.0)
-    actions[np.arange(N), 2 + np.asarray(schedule)] = 1.0
-    return actions.astype(np.float32)
-
-
 def expert_design(env_kwargs: dict[str, Any], seed: int) -> tuple[NDArray, NDArray, float]:
     """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,) and its
     min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order."""

@@ -3,45 +3,40 @@
 import json
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 
 import ris_uav_env  # noqa: F401  (registers the ids)
 from agents import load_policy
 from agents.cli import main
-from agents.multiuser_imitation import design_actions
+from agents.multiuser_imitation import TrackingExpert, expert_design, rollout
 from agents.seeds import held_out_seeds
-from baselines.multiuser import Flight, hover_heuristic
 
 T = 50
 
 
-def test_design_actions_fly_the_design_and_return_its_min_rate() -> None:
-    env = gym.make("RisUavMultiUser-v0", T=T).unwrapped
-    env.reset(seed=3)
-    design = hover_heuristic(Flight(env.scenario, env.users, env.channels))
-    ret = 0.0
-    for a in design_actions(design.trajectory, design.schedule, env.scenario.D, env.U):
-        _, reward, done, _, info = env.step(a)
-        ret += reward
-    assert done
-    np.testing.assert_array_equal(info["schedule"], design.schedule)
-    np.testing.assert_allclose(info["trajectory"], design.trajectory, atol=1e-4)
-    assert ret == pytest.approx(design.min_rate, rel=1e-6)
+def test_tracking_expert_flies_the_design_and_returns_its_min_rate() -> None:
+    env_kwargs = {"T": T}
+    seeds = [5, 6]
+    designs = [expert_design(env_kwargs, s) for s in seeds]
+    expert = TrackingExpert(np.stack([d[0] for d in designs]), np.stack([d[1] for d in designs]), 25.0, 4)
+    _, labels, flown = rollout(env_kwargs, seeds, expert, lambda obs, label: label, 0.0, None)
+    np.testing.assert_allclose(flown, [d[2] for d in designs], rtol=1e-6)
+    assert labels.shape == (len(seeds) * T, 6) and np.all(np.abs(labels) <= 1.0 + 1e-6)
 
 
 @pytest.fixture(scope="module")
 def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("clone")
-    argv = ["imitate-multiuser", "--T", str(T), "--draws", "3", "--epochs", "2", "--jobs", "1", "--net", "16"]
+    argv = ["imitate-multiuser", "--T", str(T), "--rounds", "2", "--draws", "3", "--epochs", "2", "--jobs", "1"]
+    argv += ["--net", "16", "--noise", "0"]
     assert main([*argv, "--out", str(out), "--no-progress"]) == 0
     return out / "model.zip"
 
 
 def test_clone_loads_and_evaluates_against_bcd_sca(clone: Path, tmp_path: Path) -> None:
     policy = load_policy(clone)
-    assert policy.metadata["env_id"] == "RisUavMultiUser-v0" and policy.metadata["trained_by"] == "bc"
+    assert policy.metadata["env_id"] == "RisUavMultiUser-v0" and policy.metadata["trained_by"] == "dagger"
     out = tmp_path / "evaluation.json"
     argv = ["evaluate", "--model", str(clone), "--name", "BC", "--episodes", "2", "--json", str(out), "--no-progress"]
     assert main(argv) == 0
