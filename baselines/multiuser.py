@@ -73,10 +73,11 @@ from ris_uav_env.multiuser import (
 from ris_uav_env.scenario import Scenario
 
 START_NAMES: tuple[str, ...] = ("heuristic", "straight", "hover-RIS")
-DEFAULT_MAX_ITER = 25
+DEFAULT_MAX_ITER = 10
 """Iterations per alternation (relaxed, then binary) and start at most. From the heuristic
-the alternation converges in a few; from the straight line it crawls (77 relaxed iterations
-to epsilon at N = 740 on draw 0) towards a worse point, so the cap bounds the time."""
+each alternation converged in at most 5 (K = 50 draws, T = 740 s and 200 s); from the
+straight line it crawls (77 relaxed iterations to epsilon at N = 740 on draw 0) towards a
+worse point (at most 0.996 of the kept result after 25), so the cap bounds the time."""
 DEFAULT_EPSILON = 1e-4
 """Relative gain of the min rate below which an alternation stops (the paper's epsilon)."""
 _ROUNDING = 1e-12

@@ -54,12 +54,15 @@ BASELINES_RUN = """
 import numpy as np
 
 import baselines
-from baselines import bounds, compare, feasibility, heuristic, npb, reproduce, scaling, sca
+from baselines import bounds, compare, feasibility, heuristic, multiuser, multiuser_report, npb, reproduce, scaling, sca
 from ris_uav_env import Scenario, draw_flight
 
 sc = Scenario(T=60)
 results, bound = compare.compare_seed(sc, 0, compare.paper_methods())
 assert all(r.average_rate <= bound for r in results.values())
+users = np.array(((0.0, 70.0), (100.0, -50.0)))
+flight = multiuser.Flight(sc, users, multiuser.draw(0, sc, users))
+assert multiuser.hover_heuristic(flight).min_rate <= multiuser.upper_bound(flight)
 print("baselines ok")
 """
 
