@@ -14,20 +14,23 @@ user k's gains; ``multiuser.user_rates``).
   (Lemma 1), so its first-order expansion at the current distances is a global
   under-estimator, and with ``d_UG,k[n] <= u_k[n]``, ``d_UR[n] <= v[n]`` kept as cones
   (f_k decreases in both) the step ``max eta s.t. (1/N) sum_n a_k[n] (lower bound of
-  f_k) >= eta for all k, (1)`` is an SOCP (``TrajectoryStep``, cvxpy DPP + Clarabel, km
-  units as in ``baselines.sca``). Its optimum is at least the current eta (the current q is
-  feasible and the bound is tight there) and the true rates are at least the bound, so the
-  relaxed min rate never decreases: ``history`` is monotone. The alternation stops when
-  its relative gain falls below ``epsilon``. The LP's basic optimum is fractional in at most
-  U - 1 slots, so rounding (per slot the user with the largest a_k[n]) loses little; the
-  rounded schedule is then improved by moving single slots to the user with the smallest
-  rate (``improve_schedule``), and trajectory steps with that binary schedule fixed
-  (monotone in the exact min rate for the same reason) alternate with the slot moves until
-  the exact min rate stops improving.
+  f_k) >= eta for all k, (1)`` is an SOCP (``TrajectoryStep``, Clarabel on its conic form
+  built with sparse arrays, km units as in ``baselines.sca``). Its optimum is at least the
+  current eta (the current q is feasible and the bound is tight there) and the true rates
+  are at least the bound, so the relaxed min rate never decreases: ``history`` is
+  monotone. The alternation stops when its relative gain falls below ``epsilon``. The LP's
+  optimum (a vertex, from HiGHS's crossover: every slot row needs a basic variable and eta
+  is basic, so at most U - 1 slots hold a second one) is fractional in at most U - 1 slots
+  (3 of 740 on draws 0-2), so rounding (per slot the user with the largest a_k[n]) loses
+  little; the rounded schedule is then improved by moving single slots to the user with
+  the smallest rate (``improve_schedule``), and trajectory steps with that binary schedule
+  fixed (monotone in the exact min rate for the same reason) alternate with the slot moves
+  until the exact min rate stops improving.
   Starts (``START_NAMES``): the cyclic hover heuristic below ("heuristic"), the flight at
   constant speed along the segment q0 -> qF ("straight"), and the single-user heuristic
   trajectory hovering above the RIS ("hover-RIS", ``heuristic.hover_trajectory(w_R)``).
-  The best rounded result is kept, so BCD-SCA >= the heuristic on every draw by construction.
+  The heuristic's own schedule is refined as a further candidate ("heuristic schedule") and
+  the best rounded result is kept, so BCD-SCA >= the heuristic on every draw by construction.
 * **Cyclic hover heuristic** (``hover_heuristic``): each user's hover point is its
   single-user best point (``sca.best_hover_point``, on the segment [w_k, w_R]); every order
   of the users is tried (U! routes q0 -> p_order -> qF, flown at v_max, shrunk towards the
@@ -40,6 +43,13 @@ user k's gains; ``multiuser.user_rates``).
 
 Every trajectory returned passes ``feasibility.check_feasible``. Lengths in m, rates in
 bps/Hz, times in s.
+
+Measured (``results/multiuser``, ``python -m baselines.multiuser_report``, default users,
+K = 50 draws): at T = 740 s (N = 740, U = 4) BCD-SCA takes 5.4-5.8 s per draw alone in a
+process on this 2-core machine (draws 0, 1; 1.2-1.4 s from the heuristic start only), and
+16.6 s on average, 27 s at most, with two draws in parallel beside other jobs. Its kept
+result always came from the heuristic start (the straight and hover-RIS starts end lower),
+at 1.003 x the heuristic (1.014 x at T = 200 s) and 0.995 x the upper bound (0.981 x).
 """
 
 from __future__ import annotations
@@ -650,7 +660,9 @@ def upper_bound(flight: Flight, rtol: float = bounds.RTOL) -> float:
     every user may sit at its own best point of every slot. When every slot can reach every
     user's best point it equals ``1 / sum_k (1 / r_k)`` with r_k user k's best hover rate.
     It ignores that one UAV cannot be at U points at once in a slot nor travel between them
-    for free; how tight it is is measured in ``results/multiuser``.
+    for free. Tightness on the default layout (``results/multiuser``, K = 50 draws): BCD-SCA
+    reaches 0.995 of it on average at T = 740 s (at least 0.9925), 0.981 at T = 200 s (at
+    least 0.973), where the travel between the users' points takes a larger share of T.
     """
     g = np.stack([bounds.slot_bounds(s, c, rtol) for s, c in zip(flight.scenarios, flight.channels, strict=True)], 1)
     return dual_bound(g)
