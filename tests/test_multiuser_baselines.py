@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import functools
+import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -13,6 +15,7 @@ from baselines import multiuser as mu
 from baselines.feasibility import is_feasible
 from baselines.heuristic import hover_trajectory
 from ris_uav_env.multiuser import DEFAULT_USERS, schedule_rates
+from ris_uav_env.records import standalone
 from ris_uav_env.scenario import Scenario
 
 T_VALUES = (50.0, 60.0)
@@ -122,3 +125,31 @@ def test_no_slack_flies_the_straight_line() -> None:
     bcd, heur = mu.bcd_sca(flight), mu.hover_heuristic(flight)
     assert is_feasible(sc, bcd.trajectory) and is_feasible(sc, heur.trajectory)
     assert bcd.min_rate >= heur.min_rate
+
+
+def test_report_writes_the_tables_and_every_draw(tmp_path: Path) -> None:
+    from baselines import multiuser_report
+
+    out = tmp_path / "multiuser"
+    argv = ["--draws", "2", "--T", "50", "--jobs", "1", "--figure-draws", "1", "--out", str(out)]
+    assert (
+        standalone("python -m baselines.multiuser_report", multiuser_report.configure, multiuser_report.run, argv) == 0
+    )
+    record = json.loads((out / "baselines.json").read_text())
+    summary = record["summary"]["50"]
+    assert summary["all feasible"] and summary["BCD-SCA >= heuristic on every draw"]
+    assert summary["bound >= every method on every draw"]
+    first, second = record["draws_records"]
+    assert len(first["BCD-SCA"]["trajectory"]) == Scenario(T=50.0).N and "trajectory" not in second["BCD-SCA"]
+    assert first["BCD-SCA"]["min_rate"] == pytest.approx(solved(50.0, 0)[1].min_rate, rel=1e-9)
+    assert "# Max-min baselines" in (out / "baselines.md").read_text()
+
+
+def test_committed_first_draw_at_T_200_is_reproduced() -> None:
+    committed = Path(__file__).resolve().parents[1] / "results" / "multiuser" / "baselines.json"
+    record = next(r for r in json.loads(committed.read_text())["draws_records"] if r["T"] == 200 and r["seed"] == 0)
+    sc = Scenario(T=200.0)
+    flight = mu.Flight(sc, USERS, mu.draw(0, sc, USERS))
+    assert mu.hover_heuristic(flight).min_rate == pytest.approx(record["heuristic"]["min_rate"], rel=1e-9)
+    assert mu.bcd_sca(flight).min_rate == pytest.approx(record["BCD-SCA"]["min_rate"], rel=1e-6)
+    assert mu.upper_bound(flight) == pytest.approx(record["upper bound"], rel=1e-9)
