@@ -205,7 +205,7 @@ def get_objective(objective: str | Objective) -> Objective:
 
 
 class MultiUserObservation:
-    """The observation of ``RisUavMultiUser-v0``, ``Box(4 + 4 U,)`` float32.
+    """The observation of ``RisUavMultiUser-v0``, ``Box(4 + 5 U,)`` float32.
 
     | Index          | Observation                                              | Unit |
     |----------------|----------------------------------------------------------|------|
@@ -214,13 +214,15 @@ class MultiUserObservation:
     | 3              | (k D - \\|q[n] - qF\\|) / L, slack to qF                   | -    |
     | 4 .. 3+U       | c_A,k / (1 + c_A,k), user k's U-G gain (``RisUav-v0``'s 4) | -    |
     | 4+U .. 3+2U    | c_B,k / (1 + c_B,k), user k's R-G gain (``RisUav-v0``'s 5) | -    |
-    | 4+2U .. 3+3U   | r_k / (1 + r_k), r_k user k's rate if served at q[n], bps/Hz | - |
-    | 4+3U .. 3+4U   | S_k / (1 + S_k), S_k[n] = (1/N) sum_{m<n} a_k[m] R_k[m] (bps/Hz) | - |
+    | 4+2U .. 3+3U   | h_k / (1 + h_k), h_k user k's rate when hovering above it, bps/Hz | - |
+    | 4+3U .. 3+4U   | r_k / (1 + r_k), r_k user k's rate if served at q[n], bps/Hz | - |
+    | 4+4U .. 3+5U   | S_k / (1 + S_k), S_k[n] = (1/N) sum_{m<n} a_k[m] R_k[m] (bps/Hz) | - |
 
     Entries 0-3+2U fix the state of every user's link, and S_k[n] is what each user has
     received (mapped one-to-one onto [0, 1) to keep the Box finite): the max-min objective
-    is not a sum of per-slot terms, so without S the problem would not be Markov. The r_k
-    are functions of the others; they tell the policy directly whom it could serve well
+    is not a sum of per-slot terms, so without S the problem would not be Markov. The h_k
+    and r_k are functions of the others; they give the policy the users' rate scales (the
+    level a fair schedule can reach depends on all of them) and whom it could serve well
     from where it is.
     """
 
@@ -228,21 +230,29 @@ class MultiUserObservation:
         self._kinematics = _Kinematics(scenario, scenario.N)
         self.U = U
         kin_bounds = self._kinematics.bounds(scenario.N)
-        low, high = np.array([*kin_bounds, *[(0.0, 1.0)] * (4 * U)], dtype=np.float32).T
+        low, high = np.array([*kin_bounds, *[(0.0, 1.0)] * (5 * U)], dtype=np.float32).T
         self.space = spaces.Box(low=low, high=high, dtype=np.float32)
 
-    def gain_features(self, scenarios: Sequence[Scenario], h_tilde: ArrayLike, h_rg: ArrayLike) -> NDArray:
-        """Entries 4 .. 3+2U from the users' channels, h_tilde (..., U) and h_RG (..., U, M)."""
+    def constant_features(
+        self, scenarios: Sequence[Scenario], users: NDArray, h_tilde: ArrayLike, h_rg: ArrayLike, A: Any, B: Any
+    ) -> NDArray:
+        """Entries 4 .. 3+3U from the users' channels, h_tilde (..., U) and h_RG (..., U, M),
+        and their gains A, B (..., U) of eq. (13)."""
         h_tilde = np.asarray(h_tilde)
         h_rg = np.asarray(h_rg)
         per_user = [channel_features(sc, h_tilde[..., k], h_rg[..., k, :]) for k, sc in enumerate(scenarios)]
         c_A = np.stack([f[0] for f in per_user], axis=-1)
         c_B = np.stack([f[1] for f in per_user], axis=-1)
-        return np.concatenate([c_A, c_B], axis=-1)
+        sc = scenarios[0]
+        x_R, y_R = sc.w_R
+        # Above user k: d_UG = z_U, and d_UR from the user's position (eqs. 2, 3, 13).
+        d_UR = np.sqrt((sc.z_U - sc.z_R) ** 2 + (users[:, 0] - x_R) ** 2 + (users[:, 1] - y_R) ** 2)
+        hover = rate(_aligned(sc, users[:, 0], users[:, 1], A, B, users[:, 0], users[:, 1], d_UR))
+        return np.concatenate([c_A, c_B, hover / (1.0 + hover)], axis=-1)
 
     def features(self, x: Any, y: Any, k: Any, gains: Any, rates: Any, S: Any) -> NDArray[np.float32]:
-        """The observation at q[n] = (x, y) with ``k`` slots left; ``gains`` (..., 2U) from
-        ``gain_features``, ``rates`` (..., U) the users' rates at q[n], ``S`` (..., U): arrays
+        """The observation at q[n] = (x, y) with ``k`` slots left; ``gains`` (..., 3U) from
+        ``constant_features``, ``rates`` (..., U) the users' rates at q[n], ``S`` (..., U): arrays
         for a batch, sequences of floats for one flight."""
         kin = self._kinematics.features(x, y, k)
         if isinstance(x, float):

@@ -62,13 +62,13 @@ class _Setting:
         self.U = len(self.users)
 
     def flight(self, channels: Sequence[Channel]) -> tuple[NDArray, NDArray, NDArray]:
-        """A_k, B_k (U,) of eq. (13) and the gain entries of the observation (2U,)."""
+        """A_k, B_k (U,) of eq. (13) and the constant entries of the observation (3U,)."""
         return self.gains(np.array([c.h_tilde for c in channels]), np.stack([c.h_rg for c in channels]))
 
     def gains(self, h_tilde: NDArray, h_rg: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """``flight`` of channels as arrays, h_tilde (..., U) and h_RG (..., U, M)."""
         A, B = gains_of(self.scenario, h_tilde, h_rg)
-        return A, B, self.observer.gain_features(self.sampler.scenarios, h_tilde, h_rg)
+        return A, B, self.observer.constant_features(self.sampler.scenarios, self.users, h_tilde, h_rg, A, B)
 
     def plan(self, options: Any) -> tuple[Channel, ...] | None:
         """The channels that reset ``options`` install (None: draw them), validated."""
@@ -96,7 +96,7 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     projected to keep qF reachable exactly as in ``RisUav-v0`` (constraint 1).
 
     ## Observation Space
-    ``Box(4 + 4U,)`` float32: position, time left, slack to qF, each user's two channel gains,
+    ``Box(4 + 5U,)`` float32: position, time left, slack to qF, each user's two channel gains and hover rate,
     each user's rate if served here, and each user's received rate so far S_k[n]
     (``multiuser.MultiUserObservation`` tables them).
 

@@ -140,7 +140,7 @@ def test_bad_users_raise(users):
 def test_any_user_layout_and_bad_arguments():
     users = [[0.0, 70.0], [100.0, -30.0]]
     env = gym.make("RisUavMultiUser-v0", users=users, T=T)
-    assert env.action_space.shape == (4,) and env.observation_space.shape == (12,)
+    assert env.action_space.shape == (4,) and env.observation_space.shape == (14,)
     info = _fly(env, _random_actions(T, 2, 0))[-1][4]
     assert info["user_rates"].shape == (2,)
     with pytest.raises(ValueError, match="objective"):
