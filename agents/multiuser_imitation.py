@@ -101,7 +101,7 @@ def rollout(
     obs, _ = envs.reset(seed=list(seeds))
     seen, labels = [], []
     for n in range(1, envs.scenario.N + 1):
-        label = expert.act(np.stack([envs._x, envs._y], axis=1), n)
+        label = expert.act(envs.positions, n)
         seen.append(obs)
         labels.append(label)
         action = np.asarray(act(obs, label), dtype=np.float32).copy()

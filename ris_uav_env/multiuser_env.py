@@ -390,6 +390,11 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         return self._obs(N - n), np.asarray(reward, dtype=np.float64), np.full(K, last), none.copy(), info
 
     @property
+    def positions(self) -> NDArray[np.float64]:
+        """The UAV position q[n] of every sub-env, (K, 2) in m."""
+        return np.stack([self._x, self._y], axis=1)
+
+    @property
     def channels(self) -> list[tuple[Channel, ...]]:
         """Each sub-env's channels, one per user."""
         if self._rngs is None:

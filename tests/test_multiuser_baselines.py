@@ -147,9 +147,9 @@ def test_report_writes_the_tables_and_every_draw(tmp_path: Path) -> None:
 
 def test_committed_first_draw_at_T_200_is_reproduced() -> None:
     committed = Path(__file__).resolve().parents[1] / "results" / "multiuser" / "baselines.json"
-    record = next(r for r in json.loads(committed.read_text())["draws_records"] if r["T"] == 200 and r["seed"] == 0)
+    record = next(r for r in json.loads(committed.read_text())["draws_records"] if r["T"] == 200)
     sc = Scenario(T=200.0)
-    flight = mu.Flight(sc, USERS, mu.draw(0, sc, USERS))
+    flight = mu.Flight(sc, USERS, mu.draw(record["seed"], sc, USERS))
     assert mu.hover_heuristic(flight).min_rate == pytest.approx(record["heuristic"]["min_rate"], rel=1e-9)
     assert mu.bcd_sca(flight).min_rate == pytest.approx(record["BCD-SCA"]["min_rate"], rel=1e-6)
     assert mu.upper_bound(flight) == pytest.approx(record["upper bound"], rel=1e-9)
