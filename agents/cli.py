@@ -24,7 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "variants": ("baselines.variants", "R-bar against b-bit phases and CSI error: SCA baselines, heuristic, bound"),
     "variants-agent": (
         "agents.variants_eval",
-        "a policy trained with phase_bits=b against that variant's SCA baselines",
+        "policies on a b-bit or imperfect-CSI variant against that variant's SCA baselines",
     ),
     "bench": ("agents.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
 }

@@ -70,6 +70,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="override entries of the yml, e.g. learning_starts=100 (as rl-zoo3's -params)",
     )
     parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument(
+        "--init-from",
+        type=Path,
+        metavar="MODEL.zip",
+        help="warm start: a fresh run starts from this model's policy weights and observation statistics",
+    )
     parser.add_argument("--hyperparams", type=Path, help="yml file (default: agents/hyperparams/ALGO.yml)")
     parser.add_argument(
         "--eval-freq", type=int, default=25_000, help="env steps between evaluations (default: %(default)s)"
@@ -129,6 +135,58 @@ def check_arguments(args: argparse.Namespace) -> None:
             raise ValueError(f"--{name.replace('_', '-')} {value}: must be > 0")
 
 
+def init_record(path: Path, algo: str) -> dict[str, Any]:
+    """What a run records of its ``--init-from`` model: path, SHA-256, and the packed metadata.
+
+    Raises:
+        ValueError: one line, when ``path`` is no model zip of ``ris-uav train`` or of another algo.
+    """
+    import hashlib
+
+    from agents.policy import read_record
+
+    if not path.is_file():
+        raise ValueError(f"--init-from {path}: no such file")
+    record = read_record(path)
+    found = record.get("metadata", {}).get("algo")
+    if found != algo:
+        raise ValueError(f"--init-from {path}: a {found!r} model; this run is --algo {algo}")
+    return {
+        "path": str(path),
+        "sha256": hashlib.sha256(path.read_bytes()).hexdigest(),
+        "metadata": record.get("metadata", {}),
+    }
+
+
+def warm_start(model: Any, path: Path) -> None:
+    """Copy the policy weights (actor, critic, log std) of the model at ``path`` into ``model``
+    and its observation statistics into the run's ``VecNormalize``; the optimiser and the reward
+    statistics start afresh (the packed zip carries neither's state for the new reward scale).
+
+    Raises:
+        ValueError: one line, when the two policies differ in shape (another net_arch, say).
+    """
+    import numpy as np
+
+    from agents.policy import read_record
+
+    init = type(model).load(path, device="cpu")
+    try:
+        model.policy.load_state_dict(init.policy.state_dict())
+    except RuntimeError as exc:
+        detail = str(exc).splitlines()[1].strip() if len(str(exc).splitlines()) > 1 else str(exc)
+        raise ValueError(f"--init-from {path}: another policy shape than this run's ({detail})") from exc
+    record = read_record(path)
+    venv = model.get_vec_normalize_env()
+    if record["norm_obs"] and venv is not None and venv.norm_obs:
+        venv.obs_rms.mean = np.asarray(record["mean"], dtype=np.float64)
+        venv.obs_rms.var = np.asarray(record["var"], dtype=np.float64)
+        # The init model's count: the statistics keep updating, as slowly as they would have.
+        venv.obs_rms.count = float(record["count"])
+    elif record["norm_obs"] != (venv is not None and venv.norm_obs):
+        raise ValueError(f"--init-from {path}: its observation normalisation differs from this run's (normalize)")
+
+
 def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> None:
     """Make ``out`` this run's folder, or refuse: a used folder needs ``--resume``, and a
     ``--resume`` must be the run that wrote the folder (same ``CONFIG_KEYS``)."""
@@ -177,8 +235,15 @@ def run(args: argparse.Namespace) -> int:
     # The env's own validation (unknown Scenario fields, bad values) before any file or step.
     gym.make(env_id, **env_kwargs).close()
     metadata = {"algo": args.algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
+    init = init_record(args.init_from, args.algo) if args.init_from is not None else None
     check_writable(out)
-    claim_run_dir(out, {"algo": args.algo, "env": args.env, "env_kwargs": env_kwargs, "seed": args.seed}, args.resume)
+    config = {"algo": args.algo, "env": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
+    if init is not None:
+        # Recorded, not one of CONFIG_KEYS: --resume goes on from the run's checkpoint either way.
+        config["init_from"] = init
+    claim_run_dir(out, config, args.resume)
+    # What the run started from, also when it is resumed without repeating --init-from.
+    init = json.loads((out / CONFIG).read_text()).get("init_from") if (out / CONFIG).is_file() else init
 
     venv = make_vec_env(env_id, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
     checkpoint = latest_checkpoint(out) if args.resume else None
@@ -208,6 +273,10 @@ def run(args: argparse.Namespace) -> int:
             device="cpu",
             **algo_kwargs,
         )
+        if init is not None:
+            # A --resume without a checkpoint starts afresh: from the init model its config names.
+            warm_start(model, Path(init["path"]))
+            print(f"starting from the policy of {init['path']}")
 
     seeds = eval_seeds(args.eval_episodes)
     eval_env = make_vec_env(env_id, n_envs=len(seeds), env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
@@ -266,6 +335,7 @@ def run(args: argparse.Namespace) -> int:
         "wall_time_s": wall,
         "torch_threads": args.threads,
         "eval_seeds": [seeds[0], seeds[-1]],
+        "init_from": init,
     }
     write_json(out / "run.json", record)
     if stop.signal is not None:

@@ -1,22 +1,33 @@
-"""``ris-uav variants-agent``: a policy trained on a b-bit ``RisUav-v0`` against that variant's baselines.
+"""``ris-uav variants-agent``: policies on a realistic-RIS ``RisUav-v0`` against that variant's baselines.
 
 On held-out channel draws (seeds from ``agents.seeds.eval_seeds``' held-out range, disjoint
 from training and training-evaluation seeds) every method flies ``RisUav-v0`` and is scored
-by ``baselines.compare`` with the b-bit phases (optimal rule): the policy
-(``PolicyMethod`` on ``phase_bits=b``), the continuous SCA trajectory flown with b-bit
-phases ("SCA, quantise after"), the quantisation-aware SCA (``baselines.discrete``) and the
-heuristic; the continuous upper bound is the reference no method can beat. Writes
-``OUT/agent-bits{b}.md`` and ``.json``.
+by ``baselines.compare`` under the variant's phase model. Each ``--model`` is flown as
+``PolicyMethod``; several (a fine-tuned policy and the policy it started from, say) share one
+table.
+
+* ``--phase-bits b``: scored with the b-bit phases (optimal rule), against the continuous
+  SCA trajectory flown with b-bit phases ("SCA, quantise after"), the quantisation-aware SCA
+  (``baselines.discrete``) and the heuristic; "best SCA" is the better of the two SCA
+  baselines on each draw. Writes ``OUT/agent-bits{b}.md`` and ``.json``.
+* ``--csi-error eps``: every method knows only the estimate ``h + e`` of the flight
+  (``draw_flight`` with the CSI model: the draw of ``env.reset(seed=...)``), its phases are
+  eq. (12) on the estimate and R-bar is the true channel's. The policy sees the estimate's
+  observation, as in the CSI env; "best SCA" is SCA designed on the estimate (the best
+  baseline with the same knowledge). The perfect-CSI JT&PB (a genie that knows h) is a
+  reference only, as is the continuous upper bound. Writes ``OUT/agent-csi{eps}.md``, ``.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ris_uav_env.records import (
     check_writable,
@@ -33,14 +44,49 @@ FIRST_SEED = 20000
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", type=Path, required=True, help="a model zip of `ris-uav train`")
-    parser.add_argument("--phase-bits", type=int, required=True, help="the b the policy was trained on")
+    parser.add_argument(
+        "--model",
+        type=Path,
+        action="append",
+        required=True,
+        help="a model zip of `ris-uav train`; repeat to compare several in one table",
+    )
+    variant = parser.add_mutually_exclusive_group(required=True)
+    variant.add_argument("--phase-bits", type=int, help="the b-bit variant the policies fly")
+    variant.add_argument("--csi-error", type=float, help="the imperfect-CSI variant (NMSE eps > 0) the policies fly")
     parser.add_argument("--episodes", type=int, default=50, help="held-out channel draws (default: %(default)s)")
     parser.add_argument("--T", type=float, default=740.0, help="flight time, s (default: %(default)s)")
-    parser.add_argument("--name", default="PPO", help="table name of the policy (default: %(default)s)")
+    parser.add_argument(
+        "--name", action="append", default=None, help="table name of each --model, in order (default: PPO, PPO 2, ...)"
+    )
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default: a fresh runs/variants-agent-<timestamp>/)"
     )
+
+
+@dataclass
+class EstimatePolicy:
+    """A policy under imperfect CSI: ``compare`` hands it the estimate, which the perfect-CSI
+    env installs as its channel, so the policy sees the observation the CSI env builds from the
+    estimate (``tests/test_variants_agent.py`` checks the trajectory against the CSI env's);
+    ``phase_mode`` is the CSI model's, so the flight is scored on the true channel."""
+
+    inner: Any
+    name: str
+    phase_mode: str
+
+    def trajectory(self, scenario: Any, channel: Any) -> NDArray[np.float64]:
+        return np.asarray(self.inner.trajectory(scenario, channel), dtype=float)
+
+
+def _names(args: argparse.Namespace) -> list[str]:
+    names = list(args.name or [])
+    if len(names) > len(args.model):
+        raise ValueError(f"{len(names)} --name for {len(args.model)} --model")
+    names += ["PPO" if k == 0 else f"PPO {k + 1}" for k in range(len(names), len(args.model))]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--name: every model needs its own name, got {names}")
+    return names
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,39 +94,69 @@ def run(args: argparse.Namespace) -> int:
     from baselines.bounds import upper_bound
     from baselines.compare import HeuristicMethod, PolicyMethod, ScaMethod, compare
     from baselines.stats import bootstrap_ci
-    from baselines.variants import HEURISTIC, QUANT_AWARE, QUANTISE_AFTER, FixedTrajectory
+    from baselines.variants import (
+        CSI_HEURISTIC,
+        GENIE,
+        HEURISTIC,
+        ON_ESTIMATE,
+        QUANT_AWARE,
+        QUANTISE_AFTER,
+        FixedTrajectory,
+    )
     from ris_uav_env.phases import draw_flight, make_phase_model
     from ris_uav_env.scenario import Scenario
 
     if args.episodes < 2:
         raise ValueError(f"--episodes {args.episodes}: need at least 2 draws")
-    model = make_phase_model(phase_bits=args.phase_bits)
+    csi = args.csi_error is not None
+    if csi and not args.csi_error > 0:
+        raise ValueError(f"--csi-error {args.csi_error}: must be > 0 (0 is the perfect-CSI env)")
+    model = make_phase_model(csi_error=args.csi_error) if csi else make_phase_model(phase_bits=args.phase_bits)
+    policy_names = _names(args)
     args.out = check_writable(args.out if args.out is not None else fresh_run_dir("variants-agent"))
     sc = Scenario(T=args.T)
-    policy = load_policy(args.model)
+    policies = [load_policy(path) for path in args.model]
     env_kwargs = {"T": args.T} if args.T != Scenario().T else {}
-    names = (args.name, QUANTISE_AFTER, QUANT_AWARE, HEURISTIC)
+    baselines = (ON_ESTIMATE, GENIE, CSI_HEURISTIC) if csi else (QUANTISE_AFTER, QUANT_AWARE, HEURISTIC)
+    # The baselines no method with the variant's knowledge can be expected to beat.
+    best_of = (ON_ESTIMATE,) if csi else (QUANTISE_AFTER, QUANT_AWARE)
+    names = (*policy_names, *baselines)
     rates: dict[str, list[float]] = {name: [] for name in names}
     times: dict[str, list[float]] = {name: [] for name in names}
     bounds = []
     began = time.perf_counter()
     for k in range(args.episodes):
         seed = FIRST_SEED + k
-        channel, _ = draw_flight(sc, seed)
-        sca = ScaMethod(options={"dpp": True})
-        q_c = sca.trajectory(sc, channel)
-        methods: list[Any] = [
-            PolicyMethod(policy, args.name, env_kwargs=env_kwargs, phase_mode=model.name),
-            FixedTrajectory(QUANTISE_AFTER, model.name, q_c),
-            ScaMethod(QUANT_AWARE, model.name, solver="discrete", options={"bits": args.phase_bits, "dpp": True}),
-            HeuristicMethod(HEURISTIC, model.name),
-        ]
-        for name, result in compare(sc, channel, methods).items():
+        channel, state = draw_flight(sc, seed, model)
+        methods: list[Any] = []
+        for policy, name in zip(policies, policy_names, strict=True):
+            if csi:
+                methods.append(EstimatePolicy(PolicyMethod(policy, name, env_kwargs=env_kwargs), name, model.name))
+            else:
+                methods.append(PolicyMethod(policy, name, env_kwargs=env_kwargs, phase_mode=model.name))
+        designed: dict[str, ScaMethod] = {}
+        if csi:
+            designed[GENIE] = ScaMethod(GENIE, options={"dpp": True})
+            q_g = designed[GENIE].trajectory(sc, channel)
+            methods += [
+                ScaMethod(ON_ESTIMATE, model.name, options={"dpp": True}),
+                FixedTrajectory(GENIE, "optimal", q_g),
+                HeuristicMethod(CSI_HEURISTIC, model.name),
+            ]
+        else:
+            designed[QUANTISE_AFTER] = ScaMethod(options={"dpp": True})
+            q_c = designed[QUANTISE_AFTER].trajectory(sc, channel)
+            methods += [
+                FixedTrajectory(QUANTISE_AFTER, model.name, q_c),
+                ScaMethod(QUANT_AWARE, model.name, solver="discrete", options={"bits": args.phase_bits, "dpp": True}),
+                HeuristicMethod(HEURISTIC, model.name),
+            ]
+        for name, result in compare(sc, channel, methods, theta=state).items():
             rates[name].append(result.average_rate)
-            # The quantise-after trajectory was designed above: its time is the SCA solve's.
-            times[name].append(sca.last_result.wall_time_s if name == QUANTISE_AFTER else result.wall_time_s)
+            # A trajectory designed above: its time is that SCA solve's.
+            times[name].append(designed[name].last_result.wall_time_s if name in designed else result.wall_time_s)
         bounds.append(upper_bound(sc, channel))
-    best = np.maximum(rates[QUANTISE_AFTER], rates[QUANT_AWARE])
+    best = np.max([rates[name] for name in best_of], axis=0)
     summary: dict[str, Any] = {}
     for name in names:
         r = np.asarray(rates[name])
@@ -95,11 +171,15 @@ def run(args: argparse.Namespace) -> int:
             "wall_time_s_mean": float(np.mean(times[name])),
         }
     command = getattr(args, "command_line", None)
+    variant = f"csi_error={args.csi_error:g}" if csi else f"phase_bits={args.phase_bits}"
     record = {
         **provenance(command),
-        "model": str(args.model),
+        "models": {name: str(path) for name, path in zip(policy_names, args.model, strict=True)},
+        "variant": variant,
         "phase_bits": args.phase_bits,
+        "csi_error": args.csi_error,
         "phase_mode": model.name,
+        "best_sca": list(best_of),
         "T": args.T,
         "seeds": [FIRST_SEED, FIRST_SEED + args.episodes - 1],
         "wall_time_s": time.perf_counter() - began,
@@ -121,14 +201,26 @@ def run(args: argparse.Namespace) -> int:
                 f"{1e3 * s['wall_time_s_mean']:.1f} ms",
             ]
         )
+    if csi:
+        scoring = (
+            f"every method designed on the flight's estimate (NMSE {args.csi_error:g}) with eq. (12) phases on the "
+            f"estimate and scored on the true channel, except the genie reference ({GENIE}: perfect CSI); "
+            f"best SCA = {ON_ESTIMATE}"
+        )
+    else:
+        scoring = (
+            f"every method scored with {args.phase_bits}-bit phases (optimal rule); best SCA = the better of the two "
+            "SCA baselines on each draw"
+        )
     lines = [
-        f"# {args.name} on `RisUav-v0` with phase_bits={args.phase_bits} against that variant's baselines",
+        f"# {', '.join(policy_names)} on `RisUav-v0` with {variant} against that variant's baselines",
         "",
         *provenance_markdown(record),
         "",
+        *(f"Model {name}: `{path}`  " for name, path in record["models"].items()),
+        "",
         f"{args.episodes} held-out draws (seeds {FIRST_SEED}-{FIRST_SEED + args.episodes - 1}), T = {args.T:g} s, "
-        f"every method scored with {args.phase_bits}-bit phases (optimal rule); best SCA = the better of the two "
-        f"SCA baselines on each draw; mean continuous upper bound {np.mean(bounds):.4f} bps/Hz "
+        f"{scoring}; mean continuous upper bound {np.mean(bounds):.4f} bps/Hz "
         f"(holds for every method and draw: {record['bound_holds']}).",
         "",
         *markdown_table(
@@ -136,9 +228,9 @@ def run(args: argparse.Namespace) -> int:
         ),
         "",
     ]
-    stem = args.out / f"agent-bits{args.phase_bits}"
-    write_json(stem.with_suffix(".json"), record)
-    write_text(stem.with_suffix(".md"), "\n".join(lines))
+    stem = args.out / (f"agent-csi{args.csi_error:g}" if csi else f"agent-bits{args.phase_bits}")
+    write_json(stem.with_name(stem.name + ".json"), record)
+    write_text(stem.with_name(stem.name + ".md"), "\n".join(lines))
     print("\n".join(lines))
     return 0
 
