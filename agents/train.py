@@ -13,6 +13,12 @@ checkpoints come every ``--checkpoint-freq`` steps and every ``--checkpoint-minu
 time; SIGINT (Ctrl-C) and SIGTERM save a checkpoint and ``model.zip`` and exit with one line.
 Training into a used folder without ``--resume`` is refused, and so is a ``--resume`` whose
 configuration differs from the folder's.
+
+``--init-from MODEL.zip`` warm-starts a fresh run (fine-tuning on a variant, say): the policy
+(actor, critic, log std) and the observation statistics packed in that model, a new optimiser
+and new reward statistics; ``config.json`` and ``run.json`` record the model (path, SHA-256,
+packed metadata) and any ``--init-log-std``. A ``--resume`` continues from the run's own
+checkpoint as ever.
 """
 
 from __future__ import annotations
@@ -75,6 +81,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         metavar="MODEL.zip",
         help="warm start: a fresh run starts from this model's policy weights and observation statistics",
+    )
+    parser.add_argument(
+        "--init-log-std",
+        type=float,
+        metavar="X",
+        help="with --init-from (PPO): set the policy's log std to X after the warm start (narrower exploration)",
     )
     parser.add_argument("--hyperparams", type=Path, help="yml file (default: agents/hyperparams/ALGO.yml)")
     parser.add_argument(
@@ -158,7 +170,7 @@ def init_record(path: Path, algo: str) -> dict[str, Any]:
     }
 
 
-def warm_start(model: Any, path: Path) -> None:
+def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
     """Copy the policy weights (actor, critic, log std) of the model at ``path`` into ``model``
     and its observation statistics into the run's ``VecNormalize``; the optimiser and the reward
     statistics start afresh (the packed zip carries neither's state for the new reward scale).
@@ -176,6 +188,11 @@ def warm_start(model: Any, path: Path) -> None:
     except RuntimeError as exc:
         detail = str(exc).splitlines()[1].strip() if len(str(exc).splitlines()) > 1 else str(exc)
         raise ValueError(f"--init-from {path}: another policy shape than this run's ({detail})") from exc
+    if log_std is not None:
+        import torch
+
+        with torch.no_grad():
+            model.policy.log_std.fill_(log_std)
     record = read_record(path)
     venv = model.get_vec_normalize_env()
     if record["norm_obs"] and venv is not None and venv.norm_obs:
@@ -236,6 +253,12 @@ def run(args: argparse.Namespace) -> int:
     gym.make(env_id, **env_kwargs).close()
     metadata = {"algo": args.algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
     init = init_record(args.init_from, args.algo) if args.init_from is not None else None
+    if args.init_log_std is not None:
+        if init is None or args.algo != "ppo":
+            raise ValueError(f"--init-log-std {args.init_log_std}: only with --init-from, for --algo ppo")
+        if not -20.0 <= args.init_log_std <= 2.0:
+            raise ValueError(f"--init-log-std {args.init_log_std}: expected a log std in [-20, 2]")
+        init["log_std"] = args.init_log_std
     check_writable(out)
     config = {"algo": args.algo, "env": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
     if init is not None:
@@ -275,7 +298,7 @@ def run(args: argparse.Namespace) -> int:
         )
         if init is not None:
             # A --resume without a checkpoint starts afresh: from the init model its config names.
-            warm_start(model, Path(init["path"]))
+            warm_start(model, Path(init["path"]), init.get("log_std"))
             print(f"starting from the policy of {init['path']}")
 
     seeds = eval_seeds(args.eval_episodes)

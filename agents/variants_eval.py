@@ -204,7 +204,7 @@ def run(args: argparse.Namespace) -> int:
     if csi:
         scoring = (
             f"every method designed on the flight's estimate (NMSE {args.csi_error:g}) with eq. (12) phases on the "
-            f"estimate and scored on the true channel, except the genie reference ({GENIE}: perfect CSI); "
+            f"estimate and scored on the true channel, except the reference {GENIE!r}, which knows the true channel; "
             f"best SCA = {ON_ESTIMATE}"
         )
     else:

@@ -62,6 +62,16 @@ def test_warm_start_begins_at_the_init_policy_and_records_it(init_model: Path, t
         assert len(recorded["sha256"]) == 64
 
 
+def test_init_log_std_replaces_the_init_models(init_model: Path, tmp_path: Path) -> None:
+    out = tmp_path / "narrow"
+    frozen = [*SMALL_PPO, "learning_rate=0.0", "--init-from", str(init_model), "--init-log-std", "-5"]
+    assert train(out, *frozen) == 0
+    after = _weights(out / "model.zip")
+    np.testing.assert_array_equal(after["log_std"], np.full_like(after["log_std"], -5.0))
+    assert json.loads((out / "run.json").read_text())["init_from"]["log_std"] == -5.0
+    assert train(tmp_path / "alone", *SMALL_PPO, "--init-log-std", "-5") == 2
+
+
 def test_warm_started_run_trains(init_model: Path, tmp_path: Path) -> None:
     out = tmp_path / "tuned"
     assert train(out, *SMALL_PPO, "--init-from", str(init_model)) == 0
