@@ -66,3 +66,26 @@ def test_generalist_teacher_on_the_instances_where_it_switches_hover_point():
     seeds = [20018, 20058, 20072]
     for seed, rate in zip(seeds, fly_expert(seeds, {}), strict=True):
         assert rate == pytest.approx(records[seed]["expert_rate"], rel=1e-11), seed
+
+
+@pytest.mark.parametrize("name", ["agent-bits1.json", "agent-bits2.json", "agent-csi0.1.json"])
+def test_shipped_variant_agents_first_held_out_draw(name: str) -> None:
+    """Each shipped realistic-RIS policy on the first held-out draw of its committed evaluation."""
+    from agents.variants_eval import EstimatePolicy
+    from ris_uav_env.phases import make_phase_model
+
+    doc = _json(f"variants/{name}")
+    csi = doc["csi_error"] is not None
+    model = make_phase_model(csi_error=doc["csi_error"]) if csi else make_phase_model(phase_bits=doc["phase_bits"])
+    sc = Scenario(T=doc["T"])
+    channel, state = draw_flight(sc, doc["seeds"][0], model)
+    shipped = {k: v for k, v in doc["models"].items() if v.startswith("agents/pretrained/")}
+    assert shipped, f"{name} evaluates no shipped model"
+    for label, path in shipped.items():
+        policy = load_policy(PRETRAINED.parent.parent / path)
+        if csi:
+            method = EstimatePolicy(PolicyMethod(policy, label), label, model.name)
+        else:
+            method = PolicyMethod(policy, label, phase_mode=model.name)
+        rate = compare(sc, channel, [method], theta=state)[label].average_rate
+        assert rate == pytest.approx(doc["average_rate"][label][0], rel=1e-12), label
