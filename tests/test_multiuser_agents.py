@@ -60,3 +60,17 @@ def test_ppo_trains_on_the_multiuser_env(tmp_path: Path) -> None:
     log = json.loads((tmp_path / "ppo" / "evaluations.json").read_text())
     # The return of RisUavMultiUser-v0 is the min rate itself (return_scale 1), in bps/Hz.
     assert all(0.0 <= r < 10.0 for rates in log["average_rate"] for r in rates)
+
+
+@pytest.mark.parametrize("T", [200, 740])
+def test_shipped_policy_reproduces_its_committed_first_draw(T: int) -> None:
+    from agents.multiuser_eval import fly
+
+    root = Path(__file__).resolve().parents[1]
+    record = json.loads((root / "results" / "multiuser" / f"agents-T{T}.json").read_text())
+    name = next(iter(record["models"]))
+    policy = load_policy(root / "agents" / "pretrained" / f"ppo-RisUavMultiUser-v0-T{T}.zip")
+    info, _ = fly(policy, record["env_kwargs"], record["seeds"][:1])
+    # The evaluation flew 50 draws in one batch: float32 matmuls of another batch size round
+    # the actions differently in the last bits.
+    assert float(info["objective"][0]) == pytest.approx(record["per_draw"][name]["min_rate"][0], rel=1e-6)
