@@ -24,7 +24,7 @@ from ris_uav_env.flight import (
     transition,
 )
 from ris_uav_env.observation import flight_constants
-from ris_uav_env.phases import PhaseModel, average_rate
+from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
@@ -156,6 +156,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._n = 0
         self._path: list[tuple[float, float]] = []
         self._last_rate: float | None = None
+        self._return = 0.0
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -172,6 +173,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]
         self._last_rate = None
+        self._return = 0.0
         return self._obs(sc.N), {"slot": 1}
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -194,10 +196,13 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "projected": projected,
             "clipped": clipped,
         }
+        self._return += reward
         if last:
-            trajectory = np.array(self._path)
-            info["trajectory"] = trajectory
-            info["average_rate"] = average_rate(sc, self.channel, trajectory, self.phase_model, self.theta)
+            info["trajectory"] = np.array(self._path)
+            # R-bar (eq. 8): the mean of the N slot rates the steps already computed as rewards,
+            # the same function at the same positions as ``average_rate`` of the trajectory (as
+            # in the vector env); recomputing it cost a b-bit env a sweep of all N slots.
+            info["average_rate"] = self._return / N
         else:
             self._x = x
             self._y = y

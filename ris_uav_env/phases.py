@@ -271,13 +271,11 @@ class DiscretePhases(PhaseModel):
         direct = np.sqrt(scenario.rho) * np.abs(channel.h_tilde)
         if np.ndim(direct) == 0:
             direct = float(direct)
-        rounds, factors = _crossing_factors(self.L)
-        weights = magnitude * np.exp(-1j * np.pi / self.L)
         # Batches build e^{j 2 pi first_i / L} without a complex exp per element (the costliest
         # ufunc at K = 1024): it is e^{j 2 pi offset_i / L} w^i e^{-j 2 pi floor(-u_i) / L} with
         # w = e^{-j 2 pi (d / lambda) phi_UR}, since 2 pi / L * rate_of_u_i = slope_i.
         batch = (
-            weights * np.exp(2j * np.pi / self.L * offset),
+            magnitude * np.exp(2j * np.pi / self.L * offset),
             complex(-2j * np.pi * scenario.d_over_lambda),
             np.exp(-2j * np.pi * np.arange(self.L) / self.L),
         )
@@ -286,19 +284,17 @@ class DiscretePhases(PhaseModel):
             self.rule == "optimal",
             scenario,
             direct,
-            weights,
+            magnitude,
             offset,
             slope * per_level,
-            complex(2j * np.pi / self.L),
-            rounds[:, None],
-            factors[:, None],
+            _sweep_constants(self.L),
             batch,
         )
 
 
 def _snr_discrete(
-    optimal: bool, scenario: Any, direct: Any, weights: Any, offset: Any, rate_of_u: Any, spin: complex,
-    rounds: Any, factors: Any, batch_parts: Any, x: Any, y: Any, d_UG: Any, d_UR: Any,
+    optimal: bool, scenario: Any, direct: Any, magnitude: Any, offset: Any, rate_of_u: Any, sweep: Any,
+    batch_parts: Any, x: Any, y: Any, d_UG: Any, d_UR: Any,
 ) -> Any:  # fmt: skip
     phi_UR = (scenario.w_R[0] - x) / d_UR
     batch = isinstance(phi_UR, np.ndarray)
@@ -307,42 +303,53 @@ def _snr_discrete(
     minus_u = offset + rate_of_u * (phi_UR[..., None] if batch else phi_UR)
     whole = np.floor(minus_u)
     first = minus_u - whole  # 5x faster than "% 1.0" on arrays
-    # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight. A term is
-    # magnitude_i e^{j psi_i}, psi_i = 2 pi / L (first_i - 1/2) (``weights``, ``spin``).
+    # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight. Element i's term
+    # of the "nearest" assignment is magnitude_i e^{j psi_i} = e^{-j pi / L} u_i with
+    # u_i = magnitude_i e^{j 2 pi first_i / L}.
     a = direct * d_UG ** (-0.5 * scenario.kappa) * d_UR
+    spin, half_turn, rotation, inverse, gap = sweep
     if batch:
         base, step, unwind = batch_parts
         progression = np.empty(first.shape, dtype=np.complex128)
         progression[..., 0] = 1.0
         progression[..., 1:] = np.exp(step * phi_UR)[..., None]
         np.cumprod(progression, axis=-1, out=progression)  # w^i
-        terms = base * progression * unwind[whole.astype(np.int64) & (len(unwind) - 1)]
-    else:
-        terms = weights * np.exp(first * spin)
-    s0 = a + terms.sum(axis=-1)  # the "nearest" assignment
+        u = base * progression * unwind[whole.astype(np.int64) & (len(unwind) - 1)]
+        nearest = np.abs(a + half_turn * u.sum(axis=-1))
+        if not optimal:
+            return scenario.gamma0 * (nearest / d_UR) ** 2
+        U = np.cumsum(np.take_along_axis(u, np.argsort(first, axis=-1), axis=-1), axis=-1)
+        ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
+        swept = np.abs(ends[..., :, None] + U[..., None, :])
+        best = np.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
+        return scenario.gamma0 * (best / d_UR) ** 2
+    u = magnitude * np.exp(spin * first)
+    nearest = abs(a + half_turn * complex(u.sum()))
     if not optimal:
-        return scenario.gamma0 * (np.abs(s0) / d_UR) ** 2
+        return scenario.gamma0 * (nearest / d_UR) ** 2
     # The sweep of ``optimal_levels``: crossings in the order (round m, then first_i ascending).
-    # With C_j the running sum of the ranked terms and T = C_{M-1}, the sum after the first
-    # j + 1 crossings of round m is s0 + (w^m - 1) T + w^m (w - 1) C_j, w = e^{j 2 pi / L} (the
-    # rounds before m telescope), so one cumulative sum of M terms serves all L rounds.
-    if not batch:
-        C = terms[first.argsort()].cumsum()
-        swept = np.abs((s0 + rounds * C[-1]) + factors * C).max()
-        return scenario.gamma0 * (max(abs(s0), swept) / d_UR) ** 2
-    C = np.cumsum(np.take_along_axis(terms, np.argsort(first, axis=-1), axis=-1), axis=-1)
-    swept = np.abs((s0[..., None, None] + rounds * C[..., None, -1:]) + factors * C[..., None, :])
-    best = np.maximum(np.abs(s0), swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
-    return scenario.gamma0 * (best / d_UR) ** 2
+    # With U_j the running sum of the ranked u_i and T = e^{-j pi / L} U_{M-1} the nearest
+    # assignment's sum of terms, the amplitude after the first j + 1 crossings of round m is
+    # a + (w^m - 1) T + w^m (w - 1) e^{-j pi / L} U_j, w = e^{j 2 pi / L} (the rounds before m
+    # telescope), whose modulus is |w - 1| |o_m + U_j| with o_m = (a e^{j pi / L} w^{-m} +
+    # U_{M-1}) / (w - 1). These L M sums include the nearest assignment (m = L - 1,
+    # j = M - 1), so one cumulative sum of M terms serves all L rounds; the nearest sum as
+    # computed for rule "nearest" is kept too, so that "optimal" is never below it in floats.
+    U = u[first.argsort()].cumsum()
+    ends = rotation * a + inverse * complex(U[-1])
+    return scenario.gamma0 * (max(nearest, gap * float(np.abs(ends + U).max())) / d_UR) ** 2
 
 
 @functools.lru_cache(maxsize=32)
-def _crossing_factors(L: int) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    """``(w^m - 1, w^m (w - 1))``, w = e^{j 2 pi / L}, m = 0..L-1: the change of the sum over
-    the rounds before m, and the change of one term c_i e^{j theta_i} (relative to its value
-    at the start) when element i moves up one level in round m."""
-    powers = np.exp(2j * np.pi * np.arange(L) / L)
-    return powers - 1.0, powers * (powers[1 % L] - 1.0)
+def _sweep_constants(L: int) -> tuple[complex, complex, NDArray[np.complex128], complex, float]:
+    """The constants of the sweep with L levels, w = e^{j 2 pi / L}: ``spin`` = j 2 pi / L (the
+    exponent of u_i per unit of first_i), ``half_turn`` = e^{-j pi / L} (from u_i to the term),
+    ``rotation`` = e^{j pi / L} w^{-m} / (w - 1), m = 0..L-1, as an (L, 1) column, ``inverse``
+    = 1 / (w - 1) and ``gap`` = |w - 1| = 2 sin(pi / L)."""
+    w = np.exp(2j * np.pi / L)
+    m = np.arange(L)[:, None]
+    rotation = np.exp(1j * np.pi * (1 - 2 * m) / L) / (w - 1)
+    return complex(2j * np.pi / L), complex(np.exp(-1j * np.pi / L)), rotation, complex(1 / (w - 1)), float(abs(w - 1))
 
 
 def draw_estimation_error(scenario: Scenario, csi_error: float, rng: np.random.Generator) -> NDArray[np.complex128]:
