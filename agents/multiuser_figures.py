@@ -31,17 +31,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="folder for min_rate_vs_T.png and .md")
 
 
-def curves(baselines: dict[str, Any], evaluations: list[dict[str, Any]]) -> dict[str, dict[float, list[float]]]:
-    """Per method, per T (s): the min rates of every draw, bps/Hz."""
-    out: dict[str, dict[float, list[float]]] = {name: {} for name in REPORT_NAMES}
+def curves(baselines: dict[str, Any], evaluations: list[dict[str, Any]]) -> dict[str, dict[float, dict[int, float]]]:
+    """Per method, per T (s), per draw seed: the min rate, bps/Hz."""
+    out: dict[str, dict[float, dict[int, float]]] = {name: {} for name in REPORT_NAMES}
     for record in baselines["draws_records"]:
         for name in REPORT_NAMES:
             value = record[name] if name == "upper bound" else record[name]["min_rate"]
-            out[name].setdefault(float(record["T"]), []).append(float(value))
+            out[name].setdefault(float(record["T"]), {})[int(record["seed"])] = float(value)
     for evaluation in evaluations:
         T = float(evaluation["env_kwargs"].get("T", 740.0))
         for name in evaluation["models"]:
-            out.setdefault(name, {})[T] = list(evaluation["per_draw"][name]["min_rate"])
+            rates = evaluation["per_draw"][name]["min_rate"]
+            out.setdefault(name, {})[T] = dict(zip(evaluation["seeds"], rates, strict=True))
     return out
 
 
@@ -55,24 +56,38 @@ def run(args: argparse.Namespace) -> int:
     baselines = json.loads(args.baselines.read_text())
     evaluations = [json.loads(p.read_text()) for p in args.evaluation]
     data = curves(baselines, evaluations)
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    reference = data["BCD-SCA"]
+    fig, (ax, ax_ratio) = plt.subplots(1, 2, figsize=(11, 4.2))
     styles = {"BCD-SCA": "o-", "heuristic": "s--", "upper bound": "k:"}
-    lines = ["| method | T (s) | draws | mean min rate (bps/Hz) | 95% CI half-width |", "|---|---|---|---|---|"]
+    lines = [
+        "| method | T (s) | draws | mean min rate (bps/Hz) | 95% CI half-width | ratio to BCD-SCA, paired (95% CI) |",
+        "|---|---|---|---|---|---|",
+    ]
     for i, (name, by_T) in enumerate(data.items()):
         Ts = sorted(by_T)
-        means = np.array([np.mean(by_T[T]) for T in Ts])
-        half = np.array([t_half_width(np.asarray(by_T[T])) for T in Ts])
+        shift = 6.0 * (i - 1.5)  # spreads the error bars of methods at the same T, s
         style = styles.get(name, ("^", "v", "D", "P")[i % 4])
-        ax.errorbar(Ts, means, yerr=half, fmt=style, capsize=3, ms=5, label=name, lw=1.2)
+        values = [np.array(list(by_T[T].values())) for T in Ts]
+        ratios = [np.array([by_T[T][s] / reference[T][s] for s in by_T[T]]) for T in Ts]
+        means = np.array([v.mean() for v in values])
+        half = np.array([t_half_width(v) for v in values])
+        r_means = np.array([r.mean() for r in ratios])
+        r_half = np.array([t_half_width(r) for r in ratios])
+        ax.errorbar(np.add(Ts, shift), means, yerr=half, fmt=style, capsize=3, ms=5, label=name, lw=1.2)
+        ax_ratio.errorbar(np.add(Ts, shift), r_means, yerr=r_half, fmt=style, capsize=3, ms=5, label=name, lw=1.2)
         lines += [
-            f"| {name} | {T:g} | {len(by_T[T])} | {m:.4f} | {h:.4f} |" for T, m, h in zip(Ts, means, half, strict=True)
+            f"| {name} | {T:g} | {len(v)} | {m:.4f} | {h:.4f} | {rm:.4f} ± {rh:.4f} |"
+            for T, v, m, h, rm, rh in zip(Ts, values, means, half, r_means, r_half, strict=True)
         ]
-    ax.set_xlabel("flight time T (s)")
-    ax.set_ylabel(r"min user rate $\min_k \bar{R}_k$ (bps/Hz)")
     seeds = sorted({r["seed"] for r in baselines["draws_records"]})
     ax.set_title(f"RisUavMultiUser-v0, 4 users, {len(seeds)} draws (seeds {seeds[0]}-{seeds[-1]}), 95% CI", fontsize=9)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.set_ylabel(r"min user rate $\min_k \bar{R}_k$ (bps/Hz)")
+    ax_ratio.set_title("the same draws, each method's min rate / BCD-SCA's (paired), 95% CI", fontsize=9)
+    ax_ratio.set_ylabel("ratio to BCD-SCA (-)")
+    for a in (ax, ax_ratio):
+        a.set_xlabel("flight time T (s)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, out / "min_rate_vs_T.png", dpi=130)
     plt.close(fig)
