@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "generalist": ("agents.generalist", "evaluate a RisUavRandom-v0 generalist against per-instance SCA and JT&PB"),
     "sweep": ("agents.sweep", "train one run per (configuration, seed), locally or as Ray Tune trials; one table"),
     "variants": ("baselines.variants", "R-bar against b-bit phases and CSI error: SCA baselines, heuristic, bound"),
+    "variants-figures": ("agents.variants_figures", "the realistic-RIS figures with trained policies added"),
     "variants-agent": (
         "agents.variants_eval",
         "policies on a b-bit or imperfect-CSI variant against that variant's SCA baselines",

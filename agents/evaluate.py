@@ -46,17 +46,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def fly_batched(
-    policy: Any, scenario: Any, seeds: list[int], phase_mode: str = "optimal"
+    policy: Any, scenario: Any, seeds: list[int], phase_mode: str = "optimal", **env_kwargs: Any
 ) -> tuple[NDArray[np.float64], float]:
     """R-bar (K,) of ``policy`` flying all ``seeds`` at once in ``RisUavVectorEnv`` (one
-    batched ``predict`` per slot), and the wall time of the whole batch, s. Sub-env i replays
+    batched ``predict`` per slot; ``env_kwargs`` such as ``phase_bits`` or ``csi_error`` pick
+    the variant), and the wall time of the whole batch, s. Sub-env i replays
     ``reset(seed=seeds[i])``, the draw ``compare_seed`` scores, so the rates match the serial
     ones up to float32 rounding."""
     import time
 
     from ris_uav_env.vector import RisUavVectorEnv
 
-    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, phase_mode=phase_mode)
+    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, phase_mode=phase_mode, **env_kwargs)
     start = time.perf_counter()
     obs, _ = envs.reset(seed=list(seeds))
     for _ in range(scenario.N):

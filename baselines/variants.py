@@ -160,8 +160,12 @@ def _stats(values: list[float]) -> dict[str, float]:
     return {"mean": float(x.mean()), "ci95": t_half_width(x), "min": float(x.min()), "max": float(x.max())}
 
 
-def summarise(bits_records: list[dict[str, Any]], csi_records: list[dict[str, Any]]) -> dict[str, Any]:
-    """Means with 95% CIs (Student t over the draws) and the checks."""
+def summarise(
+    bits_records: list[dict[str, Any]], csi_records: list[dict[str, Any]], extra: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    """Means with 95% CIs (Student t over the draws) and the checks. ``extra`` names methods
+    added to the records where they were flown (trained policies, ``agents.variants_figures``);
+    their paired ratios are summarised at those levels too."""
     bits_summary: dict[str, Any] = {}
     for T in sorted({r["T"] for r in bits_records}, reverse=True):
         rows = [r for r in bits_records if r["T"] == T]
@@ -178,8 +182,9 @@ def summarise(bits_records: list[dict[str, Any]], csi_records: list[dict[str, An
                 model = [r[level][MODEL] / r[level][QUANT_AWARE] for r in rows]
                 per[level]["model R-bar / achieved R-bar (quantisation-aware)"] = _stats(model)
             # Paired per draw: the between-draw spread of R-bar cancels in the ratio.
+            names = (*BITS_METHODS, *(e for e in extra if e in rows[0][level]))
             per[level]["ratio to continuous JT&PB"] = {
-                name: _stats([r[level][name] / r[CONTINUOUS][QUANTISE_AFTER] for r in rows]) for name in BITS_METHODS
+                name: _stats([r[level][name] / r[CONTINUOUS][QUANTISE_AFTER] for r in rows]) for name in names
             }
         per[BOUND] = _stats([r[BOUND] for r in rows])
         bits_summary[str(T)] = per
@@ -187,11 +192,12 @@ def summarise(bits_records: list[dict[str, Any]], csi_records: list[dict[str, An
     for T in sorted({r["T"] for r in csi_records}):
         rows = [r for r in csi_records if r["T"] == T]
         levels = [k for k in rows[0] if k not in ("T", "seed", BOUND)]
+        present = {level: (*CSI_METHODS, *(e for e in extra if e in rows[0][level])) for level in levels}
         csi_summary[str(T)] = {
             level: {
-                **{name: _stats([r[level][name] for r in rows]) for name in CSI_METHODS},
+                **{name: _stats([r[level][name] for r in rows]) for name in present[level]},
                 "ratio to the genie": {
-                    name: _stats([r[level][name] / r[level][GENIE] for r in rows]) for name in CSI_METHODS
+                    name: _stats([r[level][name] / r[level][GENIE] for r in rows]) for name in present[level]
                 },
             }
             for level in levels
@@ -290,17 +296,23 @@ def report_markdown(summary: dict[str, Any], meta: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _figures(out: Path, summary: dict[str, Any]) -> list[Path]:
+def _figures(
+    out: Path, summary: dict[str, Any], extra_styles: dict[str, tuple[str, str, str]] | None = None, suffix: str = ""
+) -> list[Path]:
+    """``bits{suffix}.png`` and ``csi{suffix}.png``; ``extra_styles`` (colour, line, marker) adds
+    the methods of ``summarise``'s ``extra``, drawn at the levels where they were flown."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     written = []
+    extra_styles = extra_styles or {}
     styles = {
         QUANTISE_AFTER: ("tab:red", "-", "o"),
         QUANT_AWARE: ("tab:blue", "--", "s"),
         HEURISTIC: ("k", ":", "^"),
+        **extra_styles,
     }
     if summary["bits"]:
         Ts = list(summary["bits"])
@@ -311,10 +323,13 @@ def _figures(out: Path, summary: dict[str, Any]) -> list[Path]:
             x = np.arange(1, len(levels) + 1, dtype=float)
             for row, ax in enumerate(axes[:, col]):
                 for j, (name, (color, line, marker)) in enumerate(styles.items()):
-                    stats = [per[level][name] if row == 0 else per[level]["ratio to continuous JT&PB"][name]
-                             for level in levels]  # fmt: skip
+                    shown = [i for i, level in enumerate(levels) if name in per[level]]
+                    if not shown:
+                        continue
+                    stats = [per[levels[i]][name] if row == 0 else per[levels[i]]["ratio to continuous JT&PB"][name]
+                             for i in shown]  # fmt: skip
                     # A small horizontal offset keeps overlapping curves visible.
-                    ax.errorbar(x + 0.07 * (j - 1), [s["mean"] for s in stats], yerr=[s["ci95"] for s in stats],
+                    ax.errorbar(x[shown] + 0.07 * (j - 1), [s["mean"] for s in stats], yerr=[s["ci95"] for s in stats],
                                 color=color, ls=line, marker=marker, ms=5, capsize=3, label=name)  # fmt: skip
                 if row == 0:
                     ax.axhline(per[BOUND]["mean"], color="0.5", lw=0.8, ls="-.", label="upper bound (continuous)")
@@ -328,7 +343,7 @@ def _figures(out: Path, summary: dict[str, Any]) -> list[Path]:
                 ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=8, loc="lower right")
         fig.tight_layout()
-        path = out / "bits.png"
+        path = out / f"bits{suffix}.png"
         save_figure(fig, path, dpi=120)
         plt.close(fig)
         written.append(path)
@@ -338,6 +353,7 @@ def _figures(out: Path, summary: dict[str, Any]) -> list[Path]:
             GENIE: ("tab:green", "--", "D"),
             GENIE_ESTIMATED: ("tab:purple", "-.", "v"),
             CSI_HEURISTIC: ("k", ":", "^"),
+            **extra_styles,
         }
         for T, per in summary["csi"].items():
             fig, axes = plt.subplots(1, 2, figsize=(11.5, 4.4))
@@ -345,9 +361,13 @@ def _figures(out: Path, summary: dict[str, Any]) -> list[Path]:
             x = np.arange(len(levels), dtype=float)  # equally spaced: eps spans two decades
             for col, ax in enumerate(axes):
                 for j, (name, (color, line, marker)) in enumerate(csi_styles.items()):
-                    stats = [per[level][name] if col == 0 else per[level]["ratio to the genie"][name]
-                             for level in levels]  # fmt: skip
-                    ax.errorbar(x + 0.06 * (j - 1.5), [s["mean"] for s in stats], yerr=[s["ci95"] for s in stats],
+                    shown = [i for i, level in enumerate(levels) if name in per[level]]
+                    if not shown:
+                        continue
+                    stats = [per[levels[i]][name] if col == 0 else per[levels[i]]["ratio to the genie"][name]
+                             for i in shown]  # fmt: skip
+                    means, half = [s["mean"] for s in stats], [s["ci95"] for s in stats]
+                    ax.errorbar(x[shown] + 0.06 * (j - 1.5), means, yerr=half,
                                 color=color, ls=line, marker=marker, ms=5, capsize=3, label=name)  # fmt: skip
                 ax.set_xticks(x, levels)
                 ax.set_xlabel("CSI error eps (NMSE of the small-scale estimate)")
@@ -358,10 +378,11 @@ def _figures(out: Path, summary: dict[str, Any]) -> list[Path]:
             axes[1].set_ylabel("R-bar / genie JT&PB (same draw)")
             axes[1].set_title(f"T = {T} s: paired ratio, mean ± 95% CI")
             handles, labels = axes[0].get_legend_handles_labels()
-            # Below the panels, where it hides no error bar.
-            fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
-            fig.tight_layout(rect=(0, 0.07, 1, 1))
-            path = out / "csi.png"
+            # Below the panels, where it hides no error bar; four entries a row.
+            rows = -(-len(labels) // 4)
+            fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
+            fig.tight_layout(rect=(0, 0.05 + 0.035 * rows, 1, 1))
+            path = out / f"csi{suffix}.png"
             save_figure(fig, path, dpi=120)
             plt.close(fig)
             written.append(path)

@@ -327,3 +327,27 @@ def test_variants_command_writes_tables_and_figures(tmp_path):
     text = (tmp_path / "variants.md").read_text()
     assert "T = 60 s" in text and "SCA on the estimate" in text
     assert (tmp_path / "bits.png").stat().st_size > 10_000 and (tmp_path / "csi.png").stat().st_size > 10_000
+
+
+def test_variants_figures_add_policies_on_the_sweeps_draws(tmp_path):
+    import json
+
+    from agents import load_policy
+    from agents.cli import main
+    from agents.evaluate import fly_batched
+
+    argv = "variants --draws 2 --jobs 1 --bits 1 --bits-T 60 --csi-T 60 --eps 0 0.1 --parts sweep --out"
+    main([*argv.split(), str(tmp_path)])
+    continuous, bits1 = "agents/pretrained/ppo-RisUav-v0.zip", "agents/pretrained/ppo-RisUav-v0-bits1.zip"
+    argv = ["variants-figures", "--sweep", str(tmp_path / "variants.json"), "--T", "60", "--out", str(tmp_path)]
+    argv += ["--model", continuous, "--name", "PPO", "--model", bits1, "--name", "PPO 1-bit"]
+    assert main(argv) == 0
+    summary = json.loads((tmp_path / "variants_agents.json").read_text())["summary"]
+    per = summary["bits"]["60"]
+    # The continuous policy flies every level, the 1-bit one its own only.
+    assert "PPO" in per["continuous"] and "PPO" in per["1"] and "PPO 1-bit" in per["1"]
+    assert "PPO 1-bit" not in per["continuous"] and "PPO 1-bit" not in summary["csi"]["60"]["0.1"]
+    seeds = [r["seed"] for r in json.loads((tmp_path / "variants.json").read_text())["bits_draws"]]
+    rates, _ = fly_batched(load_policy(bits1), Scenario(T=60), seeds, phase_bits=1)
+    assert per["1"]["PPO 1-bit"]["mean"] == pytest.approx(rates.mean())
+    assert (tmp_path / "bits_agents.png").stat().st_size > 10_000 and (tmp_path / "csi_agents.png").exists()
