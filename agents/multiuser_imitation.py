@@ -54,10 +54,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def expert_design(env_kwargs: dict[str, Any], seed: int) -> tuple[NDArray, NDArray, float, NDArray]:
-    """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,), its min
-    rate (bps/Hz) and what each slot gives each user along it (N, U), bps/Hz (the served
-    user's rate, 0 for the others); the heuristic with ``sweep_order``'s fixed order."""
+def expert_design(env_kwargs: dict[str, Any], seed: int) -> tuple[NDArray, NDArray, float]:
+    """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,) and its
+    min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order."""
     import gymnasium as gym
 
     import ris_uav_env  # noqa: F401  (registers the ids)
@@ -66,56 +65,27 @@ def expert_design(env_kwargs: dict[str, Any], seed: int) -> tuple[NDArray, NDArr
     env = gym.make(ENV_ID, **env_kwargs).unwrapped
     flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
     design = ordered_heuristic(flight, sweep_order(env.users))
-    rates = flight.rates(design.trajectory)
-    given = np.zeros_like(rates)
-    slots = np.arange(len(design.schedule))
-    given[slots, design.schedule] = rates[slots, design.schedule]
-    return design.trajectory, design.schedule, design.min_rate, given
-
-
-# A switch from the design's user must raise the predicted min by more than float rounding.
-_SWITCH_RTOL = 1e-9
+    return design.trajectory, design.schedule, design.min_rate
 
 
 class TrackingExpert:
-    """The feedback expert of K flights, from their designs.
+    """The feedback expert of K flights: at slot n, from q, the move towards the design's
+    q[n+1] (one slot's reach at most) and the design's served user of slot n."""
 
-    Move: at slot n, from q, towards the design's q[n+1] (one slot's reach at most). User:
-    the design's user of slot n, unless serving another raises the predicted min rate, the
-    min over users of (what each has received) + (its rate here if served now) + (what the
-    design gives it in the slots after n): the single-slot move of
-    ``baselines.multiuser.improve_schedule``, applied from the state the UAV is in. Along
-    the design itself no such move helps (the design's schedule went through
-    ``improve_schedule``), so flown from q0 the expert is the design; off it, the schedule
-    corrects for what the users have actually received."""
-
-    def __init__(self, trajectories: NDArray, schedules: NDArray, given: NDArray, D: float) -> None:
+    def __init__(self, trajectories: NDArray, schedules: NDArray, D: float, U: int) -> None:
         self.q = trajectories  # (K, N, 2) m
         self.s = schedules  # (K, N)
         self.D = D
-        K, N, U = given.shape
         self.U = U
-        # after[:, i] = what the design gives each user in slots i .. N-1 (0-based), bps/Hz x slots.
-        self.after = np.zeros((K, N + 1, U))
-        self.after[:, :N] = np.cumsum(given[:, ::-1], axis=1)[:, ::-1]
 
-    def act(self, positions: NDArray, n: int, received: NDArray, rates: NDArray) -> NDArray[np.float32]:
-        """Labels (K, 2 + U) at slot n (1-based) from q = ``positions`` (K, 2) m, with S =
-        ``received`` (K, U) and the users' rates here ``rates`` (K, U)."""
+    def act(self, positions: NDArray, n: int) -> NDArray[np.float32]:
         K, N = self.s.shape
         target = self.q[:, min(n, N - 1)]  # q[n+1] of slot n (1-based): index n
         move = (target - positions) / self.D
         norm = np.linalg.norm(move, axis=1, keepdims=True)
-        planned = self.s[:, n - 1]
-        totals = N * received + self.after[:, n]  # everything but slot n, bps/Hz x slots
-        value = (totals[:, None, :] + np.eye(self.U)[None] * rates[:, :, None]).min(axis=2)  # (K, j)
-        best = np.argmax(value, axis=1)
-        rows = np.arange(K)
-        keep = value[rows, best] <= value[rows, planned] * (1 + _SWITCH_RTOL)
-        served = np.where(keep, planned, best)
         actions = np.full((K, 2 + self.U), -1.0)
         actions[:, :2] = move / np.maximum(norm, 1.0)
-        actions[rows, 2 + served] = 1.0
+        actions[np.arange(K), 2 + self.s[:, n - 1]] = 1.0
         return actions.astype(np.float32)
 
 
@@ -131,7 +101,7 @@ def rollout(
     obs, _ = envs.reset(seed=list(seeds))
     seen, labels = [], []
     for n in range(1, envs.scenario.N + 1):
-        label = expert.act(envs.positions, n, envs.received, envs.rates_now)
+        label = expert.act(envs.positions, n)
         seen.append(obs)
         labels.append(label)
         action = np.asarray(act(obs, label), dtype=np.float32).copy()
@@ -202,10 +172,11 @@ def run(args: argparse.Namespace) -> int:
     data_act: list[NDArray] = []
     history: list[dict[str, Any]] = []
     D = venv.get_attr("scenario")[0].D
+    U = len(venv.get_attr("users")[0])
     for k in range(args.rounds):
         rows = slice(k * args.draws, (k + 1) * args.draws)
         chunk = designs[rows]
-        expert = TrackingExpert(*(np.stack([d[i] for d in chunk]) for i in (0, 1, 3)), D)
+        expert = TrackingExpert(np.stack([d[0] for d in chunk]), np.stack([d[1] for d in chunk]), D, U)
         behaviour = (lambda obs, label: label) if k == 0 else learner
         obs_k, act_k, flown = rollout(env_kwargs, seeds[rows], expert, behaviour, args.noise if k == 0 else 0.0, rng)
         if k == 0 and args.noise == 0:

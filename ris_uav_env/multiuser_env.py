@@ -395,16 +395,6 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         return np.stack([self._x, self._y], axis=1)
 
     @property
-    def received(self) -> NDArray[np.float64]:
-        """S_k[n] of every sub-env, (K, U): the rate each user has received so far / N, bps/Hz."""
-        return self._S.copy()
-
-    @property
-    def rates_now(self) -> NDArray[np.float64]:
-        """Each user's rate if served at q[n], (K, U) in bps/Hz (eq. 13)."""
-        return np.array(self._rates)
-
-    @property
     def channels(self) -> list[tuple[Channel, ...]]:
         """Each sub-env's channels, one per user."""
         if self._rngs is None:

@@ -19,17 +19,10 @@ def test_tracking_expert_flies_the_design_and_returns_its_min_rate() -> None:
     env_kwargs = {"T": T}
     seeds = [5, 6]
     designs = [expert_design(env_kwargs, s) for s in seeds]
-    expert = TrackingExpert(*(np.stack([d[i] for d in designs]) for i in (0, 1, 3)), 25.0)
+    expert = TrackingExpert(np.stack([d[0] for d in designs]), np.stack([d[1] for d in designs]), 25.0, 4)
     _, labels, flown = rollout(env_kwargs, seeds, expert, lambda obs, label: label, 0.0, None)
     np.testing.assert_allclose(flown, [d[2] for d in designs], rtol=1e-6)
     assert labels.shape == (len(seeds) * T, 6) and np.all(np.abs(labels) <= 1.0 + 1e-6)
-    # Off the design, the schedule corrects: a flight that served only user 0 so far gets
-    # its next slot labelled for a user that has received less (the min user here).
-    K, U = len(seeds), 4
-    received = np.zeros((K, U))
-    received[:, 0] = 0.5
-    label = expert.act(expert.q[:, 10], 11, received, np.full((K, U), 1.0))
-    assert np.all(np.argmax(label[:, 2:], axis=1) != 0)
 
 
 @pytest.fixture(scope="module")
