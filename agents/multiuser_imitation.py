@@ -1,7 +1,7 @@
 """``ris-uav imitate-multiuser``: a ``RisUavMultiUser-v0`` policy cloned from optimiser designs by DAgger.
 
 PPO from scratch learns the max-min schedule slowly (the reward of a slot is zero unless it
-serves the user that has received least; ``results/multiuser/agents.md`` has its figures),
+serves the user that has received least; the README's multi-user results give its figures),
 so this command clones designs of ``baselines.multiuser`` instead. The expert of a training
 draw is the cyclic hover heuristic with one user order for every draw
 (``baselines.multiuser.sweep_order``, west to east: with the heuristic's best order, which
