@@ -51,6 +51,12 @@ nav:
       - Generalist: results/generalist/summary.md
       - SCA speed: results/sca_scaling.md
       - Throughput: results/bench.md
+      - Realistic RIS: results/variants/variants.md
+      - Realistic RIS with policies: results/variants/variants_agents.md
+      - Several users: results/multiuser/baselines.md
+      - Several users, agents (T = 200 s): results/multiuser/agents-T200.md
+      - Several users, agents (T = 740 s): results/multiuser/agents-T740.md
+      - Several users, min rate against T: results/multiuser/min_rate_vs_T.md
   - API reference:
       - Core (ris_uav_env): api/core.md
       - Baselines: api/baselines.md
