@@ -15,7 +15,7 @@ visited state is labelled with the expert's action there (the move, and score +1
 served user, -1 for the others), and the actor of SB3's PPO ``MlpPolicy`` is fitted to all
 labels so far (``agents.imitation.fit_actor``). The result is a PPO zip with its observation
 normalisation packed in (``"trained_by": "dagger"``), which ``ris-uav evaluate`` scores like
-any other; ``--finetune-steps`` continues it with PPO on the env's own (max-min) reward.
+any other, and ``ris-uav train --init-from`` can continue with PPO on the env's own reward.
 """
 
 from __future__ import annotations
@@ -48,9 +48,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--net", type=int, nargs="+", default=[256, 256], help="hidden layers (default: 256 256)")
     parser.add_argument("--jobs", type=int, default=2, help="processes for the expert designs (default: 2)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
-    parser.add_argument(
-        "--finetune-steps", type=int, default=0, help="PPO steps on the env's reward after cloning (default: 0)"
-    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
@@ -121,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import ris_uav_env  # noqa: F401  (registers the ids)
-    from agents.imitation import finetune, fit_actor
+    from agents.imitation import fit_actor
     from agents.policy import save_packed
 
     total = args.rounds * args.draws
@@ -130,8 +127,8 @@ def run(args: argparse.Namespace) -> int:
     for name in ("rounds", "epochs", "jobs", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
-    if args.finetune_steps < 0 or min(args.net) < 1 or not (np.isfinite(args.noise) and args.noise >= 0):
-        raise ValueError("--finetune-steps and --noise must be >= 0 and every --net layer >= 1 unit")
+    if min(args.net) < 1 or not (np.isfinite(args.noise) and args.noise >= 0):
+        raise ValueError("--noise must be finite and >= 0, and every --net layer >= 1 unit")
     args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate-multiuser"))
     if any(args.out.iterdir()):
         raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
@@ -190,14 +187,7 @@ def run(args: argparse.Namespace) -> int:
         entry = {"round": k, "samples": sum(len(x) for x in data_obs), "loss": loss, "flown_over_expert": ratio}
         history.append({**entry, "wall_time_s": time.perf_counter() - start})
         print(f"round {k}: {entry}, {time.perf_counter() - start:.0f} s", flush=True)
-    if args.finetune_steps > 0:
-        venv.training = True
-        schedule = argparse.Namespace(
-            warmup_steps=min(args.finetune_steps, 100_000), finetune_steps=args.finetune_steps
-        )
-        finetune(model, actor, schedule)
-    trained_by = "dagger" + ("+ppo" if args.finetune_steps > 0 else "")
-    metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": env_kwargs, "seed": args.seed, "trained_by": trained_by}
+    metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": env_kwargs, "seed": args.seed, "trained_by": "dagger"}
     path = save_packed(model, args.out / "model.zip", venv, metadata)
     record = {
         **provenance(),

@@ -35,6 +35,17 @@ def check_render_mode(render_mode: str | None, modes: list[str]) -> None:
         raise ValueError(f"render_mode = {render_mode!r}: expected None or one of {modes}")
 
 
+def render_ready(render_mode: str | None, started: bool) -> bool:
+    """Whether ``render()`` draws a frame: False (with Gymnasium's warning) without a
+    render_mode; ``RuntimeError`` before the first reset."""
+    if render_mode is None:
+        gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array"')
+        return False
+    if not started:
+        raise RuntimeError("call reset() before render()")
+    return True
+
+
 class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """
     ## Description
@@ -227,11 +238,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return np.array(self._path)
 
     def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode is None:
-            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array"')
+        if not render_ready(self.render_mode, self._n > 0):
             return None
-        if self._n == 0:
-            raise RuntimeError("call reset() before render()")
         from ris_uav_env.rendering import top_view
 
         return top_view(self.scenario, self.trajectory, self._last_rate, min(self._n, self.scenario.N))

@@ -13,13 +13,12 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel, draw_channels, gains_of
-from ris_uav_env.env import check_render_mode
+from ris_uav_env.env import check_render_mode, render_ready
 from ris_uav_env.flight import action_values, check_options, clip_action
 from ris_uav_env.motion import move
 from ris_uav_env.multiuser import (
@@ -34,7 +33,7 @@ from ris_uav_env.multiuser import (
 )
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
-from ris_uav_env.vector import check_num_envs
+from ris_uav_env.vector import check_num_envs, fresh_generators, reseeded
 
 RESET_OPTIONS = ("channels",)
 
@@ -218,11 +217,8 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         return np.array(self._path)
 
     def render(self) -> NDArray[np.uint8] | None:
-        if self.render_mode is None:
-            gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array"')
+        if not render_ready(self.render_mode, self._n > 0):
             return None
-        if self._n == 0:
-            raise RuntimeError("call reset() before render()")
         from ris_uav_env.rendering import top_view
 
         slot = min(self._n, self.scenario.N)
@@ -292,24 +288,14 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         """New flights in every sub-env; ``seed`` is an int (sub-env i gets seed + i), a list
         of K ints (None keeps that stream) or None."""
         K = self.num_envs
-        if seed is None or isinstance(seed, (int, np.integer)):
-            seeds: list[int | None] = [None if seed is None else int(seed) + i for i in range(K)]
-        elif isinstance(seed, Sequence) and len(seed) == K:
-            seeds = list(seed)
-        else:
-            raise ValueError(f"seed must be None, an int or a list of num_envs = {K} ints/None, got {seed!r}")
+        fresh = fresh_generators(seed, K)
         if isinstance(options, (list, tuple)):
             if len(options) != K:
                 raise ValueError(f"a list of reset options needs num_envs = {K} entries, got {len(options)}")
             plans = [self._setting.plan(o) for o in options]
         else:
             plans = [self._setting.plan(options)] * K
-        fresh = [None if s is None else seeding.np_random(s)[0] for s in seeds]
-        if self._rngs is None:
-            self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in np.random.SeedSequence().spawn(K)]
-        for i, rng in enumerate(fresh):
-            if rng is not None:
-                self._rngs[i] = rng
+        self._rngs = reseeded(self._rngs, fresh)
         self._start(plans)
         return self._obs(self.scenario.N), {"slot": np.ones(K, dtype=np.int64), "_slot": self._all}
 

@@ -65,6 +65,32 @@ def check_num_envs(num_envs: Any) -> int:
     return int(num_envs)
 
 
+def fresh_generators(seed: Any, num_envs: int) -> list[np.random.Generator | None]:
+    """The new generator of each sub-env from ``reset``'s ``seed`` (one int: sub-env i gets
+    seed + i; a list of ``num_envs`` ints or None; None), None where its stream is kept.
+    Every seed is checked (by building its generator) before any stream is replaced."""
+    if seed is None or isinstance(seed, (int, np.integer)):
+        seeds: list[Any] = [None if seed is None else int(seed) + i for i in range(num_envs)]
+    elif isinstance(seed, Sequence) and len(seed) == num_envs:
+        seeds = list(seed)
+    else:
+        raise ValueError(f"seed must be None, an int or a list of num_envs = {num_envs} ints/None, got {seed!r}")
+    for i, s in enumerate(seeds):
+        if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
+            raise ValueError(f"seed of sub-env {i} = {s!r}: expected a non-negative integer or None")
+    return [None if s is None else seeding.np_random(s)[0] for s in seeds]
+
+
+def reseeded(
+    rngs: list[np.random.Generator] | None, fresh: list[np.random.Generator | None]
+) -> list[np.random.Generator]:
+    """The sub-envs' generators after a reset: ``fresh`` where given, the old ones elsewhere
+    (independent streams spawned from OS entropy before the first seeded reset)."""
+    if rngs is None:
+        rngs = [np.random.Generator(np.random.PCG64(s)) for s in np.random.SeedSequence().spawn(len(fresh))]
+    return [old if new is None else new for old, new in zip(rngs, fresh, strict=True)]
+
+
 def _per_env(value: Any, num_envs: int) -> list[Any] | None:
     """The entries of a per-sub-env option value (a list or tuple of ``num_envs`` items, each
     non-scalar or None, or a 2-D array), or None when ``value`` is one value for all."""
@@ -192,25 +218,11 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """Start a new flight in every sub-env; ``seed`` is one int (sub-env i gets seed + i),
         a list of K ints (or None: keep that sub-env's stream), or None."""
         K = self.num_envs
-        if seed is None or isinstance(seed, (int, np.integer)):
-            seeds: list[int | None] = [None if seed is None else int(seed) + i for i in range(K)]
-        elif isinstance(seed, Sequence) and len(seed) == K:
-            seeds = list(seed)
-        else:
-            raise ValueError(f"seed must be None, an int or a list of num_envs = {K} ints/None, got {seed!r}")
-        for i, s in enumerate(seeds):
-            if s is not None and (isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0):
-                raise ValueError(f"seed of sub-env {i} = {s!r}: expected a non-negative integer or None")
+        fresh = fresh_generators(seed, K)
         plans = self._plans(options)
-        # Seeds are checked (by building their generators) before any stream is replaced.
-        fresh = [None if s is None else seeding.np_random(s)[0] for s in seeds]
         if isinstance(seed, (int, np.integer)):
             super().reset(seed=int(seed))
-        if self._rngs is None:
-            self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in np.random.SeedSequence().spawn(K)]
-        for i, rng in enumerate(fresh):
-            if rng is not None:
-                self._rngs[i] = rng
+        self._rngs = reseeded(self._rngs, fresh)
         self._start(np.arange(K), plans)
         self._started = True
         self._pending[:] = False
