@@ -67,11 +67,11 @@ def run(args: argparse.Namespace) -> int:
         if policy.metadata.get("env_id") != "RisUav-v0":
             raise ValueError(f"{path}: a policy for {policy.metadata.get('env_id')}; this figure flies RisUav-v0")
         at_T = [r for r in bits_records if r["T"] == T]
-        if not at_T:
-            raise ValueError(f"--T {T:g}: the sweep has no b-bit draws at that T")
-        bits_levels = [k for k in at_T[0] if k not in ("T", "seed", "upper bound")]
         csi_at_T = [r for r in csi_records if r["T"] == T]
-        eps_levels = [k for k in csi_at_T[0] if k not in ("T", "seed", "upper bound")] if csi_at_T else []
+        if not at_T and not csi_at_T:
+            raise ValueError(f"--T {T:g}: the sweep has no draws at that T")
+        bits_levels = [k for k in at_T[0] if k not in ("T", "seed", "upper bound")] if at_T else []
+        eps_levels = [k for k in csi_at_T[0] if k not in ("T", "seed", "refresh", "upper bound")] if csi_at_T else []
         own_bits, own_eps = levels_of(policy, bits_levels, eps_levels)
         if len(own_bits) + len(own_eps) == 1:
             single_level.add(name)
@@ -81,7 +81,9 @@ def run(args: argparse.Namespace) -> int:
             for record, value in zip(at_T, rates.tolist(), strict=True):
                 record[level][name] = value
         for level in own_eps:
-            rates, _ = fly_batched(policy, scenario, [r["seed"] for r in csi_at_T], csi_error=float(level))
+            refresh = csi_at_T[0].get("refresh", "flight")
+            seeds = [r["seed"] for r in csi_at_T]
+            rates, _ = fly_batched(policy, scenario, seeds, csi_error=float(level), csi_refresh=refresh)
             for record, value in zip(csi_at_T, rates.tolist(), strict=True):
                 record[level][name] = value
     extra = tuple(dict.fromkeys(args.name))

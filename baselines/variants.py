@@ -13,7 +13,8 @@ Two sweeps over seeded channel draws (draw k: seed ``seed + k``, the draw of
 * **Imperfect CSI** at ``--csi-T``: for each eps, SCA designed on the estimate and flown with
   eq. (12) phases on the estimate, scored on the true channel; the perfect-CSI JT&PB (a
   genie reference); the same genie trajectory flown with the estimated phases; HT/PB with
-  the estimated phases.
+  the estimated phases. ``--csi-refresh slot`` re-estimates the channel every slot (the
+  design made before the flight sees slot 1's estimate, the phases each slot's own).
 
 Every method is scored through ``baselines.compare`` (``average_rate`` of the variant's phase
 model); the continuous upper bound (``baselines.bounds``) is checked against every R-bar.
@@ -127,8 +128,8 @@ def _bits_task(T: int, seed: int, bits: tuple[int, ...]) -> dict[str, Any]:
     return record
 
 
-def _csi_task(T: int, seed: int, eps_values: tuple[float, ...]) -> dict[str, Any]:
-    """One draw: every CSI method at every eps, and the bound."""
+def _csi_task(T: int, seed: int, eps_values: tuple[float, ...], refresh: str = "flight") -> dict[str, Any]:
+    """One draw: every CSI method at every eps (estimates refreshed per ``refresh``), and the bound."""
     from baselines.bounds import upper_bound
     from baselines.compare import HeuristicMethod, ScaMethod, compare
     from ris_uav_env.phases import draw_flight, make_phase_model
@@ -138,9 +139,9 @@ def _csi_task(T: int, seed: int, eps_values: tuple[float, ...]) -> dict[str, Any
     channel, _ = draw_flight(sc, seed)
     genie = ScaMethod(GENIE, options={"dpp": True})
     q_g = genie.trajectory(sc, channel)
-    record: dict[str, Any] = {"T": T, "seed": seed, BOUND: upper_bound(sc, channel)}
+    record: dict[str, Any] = {"T": T, "seed": seed, "refresh": refresh, BOUND: upper_bound(sc, channel)}
     for eps in eps_values:
-        model = make_phase_model(csi_error=eps)
+        model = make_phase_model(csi_error=eps, csi_refresh=refresh)
         _, state = draw_flight(sc, seed, model)  # the channel is drawn first: the same one
         methods = [
             ScaMethod(ON_ESTIMATE, model.name, options={"dpp": True}),
@@ -191,7 +192,7 @@ def summarise(
     csi_summary: dict[str, Any] = {}
     for T in sorted({r["T"] for r in csi_records}):
         rows = [r for r in csi_records if r["T"] == T]
-        levels = [k for k in rows[0] if k not in ("T", "seed", BOUND)]
+        levels = [k for k in rows[0] if k not in ("T", "seed", "refresh", BOUND)]
         present = {level: (*CSI_METHODS, *(e for e in extra if e in rows[0][level])) for level in levels}
         csi_summary[str(T)] = {
             level: {
@@ -230,7 +231,13 @@ def summarise(
         "optimal_never_below_nearest_on_any_slot": bool(all(g >= 0 for g in gains)),
         "smallest_optimal_minus_nearest_per_slot": float(min(gains)) if gains else None,
     }
-    return {"bits": bits_summary, "csi": csi_summary, "checks": checks}
+    refresh = csi_records[0].get("refresh", "flight") if csi_records else "flight"
+    return {"bits": bits_summary, "csi": csi_summary, "csi_refresh": refresh, "checks": checks}
+
+
+def _refreshed(summary: dict[str, Any]) -> str:
+    """A title's note when the CSI sweep re-estimated the channel every slot."""
+    return ", estimate refreshed every slot" if summary.get("csi_refresh") == "slot" else ""
 
 
 def _fmt(s: dict[str, float], digits: int = 4) -> str:
@@ -287,7 +294,7 @@ def report_markdown(summary: dict[str, Any], meta: dict[str, Any]) -> str:
         )
         lines.append("")
     for T, per in summary["csi"].items():
-        lines += [f"## R-bar against the CSI error eps (NMSE), T = {T} s", ""]
+        lines += [f"## R-bar against the CSI error eps (NMSE), T = {T} s{_refreshed(summary)}", ""]
         levels = [k for k in per if k != BOUND]
         rows = [[level, *(_fmt(per[level][m]) for m in CSI_METHODS)] for level in levels]
         lines += markdown_table(["eps", *CSI_METHODS], rows)
@@ -374,7 +381,7 @@ def _figures(
                 ax.grid(alpha=0.3)
             axes[0].axhline(per[BOUND]["mean"], color="0.5", lw=0.8, ls="-.", label="upper bound (perfect CSI)")
             axes[0].set_ylabel("average rate R-bar (bps/Hz)")
-            axes[0].set_title(f"T = {T} s: R-bar, mean ± 95% CI")
+            axes[0].set_title(f"T = {T} s{_refreshed(summary)}: R-bar, mean ± 95% CI")
             axes[1].set_ylabel("R-bar / genie JT&PB (same draw)")
             axes[1].set_title(f"T = {T} s: paired ratio, mean ± 95% CI")
             handles, labels = axes[0].get_legend_handles_labels()
@@ -391,13 +398,19 @@ def _figures(
 
 def sweep(args: argparse.Namespace) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Run every (sweep, T, draw) task in ``args.jobs`` processes; records sorted by T and seed."""
-    tasks = [(_bits_task, T, args.seed + k, tuple(args.bits)) for T in args.bits_T for k in range(args.draws)]
-    tasks += [(_csi_task, T, args.seed + k, tuple(args.eps)) for T in args.csi_T for k in range(args.draws)]
+    tasks: list[tuple[Any, ...]] = [
+        (_bits_task, T, args.seed + k, (tuple(args.bits),)) for T in args.bits_T for k in range(args.draws)
+    ]
+    tasks += [
+        (_csi_task, T, args.seed + k, (tuple(args.eps), args.csi_refresh))
+        for T in args.csi_T
+        for k in range(args.draws)
+    ]
     bits_records: list[dict[str, Any]] = []
     csi_records: list[dict[str, Any]] = []
     began = time.perf_counter()
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        futures = {pool.submit(task, T, seed, extra): task for task, T, seed, extra in tasks}
+        futures = {pool.submit(task, T, seed, *extra): task for task, T, seed, extra in tasks}
         for done, future in enumerate(as_completed(futures), 1):
             (bits_records if futures[future] is _bits_task else csi_records).append(future.result())
             if done % max(1, len(tasks) // 20) == 0 or done == len(tasks):
@@ -408,14 +421,17 @@ def sweep(args: argparse.Namespace) -> tuple[list[dict[str, Any]], list[dict[str
 
 def bench(out: Path, command: str, seconds: float, repeats: int, bits: tuple[int, ...]) -> dict[str, Any]:
     """Single-env steps/s against CartPole-v1 and native vector throughput at 1024 envs for
-    the b-bit envs (optimal rule, M = 90) and the CSI env (eps = 0.1), in one run."""
+    the b-bit envs (optimal rule, M = 90) and the CSI env (eps = 0.1, one estimate per flight
+    and one per slot), in one run."""
     from ris_uav_env.bench import bench_single, bench_vector
 
     settings = {"seconds": seconds, "repeats": repeats, "sizes": [1024]}
     cases = {f"phase_bits={b}": {"phase_bits": b} for b in bits}
     cases["csi_error=0.1"] = {"csi_error": 0.1}
+    cases["csi_error=0.1, csi_refresh=slot"] = {"csi_error": 0.1, "csi_refresh": "slot"}
     cases["paper (continuous, perfect CSI)"] = {}
-    targets = {**{f"phase_bits={b}": 0.25 for b in bits}, "csi_error=0.1": 0.5, "paper (continuous, perfect CSI)": 0.5}
+    targets = {**{name: 0.25 for name in cases if name.startswith("phase_bits")}}
+    targets.update({name: 0.5 for name in cases if name not in targets})
     record: dict[str, Any] = {**provenance(command), "settings": settings, "cases": {}}
     for name, kwargs in cases.items():
         single = bench_single({**settings, "env_kwargs": kwargs})
@@ -496,6 +512,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--eps", type=float, nargs="+", default=list(CSI_EPS), help=f"CSI errors (default {CSI_EPS})")
     parser.add_argument("--csi-T", type=int, nargs="*", default=[CSI_T], help=f"T of the CSI sweep, s ({CSI_T})")
     parser.add_argument(
+        "--csi-refresh", choices=("flight", "slot"), default="flight", help="CSI estimate per flight or per slot"
+    )
+    parser.add_argument(
         "--parts",
         nargs="+",
         choices=("sweep", "report", "bench"),
@@ -533,6 +552,7 @@ def run(args: argparse.Namespace) -> int:
             "bits_T": args.bits_T,
             "eps": args.eps,
             "csi_T": args.csi_T,
+            "csi_refresh": args.csi_refresh,
             "wall_time_s": time.perf_counter() - began,
         }
         write_report(out, meta, bits_records, csi_records)

@@ -115,7 +115,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * ``phase_bits`` (None: continuous, default; an int b >= 1: a b-bit RIS), ``phase_rule``
       ("optimal", the exact discrete maximiser, default; or "nearest", eq. 12 rounded),
       ``csi_error`` (NMSE eps >= 0 of the channel estimate; 0 default) and ``csi_refresh``
-      ("flight", default; "slot" is refused): refine ``phase_mode="optimal"`` through
+      ("flight", default: one estimate per flight; "slot": a fresh estimate every slot):
+      refine ``phase_mode="optimal"`` through
       ``ris_uav_env.phases.make_phase_model``. Under imperfect CSI the observation's channel
       entries are those of the estimate and the reward is the true channel's rate.
     * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
@@ -177,9 +178,13 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         super().reset(seed=seed)
         self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
         sc = self.scenario
-        self._snr = self.phase_model.bind(sc, self.channel, self.theta)
-        seen = self.phase_model.observed(self.channel, self.theta)
-        self._observer.bind(sc, flight_constants(sc, seen.h_tilde, seen.h_rg))
+        model = self.phase_model
+        self._snr = model.bind(sc, self.channel, self.theta)
+        if model.slotwise:
+            self._observer.bind(sc, model.slot_constants(self.theta, 1))
+        else:
+            seen = model.observed(self.channel, self.theta)
+            self._observer.bind(sc, flight_constants(sc, seen.h_tilde, seen.h_rg))
         self._n = 1
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]
@@ -218,6 +223,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._x = x
             self._y = y
             self._path.append((x, y))
+            if self.phase_model.slotwise:
+                # The observation of slot n + 1 reads that slot's estimate.
+                self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
         self._n = n + 1
         self._last_rate = reward
         # ``_obs`` inlined: the single env's step is a few microseconds, a call is a tenth of one.

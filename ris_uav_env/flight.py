@@ -55,7 +55,7 @@ def transition(
     remaining moves still meet |q[N] - qF| <= D (eq. 1b); ``motion.move`` projects onto it.
     """
     d_UG, d_UR = distances(scenario, x, y)
-    gamma = snr(x, y, d_UG, d_UR)
+    gamma = snr(x, y, d_UG, d_UR, n)
     r = rate(gamma)
     last = n == N
     if type(last) is bool:
@@ -191,5 +191,5 @@ def start_flight(
     drawn from ``rng`` in this order (instance, channel, phase state)."""
     scenario = sampler.sample(rng, plan.pinned)
     channel = plan.channel if plan.channel is not None else draw_channel(scenario, rng)
-    state = plan.state if plan.state is not None else model.draw(scenario, rng)
+    state = plan.state if plan.state is not None else model.draw(scenario, rng, channel)
     return scenario, channel, state

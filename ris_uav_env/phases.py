@@ -20,8 +20,9 @@ Parameterised (made by ``make_phase_model`` from the env arguments ``phase_bits`
 * ``DiscretePhases(bits, rule)``: a b-bit RIS, phases in {0, 2 pi / L, ...}, L = 2^b, set by
   the exact discrete maximiser of eq. (5)'s amplitude ("optimal") or by rounding eq. (12)
   ("nearest"); SNR of eq. (5) in full with those phases.
-* ``EstimatedCsiPhases(eps)``: eq. (12) on an estimate of the small-scale fading with NMSE
-  eps; the agent observes the estimate, the reward is the true channel's eq. (5).
+* ``EstimatedCsiPhases(eps, refresh)``: eq. (12) on an estimate of the small-scale fading
+  with NMSE eps, one estimate per flight or a fresh one every slot; the agent observes the
+  estimate, the reward is the true channel's eq. (5).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from __future__ import annotations
 import functools
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,12 +51,14 @@ from ris_uav_env.channel import (
     snr_aligned,
     snr_full,
 )
+from ris_uav_env.observation import FlightConstants, flight_constants
 from ris_uav_env.registry import lookup
 from ris_uav_env.scenario import Scenario
 
-SnrFunction = Callable[[Any, Any, Any, Any], Any]
-"""``snr(x, y, d_UG, d_UR)``: the linear SNR of the slots at positions (x, y) in m, whose
-distances d_UG and d_UR (m) the caller has already computed."""
+SnrFunction = Callable[[Any, Any, Any, Any, Any], Any]
+"""``snr(x, y, d_UG, d_UR, n)``: the linear SNR of slots n (1-based; an int, or an array
+broadcasting with x) at positions (x, y) in m, whose distances d_UG and d_UR (m) the caller
+has already computed. Only a model whose state changes from slot to slot reads n."""
 
 
 class PhaseModel(ABC):
@@ -69,10 +72,21 @@ class PhaseModel(ABC):
     """The ``phase_mode`` string that selects this model."""
     needs_state: bool = False
     """Whether ``average_rate`` needs the per-flight state (``draw``'s), e.g. random phases."""
+    slotwise: bool = False
+    """Whether what the observation reads of the channel changes from slot to slot (a fresh
+    channel estimate every slot); the envs then read it from ``slot_constants``."""
 
-    def draw(self, scenario: Scenario, rng: np.random.Generator) -> Any:
-        """The per-flight state, drawn from ``rng`` right after the channel; None by default."""
+    def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
+        """The per-flight state, drawn from ``rng`` right after ``channel``; None by default."""
         return None
+
+    def stack(self, states: list[Any]) -> Any:
+        """The states of K flights as one batch state (stacked along a leading axis)."""
+        return None if states[0] is None else np.stack(states)
+
+    def slot_constants(self, state: Any, n: Any) -> FlightConstants:
+        """What the observation reads of the channel in slot n (``slotwise`` models only)."""
+        raise ValueError(f"phase_mode={self.name!r} observes one channel for the whole flight")
 
     def state_from_option(self, scenario: Scenario, value: Any) -> Any:
         """The state given by ``reset(options={"theta": value})``; models without one refuse."""
@@ -101,12 +115,12 @@ class PhaseModel(ABC):
 
 
 def _snr_of_phases(
-    model: PhaseModel, scenario: Any, channel: Any, state: Any, x: Any, y: Any, d_UG: Any, d_UR: Any
+    model: PhaseModel, scenario: Any, channel: Any, state: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any
 ) -> Any:
     return snr_full(scenario, channel, x, y, model.phases(scenario, channel, x, y, state))
 
 
-def _snr_aligned_at(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any) -> Any:
+def _snr_aligned_at(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
     return snr_aligned(scenario, A, B, d_UG, d_UR)
 
 
@@ -133,7 +147,7 @@ class RandomPhases(PhaseModel):
     name = "random"
     needs_state = True
 
-    def draw(self, scenario: Scenario, rng: np.random.Generator) -> NDArray[np.float64]:
+    def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> NDArray[np.float64]:
         return draw_random_phases(scenario.M, rng)
 
     def state_from_option(self, scenario: Scenario, value: Any) -> NDArray[np.float64]:
@@ -294,7 +308,7 @@ class DiscretePhases(PhaseModel):
 
 def _snr_discrete(
     optimal: bool, scenario: Any, direct: Any, magnitude: Any, offset: Any, rate_of_u: Any, sweep: Any,
-    batch_parts: Any, x: Any, y: Any, d_UG: Any, d_UR: Any,
+    batch_parts: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any,
 ) -> Any:  # fmt: skip
     phi_UR = (scenario.w_R[0] - x) / d_UR
     batch = isinstance(phi_UR, np.ndarray)
@@ -352,9 +366,12 @@ def _sweep_constants(L: int) -> tuple[complex, complex, NDArray[np.complex128], 
     return complex(2j * np.pi / L), complex(np.exp(-1j * np.pi / L)), rotation, complex(1 / (w - 1)), float(abs(w - 1))
 
 
-def draw_estimation_error(scenario: Scenario, csi_error: float, rng: np.random.Generator) -> NDArray[np.complex128]:
-    """The channel-estimation error of one flight, (M + 1,) complex: e_tilde (of h_tilde)
-    then e_RG (M,) (of h_RG), so that the estimate is ``h_hat = h + e``.
+def draw_estimation_error(
+    scenario: Scenario, csi_error: float, rng: np.random.Generator, slots: int | None = None
+) -> NDArray[np.complex128]:
+    """The channel-estimation error of one estimate, (M + 1,) complex: e_tilde (of h_tilde)
+    then e_RG (M,) (of h_RG), so that the estimate is ``h_hat = h + e``; with ``slots`` = N,
+    one independent error per slot, (N, M + 1).
 
     The common additive model of imperfect CSI (the statistical CSI-error model of the IRS
     literature, e.g. Zhou, Pan, Ren, Wang, Nallanathan, "A framework of robust transmission
@@ -363,29 +380,71 @@ def draw_estimation_error(scenario: Scenario, csi_error: float, rng: np.random.G
     estimated; e ~ CN(0, eps E|h|^2) independent of h, so the NMSE of each estimated entry is
     eps. For h_tilde ~ CN(0, 1) the variance is eps; for the NLoS part of eq. (4) it is
     eps rho d_RG^-alpha / (1 + beta). The LoS part of h_RG and the U-R link (eq. 3), known
-    from the geometry, stay exact. Draw order: e_tilde, then the M entries of e_RG.
+    from the geometry, stay exact. Draw order: one estimate's e_tilde, then its M entries of
+    e_RG; with ``slots``, slot by slot, each entry's real then imaginary part.
     """
     nlos = np.sqrt(scenario.rho * rg_distance(scenario) ** -scenario.alpha / (1 + scenario.beta))
+    if slots is not None:
+        # One draw of interleaved (re, im) pairs viewed as complex: a quarter of ``_cn``'s cost
+        # for the N (M + 1) entries that every reset of a per-slot estimate needs.
+        scale = np.full(scenario.M + 1, np.sqrt(0.5 * csi_error) * nlos)
+        scale[0] = np.sqrt(0.5 * csi_error)
+        return rng.standard_normal((slots, scenario.M + 1, 2)).view(np.complex128)[..., 0] * scale
     e = np.empty(scenario.M + 1, dtype=np.complex128)
     e[0] = _cn(rng, ())
     e[1:] = nlos * _cn(rng, (scenario.M,))
     return np.sqrt(csi_error) * e
 
 
+class SlotEstimates(NamedTuple):
+    """The state of a flight whose channel is estimated afresh every slot (N slots), or of
+    K such flights (a leading axis; shorter flights padded with their last slot).
+
+    Attributes:
+        first: the error e of slot 1, (M + 1,) complex: the estimate a design made before
+            the flight has (``observed``).
+        B: B'_n of ``EstimatedCsiPhases`` for every slot, (N,) complex.
+        constants: ``FlightConstants`` of every slot's estimate, each entry (N,): what the
+            observation reads in slot n.
+        B_list, rows: ``B`` and ``constants`` slot by slot as Python numbers, for one
+            flight's env (its step is a few microseconds, a NumPy scalar's arithmetic costs
+            several times a float's); None in a batch.
+    """
+
+    first: NDArray[np.complex128]
+    B: NDArray[np.complex128]
+    constants: FlightConstants
+    B_list: list[complex] | None = None
+    rows: list[tuple[float, ...]] | None = None
+
+
+def at_slot(values: NDArray, n: Any) -> Any:
+    """``values[..., n - 1]``: a flight's per-slot values (N,) at slots n (an int or an array),
+    or K flights' (K, N) at slot n (an int) or at their own slots n (K,)."""
+    if values.ndim == 1:
+        return values[n - 1]
+    if isinstance(n, np.ndarray):
+        return values[np.arange(len(values)), n - 1]
+    return values[:, n - 1]
+
+
 class EstimatedCsiPhases(PhaseModel):
     """Imperfect CSI: eq. (12) on the estimate ``h_hat = h + e`` (``draw_estimation_error``),
     the reward the true channel's eq. (5) with those phases.
 
-    The state is the flight's error e, (M + 1,) complex, drawn after the channel from the
-    env's generator (a fresh estimate per flight). ``observed`` returns the estimate, so the
-    observation carries only estimated quantities.
+    ``refresh="flight"``: one estimate per flight. The state is its error e, (M + 1,)
+    complex, drawn after the channel from the env's generator. ``refresh="slot"``: a fresh,
+    independent error every slot (N (M + 1) entries drawn after the channel), and the state
+    keeps what the flight needs of them (``SlotEstimates``): the phases of slot n follow
+    the estimate of slot n, and so does the observation in slot n. ``observed`` returns the
+    estimate (slot 1's under "slot"), so the observation carries only estimated quantities.
 
     With eq. (12) on the estimate, ``c_i e^{j theta_i} = sqrt(rho) / d_UR conj(h_RG,i)
     e^{j arg h_hat_RG,i} e^{j arg h_hat_tilde}``: the ULA phase of eq. (3), known exactly,
     cancels, so eq. (5) is ``gamma0 |A' d_UG^(-kappa/2) + B' / d_UR|^2`` with the complex
-    per-flight constants ``A' = sqrt(rho) h_tilde`` and ``B' = sqrt(rho) e^{j arg h_hat_tilde}
-    sum_i conj(h_RG,i) e^{j arg h_hat_RG,i}``; ``bind`` uses that (O(1) per slot), and the
-    tests check it against eq. (5) with ``phases``.
+    constants ``A' = sqrt(rho) h_tilde`` and ``B' = sqrt(rho) e^{j arg h_hat_tilde}
+    sum_i conj(h_RG,i) e^{j arg h_hat_RG,i}`` (per flight, or per slot under "slot"); ``bind``
+    uses that (O(1) per slot), and the tests check it against eq. (5) with eq. (12)'s phases.
     """
 
     needs_state = True
@@ -393,42 +452,106 @@ class EstimatedCsiPhases(PhaseModel):
     def __init__(self, csi_error: float, refresh: str = "flight") -> None:
         self.csi_error = float(csi_error)
         self.refresh = refresh
-        self.name = f"csi {self.csi_error:g}"
+        self.slotwise = refresh == "slot"
+        self.name = f"csi {self.csi_error:g}" + (" per slot" if self.slotwise else "")
 
-    def draw(self, scenario: Scenario, rng: np.random.Generator) -> NDArray[np.complex128]:
-        return draw_estimation_error(scenario, self.csi_error, rng)
+    def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
+        if not self.slotwise:
+            return draw_estimation_error(scenario, self.csi_error, rng)
+        if channel is None:
+            raise ValueError(f"phase_mode={self.name!r} draws its state from the channel: pass channel")
+        errors = draw_estimation_error(scenario, self.csi_error, rng, slots=scenario.N)
+        h_tilde = channel.h_tilde + errors[:, 0]
+        h_rg = channel.h_rg + errors[:, 1:]
+        magnitude = np.abs(h_rg)
+        # The observation's constants depend on the estimate through |h| only, so the
+        # magnitudes serve both (|(|z|)| = |z| exactly).
+        B = _mismatched_B(scenario, channel.h_rg, h_tilde, h_rg, magnitude)
+        constants = flight_constants(scenario, np.abs(h_tilde), magnitude)
+        rows = list(zip(*(c.tolist() for c in constants), strict=True))
+        return SlotEstimates(errors[0], B, constants, B.tolist(), rows)
 
-    def require_state(self, scenario: Scenario, state: Any) -> NDArray[np.complex128]:
+    def stack(self, states: list[Any]) -> Any:
+        if not self.slotwise:
+            return np.stack(states)
+        N = max(len(state.B) for state in states)
+
+        def padded(values: NDArray) -> NDArray:
+            return np.pad(values, (0, N - len(values)), mode="edge")
+
+        return SlotEstimates(
+            np.stack([state.first for state in states]),
+            np.stack([padded(state.B) for state in states]),
+            FlightConstants(
+                *(np.stack([padded(s.constants[j]) for s in states]) for j in range(len(FlightConstants._fields)))
+            ),
+        )
+
+    def slot_constants(self, state: Any, n: Any) -> FlightConstants:
+        if not self.slotwise:
+            return super().slot_constants(state, n)
+        if state.rows is not None and type(n) is int:
+            return FlightConstants(*state.rows[n - 1])
+        return FlightConstants(*(at_slot(values, n) for values in state.constants))
+
+    def require_state(self, scenario: Scenario, state: Any) -> Any:
         if state is None:
-            raise ValueError(f"phase_mode={self.name!r} needs the estimation error (M + 1,), e.g. from draw_flight")
+            raise ValueError(f"phase_mode={self.name!r} needs the estimation error, e.g. from draw_flight")
+        if self.slotwise:
+            if not isinstance(state, SlotEstimates) or np.shape(state.B) != (scenario.N,):
+                raise ValueError(f"phase_mode={self.name!r} needs the SlotEstimates of N = {scenario.N} slots")
+            return state
         e = np.asarray(state, dtype=np.complex128)
         if e.shape != (scenario.M + 1,) or not np.all(np.isfinite(e)):
             raise ValueError(f"the estimation error must be finite of shape ({scenario.M + 1},), got {e.shape}")
         return e
 
     def observed(self, channel: Any, state: Any) -> Any:
-        e = np.asarray(state)
+        e = np.asarray(state.first if self.slotwise else state)
         if isinstance(channel, Channel):
             return Channel(h_tilde=channel.h_tilde + complex(e[0]), h_rg=channel.h_rg + e[1:])
         return ChannelBatch(channel.h_tilde + e[..., 0], channel.h_rg + e[..., 1:])
 
     def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
+        if self.slotwise:
+            raise ValueError(
+                f"phase_mode={self.name!r} keeps B' per slot, not the estimates: its phases are not listed"
+            )
         return optimal_phases(scenario, self.observed(channel, state), x, y)
 
     def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
+        A = np.sqrt(scenario.rho) * np.asarray(channel.h_tilde)
+        if self.slotwise:
+            if np.ndim(A):
+                return functools.partial(_snr_slotwise, scenario, A, state.B, None)
+            return functools.partial(_snr_slotwise, scenario, complex(A), state.B, state.B_list)
         estimate = self.observed(channel, state)
-        sqrt_rho = np.sqrt(scenario.rho)
-        h_hat = np.asarray(estimate.h_tilde)
-        aligned = np.sum(np.conj(channel.h_rg) * np.exp(1j * np.angle(estimate.h_rg)), axis=-1)
-        A = sqrt_rho * np.asarray(channel.h_tilde)
-        B = sqrt_rho * np.exp(1j * np.angle(h_hat)) * aligned
+        B = _mismatched_B(scenario, channel.h_rg, estimate.h_tilde, estimate.h_rg)
         if np.ndim(A) == 0:
             A, B = complex(A), complex(B)
         return functools.partial(_snr_mismatched, scenario, A, B)
 
 
-def _snr_mismatched(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any) -> Any:
+def _mismatched_B(scenario: Any, h_rg: Any, h_hat_tilde: Any, h_hat_rg: Any, magnitude: Any = None) -> Any:
+    """B' of ``EstimatedCsiPhases``: sqrt(rho) e^{j arg h_hat_tilde} sum_i conj(h_RG,i) e^{j arg h_hat_RG,i};
+    ``magnitude`` is |h_hat_RG| when the caller has it."""
+    # e^{j arg z} = z / |z| (z = 0 has probability 0 under a Gaussian error), divided on the
+    # real and imaginary parts: a third of the cost of exp(1j * angle(z)) over the N M entries
+    # of per-slot estimates.
+    z = np.ascontiguousarray(h_hat_rg)
+    magnitude = np.abs(z) if magnitude is None else magnitude
+    unit = (z.view(np.float64).reshape(*z.shape, 2) / magnitude[..., None]).view(np.complex128)[..., 0]
+    aligned = np.einsum("...i,...i->...", np.conj(h_rg), unit)
+    return np.sqrt(scenario.rho) * (h_hat_tilde / np.abs(h_hat_tilde)) * aligned
+
+
+def _snr_mismatched(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
     return scenario.gamma0 * abs(A * d_UG ** (-0.5 * scenario.kappa) + B / d_UR) ** 2
+
+
+def _snr_slotwise(scenario: Any, A: Any, B: Any, B_list: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
+    B_n = B_list[n - 1] if B_list is not None and type(n) is int else at_slot(B, n)
+    return scenario.gamma0 * abs(A * d_UG ** (-0.5 * scenario.kappa) + B_n / d_UR) ** 2
 
 
 PHASE_MODELS: dict[str, PhaseModel] = {}
@@ -484,10 +607,9 @@ def make_phase_model(
             (eq. 12 rounded); only with ``phase_bits``.
         csi_error: NMSE eps >= 0 of the small-scale channel estimate; 0 (default) is
             perfect CSI.
-        csi_refresh: "flight" (default: one estimate per flight). "slot" is refused: the
-            slot's SNR function (``SnrFunction``) and the observation's per-flight constants
-            do not see the slot index, so a per-slot estimate would need either the slot in
-            that interface or N (M + 1) errors stored per flight.
+        csi_refresh: "flight" (default: one estimate per flight) or "slot" (a fresh estimate
+            every slot, for the phases and the observation alike). With eps = 0 there is
+            nothing to refresh: the paper's model.
 
     With every argument at its default the registered model itself is returned, so the
     paper's numbers are unchanged bit for bit. Bad values raise ``ValueError`` naming the argument.
@@ -509,11 +631,6 @@ def make_phase_model(
             raise ValueError(f"csi_error = {csi_error!r}: expected a finite NMSE >= 0")
     if csi_refresh is not None and csi_refresh not in CSI_REFRESH:
         raise ValueError(f"csi_refresh = {csi_refresh!r}: expected one of {', '.join(CSI_REFRESH)}")
-    if csi_refresh == "slot":
-        raise ValueError(
-            'csi_refresh = "slot" is not supported: the per-slot SNR function and the observation'
-            ' do not see the slot index (see make_phase_model); use "flight"'
-        )
     imperfect = csi_error is not None and csi_error > 0
     if phase_bits is None and not imperfect:
         return model
@@ -538,7 +655,7 @@ def draw_flight(scenario: Scenario, seed: int | None, phase_mode: str | PhaseMod
     model = phase_model(phase_mode)
     rng = np.random.default_rng(seed)
     channel = draw_channel(scenario, rng)
-    return channel, model.draw(scenario, rng)
+    return channel, model.draw(scenario, rng, channel)
 
 
 def slot_snr(
@@ -550,11 +667,16 @@ def slot_snr(
     theta: Any = None,
 ) -> Any:
     """SNR of each slot at positions (x, y) under ``phase_mode``, linear (eq. 13 for the
-    optimal phases, eq. 5 otherwise); ``theta`` is the model's per-flight state."""
+    optimal phases, eq. 5 otherwise); ``theta`` is the model's per-flight state. A
+    ``slotwise`` model needs (x, y) to be the N slots in order, (N,) each."""
     model = phase_model(phase_mode)
     state = model.require_state(scenario, theta)
     d_UG, d_UR = distances(scenario, x, y)
-    return model.bind(scenario, channel, state)(x, y, d_UG, d_UR)
+    if model.slotwise and np.shape(x) != (scenario.N,):
+        raise ValueError(
+            f"phase_mode={model.name!r} rates the N = {scenario.N} slots in order, got shape {np.shape(x)}"
+        )
+    return model.bind(scenario, channel, state)(x, y, d_UG, d_UR, np.arange(1, scenario.N + 1))
 
 
 def slot_rates(

@@ -196,6 +196,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._h_tilde = np.zeros(K, dtype=np.complex128)
         self._h_rg = np.zeros((K, base.M), dtype=np.complex128)
         self._states: list[Any] = [None] * K
+        self._batch_state: Any = None
         self._constants = FlightConstants(*(np.zeros(K) for _ in FlightConstants._fields))
         self._x = np.zeros(K)
         self._y = np.zeros(K)
@@ -274,6 +275,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._path[0, rows] = q_0
         self._return[rows] = 0.0
         self._last_rate = None
+        if model.slotwise:
+            self._observe_slots()
 
     def _start_shared(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
         """``_start`` when every flight has the same scenario: the channels of all the rows
@@ -287,9 +290,13 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 self._h_rg[i] = plan.channel.h_rg
         if drawn:
             self._h_tilde[drawn], self._h_rg[drawn] = draw_channels(sc, [self._rngs[i] for i in drawn])
+        model = self.phase_model
         for i, plan in zip(rows.tolist(), plans, strict=True):
-            self._states[i] = plan.state if plan.state is not None else self.phase_model.draw(sc, self._rngs[i])
-        states = None if self._states[0] is None else np.stack([self._states[i] for i in rows.tolist()])
+            if plan.state is not None:
+                self._states[i] = plan.state
+            else:
+                self._states[i] = model.draw(sc, self._rngs[i], Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i]))
+        states = model.stack([self._states[i] for i in rows.tolist()])
         seen = self.phase_model.observed(ChannelBatch(self._h_tilde[rows], self._h_rg[rows]), states)
         constants = flight_constants(sc, seen.h_tilde, seen.h_rg)
         for array, value in zip(self._constants, constants, strict=True):
@@ -298,11 +305,21 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
     def _bind(self) -> None:
         """Bind the phase model and the observation to the current flights; the constant
         observation entries are written once here, not every step."""
-        states = None if self._states[0] is None else np.stack(self._states)
+        self._batch_state = states = self.phase_model.stack(self._states)
         self._snr = self.phase_model.bind(self.scenarios, ChannelBatch(self._h_tilde, self._h_rg), states)
         self._observer.bind(self.scenarios, self._constants)
+        self._write_constants()
+
+    def _write_constants(self) -> None:
         for j, feature in zip(self._observer.CONSTANT, self._observer.constant_features(), strict=True):
             self._obs_buffer[:, j] = feature
+
+    def _observe_slots(self) -> None:
+        """Under a ``slotwise`` phase model: the observation reads each flight's estimate of
+        the slot it is in (its last slot once it has ended)."""
+        n = np.minimum(self._n, self.scenarios.N)
+        self._observer.bind(self.scenarios, self.phase_model.slot_constants(self._batch_state, n))
+        self._write_constants()
 
     def _reset_info(self) -> dict[str, Any]:
         slots = np.full(self.num_envs, self._n) if self._lockstep else self._n.copy()
@@ -367,6 +384,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             slots = n
         self._return += reward
         self._last_rate = reward
+        if self.phase_model.slotwise:
+            self._observe_slots()
         obs = self._obs(k)
         values = {
             "rate": reward,
@@ -520,10 +539,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         return [Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i]) for i in range(self.num_envs)]
 
     @property
-    def thetas(self) -> NDArray[np.float64] | None:
-        """The phase model's per-flight states (K, ...) (the random phases in rad); None
-        for models without one."""
-        return None if self._states[0] is None else np.stack(self._states)
+    def thetas(self) -> Any:
+        """The phase model's per-flight states stacked (K, ...) (the random phases in rad);
+        None for models without one."""
+        return self.phase_model.stack(self._states)
 
     def flight(self, i: int) -> tuple[Scenario, Channel]:
         """The scenario and channel of sub-env i's current flight."""

@@ -17,10 +17,13 @@ from ris_uav_env.observation import channel_features
 from ris_uav_env.phases import (
     DiscretePhases,
     EstimatedCsiPhases,
+    SlotEstimates,
+    draw_estimation_error,
     make_phase_model,
     nearest_levels,
     optimal_levels,
     phase_model,
+    slot_snr,
 )
 
 SC = Scenario(T=60)
@@ -160,6 +163,38 @@ def test_csi_reward_is_true_channel_eq5_with_estimate_phases():
     assert info["average_rate"] < average_rate(SC, env.channel, q)  # perfect CSI does better
 
 
+def test_csi_slot_refresh_follows_each_slots_estimate():
+    """csi_refresh="slot": in slot n the phases are eq. (12) on h + e_n (a fresh error), the
+    reward is the true channel's eq. (5) with them, and the observation reads the features of
+    that estimate only."""
+    eps = 0.3
+    channel, _ = draw_flight(SC, 11)
+    env = _csi_env(eps, csi_refresh="slot")
+    assert env.phase_model.slotwise and env.phase_model.name == "csi 0.3 per slot"
+    obs, _ = env.reset(seed=21, options={"channel": channel})
+    # What reset(seed=21) draws after an installed channel: N independent errors.
+    errors = draw_estimation_error(SC, eps, np.random.default_rng(21), slots=SC.N)
+    assert isinstance(env.theta, SlotEstimates) and np.array_equal(env.theta.first, errors[0])
+    rng = np.random.default_rng(3)
+    rewards = []
+    for n in range(SC.N):
+        estimate = type(channel)(h_tilde=channel.h_tilde + errors[n, 0], h_rg=channel.h_rg + errors[n, 1:])
+        np.testing.assert_allclose(obs[4:6], channel_features(SC, estimate.h_tilde, estimate.h_rg), rtol=1e-6)
+        x, y = env._x, env._y
+        obs, reward, *_, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        theta = phase_model("optimal").phases(SC, estimate, x, y, None)
+        assert reward == pytest.approx(float(rate(snr_full(SC, channel, x, y, theta))), rel=1e-10)
+        rewards.append(reward)
+    q = info["trajectory"]
+    # The baselines' path (average_rate with the flight's state) scores the flight the same.
+    assert average_rate(SC, channel, q, env.phase_model, env.theta) == pytest.approx(np.mean(rewards), rel=1e-12)
+    flight_env = _csi_env(eps)
+    flight_env.reset(seed=21, options={"channel": channel})
+    assert flight_env.theta.shape == (SC.M + 1,)  # "flight" draws one error, as before
+    with pytest.raises(ValueError, match="in order"):
+        slot_snr(SC, channel, q[:-1, 0], q[:-1, 1], env.phase_model, env.theta)
+
+
 def test_csi_error_statistics():
     sc = Scenario(T=60)
     model = make_phase_model(csi_error=0.2)
@@ -198,7 +233,15 @@ def test_csi_observation_does_not_leak_the_true_channel():
     np.testing.assert_allclose(runs[0][0][0, 4:6], channel_features(SC, est.h_tilde, est.h_rg), rtol=1e-6)
 
 
-@pytest.mark.parametrize("kwargs", [{"phase_bits": 2}, {"phase_bits": 1, "phase_rule": "nearest"}, {"csi_error": 0.1}])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"phase_bits": 2},
+        {"phase_bits": 1, "phase_rule": "nearest"},
+        {"csi_error": 0.1},
+        {"csi_error": 0.1, "csi_refresh": "slot"},
+    ],
+)
 @pytest.mark.parametrize("env_id", ["RisUav-v0", "RisUavRandom-v0"])
 def test_vector_env_matches_single_envs_and_seeding_is_deterministic(kwargs, env_id):
     K = 3
@@ -222,7 +265,12 @@ def test_vector_env_matches_single_envs_and_seeding_is_deterministic(kwargs, env
 
 
 def test_defaults_are_the_paper_model():
-    for kwargs in ({}, {"phase_bits": None, "csi_error": 0.0}, {"csi_error": 0, "csi_refresh": "flight"}):
+    for kwargs in (
+        {},
+        {"phase_bits": None, "csi_error": 0.0},
+        {"csi_error": 0, "csi_refresh": "flight"},
+        {"csi_error": 0, "csi_refresh": "slot"},  # perfect CSI: nothing to refresh
+    ):
         assert gym.make("RisUav-v0", **kwargs).unwrapped.phase_model is phase_model("optimal")
     assert RisUavEnv(phase_mode="random", csi_error=0).phase_mode == "random"
 
@@ -242,7 +290,7 @@ def test_defaults_are_the_paper_model():
         ({"phase_bits": 2, "phase_rule": "round"}, "phase_rule"),
         ({"phase_rule": "nearest"}, "phase_rule"),
         ({"csi_error": 0.1, "csi_refresh": "episode"}, "csi_refresh"),
-        ({"csi_error": 0.1, "csi_refresh": "slot"}, "csi_refresh"),
+        ({"csi_error": 0.1, "csi_refresh": "per-slot"}, "csi_refresh"),
         ({"phase_bits": 2, "csi_error": 0.1}, "cannot be combined"),
         ({"phase_bits": 2, "phase_mode": "random"}, "phase_mode"),
     ],
@@ -257,7 +305,14 @@ def test_bad_values_raise_naming_the_argument(kwargs, name):
             make()
 
 
-@pytest.mark.parametrize("model", [make_phase_model(phase_bits=1), make_phase_model(csi_error=0.2)])
+@pytest.mark.parametrize(
+    "model",
+    [
+        make_phase_model(phase_bits=1),
+        make_phase_model(csi_error=0.2),
+        make_phase_model(csi_error=0.2, csi_refresh="slot"),
+    ],
+)
 def test_continuous_bound_holds_for_every_method(model):
     sc = Scenario(T=60)
     for seed in range(2):
@@ -351,3 +406,32 @@ def test_variants_figures_add_policies_on_the_sweeps_draws(tmp_path):
     rates, _ = fly_batched(load_policy(bits1), Scenario(T=60), seeds, phase_bits=1)
     assert per["1"]["PPO 1-bit"]["mean"] == pytest.approx(rates.mean())
     assert (tmp_path / "bits_agents.png").stat().st_size > 10_000 and (tmp_path / "csi_agents.png").exists()
+
+
+def test_variants_csi_sweep_with_an_estimate_per_slot(tmp_path):
+    """``--csi-refresh slot``: each draw's methods are scored with the per-slot model, and a
+    policy added by ``variants-figures`` flies that model on the same draws."""
+    import json
+
+    from agents import load_policy
+    from agents.cli import main
+    from agents.evaluate import fly_batched
+
+    argv = "variants --draws 2 --jobs 1 --bits-T --csi-T 60 --eps 0.2 --csi-refresh slot --parts sweep --out"
+    main([*argv.split(), str(tmp_path)])
+    record = json.loads((tmp_path / "variants.json").read_text())
+    assert record["csi_refresh"] == "slot" and not record["bits_draws"]
+    sc = Scenario(T=60)
+    model = make_phase_model(csi_error=0.2, csi_refresh="slot")
+    for r in record["csi_draws"]:
+        channel, state = draw_flight(sc, r["seed"], model)
+        expected = average_rate(sc, channel, heuristic.trajectory(sc), model, state)
+        assert r["refresh"] == "slot" and r["0.2"]["HT/PB"] == pytest.approx(expected)
+    assert "estimate refreshed every slot" in (tmp_path / "variants.md").read_text()
+    continuous = "agents/pretrained/ppo-RisUav-v0.zip"
+    argv = ["variants-figures", "--sweep", str(tmp_path / "variants.json"), "--T", "60", "--out", str(tmp_path)]
+    assert main([*argv, "--model", continuous, "--name", "PPO"]) == 0
+    summary = json.loads((tmp_path / "variants_agents.json").read_text())["summary"]
+    seeds = [r["seed"] for r in record["csi_draws"]]
+    rates, _ = fly_batched(load_policy(continuous), sc, seeds, csi_error=0.2, csi_refresh="slot")
+    assert summary["csi"]["60"]["0.2"]["PPO"]["mean"] == pytest.approx(rates.mean())
