@@ -53,6 +53,8 @@ nav:
       - Throughput: results/bench.md
       - Realistic RIS: results/variants/variants.md
       - Realistic RIS with policies: results/variants/variants_agents.md
+      - Realistic RIS, estimate per slot: results/variants/slot-refresh/variants_agents.md
+      - Several users, BCD-SCA timing: results/multiuser/timing-T740/baselines.md
       - Several users: results/multiuser/baselines.md
       - Several users, agents (T = 200 s): results/multiuser/agents-T200.md
       - Several users, agents (T = 740 s): results/multiuser/agents-T740.md
