@@ -18,7 +18,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("agents.evaluate", "compare trained policies with SCA, the heuristic and the upper bound"),
     "reproduce": ("agents.reproduce", "reproduce the paper's Figs. 2 and 3 (SCA, T/NPB, HT, upper bound)"),
     "sca-scaling": ("baselines.scaling", "time SCA against N and compare its forms (cone vs linearised, DPP)"),
-    "imitate": ("agents.imitation", "train a RisUavRandom-v0 generalist by DAgger from the hover-point expert"),
+    "imitate": (
+        "agents.imitation",
+        "clone a RisUavRandom-v0 (or --env RisUav-v0) policy by DAgger from a hover expert",
+    ),
     "imitate-multiuser": ("agents.multiuser_imitation", "clone a RisUavMultiUser-v0 policy from optimiser designs"),
     "generalist": ("agents.generalist", "evaluate a RisUavRandom-v0 generalist against per-instance SCA and JT&PB"),
     "sweep": ("agents.sweep", "train one run per (configuration, seed), locally or as Ray Tune trials; one table"),

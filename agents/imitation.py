@@ -1,4 +1,4 @@
-"""``ris-uav imitate``: a generalist for RisUavRandom-v0, cloned from a hover-point expert (DAgger).
+"""``ris-uav imitate``: a policy cloned from a hover-point expert by DAgger, for RisUavRandom-v0 or RisUav-v0.
 
 The expert flies at v_max to a hover point and hovers; the env's projection makes it leave
 just in time. Its hover points are the local maxima of one slot's rate on the segment
@@ -14,6 +14,16 @@ the states come from rolling out the current policy (the expert, with action noi
 first round), and every visited state is labelled with the expert's action there. The
 result is saved as a PPO zip with its observation normalisation packed in, so
 ``agents.load_policy`` and ``ris-uav generalist`` use it like any other.
+
+``--env RisUav-v0`` clones the same expert on the paper geometry (only the channel, hence A
+and B of eq. 13, changes between draws), and ``--phase-bits b`` flies it on the b-bit RIS.
+The expert's hover points stay those of the continuous rate: the b-bit rate depends on the
+whole phase vector, which the observation does not carry, so no policy can aim at its own
+maxima; what it can do is hover still where the continuous SCA design hovers. With 1-bit
+phases the rate changes within centimetres of that point, and a policy that drifts there
+loses much of it (PPO fine-tuned on 1-bit phases drifted metres and kept 0.96 of SCA; README),
+while the expert, which lands exactly on its point and stays, keeps the rate of the
+continuous design flown with 1-bit phases. The clone is ``ppo-RisUav-v0-bits1.zip``.
 """
 
 from __future__ import annotations
@@ -30,12 +40,16 @@ from numpy.typing import NDArray
 from agents.seeds import TRAIN_SEED_LIMIT
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 
-ENV_ID = "RisUavRandom-v0"
+ENV_IDS = ("RisUavRandom-v0", "RisUav-v0")
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="run directory, new or empty (default: runs/imitate-<timestamp>/)"
+    )
+    parser.add_argument("--env", choices=ENV_IDS, default=ENV_IDS[0], help="env to clone for (default: %(default)s)")
+    parser.add_argument(
+        "--phase-bits", type=int, default=None, help="fly on a b-bit RIS (the env's phase_bits; default: continuous)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of instances and network (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=14, help="DAgger rounds (default: %(default)s)")
@@ -143,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
 
     import ris_uav_env  # noqa: F401  (registers the ids)
     from agents.policy import save_packed
-    from ris_uav_env.vector import RisUavRandomVectorEnv
+    from ris_uav_env.vector import RisUavRandomVectorEnv, RisUavVectorEnv
 
     if not 1 <= args.n_envs <= TRAIN_SEED_LIMIT:
         raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {TRAIN_SEED_LIMIT}")
@@ -157,6 +171,9 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--net {' '.join(map(str, args.net))}: every hidden layer needs >= 1 unit")
     if not (np.isfinite(args.noise) and args.noise >= 0):
         raise ValueError(f"--noise {args.noise}: expected a finite value >= 0")
+    if args.phase_bits is not None and args.phase_bits < 1:
+        raise ValueError(f"--phase-bits {args.phase_bits}: expected >= 1")
+    env_kwargs = {} if args.phase_bits is None else {"phase_bits": args.phase_bits}
     args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate"))
     if any(args.out.iterdir()):
         raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
@@ -164,16 +181,18 @@ def run(args: argparse.Namespace) -> int:
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
     start = time.perf_counter()
-    vec = RisUavRandomVectorEnv(num_envs=args.n_envs)
+    vector_env = RisUavRandomVectorEnv if args.env == "RisUavRandom-v0" else RisUavVectorEnv
+    vec = vector_env(num_envs=args.n_envs, **env_kwargs)
     from agents.wrappers import InstanceScaledReward
 
     # The normalisation statistics come from the cloning data and stay frozen (training=False);
     # the env itself is used only by the PPO fine-tuning.
     venv = VecNormalize(
         make_vec_env(
-            f"ris_uav_env:{ENV_ID}",
+            f"ris_uav_env:{args.env}",
             n_envs=8,
             seed=args.seed + 1,
+            env_kwargs=env_kwargs,
             wrapper_class=InstanceScaledReward,
             vec_env_cls=DummyVecEnv,
         ),
@@ -218,7 +237,13 @@ def run(args: argparse.Namespace) -> int:
         finetune(model, actor, args)
         history.append({"finetune_steps": args.finetune_steps, "wall_time_s": time.perf_counter() - start})
     trained_by = "dagger" + ("+ppo" if args.finetune_steps > 0 else "")
-    metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": {}, "seed": args.seed, "trained_by": trained_by}
+    metadata = {
+        "algo": "ppo",
+        "env_id": args.env,
+        "env_kwargs": env_kwargs,
+        "seed": args.seed,
+        "trained_by": trained_by,
+    }
     path = save_packed(model, args.out / "model.zip", venv, metadata)
     record = {**provenance(), "seed": args.seed, "rounds": history, "args": {k: str(v) for k, v in vars(args).items()}}
     write_json(args.out / "run.json", record)

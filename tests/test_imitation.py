@@ -100,7 +100,22 @@ def test_imitate_cli_trains_a_policy_that_acts_on_raw_observations(tmp_path):
     assert (out / "run.json").is_file()
 
 
-@pytest.mark.parametrize(("flag", "value"), [("--n-envs", "0"), ("--n-envs", "20000"), ("--rounds", "0")])
+def test_imitate_cli_clones_for_the_paper_env_with_1_bit_phases(tmp_path):
+    out = tmp_path / "run"
+    args = ["imitate", "--env", "RisUav-v0", "--phase-bits", "1", "--out", str(out), "--rounds", "2"]
+    assert main([*args, "--steps", "30", "--n-envs", "3", "--epochs", "1", "--net", "16", "16"]) == 0
+    policy = load_policy(out / "model.zip")
+    assert policy.metadata["env_id"] == "RisUav-v0" and policy.metadata["env_kwargs"] == {"phase_bits": 1}
+    assert policy.metadata["trained_by"] == "dagger"
+    env = gym.make("RisUav-v0", **policy.metadata["env_kwargs"])
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs, deterministic=True)
+    assert env.action_space.contains(action.astype(np.float32))
+
+
+@pytest.mark.parametrize(
+    ("flag", "value"), [("--n-envs", "0"), ("--n-envs", "20000"), ("--rounds", "0"), ("--phase-bits", "0")]
+)
 def test_imitate_rejects_bad_sizes(tmp_path, flag, value, capsys):
     assert main(["imitate", "--out", str(tmp_path / "run"), flag, value]) == 2
     assert flag in capsys.readouterr().err
@@ -118,6 +133,29 @@ def test_defaults_are_the_shipped_generalists_training_arguments():
     defaults = {k: str(v) for k, v in vars(parser.parse_args([])).items()}
     run_json = Path(__file__).parents[1] / "agents/pretrained/ppo-RisUavRandom-v0.run.json"
     shipped = json.loads(run_json.read_text())["args"]
+    # --env and --phase-bits came later; their defaults (RisUavRandom-v0, continuous) are that run's env.
+    assert (defaults.pop("env"), defaults.pop("phase_bits")) == ("RisUavRandom-v0", "None")
     assert {k: v for k, v in shipped.items() if k not in ("out", "command", "_module")} == {
         k: v for k, v in defaults.items() if k != "out"
     }
+
+
+def test_expert_on_the_paper_geometry_hovers_still_on_its_point_with_1_bit_phases():
+    # The 1-bit rate changes within centimetres of the hover point, so the labels must land on it
+    # exactly and stay: the expert's flight is the SCA's hover start, q0 -> p -> qF at v_max.
+    from baselines.heuristic import hover_trajectory
+    from ris_uav_env.vector import RisUavVectorEnv
+
+    vec = RisUavVectorEnv(num_envs=3, phase_bits=1)
+    vec.reset(seed=0)
+    expert = HoverExpert.of(vec)
+    sc = vec.scenario
+    points = expert.target(vec.positions, np.full(3, sc.N - 1))
+    for _ in range(sc.N):
+        _, _, terminated, _, info = vec.step(expert.act(vec))
+    assert terminated.all()
+    for i in range(3):
+        q = info["trajectory"][i]
+        hovering = np.flatnonzero(np.linalg.norm(q - points[i], axis=1) <= 1e-6)  # float rounding only
+        assert hovering.size > sc.N - 50 and np.all(np.diff(hovering) == 1)  # one still hover, most of the flight
+        np.testing.assert_allclose(q, hover_trajectory(sc, points[i]), atol=1e-4)  # float32 actions in transit
