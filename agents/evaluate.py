@@ -187,6 +187,8 @@ def run(args: argparse.Namespace) -> int:
             "or RisUavMultiUser-v0 policies (use ris-uav generalist for RisUavRandom-v0)"
         )
     fields = json.loads(env_kwargs)
+    if set(fields) & {"phase_bits", "csi_error", "csi_refresh", "phase_rule"}:
+        return _run_variant(args, names, fields, json_path)
     phase_mode = fields.pop("phase_mode", "optimal")
     scenario = make_scenario(None, fields)
     methods = [PolicyMethod(p, name=n, phase_mode=phase_mode) for p, n in zip(policies, names, strict=True)]
@@ -237,6 +239,30 @@ def run(args: argparse.Namespace) -> int:
         plot(plot_path, scenario, shown, names)
     print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path if shown else 'no plot'}")
     return 0
+
+
+def _run_variant(args: argparse.Namespace, names: list[str], fields: dict[str, Any], json_path: Path) -> int:
+    """Policies of a realistic-RIS variant (``phase_bits`` or ``csi_error``), scored against
+    that variant's baselines: ``ris-uav variants-agent``'s table, written beside ``--json``."""
+    from agents import variants_eval
+    from ris_uav_env.scenario import Scenario
+
+    known = {"phase_bits", "csi_error", "T"}
+    if set(fields) - known or fields.get("csi_error", 1.0) <= 0:
+        raise ValueError(
+            f"env_kwargs {fields}: evaluate scores variants of phase_bits, or of csi_error > 0, and T only"
+        )
+    variant_args = argparse.Namespace(
+        model=args.model,
+        name=names,
+        phase_bits=fields.get("phase_bits"),
+        csi_error=fields.get("csi_error"),
+        episodes=args.episodes,
+        T=float(fields.get("T", Scenario().T)),
+        out=json_path.parent,
+        command_line=getattr(args, "command_line", None),
+    )
+    return variants_eval.run(variant_args)
 
 
 def _run_multiuser(

@@ -435,3 +435,24 @@ def test_variants_csi_sweep_with_an_estimate_per_slot(tmp_path):
     seeds = [r["seed"] for r in record["csi_draws"]]
     rates, _ = fly_batched(load_policy(continuous), sc, seeds, csi_error=0.2, csi_refresh="slot")
     assert summary["csi"]["60"]["0.2"]["PPO"]["mean"] == pytest.approx(rates.mean())
+
+
+def test_evaluate_scores_a_variant_policy_against_its_variants_baselines(tmp_path):
+    """``ris-uav evaluate`` on a policy of ``csi_error=0.1`` writes variants-agent's table for
+    that variant; its first held-out draw is the committed evaluation's."""
+    import json
+    from pathlib import Path
+
+    from agents.cli import main
+
+    model = "agents/pretrained/ppo-RisUav-v0-csi0.1.zip"
+    argv = ["evaluate", "--model", model, "--name", "PPO", "--episodes", "2", "--json", str(tmp_path / "e.json")]
+    assert main(argv) == 0
+    record = json.loads((tmp_path / "agent-csi0.1.json").read_text())
+    assert record["variant"] == "csi_error=0.1" and record["seeds"] == [20000, 20001]
+    committed = json.loads((Path(__file__).parents[1] / "results/variants/agent-csi0.1.json").read_text())
+    name = next(n for n, path in committed["models"].items() if path == model)
+    assert record["average_rate"]["PPO"][0] == pytest.approx(committed["average_rate"][name][0], rel=1e-12)
+    assert record["average_rate"]["SCA on the estimate"][0] == pytest.approx(
+        committed["average_rate"]["SCA on the estimate"][0], rel=1e-9
+    )
