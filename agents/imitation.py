@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -226,12 +227,35 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def fit_actor(policy: Any, venv: Any, optimiser: Any, X: NDArray, Y: NDArray, epochs: int) -> float:
-    """Fit the mean action of SB3's ``policy`` to the labels ``Y`` at the observations ``X``
-    (mean squared error, minibatches of 1024), with ``venv``'s observation statistics set to
-    those of ``X`` first; returns the last minibatch's loss."""
+def deterministic_actor(policy: Any) -> tuple[Callable[[Any], Any], list[Any]]:
+    """The deterministic action of SB3's PPO or SAC ``policy`` as a differentiable map of
+    normalised observations (torch tensors), and the parameters it depends on. PPO: the
+    Gaussian mean, unclipped (the env clips it); SAC: its squashed mean ``tanh(mu(latent))``,
+    the action ``predict(deterministic=True)`` returns on a Box(-1, 1)."""
     import torch
 
+    if hasattr(policy, "actor"):  # SAC
+        actor = policy.actor
+
+        def squashed(z: Any) -> Any:
+            return torch.tanh(actor.mu(actor.latent_pi(actor.extract_features(z, actor.features_extractor))))
+
+        return squashed, [*actor.latent_pi.parameters(), *actor.mu.parameters()]
+
+    def mean(z: Any) -> Any:
+        return policy.action_net(policy.mlp_extractor.forward_actor(z))
+
+    return mean, [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+
+
+def fit_actor(policy: Any, venv: Any, optimiser: Any, X: NDArray, Y: NDArray, epochs: int) -> float:
+    """Fit the deterministic action of SB3's PPO or SAC ``policy`` (``deterministic_actor``) to
+    the labels ``Y`` at the observations ``X`` (mean squared error, minibatches of 1024), with
+    ``venv``'s observation statistics set to those of ``X`` first; returns the last
+    minibatch's loss."""
+    import torch
+
+    forward, _ = deterministic_actor(policy)
     venv.obs_rms.mean = X.mean(axis=0).astype(np.float64)
     venv.obs_rms.var = X.var(axis=0).astype(np.float64)
     venv.obs_rms.count = float(len(X))
@@ -241,7 +265,7 @@ def fit_actor(policy: Any, venv: Any, optimiser: Any, X: NDArray, Y: NDArray, ep
     for _ in range(epochs):
         order = torch.randperm(len(Xn))
         for batch in order.split(1024):
-            prediction = policy.action_net(policy.mlp_extractor.forward_actor(Xn[batch]))
+            prediction = forward(Xn[batch])
             loss = torch.mean((prediction - Yt[batch]) ** 2)
             optimiser.zero_grad()
             loss.backward()

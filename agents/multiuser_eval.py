@@ -42,9 +42,9 @@ def fly(policy: Any, env_kwargs: dict[str, Any], seeds: list[int]) -> tuple[dict
 def solve_draw(env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
     """BCD-SCA, the heuristic and the upper bound on the draw of ``seed`` (picklable for joblib)."""
     import gymnasium as gym
-    from baselines.multiuser import Flight, bcd_sca, draw, hover_heuristic, upper_bound
 
     import ris_uav_env  # noqa: F401  (registers the ids)
+    from baselines.multiuser import Flight, bcd_sca, draw, hover_heuristic, upper_bound
 
     env = gym.make("RisUavMultiUser-v0", **env_kwargs).unwrapped
     flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))

@@ -12,10 +12,11 @@ to one slot's reach) and serves the design's user of slot n. Flown from q0 it re
 design, so its return is the design's min rate (checked). DAgger (Ross et al., 2011): the
 first round flies the expert with action noise, every later round the current policy; every
 visited state is labelled with the expert's action there (the move, and score +1 for the
-served user, -1 for the others), and the actor of SB3's PPO ``MlpPolicy`` is fitted to all
-labels so far (``agents.imitation.fit_actor``). The result is a PPO zip with its observation
-normalisation packed in (``"trained_by": "dagger"``), which ``ris-uav evaluate`` scores like
-any other, and ``ris-uav train --init-from`` can continue with PPO on the env's own reward.
+served user, -1 for the others), and the actor of SB3's PPO ``MlpPolicy`` (``--algo sac``:
+SAC's) is fitted to all labels so far (``agents.imitation.fit_actor``). The result is a PPO
+(or SAC) zip with its observation normalisation packed in (``"trained_by": "dagger"``), which
+``ris-uav evaluate`` scores like any other; a SAC zip is a network of SAC's shape trained by
+DAgger alone, with an untrained critic, not by SAC updates.
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ ENV_ID = "RisUavMultiUser-v0"
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="run directory, new or empty (default: runs/imitate-multiuser-<ts>/)"
+    )
+    parser.add_argument(
+        "--algo", choices=("ppo", "sac"), default="ppo", help="SB3 policy whose actor is cloned (default: ppo)"
     )
     parser.add_argument("--T", type=float, default=740.0, help="flight time, s (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=6, help="DAgger rounds (default: %(default)s)")
@@ -112,13 +116,13 @@ def rollout(
 def run(args: argparse.Namespace) -> int:
     import torch
     from joblib import Parallel, delayed
-    from stable_baselines3 import PPO
+    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
     from tqdm import tqdm
 
     import ris_uav_env  # noqa: F401  (registers the ids)
-    from agents.imitation import fit_actor
+    from agents.imitation import deterministic_actor, fit_actor
     from agents.policy import save_packed
 
     total = args.rounds * args.draws
@@ -149,21 +153,32 @@ def run(args: argparse.Namespace) -> int:
         norm_reward=True,
         training=False,
     )
-    model = PPO(
-        "MlpPolicy",
-        venv,
-        seed=args.seed,
-        device="cpu",
-        policy_kwargs={"log_std_init": -2.0, "net_arch": {"pi": list(args.net), "vf": list(args.net)}},
-    )
+    net = list(args.net)
+    if args.algo == "ppo":
+        model = PPO(
+            "MlpPolicy",
+            venv,
+            seed=args.seed,
+            device="cpu",
+            policy_kwargs={"log_std_init": -2.0, "net_arch": {"pi": net, "vf": net}},
+        )
+    else:
+        # SB3's default ReLU hidden layers: with the PPO clone's tanh ones the fit was worse (README).
+        model = SAC("MlpPolicy", venv, seed=args.seed, device="cpu", policy_kwargs={"net_arch": {"pi": net, "qf": net}})
     policy = model.policy
-    actor = [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+    forward, actor = deterministic_actor(policy)
     optimiser = torch.optim.Adam(actor, lr=1e-3)
+    # SAC's action tanh(mu) never reaches the labels' +-1 (every score, and axis-aligned moves):
+    # the loss is the squared error of the action flown, as for PPO, but against labels pulled
+    # in to +-(1 - 1e-3), so that its minimum is finite (mu = +-3.8) and Adam's steps, which
+    # do not shrink with tanh's vanishing gradient, do not grow the weights without bound.
+    # The error in pre-tanh space would instead weigh a score's error at mu = 3.8 as much as
+    # a move's at 0, where it moves the flown action far more.
+    bound = None if args.algo == "ppo" else 1.0 - 1e-3
 
     def learner(obs: NDArray, label: NDArray) -> NDArray:
         with torch.no_grad():
-            z = torch.as_tensor(venv.normalize_obs(obs), dtype=torch.float32)
-            return policy.action_net(policy.mlp_extractor.forward_actor(z)).numpy()
+            return forward(torch.as_tensor(venv.normalize_obs(obs), dtype=torch.float32)).numpy()
 
     data_obs: list[NDArray] = []
     data_act: list[NDArray] = []
@@ -182,12 +197,14 @@ def run(args: argparse.Namespace) -> int:
                 raise RuntimeError(f"the tracking expert flew its designs {gap:.2e} (relative) off their min rate")
         data_obs.append(obs_k)
         data_act.append(act_k)
-        loss = fit_actor(policy, venv, optimiser, np.concatenate(data_obs), np.concatenate(data_act), args.epochs)
+        labels = np.concatenate(data_act) if bound is None else np.clip(np.concatenate(data_act), -bound, bound)
+        loss = fit_actor(policy, venv, optimiser, np.concatenate(data_obs), labels, args.epochs)
         ratio = float(np.mean(flown / expert_rates[rows]))
         entry = {"round": k, "samples": sum(len(x) for x in data_obs), "loss": loss, "flown_over_expert": ratio}
         history.append({**entry, "wall_time_s": time.perf_counter() - start})
         print(f"round {k}: {entry}, {time.perf_counter() - start:.0f} s", flush=True)
-    metadata = {"algo": "ppo", "env_id": ENV_ID, "env_kwargs": env_kwargs, "seed": args.seed, "trained_by": "dagger"}
+    metadata = {"algo": args.algo, "env_id": ENV_ID, "env_kwargs": env_kwargs, "seed": args.seed}
+    metadata["trained_by"] = "dagger"
     path = save_packed(model, args.out / "model.zip", venv, metadata)
     record = {
         **provenance(),

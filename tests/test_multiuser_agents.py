@@ -25,13 +25,28 @@ def test_tracking_expert_flies_the_design_and_returns_its_min_rate() -> None:
     assert labels.shape == (len(seeds) * T, 6) and np.all(np.abs(labels) <= 1.0 + 1e-6)
 
 
-@pytest.fixture(scope="module")
-def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("clone")
-    argv = ["imitate-multiuser", "--T", str(T), "--rounds", "2", "--draws", "3", "--epochs", "2", "--jobs", "1"]
-    argv += ["--net", "16", "--noise", "0"]
+@pytest.fixture(scope="module", params=["ppo", "sac"])
+def clone(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp(f"clone-{request.param}")
+    argv = ["imitate-multiuser", "--algo", request.param, "--T", str(T), "--rounds", "2", "--draws", "3"]
+    argv += ["--epochs", "2", "--jobs", "1", "--net", "16", "--noise", "0"]
     assert main([*argv, "--out", str(out), "--no-progress"]) == 0
     return out / "model.zip"
+
+
+def test_clone_acts_deterministically_as_sb3_predicts(clone: Path) -> None:
+    from agents.multiuser_eval import fly
+
+    policy = load_policy(clone)
+    assert policy.actor is not None and type(policy.model).__name__.lower() == policy.metadata["algo"]
+    obs = np.random.default_rng(0).standard_normal((5, *policy.model.observation_space.shape)).astype(np.float32)
+    action, _ = policy.predict(obs)
+    # The NumPy actor flies PPO's clipped mean and SAC's squashed mean, as SB3's deterministic predict.
+    expected, _ = policy.model.predict(policy.normalise(obs), deterministic=True)
+    np.testing.assert_allclose(action, expected, atol=1e-5)
+    first, _ = fly(policy, {"T": T}, [20000, 20001])
+    again, _ = fly(load_policy(clone), {"T": T}, [20000, 20001])
+    np.testing.assert_array_equal(first["objective"], again["objective"])
 
 
 def test_clone_loads_and_evaluates_against_bcd_sca(clone: Path, tmp_path: Path) -> None:
@@ -62,14 +77,17 @@ def test_ppo_trains_on_the_multiuser_env(tmp_path: Path) -> None:
     assert all(0.0 <= r < 10.0 for rates in log["average_rate"] for r in rates)
 
 
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
 @pytest.mark.parametrize("T", [200, 740])
-def test_shipped_policy_reproduces_its_committed_first_draw(T: int) -> None:
+def test_shipped_policy_reproduces_its_committed_first_draw(T: int, algo: str) -> None:
     from agents.multiuser_eval import fly
 
     root = Path(__file__).resolve().parents[1]
     record = json.loads((root / "results" / "multiuser" / f"agents-T{T}.json").read_text())
-    name = next(iter(record["models"]))
-    policy = load_policy(root / "agents" / "pretrained" / f"ppo-RisUavMultiUser-v0-T{T}.zip")
+    zip_path = f"agents/pretrained/{algo}-RisUavMultiUser-v0-T{T}.zip"
+    name = next(n for n, path in record["models"].items() if path == zip_path)
+    policy = load_policy(root / zip_path)
+    assert policy.metadata["algo"] == algo
     info, _ = fly(policy, record["env_kwargs"], record["seeds"][:1])
     # The evaluation flew 50 draws in one batch: float32 matmuls of another batch size round
     # the actions differently in the last bits.
