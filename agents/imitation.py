@@ -273,17 +273,21 @@ def deterministic_actor(policy: Any) -> tuple[Callable[[Any], Any], list[Any]]:
     return mean, [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
 
 
-def fit_actor(policy: Any, venv: Any, optimiser: Any, X: NDArray, Y: NDArray, epochs: int) -> float:
+def fit_actor(
+    policy: Any, venv: Any, optimiser: Any, X: NDArray, Y: NDArray, epochs: int, refit_statistics: bool = True
+) -> float:
     """Fit the deterministic action of SB3's PPO or SAC ``policy`` (``deterministic_actor``) to
     the labels ``Y`` at the observations ``X`` (mean squared error, minibatches of 1024), with
-    ``venv``'s observation statistics set to those of ``X`` first; returns the last
-    minibatch's loss."""
+    ``venv``'s observation statistics set to those of ``X`` first (unless ``refit_statistics``
+    is false: a network trained before keeps the statistics it was trained with); returns the
+    last minibatch's loss."""
     import torch
 
     forward, _ = deterministic_actor(policy)
-    venv.obs_rms.mean = X.mean(axis=0).astype(np.float64)
-    venv.obs_rms.var = X.var(axis=0).astype(np.float64)
-    venv.obs_rms.count = float(len(X))
+    if refit_statistics:
+        venv.obs_rms.mean = X.mean(axis=0).astype(np.float64)
+        venv.obs_rms.var = X.var(axis=0).astype(np.float64)
+        venv.obs_rms.count = float(len(X))
     Xn = torch.as_tensor(venv.normalize_obs(X), dtype=torch.float32)
     Yt = torch.as_tensor(Y, dtype=torch.float32)
     loss_value = 0.0

@@ -50,6 +50,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", type=float, default=0.3, help="action noise of round 0 (default: %(default)s)")
     parser.add_argument("--epochs", type=int, default=15, help="passes over the data per round (default: %(default)s)")
     parser.add_argument("--net", type=int, nargs="+", default=[256, 256], help="hidden layers (default: 256 256)")
+    parser.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate of the fit (default: %(default)s)")
+    parser.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        help="continue DAgger from this clone of `imitate-multiuser` (its algo, network and normalisation; "
+        "every round, the first included, flies it without noise)",
+    )
     parser.add_argument("--jobs", type=int, default=2, help="processes for the expert designs (default: 2)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -133,6 +141,11 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
     if min(args.net) < 1 or not (np.isfinite(args.noise) and args.noise >= 0):
         raise ValueError("--noise must be finite and >= 0, and every --net layer >= 1 unit")
+    if not (np.isfinite(args.lr) and args.lr > 0):
+        raise ValueError(f"--lr {args.lr}: expected a finite learning rate > 0")
+    init = _init_record(args.init_from, args.T) if args.init_from is not None else None
+    if init is not None:
+        args.algo = init["metadata"]["algo"]
     args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate-multiuser"))
     if any(args.out.iterdir()):
         raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
@@ -154,7 +167,12 @@ def run(args: argparse.Namespace) -> int:
         training=False,
     )
     net = list(args.net)
-    if args.algo == "ppo":
+    if init is not None:
+        model = (PPO if args.algo == "ppo" else SAC).load(args.init_from, env=venv, device="cpu")
+        venv.obs_rms.mean = np.array(init["mean"])
+        venv.obs_rms.var = np.array(init["var"])
+        venv.obs_rms.count = init["count"]
+    elif args.algo == "ppo":
         model = PPO(
             "MlpPolicy",
             venv,
@@ -167,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
         model = SAC("MlpPolicy", venv, seed=args.seed, device="cpu", policy_kwargs={"net_arch": {"pi": net, "qf": net}})
     policy = model.policy
     forward, actor = deterministic_actor(policy)
-    optimiser = torch.optim.Adam(actor, lr=1e-3)
+    optimiser = torch.optim.Adam(actor, lr=args.lr)
     # SAC's action tanh(mu) never reaches the labels' +-1 (every score, and axis-aligned moves):
     # the loss is the squared error of the action flown, as for PPO, but against labels pulled
     # in to +-(1 - 1e-3), so that its minimum is finite (mu = +-3.8) and Adam's steps, which
@@ -189,22 +207,27 @@ def run(args: argparse.Namespace) -> int:
         rows = slice(k * args.draws, (k + 1) * args.draws)
         chunk = designs[rows]
         expert = TrackingExpert(np.stack([d[0] for d in chunk]), np.stack([d[1] for d in chunk]), D, U)
-        behaviour = (lambda obs, label: label) if k == 0 else learner
-        obs_k, act_k, flown = rollout(env_kwargs, seeds[rows], expert, behaviour, args.noise if k == 0 else 0.0, rng)
-        if k == 0 and args.noise == 0:
+        from_expert = k == 0 and init is None
+        behaviour = (lambda obs, label: label) if from_expert else learner
+        obs_k, act_k, flown = rollout(
+            env_kwargs, seeds[rows], expert, behaviour, args.noise if from_expert else 0.0, rng
+        )
+        if from_expert and args.noise == 0:
             gap = float(np.max(np.abs(flown - expert_rates[rows]) / np.maximum(expert_rates[rows], 1e-12)))
             if gap > 1e-6:
                 raise RuntimeError(f"the tracking expert flew its designs {gap:.2e} (relative) off their min rate")
         data_obs.append(obs_k)
         data_act.append(act_k)
         labels = np.concatenate(data_act) if bound is None else np.clip(np.concatenate(data_act), -bound, bound)
-        loss = fit_actor(policy, venv, optimiser, np.concatenate(data_obs), labels, args.epochs)
+        loss = fit_actor(policy, venv, optimiser, np.concatenate(data_obs), labels, args.epochs, init is None)
         ratio = float(np.mean(flown / expert_rates[rows]))
         entry = {"round": k, "samples": sum(len(x) for x in data_obs), "loss": loss, "flown_over_expert": ratio}
         history.append({**entry, "wall_time_s": time.perf_counter() - start})
         print(f"round {k}: {entry}, {time.perf_counter() - start:.0f} s", flush=True)
     metadata = {"algo": args.algo, "env_id": ENV_ID, "env_kwargs": env_kwargs, "seed": args.seed}
     metadata["trained_by"] = "dagger"
+    if init is not None:
+        metadata["init_from"] = str(args.init_from)
     path = save_packed(model, args.out / "model.zip", venv, metadata)
     record = {
         **provenance(),
@@ -219,6 +242,22 @@ def run(args: argparse.Namespace) -> int:
     write_json(args.out / "run.json", record)
     print(f"model: {path}")
     return 0
+
+
+def _init_record(path: Path, T: float) -> dict[str, Any]:
+    """The packed record of the clone ``--init-from`` continues, checked to be one of this
+    command's at flight time ``T``."""
+    from agents.policy import read_record
+
+    if not path.is_file():
+        raise ValueError(f"--init-from {path}: no such model file")
+    record = read_record(path)
+    metadata = record.get("metadata", {})
+    if metadata.get("env_id") != ENV_ID or metadata.get("trained_by") != "dagger":
+        raise ValueError(f"--init-from {path}: not a clone of `ris-uav imitate-multiuser`")
+    if metadata.get("env_kwargs", {}).get("T") != T:
+        raise ValueError(f"--init-from {path}: cloned at T = {metadata.get('env_kwargs', {}).get('T')} s, not {T:g} s")
+    return record
 
 
 def main(argv: list[str] | None = None) -> int:

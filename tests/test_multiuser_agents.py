@@ -67,6 +67,30 @@ def test_clone_loads_and_evaluates_against_bcd_sca(clone: Path, tmp_path: Path) 
     assert (tmp_path / "trajectories.png").stat().st_size > 0
 
 
+def test_init_from_continues_a_clone_from_its_own_flights(
+    clone: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--init-from``: the clone's algo, network and normalisation are kept, and round 0 flies
+    the clone itself (not the expert), so that round's flown/expert is the clone's own."""
+    from agents.multiuser_eval import fly
+    from agents.policy import read_record
+
+    argv = ["imitate-multiuser", "--init-from", str(clone), "--T", str(T), "--rounds", "1", "--draws", "3"]
+    argv += ["--seed", "100", "--epochs", "1", "--lr", "1e-4", "--jobs", "1"]
+    assert main([*argv, "--out", str(tmp_path / "more"), "--no-progress"]) == 0
+    before, after = read_record(clone), read_record(tmp_path / "more" / "model.zip")
+    assert after["metadata"]["algo"] == before["metadata"]["algo"]
+    assert after["metadata"]["init_from"] == str(clone)
+    np.testing.assert_array_equal(after["mean"], before["mean"])
+    run = json.loads((tmp_path / "more" / "run.json").read_text())
+    expert = [expert_design({"T": T}, s)[2] for s in (100, 101, 102)]
+    flown, _ = fly(load_policy(clone), {"T": T}, [100, 101, 102])
+    assert run["rounds"][0]["flown_over_expert"] == pytest.approx(np.mean(flown["objective"] / np.array(expert)))
+    capsys.readouterr()
+    assert main([*argv[:4], "60", *argv[5:], "--out", str(tmp_path / "bad"), "--no-progress"]) == 2
+    assert "cloned at T = 50.0 s, not 60 s" in capsys.readouterr().err
+
+
 def test_ppo_trains_on_the_multiuser_env(tmp_path: Path) -> None:
     argv = ["train", "--algo", "ppo", "--env", "RisUavMultiUser-v0", "--n-envs", "2", "--env-kwargs", f"T={T}"]
     argv += ["--timesteps", "256", "--params", "n_steps=128", "batch_size=64", "--eval-freq", "200"]
