@@ -16,7 +16,9 @@ served user, -1 for the others), and the actor of SB3's PPO ``MlpPolicy`` (``--a
 SAC's) is fitted to all labels so far (``agents.imitation.fit_actor``). The result is a PPO
 (or SAC) zip with its observation normalisation packed in (``"trained_by": "dagger"``), which
 ``ris-uav evaluate`` scores like any other; a SAC zip is a network of SAC's shape trained by
-DAgger alone, with an untrained critic, not by SAC updates.
+DAgger alone, with an untrained critic, not by SAC updates. ``--init-from`` continues DAgger
+from such a clone on new draws: its network and normalisation are kept, and every round (the
+first too) flies the clone and labels the states it visits.
 """
 
 from __future__ import annotations
