@@ -58,6 +58,7 @@ nav:
       - Several users: results/multiuser/baselines.md
       - Several users, agents (T = 200 s): results/multiuser/agents-T200.md
       - Several users, agents (T = 740 s): results/multiuser/agents-T740.md
+      - Several users, DAgger stages: results/multiuser/stages/README.md
       - Several users, min rate against T: results/multiuser/min_rate_vs_T.md
   - API reference:
       - Core (ris_uav_env): api/core.md
