@@ -348,8 +348,11 @@ def _figures(
                 ax.set_xticks(x, [("cont." if level == CONTINUOUS else level) for level in levels])
                 ax.set_xlabel("RIS phase resolution b (bits)")
                 ax.grid(alpha=0.3)
-        axes[0][0].legend(fontsize=8, loc="lower right")
-        fig.tight_layout()
+        handles, labels = axes[0][0].get_legend_handles_labels()
+        # Below the panels, as in the CSI figure, where it hides no error bar; four entries a row.
+        rows = -(-len(labels) // 4)
+        fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 4), fontsize=8, frameon=False)
+        fig.tight_layout(rect=(0, 0.02 + 0.025 * rows, 1, 1))
         path = out / f"bits{suffix}.png"
         save_figure(fig, path, dpi=120)
         plt.close(fig)
