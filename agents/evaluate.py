@@ -187,7 +187,9 @@ def run(args: argparse.Namespace) -> int:
             "or RisUavMultiUser-v0 policies (use ris-uav generalist for RisUavRandom-v0)"
         )
     fields = json.loads(env_kwargs)
-    if set(fields) & {"phase_bits", "csi_error", "csi_refresh", "phase_rule"}:
+    from ris_uav_env.phases import PHASE_ARGUMENTS
+
+    if set(fields) & set(PHASE_ARGUMENTS):
         return _run_variant(args, names, fields, json_path)
     phase_mode = fields.pop("phase_mode", "optimal")
     scenario = make_scenario(None, fields)

@@ -304,8 +304,9 @@ def fit_actor(
 
 
 def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
-    """The PPO model at ``path`` on ``venv``, with its packed observation statistics installed."""
-    from stable_baselines3 import PPO
+    """The PPO or SAC model at ``path`` (its packed ``algo``) on ``venv``, with its packed
+    observation statistics installed, and the parameters of its deterministic action."""
+    from stable_baselines3 import PPO, SAC
 
     from agents.policy import read_record
 
@@ -313,9 +314,8 @@ def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
     venv.obs_rms.mean = np.array(record["mean"])
     venv.obs_rms.var = np.array(record["var"])
     venv.obs_rms.count = record["count"]
-    model = PPO.load(path, env=venv, device="cpu")
-    policy = model.policy
-    return model, [*policy.mlp_extractor.policy_net.parameters(), *policy.action_net.parameters()]
+    model = (SAC if record.get("metadata", {}).get("algo") == "sac" else PPO).load(path, env=venv, device="cpu")
+    return model, deterministic_actor(model.policy)[1]
 
 
 def finetune(model: Any, actor: list[Any], args: argparse.Namespace) -> None:

@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     import ris_uav_env  # noqa: F401  (registers the ids)
-    from agents.imitation import deterministic_actor, fit_actor
+    from agents.imitation import deterministic_actor, fit_actor, load_clone
     from agents.policy import save_packed
 
     total = args.rounds * args.draws
@@ -170,10 +170,7 @@ def run(args: argparse.Namespace) -> int:
     )
     net = list(args.net)
     if init is not None:
-        model = (PPO if args.algo == "ppo" else SAC).load(args.init_from, env=venv, device="cpu")
-        venv.obs_rms.mean = np.array(init["mean"])
-        venv.obs_rms.var = np.array(init["var"])
-        venv.obs_rms.count = init["count"]
+        model, _ = load_clone(args.init_from, venv)
     elif args.algo == "ppo":
         model = PPO(
             "MlpPolicy",

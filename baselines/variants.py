@@ -433,8 +433,7 @@ def bench(out: Path, command: str, seconds: float, repeats: int, bits: tuple[int
     cases["csi_error=0.1"] = {"csi_error": 0.1}
     cases["csi_error=0.1, csi_refresh=slot"] = {"csi_error": 0.1, "csi_refresh": "slot"}
     cases["paper (continuous, perfect CSI)"] = {}
-    targets = {**{name: 0.25 for name in cases if name.startswith("phase_bits")}}
-    targets.update({name: 0.5 for name in cases if name not in targets})
+    targets = {name: 0.25 if name.startswith("phase_bits") else 0.5 for name in cases}
     record: dict[str, Any] = {**provenance(command), "settings": settings, "cases": {}}
     for name, kwargs in cases.items():
         single = bench_single({**settings, "env_kwargs": kwargs})

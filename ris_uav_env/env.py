@@ -23,7 +23,6 @@ from ris_uav_env.flight import (
     start_flight,
     transition,
 )
-from ris_uav_env.observation import flight_constants
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
@@ -157,6 +156,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.sampler, self._observer, self.phase_model = self.variant.build(scenario, kwargs, phase_mode)
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.phase_mode = self.phase_model.name
+        self._slotwise = self.phase_model.slotwise  # read every step
         self.base_scenario = self.sampler.base
         self.scenario = self.base_scenario
         self.reset_options = reset_options(self.sampler)
@@ -178,13 +178,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         super().reset(seed=seed)
         self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
         sc = self.scenario
-        model = self.phase_model
-        self._snr = model.bind(sc, self.channel, self.theta)
-        if model.slotwise:
-            self._observer.bind(sc, model.slot_constants(self.theta, 1))
-        else:
-            seen = model.observed(self.channel, self.theta)
-            self._observer.bind(sc, flight_constants(sc, seen.h_tilde, seen.h_rg))
+        self._snr = self.phase_model.bind(sc, self.channel, self.theta)
+        self._observer.bind(sc, self.phase_model.observed_constants(sc, self.channel, self.theta))
         self._n = 1
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]
@@ -223,7 +218,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._x = x
             self._y = y
             self._path.append((x, y))
-            if self.phase_model.slotwise:
+            if self._slotwise:
                 # The observation of slot n + 1 reads that slot's estimate.
                 self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
         self._n = n + 1

@@ -88,6 +88,12 @@ class PhaseModel(ABC):
         """What the observation reads of the channel in slot n (``slotwise`` models only)."""
         raise ValueError(f"phase_mode={self.name!r} observes one channel for the whole flight")
 
+    def observed_constants(self, scenario: Any, channel: Any, state: Any) -> FlightConstants:
+        """What the observation reads of the channel in slot 1: the ``FlightConstants`` of
+        ``observed`` (of one flight, or of a batch sharing ``scenario``)."""
+        seen = self.observed(channel, state)
+        return flight_constants(scenario, seen.h_tilde, seen.h_rg)
+
     def state_from_option(self, scenario: Scenario, value: Any) -> Any:
         """The state given by ``reset(options={"theta": value})``; models without one refuse."""
         raise ValueError(f'options["theta"] applies only with phase_mode="random", not {self.name!r}')
@@ -493,6 +499,9 @@ class EstimatedCsiPhases(PhaseModel):
         if state.rows is not None and type(n) is int:
             return FlightConstants(*state.rows[n - 1])
         return FlightConstants(*(at_slot(values, n) for values in state.constants))
+
+    def observed_constants(self, scenario: Any, channel: Any, state: Any) -> FlightConstants:
+        return self.slot_constants(state, 1) if self.slotwise else super().observed_constants(scenario, channel, state)
 
     def require_state(self, scenario: Scenario, state: Any) -> Any:
         if state is None:

@@ -35,7 +35,7 @@ from ris_uav_env.flight import (
     transition,
 )
 from ris_uav_env.motion import move
-from ris_uav_env.observation import FlightConstants, flight_constants
+from ris_uav_env.observation import FlightConstants
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario, ScenarioBatch
 from ris_uav_env.variants import Variant, get_variant
@@ -260,8 +260,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 self._h_rg[i] = channel.h_rg
                 self._states[i] = state
                 # Per flight, as the single env computes them (bit for bit).
-                seen = model.observed(channel, state)
-                constants = flight_constants(scenario, seen.h_tilde, seen.h_rg)
+                constants = model.observed_constants(scenario, channel, state)
                 for array, value in zip(self._constants, constants, strict=True):
                     array[i] = value
         self._bind()
@@ -297,8 +296,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             else:
                 self._states[i] = model.draw(sc, self._rngs[i], Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i]))
         states = model.stack([self._states[i] for i in rows.tolist()])
-        seen = self.phase_model.observed(ChannelBatch(self._h_tilde[rows], self._h_rg[rows]), states)
-        constants = flight_constants(sc, seen.h_tilde, seen.h_rg)
+        constants = model.observed_constants(sc, ChannelBatch(self._h_tilde[rows], self._h_rg[rows]), states)
         for array, value in zip(self._constants, constants, strict=True):
             array[rows] = value
 
