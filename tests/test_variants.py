@@ -15,12 +15,12 @@ from ris_uav_env.variants import draw_instance
 
 
 def _readme_example() -> dict[str, Any]:
-    """Run the README's "Adding a variant" block, as a user would paste it."""
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    section = readme[readme.index("### Adding a variant") :]
+    """Run the "Adding a variant" tutorial's block, as a user would paste it."""
+    tutorial = (Path(__file__).resolve().parents[1] / "docs" / "tutorials" / "variant.md").read_text()
+    section = tutorial[tutorial.index("# Adding a variant") :]
     code = section[section.index("```python") + len("```python") : section.index("```", section.index("```python") + 9)]
     namespace: dict[str, Any] = {}
-    exec(compile(code, "README.md", "exec"), namespace)
+    exec(compile(code, "docs/tutorials/variant.md", "exec"), namespace)
     return namespace
 
 
