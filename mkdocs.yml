@@ -2,10 +2,19 @@ site_name: ris-uav-env
 site_description: RIS-assisted UAV communication (Li et al., IEEE WCL 2020) as Gymnasium environments, with the paper's optimiser and trained agents
 repo_name: ris-uav-env
 docs_dir: docs
+# Every page in the nav, every link resolved: --strict turns these into errors.
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
 exclude_docs: |
   hooks/
 hooks:
   - docs/hooks/results.py
+  - docs/hooks/doctest_blocks.py
 theme:
   name: material
   features:
@@ -16,6 +25,7 @@ markdown_extensions:
   - admonition
   - toc:
       permalink: true
+  - pymdownx.highlight
   - pymdownx.superfences
   - pymdownx.snippets:
       base_path: ["."]
@@ -44,22 +54,59 @@ nav:
       - Training an agent: tutorials/training.md
       - Comparing with SCA: tutorials/compare.md
       - Adding a variant: tutorials/variant.md
+  - The ris-uav command: cli.md
+  - Scaling out (Ray, RLlib): scaling.md
   - Results:
       - Overview: results.md
-      - Figs. 2 and 3: results/reproduce.md
-      - Agents vs SCA: results/agents/evaluation.md
-      - Generalist: results/generalist/summary.md
-      - SCA speed: results/sca_scaling.md
-      - Throughput: results/bench.md
-      - Realistic RIS: results/variants/variants.md
-      - Realistic RIS with policies: results/variants/variants_agents.md
-      - Realistic RIS, estimate per slot: results/variants/slot-refresh/variants_agents.md
-      - Several users, BCD-SCA timing: results/multiuser/timing-T740/baselines.md
-      - Several users: results/multiuser/baselines.md
-      - Several users, agents (T = 200 s): results/multiuser/agents-T200.md
-      - Several users, agents (T = 740 s): results/multiuser/agents-T740.md
-      - Several users, DAgger stages: results/multiuser/stages/README.md
-      - Several users, min rate against T: results/multiuser/min_rate_vs_T.md
+      - The paper and SCA:
+          - Figs. 2 and 3, SCA speed: results/paper-reproduction.md
+          - "Record: Figs. 2 and 3": results/reproduce.md
+          - "Record: SCA speed": results/sca_scaling.md
+      - Learned policies:
+          - Agents vs SCA: results/learned-policies.md
+          - "Record: evaluation": results/agents/evaluation.md
+          - "Record: training and learning curves": results/agents/README.md
+      - Generalist:
+          - RisUavRandom-v0 generalist: results/generalist-policy.md
+          - "Record: 100 held-out instances": results/generalist/summary.md
+          - "Record: 300 more (confirmation)": results/generalist/confirm/summary.md
+          - "Record: PPO fine-tuning, not shipped": results/generalist/finetune_attempt/summary.md
+          - "Candidates: network and seed": results/generalist/candidates/README.md
+          - "Candidate: 256-256, seed 0": results/generalist/candidates/256-256-seed0/summary.md
+          - "Candidate: 64-64, seed 1": results/generalist/candidates/64-64-seed1/summary.md
+          - "Candidate: 64-64, seed 2": results/generalist/candidates/64-64-seed2/summary.md
+      - Realistic RIS:
+          - b-bit phases and imperfect CSI: results/realistic-ris.md
+          - "Record: the sweep": results/variants/variants.md
+          - "Record: the sweep with policies": results/variants/variants_agents.md
+          - "Record: estimate per slot": results/variants/slot-refresh/variants.md
+          - "Record: estimate per slot, with policies": results/variants/slot-refresh/variants_agents.md
+          - "Record: speed": results/variants/bench.md
+          - "Record: 1-bit policy": results/variants/agent-bits1.md
+          - "Record: 2-bit policy": results/variants/agent-bits2.md
+          - "Record: CSI 0.1 policy": results/variants/agent-csi0.1.md
+      - Several users:
+          - RisUavMultiUser-v0 results: results/multi-user.md
+          - "Record: baselines": results/multiuser/baselines.md
+          - "Record: BCD-SCA timing": results/multiuser/timing-T740/baselines.md
+          - "Record: agents, T = 200 s": results/multiuser/agents-T200.md
+          - "Record: agents, T = 740 s": results/multiuser/agents-T740.md
+          - "Record: min rate against T": results/multiuser/min_rate_vs_T.md
+          - "DAgger stages": results/multiuser/stages/README.md
+          - "Stage 1, T = 200 s": results/multiuser/stages/T200-stage1.md
+          - "Stage 2, T = 200 s": results/multiuser/stages/T200-stage2.md
+          - "Stage 1, T = 740 s": results/multiuser/stages/T740-stage1.md
+          - "Stage 2, T = 740 s": results/multiuser/stages/T740-stage2.md
+          - "Record: throughput": results/multiuser/bench/bench.md
+      - Throughput and Ray:
+          - Throughput, Ray vs local: results/benchmarks.md
+          - "Record: throughput": results/bench.md
+          - "Record: Ray vs local pool": results/ray/bench.md
+          - "Record: Ray vs local pool, earlier run": results/ray/earlier/bench.md
+          - "Record: Ray cluster prediction": results/ray/scaling.md
+          - "Record: before and after the refactor": results/refactor/before_after.md
+          - "Record: results after the refactor": results/refactor/compare_results.md
+  - Code layout: layout.md
   - API reference:
       - Core (ris_uav_env): api/core.md
       - Baselines: api/baselines.md
