@@ -8,9 +8,12 @@ import os
 import re
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
+
+import ris_uav_env
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
@@ -58,3 +61,15 @@ def test_readme_test_command_is_what_ci_runs() -> None:
     ci = (ROOT / ".ci" / "run").read_text().splitlines()
     commands = [line for line in ci if line.strip() and not line.startswith(("#", "set ", "cd "))]
     assert commands[0] == test_command
+
+
+def test_citation_and_license_match_the_package() -> None:
+    """CITATION.cff cites this version and the seed paper; LICENSE is the MIT text pyproject names."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    citation = (ROOT / "CITATION.cff").read_text()
+    assert re.search(rf"^version: {re.escape(project['version'])}$", citation, flags=re.MULTILINE)
+    assert project["version"] == ris_uav_env.__version__
+    assert "IEEE Wireless Communications Letters" in citation and "references:" in citation
+    assert project["license"] == "MIT" and "LICENSE" in project["license-files"]
+    assert (ROOT / "LICENSE").read_text().startswith("MIT License\n\nCopyright (c) 2026 the ris-uav-env authors\n")
+    assert (ROOT / "CHANGELOG.md").read_text().count(f"## [{project['version']}]") == 1
