@@ -1,8 +1,9 @@
 """``ris-uav evaluate``: trained policies against SCA (JT&PB), the heuristic (HT/PB) and the
-upper bound, on held-out channel draws, through ``baselines.compare``.
+upper bound, on test channel draws, through ``baselines.compare``.
 
-Draw j is the channel of ``env.reset(seed=TEST_SEED_START + j)`` (``agents.seeds``), a seed
-that no training or training-time evaluation uses. Every method flies the same draw and is
+Draw j is the channel of ``env.reset(seed=TEST.start + j)`` (``ris_uav_env.seeds``), a seed
+that no training or selection uses; ``--seed-range validation`` scores validation draws
+instead, the ones to pick a stage or a run on. Every method flies the same draw and is
 scored by ``baselines.compare`` (R-bar of eq. 8, one formula). The command prints a table and
 writes a JSON record, a markdown table and a plot of learned trajectories over SCA's.
 """
@@ -18,9 +19,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.seeds import held_out_seeds
 from baselines.stats import bootstrap_ci
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, save_figure, write_json, write_text
+from ris_uav_env.seeds import SCORED_RANGES, scored_seeds
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"
@@ -31,7 +32,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--model", type=Path, action="append", required=True, help="a model zip of `ris-uav train` (repeatable)"
     )
     parser.add_argument("--name", action="append", help="table name of each --model (default: PPO, SAC, ...)")
-    parser.add_argument("--episodes", type=int, default=50, help="held-out channel draws (default: %(default)s)")
+    parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
+    parser.add_argument(
+        "--seed-range",
+        choices=SCORED_RANGES,
+        default="test",
+        help="test: the final score (seeds from 1000000); validation: draws to choose on (seeds from 10000) "
+        "(default: %(default)s)",
+    )
     parser.add_argument(
         "--json", type=Path, default=None, help="JSON record (default: runs/evaluate-<timestamp>/evaluation.json)"
     )
@@ -94,10 +102,10 @@ def summarise(rates: dict[str, list[float]], times: dict[str, list[float]], boun
     return summary
 
 
-def table(summary: dict[str, Any], bound_mean: float, episodes: int) -> str:
+def table(summary: dict[str, Any], bound_mean: float, seeds: list[int]) -> str:
     """The comparison as a markdown table, then the batched inference times."""
     lines = [
-        f"R-bar on {episodes} held-out channel draws (bps/Hz); ratio = method / SCA per draw; "
+        f"R-bar on {len(seeds)} channel draws (seeds {seeds[0]}-{seeds[-1]}, bps/Hz); ratio = method / SCA per draw; "
         f"mean upper bound {bound_mean:.4f}",
         "",
         "| method | mean R-bar | ratio to SCA (95% CI) | worst ratio | ratio to bound "
@@ -115,7 +123,7 @@ def table(summary: dict[str, Any], bound_mean: float, episodes: int) -> str:
     for name, s in summary.items():
         if "batched_wall_time_s_per_trajectory" in s:
             lines.append(
-                f"{name} batched ({episodes} draws in one RisUavVectorEnv): "
+                f"{name} batched ({len(seeds)} draws in one RisUavVectorEnv): "
                 f"{1e3 * s['batched_wall_time_s_per_trajectory']:.2f} ms per trajectory, "
                 f"{s['batched_speedup_vs_sca']:.0f}x faster than SCA; "
                 f"max |R-bar batched - serial| = {s['batched_max_abs_rate_difference']:.1e} bps/Hz"
@@ -161,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     from baselines.compare import HeuristicMethod, PolicyMethod, ScaMethod, compare_seed
     from ris_uav_env.scenario import make_scenario
 
-    seeds = held_out_seeds(args.episodes)
+    seeds = scored_seeds(args.seed_range, args.episodes)
     if args.name is not None and len(args.name) != len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
     if args.plot_draws < 0:
@@ -201,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
     times: dict[str, list[float]] = {n: [] for n in order}
     bound: list[float] = []
     shown: list[dict[str, Any]] = []
-    for seed in tqdm(seeds, desc="held-out draws", disable=args.no_progress):
+    for seed in tqdm(seeds, desc=f"{args.seed_range} draws", disable=args.no_progress):
         results, upper = compare_seed(scenario, seed, methods)
         for name in order:
             rates[name].append(results[name].average_rate)
@@ -222,7 +230,7 @@ def run(args: argparse.Namespace) -> int:
         summary[name]["batched_wall_time_s_per_trajectory"] = per_trajectory
         summary[name]["batched_speedup_vs_sca"] = summary[SCA]["wall_time_s_mean"] / per_trajectory
         summary[name]["batched_max_abs_rate_difference"] = float(np.max(np.abs(batched - np.array(rates[name]))))
-    text = table(summary, float(np.mean(bound)), len(seeds))
+    text = table(summary, float(np.mean(bound)), seeds)
     print(text)
     record = {
         **provenance(),
@@ -260,6 +268,7 @@ def _run_variant(args: argparse.Namespace, names: list[str], fields: dict[str, A
         phase_bits=fields.get("phase_bits"),
         csi_error=fields.get("csi_error"),
         episodes=args.episodes,
+        seed_range=args.seed_range,
         T=float(fields.get("T", Scenario().T)),
         out=json_path.parent,
         command_line=getattr(args, "command_line", None),

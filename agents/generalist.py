@@ -23,19 +23,19 @@ from agents.generalist_eval import (
     summarise,
 )
 from agents.generalist_report import markdown, plot_histogram, plot_worst
-from agents.seeds import held_out_seeds
 from baselines.reproduce import FIG3_T
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json, write_text
+from ris_uav_env.seeds import test_seeds
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", type=Path, required=True, help="a RisUavRandom-v0 model zip of `ris-uav train`")
-    parser.add_argument("--instances", type=int, default=100, help="held-out random instances (default: %(default)s)")
+    parser.add_argument("--instances", type=int, default=100, help="test random instances (default: %(default)s)")
     parser.add_argument(
         "--first-instance",
         type=int,
         default=0,
-        help="index j of the first held-out instance, seed 20000 + j (default: %(default)s)",
+        help="index j of the first test instance, seed 1000000 + j (ris_uav_env.seeds.TEST; default: %(default)s)",
     )
     parser.add_argument(
         "--paper-draws", type=int, default=10, help="channel draws K per T on the paper scenario (default: %(default)s)"
@@ -64,7 +64,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def _check(args: argparse.Namespace) -> None:
     if args.instances < 1:
         raise ValueError(f"--instances {args.instances}: must be >= 1")
-    held_out_seeds(args.instances, args.first_instance)
+    test_seeds(args.instances, args.first_instance)
     if args.paper_draws < 0:
         raise ValueError(f"--paper-draws {args.paper_draws}: must be >= 0")
     if args.jobs < 1:
@@ -103,9 +103,10 @@ def run(args: argparse.Namespace) -> int:
     if env_id != ENV_ID:
         raise ValueError(f"--model {args.model} was trained on {env_id!r}; the generalist must be a {ENV_ID} policy")
     env_kwargs = dict(policy.metadata.get("env_kwargs", {}))
-    seeds = held_out_seeds(args.instances, args.first_instance)
+    seeds = test_seeds(args.instances, args.first_instance)
+    paper_seeds = test_seeds(args.paper_draws) if args.paper_draws else []
     sca_options = {} if args.sca_max_iter is None else {"max_iter": args.sca_max_iter}
-    paper_tasks = [(T, k) for T in sorted(args.paper_T, reverse=True) for k in range(args.paper_draws)]
+    paper_tasks = [(T, seed) for T in sorted(args.paper_T, reverse=True) for seed in paper_seeds]
 
     progress = None if args.no_progress else lambda it, total: tqdm(it, total=total, desc="instances")
     instances, trajectories, paper = run_instances(
@@ -125,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
         "jobs": args.jobs,
         "sca_options": sca_options,
         "paper_draws": args.paper_draws,
+        "paper_seeds": paper_seeds,
         "paper_T": sorted(args.paper_T),
         "wall_time_s": time.perf_counter() - began,
     }

@@ -2,15 +2,15 @@
 
 Three measurements, each through ``baselines.compare`` (R-bar of eq. 8, one formula):
 
-1. Held-out random instances: instance j is ``draw_instance(TEST_SEED_START + j)``
-   (``agents.seeds``), the instance and channel ``RisUavRandomEnv().reset(seed=...)`` draws.
+1. Test random instances: instance j is ``draw_instance(TEST.start + j)``
+   (``ris_uav_env.seeds``), the instance and channel ``RisUavRandomEnv().reset(seed=...)`` draws.
    SCA (JT&PB), HT/PB and the generalist fly it, with the upper bound of ``baselines.bounds``.
    The worst instances are classified from their geometry (``classify``).
 2. Cost of the trajectories: SCA's summed solve times against the generalist flying every
    instance at once in ``RisUavRandomVectorEnv.fly`` (one batched ``predict`` per slot, no
    rewards computed), and one at a time through ``compare``.
 3. The paper scenario at each Fig. 3 T: the generalist, pinned to ``Scenario(T=T)``, against
-   JT&PB on the draws of ``draw_flight(Scenario(T=T), seed)``, seeds 0..K-1.
+   JT&PB on the draws of ``draw_flight(Scenario(T=T), seed)``, the first K test seeds.
 
 Instances and paper draws run in worker processes; each loads the policy once
 (``_loaded``, cached per process). The report (tables, figures) is ``agents.generalist_report``.

@@ -43,7 +43,7 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
     lines = [
         f"# Generalist ({ENV_ID}) against per-instance SCA",
         "",
-        f"Model `{meta['model']}`; {n} held-out random instances (seeds {instances[0]['seed']}.."
+        f"Model `{meta['model']}`; {n} test random instances (seeds {instances[0]['seed']}.."
         f"{instances[-1]['seed']}, `draw_instance(seed)`); ratio = generalist R-bar / SCA (JT&PB) R-bar "
         "per instance, both scored by `baselines.compare`.",
         "",
@@ -153,8 +153,8 @@ def markdown(summary: dict[str, Any], instances: list[dict[str, Any]], meta: dic
             "## Paper scenario (Fig. 3 T sweep)",
             "",
             "`Scenario(T=T)` (w_G = (0, 70), w_R = (0, 0), z_R = 40 m), channels of "
-            f"`draw_flight(Scenario(T=T), seed)`, seeds 0..{meta['paper_draws'] - 1}; the generalist flies "
-            f"`{ENV_ID}` pinned to the instance.",
+            f"`draw_flight(Scenario(T=T), seed)`, seeds {meta['paper_seeds'][0]}..{meta['paper_seeds'][-1]}; "
+            f"the generalist flies `{ENV_ID}` pinned to the instance.",
             "",
             "| T (s) | draws | RIS-dominated draws | JT&PB mean | generalist mean | mean ratio | min ratio "
             "| ratio of means | within 2% |",
@@ -208,7 +208,7 @@ def plot_histogram(path: Path, instances: list[dict[str, Any]]) -> None:
     ax.set_xscale("log")
     ax.set_xlabel("shortfall to SCA, 1 - R-bar / SCA's R-bar, per instance (log scale)")
     ax.set_ylabel("instances")
-    ax.set_title(f"{len(instances)} held-out RisUavRandom-v0 instances", fontsize=10)
+    ax.set_title(f"{len(instances)} test RisUavRandom-v0 instances", fontsize=10)
     ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, frameon=False)
     fig.subplots_adjust(left=0.1, right=0.97, top=0.93, bottom=0.27)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -38,8 +38,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.seeds import TRAIN_SEED_LIMIT
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
+from ris_uav_env.seeds import TRAINING, check_training_seeds
 
 ENV_IDS = ("RisUavRandom-v0", "RisUav-v0")
 
@@ -132,8 +132,10 @@ def collect(
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Roll out ``act(obs, expert_actions)`` plus Gaussian noise for ``steps`` vector steps;
     return the visited observations and the expert's actions there."""
-    # Training seeds stay below TRAIN_SEED_LIMIT, disjoint from every evaluation's (agents.seeds).
-    obs, _ = vec.reset(seed=int(rng.integers(0, TRAIN_SEED_LIMIT - vec.num_envs + 1)))
+    # The labelled draws are training draws (ris_uav_env.seeds), disjoint from validation and test.
+    first = int(rng.integers(TRAINING.start, TRAINING.stop - vec.num_envs + 1))
+    check_training_seeds(first, vec.num_envs)
+    obs, _ = vec.reset(seed=first)
     expert = HoverExpert.of(vec)
     observations, labels = [], []
     pending = np.zeros(vec.num_envs, dtype=bool)
@@ -160,8 +162,8 @@ def run(args: argparse.Namespace) -> int:
     from agents.policy import save_packed
     from ris_uav_env.vector import RisUavRandomVectorEnv, RisUavVectorEnv
 
-    if not 1 <= args.n_envs <= TRAIN_SEED_LIMIT:
-        raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {TRAIN_SEED_LIMIT}")
+    if not 1 <= args.n_envs <= len(TRAINING):
+        raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {len(TRAINING)}")
     for name in ("rounds", "steps", "epochs", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")

@@ -1,7 +1,8 @@
 """``ris-uav evaluate`` for ``RisUavMultiUser-v0`` policies: max-min rate against BCD-SCA, the
-cyclic hover heuristic and the upper bound of ``baselines.multiuser``, on held-out draws.
+cyclic hover heuristic and the upper bound of ``baselines.multiuser``, on test draws.
 
-Draw j is the users' channels of ``env.reset(seed=TEST_SEED_START + j)``; the policies fly all
+Draw j is the users' channels of ``env.reset(seed=seeds[j])``, test seeds unless
+``ris-uav evaluate --seed-range validation`` (``ris_uav_env.seeds``); the policies fly all
 draws at once in ``RisUavMultiUserVectorEnv`` (the same numbers as the single env), the
 baselines solve each draw's ``baselines.multiuser.Flight``. Every method is scored by the same
 function (``multiuser.schedule_rates``: the env's return equals it, a test checks).
@@ -86,9 +87,9 @@ def summarise(min_rates: dict[str, NDArray], times: dict[str, float], bound: NDA
     return summary
 
 
-def table(summary: dict[str, Any], bound: NDArray, episodes: int, T: float) -> str:
+def table(summary: dict[str, Any], bound: NDArray, seeds: list[int], T: float) -> str:
     lines = [
-        f"Min user rate min_k R-bar_k (bps/Hz) on {episodes} held-out draws (seeds from 20000), T = {T:g} s; "
+        f"Min user rate min_k R-bar_k (bps/Hz) on {len(seeds)} draws (seeds {seeds[0]}-{seeds[-1]}), T = {T:g} s; "
         f"ratio = method / BCD-SCA per draw; mean upper bound {bound.mean():.4f}.",
         "",
         "| method | mean min rate | ratio to BCD-SCA (95% CI) | worst ratio | draws above BCD-SCA "
@@ -181,4 +182,4 @@ def evaluate(
     T = float(env_kwargs.get("T", 740.0))
     record = {"seeds": seeds, "summary": summary, "per_draw": per_draw, "upper_bound": bound.tolist()}
     order = [BCD, *names, HEURISTIC]
-    return record, table({n: summary[n] for n in order}, bound, len(seeds), T), {n: first[n] for n in order}
+    return record, table({n: summary[n] for n in order}, bound, seeds, T), {n: first[n] for n in order}

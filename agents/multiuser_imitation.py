@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.seeds import TRAIN_SEED_LIMIT
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
+from ris_uav_env.seeds import check_training_seeds
 
 ENV_ID = "RisUavMultiUser-v0"
 
@@ -135,12 +135,12 @@ def run(args: argparse.Namespace) -> int:
     from agents.imitation import deterministic_actor, fit_actor, load_clone
     from agents.policy import save_packed
 
-    total = args.rounds * args.draws
-    if not (args.draws >= 1 and args.seed >= 0 and args.seed + total <= TRAIN_SEED_LIMIT):
-        raise ValueError(f"--seed {args.seed}, {total} draws: training draws must lie in [0, {TRAIN_SEED_LIMIT})")
-    for name in ("rounds", "epochs", "jobs", "threads"):
+    for name in ("rounds", "draws", "epochs", "jobs", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
+    total = args.rounds * args.draws
+    # The expert's labelled draws are training draws: never a validation or test seed.
+    check_training_seeds(args.seed, total)
     if min(args.net) < 1 or not (np.isfinite(args.noise) and args.noise >= 0):
         raise ValueError("--noise must be finite and >= 0, and every --net layer >= 1 unit")
     if not (np.isfinite(args.lr) and args.lr > 0):

@@ -36,8 +36,8 @@ from pathlib import Path
 from typing import Any
 
 from agents.hyperparams import ALGOS, load_hyperparams, split
-from agents.seeds import check_train_seed, eval_seeds
 from ris_uav_env.records import check_writable, provenance, write_json
+from ris_uav_env.seeds import check_not_test, check_training_seeds, validation_seeds
 
 CHECKPOINT_PREFIX = "rl_model"
 CONFIG = "config.json"
@@ -242,7 +242,7 @@ def run(args: argparse.Namespace) -> int:
     total = args.timesteps if args.timesteps is not None else int(settings["n_timesteps"])
     if n_envs < 1 or total < 1:
         raise ValueError(f"--n-envs {n_envs} and --timesteps {total} must be >= 1")
-    check_train_seed(args.seed, n_envs)
+    check_training_seeds(args.seed, n_envs)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     normalize = settings.get("normalize")
     out = args.out if args.out is not None else Path("runs") / f"{args.algo}-{args.env}-seed{args.seed}"
@@ -301,7 +301,8 @@ def run(args: argparse.Namespace) -> int:
             warm_start(model, Path(init["path"]), init.get("log_std"))
             print(f"starting from the policy of {init['path']}")
 
-    seeds = eval_seeds(args.eval_episodes)
+    # Early stopping and the best model are choices: they read validation draws only.
+    seeds = validation_seeds(args.eval_episodes)
     eval_env = make_vec_env(env_id, n_envs=len(seeds), env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
     if model.get_vec_normalize_env() is not None:
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False)
@@ -507,6 +508,7 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
     new best model is saved with its normalisation packed."""
 
     def __init__(self, eval_env: Any, *, seeds: list[int], out: Path, metadata: dict[str, Any], clock: Any, **kw: Any):
+        check_not_test(seeds, "the training-time evaluation (best model, early stopping)")
         super().__init__(eval_env, **kw)
         self.seeds = seeds
         self.out = out

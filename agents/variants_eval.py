@@ -1,7 +1,7 @@
 """``ris-uav variants-agent``: policies on a realistic-RIS ``RisUav-v0`` against that variant's baselines.
 
-On held-out channel draws (seeds from ``agents.seeds.eval_seeds``' held-out range, disjoint
-from training and training-evaluation seeds) every method flies ``RisUav-v0`` and is scored
+On test channel draws (``ris_uav_env.seeds.TEST``, disjoint from the training and validation
+seeds; ``--seed-range validation`` for draws to choose on) every method flies ``RisUav-v0`` and is scored
 by ``baselines.compare`` under the variant's phase model. Each ``--model`` is flown as
 ``PolicyMethod``; several (a fine-tuned policy and the policy it started from, say) share one
 table.
@@ -38,9 +38,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
-
-FIRST_SEED = 20000
-"""The held-out draws of ``ris-uav evaluate``: never used in training or its evaluations."""
+from ris_uav_env.seeds import SCORED_RANGES, scored_seeds
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -54,7 +52,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     variant = parser.add_mutually_exclusive_group(required=True)
     variant.add_argument("--phase-bits", type=int, help="the b-bit variant the policies fly")
     variant.add_argument("--csi-error", type=float, help="the imperfect-CSI variant (NMSE eps > 0) the policies fly")
-    parser.add_argument("--episodes", type=int, default=50, help="held-out channel draws (default: %(default)s)")
+    parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
+    parser.add_argument(
+        "--seed-range",
+        choices=SCORED_RANGES,
+        default="test",
+        help="test: the final score (seeds from 1000000); validation: draws to choose on (seeds from 10000) "
+        "(default: %(default)s)",
+    )
     parser.add_argument("--T", type=float, default=740.0, help="flight time, s (default: %(default)s)")
     parser.add_argument(
         "--name", action="append", default=None, help="table name of each --model, in order (default: PPO, PPO 2, ...)"
@@ -108,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.episodes < 2:
         raise ValueError(f"--episodes {args.episodes}: need at least 2 draws")
+    seeds = scored_seeds(args.seed_range, args.episodes)
     csi = args.csi_error is not None
     if csi and not args.csi_error > 0:
         raise ValueError(f"--csi-error {args.csi_error}: must be > 0 (0 is the perfect-CSI env)")
@@ -125,8 +131,7 @@ def run(args: argparse.Namespace) -> int:
     times: dict[str, list[float]] = {name: [] for name in names}
     bounds = []
     began = time.perf_counter()
-    for k in range(args.episodes):
-        seed = FIRST_SEED + k
+    for seed in seeds:
         channel, state = draw_flight(sc, seed, model)
         methods: list[Any] = []
         for policy, name in zip(policies, policy_names, strict=True):
@@ -181,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
         "phase_mode": model.name,
         "best_sca": list(best_of),
         "T": args.T,
-        "seeds": [FIRST_SEED, FIRST_SEED + args.episodes - 1],
+        "seeds": [seeds[0], seeds[-1]],
         "wall_time_s": time.perf_counter() - began,
         "summary": summary,
         "bound_holds": bool(all(r <= b for name in names for r, b in zip(rates[name], bounds, strict=True))),
@@ -219,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
         "",
         *(f"Model {name}: `{path}`  " for name, path in record["models"].items()),
         "",
-        f"{args.episodes} held-out draws (seeds {FIRST_SEED}-{FIRST_SEED + args.episodes - 1}), T = {args.T:g} s, "
+        f"{args.episodes} {args.seed_range} draws (seeds {seeds[0]}-{seeds[-1]}), T = {args.T:g} s, "
         f"{scoring}; mean continuous upper bound {np.mean(bounds):.4f} bps/Hz "
         f"(holds for every method and draw: {record['bound_holds']}).",
         "",

@@ -20,8 +20,8 @@ from agents import load_policy
 from agents.cli import COMMANDS, main
 from agents.hyperparams import load_hyperparams
 from agents.policy import NumpyActor, read_record
-from agents.seeds import EVAL_SEED_START, check_train_seed, eval_seeds, held_out_seeds
 from agents.train import parse_env_kwargs
+from ris_uav_env import seeds
 
 T_SMALL = 60
 
@@ -62,7 +62,7 @@ def test_training_writes_models_checkpoints_and_evaluations(run_name: str, reque
     assert list((out / "checkpoints").glob("rl_model_*_steps.zip"))
     assert list((out / "tb").iterdir())
     evaluations = json.loads((out / "evaluations.json").read_text())
-    assert evaluations["seeds"] == eval_seeds(2)
+    assert evaluations["seeds"] == seeds.validation_seeds(2)
     assert len(evaluations["timesteps"]) >= 1
     assert all(len(r) == 2 and all(0 < x < 20 for x in r) for r in evaluations["average_rate"])
     record = json.loads((out / "run.json").read_text())
@@ -141,7 +141,7 @@ def test_evaluate_on_two_draws_writes_valid_json(ppo_run: Path, sac_run: Path, t
     argv += ["--episodes", "2", "--json", str(out), "--plot", str(tmp_path / "t.png"), "--no-progress"]
     assert main(argv) == 0
     record = json.loads(out.read_text())
-    assert record["seeds"] == held_out_seeds(2)
+    assert record["seeds"] == seeds.test_seeds(2)
     assert record["env_kwargs"] == {"T": T_SMALL}
     assert set(record["summary"]) == {"PPO", "SAC", "JT&PB", "HT/PB"}
     for name, rates in record["average_rate"].items():
@@ -153,16 +153,6 @@ def test_evaluate_on_two_draws_writes_valid_json(ppo_run: Path, sac_run: Path, t
     assert low <= record["summary"]["PPO"]["ratio_to_sca_mean"] <= high
     assert (tmp_path / "t.png").stat().st_size > 0
     assert out.with_suffix(".md").read_text().count("|") > 10
-
-
-def test_seed_ranges_are_disjoint() -> None:
-    assert not set(eval_seeds(100)) & set(held_out_seeds(100))
-    assert max(eval_seeds(100)) < min(held_out_seeds(1))
-    check_train_seed(0, 8)
-    with pytest.raises(ValueError, match="training seeds"):
-        check_train_seed(EVAL_SEED_START - 2, 8)
-    with pytest.raises(ValueError, match="episodes"):
-        held_out_seeds(0)
 
 
 def test_hyperparams_parse_the_rl_zoo_strings() -> None:

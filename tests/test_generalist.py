@@ -9,6 +9,7 @@ import pytest
 from agents import generalist, generalist_eval, reproduce
 from agents.cli import COMMANDS, main
 from agents.train import main as train_main
+from ris_uav_env import seeds
 from ris_uav_env.phases import draw_flight
 from ris_uav_env.scenario import Scenario
 
@@ -52,7 +53,7 @@ def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> Non
     for name in ("evaluation.json", "summary.md", "ratio_hist.png", "worst_trajectories.png"):
         assert (tmp_path / name).stat().st_size > 0
     doc = json.loads((tmp_path / "evaluation.json").read_text())
-    assert [r["seed"] for r in doc["instances"]] == [20000, 20001]
+    assert [r["seed"] for r in doc["instances"]] == seeds.test_seeds(2)
     for r in doc["instances"]:
         assert r["ratio"] == pytest.approx(r["generalist_rate"] / r["sca_rate"])
         assert max(r["sca_rate"], r["generalist_rate"], r["heuristic_rate"], r["expert_rate"]) <= r["upper_bound"]
@@ -124,11 +125,9 @@ def test_reproduce_adds_the_learned_curve(tiny_model: Path, tmp_path: Path) -> N
     assert reproduce.LEARNED in {row.split(",")[1] for row in (tmp_path / "fig3.csv").read_text().splitlines()}
 
 
-def test_first_instance_shifts_the_held_out_seeds(tiny_model: Path) -> None:
-    from agents.seeds import held_out_seeds
-
-    assert held_out_seeds(3, 100) == [20100, 20101, 20102]
-    with pytest.raises(ValueError, match="held-out draws"):
+def test_first_instance_shifts_the_test_seeds(tiny_model: Path) -> None:
+    assert seeds.test_seeds(3, 100) == [1_000_100, 1_000_101, 1_000_102]
+    with pytest.raises(ValueError, match="test draws"):
         generalist.run(_args(["--model", str(tiny_model), "--instances", "10", "--first-instance", "9995"]))
     assert "--first-instance 7 " in generalist.command(_args(["--model", str(tiny_model), "--first-instance", "7"]))
 

@@ -10,7 +10,7 @@ import ris_uav_env  # noqa: F401  (registers the ids)
 from agents import load_policy
 from agents.cli import main
 from agents.multiuser_imitation import TrackingExpert, expert_design, rollout
-from agents.seeds import held_out_seeds
+from ris_uav_env import seeds as seed_ranges
 
 T = 50
 
@@ -56,7 +56,7 @@ def test_clone_loads_and_evaluates_against_bcd_sca(clone: Path, tmp_path: Path) 
     argv = ["evaluate", "--model", str(clone), "--name", "BC", "--episodes", "2", "--json", str(out), "--no-progress"]
     assert main(argv) == 0
     record = json.loads(out.read_text())
-    assert record["seeds"] == held_out_seeds(2)
+    assert record["seeds"] == seed_ranges.test_seeds(2)
     summary = record["summary"]
     assert set(summary) == {"BC", "BCD-SCA", "heuristic"}
     assert summary["BCD-SCA"]["ratio_to_bcd_mean"] == pytest.approx(1.0)
