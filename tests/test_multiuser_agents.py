@@ -107,12 +107,13 @@ def test_shipped_policy_reproduces_its_committed_first_draw(T: int, algo: str) -
     from agents.multiuser_eval import fly
 
     root = Path(__file__).resolve().parents[1]
-    record = json.loads((root / "results" / "multiuser" / f"agents-T{T}.json").read_text())
+    record = json.loads((root / "results" / "test-range" / "multiuser" / f"agents-T{T}.json").read_text())
     zip_path = f"agents/pretrained/{algo}-RisUavMultiUser-v0-T{T}.zip"
     name = next(n for n, path in record["models"].items() if path == zip_path)
     policy = load_policy(root / zip_path)
     assert policy.metadata["algo"] == algo
     info, _ = fly(policy, record["env_kwargs"], record["seeds"][:1])
-    # The evaluation flew 50 draws in one batch: float32 matmuls of another batch size round
-    # the actions differently in the last bits.
+    # The evaluation flew 100 draws in one batch: float32 matmuls of another batch size (or
+    # another CPU's kernels: LEARNED_REL of tests/test_pinned_results.py) round the actions
+    # differently in the last bits.
     assert float(info["objective"][0]) == pytest.approx(record["per_draw"][name]["min_rate"][0], rel=1e-6)

@@ -1,7 +1,20 @@
 """A few committed numbers, recomputed: what the refactors must not change.
 
-Each value is read from the committed results file it appears in and recomputed through
-the public path that made it (``compare``, the shipped policies, ``draw_instance``).
+Each value is read from the committed results file it appears in (the published ones: Fig. 3
+and the test-range scores of ``results/test-range``) and recomputed through the public path
+that made it (``compare``, the shipped policies, ``draw_instance``).
+
+Tolerances follow what each computation is. A learned policy's rollout is compared at
+``LEARNED_REL``: its float32 matmuls (``agents.policy.NumpyActor``, OpenBLAS) round differently
+on CPUs with other kernels (an AMD EPYC with AVX2 against the machine that made the older
+records: 1e-8 to 3e-8), and an action that differs in its last bits moves the whole
+trajectory. ``results/test-range/pin_spread.md`` measures the spread
+over every pinned record (``python results/test-range/pin_spread.py``): up to 2.8e-8 on the
+draws pinned here between the machine that made the older records and this one, 5e-7 at most
+on any draw (a multi-user schedule or a 1-bit phase that flips), and OpenBLAS forced to other
+core types; 1e-6 leaves a margin of 35 over the pinned draws. SCA keeps its solver's
+reproducibility (rel 1e-9); NumPy physics of fixed trajectories (the generalist's expert)
+stays tight (rel 1e-11).
 """
 
 import json
@@ -17,15 +30,18 @@ from ris_uav_env import Scenario, draw_flight
 from ris_uav_env.variants import draw_instance
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
+TEST_RANGE = RESULTS / "test-range"
 PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+LEARNED_REL = 1e-6
+"""Relative tolerance of a learned policy's R-bar across CPUs (the module's docstring says why)."""
 
 
-def _json(name: str) -> dict:
-    return json.loads((RESULTS / name).read_text())
+def _json(name: str, folder: Path = TEST_RANGE) -> dict:
+    return json.loads((folder / name).read_text())
 
 
 def test_fig3_first_draw_at_T_60():
-    record = _json("fig3.json")["draws"][0]
+    record = _json("fig3.json", RESULTS)["draws"][0]
     assert (record["T"], record["seed"]) == (60, 0)
     methods = paper_methods(dpp=True)
     methods.append(generalist_method(str(PRETRAINED / "ppo-RisUavRandom-v0.zip"), "learned (generalist)"))
@@ -34,43 +50,45 @@ def test_fig3_first_draw_at_T_60():
     # it holds at the shortest T too: a 5e-11 relative change from the committed value.
     assert bound == pytest.approx(record["upper bound"], rel=1e-9)
     for name, result in results.items():
-        assert result.average_rate == pytest.approx(record[name], rel=1e-9), name
+        rel = LEARNED_REL if name == "learned (generalist)" else 1e-9
+        assert result.average_rate == pytest.approx(record[name], rel=rel), name
 
 
-def test_evaluate_first_held_out_draw():
-    doc = _json("agents/evaluation.json")
+def test_evaluate_first_test_draw():
+    doc = _json("paper/evaluation.json")
     seed = doc["seeds"][0]
     sc = Scenario()
     channel, _ = draw_flight(sc, seed)
     methods = [PolicyMethod(load_policy(PRETRAINED / "ppo-RisUav-v0.zip"), "PPO"), ScaMethod()]
     results = compare(sc, channel, methods)
-    assert results["PPO"].average_rate == pytest.approx(doc["average_rate"]["PPO"][0], rel=1e-12)
+    assert results["PPO"].average_rate == pytest.approx(doc["average_rate"]["PPO"][0], rel=LEARNED_REL)
     assert results["JT&PB"].average_rate == pytest.approx(doc["average_rate"]["JT&PB"][0], rel=1e-9)
 
 
-def test_generalist_first_held_out_instance():
+def test_generalist_first_test_instance():
     record = _json("generalist/evaluation.json")["instances"][0]
     scenario, channel = draw_instance(record["seed"])
     assert (scenario.T, list(scenario.w_G), scenario.z_R) == (record["T"], record["w_G"], record["z_R"])
     method = generalist_method(str(PRETRAINED / "ppo-RisUavRandom-v0.zip"), "generalist")
     rate = compare(scenario, channel, [method])["generalist"].average_rate
-    assert rate == pytest.approx(record["generalist_rate"], rel=1e-12)
+    assert rate == pytest.approx(record["generalist_rate"], rel=LEARNED_REL)
 
 
-def test_generalist_teacher_on_the_instances_where_it_switches_hover_point():
+def test_generalist_teacher_on_every_test_instance():
     """``fly_expert`` reads ``slots`` and ``positions`` while ``fly`` runs (the bug this pins:
-    a ``fly`` that left them at the reset changed these three rates by 3e-10)."""
+    a ``fly`` that left them at the reset changed the rates of the instances where the expert
+    switches hover point by 3e-10). NumPy physics only, so the tolerance stays tight."""
     from agents.generalist_eval import fly_expert
 
-    records = {r["seed"]: r for r in _json("generalist/evaluation.json")["instances"]}
-    seeds = [20018, 20058, 20072]
-    for seed, rate in zip(seeds, fly_expert(seeds, {}), strict=True):
-        assert rate == pytest.approx(records[seed]["expert_rate"], rel=1e-11), seed
+    records = _json("generalist/evaluation.json")["instances"]
+    seeds = [r["seed"] for r in records]
+    for record, rate in zip(records, fly_expert(seeds, {}), strict=True):
+        assert rate == pytest.approx(record["expert_rate"], rel=1e-11), record["seed"]
 
 
 @pytest.mark.parametrize("name", ["agent-bits1.json", "agent-bits2.json", "agent-csi0.1.json"])
-def test_shipped_variant_agents_first_held_out_draw(name: str) -> None:
-    """Each shipped realistic-RIS policy on the first held-out draw of its committed evaluation."""
+def test_shipped_variant_agents_first_test_draw(name: str) -> None:
+    """Each shipped realistic-RIS policy on the first test draw of its committed evaluation."""
     from agents.variants_eval import EstimatePolicy
     from ris_uav_env.phases import make_phase_model
 
@@ -88,4 +106,4 @@ def test_shipped_variant_agents_first_held_out_draw(name: str) -> None:
         else:
             method = PolicyMethod(policy, label, phase_mode=model.name)
         rate = compare(sc, channel, [method], theta=state)[label].average_rate
-        assert rate == pytest.approx(doc["average_rate"][label][0], rel=1e-12), label
+        assert rate == pytest.approx(doc["average_rate"][label][0], rel=LEARNED_REL), label

@@ -439,7 +439,7 @@ def test_variants_csi_sweep_with_an_estimate_per_slot(tmp_path):
 
 def test_evaluate_scores_a_variant_policy_against_its_variants_baselines(tmp_path):
     """``ris-uav evaluate`` on a policy of ``csi_error=0.1`` writes variants-agent's table for
-    that variant; its first held-out draw is the committed evaluation's."""
+    that variant; its first test draw is the committed evaluation's."""
     import json
     from pathlib import Path
 
@@ -449,10 +449,11 @@ def test_evaluate_scores_a_variant_policy_against_its_variants_baselines(tmp_pat
     argv = ["evaluate", "--model", model, "--name", "PPO", "--episodes", "2", "--json", str(tmp_path / "e.json")]
     assert main(argv) == 0
     record = json.loads((tmp_path / "agent-csi0.1.json").read_text())
-    assert record["variant"] == "csi_error=0.1" and record["seeds"] == [20000, 20001]
-    committed = json.loads((Path(__file__).parents[1] / "results/variants/agent-csi0.1.json").read_text())
+    assert record["variant"] == "csi_error=0.1" and record["seeds"] == [1_000_000, 1_000_001]
+    committed = json.loads((Path(__file__).parents[1] / "results/test-range/variants/agent-csi0.1.json").read_text())
     name = next(n for n, path in committed["models"].items() if path == model)
-    assert record["average_rate"]["PPO"][0] == pytest.approx(committed["average_rate"][name][0], rel=1e-12)
+    # A learned rollout across CPUs: LEARNED_REL of tests/test_pinned_results.py (the spread it measured).
+    assert record["average_rate"]["PPO"][0] == pytest.approx(committed["average_rate"][name][0], rel=1e-6)
     assert record["average_rate"]["SCA on the estimate"][0] == pytest.approx(
         committed["average_rate"]["SCA on the estimate"][0], rel=1e-9
     )
