@@ -2,12 +2,20 @@
 # The test-range scores of every shipped agent (results/test-range/README.md), one command at a
 # time, from the repository root: `bash results/test-range/run.sh`. Every command draws from
 # ris_uav_env.seeds.TEST (seeds 1000000-1000099), which no training or selection has read.
+# `bash results/test-range/run.sh FROM` starts at the FROM-th step (1-based): a rerun of the rest.
 set -u
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1
 P=agents/pretrained
 OUT=results/test-range
 PY=${PYTHON:-python}
-step() { echo "== $(date -u +%FT%TZ) $*"; nice "$PY" -m agents.cli "$@" || echo "!! failed: $*"; }
+FROM=${1:-1}
+N=0
+step() {
+  N=$((N + 1))
+  if [ "$N" -lt "$FROM" ]; then return; fi
+  echo "== $(date -u +%FT%TZ) step $N: $*"
+  nice "$PY" -m agents.cli "$@" || echo "!! failed: $*"
+}
 
 step evaluate --model $P/ppo-RisUav-v0.zip --name PPO --model $P/sac-RisUav-v0.zip --name SAC --episodes 100 \
   --json $OUT/paper/evaluation.json --plot $OUT/paper/trajectories.png --no-progress
@@ -15,13 +23,13 @@ step variants-agent --model $P/ppo-RisUav-v0-bits1.zip --name 'PPO by DAgger (1-
   --model $P/ppo-RisUav-v0.zip --name 'PPO continuous, not fine-tuned' --phase-bits 1 --episodes 100 --out $OUT/variants
 step variants-agent --model $P/ppo-RisUav-v0-bits2.zip --name 'PPO fine-tuned (2-bit)' \
   --model $P/ppo-RisUav-v0.zip --name 'PPO continuous, not fine-tuned' --phase-bits 2 --episodes 100 --out $OUT/variants
-step variants-agent --model $P/ppo-RisUav-v0-csi0.1.zip --name 'PPO fine-tuned (CSI 0.1)' \
-  --model $P/ppo-RisUav-v0.zip --name 'PPO continuous, not fine-tuned' --csi-error 0.1 --episodes 100 --out $OUT/variants
-step generalist --model $P/ppo-RisUavRandom-v0.zip --instances 100 --paper-draws 10 --jobs 1 \
-  --out $OUT/generalist --no-progress
 for T in 200 740; do
   step evaluate --model $P/ppo-RisUavMultiUser-v0-T$T.zip --name 'PPO (DAgger)' \
     --model $P/sac-RisUavMultiUser-v0-T$T.zip --name 'SAC (DAgger)' --episodes 100 --jobs 1 \
     --json $OUT/multiuser/agents-T$T.json --plot $OUT/multiuser/trajectories-T$T.png --plot-draws 1 --no-progress
 done
+step variants-agent --model $P/ppo-RisUav-v0-csi0.1.zip --name 'PPO fine-tuned (CSI 0.1)' \
+  --model $P/ppo-RisUav-v0.zip --name 'PPO continuous, not fine-tuned' --csi-error 0.1 --episodes 100 --out $OUT/variants
+step generalist --model $P/ppo-RisUavRandom-v0.zip --instances 100 --paper-draws 0 --jobs 1 \
+  --out $OUT/generalist --no-progress
 echo "== $(date -u +%FT%TZ) done"
