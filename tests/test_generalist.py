@@ -65,8 +65,9 @@ def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> Non
     assert cost["batch_policy_calls"] == max(r["N"] for r in doc["instances"]) - 1
     assert cost["batch_s"] == pytest.approx(sorted(cost["batch_repeats_s"])[2])
     assert cost["sca_total_s"] == pytest.approx(sum(r["sca_wall_time_s"] for r in doc["instances"]))
-    assert [(p["T"], p["seed"]) for p in doc["paper"]] == [(60, 0)]
-    channel, _ = draw_flight(Scenario(T=60.0), 0)
+    # The paper-scenario draws are test draws too.
+    assert [(p["T"], p["seed"]) for p in doc["paper"]] == [(60, seeds.TEST.start)]
+    channel, _ = draw_flight(Scenario(T=60.0), seeds.TEST.start)
     assert doc["paper"][0]["sca_rate"] > 0 and abs(channel.h_tilde) > 0
     assert set(doc["summary"]["targets"]) == {
         "mean_ratio_ge_0.98",
