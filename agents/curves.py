@@ -20,13 +20,17 @@ from typing import Any
 import numpy as np
 
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, save_figure, write_json
+from ris_uav_env.seeds import check_not_test
 
 TARGETS = (0.95, 0.99)
 
 
 def sca_rates(seeds: list[int], env_kwargs: dict[str, Any], cache: Path) -> dict[int, float]:
-    """SCA's R-bar for each seed, from ``cache`` where present; the rest are solved and added."""
+    """SCA's R-bar for each seed, from ``cache`` where present; the rest are solved and added.
+    The curves pick runs and hyperparameters (``ris-uav sweep``): never on test seeds."""
     from baselines.compare import ScaMethod, compare_seed
+
+    check_not_test(seeds, "learning curves (choosing a run or hyperparameters)")
     from ris_uav_env.scenario import make_scenario
 
     key = json.dumps(env_kwargs, sort_keys=True)

@@ -45,10 +45,16 @@ def test_seed_functions_stay_in_their_range() -> None:
             seeds.check_training_seeds(first, count)
 
 
-def test_check_not_test_refuses_any_test_seed() -> None:
+def test_check_not_test_refuses_any_test_seed(tmp_path: Path) -> None:
     seeds.check_not_test([*TRAINING[:3], *VALIDATION[-3:], TEST.start - 1, TEST.stop], "a stage choice")
     with pytest.raises(ValueError, match=r"a stage choice would read the test seeds 1000007 \.\. 1000007"):
         seeds.check_not_test([10_000, TEST.start + 7], "a stage choice")
+    # The learning curves behind ris-uav sweep's choice of hyperparameters: refused before any solve.
+    from agents.curves import sca_rates
+
+    with pytest.raises(ValueError, match="learning curves"):
+        sca_rates(seeds.test_seeds(2), {}, tmp_path / "cache.json")
+    assert not (tmp_path / "cache.json").exists()
 
 
 def test_the_training_time_evaluation_reads_validation_seeds(monkeypatch, tmp_path: Path) -> None:
