@@ -29,23 +29,175 @@ def _python_value(text: str) -> Any:
 
 
 def load_hyperparams(algo: str, env_id: str, path: str | Path | None = None) -> dict[str, Any]:
-    """The entry for ``env_id`` in the yml of ``algo``, with rl-zoo3's strings parsed."""
+    """The entry for ``env_id`` in the yml of ``algo``, with rl-zoo3's strings parsed.
+
+    Raises:
+        ValueError: one line naming the file, when it is a folder, not YAML, not a table of
+            entries keyed by env id, or has no entry for ``env_id``.
+        FileNotFoundError: when there is no file at ``path``.
+    """
     import yaml
 
     if algo not in ALGOS:
         raise ValueError(f"algo = {algo!r}: expected one of {', '.join(ALGOS)}")
     path = Path(path) if path is not None else HYPERPARAMS_DIR / f"{algo}.yml"
-    with open(path) as f:
-        table = yaml.safe_load(f)
+    if path.is_dir():
+        raise ValueError(f"{path}: a folder, not a hyperparameter file")
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such hyperparameter file")
+    try:
+        table = yaml.safe_load(path.read_text())
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
+        problem = getattr(exc, "problem", None) or type(exc).__name__
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ValueError(f"{path}: not a valid YAML file ({problem}{where})") from None
+    if not isinstance(table, dict):
+        raise ValueError(f"{path}: expected entries keyed by env id, found {type(table).__name__}")
     if env_id not in table:
-        raise ValueError(f"{path} has no entry for env {env_id!r}; it has {', '.join(table)}")
-    params = dict(table[env_id])
-    for key in ("policy_kwargs", "normalize"):
-        if isinstance(params.get(key), str):
-            params[key] = _python_value(params[key])
+        raise ValueError(f"{path} has no entry for env {env_id!r}; it has {', '.join(map(str, table))}")
+    if not isinstance(table[env_id], dict):
+        raise ValueError(f"{path}: the entry for {env_id!r} is no table of KEY: VALUE")
+    params = parse_strings(dict(table[env_id]), f"{path} ({env_id}):")
     if params.get("normalize") is True:
         params["normalize"] = {}
     return params
+
+
+def parse_strings(params: dict[str, Any], source: str) -> dict[str, Any]:
+    """``params`` with rl-zoo3's strings of ``policy_kwargs`` and ``normalize`` (``"dict(...)"``)
+    read as values; ``source`` names where they came from in the error.
+
+    Raises:
+        ValueError: one line, for such a string that is neither a literal nor a ``dict(...)``.
+    """
+    for key in ("policy_kwargs", "normalize"):
+        if isinstance(params.get(key), str):
+            try:
+                params[key] = _python_value(params[key])
+            except (ValueError, SyntaxError, TypeError):
+                raise ValueError(f"{source} {key}={params[key]!r}: not a literal or dict(...)") from None
+    return params
+
+
+def normalisation(value: Any) -> dict[str, Any] | None:
+    """The ``VecNormalize`` keyword arguments of a ``normalize`` entry: True -> {} (the defaults),
+    False or None -> None (no normalisation), a dict as it is."""
+    if value is True:
+        return {}
+    if value is False or value is None:
+        return None
+    if isinstance(value, dict):
+        return value
+    raise ValueError(f"normalize = {value!r}: expected True, False or a dict of VecNormalize arguments")
+
+
+# The SB3 constructor's arguments that ``ris-uav train`` sets itself, and the option that does.
+SET_BY_TRAIN = {
+    "env": "--env",
+    "seed": "--seed",
+    "tensorboard_log": "--out",
+    "verbose": "--verbose",
+    "device": "nothing (runs train on the CPU)",
+    "_init_setup_model": "nothing",
+}
+# Counts the constructors type as any int but that make no run below these (n_steps = 0 collects
+# nothing and divides by zero; learning_starts = 0 starts learning at once).
+MINIMUM = {
+    "n_envs": 1,
+    "n_timesteps": 1,
+    "n_steps": 1,
+    "batch_size": 1,
+    "n_epochs": 1,
+    "buffer_size": 1,
+    "learning_starts": 0,
+    "target_update_interval": 1,
+}
+# What the entries of RUN_KEYS must be (they are read by ris-uav train, not by the constructor).
+RUN_KEY_TYPES: dict[str, Any] = {"n_envs": int, "n_timesteps": float, "policy": str, "normalize": bool | dict | None}
+
+
+def _fits(value: Any, annotation: Any) -> bool:
+    """Whether ``value``, a Python literal from a yml or ``--params``, has the type ``annotation``
+    of a constructor argument. Callables and classes (a schedule, an action noise) cannot be
+    written as literals, so nothing fits them."""
+    import inspect
+    import math
+    import types
+    import typing
+
+    if annotation is inspect.Parameter.empty or annotation is Any:
+        return True
+    origin = typing.get_origin(annotation)
+    if origin is typing.Union or origin is types.UnionType:
+        return any(_fits(value, a) for a in typing.get_args(annotation))
+    if annotation is None or annotation is type(None):
+        return value is None
+    if annotation is bool:
+        return isinstance(value, bool)
+    if annotation is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if annotation is float:
+        return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if annotation is str:
+        return isinstance(value, str)
+    if annotation is dict or origin is dict:
+        return isinstance(value, dict)
+    if origin is tuple:
+        kinds = typing.get_args(annotation)
+        return (
+            isinstance(value, tuple | list)
+            and len(value) == len(kinds)
+            and all(_fits(v, k) for v, k in zip(value, kinds, strict=True))
+        )
+    return False
+
+
+def _describe(annotation: Any) -> str:
+    """``float | Callable`` -> "a finite number": the literals that fit ``annotation``."""
+    import types
+    import typing
+
+    origin = typing.get_origin(annotation)
+    if origin is typing.Union or origin is types.UnionType:
+        words = [_describe(a) for a in typing.get_args(annotation)]
+        return " or ".join(dict.fromkeys(w for w in words if w))
+    names = {bool: "True or False", int: "an integer", float: "a finite number", str: "a string", dict: "a dict"}
+    if annotation is None or annotation is type(None):
+        return "None"
+    if origin is tuple:
+        return f"a tuple ({', '.join(getattr(a, '__name__', str(a)) for a in typing.get_args(annotation))})"
+    return names.get(origin or annotation, "")
+
+
+def check_params(algo_cls: type, params: dict[str, Any], where: dict[str, str]) -> None:
+    """Check every entry of ``params`` (a yml entry with ``--params`` on top) against the
+    constructor of ``algo_cls`` before anything is built: a known name, a literal of its type,
+    a count of at least ``MINIMUM``. ``where[key]`` says where an entry came from (``--params``
+    or the yml), for the message.
+
+    Raises:
+        ValueError: one line naming the first bad entry and where it came from.
+    """
+    import difflib
+    import inspect
+
+    signature = inspect.signature(algo_cls.__init__).parameters
+    accepted = [k for k in signature if k != "self" and k not in SET_BY_TRAIN] + list(RUN_KEYS)
+    for key, value in params.items():
+        source = where.get(key, "the hyperparameters")
+        if key in SET_BY_TRAIN:
+            raise ValueError(f"{source} {key}: set by ris-uav train through {SET_BY_TRAIN[key]}, not as a parameter")
+        if key not in accepted:
+            close = difflib.get_close_matches(key, accepted, n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise ValueError(f"{source} {key}: not a parameter of {algo_cls.__name__} or of the run{hint}")
+        annotation = RUN_KEY_TYPES[key] if key in RUN_KEYS else signature[key].annotation
+        if not _fits(value, annotation):
+            expected = _describe(annotation) or "something a literal cannot express"
+            raise ValueError(f"{source} {key}={value!r}: expected {expected}")
+        if key in MINIMUM and not value >= MINIMUM[key]:
+            raise ValueError(f"{source} {key}={value!r}: must be >= {MINIMUM[key]}")
 
 
 def split(params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

@@ -205,18 +205,40 @@ def drop_incomplete_checkpoints(run_dir: Path, kinds: set[str]) -> list[int]:
     return dropped
 
 
-def checkpoint_kinds(argv: list[str]) -> set[str]:
-    """The files every checkpoint of the ``ris-uav train`` run of ``argv`` has."""
+def train_args(argv: list[str]) -> argparse.Namespace:
+    """The ``ris-uav train`` options of ``argv`` (as ``train_argv`` wrote them)."""
     from agents import train
-    from agents.hyperparams import load_hyperparams, split
 
     parser = argparse.ArgumentParser()
     train.configure(parser)
-    args = parser.parse_args(argv)
-    params = {**load_hyperparams(args.algo, args.env, args.hyperparams), **train.parse_env_kwargs(args.params)}
-    settings, _ = split(params)
+    return parser.parse_args(argv)
+
+
+def check_trials(specs: list[dict[str, Any]]) -> None:
+    """Every run's inputs, as ``ris-uav train`` checks them (``--params`` against the algorithm's
+    constructor, the yml, the env), before any run trains or any folder is made: a bad value
+    fails the sweep at once with one line, not after the runs before it."""
+    from agents import train
+
+    built: set[tuple[str, ...]] = set()
+    for spec in specs:
+        args = train_args(spec["argv"])
+        setup = train.prepare(args)
+        # The constructor's own checks once per configuration: the seeds of one share them.
+        key = tuple(spec["argv"][spec["argv"].index("--params") :]) if "--params" in spec["argv"] else ()
+        if key not in built:
+            train.build(setup, args.seed, verbose=0)
+            built.add(key)
+
+
+def checkpoint_kinds(argv: list[str]) -> set[str]:
+    """The files every checkpoint of the ``ris-uav train`` run of ``argv`` has."""
+    from agents import train
+
+    args = train_args(argv)
+    setup = train.prepare(args)
     kinds = {"model"}
-    if settings.get("normalize") is not None:
+    if setup.normalize is not None:
         kinds.add("vecnormalize")
     if args.algo == "sac":
         kinds.add("replay_buffer")
@@ -243,9 +265,7 @@ def run_trial(argv: list[str], run_dir: Path, timesteps: int | None) -> dict[str
         }
     )
     write_text(log_path, json.dumps(attempts, indent=1))
-    parser = argparse.ArgumentParser()
-    train.configure(parser)
-    train.run(parser.parse_args(argv))
+    train.run(train_args(argv))
     return {"run_dir": str(run_dir), "skipped": False, "attempts": len(attempts)}
 
 
@@ -432,13 +452,14 @@ def run(args: argparse.Namespace) -> int:
     if args.address is not None and args.backend != "ray":
         raise ValueError(f"--address {args.address}: only with --backend ray")
     out = args.out.resolve()
-    out.mkdir(parents=True, exist_ok=True)
     trials = grid(fixed, swept, seeds)
     runs = args.runs if args.runs is not None else out / "runs"
     specs = []
     for trial in trials:
         run_dir = _run_dir(runs, trial)
         specs.append({"argv": train_argv(args, trial, run_dir), "run_dir": str(run_dir), "timesteps": args.timesteps})
+    check_trials(specs)
+    out.mkdir(parents=True, exist_ok=True)
     began = time.perf_counter()
     if args.backend == "ray":
         _run_with_tune(args, specs, runs / "_tune")

@@ -1,7 +1,8 @@
 """``ris-uav train``: train PPO or SAC on a RisUav env with the hyperparameters of ``agents/hyperparams``.
 
 A run directory belongs to one run. It holds ``config.json`` (algorithm, env, env kwargs,
-seed: what ``--resume`` checks before continuing), ``model.zip`` (final) and
+seed, n_envs, the hyperparameters: the yml entry with ``--params`` on top, normalisation
+included: what ``--resume`` checks before continuing), ``model.zip`` (final) and
 ``best_model.zip`` (best on the evaluation seeds), both with the observation normalisation
 packed inside (``agents.load_policy``), ``vecnormalize.pkl`` (the final ``VecNormalize``, for
 SB3/rl-zoo3 tools), ``checkpoints/`` for ``--resume``, ``tb/`` (TensorBoard),
@@ -12,7 +13,13 @@ Nothing is lost: every file is written atomically (temporary file, fsync, rename
 checkpoints come every ``--checkpoint-freq`` steps and every ``--checkpoint-minutes`` of wall
 time; SIGINT (Ctrl-C) and SIGTERM save a checkpoint and ``model.zip`` and exit with one line.
 Training into a used folder without ``--resume`` is refused, and so is a ``--resume`` whose
-configuration differs from the folder's.
+configuration differs from the folder's. Every input (``--params`` against the algorithm's
+constructor included) is checked before the folder is claimed, and a run that fails before its
+first checkpoint removes what it wrote. A ``--resume`` continues from the newest whole
+checkpoint (the final model has one too); it never replaces a ``model.zip`` by an older
+model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. SB3 trains in
+whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so.
+The default folder is ``runs/train-<UTC timestamp>/``, new for every run.
 
 ``--init-from MODEL.zip`` warm-starts a fresh run (fine-tuning on a variant, say): the policy
 (actor, critic, log std) and the observation statistics packed in that model, a new optimiser
@@ -32,17 +39,28 @@ import signal
 import sys
 import threading
 import time
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from agents.hyperparams import ALGOS, load_hyperparams, split
+from agents.hyperparams import (
+    ALGOS,
+    HYPERPARAMS_DIR,
+    check_params,
+    load_hyperparams,
+    normalisation,
+    parse_strings,
+    split,
+)
 from agents.seeds import check_train_seed, eval_seeds
-from ris_uav_env.records import check_writable, provenance, write_json
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 
 CHECKPOINT_PREFIX = "rl_model"
 CONFIG = "config.json"
-"""What makes two runs the same run: a ``--resume`` must match it."""
-CONFIG_KEYS = ("algo", "env", "env_kwargs", "seed")
+"""What makes two runs the same run: a ``--resume`` must match it (``hyperparams``: the yml entry
+with ``--params`` on top, its normalisation resolved, compared entry by entry)."""
+CONFIG_KEYS = ("algo", "env", "env_kwargs", "seed", "n_envs", "hyperparams")
 
 
 def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
@@ -115,14 +133,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--verbose", type=int, default=0, help="SB3 verbosity (default: %(default)s)")
 
 
-def latest_checkpoint(out: Path) -> tuple[int, Path] | None:
-    """(steps, model path) of the newest checkpoint in ``out/checkpoints``, or None."""
+def checkpoint_files(out: Path) -> list[tuple[int, Path]]:
+    """(steps, model path) of every checkpoint zip in ``out/checkpoints``, newest first."""
     found = []
     for path in (out / "checkpoints").glob(f"{CHECKPOINT_PREFIX}_*_steps.zip"):
         match = re.fullmatch(rf"{CHECKPOINT_PREFIX}_(\d+)_steps\.zip", path.name)
         if match:
             found.append((int(match.group(1)), path))
-    return max(found) if found else None
+    return sorted(found, reverse=True)
+
+
+def latest_checkpoint(out: Path) -> tuple[int, Path] | None:
+    """(steps, model path) of the newest checkpoint in ``out/checkpoints``, or None."""
+    found = checkpoint_files(out)
+    return found[0] if found else None
 
 
 def wall_time_at(out: Path, steps: int) -> float:
@@ -204,9 +228,150 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
         raise ValueError(f"--init-from {path}: its observation normalisation differs from this run's (normalize)")
 
 
-def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> None:
+def check_env_id(env: str) -> str:
+    """The id ``gym.make`` resolves for ``--env`` (``ris_uav_env:`` prefixed where no module is named).
+
+    Raises:
+        ValueError: one line, for an id no Gymnasium registry entry has, listing the project's ids.
+    """
+    import importlib
+
+    import gymnasium as gym
+
+    module, _, name = env.rpartition(":")
+    importlib.import_module(module or "ris_uav_env")
+    if name not in gym.registry:
+        ours = sorted(k for k, spec in gym.registry.items() if str(spec.entry_point).startswith("ris_uav_env"))
+        raise ValueError(f"unknown env id {env}; registered: {', '.join(ours)}")
+    # "ris_uav_env:" makes the id resolvable where the package has not been imported yet.
+    return env if module else f"ris_uav_env:{env}"
+
+
+@dataclass
+class Setup:
+    """The inputs of one ``train`` run, every one checked before the run touches a file."""
+
+    algo_cls: type
+    env_id: str
+    env_kwargs: dict[str, Any]
+    params: dict[str, Any]
+    """The yml entry with ``--params`` on top."""
+    settings: dict[str, Any]
+    algo_kwargs: dict[str, Any]
+    n_envs: int
+    total: int
+    normalize: dict[str, Any] | None
+    out: Path
+    config: dict[str, Any]
+    init: dict[str, Any] | None
+
+
+def prepare(args: argparse.Namespace) -> Setup:
+    """Check every input of a ``train`` run (options, env id and kwargs, the hyperparameter file,
+    ``--params`` against the algorithm's constructor, seeds, ``--init-from``) without writing
+    anything, and say what the run is: its configuration, the one ``--resume`` must match."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO, SAC
+
+    check_arguments(args)
+    env_id = check_env_id(args.env)
+    try:
+        overrides = parse_env_kwargs(args.params)
+    except ValueError as exc:
+        raise ValueError(f"--params {exc}") from None
+    overrides = parse_strings(overrides, "--params")
+    path = args.hyperparams if args.hyperparams is not None else HYPERPARAMS_DIR / f"{args.algo}.yml"
+    entry = load_hyperparams(args.algo, args.env, path)
+    params = {**entry, **overrides}
+    algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
+    check_params(algo_cls, params, {k: "--params" if k in overrides else f"{path} ({args.env}):" for k in params})
+    settings, algo_kwargs = split(params)
+    n_envs = args.n_envs if args.n_envs is not None else int(settings.get("n_envs", 1))
+    if args.timesteps is None and "n_timesteps" not in settings:
+        raise ValueError(f"{path} ({args.env}) has no n_timesteps; pass --timesteps")
+    total = args.timesteps if args.timesteps is not None else int(settings["n_timesteps"])
+    if n_envs < 1 or total < 1:
+        raise ValueError(f"--n-envs {n_envs} and --timesteps {total} must be >= 1")
+    check_train_seed(args.seed, n_envs)
+    try:
+        env_kwargs = parse_env_kwargs(args.env_kwargs)
+    except ValueError as exc:
+        raise ValueError(f"--env-kwargs {exc}") from None
+    # The env's own validation (unknown Scenario fields, bad values) before any file or step.
+    gym.make(env_id, **env_kwargs).close()
+    init = init_record(args.init_from, args.algo) if args.init_from is not None else None
+    if args.init_log_std is not None:
+        if init is None or args.algo != "ppo":
+            raise ValueError(f"--init-log-std {args.init_log_std}: only with --init-from, for --algo ppo")
+        if not -20.0 <= args.init_log_std <= 2.0:
+            raise ValueError(f"--init-log-std {args.init_log_std}: expected a log std in [-20, 2]")
+        init["log_std"] = args.init_log_std
+    if args.resume and args.out is None:
+        raise ValueError("--resume needs --out, the folder of the run to continue")
+    out = args.out if args.out is not None else fresh_run_dir("train")
+    normalize = normalisation(settings.get("normalize"))
+    # n_timesteps is the default length, not part of the run: a --resume may train it longer.
+    effective = {k: v for k, v in params.items() if k not in ("n_timesteps", "n_envs")}
+    config = {
+        "algo": args.algo,
+        "env": args.env,
+        "env_kwargs": env_kwargs,
+        "seed": args.seed,
+        "n_envs": n_envs,
+        "hyperparams": {**effective, "normalize": normalize},
+        "hyperparams_file": {"path": str(path), "entry": entry},
+        "params": overrides,
+    }
+    if init is not None:
+        # Recorded, not one of CONFIG_KEYS: --resume goes on from the run's checkpoint either way.
+        config["init_from"] = init
+    # As config.json will read it back (tuples as lists, say), so that a resume compares like with like.
+    config = json.loads(json.dumps(config, default=str))
+    return Setup(
+        algo_cls, env_id, env_kwargs, params, settings, algo_kwargs, n_envs, total, normalize, out, config, init
+    )
+
+
+def build(setup: Setup, seed: int, verbose: int) -> tuple[Any, Any]:
+    """(the training envs, unnormalised; a fresh model on them): the constructor's own checks
+    (PPO's ``batch_size > 1``, a bad ``policy_kwargs``) run here, before any file is written.
+
+    Raises:
+        ValueError: one line, when the algorithm refuses the hyperparameters.
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = make_vec_env(
+        setup.env_id, n_envs=setup.n_envs, seed=seed, env_kwargs=setup.env_kwargs, vec_env_cls=DummyVecEnv
+    )
+    # The constructor's warnings (a batch size that does not divide the rollout) are shown once
+    # it has accepted the hyperparameters, so a refusal stays one line.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            normalized = VecNormalize(venv, **setup.normalize) if setup.normalize is not None else venv
+            model = setup.algo_cls(
+                setup.settings.get("policy", "MlpPolicy"),
+                normalized,
+                seed=seed,
+                tensorboard_log=str(setup.out / "tb"),
+                verbose=verbose,
+                device="cpu",
+                **setup.algo_kwargs,
+            )
+        except (TypeError, ValueError, AssertionError, KeyError) as exc:
+            detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise ValueError(f"{setup.algo_cls.__name__} refuses these hyperparameters: {detail}") from None
+    for warning in caught:
+        warnings.showwarning(warning.message, warning.category, warning.filename, warning.lineno)
+    return venv, model
+
+
+def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> bool:
     """Make ``out`` this run's folder, or refuse: a used folder needs ``--resume``, and a
-    ``--resume`` must be the run that wrote the folder (same ``CONFIG_KEYS``)."""
+    ``--resume`` must be the run that wrote the folder (same ``CONFIG_KEYS``). True when an
+    earlier run of this configuration is there to continue."""
     path = out / CONFIG
     used = out.is_dir() and any(out.iterdir())
     if used and not resume:
@@ -216,90 +381,206 @@ def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> None:
     if used and resume and has_run:
         if not path.is_file():
             raise FileExistsError(f"{out} has no {CONFIG}: ris-uav train did not write it, so it cannot be resumed")
-        previous = json.loads(path.read_text())
-        differ = [k for k in CONFIG_KEYS if previous.get(k) != config[k]]
+        try:
+            previous = json.loads(path.read_text())
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ValueError(f"--resume: {path} is no JSON ({exc}); it cannot be resumed") from None
+        unrecorded = [k for k in CONFIG_KEYS if k not in previous]
+        if unrecorded:
+            raise ValueError(
+                f"--resume: {path} records no {', '.join(unrecorded)} (an older ris-uav train wrote it), so this"
+                " run cannot be checked against it; use another --out"
+            )
+        differ = [
+            f"{k}: {previous[k]!r} there, {config[k]!r} here"
+            for k in CONFIG_KEYS
+            if k != "hyperparams" and previous[k] != config[k]
+        ]
+        there, here = previous["hyperparams"], config["hyperparams"]
+        differ += [
+            f"{k}: {there.get(k)!r} there, {here.get(k)!r} here"
+            for k in sorted({*there, *here})
+            if there.get(k) != here.get(k)
+        ]
         if differ:
-            detail = ", ".join(f"{k}: {previous.get(k)!r} there, {config[k]!r} here" for k in differ)
-            raise ValueError(f"--resume: {out} is another run ({detail}); use its settings or another --out")
-        return
+            raise ValueError(f"--resume: {out} is another run ({'; '.join(differ)}); use its settings or another --out")
+        return True
     write_json(path, config)
+    return False
+
+
+def trained_steps(out: Path) -> int | None:
+    """The steps of the run's ``model.zip`` (its packed metadata), or None without one.
+
+    Raises:
+        ValueError: when ``model.zip`` is there but says no step count (so it could be lost).
+    """
+    from agents.policy import read_record
+
+    path = out / "model.zip"
+    if not path.is_file():
+        return None
+    steps = read_record(path).get("metadata", {}).get("num_timesteps")
+    if not isinstance(steps, int):
+        raise ValueError(f"--resume: {path} records no num_timesteps, so resuming could replace it; use another --out")
+    return steps
+
+
+def resume_from(setup: Setup, venv: Any) -> tuple[Any, int, Path] | None:
+    """(model, steps, path) of the newest whole checkpoint of ``setup.out``, loaded on ``venv``
+    (wrapped in its ``VecNormalize`` statistics), or None where the run has no checkpoint.
+
+    A checkpoint is whole when its zip, its ``VecNormalize`` statistics (a normalised run) and
+    its replay buffer (SAC) are all there and load; a newer one that is not (a truncated zip, a
+    lost pickle) is passed over with a line, so a run never resumes unnormalised or half-loaded.
+
+    Raises:
+        ValueError: one line, when there are checkpoints but none is whole.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    folder = setup.out / "checkpoints"
+    skipped: list[str] = []
+    for steps, path in checkpoint_files(setup.out):
+        stats = folder / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"
+        buffer = folder / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl"
+        if setup.normalize is not None and not stats.is_file():
+            skipped.append(f"{path.name} has no VecNormalize statistics ({stats.name})")
+            continue
+        if setup.algo_cls.__name__ == "SAC" and not buffer.is_file():
+            skipped.append(f"{path.name} has no replay buffer ({buffer.name})")
+            continue
+        try:
+            env = VecNormalize.load(str(stats), venv) if setup.normalize is not None else venv
+            model = setup.algo_cls.load(path, env=env, tensorboard_log=str(setup.out / "tb"), device="cpu")
+            if setup.algo_cls.__name__ == "SAC":
+                model.load_replay_buffer(buffer)
+        # SB3 and pickle fail on a truncated file with any of zipfile's, pickle's or torch's
+        # errors (an AssertionError among them); each means this checkpoint is not whole.
+        except Exception as exc:
+            skipped.append(f"{path.name} does not load ({type(exc).__name__})")
+            continue
+        for reason in skipped:
+            print(f"--resume: passed over a newer checkpoint: {reason}")
+        return model, steps, path
+    if skipped:
+        raise ValueError(f"--resume: no whole checkpoint in {folder} ({skipped[0]}); nothing resumed")
+    return None
+
+
+def collection_steps(model: Any, n_envs: int) -> tuple[int, str] | None:
+    """(env steps, what they are) between two checks of SB3's ``learn`` against its total: a
+    rollout of ``n_steps`` per env (PPO), ``train_freq`` steps per env (SAC). None where that is
+    counted in episodes."""
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    if isinstance(model, OnPolicyAlgorithm):
+        return model.n_steps * n_envs, f"rollouts of n_steps x n_envs = {model.n_steps} x {n_envs}"
+    frequency, unit = model.train_freq
+    if getattr(unit, "value", unit) != "step":
+        return None
+    return frequency * n_envs, f"collections of train_freq x n_envs = {frequency} x {n_envs}"
+
+
+TEMP_FILE = re.compile(
+    rf"\.(?:model|best_model|{CHECKPOINT_PREFIX}_\d+_steps)\..+\.zip"
+    rf"|\.(?:{CHECKPOINT_PREFIX}_(?:vecnormalize|replay_buffer)_\d+_steps\.pkl|vecnormalize\.pkl)\.tmp"
+    r"|\.(?:config|run|evaluations)\.json\..+\.tmp"
+)
+"""The temporary files of the run's atomic saves (``save_packed``, ``write_json``, ``_save_atomically``)."""
+
+
+def remove_temp_files(out: Path) -> None:
+    """Remove the temporary files that a save cut off by a kill left in ``out`` and its checkpoints."""
+    for folder in (out, out / "checkpoints"):
+        if folder.is_dir():
+            for path in folder.iterdir():
+                if TEMP_FILE.fullmatch(path.name) and path.is_file():
+                    path.unlink(missing_ok=True)
+
+
+def _remove_new(out: Path, before: set[Path], created: bool) -> None:
+    """Remove what a run that failed before its first checkpoint added to ``out`` (and ``out``
+    itself where the run created it): it leaves no claim on the folder behind."""
+    import shutil
+
+    for path in set(out.iterdir()) - before:
+        if path.is_dir() and not path.is_symlink():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
+    if created and not any(out.iterdir()):
+        out.rmdir()
 
 
 def run(args: argparse.Namespace) -> int:
-    import gymnasium as gym
     import torch
-    from stable_baselines3 import PPO, SAC
+
+    setup = prepare(args)
+    torch.set_num_threads(args.threads)
+    venv, model = build(setup, args.seed, args.verbose)
+    out = setup.out
+    created = not out.exists()
+    check_writable(out)
+    before = set(out.iterdir())
+    fresh = True
+    try:
+        fresh = not claim_run_dir(out, setup.config, args.resume)
+        return _train(args, setup, venv, model, continuing=not fresh)
+    except BaseException:
+        if fresh and latest_checkpoint(out) is None:
+            _remove_new(out, before, created)
+        raise
+    finally:
+        remove_temp_files(out)
+
+
+def _train(args: argparse.Namespace, setup: Setup, venv: Any, model: Any, continuing: bool) -> int:
+    """Train the run of ``setup`` in its claimed folder: from its newest whole checkpoint when
+    ``continuing``, else from ``model`` (fresh, or warm-started from ``--init-from``)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from agents.policy import save_packed
 
-    check_arguments(args)
-    torch.set_num_threads(args.threads)
-    params = {**load_hyperparams(args.algo, args.env, args.hyperparams), **parse_env_kwargs(args.params)}
-    settings, algo_kwargs = split(params)
-    n_envs = args.n_envs if args.n_envs is not None else int(settings.get("n_envs", 1))
-    total = args.timesteps if args.timesteps is not None else int(settings["n_timesteps"])
-    if n_envs < 1 or total < 1:
-        raise ValueError(f"--n-envs {n_envs} and --timesteps {total} must be >= 1")
-    check_train_seed(args.seed, n_envs)
-    env_kwargs = parse_env_kwargs(args.env_kwargs)
-    normalize = settings.get("normalize")
-    out = args.out if args.out is not None else Path("runs") / f"{args.algo}-{args.env}-seed{args.seed}"
-    algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
-    # "ris_uav_env:" makes the id resolvable where the package has not been imported yet.
-    env_id = args.env if ":" in args.env else f"ris_uav_env:{args.env}"
-    # The env's own validation (unknown Scenario fields, bad values) before any file or step.
-    gym.make(env_id, **env_kwargs).close()
+    out, n_envs, total, env_id, env_kwargs = setup.out, setup.n_envs, setup.total, setup.env_id, setup.env_kwargs
     metadata = {"algo": args.algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
-    init = init_record(args.init_from, args.algo) if args.init_from is not None else None
-    if args.init_log_std is not None:
-        if init is None or args.algo != "ppo":
-            raise ValueError(f"--init-log-std {args.init_log_std}: only with --init-from, for --algo ppo")
-        if not -20.0 <= args.init_log_std <= 2.0:
-            raise ValueError(f"--init-log-std {args.init_log_std}: expected a log std in [-20, 2]")
-        init["log_std"] = args.init_log_std
-    check_writable(out)
-    config = {"algo": args.algo, "env": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
-    if init is not None:
-        # Recorded, not one of CONFIG_KEYS: --resume goes on from the run's checkpoint either way.
-        config["init_from"] = init
-    claim_run_dir(out, config, args.resume)
     # What the run started from, also when it is resumed without repeating --init-from.
-    init = json.loads((out / CONFIG).read_text()).get("init_from") if (out / CONFIG).is_file() else init
-
-    venv = make_vec_env(env_id, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
-    checkpoint = latest_checkpoint(out) if args.resume else None
-    previous_wall = 0.0
-    if args.resume and checkpoint is None:
-        print(f"--resume: no checkpoint in {out / 'checkpoints'}; starting afresh")
-    if checkpoint is not None:
-        steps, path = checkpoint
-        stats = path.with_name(f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl")
-        if stats.is_file():
-            venv = VecNormalize.load(str(stats), venv)
-        model = algo_cls.load(path, env=venv, tensorboard_log=str(out / "tb"), device="cpu")
-        buffer = path.with_name(f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl")
-        if args.algo == "sac" and buffer.is_file():
-            model.load_replay_buffer(buffer)
-        previous_wall = wall_time_at(out, model.num_timesteps)
+    init = json.loads((out / CONFIG).read_text()).get("init_from") if continuing else setup.init
+    loaded = None
+    if continuing:
+        trained = trained_steps(out)
+        if trained is not None and trained >= total:
+            print(f"{out} is finished: its model.zip has {trained} steps (--timesteps {total}); nothing to train")
+            return 0
+        loaded = resume_from(setup, venv)
+        if trained is not None and (loaded is None or loaded[1] < trained):
+            newest = f"the newest whole checkpoint has {loaded[1]}" if loaded else "there is no checkpoint"
+            raise FileExistsError(
+                f"--resume: {out / 'model.zip'} has {trained} steps but {newest}; resuming would replace it by an"
+                " older model (use another --out)"
+            )
+        if loaded is None:
+            print(f"--resume: no checkpoint in {out / 'checkpoints'}; starting afresh")
+    if loaded is not None:
+        model, _, path = loaded
         print(f"resuming from {path} at {model.num_timesteps} steps")
-    else:
-        if normalize is not None:
-            venv = VecNormalize(venv, **normalize)
-        model = algo_cls(
-            settings.get("policy", "MlpPolicy"),
-            venv,
-            seed=args.seed,
-            tensorboard_log=str(out / "tb"),
-            verbose=args.verbose,
-            device="cpu",
-            **algo_kwargs,
-        )
-        if init is not None:
-            # A --resume without a checkpoint starts afresh: from the init model its config names.
-            warm_start(model, Path(init["path"]), init.get("log_std"))
-            print(f"starting from the policy of {init['path']}")
+    elif init is not None:
+        # A --resume without a checkpoint starts afresh: from the init model its config names.
+        warm_start(model, Path(init["path"]), init.get("log_std"))
+        print(f"starting from the policy of {init['path']}")
+    previous_wall = wall_time_at(out, model.num_timesteps) if loaded is not None else 0.0
+    # SB3 stops at the first whole rollout (collection) at or past the total: say so where that is more.
+    start_steps = model.num_timesteps
+    target = total
+    collection = collection_steps(model, n_envs)
+    if collection is not None and total > start_steps:
+        per, what = collection
+        rounds = -(-(total - start_steps) // per)
+        target = start_steps + rounds * per
+        if target != total:
+            after = f" after the {start_steps} steps resumed" if start_steps else ""
+            print(f"--timesteps {total} rounded up to {target} = {rounds} {what}{after}")
 
     seeds = eval_seeds(args.eval_episodes)
     eval_env = make_vec_env(env_id, n_envs=len(seeds), env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
@@ -315,7 +596,6 @@ def run(args: argparse.Namespace) -> int:
         eval_freq=max(args.eval_freq // n_envs, 1),
         n_eval_episodes=len(seeds),
         log_path=str(out),
-        best_model_save_path=str(out),
         deterministic=True,
         verbose=args.verbose,
     )
@@ -326,11 +606,13 @@ def run(args: argparse.Namespace) -> int:
         every_seconds=60.0 * args.checkpoint_minutes,
         replay_buffer=args.algo == "sac",
     )
+    checkpoints.saved_steps = loaded[1] if loaded is not None else None
     callbacks = [evaluation, checkpoints]
     bar = not args.no_progress and sys.stdout.isatty()
     if not bar:
-        callbacks.append(ProgressLog(total, args.log_seconds))
+        callbacks.append(ProgressLog(target, args.log_seconds))
     remaining = total - model.num_timesteps
+    # The saves after training are inside too: a signal during them waits until they are done.
     with StopOnSignal() as stop:
         checkpoints.stop = stop
         if remaining > 0:
@@ -338,29 +620,32 @@ def run(args: argparse.Namespace) -> int:
                 total_timesteps=remaining,
                 callback=callbacks,
                 progress_bar=bar,
-                reset_num_timesteps=checkpoint is None,
+                reset_num_timesteps=loaded is None,
                 tb_log_name=args.algo,
             )
-    wall = previous_wall + time.perf_counter() - start
-    metadata["num_timesteps"] = int(model.num_timesteps)
-    final = save_packed(model, out / "model.zip", model.get_vec_normalize_env(), metadata)
-    if model.get_vec_normalize_env() is not None:
-        model.get_vec_normalize_env().save(str(out / "vecnormalize.pkl"))
-    record = {
-        **provenance(),
-        "algo": args.algo,
-        "env": args.env,
-        "env_kwargs": env_kwargs,
-        "seed": args.seed,
-        "n_envs": n_envs,
-        "timesteps": int(model.num_timesteps),
-        "hyperparams": params,
-        "wall_time_s": wall,
-        "torch_threads": args.threads,
-        "eval_seeds": [seeds[0], seeds[-1]],
-        "init_from": init,
-    }
-    write_json(out / "run.json", record)
+        # A checkpoint of the final model too, so a later --resume goes on from where model.zip is.
+        if checkpoints.saved_steps != model.num_timesteps:
+            checkpoints.save()
+        wall = previous_wall + time.perf_counter() - start
+        metadata["num_timesteps"] = int(model.num_timesteps)
+        final = save_packed(model, out / "model.zip", model.get_vec_normalize_env(), metadata)
+        if model.get_vec_normalize_env() is not None:
+            _save_atomically(out / "vecnormalize.pkl", model.get_vec_normalize_env().save)
+        record = {
+            **provenance(),
+            "algo": args.algo,
+            "env": args.env,
+            "env_kwargs": env_kwargs,
+            "seed": args.seed,
+            "n_envs": n_envs,
+            "timesteps": int(model.num_timesteps),
+            "hyperparams": setup.params,
+            "wall_time_s": wall,
+            "torch_threads": args.threads,
+            "eval_seeds": [seeds[0], seeds[-1]],
+            "init_from": init,
+        }
+        write_json(out / "run.json", record)
     if stop.signal is not None:
         print(
             f"ris-uav train: stopped by {stop.signal} at {model.num_timesteps} steps; saved {final} and a checkpoint"
@@ -422,6 +707,8 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
         self.every_seconds = every_seconds
         self.replay_buffer = replay_buffer
         self.stop: StopOnSignal | None = None
+        self.saved_steps: int | None = None
+        """The steps of the newest checkpoint of this run: one saved here, or the one it resumed from."""
         self._last_steps = 0
         self._last_time = time.monotonic()
 
@@ -443,6 +730,7 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
             )
         meta = {**self.metadata, "num_timesteps": int(steps)}
         path = save_packed(self.model, self.folder / f"{CHECKPOINT_PREFIX}_{steps}_steps.zip", vec_normalize, meta)
+        self.saved_steps = steps
         self._last_steps = steps
         self._last_time = time.monotonic()
         return path
@@ -459,10 +747,16 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
 
 
 def _save_atomically(path: Path, save: Any) -> None:
-    """``save(tmp)`` into a temporary file beside ``path``, then rename it over ``path``."""
+    """``save(tmp)`` into a temporary file beside ``path``, fsynced, then renamed over ``path``;
+    the temporary file goes on every path out (a kill mid-save leaves it to ``remove_temp_files``)."""
     tmp = path.with_name(f".{path.name}.tmp")
-    save(str(tmp))
-    os.replace(tmp, path)
+    try:
+        save(str(tmp))
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
 class ProgressLog(_callback_base()):  # type: ignore[misc]
@@ -504,7 +798,8 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
     """SB3's ``EvalCallback`` on fixed held-out seeds: env j of ``eval_env`` is reset with
     ``seeds[0] + j`` at every evaluation, so every point of the learning curve scores the same
     channel draws. Each evaluation appends R-bar per seed to ``out/evaluations.json`` and a
-    new best model is saved with its normalisation packed."""
+    new best model is saved with its normalisation packed (atomically; SB3's own unpacked
+    ``best_model.zip`` is not written: no ``best_model_save_path`` is passed to it)."""
 
     def __init__(self, eval_env: Any, *, seeds: list[int], out: Path, metadata: dict[str, Any], clock: Any, **kw: Any):
         super().__init__(eval_env, **kw)
