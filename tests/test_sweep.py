@@ -20,9 +20,13 @@ def sweep_argv(out: Path, *extra: str) -> list[str]:
     return [*argv, "--eval-freq", "128", "--eval-episodes", "2", "--checkpoint-freq", "128", "--out", str(out), *extra]
 
 
-def test_local_sweep_writes_one_table_and_skips_finished_runs(tmp_path: Path) -> None:
+def test_local_sweep_writes_one_table_and_skips_finished_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out, runs = tmp_path / "sweep", tmp_path / "runs"
     assert main(sweep_argv(out, "--runs", str(runs))) == 0
+    # Fresh runs have nothing to resume, and say nothing about it.
+    assert "--resume" not in capsys.readouterr().out
     doc = json.loads((out / "sweep.json").read_text())
     assert [r["tag"] for r in doc["configurations"]] == ["learning_rate=0.0003", "learning_rate=0.001"]
     for row in doc["configurations"]:
@@ -59,3 +63,23 @@ def test_sweep_rejects_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture
         assert main([*sweep_argv(tmp_path), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("ris-uav sweep: error:") and message in err[0]
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ("n_steps=0", "--params n_steps=0: must be >= 1"),
+        ("learning_rat=1e-4,3e-4", "--params learning_rat: not a parameter of PPO"),
+        ("learning_rate=3e-4,'fast'", "--params learning_rate='fast': expected a finite number"),
+    ],
+)
+def test_sweep_checks_every_run_before_training_any(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], params: str, message: str
+) -> None:
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--algo", "ppo", "--seeds", "0-1", "--params", "batch_size=64", params, "--timesteps", str(STEPS)]
+    argv += ["--n-envs", "2", "--env-kwargs", "T=60", "--eval-freq", "128", "--eval-episodes", "2", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("ris-uav sweep: error:") and message in err[0], err
+    assert not out.exists()
