@@ -85,7 +85,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the run; env i is seeded seed + i (default: 0)")
     parser.add_argument("--n-envs", type=int, help="parallel envs (default: n_envs of the yml)")
     parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="env arguments, e.g. T=100")
-    parser.add_argument("--out", type=Path, help="run directory (default: runs/ALGO-ENV-seedS)")
+    parser.add_argument("--out", type=Path, help="run directory (default: a new runs/train-<UTC timestamp>/)")
     parser.add_argument(
         "--params",
         nargs="*",
@@ -93,7 +93,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="override entries of the yml, e.g. learning_starts=100 (as rl-zoo3's -params)",
     )
-    parser.add_argument("--resume", action="store_true", help="continue from the latest checkpoint in --out")
+    parser.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its newest whole checkpoint"
+    )
     parser.add_argument(
         "--init-from",
         type=Path,
