@@ -470,18 +470,18 @@ def resume_from(setup: Setup, venv: Any) -> tuple[Any, int, Path] | None:
     return None
 
 
-def collection_steps(model: Any, n_envs: int) -> tuple[int, str] | None:
-    """(env steps, what they are) between two checks of SB3's ``learn`` against its total: a
+def collection_steps(model: Any, n_envs: int) -> tuple[int, str, str] | None:
+    """(env steps, what they are, of what) between two checks of SB3's ``learn`` against its total: a
     rollout of ``n_steps`` per env (PPO), ``train_freq`` steps per env (SAC). None where that is
     counted in episodes."""
     from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
     if isinstance(model, OnPolicyAlgorithm):
-        return model.n_steps * n_envs, f"rollouts of n_steps x n_envs = {model.n_steps} x {n_envs}"
+        return model.n_steps * n_envs, "rollout", f"n_steps x n_envs = {model.n_steps} x {n_envs}"
     frequency, unit = model.train_freq
     if getattr(unit, "value", unit) != "step":
         return None
-    return frequency * n_envs, f"collections of train_freq x n_envs = {frequency} x {n_envs}"
+    return frequency * n_envs, "collection", f"train_freq x n_envs = {frequency} x {n_envs}"
 
 
 TEMP_FILE = re.compile(
@@ -577,12 +577,14 @@ def _train(args: argparse.Namespace, setup: Setup, venv: Any, model: Any, contin
     target = total
     collection = collection_steps(model, n_envs)
     if collection is not None and total > start_steps:
-        per, what = collection
+        per, noun, detail = collection
         rounds = -(-(total - start_steps) // per)
         target = start_steps + rounds * per
         if target != total:
             after = f" after the {start_steps} steps resumed" if start_steps else ""
-            print(f"--timesteps {total} rounded up to {target} = {rounds} {what}{after}")
+            print(
+                f"--timesteps {total} rounded up to {target} = {rounds} {noun}{'s' * (rounds != 1)} of {detail}{after}"
+            )
 
     seeds = eval_seeds(args.eval_episodes)
     eval_env = make_vec_env(env_id, n_envs=len(seeds), env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
