@@ -525,12 +525,12 @@ def run(args: argparse.Namespace) -> int:
     created = not out.exists()
     check_writable(out)
     before = set(out.iterdir())
-    fresh = True
+    # Refused: nothing of the folder is touched (it may be another run's, training right now).
+    continuing = claim_run_dir(out, setup.config, args.resume)
     try:
-        fresh = not claim_run_dir(out, setup.config, args.resume)
-        return _train(args, setup, venv, model, continuing=not fresh)
+        return _train(args, setup, venv, model, continuing)
     except BaseException:
-        if fresh and latest_checkpoint(out) is None:
+        if not continuing and latest_checkpoint(out) is None:
             _remove_new(out, before, created)
         raise
     finally:
