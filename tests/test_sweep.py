@@ -59,6 +59,8 @@ def test_sweep_rejects_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture
         (["--seeds", "4-2"], "--seeds"),
         (["--eval-freq", str(10 * STEPS)], "no evaluation"),
         (["--address", "auto"], "only with --backend ray"),
+        (["--hyperparams", str(tmp_path)], "a folder, not a hyperparameter file"),
+        (["--env", "RisUav-v9"], "unknown env id RisUav-v9; registered: "),
     ):
         assert main([*sweep_argv(tmp_path), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
