@@ -82,10 +82,16 @@ class RisUavSB3VecEnv(VecEnv):
         super().__init__(env.num_envs, env.single_observation_space, env.single_action_space)
 
     def reset(self) -> VecEnvObs:
-        obs, info = self.venv.reset(seed=self._reset_seed(), options=self._reset_options_dict())
+        """Reset every sub-env with the seeds and options queued by ``seed()`` and
+        ``set_options()``, which apply to this reset only: they are dropped whether it
+        succeeds or raises (the vector env validates them before changing anything), so a
+        refused seed or option leaves the adapter and its flights as they were."""
+        try:
+            obs, info = self.venv.reset(seed=self._reset_seed(), options=self._reset_options_dict())
+        finally:
+            self._reset_seeds()
+            self._reset_options()
         self.reset_infos = _split_info(info, self.num_envs)
-        self._reset_seeds()
-        self._reset_options()
         return obs
 
     def _reset_seed(self) -> int | list[int | None] | None:

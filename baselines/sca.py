@@ -329,6 +329,30 @@ def starts(scenario: Scenario, lemma: Lemma1) -> dict[str, NDArray[np.float64]]:
     }
 
 
+def check_arguments(
+    max_iter: Any, epsilon: Any, form: Any = "soc", dpp: Any = False, solver_options: Any = None
+) -> None:
+    """Raise ``ValueError`` naming the first bad argument of ``solve`` / ``run``, before any work:
+    ``max_iter`` a whole number >= 0, ``epsilon`` None or a finite number > 0, ``form`` one of
+    ``FORMS``, ``dpp`` a bool, ``solver_options`` None or a dict with string keys."""
+    if isinstance(max_iter, (bool, np.bool_)) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+        raise ValueError(f"max_iter = {max_iter!r}: expected a whole number of subproblems >= 0 (0 returns the start)")
+    if epsilon is not None and (
+        isinstance(epsilon, (bool, np.bool_))
+        or not isinstance(epsilon, (int, float, np.integer, np.floating))
+        or not (np.isfinite(epsilon) and epsilon > 0)
+    ):
+        raise ValueError(f"epsilon = {epsilon!r}: expected None (the scenario's) or a finite number > 0")
+    if not isinstance(form, str) or form not in FORMS:
+        raise ValueError(f"form = {form!r}: expected one of {', '.join(FORMS)}")
+    if not isinstance(dpp, (bool, np.bool_)):
+        raise ValueError(f"dpp = {dpp!r}: expected True or False")
+    if solver_options is not None and (
+        not isinstance(solver_options, dict) or not all(isinstance(k, str) for k in solver_options)
+    ):
+        raise ValueError(f"solver_options = {solver_options!r}: expected None or a dict of Clarabel settings")
+
+
 def run(
     scenario: Scenario,
     lemma: Lemma1,
@@ -349,11 +373,8 @@ def run(
     last accepted iterate is returned in every case.
     """
     began = time.perf_counter()
-    if max_iter < 0:
-        raise ValueError(f"max_iter = {max_iter}: must be >= 0")
+    check_arguments(max_iter, epsilon)
     eps = scenario.epsilon if epsilon is None else float(epsilon)
-    if not eps > 0:
-        raise ValueError(f"epsilon = {epsilon}: must be positive")
     q = check_feasible(scenario, start, f"start {start_name!r}").copy()
     if scenario.N * scenario.D - scenario.span <= TOLERANCE_M:
         # Without slack the feasible set is one point per slot (tangent disks): the conic
@@ -415,6 +436,7 @@ def solve_lemma1(
 ) -> tuple[ScaRun, list[ScaRun], float]:
     """Run SCA from ``init`` or from each of ``start_names``; return (best, runs, wall time)."""
     began = time.perf_counter()
+    check_arguments(max_iter, epsilon, form, dpp, solver_options)
     if init is not None:
         initial = {"init": np.asarray(init, dtype=float)}
     else:

@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env.scenario import Scenario
+from ris_uav_env.scenario import SNR_MAX, Scenario
 
 _LN2 = float(np.log(2.0))
 
@@ -141,6 +141,30 @@ def gains_of(scenario: Scenario, h_tilde: ArrayLike, h_rg: ArrayLike) -> tuple[N
     return sqrt_rho * np.abs(h_tilde), sqrt_rho * np.sum(np.abs(h_rg), axis=-1)
 
 
+def check_channel_snr(scenario: Scenario, channel: Channel, what: str, z_R: float | None = None) -> None:
+    """Raise ``ValueError`` naming the entry of ``channel`` (``what``) whose magnitude would
+    overflow the SNR anywhere the UAV can fly.
+
+    Eq. (5) with any phases at any position is at most gamma0 (A z_U^(-kappa/2) + B / (z_U -
+    z_R))^2, A and B of eq. (13): the triangle inequality at the closest distances d_UG >= z_U
+    and d_UR >= z_U - z_R. ``z_R`` is the highest RIS of the instances the channel may serve
+    (default the scenario's). Above ``scenario.SNR_MAX`` rewards would be inf (or Python's
+    float power would raise) and observations NaN."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        A, B = gains_of(scenario, channel.h_tilde, channel.h_rg)
+        direct = A * scenario.z_U ** (-0.5 * scenario.kappa)
+        reflected = B / (scenario.z_U - (scenario.z_R if z_R is None else z_R))
+        peak = scenario.gamma0 * (direct + reflected) ** 2
+    if not peak <= SNR_MAX:
+        name, size = (
+            ("h_rg", np.max(np.abs(channel.h_rg))) if reflected >= direct else ("h_tilde", abs(channel.h_tilde))
+        )
+        raise ValueError(
+            f"{what} {name}: |{name}| = {size:.3g} makes the SNR overflow (eq. 5 reaches {float(peak):.3g} >"
+            f" {SNR_MAX:.0e} at the closest distances); installed channels must keep the rates finite"
+        )
+
+
 def snr_aligned(scenario: Scenario, A: ArrayLike, B: ArrayLike, d_UG: ArrayLike, d_UR: ArrayLike) -> NDArray:
     """SNR with the optimal phases: gamma0 |A d_UG^(-kappa/2) + B / d_UR|^2 (eq. 13), linear."""
     return scenario.gamma0 * (A * d_UG ** (-0.5 * scenario.kappa) + B / d_UR) ** 2
@@ -220,8 +244,12 @@ def hover_rate(scenario: Any, A: Any, B: Any, point: tuple[Any, Any]) -> Any:
 
 
 def check_trajectory(scenario: Scenario, trajectory: ArrayLike) -> NDArray[np.float64]:
-    """Return ``trajectory`` as a float array of shape (N, 2); raise ``ValueError`` otherwise."""
-    q = np.asarray(trajectory, dtype=float)
+    """Return ``trajectory`` as a float array of shape (N, 2); raise ``ValueError`` otherwise
+    (a complex one too: a float conversion would drop its imaginary part)."""
+    raw = np.asarray(trajectory)
+    if raw.dtype.kind == "c":
+        raise ValueError("trajectory must be real positions in m, got complex values")
+    q = np.asarray(raw, dtype=float)
     if q.shape != (scenario.N, 2):
         raise ValueError(f"trajectory must have shape (N, 2) = ({scenario.N}, 2), got {q.shape}")
     if not np.all(np.isfinite(q)):

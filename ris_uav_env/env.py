@@ -23,9 +23,10 @@ from ris_uav_env.flight import (
     start_flight,
     transition,
 )
+from ris_uav_env.observation import ObservationModel
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario
-from ris_uav_env.variants import Variant, get_variant
+from ris_uav_env.variants import Variant, check_served, get_variant
 
 
 def check_render_mode(render_mode: str | None, modes: list[str]) -> None:
@@ -154,6 +155,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> None:
         self.variant = get_variant(variant)
         self.sampler, self._observer, self.phase_model = self.variant.build(scenario, kwargs, phase_mode)
+        check_served(self.variant, isinstance(self._observer, ObservationModel), type(self).__name__)
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.phase_mode = self.phase_model.name
         self._slotwise = self.phase_model.slotwise  # read every step

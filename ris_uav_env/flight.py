@@ -14,10 +14,11 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from ris_uav_env.channel import Channel, distances, draw_channel, rate
+from ris_uav_env.channel import Channel, check_channel_snr, distances, draw_channel, rate
 from ris_uav_env.instances import InstanceSampler
 from ris_uav_env.motion import move
 from ris_uav_env.phases import PhaseModel, SnrFunction
+from ris_uav_env.registry import unknown_keys
 from ris_uav_env.scenario import Scenario
 
 
@@ -147,8 +148,10 @@ class ResetPlan(NamedTuple):
     state: Any
 
 
-def channel_from_option(scenario: Scenario, value: Any) -> Channel:
-    """A ``Channel`` from ``reset(options={"channel": ...})``: a Channel or a mapping."""
+def channel_from_option(scenario: Scenario, value: Any, z_R: float | None = None) -> Channel:
+    """A ``Channel`` from ``reset(options={"channel": ...})``: a Channel or a mapping, whose
+    SNR stays finite in every instance (``channel.check_channel_snr``; ``z_R`` the highest RIS
+    of the instances, m)."""
     if isinstance(value, Channel):
         channel = value
     elif isinstance(value, dict) and set(value) == {"h_tilde", "h_rg"}:
@@ -156,6 +159,7 @@ def channel_from_option(scenario: Scenario, value: Any) -> Channel:
     else:
         raise ValueError('options["channel"] must be a Channel or a dict with exactly the keys "h_tilde" and "h_rg"')
     channel.check(scenario)
+    check_channel_snr(scenario, channel, 'options["channel"]', z_R)
     return channel
 
 
@@ -169,7 +173,7 @@ def check_options(options: Any, known: tuple[str, ...]) -> dict[str, Any]:
     options = {} if options is None else options
     if not isinstance(options, dict):
         raise ValueError(f"options must be a dict, got {type(options).__name__}")
-    unknown = sorted(set(options) - set(known))
+    unknown = unknown_keys(options, known, "reset options")
     if unknown:
         raise ValueError(f"unknown reset option(s): {', '.join(unknown)}; known: {', '.join(known)}")
     return options
@@ -179,7 +183,8 @@ def plan_reset(options: Mapping[str, Any], sampler: InstanceSampler, model: Phas
     """Validate one flight's reset options completely before anything changes."""
     base = sampler.base
     pinned = sampler.check_pinned(options["scenario"]) if options.get("scenario") is not None else None
-    channel = channel_from_option(base, options["channel"]) if options.get("channel") is not None else None
+    value = options.get("channel")
+    channel = None if value is None else channel_from_option(base, value, sampler.z_R_max)
     state = model.state_from_option(base, options["theta"]) if options.get("theta") is not None else None
     return ResetPlan(pinned, channel, state)
 

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from ris_uav_env.registry import unknown_keys
 from ris_uav_env.scenario import Scenario
 
 
@@ -36,13 +37,24 @@ class InstanceSampler(ABC):
         """The most slots an instance can have."""
         return self.base.N
 
+    @property
+    def z_R_max(self) -> float:
+        """The highest RIS of the instances, m: the closest the UAV comes to it is z_U - z_R_max."""
+        return self.base.z_R
+
+    @property
+    def set_per_flight(self) -> tuple[str, ...]:
+        """``Scenario`` fields the sampler sets in every instance, whatever ``base`` holds: a
+        keyword argument naming one would be ignored, so the variant refuses it."""
+        return self.varying
+
     def check_pinned(self, pinned: Any) -> dict[str, Any]:
         """``pinned`` (the ``options["scenario"]`` value) as a dict, validated before any draw."""
         if not self.pinnable:
             raise ValueError('options["scenario"] is not available here: the scenario is fixed')
         if not isinstance(pinned, Mapping):
             raise ValueError('options["scenario"] must be a dict with keys among ' + ", ".join(self.pinnable))
-        unknown = sorted(set(pinned) - set(self.pinnable))
+        unknown = unknown_keys(pinned, self.pinnable, 'options["scenario"]')
         if unknown:
             raise ValueError(f'options["scenario"]: unknown field(s) {", ".join(unknown)}; pinnable: {self.pinnable}')
         return dict(pinned)
@@ -147,6 +159,10 @@ class UniformInstances(InstanceSampler):
     @property
     def N_max(self) -> int:
         return self._longest.N
+
+    @property
+    def z_R_max(self) -> float:
+        return self.ranges.z_R[1]
 
     def check_pinned(self, pinned: Any) -> dict[str, Any]:
         pinned = super().check_pinned(pinned)

@@ -30,7 +30,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env.channel import Channel, draw_channel, gains_of, optimal_phases, rate
+from ris_uav_env.channel import Channel, check_channel_snr, draw_channel, gains_of, optimal_phases, rate
 from ris_uav_env.instances import FixedInstance
 from ris_uav_env.observation import _Kinematics, channel_features
 from ris_uav_env.registry import lookup
@@ -73,12 +73,13 @@ def check_channels(scenarios: Sequence[Scenario], channels: Any) -> tuple[Channe
     if not isinstance(channels, (list, tuple)) or len(channels) != len(scenarios):
         raise ValueError(f'options["channels"] must be a list of U = {len(scenarios)} channels, one per user')
     out = []
-    for sc, value in zip(scenarios, channels, strict=True):
+    for k, (sc, value) in enumerate(zip(scenarios, channels, strict=True)):
         if isinstance(value, dict) and set(value) == {"h_tilde", "h_rg"}:
             value = Channel(h_tilde=value["h_tilde"], h_rg=value["h_rg"])
         if not isinstance(value, Channel):
             raise ValueError('options["channels"]: each entry must be a Channel or a dict with keys "h_tilde", "h_rg"')
         value.check(sc)
+        check_channel_snr(sc, value, f'options["channels"][{k}]')
         out.append(value)
     return tuple(out)
 
@@ -151,6 +152,10 @@ class UsersInstance(FixedInstance):
         super().__init__(base)
         self.users = check_users(DEFAULT_USERS if users is None else users)
         self.scenarios = user_scenarios(base, self.users)
+
+    @property
+    def set_per_flight(self) -> tuple[str, ...]:
+        return ("w_G",)  # the users replace it
 
 
 def serve(objective: Objective, S: NDArray, rates: NDArray, served: Any, N: int) -> tuple[NDArray, Any, Any]:

@@ -32,7 +32,7 @@ from ris_uav_env.multiuser import (
     user_rates,
 )
 from ris_uav_env.scenario import Scenario
-from ris_uav_env.variants import Variant, get_variant
+from ris_uav_env.variants import Variant, check_served, get_variant
 from ris_uav_env.vector import check_num_envs, fresh_generators, reseeded
 
 RESET_OPTIONS = ("channels",)
@@ -43,18 +43,20 @@ class _Setting:
     observation; built the same way by the single and the vector env."""
 
     def __init__(
-        self, variant: str | Variant, scenario: Scenario | None, objective: Any, kwargs: dict[str, Any]
+        self, variant: str | Variant, scenario: Scenario | None, objective: Any, kwargs: dict[str, Any], shell: str
     ) -> None:
         self.variant = get_variant(variant)
         sampler, observer, model = self.variant.build(scenario, kwargs)
+        check_served(
+            self.variant, isinstance(sampler, UsersInstance) and isinstance(observer, MultiUserObservation), shell
+        )
         if model.name != "optimal":
             raise ValueError(
                 f"phase model {model.name!r}: RisUavMultiUser-v0 aligns the RIS to the served user"
                 " in closed form (eq. 12) only"
             )
-        assert isinstance(sampler, UsersInstance) and isinstance(observer, MultiUserObservation)
-        self.sampler: UsersInstance = sampler
-        self.observer: MultiUserObservation = observer
+        self.sampler: UsersInstance = sampler  # type: ignore[assignment]
+        self.observer: MultiUserObservation = observer  # type: ignore[assignment]
         self.objective: Objective = get_objective(objective)
         self.scenario = sampler.base
         self.users = sampler.users
@@ -138,7 +140,7 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> None:
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.render_mode = render_mode
-        self._setting = setting = _Setting(variant, scenario, objective, kwargs)
+        self._setting = setting = _Setting(variant, scenario, objective, kwargs, type(self).__name__)
         self.variant = setting.variant
         self.scenario = setting.scenario
         self.users = setting.users
@@ -256,7 +258,7 @@ class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32
         if AutoresetMode(autoreset_mode) != AutoresetMode.NEXT_STEP:
             raise ValueError(f"autoreset_mode = {autoreset_mode!r}: only next_step is supported")
         self.num_envs = K = check_num_envs(num_envs)
-        self._setting = setting = _Setting(variant, scenario, objective, kwargs)
+        self._setting = setting = _Setting(variant, scenario, objective, kwargs, type(self).__name__)
         self.variant = setting.variant
         self.scenario = sc = setting.scenario
         self.users = setting.users

@@ -15,7 +15,8 @@ Built in:
 * ``"zero"``: every phase 0; SNR of eq. (5).
 
 Parameterised (made by ``make_phase_model`` from the env arguments ``phase_bits``,
-``phase_rule``, ``csi_error``, ``csi_refresh``, and registered under their own names):
+``phase_rule``, ``csi_error``, ``csi_refresh``; not registered, but ``phase_model`` reads
+their names back):
 
 * ``DiscretePhases(bits, rule)``: a b-bit RIS, phases in {0, 2 pi / L, ...}, L = 2^b, set by
   the exact discrete maximiser of eq. (5)'s amplitude ("optimal") or by rounding eq. (12)
@@ -28,6 +29,7 @@ Parameterised (made by ``make_phase_model`` from the env arguments ``phase_bits`
 from __future__ import annotations
 
 import functools
+import re
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from typing import Any, NamedTuple
@@ -147,6 +149,25 @@ class OptimalPhases(PhaseModel):
         return functools.partial(_snr_aligned_at, scenario, A, B)
 
 
+def real_phases(value: Any, M: int, what: str) -> NDArray[np.float64]:
+    """``value`` as a finite real phase vector (M,) in rad; ``ValueError`` names ``what``.
+
+    Only real numbers are phases: a complex value is refused (a float conversion would drop
+    its imaginary part without a word), and so are strings and booleans."""
+    try:
+        raw = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be a real vector of shape ({M},) in rad") from exc
+    if raw.dtype.kind == "c":
+        raise ValueError(f"{what} must be real phases in rad, got complex values (the imaginary part would be lost)")
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(f"{what} must be a real vector of shape ({M},) in rad, got dtype {raw.dtype}")
+    theta = np.array(raw, dtype=float)
+    if theta.shape != (M,) or not np.all(np.isfinite(theta)):
+        raise ValueError(f"{what} must be a finite vector of shape ({M},), got shape {theta.shape}")
+    return theta
+
+
 class RandomPhases(PhaseModel):
     """i.i.d. uniform phases on [0, 2 pi), drawn once per flight (the NPB benchmarks), rad."""
 
@@ -157,23 +178,12 @@ class RandomPhases(PhaseModel):
         return draw_random_phases(scenario.M, rng)
 
     def state_from_option(self, scenario: Scenario, value: Any) -> NDArray[np.float64]:
-        try:
-            theta = np.array(value, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f'options["theta"] must be a real vector of shape ({scenario.M},)') from exc
-        if theta.shape != (scenario.M,) or not np.all(np.isfinite(theta)):
-            raise ValueError(
-                f'options["theta"] must be a finite vector of shape ({scenario.M},), got shape {theta.shape}'
-            )
-        return theta
+        return real_phases(value, scenario.M, 'options["theta"]')
 
     def require_state(self, scenario: Scenario, state: Any) -> NDArray[np.float64]:
         if state is None:
             raise ValueError('phase_mode="random" needs the phase vector theta (M,), e.g. from draw_flight')
-        theta = np.asarray(state, dtype=float)
-        if theta.shape != (scenario.M,) or not np.all(np.isfinite(theta)):
-            raise ValueError(f"theta must be a finite vector of shape ({scenario.M},), got shape {theta.shape}")
-        return theta
+        return real_phases(state, scenario.M, "theta")
 
     def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
         return np.broadcast_to(state, (*np.shape(x), scenario.M)) if np.ndim(state) == 1 else state
@@ -244,6 +254,23 @@ def optimal_levels(a0: ArrayLike, c: ArrayLike, L: int) -> NDArray[np.int64]:
     levels = np.empty_like(l0)
     np.put_along_axis(levels, order, np.mod(np.take_along_axis(l0, order, axis=-1) + crossed, L), axis=-1)
     return levels
+
+
+def _short(value: float) -> str:
+    """``value`` as ``:g`` writes it when that reads back as the same float, else its repr:
+    a model's name then names exactly one model (``phase_model`` reads it back)."""
+    text = f"{value:g}"
+    return text if float(text) == value else repr(value)
+
+
+MAX_PHASE_BITS = 8
+"""The most bits ``phase_bits`` takes. The exact rule sweeps the M L = M 2^b breakpoints of
+every slot (``optimal_levels``), so its time and memory grow as 2^b: the vector env holds a
+few (K, 2^b, M) complex arrays per step, 16 K 2^b M bytes each, 24 MB at K = 64, M = 90 and
+b = 8 but 6 GB at b = 16 (issue 20 measured 87 s a flight and a MemoryError at K = 64 there).
+Beyond 8 bits a RIS is continuous for every purpose here: rounding each phase by at most
+pi / 256 keeps sinc(pi / 256)^2 = 1 - 5.0e-5 of the received power (the mean loss of
+"nearest" over many elements)."""
 
 
 PHASE_RULES: tuple[str, ...] = ("optimal", "nearest")
@@ -459,7 +486,7 @@ class EstimatedCsiPhases(PhaseModel):
         self.csi_error = float(csi_error)
         self.refresh = refresh
         self.slotwise = refresh == "slot"
-        self.name = f"csi {self.csi_error:g}" + (" per slot" if self.slotwise else "")
+        self.name = f"csi {_short(self.csi_error)}" + (" per slot" if self.slotwise else "")
 
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
         if not self.slotwise:
@@ -579,19 +606,52 @@ def register_phase_model(model: PhaseModel) -> PhaseModel:
 
 
 def phase_model(phase_mode: str | PhaseModel) -> PhaseModel:
-    """The registered model of ``phase_mode`` (a model is returned as it is).
+    """The model of ``phase_mode`` (a model is returned as it is): a registered one, or the
+    name of a parameterised model (``"2-bit nearest"``, ``"csi 0.1 per slot"``: the ``name`` of
+    what ``make_phase_model`` builds), which is built again, not registered.
 
     Raises:
-        ValueError: naming ``phase_mode`` and the known modes, when it is not registered.
+        ValueError: naming ``phase_mode`` and the known modes, when it is neither.
     """
+    if isinstance(phase_mode, str) and phase_mode not in PHASE_MODELS:
+        model = _parameterised(phase_mode)
+        if model is not None:
+            return model
     return lookup(PHASE_MODELS, phase_mode, "phase_mode", PhaseModel)
+
+
+_BITS_NAME = re.compile(r"(\d+)-bit (\w+)")
+_CSI_NAME = re.compile(r"csi (\S+?)( per slot)?")
+
+
+@functools.lru_cache(maxsize=64)
+def _parameterised(name: str) -> PhaseModel | None:
+    """The model whose ``name`` is ``name`` among those ``make_phase_model`` builds, or None.
+    Only a model's own name is read back (``"csi 0.10"`` is not ``"csi 0.1"``); cached, so one
+    name gives one object, as a registered model does."""
+    if match := _BITS_NAME.fullmatch(name):
+        kwargs: dict[str, Any] = {"phase_bits": int(match[1]), "phase_rule": match[2]}
+    elif match := _CSI_NAME.fullmatch(name):
+        try:
+            eps = float(match[1])
+        except ValueError:
+            return None
+        kwargs = {"csi_error": eps, "csi_refresh": "slot" if match[2] else "flight"}
+    else:
+        return None
+    try:
+        model = make_phase_model(**kwargs)
+    except ValueError:
+        return None
+    return model if model.name == name else None
 
 
 for _model in (OptimalPhases(), RandomPhases(), ZeroPhases()):
     register_phase_model(_model)
 
 PHASE_MODES: tuple[str, ...] = tuple(PHASE_MODELS)
-"""The built-in phase modes; ``PHASE_MODELS`` also holds any registered later."""
+"""The built-in phase modes; ``PHASE_MODELS`` also holds any registered later (by
+``register_phase_model``, never by making an env)."""
 
 
 PHASE_ARGUMENTS: tuple[str, ...] = ("phase_bits", "phase_rule", "csi_error", "csi_refresh")
@@ -611,24 +671,30 @@ def make_phase_model(
     Args:
         phase_mode: the registered model (default "optimal"); ``phase_bits`` and
             ``csi_error`` refine "optimal" only.
-        phase_bits: None (continuous phases, the paper) or an int b >= 1: a b-bit RIS.
+        phase_bits: None (continuous phases, the paper) or an int b in 1..``MAX_PHASE_BITS``
+            (8; see there why): a b-bit RIS.
         phase_rule: "optimal" (default, the exact discrete maximiser) or "nearest"
             (eq. 12 rounded); only with ``phase_bits``.
         csi_error: NMSE eps >= 0 of the small-scale channel estimate; 0 (default) is
             perfect CSI.
         csi_refresh: "flight" (default: one estimate per flight) or "slot" (a fresh estimate
-            every slot, for the phases and the observation alike). With eps = 0 there is
-            nothing to refresh: the paper's model.
+            every slot, for the phases and the observation alike); "slot" only with
+            ``csi_error``. With eps = 0 there is nothing to refresh: the paper's model.
 
     With every argument at its default the registered model itself is returned, so the
-    paper's numbers are unchanged bit for bit. Bad values raise ``ValueError`` naming the argument.
+    paper's numbers are unchanged bit for bit. A refined model is a new object, not added
+    to ``PHASE_MODELS`` (``phase_model`` reads its name back). Bad values raise
+    ``ValueError`` naming the argument.
     """
     model = phase_model(phase_mode)
     if phase_bits is not None:
         if isinstance(phase_bits, bool) or not isinstance(phase_bits, (int, np.integer)):
             raise ValueError(f"phase_bits = {phase_bits!r}: expected None or a whole number of bits >= 1")
-        if not 1 <= phase_bits <= 16:
-            raise ValueError(f"phase_bits = {phase_bits!r}: expected 1 <= phase_bits <= 16")
+        if not 1 <= phase_bits <= MAX_PHASE_BITS:
+            raise ValueError(
+                f"phase_bits = {phase_bits!r}: expected 1 <= phase_bits <= {MAX_PHASE_BITS} (the exact rule costs"
+                f" time and memory as 2^b, and {MAX_PHASE_BITS} bits lose 5e-5 of the power: continuous)"
+            )
     if phase_rule is not None and phase_rule not in PHASE_RULES:
         raise ValueError(f"phase_rule = {phase_rule!r}: expected one of {', '.join(PHASE_RULES)}")
     if phase_rule is not None and phase_bits is None and phase_rule != "optimal":
@@ -640,6 +706,8 @@ def make_phase_model(
             raise ValueError(f"csi_error = {csi_error!r}: expected a finite NMSE >= 0")
     if csi_refresh is not None and csi_refresh not in CSI_REFRESH:
         raise ValueError(f"csi_refresh = {csi_refresh!r}: expected one of {', '.join(CSI_REFRESH)}")
+    if csi_refresh is not None and csi_error is None and csi_refresh != "flight":
+        raise ValueError(f"csi_refresh = {csi_refresh!r} applies only with csi_error (imperfect CSI)")
     imperfect = csi_error is not None and csi_error > 0
     if phase_bits is None and not imperfect:
         return model
@@ -648,8 +716,8 @@ def make_phase_model(
     if phase_bits is not None and imperfect:
         raise ValueError("phase_bits and csi_error > 0 cannot be combined (not supported yet)")
     if phase_bits is not None:
-        return register_phase_model(DiscretePhases(int(phase_bits), phase_rule or "optimal"))
-    return register_phase_model(EstimatedCsiPhases(float(csi_error), csi_refresh or "flight"))
+        return DiscretePhases(int(phase_bits), phase_rule or "optimal")
+    return EstimatedCsiPhases(float(csi_error), csi_refresh or "flight")
 
 
 def draw_random_phases(M: int, rng: np.random.Generator) -> NDArray[np.float64]:

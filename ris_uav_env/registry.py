@@ -1,7 +1,9 @@
-"""Name -> object tables (phase models, variants) with one lookup and one error message."""
+"""Name -> object tables (phase models, variants) with one lookup and one error message, and
+the check of the keys of a mapping of named options."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -19,3 +21,19 @@ def lookup(table: dict[str, T], key: Any, kind: str, cls: type[T]) -> T:
     if found is None:
         raise ValueError(f"{kind} = {key!r}: expected one of {', '.join(table)}")
     return found
+
+
+def unknown_keys(mapping: Iterable[Any], known: Iterable[str], what: str) -> list[str]:
+    """The keys of ``mapping`` that are not ``known``, sorted.
+
+    Raises:
+        ValueError: ``"{what}: key ... is not a string"`` for a key of another type (sorting
+            and joining mixed keys would fail with a TypeError that names nothing).
+    """
+    known = tuple(known)
+    for key in mapping:
+        if not isinstance(key, str):
+            raise ValueError(
+                f"{what}: key {key!r} ({type(key).__name__}) is not a string; expected one of {', '.join(known)}"
+            )
+    return sorted(set(mapping) - set(known))

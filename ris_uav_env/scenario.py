@@ -9,11 +9,27 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from ris_uav_env.registry import unknown_keys
+
 Vec2 = tuple[float, float]
 
 _POSITIVE = ("z_U", "z_R", "v_max", "delta_t", "T", "P", "alpha", "kappa", "d_over_lambda", "epsilon")
 _FINITE = ("sigma2_dBm", "beta_dB", "rho_dB")
 _POINTS = ("q_0", "q_F", "w_G", "w_R")
+_DB = ("sigma2_dBm", "beta_dB", "rho_dB")
+
+SNR_MAX = 1e300
+"""The largest SNR (linear) a scenario and channel may reach anywhere: the float64 arithmetic
+of eqs. (5)-(13) stays finite below it with room for rounding (the float limit is 1.8e308);
+beyond it rewards would be inf and observations NaN."""
+
+
+def _power(base: float, exponent: float) -> float:
+    """``base ** exponent`` for the magnitude checks, inf where Python's float power overflows."""
+    try:
+        return base**exponent
+    except OverflowError:
+        return math.inf
 
 
 def _as_point(name: str, value: Sequence[float]) -> Vec2:
@@ -117,19 +133,26 @@ class Scenario:
                 f"z_R = {self.z_R:g} m: the RIS must sit below the UAV altitude z_U = {self.z_U:g} m "
                 "(the U-R link is LoS, Sec. II)"
             )
-        derived = {
-            "D": self.v_max * self.delta_t,
-            "N": round(self.T / self.delta_t),
-            "sigma2": 10.0 ** ((self.sigma2_dBm - 30.0) / 10.0),
-            "beta": 10.0 ** (self.beta_dB / 10.0),
-            "rho": 10.0 ** (self.rho_dB / 10.0),
-            "span": math.dist(self.q_0, self.q_F),
-        }
+        slots = self.T / self.delta_t
+        if not math.isfinite(slots):
+            raise ValueError(f"T = {self.T:g} s, delta_t = {self.delta_t:g} s: T / delta_t = {slots} slots")
+        try:
+            derived = {
+                "D": self.v_max * self.delta_t,
+                "N": round(slots),
+                "sigma2": 10.0 ** ((self.sigma2_dBm - 30.0) / 10.0),
+                "beta": 10.0 ** (self.beta_dB / 10.0),
+                "rho": 10.0 ** (self.rho_dB / 10.0),
+                "span": math.dist(self.q_0, self.q_F),
+            }
+        except OverflowError:
+            # Python's float power raises where NumPy's would give inf: name the dB field.
+            big = max(_DB, key=lambda name: getattr(self, name))
+            raise ValueError(f"{big} = {getattr(self, big):g}: 10^({big} / 10) overflows a float") from None
         # sigma^2 underflows to 0 W below about -3000 dBm; _check_magnitudes then names it.
         derived["gamma0"] = self.P / derived["sigma2"] if derived["sigma2"] > 0 else math.inf
         for name, value in derived.items():
             object.__setattr__(self, name, value)
-        slots = self.T / self.delta_t
         if abs(slots - round(slots)) > 1e-9 * max(1.0, slots):
             raise ValueError(
                 f"T = {self.T!r} s: T / delta_t = {slots!r} is not a whole number of slots "
@@ -159,14 +182,14 @@ class Scenario:
                 )
         # Any reachable position lies within N D / 2 + D of the midpoint of q0 and qF.
         c = (0.5 * (self.q_0[0] + self.q_F[0]), 0.5 * (self.q_0[1] + self.q_F[1]))
-        reach = 0.5 * round(self.T / self.delta_t) * self.D + self.D
+        reach = 0.5 * self.N * self.D + self.D
         far_G = math.hypot(self.z_U, math.dist(c, self.w_G) + reach)
         far_R = math.hypot(self.z_U - self.z_R, math.dist(c, self.w_R) + reach)
         d_RG = math.hypot(math.dist(self.w_R, self.w_G), self.z_R)
         losses = {
-            "kappa (U-G path loss rho d_UG^-kappa)": [self.rho * d**-self.kappa for d in (self.z_U, far_G)],
-            "alpha (R-G path loss rho d_RG^-alpha)": [self.rho * d_RG**-self.alpha],
-            "rho_dB (U-R path loss rho d_UR^-2)": [self.rho * d**-2 for d in (self.z_U - self.z_R, far_R)],
+            "kappa (U-G path loss rho d_UG^-kappa)": [self.rho * _power(d, -self.kappa) for d in (self.z_U, far_G)],
+            "alpha (R-G path loss rho d_RG^-alpha)": [self.rho * _power(d_RG, -self.alpha)],
+            "rho_dB (U-R path loss rho d_UR^-2)": [self.rho * _power(d, -2) for d in (self.z_U - self.z_R, far_R)],
         }
         for name, values in losses.items():
             if not all(math.isfinite(v) and v > 0 for v in values):
@@ -175,16 +198,15 @@ class Scenario:
                     "not a positive finite number (rates and observations would be 0/0 or inf)"
                 )
         # The largest SNR with unit-modulus fading: the closest point of both links, eq. (13).
-        peak = (
-            self.gamma0
-            * (
-                math.sqrt(losses["kappa (U-G path loss rho d_UG^-kappa)"][0])
-                + self.M * math.sqrt(self.rho) * math.sqrt(self.rho * d_RG**-self.alpha) / (self.z_U - self.z_R)
+        amplitude = math.sqrt(losses["kappa (U-G path loss rho d_UG^-kappa)"][0]) + self.M * math.sqrt(
+            self.rho
+        ) * math.sqrt(losses["alpha (R-G path loss rho d_RG^-alpha)"][0]) / (self.z_U - self.z_R)
+        peak = self.gamma0 * amplitude * amplitude
+        if not peak <= SNR_MAX:
+            raise ValueError(
+                f"P = {self.P:g} W, sigma2_dBm = {self.sigma2_dBm:g}, rho_dB = {self.rho_dB:g}: the SNR (eq. 13)"
+                f" near the RIS reaches {peak:.3g} > {SNR_MAX:.0e}, which overflows the rates"
             )
-            ** 2
-        )
-        if not math.isfinite(peak):
-            raise ValueError(f"P = {self.P:g} W: the SNR (eq. 13) near the RIS overflows ({peak:g})")
 
     def replace(self, **changes: object) -> Scenario:
         """A copy with some fields changed, validated again."""
@@ -199,7 +221,7 @@ def field_names() -> tuple[str, ...]:
 
 def check_field_names(values: Mapping[str, object]) -> None:
     """Raise ``ValueError`` naming any key that is not a settable ``Scenario`` field."""
-    unknown = sorted(set(values) - set(field_names()))
+    unknown = unknown_keys(values, field_names(), "Scenario fields")
     if unknown:
         raise ValueError(f"unknown Scenario field(s): {', '.join(unknown)}; the fields are {', '.join(field_names())}")
 

@@ -28,8 +28,8 @@ from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instanc
 from ris_uav_env.multiuser import MultiUserObservation, UsersInstance
 from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
 from ris_uav_env.phases import PHASE_ARGUMENTS, PhaseModel, make_phase_model
-from ris_uav_env.registry import lookup
-from ris_uav_env.scenario import Scenario, make_scenario
+from ris_uav_env.registry import lookup, unknown_keys
+from ris_uav_env.scenario import Scenario, field_names, make_scenario
 
 
 @dataclass(frozen=True)
@@ -67,10 +67,33 @@ class Variant:
         return sampler, self.observation(sampler), model
 
     def make_sampler(self, scenario: Scenario | None, kwargs: Mapping[str, Any]) -> InstanceSampler:
-        """The instance sampler of an env made with ``kwargs`` (see ``build``)."""
+        """The instance sampler of an env made with ``kwargs`` (see ``build``).
+
+        Raises:
+            ValueError: naming a keyword that is neither the sampler's nor a ``Scenario``
+                field, or a field the sampler sets in every instance (``set_per_flight``:
+                e.g. ``T`` of ``RisUavRandom-v0``, drawn at every reset), which would be ignored.
+        """
         own = self.argument_names()
+        unknown = unknown_keys(kwargs, (*own, *field_names()), "env keyword arguments")
+        if unknown:
+            raise ValueError(
+                f"unknown Scenario field(s) or argument(s) of variant {self.name!r}: {', '.join(unknown)};"
+                f" it takes {', '.join(own) or 'no arguments of its own'}, the phase arguments"
+                f" {', '.join(PHASE_ARGUMENTS)} and the Scenario fields {', '.join(field_names())}"
+            )
         base = make_scenario(scenario, {k: v for k, v in kwargs.items() if k not in own})
-        return self.sampler(base, **{k: v for k, v in kwargs.items() if k in own})
+        sampler = self.sampler(base, **{k: v for k, v in kwargs.items() if k in own})
+        for name in kwargs:
+            if name in sampler.set_per_flight:
+                how = f"its arguments ({', '.join(own)})" if own else "its own arguments"
+                if name in sampler.pinnable:
+                    how += f' or reset(options={{"scenario": {{"{name}": ...}}}})'
+                raise ValueError(
+                    f"{name} = {kwargs[name]!r}: variant {self.name!r} sets {name} in every flight itself, so this"
+                    f" keyword would be ignored; use {how}"
+                )
+        return sampler
 
 
 def paper_instance(base: Scenario) -> FixedInstance:
@@ -121,6 +144,18 @@ def register_variant(
 def get_variant(variant: str | Variant) -> Variant:
     """The registered variant of that name (a ``Variant`` is returned as it is)."""
     return lookup(VARIANTS, variant, "variant", Variant)
+
+
+def check_served(variant: Variant, served: bool, shell: str) -> None:
+    """Raise ``ValueError`` unless the env class ``shell`` serves ``variant`` (``served``, from
+    the types of its sampler and observation), naming the Gymnasium ids registered for it."""
+    if served:
+        return
+    ids = [
+        f"{spec.id} ({spec.entry_point})" for spec in registry.values() if spec.kwargs.get("variant") == variant.name
+    ]
+    use = f"use {', '.join(ids)}" if ids else "no env id is registered for it"
+    raise ValueError(f"variant = {variant.name!r} is not served by {shell}: {use}")
 
 
 def draw_instance(seed: int | None, variant: str | Variant = "random", **env_kwargs: Any) -> tuple[Scenario, Channel]:

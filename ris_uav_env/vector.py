@@ -35,10 +35,10 @@ from ris_uav_env.flight import (
     transition,
 )
 from ris_uav_env.motion import move
-from ris_uav_env.observation import FlightConstants
+from ris_uav_env.observation import FlightConstants, ObservationModel
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario, ScenarioBatch
-from ris_uav_env.variants import Variant, get_variant
+from ris_uav_env.variants import Variant, check_served, get_variant
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected", "clipped")
@@ -170,6 +170,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self.num_envs = K = check_num_envs(num_envs)
         self.variant = get_variant(variant)
         self.sampler, self._observer, self.phase_model = self.variant.build(scenario, kwargs, phase_mode)
+        check_served(self.variant, isinstance(self._observer, ObservationModel), type(self).__name__)
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
