@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from baselines import heuristic
 from baselines.feasibility import TOLERANCE_M, check_feasible, is_feasible
-from ris_uav_env.channel import Channel, distances, gains
+from ris_uav_env.channel import Channel, check_trajectory, distances, gains
 from ris_uav_env.phases import average_rate
 from ris_uav_env.scenario import Scenario
 
@@ -438,7 +438,7 @@ def solve_lemma1(
     began = time.perf_counter()
     check_arguments(max_iter, epsilon, form, dpp, solver_options)
     if init is not None:
-        initial = {"init": np.asarray(init, dtype=float)}
+        initial = {"init": check_trajectory(scenario, init)}
     else:
         unknown = sorted(set(start_names) - set(START_NAMES))
         if unknown or not start_names:

@@ -112,21 +112,27 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * ``phase_mode``: a name in ``ris_uav_env.phases.PHASE_MODELS``: "optimal" (eq. 12,
       default), "random" (i.i.d. uniform phases drawn once per flight: the NPB benchmarks)
       or "zero"; or a ``PhaseModel``. An unknown name raises ``ValueError``.
-    * ``phase_bits`` (None: continuous, default; an int b >= 1: a b-bit RIS), ``phase_rule``
+    * ``phase_bits`` (None: continuous, default; an int b in 1..8: a b-bit RIS; see
+      ``phases.MAX_PHASE_BITS`` for the cap), ``phase_rule``
       ("optimal", the exact discrete maximiser, default; or "nearest", eq. 12 rounded),
       ``csi_error`` (NMSE eps >= 0 of the channel estimate; 0 default) and ``csi_refresh``
-      ("flight", default: one estimate per flight; "slot": a fresh estimate every slot):
+      ("flight", default: one estimate per flight; "slot": a fresh estimate every slot, only
+      with ``csi_error``):
       refine ``phase_mode="optimal"`` through
       ``ris_uav_env.phases.make_phase_model``. Under imperfect CSI the observation's channel
       entries are those of the estimate and the reward is the true channel's rate.
     * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
-      registered ids set it. Its sampler's keyword arguments are accepted too.
+      registered ids set it. Its sampler's keyword arguments are accepted too; any other
+      keyword must be a ``Scenario`` field the variant does not set itself (``ValueError``
+      names it). A multi-user variant raises: ``RisUavMultiUser-v0`` serves it.
     * ``scenario``: a ``ris_uav_env.Scenario``; keyword ``fields`` override its fields,
       e.g. ``T=100``.
     * ``render_mode``: "rgb_array" (a top view), or "human" through Gymnasium's wrapper.
 
     Reset options: ``{"channel": Channel | {"h_tilde": complex, "h_rg": (M,) complex}}``
-    and, in random mode, ``{"theta": (M,) phases in rad}``.
+    and, in random mode, ``{"theta": (M,) real phases in rad}``. An installed channel must
+    keep the SNR finite (``channel.check_channel_snr``); a bad option, or a key that is not
+    one of these strings, raises ``ValueError`` before anything changes.
 
     ``info`` of every step: ``rate`` (bps/Hz), ``snr`` (linear), ``d_UG``, ``d_UR`` (m),
     ``slot`` (n), ``projected``, ``clipped``; the last step adds ``trajectory`` (N, 2) in m and
@@ -266,7 +272,9 @@ class RisUavRandomEnv(RisUavEnv):
     ## Arguments
     ``gym.make("RisUavRandom-v0", T_range=(60, 740), x_G_range=(-400, 400),
     y_G_range=(-100, 150), x_R_range=(-400, 400), z_R_range=(20, 60), phase_mode="optimal",
-    scenario=None, **fields)``; ``fields`` change the fixed part of the scenario.
+    scenario=None, **fields)``; ``fields`` change the fixed part of the scenario. ``T``,
+    ``w_G``, ``w_R`` and ``z_R`` are drawn at every reset, so as keywords they raise
+    ``ValueError``: set their ranges, or pin them with the ``"scenario"`` reset option.
 
     Reset options: ``{"scenario": {"T": s, "w_G": (x, y), "w_R": (x, 0), "z_R": m}}`` pins
     the instance (any subset of the keys; the rest is drawn) and ``{"channel": ...}`` the

@@ -115,10 +115,12 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``gym.make("RisUavMultiUser-v0", users=None, objective="maxmin", scenario=None,
     render_mode=None, **fields)``; ``render_mode="rgb_array"`` gives a top view with the users:
     ``users`` any (U, 2) array of positions in m (U >= 1; a wrong shape, NaN or U = 0 raise
-    ``ValueError``); ``fields`` override ``Scenario`` fields (e.g. ``T=200``; ``w_G`` is
-    ignored, the users replace it).
+    ``ValueError``); ``fields`` override ``Scenario`` fields (e.g. ``T=200``; ``w_G`` raises
+    ``ValueError``: the users replace it). A single-user variant raises: ``RisUav-v0`` and
+    ``RisUavRandom-v0`` serve those.
 
-    Reset options: ``{"channels": [Channel | {"h_tilde", "h_rg"}, ...]}``, one per user.
+    Reset options: ``{"channels": [Channel | {"h_tilde", "h_rg"}, ...]}``, one per user, each
+    keeping the SNR finite (``channel.check_channel_snr``).
 
     ``info`` of every step: ``rate`` (the served user's, bps/Hz), ``served``, ``slot``,
     ``projected``, ``clipped``; the last step adds ``trajectory`` (N, 2) m, ``schedule`` (N,)

@@ -135,7 +135,9 @@ class Scenario:
             )
         slots = self.T / self.delta_t
         if not math.isfinite(slots):
-            raise ValueError(f"T = {self.T:g} s, delta_t = {self.delta_t:g} s: T / delta_t = {slots} slots")
+            raise ValueError(
+                f"T = {self.T:g} s, delta_t = {self.delta_t:g} s: T / delta_t = {slots} is not a number of slots"
+            )
         try:
             derived = {
                 "D": self.v_max * self.delta_t,

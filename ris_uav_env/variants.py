@@ -10,7 +10,8 @@ on it at once::
     env = gym.make("Toy-v0", my_sampler_argument=3)
 
 Keyword arguments of an env are routed by name: those of the variant's ``sampler`` factory
-go to it, the rest must be ``Scenario`` fields.
+go to it, the rest must be ``Scenario`` fields that the sampler does not set in every flight
+itself (``InstanceSampler.set_per_flight``); anything else raises ``ValueError`` naming it.
 """
 
 from __future__ import annotations

@@ -117,3 +117,26 @@ def test_seed_list_and_options_reach_the_sub_envs():
 def test_adapter_needs_same_step_autoreset():
     with pytest.raises(ValueError, match="SAME_STEP"):
         RisUavSB3VecEnv(RisUavVectorEnv(num_envs=2, T=T))
+
+
+@pytest.mark.parametrize("monitor", [False, True])
+def test_a_refused_seed_or_option_is_dropped_and_the_flights_go_on(monitor):
+    """A reset that raises leaves the flights as they were and drops what was queued for it,
+    so the next reset works (every later reset raised while the refused seed stayed queued)."""
+    venv = make_sb3_vec_env(num_envs=2, seed=5, monitor=monitor, T=T)
+    for queue in (lambda: venv.seed(-3), lambda: venv.set_options({"channel": [None, {"h_tilde": 1.0}]})):
+        venv.reset()
+        venv.step(np.zeros((2, 2), dtype=np.float32))
+        channels = venv.get_attr("channels")[0]
+        positions = venv.get_attr("positions")[0].copy()
+        queue()
+        with pytest.raises(ValueError, match="seed of sub-env 0 = -3|exactly the keys"):
+            venv.reset()
+        assert venv.get_attr("channels")[0] == channels
+        np.testing.assert_array_equal(venv.get_attr("positions")[0], positions)
+        assert venv.reset().shape == (2, 6)  # nothing refused is left queued
+    venv.seed(7)
+    obs = venv.reset()
+    env = RisUavEnv(T=T)
+    np.testing.assert_allclose(obs[1], env.reset(seed=8)[0], rtol=1e-6)
+    assert venv.get_attr("channels")[0][1] == env.channel
