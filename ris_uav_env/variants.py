@@ -79,9 +79,9 @@ class Variant:
         unknown = unknown_keys(kwargs, (*own, *field_names()), "env keyword arguments")
         if unknown:
             raise ValueError(
-                f"unknown Scenario field(s) or argument(s) of variant {self.name!r}: {', '.join(unknown)};"
-                f" it takes {', '.join(own) or 'no arguments of its own'}, the phase arguments"
-                f" {', '.join(PHASE_ARGUMENTS)} and the Scenario fields {', '.join(field_names())}"
+                f"unknown Scenario field(s): {', '.join(unknown)}; variant {self.name!r} takes"
+                f" {', '.join(own) or 'no arguments of its own'}, the phase arguments {', '.join(PHASE_ARGUMENTS)}"
+                f" and the Scenario fields {', '.join(field_names())}"
             )
         base = make_scenario(scenario, {k: v for k, v in kwargs.items() if k not in own})
         sampler = self.sampler(base, **{k: v for k, v in kwargs.items() if k in own})

@@ -78,7 +78,7 @@ def test_multiuser_variant_refuses_w_G_which_its_users_replace():
 
 @pytest.mark.parametrize("env_id", ["RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0"])
 def test_unknown_keyword_of_a_variant_raises_naming_it_and_the_accepted_ones(env_id):
-    with pytest.raises(ValueError, match="unknown Scenario field.*: speed; it takes") as info:
+    with pytest.raises(ValueError, match=r"^unknown Scenario field\(s\): speed; variant '\w+' takes") as info:
         gym.make(env_id, speed=3)
     assert "phase_bits" in str(info.value) and "z_U" in str(info.value)
 
@@ -151,9 +151,9 @@ def test_channels_that_overflow_the_snr_are_refused_in_every_env(scale):
     assert single.channel == draw_flight(SC, 0)[0]  # the flight of seed 0 goes on
     single.step(ZERO)
     for env_id in ("RisUav-v0", "RisUavRandom-v0"):
-        with pytest.raises(ValueError, match="h_rg: .* makes the SNR overflow"):
+        with pytest.raises(ValueError, match=r"h_rg: .* makes the SNR overflow"):
             gym.make_vec(env_id, num_envs=2).reset(seed=0, options={"channel": [None, big_rg]})
-        with pytest.raises(ValueError, match="h_rg: .* makes the SNR overflow"):
+        with pytest.raises(ValueError, match=r"h_rg: .* makes the SNR overflow"):
             gym.make(env_id).reset(seed=0, options={"channel": big_rg})
     for multi in (RisUavMultiUserEnv(T=T), RisUavMultiUserVectorEnv(num_envs=2, T=T)):
         channels = [_channel(1.0, 1e-3)] * 3 + [big_rg]

@@ -130,7 +130,7 @@ def test_a_refused_seed_or_option_is_dropped_and_the_flights_go_on(monitor):
         channels = venv.get_attr("channels")[0]
         positions = venv.get_attr("positions")[0].copy()
         queue()
-        with pytest.raises(ValueError, match="seed of sub-env 0 = -3|exactly the keys"):
+        with pytest.raises(ValueError, match=r"seed of sub-env 0 = -3|exactly the keys"):
             venv.reset()
         assert venv.get_attr("channels")[0] == channels
         np.testing.assert_array_equal(venv.get_attr("positions")[0], positions)
