@@ -143,21 +143,17 @@ def gains_of(scenario: Scenario, h_tilde: ArrayLike, h_rg: ArrayLike) -> tuple[N
 
 def check_channel_snr(scenario: Scenario, channel: Channel, what: str, z_R: float | None = None) -> None:
     """Raise ``ValueError`` naming the entry of ``channel`` (``what``) whose magnitude would
-    overflow the SNR anywhere the UAV can fly.
-
-    Eq. (5) with any phases at any position is at most gamma0 (A z_U^(-kappa/2) + B / (z_U -
-    z_R))^2, A and B of eq. (13): the triangle inequality at the closest distances d_UG >= z_U
-    and d_UR >= z_U - z_R. ``z_R`` is the highest RIS of the instances the channel may serve
-    (default the scenario's). Above ``scenario.SNR_MAX`` rewards would be inf (or Python's
-    float power would raise) and observations NaN."""
+    overflow the SNR anywhere the UAV can fly: ``Scenario.peak_snr`` (an upper bound of eq. (5)
+    with any phases) of its gains above ``scenario.SNR_MAX``, where rewards would be inf (or
+    Python's float power would raise) and observations NaN. ``z_R`` is the highest RIS of the
+    instances the channel may serve, m (default the scenario's)."""
     with np.errstate(over="ignore", invalid="ignore"):
         A, B = gains_of(scenario, channel.h_tilde, channel.h_rg)
-        direct = A * scenario.z_U ** (-0.5 * scenario.kappa)
-        reflected = B / (scenario.z_U - (scenario.z_R if z_R is None else z_R))
-        peak = scenario.gamma0 * (direct + reflected) ** 2
+        peak = scenario.peak_snr(A, B, z_R)
+        direct_alone = scenario.peak_snr(A, 0.0, z_R)
     if not peak <= SNR_MAX:
         name, size = (
-            ("h_rg", np.max(np.abs(channel.h_rg))) if reflected >= direct else ("h_tilde", abs(channel.h_tilde))
+            ("h_tilde", abs(channel.h_tilde)) if not direct_alone <= SNR_MAX else ("h_rg", np.max(np.abs(channel.h_rg)))
         )
         raise ValueError(
             f"{what} {name}: |{name}| = {size:.3g} makes the SNR overflow (eq. 5 reaches {float(peak):.3g} >"

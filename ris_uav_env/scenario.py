@@ -6,6 +6,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +17,6 @@ Vec2 = tuple[float, float]
 _POSITIVE = ("z_U", "z_R", "v_max", "delta_t", "T", "P", "alpha", "kappa", "d_over_lambda", "epsilon")
 _FINITE = ("sigma2_dBm", "beta_dB", "rho_dB")
 _POINTS = ("q_0", "q_F", "w_G", "w_R")
-_DB = ("sigma2_dBm", "beta_dB", "rho_dB")
 
 SNR_MAX = 1e300
 """The largest SNR (linear) a scenario and channel may reach anywhere: the float64 arithmetic
@@ -149,7 +149,7 @@ class Scenario:
             }
         except OverflowError:
             # Python's float power raises where NumPy's would give inf: name the dB field.
-            big = max(_DB, key=lambda name: getattr(self, name))
+            big = max(_FINITE, key=lambda name: getattr(self, name))  # the dB fields
             raise ValueError(f"{big} = {getattr(self, big):g}: 10^({big} / 10) overflows a float") from None
         # sigma^2 underflows to 0 W below about -3000 dBm; _check_magnitudes then names it.
         derived["gamma0"] = self.P / derived["sigma2"] if derived["sigma2"] > 0 else math.inf
@@ -199,16 +199,23 @@ class Scenario:
                     f"{name} = {', '.join(f'{v:.3g}' for v in values)} over the reachable distances: "
                     "not a positive finite number (rates and observations would be 0/0 or inf)"
                 )
-        # The largest SNR with unit-modulus fading: the closest point of both links, eq. (13).
-        amplitude = math.sqrt(losses["kappa (U-G path loss rho d_UG^-kappa)"][0]) + self.M * math.sqrt(
-            self.rho
-        ) * math.sqrt(losses["alpha (R-G path loss rho d_RG^-alpha)"][0]) / (self.z_U - self.z_R)
-        peak = self.gamma0 * amplitude * amplitude
+        # The largest SNR with unit-modulus fading (A and B of eq. 13 with |h| = 1).
+        B = self.M * math.sqrt(self.rho) * math.sqrt(losses["alpha (R-G path loss rho d_RG^-alpha)"][0])
+        peak = self.peak_snr(math.sqrt(self.rho), B)
         if not peak <= SNR_MAX:
             raise ValueError(
                 f"P = {self.P:g} W, sigma2_dBm = {self.sigma2_dBm:g}, rho_dB = {self.rho_dB:g}: the SNR (eq. 13)"
                 f" near the RIS reaches {peak:.3g} > {SNR_MAX:.0e}, which overflows the rates"
             )
+
+    def peak_snr(self, A: Any, B: Any, z_R: float | None = None) -> Any:
+        """An upper bound of the SNR of eq. (5) with any phases anywhere, linear:
+        gamma0 (A z_U^(-kappa/2) + B / (z_U - z_R))^2, the triangle inequality at the closest
+        distances d_UG >= z_U and d_UR >= z_U - z_R, for the gains A, B of eq. (13). ``z_R`` is
+        the highest RIS of the instances, m (default this one's). inf where it overflows
+        (NumPy scalars in: call it under ``np.errstate(over="ignore")``)."""
+        amplitude = A * _power(self.z_U, -0.5 * self.kappa) + B / (self.z_U - (self.z_R if z_R is None else z_R))
+        return self.gamma0 * amplitude * amplitude
 
     def replace(self, **changes: object) -> Scenario:
         """A copy with some fields changed, validated again."""
