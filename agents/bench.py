@@ -15,6 +15,7 @@ the largest size) under ``--out``; ``bench_quick.*`` with ``--quick``.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import time
@@ -31,7 +32,15 @@ from ris_uav_env.bench import (
     since,
     steps_rate,
 )
-from ris_uav_env.records import check_writable, fresh_run_dir, provenance, provenance_markdown, write_json, write_text
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    fresh_run_dir,
+    provenance,
+    provenance_markdown,
+    write_json,
+    write_text,
+)
 
 VECTOR_SIZES = (1, 64, 1024, 8192)
 PPO_N_ENVS = (8, 64, 256)
@@ -52,6 +61,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--env", default="RisUav-v0", help="registered id of the single and vector env benchmarks (default RisUav-v0)"
     )
+    add_overwrite_argument(parser)
 
 
 def _settings(args: argparse.Namespace) -> dict[str, Any]:
@@ -71,8 +81,17 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     for name in ("sizes", "ppo_n_envs", "sca_N"):
         if any(v < 1 for v in settings[name]):
             raise ValueError(f"--{name.replace('_', '-')}: values must be >= 1, got {settings[name]}")
-    if settings["seconds"] <= 0 or settings["repeats"] < 1 or settings["ppo_rollouts"] < 1:
-        raise ValueError("--seconds must be > 0, --repeats and --ppo-rollouts >= 1")
+    if not (math.isfinite(settings["seconds"]) and settings["seconds"] > 0):
+        raise ValueError(f"--seconds {settings['seconds']}: expected a finite time > 0")
+    if settings["repeats"] < 1 or settings["ppo_rollouts"] < 1:
+        raise ValueError("--repeats and --ppo-rollouts must be >= 1")
+    import gymnasium as gym
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    if args.env not in gym.registry:
+        known = ", ".join(sorted(i for i in gym.registry if i.startswith("RisUav")))
+        raise ValueError(f"--env {args.env}: unknown env id; the registered RisUav ids are {known}")
     return settings
 
 
@@ -268,7 +287,9 @@ def _markdown(report: dict[str, Any]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     settings = _settings(args)
-    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("bench"))
+    args.out = args.out if args.out is not None else fresh_run_dir("bench")
+    stem = "bench_quick" if settings["quick"] else "bench"
+    claim_outputs([args.out / f"{stem}{end}" for end in (".json", ".md", "_profile.txt")], args.overwrite)
     report: dict[str, Any] = {
         **provenance(getattr(args, "command_line", None)),
         "settings": settings,
@@ -286,7 +307,6 @@ def run(args: argparse.Namespace) -> int:
     report["profile"] = profile_hot_path([K for K in settings["sizes"] if K >= 64] or settings["sizes"], 1.0)
     cprofile = cprofile_flight(max(settings["sizes"]))
     report["load_after"] = [round(v, 2) for v in os.getloadavg()]
-    stem = "bench_quick" if settings["quick"] else "bench"
     write_json(args.out / f"{stem}.json", report, indent=2)
     write_text(args.out / f"{stem}.md", _markdown(report))
     write_text(args.out / f"{stem}_profile.txt", f"{report['command']}\n{report['date_utc']}\n\n{cprofile}")

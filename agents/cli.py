@@ -8,9 +8,13 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
+import re
 import shlex
 import sys
-from typing import NoReturn
+from typing import Any, NoReturn
+
+from ris_uav_env.records import USER_ERRORS, one_line
 
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -35,41 +39,134 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+DESCRIPTION = """\
+ris-uav: the RIS-assisted UAV downlink of Li et al. (IEEE WCL 2020) as Gymnasium envs
+(RisUav-v0, RisUavRandom-v0, RisUavMultiUser-v0), with the paper's SCA baselines and
+Stable-Baselines3 agents.
+
+Start with:
+  ris-uav reproduce --quick            the paper's Figs. 2 and 3 in a smoke run (seconds)
+  ris-uav train --algo ppo             train a PPO agent on RisUav-v0
+  ris-uav evaluate --model MODEL.zip   score trained policies against SCA and the heuristic
+
+Results go to a new folder under runs/ (runs/<command>-<timestamp>/) unless --out (or --json)
+names a place; files of an earlier run there are replaced only with --overwrite.
+`ris-uav COMMAND --help` gives a command's options."""
+
+IMPORT_NAMES = {"pyyaml": "yaml"}
+"""Install names whose import name is not the install name with - read as _."""
+
+
 class _OneLineParser(argparse.ArgumentParser):
-    """Argument errors as one line, ``ris-uav COMMAND: error: ...``, exit status 2."""
+    """Argument errors as one line, ``ris-uav COMMAND: error: ...``, exit status 2; no
+    abbreviated options (``--timestep`` is not ``--timesteps``)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, allow_abbrev=False, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
-# The project's own errors: bad input, missing files, refused operations. Anything else is a
-# bug and keeps its traceback.
-USER_ERRORS = (
-    ValueError,
-    FileNotFoundError,
-    FileExistsError,
-    NotADirectoryError,
-    PermissionError,
-    RuntimeError,
-    ImportError,  # an optional extra that is not installed (the message says how to install it)
-)
+def package_extras() -> dict[str, list[str]]:
+    """Import name -> the optional extras of pyproject.toml that install it, in their order there
+    (read from the installed metadata: the one list is pyproject.toml's)."""
+    from importlib import metadata
+
+    try:
+        requirements = metadata.requires("ris-uav-env") or []
+    except metadata.PackageNotFoundError:
+        return {}
+    extras: dict[str, list[str]] = {}
+    for requirement in requirements:
+        spec, _, marker = requirement.partition(";")
+        found = re.search(r"extra\s*==\s*[\"']([^\"']+)[\"']", marker)
+        name = re.split(r"[\s\[<>=!~;]", spec.strip(), maxsplit=1)[0].lower()
+        if found is None or found.group(1) == "all":
+            continue
+        module = IMPORT_NAMES.get(name, name.replace("-", "_"))
+        extras.setdefault(module, []).append(found.group(1))
+    return extras
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _OneLineParser(prog="ris-uav", description=__doc__)
+COMMAND_EXTRAS: dict[str, tuple[str, ...]] = {
+    "train": ("agents",),
+    "evaluate": ("agents", "baselines"),
+    "reproduce": ("baselines",),
+    "sca-scaling": ("baselines",),
+    "imitate": ("agents",),
+    "imitate-multiuser": ("agents", "baselines"),
+    "generalist": ("agents", "baselines"),
+    "sweep": ("agents",),
+    "variants": ("baselines",),
+    "variants-figures": ("agents", "baselines"),
+    "variants-agent": ("agents", "baselines"),
+    "bench": ("agents", "baselines"),
+}
+"""The extras each command runs on: named together when one of them is missing, and the one
+named for a package that several extras install (matplotlib, tqdm)."""
+
+
+def _installed(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+def missing_extra(exc: ImportError, command: str | None = None) -> str | None:
+    """``needs the X extra ...`` when ``exc`` is a package of an optional extra not installed;
+    the command's other extras that lack a package are named with it."""
+    module = (getattr(exc, "name", None) or "").split(".")[0]
+    if not isinstance(exc, ModuleNotFoundError) or not module:
+        return None
+    extras = package_extras()
+    if module not in extras:
+        return None
+    needed = COMMAND_EXTRAS.get(command or "", ())
+    first = next((e for e in needed if e in extras[module]), extras[module][0])
+    names = [first] + [
+        e for e in needed if e != first and not all(_installed(m) for m, of in extras.items() if e in of)
+    ]
+    plural = "s" if len(names) > 1 else ""
+    return (
+        f"needs the {' and '.join(names)} extra{plural} (no module {module!r}): "
+        f'pip install "ris-uav-env[{",".join(names)}]"'
+    )
+
+
+def build_parser() -> tuple[argparse.ArgumentParser, dict[str, str]]:
+    """The parser, and for each command whose module needs an extra that is not installed, the
+    line that says so (such a command is listed, and refused when run)."""
+    parser = _OneLineParser(prog="ris-uav", description=DESCRIPTION, formatter_class=argparse.RawTextHelpFormatter)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_OneLineParser)
+    unavailable: dict[str, str] = {}
     for name, (module, help_text) in COMMANDS.items():
+        try:
+            configure = importlib.import_module(module).configure
+        except ImportError as exc:
+            needs = missing_extra(exc, name)
+            if needs is None:
+                raise
+            unavailable[name] = needs
+            sub.add_parser(name, help=f"{help_text} ({needs.split(' (')[0]})", add_help=False)
+            continue
         sub_parser = sub.add_parser(name, help=help_text, description=help_text)
-        importlib.import_module(module).configure(sub_parser)
+        configure(sub_parser)
         sub_parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
         sub_parser.set_defaults(_module=module)
-    return parser
+    return parser, unavailable
 
 
 def main(argv: list[str] | None = None, program: str = "ris-uav") -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args, unknown = build_parser().parse_known_args(argv)
+    parser, unavailable = build_parser()
+    command = next((word for word in argv if not word.startswith("-")), None)
+    if command in unavailable:
+        print(f"ris-uav {command}: error: {unavailable[command]}", file=sys.stderr)
+        return 2
+    args, unknown = parser.parse_known_args(argv)
     if unknown:
         # Named by the subcommand, as its own parser would (argparse leaves them to the top).
         words = " ".join(unknown)
@@ -84,8 +181,8 @@ def main(argv: list[str] | None = None, program: str = "ris-uav") -> int:
     except USER_ERRORS as exc:
         if args.debug:
             raise
-        message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        print(f"ris-uav {args.command}: error: {message}", file=sys.stderr)
+        needs = missing_extra(exc, args.command) if isinstance(exc, ImportError) else None
+        print(f"ris-uav {args.command}: error: {needs or one_line(exc)}", file=sys.stderr)
         return 2
 
 

@@ -20,7 +20,15 @@ from numpy.typing import NDArray
 
 from agents.seeds import held_out_seeds
 from baselines.stats import bootstrap_ci
-from ris_uav_env.records import check_writable, fresh_run_dir, provenance, save_figure, write_json, write_text
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    fresh_run_dir,
+    provenance,
+    save_figure,
+    write_json,
+    write_text,
+)
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"
@@ -43,6 +51,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--jobs", type=int, default=1, help="processes for the baselines of RisUavMultiUser-v0 (default: %(default)s)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_overwrite_argument(parser)
 
 
 def fly_batched(
@@ -167,9 +176,11 @@ def run(args: argparse.Namespace) -> int:
     if args.plot_draws < 0:
         raise ValueError(f"--plot-draws {args.plot_draws}: must be >= 0")
     json_path = args.json if args.json is not None else fresh_run_dir("evaluate") / "evaluation.json"
+    if json_path.is_dir():
+        raise IsADirectoryError(f"--json {json_path}: is a folder; name a file, such as {json_path}/evaluation.json")
+    if json_path.suffix == ".md":
+        raise ValueError(f"--json {json_path}: the markdown table is written beside it as .md; name a .json file")
     plot_path = args.plot if args.plot is not None else json_path.with_name("trajectories.png")
-    check_writable(json_path.parent)
-    check_writable(plot_path.parent)
     policies = [load_policy(path) for path in args.model]
     names = list(args.name) if args.name else [str(p.metadata.get("algo", "policy")).upper() for p in policies]
     names = [n if names.count(n) == 1 else f"{n}-{i}" for i, n in enumerate(names)]
@@ -191,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
 
     if set(fields) & set(PHASE_ARGUMENTS):
         return _run_variant(args, names, fields, json_path)
+    claim_outputs(_outputs(json_path, plot_path if args.plot_draws else None), args.overwrite, "--json")
     phase_mode = fields.pop("phase_mode", "optimal")
     scenario = make_scenario(None, fields)
     methods = [PolicyMethod(p, name=n, phase_mode=phase_mode) for p, n in zip(policies, names, strict=True)]
@@ -243,6 +255,11 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _outputs(json_path: Path, plot_path: Path | None) -> list[Path]:
+    """The files a run writes: the JSON record, its markdown table, the figure (if drawn)."""
+    return [json_path, json_path.with_suffix(".md"), *([plot_path] if plot_path is not None else [])]
+
+
 def _run_variant(args: argparse.Namespace, names: list[str], fields: dict[str, Any], json_path: Path) -> int:
     """Policies of a realistic-RIS variant (``phase_bits`` or ``csi_error``), scored against
     that variant's baselines: ``ris-uav variants-agent``'s table, written beside ``--json``."""
@@ -262,6 +279,7 @@ def _run_variant(args: argparse.Namespace, names: list[str], fields: dict[str, A
         episodes=args.episodes,
         T=float(fields.get("T", Scenario().T)),
         out=json_path.parent,
+        overwrite=args.overwrite,
         command_line=getattr(args, "command_line", None),
     )
     return variants_eval.run(variant_args)
@@ -281,6 +299,7 @@ def _run_multiuser(
 
     if args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs}: must be >= 1")
+    claim_outputs(_outputs(json_path, plot_path if args.plot_draws else None), args.overwrite, "--json")
     record, text, first = evaluate(policies, names, env_kwargs, seeds, args.jobs, not args.no_progress)
     print(text)
     models = {n: str(p) for n, p in zip(names, args.model, strict=True)}

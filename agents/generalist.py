@@ -25,7 +25,10 @@ from agents.generalist_eval import (
 from agents.generalist_report import markdown, plot_histogram, plot_worst
 from agents.seeds import held_out_seeds
 from baselines.reproduce import FIG3_T
-from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json, write_text
+from ris_uav_env.records import add_overwrite_argument, claim_outputs, fresh_run_dir, provenance, write_json, write_text
+
+OUTPUTS = ("evaluation.json", "summary.md", "ratio_hist.png", "worst_trajectories.png")
+"""The files a run writes under ``--out``."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -59,6 +62,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=None, help="output folder (default: a fresh runs/generalist-<timestamp>/)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_overwrite_argument(parser)
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -95,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
     from agents.policy import load_policy
 
     _check(args)
-    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("generalist"))
+    args.out = args.out if args.out is not None else fresh_run_dir("generalist")
+    claim_outputs([args.out / name for name in OUTPUTS], args.overwrite)
     threadpool_limits(BLAS_THREADS)
     began = time.perf_counter()
     policy = load_policy(args.model)

@@ -18,7 +18,14 @@ from typing import Any
 import numpy as np
 
 from baselines.stats import t_half_width
-from ris_uav_env.records import check_writable, provenance, provenance_markdown, save_figure, write_text
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    provenance,
+    provenance_markdown,
+    save_figure,
+    write_text,
+)
 
 REPORT_NAMES = ("BCD-SCA", "heuristic", "upper bound")
 
@@ -29,6 +36,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--evaluation", type=Path, action="append", default=[], help="evaluation.json of ris-uav evaluate (repeatable)"
     )
     parser.add_argument("--out", type=Path, required=True, help="folder for min_rate_vs_T.png and .md")
+    add_overwrite_argument(parser)
 
 
 def curves(baselines: dict[str, Any], evaluations: list[dict[str, Any]]) -> dict[str, dict[float, dict[int, float]]]:
@@ -52,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    out = check_writable(args.out)
+    out = args.out
+    claim_outputs([out / "min_rate_vs_T.png", out / "min_rate_vs_T.md"], args.overwrite)
     baselines = json.loads(args.baselines.read_text())
     evaluations = [json.loads(p.read_text()) for p in args.evaluation]
     data = curves(baselines, evaluations)

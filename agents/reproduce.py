@@ -14,8 +14,8 @@ import time
 from pathlib import Path
 
 from baselines.executor import add_backend_arguments, backend_flags, executor_from_args
-from baselines.reproduce import FIG3_T, LEARNED, LEARNED_GAP, QUICK_T, sweep, write_report
-from ris_uav_env.records import check_writable, fresh_run_dir, provenance
+from baselines.reproduce import FIG3_T, LEARNED, LEARNED_GAP, OUTPUTS, QUICK_T, ordering_note, sweep, write_report
+from ris_uav_env.records import add_overwrite_argument, claim_outputs, fresh_run_dir, provenance
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -37,6 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help=f"a RisUavRandom-v0 model zip: adds the curve {LEARNED!r} next to JT&PB",
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_overwrite_argument(parser)
     add_backend_arguments(parser)
 
 
@@ -53,18 +54,19 @@ def run(args: argparse.Namespace) -> int:
     if jobs < 1:
         raise ValueError(f"--jobs {jobs}: must be >= 1")
     args.jobs = jobs
+    if args.policy is not None and not args.policy.is_file():
+        raise ValueError(f"--policy {args.policy}: no such file")
     executor = executor_from_args(args)
-    out = check_writable(args.out if args.out is not None else fresh_run_dir("reproduce"))
+    out = args.out if args.out is not None else fresh_run_dir("reproduce")
+    claim_outputs([out / name for name in OUTPUTS], args.overwrite)
     command = (
         f"ris-uav reproduce --draws {K} --T {' '.join(map(str, Ts))} --seed {args.seed} --jobs {jobs} "
         f"--phase-draws {args.phase_draws}{backend_flags(executor)}"
     )
     if args.out is not None:
-        command += f" --out {args.out}"
+        command += f" --out {args.out}" + (" --overwrite" if args.overwrite else "")
     extra = None
     if args.policy is not None:
-        if not args.policy.is_file():
-            raise ValueError(f"--policy {args.policy}: no such file")
         from agents.policy import generalist_method
 
         extra = functools.partial(generalist_method, str(args.policy), LEARNED)
@@ -84,12 +86,8 @@ def run(args: argparse.Namespace) -> int:
     }
     checks = write_report(out, records, meta)
     print(f"wrote {out}/fig2.png, fig3.png, fig3.csv, fig3.json, reproduce.md in {meta['wall_time_s']:.0f} s")
-    failing = [T for T, ok in checks["ordering_JTPB_gt_HTPB_gt_TNPB_ge_HTNPB"].items() if not ok]
-    ordering = "holds at every T" if not failing else f"not met at T = {', '.join(failing)} s (K = {K} draws)"
-    print(
-        f"min JT&PB / bound = {checks['min_sca_over_bound']:.5f} (bound holds: {checks['bound_holds']}); "
-        f"ordering of the means JT&PB > HT/PB > T/NPB >= HT/NPB: {ordering}"
-    )
+    print(f"min JT&PB / bound = {checks['min_sca_over_bound']:.5f} (bound holds: {checks['bound_holds']})")
+    print(ordering_note(checks, K))
     if extra is not None:
         print(
             f"{LEARNED} within {100 * LEARNED_GAP:.0f}% of JT&PB at every T: {checks['learned_within_2pct_at_every_T']}"

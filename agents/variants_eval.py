@@ -30,7 +30,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ris_uav_env.records import (
-    check_writable,
+    add_overwrite_argument,
+    claim_outputs,
     fresh_run_dir,
     markdown_table,
     provenance,
@@ -62,6 +63,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default: a fresh runs/variants-agent-<timestamp>/)"
     )
+    add_overwrite_argument(parser)
 
 
 @dataclass
@@ -113,9 +115,12 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--csi-error {args.csi_error}: must be > 0 (0 is the perfect-CSI env)")
     model = make_phase_model(csi_error=args.csi_error) if csi else make_phase_model(phase_bits=args.phase_bits)
     policy_names = _names(args)
-    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("variants-agent"))
-    sc = Scenario(T=args.T)
+    args.out = args.out if args.out is not None else fresh_run_dir("variants-agent")
+    stem = f"agent-csi{args.csi_error:g}" if csi else f"agent-bits{args.phase_bits}"
+    json_path, md_path = args.out / f"{stem}.json", args.out / f"{stem}.md"
     policies = [load_policy(path) for path in args.model]
+    claim_outputs([json_path, md_path], args.overwrite)
+    sc = Scenario(T=args.T)
     env_kwargs = {"T": args.T} if args.T != Scenario().T else {}
     baselines = (ON_ESTIMATE, GENIE, CSI_HEURISTIC) if csi else (QUANTISE_AFTER, QUANT_AWARE, HEURISTIC)
     # The baselines no method with the variant's knowledge can be expected to beat.
@@ -228,9 +233,8 @@ def run(args: argparse.Namespace) -> int:
         ),
         "",
     ]
-    stem = args.out / (f"agent-csi{args.csi_error:g}" if csi else f"agent-bits{args.phase_bits}")
-    write_json(stem.with_name(stem.name + ".json"), record)
-    write_text(stem.with_name(stem.name + ".md"), "\n".join(lines))
+    write_json(json_path, record)
+    write_text(md_path, "\n".join(lines))
     print("\n".join(lines))
     return 0
 

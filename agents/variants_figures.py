@@ -14,12 +14,19 @@ policies; the sweep's other T (100 s) keeps its baselines only. Writes
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
-from ris_uav_env.records import check_writable, markdown_table, provenance, provenance_markdown, write_json, write_text
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    markdown_table,
+    provenance,
+    provenance_markdown,
+    write_json,
+    write_text,
+)
 
 T_AGENT = 740.0
 """s: the shipped policies are trained at T = 740 s."""
@@ -35,6 +42,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--T", type=float, default=T_AGENT, help="flight time the policies fly, s; a T of the sweep (default: 740)"
     )
+    add_overwrite_argument(parser)
 
 
 def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], list[str]]:
@@ -50,15 +58,17 @@ def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], 
 def run(args: argparse.Namespace) -> int:
     from agents.evaluate import fly_batched
     from agents.policy import load_policy
-    from baselines.variants import CONTINUOUS, _figures, summarise
+    from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
     from ris_uav_env.scenario import Scenario
 
     if len(args.name) != len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
-    out = check_writable(args.out)
-    sweep = json.loads(args.sweep.read_text())
+    sweep = read_sweep(args.sweep)
     bits_records = sweep["bits_draws"]
     csi_records = sweep["csi_draws"]
+    out = args.out
+    figures = [*(["bits_agents.png"] if bits_records else []), *(["csi_agents.png"] if csi_records else [])]
+    claim_outputs([out / name for name in ("variants_agents.json", "variants_agents.md", *figures)], args.overwrite)
     T = args.T
     scenario = Scenario(T=T)
     single_level: set[str] = set()  # names of policies flown at one level (their own variant)

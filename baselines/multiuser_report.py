@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 
 from ris_uav_env.records import (
-    check_writable,
+    add_overwrite_argument,
+    claim_outputs,
     fresh_run_dir,
     markdown_table,
     provenance,
@@ -207,6 +208,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="output folder (default runs/multiuser-DATE; results/multiuser to commit)",
     )
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -214,7 +216,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.draws < 2:
         raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")
-    out = check_writable(args.out if args.out is not None else fresh_run_dir("multiuser"))
+    out = args.out if args.out is not None else fresh_run_dir("multiuser")
+    claim_outputs([out / "baselines.json", out / "baselines.md"], args.overwrite)
     executor = Executor(jobs=args.jobs)
     tasks = [(T, args.seed + k, k < args.figure_draws) for T in args.T for k in range(args.draws)]
     began = time.perf_counter()

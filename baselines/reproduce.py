@@ -30,6 +30,12 @@ FIG2_T = 740
 METHODS: tuple[str, ...] = ("JT&PB", "T/NPB", "HT/PB", "HT/NPB")
 BOUND = "upper bound"
 TARGET_RATIO = 0.998
+ORDERING: tuple[tuple[str, str, str], ...] = (
+    ("JT&PB", ">", "HT/PB"),
+    ("HT/PB", ">", "T/NPB"),
+    ("T/NPB", ">=", "HT/NPB"),
+)
+"""The paper's ordering of the means, pair by pair: (higher, relation, lower)."""
 NPB_GAP = "T/NPB - HT/NPB"
 NPB_METHODS: tuple[str, ...] = ("T/NPB", "HT/NPB")
 PHASE_MEAN = " (phase mean)"
@@ -39,6 +45,8 @@ LEARNED = "learned (generalist)"
 """The curve of ``--policy``: a RisUavRandom-v0 policy pinned to the paper instance."""
 LEARNED_GAP = 0.02
 """Largest |mean over draws of learned / JT&PB - 1| per T that the check accepts."""
+OUTPUTS: tuple[str, ...] = ("fig2.png", "fig3.png", "fig3.csv", "fig3.json", "reproduce.md")
+"""The files ``write_report`` writes under its folder."""
 
 
 def _curves(records: list[dict[str, Any]]) -> tuple[str, ...]:
@@ -97,12 +105,13 @@ def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str
             x = np.array([r[name] for r in rows])
             half = t_half_width(x)
             out[T][name] = {"mean": float(x.mean()), "ci95": half, "min": float(x.min()), "max": float(x.max())}
-        for suffix in ("", PHASE_MEAN):
-            diff = np.array([r["T/NPB" + suffix] - r["HT/NPB" + suffix] for r in rows])
-            half = t_half_width(diff)
-            out[T][NPB_GAP + suffix] = {
+        # Paired per draw (the same channel for both): the between-draw spread cancels.
+        pairs = [(high, low, "") for high, _, low in ORDERING] + [("T/NPB", "HT/NPB", PHASE_MEAN)]
+        for high, low, suffix in pairs:
+            diff = np.array([r[high + suffix] - r[low + suffix] for r in rows])
+            out[T][f"{high} - {low}{suffix}"] = {
                 "mean": float(diff.mean()),
-                "ci95": half,
+                "ci95": t_half_width(diff),
                 "min": float(diff.min()),
                 "max": float(diff.max()),
             }
@@ -132,6 +141,20 @@ def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str
         )
         for T, s in summary.items()
     }
+    pairs = {
+        str(T): [
+            {
+                "higher": high,
+                "relation": relation,
+                "lower": low,
+                "met": bool(m[T][high] > m[T][low] if relation == ">" else m[T][high] >= m[T][low]),
+                "difference": s[f"{high} - {low}"]["mean"],
+                "ci95": s[f"{high} - {low}"]["ci95"],
+            }
+            for high, relation, low in ORDERING
+        ]
+        for T, s in summary.items()
+    }
     # T/NPB >= HT/NPB not rejected: the paired difference's 95% CI reaches 0 or above.
     tie_or_better = {T: bool(s[NPB_GAP]["mean"] + s[NPB_GAP]["ci95"] >= 0) for T, s in summary.items()}
     stats = [r["JT&PB stats"] for r in records]
@@ -151,6 +174,7 @@ def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str
         "bound_holds": bool(all(r[name] <= r[BOUND] for r in records for name in METHODS)),
         "ordering_JTPB_gt_HTPB_gt_TNPB_ge_HTNPB": {str(T): ok for T, ok in ordering.items()},
         "ordering_holds_at_every_T": all(ordering.values()),
+        "ordering_pairs": pairs,
         "ordering_phase_mean_NPB": {str(T): ok for T, ok in averaged.items()},
         "ordering_phase_mean_NPB_holds_at_every_T": all(averaged.values()),
         "TNPB_ge_HTNPB_not_rejected_at_95": {str(T): ok for T, ok in tie_or_better.items()},
@@ -160,6 +184,26 @@ def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str
         "sca_iterations_all_starts_max": int(max(x["iterations_all_starts"] for x in stats)),
         "sca_wall_time_s_max": float(max(x["wall_time_s"] for x in stats)),
     }
+
+
+def ordering_note(checks: dict[str, Any], draws: int) -> str:
+    """The ordering check in words. Where two means are out of order, the 95% CI of their paired
+    difference says which it is: a tie (the CI holds 0, the K draws cannot order them) or a
+    reversal (the CI excludes 0)."""
+    head = "Ordering of the means JT&PB > HT/PB > T/NPB >= HT/NPB"
+    notes = []
+    for T, pairs in checks["ordering_pairs"].items():
+        for pair in (p for p in pairs if not p["met"]):
+            high, low = pair["higher"], pair["lower"]
+            d, half = pair["difference"], pair["ci95"]
+            paired = f"paired difference {d:+.5f} ± {half:.5f} bps/Hz, K = {draws} draws"
+            if d + half >= 0:
+                notes.append(f"{high} and {low} tie within the 95% CI at T = {T} s ({paired})")
+            else:
+                notes.append(f"{low} exceeds {high} beyond the 95% CI at T = {T} s ({paired})")
+    if not notes:
+        return f"{head}: holds at every T (K = {draws} draws)"
+    return f"{head}: holds, except that {'; '.join(notes)}"
 
 
 def _median_draw(seeds: list[int]) -> int:
@@ -280,8 +324,6 @@ def _markdown(
             + f". Within {100 * LEARNED_GAP:.0f}% at every T: {checks['learned_within_2pct_at_every_T']}; "
             f"below the bound on every draw: {checks['learned_bound_holds']}.",
         ]
-    ordering = checks["ordering_JTPB_gt_HTPB_gt_TNPB_ge_HTNPB"]
-    failing = [T for T, ok in ordering.items() if not ok]
     return "\n".join(
         [
             "# Reproduction of Figs. 2 and 3 (Li et al., IEEE WCL 2020)",
@@ -299,10 +341,7 @@ def _markdown(
             f"- JT&PB / upper bound: min over every draw and T = {checks['min_sca_over_bound']:.5f} "
             f"(target >= {TARGET_RATIO}); draws below target: {checks['draws_below_target']}.",
             f"- Every method's R-bar <= the bound on every draw: {checks['bound_holds']}.",
-            f"- Ordering JT&PB > HT/PB > T/NPB >= HT/NPB of the means at every T: "
-            f"{checks['ordering_holds_at_every_T']}"
-            + (f" (fails at T = {', '.join(failing)})" if failing else "")
-            + ".",
+            f"- {ordering_note(checks, meta['draws'])}.",
             "- T/NPB - HT/NPB, mean ± 95% CI of the paired difference per T (same channel and phases; T/NPB "
             "designs for the expected power over the phases, a flight sees one phase draw): "
             + "; ".join(

@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from ris_uav_env.records import (
-    check_writable,
+    add_overwrite_argument,
+    claim_outputs,
     fresh_run_dir,
     provenance,
     provenance_markdown,
@@ -36,6 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default: a fresh runs/sca-scaling-<timestamp>/)"
     )
+    add_overwrite_argument(parser)
 
 
 def _time(N: int, seed: int, **options: Any) -> dict[str, Any]:
@@ -80,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--draws {args.draws}: must be >= 1")
     if min(args.N + args.form_N) < 1:
         raise ValueError(f"--N {args.N} and --form-N {args.form_N}: slot counts must be >= 1")
-    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("sca-scaling"))
+    args.out = args.out if args.out is not None else fresh_run_dir("sca-scaling")
+    claim_outputs([args.out / "sca_scaling.json", args.out / "sca_scaling.md"], args.overwrite)
     seeds = range(args.draws)
     _time(100, 0)  # import and first-use costs out of the measurements
     _time(100, 0, form="linear")

@@ -27,6 +27,8 @@ fresh folder under runs/): ``variants.md``, ``variants.json``, ``bits.png``, ``c
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -37,7 +39,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ris_uav_env.records import (
-    check_writable,
+    add_overwrite_argument,
+    claim_outputs,
     fresh_run_dir,
     markdown_table,
     provenance,
@@ -490,18 +493,68 @@ def bench(out: Path, command: str, seconds: float, repeats: int, bits: tuple[int
     return record
 
 
+SWEEP_KEYS: tuple[str, ...] = ("bits_draws", "csi_draws", "draws", "seed")
+"""What a ``variants.json`` holds for ``--parts report`` and ``ris-uav variants-figures``."""
+
+
+def read_sweep(path: Path, report: bool = False) -> dict[str, Any]:
+    """The record of a sweep (``variants.json``), checked before anything is written: a JSON
+    object with ``SWEEP_KEYS`` whose draws summarise (and, with ``report``, whose metadata makes
+    the markdown report).
+
+    Raises:
+        FileNotFoundError: no such file.
+        ValueError: naming the file, when it is not JSON or not such a record.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such file (the variants.json of `ris-uav variants`)")
+    try:
+        record = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not a JSON file ({exc})") from exc
+    missing = [key for key in SWEEP_KEYS if key not in record] if isinstance(record, dict) else list(SWEEP_KEYS)
+    if missing:
+        raise ValueError(f"{path}: not a record of `ris-uav variants` (no {', '.join(missing)})")
+    try:
+        summary = summarise(record["bits_draws"], record["csi_draws"])
+        if report:
+            report_markdown(summary, record)
+    except (KeyError, TypeError, IndexError, AttributeError, ValueError, ZeroDivisionError) as exc:
+        raise ValueError(
+            f"{path}: its draws are not those of `ris-uav variants` ({type(exc).__name__}: {exc})"
+        ) from exc
+    return record
+
+
+def outputs(summary_parts: tuple[bool, bool]) -> list[str]:
+    """The files ``write_report`` writes, given whether there is a b sweep and a CSI sweep."""
+    bits, csi = summary_parts
+    return ["variants.json", "variants.md", *(["bits.png"] if bits else []), *(["csi.png"] if csi else [])]
+
+
+def checks_table(checks: dict[str, Any]) -> str:
+    """The sweep's checks as a two-column table for the terminal."""
+    width = max(len(name) for name in checks)
+    lines = [f"{'check':<{width}}  value", f"{'-' * width}  -----"]
+    lines += [f"{name:<{width}}  {value}" for name, value in checks.items()]
+    return "\n".join(lines)
+
+
 def write_report(
     out: Path, meta: dict[str, Any], bits_records: list[dict[str, Any]], csi_records: list[dict[str, Any]]
 ) -> dict[str, Any]:
-    """``variants.json`` (every draw, the summary), ``variants.md`` and the figures."""
+    """``variants.json`` (every draw, the summary), ``variants.md`` and the figures; the
+    markdown is made before any file is written."""
     summary = summarise(bits_records, csi_records)
+    text = report_markdown(summary, meta)
     write_json(
         out / "variants.json", {**meta, "summary": summary, "bits_draws": bits_records, "csi_draws": csi_records}
     )
-    write_text(out / "variants.md", report_markdown(summary, meta))
+    write_text(out / "variants.md", text)
     figures = _figures(out, summary)
     print(f"wrote {out}/variants.md, variants.json, {', '.join(p.name for p in figures)}")
-    print(summary["checks"])
+    print(checks_table(summary["checks"]))
     return summary
 
 
@@ -527,6 +580,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default runs/variants-DATE; results/variants to commit)"
     )
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -540,9 +594,22 @@ def run(args: argparse.Namespace) -> int:
         make_phase_model(phase_bits=b)
     for eps in args.eps:
         make_phase_model(csi_error=eps)
-    out = check_writable(args.out if args.out is not None else fresh_run_dir("variants"))
+    if not (math.isfinite(args.bench_seconds) and args.bench_seconds > 0):
+        raise ValueError(f"--bench-seconds {args.bench_seconds}: expected a finite time > 0")
+    if any(T <= 0 for T in (*args.bits_T, *args.csi_T)):
+        raise ValueError(f"--bits-T {args.bits_T}, --csi-T {args.csi_T}: flight times must be > 0 s")
+    out = args.out if args.out is not None else fresh_run_dir("variants")
+    sweeping = "sweep" in args.parts
+    reporting = not sweeping and "report" in args.parts
+    record = read_sweep(out / "variants.json", report=True) if reporting else None
+    # --parts report rewrites the report of OUT/variants.json in place (what it is asked to do).
+    claimed = outputs((bool(args.bits_T), bool(args.csi_T))) if sweeping else []
+    claimed += ["bench.json", "bench.md"] if "bench" in args.parts else []
+    claim_outputs([out / name for name in claimed], args.overwrite)
+    if reporting:
+        claim_outputs([out / name for name in outputs((True, True))], overwrite=True)
     command = getattr(args, "command_line", None)
-    if "sweep" in args.parts:
+    if sweeping:
         began = time.perf_counter()
         bits_records, csi_records = sweep(args)
         meta = {
@@ -558,12 +625,9 @@ def run(args: argparse.Namespace) -> int:
             "wall_time_s": time.perf_counter() - began,
         }
         write_report(out, meta, bits_records, csi_records)
-    elif "report" in args.parts:
-        import json
-
-        record = json.loads((out / "variants.json").read_text())
+    elif record is not None:
         bits_records, csi_records = record.pop("bits_draws"), record.pop("csi_draws")
-        record.pop("summary")
+        record.pop("summary", None)
         write_report(out, record, bits_records, csi_records)
     if "bench" in args.parts:
         bench(out, command, args.bench_seconds, 3, tuple(b for b in args.bits if b <= 3))
