@@ -24,6 +24,7 @@ from ris_uav_env.records import (
     provenance,
     provenance_markdown,
     save_figure,
+    standalone,
     write_text,
 )
 
@@ -109,9 +110,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m agents.multiuser_figures", description=__doc__)
-    configure(parser)
-    return run(parser.parse_args(argv))
+    return standalone("python -m agents.multiuser_figures", configure, run, argv, description=__doc__)
 
 
 if __name__ == "__main__":
