@@ -230,16 +230,17 @@ def test_a_core_only_install_runs_help_and_names_the_missing_extra(tmp_path):
 
 
 def test_the_extras_named_are_those_of_pyproject():
+    """Read from the installed metadata, which is pyproject.toml's (an install older than a new
+    dependency lacks it, hence the one direction)."""
     optional = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["optional-dependencies"]
     extras = package_extras()
-    for extra, requirements in optional.items():
-        if extra == "all":
-            continue
-        for requirement in requirements:
-            name = requirement.split("[")[0].split(">")[0].split("=")[0].strip().lower()
-            module = {"pyyaml": "yaml"}.get(name, name.replace("-", "_"))
-            assert extra in extras[module], (module, extra)
-    assert extras["torch"] == ["agents"] and extras["cvxpy"] == ["baselines"]
+    for module, named in extras.items():
+        install = {"yaml": "pyyaml"}.get(module, module.replace("_", "-"))
+        for extra in named:
+            assert any(r.lower().startswith(install) for r in optional[extra]), (module, extra)
+    assert extras["torch"] == extras["stable_baselines3"] == extras["yaml"] == ["agents"]
+    assert extras["cvxpy"] == extras["clarabel"] == ["baselines"]
+    assert extras["matplotlib"] == ["render", "baselines", "agents"]
 
 
 # ------------------------------------------------------------------------------ papercuts
