@@ -148,6 +148,19 @@ def test_claim_outputs_checks_everything_and_creates_nothing(tmp_path):
     assert (tmp_path / "a.json").read_text() == "1"
 
 
+def test_variants_report_rewrites_its_own_report_in_place(tmp_path, capsys):
+    """``--parts report`` is asked to redo OUT's tables and figures from OUT/variants.json."""
+    sweep = json.loads(SWEEP.read_text())  # its first two draws: a small record of the same form
+    for key in ("bits_draws", "csi_draws"):
+        sweep[key] = [r for r in sweep[key] if r["seed"] < sweep["seed"] + 2]
+    write_json(tmp_path / "variants.json", sweep)
+    (tmp_path / "variants.md").write_text("old\n")
+    assert main(["variants", "--parts", "report", "--out", str(tmp_path)]) == 0
+    assert (tmp_path / "variants.md").read_text().startswith("# Realistic RIS: b-bit phases and imperfect CSI")
+    assert json.loads((tmp_path / "variants.json").read_text())["bits_draws"] == sweep["bits_draws"]
+    assert capsys.readouterr().out.splitlines()[-1].startswith("smallest_optimal_minus_nearest_per_slot ")
+
+
 # ------------------------------------------------------------------------------ half-done
 def test_evaluate_checks_plot_and_json_before_writing_anything(tmp_path, capsys):
     (tmp_path / "folder").mkdir()
