@@ -135,13 +135,13 @@ def missing_extra(exc: ImportError, command: str | None = None) -> str | None:
     )
 
 
-def build_parser() -> tuple[argparse.ArgumentParser, dict[str, str]]:
-    """The parser, and for each command whose module needs an extra that is not installed, the
-    line that says so (such a command is listed, and refused when run)."""
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command. A command whose module needs an extra that is not installed
+    is listed all the same, with the line that says so as its ``_unavailable`` default (``main``
+    refuses it with that line, ``--help`` included)."""
     parser = _OneLineParser(prog="ris-uav", description=DESCRIPTION, formatter_class=argparse.RawTextHelpFormatter)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_OneLineParser)
-    unavailable: dict[str, str] = {}
     for name, (module, help_text) in COMMANDS.items():
         try:
             configure = importlib.import_module(module).configure
@@ -149,24 +149,22 @@ def build_parser() -> tuple[argparse.ArgumentParser, dict[str, str]]:
             needs = missing_extra(exc, name)
             if needs is None:
                 raise
-            unavailable[name] = needs
-            sub.add_parser(name, help=f"{help_text} ({needs.split(' (')[0]})", add_help=False)
+            placeholder = sub.add_parser(name, help=f"{help_text} ({needs.split(' (')[0]})", add_help=False)
+            placeholder.set_defaults(_unavailable=needs)
             continue
         sub_parser = sub.add_parser(name, help=help_text, description=help_text)
         configure(sub_parser)
         sub_parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
         sub_parser.set_defaults(_module=module)
-    return parser, unavailable
+    return parser
 
 
 def main(argv: list[str] | None = None, program: str = "ris-uav") -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser, unavailable = build_parser()
-    command = next((word for word in argv if not word.startswith("-")), None)
-    if command in unavailable:
-        print(f"ris-uav {command}: error: {unavailable[command]}", file=sys.stderr)
+    args, unknown = build_parser().parse_known_args(argv)
+    if getattr(args, "_unavailable", None):
+        print(f"ris-uav {args.command}: error: {args._unavailable}", file=sys.stderr)
         return 2
-    args, unknown = parser.parse_known_args(argv)
     if unknown:
         # Named by the subcommand, as its own parser would (argparse leaves them to the top).
         words = " ".join(unknown)

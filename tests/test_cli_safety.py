@@ -196,11 +196,11 @@ def test_no_abbreviated_options_and_no_negative_bench_time(tmp_path, capsys):
     assert "unrecognized arguments: --timestep 5" in _one_line(capsys, "train")
     assert _status(["variants", "--bench-seconds", "-1", "--out", str(tmp_path / "v")]) == 2
     assert "--bench-seconds -1.0: expected a finite time > 0" in _one_line(capsys, "variants")
-    parser, unavailable = build_parser()
-    assert not unavailable and parser.allow_abbrev is False
+    parser = build_parser()
+    assert parser.allow_abbrev is False
     subparsers = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]
     assert sorted(subparsers) == sorted(COMMANDS)
-    assert all(sub.allow_abbrev is False for sub in subparsers.values())
+    assert all(sub.allow_abbrev is False and "_unavailable" not in sub._defaults for sub in subparsers.values())
     assert not any(tmp_path.iterdir())
 
 
