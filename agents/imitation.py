@@ -175,6 +175,8 @@ def run(args: argparse.Namespace) -> int:
     if args.phase_bits is not None and args.phase_bits < 1:
         raise ValueError(f"--phase-bits {args.phase_bits}: expected >= 1")
     env_kwargs = {} if args.phase_bits is None else {"phase_bits": args.phase_bits}
+    if args.from_model is not None:
+        check_from_model(args.from_model, args.env)
     args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate"))
     if any(args.out.iterdir()):
         raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
@@ -304,18 +306,40 @@ def fit_actor(
 
 
 def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
-    """The PPO or SAC model at ``path`` (its packed ``algo``) on ``venv``, with its packed
-    observation statistics installed, and the parameters of its deterministic action."""
-    from stable_baselines3 import PPO, SAC
+    """The PPO or SAC model at ``path`` (its packed ``algo``) rebuilt on ``venv`` from the zip's
+    plain metadata and weights-only members, optimiser states included (``agents.policy.build_model``:
+    nothing in the zip is unpickled), with its packed observation statistics installed, and the
+    parameters of its deterministic action.
 
-    from agents.policy import read_record
+    Raises:
+        ValueError: one line, when the zip is refused (``agents.policy.read_model``) or has no
+            observation statistics.
+    """
+    from agents.policy import build_model, read_model
 
-    record = read_record(path)
+    model_zip = read_model(path, training=True)
+    record = model_zip.record
+    if not record["norm_obs"]:
+        raise ValueError(f"{path}: packed without observation statistics, which a clone always has")
     venv.obs_rms.mean = np.array(record["mean"])
     venv.obs_rms.var = np.array(record["var"])
     venv.obs_rms.count = record["count"]
-    model = (SAC if record.get("metadata", {}).get("algo") == "sac" else PPO).load(path, env=venv, device="cpu")
+    model = build_model(model_zip, venv)
     return model, deterministic_actor(model.policy)[1]
+
+
+def check_from_model(path: Path, env_id: str) -> None:
+    """``--from-model`` is a PPO clone of ``ris-uav imitate`` on ``env_id``, read without running
+    anything from it; ``ValueError``, one line, otherwise (a foreign or corrupt zip)."""
+    from agents.policy import read_model
+
+    if not path.is_file():
+        raise ValueError(f"--from-model {path}: no such model file")
+    metadata = read_model(path, training=True).record.get("metadata", {})
+    if metadata.get("algo") != "ppo" or not str(metadata.get("trained_by", "")).startswith("dagger"):
+        raise ValueError(f"--from-model {path}: not a PPO clone of `ris-uav imitate`")
+    if metadata.get("env_id") != env_id:
+        raise ValueError(f"--from-model {path}: cloned on {metadata.get('env_id')!r}, not --env {env_id}")
 
 
 def finetune(model: Any, actor: list[Any], args: argparse.Namespace) -> None:

@@ -245,12 +245,13 @@ def run(args: argparse.Namespace) -> int:
 
 def _init_record(path: Path, T: float) -> dict[str, Any]:
     """The packed record of the clone ``--init-from`` continues, checked to be one of this
-    command's at flight time ``T``."""
-    from agents.policy import read_record
+    command's at flight time ``T``, and the zip readable without unpickling anything
+    (``agents.policy.read_model``), before the expert designs take their minutes."""
+    from agents.policy import read_model
 
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such model file")
-    record = read_record(path)
+    record = read_model(path, training=True).record
     metadata = record.get("metadata", {})
     if metadata.get("env_id") != ENV_ID or metadata.get("trained_by") != "dagger":
         raise ValueError(f"--init-from {path}: not a clone of `ris-uav imitate-multiuser`")

@@ -1,12 +1,22 @@
-"""A trained SB3 model with its observation normalisation, acting on raw observations."""
+"""A trained SB3 model with its observation normalisation, acting on raw observations.
+
+A model zip is read without running anything from it (``read_model``): SB3's own ``load``
+unpickles parts of the zip, so a zip with a pickle payload in them would run it. SB3's full
+``load`` remains only for ``ris-uav train --resume`` of the user's own run folder."""
 
 from __future__ import annotations
 
 import functools
+import io
 import json
+import math
 import os
+import re
 import tempfile
 import zipfile
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -75,7 +85,303 @@ def read_record(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: not a model zip of ris-uav train ({type(exc).__name__}: {exc})") from exc
 
 
+# What the safe loader reads of SB3's members (``read_model``): the ``data`` JSON, plain fields
+# only (SB3 stores what JSON cannot hold as ``{":type:": ..., ":serialized:": base64 cloudpickle}``,
+# and decoding that runs whatever code it names, so it is never decoded), and the weights, a state
+# dict of tensors read by ``torch.load(weights_only=True)``, whose unpickler builds tensors and
+# containers only.
+DATA_MEMBER = "data"
+POLICY_MEMBER = "policy.pth"
+SB3_VARIABLES_MEMBER = "pytorch_variables.pth"
+SERIALIZED = ":serialized:"
+POLICY_CLASSES = {"ppo": "ActorCriticPolicy", "sac": "SACPolicy"}
+"""The class of each algo's ``MlpPolicy``, named in the text SB3 writes beside the pickled class."""
+DEFAULT_ACTIVATION = {"ppo": "Tanh", "sac": "ReLU"}
+"""The hidden layers' activation of each policy class when ``policy_kwargs`` names none."""
 _ACTIVATIONS = {"Tanh": np.tanh, "ReLU": lambda z: np.maximum(z, 0.0)}
+ACTIVATION_TEXT = re.compile(r"<class 'torch\.nn\.modules\.activation\.(\w+)'>")
+"""How SB3 writes an ``activation_fn`` beside the pickled ``policy_kwargs``."""
+ACTOR_PREFIXES = {"ppo": ("mlp_extractor.policy_net.", "action_net."), "sac": ("actor.latent_pi.", "actor.mu.")}
+"""The state-dict names of the deterministic action's hidden layers and head."""
+
+
+def _is_net_arch(value: Any) -> bool:
+    def layers(v: Any) -> bool:
+        return isinstance(v, list) and all(type(n) is int and n >= 1 for n in v)
+
+    return layers(value) or (
+        isinstance(value, dict) and all(isinstance(k, str) and layers(v) for k, v in value.items())
+    )
+
+
+POLICY_KWARGS: dict[str, Callable[[Any], bool]] = {
+    "net_arch": _is_net_arch,
+    "log_std_init": lambda v: type(v) in (int, float) and math.isfinite(v),
+    "ortho_init": lambda v: type(v) is bool,
+    "use_sde": lambda v: type(v) is bool,
+    "n_critics": lambda v: type(v) is int and v >= 1,
+    "share_features_extractor": lambda v: type(v) is bool,
+}
+"""The ``policy_kwargs`` a model is rebuilt with, and the plain values each may take."""
+
+
+def _member(path: Path, name: str) -> bytes:
+    """The bytes of member ``name`` of the zip at ``path``; ``ValueError`` naming both if absent or corrupt."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            if name not in archive.namelist():
+                raise ValueError(f"{path}: no {name} inside: not a model zip of ris-uav train")
+            return archive.read(name)
+    except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
+        raise ValueError(f"{path}: {name} unreadable ({type(exc).__name__}: {exc})") from exc
+
+
+def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
+    """The torch object in ``member`` (default the policy's weights) of the zip at ``path``, read
+    by ``torch.load(weights_only=True)``: tensors and plain containers, never a pickled object.
+
+    Raises:
+        ValueError: one line naming ``path`` and ``member``, when the member holds anything else.
+    """
+    import torch
+
+    raw = _member(Path(path), member)
+    try:
+        value = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError, ... on bad input
+        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        raise ValueError(
+            f"{path}: {member} is not a weights-only torch file, refused ({type(exc).__name__}: {detail})"
+        ) from exc
+    if not isinstance(value, dict):
+        raise ValueError(f"{path}: {member} holds a {type(value).__name__}, not a state dict")
+    return value
+
+
+def _refuse_serialized(path: Path, key: str, entry: Any) -> None:
+    if isinstance(entry, dict) and SERIALIZED in entry:
+        raise ValueError(
+            f"{path}: {DATA_MEMBER} holds {key} only as a pickled {entry.get(':type:', 'object')}, "
+            "which the loader never unpickles"
+        )
+
+
+def _policy_class(path: Path, data: dict[str, Any], algo: str) -> None:
+    entry = data.get("policy_class")
+    text = entry.get("__init__", "") if isinstance(entry, dict) else ""
+    match = re.match(r"<function (\w+)\.__init__ at ", text if isinstance(text, str) else "")
+    module = entry.get("__module__", "") if isinstance(entry, dict) else ""
+    if match is None or match[1] != POLICY_CLASSES[algo] or not str(module).startswith("stable_baselines3."):
+        name = match[1] if match else "no readable name"
+        raise ValueError(
+            f"{path}: {DATA_MEMBER}'s policy_class is {name}; a {algo} model must be SB3's MlpPolicy "
+            f"({POLICY_CLASSES[algo]})"
+        )
+
+
+def _box(path: Path, data: dict[str, Any], key: str) -> Any:
+    """The ``Box`` of ``data[key]`` from the shape, dtype and bounds SB3 writes as text beside the pickled space."""
+    import gymnasium as gym
+
+    entry = data.get(key)
+    if not isinstance(entry, dict) or entry.get(":type:") != "<class 'gymnasium.spaces.box.Box'>":
+        raise ValueError(f"{path}: {DATA_MEMBER}'s {key} is no gymnasium Box")
+    try:
+        shape = tuple(entry["_shape"])
+        if (
+            not shape
+            or not all(type(n) is int and n >= 1 for n in shape)
+            or entry["dtype"] not in ("float32", "float64")
+        ):
+            raise ValueError(f"shape {entry['_shape']}, dtype {entry['dtype']}")
+        bounds = []
+        for side in ("low", "high"):
+            # numpy's str() of the array: numbers between brackets, "..." when it summarised them.
+            words = str(entry[side]).replace("[", " ").replace("]", " ").split()
+            if len(words) != math.prod(shape):
+                raise ValueError(f"{side} has {len(words)} numbers for shape {shape}")
+            bounds.append(np.array([float(w) for w in words], dtype=entry["dtype"]).reshape(shape))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{path}: {DATA_MEMBER}'s {key} has no plain shape, dtype and bounds ({exc})") from exc
+    return gym.spaces.Box(bounds[0], bounds[1], shape, entry["dtype"])
+
+
+def _policy_kwargs(path: Path, data: dict[str, Any], algo: str) -> tuple[dict[str, Any], str]:
+    """The plain ``policy_kwargs`` and the hidden activation's name. A ``policy_kwargs`` holding a
+    class (``activation_fn``) is pickled whole by SB3, with each item beside it as JSON or text:
+    those are read, the activation from its text."""
+    entry = data.get("policy_kwargs", {})
+    if isinstance(entry, dict) and SERIALIZED in entry:
+        if entry.get(":type:") != "<class 'dict'>":
+            _refuse_serialized(path, "policy_kwargs", entry)
+        entry = {k: v for k, v in entry.items() if k not in (":type:", SERIALIZED)}
+    if not isinstance(entry, dict):
+        raise ValueError(f"{path}: {DATA_MEMBER}'s policy_kwargs is no dict")
+    kwargs = dict(entry)
+    activation = DEFAULT_ACTIVATION[algo]
+    if "activation_fn" in kwargs:
+        match = ACTIVATION_TEXT.fullmatch(str(kwargs.pop("activation_fn")))
+        if match is None or match[1] not in _ACTIVATIONS:
+            raise ValueError(f"{path}: {DATA_MEMBER}'s activation_fn is none of {', '.join(_ACTIVATIONS)}")
+        activation = match[1]
+    bad = [k for k, v in kwargs.items() if k not in POLICY_KWARGS or not POLICY_KWARGS[k](v)]
+    if bad:
+        raise ValueError(
+            f"{path}: {DATA_MEMBER}'s policy_kwargs {', '.join(f'{k}={kwargs[k]!r}' for k in bad)}: the loader "
+            f"rebuilds MlpPolicy from plain {', '.join(POLICY_KWARGS)} and activation_fn only"
+        )
+    return kwargs, activation
+
+
+def _check_record(path: Path, record: dict[str, Any], n_obs: int) -> None:
+    """The packed normalisation is usable: finite statistics of the observation's length."""
+    if not isinstance(record.get("metadata", {}), dict) or type(record.get("norm_obs")) is not bool:
+        raise ValueError(f"{path}: {NORMALISATION_MEMBER} has no metadata dict and norm_obs flag")
+    if record["norm_obs"]:
+        try:
+            mean, var = np.asarray(record["mean"], dtype=float), np.asarray(record["var"], dtype=float)
+            scalars = np.array([record["epsilon"], record["clip_obs"]], dtype=float)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: {NORMALISATION_MEMBER}: unreadable statistics ({exc})") from exc
+        if mean.shape != (n_obs,) or var.shape != (n_obs,):
+            raise ValueError(f"{path}: {NORMALISATION_MEMBER}: statistics of {mean.shape}, observations of ({n_obs},)")
+        if not (np.isfinite(mean).all() and np.isfinite(var).all() and np.isfinite(scalars).all()):
+            raise ValueError(f"{path}: {NORMALISATION_MEMBER}: non-finite statistics")
+
+
+@dataclass(frozen=True)
+class ModelZip:
+    """A model zip of ``save_packed``, read by ``read_model`` without running anything from it."""
+
+    path: Path
+    record: dict[str, Any]
+    """The packed normalisation record (``NORMALISATION_MEMBER``)."""
+    algo: str
+    policy_kwargs: dict[str, Any]
+    """Plain JSON, without ``activation_fn``."""
+    activation: str
+    observation_space: Any
+    action_space: Any
+    seed: int | None
+    state_dict: dict[str, Any]
+    """``policy.pth``: parameter name -> tensor."""
+    training_state: dict[str, Any] | None = None
+    """The other ``*.pth`` members by name (optimiser states, ``pytorch_variables``), when read."""
+
+
+def read_model(path: str | Path, training: bool = False) -> ModelZip:
+    """The model zip at ``path``, read without unpickling anything: the algo from the packed
+    metadata, the policy class, ``policy_kwargs``, spaces and seed from the plain fields of
+    SB3's ``data``, the weights weights-only (``read_state_dict``). The optimiser states
+    (``*.optimizer.pth``) and ``pytorch_variables.pth`` are read (weights-only too) only with
+    ``training``, to continue training; nothing else SB3 pickled into ``data`` (schedules,
+    buffers' classes, the last observation) is needed.
+
+    Raises:
+        ValueError: one line naming ``path`` and the member, when the zip is not one of
+            ``save_packed`` or a needed part exists only as a pickled object.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"no model file at {path}")
+    record = read_record(path)
+    if not isinstance(record, dict):
+        raise ValueError(f"{path}: {NORMALISATION_MEMBER} is no JSON object")
+    algo = record.get("metadata", {}).get("algo") if isinstance(record.get("metadata", {}), dict) else None
+    if algo not in POLICY_CLASSES:
+        raise ValueError(f"{path}: unknown algo {algo!r} in the packed metadata; expected ppo or sac")
+    try:
+        data = json.loads(_member(path, DATA_MEMBER))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: {DATA_MEMBER} is not JSON ({exc})") from exc
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: {DATA_MEMBER} is no JSON object")
+    _policy_class(path, data, algo)
+    observation_space = _box(path, data, "observation_space")
+    action_space = _box(path, data, "action_space")
+    policy_kwargs, activation = _policy_kwargs(path, data, algo)
+    seed = data.get("seed")
+    _refuse_serialized(path, "seed", seed)
+    if seed is not None and type(seed) is not int:
+        raise ValueError(f"{path}: {DATA_MEMBER}'s seed {seed!r} is no integer")
+    _check_record(path, record, observation_space.shape[0])
+    state_dict = read_state_dict(path)
+    training_state = None
+    if training:
+        with zipfile.ZipFile(path) as archive:
+            members = [m for m in archive.namelist() if m.endswith(".pth") and m != POLICY_MEMBER]
+        training_state = {m.removesuffix(".pth"): read_state_dict(path, m) for m in members}
+    return ModelZip(
+        path, record, algo, policy_kwargs, activation, observation_space, action_space, seed, state_dict, training_state
+    )
+
+
+def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> Any:
+    """A fresh SB3 PPO or SAC ``MlpPolicy`` of the zip's plain ``policy_kwargs`` and seed (its
+    other hyperparameters SB3's defaults, as ``ris-uav imitate`` and ``imitate-multiuser`` build
+    theirs) with the zip's weights loaded, never ``PPO.load``: on ``env`` (a VecEnv of the zip's
+    spaces) to train on, or, without one, on the zip's spaces to predict with. A zip read with
+    ``training`` also gives its optimiser states and SB3's torch variables (SAC's entropy
+    coefficient), as ``load`` would restore them.
+
+    Raises:
+        ValueError: one line, when a member does not fit the model (another shape), or ``env``
+            has other spaces.
+    """
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.save_util import recursive_setattr
+
+    path = model_zip.path
+    kwargs: dict[str, Any] = {"policy_kwargs": dict(model_zip.policy_kwargs), "device": device}
+    kwargs["seed"] = model_zip.seed
+    if model_zip.activation != DEFAULT_ACTIVATION[model_zip.algo]:
+        kwargs["policy_kwargs"]["activation_fn"] = getattr(torch.nn, model_zip.activation)
+    algo_cls = {"ppo": PPO, "sac": SAC}[model_zip.algo]
+    if env is None:
+        if model_zip.algo == "sac":
+            # Predictions only: no replay buffer, and the entropy target SB3's "auto" would read
+            # from an env (SAC's -dim(action)) given, as it does not act.
+            kwargs.update(buffer_size=1, target_entropy=-float(math.prod(model_zip.action_space.shape)))
+        model = algo_cls("MlpPolicy", None, _init_setup_model=False, **kwargs)
+        model.observation_space, model.action_space, model.n_envs = (
+            model_zip.observation_space,
+            model_zip.action_space,
+            1,
+        )
+        model._setup_model()
+    else:
+        spaces = (env.observation_space.shape, env.action_space.shape)
+        if spaces != (model_zip.observation_space.shape, model_zip.action_space.shape):
+            raise ValueError(
+                f"{path}: a model of observations {model_zip.observation_space.shape} and actions "
+                f"{model_zip.action_space.shape}; this env has {spaces[0]} and {spaces[1]}"
+            )
+        model = algo_cls("MlpPolicy", env, **kwargs)
+    names, variables = model._get_torch_save_params()
+    saved = model_zip.training_state
+    member = POLICY_MEMBER
+    try:
+        if saved is None:
+            model.policy.load_state_dict(model_zip.state_dict)
+        else:
+            member = ", ".join(f"{name}.pth" for name in names)
+            missing = [f"{name}.pth" for name in names[1:] if name not in saved]
+            if missing:
+                raise KeyError(f"no {', '.join(missing)}")
+            params = {"policy": model_zip.state_dict, **{name: saved[name] for name in names[1:]}}
+            model.set_parameters(params, exact_match=True, device=device)
+            member = SB3_VARIABLES_MEMBER
+            for name in variables:
+                value = saved.get(SB3_VARIABLES_MEMBER.removesuffix(".pth"), {}).get(name)
+                if value is not None:
+                    recursive_setattr(model, f"{name}.data", value.data)
+    except (RuntimeError, KeyError, TypeError, AttributeError, ValueError) as exc:
+        detail = next((line.strip() for line in str(exc).splitlines()[1:] if line.strip()), str(exc))
+        raise ValueError(f"{path}: {member} does not fit a {model_zip.algo} MlpPolicy ({detail})") from exc
+    if model.use_sde:
+        model.policy.reset_noise()
+    return model
 
 
 class NumpyActor:
@@ -91,32 +397,34 @@ class NumpyActor:
         self.high = high
 
     @classmethod
-    def from_model(cls, model: Any) -> NumpyActor:
-        """Extract the actor of ``model``; ``ValueError`` for a policy of another shape."""
-        import torch.nn as nn
+    def from_state_dict(cls, model_zip: ModelZip) -> NumpyActor:
+        """The actor of the zip's weights: each hidden Linear followed by the activation, then the head.
 
-        policy = model.policy
-        if hasattr(policy, "actor"):  # SAC
-            modules = [*policy.actor.latent_pi, policy.actor.mu]
-            extractor, squash = policy.actor.features_extractor, True
-        elif hasattr(policy, "mlp_extractor") and not policy.squash_output:  # PPO
-            modules = [*policy.mlp_extractor.policy_net, policy.action_net]
-            extractor, squash = policy.pi_features_extractor, False
-        else:
-            raise ValueError(f"no NumPy actor for {type(policy).__name__}")
-        if type(extractor).__name__ != "FlattenExtractor":
-            raise ValueError(f"no NumPy actor for features extractor {type(extractor).__name__}")
+        Raises:
+            ValueError: naming ``policy.pth``, when its tensors are not such a chain from the
+                observation to the action.
+        """
+        state_dict = model_zip.state_dict
+        hidden, head = ACTOR_PREFIXES[model_zip.algo]
+        indices = sorted({int(k[len(hidden) :].split(".")[0]) for k in state_dict if k.startswith(hidden)})
         layers: list[tuple[Any, ...]] = []
-        for module in modules:
-            if isinstance(module, nn.Linear):
-                weight = module.weight.detach().numpy().T.astype(np.float32)
-                layers.append(("linear", weight, module.bias.detach().numpy().astype(np.float32)))
-            elif type(module).__name__ in _ACTIVATIONS:
-                layers.append(("activation", _ACTIVATIONS[type(module).__name__]))
-            else:
-                raise ValueError(f"no NumPy actor for layer {module!r}")
-        space = model.action_space
-        return cls(layers, squash, space.low.astype(np.float32), space.high.astype(np.float32))
+        width = model_zip.observation_space.shape[0]
+        for prefix in [f"{hidden}{i}." for i in indices] + [head]:
+            weight, bias = state_dict.get(f"{prefix}weight"), state_dict.get(f"{prefix}bias")
+            shapes = [tuple(getattr(t, "shape", ())) for t in (weight, bias)]
+            if len(shapes[0]) != 2 or shapes[0][1] != width or shapes[1] != shapes[0][:1]:
+                raise ValueError(
+                    f"{model_zip.path}: {POLICY_MEMBER}: {prefix}weight/bias of shapes {shapes[0]}, {shapes[1]} "
+                    f"after a layer of {width}: not the {model_zip.algo} MlpPolicy's actor"
+                )
+            layers.append(("linear", weight.numpy().T.astype(np.float32), bias.numpy().astype(np.float32)))
+            layers.append(("activation", _ACTIVATIONS[model_zip.activation]))
+            width = shapes[0][0]
+        layers.pop()  # the head has no activation
+        space = model_zip.action_space
+        if width != space.shape[0]:
+            raise ValueError(f"{model_zip.path}: {POLICY_MEMBER}: {width} outputs for actions of {space.shape}")
+        return cls(layers, model_zip.algo == "sac", space.low.astype(np.float32), space.high.astype(np.float32))
 
     def __call__(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
         z = obs
@@ -130,23 +438,28 @@ class NumpyActor:
 
 class Policy:
     """``predict(obs, deterministic=True) -> (action, None)`` on raw ``RisUav-v0`` observations,
-    one ``(6,)`` or a batch ``(n, 6)``, as SB3's ``predict``. ``model`` is the SB3 model.
+    one ``(6,)`` or a batch ``(n, 6)``, as SB3's ``predict``, from a zip read by ``read_model``.
 
-    Deterministic actions come from ``NumpyActor`` when the policy is a plain MLP; stochastic
-    ones (and other policies) from ``model.predict``."""
+    Deterministic actions come from ``NumpyActor``; stochastic ones from ``model``, the SB3
+    model rebuilt from the zip's weights (``build_model``) when first asked for."""
 
-    def __init__(self, model: Any, record: dict[str, Any]) -> None:
-        self.model = model
-        try:
-            self.actor: NumpyActor | None = NumpyActor.from_model(model)
-        except ValueError:
-            self.actor = None
+    def __init__(self, model_zip: ModelZip, device: str = "cpu") -> None:
+        self.model_zip = model_zip
+        self.device = device
+        self.actor = NumpyActor.from_state_dict(model_zip)
+        record = model_zip.record
         self.metadata: dict[str, Any] = record.get("metadata", {})
+        self.observation_shape: tuple[int, ...] = model_zip.observation_space.shape
         self.norm_obs = bool(record["norm_obs"])
         if self.norm_obs:
             self._mean = np.array(record["mean"], dtype=np.float32)
             self._inv_scale = (1.0 / np.sqrt(np.array(record["var"]) + record["epsilon"])).astype(np.float32)
             self._clip = np.float32(record["clip_obs"])
+
+    @functools.cached_property
+    def model(self) -> Any:
+        """The SB3 model of these weights, built afresh (``build_model``): stochastic actions, saving."""
+        return build_model(self.model_zip, device=self.device)
 
     def normalise(self, obs: Any) -> NDArray[np.float32]:
         """The observation the network sees: VecNormalize's ``clip((obs - mean) / sqrt(var + eps))``."""
@@ -163,32 +476,23 @@ class Policy:
         episode_start: Any = None,
         deterministic: bool = True,
     ) -> tuple[NDArray[np.float32], None]:
-        shape = self.model.observation_space.shape
+        shape = self.observation_shape
         if np.shape(obs)[-len(shape) :] != shape:
             raise ValueError(
                 f"this policy was trained on {self.metadata.get('env_id', 'an env')} with observations of shape "
                 f"{shape}; got {np.shape(obs)}: fly it on the env it was trained on"
             )
         obs = self.normalise(obs)
-        if deterministic and self.actor is not None:
+        if deterministic:
             return self.actor(obs), None
-        action, _ = self.model.predict(obs, deterministic=deterministic)
+        action, _ = self.model.predict(obs, deterministic=False)
         return action, None
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> Policy:
-    """Load a model saved by ``ris-uav train`` (PPO or SAC, read from the packed metadata)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"no model file at {path}")
-    record = read_record(path)
-    algo = record.get("metadata", {}).get("algo")
-    from stable_baselines3 import PPO, SAC
-
-    classes = {"ppo": PPO, "sac": SAC}
-    if algo not in classes:
-        raise ValueError(f"{path}: unknown algo {algo!r} in the packed metadata; expected ppo or sac")
-    return Policy(classes[algo].load(path, device=device), record)
+    """Load a model saved by ``ris-uav train`` or ``imitate`` (PPO or SAC, read from the packed
+    metadata) without running anything from the zip (``read_model``)."""
+    return Policy(read_model(path), device)
 
 
 @functools.cache

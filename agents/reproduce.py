@@ -65,7 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if args.policy is not None:
         if not args.policy.is_file():
             raise ValueError(f"--policy {args.policy}: no such file")
-        from agents.policy import generalist_method
+        from agents.policy import generalist_method, read_model
+
+        read_model(args.policy)  # a refused zip fails now, not in a worker after the SCA draws
 
         extra = functools.partial(generalist_method, str(args.policy), LEARNED)
         command += f" --policy {args.policy}"

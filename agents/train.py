@@ -155,11 +155,12 @@ def init_record(path: Path, algo: str) -> dict[str, Any]:
     """
     import hashlib
 
-    from agents.policy import read_record
+    from agents.policy import read_model
 
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such file")
-    record = read_record(path)
+    # The whole zip read (safely) before the run claims its folder: a refused one leaves nothing.
+    record = read_model(path).record
     found = record.get("metadata", {}).get("algo")
     if found != algo:
         raise ValueError(f"--init-from {path}: a {found!r} model; this run is --algo {algo}")
@@ -180,11 +181,12 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
     """
     import numpy as np
 
-    from agents.policy import read_record
+    from agents.policy import read_model
 
-    init = type(model).load(path, device="cpu")
+    # Read without unpickling anything from the zip: its weights only (agents.policy.read_model).
+    init = read_model(path)
     try:
-        model.policy.load_state_dict(init.policy.state_dict())
+        model.policy.load_state_dict(init.state_dict)
     except RuntimeError as exc:
         detail = str(exc).splitlines()[1].strip() if len(str(exc).splitlines()) > 1 else str(exc)
         raise ValueError(f"--init-from {path}: another policy shape than this run's ({detail})") from exc
@@ -193,7 +195,7 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
 
         with torch.no_grad():
             model.policy.log_std.fill_(log_std)
-    record = read_record(path)
+    record = init.record
     venv = model.get_vec_normalize_env()
     if record["norm_obs"] and venv is not None and venv.norm_obs:
         venv.obs_rms.mean = np.asarray(record["mean"], dtype=np.float64)
