@@ -13,6 +13,7 @@ import math
 import os
 import re
 import tempfile
+import warnings
 import zipfile
 import zlib
 from collections.abc import Callable
@@ -147,9 +148,13 @@ def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
 
     raw = _member(Path(path), member)
     try:
-        value = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():
+            # torch warns of a pickle protocol it did not write before refusing: the refusal says it.
+            warnings.simplefilter("ignore", UserWarning)
+            value = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises UnpicklingError, RuntimeError, EOFError, ... on bad input
-        detail = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+        # The first sentence: torch's message goes on about when weights_only=False would do.
+        detail = str(exc).strip().splitlines()[0].split(". ")[0] if str(exc).strip() else ""
         raise ValueError(
             f"{path}: {member} is not a weights-only torch file, refused ({type(exc).__name__}: {detail})"
         ) from exc
