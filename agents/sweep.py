@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.hyperparams import ALGOS
-from baselines.executor import RAY_INSTALL_HINT
+from baselines.executor import RAY_INSTALL_HINT, connect_ray, probe_ray_address
 from ris_uav_env.records import provenance, write_text
 
 SWEEP_FILES = ("sweep.md", "sweep.json", "learning_curves.png")
@@ -264,9 +264,8 @@ def _run_with_tune(args: argparse.Namespace, specs: list[dict[str, Any]], storag
         from ray import tune
     except ImportError as exc:
         raise ImportError(f"--backend ray needs Ray, which is not installed: {RAY_INSTALL_HINT}") from exc
-    started = not ray.is_initialized()
-    if started:
-        ray.init(address=args.address, include_dashboard=False, log_to_driver=False)
+    # --address, else RAY_ADDRESS, else a private Ray of all cores (never a cluster that happens to run here).
+    started = connect_ray(args.address, None)
     try:
         trainable = tune.with_resources(_tune_trial, {"cpu": args.cpus_per_trial})
         tuner = tune.Tuner(
@@ -431,6 +430,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--cpus-per-trial must be >= 1 and --max-failures >= 0")
     if args.address is not None and args.backend != "ray":
         raise ValueError(f"--address {args.address}: only with --backend ray")
+    if args.address is not None:
+        probe_ray_address(args.address)  # in seconds, before any folder is made
     out = args.out.resolve()
     out.mkdir(parents=True, exist_ok=True)
     trials = grid(fixed, swept, seeds)

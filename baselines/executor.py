@@ -6,8 +6,9 @@ runs them and in whatever order the workers finish. Backends:
 
 - ``local`` (default, needs nothing installed): a ``ProcessPoolExecutor`` of ``jobs``
   processes; ``jobs=1`` runs in this process.
-- ``ray``: Ray tasks on the cluster at ``address`` (``ray.init(address=...)``), or on a Ray
-  started here when there is no address and none is connected. Ray is imported only then.
+- ``ray``: Ray tasks on the cluster at ``address``, or at ``RAY_ADDRESS`` when that is set, or
+  on a private Ray started here (``connect_ray``: never a cluster that happens to run on this
+  machine). Ray is imported only then.
   Tasks go in chunks (``batch_size`` tasks each; by default about four chunks per CPU of the
   cluster) so the scheduler's cost per task stays small, and a chunk whose worker dies is run
   again (``max_retries``), so a sweep survives the loss of a worker or a node.
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import socket
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -32,6 +34,9 @@ CHUNKS_PER_CPU = 4
 """Default chunks per cluster CPU: enough to balance uneven tasks, few enough to batch."""
 MAX_RETRIES = 3
 """Times Ray reruns a chunk whose worker died (Ray's default for tasks)."""
+PROBE_TIMEOUT_S = 5.0
+"""How long a Ray address may take to accept a TCP connection: ``ray.init`` itself retries a
+dead address for minutes."""
 
 Progress = Callable[[int], Any]
 """Called with the number of tasks that just finished (``tqdm.update`` fits)."""
@@ -44,6 +49,52 @@ def import_ray() -> Any:
     except ImportError as exc:
         raise ImportError(f"--backend ray needs Ray, which is not installed: {RAY_INSTALL_HINT}") from exc
     return ray
+
+
+def probe_ray_address(address: str, source: str = "--address") -> None:
+    """Fail within ``PROBE_TIMEOUT_S`` unless something listens at ``address`` (``HOST:PORT`` or
+    ``ray://HOST:PORT``; ``auto`` and ``local`` are Ray's own and not probed).
+
+    Raises:
+        ValueError: one line naming ``source`` (the flag or variable that gave the address).
+    """
+    if address in ("auto", "local"):
+        return
+    host, _, port = address.removeprefix("ray://").rpartition(":")
+    if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"{source} {address}: expected HOST:PORT, ray://HOST:PORT or auto")
+    try:
+        socket.create_connection((host, int(port)), timeout=PROBE_TIMEOUT_S).close()
+    except OSError as exc:
+        raise ValueError(f"{source} {address}: no Ray cluster answers there ({exc.strerror or exc})") from exc
+
+
+def connect_ray(address: str | None, num_cpus: int | None) -> bool:
+    """Connect this process to Ray unless it is connected already; True when connected here (the
+    caller then calls ``ray.shutdown()``). With ``address`` (or else ``RAY_ADDRESS``): that cluster,
+    probed first (``probe_ray_address``) and with its own CPUs. Without either: a private Ray of
+    ``num_cpus`` CPUs (all cores when None), ``address="local"``, as a plain ``ray.init()`` would
+    instead join a cluster already running on this machine and refuse ``num_cpus``.
+
+    Raises:
+        ValueError: one line, when the address is wrong or no cluster is found there.
+    """
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    source = "--address"
+    if address is None and os.environ.get("RAY_ADDRESS"):
+        address, source = os.environ["RAY_ADDRESS"], "RAY_ADDRESS"
+    if address is None:
+        options: dict[str, Any] = {"address": "local", "num_cpus": num_cpus}
+    else:
+        probe_ray_address(address, source)
+        options = {"address": address}
+    try:
+        ray.init(**options, include_dashboard=False, log_to_driver=False)
+    except ConnectionError as exc:  # "auto" with no cluster on this machine, say
+        raise ValueError(f"{source} {address}: {str(exc).splitlines()[0]}") from exc
+    return True
 
 
 def chunk_indices(n_tasks: int, n_chunks: int) -> list[list[int]]:
@@ -93,7 +144,8 @@ class Executor:
         """A few words for the provenance of a result file."""
         if self.backend == "local":
             return f"local process pool, {self.workers} worker(s)"
-        return f"Ray at {self.address}" if self.address else "Ray (started locally)"
+        address = self.address or os.environ.get("RAY_ADDRESS")
+        return f"Ray at {address}" if address else "Ray (started locally)"
 
     def map(
         self, fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], progress: Progress | None = None
@@ -129,11 +181,8 @@ class Executor:
 
     def _map_ray(self, fn: Callable[..., Any], tasks: list[tuple[Any, ...]], progress: Progress | None) -> list[Any]:
         ray = import_ray()
-        started = not ray.is_initialized()
-        if started:
-            # A Ray started here gets ``jobs`` CPUs, as the local pool gets ``jobs`` processes.
-            options: dict[str, Any] = {"address": self.address} if self.address else {"num_cpus": self.jobs}
-            ray.init(**options, include_dashboard=False, log_to_driver=False)
+        # A Ray started here gets ``jobs`` CPUs, as the local pool gets ``jobs`` processes.
+        started = connect_ray(self.address, self.jobs)
         try:
             if self.batch_size is not None:
                 n_chunks = math.ceil(len(tasks) / self.batch_size)
@@ -204,6 +253,8 @@ def executor_from_args(args: argparse.Namespace) -> Executor:
     )
     if executor.backend == "ray":
         import_ray()  # fail now, with the install hint, not after the first minutes of work
+        if executor.address is not None:
+            probe_ray_address(executor.address)
     return executor
 
 

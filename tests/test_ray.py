@@ -2,7 +2,9 @@
 
 Skipped when Ray is not installed (the ``ray`` extra; ``.ci/run`` installs it through ``all``).
 One cluster (``ray.cluster_utils.Cluster``, 1 CPU per node) serves the whole module. Small on
-purpose: a few draws at T = 60-100 s, a few hundred training steps.
+purpose: a few draws at T = 60-100 s, a few hundred training steps. How the sweeps connect
+(``baselines.executor.connect_ray``) is tested in fresh processes, beside a cluster started by
+``ray start`` as a user's would be, so that this module's connection plays no part.
 """
 
 from __future__ import annotations
@@ -10,6 +12,9 @@ from __future__ import annotations
 import json
 import os
 import signal
+import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -185,3 +190,116 @@ def test_tune_sweep_of_two_trials_resumes_a_killed_trial(cluster: Cluster, tmp_p
         assert json.loads((_run_dir(out.resolve() / "runs", trial) / "run.json").read_text())["timesteps"] == steps
     assert "| configuration |" in (out / "sweep.md").read_text()
     assert (out / "learning_curves.png").stat().st_size > 0
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _listening(port: int) -> bool:
+    try:
+        socket.create_connection(("127.0.0.1", port), timeout=1).close()
+    except OSError:
+        return False
+    return True
+
+
+@pytest.fixture
+def running_cluster(tmp_path: Path) -> Iterator[str]:
+    """A cluster of `ray start --head` (1 CPU) on a free port, whose address file makes it the one a
+    plain ``ray.init()`` on this machine joins. Stopped afterwards, also on failure, by ending the
+    process group of its `ray start --block` (the processes it started: `ray stop` would stop
+    every Ray on the machine, other people's too)."""
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    command = [str(Path(sys.executable).with_name("ray")), "start", "--head", "--port", str(port)]
+    command += ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--include-dashboard=false", "--block"]
+    log = open(tmp_path / "ray-start.log", "w")  # closed in the finally below
+    head = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not _listening(port):
+            assert head.poll() is None, (tmp_path / "ray-start.log").read_text()[-2000:]
+            assert time.monotonic() < deadline, "ray start did not listen within 120 s"
+            time.sleep(0.5)
+        yield address
+    finally:
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(head.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                head.wait(timeout=30)
+                time.sleep(2)  # the group's other processes, after the head
+            except subprocess.TimeoutExpired:
+                continue
+        log.close()
+        current = Path("/tmp/ray/ray_current_cluster")
+        if current.is_file() and address in current.read_text():
+            current.unlink()
+
+
+CONNECT = """
+import json, sys
+import ray
+from baselines.executor import Executor, connect_ray
+started = connect_ray(None, 2)
+records = Executor("ray").map(pow, [(2, 3), (3, 2)])
+context = {"gcs": ray.get_runtime_context().gcs_address, "cpus": ray.cluster_resources().get("CPU")}
+print(json.dumps({"started": started, "records": records, **context}))
+ray.shutdown()
+"""
+
+
+def _python(code: str, env: dict[str, str], timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {**env, "PYTHONPATH": os.pathsep.join([root, env.get("PYTHONPATH", "")])}
+    return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=timeout)
+
+
+def test_without_an_address_a_private_ray_starts_beside_a_running_cluster(running_cluster: str) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    done = _python(CONNECT, env)
+    assert done.returncode == 0, done.stderr[-2000:]
+    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    assert seen["started"] and seen["records"] == [8, 9]
+    # Its own Ray of the CPUs asked for, not the running cluster (1 CPU). Ray names the node by
+    # this machine's IP rather than 127.0.0.1, so the port tells the clusters apart.
+    port = running_cluster.rpartition(":")[2]
+    assert seen["gcs"].rpartition(":")[2] != port and seen["cpus"] == 2
+    # With RAY_ADDRESS, that cluster, with its own CPUs (no num_cpus).
+    done = _python(CONNECT, {**env, "RAY_ADDRESS": running_cluster})
+    assert done.returncode == 0, done.stderr[-2000:]
+    seen = json.loads(done.stdout.strip().splitlines()[-1])
+    assert seen["gcs"].rpartition(":")[2] == port and seen["cpus"] == 1 and seen["records"] == [8, 9]
+
+
+WRONG = "127.0.0.1:1"
+
+
+def test_a_wrong_address_fails_within_30_s_with_one_line(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"}
+    sweep = ["sweep", "--algo", "ppo", "--seeds", "0", "--timesteps", "64", "--eval-freq", "64"]
+    commands = {
+        "sweep": [*sweep, "--backend", "ray", "--address", WRONG, "--out", str(tmp_path / "s")],
+        "reproduce": ["reproduce", "--quick", "--backend", "ray", "--address", WRONG, "--out", str(tmp_path / "r")],
+    }
+    for name, argv in commands.items():
+        began = time.monotonic()
+        done = _python(f"import sys; from agents.cli import main; sys.exit(main({argv!r}))", env, timeout=60)
+        assert time.monotonic() - began < 30, name
+        assert done.returncode == 2, done.stderr[-2000:]
+        assert done.stderr.count("\n") == 1 and done.stderr.startswith(f"ris-uav {name}: error: --address {WRONG}")
+        assert not (tmp_path / "s").exists() and not (tmp_path / "r").exists()
+    # The connection itself (the executor's and the sweep's), and RAY_ADDRESS naming a dead cluster.
+    code = "from baselines.executor import connect_ray\ntry:\n    connect_ray({!r}, 1)\nexcept ValueError as e:\n"
+    code += "    print(e)"
+    cases = ((WRONG, env, "--address"), (None, {**env, "RAY_ADDRESS": WRONG}, "RAY_ADDRESS"))
+    for address, environment, source in cases:
+        began = time.monotonic()
+        done = _python(code.format(address), environment, timeout=60)
+        assert time.monotonic() - began < 30
+        assert done.stdout.startswith(f"{source} {WRONG}: no Ray cluster answers there"), done.stdout + done.stderr
