@@ -208,16 +208,19 @@ def _listening(port: int) -> bool:
 
 @pytest.fixture
 def running_cluster(tmp_path: Path) -> Iterator[str]:
-    """A cluster of `ray start --head` (1 CPU) on a free port, whose address file makes it the one a
-    plain ``ray.init()`` on this machine joins. Stopped afterwards, also on failure, by ending the
-    process group of its `ray start --block` (the processes it started: `ray stop` would stop
-    every Ray on the machine, other people's too)."""
-    port = _free_port()
+    """A cluster of `ray start --head` (1 CPU) on free ports, whose address file makes it the one a
+    plain ``ray.init()`` on this machine joins; without token authentication (``RAY_AUTH_MODE``),
+    which Ray 2.60 turns on for a local `ray start` and a driver without the token cannot pass.
+    Stopped afterwards, also on failure, by ending the process group of its `ray start --block`
+    (the processes it started: `ray stop` would stop every Ray on the machine, others' too)."""
+    port, client_port = _free_port(), _free_port()
     address = f"127.0.0.1:{port}"
     command = [str(Path(sys.executable).with_name("ray")), "start", "--head", "--port", str(port)]
-    command += ["--node-ip-address", "127.0.0.1", "--num-cpus", "1", "--include-dashboard=false", "--block"]
+    command += ["--ray-client-server-port", str(client_port), "--node-ip-address", "127.0.0.1", "--num-cpus", "1"]
+    command += ["--include-dashboard=false", "--disable-usage-stats", "--block"]
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ADDRESS"} | {"RAY_AUTH_MODE": "disabled"}
     log = open(tmp_path / "ray-start.log", "w")  # closed in the finally below
-    head = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    head = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while not _listening(port):
@@ -226,19 +229,19 @@ def running_cluster(tmp_path: Path) -> Iterator[str]:
             time.sleep(0.5)
         yield address
     finally:
+        # `ray start --block` outlives SIGTERM for minutes: SIGKILL the group after a short grace.
         for sig in (signal.SIGTERM, signal.SIGKILL):
             try:
                 os.killpg(head.pid, sig)
             except ProcessLookupError:
                 break
             try:
-                head.wait(timeout=30)
-                time.sleep(2)  # the group's other processes, after the head
+                head.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                continue
+                pass
         log.close()
         current = Path("/tmp/ray/ray_current_cluster")
-        if current.is_file() and address in current.read_text():
+        if current.is_file() and current.read_text().strip().endswith(f":{port}"):
             current.unlink()
 
 
