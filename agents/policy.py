@@ -82,7 +82,7 @@ def read_record(path: str | Path) -> dict[str, Any]:
                     f"{path}: no {NORMALISATION_MEMBER} inside; save models with agents.policy.save_packed"
                 )
             return json.loads(archive.read(NORMALISATION_MEMBER))
-    except (zipfile.BadZipFile, json.JSONDecodeError, EOFError) as exc:
+    except (zipfile.BadZipFile, zlib.error, json.JSONDecodeError, UnicodeDecodeError, EOFError) as exc:
         raise ValueError(f"{path}: not a model zip of ris-uav train ({type(exc).__name__}: {exc})") from exc
 
 
