@@ -13,6 +13,7 @@ import base64
 import io
 import json
 import pickle
+import re
 import zipfile
 from pathlib import Path
 
@@ -231,3 +232,30 @@ def test_activation_read_from_its_text_and_pickled_kwargs_refused(tmp_path: Path
     sgd = tiny_model(tmp_path / "sgd.zip", optimizer_class=torch.optim.SGD)
     with pytest.raises(ValueError, match=r"sgd\.zip: data's policy_kwargs optimizer_class="):
         load_policy(sgd)
+
+
+@pytest.mark.parametrize(
+    ("key", "message"),
+    [
+        ("observation_space", "data's observation_space has no plain shape, dtype and bounds"),
+        ("action_space", "data's action_space has no plain shape, dtype and bounds"),
+        ("policy_class", "data's policy_class is no readable name"),
+        ("policy_kwargs", "data holds policy_kwargs only as a pickled <class 'collections.OrderedDict'>"),
+    ],
+)
+def test_a_needed_part_held_only_as_a_pickle_is_refused(tmp_path: Path, marker: Path, key: str, message: str) -> None:
+    evil = inject(PRETRAINED / "ppo-RisUav-v0.zip", tmp_path / "evil.zip", marker, ())
+    with zipfile.ZipFile(evil) as archive:
+        contents = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(contents["data"])
+    payload = base64.b64encode(pickle.dumps(Payload(marker))).decode()
+    # Only the pickle, none of the plain text SB3 writes beside it.
+    data[key] = {":type:": data[key][":type:"] if key != "policy_kwargs" else "<class 'collections.OrderedDict'>"}
+    data[key][":serialized:"] = payload
+    contents["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(evil, "w") as archive:
+        for name, raw in contents.items():
+            archive.writestr(name, raw)
+    with pytest.raises(ValueError, match=f"evil.zip: {re.escape(message)}"):
+        load_policy(evil)
+    assert not marker.exists()
