@@ -338,22 +338,19 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
     from stable_baselines3.common.save_util import recursive_setattr
 
     path = model_zip.path
-    kwargs: dict[str, Any] = {"policy_kwargs": dict(model_zip.policy_kwargs), "device": device}
-    kwargs["seed"] = model_zip.seed
+    # The zip's seed, as SB3's load reseeds with it: a continuation draws what it drew under PPO.load.
+    kwargs: dict[str, Any] = {"policy_kwargs": dict(model_zip.policy_kwargs), "device": device, "seed": model_zip.seed}
     if model_zip.activation != DEFAULT_ACTIVATION[model_zip.algo]:
         kwargs["policy_kwargs"]["activation_fn"] = getattr(torch.nn, model_zip.activation)
     algo_cls = {"ppo": PPO, "sac": SAC}[model_zip.algo]
     if env is None:
         if model_zip.algo == "sac":
-            # Predictions only: no replay buffer, and the entropy target SB3's "auto" would read
-            # from an env (SAC's -dim(action)) given, as it does not act.
+            # Predictions only: no replay buffer, and the entropy target given (SB3's "auto"
+            # reads -dim(action) from an env; it plays no part in acting).
             kwargs.update(buffer_size=1, target_entropy=-float(math.prod(model_zip.action_space.shape)))
         model = algo_cls("MlpPolicy", None, _init_setup_model=False, **kwargs)
-        model.observation_space, model.action_space, model.n_envs = (
-            model_zip.observation_space,
-            model_zip.action_space,
-            1,
-        )
+        model.observation_space, model.action_space = model_zip.observation_space, model_zip.action_space
+        model.n_envs = 1
         model._setup_model()
     else:
         spaces = (env.observation_space.shape, env.action_space.shape)
