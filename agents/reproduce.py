@@ -54,8 +54,12 @@ def run(args: argparse.Namespace) -> int:
     if jobs < 1:
         raise ValueError(f"--jobs {jobs}: must be >= 1")
     args.jobs = jobs
-    if args.policy is not None and not args.policy.is_file():
-        raise ValueError(f"--policy {args.policy}: no such file")
+    if args.policy is not None:
+        if not args.policy.is_file():
+            raise ValueError(f"--policy {args.policy}: no such file")
+        from agents.policy import read_model
+
+        read_model(args.policy)  # a refused zip fails now, not in a worker after the SCA draws
     executor = executor_from_args(args)
     out = args.out if args.out is not None else fresh_run_dir("reproduce")
     claim_outputs([out / name for name in OUTPUTS], args.overwrite)
