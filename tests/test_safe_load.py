@@ -132,7 +132,7 @@ def test_python_api_never_runs_the_payload(tmp_path: Path, marker: Path) -> None
 
 
 # Each --model path of the CLI, on a zip whose every pickled part (policy.pth too) is the payload.
-SWEEP_JSON = {"bits_draws": [], "csi_draws": []}
+SWEEP_JSON = PRETRAINED.parents[1] / "results" / "variants" / "variants.json"  # a whole committed sweep record
 COMMANDS = {
     "evaluate": ["--episodes", "2", "--json", "{tmp}/e/evaluation.json", "--model", "{zip}"],
     "variants-agent": ["--phase-bits", "1", "--episodes", "2", "--out", "{tmp}/v", "--model", "{zip}"],
@@ -154,7 +154,7 @@ def test_every_model_path_refuses_a_zip_of_pickles_without_running_it(
     with zipfile.ZipFile(source) as archive:
         pickled = tuple(name for name in archive.namelist() if name.endswith(".pth"))
     evil = inject(source, tmp_path / "evil.zip", marker, pickled)
-    (tmp_path / "sweep.json").write_text(json.dumps(SWEEP_JSON))
+    (tmp_path / "sweep.json").write_text(SWEEP_JSON.read_text())
     argv = [command, *(a.format(tmp=tmp_path, zip=evil) for a in COMMANDS[command])]
     assert main(argv) == 2
     err = capsys.readouterr().err
