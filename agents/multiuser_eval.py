@@ -27,9 +27,9 @@ HEURISTIC = "heuristic"
 def fly(policy: Any, env_kwargs: dict[str, Any], seeds: list[int]) -> tuple[dict[str, Any], float]:
     """Fly ``policy`` (deterministic) on every seed at once; the last step's info (objective,
     trajectory, schedule, user_rates as arrays over the seeds) and the wall time, s."""
-    from ris_uav_env.multiuser_env import RisUavMultiUserVectorEnv
+    from ris_uav_env.vector import RisUavVectorEnv
 
-    envs = RisUavMultiUserVectorEnv(num_envs=len(seeds), **env_kwargs)
+    envs = RisUavVectorEnv(num_envs=len(seeds), variant="multiuser", **env_kwargs)
     start = time.perf_counter()
     obs, _ = envs.reset(seed=list(seeds))
     terminated = np.zeros(len(seeds), dtype=bool)

@@ -106,9 +106,9 @@ def rollout(
     """Fly the K draws of ``seeds`` with ``act(obs, expert_actions)`` (plus Gaussian noise of
     std ``noise`` on the moves); the visited observations, the expert's labels there, and
     the min rate of each flight."""
-    from ris_uav_env.multiuser_env import RisUavMultiUserVectorEnv
+    from ris_uav_env.vector import RisUavVectorEnv
 
-    envs = RisUavMultiUserVectorEnv(num_envs=len(seeds), **env_kwargs)
+    envs = RisUavVectorEnv(num_envs=len(seeds), variant="multiuser", **env_kwargs)
     obs, _ = envs.reset(seed=list(seeds))
     seen, labels = [], []
     for n in range(1, envs.scenario.N + 1):

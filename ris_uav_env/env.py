@@ -1,8 +1,11 @@
-"""``RisUav-v0`` and ``RisUavRandom-v0``: the single-flight Gymnasium shell over a ``Variant``.
+"""The single-flight Gymnasium shell over a ``Variant``, for every registered id.
 
-The shell holds one flight's state (its scenario, channel, phase state, position, slot and
-path) and calls ``flight.transition`` for every step; the variant (``variants.py``) says how
-an instance is drawn and observed, the phase model (``phases.py``) how the RIS is set.
+The shell holds one flight's state (its scenario, channels, phase states, position, slot,
+path and what each user has received) and, for every step, asks the variant's action model
+for the move and the served user, calls ``flight.transition`` on that user's link (its
+scenario and the phase model's SNR function) and turns the rate into the reward with the
+objective (``objectives.receive``). The variant (``variants.py``) says how an instance is
+drawn and observed; ``RisUav-v0`` serves one user, ``RisUavMultiUser-v0`` several by TDMA.
 """
 
 from __future__ import annotations
@@ -11,22 +14,21 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
 from ris_uav_env.flight import (
-    action_components,
     check_options,
     plan_reset,
     reset_options,
     start_flight,
     transition,
 )
-from ris_uav_env.observation import ObservationModel
+from ris_uav_env.multiuser import UserFlight, check_channels, start_user_flight
+from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario
-from ris_uav_env.variants import Variant, check_served, get_variant
+from ris_uav_env.variants import Variant, get_variant
 
 
 def check_render_mode(render_mode: str | None, modes: list[str]) -> None:
@@ -124,7 +126,11 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
       registered ids set it. Its sampler's keyword arguments are accepted too; any other
       keyword must be a ``Scenario`` field the variant does not set itself (``ValueError``
-      names it). A multi-user variant raises: ``RisUavMultiUser-v0`` serves it.
+      names it). Every registered id runs on this class (``RisUavMultiUser-v0`` too: its
+      docs page tables its action, observation and reward).
+    * ``objective``: a name in ``ris_uav_env.objectives.OBJECTIVES`` (or one) replacing the
+      variant's: "rate" (default here: the reward is the slot's rate), "maxmin" or "sum"
+      (the reward is the change of min_k or sum_k S_k[n], the return telescopes to it).
     * ``scenario``: a ``ris_uav_env.Scenario``; keyword ``fields`` override its fields,
       e.g. ``T=100``.
     * ``render_mode``: "rgb_array" (a top view), or "human" through Gymnasium's wrapper.
@@ -157,37 +163,69 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         render_mode: str | None = None,
         scenario: Scenario | None = None,
         variant: str | Variant = "paper",
+        objective: str | Objective | None = None,
         **kwargs: Any,
     ) -> None:
         self.variant = get_variant(variant)
-        self.sampler, self._observer, self.phase_model = self.variant.build(scenario, kwargs, phase_mode)
-        check_served(self.variant, isinstance(self._observer, ObservationModel), type(self).__name__)
+        parts = self.variant.build(scenario, kwargs, phase_mode, objective)
+        self.sampler, self.action_model, self.phase_model, self.objective, self._observer = parts
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.phase_mode = self.phase_model.name
-        self._slotwise = self.phase_model.slotwise  # read every step
+        self.users = self.sampler.users
+        """The (U, 2) user positions in m of a multi-user setting; None: the one user w_G."""
+        self.U = 1 if self.users is None else len(self.users)
+        # The observation of several users reads the flight's first channel estimate.
+        self._slotwise = self.phase_model.slotwise and self.users is None  # read every step
+        self._decode = self.action_model.decoder(self.U)
         self.base_scenario = self.sampler.base
         self.scenario = self.base_scenario
         self.reset_options = reset_options(self.sampler)
         self.render_mode = render_mode
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.action_space = self.action_model.space(self.U)
         self.observation_space = self._observer.space
         self.channel: Channel | None = None
+        self.channels: tuple[Channel, ...] | None = None
         self.theta: Any = None
         self._n = 0
         self._path: list[tuple[float, float]] = []
         self._last_rate: float | None = None
         self._return = 0.0
+        self._S: list[float] | None = None
+        self._schedule: list[int] | None = None
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         # Every option is validated before the generator or the flight changes.
-        plan = plan_reset(check_options(options, self.reset_options), self.sampler, self.phase_model)
+        options = check_options(options, self.reset_options)
+        if self.users is None:
+            plan = plan_reset(options, self.sampler, self.phase_model)
+        else:
+            value = options.get("channels")
+            installed = None if value is None else check_channels(self.sampler.scenarios, value)  # type: ignore[attr-defined]
         super().reset(seed=seed)
-        self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
-        sc = self.scenario
-        self._snr = self.phase_model.bind(sc, self.channel, self.theta)
-        self._observer.bind(sc, self.phase_model.observed_constants(sc, self.channel, self.theta))
+        if self.users is None:
+            self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
+            sc = self.scenario
+            self._snr = self.phase_model.bind(sc, self.channel, self.theta)
+            self._observer.bind(sc, self.phase_model.observed_constants(sc, self.channel, self.theta))
+            self._links: Any = ((sc, self._snr),)
+            self._S = None if self.objective.per_slot else [0.0]
+        else:
+            self.channels, self.theta = start_user_flight(installed, self.sampler, self.phase_model, self.np_random)  # type: ignore[arg-type]
+            flight = UserFlight(
+                self.phase_model,
+                self.sampler,  # type: ignore[arg-type]
+                self._observer,  # type: ignore[arg-type]
+                np.array([c.h_tilde for c in self.channels]),
+                np.stack([c.h_rg for c in self.channels]),
+                self.theta,
+            )
+            self._observer.bind(self.scenario, flight)
+            self._links = flight.links
+            self._S = flight.S
+            self._schedule = []
+            sc = self.scenario
         self._n = 1
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]
@@ -203,11 +241,13 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError("call reset() before step()")
         if n > N:
             raise RuntimeError(f"the flight is over (all N = {N} slots served): call reset()")
-        a_x, a_y, clipped = action_components(action)
-        r, snr, d_UG, d_UR, x, y, projected, last = transition(sc, self._snr, self._x, self._y, n, N, a_x, a_y)
-        reward = r if type(r) is float else float(r)
+        # The action model gives the move and the served user; slot n is that user's link.
+        a_x, a_y, served, clipped = self._decode(action)
+        link, snr_of = self._links[served]
+        r, snr, d_UG, d_UR, x, y, projected, last = transition(link, snr_of, self._x, self._y, n, N, a_x, a_y)
+        rate = r if type(r) is float else float(r)
         info: dict[str, Any] = {
-            "rate": reward,
+            "rate": rate,
             "snr": snr,
             "d_UG": d_UG,
             "d_UR": d_UR,
@@ -215,13 +255,15 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "projected": projected,
             "clipped": clipped,
         }
-        self._return += reward
+        self._return += rate
+        # The objective turns the served rate into the reward: the rate itself (per slot), or
+        # the change of f(S) (``objectives.receive``).
+        reward = rate if self._S is None else receive(self.objective, self._S, rate, served, N)
+        if self._schedule is not None:
+            self._schedule.append(served)
+            info["served"] = served
         if last:
-            info["trajectory"] = np.array(self._path)
-            # R-bar (eq. 8): the mean of the N slot rates the steps already computed as rewards,
-            # the same function at the same positions as ``average_rate`` of the trajectory (as
-            # in the vector env); recomputing it cost a b-bit env a sweep of all N slots.
-            info["average_rate"] = self._return / N
+            info.update(self._summary())
         else:
             self._x = x
             self._y = y
@@ -230,18 +272,34 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 # The observation of slot n + 1 reads that slot's estimate.
                 self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
         self._n = n + 1
-        self._last_rate = reward
+        self._last_rate = rate
         # ``_obs`` inlined: the single env's step is a few microseconds, a call is a tenth of one.
         obs = np.array(self._observer.features(self._x, self._y, N - n), dtype=np.float32)
         return obs, reward, last, False, info
+
+    def _summary(self) -> dict[str, Any]:
+        """The last step's info: the flown trajectory (N, 2) m and the objective's record."""
+        info: dict[str, Any] = {"trajectory": np.array(self._path)}
+        if self.objective.per_slot:
+            # R-bar (eq. 8): the mean of the N slot rates the steps already computed, the same
+            # function at the same positions as ``average_rate`` of the trajectory (as in the
+            # vector env); recomputing it cost a b-bit env a sweep of all N slots.
+            info["average_rate"] = self._return / self.scenario.N
+        if self._schedule is not None:
+            info["schedule"] = np.array(self._schedule)
+        if self._S is not None:
+            info["user_rates"] = np.array(self._S)
+            info["objective"] = float(self.objective.value(self._S))
+        return info
 
     def _obs(self, k: int) -> NDArray[np.float32]:
         return np.array(self._observer.features(self._x, self._y, k), dtype=np.float32)
 
     @property
     def return_scale(self) -> int:
-        """N: a flight's return divided by this is its R-bar (eq. 8), bps/Hz."""
-        return self.scenario.N
+        """What a flight's return is divided by to give its objective in bps/Hz: N for the
+        per-slot rate (R-bar, eq. 8), 1 for max-min or sum (``objectives.Objective``)."""
+        return self.objective.return_scale(self.scenario.N)
 
     @property
     def trajectory(self) -> NDArray[np.float64]:
@@ -253,7 +311,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             return None
         from ris_uav_env.rendering import top_view
 
-        return top_view(self.scenario, self.trajectory, self._last_rate, min(self._n, self.scenario.N))
+        slot = min(self._n, self.scenario.N)
+        return top_view(self.scenario, self.trajectory, self._last_rate, slot, users=self.users)
 
 
 class RisUavRandomEnv(RisUavEnv):

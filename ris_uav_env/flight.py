@@ -107,37 +107,10 @@ def clip_action(action: Any, batch_shape: tuple[int, ...] = (), size: int = 2) -
     return np.clip(a, -1.0, 1.0), (clipped.any(axis=-1) if batch_shape else bool(clipped.any()))
 
 
-_F32 = np.dtype(np.float32)
-_F64 = np.dtype(np.float64)
-
-
-def action_components(action: Any) -> tuple[float, float, bool]:
-    """The two components of one action as floats (clipped to [-1, 1]) and whether it was
-    clipped; the fast path of ``clip_action`` for the single env."""
-    if type(action) is np.ndarray and action.shape == (2,) and ((kind := action.dtype) is _F32 or kind is _F64):
-        a_x = float(action[0])
-        a_y = float(action[1])
-        # A NaN fails both comparisons, so this also screens non-finite values.
-        if -1.0 <= a_x <= 1.0 and -1.0 <= a_y <= 1.0:
-            return a_x, a_y, False
-    a, clipped = clip_action(action)
-    return float(a[0]), float(a[1]), clipped
-
-
-def action_values(action: Any, size: int) -> tuple[list[float], bool]:
-    """One action of ``size`` entries as a list of floats (clipped to [-1, 1]) and whether it
-    was clipped: ``action_components`` for a Box of any size."""
-    if type(action) is np.ndarray and action.shape == (size,) and ((kind := action.dtype) is _F32 or kind is _F64):
-        values = action.tolist()
-        # A NaN fails the comparisons, so this also screens non-finite values.
-        if all(-1.0 <= v <= 1.0 for v in values):
-            return values, False
-    a, clipped = clip_action(action, size=size)
-    return a.tolist(), clipped
-
-
 RESET_OPTIONS = ("channel", "theta", "scenario")
 """Keys ``reset(options=...)`` knows; ``scenario`` only where the variant draws instances."""
+USERS_RESET_OPTIONS = ("channels",)
+"""Keys ``reset(options=...)`` knows where a flight serves several users: one channel each."""
 
 
 class ResetPlan(NamedTuple):
@@ -165,6 +138,8 @@ def channel_from_option(scenario: Scenario, value: Any, z_R: float | None = None
 
 def reset_options(sampler: InstanceSampler) -> tuple[str, ...]:
     """The reset options of an env drawing its instances from ``sampler``."""
+    if sampler.users is not None:
+        return USERS_RESET_OPTIONS
     return RESET_OPTIONS if sampler.pinnable else RESET_OPTIONS[:2]
 
 

@@ -26,11 +26,15 @@ class InstanceSampler(ABC):
         base: the scenario whose fields the instances share, except ``varying``.
         varying: the ``Scenario`` fields (derived ones included) that differ between instances.
         pinnable: the keys ``reset(options={"scenario": {...}})`` may fix.
+        users: see below.
     """
 
     base: Scenario
     varying: tuple[str, ...] = ()
     pinnable: tuple[str, ...] = ()
+    users: Any = None
+    """The (U, 2) positions in m of the users a flight serves by TDMA; None: the one user
+    ``w_G`` of each instance."""
 
     @property
     def N_max(self) -> int:

@@ -21,20 +21,26 @@ Functions broadcast: positions ``x, y`` of shape (...) and per-user arrays of sh
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+import functools
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env.channel import Channel, check_channel_snr, draw_channel, gains_of, optimal_phases, rate
+from ris_uav_env.channel import (
+    Channel,
+    ChannelBatch,
+    check_channel_snr,
+    distances,
+    draw_channel,
+    gains_of,
+    optimal_phases,
+    rate,
+)
 from ris_uav_env.instances import FixedInstance
-from ris_uav_env.observation import _Kinematics, channel_features
-from ris_uav_env.registry import lookup
-from ris_uav_env.scenario import Scenario
+from ris_uav_env.observation import ObservationModel, _Kinematics, channel_features
+from ris_uav_env.scenario import Scenario, ScenarioBatch
 
 DEFAULT_USERS: tuple[tuple[float, float], ...] = ((0.0, 70.0), (-150.0, 50.0), (150.0, 50.0), (0.0, -100.0))
 """The default layout (m): the paper's user w_G = (0, 70) first, then three users around the
@@ -82,6 +88,16 @@ def check_channels(scenarios: Sequence[Scenario], channels: Any) -> tuple[Channe
         check_channel_snr(sc, value, f'options["channels"][{k}]')
         out.append(value)
     return tuple(out)
+
+
+def start_user_flight(
+    installed: Sequence[Channel] | None, sampler: UsersInstance, model: Any, rng: np.random.Generator
+) -> tuple[tuple[Channel, ...], list[Any]]:
+    """The channels and phase states of a new flight: the ``installed`` channels (or drawn
+    user after user, ``draw_user_channels``), then each user's phase state in user order."""
+    channels = tuple(installed) if installed is not None else draw_user_channels(sampler.scenarios, rng)
+    states = [model.draw(sc, rng, channel) for sc, channel in zip(sampler.scenarios, channels, strict=True)]
+    return channels, states
 
 
 def user_gains(scenario: Scenario, channels: Sequence[Channel]) -> tuple[NDArray, NDArray]:
@@ -158,58 +174,118 @@ class UsersInstance(FixedInstance):
         return ("w_G",)  # the users replace it
 
 
-def serve(objective: Objective, S: NDArray, rates: NDArray, served: Any, N: int) -> tuple[NDArray, Any, Any]:
-    """Serve user ``served`` (an int, or (K,) ints) for one slot of N: its rate ``rates[served]``
-    (bps/Hz, the users' rates at q[n], (..., U)) is added to its share of S (..., U), the
-    rate received so far divided by N. Returns the new S, the served rate and the reward,
-    the change of the objective: summed over the N slots it is ``objective.value`` of the
-    final S (the return equals the objective; Wu, Zeng and Zhang's eta for "maxmin")."""
-    if type(served) is int:
-        # One flight: S and rates are lists of U floats.
-        r = rates[served]
-        S_next = list(S)
-        S_next[served] += r / N
-        return S_next, r, objective.value(S_next) - objective.value(S)
-    U = S.shape[-1]
-    chosen = np.arange(U) == np.asarray(served)[..., None]
-    r = (rates * chosen).sum(axis=-1)
-    S_next = S + chosen * (r / N)[..., None]
-    return S_next, r, objective.value(S_next) - objective.value(S)
+def _aligned_at(scenario: Any, x_k: Any, y_k: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
+    """``phases.SnrFunction`` of eq. (13) for the user at (x_k, y_k), as ``user_snr`` computes it."""
+    return _aligned(scenario, x_k, y_k, A, B, x, y, d_UR)
 
 
-@dataclass(frozen=True)
-class Objective:
-    """A fairness objective of the users' average rates S (..., U), bps/Hz.
+class UserFlight:
+    """The links of one flight (Python floats and lists) or of K flights in lockstep ((K, U)
+    arrays) to the U users, under the env's phase model; what the shells read of them.
 
-    ``value(S)`` reduces the last axis. The env's reward is the change of ``value`` from one
-    slot to the next, so the return of a flight telescopes to ``value`` of the final rates.
+    ``served(k)`` is what ``flight.transition`` serves: the scenario of the served user (its
+    w_G) and its ``phases.SnrFunction``. With the optimal phases that is eq. (13) in the
+    closed form of ``user_snr``; any other phase model is bound to each user's own scenario,
+    channel and state (``PhaseModel.bind``), so a b-bit RIS takes the served user's exact
+    discrete optimum and imperfect CSI the true channel's rate under phases set on that
+    user's estimate. ``observed_rates(x, y)`` are the users' rates of eq. (13) on the channel
+    the agent observes (the estimate under imperfect CSI: nothing leaks the true channel),
+    ``gains`` the observation's constant entries and ``S`` the rates received so far (bps/Hz),
+    updated in place by ``objectives.receive``.
     """
 
-    name: str
-    value: Callable[[NDArray], Any]
+    def __init__(
+        self,
+        model: Any,
+        sampler: UsersInstance,
+        observer: MultiUserObservation,
+        h_tilde: NDArray,
+        h_rg: NDArray,
+        states: Sequence[Any],
+    ) -> None:
+        self.scenarios = scenarios = sampler.scenarios
+        self.users = users = sampler.users
+        U = len(users)
+        sc = sampler.base
+        self.batch = h_tilde.ndim == 2
+        seen = [model.observed(_link(h_tilde, h_rg, k), states[k]) for k in range(U)]
+        seen_tilde = np.stack([np.asarray(c.h_tilde) for c in seen], axis=-1)
+        seen_rg = np.stack([np.asarray(c.h_rg) for c in seen], axis=-2)
+        A_seen, B_seen = gains_of(sc, seen_tilde, seen_rg)
+        gains = observer.user_constants(scenarios, users, seen_tilde, seen_rg, A_seen, B_seen)
+        self._scenario = sc
+        if model.name == "optimal":
+            A, B = A_seen, B_seen
+            self._A, self._B = A, B
+            snrs = [
+                functools.partial(_aligned_at, scenarios[k], float(x_k), float(y_k), *_entries(A, B, k, self.batch))
+                for k, (x_k, y_k) in enumerate(users)
+            ]
+        else:
+            self._A = None
+            snrs = [model.bind(scenarios[k], _link(h_tilde, h_rg, k), states[k]) for k in range(U)]
+        self._snrs = snrs
+        self.links = tuple(zip(scenarios, snrs, strict=True))
+        """(scenario, SNR function) of each user: what the single env serves."""
+        if self.batch:
+            self.gains = gains
+            self.S = np.zeros((h_tilde.shape[0], U))
+            self._users_array = users
+            self._A_seen, self._B_seen = A_seen, B_seen
+            self._rows = np.arange(h_tilde.shape[0])
+            self._view = ScenarioBatch(sc, h_tilde.shape[0], ("w_G",))
+        else:
+            # Python floats: one flight's step is a few microseconds of arithmetic.
+            self.gains = gains.tolist()
+            self.S = [0.0] * U
+            self._users_list = users.tolist()
+            self._A_seen, self._B_seen = A_seen.tolist(), B_seen.tolist()
+
+    def served(self, k: Any) -> tuple[Any, Any]:
+        """The scenario and SNR function of the served user ``k`` (an int, or (K,) ints)."""
+        if not self.batch:
+            return self.links[k]
+        view = self._view
+        x_G, y_G = view.w_G
+        x_G[:] = self.users[k, 0]
+        y_G[:] = self.users[k, 1]
+        if self._A is not None:
+            rows = self._rows
+            return view, functools.partial(_aligned_at, view, x_G, y_G, self._A[rows, k], self._B[rows, k])
+        return view, functools.partial(_served_snr, self.scenarios, self._snrs, k)
+
+    def observed_rates(self, x: Any, y: Any) -> Any:
+        """Each user's rate if served at q = (x, y) on the observed channel, bps/Hz."""
+        users = self._users_array if self.batch else self._users_list
+        return user_rates(self._scenario, users, self._A_seen, self._B_seen, x, y)
 
 
-def _min_rate(S: Any) -> Any:
-    return S.min(axis=-1) if isinstance(S, np.ndarray) else min(S)
+def _link(h_tilde: NDArray, h_rg: NDArray, k: int) -> Any:
+    """User k's channel: a ``Channel`` of one flight, a ``ChannelBatch`` of K."""
+    if h_tilde.ndim == 2:
+        return ChannelBatch(h_tilde[:, k], h_rg[:, k])
+    return Channel(h_tilde=complex(h_tilde[k]), h_rg=h_rg[k])
 
 
-def _sum_rate(S: Any) -> Any:
-    return S.sum(axis=-1) if isinstance(S, np.ndarray) else math.fsum(S)
+def _entries(A: NDArray, B: NDArray, k: int, batch: bool) -> tuple[Any, Any]:
+    return (A[..., k], B[..., k]) if batch else (float(A[k]), float(B[k]))
 
 
-OBJECTIVES: dict[str, Objective] = {
-    "maxmin": Objective("maxmin", _min_rate),
-    "sum": Objective("sum", _sum_rate),
-}
-"""The registry: objective name -> ``Objective``."""
+def _served_snr(
+    scenarios: Sequence[Scenario], snrs: Sequence[Any], served: NDArray, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any
+) -> Any:
+    """The SNR of each flight's served user under a phase model bound per user: each user's
+    SNR function over the batch at its own distances, taken where that user is served."""
+    snr = np.zeros(np.shape(x))
+    for k, (sc_k, snr_k) in enumerate(zip(scenarios, snrs, strict=True)):
+        rows = served == k
+        if rows.any():
+            d_UG_k, d_UR_k = distances(sc_k, x, y)
+            snr = np.where(rows, snr_k(x, y, d_UG_k, d_UR_k, n), snr)
+    return snr
 
 
-def get_objective(objective: str | Objective) -> Objective:
-    """The registered objective of that name (an ``Objective`` is returned as it is)."""
-    return lookup(OBJECTIVES, objective, "objective", Objective)
-
-
-class MultiUserObservation:
+class MultiUserObservation(ObservationModel):
     """The observation of ``RisUavMultiUser-v0``, ``Box(4 + 5 U,)`` float32.
 
     | Index          | Observation                                              | Unit |
@@ -234,11 +310,22 @@ class MultiUserObservation:
     def __init__(self, scenario: Scenario, U: int) -> None:
         self._kinematics = _Kinematics(scenario, scenario.N)
         self.U = U
-        kin_bounds = self._kinematics.bounds(scenario.N)
-        low, high = np.array([*kin_bounds, *[(0.0, 1.0)] * (5 * U)], dtype=np.float32).T
-        self.space = spaces.Box(low=low, high=high, dtype=np.float32)
+        self.names = (
+            "x",
+            "y",
+            "time_left",
+            "slack",
+            *(f"{name}_{k}" for name in ("gain_A", "gain_B", "hover_rate") for k in range(U)),
+            *(f"{name}_{k}" for name in ("rate", "received") for k in range(U)),
+        )
+        self.CONSTANT = tuple(range(4, 4 + 3 * U))
+        self.DYNAMIC = (0, 1, 2, 3, *range(4 + 3 * U, 4 + 5 * U))
+        super().__init__([*self._kinematics.bounds(scenario.N), *[(0.0, 1.0)] * (5 * U)])
+        self._gains: Any = ()
+        self._rates: Any = None
+        self._S: Any = None
 
-    def constant_features(
+    def user_constants(
         self, scenarios: Sequence[Scenario], users: NDArray, h_tilde: ArrayLike, h_rg: ArrayLike, A: Any, B: Any
     ) -> NDArray:
         """Entries 4 .. 3+3U from the users' channels, h_tilde (..., U) and h_RG (..., U, M),
@@ -255,15 +342,39 @@ class MultiUserObservation:
         hover = rate(_aligned(sc, users[:, 0], users[:, 1], A, B, users[:, 0], users[:, 1], d_UR))
         return np.concatenate([c_A, c_B, hover / (1.0 + hover)], axis=-1)
 
-    def features(self, x: Any, y: Any, k: Any, gains: Any, rates: Any, S: Any) -> NDArray[np.float32]:
-        """The observation at q[n] = (x, y) with ``k`` slots left; ``gains`` (..., 3U) from
-        ``constant_features``, ``rates`` (..., U) the users' rates at q[n], ``S`` (..., U): arrays
-        for a batch, sequences of floats for one flight."""
+    def bind(self, scenario: Any, flight: Any) -> None:  # type: ignore[override]
+        """Use this flight's (or batch's) ``UserFlight`` from now on: its constant entries,
+        the users' rates at a position and the rates S received so far (read, not copied:
+        the env updates S in place)."""
+        self._gains = flight.gains
+        self._rates = flight.observed_rates
+        self._S = flight.S
+
+    def constant_features(self) -> tuple[Any, ...]:
+        """Entries ``CONSTANT`` of the bound flight (columns of a batch)."""
+        gains = self._gains
+        return tuple(gains) if isinstance(gains, list) else tuple(gains.T)
+
+    def dynamic_features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
         kin = self._kinematics.features(x, y, k)
+        rates = self._rates(x, y)
+        S = self._S
         if isinstance(x, float):
-            return np.array(
-                (*kin, *gains, *[r / (1.0 + r) for r in rates], *[s / (1.0 + s) for s in S]), dtype=np.float32
-            )
+            return (*kin, *[r / (1.0 + r) for r in rates], *[s / (1.0 + s) for s in S])
         batch = np.shape(x)
-        head = np.stack([np.broadcast_to(np.asarray(v, dtype=np.float64), batch) for v in kin], axis=-1)
-        return np.concatenate([head, gains, rates / (1.0 + rates), S / (1.0 + S)], axis=-1).astype(np.float32)
+        head = [np.broadcast_to(np.asarray(v, dtype=np.float64), batch) for v in kin]
+        return (*head, *(rates / (1.0 + rates)).T, *(S / (1.0 + S)).T)
+
+    def features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
+        """All entries, in order, at q[n] = (x, y) with ``k`` slots left."""
+        if isinstance(x, float):
+            # The single env's hot path, in one tuple.
+            rates = self._rates(x, y)
+            return (
+                *self._kinematics.features(x, y, k),
+                *self._gains,
+                *[r / (1.0 + r) for r in rates],
+                *[s / (1.0 + s) for s in self._S],
+            )
+        dynamic = self.dynamic_features(x, y, k)
+        return (*dynamic[:4], *self.constant_features(), *dynamic[4:])

@@ -1,7 +1,13 @@
-"""Variants: an instance sampler, an observation model and a default phase model, in one place.
+"""Variants (settings): five parts, each from its registry, in one place.
 
-The single env (``env.RisUavEnv``) and the vector env (``vector.RisUavVectorEnv``) are shells
-over a ``Variant``; nothing else distinguishes ``RisUav-v0`` from ``RisUavRandom-v0``.
+A setting is an instance sampler (``instances.py``; users in ``multiuser.py``), an action
+model (``actions.ACTION_MODELS``), a phase model (``phases.PHASE_MODELS`` and
+``phases.make_phase_model``), an objective (``objectives.OBJECTIVES``) and an observation
+model (``observation.py``). The single env (``env.RisUavEnv``) and the vector env
+(``vector.RisUavVectorEnv``) are shells over a ``Variant`` for every registered id;
+nothing else distinguishes ``RisUav-v0`` from ``RisUavRandom-v0`` or ``RisUavMultiUser-v0``.
+Env keyword arguments swap a part: the phase arguments (``phase_bits=1``, ``csi_error=0.1``)
+the phase model, ``objective="sum"`` the objective.
 ``register_variant`` adds one to ``VARIANTS`` and registers its Gymnasium id with both entry
 points, so ``gym.make``, the native ``gym.make_vec``, ``baselines.compare`` and the bench work
 on it at once::
@@ -19,23 +25,36 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium.envs.registration import register, registry
 
+from ris_uav_env.actions import ActionModel, get_action_model
 from ris_uav_env.channel import Channel, draw_channel
 from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instances
 from ris_uav_env.multiuser import MultiUserObservation, UsersInstance
+from ris_uav_env.objectives import Objective, get_objective
 from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
 from ris_uav_env.phases import PHASE_ARGUMENTS, PhaseModel, make_phase_model
 from ris_uav_env.registry import lookup, unknown_keys
 from ris_uav_env.scenario import Scenario, field_names, make_scenario
 
 
+class Parts(NamedTuple):
+    """The five parts of one env, built by ``Variant.build``."""
+
+    sampler: InstanceSampler
+    action: ActionModel
+    phase: PhaseModel
+    objective: Objective
+    observation: ObservationModel
+
+
 @dataclass(frozen=True)
 class Variant:
-    """One research setting of the environment.
+    """One research setting of the environment: a sampler, an action model, a phase model,
+    an objective and an observation.
 
     Attributes:
         name: the key in ``VARIANTS``.
@@ -43,12 +62,17 @@ class Variant:
             the variant's own env arguments (e.g. ``T_range``).
         observation: ``observation(sampler) -> ObservationModel``.
         phase_mode: the phase model used when the env is not given one.
+        action: the action model (a name in ``actions.ACTION_MODELS``, or one).
+        objective: the objective used when the env is not given one (a name in
+            ``objectives.OBJECTIVES``, or one).
     """
 
     name: str
     sampler: Callable[..., InstanceSampler]
     observation: Callable[[InstanceSampler], ObservationModel]
     phase_mode: str | PhaseModel = "optimal"
+    action: str | ActionModel = "move"
+    objective: str | Objective = "rate"
 
     def argument_names(self) -> tuple[str, ...]:
         """The keyword arguments of ``sampler`` after the base scenario."""
@@ -56,16 +80,25 @@ class Variant:
         return tuple(p.name for p in parameters if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD))
 
     def build(
-        self, scenario: Scenario | None, kwargs: Mapping[str, Any], phase_mode: str | PhaseModel | None = None
-    ) -> tuple[InstanceSampler, ObservationModel, PhaseModel]:
-        """The sampler, observation and phase model of an env made with ``kwargs``: the
-        phase arguments (``phases.PHASE_ARGUMENTS``: ``phase_bits``, ``phase_rule``,
-        ``csi_error``, ``csi_refresh``) go to ``phases.make_phase_model``, the sampler's
-        arguments by name to it, ``Scenario`` fields for the rest (``ValueError`` names any other)."""
+        self,
+        scenario: Scenario | None,
+        kwargs: Mapping[str, Any],
+        phase_mode: str | PhaseModel | None = None,
+        objective: str | Objective | None = None,
+    ) -> Parts:
+        """The five parts of an env made with ``kwargs``: the phase arguments
+        (``phases.PHASE_ARGUMENTS``: ``phase_bits``, ``phase_rule``, ``csi_error``,
+        ``csi_refresh``) go to ``phases.make_phase_model``, the sampler's arguments by name to
+        it, ``Scenario`` fields for the rest (``ValueError`` names any other); ``phase_mode``
+        and ``objective`` replace the variant's."""
         phase_kwargs = {k: v for k, v in kwargs.items() if k in PHASE_ARGUMENTS}
         model = make_phase_model(self.phase_mode if phase_mode is None else phase_mode, **phase_kwargs)
+        goal = get_objective(self.objective if objective is None else objective)
+        action = get_action_model(self.action)
         sampler = self.make_sampler(scenario, {k: v for k, v in kwargs.items() if k not in PHASE_ARGUMENTS})
-        return sampler, self.observation(sampler), model
+        users = 1 if sampler.users is None else len(sampler.users)
+        action.size(users)  # an action model that cannot serve these users raises here
+        return Parts(sampler, action, model, goal, self.observation(sampler))
 
     def make_sampler(self, scenario: Scenario | None, kwargs: Mapping[str, Any]) -> InstanceSampler:
         """The instance sampler of an env made with ``kwargs`` (see ``build``).
@@ -147,23 +180,11 @@ def get_variant(variant: str | Variant) -> Variant:
     return lookup(VARIANTS, variant, "variant", Variant)
 
 
-def check_served(variant: Variant, served: bool, shell: str) -> None:
-    """Raise ``ValueError`` unless the env class ``shell`` serves ``variant`` (``served``, from
-    the types of its sampler and observation), naming the Gymnasium ids registered for it."""
-    if served:
-        return
-    ids = [
-        f"{spec.id} ({spec.entry_point})" for spec in registry.values() if spec.kwargs.get("variant") == variant.name
-    ]
-    use = f"use {', '.join(ids)}" if ids else "no env id is registered for it"
-    raise ValueError(f"variant = {variant.name!r} is not served by {shell}: {use}")
-
-
 def draw_instance(seed: int | None, variant: str | Variant = "random", **env_kwargs: Any) -> tuple[Scenario, Channel]:
     """The instance and channel that ``reset(seed=seed)`` of the env made with ``env_kwargs``
     draws: the same numbers from the same stream, without building an env."""
     env_kwargs = dict(env_kwargs)
-    for name in ("phase_mode", *PHASE_ARGUMENTS):
+    for name in ("phase_mode", "objective", *PHASE_ARGUMENTS):
         env_kwargs.pop(name, None)  # the phase state is drawn after the channel
     sampler = get_variant(variant).make_sampler(env_kwargs.pop("scenario", None), env_kwargs)
     rng = np.random.default_rng(seed)
@@ -184,8 +205,12 @@ RANDOM = register_variant(
     vector_entry_point="ris_uav_env.vector:RisUavRandomVectorEnv",
 )
 MULTIUSER = register_variant(
-    Variant("multiuser", sampler=multiuser_instance, observation=multiuser_observation),  # type: ignore[arg-type]
+    Variant(
+        "multiuser",
+        sampler=multiuser_instance,
+        observation=multiuser_observation,
+        action="move+schedule",
+        objective="maxmin",
+    ),
     env_id="RisUavMultiUser-v0",
-    entry_point="ris_uav_env.multiuser_env:RisUavMultiUserEnv",
-    vector_entry_point="ris_uav_env.multiuser_env:RisUavMultiUserVectorEnv",
 )

@@ -2,7 +2,10 @@
 
 ``RisUavVectorEnv`` is the vector entry point of every registered variant
 (``gym.make_vec(id, num_envs=K)``). It holds the state of K flights as arrays and steps
-them with the same ``flight.transition`` as the single env. When the variant's instances
+them with the same ``flight.transition`` as the single env, on the link of the user each
+flight serves (the variant's action model says which; ``multiuser.UserFlight`` gives the
+link of each flight's served user), the objective turning the rates into rewards
+(``objectives.receive``). When the variant's instances
 all have the same N (``RisUav-v0``) the flights advance in lockstep and the slot index is
 one int; otherwise (``RisUavRandom-v0``) every flight has its own slot index and resets on
 its own.
@@ -16,7 +19,6 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -28,17 +30,18 @@ from ris_uav_env.flight import (
     ResetPlan,
     Slot,
     check_options,
-    clip_action,
     plan_reset,
     reset_options,
     start_flight,
     transition,
 )
 from ris_uav_env.motion import move
-from ris_uav_env.observation import FlightConstants, ObservationModel
+from ris_uav_env.multiuser import UserFlight, check_channels
+from ris_uav_env.objectives import Objective, receive
+from ris_uav_env.observation import FlightConstants
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario, ScenarioBatch
-from ris_uav_env.variants import Variant, check_served, get_variant
+from ris_uav_env.variants import Variant, get_variant
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
 STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected", "clipped")
@@ -165,12 +168,18 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         scenario: Scenario | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         variant: str | Variant = "paper",
+        objective: str | Objective | None = None,
         **kwargs: Any,
     ) -> None:
         self.num_envs = K = check_num_envs(num_envs)
         self.variant = get_variant(variant)
-        self.sampler, self._observer, self.phase_model = self.variant.build(scenario, kwargs, phase_mode)
-        check_served(self.variant, isinstance(self._observer, ObservationModel), type(self).__name__)
+        parts = self.variant.build(scenario, kwargs, phase_mode, objective)
+        self.sampler, self.action_model, self.phase_model, self.objective, self._observer = parts
+        self.users = self.sampler.users
+        """The (U, 2) user positions in m of a multi-user setting; None: the one user w_G."""
+        self.U = U = 1 if self.users is None else len(self.users)
+        # The observation of several users reads the flight's first channel estimate.
+        self._slotwise = self.phase_model.slotwise and self.users is None
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
@@ -181,7 +190,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """The scenario the instances share (the paper's in ``RisUav-v0``); ``flight(i)``
         gives sub-env i's instance."""
         self.reset_options = reset_options(self.sampler)
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.single_action_space = self.action_model.space(U)
         self.action_space = batch_space(self.single_action_space, K)
         self.single_observation_space = self._observer.space
         self.observation_space = batch_space(self.single_observation_space, K)
@@ -194,8 +203,15 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._none = np.zeros(K, dtype=np.bool_)
         self._none.setflags(write=False)
         self._rngs: list[np.random.Generator] | None = None
-        self._h_tilde = np.zeros(K, dtype=np.complex128)
-        self._h_rg = np.zeros((K, base.M), dtype=np.complex128)
+        links = () if self.users is None else (U,)
+        self._h_tilde = np.zeros((K, *links), dtype=np.complex128)
+        self._h_rg = np.zeros((K, *links, base.M), dtype=np.complex128)
+        self._flight: UserFlight | None = None
+        # What each user has received so far (objectives.receive), where the objective or the
+        # observation reads it; the served users of every slot where the action schedules.
+        self._S: NDArray[np.float64] | None = None
+        self._schedule = None if self.users is None else np.zeros((self.sampler.N_max, K), dtype=np.int64)
+        self._first_user = np.zeros(K, dtype=np.int64)
         self._states: list[Any] = [None] * K
         self._batch_state: Any = None
         self._constants = FlightConstants(*(np.zeros(K) for _ in FlightConstants._fields))
@@ -237,6 +253,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             if len(options) != K:
                 raise ValueError(f"a list of reset options needs num_envs = {K} entries, got {len(options)}")
             per_env = [check_options(o, self.reset_options) for o in options]
+        elif self.users is not None:
+            per_env = [check_options(options, self.reset_options)] * K
         else:
             common = check_options(options, self.reset_options)
             per_env = [{} for _ in range(K)]
@@ -244,13 +262,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 entries = _per_env(value, K) if key in ("channel", "theta") else None
                 for i in range(K):
                     per_env[i][key] = value if entries is None else entries[i]
+        if self.users is not None:
+            return [ResetPlan(None, _user_channels(self.sampler, o.get("channels")), None) for o in per_env]
         return [plan_reset(o, self.sampler, self.phase_model) for o in per_env]
 
     def _start(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
         """New flights in sub-envs ``rows`` (``plans[j]`` for row ``rows[j]``)."""
         assert self._rngs is not None
         sampler, model = self.sampler, self.phase_model
-        if not self.sampler.varying:
+        if self.users is not None:
+            self._start_users(plans)
+        elif not self.sampler.varying:
             self._start_shared(rows, plans)
         else:
             for i, plan in zip(rows.tolist(), plans, strict=True):
@@ -264,7 +286,11 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 constants = model.observed_constants(scenario, channel, state)
                 for array, value in zip(self._constants, constants, strict=True):
                     array[i] = value
-        self._bind()
+        if self.users is None:
+            self._bind()
+            if not self.objective.per_slot:
+                self._S = np.zeros((self.num_envs, 1)) if self._S is None else self._S
+                self._S[rows] = 0.0
         q_0 = self.base_scenario.q_0
         if self._lockstep:
             self._n = 1
@@ -275,8 +301,39 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._path[0, rows] = q_0
         self._return[rows] = 0.0
         self._last_rate = None
-        if model.slotwise:
+        if self._slotwise:
             self._observe_slots()
+
+    def _start_users(self, plans: list[ResetPlan]) -> None:
+        """New flights of a multi-user setting, in every sub-env (they run in lockstep). Each
+        generator draws its users' channels in the single env's order (user after user), so
+        drawing user k for all the generators before user k + 1 (eq. 4's LoS part evaluated
+        once per user) gives the same numbers; then each user's phase state."""
+        assert self._rngs is not None
+        scenarios = self.sampler.scenarios  # type: ignore[attr-defined]
+        drawn = [i for i, plan in enumerate(plans) if plan.channel is None]
+        for k, sc_k in enumerate(scenarios):
+            if drawn:
+                self._h_tilde[drawn, k], self._h_rg[drawn, k] = draw_channels(sc_k, [self._rngs[i] for i in drawn])
+            for i, plan in enumerate(plans):
+                if plan.channel is not None:
+                    self._h_tilde[i, k] = plan.channel[k].h_tilde
+                    self._h_rg[i, k] = plan.channel[k].h_rg
+        model = self.phase_model
+        states = [
+            model.stack(
+                [
+                    model.draw(sc_k, rng, Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]))
+                    for i, rng in enumerate(self._rngs)
+                ]
+            )
+            for k, sc_k in enumerate(scenarios)
+        ]
+        self._states = states
+        self._flight = UserFlight(model, self.sampler, self._observer, self._h_tilde, self._h_rg, states)  # type: ignore[arg-type]
+        self._observer.bind(self.scenarios, self._flight)
+        self._S = self._flight.S
+        self._write_constants()
 
     def _start_shared(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
         """``_start`` when every flight has the same scenario: the channels of all the rows
@@ -331,7 +388,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         if not self._started:
             raise RuntimeError("call reset() before step()")
         K = self.num_envs
-        a, clipped = clip_action(actions, batch_shape=(K,))
+        # The action model gives the moves and the served users; slot n is that user's link.
+        a_x, a_y, served, clipped = self.action_model.decode_batch(actions, K, self.U)
         active = self._all
         if self._pending.any():
             rows = np.flatnonzero(self._pending)
@@ -350,14 +408,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             self._pending = np.zeros(K, dtype=np.bool_)
         sc = self.scenarios
         n = self._n
-        slot = Slot(*transition(sc, self._snr, self._x, self._y, n, sc.N, a[:, 0], a[:, 1]))
-        reward = slot.rate
+        link, snr_of = (sc, self._snr) if self._flight is None else self._flight.served(served)
+        slot = Slot(*transition(link, snr_of, self._x, self._y, n, sc.N, a_x, a_y))
+        reward = rate = slot.rate
         projected = slot.projected
         if self._lockstep:
             terminated = np.full(K, slot.last)
             if not slot.last:
                 self._path[n, :, 0] = slot.x
                 self._path[n, :, 1] = slot.y
+            if self._schedule is not None:
+                self._schedule[n - 1] = served
             self._n = n + 1
             k: Any = sc.N - n
             slots = np.full(K, n)
@@ -367,7 +428,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             if active is not self._all:
                 # The flights reset by this step stay at q0 and earn nothing.
                 terminated = terminated & active
-                reward = np.where(active, reward, 0.0)
+                reward = rate = np.where(active, reward, 0.0)
                 projected = projected & active
                 clipped = None if clipped is None else clipped & active
                 self._x = np.where(active, slot.x, self._x)
@@ -381,13 +442,19 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             self._n = n + moving
             k = np.where(terminated, 0, sc.N - self._n + 1)
             slots = n
-        self._return += reward
-        self._last_rate = reward
-        if self.phase_model.slotwise:
+        self._return += rate
+        self._last_rate = rate
+        if self._S is not None:
+            # The objective turns the served rates into rewards (``objectives.receive``).
+            users = self._first_user if served is None else served
+            reward = receive(self.objective, self._S, rate, users, sc.N)
+            if active is not self._all:
+                reward = np.where(active, reward, 0.0)
+        if self._slotwise:
             self._observe_slots()
         obs = self._obs(k)
         values = {
-            "rate": reward,
+            "rate": rate,
             "snr": slot.snr,
             "d_UG": slot.d_UG,
             "d_UR": slot.d_UR,
@@ -395,6 +462,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             "projected": projected,
             "clipped": self._none if clipped is None else clipped,
         }
+        if self._schedule is not None:
+            values["served"] = served
         info: dict[str, Any] = {}
         for key, value in values.items():
             info[key] = value
@@ -421,7 +490,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._start(rows, [ResetPlan(None, None, None)] * len(rows))
         live = ~terminated
         reset_info: dict[str, Any] = {}
-        for key in STEP_INFO_KEYS:
+        for key in (*STEP_INFO_KEYS, "served") if self._schedule is not None else STEP_INFO_KEYS:
             if live.any():
                 reset_info[key] = info[key]
                 reset_info[f"_{key}"] = info[f"_{key}"] & live
@@ -447,12 +516,19 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 N_i = int(self.scenarios.N[i])
                 trajectories[i] = self._path[:N_i, i].copy()
                 average[i] = self._return[i] / N_i
-        return {
-            "trajectory": trajectories,
-            "_trajectory": terminated,
-            "average_rate": average,
-            "_average_rate": terminated,
-        }
+        summary = {"trajectory": trajectories}
+        if self.objective.per_slot:
+            summary["average_rate"] = average
+        if self._schedule is not None:
+            summary["schedule"] = self._schedule.T.copy()
+        if self._S is not None:
+            summary["user_rates"] = self._S.copy()
+            summary["objective"] = self.objective.value(self._S)
+        info: dict[str, Any] = {}
+        for key, value in summary.items():
+            info[key] = value
+            info[f"_{key}"] = terminated
+        return info
 
     def _path_buffer(self) -> NDArray[np.float64]:
         """A (N, K, 2) buffer for the next lockstep flights' positions, slot-major so that
@@ -487,6 +563,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """
         if not self._started or self._pending.any() or np.any(self._n != 1):
             raise RuntimeError("fly() starts from a fresh reset(): call reset() first")
+        if self._S is not None:
+            raise ValueError(f"fly() computes no rates, and {self.variant.name!r} observes them: use step()")
         self._started = False
         K = self.num_envs
         sc = self.scenarios
@@ -494,8 +572,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         x, y = self._x, self._y
         n = np.ones(K, dtype=np.int64)
         for j in range(1, int(N.max())):
-            a, _ = clip_action(act(self._obs(N - n + 1)), batch_shape=(K,))
-            x_new, y_new, _ = move(x, y, a[:, 0], a[:, 1], sc.D, sc.q_F[0], sc.q_F[1], np.maximum(N - n, 1) * sc.D)
+            a_x, a_y, _, _ = self.action_model.decode_batch(act(self._obs(N - n + 1)), K, self.U)
+            x_new, y_new, _ = move(x, y, a_x, a_y, sc.D, sc.q_F[0], sc.q_F[1], np.maximum(N - n, 1) * sc.D)
             moving = n < N
             self._x = x = np.where(moving, x_new, x)
             self._y = y = np.where(moving, y_new, y)
@@ -532,9 +610,15 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         return [self._path[: min(n, N[i]), i].copy() for i, n in enumerate(self._n.tolist())]
 
     @property
-    def channels(self) -> list[Channel]:
-        """The channel of each sub-env's current flight."""
+    def channels(self) -> list[Any]:
+        """The channel of each sub-env's current flight (a tuple of one per user where the
+        setting has several)."""
         self._require_reset("channels")
+        if self.users is not None:
+            return [
+                tuple(Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]) for k in range(self.U))
+                for i in range(self.num_envs)
+            ]
         return [Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i]) for i in range(self.num_envs)]
 
     @property
@@ -559,7 +643,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         rates = [None] * self.num_envs if self._last_rate is None else self._last_rate.tolist()
         slots = self.slots
         return tuple(
-            top_view(self._instances[i], paths[i], rates[i], min(int(slots[i]), self._instances[i].N))
+            top_view(self._instances[i], paths[i], rates[i], min(int(slots[i]), self._instances[i].N), users=self.users)
             for i in range(self.num_envs)
         )
 
@@ -575,3 +659,8 @@ class RisUavRandomVectorEnv(RisUavVectorEnv):
 
     def __init__(self, num_envs: int = 1, variant: str | Variant = "random", **kwargs: Any) -> None:
         super().__init__(num_envs=num_envs, variant=variant, **kwargs)
+
+
+def _user_channels(sampler: Any, value: Any) -> Any:
+    """The channels, one per user, that the ``"channels"`` reset option installs (None: draw)."""
+    return None if value is None else check_channels(sampler.scenarios, value)

@@ -11,7 +11,6 @@ import pytest
 
 from baselines import sca
 from ris_uav_env import PHASE_MODELS, RisUavEnv, Scenario, average_rate, draw_channel, draw_flight, phase_model
-from ris_uav_env.multiuser_env import RisUavMultiUserEnv, RisUavMultiUserVectorEnv
 from ris_uav_env.phases import MAX_PHASE_BITS, DiscretePhases, EstimatedCsiPhases, make_phase_model
 from ris_uav_env.vector import RisUavVectorEnv
 
@@ -83,21 +82,6 @@ def test_unknown_keyword_of_a_variant_raises_naming_it_and_the_accepted_ones(env
     assert "phase_bits" in str(info.value) and "z_U" in str(info.value)
 
 
-# ---------------------------------------------------------------------------- variant vs shell
-@pytest.mark.parametrize(
-    ("make", "variant", "serving"),
-    [
-        (lambda: RisUavEnv(variant="multiuser"), "multiuser", "RisUavMultiUser-v0"),
-        (lambda: RisUavVectorEnv(num_envs=2, variant="multiuser"), "multiuser", "RisUavMultiUser-v0"),
-        (lambda: RisUavMultiUserEnv(variant="paper"), "paper", "RisUav-v0"),
-        (lambda: RisUavMultiUserVectorEnv(num_envs=2, variant="random"), "random", "RisUavRandom-v0"),
-    ],
-)
-def test_a_shell_refuses_a_variant_it_does_not_serve_at_construction(make, variant, serving):
-    with pytest.raises(ValueError, match=rf"variant = '{variant}' is not served by \w+: use {serving} "):
-        make()
-
-
 # ---------------------------------------------------------------------------------- reset options
 def test_complex_theta_is_refused_not_truncated():
     env = RisUavEnv(phase_mode="random", T=T)
@@ -124,8 +108,8 @@ def test_complex_theta_is_refused_not_truncated():
         (lambda: RisUavEnv(T=T), {"channel": None, (0,): 1}, r"\(0,\)"),
         (lambda: RisUavVectorEnv(num_envs=2, T=T), {None: 1}, "None"),
         (lambda: RisUavVectorEnv(num_envs=2, T=T), [{2.5: 1}, None], "2.5"),
-        (lambda: RisUavMultiUserEnv(T=T), {1: 2}, "1"),
-        (lambda: RisUavMultiUserVectorEnv(num_envs=2, T=T), {1: 2}, "1"),
+        (lambda: RisUavEnv(variant="multiuser", T=T), {1: 2}, "1"),
+        (lambda: RisUavVectorEnv(num_envs=2, variant="multiuser", T=T), {1: 2}, "1"),
         (lambda: gym.make("RisUavRandom-v0").unwrapped, {"scenario": {1: 2}}, "1"),
     ],
 )
@@ -155,7 +139,7 @@ def test_channels_that_overflow_the_snr_are_refused_in_every_env(scale):
             gym.make_vec(env_id, num_envs=2).reset(seed=0, options={"channel": [None, big_rg]})
         with pytest.raises(ValueError, match=r"h_rg: .* makes the SNR overflow"):
             gym.make(env_id).reset(seed=0, options={"channel": big_rg})
-    for multi in (RisUavMultiUserEnv(T=T), RisUavMultiUserVectorEnv(num_envs=2, T=T)):
+    for multi in (RisUavEnv(variant="multiuser", T=T), RisUavVectorEnv(num_envs=2, variant="multiuser", T=T)):
         channels = [_channel(1.0, 1e-3)] * 3 + [big_rg]
         with pytest.raises(ValueError, match=r'options\["channels"\]\[3\] h_rg: .* makes the SNR overflow'):
             multi.reset(seed=0, options={"channels": channels})
@@ -170,7 +154,7 @@ def test_the_largest_accepted_channel_gives_finite_rewards_and_observations(kwar
         rewards, observations = _fly(env, {"channel": _channel(1.0, scale)})
         assert all(math.isfinite(r) for r in rewards) and max(rewards) > 900  # log2 of an SNR near 1e299
         assert all(env.observation_space.contains(o) for o in observations)
-    multi = RisUavMultiUserEnv(T=T)
+    multi = RisUavEnv(variant="multiuser", T=T)
     scale = _largest_accepted(multi, "channels", users=4)
     rewards, observations = _fly(multi, {"channels": [_channel(1.0, scale)] * 4})
     assert all(math.isfinite(r) for r in rewards) and all(multi.observation_space.contains(o) for o in observations)

@@ -145,8 +145,6 @@ def test_any_user_layout_and_bad_arguments():
     assert info["user_rates"].shape == (2,)
     with pytest.raises(ValueError, match="objective"):
         gym.make("RisUavMultiUser-v0", objective="median")
-    with pytest.raises(ValueError, match="closed form"):
-        gym.make("RisUavMultiUser-v0", phase_bits=1)
 
 
 def test_failed_reset_and_bad_actions_leave_the_flight_unchanged():

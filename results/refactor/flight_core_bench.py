@@ -1,0 +1,198 @@
+"""Single and vector env throughput before and after the flight core (issue 22), in one process.
+
+The package as of ``--before`` (a git revision: the multi-user env still in its own shells,
+``multiuser_env.py``) is extracted under another name (``before_ris_uav_env``, as
+``bench_before_after.py`` does), so both versions run interleaved in the same process with
+the same CartPole references. Each measurement is repeated ``--repeats`` times, alternating,
+and the best kept (interference only slows a run down). Settings: ``RisUav-v0`` and
+``RisUavMultiUser-v0``, as a single env and as the native vector env at ``--sizes``.
+
+    python results/refactor/flight_core_bench.py --before 727cce7 --instructions --out results/refactor
+
+``--instructions`` adds the CPU instructions of one single-env step counted by valgrind's
+callgrind (the difference between runs of 2 and 1 times ``--callgrind-steps`` steps, so
+imports and set-up cancel): independent of the machine's load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_before_after import cartpole_rate, extract
+
+SETTINGS = {"RisUav-v0": "paper", "RisUavMultiUser-v0": "multiuser"}
+
+
+def make(version: str, setting: str, num_envs: int | None = None) -> Any:
+    """The single (``num_envs`` None) or vector env of ``setting`` in ``version``."""
+    if version == "after":
+        if num_envs is None:
+            from ris_uav_env.env import RisUavEnv
+
+            return RisUavEnv(variant=setting)
+        from ris_uav_env.vector import RisUavVectorEnv
+
+        return RisUavVectorEnv(num_envs=num_envs, variant=setting)
+    if setting == "multiuser":
+        shells = importlib.import_module("before_ris_uav_env.multiuser_env")
+        if num_envs is None:
+            return shells.RisUavMultiUserEnv()
+        return shells.RisUavMultiUserVectorEnv(num_envs=num_envs)
+    if num_envs is None:
+        return importlib.import_module("before_ris_uav_env.env").RisUavEnv()
+    return importlib.import_module("before_ris_uav_env.vector").RisUavVectorEnv(num_envs=num_envs)
+
+
+def single_rate(env: Any, steps: int) -> float:
+    env.reset(seed=0)
+    actions = list(np.random.default_rng(0).uniform(-1, 1, (16, *env.action_space.shape)).astype(np.float32))
+    start = time.perf_counter()
+    for i in range(steps):
+        _, _, terminated, truncated, _ = env.step(actions[i % 16])
+        if terminated or truncated:
+            env.reset()
+    return steps / (time.perf_counter() - start)
+
+
+def vector_rate(env: Any, calls: int, discrete: bool = False) -> float:
+    K = env.num_envs
+    rng = np.random.default_rng(K)
+    if discrete:
+        actions = rng.integers(0, 2, (16, K))
+    else:
+        actions = rng.uniform(-1, 1, (16, *env.action_space.shape)).astype(np.float32)
+    env.reset(seed=0)
+    start = time.perf_counter()
+    for i in range(calls):
+        env.step(actions[i % 16])
+    return K * calls / (time.perf_counter() - start)
+
+
+def _steps_only(version: str, setting: str, steps: int, before: str) -> None:
+    """Fly ``steps`` single-env steps of ``version``, nothing else (for callgrind)."""
+    if version == "before":
+        tmp = tempfile.mkdtemp()
+        extract(before, Path(tmp))
+        sys.path.insert(0, tmp)
+    single_rate(make(version, setting), steps)
+
+
+def instructions_per_step(version: str, setting: str, before: str, steps: int) -> float:
+    counts = []
+    for n in (steps, 2 * steps):
+        argv = [sys.executable, __file__, "--steps-only", version, setting, "--steps", str(n), "--before", before]
+        done = subprocess.run(
+            ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", *argv],
+            capture_output=True,
+            text=True,
+            check=True,
+            env={**os.environ, "PYTHONHASHSEED": "0"},
+        )
+        counts.append(int(re.search(r"Collected : (\d+)", done.stderr).group(1)))
+    return (counts[1] - counts[0]) / steps
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", default="727cce7", help="git revision of the 'before' package")
+    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--steps", type=int, default=30_000, help="single-env steps per measurement")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1024])
+    parser.add_argument("--calls", type=int, default=200, help="vector steps per measurement")
+    parser.add_argument("--out", type=Path, default=None, help="folder for flight_core.md/json (default: print)")
+    parser.add_argument("--instructions", action="store_true", help="also count instructions per step (valgrind)")
+    parser.add_argument("--callgrind-steps", type=int, default=10_000)
+    parser.add_argument("--steps-only", nargs=2, metavar=("VERSION", "SETTING"), help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.steps_only:
+        _steps_only(*args.steps_only, args.steps, args.before)
+        return 0
+
+    from gymnasium.envs.classic_control.cartpole import CartPoleEnv, CartPoleVectorEnv
+
+    from ris_uav_env.records import markdown_table, provenance, provenance_markdown, write_json, write_text
+
+    record: dict[str, Any] = {**provenance(), "before": args.before, "repeats": args.repeats}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        extract(args.before, Path(tmp))
+        sys.path.insert(0, tmp)
+        for env_id, setting in SETTINGS.items():
+            envs = {"before": make("before", setting), "after": make("after", setting), "CartPole-v1": CartPoleEnv()}
+            best = {name: 0.0 for name in envs}
+            for _ in range(args.repeats):
+                for name, env in envs.items():
+                    measure = cartpole_rate if name == "CartPole-v1" else single_rate
+                    best[name] = max(best[name], measure(env, args.steps))
+            record[f"single {env_id}"] = best
+            rows.append([f"{env_id} single", *(f"{best[v] / 1e3:.1f} k" for v in envs), best["after"] / best["before"]])
+            for K in args.sizes:
+                vector = {
+                    "before": make("before", setting, K),
+                    "after": make("after", setting, K),
+                    "CartPoleVectorEnv": CartPoleVectorEnv(num_envs=K),
+                }
+                vbest = {name: 0.0 for name in vector}
+                for _ in range(args.repeats):
+                    for name, env in vector.items():
+                        vbest[name] = max(vbest[name], vector_rate(env, args.calls, name == "CartPoleVectorEnv"))
+                record[f"vector {env_id} {K}"] = vbest
+                speeds = [f"{vbest[v] / 1e6:.2f} M" for v in vector]
+                rows.append([f"{env_id} vector, {K} envs", *speeds, vbest["after"] / vbest["before"]])
+    lines = [
+        "# Env throughput before and after the flight core (issue 22)",
+        "",
+        *provenance_markdown(record),
+        "",
+        f"`before` = `ris_uav_env` at {args.before} (the multi-user env in its own shells), `after` = the working"
+        f" tree (every setting on `RisUavEnv` / `RisUavVectorEnv`); steps/s, best of {args.repeats} interleaved"
+        " repetitions in one process, with the CartPole reference of the same run.",
+        "",
+        *markdown_table(
+            ["env", "before steps/s", "after steps/s", "CartPole steps/s", "after / before"],
+            [[*row[:4], f"{row[4]:.3f}"] for row in rows],
+        ),
+        "",
+    ]
+    if args.instructions:
+        counts = {
+            env_id: {
+                v: instructions_per_step(v, setting, args.before, args.callgrind_steps) for v in ("before", "after")
+            }
+            for env_id, setting in SETTINGS.items()
+        }
+        record["instructions_per_step"] = counts
+        lines += [
+            "Instructions per single-env step (callgrind, independent of the machine's load):",
+            "",
+            *markdown_table(
+                ["env", "before", "after", "after / before"],
+                [
+                    [env_id, f"{c['before']:.0f}", f"{c['after']:.0f}", f"{c['after'] / c['before']:.3f}"]
+                    for env_id, c in counts.items()
+                ],
+            ),
+            "",
+        ]
+    text = "\n".join(lines)
+    print(text)
+    if args.out is not None:
+        write_json(args.out / "flight_core.json", record)
+        write_text(args.out / "flight_core.md", text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

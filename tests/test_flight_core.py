@@ -1,0 +1,188 @@
+"""One flight core for every setting (issue 22): the five parts of a setting come from their
+registries, every registered id runs on the two shells, and the phase model composes with
+the multi-user setting (b-bit against brute force, imperfect CSI against eq. (5) on the true
+channel with eq. (12)'s phases on the estimate), the vector env equal to the single envs."""
+
+from __future__ import annotations
+
+import itertools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.envs.registration import registry
+from gymnasium.utils.env_checker import check_env
+
+import ris_uav_env  # noqa: F401  (registers the ids)
+from ris_uav_env import RisUavEnv, RisUavVectorEnv, average_rate
+from ris_uav_env.actions import ACTION_MODELS
+from ris_uav_env.channel import Channel, optimal_phases, rate, snr_full
+from ris_uav_env.multiuser import UsersInstance, draw_user_channels
+from ris_uav_env.objectives import OBJECTIVES
+from ris_uav_env.phases import draw_estimation_error
+from ris_uav_env.variants import (
+    VARIANTS,
+    Variant,
+    multiuser_observation,
+    paper_instance,
+    paper_observation,
+    register_variant,
+)
+
+T = 40
+
+
+def _actions(env, seed, steps):
+    shape = env.action_space.shape[-1:]
+    return np.random.default_rng(seed).uniform(-1.2, 1.2, (steps, *shape)).astype(np.float32)
+
+
+def _fly(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    steps = []
+    for a in actions:
+        obs, reward, terminated, _, info = env.step(a)
+        steps.append((obs, reward, info))
+        if terminated:
+            return steps
+    raise AssertionError("the flight did not end")
+
+
+def test_the_parts_have_one_registry_each():
+    assert set(ACTION_MODELS) >= {"move", "move+schedule"}
+    assert set(OBJECTIVES) >= {"rate", "maxmin", "sum"}
+    assert VARIANTS["multiuser"].action == "move+schedule" and VARIANTS["multiuser"].objective == "maxmin"
+    assert VARIANTS["paper"].action == "move" and VARIANTS["paper"].objective == "rate"
+
+
+@pytest.mark.parametrize("env_id", ["RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0"])
+def test_every_registered_id_runs_on_the_two_shells(env_id):
+    spec = registry[env_id]
+    assert spec.entry_point.split(":")[0] == "ris_uav_env.env"
+    assert spec.vector_entry_point.split(":")[0] == "ris_uav_env.vector"
+    kwargs = {} if env_id == "RisUavRandom-v0" else {"T": T}
+    env = gym.make(env_id, **kwargs).unwrapped
+    assert isinstance(env, RisUavEnv)
+    check_env(env)
+    envs = gym.make_vec(env_id, num_envs=2, **kwargs)
+    assert isinstance(envs, RisUavVectorEnv)
+    envs.reset(seed=0)
+    envs.step(envs.action_space.sample())
+
+
+def test_a_new_setting_needs_no_shell_of_its_own():
+    """Two users and the sum objective, registered in one call: both shells serve it, the
+    vector env equal to the single envs, and the return telescopes to the sum of R-bar_k."""
+    users = [[0.0, 70.0], [120.0, -40.0]]
+    register_variant(
+        Variant(
+            "two-users-sum",
+            sampler=lambda base: UsersInstance(base, users),
+            observation=multiuser_observation,
+            action="move+schedule",
+            objective="sum",
+        ),
+        env_id="TwoUsersSum-v0",
+    )
+    env = gym.make("TwoUsersSum-v0", T=T)
+    assert env.action_space.shape == (4,)
+    steps = _fly(env, 3, _actions(env, 3, T))
+    info = steps[-1][2]
+    assert sum(s[1] for s in steps) == pytest.approx(info["user_rates"].sum(), rel=1e-12)
+    K = 2
+    envs = gym.make_vec("TwoUsersSum-v0", num_envs=K, T=T)
+    actions = np.stack([_actions(env, 10 + i, T) for i in range(K)], axis=1)
+    obs, _ = envs.reset(seed=3)
+    singles = [gym.make("TwoUsersSum-v0", T=T) for _ in range(K)]
+    np.testing.assert_array_equal(obs, np.stack([e.reset(seed=3 + i)[0] for i, e in enumerate(singles)]))
+    for n in range(T):
+        obs, reward, _, _, _ = envs.step(actions[n])
+        for i, single in enumerate(singles):
+            o, r, *_ = single.step(actions[n, i])
+            np.testing.assert_array_equal(obs[i], o)
+            assert reward[i] == r
+
+
+def test_an_objective_swaps_on_the_paper_setting():
+    """``objective="sum"`` on RisUav-v0: the reward is the change of S, so the return is
+    R-bar (eq. 8) itself, return scale 1."""
+    register_variant(Variant("paper-sum", paper_instance, paper_observation, objective="sum"))
+    env = RisUavEnv(variant="paper-sum", T=T)
+    assert env.return_scale == 1
+    steps = _fly(env, 0, _actions(env, 0, T))
+    info = steps[-1][2]
+    expected = average_rate(env.scenario, env.channel, info["trajectory"])
+    assert sum(s[1] for s in steps) == pytest.approx(expected, rel=1e-12)
+    assert info["objective"] == pytest.approx(expected, rel=1e-12)
+
+
+def _served_links(env, steps):
+    """(slot n, served user k, q[n]) of every step of a multi-user flight."""
+    trajectory = steps[-1][2]["trajectory"]
+    return [(n + 1, info["served"], trajectory[n]) for n, (_, _, info) in enumerate(steps)]
+
+
+@pytest.mark.parametrize("bits", [1, 2])
+def test_multiuser_b_bit_rate_is_the_served_users_discrete_optimum_by_brute_force(bits):
+    env = gym.make("RisUavMultiUser-v0", T=T, M=4, phase_bits=bits)
+    u = env.unwrapped
+    steps = _fly(env, 5, _actions(env, 5, T))
+    L = 2**bits
+    thetas = np.array(list(itertools.product(range(L), repeat=4))) * (2 * np.pi / L)  # all L^M phase vectors
+    served = set()
+    for (n, k, (x, y)), (_, _, info) in zip(_served_links(u, steps), steps, strict=True):
+        sc_k = u.sampler.scenarios[k]
+        best = rate(snr_full(sc_k, u.channels[k], np.full(len(thetas), x), np.full(len(thetas), y), thetas)).max()
+        assert info["rate"] == pytest.approx(float(best), rel=1e-9), (n, k)
+        served.add(k)
+    assert len(served) > 1  # the random scores served several users
+
+
+def _estimates(u, seed, eps, refresh):
+    """Each user's channel estimate (slot by slot for ``refresh="slot"``), drawn again from the
+    stream of ``reset(seed=seed)``: the users' channels, then each user's estimation error."""
+    rng = np.random.default_rng(seed)
+    channels = draw_user_channels(u.sampler.scenarios, rng)
+    assert all(c == d for c, d in zip(channels, u.channels, strict=True))
+    slots = u.scenario.N if refresh == "slot" else None
+    errors = [draw_estimation_error(sc, eps, rng, slots=slots) for sc in u.sampler.scenarios]
+    return channels, errors
+
+
+@pytest.mark.parametrize("refresh", ["flight", "slot"])
+def test_multiuser_csi_rate_is_the_true_channel_under_phases_set_on_the_estimate(refresh):
+    eps, seed = 0.1, 8
+    env = gym.make("RisUavMultiUser-v0", T=T, csi_error=eps, csi_refresh=refresh)
+    u = env.unwrapped
+    steps = _fly(env, seed, _actions(env, seed, T))
+    channels, errors = _estimates(u, seed, eps, refresh)
+    exact = gym.make("RisUavMultiUser-v0", T=T)
+    exact_steps = _fly(exact, seed, _actions(env, seed, T))
+    for (n, k, (x, y)), (_, _, info) in zip(_served_links(u, steps), steps, strict=True):
+        e = errors[k][n - 1] if refresh == "slot" else errors[k]
+        estimate = Channel(h_tilde=channels[k].h_tilde + e[0], h_rg=channels[k].h_rg + e[1:])
+        sc_k = u.sampler.scenarios[k]
+        theta = optimal_phases(sc_k, estimate, x, y)  # eq. (12) on the estimate
+        assert info["rate"] == pytest.approx(float(rate(snr_full(sc_k, channels[k], x, y, theta))), rel=1e-9)
+    # Phases set on an estimate never beat eq. (12) on the true channel at the same points.
+    assert all(s[2]["rate"] <= e[2]["rate"] * (1 + 1e-12) for s, e in zip(steps, exact_steps, strict=True))
+
+
+@pytest.mark.parametrize("kwargs", [{"phase_bits": 1}, {"csi_error": 0.1}, {"csi_error": 0.1, "csi_refresh": "slot"}])
+def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(kwargs):
+    K = 3
+    envs = gym.make_vec("RisUavMultiUser-v0", num_envs=K, T=T, M=8, **kwargs)
+    singles = [gym.make("RisUavMultiUser-v0", T=T, M=8, **kwargs) for _ in range(K)]
+    actions = np.stack([_actions(singles[0], 20 + i, T) for i in range(K)], axis=1)
+    obs, _ = envs.reset(seed=40)
+    np.testing.assert_array_equal(obs, np.stack([e.reset(seed=40 + i)[0] for i, e in enumerate(singles)]))
+    for n in range(T):
+        obs, reward, terminated, _, info = envs.step(actions[n])
+        for i, single in enumerate(singles):
+            o, r, t, _, inf = single.step(actions[n, i])
+            np.testing.assert_allclose(obs[i], o, rtol=1e-6, atol=1e-7)
+            assert reward[i] == pytest.approx(r, rel=1e-9, abs=1e-15)
+            assert info["rate"][i] == pytest.approx(inf["rate"], rel=1e-9)
+            assert info["served"][i] == inf["served"] and terminated[i] == t
+            if t:
+                np.testing.assert_allclose(info["user_rates"][i], inf["user_rates"], rtol=1e-9)
