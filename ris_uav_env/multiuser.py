@@ -214,6 +214,7 @@ class UserFlight:
         A_seen, B_seen = gains_of(sc, seen_tilde, seen_rg)
         gains = observer.user_constants(scenarios, users, seen_tilde, seen_rg, A_seen, B_seen)
         self._scenario = sc
+        self._snr_at: tuple[Any, Any, Any] = (None, None, None)
         if model.name == "optimal":
             A, B = A_seen, B_seen
             self._A, self._B = A, B
@@ -221,6 +222,10 @@ class UserFlight:
                 functools.partial(_aligned_at, scenarios[k], float(x_k), float(y_k), *_entries(A, B, k, self.batch))
                 for k, (x_k, y_k) in enumerate(users)
             ]
+            if not self.batch:
+                # The observation computes every user's SNR at q[n] on this same channel, so
+                # serving one of them there reads it (``_read_snr``) instead of computing it again.
+                snrs = [functools.partial(_read_snr, self, k, snr) for k, snr in enumerate(snrs)]
         else:
             self._A = None
             snrs = [model.bind(scenarios[k], _link(h_tilde, h_rg, k), states[k]) for k in range(U)]
@@ -250,14 +255,38 @@ class UserFlight:
         x_G[:] = self.users[k, 0]
         y_G[:] = self.users[k, 1]
         if self._A is not None:
-            rows = self._rows
-            return view, functools.partial(_aligned_at, view, x_G, y_G, self._A[rows, k], self._B[rows, k])
+            return view, functools.partial(_read_served_snr, self, k)
         return view, functools.partial(_served_snr, self.scenarios, self._snrs, k)
 
     def observed_rates(self, x: Any, y: Any) -> Any:
         """Each user's rate if served at q = (x, y) on the observed channel, bps/Hz."""
-        users = self._users_array if self.batch else self._users_list
-        return user_rates(self._scenario, users, self._A_seen, self._B_seen, x, y)
+        if self.batch:
+            snr = user_snr(self._scenario, self._users_array, self._A_seen, self._B_seen, x, y)
+            self._snr_at = (x, y, snr)
+            return rate(snr)
+        snr = user_snr(self._scenario, self._users_list, self._A_seen, self._B_seen, x, y)
+        self._snr_at = (x, y, snr)
+        return [rate(g) for g in snr]
+
+
+def _read_snr(flight: UserFlight, k: int, snr: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
+    """``snr`` of user k at (x, y), read from the observation's SNRs of every user when they
+    were computed at that very position (the same function on the same numbers)."""
+    x_at, y_at, snrs = flight._snr_at
+    if x == x_at and y == y_at:
+        return snrs[k]
+    return snr(x, y, d_UG, d_UR, n)
+
+
+def _read_served_snr(flight: UserFlight, served: NDArray, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
+    """``_read_snr`` for K flights in lockstep, each serving its user ``served[i]``, with the
+    optimal phases: eq. (13) as ``user_snr`` computes it."""
+    x_at, y_at, snrs = flight._snr_at
+    rows = flight._rows
+    if snrs is not None and np.array_equal(x, x_at) and np.array_equal(y, y_at):
+        return snrs[rows, served]
+    x_G, y_G = flight._view.w_G
+    return _aligned(flight._view, x_G, y_G, flight._A[rows, served], flight._B[rows, served], x, y, d_UR)
 
 
 def _link(h_tilde: NDArray, h_rg: NDArray, k: int) -> Any:

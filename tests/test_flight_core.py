@@ -16,7 +16,7 @@ from gymnasium.utils.env_checker import check_env
 import ris_uav_env  # noqa: F401  (registers the ids)
 from ris_uav_env import RisUavEnv, RisUavVectorEnv, average_rate
 from ris_uav_env.actions import ACTION_MODELS
-from ris_uav_env.channel import Channel, optimal_phases, rate, snr_full
+from ris_uav_env.channel import Channel, distances, gains_of, optimal_phases, rate, snr_full
 from ris_uav_env.multiuser import UsersInstance, draw_user_channels
 from ris_uav_env.objectives import OBJECTIVES
 from ris_uav_env.phases import draw_estimation_error
@@ -186,3 +186,29 @@ def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(kwargs):
             assert info["served"][i] == inf["served"] and terminated[i] == t
             if t:
                 np.testing.assert_allclose(info["user_rates"][i], inf["user_rates"], rtol=1e-9)
+
+
+def test_a_served_users_snr_is_eq13_also_away_from_the_observed_position():
+    """The served link reads the SNRs the observation computed at q[n]; anywhere else it
+    computes eq. (13) itself: both equal ``multiuser.user_snr``, for one flight and for K."""
+    from ris_uav_env.multiuser import user_snr
+
+    env = RisUavEnv(variant="multiuser", T=T)
+    env.reset(seed=2)
+    envs = RisUavVectorEnv(num_envs=3, variant="multiuser", T=T)
+    envs.reset(seed=2)
+    sc, users = env.scenario, env.users
+    A, B = gains_of(sc, np.array([c.h_tilde for c in env.channels]), np.stack([c.h_rg for c in env.channels]))
+    for x, y in [env.scenario.q_0, (120.0, -35.0)]:
+        expected_single = user_snr(sc, users.tolist(), A.tolist(), B.tolist(), x, y)
+        for k in range(env.U):
+            link, snr = env._links[k]
+            d_UG, d_UR = distances(link, x, y)
+            assert snr(x, y, d_UG, d_UR, 1) == expected_single[k]
+        served = np.array([0, 3, 1])
+        link, snr = envs._flight.served(served)
+        xs, ys = np.full(3, x), np.full(3, y)
+        d_UG, d_UR = distances(link, xs, ys)
+        A_K, B_K = gains_of(sc, envs._h_tilde, envs._h_rg)
+        expected = user_snr(sc, users, A_K, B_K, xs, ys)[np.arange(3), served]
+        np.testing.assert_array_equal(snr(xs, ys, d_UG, d_UR, 1), expected)

@@ -4,7 +4,9 @@ The package as of ``--before`` (a git revision: the multi-user env still in its 
 ``multiuser_env.py``) is extracted under another name (``before_ris_uav_env``, as
 ``bench_before_after.py`` does), so both versions run interleaved in the same process with
 the same CartPole references. Each measurement is repeated ``--repeats`` times, alternating,
-and the best kept (interference only slows a run down). Settings: ``RisUav-v0`` and
+and the best kept (interference only slows a run down). Rates are steps per second of the
+process's CPU time (``time.process_time``), which the other jobs of a loaded machine disturb
+far less than the wall clock (the time the process waits for a core is not counted). Settings: ``RisUav-v0`` and
 ``RisUavMultiUser-v0``, as a single env and as the native vector env at ``--sizes``.
 
     python results/refactor/flight_core_bench.py --before 727cce7 --instructions --out results/refactor
@@ -30,7 +32,7 @@ from typing import Any
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_before_after import cartpole_rate, extract
+from bench_before_after import extract
 
 SETTINGS = {"RisUav-v0": "paper", "RisUavMultiUser-v0": "multiuser"}
 
@@ -55,15 +57,19 @@ def make(version: str, setting: str, num_envs: int | None = None) -> Any:
     return importlib.import_module("before_ris_uav_env.vector").RisUavVectorEnv(num_envs=num_envs)
 
 
-def single_rate(env: Any, steps: int) -> float:
+def single_rate(env: Any, steps: int, discrete: bool = False) -> float:
+    """Steps per CPU second of the single env ``env`` (CartPole's with ``discrete``)."""
     env.reset(seed=0)
-    actions = list(np.random.default_rng(0).uniform(-1, 1, (16, *env.action_space.shape)).astype(np.float32))
-    start = time.perf_counter()
+    if discrete:
+        actions: list[Any] = [0, 1] * 8
+    else:
+        actions = list(np.random.default_rng(0).uniform(-1, 1, (16, *env.action_space.shape)).astype(np.float32))
+    start = time.process_time()
     for i in range(steps):
         _, _, terminated, truncated, _ = env.step(actions[i % 16])
         if terminated or truncated:
             env.reset()
-    return steps / (time.perf_counter() - start)
+    return steps / (time.process_time() - start)
 
 
 def vector_rate(env: Any, calls: int, discrete: bool = False) -> float:
@@ -74,10 +80,10 @@ def vector_rate(env: Any, calls: int, discrete: bool = False) -> float:
     else:
         actions = rng.uniform(-1, 1, (16, *env.action_space.shape)).astype(np.float32)
     env.reset(seed=0)
-    start = time.perf_counter()
+    start = time.process_time()
     for i in range(calls):
         env.step(actions[i % 16])
-    return K * calls / (time.perf_counter() - start)
+    return K * calls / (time.process_time() - start)
 
 
 def _steps_only(version: str, setting: str, steps: int, before: str) -> None:
@@ -134,8 +140,7 @@ def main() -> int:
             best = {name: 0.0 for name in envs}
             for _ in range(args.repeats):
                 for name, env in envs.items():
-                    measure = cartpole_rate if name == "CartPole-v1" else single_rate
-                    best[name] = max(best[name], measure(env, args.steps))
+                    best[name] = max(best[name], single_rate(env, args.steps, name == "CartPole-v1"))
             record[f"single {env_id}"] = best
             rows.append([f"{env_id} single", *(f"{best[v] / 1e3:.1f} k" for v in envs), best["after"] / best["before"]])
             for K in args.sizes:
@@ -158,7 +163,7 @@ def main() -> int:
         "",
         f"`before` = `ris_uav_env` at {args.before} (the multi-user env in its own shells), `after` = the working"
         f" tree (every setting on `RisUavEnv` / `RisUavVectorEnv`); steps/s, best of {args.repeats} interleaved"
-        " repetitions in one process, with the CartPole reference of the same run.",
+        " repetitions in one process (steps per CPU second), with the CartPole reference of the same run.",
         "",
         *markdown_table(
             ["env", "before steps/s", "after steps/s", "CartPole steps/s", "after / before"],
