@@ -139,8 +139,11 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
 
     ## Arguments
     ``RisUavVectorEnv(num_envs=1, phase_mode=None, render_mode=None, scenario=None,
-    autoreset_mode=AutoresetMode.NEXT_STEP, variant="paper", **kwargs)``; ``kwargs`` are
-    those of the single env.
+    autoreset_mode=AutoresetMode.NEXT_STEP, variant="paper", objective=None, **kwargs)``;
+    ``kwargs`` are those of the single env. A multi-user variant (``RisUavMultiUser-v0``)
+    adds ``served`` to every step's info and ``schedule`` (K, N), ``user_rates`` (K, U) and
+    ``objective`` (K,) to the last, and takes ``{"channels": [...]}`` (one per user) as its
+    reset option; its flights run in lockstep.
 
     Reset options: a dict applies to every sub-env, and within it ``"channel"`` and
     ``"theta"`` may hold a list of K entries (None to draw) or a (K, M) array, one per
@@ -624,12 +627,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
     @property
     def thetas(self) -> Any:
         """The phase model's per-flight states stacked (K, ...) (the random phases in rad);
-        None for models without one."""
+        None for models without one. With several users, one such stack per user."""
+        if self.users is not None:
+            return self._states
         return self.phase_model.stack(self._states)
 
-    def flight(self, i: int) -> tuple[Scenario, Channel]:
-        """The scenario and channel of sub-env i's current flight."""
+    def flight(self, i: int) -> tuple[Scenario, Any]:
+        """The scenario and channel of sub-env i's current flight (with several users, a
+        tuple of one channel per user)."""
         self._require_reset("flights")
+        if self.users is not None:
+            return self._instances[i], self.channels[i]
         return self._instances[i], Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i])
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
