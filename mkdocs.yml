@@ -106,6 +106,8 @@ nav:
           - "Record: Ray cluster prediction": results/ray/scaling.md
           - "Record: before and after the refactor": results/refactor/before_after.md
           - "Record: results after the refactor": results/refactor/compare_results.md
+          - "Record: before and after the flight core": results/refactor/flight_core.md
+          - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
   - Code layout: layout.md
   - API reference:
       - Core (ris_uav_env): api/core.md
