@@ -94,8 +94,11 @@ def start_user_flight(
     installed: Sequence[Channel] | None, sampler: UsersInstance, model: Any, rng: np.random.Generator
 ) -> tuple[tuple[Channel, ...], list[Any]]:
     """The channels and phase states of a new flight: the ``installed`` channels (or drawn
-    user after user, ``draw_user_channels``), then each user's phase state in user order."""
+    user after user, ``draw_user_channels``), then each user's phase state in user order (one
+    state for every user where it is the RIS's own, ``PhaseModel.state_per_user``)."""
     channels = tuple(installed) if installed is not None else draw_user_channels(sampler.scenarios, rng)
+    if not model.state_per_user:
+        return channels, [model.draw(sampler.scenarios[0], rng, channels[0])] * len(channels)
     states = [model.draw(sc, rng, channel) for sc, channel in zip(sampler.scenarios, channels, strict=True)]
     return channels, states
 

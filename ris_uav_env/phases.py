@@ -77,6 +77,9 @@ class PhaseModel(ABC):
     slotwise: bool = False
     """Whether what the observation reads of the channel changes from slot to slot (a fresh
     channel estimate every slot); the envs then read it from ``slot_constants``."""
+    state_per_user: bool = True
+    """Where a flight serves several users: whether each user's link has its own state (a
+    channel estimate) or one state is the RIS's own, shared by every user (random phases)."""
 
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
         """The per-flight state, drawn from ``rng`` right after ``channel``; None by default."""
@@ -173,6 +176,7 @@ class RandomPhases(PhaseModel):
 
     name = "random"
     needs_state = True
+    state_per_user = False  # one unconfigured RIS, whoever is served
 
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> NDArray[np.float64]:
         return draw_random_phases(scenario.M, rng)

@@ -323,6 +323,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                     self._h_tilde[i, k] = plan.channel[k].h_tilde
                     self._h_rg[i, k] = plan.channel[k].h_rg
         model = self.phase_model
+        drawn_for = scenarios if model.state_per_user else scenarios[:1]  # one RIS state for all users
         states = [
             model.stack(
                 [
@@ -330,8 +331,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                     for i, rng in enumerate(self._rngs)
                 ]
             )
-            for k, sc_k in enumerate(scenarios)
+            for k, sc_k in enumerate(drawn_for)
         ]
+        if not model.state_per_user:
+            states = states * len(scenarios)
         self._states = states
         self._flight = UserFlight(model, self.sampler, self._observer, self._h_tilde, self._h_rg, states)  # type: ignore[arg-type]
         self._observer.bind(self.scenarios, self._flight)

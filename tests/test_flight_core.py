@@ -168,7 +168,25 @@ def test_multiuser_csi_rate_is_the_true_channel_under_phases_set_on_the_estimate
     assert all(s[2]["rate"] <= e[2]["rate"] * (1 + 1e-12) for s, e in zip(steps, exact_steps, strict=True))
 
 
-@pytest.mark.parametrize("kwargs", [{"phase_bits": 1}, {"csi_error": 0.1}, {"csi_error": 0.1, "csi_refresh": "slot"}])
+def test_multiuser_random_phases_are_one_ris_configuration_for_every_user():
+    """``phase_mode="random"``: one unconfigured RIS, its phases drawn once per flight after
+    the users' channels; the served user's rate is eq. (5) with them."""
+    env = gym.make("RisUavMultiUser-v0", T=T, phase_mode="random")
+    u = env.unwrapped
+    steps = _fly(env, 6, _actions(env, 6, T))
+    rng = np.random.default_rng(6)
+    draw_user_channels(u.sampler.scenarios, rng)
+    theta = rng.uniform(0.0, 2 * np.pi, size=u.scenario.M)
+    assert all(np.array_equal(state, theta) for state in u.theta)
+    for (n, k, (x, y)), (_, _, info) in zip(_served_links(u, steps), steps, strict=True):
+        expected = rate(snr_full(u.sampler.scenarios[k], u.channels[k], x, y, theta))
+        assert info["rate"] == pytest.approx(float(expected), rel=1e-12), (n, k)
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [{"phase_bits": 1}, {"csi_error": 0.1}, {"csi_error": 0.1, "csi_refresh": "slot"}, {"phase_mode": "random"}],
+)
 def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(kwargs):
     K = 3
     envs = gym.make_vec("RisUavMultiUser-v0", num_envs=K, T=T, M=8, **kwargs)
