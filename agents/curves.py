@@ -11,6 +11,7 @@ nothing. Writes ``OUT.json`` (the data) and ``OUT.png``.
 from __future__ import annotations
 
 import argparse
+import ast
 import json
 import shlex
 import sys
@@ -86,6 +87,20 @@ def curve(run: Path, cache: Path) -> dict[str, Any]:
     return record
 
 
+def _readable(word: str) -> str:
+    """One ``--params`` override ``key=value`` as a legend reads it: a dict value (SB3's
+    ``normalize``) as its keys, each set True named alone, the others as ``key=value``."""
+    key, _, text = word.partition("=")
+    try:
+        value = ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return word
+    if not isinstance(value, dict):
+        return f"{key}={value}"
+    items = [str(k) if v is True else f"{k}={v}" for k, v in value.items() if v is not False]
+    return f"{key}: {', '.join(items)}" if items else f"no {key}"
+
+
 def curve_label(c: dict[str, Any]) -> str:
     """``seed S``, with the run's ``--params`` overrides when it had any (same words everywhere)."""
     words = shlex.split(c.get("command", ""))
@@ -94,8 +109,8 @@ def curve_label(c: dict[str, Any]) -> str:
         for word in words[words.index("--params") + 1 :]:
             if word.startswith("--"):
                 break
-            params.append(word if len(word) <= 24 else word[:21] + "...")
-    return f"seed {c['seed']}" + (f" ({', '.join(params)})" if params else "")
+            params.append(_readable(word))
+    return f"seed {c['seed']}" + (f" ({'; '.join(params)})" if params else "")
 
 
 def plot(curves: list[dict[str, Any]], path: Path) -> None:
@@ -116,14 +131,14 @@ def plot(curves: list[dict[str, Any]], path: Path) -> None:
                 ax.axhline(target, color="grey", ls=":", lw=1)
             ax.set_ylim(0.8, 1.005)
             ax.set_xlabel(xlabel)
-            ax.set_ylabel("mean R-bar / SCA R-bar (eval seeds)")
+            ax.set_ylabel("mean R-bar / SCA (JT&PB) R-bar (-)")
             ax.set_title(f"{algo.upper()} on RisUav-v0, by {by}")
             ax.grid(alpha=0.3)
             ax.legend(
                 fontsize=8,
                 title_fontsize=8,
                 loc="lower right",
-                title=f"dotted: {' and '.join(map(str, TARGETS))} of SCA",
+                title=f"dotted: {' and '.join(map(str, TARGETS))} of SCA (JT&PB), on the eval seeds",
             )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -107,37 +107,73 @@ def table(summary: dict[str, Any], bound: NDArray, episodes: int, T: float) -> s
 
 def plot(path: Path, env_kwargs: dict[str, Any], shown: dict[str, dict[str, Any]], seed: int) -> None:
     """Fig. 2 style top views of one draw, one panel per method: the trajectory with each slot
-    coloured by the user it serves, the users, the RIS, q0 and qF."""
+    coloured by the user it serves, the users, the RIS, q0 and qF. Where the UAV hovers
+    (``agents.multiuser_figures.hover_points``) its dots would stack, so a pie of area in
+    proportion to the time there, split by served user, and a label in s show how long."""
     import gymnasium as gym
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Wedge
 
     import ris_uav_env  # noqa: F401  (registers the ids)
+    from agents.multiuser_figures import hover_points
 
     env = gym.make("RisUavMultiUser-v0", **env_kwargs).unwrapped
     sc, users = env.scenario, env.users
     colours = plt.get_cmap("tab10").colors
-    fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.9 * len(shown)), squeeze=False, sharex=True)
+    # Pie radius 60 m at a hover of all T: area in proportion to the hover time.
+    radius_m = 60.0
+    fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.9 * len(shown) + 0.5), squeeze=False, sharex=True)
     for ax, (name, design) in zip(axes[:, 0], shown.items(), strict=True):
         q, s = np.asarray(design["trajectory"]), np.asarray(design["schedule"])
         ax.plot(q[:, 0], q[:, 1], "-", color="0.6", lw=0.8, zorder=1)
         for k in range(len(users)):
             served = s == k
-            ax.scatter(q[served, 0], q[served, 1], s=6, color=colours[k], zorder=2, label=f"serves user {k + 1}")
-            ax.plot(*users[k], "*", ms=13, color=colours[k], mec="k", zorder=3)
-        ax.plot(*sc.w_R, "kD", ms=7, label="RIS $w_R$")
-        ax.plot(*sc.q_0, "g>", ms=8, label="$q_0$")
-        ax.plot(*sc.q_F, "g<", ms=8, label="$q_F$")
+            ax.scatter(q[served, 0], q[served, 1], s=6, color=colours[k], zorder=2)
+            ax.plot(*users[k], "*", ms=10, color=colours[k], mec="k", zorder=5)
+        for centre, seconds in hover_points(q, s, sc.D, sc.delta_t, len(users)):
+            total = seconds.sum()
+            radius = radius_m * np.sqrt(total / sc.T)
+            theta = 90.0 + 360.0 * np.concatenate([[0.0], np.cumsum(seconds)]) / total
+            for k in np.flatnonzero(seconds):
+                wedge = Wedge(tuple(centre), radius, theta[k], theta[k + 1], fc=colours[k], ec="k", lw=0.5)
+                ax.add_patch(wedge).set(alpha=0.75, zorder=3)
+            label = f"{total:.0f} s"
+            if np.count_nonzero(seconds) > 1:
+                label += "\n" + ", ".join(f"u{k + 1} {seconds[k]:.0f}" for k in np.flatnonzero(seconds))
+            ax.annotate(
+                label, (centre[0], centre[1] - radius), xytext=(0, -2), textcoords="offset points",
+                ha="center", va="top", fontsize=7, zorder=6,
+            )  # fmt: skip
+        ax.plot(*sc.w_R, "kD", ms=7, zorder=4)
+        ax.plot(*sc.q_0, "g>", ms=8)
+        ax.plot(*sc.q_F, "g<", ms=8)
         rates = ", ".join(f"{r:.3f}" for r in design["user_rates"])
         ax.set_title(f"{name}: min rate {design['min_rate']:.4f} bps/Hz (users: {rates})", fontsize=9)
         ax.set_ylabel("y (m)")
         ax.set_aspect("equal", adjustable="datalim")
-    axes[0, 0].legend(fontsize=7, ncol=4, loc="lower center")
+        ax.grid(alpha=0.3)
     axes[-1, 0].set_xlabel("x (m)")
-    fig.suptitle(f"draw seed {seed}, T = {sc.T:g} s; stars: users (colour = served user)", fontsize=10)
-    fig.tight_layout()
+    hover_label = "hover: area ~ time, a wedge per served user; label: s (uk: user k)"
+    handles = [
+        *(
+            Line2D([], [], ls="none", marker="*", ms=10, color=colours[k], mec="k", label=f"user {k + 1}, its slots")
+            for k in range(len(users))
+        ),
+        Line2D([], [], ls="none", marker="D", color="k", label="RIS $w_R$"),
+        Line2D([], [], ls="none", marker=">", color="g", label="$q_0$"),
+        Line2D([], [], ls="none", marker="<", color="g", label="$q_F$"),
+        Line2D([], [], ls="none", marker="o", ms=10, mfc="w", mec="k", label=hover_label),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=7, frameon=False)
+    fig.suptitle(
+        f"draw seed {seed}, T = {sc.T:g} s, one dot per slot ({sc.delta_t:g} s), coloured by the served user",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1))
     save_figure(fig, path, dpi=130)
     plt.close(fig)
 

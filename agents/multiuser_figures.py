@@ -16,11 +16,46 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from baselines.stats import t_half_width
 from ris_uav_env.records import check_writable, provenance, provenance_markdown, save_figure, write_text
 
 REPORT_NAMES = ("BCD-SCA", "heuristic", "upper bound")
+HOVER_RADIUS_D = 0.2
+"""A hover: consecutive positions within this fraction of D (one slot's largest move) of the
+first, i.e. the UAV flies below a fifth of v_max there."""
+HOVER_MIN_SLOTS = 3
+
+
+def hover_points(
+    q: NDArray[np.float64], schedule: NDArray[np.int_], D: float, delta_t: float, U: int
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Where a trajectory ``q`` (N, 2) in m hovers, drawn one dot per slot a stack of dots that
+    hides how long the UAV stays: each run of at least ``HOVER_MIN_SLOTS`` consecutive positions
+    within ``HOVER_RADIUS_D * D`` m of the run's first, runs within ``D`` m of each other merged
+    (a figure cannot tell them apart). Per point, in the order flown: its mean position (m) and
+    the time (s, slots times ``delta_t``) spent there serving each of the ``U`` users
+    (``schedule`` (N,): the served user of each slot)."""
+    centres: list[NDArray[np.float64]] = []
+    seconds: list[NDArray[np.float64]] = []
+    start = 0
+    for n in range(1, len(q) + 1):
+        if n < len(q) and np.hypot(*(q[n] - q[start])) <= HOVER_RADIUS_D * D:
+            continue
+        if n - start >= HOVER_MIN_SLOTS:
+            centre, time = q[start:n].mean(axis=0), np.bincount(schedule[start:n], minlength=U) * delta_t
+            near = [i for i, c in enumerate(centres) if np.hypot(*(c - centre)) <= D]
+            if near:
+                i = near[0]
+                total = seconds[i].sum() + time.sum()
+                centres[i] = (seconds[i].sum() * centres[i] + time.sum() * centre) / total
+                seconds[i] = seconds[i] + time
+            else:
+                centres.append(centre)
+                seconds.append(time)
+        start = n
+    return list(zip(centres, seconds, strict=True))
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -222,7 +222,11 @@ class RisUavMultiUserEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         from ris_uav_env.rendering import top_view
 
         slot = min(self._n, self.scenario.N)
-        return top_view(self.scenario, self.trajectory, self._last_rate, slot, users=self.users)
+        # Slot n served its user from q[n]: the path's last point after the last slot, the one
+        # before it after a move.
+        steps = len(self._schedule)
+        served = (self._schedule[-1], np.array(self._path[steps - 1])) if steps else None
+        return top_view(self.scenario, self.trajectory, self._last_rate, slot, users=self.users, served=served)
 
 
 class RisUavMultiUserVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):

@@ -11,6 +11,8 @@ FRAME_WIDTH_PX = 640
 _MARGIN_M = 60.0
 _LEFT_PX, _RIGHT_PX, _TOP_PX, _BOTTOM_PX = 76, 16, 28, 84
 """Pixels of the frame around the map: y label; title; x label and legend."""
+SERVED_COLOUR = "#ffb000"
+"""The ring around the served user (``RisUavMultiUser-v0``), a colour nothing else is drawn in."""
 
 
 def frame(
@@ -40,9 +42,12 @@ def top_view(
     rate_bps_hz: float | None,
     slot: int,
     users: NDArray[np.float64] | None = None,
+    served: tuple[int, NDArray[np.float64]] | None = None,
 ) -> NDArray[np.uint8]:
     """An RGB frame (H, W, 3) uint8 of ``frame(scenario, users)``: the user (or ``users``),
-    RIS, q0/qF, the flown ``path`` (K, 2) in m (clipped to the view) and the rate."""
+    RIS, q0/qF, the flown ``path`` (K, 2) in m (clipped to the view) and the rate.
+    ``served`` = (k, q): the last slot served ``users[k]`` from the position q (m), drawn as
+    a ring around that user and the link q -> user."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -65,6 +70,12 @@ def top_view(
     ax.plot(ground[:, 0], ground[:, 1], "r*", ms=12, ls="none", label="user" if users is None else "users")
     ax.plot(*scenario.w_R, "gs", ms=9, label="RIS")
     status = f"slot {slot}/{scenario.N}"
+    if served is not None and users is not None:
+        k, q = served
+        # Translucent, so the ring alone has the served colour's exact pixels.
+        ax.plot(*zip(q, users[k], strict=True), "--", color=SERVED_COLOUR, alpha=0.7, lw=1.5, label="link to user")
+        ax.plot(*users[k], "o", ms=18, mfc="none", mec=SERVED_COLOUR, mew=3, label="served user")
+        status += f"   served user {k + 1}"
     if rate_bps_hz is not None:
         status += f"   rate {rate_bps_hz:.3f} bps/Hz"
     ax.set_title(status, fontsize=10)
