@@ -76,6 +76,7 @@ def test_hover_points_sum_the_time_per_served_user() -> None:
 def test_curve_labels_read_params_not_a_dict() -> None:
     from agents.curves import curve_label
 
-    command = "ris-uav train --algo sac --seed 0 --params gamma=0.9 \"normalize={'norm_obs': True, 'norm_reward': False}\""
+    params = "gamma=0.9 \"normalize={'norm_obs': True, 'norm_reward': False}\""
+    command = f"ris-uav train --algo sac --seed 0 --params {params}"
     assert curve_label({"seed": 0, "command": command}) == "seed 0 (gamma=0.9; normalize: norm_obs)"
     assert curve_label({"seed": 2, "command": "ris-uav train --seed 2"}) == "seed 2"
