@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "agents.variants_eval",
         "policies on a b-bit or imperfect-CSI variant against that variant's SCA baselines",
     ),
+    "animate": ("agents.animate", "an animated GIF of one flight of a trained policy (the env's rgb_array frames)"),
     "bench": ("agents.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
 }
 

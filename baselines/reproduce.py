@@ -185,7 +185,7 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
 
     sc = Scenario(T=float(FIG2_T))
     results, _ = compare_seed(sc, seed, paper_methods())
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    fig, ax = plt.subplots(figsize=(6.4, 5.0))
     # T/NPB and HT often fly the same path (both hover above the user): T/NPB is drawn wide and
     # pale underneath, so both stay visible where they coincide.
     styles = {
@@ -197,6 +197,9 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
         q = results[name].trajectory
         label = "HT (HT/PB = HT/NPB)" if name == "HT/PB" else name
         ax.plot(q[:, 0], q[:, 1], markevery=20, label=label, **style)
+        # q[1..N] are the design; the flight ends with the move q[N] -> q[N+1] = qF, at most D by eq. (1).
+        ax.plot(*zip(q[-1], sc.q_F, strict=True), color=style["color"], ls="--", lw=1.2)
+    ax.plot([], [], color="0.3", ls="--", lw=1.2, label="last move $q[N] \\to q_F$ (eq. 1)")
     ax.plot(*sc.w_G, "g*", ms=14, label="user $w_G$")
     ax.plot(*sc.w_R, "mD", ms=9, label="RIS $w_R$")
     ax.plot(*zip(sc.q_0, sc.q_F, strict=True), "kx", ms=8, label="$q_0$, $q_F$")
@@ -204,7 +207,8 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
     ax.set_ylabel("y (m)")
     ax.set_title(f"Fig. 2: UAV trajectories, T = {FIG2_T} s (seed {seed}: median $|\\tilde h|$ of the draws)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    # Below the axes: inside, the legend hid the T/NPB and HT paths.
+    ax.legend(fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.13), frameon=False)
     fig.tight_layout()
     save_figure(fig, out / "fig2.png", dpi=150)
     plt.close(fig)

@@ -63,7 +63,8 @@ def top_view(
     # Fixed limits, equal scale: the axes box adapts, never the limits.
     ax.set_aspect("equal", adjustable="box")
     ax.plot(path[:, 0], path[:, 1], "-", color="tab:blue", lw=1.5, label="UAV path")
-    ax.plot(*path[-1], "o", color="tab:blue", ms=7)
+    # On top: hovering above the RIS or a user, the UAV would hide under their markers.
+    ax.plot(*path[-1], "o", color="tab:blue", mec="k", ms=7, zorder=5, label="UAV")
     ax.plot(*scenario.q_0, "k^", ms=8, label="q0")
     ax.plot(*scenario.q_F, "kv", ms=8, label="qF")
     ground = np.atleast_2d(scenario.w_G if users is None else users)
@@ -84,6 +85,6 @@ def top_view(
     fig.subplots_adjust(
         left=_LEFT_PX / width, right=1 - _RIGHT_PX / width, top=1 - _TOP_PX / height, bottom=_BOTTOM_PX / height
     )
-    fig.legend(loc="lower center", ncol=5, fontsize=8, frameon=False)
+    fig.legend(loc="lower center", ncol=4, fontsize=8, frameon=False)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()

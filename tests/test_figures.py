@@ -80,3 +80,37 @@ def test_curve_labels_read_params_not_a_dict() -> None:
     command = f"ris-uav train --algo sac --seed 0 --params {params}"
     assert curve_label({"seed": 0, "command": command}) == "seed 0 (gamma=0.9; normalize: norm_obs)"
     assert curve_label({"seed": 2, "command": "ris-uav train --seed 2"}) == "seed 2"
+
+
+def test_kept_slots_are_even_and_hold_both_ends() -> None:
+    from agents.animate import kept_slots
+
+    slots = kept_slots(740, 100)
+    assert len(slots) == 100 and slots[0] == 0 and slots[-1] == 740
+    assert max(np.diff(slots)) - min(np.diff(slots)) <= 1
+    assert kept_slots(5, 100) == [0, 1, 2, 3, 4, 5]
+
+
+def test_animate_writes_a_gif_and_its_record_and_keeps_an_existing_one(tmp_path, capsys) -> None:
+    pytest.importorskip("stable_baselines3")
+    import json
+
+    from PIL import Image
+
+    from agents.cli import main
+
+    out = tmp_path / "flight.gif"
+    argv = ["animate", "--env-kwargs", "T=40", "--frames", "12", "--out", str(out)]
+    assert main(argv) == 0
+    record = json.loads((tmp_path / "flight.gif.json").read_text())
+    assert record["command"].startswith("ris-uav animate") and record["env_kwargs"] == {"T": 40.0}
+    assert record["N"] == 40 and record["frames"] == 12 and record["slots_kept"][-1] == 40
+    assert 0 < record["return_over_scale_bps_hz"] < 10
+    with Image.open(out) as gif:
+        assert gif.n_frames == 12 and gif.size == tuple(record["frame_size_px"])
+    before = out.read_bytes()
+    capsys.readouterr()
+    assert main(argv) == 2
+    assert "--overwrite" in capsys.readouterr().err and out.read_bytes() == before
+    assert main([*argv, "--overwrite"]) == 0
+    assert main(["animate", "--frames", "1", "--out", str(tmp_path / "x.gif")]) == 2
