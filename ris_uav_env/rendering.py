@@ -69,6 +69,9 @@ def top_view(
     ax.plot(*scenario.q_F, "kv", ms=8, label="qF")
     ground = np.atleast_2d(scenario.w_G if users is None else users)
     ax.plot(ground[:, 0], ground[:, 1], "r*", ms=12, ls="none", label="user" if users is None else "users")
+    if users is not None:  # numbered as the title names the served one
+        for k, w in enumerate(ground):
+            ax.annotate(str(k + 1), w, xytext=(7, 5), textcoords="offset points", fontsize=8, color="darkred")
     ax.plot(*scenario.w_R, "gs", ms=9, label="RIS")
     status = f"slot {slot}/{scenario.N}"
     if served is not None and users is not None:
