@@ -132,8 +132,8 @@ def run(args: argparse.Namespace) -> int:
         "env_kwargs": env_kwargs,
         "seed": args.seed,
         "N": N,
-        # R-bar of eq. (8) on the RisUav envs, the min user rate on RisUavMultiUser-v0.
-        "return_over_scale_bps_hz": total / scale,
+        # return / return_scale: R-bar of eq. (8) on the RisUav envs, the min user rate on RisUavMultiUser-v0.
+        "score": {"name": "min user rate" if scale == 1 else "R-bar (eq. 8)", "bps_hz": total / scale},
         "frames": len(frames),
         "slots_kept": sorted(keep),
         "fps": args.fps,

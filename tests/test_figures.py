@@ -105,7 +105,7 @@ def test_animate_writes_a_gif_and_its_record_and_keeps_an_existing_one(tmp_path,
     record = json.loads((tmp_path / "flight.gif.json").read_text())
     assert record["command"].startswith("ris-uav animate") and record["env_kwargs"] == {"T": 40.0}
     assert record["N"] == 40 and record["frames"] == 12 and record["slots_kept"][-1] == 40
-    assert 0 < record["return_over_scale_bps_hz"] < 10
+    assert record["score"]["name"] == "R-bar (eq. 8)" and 0 < record["score"]["bps_hz"] < 10
     with Image.open(out) as gif:
         assert gif.n_frames == 12 and gif.size == tuple(record["frame_size_px"])
     before = out.read_bytes()
