@@ -1,0 +1,188 @@
+"""Propulsion energy of a rotary-wing UAV (Zeng, Xu, Zhang, IEEE TWC 2019, eq. (12), Table I).
+
+Eq. (12): at a steady horizontal speed V (m/s) the UAV draws
+
+    P(V) = P0 (1 + 3 V^2 / U_tip^2)                                      blade profile
+         + Pi (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)          induced
+         + (1/2) d0 rho s A V^3                                           parasite
+
+watts, with P0 = (delta / 8) rho s A Omega^3 R^3, Pi = (1 + k) W^(3/2) / sqrt(2 rho A) and
+v0 = sqrt(W / (2 rho A)), the mean rotor induced velocity in hover. With Table I's values,
+P0 = 79.86 W, Pi = 88.63 W, v0 = 4.03 m/s; hovering draws P(0) = 168.48 W, the least power
+is 125.99 W at 10.21 m/s, so with a fixed flight time loitering costs less than hovering.
+
+Time slots: slot n (n = 1..N) flies from q[n] to q[n+1] with q[N+1] = q_F (the last move
+lands on q_F, which constraint (1) keeps within one move), so its velocity is
+``v[n] = (q[n+1] - q[n]) / delta_t``, its speed ``V[n] = |v[n]|`` and its energy
+``E[n] = P(V[n]) delta_t``.
+
+The model is for steady flight and ignores the energy of acceleration. An optimiser of a
+time-slotted flight exploits that (it reverses every slot, zig-zagging at the least-power
+speed), so energy objectives bound the acceleration, ``|v[n+1] - v[n]| <= a_max delta_t``
+for n = 1..N-1 (the first move is free).
+
+numpy only (the core layer).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+ACCELERATION_TOLERANCE = 1e-9
+"""Slack allowed on the acceleration bound for floating-point rounding, m/s (per slot)."""
+
+
+@dataclass(frozen=True)
+class RotaryWing:
+    """The rotary-wing UAV's parameters of eq. (12); the defaults are Table I of Zeng et al. 2019.
+
+    Attributes:
+        W: aircraft weight, N.
+        rho: air density, kg/m^3.
+        R: rotor radius, m.
+        A: rotor disc area, m^2.
+        Omega: blade angular velocity, rad/s.
+        U_tip: tip speed of the rotor blade, m/s.
+        s: rotor solidity (blade area over disc area), dimensionless.
+        d0: fuselage drag ratio, dimensionless.
+        k: incremental correction factor to the induced power, dimensionless.
+        delta: profile drag coefficient, dimensionless.
+
+    Derived (read-only properties): ``P0`` and ``Pi`` (W), ``v0`` (m/s).
+
+    Raises:
+        ValueError: naming the field, when a value is not a positive finite real number.
+    """
+
+    W: float = 20.0
+    rho: float = 1.225
+    R: float = 0.4
+    A: float = 0.503
+    Omega: float = 300.0
+    U_tip: float = 120.0
+    s: float = 0.05
+    d0: float = 0.6
+    k: float = 0.1
+    delta: float = 0.012
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"RotaryWing.{f.name} = {value!r}: expected a real number")
+            value = float(value)
+            if not (math.isfinite(value) and value > 0):
+                raise ValueError(f"RotaryWing.{f.name} = {value!r}: must be positive and finite")
+            object.__setattr__(self, f.name, value)
+
+    @property
+    def P0(self) -> float:
+        """Blade profile power in hover, P0 = (delta / 8) rho s A Omega^3 R^3, W."""
+        return self.delta / 8 * self.rho * self.s * self.A * self.Omega**3 * self.R**3
+
+    @property
+    def Pi(self) -> float:
+        """Induced power in hover, Pi = (1 + k) W^(3/2) / sqrt(2 rho A), W."""
+        return (1 + self.k) * self.W**1.5 / math.sqrt(2 * self.rho * self.A)
+
+    @property
+    def v0(self) -> float:
+        """Mean rotor induced velocity in hover, v0 = sqrt(W / (2 rho A)), m/s."""
+        return math.sqrt(self.W / (2 * self.rho * self.A))
+
+    @property
+    def parasite(self) -> float:
+        """Coefficient of the parasite power (1/2) d0 rho s A V^3, W s^3 / m^3."""
+        return 0.5 * self.d0 * self.rho * self.s * self.A
+
+
+TABLE_I = RotaryWing()
+"""Table I of Zeng et al. 2019."""
+
+
+def induced_factor(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
+    """``y(V) = (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)``, so the induced power is
+    ``Pi y``; dimensionless, 1 in hover. ``y`` is the positive root of ``y^4 + y^2 V^2 / v0^2 = 1``
+    (the slack of the convex reformulation in Zeng et al. 2019, Section III)."""
+    x = (_speeds(V) / params.v0) ** 2 / 2
+    # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
+    return np.sqrt(1.0 / (np.sqrt(1.0 + x**2) + x))
+
+
+def propulsion_power(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
+    """P(V) of eq. (12), W, at horizontal speeds ``V`` (m/s, any shape, each >= 0)."""
+    V = _speeds(V)
+    blade = params.P0 * (1 + 3 * V**2 / params.U_tip**2)
+    return blade + params.Pi * induced_factor(V, params) + params.parasite * V**3
+
+
+def slot_velocities(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:
+    """``v[n] = (q[n+1] - q[n]) / delta_t`` for n = 1..N with q[N+1] = q_F; (N, 2) in m/s.
+
+    ``q`` is the trajectory (N, 2) in m, ``q_F`` the final position (2,) in m, ``delta_t``
+    the slot length in s.
+    """
+    q, end = _trajectory(q, q_F)
+    return np.diff(np.vstack([q, end[None, :]]), axis=0) / _positive("delta_t", delta_t)
+
+
+def slot_speeds(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:
+    """``V[n] = |q[n+1] - q[n]| / delta_t`` for n = 1..N with q[N+1] = q_F; (N,) in m/s."""
+    return np.linalg.norm(slot_velocities(q, q_F, delta_t), axis=1)
+
+
+def flight_energy(
+    q: ArrayLike, q_F: ArrayLike, delta_t: float, params: RotaryWing = TABLE_I
+) -> NDArray[np.float64]:
+    """Propulsion energy of each slot, ``E[n] = P(V[n]) delta_t`` (eq. 12), (N,) in J."""
+    return propulsion_power(slot_speeds(q, q_F, delta_t), params) * float(delta_t)
+
+
+def acceleration_excess(q: ArrayLike, q_F: ArrayLike, delta_t: float, a_max: float | None) -> float:
+    """Largest ``|v[n+1] - v[n]| - a_max delta_t`` over n = 1..N-1, m/s; <= 0 when the
+    trajectory meets the acceleration bound (``a_max`` in m/s^2). ``-inf`` when there is no
+    bound (``a_max=None``) or a single slot."""
+    v = slot_velocities(q, q_F, delta_t)
+    if a_max is None:
+        return -math.inf
+    bound = _positive("a_max", a_max) * float(delta_t)
+    return float(np.max(np.linalg.norm(np.diff(v, axis=0), axis=1), initial=-math.inf) - bound)
+
+
+def meets_acceleration(
+    q: ArrayLike, q_F: ArrayLike, delta_t: float, a_max: float | None, tol: float = ACCELERATION_TOLERANCE
+) -> bool:
+    """True when ``|v[n+1] - v[n]| <= a_max delta_t`` holds within ``tol`` m/s for every n."""
+    return acceleration_excess(q, q_F, delta_t, a_max) <= tol
+
+
+def _speeds(V: ArrayLike) -> NDArray[np.float64]:
+    try:
+        V = np.asarray(V, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"V = {V!r}: expected speeds in m/s") from exc
+    if not np.all(np.isfinite(V)) or np.any(V < 0):
+        raise ValueError("V: speeds must be finite and >= 0 m/s")
+    return V
+
+
+def _positive(name: str, value: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} = {value!r}: expected a real number")
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} = {value!r}: must be positive and finite")
+    return float(value)
+
+
+def _trajectory(q: ArrayLike, q_F: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    q = np.asarray(q, dtype=float)
+    end = np.asarray(q_F, dtype=float)
+    if q.ndim != 2 or q.shape[1] != 2 or q.shape[0] < 1 or not np.all(np.isfinite(q)):
+        raise ValueError(f"q: expected a finite trajectory of shape (N, 2) in m, got shape {q.shape}")
+    if end.shape != (2,) or not np.all(np.isfinite(end)):
+        raise ValueError(f"q_F = {q_F!r}: expected two finite coordinates [x, y] in metres")
+    return q, end
