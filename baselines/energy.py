@@ -70,6 +70,8 @@ DEFAULT_MAX_ITER = 100
 DEFAULT_INNER_MAX_ITER = 1
 """SCA steps per lambda; 1 updates lambda after every step (still monotone in EE, and at a
 fixed point the SCA step is stationary for F at lambda = EE, hence for EE)."""
+SPEED = 10.0
+"""Speed unit of the subproblem, m/s (O(1) speeds and power coefficients)."""
 ACCEL_MARGIN = 1e-5
 """Relative shrink of a_max inside the subproblems, so that the solver's feasibility
 tolerance never lets a returned trajectory exceed the bound."""
@@ -139,9 +141,7 @@ def check_a_max(a_max: float | None) -> float | None:
 
 def is_flyable(scenario: Scenario, trajectory: ArrayLike, a_max: float | None) -> bool:
     """Constraint (1) and the acceleration bound, within rounding."""
-    return is_feasible(scenario, trajectory) and meets_acceleration(
-        trajectory, scenario.q_F, scenario.delta_t, a_max
-    )
+    return is_feasible(scenario, trajectory) and meets_acceleration(trajectory, scenario.q_F, scenario.delta_t, a_max)
 
 
 def _feasible_set(scenario: Scenario, q: cp.Variable, a_max: float | None) -> tuple[list[Any], Any]:
@@ -188,9 +188,7 @@ def straight_trajectory(scenario: Scenario) -> NDArray[np.float64]:
     return q0 + np.arange(scenario.N)[:, None] / scenario.N * (np.asarray(scenario.q_F) - q0)
 
 
-def loiter_trajectory(
-    scenario: Scenario, target: ArrayLike, speed: float, a_max: float | None
-) -> NDArray[np.float64]:
+def loiter_trajectory(scenario: Scenario, target: ArrayLike, speed: float, a_max: float | None) -> NDArray[np.float64]:
     """Fly-hover-fly at v_max to ``target`` (``heuristic.hover_trajectory``) with the hover
     replaced by a loiter about the turning point at ``speed`` (m/s), on the smallest circle the
     bound allows; not yet flyable (see ``flyable``).
@@ -305,7 +303,7 @@ def _subproblem(
     q = cp.Variable((N, 2), name="q")  # km
     u = cp.Variable(N, name="u")  # km
     v = cp.Variable(N, name="v")  # km
-    V = cp.Variable(N, name="V")  # m/s
+    V = cp.Variable(N, name="V")  # units of SPEED m/s
     y = cp.Variable(N, name="y")  # induced factor
     constraints, dq = _feasible_set(sc, q, a_max)
     ones = np.ones((N, 1))
@@ -315,14 +313,18 @@ def _subproblem(
     constraints += [
         cp.SOC(u, cp.hstack([to_G, ones * (sc.z_U / KM)]), axis=1),  # d_UG <= u
         cp.SOC(v, cp.hstack([to_R, ones * ((sc.z_U - sc.z_R) / KM)]), axis=1),  # d_UR <= v
-        cp.SOC(V * (dt / KM), dq, axis=1),  # V >= |dq| / delta_t
+        cp.SOC(V * (SPEED * dt / KM), dq, axis=1),  # V SPEED >= |dq| / delta_t
         # 1 / y^2 <= y^2 + |dq|^2 / (v0 dt)^2, the right side by its first-order lower bound.
         cp.power(y, -2)
         <= y_k**2
         + 2 * cp.multiply(y_k, y - y_k)
         + speed**2 * (np.sum(dq_k**2, axis=1) + 2 * cp.sum(cp.multiply(dq_k, dq - dq_k), axis=1)),
     ]
-    power = params.P0 * 3 / params.U_tip**2 * cp.square(V) + params.Pi * y + params.parasite * cp.power(V, 3)
+    power = (
+        params.P0 * 3 * SPEED**2 / params.U_tip**2 * cp.square(V)
+        + params.Pi * y
+        + params.parasite * SPEED**3 * cp.power(V, 3)
+    )
     rate = g_u * KM @ u + g_v * KM @ v  # the expansion's variable part, bps/Hz
     problem = cp.Problem(cp.Maximize((rate - lam * cp.sum(power)) / N), constraints)
     problem.solve(solver=cp.CLARABEL)
@@ -387,7 +389,10 @@ def _dinkelbach_run(
             if gain < 0:
                 # The under-estimator is tight at q, so only rounding may lower F.
                 if -gain < epsilon:
-                    status, reason = "converged", f"iteration {iterations} changed F by {gain:.2e} (rounding); the previous iterate kept"
+                    status, reason = (
+                        "converged",
+                        f"iteration {iterations} changed F by {gain:.2e} (rounding); the previous iterate kept",
+                    )
                 else:
                     status, reason = "objective_decreased", f"iteration {iterations} lowered F by {-gain:.2e}"
                 stop = True
@@ -468,9 +473,7 @@ def dinkelbach_sca(
     runs = []
     for name in starts:
         start = HEURISTICS[name](scenario, channel, a_max=a_max, params=params)
-        runs.append(
-            _dinkelbach_run(scenario, channel, lemma, start, params, a_max, max_iter, inner_max_iter, eps)
-        )
+        runs.append(_dinkelbach_run(scenario, channel, lemma, start, params, a_max, max_iter, inner_max_iter, eps))
     best = max(runs, key=lambda r: r.energy_efficiency)
     return EnergyResult(
         name=best.name,

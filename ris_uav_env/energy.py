@@ -135,9 +135,7 @@ def slot_speeds(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.floa
     return np.linalg.norm(slot_velocities(q, q_F, delta_t), axis=1)
 
 
-def flight_energy(
-    q: ArrayLike, q_F: ArrayLike, delta_t: float, params: RotaryWing = TABLE_I
-) -> NDArray[np.float64]:
+def flight_energy(q: ArrayLike, q_F: ArrayLike, delta_t: float, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
     """Propulsion energy of each slot, ``E[n] = P(V[n]) delta_t`` (eq. 12), (N,) in J."""
     return propulsion_power(slot_speeds(q, q_F, delta_t), params) * float(delta_t)
 
