@@ -37,6 +37,7 @@ slot (bps/Hz), so Clarabel sees O(1) data.
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -292,7 +293,8 @@ def _subproblem(
     lam: float,
 ) -> tuple[str, NDArray[np.float64] | None]:
     """Maximise the SCA under-estimator of ``F = sum R - lam sum P`` (per slot) at ``q_k`` (m).
-    Returns cvxpy's status and the new trajectory in m."""
+    Returns cvxpy's status and the new trajectory in m (None unless optimal or
+    optimal_inaccurate)."""
     sc = scenario
     N, dt = sc.N, sc.delta_t
     d_UG, d_UR = distances(sc, q_k[:, 0], q_k[:, 1])
@@ -327,8 +329,13 @@ def _subproblem(
     )
     rate = g_u * KM @ u + g_v * KM @ v  # the expansion's variable part, bps/Hz
     problem = cp.Problem(cp.Maximize((rate - lam * cp.sum(power)) / N), constraints)
-    problem.solve(solver=cp.CLARABEL)
-    if problem.status != cp.OPTIMAL or q.value is None:
+    with warnings.catch_warnings():
+        # "optimal_inaccurate" (Clarabel's AlmostSolved: it stalled near 1e-8) is accepted
+        # here because the caller keeps an iterate only after checking it against constraint
+        # (1), the bound and the exact objective; cvxpy's warning about it would be noise.
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate", category=UserWarning)
+        problem.solve(solver=cp.CLARABEL)
+    if problem.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE) or q.value is None:
         return str(problem.status), None
     out = np.asarray(q.value) * KM
     out[0] = sc.q_0
