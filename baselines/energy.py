@@ -48,12 +48,13 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import minimize_scalar
 
 from baselines import heuristic
-from baselines.feasibility import TOLERANCE_M, check_feasible, is_feasible
+from baselines.feasibility import TOLERANCE_M, is_feasible
 from baselines.sca import KM, MARGIN, Lemma1, best_hover_point
 from ris_uav_env.channel import Channel, distances
 from ris_uav_env.energy import (
     TABLE_I,
     RotaryWing,
+    check_a_max,
     flight_energy,
     induced_factor,
     meets_acceleration,
@@ -127,17 +128,6 @@ def minimum_power_speed(params: RotaryWing = TABLE_I, v_max: float = np.inf) -> 
     upper = min(float(v_max), 4.0 * params.U_tip)
     found = minimize_scalar(lambda V: float(propulsion_power(V, params)), bounds=(0.0, upper), method="bounded")
     return float(found.x)
-
-
-def check_a_max(a_max: float | None) -> float | None:
-    """``a_max`` as a float (m/s^2), or None; raise ``ValueError`` unless positive and finite."""
-    if a_max is None:
-        return None
-    if isinstance(a_max, bool) or not isinstance(a_max, (int, float, np.integer, np.floating)):
-        raise ValueError(f"a_max = {a_max!r}: expected a real number in m/s^2, or None")
-    if not (np.isfinite(a_max) and a_max > 0):
-        raise ValueError(f"a_max = {a_max!r}: must be positive and finite (m/s^2), or None for no bound")
-    return float(a_max)
 
 
 def is_flyable(scenario: Scenario, trajectory: ArrayLike, a_max: float | None) -> bool:
@@ -467,7 +457,6 @@ def dinkelbach_sca(
     began = time.perf_counter()
     channel.check(scenario)
     a_max = check_a_max(a_max)
-    check_feasible(scenario, straight_trajectory(scenario), "the straight line")
     unknown = sorted(set(starts) - set(START_NAMES))
     if unknown or not starts:
         raise ValueError(f"starts = {list(starts)!r}: expected a non-empty subset of {START_NAMES}")

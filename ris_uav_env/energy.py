@@ -145,9 +145,10 @@ def acceleration_excess(q: ArrayLike, q_F: ArrayLike, delta_t: float, a_max: flo
     trajectory meets the acceleration bound (``a_max`` in m/s^2). ``-inf`` when there is no
     bound (``a_max=None``) or a single slot."""
     v = slot_velocities(q, q_F, delta_t)
+    a_max = check_a_max(a_max)
     if a_max is None:
         return -math.inf
-    bound = _positive("a_max", a_max) * float(delta_t)
+    bound = a_max * float(delta_t)
     return float(np.max(np.linalg.norm(np.diff(v, axis=0), axis=1), initial=-math.inf) - bound)
 
 
@@ -156,6 +157,11 @@ def meets_acceleration(
 ) -> bool:
     """True when ``|v[n+1] - v[n]| <= a_max delta_t`` holds within ``tol`` m/s for every n."""
     return acceleration_excess(q, q_F, delta_t, a_max) <= tol
+
+
+def check_a_max(a_max: float | None) -> float | None:
+    """``a_max`` as a float (m/s^2), or None (no bound); raise ``ValueError`` unless positive and finite."""
+    return None if a_max is None else _positive("a_max", a_max)
 
 
 def _speeds(V: ArrayLike) -> NDArray[np.float64]:

@@ -1,5 +1,8 @@
 """Propulsion energy (Zeng et al. 2019, eq. 12, Table I) and the energy-efficiency baselines."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from conftest import assert_feasible
@@ -166,3 +169,14 @@ def test_no_slack_leaves_the_straight_flight() -> None:
     result = be.dinkelbach_sca(sc, channel)
     assert_flyable(sc, result.trajectory, A_MAX)
     np.testing.assert_allclose(slot_speeds(result.trajectory, sc.q_F, sc.delta_t), sc.v_max)
+
+
+def test_the_energy_model_stays_in_the_core_layer() -> None:
+    """``ris_uav_env.energy`` imports neither the layers above nor their solvers."""
+    code = (
+        "import sys, ris_uav_env.energy; "
+        "bad = sorted(m for m in ('baselines', 'agents', 'cvxpy', 'scipy') if m in sys.modules); "
+        "sys.exit(f'imported {bad}' if bad else 0)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
