@@ -55,19 +55,33 @@ def run(args: argparse.Namespace) -> int:
     V_power = energy.minimum_power_speed(energy.TABLE_I, sc.v_max)
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6))
     speeds: dict[str, Any] = {}
-    for ax, (label, result) in zip(axes[:2], list(flights.items())[:2], strict=True):
-        q = result.trajectory
-        V = slot_speeds(q, sc.q_F, sc.delta_t)
-        path = np.vstack([q, np.asarray(sc.q_F)[None, :]])
-        points = ax.scatter(q[:, 0], q[:, 1], c=V, cmap="viridis", vmin=0, vmax=sc.v_max, s=9, zorder=3)
-        ax.plot(path[:, 0], path[:, 1], color="0.7", lw=0.6, zorder=2)
+    bounded, free = list(flights.values())[:2]
+    centre = bounded.trajectory[sc.N // 2]
+    for ax, zoom in zip(axes[:2], (False, True), strict=True):
+        for result, marker, lw in ((bounded, "o", 0.6), (free, "x", 0.8)):
+            q = result.trajectory
+            V = slot_speeds(q, sc.q_F, sc.delta_t)
+            path = np.vstack([q, np.asarray(sc.q_F)[None, :]])
+            ax.plot(path[:, 0], path[:, 1], color="0.6" if marker == "o" else "tab:orange", lw=lw, zorder=2)
+            points = ax.scatter(
+                q[:, 0], q[:, 1], c=V, cmap="viridis", vmin=0, vmax=sc.v_max, s=12, marker=marker, zorder=3
+            )
         ax.plot(*sc.w_G, "r^", ms=9, label="user w_G")
         ax.plot(*sc.w_R, "ks", ms=8, label="RIS w_R")
-        ax.set_title(f"{label}\nEE = {result.energy_efficiency:.4e} bit/Hz/J", fontsize=9)
+        if zoom:
+            ax.set_xlim(centre[0] - 45, centre[0] + 45)
+            ax.set_ylim(centre[1] - 30, centre[1] + 80)
+            ax.set_title("zoom: o = a_max bounded, x (orange path) = no bound", fontsize=9)
+        else:
+            ax.set_title(
+                f"top view (axes not to scale), T = {sc.T:g} s, seed {args.seed}\n"
+                f"o = a_max = {energy.DEFAULT_A_MAX:g} m/s^2, x = no bound",
+                fontsize=9,
+            )
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_aspect("equal", adjustable="datalim")
-        ax.legend(fontsize=7, loc="lower right")
+        ax.set_aspect("equal" if zoom else "auto", adjustable="box")
+        ax.legend(fontsize=7, loc="upper right")
         fig.colorbar(points, ax=ax, label="speed V[n] (m/s)")
     for label, result in flights.items():
         V = slot_speeds(result.trajectory, sc.q_F, sc.delta_t)
@@ -77,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
     axes[2].set_xlabel("slot n")
     axes[2].set_ylabel("speed V[n] (m/s)")
     axes[2].set_title(f"speed against slot, T = {sc.T:g} s, seed {args.seed}", fontsize=9)
-    axes[2].legend(fontsize=6.5, loc="upper center")
+    axes[2].legend(fontsize=6.5, loc="center")
     fig.tight_layout()
     stem = f"flight_T{sc.T:g}_seed{args.seed}"
     save_figure(fig, out / f"{stem}.png", dpi=120)
