@@ -191,7 +191,8 @@ def loiter_trajectory(scenario: Scenario, target: ArrayLike, speed: float, a_max
     """
     base = heuristic.hover_trajectory(scenario, target)
     p = heuristic.turning_point(scenario, target)
-    hover = np.flatnonzero(np.all(base == p, axis=1))
+    # The hover slots sit at p up to rounding (the outbound leg computes q0 + L1 e1).
+    hover = np.flatnonzero(np.linalg.norm(base - p, axis=1) <= TOLERANCE_M)
     if hover.size < 2 or speed <= 0:
         return base
     half = 1.0 if a_max is None else min(1.0, a_max * scenario.delta_t / (2 * speed))

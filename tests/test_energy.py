@@ -82,8 +82,8 @@ def test_slot_convention_lands_on_qF() -> None:
 def test_loiter_circle_turns_as_tightly_as_the_bound_allows() -> None:
     sc = Scenario(T=120)
     V = be.minimum_power_speed(TABLE_I, sc.v_max)
-    for a_max in (A_MAX, None):
-        q = be.loiter_trajectory(sc, sc.w_G, V, a_max)
+    for a_max, target in ((A_MAX, sc.w_G), (None, sc.w_G), (A_MAX, (37.3, -12.9)), (A_MAX, (-123.4, 56.7))):
+        q = be.loiter_trajectory(sc, target, V, a_max)
         speeds = slot_speeds(q, sc.q_F, sc.delta_t)
         loiter = np.isclose(speeds, V, rtol=1e-9)
         assert loiter.sum() > 20
