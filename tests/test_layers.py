@@ -46,7 +46,7 @@ for env_id in ids:
 sc = Scenario(T=60)
 channel, theta = draw_flight(sc, 0, "random")
 assert average_rate(sc, channel, np.linspace(sc.q_0, sc.q_F, sc.N), "random", theta) > 0
-import ris_uav_env.bench, ris_uav_env.records, ris_uav_env.rendering
+import ris_uav_env.bench, ris_uav_env.energy, ris_uav_env.records, ris_uav_env.rendering, ris_uav_env.seeds
 print("episodes", len(ids))
 """
 
@@ -54,7 +54,8 @@ BASELINES_RUN = """
 import numpy as np
 
 import baselines
-from baselines import bounds, compare, feasibility, heuristic, multiuser, multiuser_report, npb, reproduce, scaling, sca
+from baselines import bounds, compare, energy, feasibility, heuristic, multiuser, multiuser_report, npb, reproduce
+from baselines import scaling, sca
 from ris_uav_env import Scenario, draw_flight
 
 sc = Scenario(T=60)
@@ -85,3 +86,24 @@ def test_core_runs_every_registered_env_without_baselines_or_agents():
 
 def test_baselines_run_without_agents():
     assert "baselines ok" in _run({"agents"}, BASELINES_RUN)
+
+
+def test_no_module_imports_a_layer_above_it():
+    """Every module, read statically (lazy imports inside functions count too)."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    banned = {"ris_uav_env": {"baselines", "agents"}, "baselines": {"agents"}}
+    offences = []
+    for package, above in banned.items():
+        for path in sorted((root / package).rglob("*.py")):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.Import):
+                    names = [alias.name for alias in node.names]
+                elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                    names = [node.module]
+                else:
+                    continue
+                offences += [f"{path.relative_to(root)}: {n}" for n in names if n.split(".")[0] in above]
+    assert not offences, offences
