@@ -23,6 +23,7 @@ sys.path.insert(0, str(HERE.parents[1]))
 from baselines.stats import bootstrap_ci  # noqa: E402
 from baselines.variants import CSI_HEURISTIC, HEURISTIC  # noqa: E402
 from ris_uav_env.records import markdown_table, provenance, write_json, write_text  # noqa: E402
+from ris_uav_env.seeds import TEST  # noqa: E402
 
 VARIANT_TARGET = 0.99
 """Mean ratio to the variant's best SCA that every realistic-RIS agent is to reach."""
@@ -36,6 +37,12 @@ def _load(name: str) -> dict[str, Any]:
 
 def _ratio(values: np.ndarray) -> dict[str, Any]:
     return {"mean": float(values.mean()), "ci95": bootstrap_ci(values), "worst": float(values.min())}
+
+
+def _test_draws(source: str, seeds: list[int]) -> None:
+    """Refuse a record scored on anything but test draws."""
+    if not seeds or any(seed not in TEST for seed in seeds):
+        raise ValueError(f"{source}: scored on seeds {seeds[:1]}..{seeds[-1:]}, not on the test range {TEST}")
 
 
 def _row(agent: str, setting: str, reference: str, heuristic: str, rates: Any, ref: Any, heur: Any, source: str):
@@ -57,6 +64,7 @@ def _row(agent: str, setting: str, reference: str, heuristic: str, rates: Any, r
 def rows() -> list[dict[str, Any]]:
     out = []
     doc = _load("paper/evaluation.json")
+    _test_draws("paper/evaluation.json", doc["seeds"])
     for name in doc["models"]:
         row = _row(
             Path(doc["models"][name]).stem,
@@ -72,6 +80,7 @@ def rows() -> list[dict[str, Any]]:
         out.append(row)
     for name in ("agent-bits1.json", "agent-bits2.json", "agent-csi0.1.json"):
         doc = _load(f"variants/{name}")
+        _test_draws(f"variants/{name}", list(range(doc["seeds"][0], doc["seeds"][1] + 1)))
         best = np.max([doc["average_rate"][b] for b in doc["best_sca"]], axis=0)
         heuristic = CSI_HEURISTIC if doc["csi_error"] is not None else HEURISTIC
         for label, path in doc["models"].items():
@@ -92,6 +101,7 @@ def rows() -> list[dict[str, Any]]:
             out.append(row)
     doc = _load("generalist/evaluation.json")
     instances = doc["instances"]
+    _test_draws("generalist/evaluation.json", [r["seed"] for r in instances])
     row = _row(
         Path(doc["meta"]["model"]).stem,
         "RisUavRandom-v0 (random T, user, RIS, channel)",
@@ -112,6 +122,7 @@ def rows() -> list[dict[str, Any]]:
     ):
         doc = _load(f"multiuser/{record.name}")
         T = doc["env_kwargs"]["T"]
+        _test_draws(f"multiuser/{record.name}", doc["seeds"])
         if seeds_at.setdefault(T, doc["seeds"]) != doc["seeds"]:
             raise ValueError(f"multiuser/{record.name}: other draws than the other records at T = {T:g} s")
         draws = doc["per_draw"]
