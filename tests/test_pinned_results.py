@@ -5,16 +5,18 @@ and the test-range scores of ``results/test-range``) and recomputed through the 
 that made it (``compare``, the shipped policies, ``draw_instance``).
 
 Tolerances follow what each computation is. A learned policy's rollout is compared at
-``LEARNED_REL``: its float32 matmuls (``agents.policy.NumpyActor``, OpenBLAS) round differently
-on CPUs with other kernels (an AMD EPYC with AVX2 against the machine that made the older
-records: 1e-8 to 3e-8), and an action that differs in its last bits moves the whole
-trajectory. ``results/test-range/pin_spread.md`` measures the spread
-over every pinned record (``python results/test-range/pin_spread.py``): up to 2.8e-8 on the
-draws pinned here between the machine that made the older records and this one, 5e-7 at most
-on any draw (a multi-user schedule or a 1-bit phase that flips), and OpenBLAS forced to other
-core types; 1e-6 leaves a margin of 35 over the pinned draws. SCA keeps its solver's
-reproducibility (rel 1e-9); NumPy physics of fixed trajectories (the generalist's expert)
-stays tight (rel 1e-11).
+``LEARNED_REL``: its float32 matmuls (``agents.policy.NumpyActor``, in OpenBLAS) round
+differently under another CPU's kernels, and an action that differs in its last bits moves the
+whole trajectory. ``python results/test-range/pin_spread.py`` measures the spread
+(``results/test-range/pin_spread.md``, ``pin_spread_all.md``): between the machine that made
+the older records and an AMD EPYC with AVX2, up to 2.8e-8 on the first draws these tests pinned
+there, 1.3e-7 over the first 10 draws of every record and 5.2e-7 on the worst of all draws (a
+multi-user schedule or a 1-bit phase that flips); OpenBLAS's Sandybridge and Nehalem kernels
+move the test-range rollouts by up to 8.2e-8; ``ATEN_CPU_CAPABILITY=default`` and
+``OPENBLAS_CORETYPE=Haswell`` change nothing on that machine (torch is not on the rollout path,
+Haswell is its own kernel). 1e-6 is 35 times the spread on the pinned draws and twice the worst
+over all draws. SCA keeps its solver's reproducibility (rel 1e-9); NumPy physics of fixed
+trajectories (the generalist's expert) stays tight (rel 1e-11).
 """
 
 import json
