@@ -58,6 +58,19 @@ nav:
   - Scaling out (Ray, RLlib): scaling.md
   - Results:
       - Overview: results.md
+      - The published agent numbers (test range):
+          - Every agent, scored once: results/test-range.md
+          - "Record: commands and protocol": results/test-range/README.md
+          - "Record: the table": results/test-range/summary.md
+          - "Record: RisUav-v0 PPO and SAC": results/test-range/paper/evaluation.md
+          - "Record: generalist": results/test-range/generalist/summary.md
+          - "Record: 1-bit policy": results/test-range/variants/agent-bits1.md
+          - "Record: 2-bit policy": results/test-range/variants/agent-bits2.md
+          - "Record: CSI 0.1 policy": results/test-range/variants/agent-csi0.1.md
+          - "Record: several users, T = 200 s": results/test-range/multiuser/agents-T200.md
+          - "Record: several users, T = 740 s": results/test-range/multiuser/agents-T740.md
+          - "Record: cross-CPU spread of the pins": results/test-range/pin_spread.md
+          - "Record: cross-CPU spread, every draw": results/test-range/pin_spread_all.md
       - The paper and SCA:
           - Figs. 2 and 3, SCA speed: results/paper-reproduction.md
           - "Record: Figs. 2 and 3": results/reproduce.md
@@ -98,6 +111,8 @@ nav:
           - "Stage 1, T = 740 s": results/multiuser/stages/T740-stage1.md
           - "Stage 2, T = 740 s": results/multiuser/stages/T740-stage2.md
           - "Record: throughput": results/multiuser/bench/bench.md
+      - Propulsion energy (building blocks):
+          - "Record: Dinkelbach-SCA timing": results/energy/timing.md
       - Throughput and Ray:
           - Throughput, Ray vs local: results/benchmarks.md
           - "Record: throughput": results/bench.md
