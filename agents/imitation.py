@@ -274,13 +274,20 @@ def deterministic_actor(policy: Any) -> tuple[Callable[[Any], Any], list[Any]]:
 
 
 def fit_actor(
-    policy: Any, venv: Any, optimiser: Any, X: NDArray, Y: NDArray, epochs: int, refit_statistics: bool = True
+    policy: Any,
+    venv: Any,
+    optimiser: Any,
+    X: NDArray,
+    Y: NDArray,
+    epochs: int,
+    refit_statistics: bool = True,
+    extra_loss: Callable[[Any, Any], Any] | None = None,
 ) -> float:
     """Fit the deterministic action of SB3's PPO or SAC ``policy`` (``deterministic_actor``) to
-    the labels ``Y`` at the observations ``X`` (mean squared error, minibatches of 1024), with
-    ``venv``'s observation statistics set to those of ``X`` first (unless ``refit_statistics``
-    is false: a network trained before keeps the statistics it was trained with); returns the
-    last minibatch's loss."""
+    the labels ``Y`` at the observations ``X`` (mean squared error, plus ``extra_loss(prediction,
+    label)`` where given; minibatches of 1024), with ``venv``'s observation statistics set to
+    those of ``X`` first (unless ``refit_statistics`` is false: a network trained before keeps
+    the statistics it was trained with); returns the last minibatch's loss."""
     import torch
 
     forward, _ = deterministic_actor(policy)
@@ -296,6 +303,8 @@ def fit_actor(
         for batch in order.split(1024):
             prediction = forward(Xn[batch])
             loss = torch.mean((prediction - Yt[batch]) ** 2)
+            if extra_loss is not None:
+                loss = loss + extra_loss(prediction, Yt[batch])
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()

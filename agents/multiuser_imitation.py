@@ -60,6 +60,22 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="continue DAgger from this clone of `imitate-multiuser` (its algo, network and normalisation; "
         "every round, the first included, flies it without noise)",
     )
+    parser.add_argument(
+        "--schedule-labels",
+        choices=("design", "hindsight"),
+        default="design",
+        help="served-user labels of the flights of the policy: the expert design's (default), or, in hindsight, "
+        "improve_schedule's greedy repair of the schedule the policy flew, on the trajectory it flew",
+    )
+    parser.add_argument(
+        "--margin-weight",
+        type=float,
+        default=0.0,
+        help="weight of a squared hinge on the served user's score lead over the others' (default: 0, none)",
+    )
+    parser.add_argument(
+        "--margin", type=float, default=0.5, help="score lead the hinge asks of the served user (default: 0.5)"
+    )
     parser.add_argument("--jobs", type=int, default=2, help="processes for the expert designs (default: 2)")
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -102,10 +118,11 @@ class TrackingExpert:
 
 def rollout(
     env_kwargs: dict[str, Any], seeds: list[int], expert: TrackingExpert, act: Any, noise: float, rng: Any
-) -> tuple[NDArray, NDArray, NDArray]:
+) -> tuple[NDArray, NDArray, NDArray, tuple[NDArray, NDArray]]:
     """Fly the K draws of ``seeds`` with ``act(obs, expert_actions)`` (plus Gaussian noise of
-    std ``noise`` on the moves); the visited observations, the expert's labels there, and
-    the min rate of each flight."""
+    std ``noise`` on the moves); the visited observations and the expert's labels there (rows
+    n K + i: slot n + 1 of draw i), the min rate of each flight, and the flights (trajectories
+    (K, N, 2) m, schedules (K, N))."""
     from ris_uav_env.multiuser_env import RisUavMultiUserVectorEnv
 
     envs = RisUavMultiUserVectorEnv(num_envs=len(seeds), **env_kwargs)
@@ -120,7 +137,55 @@ def rollout(
             action[:, :2] += noise * rng.standard_normal((len(seeds), 2)).astype(np.float32)
         obs, _, terminated, _, info = envs.step(np.clip(action, -1.0, 1.0))
     assert terminated.all()
-    return np.concatenate(seen), np.concatenate(labels), np.asarray(info["objective"])
+    flights = (np.asarray(info["trajectory"]), np.asarray(info["schedule"]))
+    return np.concatenate(seen), np.concatenate(labels), np.asarray(info["objective"]), flights
+
+
+def hindsight_schedules(env_kwargs: dict[str, Any], seeds: list[int], flights: tuple[NDArray, NDArray]) -> NDArray:
+    """The schedules (K, N) that ``baselines.multiuser.improve_schedule`` makes of the flown
+    ones on the flown trajectories: the served users that, in hindsight, balance the max-min
+    on the policy's own trajectory. The clones' trajectories are as good as the expert's and
+    their schedules lose the rest (``results/multiuser/stages/README.md``), so where the
+    schedule is wrong these labels say how to mend it without asking the policy to fly the
+    expert's exact timing."""
+    import gymnasium as gym
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+    from baselines.multiuser import Flight, draw, improve_schedule
+
+    env = gym.make(ENV_ID, **env_kwargs).unwrapped
+    trajectories, schedules = flights
+    repaired = np.empty_like(schedules)
+    for i, seed in enumerate(seeds):
+        flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
+        repaired[i] = improve_schedule(flight.rates(trajectories[i]), schedules[i])
+    return repaired
+
+
+def relabel_schedule(labels: NDArray, schedules: NDArray) -> NDArray:
+    """``labels`` (rows n K + i, as ``rollout``'s) with the scores set to +1 for the user
+    ``schedules[i, n]`` serves and -1 for the others."""
+    K, N = schedules.shape
+    out = labels.reshape(N, K, -1).copy()
+    out[:, :, 2:] = -1.0
+    out[np.arange(N)[:, None], np.arange(K)[None, :], 2 + schedules.T] = 1.0
+    return out.reshape(labels.shape)
+
+
+def margin_loss(margin: float, weight: float) -> Any:
+    """The squared hinge ``weight mean(max(0, margin - (a_s - max_{j != s} a_j))^2)`` on the
+    scores a (clipped to the Box, as the env clips them before its argmax) of the labels'
+    served user s: the mean squared error weighs a score's error the same whether it flips
+    the argmax or not, this term only where the served user does not lead by ``margin``."""
+    import torch
+
+    def loss(prediction: Any, label: Any) -> Any:
+        scores = torch.clamp(prediction[:, 2:], -1.0, 1.0)
+        served = torch.argmax(label[:, 2:], dim=1, keepdim=True)
+        lead = scores.gather(1, served).squeeze(1) - scores.scatter(1, served, -2.0).max(dim=1).values
+        return weight * torch.mean(torch.relu(margin - lead) ** 2)
+
+    return loss
 
 
 def run(args: argparse.Namespace) -> int:
@@ -145,6 +210,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--noise must be finite and >= 0, and every --net layer >= 1 unit")
     if not (np.isfinite(args.lr) and args.lr > 0):
         raise ValueError(f"--lr {args.lr}: expected a finite learning rate > 0")
+    if not (np.isfinite(args.margin_weight) and args.margin_weight >= 0 and np.isfinite(args.margin)):
+        raise ValueError("--margin-weight must be finite and >= 0, and --margin finite")
     init = _init_record(args.init_from, args.T) if args.init_from is not None else None
     if init is not None:
         args.algo = init["metadata"]["algo"]
@@ -192,6 +259,7 @@ def run(args: argparse.Namespace) -> int:
     # The error in pre-tanh space would instead weigh a score's error at mu = 3.8 as much as
     # a move's at 0, where it moves the flown action far more.
     bound = None if args.algo == "ppo" else 1.0 - 1e-3
+    extra_loss = margin_loss(args.margin, args.margin_weight) if args.margin_weight > 0 else None
 
     def learner(obs: NDArray, label: NDArray) -> NDArray:
         with torch.no_grad():
@@ -208,9 +276,11 @@ def run(args: argparse.Namespace) -> int:
         expert = TrackingExpert(np.stack([d[0] for d in chunk]), np.stack([d[1] for d in chunk]), D, U)
         from_expert = k == 0 and init is None
         behaviour = (lambda obs, label: label) if from_expert else learner
-        obs_k, act_k, flown = rollout(
+        obs_k, act_k, flown, flights = rollout(
             env_kwargs, seeds[rows], expert, behaviour, args.noise if from_expert else 0.0, rng
         )
+        if args.schedule_labels == "hindsight" and not from_expert:
+            act_k = relabel_schedule(act_k, hindsight_schedules(env_kwargs, seeds[rows], flights))
         if from_expert and args.noise == 0:
             gap = float(np.max(np.abs(flown - expert_rates[rows]) / np.maximum(expert_rates[rows], 1e-12)))
             if gap > 1e-6:
@@ -218,7 +288,9 @@ def run(args: argparse.Namespace) -> int:
         data_obs.append(obs_k)
         data_act.append(act_k)
         labels = np.concatenate(data_act) if bound is None else np.clip(np.concatenate(data_act), -bound, bound)
-        loss = fit_actor(policy, venv, optimiser, np.concatenate(data_obs), labels, args.epochs, init is None)
+        loss = fit_actor(
+            policy, venv, optimiser, np.concatenate(data_obs), labels, args.epochs, init is None, extra_loss
+        )
         ratio = float(np.mean(flown / expert_rates[rows]))
         entry = {"round": k, "samples": sum(len(x) for x in data_obs), "loss": loss, "flown_over_expert": ratio}
         history.append({**entry, "wall_time_s": time.perf_counter() - start})
@@ -232,6 +304,7 @@ def run(args: argparse.Namespace) -> int:
         **provenance(),
         "env_kwargs": env_kwargs,
         "expert": "heuristic, sweep_order, tracked",
+        "schedule_labels": args.schedule_labels,
         "draws": [seeds[0], seeds[-1]],
         "expert_mean_min_rate": float(expert_rates.mean()),
         "rounds": history,

@@ -3,13 +3,21 @@
 import json
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 import ris_uav_env  # noqa: F401  (registers the ids)
 from agents import load_policy
 from agents.cli import main
-from agents.multiuser_imitation import TrackingExpert, expert_design, rollout
+from agents.multiuser_imitation import (
+    TrackingExpert,
+    expert_design,
+    hindsight_schedules,
+    margin_loss,
+    relabel_schedule,
+    rollout,
+)
 from agents.seeds import held_out_seeds
 
 T = 50
@@ -20,9 +28,46 @@ def test_tracking_expert_flies_the_design_and_returns_its_min_rate() -> None:
     seeds = [5, 6]
     designs = [expert_design(env_kwargs, s) for s in seeds]
     expert = TrackingExpert(np.stack([d[0] for d in designs]), np.stack([d[1] for d in designs]), 25.0, 4)
-    _, labels, flown = rollout(env_kwargs, seeds, expert, lambda obs, label: label, 0.0, None)
+    _, labels, flown, _ = rollout(env_kwargs, seeds, expert, lambda obs, label: label, 0.0, None)
     np.testing.assert_allclose(flown, [d[2] for d in designs], rtol=1e-6)
     assert labels.shape == (len(seeds) * T, 6) and np.all(np.abs(labels) <= 1.0 + 1e-6)
+
+
+def test_hindsight_labels_repair_the_flown_schedule_and_keep_the_moves() -> None:
+    """The expert's own flights are already repaired (its design went through
+    ``improve_schedule``); a flight with a spoilt schedule is mended to at least its min rate,
+    and the relabelled rows keep their moves and carry a one-hot score of the repaired user."""
+    from baselines.multiuser import Flight, draw
+
+    env_kwargs = {"T": T}
+    seeds = [5, 6]
+    designs = [expert_design(env_kwargs, s) for s in seeds]
+    expert = TrackingExpert(np.stack([d[0] for d in designs]), np.stack([d[1] for d in designs]), 25.0, 4)
+    _, labels, _, (q, schedule) = rollout(env_kwargs, seeds, expert, lambda obs, label: label, 0.0, None)
+    np.testing.assert_array_equal(hindsight_schedules(env_kwargs, seeds, (q, schedule)), schedule)
+    spoilt = schedule.copy()
+    spoilt[:, : T // 2] = 0
+    repaired = hindsight_schedules(env_kwargs, seeds, (q, spoilt))
+    env = gym.make("RisUavMultiUser-v0", T=T).unwrapped
+    for i, seed in enumerate(seeds):
+        flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
+        assert flight.user_rates(q[i], repaired[i]).min() > flight.user_rates(q[i], spoilt[i]).min()
+    relabelled = relabel_schedule(labels, repaired).reshape(T, len(seeds), 6)
+    np.testing.assert_array_equal(relabelled[:, :, :2], labels.reshape(T, len(seeds), 6)[:, :, :2])
+    np.testing.assert_array_equal(np.argmax(relabelled[:, :, 2:], axis=2), repaired.T)
+    assert set(np.unique(relabelled[:, :, 2:])) == {-1.0, 1.0}
+
+
+def test_margin_loss_is_the_squared_hinge_on_the_served_users_lead() -> None:
+    import torch
+
+    label = torch.tensor([[0.0, 0.0, -1.0, 1.0, -1.0, -1.0]] * 3)
+    # Leads of the served user (index 1 of the scores): 1.0, 0.2 and, clipped to the Box, -0.5.
+    prediction = torch.tensor(
+        [[0.3, 0.1, 0.0, 0.5, -0.5, -0.9], [0.0, 0.0, 0.1, 0.3, 0.0, 0.0], [0.0, 0.0, 3.0, 0.5, 0.0, 0.0]]
+    )
+    loss = margin_loss(0.5, 2.0)(prediction, label)
+    assert float(loss) == pytest.approx(2.0 * (0.0 + 0.3**2 + 1.0**2) / 3)
 
 
 @pytest.fixture(scope="module", params=["ppo", "sac"])
@@ -89,6 +134,15 @@ def test_init_from_continues_a_clone_from_its_own_flights(
     capsys.readouterr()
     assert main([*argv[:4], "60", *argv[5:], "--out", str(tmp_path / "bad"), "--no-progress"]) == 2
     assert "cloned at T = 50.0 s, not 60 s" in capsys.readouterr().err
+
+
+def test_init_from_with_hindsight_labels_and_the_margin(clone: Path, tmp_path: Path) -> None:
+    argv = ["imitate-multiuser", "--init-from", str(clone), "--T", str(T), "--rounds", "1", "--draws", "2"]
+    argv += ["--seed", "200", "--epochs", "1", "--jobs", "1", "--schedule-labels", "hindsight", "--margin-weight", "1"]
+    assert main([*argv, "--out", str(tmp_path / "hindsight"), "--no-progress"]) == 0
+    run = json.loads((tmp_path / "hindsight" / "run.json").read_text())
+    assert run["schedule_labels"] == "hindsight" and np.isfinite(run["rounds"][0]["loss"])
+    assert load_policy(tmp_path / "hindsight" / "model.zip").metadata["init_from"] == str(clone)
 
 
 def test_ppo_trains_on_the_multiuser_env(tmp_path: Path) -> None:
