@@ -61,6 +61,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "every round, the first included, flies it without noise)",
     )
     parser.add_argument(
+        "--expert",
+        choices=("heuristic", "refined"),
+        default="heuristic",
+        help="designs to track: the heuristic in the west-to-east order (default), or those designs refined by "
+        "BCD-SCA's binary step (schedule fixed, trajectory by SCA; about 0.4 s a draw at T = 200 s)",
+    )
+    parser.add_argument(
         "--schedule-labels",
         choices=("design", "hindsight"),
         default="design",
@@ -81,17 +88,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def expert_design(env_kwargs: dict[str, Any], seed: int) -> tuple[NDArray, NDArray, float]:
+def expert_design(env_kwargs: dict[str, Any], seed: int, refined: bool = False) -> tuple[NDArray, NDArray, float]:
     """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,) and its
-    min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order."""
+    min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order, refined by BCD-SCA's
+    binary step where ``refined`` (``baselines.multiuser.refined_ordered_heuristic``)."""
     import gymnasium as gym
 
     import ris_uav_env  # noqa: F401  (registers the ids)
-    from baselines.multiuser import Flight, draw, ordered_heuristic, sweep_order
+    from baselines.multiuser import Flight, draw, ordered_heuristic, refined_ordered_heuristic, sweep_order
 
     env = gym.make(ENV_ID, **env_kwargs).unwrapped
     flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
-    design = ordered_heuristic(flight, sweep_order(env.users))
+    design = (refined_ordered_heuristic if refined else ordered_heuristic)(flight, sweep_order(env.users))
     return design.trajectory, design.schedule, design.min_rate
 
 
@@ -225,7 +233,8 @@ def run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     seeds = list(range(args.seed, args.seed + total))
     designs = Parallel(n_jobs=args.jobs)(
-        delayed(expert_design)(env_kwargs, s) for s in tqdm(seeds, desc="expert designs", disable=args.no_progress)
+        delayed(expert_design)(env_kwargs, s, args.expert == "refined")
+        for s in tqdm(seeds, desc="expert designs", disable=args.no_progress)
     )
     expert_rates = np.array([d[2] for d in designs])
     print(f"{total} designs in {time.perf_counter() - start:.0f} s; expert mean min rate {expert_rates.mean():.4f}")
@@ -303,7 +312,7 @@ def run(args: argparse.Namespace) -> int:
     record = {
         **provenance(),
         "env_kwargs": env_kwargs,
-        "expert": "heuristic, sweep_order, tracked",
+        "expert": f"{'refined ' if args.expert == 'refined' else ''}heuristic, sweep_order, tracked",
         "schedule_labels": args.schedule_labels,
         "draws": [seeds[0], seeds[-1]],
         "expert_mean_min_rate": float(expert_rates.mean()),

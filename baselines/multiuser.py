@@ -689,3 +689,19 @@ def ordered_heuristic(flight: Flight, order: Sequence[int]) -> MultiUserResult:
         design, name = (q, improve_schedule(rates, np.argmax(rates, axis=1))), "straight"
     exact = [float(flight.user_rates(*design).min())]
     return _result(flight, "heuristic", name, *design, ([], exact), 0, began, {})
+
+
+def refined_ordered_heuristic(
+    flight: Flight, order: Sequence[int], max_iter: int = DEFAULT_MAX_ITER, epsilon: float = DEFAULT_EPSILON
+) -> MultiUserResult:
+    """``ordered_heuristic``'s design refined as BCD-SCA refines its "heuristic schedule" start:
+    the binary refinement (the TDMA schedule by ``improve_schedule``, the trajectory by the SCA
+    step with the schedule fixed, alternated), so never below the ordered heuristic's min rate.
+    One user order for every draw, as ``ordered_heuristic``: an expert of one mode to imitate."""
+    began = time.perf_counter()
+    design = ordered_heuristic(flight, order)
+    step = None if _no_slack(flight.scenario) else TrajectoryStep(flight.scenario, flight.users)
+    q, schedule, history, exact, iterations = _bcd_run(
+        flight, step, design.trajectory, max_iter, epsilon, design.schedule
+    )
+    return _result(flight, "BCD-SCA", f"refined {design.start}", q, schedule, (history, exact), iterations, began, {})

@@ -33,6 +33,17 @@ def test_tracking_expert_flies_the_design_and_returns_its_min_rate() -> None:
     assert labels.shape == (len(seeds) * T, 6) and np.all(np.abs(labels) <= 1.0 + 1e-6)
 
 
+def test_refined_expert_is_at_least_the_heuristic_and_tracked_to_its_min_rate() -> None:
+    env_kwargs = {"T": T}
+    seeds = [5, 6]
+    designs = [expert_design(env_kwargs, s, refined=True) for s in seeds]
+    for seed, design in zip(seeds, designs, strict=True):
+        assert design[2] >= expert_design(env_kwargs, seed)[2] * (1 - 1e-9)
+    expert = TrackingExpert(np.stack([d[0] for d in designs]), np.stack([d[1] for d in designs]), 25.0, 4)
+    _, _, flown, _ = rollout(env_kwargs, seeds, expert, lambda obs, label: label, 0.0, None)
+    np.testing.assert_allclose(flown, [d[2] for d in designs], rtol=1e-6)
+
+
 def test_hindsight_labels_repair_the_flown_schedule_and_keep_the_moves() -> None:
     """The expert's own flights are already repaired (its design went through
     ``improve_schedule``); a flight with a spoilt schedule is mended to at least its min rate,
