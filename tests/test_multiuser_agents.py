@@ -156,6 +156,15 @@ def test_init_from_with_hindsight_labels_and_the_margin(clone: Path, tmp_path: P
     assert load_policy(tmp_path / "hindsight" / "model.zip").metadata["init_from"] == str(clone)
 
 
+@pytest.mark.parametrize("flag", [["--margin-weight", "-1"], ["--margin-weight", "nan"], ["--margin", "inf"]])
+def test_bad_margin_is_one_line_and_claims_no_folder(
+    flag: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    assert main(["imitate-multiuser", "--T", str(T), *flag, "--out", str(out), "--no-progress"]) == 2
+    assert "--margin" in capsys.readouterr().err and not out.exists()
+
+
 def test_ppo_trains_on_the_multiuser_env(tmp_path: Path) -> None:
     argv = ["train", "--algo", "ppo", "--env", "RisUavMultiUser-v0", "--n-envs", "2", "--env-kwargs", f"T={T}"]
     argv += ["--timesteps", "256", "--params", "n_steps=128", "batch_size=64", "--eval-freq", "200"]
