@@ -312,7 +312,12 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         from ris_uav_env.rendering import top_view
 
         slot = min(self._n, self.scenario.N)
-        return top_view(self.scenario, self.trajectory, self._last_rate, slot, users=self.users)
+        served = None
+        if self._schedule:
+            # Slot n served its user from q[n]: the path's last point after the last slot, the
+            # one before it after a move.
+            served = (self._schedule[-1], np.array(self._path[len(self._schedule) - 1]))
+        return top_view(self.scenario, self.trajectory, self._last_rate, slot, users=self.users, served=served)
 
 
 class RisUavRandomEnv(RisUavEnv):

@@ -11,6 +11,8 @@ FRAME_WIDTH_PX = 640
 _MARGIN_M = 60.0
 _LEFT_PX, _RIGHT_PX, _TOP_PX, _BOTTOM_PX = 76, 16, 28, 84
 """Pixels of the frame around the map: y label; title; x label and legend."""
+SERVED_COLOUR = "#ffb000"
+"""The ring around the served user (``RisUavMultiUser-v0``), a colour nothing else is drawn in."""
 
 
 def frame(
@@ -40,9 +42,12 @@ def top_view(
     rate_bps_hz: float | None,
     slot: int,
     users: NDArray[np.float64] | None = None,
+    served: tuple[int, NDArray[np.float64]] | None = None,
 ) -> NDArray[np.uint8]:
     """An RGB frame (H, W, 3) uint8 of ``frame(scenario, users)``: the user (or ``users``),
-    RIS, q0/qF, the flown ``path`` (K, 2) in m (clipped to the view) and the rate."""
+    RIS, q0/qF, the flown ``path`` (K, 2) in m (clipped to the view) and the rate.
+    ``served`` = (k, q): the last slot served ``users[k]`` from the position q (m), drawn as
+    a ring around that user and the link q -> user."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
@@ -58,13 +63,23 @@ def top_view(
     # Fixed limits, equal scale: the axes box adapts, never the limits.
     ax.set_aspect("equal", adjustable="box")
     ax.plot(path[:, 0], path[:, 1], "-", color="tab:blue", lw=1.5, label="UAV path")
-    ax.plot(*path[-1], "o", color="tab:blue", ms=7)
+    # On top: hovering above the RIS or a user, the UAV would hide under their markers.
+    ax.plot(*path[-1], "o", color="tab:blue", mec="k", ms=7, zorder=5, label="UAV")
     ax.plot(*scenario.q_0, "k^", ms=8, label="q0")
     ax.plot(*scenario.q_F, "kv", ms=8, label="qF")
     ground = np.atleast_2d(scenario.w_G if users is None else users)
     ax.plot(ground[:, 0], ground[:, 1], "r*", ms=12, ls="none", label="user" if users is None else "users")
+    if users is not None:  # numbered as the title names the served one
+        for k, w in enumerate(ground):
+            ax.annotate(str(k + 1), w, xytext=(7, 5), textcoords="offset points", fontsize=8, color="darkred")
     ax.plot(*scenario.w_R, "gs", ms=9, label="RIS")
     status = f"slot {slot}/{scenario.N}"
+    if served is not None and users is not None:
+        k, q = served
+        # Translucent, so the ring alone has the served colour's exact pixels.
+        ax.plot(*zip(q, users[k], strict=True), "--", color=SERVED_COLOUR, alpha=0.7, lw=1.5, label="link to user")
+        ax.plot(*users[k], "o", ms=18, mfc="none", mec=SERVED_COLOUR, mew=3, label="served user")
+        status += f"   served user {k + 1}"
     if rate_bps_hz is not None:
         status += f"   rate {rate_bps_hz:.3f} bps/Hz"
     ax.set_title(status, fontsize=10)
@@ -73,6 +88,6 @@ def top_view(
     fig.subplots_adjust(
         left=_LEFT_PX / width, right=1 - _RIGHT_PX / width, top=1 - _TOP_PX / height, bottom=_BOTTOM_PX / height
     )
-    fig.legend(loc="lower center", ncol=5, fontsize=8, frameon=False)
+    fig.legend(loc="lower center", ncol=4, fontsize=8, frameon=False)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
