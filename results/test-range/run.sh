@@ -21,7 +21,7 @@ step evaluate --model $P/ppo-RisUav-v0.zip --name PPO --model $P/sac-RisUav-v0.z
   --json $OUT/paper/evaluation.json --plot $OUT/paper/trajectories.png --no-progress
 step variants-agent --model $P/ppo-RisUav-v0-bits1.zip --name 'PPO by DAgger (1-bit)' \
   --model $P/ppo-RisUav-v0.zip --name 'PPO continuous, not fine-tuned' --phase-bits 1 --episodes 100 --out $OUT/variants
-step variants-agent --model $P/ppo-RisUav-v0-bits2.zip --name 'PPO fine-tuned (2-bit)' \
+step variants-agent --model $P/ppo-RisUav-v0-bits2.zip --name 'PPO by DAgger (2-bit)' \
   --model $P/ppo-RisUav-v0.zip --name 'PPO continuous, not fine-tuned' --phase-bits 2 --episodes 100 --out $OUT/variants
 for T in 200 740; do
   step evaluate --model $P/ppo-RisUavMultiUser-v0-T$T.zip --name 'PPO (DAgger)' \
