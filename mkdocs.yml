@@ -98,6 +98,8 @@ nav:
           - "Record: 1-bit policy": results/variants/agent-bits1.md
           - "Record: 2-bit policy": results/variants/agent-bits2.md
           - "Record: CSI 0.1 policy": results/variants/agent-csi0.1.md
+          - "The 2-bit DAgger clone: selection": results/variants/bits2-selection/README.md
+          - "Record: 2-bit selection on validation draws": results/variants/bits2-selection/agent-bits2.md
       - Several users:
           - RisUavMultiUser-v0 results: results/multi-user.md
           - "Record: baselines": results/multiuser/baselines.md
