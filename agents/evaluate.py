@@ -29,7 +29,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
-from ris_uav_env.seeds import SCORED_RANGES, scored_seeds
+from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"
@@ -41,13 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--name", action="append", help="table name of each --model (default: PPO, SAC, ...)")
     parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
-    parser.add_argument(
-        "--seed-range",
-        choices=SCORED_RANGES,
-        default="test",
-        help="test: the final score (seeds from 1000000); validation: draws to choose on (seeds from 10000) "
-        "(default: %(default)s)",
-    )
+    add_seed_range_argument(parser)
     parser.add_argument(
         "--json", type=Path, default=None, help="JSON record (default: runs/evaluate-<timestamp>/evaluation.json)"
     )

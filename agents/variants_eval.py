@@ -39,7 +39,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
-from ris_uav_env.seeds import SCORED_RANGES, scored_seeds
+from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -54,13 +54,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     variant.add_argument("--phase-bits", type=int, help="the b-bit variant the policies fly")
     variant.add_argument("--csi-error", type=float, help="the imperfect-CSI variant (NMSE eps > 0) the policies fly")
     parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
-    parser.add_argument(
-        "--seed-range",
-        choices=SCORED_RANGES,
-        default="test",
-        help="test: the final score (seeds from 1000000); validation: draws to choose on (seeds from 10000) "
-        "(default: %(default)s)",
-    )
+    add_seed_range_argument(parser)
     parser.add_argument("--T", type=float, default=740.0, help="flight time, s (default: %(default)s)")
     parser.add_argument(
         "--name", action="append", default=None, help="table name of each --model, in order (default: PPO, PPO 2, ...)"

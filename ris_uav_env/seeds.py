@@ -20,6 +20,7 @@ Standard library only: the core package may use it, and so may ``baselines``.
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Iterable
 
 TRAINING = range(0, 10_000)
@@ -81,3 +82,14 @@ def check_not_test(seeds: Iterable[int], purpose: str) -> None:
 
 
 test_seeds.__test__ = False  # type: ignore[attr-defined]  # a seed function, not a pytest test where imported
+
+
+def add_seed_range_argument(parser: argparse.ArgumentParser) -> None:
+    """``--seed-range test|validation`` of a scoring command: the final score, or draws to choose on."""
+    parser.add_argument(
+        "--seed-range",
+        choices=SCORED_RANGES,
+        default="test",
+        help=f"test: the final score (seeds from {TEST.start}); validation: draws to choose on (seeds from "
+        f"{VALIDATION.start}) (default: %(default)s)",
+    )
