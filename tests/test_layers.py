@@ -54,8 +54,8 @@ BASELINES_RUN = """
 import numpy as np
 
 import baselines
-from baselines import bounds, compare, energy, feasibility, heuristic, multiuser, multiuser_report, npb, reproduce
-from baselines import scaling, sca
+from baselines import bounds, compare, composition, energy, feasibility, heuristic, multiuser, multiuser_report, npb
+from baselines import reproduce, scaling, sca
 from ris_uav_env import Scenario, draw_flight
 
 sc = Scenario(T=60)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 from pathlib import Path
@@ -153,3 +154,131 @@ def test_committed_first_draw_at_T_200_is_reproduced() -> None:
     assert mu.hover_heuristic(flight).min_rate == pytest.approx(record["heuristic"]["min_rate"], rel=1e-9)
     assert mu.bcd_sca(flight).min_rate == pytest.approx(record["BCD-SCA"]["min_rate"], rel=1e-6)
     assert mu.upper_bound(flight) == pytest.approx(record["upper bound"], rel=1e-9)
+
+
+# Issue 22: the baselines under a b-bit RIS and imperfect CSI (``baselines.composition``).
+
+COMPOSITION_T = 60.0
+COMPOSITION_SEED = 10003
+
+
+@functools.cache
+def continuous_designs() -> dict[str, mu.MultiUserResult]:
+    from baselines import composition
+
+    flight = composition.flight_of(composition.make_env(T=COMPOSITION_T), COMPOSITION_SEED)
+    return {name: method(flight) for name, method in composition.METHODS.items()}
+
+
+@pytest.mark.parametrize("method", ["BCD-SCA", "hover heuristic"])
+def test_quantised_after_is_the_envs_return_and_the_phase_models_rates(method: str) -> None:
+    from baselines import composition
+
+    design = continuous_designs()[method]
+    env = composition.make_env(T=COMPOSITION_T, phase_bits=1)
+    flown = composition.fly(env, COMPOSITION_SEED, design)
+    np.testing.assert_array_equal(flown.trajectory, design.trajectory)
+    np.testing.assert_array_equal(flown.schedule, design.schedule)
+    recomputed = composition.served_rates(env, flown)
+    # The users' rates are those of the served user's exact 1-bit optimum per slot.
+    np.testing.assert_allclose(flown.user_rates, recomputed, rtol=1e-9)
+    assert flown.min_rate == pytest.approx(recomputed.min(), rel=1e-9)
+    assert flown.min_rate == composition.quantised_after(COMPOSITION_SEED, 1, method, T=COMPOSITION_T)
+    # A discrete RIS never beats the continuous one (eq. 12 maximises |eq. 5| per slot).
+    assert flown.min_rate < design.min_rate
+
+
+def test_the_envs_return_equals_the_min_rate_it_reports() -> None:
+    from baselines import composition
+
+    design = continuous_designs()["BCD-SCA"]
+    env = composition.make_env(T=COMPOSITION_T, phase_bits=2)
+    env.reset(seed=COMPOSITION_SEED)
+    total = 0.0
+    for n in range(env.unwrapped.scenario.N):
+        q = design.trajectory
+        move = (q[n + 1] - env.unwrapped.trajectory[-1]) / env.unwrapped.scenario.D if n + 1 < len(q) else np.zeros(2)
+        _, reward, _, _, _ = env.step(np.concatenate([move, np.eye(env.unwrapped.U)[design.schedule[n]]]))
+        total += reward
+    assert total == pytest.approx(composition.fly(env, COMPOSITION_SEED, design).min_rate, rel=1e-9)
+
+
+def test_eight_bits_and_a_perfect_estimate_approach_the_continuous_design() -> None:
+    from baselines import composition
+
+    design = continuous_designs()["BCD-SCA"]
+    continuous = composition.fly(composition.make_env(T=COMPOSITION_T), COMPOSITION_SEED, design).min_rate
+    assert continuous == pytest.approx(design.min_rate, rel=1e-9)
+    eight = composition.quantised_after(COMPOSITION_SEED, 8, T=COMPOSITION_T)
+    assert continuous * (1 - 1e-3) < eight < continuous
+    assert composition.on_estimate(COMPOSITION_SEED, 0.0, T=COMPOSITION_T) == pytest.approx(continuous, rel=1e-12)
+    tiny = composition.on_estimate(COMPOSITION_SEED, 1e-8, T=COMPOSITION_T)
+    assert tiny == pytest.approx(continuous, rel=1e-3)
+    # A coarse RIS loses more: 1 bit below 2 bits below 8.
+    assert composition.quantised_after(COMPOSITION_SEED, 1, T=COMPOSITION_T) < eight
+
+
+@pytest.mark.parametrize("refresh", ["flight", "slot"])
+def test_on_the_estimate_is_designed_on_h_plus_e_and_rated_on_the_true_channel(refresh: str) -> None:
+    from baselines import composition
+    from ris_uav_env.phases import draw_estimation_error
+
+    eps = 0.1
+    env = composition.make_env(T=COMPOSITION_T, csi_error=eps, csi_refresh=refresh)
+    flight = composition.flight_of(env, COMPOSITION_SEED, estimate=True)
+    # The estimate drawn again from the stream of reset(seed): the channels, then each user's error.
+    rng = np.random.default_rng(COMPOSITION_SEED)
+    true = mu.draw_user_channels(env.unwrapped.sampler.scenarios, rng)
+    for k, (sc, channel) in enumerate(zip(env.unwrapped.sampler.scenarios, true, strict=True)):
+        e = draw_estimation_error(sc, eps, rng, slots=None if refresh == "flight" else sc.N)
+        e = e if refresh == "flight" else e[0]
+        np.testing.assert_array_equal(flight.channels[k].h_rg, channel.h_rg + e[1:])
+        assert flight.channels[k].h_tilde == channel.h_tilde + e[0]
+    design = mu.bcd_sca(flight)
+    flown = composition.fly(env, COMPOSITION_SEED, design)
+    np.testing.assert_allclose(flown.user_rates, composition.served_rates(env, flown), rtol=1e-9)
+    assert flown.min_rate == composition.on_estimate(COMPOSITION_SEED, eps, csi_refresh=refresh, T=COMPOSITION_T)
+    # Phases set on an estimate never beat eq. (12) on the true channel along the same flight,
+    # and the rates the design expected (on the estimate) are not what the UAV gets.
+    exact = composition.fly(composition.make_env(T=COMPOSITION_T), COMPOSITION_SEED, design)
+    assert np.all(flown.rates <= exact.rates * (1 + 1e-12))
+    assert flown.min_rate != pytest.approx(design.min_rate, rel=1e-6)
+
+
+def test_a_design_the_env_cannot_fly_is_refused() -> None:
+    from baselines import composition
+
+    design = continuous_designs()["hover heuristic"]
+    env = composition.make_env(T=COMPOSITION_T)
+    with pytest.raises(ValueError, match="slots"):
+        composition.fly(composition.make_env(T=COMPOSITION_T + 10), COMPOSITION_SEED, design)
+    q = design.trajectory.copy()
+    q[5:] += 3 * env.unwrapped.scenario.D  # a jump no move of at most D can make
+    jumped = dataclasses.replace(design, trajectory=q)
+    with pytest.raises(RuntimeError, match="off the design"):
+        composition.fly(env, COMPOSITION_SEED, jumped)
+
+
+def test_composition_report_writes_its_files_and_refuses_a_used_out(tmp_path: Path, capsys) -> None:
+    from baselines import composition
+
+    out = tmp_path / "composition"
+    argv = ["--draws", "2", "--T", "45", "--bits", "1", "--csi-errors", "0", "0.1", "--out", str(out)]
+    assert composition.main(argv) == 0
+    record = json.loads((out / "composition.json").read_text())
+    assert record["seeds"] == [10000, 10001]
+    assert set(record["summary"]["bits"]) == {"1", "continuous"} and set(record["summary"]["csi"]) == {"0", "0.1"}
+    assert record["summary"]["largest relative gap env vs recomputed"] < 1e-9
+    first = record["draws_records"][0]
+    # eps = 0 is the paper's RIS: the design on the estimate is the continuous one.
+    assert first["csi"]["0"]["BCD-SCA"]["min_rate"] == first["continuous"]["BCD-SCA"]["min_rate"]
+    assert first["bits"]["1"]["BCD-SCA"]["min_rate"] < first["continuous"]["BCD-SCA"]["min_rate"]
+    assert "BCD-SCA" in (out / "composition.md").read_text()
+    assert (out / "composition.png").read_bytes()[:4] == b"\x89PNG"
+    before = (out / "composition.json").read_bytes()
+    assert composition.main(argv) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (out / "composition.json").read_bytes() == before
+    for bad in (["--draws", "1"], ["--first", "19999"], ["--bits", "9"], ["--csi-errors", "-0.1"]):
+        assert composition.main([*argv[:-2], "--out", str(tmp_path / "bad"), *bad]) == 2
+    assert not (tmp_path / "bad").exists()
