@@ -60,6 +60,8 @@ METHODS: dict[str, Callable[[Flight], MultiUserResult]] = {"BCD-SCA": bcd_sca, "
 """The designs compared, by the name the report and the figure give them."""
 BITS: tuple[int, ...] = (1, 2, 3)
 CSI_ERRORS: tuple[float, ...] = (0.0, 0.05, 0.1, 0.2)
+_OFF_DESIGN_M = 1e-6
+"""How far a flown position may lie from the design's, m: 1000 times the slack of (1)."""
 _AGREEMENT_RTOL = 1e-9
 """How far the env's min rate and ``served_rates``'s may differ (float rounding only)."""
 
@@ -105,9 +107,10 @@ def fly(env: gym.Env, seed: int, design: MultiUserResult) -> Flown:
     """Fly ``design``'s trajectory and schedule through ``env`` from ``reset(seed=seed)``.
 
     Each step moves to the design's next position ((q[n+1] - q[n]) / D from where the env is)
-    and serves the design's user (a one-hot score). Raises ``RuntimeError`` when the env does
-    not fly the design exactly (a move clipped or projected, or a position off by more than
-    1e-6 m): its rates would then not be the design's."""
+    and serves the design's user (a one-hot score). A design meets constraint (1) within
+    ``feasibility.TOLERANCE_M`` (1 nm), so the env may project a move by that much; raises
+    ``RuntimeError`` when a flown position is off the design's by more than ``_OFF_DESIGN_M``:
+    its rates would then not be the design's."""
     env.reset(seed=seed)
     u = env.unwrapped
     sc = u.scenario
@@ -117,14 +120,16 @@ def fly(env: gym.Env, seed: int, design: MultiUserResult) -> Flown:
     scores = np.eye(u.U)
     rates = np.empty(sc.N)
     info: dict[str, Any] = {}
+    terminated = False
     for n in range(sc.N):
         move = (q[n + 1] - u.trajectory[-1]) / sc.D if n + 1 < sc.N else np.zeros(2)
         _, _, terminated, _, info = env.step(np.concatenate([move, scores[schedule[n]]]))
-        if info["projected"] or info["clipped"]:
-            raise RuntimeError(f"slot {n + 1}: the env moved the UAV off the design (clipped or projected)")
+        flown = u.trajectory[-1]
+        if n + 1 < sc.N and np.abs(flown - q[n + 1]).max() > _OFF_DESIGN_M:
+            raise RuntimeError(f"slot {n + 1}: the env moved the UAV off the design, to {flown} m, not {q[n + 1]} m")
         rates[n] = info["rate"]
-    if not terminated or np.abs(info["trajectory"] - q).max() > 1e-6:
-        raise RuntimeError("the env did not fly the design's trajectory")
+    if not terminated:
+        raise RuntimeError("the env did not end the flight after the design's N slots")
     return Flown(float(info["objective"]), info["user_rates"], rates, info["trajectory"], info["schedule"])
 
 

@@ -177,7 +177,7 @@ def test_quantised_after_is_the_envs_return_and_the_phase_models_rates(method: s
     design = continuous_designs()[method]
     env = composition.make_env(T=COMPOSITION_T, phase_bits=1)
     flown = composition.fly(env, COMPOSITION_SEED, design)
-    np.testing.assert_array_equal(flown.trajectory, design.trajectory)
+    np.testing.assert_allclose(flown.trajectory, design.trajectory, rtol=0, atol=1e-6)
     np.testing.assert_array_equal(flown.schedule, design.schedule)
     recomputed = composition.served_rates(env, flown)
     # The users' rates are those of the served user's exact 1-bit optimum per slot.
