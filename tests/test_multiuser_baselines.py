@@ -282,3 +282,17 @@ def test_composition_report_writes_its_files_and_refuses_a_used_out(tmp_path: Pa
     for bad in (["--draws", "1"], ["--first", "19999"], ["--bits", "9"], ["--csi-errors", "-0.1"]):
         assert composition.main([*argv[:-2], "--out", str(tmp_path / "bad"), *bad]) == 2
     assert not (tmp_path / "bad").exists()
+
+
+def test_committed_composition_first_draw_is_reproduced() -> None:
+    from baselines import composition
+
+    committed = Path(__file__).resolve().parents[1] / "results" / "multiuser" / "composition" / "composition.json"
+    doc = json.loads(committed.read_text())
+    record = doc["draws_records"][0]
+    again = composition.draw_task(record["seed"], doc["T"], [1], [0.1])
+    for method in composition.METHODS:
+        for part, key in (("bits", "1"), ("csi", "0.1")):
+            assert again[part][key][method]["min_rate"] == pytest.approx(
+                record[part][key][method]["min_rate"], rel=1e-6
+            )
