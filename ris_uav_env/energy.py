@@ -28,9 +28,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from ris_uav_env._xp import SCALAR
 
 ACCELERATION_TOLERANCE = 1e-9
 """Slack allowed on the acceleration bound for floating-point rounding, m/s (per slot)."""
@@ -52,7 +56,8 @@ class RotaryWing:
         k: incremental correction factor to the induced power, dimensionless.
         delta: profile drag coefficient, dimensionless.
 
-    Derived (read-only properties): ``P0`` and ``Pi`` (W), ``v0`` (m/s).
+    Derived (read-only properties, computed once: the single env's step reads them every slot):
+    ``P0`` and ``Pi`` (W), ``v0`` (m/s).
 
     Raises:
         ValueError: naming the field, when a value is not a positive finite real number.
@@ -79,22 +84,22 @@ class RotaryWing:
                 raise ValueError(f"RotaryWing.{f.name} = {value!r}: must be positive and finite")
             object.__setattr__(self, f.name, value)
 
-    @property
+    @cached_property
     def P0(self) -> float:
         """Blade profile power in hover, P0 = (delta / 8) rho s A Omega^3 R^3, W."""
         return self.delta / 8 * self.rho * self.s * self.A * self.Omega**3 * self.R**3
 
-    @property
+    @cached_property
     def Pi(self) -> float:
         """Induced power in hover, Pi = (1 + k) W^(3/2) / sqrt(2 rho A), W."""
         return (1 + self.k) * self.W**1.5 / math.sqrt(2 * self.rho * self.A)
 
-    @property
+    @cached_property
     def v0(self) -> float:
         """Mean rotor induced velocity in hover, v0 = sqrt(W / (2 rho A)), m/s."""
         return math.sqrt(self.W / (2 * self.rho * self.A))
 
-    @property
+    @cached_property
     def parasite(self) -> float:
         """Coefficient of the parasite power (1/2) d0 rho s A V^3, W s^3 / m^3."""
         return 0.5 * self.d0 * self.rho * self.s * self.A
@@ -108,16 +113,38 @@ def induced_factor(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.flo
     """``y(V) = (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)``, so the induced power is
     ``Pi y``; dimensionless, 1 in hover. ``y`` is the positive root of ``y^4 + y^2 V^2 / v0^2 = 1``
     (the slack of the convex reformulation in Zeng et al. 2019, Section III)."""
-    x = (_speeds(V) / params.v0) ** 2 / 2
-    # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
-    return np.sqrt(1.0 / (np.sqrt(1.0 + x**2) + x))
+    return _induced(np, _speeds(V), params)
 
 
 def propulsion_power(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
     """P(V) of eq. (12), W, at horizontal speeds ``V`` (m/s, any shape, each >= 0)."""
     V = _speeds(V)
-    blade = params.P0 * (1 + 3 * V**2 / params.U_tip**2)
-    return blade + params.Pi * induced_factor(V, params) + params.parasite * V**3
+    return _power(V, V * V, _induced(np, V, params), params)
+
+
+def slot_energy(distance: Any, delta_t: Any, params: RotaryWing = TABLE_I) -> Any:
+    """``E[n] = P(V[n]) delta_t`` (eq. 12) of a slot that flies ``distance`` m in ``delta_t`` s, J.
+
+    The envs' per-step path: a Python float (``math``: the single env) or a NumPy array (the
+    vector env), without validation (the envs' moves are finite, ``delta_t`` a validated slot
+    length); the formula of ``flight_energy``."""
+    xp = SCALAR if type(distance) is float else np
+    V = distance / delta_t
+    V2 = V * V
+    return _power(V, V2, _induced(xp, V, params, V2), params) * delta_t
+
+
+def _induced(xp: Any, V: Any, params: RotaryWing, V2: Any = None) -> Any:
+    """``y(V)`` of ``induced_factor``: NumPy arrays (``xp = np``) or a Python float (``SCALAR``);
+    ``V2 = V^2`` where the caller has it."""
+    x = (V * V if V2 is None else V2) / params.v0**2 / 2
+    # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
+    return xp.sqrt(1.0 / (xp.sqrt(1.0 + x * x) + x))
+
+
+def _power(V: Any, V2: Any, y: Any, params: RotaryWing) -> Any:
+    """Eq. (12) at speeds V (m/s) with ``V2 = V^2`` and the induced factor ``y``, W."""
+    return params.P0 * (1 + 3 * V2 / params.U_tip**2) + params.Pi * y + params.parasite * V2 * V
 
 
 def slot_velocities(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:

@@ -10,13 +10,16 @@ drawn and observed; ``RisUav-v0`` serves one user, ``RisUavMultiUser-v0`` severa
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
+from ris_uav_env.energy import slot_energy
 from ris_uav_env.flight import (
     check_options,
     plan_reset,
@@ -35,6 +38,14 @@ def check_render_mode(render_mode: str | None, modes: list[str]) -> None:
     """Raise ``ValueError`` unless ``render_mode`` is None or one of ``modes``."""
     if render_mode is not None and render_mode not in modes:
         raise ValueError(f"render_mode = {render_mode!r}: expected None or one of {modes}")
+
+
+def with_velocity(space: spaces.Box) -> spaces.Box:
+    """``space`` with two more entries, the current velocity v[n-1] / v_max in [-1, 1] (x, y):
+    the observation of a flight under an acceleration bound (``Scenario.a_max``)."""
+    low = np.concatenate([space.low, np.full(2, -1.0, dtype=space.dtype)])
+    high = np.concatenate([space.high, np.full(2, 1.0, dtype=space.dtype)])
+    return spaces.Box(low=low, high=high, dtype=space.dtype)  # type: ignore[arg-type]
 
 
 def render_ready(render_mode: str | None, started: bool) -> bool:
@@ -74,6 +85,10 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     left, it is replaced by its Euclidean projection onto the points that keep ``qF``
     reachable (``disk(q[n], D) ∩ disk(qF, (N - n) D)``), so every flown trajectory meets
     constraint (1), ``|q[N] - qF| <= D`` included; ``info["projected"]`` says when.
+    With ``a_max`` (m/s^2) the feasible set also bounds the change of velocity,
+    ``|v[n] - v[n-1]| <= a_max delta_t`` (the first move is free; the last, to qF, counts):
+    ``motion.bounded_move``; where no point keeps both qF reachable and the bound, the bound
+    yields and ``info["accel_violated"]`` says so.
     NaN/inf, a complex or non-numeric value or a wrong shape raises ``ValueError``.
 
     ## Observation Space
@@ -88,6 +103,10 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     | 3   | (k D - \\|q[n] - qF\\|) / L, slack to qF        | -2D/L    | ND/L   | -    |
     | 4   | c_A / (1 + c_A), c_A = \\|h_tilde\\| = A / sqrt(rho) | 0   | 1      | -    |
     | 5   | c_B / (1 + c_B), c_B = mean_i \\|h_RG,i\\| / sqrt(rho d_RG^-alpha) | 0 | 1 | - |
+
+    With ``a_max`` set (``objective="energy_efficiency"`` sets 5 m/s^2) the observation has two
+    more entries, 6 and 7: the current velocity v[n-1] = (q[n] - q[n-1]) / delta_t over v_max
+    (x, y; 0 in slot 1), in [-1, 1], since the next move is bounded about it.
 
     With the optimal phases the rate depends on the channel only through A and B of
     eq. (13), which entries 4-5 fix; so the observation is Markov and the best action is
@@ -130,7 +149,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       docs page tables its action, observation and reward).
     * ``objective``: a name in ``ris_uav_env.objectives.OBJECTIVES`` (or one) replacing the
       variant's: "rate" (default here: the reward is the slot's rate), "maxmin" or "sum"
-      (the reward is the change of min_k or sum_k S_k[n], the return telescopes to it).
+      (the reward is the change of min_k or sum_k S_k[n], the return telescopes to it), or
+      "energy_efficiency" (one user: the reward is the change of EE[n] = sum R delta_t /
+      sum E in bit/Hz/J, the return telescopes to the flight's EE; a_max = 5 m/s^2 unless given).
     * ``scenario``: a ``ris_uav_env.Scenario``; keyword ``fields`` override its fields,
       e.g. ``T=100``.
     * ``render_mode``: "rgb_array" (a top view), or "human" through Gymnasium's wrapper.
@@ -141,8 +162,10 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     one of these strings, raises ``ValueError`` before anything changes.
 
     ``info`` of every step: ``rate`` (bps/Hz), ``snr`` (linear), ``d_UG``, ``d_UR`` (m),
-    ``slot`` (n), ``projected``, ``clipped``; the last step adds ``trajectory`` (N, 2) in m and
-    ``average_rate`` (bps/Hz).
+    ``slot`` (n), ``projected``, ``clipped``, ``energy`` (J: E[n] = P(V[n]) delta_t of the
+    rotary-wing model, eq. (12) of Zeng et al. 2019, V[n] = |q[n+1] - q[n]| / delta_t with
+    q[N+1] = qF; ``energy.slot_energy``) and, with ``a_max``, ``accel_violated``; the last step
+    adds ``trajectory`` (N, 2) in m, ``energy_total`` (J) and ``average_rate`` (bps/Hz).
 
     >>> import gymnasium as gym, ris_uav_env
     >>> env = gym.make("RisUav-v0", T=100)
@@ -183,6 +206,11 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.render_mode = render_mode
         self.action_space = self.action_model.space(self.U)
         self.observation_space = self._observer.space
+        self._a_max = self.base_scenario.a_max
+        if self._a_max is not None:
+            self.observation_space = with_velocity(self.observation_space)
+        self._prev: tuple[float, float] | None = None
+        self._E = 0.0
         self.channel: Channel | None = None
         self.channels: tuple[Channel, ...] | None = None
         self.theta: Any = None
@@ -231,6 +259,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._path = [sc.q_0]
         self._last_rate = None
         self._return = 0.0
+        self._E = 0.0
+        self._prev = None
         return self._obs(sc.N), {"slot": 1}
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -244,8 +274,16 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         # The action model gives the move and the served user; slot n is that user's link.
         a_x, a_y, served, clipped = self._decode(action)
         link, snr_of = self._links[served]
-        r, snr, d_UG, d_UR, x, y, projected, last = transition(link, snr_of, self._x, self._y, n, N, a_x, a_y)
+        x_n, y_n = self._x, self._y
+        r, snr, d_UG, d_UR, x, y, projected, last, violated = transition(
+            link, snr_of, x_n, y_n, n, N, a_x, a_y, self._prev
+        )
         rate = r if type(r) is float else float(r)
+        # Slot n flies to q[n+1], slot N to qF (energy.py's convention).
+        x_to, y_to = sc.q_F if last else (x, y)
+        energy = slot_energy(math.hypot(x_to - x_n, y_to - y_n), sc.delta_t, sc.rotary_wing)
+        E_before = self._E
+        self._E = E_before + energy
         info: dict[str, Any] = {
             "rate": rate,
             "snr": snr,
@@ -254,11 +292,20 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "slot": n,
             "projected": projected,
             "clipped": clipped,
+            "energy": energy,
         }
         self._return += rate
         # The objective turns the served rate into the reward: the rate itself (per slot), or
-        # the change of f(S) (``objectives.receive``).
-        reward = rate if self._S is None else receive(self.objective, self._S, rate, served, N)
+        # the change of f(S) (``objectives.receive``), or of EE[n] (per joule).
+        if self._S is None:
+            reward = rate
+        elif self.objective.per_joule:
+            reward = receive(self.objective, self._S, rate, served, N, (E_before, self._E, sc.T))
+        else:
+            reward = receive(self.objective, self._S, rate, served, N)
+        if self._a_max is not None:
+            info["accel_violated"] = violated
+            self._prev = None if last else (x - x_n, y - y_n)
         if self._schedule is not None:
             self._schedule.append(served)
             info["served"] = served
@@ -273,13 +320,15 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
         self._n = n + 1
         self._last_rate = rate
+        if self._a_max is not None:
+            return self._obs(N - n), reward, last, False, info
         # ``_obs`` inlined: the single env's step is a few microseconds, a call is a tenth of one.
         obs = np.array(self._observer.features(self._x, self._y, N - n), dtype=np.float32)
         return obs, reward, last, False, info
 
     def _summary(self) -> dict[str, Any]:
         """The last step's info: the flown trajectory (N, 2) m and the objective's record."""
-        info: dict[str, Any] = {"trajectory": np.array(self._path)}
+        info: dict[str, Any] = {"trajectory": np.array(self._path), "energy_total": self._E}
         if self.objective.per_slot:
             # R-bar (eq. 8): the mean of the N slot rates the steps already computed, the same
             # function at the same positions as ``average_rate`` of the trajectory (as in the
@@ -289,11 +338,17 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             info["schedule"] = np.array(self._schedule)
         if self._S is not None:
             info["user_rates"] = np.array(self._S)
-            info["objective"] = float(self.objective.value(self._S))
+            info["objective"] = float(self.objective.score(self._S, self._E, self.scenario.T))
         return info
 
     def _obs(self, k: int) -> NDArray[np.float32]:
-        return np.array(self._observer.features(self._x, self._y, k), dtype=np.float32)
+        features = self._observer.features(self._x, self._y, k)
+        if self._a_max is not None:
+            # The current velocity v[n-1] / v_max (0 in slot 1 and after the last slot).
+            dx, dy = (0.0, 0.0) if self._prev is None else self._prev
+            D = self.scenario.D
+            features = (*features, dx / D, dy / D)
+        return np.array(features, dtype=np.float32)
 
     @property
     def return_scale(self) -> int:

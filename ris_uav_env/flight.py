@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel, check_channel_snr, distances, draw_channel, rate
 from ris_uav_env.instances import InstanceSampler
-from ris_uav_env.motion import move
+from ris_uav_env.motion import bounded_move, move
 from ris_uav_env.phases import PhaseModel, SnrFunction
 from ris_uav_env.registry import unknown_keys
 from ris_uav_env.scenario import Scenario
@@ -33,8 +33,11 @@ class Slot(NamedTuple):
         snr: gamma_UG[n], linear (eq. 5).
         d_UG, d_UR: distances at q[n], m.
         x, y: q[n+1], m (q[n] where n = N: the flight is over).
-        projected: where the move was projected to keep qF reachable.
+        projected: where the move was projected to keep qF reachable (or, with ``a_max``,
+            to meet the acceleration bound).
         last: where n = N.
+        accel_violated: where the acceleration bound (``Scenario.a_max``) had to yield to
+            keep qF reachable (``motion.bounded_move``); False without a bound.
     """
 
     rate: Any
@@ -45,15 +48,18 @@ class Slot(NamedTuple):
     y: Any
     projected: Any
     last: Any
+    accel_violated: Any
 
 
 def transition(
-    scenario: Any, snr: SnrFunction, x: Any, y: Any, n: Any, N: Any, a_x: Any, a_y: Any
-) -> tuple[Any, Any, Any, Any, Any, Any, Any, Any]:
+    scenario: Any, snr: SnrFunction, x: Any, y: Any, n: Any, N: Any, a_x: Any, a_y: Any, previous: Any = None
+) -> tuple[Any, Any, Any, Any, Any, Any, Any, Any, Any]:
     """Serve slot n at q[n] = (x, y), then move by the action (a_x, a_y) (units of D).
 
     ``reach = (N - n) D`` is how far from qF the UAV may be after the move so that the
     remaining moves still meet |q[N] - qF| <= D (eq. 1b); ``motion.move`` projects onto it.
+    Where ``scenario.a_max`` is set, ``motion.bounded_move`` bounds the acceleration too;
+    ``previous`` is then the last move q[n] - q[n-1] in m (floats, or (K,) arrays), None in slot 1.
     """
     d_UG, d_UR = distances(scenario, x, y)
     gamma = snr(x, y, d_UG, d_UR, n)
@@ -62,20 +68,50 @@ def transition(
     if type(last) is bool:
         # One flight, or K flights in lockstep.
         if last:
-            return r, gamma, d_UG, d_UR, x, y, _none_projected(x), last
+            none = _none_projected(x)
+            return r, gamma, d_UG, d_UR, x, y, none, last, none
         D = scenario.D
         x_F, y_F = scenario.q_F
+        if scenario.a_max is not None:
+            x_next, y_next, projected, violated = _bounded(scenario, x, y, a_x, a_y, n, N, previous)
+            return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated
         x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, (N - n) * D)
-        return r, gamma, d_UG, d_UR, x_next, y_next, projected, last
+        return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, False if type(x) is float else _none_projected(x)
     x_F, y_F = scenario.q_F
     D = scenario.D
     # Flights of different lengths: those that end keep their position.
-    x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, np.maximum(N - n, 1) * D)
+    violated = _none_projected(x)
+    if scenario.a_max is not None:
+        x_next, y_next, projected, violated = _bounded(scenario, x, y, a_x, a_y, n, N, previous)
+    else:
+        x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, np.maximum(N - n, 1) * D)
     if np.any(last):
         x_next = np.where(last, x, x_next)
         y_next = np.where(last, y, y_next)
         projected = projected & ~last
-    return r, gamma, d_UG, d_UR, x_next, y_next, projected, last
+        violated = violated & ~last
+    return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated
+
+
+def _bounded(scenario: Any, x: Any, y: Any, a_x: Any, a_y: Any, n: Any, N: Any, previous: Any) -> tuple[Any, ...]:
+    """``motion.bounded_move`` for one UAV (floats) or each of K (arrays; a flight that has
+    ended moves as if it had one slot left, and the caller keeps it in place)."""
+    D = scenario.D
+    x_F, y_F = scenario.q_F
+    a_bound = scenario.a_max * scenario.delta_t**2
+    if type(x) is float:
+        return bounded_move(x, y, a_x, a_y, D, x_F, y_F, (N - n) * D, previous, a_bound, n == N - 1)
+    K = len(x)
+    n_k = np.broadcast_to(n, (K,))
+    N_k = np.broadcast_to(N, (K,))
+    out = np.empty((4, K))
+    for i in range(K):
+        left = max(int(N_k[i] - n_k[i]), 1)
+        prev = None if previous is None or n_k[i] == 1 else (float(previous[0][i]), float(previous[1][i]))
+        out[:, i] = bounded_move(
+            float(x[i]), float(y[i]), float(a_x[i]), float(a_y[i]), D, x_F, y_F, left * D, prev, a_bound, left == 1
+        )
+    return out[0], out[1], out[2].astype(np.bool_), out[3].astype(np.bool_)
 
 
 def _none_projected(x: Any) -> Any:

@@ -12,9 +12,17 @@ objective is a function f of S = (S_1, ..., S_U) (``Objective.value``):
   IEEE TWC 2018);
 * ``"sum"``: sum_k S_k.
 
-For the last two the reward of slot n is f(S[n]) - f(S[n-1]), so the return telescopes to
-f(S[N]), the problem's objective, exactly (return scale 1). ``receive`` is that one update,
-for one flight (lists of U floats) or a batch ((K, U) arrays).
+* ``"energy_efficiency"`` (one user): EE[n] = sum_{m<=n} R[m] delta_t / sum_{m<=n} E[m] in
+  bit/Hz/J, E[m] the propulsion energy of slot m (``energy``: eq. (12) of Zeng, Xu, Zhang,
+  IEEE TWC 2019); EE[n] = S[n] T / E-sum[n] since S[n] = sum_{m<=n} R[m] / N and T = N delta_t
+  (``per_joule``). Its flights bound the acceleration, a_max = 5 m/s^2 unless the env is
+  given ``a_max`` (the model ignores the energy of manoeuvres, which an optimiser exploits:
+  ``energy``).
+
+For the last three the reward of slot n is the change of the objective (f(S[n]) - f(S[n-1]),
+or EE[n] - EE[n-1] with EE[0] = 0), so the return telescopes to the problem's objective
+exactly (return scale 1). ``receive`` is that one update, for one flight (lists of U floats)
+or a batch ((K, U) arrays).
 """
 
 from __future__ import annotations
@@ -38,11 +46,27 @@ class Objective:
         value: f(S), reducing the last axis (a list of floats for one flight).
         per_slot: whether the reward of a slot is its rate itself (return = N f(S[N])) rather
             than the change of f (return = f(S[N])).
+        per_joule: whether the objective is f(S) T / E, per joule of propulsion energy E (J)
+            over the flight time T (s): bit/Hz/J (``score``).
+        a_max: the acceleration bound (m/s^2) the flights take unless the env is given
+            ``a_max``; None: the scenario's.
     """
 
     name: str
     value: Callable[[Any], Any]
     per_slot: bool = False
+    per_joule: bool = False
+    a_max: float | None = None
+
+    def score(self, S: Any, E: Any, T: Any) -> Any:
+        """The objective after received rates S (bps/Hz) and propulsion energy E (J) over T (s):
+        f(S) in bps/Hz, or f(S) T / E in bit/Hz/J for ``per_joule`` (0 before any energy)."""
+        f = self.value(S)
+        if not self.per_joule:
+            return f
+        if isinstance(E, np.ndarray):
+            return np.divide(f * T, E, out=np.zeros_like(E), where=E > 0)
+        return f * T / E if E > 0 else 0.0
 
     def return_scale(self, N: Any) -> Any:
         """What a flight's return is divided by to give f(S[N]) in bps/Hz: N or 1."""
@@ -75,23 +99,28 @@ def get_objective(objective: str | Objective) -> Objective:
     return lookup(OBJECTIVES, objective, "objective", Objective)
 
 
-def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any) -> Any:
+def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any = None) -> Any:
     """Credit the served user(s) with this slot's rate ``r`` (bps/Hz) and return the reward.
 
     ``S`` is updated in place: a list of U floats with ``served`` an int (one flight), or a
     (K, U) array with ``served`` (K,) ints and ``r`` (K,). The reward is f(S[n]) - f(S[n-1])
-    (``objective.value``), or ``r`` itself for a ``per_slot`` objective."""
-    before = objective.value(S)
+    (``objective.value``), or ``r`` itself for a ``per_slot`` objective. A ``per_joule``
+    objective needs ``energy = (E[n-1], E[n], T)``: the propulsion energy before and after
+    this slot (J) and the flight time (s); its reward is EE[n] - EE[n-1] (``score``)."""
+    before = objective.value(S) if energy is None else objective.score(S, energy[0], energy[2])
     if type(served) is int:
         S[served] += r / N
     else:
         S += (np.arange(S.shape[-1]) == served[..., None]) * (r / N)[..., None]
-    return r if objective.per_slot else objective.value(S) - before
+    if objective.per_slot:
+        return r
+    return (objective.value(S) if energy is None else objective.score(S, energy[1], energy[2])) - before
 
 
 for _objective in (
     Objective("rate", _sum_rate, per_slot=True),
     Objective("maxmin", _min_rate),
     Objective("sum", _sum_rate),
+    Objective("energy_efficiency", _sum_rate, per_joule=True, a_max=5.0),
 ):
     register_objective(_objective)

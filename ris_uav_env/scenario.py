@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from ris_uav_env.energy import TABLE_I, RotaryWing, check_a_max
 from ris_uav_env.registry import unknown_keys
 
 Vec2 = tuple[float, float]
@@ -69,6 +70,11 @@ class Scenario:
         beta_dB: Rician factor beta of the R-G link, dB.
         rho_dB: path loss rho at the reference distance of 1 m, dB.
         epsilon: SCA stopping tolerance of Algorithm 1.
+        a_max: acceleration bound, m/s^2: |v[n+1] - v[n]| <= a_max delta_t with
+            v[n] = (q[n+1] - q[n]) / delta_t (``energy``; the first move is free). None (the
+            paper, default): no bound.
+        rotary_wing: the UAV's propulsion parameters (``energy.RotaryWing``, Table I of
+            Zeng et al. 2019 by default), for the propulsion energy of eq. (12) of that paper.
 
     Derived (read-only properties): ``D`` (m), ``N``, ``sigma2`` (W), ``gamma0``,
     ``beta`` and ``rho`` (linear).
@@ -96,6 +102,8 @@ class Scenario:
     beta_dB: float = 3.0
     rho_dB: float = -20.0
     epsilon: float = 1e-4
+    a_max: float | None = None
+    rotary_wing: RotaryWing = TABLE_I
 
     D: float = field(init=False, repr=False, compare=False)
     """Largest horizontal move in one slot, m: D = v_max * delta_t (eq. 1)."""
@@ -128,6 +136,9 @@ class Scenario:
         if isinstance(self.M, bool) or not isinstance(self.M, (int, np.integer)) or self.M < 1:
             raise ValueError(f"M = {self.M!r}: the RIS needs a whole number M >= 1 of elements")
         object.__setattr__(self, "M", int(self.M))
+        object.__setattr__(self, "a_max", check_a_max(self.a_max))
+        if not isinstance(self.rotary_wing, RotaryWing):
+            raise ValueError(f"rotary_wing = {self.rotary_wing!r}: expected a ris_uav_env.energy.RotaryWing")
         if self.z_R >= self.z_U:
             raise ValueError(
                 f"z_R = {self.z_R:g} m: the RIS must sit below the UAV altitude z_U = {self.z_U:g} m "

@@ -90,13 +90,22 @@ class Variant:
         (``phases.PHASE_ARGUMENTS``: ``phase_bits``, ``phase_rule``, ``csi_error``,
         ``csi_refresh``) go to ``phases.make_phase_model``, the sampler's arguments by name to
         it, ``Scenario`` fields for the rest (``ValueError`` names any other); ``phase_mode``
-        and ``objective`` replace the variant's."""
+        and ``objective`` replace the variant's. An objective with its own ``a_max`` (energy
+        efficiency) sets that field unless ``kwargs`` has it or ``scenario`` bounds it."""
         phase_kwargs = {k: v for k, v in kwargs.items() if k in PHASE_ARGUMENTS}
         model = make_phase_model(self.phase_mode if phase_mode is None else phase_mode, **phase_kwargs)
         goal = get_objective(self.objective if objective is None else objective)
         action = get_action_model(self.action)
-        sampler = self.make_sampler(scenario, {k: v for k, v in kwargs.items() if k not in PHASE_ARGUMENTS})
+        fields = {k: v for k, v in kwargs.items() if k not in PHASE_ARGUMENTS}
+        if goal.a_max is not None and "a_max" not in fields and (scenario is None or scenario.a_max is None):
+            fields["a_max"] = goal.a_max
+        sampler = self.make_sampler(scenario, fields)
         users = 1 if sampler.users is None else len(sampler.users)
+        if goal.per_joule and sampler.users is not None:
+            raise ValueError(
+                f"objective {goal.name!r} is defined for one user (EE = sum R delta_t / sum E); variant"
+                f" {self.name!r} serves {users} users: use 'maxmin' or 'sum'"
+            )
         action.size(users)  # an action model that cannot serve these users raises here
         return Parts(sampler, action, model, goal, self.observation(sampler))
 

@@ -25,7 +25,8 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel, ChannelBatch, draw_channels
-from ris_uav_env.env import check_render_mode
+from ris_uav_env.energy import slot_energy
+from ris_uav_env.env import check_render_mode, with_velocity
 from ris_uav_env.flight import (
     ResetPlan,
     Slot,
@@ -44,7 +45,7 @@ from ris_uav_env.scenario import Scenario, ScenarioBatch
 from ris_uav_env.variants import Variant, get_variant
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected", "clipped")
+STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected", "clipped", "energy")
 # Position buffers kept for reuse in lockstep. Fresh memory costs a page fault per 4 KiB on
 # first write, which at K = 8192 cost more than the physics of a step (measured with the
 # bench's cProfile, results/bench_profile.txt).
@@ -196,6 +197,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self.single_action_space = self.action_model.space(U)
         self.action_space = batch_space(self.single_action_space, K)
         self.single_observation_space = self._observer.space
+        self._a_max = base.a_max
+        if self._a_max is not None:
+            self.single_observation_space = with_velocity(self.single_observation_space)
         self.observation_space = batch_space(self.single_observation_space, K)
         # Lockstep when every instance has the same N: the slot index is one int.
         self._lockstep = "N" not in self.sampler.varying
@@ -222,6 +226,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._y = np.zeros(K)
         self._n: Any = 0 if self._lockstep else np.zeros(K, dtype=np.int64)
         self._return = np.zeros(K)
+        self._E = np.zeros(K)
+        # The last move q[n] - q[n-1] of each flight, m (0 in slot 1): the acceleration bound's.
+        self._dx = np.zeros(K)
+        self._dy = np.zeros(K)
         self._pending = np.zeros(K, dtype=np.bool_)
         self._started = False
         self._last_rate: NDArray[np.float64] | None = None
@@ -303,6 +311,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._x[rows], self._y[rows] = q_0
         self._path[0, rows] = q_0
         self._return[rows] = 0.0
+        self._E[rows] = 0.0
+        self._dx[rows] = 0.0
+        self._dy[rows] = 0.0
         self._last_rate = None
         if self._slotwise:
             self._observe_slots()
@@ -415,9 +426,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         sc = self.scenarios
         n = self._n
         link, snr_of = (sc, self._snr) if self._flight is None else self._flight.served(served)
-        slot = Slot(*transition(link, snr_of, self._x, self._y, n, sc.N, a_x, a_y))
+        x_n, y_n = self._x, self._y
+        previous = None if self._a_max is None or (self._lockstep and n == 1) else (self._dx, self._dy)
+        slot = Slot(*transition(link, snr_of, x_n, y_n, n, sc.N, a_x, a_y, previous))
         reward = rate = slot.rate
         projected = slot.projected
+        violated = slot.accel_violated
+        # Slot n flies to q[n+1], slot N to qF (energy.py's convention).
+        x_F, y_F = sc.q_F
+        x_to = np.where(slot.last, x_F, slot.x)
+        y_to = np.where(slot.last, y_F, slot.y)
+        energy = slot_energy(np.hypot(x_to - x_n, y_to - y_n), sc.delta_t, sc.rotary_wing)
         if self._lockstep:
             terminated = np.full(K, slot.last)
             if not slot.last:
@@ -435,7 +454,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 # The flights reset by this step stay at q0 and earn nothing.
                 terminated = terminated & active
                 reward = rate = np.where(active, reward, 0.0)
+                energy = np.where(active, energy, 0.0)
                 projected = projected & active
+                violated = violated & active
                 clipped = None if clipped is None else clipped & active
                 self._x = np.where(active, slot.x, self._x)
                 self._y = np.where(active, slot.y, self._y)
@@ -449,11 +470,18 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             k = np.where(terminated, 0, sc.N - self._n + 1)
             slots = n
         self._return += rate
+        E_before = self._E
+        self._E = E_before + energy
+        if self._a_max is not None:
+            moved = ~terminated & active
+            self._dx = np.where(moved, self._x - x_n, 0.0)
+            self._dy = np.where(moved, self._y - y_n, 0.0)
         self._last_rate = rate
         if self._S is not None:
             # The objective turns the served rates into rewards (``objectives.receive``).
             users = self._first_user if served is None else served
-            reward = receive(self.objective, self._S, rate, users, sc.N)
+            per_joule = (E_before, self._E, sc.T) if self.objective.per_joule else None
+            reward = receive(self.objective, self._S, rate, users, sc.N, per_joule)
             if active is not self._all:
                 reward = np.where(active, reward, 0.0)
         if self._slotwise:
@@ -467,7 +495,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             "slot": slots,
             "projected": projected,
             "clipped": self._none if clipped is None else clipped,
+            "energy": energy,
         }
+        if self._a_max is not None:
+            values["accel_violated"] = violated
         if self._schedule is not None:
             values["served"] = served
         info: dict[str, Any] = {}
@@ -496,7 +527,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._start(rows, [ResetPlan(None, None, None)] * len(rows))
         live = ~terminated
         reset_info: dict[str, Any] = {}
-        for key in (*STEP_INFO_KEYS, "served") if self._schedule is not None else STEP_INFO_KEYS:
+        keys = (*STEP_INFO_KEYS, *(("served",) if self._schedule is not None else ()))
+        for key in (*keys, "accel_violated") if self._a_max is not None else keys:
             if live.any():
                 reset_info[key] = info[key]
                 reset_info[f"_{key}"] = info[f"_{key}"] & live
@@ -522,14 +554,14 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 N_i = int(self.scenarios.N[i])
                 trajectories[i] = self._path[:N_i, i].copy()
                 average[i] = self._return[i] / N_i
-        summary = {"trajectory": trajectories}
+        summary = {"trajectory": trajectories, "energy_total": self._E.copy()}
         if self.objective.per_slot:
             summary["average_rate"] = average
         if self._schedule is not None:
             summary["schedule"] = self._schedule.T.copy()
         if self._S is not None:
             summary["user_rates"] = self._S.copy()
-            summary["objective"] = self.objective.value(self._S)
+            summary["objective"] = self.objective.score(self._S, self._E, self.scenarios.T)
         info: dict[str, Any] = {}
         for key, value in summary.items():
             info[key] = value
@@ -556,6 +588,11 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         dynamic = self._observer.dynamic_features(self._x, self._y, k)
         for j, feature in zip(self._observer.DYNAMIC, dynamic, strict=True):
             self._obs_buffer[:, j] = feature
+        if self._a_max is not None:
+            # The current velocity v[n-1] / v_max (``env.with_velocity``).
+            D = self.base_scenario.D
+            self._obs_buffer[:, -2] = self._dx / D
+            self._obs_buffer[:, -1] = self._dy / D
         return self._obs_buffer.copy()
 
     # ------------------------------------------------------------------- fly
