@@ -27,14 +27,13 @@ numpy only (the core layer).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-
-from ris_uav_env._xp import SCALAR
 
 ACCELERATION_TOLERANCE = 1e-9
 """Slack allowed on the acceleration bound for floating-point rounding, m/s (per slot)."""
@@ -104,6 +103,15 @@ class RotaryWing:
         """Coefficient of the parasite power (1/2) d0 rho s A V^3, W s^3 / m^3."""
         return 0.5 * self.d0 * self.rho * self.s * self.A
 
+    @cached_property
+    def scalar_power(self) -> Callable[[float], float]:
+        """P(V) of eq. (12) for a Python float V (m/s), W (``eq12`` with ``math.sqrt``)."""
+        return eq12(self, math.sqrt)
+
+    def power(self, xp: Any) -> Callable[[Any], Any]:
+        """P(V) of eq. (12) for ``xp = np`` (arrays) or ``math`` (floats), W (``eq12``)."""
+        return self.scalar_power if xp is math else eq12(self, np.sqrt)
+
 
 TABLE_I = RotaryWing()
 """Table I of Zeng et al. 2019."""
@@ -113,38 +121,36 @@ def induced_factor(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.flo
     """``y(V) = (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)``, so the induced power is
     ``Pi y``; dimensionless, 1 in hover. ``y`` is the positive root of ``y^4 + y^2 V^2 / v0^2 = 1``
     (the slack of the convex reformulation in Zeng et al. 2019, Section III)."""
-    return _induced(np, _speeds(V), params)
+    x = _speeds(V) ** 2 / params.v0**2 / 2
+    return _induced(x, np.sqrt)
 
 
 def propulsion_power(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
     """P(V) of eq. (12), W, at horizontal speeds ``V`` (m/s, any shape, each >= 0)."""
-    V = _speeds(V)
-    return _power(V, V * V, _induced(np, V, params), params)
+    return params.power(np)(_speeds(V))
 
 
-def slot_energy(distance: Any, delta_t: Any, params: RotaryWing = TABLE_I) -> Any:
-    """``E[n] = P(V[n]) delta_t`` (eq. 12) of a slot that flies ``distance`` m in ``delta_t`` s, J.
-
-    The envs' per-step path: a Python float (``math``: the single env) or a NumPy array (the
-    vector env), without validation (the envs' moves are finite, ``delta_t`` a validated slot
-    length); the formula of ``flight_energy``."""
-    xp = SCALAR if type(distance) is float else np
-    V = distance / delta_t
-    V2 = V * V
-    return _power(V, V2, _induced(xp, V, params, V2), params) * delta_t
+def _induced(x: Any, sqrt: Callable[[Any], Any]) -> Any:
+    """y(V) with x = V^2 / (2 v0^2). sqrt(1 + x^2) - x is written as 1 / (sqrt(1 + x^2) + x):
+    no cancellation at high speed."""
+    return sqrt(1.0 / (sqrt(1.0 + x * x) + x))
 
 
-def _induced(xp: Any, V: Any, params: RotaryWing, V2: Any = None) -> Any:
-    """``y(V)`` of ``induced_factor``: NumPy arrays (``xp = np``) or a Python float (``SCALAR``);
-    ``V2 = V^2`` where the caller has it."""
-    x = (V * V if V2 is None else V2) / params.v0**2 / 2
-    # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
-    return xp.sqrt(1.0 / (xp.sqrt(1.0 + x * x) + x))
+def eq12(params: RotaryWing, sqrt: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    """P(V) of eq. (12) as a function of the speed V (m/s) with ``params``' constants bound, W:
+    for NumPy arrays (``sqrt = np.sqrt``) or Python floats (``math.sqrt``: the single env's step,
+    which calls it every slot; ``RotaryWing.power`` caches both). Written once for both."""
+    P0 = params.P0
+    blade = 3 * params.P0 / params.U_tip**2
+    Pi = params.Pi
+    half_over_v0_2 = 0.5 / params.v0**2
+    parasite = params.parasite
 
+    def power(V: Any) -> Any:
+        V2 = V * V
+        return P0 + blade * V2 + Pi * _induced(V2 * half_over_v0_2, sqrt) + parasite * V2 * V
 
-def _power(V: Any, V2: Any, y: Any, params: RotaryWing) -> Any:
-    """Eq. (12) at speeds V (m/s) with ``V2 = V^2`` and the induced factor ``y``, W."""
-    return params.P0 * (1 + 3 * V2 / params.U_tip**2) + params.Pi * y + params.parasite * V2 * V
+    return power
 
 
 def slot_velocities(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:

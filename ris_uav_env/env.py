@@ -19,7 +19,6 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
-from ris_uav_env.energy import slot_energy
 from ris_uav_env.flight import (
     check_options,
     plan_reset,
@@ -164,7 +163,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``info`` of every step: ``rate`` (bps/Hz), ``snr`` (linear), ``d_UG``, ``d_UR`` (m),
     ``slot`` (n), ``projected``, ``clipped``, ``energy`` (J: E[n] = P(V[n]) delta_t of the
     rotary-wing model, eq. (12) of Zeng et al. 2019, V[n] = |q[n+1] - q[n]| / delta_t with
-    q[N+1] = qF; ``energy.slot_energy``) and, with ``a_max``, ``accel_violated``; the last step
+    q[N+1] = qF; ``energy.RotaryWing.scalar_power``) and, with ``a_max``, ``accel_violated``; the last step
     adds ``trajectory`` (N, 2) in m, ``energy_total`` (J) and ``average_rate`` (bps/Hz).
 
     >>> import gymnasium as gym, ris_uav_env
@@ -211,6 +210,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.observation_space = with_velocity(self.observation_space)
         self._prev: tuple[float, float] | None = None
         self._E = 0.0
+        self._power = self.base_scenario.rotary_wing.scalar_power
         self.channel: Channel | None = None
         self.channels: tuple[Channel, ...] | None = None
         self.theta: Any = None
@@ -261,6 +261,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._return = 0.0
         self._E = 0.0
         self._prev = None
+        self._power = sc.rotary_wing.scalar_power
         return self._obs(sc.N), {"slot": 1}
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -279,9 +280,14 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             link, snr_of, x_n, y_n, n, N, a_x, a_y, self._prev
         )
         rate = r if type(r) is float else float(r)
-        # Slot n flies to q[n+1], slot N to qF (energy.py's convention).
-        x_to, y_to = sc.q_F if last else (x, y)
-        energy = slot_energy(math.hypot(x_to - x_n, y_to - y_n), sc.delta_t, sc.rotary_wing)
+        # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (energy.py's convention).
+        if last:
+            x_F, y_F = sc.q_F
+            distance = math.hypot(x_F - x_n, y_F - y_n)
+        else:
+            distance = math.hypot(x - x_n, y - y_n)
+        delta_t = sc.delta_t
+        energy = self._power(distance / delta_t) * delta_t
         E_before = self._E
         self._E = E_before + energy
         info: dict[str, Any] = {
@@ -303,9 +309,6 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             reward = receive(self.objective, self._S, rate, served, N, (E_before, self._E, sc.T))
         else:
             reward = receive(self.objective, self._S, rate, served, N)
-        if self._a_max is not None:
-            info["accel_violated"] = violated
-            self._prev = None if last else (x - x_n, y - y_n)
         if self._schedule is not None:
             self._schedule.append(served)
             info["served"] = served
@@ -321,6 +324,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._n = n + 1
         self._last_rate = rate
         if self._a_max is not None:
+            info["accel_violated"] = violated
+            self._prev = None if last else (x - x_n, y - y_n)
             return self._obs(N - n), reward, last, False, info
         # ``_obs`` inlined: the single env's step is a few microseconds, a call is a tenth of one.
         obs = np.array(self._observer.features(self._x, self._y, N - n), dtype=np.float32)

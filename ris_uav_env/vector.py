@@ -25,7 +25,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel, ChannelBatch, draw_channels
-from ris_uav_env.energy import slot_energy
+from ris_uav_env.energy import propulsion_power
 from ris_uav_env.env import check_render_mode, with_velocity
 from ris_uav_env.flight import (
     ResetPlan,
@@ -436,7 +436,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         x_F, y_F = sc.q_F
         x_to = np.where(slot.last, x_F, slot.x)
         y_to = np.where(slot.last, y_F, slot.y)
-        energy = slot_energy(np.hypot(x_to - x_n, y_to - y_n), sc.delta_t, sc.rotary_wing)
+        energy = propulsion_power(np.hypot(x_to - x_n, y_to - y_n) / sc.delta_t, sc.rotary_wing) * sc.delta_t
         if self._lockstep:
             terminated = np.full(K, slot.last)
             if not slot.last:
