@@ -61,8 +61,8 @@ def move_action(action: Any) -> tuple[float, float, int, bool]:
     """One move as floats (clipped to [-1, 1]), the served user 0 and whether it was clipped:
     the fast path of ``flight.clip_action`` for the single env."""
     if type(action) is np.ndarray and action.shape == (2,) and ((kind := action.dtype) is _F32 or kind is _F64):
-        a_x = float(action[0])
-        a_y = float(action[1])
+        # ``tolist`` gives the same Python floats as ``float(action[i])`` in half the time.
+        a_x, a_y = action.tolist()
         # A NaN fails both comparisons, so this also screens non-finite values.
         if -1.0 <= a_x <= 1.0 and -1.0 <= a_y <= 1.0:
             return a_x, a_y, 0, False
