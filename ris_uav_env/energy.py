@@ -108,9 +108,10 @@ class RotaryWing:
         """P(V) of eq. (12) for a Python float V (m/s), W (``eq12`` with ``math.sqrt``)."""
         return eq12(self, math.sqrt)
 
-    def power(self, xp: Any) -> Callable[[Any], Any]:
-        """P(V) of eq. (12) for ``xp = np`` (arrays) or ``math`` (floats), W (``eq12``)."""
-        return self.scalar_power if xp is math else eq12(self, np.sqrt)
+    @cached_property
+    def array_power(self) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
+        """P(V) of eq. (12) for NumPy arrays V (m/s, each >= 0, unchecked), W (``eq12``)."""
+        return eq12(self, np.sqrt)
 
 
 TABLE_I = RotaryWing()
@@ -127,7 +128,7 @@ def induced_factor(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.flo
 
 def propulsion_power(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
     """P(V) of eq. (12), W, at horizontal speeds ``V`` (m/s, any shape, each >= 0)."""
-    return params.power(np)(_speeds(V))
+    return params.array_power(_speeds(V))
 
 
 def _induced(x: Any, sqrt: Callable[[Any], Any]) -> Any:
@@ -139,7 +140,7 @@ def _induced(x: Any, sqrt: Callable[[Any], Any]) -> Any:
 def eq12(params: RotaryWing, sqrt: Callable[[Any], Any]) -> Callable[[Any], Any]:
     """P(V) of eq. (12) as a function of the speed V (m/s) with ``params``' constants bound, W:
     for NumPy arrays (``sqrt = np.sqrt``) or Python floats (``math.sqrt``: the single env's step,
-    which calls it every slot; ``RotaryWing.power`` caches both). Written once for both."""
+    which calls it every slot). ``RotaryWing.scalar_power`` and ``array_power`` cache both."""
     P0 = params.P0
     blade = 3 * params.P0 / params.U_tip**2
     Pi = params.Pi

@@ -25,7 +25,6 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel, ChannelBatch, draw_channels
-from ris_uav_env.energy import propulsion_power
 from ris_uav_env.env import check_render_mode, with_velocity
 from ris_uav_env.flight import (
     ResetPlan,
@@ -227,6 +226,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._n: Any = 0 if self._lockstep else np.zeros(K, dtype=np.int64)
         self._return = np.zeros(K)
         self._E = np.zeros(K)
+        self._power = base.rotary_wing.array_power
         # The last move q[n] - q[n-1] of each flight, m (0 in slot 1): the acceleration bound's.
         self._dx = np.zeros(K)
         self._dy = np.zeros(K)
@@ -432,11 +432,15 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         reward = rate = slot.rate
         projected = slot.projected
         violated = slot.accel_violated
-        # Slot n flies to q[n+1], slot N to qF (energy.py's convention).
+        # E[n] = P(V[n]) delta_t (eq. 12 of Zeng et al. 2019, ``energy``): slot n flies to q[n+1],
+        # slot N to qF (energy.py's convention).
         x_F, y_F = sc.q_F
-        x_to = np.where(slot.last, x_F, slot.x)
-        y_to = np.where(slot.last, y_F, slot.y)
-        energy = propulsion_power(np.hypot(x_to - x_n, y_to - y_n) / sc.delta_t, sc.rotary_wing) * sc.delta_t
+        if type(slot.last) is bool:
+            x_to, y_to = (x_F, y_F) if slot.last else (slot.x, slot.y)
+        else:
+            x_to = np.where(slot.last, x_F, slot.x)
+            y_to = np.where(slot.last, y_F, slot.y)
+        energy = self._power(np.hypot(x_to - x_n, y_to - y_n) / sc.delta_t) * sc.delta_t
         if self._lockstep:
             terminated = np.full(K, slot.last)
             if not slot.last:
