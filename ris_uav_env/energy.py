@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
-from functools import cached_property
+from functools import cached_property, partial
 from typing import Any
 
 import numpy as np
@@ -106,12 +106,17 @@ class RotaryWing:
     @cached_property
     def scalar_power(self) -> Callable[[float], float]:
         """P(V) of eq. (12) for a Python float V (m/s), W (``eq12`` with ``math.sqrt``)."""
-        return eq12(self, math.sqrt)
+        return eq12(*self._coefficients, math.sqrt)
 
     @cached_property
     def array_power(self) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
         """P(V) of eq. (12) for NumPy arrays V (m/s, each >= 0, unchecked), W (``eq12``)."""
-        return eq12(self, np.sqrt)
+        return eq12(*self._coefficients, np.sqrt)
+
+    @property
+    def _coefficients(self) -> tuple[float, float, float, float, float]:
+        """``eq12``'s constants: P0, 3 P0 / U_tip^2, Pi, 1 / (2 v0^2), the parasite coefficient."""
+        return self.P0, 3 * self.P0 / self.U_tip**2, self.Pi, 0.5 / self.v0**2, self.parasite
 
 
 TABLE_I = RotaryWing()
@@ -122,8 +127,8 @@ def induced_factor(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.flo
     """``y(V) = (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)``, so the induced power is
     ``Pi y``; dimensionless, 1 in hover. ``y`` is the positive root of ``y^4 + y^2 V^2 / v0^2 = 1``
     (the slack of the convex reformulation in Zeng et al. 2019, Section III)."""
-    x = _speeds(V) ** 2 / params.v0**2 / 2
-    return _induced(x, np.sqrt)
+    # Eq. (12)'s function with only the induced term, of unit coefficient: exactly y.
+    return eq12(0.0, 0.0, 1.0, 0.5 / params.v0**2, 0.0, np.sqrt)(_speeds(V))
 
 
 def propulsion_power(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
@@ -131,27 +136,25 @@ def propulsion_power(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.f
     return params.array_power(_speeds(V))
 
 
-def _induced(x: Any, sqrt: Callable[[Any], Any]) -> Any:
-    """y(V) with x = V^2 / (2 v0^2). sqrt(1 + x^2) - x is written as 1 / (sqrt(1 + x^2) + x):
-    no cancellation at high speed."""
-    return sqrt(1.0 / (sqrt(1.0 + x * x) + x))
+def eq12(
+    P0: float, blade: float, Pi: float, half_over_v0_2: float, parasite: float, sqrt: Callable[[Any], Any]
+) -> Callable[[Any], Any]:
+    """P(V) of eq. (12) as a function of the speed V (m/s), W, with its constants bound:
+    ``P0 + blade V^2 + Pi y(V) + parasite V^3`` with ``blade = 3 P0 / U_tip^2`` and
+    ``y(V) = (sqrt(1 + x^2) - x)^(1/2)``, ``x = V^2 / (2 v0^2)`` (``half_over_v0_2 = 1 / (2 v0^2)``).
+    For NumPy arrays (``sqrt = np.sqrt``) or Python floats (``math.sqrt``: the single env's step
+    calls it every slot; ``RotaryWing.scalar_power`` and ``array_power`` cache both). A
+    ``functools.partial``, so an env holding it pickles."""
+    return partial(_eq12, P0, blade, Pi, half_over_v0_2, parasite, sqrt)
 
 
-def eq12(params: RotaryWing, sqrt: Callable[[Any], Any]) -> Callable[[Any], Any]:
-    """P(V) of eq. (12) as a function of the speed V (m/s) with ``params``' constants bound, W:
-    for NumPy arrays (``sqrt = np.sqrt``) or Python floats (``math.sqrt``: the single env's step,
-    which calls it every slot). ``RotaryWing.scalar_power`` and ``array_power`` cache both."""
-    P0 = params.P0
-    blade = 3 * params.P0 / params.U_tip**2
-    Pi = params.Pi
-    half_over_v0_2 = 0.5 / params.v0**2
-    parasite = params.parasite
-
-    def power(V: Any) -> Any:
-        V2 = V * V
-        return P0 + blade * V2 + Pi * _induced(V2 * half_over_v0_2, sqrt) + parasite * V2 * V
-
-    return power
+def _eq12(
+    P0: float, blade: float, Pi: float, half_over_v0_2: float, parasite: float, sqrt: Callable[[Any], Any], V: Any
+) -> Any:
+    V2 = V * V
+    x = V2 * half_over_v0_2
+    # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
+    return P0 + blade * V2 + Pi * sqrt(1.0 / (sqrt(1.0 + x * x) + x)) + parasite * V2 * V
 
 
 def slot_velocities(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:

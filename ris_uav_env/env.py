@@ -211,6 +211,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._prev: tuple[float, float] | None = None
         self._E = 0.0
         self._power = self.base_scenario.rotary_wing.scalar_power
+        self._delta_t = self.base_scenario.delta_t
         self.channel: Channel | None = None
         self.channels: tuple[Channel, ...] | None = None
         self.theta: Any = None
@@ -262,6 +263,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._E = 0.0
         self._prev = None
         self._power = sc.rotary_wing.scalar_power
+        self._delta_t = sc.delta_t
         return self._obs(sc.N), {"slot": 1}
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -286,7 +288,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             distance = math.hypot(x_F - x_n, y_F - y_n)
         else:
             distance = math.hypot(x - x_n, y - y_n)
-        delta_t = sc.delta_t
+        delta_t = self._delta_t
         energy = self._power(distance / delta_t) * delta_t
         E_before = self._E
         self._E = E_before + energy
