@@ -145,12 +145,12 @@ def eq12(
     For NumPy arrays (``sqrt = np.sqrt``) or Python floats (``math.sqrt``: the single env's step
     calls it every slot; ``RotaryWing.scalar_power`` and ``array_power`` cache both). A
     ``functools.partial``, so an env holding it pickles."""
-    return partial(_eq12, P0, blade, Pi, half_over_v0_2, parasite, sqrt)
+    # Two bound arguments: a partial's call with at most 5 in all needs no allocation.
+    return partial(_eq12, (P0, blade, Pi, half_over_v0_2, parasite), sqrt)
 
 
-def _eq12(
-    P0: float, blade: float, Pi: float, half_over_v0_2: float, parasite: float, sqrt: Callable[[Any], Any], V: Any
-) -> Any:
+def _eq12(coefficients: tuple[float, float, float, float, float], sqrt: Callable[[Any], Any], V: Any) -> Any:
+    P0, blade, Pi, half_over_v0_2, parasite = coefficients
     V2 = V * V
     x = V2 * half_over_v0_2
     # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
