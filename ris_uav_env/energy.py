@@ -55,8 +55,8 @@ class RotaryWing:
         k: incremental correction factor to the induced power, dimensionless.
         delta: profile drag coefficient, dimensionless.
 
-    Derived (read-only properties, computed once: the single env's step reads them every slot):
-    ``P0`` and ``Pi`` (W), ``v0`` (m/s).
+    Derived (read-only, computed once): ``P0`` and ``Pi`` (W), ``v0`` (m/s), and P(V) with
+    these constants bound, ``scalar_power`` (a Python float V) and ``array_power`` (arrays).
 
     Raises:
         ValueError: naming the field, when a value is not a positive finite real number.
