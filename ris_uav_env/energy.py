@@ -27,7 +27,10 @@ numpy only (the core layer).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
+from functools import cached_property, partial
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -52,7 +55,8 @@ class RotaryWing:
         k: incremental correction factor to the induced power, dimensionless.
         delta: profile drag coefficient, dimensionless.
 
-    Derived (read-only properties): ``P0`` and ``Pi`` (W), ``v0`` (m/s).
+    Derived (read-only, computed once): ``P0`` and ``Pi`` (W), ``v0`` (m/s), and P(V) with
+    these constants bound, ``scalar_power`` (a Python float V) and ``array_power`` (arrays).
 
     Raises:
         ValueError: naming the field, when a value is not a positive finite real number.
@@ -79,25 +83,40 @@ class RotaryWing:
                 raise ValueError(f"RotaryWing.{f.name} = {value!r}: must be positive and finite")
             object.__setattr__(self, f.name, value)
 
-    @property
+    @cached_property
     def P0(self) -> float:
         """Blade profile power in hover, P0 = (delta / 8) rho s A Omega^3 R^3, W."""
         return self.delta / 8 * self.rho * self.s * self.A * self.Omega**3 * self.R**3
 
-    @property
+    @cached_property
     def Pi(self) -> float:
         """Induced power in hover, Pi = (1 + k) W^(3/2) / sqrt(2 rho A), W."""
         return (1 + self.k) * self.W**1.5 / math.sqrt(2 * self.rho * self.A)
 
-    @property
+    @cached_property
     def v0(self) -> float:
         """Mean rotor induced velocity in hover, v0 = sqrt(W / (2 rho A)), m/s."""
         return math.sqrt(self.W / (2 * self.rho * self.A))
 
-    @property
+    @cached_property
     def parasite(self) -> float:
         """Coefficient of the parasite power (1/2) d0 rho s A V^3, W s^3 / m^3."""
         return 0.5 * self.d0 * self.rho * self.s * self.A
+
+    @cached_property
+    def scalar_power(self) -> Callable[[float], float]:
+        """P(V) of eq. (12) for a Python float V (m/s), W (``eq12`` with ``math.sqrt``)."""
+        return eq12(*self._coefficients, math.sqrt)
+
+    @cached_property
+    def array_power(self) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
+        """P(V) of eq. (12) for NumPy arrays V (m/s, each >= 0, unchecked), W (``eq12``)."""
+        return eq12(*self._coefficients, np.sqrt)
+
+    @property
+    def _coefficients(self) -> tuple[float, float, float, float, float]:
+        """``eq12``'s constants: P0, 3 P0 / U_tip^2, Pi, 1 / (2 v0^2), the parasite coefficient."""
+        return self.P0, 3 * self.P0 / self.U_tip**2, self.Pi, 0.5 / self.v0**2, self.parasite
 
 
 TABLE_I = RotaryWing()
@@ -108,16 +127,34 @@ def induced_factor(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.flo
     """``y(V) = (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)``, so the induced power is
     ``Pi y``; dimensionless, 1 in hover. ``y`` is the positive root of ``y^4 + y^2 V^2 / v0^2 = 1``
     (the slack of the convex reformulation in Zeng et al. 2019, Section III)."""
-    x = (_speeds(V) / params.v0) ** 2 / 2
-    # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
-    return np.sqrt(1.0 / (np.sqrt(1.0 + x**2) + x))
+    # Eq. (12)'s function with only the induced term, of unit coefficient: exactly y.
+    return eq12(0.0, 0.0, 1.0, 0.5 / params.v0**2, 0.0, np.sqrt)(_speeds(V))
 
 
 def propulsion_power(V: ArrayLike, params: RotaryWing = TABLE_I) -> NDArray[np.float64]:
     """P(V) of eq. (12), W, at horizontal speeds ``V`` (m/s, any shape, each >= 0)."""
-    V = _speeds(V)
-    blade = params.P0 * (1 + 3 * V**2 / params.U_tip**2)
-    return blade + params.Pi * induced_factor(V, params) + params.parasite * V**3
+    return params.array_power(_speeds(V))
+
+
+def eq12(
+    P0: float, blade: float, Pi: float, half_over_v0_2: float, parasite: float, sqrt: Callable[[Any], Any]
+) -> Callable[[Any], Any]:
+    """P(V) of eq. (12) as a function of the speed V (m/s), W, with its constants bound:
+    ``P0 + blade V^2 + Pi y(V) + parasite V^3`` with ``blade = 3 P0 / U_tip^2`` and
+    ``y(V) = (sqrt(1 + x^2) - x)^(1/2)``, ``x = V^2 / (2 v0^2)`` (``half_over_v0_2 = 1 / (2 v0^2)``).
+    For NumPy arrays (``sqrt = np.sqrt``) or Python floats (``math.sqrt``: the single env's step
+    calls it every slot; ``RotaryWing.scalar_power`` and ``array_power`` cache both). A
+    ``functools.partial``, so an env holding it pickles."""
+    # Two bound arguments: a partial's call with at most 5 in all needs no allocation.
+    return partial(_eq12, (P0, blade, Pi, half_over_v0_2, parasite), sqrt)
+
+
+def _eq12(coefficients: tuple[float, float, float, float, float], sqrt: Callable[[Any], Any], V: Any) -> Any:
+    P0, blade, Pi, half_over_v0_2, parasite = coefficients
+    V2 = V * V
+    x = V2 * half_over_v0_2
+    # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
+    return P0 + blade * V2 + Pi * sqrt(1.0 / (sqrt(1.0 + x * x) + x)) + parasite * V2 * V
 
 
 def slot_velocities(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:
