@@ -116,6 +116,7 @@ nav:
           - "Record: throughput": results/multiuser/bench/bench.md
       - Propulsion energy (building blocks):
           - "Record: Dinkelbach-SCA timing": results/energy/timing.md
+          - "Record: env speed with the energy in every step": results/energy_env/before_after.md
       - Throughput and Ray:
           - Throughput, Ray vs local: results/benchmarks.md
           - "Record: throughput": results/bench.md
