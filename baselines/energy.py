@@ -36,6 +36,7 @@ slot (bps/Hz), so Clarabel sees O(1) data.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from collections.abc import Sequence
@@ -472,17 +473,5 @@ def dinkelbach_sca(
         start = HEURISTICS[name](scenario, channel, a_max=a_max, params=params)
         runs.append(_dinkelbach_run(scenario, channel, lemma, start, params, a_max, max_iter, inner_max_iter, eps))
     best = max(runs, key=lambda r: r.energy_efficiency)
-    return EnergyResult(
-        name=best.name,
-        trajectory=best.trajectory,
-        energy_efficiency=best.energy_efficiency,
-        average_rate=best.average_rate,
-        energy_total=best.energy_total,
-        a_max=a_max,
-        history=best.history,
-        iterations=best.iterations,
-        status=best.status,
-        stop_reason=best.stop_reason,
-        wall_time_s=time.perf_counter() - began,
-        runs=tuple(runs),
-    )
+    # The best run as it is, timed and listed as the whole multi-start.
+    return dataclasses.replace(best, wall_time_s=time.perf_counter() - began, runs=tuple(runs))
