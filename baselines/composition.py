@@ -1,4 +1,5 @@
-"""BCD-SCA and the hover heuristic of ``RisUavMultiUser-v0`` under a b-bit RIS or imperfect CSI.
+"""BCD-SCA and the hover heuristic of ``RisUavMultiUser-v0`` under a b-bit RIS or imperfect CSI,
+in its fixed layout or in random layouts (``RisUavMultiUserRandom-v0``).
 
 ``baselines.multiuser`` designs a trajectory and a TDMA schedule for the paper's RIS: phases
 of eq. (12) on the true channel, the served user's rate eq. (13). With another phase model
@@ -21,7 +22,9 @@ with every draw. Rates in bps/Hz, lengths in m, times in s.
 
 ``python -m baselines.composition --draws K --T 200 --out results/multiuser/composition``
 scores both methods over K validation draws (``seeds.validation_seeds``) against b and
-against eps and writes ``composition.json``, ``composition.md`` and ``composition.png``.
+against eps and writes ``composition.json``, ``composition.md`` and ``composition.png``;
+``--env RisUavMultiUserRandom-v0`` does the same in random layouts (each draw's seed draws
+its users and RIS, then the channels: every design is made for the drawn layout).
 """
 
 from __future__ import annotations
@@ -56,6 +59,8 @@ from ris_uav_env.records import (
 from ris_uav_env.seeds import validation_seeds
 
 ENV_ID = "RisUavMultiUser-v0"
+ENV_IDS: tuple[str, ...] = (ENV_ID, "RisUavMultiUserRandom-v0")
+"""The settings scored: the fixed layout of users and random ones."""
 METHODS: dict[str, Callable[[Flight], MultiUserResult]] = {"BCD-SCA": bcd_sca, "hover heuristic": hover_heuristic}
 """The designs compared, by the name the report and the figure give them."""
 BITS: tuple[int, ...] = (1, 2, 3)
@@ -66,13 +71,16 @@ _AGREEMENT_RTOL = 1e-9
 """How far the env's min rate and ``served_rates``'s may differ (float rounding only)."""
 
 
-def make_env(**env_kwargs: Any) -> gym.Env:
-    """``gym.make(ENV_ID, **env_kwargs)``: T, the users and the phase arguments as the env takes them."""
-    return gym.make(ENV_ID, **env_kwargs)
+def make_env(env_id: str = ENV_ID, **env_kwargs: Any) -> gym.Env:
+    """``gym.make(env_id, **env_kwargs)``: T, the users and the phase arguments as the env takes them."""
+    if env_id not in ENV_IDS:
+        raise ValueError(f"--env {env_id}: expected one of {', '.join(ENV_IDS)}")
+    return gym.make(env_id, **env_kwargs)
 
 
 def flight_of(env: gym.Env, seed: int, estimate: bool = False) -> Flight:
-    """The ``Flight`` of ``env.reset(seed=seed)``: the env's scenario and users with its true
+    """The ``Flight`` of ``env.reset(seed=seed)``: the env's scenario and users (the drawn
+    layout's in random layouts) with its true
     channels, or (``estimate``) with the channel each user's link lets the agent observe
     (``PhaseModel.observed``: h + e under imperfect CSI, the first slot's estimate where it is
     refreshed every slot; the true channel otherwise)."""
@@ -143,7 +151,7 @@ def served_rates(env: gym.Env, flown: Flown) -> NDArray[np.float64]:
     per_user = np.stack(
         [
             slot_rates(sc, channel, flown.trajectory, u.phase_model, state)
-            for sc, channel, state in zip(u.sampler.scenarios, u.channels, u.theta, strict=True)
+            for sc, channel, state in zip(u.user_scenarios, u.channels, u.theta, strict=True)
         ],
         axis=1,
     )
@@ -175,21 +183,23 @@ def on_estimate(
     return fly(env, seed, design).min_rate
 
 
-def draw_task(seed: int, T: float, bits: Sequence[int], csi_errors: Sequence[float]) -> dict[str, Any]:
+def draw_task(
+    seed: int, T: float, bits: Sequence[int], csi_errors: Sequence[float], env_id: str = ENV_ID
+) -> dict[str, Any]:
     """One validation draw: each method's continuous design flown at every b (and continuous),
     and its design on the estimate flown at every eps; also the continuous design flown
     under imperfect CSI ("true-channel design"), what the estimate costs the trajectory."""
     record: dict[str, Any] = {"seed": seed, "T": T, "bits": {}, "csi": {}}
     began = time.perf_counter()
-    continuous = make_env(T=T)
+    continuous = make_env(env_id, T=T)
     flight = flight_of(continuous, seed)
     designs = {name: method(flight) for name, method in METHODS.items()}
     record["continuous"] = {name: _score(continuous, seed, d) for name, d in designs.items()}
     for b in bits:
-        env = make_env(T=T, phase_bits=b)
+        env = make_env(env_id, T=T, phase_bits=b)
         record["bits"][str(b)] = {name: _score(env, seed, d) for name, d in designs.items()}
     for eps in csi_errors:
-        env = make_env(T=T, csi_error=eps)
+        env = make_env(env_id, T=T, csi_error=eps)
         estimated = designs if eps == 0 else {n: m(flight_of(env, seed, estimate=True)) for n, m in METHODS.items()}
         record["csi"][f"{eps:g}"] = {
             **{name: _score(env, seed, d) for name, d in estimated.items()},
@@ -231,6 +241,17 @@ def _cell(s: dict[str, float]) -> str:
     return f"{s['mean']:.4f} ± {s['ci95']:.4f}"
 
 
+def _setting(meta: dict[str, Any]) -> str:
+    """The setting a record scored, in words (records before ``--env`` scored the fixed layout)."""
+    env_id = meta.get("env_id", ENV_ID)
+    if env_id == ENV_ID:
+        return f"`{env_id}`, T = {meta['T']:g} s, the 4 default users"
+    return (
+        f"`{env_id}`, T = {meta['T']:g} s, 4 users and the RIS drawn with each draw's seed (users uniform in"
+        " [-400, 400] x [-100, 150] m, x_R in [-400, 400] m, z_R in [20, 60] m; each design made for its layout)"
+    )
+
+
 def report_markdown(summary: dict[str, Any], meta: dict[str, Any]) -> str:
     seeds = meta["seeds"]
     lines = [
@@ -238,7 +259,7 @@ def report_markdown(summary: dict[str, Any], meta: dict[str, Any]) -> str:
         "",
         *provenance_markdown(meta),
         "",
-        f"`RisUavMultiUser-v0`, T = {meta['T']:g} s, the 4 default users, K = {len(seeds)} validation draws "
+        f"{_setting(meta)}, K = {len(seeds)} validation draws "
         f"(seeds {seeds[0]}..{seeds[-1]}). Min rate min_k Rbar_k in bps/Hz, mean ± 95% CI (Student t over the "
         "draws), each the env's own objective of the design flown through it with the draw's seed "
         f"(recomputed from `phases.slot_rates`: largest relative gap "
@@ -312,12 +333,14 @@ def plot(summary: dict[str, Any], meta: dict[str, Any], path: Path) -> None:
         ax.grid(alpha=0.3)
         ax.legend()
     seeds = meta["seeds"]
-    fig.suptitle(f"RisUavMultiUser-v0, T = {meta['T']:g} s, mean ± 95% CI over K = {len(seeds)} validation draws")
+    env_id = meta.get("env_id", ENV_ID)
+    fig.suptitle(f"{env_id}, T = {meta['T']:g} s, mean ± 95% CI over K = {len(seeds)} validation draws")
     save_figure(fig, path, dpi=120)
     plt.close(fig)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--env", default=ENV_ID, choices=ENV_IDS, help=f"the setting (default {ENV_ID})")
     parser.add_argument("--draws", type=int, default=20, help="validation draws K (default 20)")
     parser.add_argument("--first", type=int, default=0, help="first validation draw: seed 10000 + FIRST (default 0)")
     parser.add_argument("--T", type=float, default=200.0, help="flight time, s (default 200)")
@@ -339,18 +362,19 @@ def run(args: argparse.Namespace) -> int:
     seeds = validation_seeds(args.draws, args.first)
     # The phase arguments checked by the env itself before any work (a bad b or eps is one line).
     for b in args.bits:
-        make_env(T=args.T, phase_bits=b)
+        make_env(args.env, T=args.T, phase_bits=b)
     for eps in args.csi_errors:
-        make_env(T=args.T, csi_error=eps)
+        make_env(args.env, T=args.T, csi_error=eps)
     out = args.out if args.out is not None else fresh_run_dir("composition")
     paths = claim_outputs([out / "composition.json", out / "composition.md", out / "composition.png"], args.overwrite)
     began = time.perf_counter()
     records = []
     for j, seed in enumerate(seeds):
-        records.append(draw_task(seed, args.T, args.bits, args.csi_errors))
+        records.append(draw_task(seed, args.T, args.bits, args.csi_errors, args.env))
         print(f"{j + 1}/{len(seeds)} draws, {time.perf_counter() - began:.0f} s", flush=True)
     meta = {
         **provenance(getattr(args, "command_line", None)),
+        "env_id": args.env,
         "seeds": seeds,
         "T": args.T,
         "bits": args.bits,

@@ -26,7 +26,7 @@ from ris_uav_env.flight import (
     start_flight,
     transition,
 )
-from ris_uav_env.multiuser import UserFlight, check_channels, start_user_flight
+from ris_uav_env.multiuser import UserFlight, start_user_flight
 from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario
@@ -194,10 +194,14 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.phase_mode = self.phase_model.name
         self.users = self.sampler.users
-        """The (U, 2) user positions in m of a multi-user setting; None: the one user w_G."""
-        self.U = 1 if self.users is None else len(self.users)
+        """The (U, 2) user positions in m of a multi-user setting (the current flight's where
+        they are drawn); None: the one user w_G."""
+        self._multiuser = self.sampler.U is not None
+        self.U = self.sampler.U or 1
+        self.user_scenarios: tuple[Scenario, ...] | None = getattr(self.sampler, "scenarios", None)
+        """The single-user scenario of each user of the current flight (w_G = users[k])."""
         # The observation of several users reads the flight's first channel estimate.
-        self._slotwise = self.phase_model.slotwise and self.users is None  # read every step
+        self._slotwise = self.phase_model.slotwise and not self._multiuser  # read every step
         self._decode = self.action_model.decoder(self.U)
         self.base_scenario = self.sampler.base
         self.scenario = self.base_scenario
@@ -227,13 +231,15 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         # Every option is validated before the generator or the flight changes.
         options = check_options(options, self.reset_options)
-        if self.users is None:
+        if not self._multiuser:
             plan = plan_reset(options, self.sampler, self.phase_model)
         else:
+            sampler: Any = self.sampler
             value = options.get("channels")
-            installed = None if value is None else check_channels(self.sampler.scenarios, value)  # type: ignore[attr-defined]
+            installed = None if value is None else sampler.check_installed(value)
+            pinned = sampler.check_pinned(options["scenario"]) if options.get("scenario") is not None else None
         super().reset(seed=seed)
-        if self.users is None:
+        if not self._multiuser:
             self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
             sc = self.scenario
             self._snr = self.phase_model.bind(sc, self.channel, self.theta)
@@ -241,10 +247,12 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._links: Any = ((sc, self._snr),)
             self._S = None if self.objective.per_slot else [0.0]
         else:
-            self.channels, self.theta = start_user_flight(installed, self.sampler, self.phase_model, self.np_random)  # type: ignore[arg-type]
+            layout = sampler.layout(self.np_random, pinned)
+            self.scenario, self.users, self.user_scenarios = layout.scenario, layout.users, layout.scenarios
+            self.channels, self.theta = start_user_flight(installed, layout, self.phase_model, self.np_random)
             flight = UserFlight(
                 self.phase_model,
-                self.sampler,  # type: ignore[arg-type]
+                layout,
                 self._observer,  # type: ignore[arg-type]
                 np.array([c.h_tilde for c in self.channels]),
                 np.stack([c.h_rg for c in self.channels]),

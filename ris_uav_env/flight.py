@@ -174,8 +174,8 @@ def channel_from_option(scenario: Scenario, value: Any, z_R: float | None = None
 
 def reset_options(sampler: InstanceSampler) -> tuple[str, ...]:
     """The reset options of an env drawing its instances from ``sampler``."""
-    if sampler.users is not None:
-        return USERS_RESET_OPTIONS
+    if sampler.U is not None:
+        return (*USERS_RESET_OPTIONS, "scenario") if sampler.pinnable else USERS_RESET_OPTIONS
     return RESET_OPTIONS if sampler.pinnable else RESET_OPTIONS[:2]
 
 

@@ -26,14 +26,17 @@ class InstanceSampler(ABC):
         base: the scenario whose fields the instances share, except ``varying``.
         varying: the ``Scenario`` fields (derived ones included) that differ between instances.
         pinnable: the keys ``reset(options={"scenario": {...}})`` may fix.
-        users: see below.
+        users, U: see below.
     """
 
     base: Scenario
     varying: tuple[str, ...] = ()
     pinnable: tuple[str, ...] = ()
     users: Any = None
-    """The (U, 2) positions in m of the users a flight serves by TDMA; None: the one user
+    """The (U, 2) positions in m of the users every flight serves by TDMA, where they are
+    fixed; None: the one user ``w_G`` of each instance, or users drawn per flight."""
+    U: int | None = None
+    """How many users a flight serves by TDMA (``multiuser.UserSampler``); None: the one user
     ``w_G`` of each instance."""
 
     @property

@@ -22,8 +22,9 @@ Functions broadcast: positions ``x, y`` of shape (...) and per-user arrays of sh
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
-from typing import Any
+from abc import abstractmethod
+from collections.abc import Mapping, Sequence
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,8 +39,8 @@ from ris_uav_env.channel import (
     optimal_phases,
     rate,
 )
-from ris_uav_env.instances import FixedInstance
-from ris_uav_env.observation import ObservationModel, _Kinematics, channel_features
+from ris_uav_env.instances import InstanceRanges, InstanceSampler
+from ris_uav_env.observation import ObservationModel, _Kinematics, centre, channel_features
 from ris_uav_env.scenario import Scenario, ScenarioBatch
 
 DEFAULT_USERS: tuple[tuple[float, float], ...] = ((0.0, 70.0), (-150.0, 50.0), (150.0, 50.0), (0.0, -100.0))
@@ -74,8 +75,10 @@ def draw_user_channels(scenarios: Sequence[Scenario], rng: np.random.Generator) 
     return tuple(draw_channel(sc, rng) for sc in scenarios)
 
 
-def check_channels(scenarios: Sequence[Scenario], channels: Any) -> tuple[Channel, ...]:
-    """``channels`` (one ``Channel`` or ``{"h_tilde", "h_rg"}`` dict per user) as Channels."""
+def check_channels(scenarios: Sequence[Scenario], channels: Any, z_R: float | None = None) -> tuple[Channel, ...]:
+    """``channels`` (one ``Channel`` or ``{"h_tilde", "h_rg"}`` dict per user) as Channels,
+    each keeping the SNR finite (``channel.check_channel_snr``; ``z_R`` the highest RIS the
+    flight may have, m)."""
     if not isinstance(channels, (list, tuple)) or len(channels) != len(scenarios):
         raise ValueError(f'options["channels"] must be a list of U = {len(scenarios)} channels, one per user')
     out = []
@@ -85,21 +88,23 @@ def check_channels(scenarios: Sequence[Scenario], channels: Any) -> tuple[Channe
         if not isinstance(value, Channel):
             raise ValueError('options["channels"]: each entry must be a Channel or a dict with keys "h_tilde", "h_rg"')
         value.check(sc)
-        check_channel_snr(sc, value, f'options["channels"][{k}]')
+        check_channel_snr(sc, value, f'options["channels"][{k}]', z_R)
         out.append(value)
     return tuple(out)
 
 
 def start_user_flight(
-    installed: Sequence[Channel] | None, sampler: UsersInstance, model: Any, rng: np.random.Generator
+    installed: Sequence[Channel] | None, layout: UserLayout, model: Any, rng: np.random.Generator
 ) -> tuple[tuple[Channel, ...], list[Any]]:
-    """The channels and phase states of a new flight: the ``installed`` channels (or drawn
-    user after user, ``draw_user_channels``), then each user's phase state in user order (one
-    state for every user where it is the RIS's own, ``PhaseModel.state_per_user``)."""
-    channels = tuple(installed) if installed is not None else draw_user_channels(sampler.scenarios, rng)
+    """The channels and phase states of a new flight in ``layout`` (drawn from ``rng`` before
+    them): the ``installed`` channels (or drawn user after user, ``draw_user_channels``), then
+    each user's phase state in user order (one state for every user where it is the RIS's
+    own, ``PhaseModel.state_per_user``)."""
+    scenarios = layout.scenarios
+    channels = tuple(installed) if installed is not None else draw_user_channels(scenarios, rng)
     if not model.state_per_user:
-        return channels, [model.draw(sampler.scenarios[0], rng, channels[0])] * len(channels)
-    states = [model.draw(sc, rng, channel) for sc, channel in zip(sampler.scenarios, channels, strict=True)]
+        return channels, [model.draw(scenarios[0], rng, channels[0])] * len(channels)
+    states = [model.draw(sc, rng, channel) for sc, channel in zip(scenarios, channels, strict=True)]
     return channels, states
 
 
@@ -113,7 +118,8 @@ def user_gains(scenario: Scenario, channels: Sequence[Channel]) -> tuple[NDArray
 def user_snr(scenario: Scenario, users: Any, A: Any, B: Any, x: Any, y: Any) -> Any:
     """SNR of each user at q = (x, y) m with the RIS aligned to that user (eq. 13), linear.
 
-    Arrays in (``x`` (...), ``A``, ``B`` (U,) or (..., U)): an array of shape (..., U) out.
+    Arrays in (``x`` (...), ``A``, ``B`` (U,) or (..., U); ``users`` (U, 2), or (K, U, 2) with
+    ``x`` (K,) and a ``ScenarioBatch`` of K RIS placements): an array of shape (..., U) out.
     Floats in (one UAV; ``users``, ``A``, ``B`` as lists): a list of U floats, computed
     with Python floats (NumPy on four entries costs more than the arithmetic)."""
     x_R, y_R = scenario.w_R
@@ -125,8 +131,16 @@ def user_snr(scenario: Scenario, users: Any, A: Any, B: Any, x: Any, y: Any) -> 
     users = np.asarray(users)
     x = np.asarray(x)[..., None]
     y = np.asarray(y)[..., None]
-    d_UR = ((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5
-    return _aligned(scenario, users[:, 0], users[:, 1], A, B, x, y, d_UR)
+    # K flights each with its own RIS (a ``ScenarioBatch``): one per row, across the users.
+    z_R = _per_row(scenario.z_R)
+    d_UR = ((scenario.z_U - z_R) ** 2 + (x - _per_row(x_R)) ** 2 + (y - _per_row(y_R)) ** 2) ** 0.5
+    return _aligned(scenario, users[..., 0], users[..., 1], A, B, x, y, d_UR)
+
+
+def _per_row(value: Any) -> Any:
+    """A scenario field over K flights, (K,), as a (K, 1) column against (K, U) users; a
+    shared one as it is."""
+    return value[..., None] if isinstance(value, np.ndarray) else value
 
 
 def _aligned(scenario: Scenario, x_k: Any, y_k: Any, A: Any, B: Any, x: Any, y: Any, d_UR: Any) -> Any:
@@ -162,19 +176,165 @@ def schedule_rates(
     return received / scenario.N
 
 
-class UsersInstance(FixedInstance):
+class UserLayout(NamedTuple):
+    """Where one flight's users and RIS are (or K flights', stacked).
+
+    Attributes:
+        scenario: the flight's scenario (its RIS placement; its w_G is not used), or a
+            ``ScenarioBatch`` over K flights.
+        users: the users' positions, (U, 2) m, or (K, U, 2) when the K flights differ.
+        scenarios: the single-user scenario of each user (w_G = users[k]; ``user_scenarios``),
+            a ``ScenarioBatch`` over K flights each where they differ.
+        flights: the K flights' own layouts where they differ; None for one flight, or K
+            flights in one layout.
+    """
+
+    scenario: Any
+    users: NDArray[np.float64]
+    scenarios: tuple[Any, ...]
+    flights: tuple[UserLayout, ...] | None = None
+
+
+def make_layout(scenario: Scenario, users: NDArray[np.float64]) -> UserLayout:
+    """The layout of one flight: ``scenario`` (its RIS) and ``users`` (``check_users``, m)."""
+    return UserLayout(scenario, users, user_scenarios(scenario, users))
+
+
+def stack_layouts(base: Scenario, layouts: Sequence[UserLayout]) -> UserLayout:
+    """K flights' layouts as one: their scenarios as ``ScenarioBatch`` es around ``base``
+    (the RIS placement varying; each user's w_G too) and their users (K, U, 2)."""
+    K = len(layouts)
+    varying = ("w_R", "z_R")
+    scenario = ScenarioBatch(base, K, varying)
+    scenarios = tuple(ScenarioBatch(base, K, ("w_G", *varying)) for _ in layouts[0].scenarios)
+    for i, layout in enumerate(layouts):
+        scenario.set(i, layout.scenario.replace(w_G=base.w_G))
+        for batch, sc in zip(scenarios, layout.scenarios, strict=True):
+            batch.set(i, sc)
+    users = np.stack([layout.users for layout in layouts])
+    return UserLayout(scenario, users, scenarios, tuple(layouts))
+
+
+class UserSampler(InstanceSampler):
+    """Draws the layout of each flight that serves ``U`` users by TDMA (``layout``)."""
+
+    U: int
+
+    @abstractmethod
+    def layout(self, rng: np.random.Generator, pinned: Mapping[str, Any] | None = None) -> UserLayout:
+        """The users and RIS of the next flight, drawn from ``rng`` with ``pinned`` fields fixed."""
+
+    @abstractmethod
+    def check_installed(self, channels: Any) -> tuple[Channel, ...]:
+        """The ``"channels"`` reset option (one channel per user) validated for any layout."""
+
+    def sample(self, rng: np.random.Generator, pinned: Mapping[str, Any] | None = None) -> Scenario:
+        return self.layout(rng, pinned).scenario
+
+
+class UsersInstance(UserSampler):
     """The fixed scenario of ``RisUavMultiUser-v0`` and its users (``check_users``, m).
 
-    ``scenario.w_G`` is not used; ``scenarios[k]`` is the scenario with w_G = users[k]."""
+    ``scenario.w_G`` is not used; ``scenarios[k]`` is the scenario with w_G = users[k]. Every
+    flight has this layout; nothing is drawn."""
 
     def __init__(self, base: Scenario, users: Any = None) -> None:
-        super().__init__(base)
+        self.base = base
         self.users = check_users(DEFAULT_USERS if users is None else users)
+        self.U = len(self.users)
         self.scenarios = user_scenarios(base, self.users)
+        self._layout = UserLayout(base, self.users, self.scenarios)
 
     @property
     def set_per_flight(self) -> tuple[str, ...]:
         return ("w_G",)  # the users replace it
+
+    def layout(self, rng: np.random.Generator, pinned: Mapping[str, Any] | None = None) -> UserLayout:
+        return self._layout
+
+    def check_installed(self, channels: Any) -> tuple[Channel, ...]:
+        return check_channels(self.scenarios, channels)
+
+
+LAYOUT_PINNABLE = ("users", "w_R", "z_R")
+"""The keys of ``reset(options={"scenario": {...}})`` that pin a random layout."""
+
+
+class RandomUsers(UserSampler):
+    """``RisUavMultiUserRandom-v0``'s layouts: U users uniform in the region ``x_G`` x ``y_G``
+    of ``ranges`` and the RIS (``x_R``, ``y_R = 0``, ``z_R``) uniform in its ranges, as
+    ``RisUavRandom-v0`` draws its one user and RIS; the flight time is the base's (the
+    flights of a batch stay in lockstep).
+
+    The draw order from the generator is the users (x_1, y_1, ..., x_U, y_U), then x_R, z_R;
+    pinned fields are drawn too (and then replaced), so pinning one leaves the others' draws
+    unchanged.
+    """
+
+    varying = ("w_R", "z_R")
+    pinnable = LAYOUT_PINNABLE
+
+    def __init__(self, base: Scenario, U: int, ranges: InstanceRanges) -> None:
+        if isinstance(U, bool) or not isinstance(U, (int, np.integer)) or U < 1:
+            raise ValueError(f"U = {U!r}: expected a whole number of users >= 1")
+        ranges.check(base)
+        self.base = base
+        self.U = int(U)
+        self.ranges = ranges
+        self._low = np.array([ranges.x_G[0], ranges.y_G[0]])
+        self._high = np.array([ranges.x_G[1], ranges.y_G[1]])
+
+    @property
+    def z_R_max(self) -> float:
+        return self.ranges.z_R[1]
+
+    @property
+    def set_per_flight(self) -> tuple[str, ...]:
+        return ("w_G", *self.varying)
+
+    def check_pinned(self, pinned: Any) -> dict[str, Any]:
+        pinned = super().check_pinned(pinned)
+        middle = self.ranges.middle()
+        chosen = {"users": np.full((self.U, 2), middle["w_G"]), "w_R": middle["w_R"], "z_R": middle["z_R"], **pinned}
+        try:
+            users = check_users(chosen["users"])
+            if len(users) != self.U:
+                raise ValueError(f"users must hold U = {self.U} positions, got {len(users)}")
+            layout = make_layout(self.base.replace(w_R=chosen["w_R"], z_R=chosen["z_R"]), users)
+        except ValueError as exc:
+            raise ValueError(f'options["scenario"]: {exc}') from exc
+        for k, sc in enumerate(layout.scenarios):
+            problem = self.ranges.contains(sc)
+            if problem is not None:
+                raise ValueError(f'options["scenario"]: user {k}: {problem}')
+        if "users" in pinned:
+            pinned["users"] = users
+        return pinned
+
+    def layout(self, rng: np.random.Generator, pinned: Mapping[str, Any] | None = None) -> UserLayout:
+        r = self.ranges
+        users = rng.uniform(self._low, self._high, size=(self.U, 2))
+        x_R, z_R = (rng.uniform(*getattr(r, name)) for name in ("x_R", "z_R"))
+        chosen = {"users": users, "w_R": (x_R, 0.0), "z_R": z_R, **(pinned or {})}
+        return make_layout(self.base.replace(w_R=chosen["w_R"], z_R=chosen["z_R"]), check_users(chosen["users"]))
+
+    def check_installed(self, channels: Any) -> tuple[Channel, ...]:
+        # Any layout: the base's M and, for the SNR bound, the highest RIS of the ranges.
+        return check_channels([self.base] * self.U, channels, self.z_R_max)
+
+
+def random_users(
+    base: Scenario,
+    U: int = len(DEFAULT_USERS),
+    x_G_range: tuple[float, float] = (-400.0, 400.0),
+    y_G_range: tuple[float, float] = (-100.0, 150.0),
+    x_R_range: tuple[float, float] = (-400.0, 400.0),
+    z_R_range: tuple[float, float] = (20.0, 60.0),
+) -> RandomUsers:
+    """The sampler of ``RisUavMultiUserRandom-v0`` from its keyword arguments: U users in the
+    region ``x_G_range`` x ``y_G_range`` and the RIS in ``x_R_range``, ``z_R_range`` (m)."""
+    ranges = InstanceRanges(T=(base.T, base.T), x_G=x_G_range, y_G=y_G_range, x_R=x_R_range, z_R=z_R_range)
+    return RandomUsers(base, U, ranges)
 
 
 def _aligned_at(scenario: Any, x_k: Any, y_k: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
@@ -200,30 +360,41 @@ class UserFlight:
     def __init__(
         self,
         model: Any,
-        sampler: UsersInstance,
+        layout: UserLayout,
         observer: MultiUserObservation,
         h_tilde: NDArray,
         h_rg: NDArray,
         states: Sequence[Any],
     ) -> None:
-        self.scenarios = scenarios = sampler.scenarios
-        self.users = users = sampler.users
-        U = len(users)
-        sc = sampler.base
+        self.scenarios = scenarios = layout.scenarios
+        self.users = users = layout.users
+        U = users.shape[-2]
+        sc = layout.scenario
         self.batch = h_tilde.ndim == 2
         seen = [model.observed(_link(h_tilde, h_rg, k), states[k]) for k in range(U)]
         seen_tilde = np.stack([np.asarray(c.h_tilde) for c in seen], axis=-1)
         seen_rg = np.stack([np.asarray(c.h_rg) for c in seen], axis=-2)
         A_seen, B_seen = gains_of(sc, seen_tilde, seen_rg)
-        gains = observer.user_constants(scenarios, users, seen_tilde, seen_rg, A_seen, B_seen)
+        if layout.flights is None:
+            gains = observer.user_constants(scenarios, users, seen_tilde, seen_rg, A_seen, B_seen)
+        else:
+            # Flights in layouts of their own: each one's entries as its single env computes them.
+            gains = np.stack(
+                [
+                    observer.user_constants(f.scenarios, f.users, seen_tilde[i], seen_rg[i], A_seen[i], B_seen[i])
+                    for i, f in enumerate(layout.flights)
+                ]
+            )
         self._scenario = sc
         self._snr_at: tuple[Any, Any, Any] = (None, None, None)
+        # The users' coordinates, (U,) each, or (K, U) where the flights have their own users.
+        self._users_x, self._users_y = users[..., 0], users[..., 1]
         if model.name == "optimal":
             A, B = A_seen, B_seen
             self._A, self._B = A, B
             snrs = [
-                functools.partial(_aligned_at, scenarios[k], float(x_k), float(y_k), *_entries(A, B, k, self.batch))
-                for k, (x_k, y_k) in enumerate(users)
+                functools.partial(_aligned_at, scenarios[k], *_position(users, k), *_entries(A, B, k, self.batch))
+                for k in range(U)
             ]
             if not self.batch:
                 # The observation computes every user's SNR at q[n] on this same channel, so
@@ -236,12 +407,13 @@ class UserFlight:
         self.links = tuple(zip(scenarios, snrs, strict=True))
         """(scenario, SNR function) of each user: what the single env serves."""
         if self.batch:
+            K = h_tilde.shape[0]
             self.gains = gains
-            self.S = np.zeros((h_tilde.shape[0], U))
+            self.S = np.zeros((K, U))
             self._users_array = users
             self._A_seen, self._B_seen = A_seen, B_seen
-            self._rows = np.arange(h_tilde.shape[0])
-            self._view = ScenarioBatch(sc, h_tilde.shape[0], ("w_G",))
+            self._rows = np.arange(K)
+            self._view = _served_view(sc, K)
         else:
             # Python floats: one flight's step is a few microseconds of arithmetic.
             self.gains = gains.tolist()
@@ -255,8 +427,12 @@ class UserFlight:
             return self.links[k]
         view = self._view
         x_G, y_G = view.w_G
-        x_G[:] = self.users[k, 0]
-        y_G[:] = self.users[k, 1]
+        if self._users_x.ndim == 1:
+            x_G[:] = self._users_x[k]
+            y_G[:] = self._users_y[k]
+        else:
+            x_G[:] = self._users_x[self._rows, k]
+            y_G[:] = self._users_y[self._rows, k]
         if self._A is not None:
             return view, functools.partial(_read_served_snr, self, k)
         return view, functools.partial(_served_snr, self.scenarios, self._snrs, k)
@@ -270,6 +446,24 @@ class UserFlight:
         snr = user_snr(self._scenario, self._users_list, self._A_seen, self._B_seen, x, y)
         self._snr_at = (x, y, snr)
         return [rate(g) for g in snr]
+
+
+def _position(users: NDArray, k: int) -> tuple[Any, Any]:
+    """User k's position: two floats, or two (K,) arrays where the flights have their own users."""
+    if users.ndim == 2:
+        return float(users[k, 0]), float(users[k, 1])
+    return users[:, k, 0], users[:, k, 1]
+
+
+def _served_view(scenario: Any, K: int) -> ScenarioBatch:
+    """The scenario batch the served users' links are computed in: ``scenario`` (one, or a
+    ``ScenarioBatch`` of K RIS placements) with a w_G per flight, written by ``served``."""
+    if not isinstance(scenario, ScenarioBatch):
+        return ScenarioBatch(scenario, K, ("w_G",))
+    view = ScenarioBatch(scenario.base, K, ("w_G", *scenario.varying))
+    for name in scenario.varying:
+        setattr(view, name, getattr(scenario, name))
+    return view
 
 
 def _read_snr(flight: UserFlight, k: int, snr: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
@@ -342,17 +536,21 @@ class MultiUserObservation(ObservationModel):
     def __init__(self, scenario: Scenario, U: int) -> None:
         self._kinematics = _Kinematics(scenario, scenario.N)
         self.U = U
+        layout = self.layout_entries(scenario)
         self.names = (
             "x",
             "y",
             "time_left",
             "slack",
             *(f"{name}_{k}" for name in ("gain_A", "gain_B", "hover_rate") for k in range(U)),
+            *(name for name, _ in layout),
             *(f"{name}_{k}" for name in ("rate", "received") for k in range(U)),
         )
-        self.CONSTANT = tuple(range(4, 4 + 3 * U))
-        self.DYNAMIC = (0, 1, 2, 3, *range(4 + 3 * U, 4 + 5 * U))
-        super().__init__([*self._kinematics.bounds(scenario.N), *[(0.0, 1.0)] * (5 * U)])
+        G = 3 * U + len(layout)
+        self.CONSTANT = tuple(range(4, 4 + G))
+        self.DYNAMIC = (0, 1, 2, 3, *range(4 + G, 4 + G + 2 * U))
+        bounds = [*self._kinematics.bounds(scenario.N), *[(0.0, 1.0)] * (3 * U)]
+        super().__init__([*bounds, *(bound for _, bound in layout), *[(0.0, 1.0)] * (2 * U)])
         self._gains: Any = ()
         self._rates: Any = None
         self._S: Any = None
@@ -373,6 +571,11 @@ class MultiUserObservation(ObservationModel):
         d_UR = np.sqrt((sc.z_U - sc.z_R) ** 2 + (users[:, 0] - x_R) ** 2 + (users[:, 1] - y_R) ** 2)
         hover = rate(_aligned(sc, users[:, 0], users[:, 1], A, B, users[:, 0], users[:, 1], d_UR))
         return np.concatenate([c_A, c_B, hover / (1.0 + hover)], axis=-1)
+
+    def layout_entries(self, scenario: Scenario) -> list[tuple[str, tuple[float, float]]]:
+        """The names and bounds of the constant entries that place the users and the RIS,
+        after the gains; none where every flight has the same layout."""
+        return []
 
     def bind(self, scenario: Any, flight: Any) -> None:  # type: ignore[override]
         """Use this flight's (or batch's) ``UserFlight`` from now on: its constant entries,
@@ -410,3 +613,50 @@ class MultiUserObservation(ObservationModel):
             )
         dynamic = self.dynamic_features(x, y, k)
         return (*dynamic[:4], *self.constant_features(), *dynamic[4:])
+
+
+class RandomUsersObservation(MultiUserObservation):
+    """The observation of ``RisUavMultiUserRandom-v0``, ``Box(6 + 7 U,)`` float32: that of
+    ``MultiUserObservation`` with the layout after the users' gains (entries 4+3U .. 5+5U),
+    so that one policy can serve any layout.
+
+    | Index           | Observation                                  | Unit |
+    |-----------------|----------------------------------------------|------|
+    | 4+3U .. 3+4U    | (x_k - c_x) / L, user k's position           | -    |
+    | 4+4U .. 3+5U    | (y_k - c_y) / L                              | -    |
+    | 4+5U, 5+5U      | (x_R - c_x) / L, z_R / z_U, the RIS           | -    |
+    | 6+5U .. 5+7U    | r_k and S_k as in ``MultiUserObservation``    | -    |
+
+    Each entry's bounds are those of its range (``RandomUsers``), so every layout the
+    sampler draws or a reset pins lies in the Box.
+    """
+
+    def __init__(self, scenario: Scenario, U: int, ranges: InstanceRanges) -> None:
+        self._ranges = ranges
+        super().__init__(scenario, U)
+
+    def layout_entries(self, scenario: Scenario) -> list[tuple[str, tuple[float, float]]]:
+        L = self._kinematics.L
+        c_x, c_y = centre(scenario)
+        r = self._ranges
+
+        def rel(bound: tuple[float, float], c: float) -> tuple[float, float]:
+            return (bound[0] - c) / L, (bound[1] - c) / L
+
+        return [
+            *((f"user_x_{k}", rel(r.x_G, c_x)) for k in range(self.U)),
+            *((f"user_y_{k}", rel(r.y_G, c_y)) for k in range(self.U)),
+            ("ris_x", rel(r.x_R, c_x)),
+            ("ris_height", (r.z_R[0] / scenario.z_U, r.z_R[1] / scenario.z_U)),
+        ]
+
+    def user_constants(
+        self, scenarios: Sequence[Scenario], users: NDArray, h_tilde: ArrayLike, h_rg: ArrayLike, A: Any, B: Any
+    ) -> NDArray:
+        """``MultiUserObservation``'s constant entries of one flight, then its layout."""
+        gains = super().user_constants(scenarios, users, h_tilde, h_rg, A, B)
+        sc = scenarios[0]
+        L = self._kinematics.L
+        c_x, c_y = self._kinematics.c_x, self._kinematics.c_y
+        ris = np.array([(sc.w_R[0] - c_x) / L, sc.z_R / sc.z_U])
+        return np.concatenate([gains, (users[:, 0] - c_x) / L, (users[:, 1] - c_y) / L, ris])

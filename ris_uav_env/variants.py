@@ -33,7 +33,7 @@ from gymnasium.envs.registration import register, registry
 from ris_uav_env.actions import ActionModel, get_action_model
 from ris_uav_env.channel import Channel, draw_channel
 from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instances
-from ris_uav_env.multiuser import MultiUserObservation, UsersInstance
+from ris_uav_env.multiuser import MultiUserObservation, RandomUsersObservation, UsersInstance, random_users
 from ris_uav_env.objectives import Objective, get_objective
 from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
 from ris_uav_env.phases import PHASE_ARGUMENTS, PhaseModel, make_phase_model
@@ -100,8 +100,8 @@ class Variant:
         if goal.a_max is not None and "a_max" not in fields and (scenario is None or scenario.a_max is None):
             fields["a_max"] = goal.a_max
         sampler = self.make_sampler(scenario, fields)
-        users = 1 if sampler.users is None else len(sampler.users)
-        if goal.per_joule and sampler.users is not None:
+        users = 1 if sampler.U is None else sampler.U
+        if goal.per_joule and sampler.U is not None:
             raise ValueError(
                 f"objective {goal.name!r} is defined for one user (EE = sum R delta_t / sum E); variant"
                 f" {self.name!r} serves {users} users: use 'maxmin' or 'sum'"
@@ -150,7 +150,11 @@ def multiuser_instance(base: Scenario, users: Any = None) -> UsersInstance:
 
 
 def multiuser_observation(sampler: InstanceSampler) -> MultiUserObservation:
-    return MultiUserObservation(sampler.base, len(sampler.users))  # type: ignore[attr-defined]
+    return MultiUserObservation(sampler.base, sampler.U)  # type: ignore[arg-type]
+
+
+def random_users_observation(sampler: InstanceSampler) -> RandomUsersObservation:
+    return RandomUsersObservation(sampler.base, sampler.U, sampler.ranges)  # type: ignore[arg-type, attr-defined]
 
 
 def paper_observation(sampler: InstanceSampler) -> PaperObservation:
@@ -222,4 +226,14 @@ MULTIUSER = register_variant(
         objective="maxmin",
     ),
     env_id="RisUavMultiUser-v0",
+)
+MULTIUSER_RANDOM = register_variant(
+    Variant(
+        "multiuser-random",
+        sampler=random_users,
+        observation=random_users_observation,
+        action="move+schedule",
+        objective="maxmin",
+    ),
+    env_id="RisUavMultiUserRandom-v0",
 )

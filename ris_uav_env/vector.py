@@ -36,7 +36,7 @@ from ris_uav_env.flight import (
     transition,
 )
 from ris_uav_env.motion import move
-from ris_uav_env.multiuser import UserFlight, check_channels
+from ris_uav_env.multiuser import UserFlight, draw_user_channels, stack_layouts
 from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.observation import FlightConstants
 from ris_uav_env.phases import PhaseModel
@@ -179,10 +179,12 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self._observer = parts
         self.users = self.sampler.users
-        """The (U, 2) user positions in m of a multi-user setting; None: the one user w_G."""
-        self.U = U = 1 if self.users is None else len(self.users)
+        """The (U, 2) user positions in m of a multi-user setting ((K, U, 2) where each flight
+        draws its own); None: the one user w_G."""
+        self._multiuser = self.sampler.U is not None
+        self.U = U = self.sampler.U or 1
         # The observation of several users reads the flight's first channel estimate.
-        self._slotwise = self.phase_model.slotwise and self.users is None
+        self._slotwise = self.phase_model.slotwise and not self._multiuser
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
@@ -202,21 +204,22 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self.observation_space = batch_space(self.single_observation_space, K)
         # Lockstep when every instance has the same N: the slot index is one int.
         self._lockstep = "N" not in self.sampler.varying
-        self.scenarios: Any = ScenarioBatch(base, K, self.sampler.varying) if self.sampler.varying else base
+        varying = self.sampler.varying and not self._multiuser  # a layout of users batches itself
+        self.scenarios: Any = ScenarioBatch(base, K, self.sampler.varying) if varying else base
         self._instances: list[Scenario] = [base] * K
         self._all = np.ones(K, dtype=np.bool_)
         self._all.setflags(write=False)
         self._none = np.zeros(K, dtype=np.bool_)
         self._none.setflags(write=False)
         self._rngs: list[np.random.Generator] | None = None
-        links = () if self.users is None else (U,)
+        links = (U,) if self._multiuser else ()
         self._h_tilde = np.zeros((K, *links), dtype=np.complex128)
         self._h_rg = np.zeros((K, *links, base.M), dtype=np.complex128)
         self._flight: UserFlight | None = None
         # What each user has received so far (objectives.receive), where the objective or the
         # observation reads it; the served users of every slot where the action schedules.
         self._S: NDArray[np.float64] | None = None
-        self._schedule = None if self.users is None else np.zeros((self.sampler.N_max, K), dtype=np.int64)
+        self._schedule = np.zeros((self.sampler.N_max, K), dtype=np.int64) if self._multiuser else None
         self._first_user = np.zeros(K, dtype=np.int64)
         self._states: list[Any] = [None] * K
         self._batch_state: Any = None
@@ -264,7 +267,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             if len(options) != K:
                 raise ValueError(f"a list of reset options needs num_envs = {K} entries, got {len(options)}")
             per_env = [check_options(o, self.reset_options) for o in options]
-        elif self.users is not None:
+        elif self._multiuser:
             per_env = [check_options(options, self.reset_options)] * K
         else:
             common = check_options(options, self.reset_options)
@@ -273,15 +276,23 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 entries = _per_env(value, K) if key in ("channel", "theta") else None
                 for i in range(K):
                     per_env[i][key] = value if entries is None else entries[i]
-        if self.users is not None:
-            return [ResetPlan(None, _user_channels(self.sampler, o.get("channels")), None) for o in per_env]
+        if self._multiuser:
+            sampler: Any = self.sampler
+            return [
+                ResetPlan(
+                    None if o.get("scenario") is None else sampler.check_pinned(o["scenario"]),
+                    None if o.get("channels") is None else sampler.check_installed(o["channels"]),
+                    None,
+                )
+                for o in per_env
+            ]
         return [plan_reset(o, self.sampler, self.phase_model) for o in per_env]
 
     def _start(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
         """New flights in sub-envs ``rows`` (``plans[j]`` for row ``rows[j]``)."""
         assert self._rngs is not None
         sampler, model = self.sampler, self.phase_model
-        if self.users is not None:
+        if self._multiuser:
             self._start_users(plans)
         elif not self.sampler.varying:
             self._start_shared(rows, plans)
@@ -297,7 +308,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 constants = model.observed_constants(scenario, channel, state)
                 for array, value in zip(self._constants, constants, strict=True):
                     array[i] = value
-        if self.users is None:
+        if not self._multiuser:
             self._bind()
             if not self.objective.per_slot:
                 self._S = np.zeros((self.num_envs, 1)) if self._S is None else self._S
@@ -320,34 +331,49 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
 
     def _start_users(self, plans: list[ResetPlan]) -> None:
         """New flights of a multi-user setting, in every sub-env (they run in lockstep). Each
-        generator draws its users' channels in the single env's order (user after user), so
+        generator draws its layout, then its users' channels in the single env's order (user
+        after user), then each user's phase state. Where every flight has the same layout,
         drawing user k for all the generators before user k + 1 (eq. 4's LoS part evaluated
-        once per user) gives the same numbers; then each user's phase state."""
+        once per user) gives the same numbers."""
         assert self._rngs is not None
-        scenarios = self.sampler.scenarios  # type: ignore[attr-defined]
+        sampler: Any = self.sampler
+        rngs = self._rngs
+        layouts = [sampler.layout(rng, plan.pinned) for rng, plan in zip(rngs, plans, strict=True)]
+        for i, plan in enumerate(plans):
+            if plan.channel is not None:
+                self._h_tilde[i] = [c.h_tilde for c in plan.channel]
+                self._h_rg[i] = [c.h_rg for c in plan.channel]
         drawn = [i for i, plan in enumerate(plans) if plan.channel is None]
-        for k, sc_k in enumerate(scenarios):
-            if drawn:
-                self._h_tilde[drawn, k], self._h_rg[drawn, k] = draw_channels(sc_k, [self._rngs[i] for i in drawn])
-            for i, plan in enumerate(plans):
-                if plan.channel is not None:
-                    self._h_tilde[i, k] = plan.channel[k].h_tilde
-                    self._h_rg[i, k] = plan.channel[k].h_rg
+        if sampler.users is not None:
+            layout = layouts[0]
+            for k, sc_k in enumerate(layout.scenarios):
+                if drawn:
+                    self._h_tilde[drawn, k], self._h_rg[drawn, k] = draw_channels(sc_k, [rngs[i] for i in drawn])
+            user_scenarios: list[tuple[Scenario, ...]] = [layout.scenarios] * len(rngs)
+        else:
+            for i in drawn:
+                for k, channel in enumerate(draw_user_channels(layouts[i].scenarios, rngs[i])):
+                    self._h_tilde[i, k], self._h_rg[i, k] = channel.h_tilde, channel.h_rg
+            self._instances = [layout.scenario for layout in layouts]
+            self.users = np.stack([layout.users for layout in layouts])
+            layout = stack_layouts(self.base_scenario, layouts)
+            user_scenarios = [f.scenarios for f in layouts]
         model = self.phase_model
-        drawn_for = scenarios if model.state_per_user else scenarios[:1]  # one RIS state for all users
+        U = self.U if model.state_per_user else 1  # one RIS state for all users
         states = [
             model.stack(
                 [
-                    model.draw(sc_k, rng, Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]))
-                    for i, rng in enumerate(self._rngs)
+                    model.draw(user_scenarios[i][k], rng, Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]))
+                    for i, rng in enumerate(rngs)
                 ]
             )
-            for k, sc_k in enumerate(drawn_for)
+            for k in range(U)
         ]
         if not model.state_per_user:
-            states = states * len(scenarios)
+            states = states * self.U
         self._states = states
-        self._flight = UserFlight(model, self.sampler, self._observer, self._h_tilde, self._h_rg, states)  # type: ignore[arg-type]
+        self.scenarios = layout.scenario
+        self._flight = UserFlight(model, layout, self._observer, self._h_tilde, self._h_rg, states)  # type: ignore[arg-type]
         self._observer.bind(self.scenarios, self._flight)
         self._S = self._flight.S
         self._write_constants()
@@ -661,7 +687,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """The channel of each sub-env's current flight (a tuple of one per user where the
         setting has several)."""
         self._require_reset("channels")
-        if self.users is not None:
+        if self._multiuser:
             return [
                 tuple(Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]) for k in range(self.U))
                 for i in range(self.num_envs)
@@ -672,7 +698,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
     def thetas(self) -> Any:
         """The phase model's per-flight states stacked (K, ...) (the random phases in rad);
         None for models without one. With several users, one such stack per user."""
-        if self.users is not None:
+        if self._multiuser:
             return self._states
         return self.phase_model.stack(self._states)
 
@@ -680,7 +706,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """The scenario and channel of sub-env i's current flight (with several users, a
         tuple of one channel per user)."""
         self._require_reset("flights")
-        if self.users is not None:
+        if self._multiuser:
             return self._instances[i], self.channels[i]
         return self._instances[i], Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i])
 
@@ -694,8 +720,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         paths = self.trajectories
         rates = [None] * self.num_envs if self._last_rate is None else self._last_rate.tolist()
         slots = self.slots
+        users = [self.users] * self.num_envs if self.users is None or self.users.ndim == 2 else self.users
         return tuple(
-            top_view(self._instances[i], paths[i], rates[i], min(int(slots[i]), self._instances[i].N), users=self.users)
+            top_view(self._instances[i], paths[i], rates[i], min(int(slots[i]), self._instances[i].N), users=users[i])
             for i in range(self.num_envs)
         )
 
@@ -711,8 +738,3 @@ class RisUavRandomVectorEnv(RisUavVectorEnv):
 
     def __init__(self, num_envs: int = 1, variant: str | Variant = "random", **kwargs: Any) -> None:
         super().__init__(num_envs=num_envs, variant=variant, **kwargs)
-
-
-def _user_channels(sampler: Any, value: Any) -> Any:
-    """The channels, one per user, that the ``"channels"`` reset option installs (None: draw)."""
-    return None if value is None else check_channels(sampler.scenarios, value)

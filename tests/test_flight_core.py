@@ -17,7 +17,7 @@ import ris_uav_env  # noqa: F401  (registers the ids)
 from ris_uav_env import RisUavEnv, RisUavVectorEnv, average_rate
 from ris_uav_env.actions import ACTION_MODELS
 from ris_uav_env.channel import Channel, distances, gains_of, optimal_phases, rate, snr_full
-from ris_uav_env.multiuser import UsersInstance, draw_user_channels
+from ris_uav_env.multiuser import DEFAULT_USERS, UsersInstance, draw_user_channels
 from ris_uav_env.objectives import OBJECTIVES
 from ris_uav_env.phases import draw_estimation_error
 from ris_uav_env.variants import (
@@ -55,7 +55,7 @@ def test_the_parts_have_one_registry_each():
     assert VARIANTS["paper"].action == "move" and VARIANTS["paper"].objective == "rate"
 
 
-@pytest.mark.parametrize("env_id", ["RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0"])
+@pytest.mark.parametrize("env_id", ["RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0", "RisUavMultiUserRandom-v0"])
 def test_every_registered_id_runs_on_the_two_shells(env_id):
     spec = registry[env_id]
     assert spec.entry_point.split(":")[0] == "ris_uav_env.env"
@@ -122,48 +122,70 @@ def _served_links(env, steps):
     return [(n + 1, info["served"], trajectory[n]) for n, (_, _, info) in enumerate(steps)]
 
 
+MULTIUSER_IDS = ["RisUavMultiUser-v0", "RisUavMultiUserRandom-v0"]
+"""The fixed layout of users and the random one (users and RIS drawn at every reset)."""
+
+
+@pytest.mark.parametrize("env_id", MULTIUSER_IDS)
 @pytest.mark.parametrize("bits", [1, 2])
-def test_multiuser_b_bit_rate_is_the_served_users_discrete_optimum_by_brute_force(bits):
-    env = gym.make("RisUavMultiUser-v0", T=T, M=4, phase_bits=bits)
+def test_multiuser_b_bit_rate_is_the_served_users_discrete_optimum_by_brute_force(env_id, bits):
+    env = gym.make(env_id, T=T, M=4, phase_bits=bits)
     u = env.unwrapped
     steps = _fly(env, 5, _actions(env, 5, T))
     L = 2**bits
     thetas = np.array(list(itertools.product(range(L), repeat=4))) * (2 * np.pi / L)  # all L^M phase vectors
     served = set()
     for (n, k, (x, y)), (_, _, info) in zip(_served_links(u, steps), steps, strict=True):
-        sc_k = u.sampler.scenarios[k]
+        sc_k = u.user_scenarios[k]
+        assert sc_k.w_G == tuple(u.users[k]) and sc_k.w_R == u.scenario.w_R and sc_k.z_R == u.scenario.z_R
         best = rate(snr_full(sc_k, u.channels[k], np.full(len(thetas), x), np.full(len(thetas), y), thetas)).max()
         assert info["rate"] == pytest.approx(float(best), rel=1e-9), (n, k)
         served.add(k)
     assert len(served) > 1  # the random scores served several users
 
 
-def _estimates(u, seed, eps, refresh):
-    """Each user's channel estimate (slot by slot for ``refresh="slot"``), drawn again from the
-    stream of ``reset(seed=seed)``: the users' channels, then each user's estimation error."""
+def _layout(env_id, seed):
+    """The users (U, 2) and RIS (x_R, z_R) of ``reset(seed=seed)``, drawn again from its
+    stream (nothing for the fixed layout), and the generator after them."""
     rng = np.random.default_rng(seed)
-    channels = draw_user_channels(u.sampler.scenarios, rng)
+    if env_id == "RisUavMultiUser-v0":
+        return np.array(DEFAULT_USERS), (0.0, 40.0), rng
+    users = rng.uniform((-400.0, -100.0), (400.0, 150.0), size=(4, 2))  # x_1, y_1, ..., x_U, y_U
+    x_R, z_R = rng.uniform(-400.0, 400.0), rng.uniform(20.0, 60.0)
+    return users, (x_R, z_R), rng
+
+
+def _estimates(env_id, u, seed, eps, refresh):
+    """Each user's channel estimate (slot by slot for ``refresh="slot"``), drawn again from the
+    stream of ``reset(seed=seed)``: the layout, the users' channels, then each user's
+    estimation error."""
+    users, (x_R, z_R), rng = _layout(env_id, seed)
+    np.testing.assert_array_equal(u.users, users)
+    assert u.scenario.w_R == (x_R, 0.0) and u.scenario.z_R == z_R
+    scenarios = [u.scenario.replace(w_G=(float(x), float(y))) for x, y in users]
+    channels = draw_user_channels(scenarios, rng)
     assert all(c == d for c, d in zip(channels, u.channels, strict=True))
     slots = u.scenario.N if refresh == "slot" else None
-    errors = [draw_estimation_error(sc, eps, rng, slots=slots) for sc in u.sampler.scenarios]
-    return channels, errors
+    errors = [draw_estimation_error(sc, eps, rng, slots=slots) for sc in scenarios]
+    return scenarios, channels, errors
 
 
+@pytest.mark.parametrize("env_id", MULTIUSER_IDS)
 @pytest.mark.parametrize("refresh", ["flight", "slot"])
-def test_multiuser_csi_rate_is_the_true_channel_under_phases_set_on_the_estimate(refresh):
+def test_multiuser_csi_rate_is_the_true_channel_under_phases_set_on_the_estimate(env_id, refresh):
     eps, seed = 0.1, 8
-    env = gym.make("RisUavMultiUser-v0", T=T, csi_error=eps, csi_refresh=refresh)
+    env = gym.make(env_id, T=T, csi_error=eps, csi_refresh=refresh)
     u = env.unwrapped
     steps = _fly(env, seed, _actions(env, seed, T))
-    channels, errors = _estimates(u, seed, eps, refresh)
-    exact = gym.make("RisUavMultiUser-v0", T=T)
+    scenarios, channels, errors = _estimates(env_id, u, seed, eps, refresh)
+    exact = gym.make(env_id, T=T)
     exact_steps = _fly(exact, seed, _actions(env, seed, T))
+    np.testing.assert_array_equal(exact.unwrapped.users, u.users)  # the layout is drawn before the channels
     for (n, k, (x, y)), (_, _, info) in zip(_served_links(u, steps), steps, strict=True):
         e = errors[k][n - 1] if refresh == "slot" else errors[k]
         estimate = Channel(h_tilde=channels[k].h_tilde + e[0], h_rg=channels[k].h_rg + e[1:])
-        sc_k = u.sampler.scenarios[k]
-        theta = optimal_phases(sc_k, estimate, x, y)  # eq. (12) on the estimate
-        assert info["rate"] == pytest.approx(float(rate(snr_full(sc_k, channels[k], x, y, theta))), rel=1e-9)
+        theta = optimal_phases(scenarios[k], estimate, x, y)  # eq. (12) on the estimate
+        assert info["rate"] == pytest.approx(float(rate(snr_full(scenarios[k], channels[k], x, y, theta))), rel=1e-9)
     # Phases set on an estimate never beat eq. (12) on the true channel at the same points.
     assert all(s[2]["rate"] <= e[2]["rate"] * (1 + 1e-12) for s, e in zip(steps, exact_steps, strict=True))
 
@@ -175,22 +197,23 @@ def test_multiuser_random_phases_are_one_ris_configuration_for_every_user():
     u = env.unwrapped
     steps = _fly(env, 6, _actions(env, 6, T))
     rng = np.random.default_rng(6)
-    draw_user_channels(u.sampler.scenarios, rng)
+    draw_user_channels(u.user_scenarios, rng)
     theta = rng.uniform(0.0, 2 * np.pi, size=u.scenario.M)
     assert all(np.array_equal(state, theta) for state in u.theta)
     for (n, k, (x, y)), (_, _, info) in zip(_served_links(u, steps), steps, strict=True):
-        expected = rate(snr_full(u.sampler.scenarios[k], u.channels[k], x, y, theta))
+        expected = rate(snr_full(u.user_scenarios[k], u.channels[k], x, y, theta))
         assert info["rate"] == pytest.approx(float(expected), rel=1e-12), (n, k)
 
 
+@pytest.mark.parametrize("env_id", MULTIUSER_IDS)
 @pytest.mark.parametrize(
     "kwargs",
-    [{"phase_bits": 1}, {"csi_error": 0.1}, {"csi_error": 0.1, "csi_refresh": "slot"}, {"phase_mode": "random"}],
+    [{}, {"phase_bits": 1}, {"csi_error": 0.1}, {"csi_error": 0.1, "csi_refresh": "slot"}, {"phase_mode": "random"}],
 )
-def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(kwargs):
+def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(env_id, kwargs):
     K = 3
-    envs = gym.make_vec("RisUavMultiUser-v0", num_envs=K, T=T, M=8, **kwargs)
-    singles = [gym.make("RisUavMultiUser-v0", T=T, M=8, **kwargs) for _ in range(K)]
+    envs = gym.make_vec(env_id, num_envs=K, T=T, M=8, **kwargs)
+    singles = [gym.make(env_id, T=T, M=8, **kwargs) for _ in range(K)]
     actions = np.stack([_actions(singles[0], 20 + i, T) for i in range(K)], axis=1)
     obs, _ = envs.reset(seed=40)
     np.testing.assert_array_equal(obs, np.stack([e.reset(seed=40 + i)[0] for i, e in enumerate(singles)]))
@@ -204,6 +227,9 @@ def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(kwargs):
             assert info["served"][i] == inf["served"] and terminated[i] == t
             if t:
                 np.testing.assert_allclose(info["user_rates"][i], inf["user_rates"], rtol=1e-9)
+    users = envs.unwrapped.users
+    for i, single in enumerate(singles):
+        np.testing.assert_array_equal(users[i] if users.ndim == 3 else users, single.unwrapped.users)
 
 
 def test_a_served_users_snr_is_eq13_also_away_from_the_observed_position():
@@ -230,3 +256,73 @@ def test_a_served_users_snr_is_eq13_also_away_from_the_observed_position():
         A_K, B_K = gains_of(sc, envs._h_tilde, envs._h_rg)
         expected = user_snr(sc, users, A_K, B_K, xs, ys)[np.arange(3), served]
         np.testing.assert_array_equal(snr(xs, ys, d_UG, d_UR, 1), expected)
+
+
+def test_a_random_layout_is_drawn_at_reset_and_observed():
+    """``RisUavMultiUserRandom-v0``: U users uniform in the region, then the RIS, from the
+    env's generator; the observation carries them (``RandomUsersObservation``) and the
+    served user's link is eq. (13) in the drawn layout."""
+    env = gym.make("RisUavMultiUserRandom-v0", T=T, U=3, x_G_range=(-200.0, 200.0), y_G_range=(0.0, 100.0))
+    u = env.unwrapped
+    assert env.action_space.shape == (5,) and env.observation_space.shape == (6 + 7 * 3,)
+    layouts = set()
+    for seed in (0, 1):
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        users = rng.uniform((-200.0, 0.0), (200.0, 100.0), size=(3, 2))
+        x_R, z_R = rng.uniform(-400.0, 400.0), rng.uniform(20.0, 60.0)
+        np.testing.assert_array_equal(u.users, users)
+        assert (u.scenario.w_R, u.scenario.z_R) == ((x_R, 0.0), z_R)
+        names = u._observer.names
+        L, (c_x, c_y) = 500.0, (0.0, 20.0)  # half of |qF - q0| and its midpoint, m
+        for k in range(3):
+            assert obs[names.index(f"user_x_{k}")] == np.float32((users[k, 0] - c_x) / L)
+            assert obs[names.index(f"user_y_{k}")] == np.float32((users[k, 1] - c_y) / L)
+        assert obs[names.index("ris_x")] == np.float32((x_R - c_x) / L)
+        assert obs[names.index("ris_height")] == np.float32(z_R / 80.0)
+        assert env.observation_space.contains(obs)
+        layouts.add(tuple(users.ravel()))
+        steps = _fly(env, seed, _actions(env, seed, T))
+        for (_, k, (x, y)), (_, _, info) in zip(_served_links(u, steps), steps, strict=True):
+            sc_k = u.scenario.replace(w_G=tuple(users[k]))
+            theta = optimal_phases(sc_k, u.channels[k], x, y)  # eq. (12) for the served user
+            assert info["rate"] == pytest.approx(float(rate(snr_full(sc_k, u.channels[k], x, y, theta))), rel=1e-10)
+    assert len(layouts) == 2
+
+
+def test_a_random_layout_is_pinned_by_a_reset_option():
+    """``options={"scenario": {"users", "w_R", "z_R"}}`` pins the layout (any subset; the rest
+    is drawn as without it); a layout outside the ranges raises before anything changes."""
+    env = gym.make("RisUavMultiUserRandom-v0", T=T)
+    u = env.unwrapped
+    users = [[-100.0, 0.0], [0.0, 50.0], [100.0, 0.0], [200.0, 100.0]]
+    env.reset(seed=4)
+    drawn = (u.users.copy(), u.scenario)
+    obs, _ = env.reset(seed=4, options={"scenario": {"users": users}})
+    np.testing.assert_array_equal(u.users, users)
+    assert u.scenario == drawn[1]  # the RIS drawn as without the pin
+    envs = gym.make_vec("RisUavMultiUserRandom-v0", num_envs=2, T=T)
+    vector_obs, _ = envs.reset(seed=4, options={"scenario": {"users": users}})
+    np.testing.assert_array_equal(vector_obs[0], obs)
+    env.reset(seed=4, options={"scenario": {"w_R": (10.0, 0.0), "z_R": 30.0}})
+    np.testing.assert_array_equal(u.users, drawn[0])
+    assert (u.scenario.w_R, u.scenario.z_R) == ((10.0, 0.0), 30.0)
+    before = (u.users.copy(), u.scenario, u.channels)
+    for bad, message in [
+        ({"users": [[0.0, 0.0]]}, "U = 4"),
+        ({"users": [[0.0, 0.0]] * 3 + [[900.0, 0.0]]}, "user 3: x_G = 900"),
+        ({"z_R": 90.0}, "z_R"),
+        ({"w_R": (0.0, 5.0)}, "y_R = 0"),
+        ({"T": 100.0}, "unknown field"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            env.reset(seed=5, options={"scenario": bad})
+        with pytest.raises(ValueError, match=message):
+            envs.reset(seed=5, options={"scenario": bad})
+    assert np.array_equal(u.users, before[0]) and u.scenario == before[1] and u.channels == before[2]
+    with pytest.raises(ValueError, match="sets w_R in every flight"):
+        gym.make("RisUavMultiUserRandom-v0", w_R=(0.0, 0.0))
+    with pytest.raises(ValueError, match="U = 0"):
+        gym.make("RisUavMultiUserRandom-v0", U=0)
+    with pytest.raises(ValueError, match="unknown reset option"):
+        gym.make("RisUavMultiUser-v0", T=T).reset(options={"scenario": {"users": users}})
