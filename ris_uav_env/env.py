@@ -140,7 +140,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       with ``csi_error``):
       refine ``phase_mode="optimal"`` through
       ``ris_uav_env.phases.make_phase_model``. Under imperfect CSI the observation's channel
-      entries are those of the estimate and the reward is the true channel's rate.
+      entries are those of the estimate and the reward is the true channel's rate; with
+      ``phase_bits`` too, the b-bit RIS is set on the flight's estimate
+      (``phases.EstimatedDiscretePhases``; not with ``csi_refresh="slot"``).
     * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
       registered ids set it. Its sampler's keyword arguments are accepted too; any other
       keyword must be a ``Scenario`` field the variant does not set itself (``ValueError``

@@ -572,6 +572,40 @@ class EstimatedCsiPhases(PhaseModel):
         return functools.partial(_snr_mismatched, scenario, A, B)
 
 
+class EstimatedDiscretePhases(PhaseModel):
+    """A b-bit RIS set on a channel estimate: ``DiscretePhases``' rule (the exact discrete
+    maximiser of eq. (5)'s amplitude, or eq. (12) rounded) applied to the estimate
+    ``h_hat = h + e`` of ``EstimatedCsiPhases`` (one per flight), the reward the true
+    channel's eq. (5) with those phases.
+
+    The state, the draw and what the observation reads are ``EstimatedCsiPhases``' (the same
+    estimate from the same stream as ``csi_error`` alone), the levels ``DiscretePhases``';
+    the SNR is eq. (5) in full (``channel.snr_full``) with the listed phases, so the tests
+    check it against brute force over the L^M phase vectors on the estimate. A fresh estimate
+    every slot (``csi_refresh="slot"``) is not offered with ``phase_bits``
+    (``make_phase_model`` refuses it).
+    """
+
+    needs_state = True
+
+    def __init__(self, bits: int, rule: str, csi_error: float) -> None:
+        self.discrete = DiscretePhases(bits, rule)
+        self.estimate = EstimatedCsiPhases(csi_error)
+        self.name = f"{self.discrete.name} on {self.estimate.name}"
+
+    def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
+        return self.estimate.draw(scenario, rng, channel)
+
+    def require_state(self, scenario: Scenario, state: Any) -> Any:
+        return self.estimate.require_state(scenario, state)
+
+    def observed(self, channel: Any, state: Any) -> Any:
+        return self.estimate.observed(channel, state)
+
+    def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
+        return self.discrete.phases(scenario, self.observed(channel, state), x, y, None)
+
+
 def _mismatched_B(scenario: Any, h_rg: Any, h_hat_tilde: Any, h_hat_rg: Any, magnitude: Any = None) -> Any:
     """B' of ``EstimatedCsiPhases``: sqrt(rho) e^{j arg h_hat_tilde} sum_i conj(h_RG,i) e^{j arg h_hat_RG,i};
     ``magnitude`` is |h_hat_RG| when the caller has it."""
@@ -626,6 +660,7 @@ def phase_model(phase_mode: str | PhaseModel) -> PhaseModel:
 
 _BITS_NAME = re.compile(r"(\d+)-bit (\w+)")
 _CSI_NAME = re.compile(r"csi (\S+?)( per slot)?")
+_BITS_ON_CSI_NAME = re.compile(r"(\d+)-bit (\w+) on csi (\S+)")
 
 
 @functools.lru_cache(maxsize=64)
@@ -633,8 +668,14 @@ def _parameterised(name: str) -> PhaseModel | None:
     """The model whose ``name`` is ``name`` among those ``make_phase_model`` builds, or None.
     Only a model's own name is read back (``"csi 0.10"`` is not ``"csi 0.1"``); cached, so one
     name gives one object, as a registered model does."""
-    if match := _BITS_NAME.fullmatch(name):
-        kwargs: dict[str, Any] = {"phase_bits": int(match[1]), "phase_rule": match[2]}
+    if match := _BITS_ON_CSI_NAME.fullmatch(name):
+        try:
+            eps = float(match[3])
+        except ValueError:
+            return None
+        kwargs: dict[str, Any] = {"phase_bits": int(match[1]), "phase_rule": match[2], "csi_error": eps}
+    elif match := _BITS_NAME.fullmatch(name):
+        kwargs = {"phase_bits": int(match[1]), "phase_rule": match[2]}
     elif match := _CSI_NAME.fullmatch(name):
         try:
             eps = float(match[1])
@@ -685,6 +726,9 @@ def make_phase_model(
             every slot, for the phases and the observation alike); "slot" only with
             ``csi_error``. With eps = 0 there is nothing to refresh: the paper's model.
 
+    ``phase_bits`` with ``csi_error`` > 0 is a b-bit RIS set on the flight's estimate
+    (``EstimatedDiscretePhases``); with ``csi_refresh="slot"`` it raises ``ValueError``.
+
     With every argument at its default the registered model itself is returned, so the
     paper's numbers are unchanged bit for bit. A refined model is a new object, not added
     to ``PHASE_MODELS`` (``phase_model`` reads its name back). Bad values raise
@@ -718,7 +762,12 @@ def make_phase_model(
     if model.name != "optimal":
         raise ValueError(f"phase_mode = {model.name!r}: phase_bits and csi_error refine phase_mode='optimal' only")
     if phase_bits is not None and imperfect:
-        raise ValueError("phase_bits and csi_error > 0 cannot be combined (not supported yet)")
+        if csi_refresh == "slot":
+            raise ValueError(
+                'phase_bits with csi_refresh = "slot" is not supported: a b-bit RIS is set on one estimate per'
+                ' flight (csi_refresh = "flight")'
+            )
+        return EstimatedDiscretePhases(int(phase_bits), phase_rule or "optimal", float(csi_error))
     if phase_bits is not None:
         return DiscretePhases(int(phase_bits), phase_rule or "optimal")
     return EstimatedCsiPhases(float(csi_error), csi_refresh or "flight")

@@ -326,3 +326,58 @@ def test_a_random_layout_is_pinned_by_a_reset_option():
         gym.make("RisUavMultiUserRandom-v0", U=0)
     with pytest.raises(ValueError, match="unknown reset option"):
         gym.make("RisUavMultiUser-v0", T=T).reset(options={"scenario": {"users": users}})
+
+
+def _brute_force_on_estimate(sc, channel, estimate, x, y, L):
+    """The true channel's rate under the b-bit phase vector best on the estimate: all L^M
+    phase vectors (M = 4) tried on the estimate, the winner's eq. (5) on the true channel."""
+    thetas = np.array(list(itertools.product(range(L), repeat=sc.M))) * (2 * np.pi / L)
+    xs, ys = np.full(len(thetas), x), np.full(len(thetas), y)
+    best = thetas[np.argmax(snr_full(sc, estimate, xs, ys, thetas))]
+    return float(rate(snr_full(sc, channel, x, y, best)))
+
+
+@pytest.mark.parametrize("env_id", ["RisUav-v0", *MULTIUSER_IDS])
+def test_a_b_bit_ris_set_on_the_estimate_by_brute_force(env_id):
+    """``phase_bits`` with ``csi_error``: the b-bit optimum on the estimate (the same estimate
+    as ``csi_error`` alone draws), the true channel's rate with it; the vector env equals the
+    single envs; a fresh estimate every slot is refused with one line."""
+    bits, eps, seed = 1, 0.2, 3
+    env = gym.make(env_id, T=T, M=4, phase_bits=bits, csi_error=eps)
+    u = env.unwrapped
+    assert u.phase_model.name == "1-bit optimal on csi 0.2"
+    actions = _actions(env, seed, T)
+    steps = _fly(env, seed, actions)
+    csi = gym.make(env_id, T=T, M=4, csi_error=eps)
+    csi_steps = _fly(csi, seed, actions)
+    for (obs, _, _), (csi_obs, _, _) in zip(steps, csi_steps, strict=True):
+        np.testing.assert_array_equal(obs[:4], csi_obs[:4])  # the same estimate observed, the same moves
+    if env_id == "RisUav-v0":
+        trajectory = steps[-1][2]["trajectory"]
+        links = [(n + 1, 0, trajectory[n]) for n in range(T)]
+        scenarios, channels, states = [u.scenario], [u.channel], [u.theta]
+    else:
+        links = _served_links(u, steps)
+        scenarios, channels, states = u.user_scenarios, u.channels, u.theta
+    for (n, k, (x, y)), (_, _, info) in zip(links, steps, strict=True):
+        e = states[k]
+        estimate = Channel(h_tilde=channels[k].h_tilde + e[0], h_rg=channels[k].h_rg + e[1:])
+        expected = _brute_force_on_estimate(scenarios[k], channels[k], estimate, x, y, 2**bits)
+        assert info["rate"] == pytest.approx(expected, rel=1e-9), (n, k)
+    K = 2
+    envs = gym.make_vec(env_id, num_envs=K, T=T, M=4, phase_bits=bits, csi_error=eps)
+    singles = [gym.make(env_id, T=T, M=4, phase_bits=bits, csi_error=eps) for _ in range(K)]
+    envs.reset(seed=seed)
+    for i, single in enumerate(singles):
+        single.reset(seed=seed + i)
+    for n in range(T):
+        a = np.stack([actions[n]] * K)
+        _, reward, _, _, info = envs.step(a)
+        for i, single in enumerate(singles):
+            _, r, _, _, inf = single.step(a[i])
+            assert info["rate"][i] == pytest.approx(inf["rate"], rel=1e-12) and reward[i] == pytest.approx(r, rel=1e-9)
+    with pytest.raises(ValueError, match='csi_refresh = "slot" is not supported'):
+        gym.make(env_id, phase_bits=bits, csi_error=eps, csi_refresh="slot")
+    from ris_uav_env.phases import phase_model
+
+    assert phase_model(u.phase_model.name).name == u.phase_model.name  # the name reads back

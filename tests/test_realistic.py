@@ -291,7 +291,7 @@ def test_defaults_are_the_paper_model():
         ({"phase_rule": "nearest"}, "phase_rule"),
         ({"csi_error": 0.1, "csi_refresh": "episode"}, "csi_refresh"),
         ({"csi_error": 0.1, "csi_refresh": "per-slot"}, "csi_refresh"),
-        ({"phase_bits": 2, "csi_error": 0.1}, "cannot be combined"),
+        ({"phase_bits": 2, "csi_error": 0.1, "csi_refresh": "slot"}, "csi_refresh"),
         ({"phase_bits": 2, "phase_mode": "random"}, "phase_mode"),
     ],
 )
