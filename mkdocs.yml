@@ -53,7 +53,7 @@ nav:
   - Tutorials:
       - Training an agent: tutorials/training.md
       - Comparing with SCA: tutorials/compare.md
-      - Adding a variant: tutorials/variant.md
+      - Adding a setting: tutorials/variant.md
   - The ris-uav command: cli.md
   - Scaling out (Ray, RLlib): scaling.md
   - Results:

@@ -166,7 +166,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ``slot`` (n), ``projected``, ``clipped``, ``energy`` (J: E[n] = P(V[n]) delta_t of the
     rotary-wing model, eq. (12) of Zeng et al. 2019, V[n] = |q[n+1] - q[n]| / delta_t with
     q[N+1] = qF; ``energy.RotaryWing.scalar_power``) and, with ``a_max``, ``accel_violated``; the last step
-    adds ``trajectory`` (N, 2) in m, ``energy_total`` (J) and ``average_rate`` (bps/Hz).
+    adds ``trajectory`` (N, 2) in m, ``energy_total`` (J) and ``average_rate`` (bps/Hz, R-bar of
+    eq. 8, whatever the objective).
 
     >>> import gymnasium as gym, ris_uav_env
     >>> env = gym.make("RisUav-v0", T=100)
@@ -346,10 +347,11 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _summary(self) -> dict[str, Any]:
         """The last step's info: the flown trajectory (N, 2) m and the objective's record."""
         info: dict[str, Any] = {"trajectory": np.array(self._path), "energy_total": self._E}
-        if self.objective.per_slot:
-            # R-bar (eq. 8): the mean of the N slot rates the steps already computed, the same
-            # function at the same positions as ``average_rate`` of the trajectory (as in the
-            # vector env); recomputing it cost a b-bit env a sweep of all N slots.
+        if self.objective.per_slot or not self._multiuser:
+            # R-bar (eq. 8), of every one-user flight whatever its objective: the mean of the N
+            # slot rates the steps already computed, the same function at the same positions as
+            # ``average_rate`` of the trajectory (as in the vector env); recomputing it cost a
+            # b-bit env a sweep of all N slots.
             info["average_rate"] = self._return / self.scenario.N
         if self._schedule is not None:
             info["schedule"] = np.array(self._schedule)

@@ -585,8 +585,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 trajectories[i] = self._path[:N_i, i].copy()
                 average[i] = self._return[i] / N_i
         summary = {"trajectory": trajectories, "energy_total": self._E.copy()}
-        if self.objective.per_slot:
-            summary["average_rate"] = average
+        if self.objective.per_slot or not self._multiuser:
+            summary["average_rate"] = average  # of every one-user flight, whatever its objective
         if self._schedule is not None:
             summary["schedule"] = self._schedule.T.copy()
         if self._S is not None:

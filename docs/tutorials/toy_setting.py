@@ -1,0 +1,106 @@
+"""A toy setting in one file: a polar move (heading and speed) and a rate capped at a target.
+
+The paper's scenario (``RisUav-v0``'s sampler and observation) with two new parts, each
+added to its registry, and the setting registered with Gymnasium:
+
+* the action model ``"polar"``: ``Box(-1, 1, (2,))``, a heading ``pi a_0`` (rad, from the x
+  axis) and a speed ``(a_1 + 1) / 2`` in units of v_max, so the move of the slot is
+  ``D (a_1 + 1) / 2 (cos pi a_0, sin pi a_0)``, then projected onto constraint (1) by the shell;
+* the objective ``"capped_rate"``: f(S) = min(S, R_target), the rate received up to a target
+  R_target (a QoS requirement): the reward is the change of f, so the return is
+  ``min(R-bar, R_target)`` (eq. 8) and slots after the target earn nothing.
+
+``gym.make("ToyPolar-v0")`` and ``gym.make_vec("ToyPolar-v0", num_envs=K)`` then work with no
+edit to the package, as do the env checkers, ``agents.evaluate.fly_batched`` and
+``baselines.compare`` (``tests/test_toy_setting.py``). ``HoverPolicy`` is a heuristic for it:
+fly to the user at full speed, hover there; the shell's projection turns the UAV back to
+qF in time.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ris_uav_env.actions import ActionModel, Decoder, register_action_model
+from ris_uav_env.flight import clip_action
+from ris_uav_env.objectives import Objective, register_objective
+from ris_uav_env.observation import centre, length_scale
+from ris_uav_env.scenario import Scenario
+from ris_uav_env.variants import Variant, paper_instance, paper_observation, register_variant
+
+R_TARGET = 1.0
+"""The target rate of ``"capped_rate"``, bps/Hz."""
+
+
+def polar_move(a_0: Any, a_1: Any) -> tuple[Any, Any]:
+    """The move (units of D) of heading ``pi a_0`` and speed ``(a_1 + 1) / 2``: floats or arrays."""
+    speed = 0.5 * (a_1 + 1.0)
+    heading = np.pi * a_0
+    return speed * np.cos(heading), speed * np.sin(heading)
+
+
+def decode_polar(action: Any) -> tuple[float, float, int, bool]:
+    """One action: the move as floats, the one user (0) served, whether it was clipped."""
+    a, clipped = clip_action(action)
+    a_x, a_y = polar_move(float(a[0]), float(a[1]))
+    return float(a_x), float(a_y), 0, clipped
+
+
+class PolarMove(ActionModel):
+    """Heading and speed instead of the Cartesian move of ``"move"``; one user."""
+
+    name = "polar"
+
+    def size(self, U: int) -> int:
+        if U != 1:
+            raise ValueError(f'action model "polar" serves one user, got U = {U}')
+        return 2
+
+    def decoder(self, U: int) -> Decoder:
+        self.size(U)
+        return decode_polar
+
+    def decode_batch(self, actions: Any, K: int, U: int) -> tuple[NDArray, NDArray, Any, Any]:
+        a, clipped = clip_action(actions, batch_shape=(K,))
+        a_x, a_y = polar_move(a[:, 0], a[:, 1])
+        return a_x, a_y, None, clipped
+
+
+def capped_rate(S: Any) -> Any:
+    """min(sum_k S_k, R_TARGET), bps/Hz: one flight's list of received rates, or (K, U) arrays."""
+    if isinstance(S, np.ndarray):
+        return np.minimum(S.sum(axis=-1), R_TARGET)
+    return min(math.fsum(S), R_TARGET)
+
+
+register_action_model(PolarMove())
+register_objective(Objective("capped_rate", capped_rate))
+TOY = register_variant(
+    Variant("toy-polar", paper_instance, paper_observation, action="polar", objective="capped_rate"),
+    env_id="ToyPolar-v0",
+)
+
+
+class HoverPolicy:
+    """Fly to the user at full speed and hover above it, in polar actions; SB3's ``predict``.
+
+    It reads the UAV position from observation entries 0-1 (``PaperObservation``); the
+    shell's projection keeps qF reachable, so the flight ends at qF."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.L = length_scale(scenario)
+        self.c = np.array(centre(scenario))
+        self.w_G = np.array(scenario.w_G)
+        self.D = scenario.D
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
+        q = np.asarray(obs, dtype=np.float64)[..., :2] * self.L + self.c
+        to_user = self.w_G - q
+        distance = np.hypot(to_user[..., 0], to_user[..., 1])
+        heading = np.arctan2(to_user[..., 1], to_user[..., 0]) / np.pi
+        speed = 2.0 * np.minimum(distance / self.D, 1.0) - 1.0
+        return np.stack([heading, speed], axis=-1).astype(np.float32), state
