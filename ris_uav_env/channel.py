@@ -75,9 +75,13 @@ def distances(scenario: Scenario, x: ArrayLike, y: ArrayLike) -> tuple[NDArray, 
     return d_UG, d_UR
 
 
-def rg_distance(scenario: Scenario) -> float:
-    """RIS-user distance d_RG in m (eq. 4, with the paper's z_I, w_I read as z_R, w_R)."""
-    return float(np.hypot(np.hypot(*np.subtract(scenario.w_R, scenario.w_G)), scenario.z_R))
+def rg_distance(scenario: Any) -> Any:
+    """RIS-user distance d_RG in m (eq. 4, with the paper's z_I, w_I read as z_R, w_R): a float
+    for one user, an array for a scenario whose w_G holds arrays (users that move)."""
+    x_G, y_G = scenario.w_G
+    x_R, y_R = scenario.w_R
+    d_RG = np.hypot(np.hypot(x_R - x_G, y_R - y_G), scenario.z_R)
+    return float(d_RG) if np.ndim(d_RG) == 0 else d_RG
 
 
 def ula_response(phi: ArrayLike, M: int, d_over_lambda: float) -> NDArray[np.complex128]:
@@ -111,17 +115,33 @@ def draw_channels(
     for i, rng in enumerate(rngs):
         h_tilde[i] = _cn(rng, ())
         h_nlos[i] = _cn(rng, (M,))
-    x_G = scenario.w_G[0]
-    x_R = scenario.w_R[0]
+    return h_tilde, rg_channel(scenario, h_nlos)
+
+
+def rg_los(scenario: Any) -> tuple[Any, NDArray[np.complex128]]:
+    """The deterministic parts of eq. (4) at the user ``scenario.w_G``: the path-loss amplitude
+    ``sqrt(rho d_RG^-alpha)`` and the LoS array response ``a(phi_RG)`` (..., M). A scenario whose
+    w_G holds arrays (users that move, ``ris_uav_env.mobility``) gives them per position."""
     d_RG = rg_distance(scenario)
-    phi_RG = (x_G - x_R) / d_RG
-    h_los = ula_response(phi_RG, M, scenario.d_over_lambda)
+    phi_RG = (scenario.w_G[0] - scenario.w_R[0]) / d_RG
+    return np.sqrt(scenario.rho * d_RG**-scenario.alpha), ula_response(phi_RG, scenario.M, scenario.d_over_lambda)
+
+
+def rg_channel(scenario: Any, h_nlos: ArrayLike) -> NDArray[np.complex128]:
+    """h_RG of eq. (4) from its CN(0, I) NLoS part ``h_nlos`` (..., M) at the user ``scenario.w_G``."""
+    amplitude, h_los = rg_los(scenario)
     beta = scenario.beta
     # eq. (4): path loss times the Rician mix of the LoS array response and CN(0, I) NLoS.
-    h_rg = np.sqrt(scenario.rho * d_RG**-scenario.alpha) * (
-        np.sqrt(beta / (1 + beta)) * h_los + np.sqrt(1 / (1 + beta)) * h_nlos
+    return np.asarray(amplitude)[..., None] * (np.sqrt(beta / (1 + beta)) * h_los + np.sqrt(1 / (1 + beta)) * h_nlos)
+
+
+def rg_nlos(scenario: Any, h_rg: ArrayLike) -> NDArray[np.complex128]:
+    """The NLoS part of ``h_rg`` at the user ``scenario.w_G``: eq. (4) solved for it (``rg_channel``'s inverse)."""
+    amplitude, h_los = rg_los(scenario)
+    beta = scenario.beta
+    return (np.asarray(h_rg) / np.asarray(amplitude)[..., None] - np.sqrt(beta / (1 + beta)) * h_los) / np.sqrt(
+        1 / (1 + beta)
     )
-    return h_tilde, h_rg
 
 
 def _cn(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.complex128]:

@@ -26,6 +26,7 @@ from ris_uav_env.flight import (
     start_flight,
     transition,
 )
+from ris_uav_env.mobility import MovingUsers, check_path, split_motion, with_users
 from ris_uav_env.multiuser import UserFlight, check_channels, start_user_flight
 from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.phases import PhaseModel
@@ -56,6 +57,37 @@ def render_ready(render_mode: str | None, started: bool) -> bool:
     if not started:
         raise RuntimeError("call reset() before render()")
     return True
+
+
+def check_motion(motion: Any, sampler: Any, model: PhaseModel) -> None:
+    """Raise ``ValueError`` unless the users' motion (``mobility.UserMotion``) fits the setting:
+    the optimal phases (eq. 13 per slot), and every user starting inside the region."""
+    if not motion.active:
+        return
+    if model.name != "optimal":
+        raise ValueError(
+            f"user_speed / fading_corr: moving users are modelled with the optimal phases (eq. 12), not {model.name!r}"
+        )
+    if not motion.moving:
+        return
+    if sampler.users is not None:
+        starts = np.asarray(sampler.users)
+    elif "w_G" in sampler.varying:
+        r = sampler.ranges
+        starts = np.array([[x, y] for x in r.x_G for y in r.y_G])
+    else:
+        starts = np.array([sampler.base.w_G])
+    if not motion.inside(starts):
+        raise ValueError(f"user_region = {motion.user_region}: the users start outside it ({starts.tolist()})")
+
+
+def path_slots(sampler: Any, pinned: dict[str, Any] | None) -> int:
+    """The slot count N a ``"user_path"`` reset option must have: the variant's, or the pinned T's."""
+    if "N" not in sampler.varying:
+        return int(sampler.base.N)
+    if pinned is None or "T" not in pinned:
+        raise ValueError('options["user_path"]: this variant draws T; pin it with options["scenario"] = {"T": ...}')
+    return int(sampler.base.replace(T=pinned["T"]).N)
 
 
 class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -189,8 +221,10 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         **kwargs: Any,
     ) -> None:
         self.variant = get_variant(variant)
+        self.motion, kwargs = split_motion(kwargs)
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self._observer = parts
+        check_motion(self.motion, self.sampler, self.phase_model)
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.phase_mode = self.phase_model.name
         self.users = self.sampler.users
@@ -201,13 +235,17 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._decode = self.action_model.decoder(self.U)
         self.base_scenario = self.sampler.base
         self.scenario = self.base_scenario
-        self.reset_options = reset_options(self.sampler)
+        self.reset_options = (*reset_options(self.sampler), "user_path")
         self.render_mode = render_mode
         self.action_space = self.action_model.space(self.U)
         self.observation_space = self._observer.space
         self._a_max = self.base_scenario.a_max
         if self._a_max is not None:
             self.observation_space = with_velocity(self.observation_space)
+        if self.motion.moving:
+            self.observation_space = with_users(self.observation_space, self.base_scenario, self.motion, self.U)
+        self._users = MovingUsers(self.motion, self._observer, self.base_scenario, 1, self.sampler.N_max, self.U)
+        self._moved = False  # whether this flight's users move (or fade) slot by slot
         self._prev: tuple[float, float] | None = None
         self._E = 0.0
         self._power = self.base_scenario.rotary_wing.scalar_power
@@ -232,6 +270,10 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         else:
             value = options.get("channels")
             installed = None if value is None else check_channels(self.sampler.scenarios, value)  # type: ignore[attr-defined]
+        path = options.get("user_path")
+        if path is not None:
+            N = path_slots(self.sampler, plan.pinned if self.users is None else None)
+            path = check_path(path, N, self.U, self.motion, self.base_scenario.delta_t)
         super().reset(seed=seed)
         if self.users is None:
             self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
@@ -255,6 +297,13 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._S = flight.S
             self._schedule = []
             sc = self.scenario
+        self._moved = self.motion.active or path is not None
+        if self._moved:
+            # After today's draws: the users' paths and fading (``mobility``).
+            starts = np.array([sc.w_G]) if self.users is None else self.users
+            channels = (self.channel,) if self.users is None else self.channels
+            self._users.start(0, sc, starts, channels, self.np_random, path)  # type: ignore[arg-type]
+            self._users.bind(sc, 1, self._S)
         self._n = 1
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]
@@ -264,6 +313,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._prev = None
         self._power = sc.rotary_wing.scalar_power
         self._delta_t = sc.delta_t
+        if self._moved:
+            return self._obs(sc.N), {"slot": 1, "user_position": self._user_position(1)}
         return self._obs(sc.N), {"slot": 1}
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
@@ -276,7 +327,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError(f"the flight is over (all N = {N} slots served): call reset()")
         # The action model gives the move and the served user; slot n is that user's link.
         a_x, a_y, served, clipped = self._decode(action)
-        link, snr_of = self._links[served]
+        link, snr_of = self._users.link(sc, served, n) if self._moved else self._links[served]
         x_n, y_n = self._x, self._y
         r, snr, d_UG, d_UR, x, y, projected, last, violated = transition(
             link, snr_of, x_n, y_n, n, N, a_x, a_y, self._prev
@@ -323,11 +374,16 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             if self._slotwise:
                 # The observation of slot n + 1 reads that slot's estimate.
                 self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
+            if self._moved:
+                self._users.bind(sc, n + 1, self._S)  # the users' slot n + 1
+        if self._moved:
+            info["user_position"] = self._user_position(n)
         self._n = n + 1
         self._last_rate = rate
-        if self._a_max is not None:
-            info["accel_violated"] = violated
-            self._prev = None if last else (x - x_n, y - y_n)
+        if self._a_max is not None or self.motion.moving:
+            if self._a_max is not None:
+                info["accel_violated"] = violated
+                self._prev = None if last else (x - x_n, y - y_n)
             return self._obs(N - n), reward, last, False, info
         # ``_obs`` inlined: the single env's step is a few microseconds, a call is a tenth of one.
         obs = np.array(self._observer.features(self._x, self._y, N - n), dtype=np.float32)
@@ -355,7 +411,29 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             dx, dy = (0.0, 0.0) if self._prev is None else self._prev
             D = self.scenario.D
             features = (*features, dx / D, dy / D)
+        if self.motion.moving:
+            # The users' current positions and velocities (``mobility.with_users``).
+            features = (*features, *self._users.features(self._n)[0].tolist())
         return np.array(features, dtype=np.float32)
+
+    def _user_position(self, n: int) -> NDArray[np.float64]:
+        """The users' positions in slot n, m: (2,) for one user, (U, 2) for several."""
+        w = self._users.positions(n)[0]
+        return w[0] if self.users is None else w
+
+    @property
+    def user_path(self) -> NDArray[np.float64]:
+        """The users' positions w[1..N] of this flight, m: (N, 2) for one user, (N, U, 2) for
+        several (fixed users: their positions in every slot)."""
+        if self._n == 0:
+            raise RuntimeError("call reset() before reading user_path")
+        N = self.scenario.N
+        if self._moved:
+            path = self._users.path[0, :N].copy()
+        else:
+            starts = np.array([self.scenario.w_G]) if self.users is None else np.asarray(self.users)
+            path = np.broadcast_to(starts, (N, *starts.shape)).copy()
+        return path[:, 0] if self.users is None else path
 
     @property
     def return_scale(self) -> int:

@@ -126,7 +126,7 @@ def user_snr(scenario: Scenario, users: Any, A: Any, B: Any, x: Any, y: Any) -> 
     x = np.asarray(x)[..., None]
     y = np.asarray(y)[..., None]
     d_UR = ((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5
-    return _aligned(scenario, users[:, 0], users[:, 1], A, B, x, y, d_UR)
+    return _aligned(scenario, users[..., 0], users[..., 1], A, B, x, y, d_UR)
 
 
 def _aligned(scenario: Scenario, x_k: Any, y_k: Any, A: Any, B: Any, x: Any, y: Any, d_UR: Any) -> Any:
@@ -370,8 +370,8 @@ class MultiUserObservation(ObservationModel):
         sc = scenarios[0]
         x_R, y_R = sc.w_R
         # Above user k: d_UG = z_U, and d_UR from the user's position (eqs. 2, 3, 13).
-        d_UR = np.sqrt((sc.z_U - sc.z_R) ** 2 + (users[:, 0] - x_R) ** 2 + (users[:, 1] - y_R) ** 2)
-        hover = rate(_aligned(sc, users[:, 0], users[:, 1], A, B, users[:, 0], users[:, 1], d_UR))
+        d_UR = np.sqrt((sc.z_U - sc.z_R) ** 2 + (users[..., 0] - x_R) ** 2 + (users[..., 1] - y_R) ** 2)
+        hover = rate(_aligned(sc, users[..., 0], users[..., 1], A, B, users[..., 0], users[..., 1], d_UR))
         return np.concatenate([c_A, c_B, hover / (1.0 + hover)], axis=-1)
 
     def bind(self, scenario: Any, flight: Any) -> None:  # type: ignore[override]

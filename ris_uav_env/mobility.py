@@ -1,0 +1,454 @@
+"""Moving ground users: a user-motion part of a setting, and the per-slot links it gives.
+
+The paper's user stands still and its small-scale fading is drawn once per flight. Here each
+user k follows a path w_k[n] (n = 1..N) inside a rectangular region, and the geometry follows
+it every slot: d_UG[n] (eq. 2), the R-G path loss and the LoS angle phi_RG[n] of eq. (4) at
+w_k[n]. The small-scale parts, h_tilde (eq. 2) and the NLoS vector of eq. (4), evolve by a
+Gauss-Markov AR(1) with per-slot correlation ``fading_corr`` (1: frozen, as drawn):
+
+    h[n+1] = fading_corr h[n] + sqrt(1 - fading_corr^2) w[n],  w[n] ~ CN(0, 1) (CN(0, I) for the NLoS).
+
+With the optimal phases (eq. 12) slot n's SNR is eq. (13) with that slot's gains
+A[n] = sqrt(rho) |h_tilde[n]|, B[n] = sqrt(rho) sum_i |h_RG,i[n]| and distances.
+
+Motion models (``user_speed`` v in m/s, slot ``delta_t``):
+
+* ``"gauss_markov"``: v[n] = a v[n-1] + sqrt(1 - a^2) sigma w[n], w[n] ~ N(0, I_2), with memory
+  a = ``motion_memory`` and sigma = v sqrt(2 / pi), so the stationary mean speed E|v[n]| is v
+  (the speed is Rayleigh); v[1] is drawn from the stationary law, and a speed above
+  ``SPEED_CAP`` v is scaled back to it. w[n+1] = w[n] + v[n+1] delta_t.
+* ``"random_waypoint"``: fly at speed v towards a waypoint uniform in the region; on arrival
+  (the slot it lies within v delta_t) stop on it and draw the next.
+
+Both reflect at the region's edges (the position is mirrored, the velocity component
+flipped). The path is drawn at reset from the env's generator, after everything today's
+envs draw (instance, channels, phase state), user after user, then the fading innovations
+(only with ``fading_corr < 1``): with ``user_speed = 0`` and ``fading_corr = 1`` nothing is
+drawn and the env is today's, step for step. What a user observes of a user is its current
+position and velocity (the backward difference (w[n] - w[n-1]) / delta_t, 0 in slot 1), never
+its future.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from ris_uav_env.channel import Channel, _cn, gains_of, rg_channel, rg_nlos
+from ris_uav_env.observation import FlightConstants, centre, channel_features, length_scale
+from ris_uav_env.phases import _snr_aligned_at
+from ris_uav_env.scenario import Scenario, ScenarioBatch
+
+MOTION_MODELS = ("gauss_markov", "random_waypoint")
+MOTION_ARGUMENTS = ("user_speed", "user_motion", "motion_memory", "user_region", "fading_corr")
+"""The env keyword arguments of the user motion (``UserMotion``'s fields)."""
+DEFAULT_REGION = ((-400.0, 400.0), (-100.0, 150.0))
+"""The users' region (x, y ranges in m): the user ranges of ``RisUavRandom-v0``."""
+SPEED_CAP = 4.0
+"""A Gauss-Markov user's speed is at most ``SPEED_CAP`` times its mean speed (the Rayleigh tail
+beyond is scaled back: P(|v| > 4 v-bar) = exp(-4 pi) ~ 3e-6); the observed velocity is
+divided by that bound, so it stays in [-1, 1]."""
+
+
+@dataclass(frozen=True)
+class UserMotion:
+    """How the users move and how their small-scale fading evolves (the env keyword arguments
+    ``MOTION_ARGUMENTS``).
+
+    Attributes:
+        user_speed: mean speed of each user, m/s (0: the paper's fixed users).
+        user_motion: one of ``MOTION_MODELS``.
+        motion_memory: a of the Gauss-Markov model per slot, in [0, 1) (0: a fresh velocity
+            every slot).
+        user_region: ((x_lo, x_hi), (y_lo, y_hi)) in m; the users stay inside it.
+        fading_corr: per-slot correlation of h_tilde and of the R-G NLoS vector, in [0, 1]
+            (1: drawn once per flight, the paper).
+    """
+
+    user_speed: float = 0.0
+    user_motion: str = "gauss_markov"
+    motion_memory: float = 0.9
+    user_region: tuple[tuple[float, float], tuple[float, float]] = DEFAULT_REGION
+    fading_corr: float = 1.0
+
+    def __post_init__(self) -> None:
+        speed = _number("user_speed", self.user_speed)
+        if speed < 0:
+            raise ValueError(f"user_speed = {self.user_speed!r}: expected a speed >= 0 in m/s")
+        if self.user_motion not in MOTION_MODELS:
+            raise ValueError(f"user_motion = {self.user_motion!r}: expected one of {', '.join(MOTION_MODELS)}")
+        memory = _number("motion_memory", self.motion_memory)
+        if not 0.0 <= memory < 1.0:
+            raise ValueError(f"motion_memory = {self.motion_memory!r}: expected 0 <= a < 1")
+        corr = _number("fading_corr", self.fading_corr)
+        if not 0.0 <= corr <= 1.0:
+            raise ValueError(f"fading_corr = {self.fading_corr!r}: expected a correlation in [0, 1]")
+        try:
+            (x_lo, x_hi), (y_lo, y_hi) = ((float(a), float(b)) for a, b in self.user_region)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"user_region = {self.user_region!r}: expected ((x_lo, x_hi), (y_lo, y_hi)) in m") from exc
+        if not all(map(math.isfinite, (x_lo, x_hi, y_lo, y_hi))) or x_lo >= x_hi or y_lo >= y_hi:
+            raise ValueError(f"user_region = {self.user_region!r}: expected finite lo < hi on both axes")
+        object.__setattr__(self, "user_speed", speed)
+        object.__setattr__(self, "motion_memory", memory)
+        object.__setattr__(self, "fading_corr", corr)
+        object.__setattr__(self, "user_region", ((x_lo, x_hi), (y_lo, y_hi)))
+
+    @property
+    def moving(self) -> bool:
+        """Whether the users move (and the observation carries their positions and velocities)."""
+        return self.user_speed > 0.0
+
+    @property
+    def active(self) -> bool:
+        """Whether anything changes from slot to slot (users or fading)."""
+        return self.moving or self.fading_corr < 1.0
+
+    @property
+    def speed_bound(self) -> float:
+        """The largest speed a user reaches, m/s (``SPEED_CAP`` times the mean for Gauss-Markov)."""
+        return self.user_speed * (SPEED_CAP if self.user_motion == "gauss_markov" else 1.0)
+
+    def inside(self, points: NDArray[np.float64]) -> bool:
+        (x_lo, x_hi), (y_lo, y_hi) = self.user_region
+        x, y = points[..., 0], points[..., 1]
+        return bool(np.all((x_lo <= x) & (x <= x_hi) & (y_lo <= y) & (y <= y_hi)))
+
+
+def _number(name: str, value: Any) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} = {value!r}: expected a real number")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} = {value!r}: expected a finite number")
+    return float(value)
+
+
+def split_motion(kwargs: Mapping[str, Any]) -> tuple[UserMotion, dict[str, Any]]:
+    """The ``UserMotion`` of an env's keyword arguments, and the other arguments."""
+    motion = UserMotion(**{k: v for k, v in kwargs.items() if k in MOTION_ARGUMENTS})
+    return motion, {k: v for k, v in kwargs.items() if k not in MOTION_ARGUMENTS}
+
+
+# ----------------------------------------------------------------- motion models
+def _reflect(p: NDArray[np.float64], v: NDArray[np.float64], lo: NDArray, hi: NDArray) -> None:
+    """Mirror ``p`` into [lo, hi] per axis and flip ``v`` where it crossed (in place)."""
+    below = p < lo
+    above = p > hi
+    p[below] = 2 * lo[below] - p[below]
+    p[above] = 2 * hi[above] - p[above]
+    v[below | above] *= -1.0
+    np.clip(p, lo, hi, out=p)  # a step longer than the region (never with its sizes)
+
+
+def gauss_markov_path(
+    motion: UserMotion, start: NDArray[np.float64], N: int, delta_t: float, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """One user's positions w[1..N], (N, 2) in m, from ``start`` (the module docstring).
+    Draws 2 N normals: v[1] from the stationary law, then one innovation per slot."""
+    a = motion.motion_memory
+    sigma = motion.user_speed * math.sqrt(2.0 / math.pi)
+    cap = motion.speed_bound
+    lo, hi = (np.array(r) for r in zip(*motion.user_region, strict=True))
+    noise = rng.standard_normal((N, 2))
+    path = np.empty((N, 2))
+    p = np.array(start, dtype=float)
+    v = sigma * noise[0]
+    path[0] = p
+    for n in range(1, N):
+        v = a * v + math.sqrt(1.0 - a * a) * sigma * noise[n]
+        speed = math.hypot(v[0], v[1])
+        if speed > cap:
+            v *= cap / speed
+        p = p + v * delta_t
+        _reflect(p, v, lo, hi)
+        path[n] = p
+    return path
+
+
+def random_waypoint_path(
+    motion: UserMotion, start: NDArray[np.float64], N: int, delta_t: float, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """One user's positions w[1..N], (N, 2) in m: towards uniform waypoints at ``user_speed``
+    (two uniforms per waypoint, drawn when the last one is reached)."""
+    (x_lo, x_hi), (y_lo, y_hi) = motion.user_region
+    step = motion.user_speed * delta_t
+    path = np.empty((N, 2))
+    p = np.array(start, dtype=float)
+    target = np.array([rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)])
+    path[0] = p
+    for n in range(1, N):
+        gap = target - p
+        distance = math.hypot(gap[0], gap[1])
+        if distance <= step:
+            p = target
+            target = np.array([rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)])
+        else:
+            p = p + gap * (step / distance)
+        path[n] = p
+    return path
+
+
+PATHS = {"gauss_markov": gauss_markov_path, "random_waypoint": random_waypoint_path}
+
+
+def draw_paths(
+    motion: UserMotion, starts: NDArray[np.float64], N: int, delta_t: float, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """The users' positions (N, U, 2) in m from ``starts`` (U, 2), user after user; fixed
+    users (``user_speed = 0``) draw nothing."""
+    if not motion.moving:
+        return np.broadcast_to(starts, (N, *starts.shape)).copy()
+    draw = PATHS[motion.user_motion]
+    return np.stack([draw(motion, start, N, delta_t, rng) for start in starts], axis=1)
+
+
+def velocities(path: NDArray[np.float64], delta_t: float) -> NDArray[np.float64]:
+    """The observed velocity of each user in each slot, (w[n] - w[n-1]) / delta_t (0 in slot
+    1), m/s, the shape of ``path``: what has happened, never the next move."""
+    v = np.zeros_like(path)
+    v[1:] = np.diff(path, axis=0) / delta_t
+    return v
+
+
+# ------------------------------------------------------------- per-slot channels
+def at_users(scenario: Any, x_G: Any, y_G: Any) -> ScenarioBatch:
+    """``scenario`` (a Scenario or a ``ScenarioBatch``) with the user at (x_G, y_G) (floats or
+    arrays broadcasting with its other varying fields): a view the physics of ``channel``
+    takes in place of a ``Scenario``, so distances and eq. (4) follow the user."""
+    if isinstance(scenario, ScenarioBatch):
+        view = ScenarioBatch(scenario.base, scenario.num_envs, scenario.varying)
+        for name in scenario.varying:
+            setattr(view, name, getattr(scenario, name))
+    else:
+        view = ScenarioBatch(scenario, 1, ())
+    view.w_G = (x_G, y_G)
+    return view
+
+
+def evolve_fading(h: NDArray[np.complex128], corr: float, rng: np.random.Generator, N: int) -> NDArray[np.complex128]:
+    """The AR(1) of the module docstring from h[1] = ``h`` (...) over N slots: (N, ...).
+    With ``corr = 1`` nothing is drawn and every slot keeps ``h``."""
+    if corr >= 1.0:
+        return np.broadcast_to(h, (N, *h.shape)).copy()
+    innovation = _cn(rng, (N - 1, *h.shape))
+    out = np.empty((N, *h.shape), dtype=np.complex128)
+    out[0] = h
+    spread = math.sqrt(1.0 - corr * corr)
+    for n in range(1, N):
+        out[n] = corr * out[n - 1] + spread * innovation[n - 1]
+    return out
+
+
+@dataclass(frozen=True)
+class SlotLinks:
+    """What every slot of one flight serves and observes, per user k.
+
+    Attributes:
+        path: the users' positions w_k[n], (N, U, 2) in m.
+        A, B: eq. (13)'s gains in slot n, (N, U) amplitudes.
+        h_abs, g_mean: ``observation.channel_features`` of slot n's channel at w_k[n], (N, U).
+        h_tilde, h_rg: the channels themselves, (N, U) and (N, U, M) (not stored by the envs).
+    """
+
+    path: NDArray[np.float64]
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    h_abs: NDArray[np.float64]
+    g_mean: NDArray[np.float64]
+    h_tilde: NDArray[np.complex128]
+    h_rg: NDArray[np.complex128]
+
+
+def slot_links(
+    scenario: Scenario,
+    starts: NDArray[np.float64],
+    channels: tuple[Channel, ...],
+    path: NDArray[np.float64],
+    fading_corr: float = 1.0,
+    rng: np.random.Generator | None = None,
+) -> SlotLinks:
+    """The per-slot links of users drawn at ``starts`` (U, 2) m with ``channels`` (one each,
+    ``channel.draw_channel``'s, at the start) who then follow ``path`` (N, U, 2) m: the NLoS
+    part is recovered at the start (eq. 4 inverted), evolves with the fading (``rng`` draws
+    h_tilde's innovations, then the NLoS ones, only where ``fading_corr < 1``), and eq. (4) is
+    evaluated at each slot's position."""
+    N = path.shape[0]
+    h_tilde = np.array([c.h_tilde for c in channels])
+    h_rg = np.stack([c.h_rg for c in channels])
+    nlos = rg_nlos(at_users(scenario, starts[:, 0], starts[:, 1]), h_rg)
+    if fading_corr < 1.0:
+        assert rng is not None, "fading_corr < 1 draws innovations"
+        h_tilde_n = evolve_fading(h_tilde, fading_corr, rng, N)
+        nlos_n = evolve_fading(nlos, fading_corr, rng, N)
+    else:
+        h_tilde_n = np.broadcast_to(h_tilde, (N, *h_tilde.shape))
+        nlos_n = np.broadcast_to(nlos, (N, *nlos.shape))
+    here = at_users(scenario, path[..., 0], path[..., 1])
+    h_rg_n = rg_channel(here, nlos_n)
+    A, B = gains_of(scenario, h_tilde_n, h_rg_n)
+    h_abs, g_mean = channel_features(here, h_tilde_n, h_rg_n)
+    return SlotLinks(path, A, B, h_abs, g_mean, np.asarray(h_tilde_n), h_rg_n)
+
+
+def check_path(value: Any, N: int, U: int, motion: UserMotion, delta_t: float) -> NDArray[np.float64]:
+    """``reset(options={"user_path": value})`` as (N, U, 2) m: (N, 2) for one user or (N, U, 2),
+    finite; where the observation carries the users (``user_speed > 0``), inside the region
+    and no faster than ``motion.speed_bound``, so it stays in its Box."""
+    what = 'options["user_path"]'
+    try:
+        path = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be an array of user positions in m") from exc
+    shapes = [(N, U, 2)] + ([(N, 2)] if U == 1 else [])
+    if path.shape not in shapes:
+        raise ValueError(f"{what} must have shape {' or '.join(map(str, shapes))}, got {path.shape}")
+    if not np.all(np.isfinite(path)):
+        raise ValueError(f"{what} must be finite")
+    path = path.reshape(N, U, 2)
+    if motion.moving:
+        if not motion.inside(path):
+            raise ValueError(f"{what} leaves user_region = {motion.user_region}")
+        fastest = float(np.max(np.hypot(*np.moveaxis(np.diff(path, axis=0), -1, 0)), initial=0.0)) / delta_t
+        if fastest > motion.speed_bound * (1 + 1e-9):
+            raise ValueError(f"{what} moves at {fastest:g} m/s, above the bound {motion.speed_bound:g} m/s")
+    return path
+
+
+# ------------------------------------------------------------------ observation
+def with_users(space: spaces.Box, scenario: Scenario, motion: UserMotion, U: int) -> spaces.Box:
+    """``space`` with 4 U more entries, per user k: (w_k[n] - c) / L (x, y, as the UAV's
+    entries 0-1) and its velocity over ``motion.speed_bound`` (x, y, in [-1, 1])."""
+    L = length_scale(scenario)
+    c_x, c_y = centre(scenario)
+    (x_lo, x_hi), (y_lo, y_hi) = motion.user_region
+    low = [(x_lo - c_x) / L, (y_lo - c_y) / L, -1.0, -1.0] * U
+    high = [(x_hi - c_x) / L, (y_hi - c_y) / L, 1.0, 1.0] * U
+    return spaces.Box(
+        low=np.concatenate([space.low, np.array(low, dtype=space.dtype)]),
+        high=np.concatenate([space.high, np.array(high, dtype=space.dtype)]),
+        dtype=space.dtype,  # type: ignore[arg-type]
+    )
+
+
+class _UsersNow:
+    """What ``multiuser.MultiUserObservation.bind`` reads of a flight, at one slot of moving
+    users: its constant entries, the users' rates at a position (eq. 13) and S."""
+
+    def __init__(self, scenario: Any, users: Any, A: Any, B: Any, gains: Any, S: Any) -> None:
+        from ris_uav_env.multiuser import user_rates
+
+        self.gains = gains
+        self.S = S
+        self.observed_rates = functools.partial(user_rates, scenario, users, A, B)
+
+
+class MovingUsers:
+    """The moving users of K flights (K = 1 in the single env): their per-slot links, stored
+    (K, N_max, U, ...), and what the shells read of them each slot.
+
+    ``start`` draws (or installs) one flight's path and fading; ``link(served, n)`` is what
+    ``flight.transition`` serves in slot n (the served user's scenario at its position, and
+    eq. (13) with that slot's gains); ``bind(n)`` points the observation at slot n;
+    ``features(n)`` are the observed positions and velocities.
+    """
+
+    def __init__(self, motion: UserMotion, observer: Any, base: Scenario, K: int, N_max: int, U: int) -> None:
+        self.motion = motion
+        self.observer = observer
+        self.base = base
+        self.K, self.U = K, U
+        self.multi = hasattr(observer, "user_constants")
+        self.path = np.zeros((K, N_max, U, 2))
+        self.velocity = np.zeros((K, N_max, U, 2))
+        self.A = np.zeros((K, N_max, U))
+        self.B = np.zeros((K, N_max, U))
+        self.h_abs = np.zeros((K, N_max, U))
+        self.g_mean = np.zeros((K, N_max, U))
+        self.gains = np.zeros((K, N_max, 3 * U)) if self.multi else None
+        self.N = np.ones(K, dtype=np.int64)
+        self._rows = np.arange(K)
+        self._L = length_scale(base)
+        self._c = np.array(centre(base))
+
+    def start(
+        self,
+        i: int,
+        scenario: Scenario,
+        starts: NDArray[np.float64],
+        channels: tuple[Channel, ...],
+        rng: np.random.Generator,
+        installed: NDArray[np.float64] | None = None,
+    ) -> None:
+        """Flight i's users: drawn from ``rng`` (after the flight's other draws), or ``installed``
+        (the path is still drawn, so the fading draws do not depend on the option)."""
+        N = scenario.N
+        path = draw_paths(self.motion, starts, N, scenario.delta_t, rng)
+        if installed is not None:
+            path = installed
+        links = slot_links(scenario, starts, channels, path, self.motion.fading_corr, rng)
+        self.N[i] = N
+        self.path[i, :N] = path
+        self.velocity[i, :N] = velocities(path, scenario.delta_t)
+        self.A[i, :N], self.B[i, :N] = links.A, links.B
+        self.h_abs[i, :N], self.g_mean[i, :N] = links.h_abs, links.g_mean
+        if self.gains is not None:
+            per_user = [at_users(scenario, path[:, k, 0], path[:, k, 1]) for k in range(self.U)]
+            self.gains[i, :N] = self.observer.user_constants(
+                per_user, path, links.h_tilde, links.h_rg, links.A, links.B
+            )
+
+    def _index(self, n: Any) -> NDArray[np.int64]:
+        """Slot n (1-based; an int or (K,)) as a row index, the last slot once a flight has ended."""
+        return np.minimum(np.broadcast_to(n, (self.K,)), self.N) - 1
+
+    def link(self, scenario: Any, served: Any, n: Any) -> tuple[Any, Any]:
+        """The served user's scenario at its slot-n position, and eq. (13) with its slot-n gains."""
+        j = self._index(n)
+        k = np.zeros(self.K, dtype=np.int64) if served is None else np.broadcast_to(served, (self.K,))
+        rows = self._rows
+        w = self.path[rows, j, k]
+        A, B = self.A[rows, j, k], self.B[rows, j, k]
+        if self.K == 1 and not isinstance(scenario, ScenarioBatch):
+            view = at_users(scenario, float(w[0, 0]), float(w[0, 1]))
+            return view, functools.partial(_snr_aligned_at, view, float(A[0]), float(B[0]))
+        view = at_users(scenario, w[:, 0], w[:, 1])
+        return view, functools.partial(_snr_aligned_at, view, A, B)
+
+    def bind(self, scenario: Any, n: Any, S: Any = None) -> None:
+        """Point the observation at slot n: the users' channels and positions then."""
+        j = self._index(n)
+        rows = self._rows
+        single = self.K == 1 and not isinstance(scenario, ScenarioBatch)
+        if self.multi:
+            users, A, B, gains = self.path[rows, j], self.A[rows, j], self.B[rows, j], self.gains[rows, j]  # type: ignore[index]
+            if single:
+                users, A, B, gains = users[0].tolist(), A[0].tolist(), B[0].tolist(), gains[0].tolist()
+            self.observer.bind(self.base, _UsersNow(self.base, users, A, B, gains, S))
+            return
+        w = self.path[rows, j, 0]
+        values = (self.A[rows, j, 0], self.B[rows, j, 0], self.h_abs[rows, j, 0], self.g_mean[rows, j, 0])
+        if single:
+            view = at_users(scenario, float(w[0, 0]), float(w[0, 1]))
+            self.observer.bind(view, FlightConstants(*(float(v[0]) for v in values)))
+        else:
+            self.observer.bind(at_users(scenario, w[:, 0], w[:, 1]), FlightConstants(*values))
+
+    def positions(self, n: Any) -> NDArray[np.float64]:
+        """The users' positions in slot n, (K, U, 2) in m."""
+        return self.path[self._rows, self._index(n)]
+
+    def features(self, n: Any) -> NDArray[np.float64]:
+        """The observed entries of ``with_users`` in slot n, (K, 4 U)."""
+        j = self._index(n)
+        rows = self._rows
+        bound = self.motion.speed_bound
+        v = self.velocity[rows, j]
+        entries = np.concatenate([(self.path[rows, j] - self._c) / self._L, v / bound if bound > 0 else v], axis=-1)
+        return entries.reshape(self.K, 4 * self.U)  # (K, U, 4) user after user
