@@ -244,7 +244,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self.observation_space = with_velocity(self.observation_space)
         if self.motion.moving:
             self.observation_space = with_users(self.observation_space, self.base_scenario, self.motion, self.U)
-        self._users = MovingUsers(self.motion, self._observer, self.base_scenario, 1, self.sampler.N_max, self.U)
+        self._users = MovingUsers(
+            self.motion, self._observer, self.base_scenario, 1, self.sampler.N_max, self.U, floats=True
+        )
         self._moved = False  # whether this flight's users move (or fade) slot by slot
         self._prev: tuple[float, float] | None = None
         self._E = 0.0

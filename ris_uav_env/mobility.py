@@ -356,11 +356,15 @@ class MovingUsers:
     ``start`` draws (or installs) one flight's path and fading; ``link(served, n)`` is what
     ``flight.transition`` serves in slot n (the served user's scenario at its position, and
     eq. (13) with that slot's gains); ``bind(n)`` points the observation at slot n;
-    ``features(n)`` are the observed positions and velocities.
+    ``features(n)`` are the observed positions and velocities. With ``floats`` (the single
+    env, K = 1) links and observations are bound on Python floats, as the env's are.
     """
 
-    def __init__(self, motion: UserMotion, observer: Any, base: Scenario, K: int, N_max: int, U: int) -> None:
+    def __init__(
+        self, motion: UserMotion, observer: Any, base: Scenario, K: int, N_max: int, U: int, floats: bool = False
+    ) -> None:
         self.motion = motion
+        self.floats = floats  # the single env: Python floats (and lists) in and out
         self.observer = observer
         self.base = base
         self.K, self.U = K, U
@@ -415,7 +419,7 @@ class MovingUsers:
         rows = self._rows
         w = self.path[rows, j, k]
         A, B = self.A[rows, j, k], self.B[rows, j, k]
-        if self.K == 1 and not isinstance(scenario, ScenarioBatch):
+        if self.floats:
             view = at_users(scenario, float(w[0, 0]), float(w[0, 1]))
             return view, functools.partial(_snr_aligned_at, view, float(A[0]), float(B[0]))
         view = at_users(scenario, w[:, 0], w[:, 1])
@@ -425,7 +429,7 @@ class MovingUsers:
         """Point the observation at slot n: the users' channels and positions then."""
         j = self._index(n)
         rows = self._rows
-        single = self.K == 1 and not isinstance(scenario, ScenarioBatch)
+        single = self.floats
         if self.multi:
             users, A, B, gains = self.path[rows, j], self.A[rows, j], self.B[rows, j], self.gains[rows, j]  # type: ignore[index]
             if single:

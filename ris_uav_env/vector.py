@@ -25,7 +25,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel, ChannelBatch, draw_channels
-from ris_uav_env.env import check_render_mode, with_velocity
+from ris_uav_env.env import check_motion, check_render_mode, path_slots, with_velocity
 from ris_uav_env.flight import (
     ResetPlan,
     Slot,
@@ -35,6 +35,7 @@ from ris_uav_env.flight import (
     start_flight,
     transition,
 )
+from ris_uav_env.mobility import MovingUsers, check_path, split_motion, with_users
 from ris_uav_env.motion import move
 from ris_uav_env.multiuser import UserFlight, check_channels
 from ris_uav_env.objectives import Objective, receive
@@ -176,8 +177,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
     ) -> None:
         self.num_envs = K = check_num_envs(num_envs)
         self.variant = get_variant(variant)
+        self.motion, kwargs = split_motion(kwargs)
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self._observer = parts
+        check_motion(self.motion, self.sampler, self.phase_model)
         self.users = self.sampler.users
         """The (U, 2) user positions in m of a multi-user setting; None: the one user w_G."""
         self.U = U = 1 if self.users is None else len(self.users)
@@ -192,13 +195,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self.scenario = base
         """The scenario the instances share (the paper's in ``RisUav-v0``); ``flight(i)``
         gives sub-env i's instance."""
-        self.reset_options = reset_options(self.sampler)
+        self.reset_options = (*reset_options(self.sampler), "user_path")
         self.single_action_space = self.action_model.space(U)
         self.action_space = batch_space(self.single_action_space, K)
         self.single_observation_space = self._observer.space
         self._a_max = base.a_max
         if self._a_max is not None:
             self.single_observation_space = with_velocity(self.single_observation_space)
+        if self.motion.moving:
+            self.single_observation_space = with_users(self.single_observation_space, base, self.motion, U)
+        self._users = MovingUsers(self.motion, self._observer, base, K, self.sampler.N_max, U)
+        self._moved = False  # whether the flights' users move (or fade) slot by slot
         self.observation_space = batch_space(self.single_observation_space, K)
         # Lockstep when every instance has the same N: the slot index is one int.
         self._lockstep = "N" not in self.sampler.varying
@@ -249,13 +256,37 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         K = self.num_envs
         fresh = fresh_generators(seed, K)
         plans = self._plans(options)
+        paths = self._user_paths(options, plans)
         if isinstance(seed, (int, np.integer)):
             super().reset(seed=int(seed))
         self._rngs = reseeded(self._rngs, fresh)
-        self._start(np.arange(K), plans)
+        self._moved = self.motion.active or any(p is not None for p in paths)
+        self._start(np.arange(K), plans, paths)
         self._started = True
         self._pending[:] = False
         return self._obs(), self._reset_info()
+
+    def _user_paths(self, options: Any, plans: list[ResetPlan]) -> list[Any]:
+        """The validated ``"user_path"`` option of each sub-env (None: drawn): one path for
+        all, a list of K (arrays or None), or each sub-env's own options' entry."""
+        K = self.num_envs
+        if isinstance(options, (list, tuple)):
+            values = [None if o is None else o.get("user_path") for o in options]
+        else:
+            value = None if options is None else options.get("user_path")
+            per_env = isinstance(value, (list, tuple)) and len(value) == K
+            if per_env and all(v is None or isinstance(v, np.ndarray) for v in value):
+                values = list(value)
+            else:
+                values = [value] * K
+        paths = []
+        for value, plan in zip(values, plans, strict=True):
+            if value is None:
+                paths.append(None)
+                continue
+            N = path_slots(self.sampler, plan.pinned if self.users is None else None)
+            paths.append(check_path(value, N, self.U, self.motion, self.base_scenario.delta_t))
+        return paths
 
     def _plans(self, options: Any) -> list[ResetPlan]:
         """One validated ``ResetPlan`` per sub-env from the reset options."""
@@ -277,8 +308,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             return [ResetPlan(None, _user_channels(self.sampler, o.get("channels")), None) for o in per_env]
         return [plan_reset(o, self.sampler, self.phase_model) for o in per_env]
 
-    def _start(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
-        """New flights in sub-envs ``rows`` (``plans[j]`` for row ``rows[j]``)."""
+    def _start(self, rows: NDArray[np.intp], plans: list[ResetPlan], paths: list[Any] | None = None) -> None:
+        """New flights in sub-envs ``rows`` (``plans[j]`` for row ``rows[j]``; ``paths[j]`` its
+        installed user path, or None)."""
         assert self._rngs is not None
         sampler, model = self.sampler, self.phase_model
         if self.users is not None:
@@ -317,6 +349,15 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._last_rate = None
         if self._slotwise:
             self._observe_slots()
+        if self._moved:
+            # After each flight's other draws, from its own stream (``mobility``).
+            for j, i in enumerate(rows.tolist()):
+                instance = self._instances[i]
+                starts = np.array([instance.w_G]) if self.users is None else self.users
+                h_tilde, h_rg = np.atleast_1d(self._h_tilde[i]), np.atleast_2d(self._h_rg[i])
+                channels = tuple(Channel(h_tilde=a, h_rg=b) for a, b in zip(h_tilde, h_rg, strict=True))
+                self._users.start(i, instance, starts, channels, self._rngs[i], None if paths is None else paths[j])
+            self._observe_users()
 
     def _start_users(self, plans: list[ResetPlan]) -> None:
         """New flights of a multi-user setting, in every sub-env (they run in lockstep). Each
@@ -394,9 +435,32 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._observer.bind(self.scenarios, self.phase_model.slot_constants(self._batch_state, n))
         self._write_constants()
 
+    def _observe_users(self) -> None:
+        """With moving users: the observation reads each flight's users of the slot it is in."""
+        self._users.bind(self.scenarios, self._n, self._S)
+        self._write_constants()
+
     def _reset_info(self) -> dict[str, Any]:
         slots = np.full(self.num_envs, self._n) if self._lockstep else self._n.copy()
+        if self._moved:
+            return {"slot": slots, "_slot": self._all, "user_position": self._user_position(self._n), "_user_position": self._all}
         return {"slot": slots, "_slot": self._all}
+
+    def _user_position(self, n: Any) -> NDArray[np.float64]:
+        """The users' positions in slot n, m: (K, 2) for one user, (K, U, 2) for several."""
+        w = self._users.positions(n)
+        return w[:, 0] if self.users is None else w
+
+    @property
+    def user_paths(self) -> list[NDArray[np.float64]]:
+        """Each sub-env's user positions w[1..N_i], m: (N_i, 2) for one user, (N_i, U, 2) for several."""
+        self._require_reset("user_paths")
+        if not self._moved:
+            starts = [np.array([sc.w_G]) if self.users is None else np.asarray(self.users) for sc in self._instances]
+            paths = [np.broadcast_to(w, (sc.N, *w.shape)).copy() for w, sc in zip(starts, self._instances, strict=True)]
+        else:
+            paths = [self._users.path[i, : self._users.N[i]].copy() for i in range(self.num_envs)]
+        return [p[:, 0] if self.users is None else p for p in paths]
 
     # ------------------------------------------------------------------- step
     def step(
@@ -425,7 +489,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             self._pending = np.zeros(K, dtype=np.bool_)
         sc = self.scenarios
         n = self._n
-        link, snr_of = (sc, self._snr) if self._flight is None else self._flight.served(served)
+        if self._moved:
+            link, snr_of = self._users.link(sc, served, n)
+        else:
+            link, snr_of = (sc, self._snr) if self._flight is None else self._flight.served(served)
         x_n, y_n = self._x, self._y
         previous = None if self._a_max is None or (self._lockstep and n == 1) else (self._dx, self._dy)
         slot = Slot(*transition(link, snr_of, x_n, y_n, n, sc.N, a_x, a_y, previous))
@@ -490,6 +557,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 reward = np.where(active, reward, 0.0)
         if self._slotwise:
             self._observe_slots()
+        if self._moved:
+            self._observe_users()
         obs = self._obs(k)
         values = {
             "rate": rate,
@@ -505,6 +574,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             values["accel_violated"] = violated
         if self._schedule is not None:
             values["served"] = served
+        if self._moved:
+            values["user_position"] = self._user_position(n)
         info: dict[str, Any] = {}
         for key, value in values.items():
             info[key] = value
@@ -531,7 +602,11 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._start(rows, [ResetPlan(None, None, None)] * len(rows))
         live = ~terminated
         reset_info: dict[str, Any] = {}
-        keys = (*STEP_INFO_KEYS, *(("served",) if self._schedule is not None else ()))
+        keys = (
+            *STEP_INFO_KEYS,
+            *(("served",) if self._schedule is not None else ()),
+            *(("user_position",) if self._moved else ()),
+        )
         for key in (*keys, "accel_violated") if self._a_max is not None else keys:
             if live.any():
                 reset_info[key] = info[key]
@@ -595,8 +670,12 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         if self._a_max is not None:
             # The current velocity v[n-1] / v_max (``env.with_velocity``).
             D = self.base_scenario.D
-            self._obs_buffer[:, -2] = self._dx / D
-            self._obs_buffer[:, -1] = self._dy / D
+            column = self._obs_buffer.shape[1] - (4 * self.U if self.motion.moving else 0)
+            self._obs_buffer[:, column - 2] = self._dx / D
+            self._obs_buffer[:, column - 1] = self._dy / D
+        if self.motion.moving:
+            # The users' current positions and velocities (``mobility.with_users``).
+            self._obs_buffer[:, -4 * self.U :] = self._users.features(self._n)
         return self._obs_buffer.copy()
 
     # ------------------------------------------------------------------- fly
