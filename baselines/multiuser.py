@@ -190,12 +190,21 @@ class MultiUserResult:
     starts: dict[str, float] = field(default_factory=dict)
 
 
-def _relaxed(rates: NDArray[np.float64], a: NDArray[np.float64]) -> float:
-    """min_k (1/N) sum_n a_k[n] rates[n, k], bps/Hz: the min rate of a (fractional) schedule."""
-    return float(((a * rates).sum(axis=0) / rates.shape[0]).min())
+def _relaxed(rates: NDArray[np.float64], a: NDArray[np.float64], received: Any = None) -> float:
+    """min_k (1/N) (received_k + sum_n a_k[n] rates[n, k]), bps/Hz: the min rate of a
+    (fractional) schedule; ``received`` (U,) what each user got before these N slots (rate x
+    slots, bps/Hz; a re-plan in flight, ``baselines.mobility``), None for nothing."""
+    totals = (a * rates).sum(axis=0)
+    return float(((totals if received is None else totals + received) / rates.shape[0]).min())
 
 
-def _lp(rates: NDArray[np.float64]) -> Any:
+def _received(flight: Any) -> Any:
+    """What each user of ``flight`` received before its slots (``_relaxed``): a re-plan's
+    ``received`` attribute, None for a whole flight."""
+    return getattr(flight, "received", None)
+
+
+def _lp(rates: NDArray[np.float64], received: Any = None) -> Any:
     """HiGHS's result of ``schedule_lp``'s LP; x = [a[:, 0], ..., a[:, U-1], eta] (column
     k N + n is a_k[n]), the first U inequality rows the users' rate constraints."""
     N, U = rates.shape
@@ -205,7 +214,7 @@ def _lp(rates: NDArray[np.float64]) -> Any:
     user_rows = user_rows + sparse.csr_matrix((np.ones(U), (np.arange(U), np.full(U, U * N))), shape=(U, U * N + 1))
     slot_rows = sparse.csr_matrix((np.ones(U * N), (np.tile(np.arange(N), U), cols)), shape=(N, U * N + 1))
     A_ub = sparse.vstack([user_rows, slot_rows]).tocsc()
-    b_ub = np.concatenate([np.zeros(U), np.ones(N)])
+    b_ub = np.concatenate([np.zeros(U) if received is None else np.asarray(received) / N, np.ones(N)])
     c = np.zeros(U * N + 1)
     c[-1] = -1.0
     bounds_ = [(0.0, 1.0)] * (U * N) + [(0.0, None)]
@@ -216,13 +225,14 @@ def _lp(rates: NDArray[np.float64]) -> Any:
     return res
 
 
-def schedule_lp(rates: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+def schedule_lp(rates: NDArray[np.float64], received: Any = None) -> tuple[NDArray[np.float64], float]:
     """Block 1 of BCD: ``max eta s.t. (1/N) sum_n a_k[n] rates[n, k] >= eta, sum_k a_k[n] <= 1,
-    0 <= a <= 1`` for the per-slot rates (N, U) bps/Hz. Returns a (N, U) and eta (bps/Hz)."""
+    0 <= a <= 1`` for the per-slot rates (N, U) bps/Hz (plus ``received``, see ``_relaxed``).
+    Returns a (N, U) and eta (bps/Hz)."""
     N, U = rates.shape
-    a = np.clip(_lp(rates).x[:-1].reshape(U, N).T, 0.0, 1.0)
+    a = np.clip(_lp(rates, received).x[:-1].reshape(U, N).T, 0.0, 1.0)
     # The reported eta is that of the clipped a, exactly: min_k (1/N) sum_n a_k[n] R_k[n].
-    return a, _relaxed(rates, a)
+    return a, _relaxed(rates, a, received)
 
 
 def dual_bound(rates: NDArray[np.float64]) -> float:
@@ -237,14 +247,16 @@ def dual_bound(rates: NDArray[np.float64]) -> float:
     return float((lam * rates).max(axis=1).mean())
 
 
-def improve_schedule(rates: NDArray[np.float64], schedule: ArrayLike) -> NDArray[np.int64]:
+def improve_schedule(rates: NDArray[np.float64], schedule: ArrayLike, received: Any = None) -> NDArray[np.int64]:
     """Greedy slot moves on a TDMA schedule (N,) for the per-slot rates (N, U): while moving one
     slot from its user to the user with the smallest average rate raises the min rate, make
-    the move that raises it most. Each move strictly raises the min, so it ends."""
+    the move that raises it most. Each move strictly raises the min, so it ends. ``received``:
+    see ``_relaxed``."""
     s = np.asarray(schedule, dtype=np.int64).copy()
     N, U = rates.shape
     slots = np.arange(N)
-    totals = np.bincount(s, weights=rates[slots, s], minlength=U) / N
+    totals = np.bincount(s, weights=rates[slots, s], minlength=U)
+    totals = (totals if received is None else totals + received) / N
     for _ in range(N * U):
         k = int(np.argmin(totals))
         current = totals[k]
@@ -295,7 +307,9 @@ class TrajectoryStep:
             g_u[:, k], g_v[:, k] = lemma.gradient(d_UG[:, k], d_UR)
         cu = np.maximum(-a * g_u * KM / N, 0.0)  # (N, U), per km
         cv = np.maximum(-a * g_v * KM / N, 0.0)
-        c0 = (a * (f0 - g_u * d_UG - g_v * d_UR[:, None])).sum(axis=0) / N
+        c0 = (a * (f0 - g_u * d_UG - g_v * d_UR[:, None])).sum(axis=0)
+        received = _received(flight)
+        c0 = (c0 if received is None else c0 + received) / N
         slot, user = np.nonzero(a > 0)
         P = len(slot)
         # Columns: q_x (N), q_y (N), v (N), u of the active pairs (P), eta.
@@ -340,7 +354,8 @@ class TrajectoryStep:
         # SOC (v[n]; q[n] - w_R; z_U - z_R) >= d_UR[n] (eq. 3), then (u; q[n] - w_k; z_U) (eq. 2).
         for cone_slots, t_cols, centres, height in (
             (np.arange(N), V + np.arange(N), np.broadcast_to(np.asarray(sc.w_R), (N, 2)), sc.z_U - sc.z_R),
-            (slot, UU + np.arange(P), self.users[user], sc.z_U),
+            # Users that move (``baselines.mobility``) have one position per slot, (N, U, 2).
+            (slot, UU + np.arange(P), self.users[slot, user] if self.users.ndim == 3 else self.users[user], sc.z_U),
         ):
             m = len(cone_slots)
             base = 4 * np.arange(m)
@@ -399,6 +414,7 @@ def _refine(
     after each accepted iteration; returns (a, q, iterations). A step that fails, leaves (1)
     or lowers the min rate (solver inaccuracy) ends the run at the last accepted iterate."""
     U = flight.U
+    received = _received(flight)
     iterations = 0
     while step is not None and iterations < max_iter:
         iterations += 1
@@ -407,11 +423,11 @@ def _refine(
             break
         rates = flight.rates(q_new)
         if relax:
-            a_new, value = schedule_lp(rates)
+            a_new, value = schedule_lp(rates, received)
         else:
-            s = improve_schedule(rates, np.argmax(a, axis=1))
+            s = improve_schedule(rates, np.argmax(a, axis=1), received)
             a_new = (s[:, None] == np.arange(U)).astype(float)
-            value = _relaxed(rates, a_new)
+            value = _relaxed(rates, a_new, received)
         if value < history[-1] * (1 - _ROUNDING):
             break
         gain = (value - history[-1]) / max(value, 1e-300)
@@ -435,15 +451,16 @@ def _bcd_run(
     schedule, relaxed history, rounded history, iterations)."""
     history: list[float] = []
     iterations = 0
+    received = _received(flight)
     if schedule is None:
-        a, value = schedule_lp(flight.rates(q))
+        a, value = schedule_lp(flight.rates(q), received)
         history.append(value)
         a, q, iterations = _refine(flight, step, a, q, history, max_iter, epsilon, relax=True)
         schedule = np.argmax(a, axis=1)
     rates = flight.rates(q)
-    schedule = improve_schedule(rates, schedule)
+    schedule = improve_schedule(rates, schedule, received)
     one_hot = (schedule[:, None] == np.arange(flight.U)).astype(float)
-    exact = [_relaxed(rates, one_hot)]
+    exact = [_relaxed(rates, one_hot, received)]
     one_hot, q, binary_iterations = _refine(flight, step, one_hot, q, exact, max_iter, epsilon, relax=False)
     return q, np.argmax(one_hot, axis=1), history, exact, iterations + binary_iterations
 
@@ -705,3 +722,20 @@ def refined_ordered_heuristic(
         flight, step, design.trajectory, max_iter, epsilon, design.schedule
     )
     return _result(flight, "BCD-SCA", f"refined {design.start}", q, schedule, (history, exact), iterations, began, {})
+
+
+def refine(
+    flight: Any,
+    q: NDArray[np.float64],
+    schedule: NDArray[np.int64] | None = None,
+    max_iter: int = DEFAULT_MAX_ITER,
+    epsilon: float = DEFAULT_EPSILON,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], int]:
+    """One BCD-SCA run (``bcd_sca``'s, from one start) on any object with ``Flight``'s
+    ``scenario``, ``users``, ``U``, ``lemmas``, ``rates``, ``distances`` (and, for a re-plan in
+    flight, ``received``): users that move (``baselines.mobility``) included. From the feasible
+    q, with the TDMA ``schedule`` given (only the binary refinement) or not (relaxed first).
+    Returns (trajectory, schedule, iterations)."""
+    step = None if _no_slack(flight.scenario) else TrajectoryStep(flight.scenario, flight.users)
+    q, schedule, _, _, iterations = _bcd_run(flight, step, q, max_iter, epsilon, schedule)
+    return q, schedule, iterations

@@ -81,6 +81,12 @@ class Lemma1:
     def beamforming(cls, scenario: Scenario, channel: Channel) -> Lemma1:
         """JT&PB: ``gamma0 |A u^(-kappa/2) + B / v|^2`` of eq. (13) expanded."""
         A, B = gains(scenario, channel)
+        return cls.of_gains(scenario, A, B)
+
+    @classmethod
+    def of_gains(cls, scenario: Any, A: Any, B: Any) -> Lemma1:
+        """``beamforming`` from the gains A, B of eq. (13); arrays (one entry per slot, for
+        users that move: ``baselines.mobility``) give per-slot coefficients."""
         g0 = scenario.gamma0
         return cls(g0 * A**2, g0 * B**2, 2 * g0 * A * B, scenario.kappa)
 

@@ -443,7 +443,12 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
     def _reset_info(self) -> dict[str, Any]:
         slots = np.full(self.num_envs, self._n) if self._lockstep else self._n.copy()
         if self._moved:
-            return {"slot": slots, "_slot": self._all, "user_position": self._user_position(self._n), "_user_position": self._all}
+            return {
+                "slot": slots,
+                "_slot": self._all,
+                "user_position": self._user_position(self._n),
+                "_user_position": self._all,
+            }
         return {"slot": slots, "_slot": self._all}
 
     def _user_position(self, n: Any) -> NDArray[np.float64]:
