@@ -27,7 +27,7 @@ from ris_uav_env.flight import (
     transition,
 )
 from ris_uav_env.mobility import MovingUsers, check_path, split_motion, with_users
-from ris_uav_env.multiuser import UserFlight, check_channels, start_user_flight
+from ris_uav_env.multiuser import UserFlight, start_user_flight
 from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.scenario import Scenario
@@ -68,6 +68,8 @@ def check_motion(motion: Any, sampler: Any, model: PhaseModel) -> None:
         raise ValueError(
             f"user_speed / fading_corr: moving users are modelled with the optimal phases (eq. 12), not {model.name!r}"
         )
+    if sampler.U is not None and sampler.users is None:
+        raise ValueError("user_speed / fading_corr: users that move are not modelled on random user layouts yet")
     if not motion.moving:
         return
     if sampler.users is not None:
@@ -83,6 +85,8 @@ def check_motion(motion: Any, sampler: Any, model: PhaseModel) -> None:
 
 def path_slots(sampler: Any, pinned: dict[str, Any] | None) -> int:
     """The slot count N a ``"user_path"`` reset option must have: the variant's, or the pinned T's."""
+    if sampler.U is not None and sampler.users is None:
+        raise ValueError('options["user_path"]: users that move are not modelled on random user layouts yet')
     if "N" not in sampler.varying:
         return int(sampler.base.N)
     if pinned is None or "T" not in pinned:
@@ -172,7 +176,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       with ``csi_error``):
       refine ``phase_mode="optimal"`` through
       ``ris_uav_env.phases.make_phase_model``. Under imperfect CSI the observation's channel
-      entries are those of the estimate and the reward is the true channel's rate.
+      entries are those of the estimate and the reward is the true channel's rate; with
+      ``phase_bits`` too, the b-bit RIS is set on the flight's estimate
+      (``phases.EstimatedDiscretePhases``; not with ``csi_refresh="slot"``).
     * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
       registered ids set it. Its sampler's keyword arguments are accepted too; any other
       keyword must be a ``Scenario`` field the variant does not set itself (``ValueError``
@@ -228,10 +234,14 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.phase_mode = self.phase_model.name
         self.users = self.sampler.users
-        """The (U, 2) user positions in m of a multi-user setting; None: the one user w_G."""
-        self.U = 1 if self.users is None else len(self.users)
+        """The (U, 2) user positions in m of a multi-user setting (the current flight's where
+        they are drawn); None: the one user w_G."""
+        self._multiuser = self.sampler.U is not None
+        self.U = self.sampler.U or 1
+        self.user_scenarios: tuple[Scenario, ...] | None = getattr(self.sampler, "scenarios", None)
+        """The single-user scenario of each user of the current flight (w_G = users[k])."""
         # The observation of several users reads the flight's first channel estimate.
-        self._slotwise = self.phase_model.slotwise and self.users is None  # read every step
+        self._slotwise = self.phase_model.slotwise and not self._multiuser  # read every step
         self._decode = self.action_model.decoder(self.U)
         self.base_scenario = self.sampler.base
         self.scenario = self.base_scenario
@@ -267,17 +277,19 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         # Every option is validated before the generator or the flight changes.
         options = check_options(options, self.reset_options)
-        if self.users is None:
+        if not self._multiuser:
             plan = plan_reset(options, self.sampler, self.phase_model)
         else:
+            sampler: Any = self.sampler
             value = options.get("channels")
-            installed = None if value is None else check_channels(self.sampler.scenarios, value)  # type: ignore[attr-defined]
+            installed = None if value is None else sampler.check_installed(value)
+            pinned = sampler.check_pinned(options["scenario"]) if options.get("scenario") is not None else None
         path = options.get("user_path")
         if path is not None:
-            N = path_slots(self.sampler, plan.pinned if self.users is None else None)
+            N = path_slots(self.sampler, None if self._multiuser else plan.pinned)
             path = check_path(path, N, self.U, self.motion, self.base_scenario.delta_t)
         super().reset(seed=seed)
-        if self.users is None:
+        if not self._multiuser:
             self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
             sc = self.scenario
             self._snr = self.phase_model.bind(sc, self.channel, self.theta)
@@ -285,10 +297,12 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._links: Any = ((sc, self._snr),)
             self._S = None if self.objective.per_slot else [0.0]
         else:
-            self.channels, self.theta = start_user_flight(installed, self.sampler, self.phase_model, self.np_random)  # type: ignore[arg-type]
+            layout = sampler.layout(self.np_random, pinned)
+            self.scenario, self.users, self.user_scenarios = layout.scenario, layout.users, layout.scenarios
+            self.channels, self.theta = start_user_flight(installed, layout, self.phase_model, self.np_random)
             flight = UserFlight(
                 self.phase_model,
-                self.sampler,  # type: ignore[arg-type]
+                layout,
                 self._observer,  # type: ignore[arg-type]
                 np.array([c.h_tilde for c in self.channels]),
                 np.stack([c.h_rg for c in self.channels]),
@@ -302,8 +316,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._moved = self.motion.active or path is not None
         if self._moved:
             # After today's draws: the users' paths and fading (``mobility``).
-            starts = np.array([sc.w_G]) if self.users is None else self.users
-            channels = (self.channel,) if self.users is None else self.channels
+            starts = np.array([sc.w_G]) if not self._multiuser else self.users
+            channels = (self.channel,) if not self._multiuser else self.channels
             self._users.start(0, sc, starts, channels, self.np_random, path)  # type: ignore[arg-type]
             self._users.bind(sc, 1, self._S)
         self._n = 1
@@ -421,7 +435,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def _user_position(self, n: int) -> NDArray[np.float64]:
         """The users' positions in slot n, m: (2,) for one user, (U, 2) for several."""
         w = self._users.positions(n)[0]
-        return w[0] if self.users is None else w
+        return w[0] if not self._multiuser else w
 
     @property
     def user_path(self) -> NDArray[np.float64]:
@@ -433,9 +447,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         if self._moved:
             path = self._users.path[0, :N].copy()
         else:
-            starts = np.array([self.scenario.w_G]) if self.users is None else np.asarray(self.users)
+            starts = np.array([self.scenario.w_G]) if not self._multiuser else np.asarray(self.users)
             path = np.broadcast_to(starts, (N, *starts.shape)).copy()
-        return path[:, 0] if self.users is None else path
+        return path[:, 0] if not self._multiuser else path
 
     @property
     def return_scale(self) -> int:
