@@ -38,7 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from baselines import sca
 from baselines.feasibility import TOLERANCE_M, check_feasible
-from baselines.multiuser import DEFAULT_EPSILON, Flight, bcd_sca, hover_heuristic, refine
+from baselines.multiuser import DEFAULT_EPSILON, Flight, bcd_sca, hover_heuristic, hover_points, refine
 from ris_uav_env.channel import Channel, distances
 from ris_uav_env.mobility import at_users, slot_links
 from ris_uav_env.motion import move
@@ -289,9 +289,10 @@ def track(scenario: Scenario, channel: Channel | tuple[Channel, ...], user_path:
         schedule = np.zeros(N, dtype=np.int64)
         turn = np.zeros(N, dtype=np.int64)
     else:
-        plan = hover_heuristic(Flight(scenario, path[0], channels))
+        start = Flight(scenario, path[0], channels)
+        plan = hover_heuristic(start)
         schedule = plan.schedule
-        turn = _turns(plan.trajectory, plan.schedule)
+        turn = _turns(scenario, plan.trajectory, plan.start, hover_points(start))
     for n in range(N - 1):
         # The user whose point the plan heads for in slot n; -1: the last leg, to qF.
         target = np.asarray(scenario.q_F, dtype=float) if turn[n] < 0 else _best_point(scenario, flight, n, turn[n])
@@ -299,17 +300,309 @@ def track(scenario: Scenario, channel: Channel | tuple[Channel, ...], user_path:
     return _result("track", flight, q, schedule, N, began)
 
 
-def _turns(trajectory: NDArray[np.float64], schedule: NDArray[np.int64]) -> NDArray[np.int64]:
+def _turns(scenario: Scenario, trajectory: NDArray[np.float64], order_name: str, points: NDArray) -> NDArray[np.int64]:
     """For each slot of the cyclic heuristic's design, the user whose hover point it heads for
-    or hovers at: the user served in the next hover run (slots where q[n+1] = q[n]); -1
-    after the last one (the leg to qF)."""
+    or hovers at: the design's route visits the points (``points`` (U, 2) m, moved towards the
+    direct route where T is short: ``multiuser._shrunk``) in its order, and user order[j]'s
+    turn lasts until the last slot at its point; -1 afterwards (the leg to qF) and for the
+    straight flight."""
+    from baselines.multiuser import _shrunk
+
     N = len(trajectory)
-    hovering = np.zeros(N, dtype=np.bool_)
-    hovering[:-1] = np.all(trajectory[1:] == trajectory[:-1], axis=1)
     turn = np.full(N, -1, dtype=np.int64)
-    upcoming = -1
-    for n in range(N - 1, -1, -1):
-        if hovering[n]:
-            upcoming = int(schedule[n])
-        turn[n] = upcoming
+    if order_name == "straight":
+        return turn
+    order = [int(k) for k in order_name.split("-")]
+    route = _shrunk(scenario, points[order])
+    if route is None:
+        return turn
+    start = 0
+    for k, point in zip(order, route, strict=True):
+        at = np.flatnonzero(np.hypot(*(trajectory - point).T) <= 1e-6 * scenario.D)
+        end = int(at[-1]) if len(at) and at[-1] >= start else start
+        turn[start : end + 1] = k
+        start = end + 1
     return turn
+
+
+# ------------------------------------------------------------------------- commands
+METHODS = {"open loop": open_loop, "track": track, "MPC": mpc, "genie": genie}
+SETTINGS: dict[str, tuple[str, dict[str, Any], int]] = {
+    "paper": ("RisUav-v0", {}, 1),
+    "random": ("RisUavRandom-v0", {}, 1),
+    "four-users": ("RisUavMultiUser-v0", {}, 5),
+}
+"""Sweep settings: env id, its keyword arguments, and MPC's k (re-plan period, slots)."""
+SPEEDS = (0.0, 1.0, 2.0, 4.0, 6.0, 8.0, 10.0)
+
+
+def _draw(env_id: str, env_kwargs: dict[str, Any], T: float, speed: float, seed: int) -> tuple[Any, ...]:
+    """The scenario, channel(s) and user path of ``reset(seed)`` of the env with users at ``speed``."""
+    import gymnasium as gym
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    kwargs = {**env_kwargs, **({"T_range": (T, T)} if env_id == "RisUavRandom-v0" else {"T": T})}
+    env = gym.make(env_id, user_speed=speed, **kwargs)
+    env.reset(seed=seed)
+    u: Any = env.unwrapped
+    return u.scenario, (u.channel if u.U == 1 and u.channels is None else u.channels), u.user_path
+
+
+def _configure_sweep(parser: Any) -> None:
+    from ris_uav_env.records import add_overwrite_argument
+
+    add_overwrite_argument(parser)
+    from ris_uav_env.seeds import add_seed_range_argument
+
+    parser.add_argument("--settings", nargs="+", choices=list(SETTINGS), default=list(SETTINGS))
+    parser.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS), help="user speeds, m/s")
+    parser.add_argument("--T", type=float, default=100.0, help="flight time, s (default 100)")
+    parser.add_argument("--draws", type=int, default=10, help="draws per speed (default 10)")
+    add_seed_range_argument(parser)
+    parser.add_argument("--out", type=str, required=True, help="output folder (sweep.json, sweep.md)")
+
+
+def _sweep(args: Any) -> int:
+    from pathlib import Path
+
+    from baselines.stats import t_half_width
+    from ris_uav_env.records import (
+        claim_outputs,
+        markdown_table,
+        provenance,
+        provenance_markdown,
+        write_json,
+        write_text,
+    )
+    from ris_uav_env.seeds import scored_seeds
+
+    out = Path(args.out)
+    json_path, md_path = claim_outputs([out / "sweep.json", out / "sweep.md"], overwrite=args.overwrite)
+    seeds = scored_seeds(args.seed_range, args.draws)
+    rows: list[dict[str, Any]] = []
+    for setting in args.settings:
+        env_id, env_kwargs, k = SETTINGS[setting]
+        for speed in args.speeds:
+            for seed in seeds:
+                sc, channel, path = _draw(env_id, env_kwargs, args.T, speed, seed)
+                for name, method in METHODS.items():
+                    result = method(sc, channel, path, k=k) if name == "MPC" else method(sc, channel, path)
+                    rows.append(
+                        {
+                            "setting": setting,
+                            "env": env_id,
+                            "speed": speed,
+                            "seed": seed,
+                            "method": name,
+                            "k": k if name == "MPC" else None,
+                            "average_rate": result.average_rate,
+                            "wall_time_s": result.wall_time_s,
+                            "plans": result.plans,
+                            "trajectory": result.trajectory.tolist() if seed == seeds[0] else None,
+                            "user_path": path.tolist() if seed == seeds[0] and name == "genie" else None,
+                        }
+                    )
+                print(setting, speed, seed, {r["method"]: round(r["average_rate"], 4) for r in rows[-4:]}, flush=True)
+    record = {
+        **provenance(args.command_line),
+        "T": args.T,
+        "seed_range": args.seed_range,
+        "seeds": seeds,
+        "fading_corr": 1.0,
+        "user_motion": "gauss_markov",
+        "motion_memory": 0.9,
+        "rows": rows,
+    }
+    write_json(json_path, record)
+    lines = [
+        f"# Moving users: R-bar (min rate for several users) against user speed, T = {args.T:g} s",
+        "",
+        *provenance_markdown(record),
+        "",
+        f"Gauss-Markov users (memory 0.9 per slot), fading frozen; {len(seeds)} {args.seed_range} draws"
+        f" (seeds {seeds[0]} .. {seeds[-1]}); mean and 95% t half-width, bps/Hz. MPC re-plans every k slots"
+        " from the positions known then (held).",
+        "",
+    ]
+    for setting in args.settings:
+        table = []
+        for speed in args.speeds:
+            cells: list[Any] = [f"{speed:g}"]
+            for name in METHODS:
+                values = [
+                    r["average_rate"] for r in rows if (r["setting"], r["speed"], r["method"]) == (setting, speed, name)
+                ]
+                cells.append(f"{np.mean(values):.4f} ± {t_half_width(values):.4f}")
+            table.append(cells)
+        env_id, _, k = SETTINGS[setting]
+        lines += [f"## {setting} ({env_id}, MPC k = {k})", "", *markdown_table(["speed (m/s)", *METHODS], table), ""]
+    write_text(md_path, "\n".join(lines))
+    return 0
+
+
+def _configure_timing(parser: Any) -> None:
+    from ris_uav_env.records import add_overwrite_argument
+
+    add_overwrite_argument(parser)
+    parser.add_argument("--k", type=int, nargs="+", default=[20, 10, 8], help="MPC re-plan periods to time at N = 740")
+    parser.add_argument("--sweep", type=str, required=True, help="sweep.json whose per-method times to table")
+    parser.add_argument("--out", type=str, required=True, help="output file (timing.md; timing.json beside it)")
+
+
+def _timing(args: Any) -> int:
+    import json
+    from pathlib import Path
+
+    from ris_uav_env.records import (
+        claim_outputs,
+        markdown_table,
+        provenance,
+        provenance_markdown,
+        write_json,
+        write_text,
+    )
+    from ris_uav_env.seeds import validation_seeds
+
+    md_path = Path(args.out)
+    json_path = md_path.with_suffix(".json")
+    claim_outputs([md_path, json_path], overwrite=args.overwrite)
+    sweep = json.loads(Path(args.sweep).read_text())
+    seed = validation_seeds(1)[0]
+    sc, channels, path = _draw("RisUavMultiUser-v0", {}, 740.0, 3.0, seed)
+    long_runs = []
+    for k in sorted(args.k, reverse=True):
+        result = mpc(sc, channels, path, k=k)
+        long_runs.append(
+            {"k": k, "wall_time_s": result.wall_time_s, "plans": result.plans, "min_rate": result.average_rate}
+        )
+        print("N = 740 MPC", long_runs[-1], flush=True)
+    record = {**provenance(args.command_line), "sweep": str(args.sweep), "seed": seed, "speed": 3.0, "N740": long_runs}
+    write_json(json_path, record)
+    table = []
+    for setting in dict.fromkeys(r["setting"] for r in sweep["rows"]):
+        for name in METHODS:
+            runs = [r for r in sweep["rows"] if (r["setting"], r["method"]) == (setting, name)]
+            wall = float(np.mean([r["wall_time_s"] for r in runs]))
+            table.append(
+                [setting, name, f"{wall:.3g}", f"{wall / sweep['T']:.3g}", f"{np.mean([r['plans'] for r in runs]):.0f}"]
+            )
+    under = [r["k"] for r in long_runs if r["wall_time_s"] < 300.0]
+    lines = [
+        "# Moving users: compute of the baselines",
+        "",
+        *provenance_markdown(record),
+        "",
+        f"Per flight of the sweep ({args.sweep}, T = {sweep['T']:g} s, one slot a second), mean over its draws and"
+        " speeds, on this shared 2-core machine (other jobs ran beside it: times are upper bounds).",
+        "",
+        *markdown_table(["setting", "method", "s / flight", "s / decision", "plans / flight"], table),
+        "",
+        f"MPC for four users at N = 740 (T = 740 s, user speed 3 m/s, validation seed {seed}), one flight per k:",
+        "",
+        *markdown_table(
+            ["k (slots)", "s / flight", "re-plans", "min rate (bps/Hz)"],
+            [[r["k"], f"{r['wall_time_s']:.0f}", r["plans"], f"{r['min_rate']:.4f}"] for r in long_runs],
+        ),
+        "",
+        f"Smallest measured k under 5 minutes a flight: {min(under) if under else 'none of those measured'}.",
+        "",
+    ]
+    write_text(md_path, "\n".join(lines))
+    return 0
+
+
+def _configure_figure(parser: Any) -> None:
+    from ris_uav_env.records import add_overwrite_argument
+
+    add_overwrite_argument(parser)
+    parser.add_argument("--sweep", type=str, required=True, help="sweep.json")
+    parser.add_argument("--out", type=str, required=True, help="output PNG")
+
+
+def _figure(args: Any) -> int:
+    import json
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from baselines.stats import t_half_width
+    from ris_uav_env.records import claim_outputs, save_figure
+
+    (png,) = claim_outputs([Path(args.out)], overwrite=args.overwrite)
+    sweep = json.loads(Path(args.sweep).read_text())
+    rows = sweep["rows"]
+    settings = list(dict.fromkeys(r["setting"] for r in rows))
+    fig, axes = plt.subplots(2, len(settings), figsize=(5 * len(settings), 9), squeeze=False)
+    for j, setting in enumerate(settings):
+        ax = axes[0, j]
+        for name in METHODS:
+            speeds = sorted({r["speed"] for r in rows if r["setting"] == setting})
+            values = [
+                [r["average_rate"] for r in rows if (r["setting"], r["speed"], r["method"]) == (setting, s, name)]
+                for s in speeds
+            ]
+            ax.errorbar(
+                speeds,
+                [np.mean(v) for v in values],
+                yerr=[t_half_width(v) for v in values],
+                marker="o",
+                capsize=3,
+                label=name,
+            )
+        env_id = next(r["env"] for r in rows if r["setting"] == setting)
+        ax.set_title(f"{setting} ({env_id})")
+        ax.set_xlabel("user speed (m/s)")
+        ax.set_ylabel("min rate (bps/Hz)" if setting == "four-users" else "R-bar (bps/Hz)")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        # The trajectories of the first draw at the highest speed, and the user path.
+        top = max(r["speed"] for r in rows if r["setting"] == setting)
+        first = [r for r in rows if r["setting"] == setting and r["speed"] == top and r["trajectory"] is not None]
+        ax = axes[1, j]
+        path = np.array(next(r["user_path"] for r in first if r["user_path"] is not None)).reshape(
+            len(first[0]["trajectory"]), -1, 2
+        )
+        for r in first:
+            q = np.array(r["trajectory"])
+            ax.plot(q[:, 0], q[:, 1], label=r["method"], lw=1.2)
+        for k in range(path.shape[1]):
+            ax.plot(path[:, k, 0], path[:, k, 1], "k--", lw=1.0, label="user path" if k == 0 else None)
+            ax.plot(*path[0, k], "ko", ms=4)
+            ax.plot(*path[-1, k], "k^", ms=5)
+        ax.set_title(f"seed {first[0]['seed']}, {top:g} m/s (o start, ^ end)")
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Moving users, T = {sweep['T']:g} s, {len(sweep['seeds'])} {sweep['seed_range']} draws per speed")
+    fig.tight_layout()
+    save_figure(fig, png, dpi=110)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m baselines.mobility sweep|timing|figure ...``."""
+    import sys
+
+    from ris_uav_env.records import standalone
+
+    commands = {
+        "sweep": (_configure_sweep, _sweep),
+        "timing": (_configure_timing, _timing),
+        "figure": (_configure_figure, _figure),
+    }
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] not in commands:
+        print(f"usage: python -m baselines.mobility {{{','.join(commands)}}} ...", file=sys.stderr)
+        return 2
+    configure, run = commands[argv[0]]
+    return standalone(f"python -m baselines.mobility {argv[0]}", configure, run, argv[1:])
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -387,7 +387,8 @@ def test_baselines_score_what_the_env_pays(env_id: str) -> None:
     for result in results.values():
         assert result.trajectory.shape == (sc.N, 2)
         assert _fly(env, 1, path, result) == pytest.approx(result.average_rate, rel=1e-9)
-    assert results["genie"].average_rate >= max(r.average_rate for r in results.values()) * (1 - 1e-9)
+    # The genie refines the open-loop and track designs on the true path: never below them.
+    assert results["genie"].average_rate >= max(results["open_loop"].average_rate, results["track"].average_rate)
 
 
 @pytest.mark.parametrize("env_id", ["RisUav-v0", "RisUavMultiUser-v0"])
@@ -406,6 +407,17 @@ def test_mpc_does_not_peek(env_id: str) -> None:
     assert not np.array_equal(a.trajectory, b.trajectory)
     t1, t2 = bm.track(sc, channel, path), bm.track(sc, channel, other)
     np.testing.assert_array_equal(t1.trajectory[: n + 1], t2.trajectory[: n + 1])
+    assert not np.array_equal(t1.trajectory, t2.trajectory)
+
+
+def test_track_of_still_users_is_about_the_hover_heuristic() -> None:
+    """At speed 0 the re-aimed cyclic heuristic flies the heuristic's route at v_max: its min
+    rate is about the heuristic's (within 2%: it arrives earlier, and its timing follows the plan)."""
+    from baselines.multiuser import Flight, hover_heuristic
+
+    _, sc, channels, path = _flight("RisUavMultiUser-v0", 3, speed=0.0)
+    heuristic = hover_heuristic(Flight(sc, path[0], channels))
+    assert bm.track(sc, channels, path).average_rate >= 0.98 * heuristic.min_rate
 
 
 def test_baseline_inputs_are_checked() -> None:
