@@ -252,7 +252,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._a_max = self.base_scenario.a_max
         if self._a_max is not None:
             self.observation_space = with_velocity(self.observation_space)
-        if self.motion.moving:
+        self._users_observed = self.motion.moving  # the observation carries the users
+        if self._users_observed:
             self.observation_space = with_users(self.observation_space, self.base_scenario, self.motion, self.U)
         self._users = MovingUsers(
             self.motion, self._observer, self.base_scenario, 1, self.sampler.N_max, self.U, floats=True
@@ -396,7 +397,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             info["user_position"] = self._user_position(n)
         self._n = n + 1
         self._last_rate = rate
-        if self._a_max is not None or self.motion.moving:
+        if self._a_max is not None or self._users_observed:
             if self._a_max is not None:
                 info["accel_violated"] = violated
                 self._prev = None if last else (x - x_n, y - y_n)
@@ -427,7 +428,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             dx, dy = (0.0, 0.0) if self._prev is None else self._prev
             D = self.scenario.D
             features = (*features, dx / D, dy / D)
-        if self.motion.moving:
+        if self._users_observed:
             # The users' current positions and velocities (``mobility.with_users``).
             features = (*features, *self._users.features(self._n)[0].tolist())
         return np.array(features, dtype=np.float32)

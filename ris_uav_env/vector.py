@@ -204,7 +204,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._a_max = base.a_max
         if self._a_max is not None:
             self.single_observation_space = with_velocity(self.single_observation_space)
-        if self.motion.moving:
+        self._users_observed = self.motion.moving  # the observation carries the users
+        if self._users_observed:
             self.single_observation_space = with_users(self.single_observation_space, base, self.motion, U)
         self._users = MovingUsers(self.motion, self._observer, base, K, self.sampler.N_max, U)
         self._moved = False  # whether the flights' users move (or fade) slot by slot
@@ -701,10 +702,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         if self._a_max is not None:
             # The current velocity v[n-1] / v_max (``env.with_velocity``).
             D = self.base_scenario.D
-            column = self._obs_buffer.shape[1] - (4 * self.U if self.motion.moving else 0)
+            column = self._obs_buffer.shape[1] - (4 * self.U if self._users_observed else 0)
             self._obs_buffer[:, column - 2] = self._dx / D
             self._obs_buffer[:, column - 1] = self._dy / D
-        if self.motion.moving:
+        if self._users_observed:
             # The users' current positions and velocities (``mobility.with_users``).
             self._obs_buffer[:, -4 * self.U :] = self._users.features(self._n)
         return self._obs_buffer.copy()
