@@ -378,6 +378,7 @@ class MovingUsers:
         self.gains = np.zeros((K, N_max, 3 * U)) if self.multi else None
         self.N = np.ones(K, dtype=np.int64)
         self._rows = np.arange(K)
+        self._views: dict[str, tuple[Any, ScenarioBatch]] = {}
         self._L = length_scale(base)
         self._c = np.array(centre(base))
 
@@ -420,10 +421,20 @@ class MovingUsers:
         w = self.path[rows, j, k]
         A, B = self.A[rows, j, k], self.B[rows, j, k]
         if self.floats:
-            view = at_users(scenario, float(w[0, 0]), float(w[0, 1]))
+            view = self._view("link", scenario, float(w[0, 0]), float(w[0, 1]))
             return view, functools.partial(_snr_aligned_at, view, float(A[0]), float(B[0]))
-        view = at_users(scenario, w[:, 0], w[:, 1])
+        view = self._view("link", scenario, w[:, 0], w[:, 1])
         return view, functools.partial(_snr_aligned_at, view, A, B)
+
+    def _view(self, use: str, scenario: Any, x_G: Any, y_G: Any) -> ScenarioBatch:
+        """``at_users(scenario, x_G, y_G)``, one view per use (the link of a slot, the observation)
+        kept for the flight and moved to the users (building one is a tenth of a step)."""
+        kept = self._views.get(use)
+        if kept is None or kept[0] is not scenario:
+            kept = self._views[use] = (scenario, at_users(scenario, x_G, y_G))
+        view = kept[1]
+        view.w_G = (x_G, y_G)
+        return view
 
     def bind(self, scenario: Any, n: Any, S: Any = None) -> None:
         """Point the observation at slot n: the users' channels and positions then."""
@@ -439,10 +450,10 @@ class MovingUsers:
         w = self.path[rows, j, 0]
         values = (self.A[rows, j, 0], self.B[rows, j, 0], self.h_abs[rows, j, 0], self.g_mean[rows, j, 0])
         if single:
-            view = at_users(scenario, float(w[0, 0]), float(w[0, 1]))
+            view = self._view("observation", scenario, float(w[0, 0]), float(w[0, 1]))
             self.observer.bind(view, FlightConstants(*(float(v[0]) for v in values)))
         else:
-            self.observer.bind(at_users(scenario, w[:, 0], w[:, 1]), FlightConstants(*values))
+            self.observer.bind(self._view("observation", scenario, w[:, 0], w[:, 1]), FlightConstants(*values))
 
     def positions(self, n: Any) -> NDArray[np.float64]:
         """The users' positions in slot n, (K, U, 2) in m."""
