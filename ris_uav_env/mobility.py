@@ -53,8 +53,7 @@ DEFAULT_REGION = ((-400.0, 400.0), (-100.0, 150.0))
 """The users' region (x, y ranges in m): the user ranges of ``RisUavRandom-v0``."""
 SPEED_CAP = 4.0
 """A Gauss-Markov user's speed is at most ``SPEED_CAP`` times its mean speed (the Rayleigh tail
-beyond is scaled back: P(|v| > 4 v-bar) = exp(-4 pi) ~ 3e-6); the observed velocity is
-divided by that bound, so it stays in [-1, 1]."""
+beyond is scaled back: P(|v| > 4 v-bar) = exp(-4 pi) ~ 3e-6)."""
 
 
 @dataclass(frozen=True)
@@ -324,7 +323,10 @@ def check_path(value: Any, N: int, U: int, motion: UserMotion, delta_t: float) -
 # ------------------------------------------------------------------ observation
 def with_users(space: spaces.Box, scenario: Scenario, motion: UserMotion, U: int) -> spaces.Box:
     """``space`` with 4 U more entries, per user k: (w_k[n] - c) / L (x, y, as the UAV's
-    entries 0-1) and its velocity over ``motion.speed_bound`` (x, y, in [-1, 1])."""
+    entries 0-1) and its velocity over the UAV's v_max (x, y), clipped to [-1, 1]: the same
+    scale at every user speed, so a policy reads it alike at any speed (a component beyond
+    v_max, which the Gauss-Markov tail reaches at 8 m/s and more in a few slots in a thousand,
+    is clipped)."""
     L = length_scale(scenario)
     c_x, c_y = centre(scenario)
     (x_lo, x_hi), (y_lo, y_hi) = motion.user_region
@@ -463,7 +465,6 @@ class MovingUsers:
         """The observed entries of ``with_users`` in slot n, (K, 4 U)."""
         j = self._index(n)
         rows = self._rows
-        bound = self.motion.speed_bound
-        v = self.velocity[rows, j]
-        entries = np.concatenate([(self.path[rows, j] - self._c) / self._L, v / bound if bound > 0 else v], axis=-1)
+        v = np.clip(self.velocity[rows, j] / self.base.v_max, -1.0, 1.0)
+        entries = np.concatenate([(self.path[rows, j] - self._c) / self._L, v], axis=-1)
         return entries.reshape(self.K, 4 * self.U)  # (K, U, 4) user after user

@@ -241,13 +241,13 @@ def test_observation_carries_current_positions_and_velocities(env_id: str) -> No
     path = u.user_path.reshape(u.scenario.N, U, 2)
     L = 0.5 * u.scenario.span
     c = 0.5 * (np.array(u.scenario.q_0) + np.array(u.scenario.q_F))
-    bound = SPEED_CAP * 4.0
+    v_max = u.scenario.v_max
     for n, action in enumerate(_actions(env, u.scenario.N)):
         assert env.observation_space.contains(obs)
         users = obs[-4 * U :].reshape(U, 4)
         np.testing.assert_allclose(users[:, :2], (path[n] - c) / L, rtol=1e-6, atol=1e-6)
         v = (path[n] - path[n - 1]) if n > 0 else np.zeros((U, 2))
-        np.testing.assert_allclose(users[:, 2:], v / u.scenario.delta_t / bound, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(users[:, 2:], np.clip(v / u.scenario.delta_t / v_max, -1, 1), rtol=1e-6, atol=1e-6)
         obs, _, term, _, _ = env.step(action)
         if term:
             break
