@@ -231,7 +231,8 @@ def mpc(
 ) -> MobilityResult:
     """Re-plan every ``k`` slots over the remaining horizon from the positions known then
     (``prediction``: "hold" or "extrapolate" with Gauss-Markov ``memory``), warm-started; fly
-    the plan's next k moves. The first plan is the open loop's."""
+    the plan's next k moves. The first plan is the open loop's; each re-plan refines the
+    better of the last plan and a fresh hover design where the users are now (``_better_start``)."""
     if prediction not in PREDICTIONS:
         raise ValueError(f"prediction = {prediction!r}: expected one of {', '.join(PREDICTIONS)}")
     if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
@@ -253,10 +254,36 @@ def mpc(
         guess = predict(path[: n + 1], N - n, prediction, memory, scenario.delta_t)
         links = slot_links(scenario, path[0], channels, guess)
         flight = PathFlight(sub, guess, links.A, links.B, received if U > 1 else None)
-        q_sub, s_sub, _ = refine(flight, q[n:], schedule[n:] if U == 1 else None, max_iter, DEFAULT_EPSILON)
+        start, start_schedule = _better_start(flight, channels, (q[n:], schedule[n:]))
+        q_sub, s_sub, _ = refine(flight, start, start_schedule if U == 1 else None, max_iter, DEFAULT_EPSILON)
         q[n:], schedule[n:] = q_sub, s_sub
         plans += 1
     return _result("MPC", truth, q, schedule, plans, began)
+
+
+def _better_start(
+    flight: PathFlight, channels: tuple[Channel, ...], warm: tuple[NDArray[np.float64], NDArray[np.int64]]
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """A re-plan's start: the last plan's rest (warm), or a fresh hover design for the users
+    where they are now (one user: ``heuristic.hover_trajectory`` to its best hover point;
+    several: ``multiuser.hover_heuristic`` on their current positions), whichever the predicted
+    links score higher (what each user received counted). The refinement is local, so a warm
+    start alone stays by the first plan's hover point after the user has left it."""
+    from baselines import heuristic
+
+    sc = flight.scenario
+    if flight.U == 1:
+        point = _best_point(sc, flight, 0, 0)
+        fresh = (heuristic.hover_trajectory(sc, point), np.zeros(sc.N, dtype=np.int64))
+    else:
+        design = hover_heuristic(Flight(sc, flight.users[0], channels))
+        fresh = (design.trajectory, design.schedule)
+    received = np.zeros(flight.U) if flight.received is None else flight.received
+
+    def score(q: NDArray[np.float64], s: NDArray[np.int64]) -> float:
+        return float(np.min(received + sc.N * flight.user_rates(q, s)))
+
+    return max((warm, fresh), key=lambda c: score(*c))
 
 
 def _toward(scenario: Scenario, q_n: NDArray[np.float64], target: NDArray[np.float64], n: int) -> NDArray[np.float64]:
@@ -330,7 +357,7 @@ METHODS = {"open loop": open_loop, "track": track, "MPC": mpc, "genie": genie}
 SETTINGS: dict[str, tuple[str, dict[str, Any], int]] = {
     "paper": ("RisUav-v0", {}, 1),
     "random": ("RisUavRandom-v0", {}, 1),
-    "four-users": ("RisUavMultiUser-v0", {}, 5),
+    "four-users": ("RisUavMultiUser-v0", {}, 10),
 }
 """Sweep settings: env id, its keyword arguments, and MPC's k (re-plan period, slots)."""
 SPEEDS = (0.0, 1.0, 2.0, 4.0, 6.0, 8.0, 10.0)
