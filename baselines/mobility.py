@@ -473,12 +473,11 @@ def _configure_timing(parser: Any) -> None:
 
     add_overwrite_argument(parser)
     parser.add_argument("--k", type=int, nargs="+", default=[20, 10, 8], help="MPC re-plan periods to time at N = 740")
-    parser.add_argument("--sweep", type=str, required=True, help="sweep.json whose per-method times to table")
+    parser.add_argument("--sweep", type=str, nargs="+", required=True, help="sweep.json files whose times to table")
     parser.add_argument("--out", type=str, required=True, help="output file (timing.md; timing.json beside it)")
 
 
 def _timing(args: Any) -> int:
-    import json
     from pathlib import Path
 
     from ris_uav_env.records import (
@@ -494,7 +493,7 @@ def _timing(args: Any) -> int:
     md_path = Path(args.out)
     json_path = md_path.with_suffix(".json")
     claim_outputs([md_path, json_path], overwrite=args.overwrite)
-    sweep = json.loads(Path(args.sweep).read_text())
+    sweep = _read_sweeps(args.sweep)
     seed = validation_seeds(1)[0]
     sc, channels, path = _draw("RisUavMultiUser-v0", {}, 740.0, 3.0, seed)
     long_runs = []
@@ -504,7 +503,7 @@ def _timing(args: Any) -> int:
             {"k": k, "wall_time_s": result.wall_time_s, "plans": result.plans, "min_rate": result.average_rate}
         )
         print("N = 740 MPC", long_runs[-1], flush=True)
-    record = {**provenance(args.command_line), "sweep": str(args.sweep), "seed": seed, "speed": 3.0, "N740": long_runs}
+    record = {**provenance(args.command_line), "sweep": args.sweep, "seed": seed, "speed": 3.0, "N740": long_runs}
     write_json(json_path, record)
     table = []
     for setting in dict.fromkeys(r["setting"] for r in sweep["rows"]):
@@ -520,7 +519,8 @@ def _timing(args: Any) -> int:
         "",
         *provenance_markdown(record),
         "",
-        f"Per flight of the sweep ({args.sweep}, T = {sweep['T']:g} s, one slot a second), mean over its draws and"
+        f"Per flight of the sweeps ({', '.join(args.sweep)}, T = {sweep['T']:g} s, one slot a second), mean over"
+        " their draws and"
         " speeds, on this shared 2-core machine (other jobs ran beside it: times are upper bounds).",
         "",
         *markdown_table(["setting", "method", "s / flight", "s / decision", "plans / flight"], table),
@@ -539,16 +539,31 @@ def _timing(args: Any) -> int:
     return 0
 
 
+def _read_sweeps(paths: list[str]) -> dict[str, Any]:
+    """The rows of several ``sweep.json`` files of one T as one record (T, the draw counts)."""
+    import json
+    from pathlib import Path
+
+    records = [json.loads(Path(p).read_text()) for p in paths]
+    if len({r["T"] for r in records}) != 1:
+        raise ValueError(f"--sweep: the files have different T ({sorted({r['T'] for r in records})})")
+    return {
+        "T": records[0]["T"],
+        "seed_range": "/".join(sorted({r["seed_range"] for r in records})),
+        "draws": {s: len(r["seeds"]) for r in records for s in dict.fromkeys(row["setting"] for row in r["rows"])},
+        "rows": [row for r in records for row in r["rows"]],
+    }
+
+
 def _configure_figure(parser: Any) -> None:
     from ris_uav_env.records import add_overwrite_argument
 
     add_overwrite_argument(parser)
-    parser.add_argument("--sweep", type=str, required=True, help="sweep.json")
+    parser.add_argument("--sweep", type=str, nargs="+", required=True, help="sweep.json files (one T)")
     parser.add_argument("--out", type=str, required=True, help="output PNG")
 
 
 def _figure(args: Any) -> int:
-    import json
     from pathlib import Path
 
     import matplotlib
@@ -560,7 +575,7 @@ def _figure(args: Any) -> int:
     from ris_uav_env.records import claim_outputs, save_figure
 
     (png,) = claim_outputs([Path(args.out)], overwrite=args.overwrite)
-    sweep = json.loads(Path(args.sweep).read_text())
+    sweep = _read_sweeps(args.sweep)
     rows = sweep["rows"]
     settings = list(dict.fromkeys(r["setting"] for r in rows))
     fig, axes = plt.subplots(2, len(settings), figsize=(5 * len(settings), 9), squeeze=False)
@@ -606,7 +621,8 @@ def _figure(args: Any) -> int:
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"Moving users, T = {sweep['T']:g} s, {len(sweep['seeds'])} {sweep['seed_range']} draws per speed")
+    draws = ", ".join(f"{n} for {s}" for s, n in sweep["draws"].items())
+    fig.suptitle(f"Moving users, T = {sweep['T']:g} s, {sweep['seed_range']} draws per speed: {draws}")
     fig.tight_layout()
     save_figure(fig, png, dpi=110)
     return 0
