@@ -578,33 +578,38 @@ def _figure(args: Any) -> int:
     sweep = _read_sweeps(args.sweep)
     rows = sweep["rows"]
     settings = list(dict.fromkeys(r["setting"] for r in rows))
-    fig, axes = plt.subplots(2, len(settings), figsize=(5 * len(settings), 9), squeeze=False)
+    fig, axes = plt.subplots(3, len(settings), figsize=(5.5 * len(settings), 13), squeeze=False)
     for j, setting in enumerate(settings):
-        ax = axes[0, j]
+        speeds = sorted({r["speed"] for r in rows if r["setting"] == setting})
+        value = {(r["speed"], r["seed"], r["method"]): r["average_rate"] for r in rows if r["setting"] == setting}
+        seeds = sorted({r["seed"] for r in rows if r["setting"] == setting})
+        label = "min rate" if setting == "four-users" else "R-bar"
         for name in METHODS:
-            speeds = sorted({r["speed"] for r in rows if r["setting"] == setting})
-            values = [
-                [r["average_rate"] for r in rows if (r["setting"], r["speed"], r["method"]) == (setting, s, name)]
-                for s in speeds
-            ]
-            ax.errorbar(
+            means = [np.mean([value[s, seed, name] for seed in seeds]) for s in speeds]
+            axes[0, j].plot(speeds, means, marker="o", label=name)
+            # Paired with the genie on each draw: the draws' spread in channel and geometry cancels.
+            ratios = [[value[s, seed, name] / value[s, seed, "genie"] for seed in seeds] for s in speeds]
+            axes[1, j].errorbar(
                 speeds,
-                [np.mean(v) for v in values],
-                yerr=[t_half_width(v) for v in values],
+                [np.mean(r) for r in ratios],
+                yerr=[t_half_width(r) for r in ratios],
                 marker="o",
                 capsize=3,
                 label=name,
             )
         env_id = next(r["env"] for r in rows if r["setting"] == setting)
-        ax.set_title(f"{setting} ({env_id})")
-        ax.set_xlabel("user speed (m/s)")
-        ax.set_ylabel("min rate (bps/Hz)" if setting == "four-users" else "R-bar (bps/Hz)")
-        ax.grid(alpha=0.3)
-        ax.legend()
+        axes[0, j].set_title(f"{setting} ({env_id}): mean over {len(seeds)} draws")
+        axes[0, j].set_ylabel(f"{label} (bps/Hz)")
+        axes[1, j].set_title("per draw, over the genie's (mean, 95% CI)")
+        axes[1, j].set_ylabel(f"{label} / genie's")
+        for ax in axes[:2, j]:
+            ax.set_xlabel("user speed (m/s)")
+            ax.grid(alpha=0.3)
+            ax.legend()
         # The trajectories of the first draw at the highest speed, and the user path.
         top = max(r["speed"] for r in rows if r["setting"] == setting)
         first = [r for r in rows if r["setting"] == setting and r["speed"] == top and r["trajectory"] is not None]
-        ax = axes[1, j]
+        ax = axes[2, j]
         path = np.array(next(r["user_path"] for r in first if r["user_path"] is not None)).reshape(
             len(first[0]["trajectory"]), -1, 2
         )
