@@ -189,6 +189,15 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       (the reward is the change of min_k or sum_k S_k[n], the return telescopes to it), or
       "energy_efficiency" (one user: the reward is the change of EE[n] = sum R delta_t /
       sum E in bit/Hz/J, the return telescopes to the flight's EE; a_max = 5 m/s^2 unless given).
+    * ``user_speed`` (m/s, default 0: the paper's fixed user), ``user_motion`` ("gauss_markov"
+      with ``motion_memory`` a, default 0.9 per slot; or "random_waypoint"), ``user_region``
+      (((x_lo, x_hi), (y_lo, y_hi)) m, default the user ranges of ``RisUavRandom-v0``) and
+      ``fading_corr`` (per-slot AR(1) correlation of h_tilde and the R-G NLoS vector, default
+      1: frozen): users that move, ``ris_uav_env.mobility`` (optimal phases only). The geometry
+      follows each user every slot; with ``user_speed > 0`` the observation gains 4 entries per
+      user (position, velocity; ``mobility.with_users``), ``info["user_position"]`` is the served
+      slot's user position(s) and ``env.unwrapped.user_path`` the flight's path (N, 2) (or
+      (N, U, 2)); the reset option ``{"user_path": ...}`` installs one.
     * ``scenario``: a ``ris_uav_env.Scenario``; keyword ``fields`` override its fields,
       e.g. ``T=100``.
     * ``render_mode``: "rgb_array" (a top view), or "human" through Gymnasium's wrapper.
