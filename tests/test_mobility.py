@@ -428,3 +428,35 @@ def test_baseline_inputs_are_checked() -> None:
         bm.mpc(sc, channel, path, prediction="oracle")
     with pytest.raises(ValueError, match="k = "):
         bm.mpc(sc, channel, path, k=0)
+
+
+# -------------------------------------------------------------------------- commands
+def test_sweep_and_figure_commands(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+    from pathlib import Path
+
+    out = Path(str(tmp_path))
+    argv = ["--settings", "paper", "--speeds", "2", "--T", "42", "--draws", "1", "--seed-range", "validation"]
+    assert bm.main(["sweep", *argv, "--out", str(out)]) == 0
+    record = json.loads((out / "sweep.json").read_text())
+    assert {r["method"] for r in record["rows"]} == set(bm.METHODS)
+    sc, channel, path = bm._draw("RisUav-v0", {}, 42.0, 2.0, record["seeds"][0])
+    open_loop = next(r for r in record["rows"] if r["method"] == "open loop")
+    assert open_loop["average_rate"] == bm.open_loop(sc, channel, path).average_rate
+    assert bm.main(["figure", "--sweep", str(out / "sweep.json"), "--out", str(out / "fig.png")]) == 0
+    assert (out / "fig.png").stat().st_size > 0
+    # An earlier run's files are kept unless asked; bad input is one line and status 2.
+    assert bm.main(["sweep", *argv, "--out", str(out)]) == 2
+    assert bm.main(["sweep", *argv[:-2], "--seed-range", "test", "--draws", "0", "--out", str(out / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and all(line.startswith("python -m baselines.mobility sweep: error:") for line in err)
+
+
+def test_agent_evaluation_refuses_a_policy_of_fixed_users(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
+    from pathlib import Path
+
+    from agents import mobility_eval
+
+    model = sorted(Path("agents/pretrained").glob("*.zip"))[0]
+    assert mobility_eval.main(["--model", str(model), "--out", str(tmp_path)]) == 2
+    assert "not trained among moving users" in capsys.readouterr().err
