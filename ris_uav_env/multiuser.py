@@ -568,8 +568,8 @@ class MultiUserObservation(ObservationModel):
         sc = scenarios[0]
         x_R, y_R = sc.w_R
         # Above user k: d_UG = z_U, and d_UR from the user's position (eqs. 2, 3, 13).
-        d_UR = np.sqrt((sc.z_U - sc.z_R) ** 2 + (users[:, 0] - x_R) ** 2 + (users[:, 1] - y_R) ** 2)
-        hover = rate(_aligned(sc, users[:, 0], users[:, 1], A, B, users[:, 0], users[:, 1], d_UR))
+        d_UR = np.sqrt((sc.z_U - sc.z_R) ** 2 + (users[..., 0] - x_R) ** 2 + (users[..., 1] - y_R) ** 2)
+        hover = rate(_aligned(sc, users[..., 0], users[..., 1], A, B, users[..., 0], users[..., 1], d_UR))
         return np.concatenate([c_A, c_B, hover / (1.0 + hover)], axis=-1)
 
     def layout_entries(self, scenario: Scenario) -> list[tuple[str, tuple[float, float]]]:
