@@ -9,7 +9,8 @@ the propulsion energy of eq. (12) of Zeng et al. 2019 (``ris_uav_env.energy.flig
 V[n] = |q[n+1] - q[n]| / delta_t with q[N+1] = q_F). Every trajectory meets constraint (1)
 and, unless ``a_max=None``, the acceleration bound ``|v[n+1] - v[n]| <= a_max delta_t``:
 without it the optimum of this steady-flight model reverses every slot (see
-``ris_uav_env.energy``).
+``ris_uav_env.energy``). By default the bound is the env's for ``objective="energy_efficiency"``
+(``acceleration_bound``): ``Scenario.a_max``, or the objective's 5 m/s^2 where the scenario has none.
 
 Dinkelbach: EE is a ratio, so for a fixed lambda maximise ``F(q) = sum R - lambda sum P``
 (an SCA, below), set lambda = EE of the result and repeat. F(q_k) = 0 at lambda = EE(q_k) and
@@ -62,11 +63,12 @@ from ris_uav_env.energy import (
     propulsion_power,
     slot_velocities,
 )
+from ris_uav_env.objectives import get_objective
 from ris_uav_env.phases import slot_rates
 from ris_uav_env.scenario import Scenario
 
-DEFAULT_A_MAX = 5.0
-"""Acceleration bound of energy objectives, m/s^2 (issue 23)."""
+FROM_SCENARIO = "scenario"
+"""The default ``a_max`` of every function here: ``acceleration_bound(scenario)``."""
 START_NAMES: tuple[str, ...] = ("straight", "loiter", "hover")
 DEFAULT_STARTS: tuple[str, ...] = ("straight", "loiter")
 DEFAULT_MAX_ITER = 100
@@ -112,6 +114,16 @@ class EnergyResult:
     stop_reason: str
     wall_time_s: float
     runs: tuple[EnergyResult, ...] = field(default=())
+
+
+def acceleration_bound(scenario: Scenario, a_max: float | str | None = FROM_SCENARIO) -> float | None:
+    """The acceleration bound (m/s^2; None: none) a flight of ``scenario`` meets: ``a_max``
+    itself (validated) unless it is ``FROM_SCENARIO``, then ``scenario.a_max``, or where that is
+    None the energy-efficiency objective's bound (5 m/s^2), as ``gym.make("RisUav-v0",
+    objective="energy_efficiency", scenario=scenario)`` flies it."""
+    if isinstance(a_max, str) and a_max == FROM_SCENARIO:
+        return scenario.a_max if scenario.a_max is not None else get_objective("energy_efficiency").a_max
+    return check_a_max(a_max)  # type: ignore[arg-type]
 
 
 def efficiency(
@@ -224,11 +236,11 @@ def _result(
 
 
 def straight_line(
-    scenario: Scenario, channel: Channel, *, a_max: float | None = DEFAULT_A_MAX, params: RotaryWing = TABLE_I
+    scenario: Scenario, channel: Channel, *, a_max: float | str | None = FROM_SCENARIO, params: RotaryWing = TABLE_I
 ) -> EnergyResult:
     """The straight line from q0 to qF at the constant speed |qF - q0| / T (no acceleration)."""
     began = time.perf_counter()
-    a_max = check_a_max(a_max)
+    a_max = acceleration_bound(scenario, a_max)
     return _result("straight", scenario, channel, straight_trajectory(scenario), params, a_max, began)
 
 
@@ -236,7 +248,7 @@ def fly_hover_fly(
     scenario: Scenario,
     channel: Channel,
     *,
-    a_max: float | None = DEFAULT_A_MAX,
+    a_max: float | str | None = FROM_SCENARIO,
     params: RotaryWing = TABLE_I,
     target: ArrayLike | None = None,
 ) -> EnergyResult:
@@ -244,7 +256,7 @@ def fly_hover_fly(
     default the rate-optimal hover point (``sca.best_hover_point``), made flyable for the
     acceleration bound by ``flyable`` (it brakes into and speeds out of the hover)."""
     began = time.perf_counter()
-    a_max = check_a_max(a_max)
+    a_max = acceleration_bound(scenario, a_max)
     point = best_hover_point(scenario, Lemma1.beamforming(scenario, channel)) if target is None else target
     q = flyable(scenario, heuristic.hover_trajectory(scenario, point), a_max)
     return _result("hover", scenario, channel, q, params, a_max, began)
@@ -254,7 +266,7 @@ def fly_loiter_fly(
     scenario: Scenario,
     channel: Channel,
     *,
-    a_max: float | None = DEFAULT_A_MAX,
+    a_max: float | str | None = FROM_SCENARIO,
     params: RotaryWing = TABLE_I,
     target: ArrayLike | None = None,
     speed: float | None = None,
@@ -263,7 +275,7 @@ def fly_loiter_fly(
     speed, ``minimum_power_speed``) about ``target`` (default the rate-optimal hover point),
     made flyable by ``flyable``; see ``loiter_trajectory``."""
     began = time.perf_counter()
-    a_max = check_a_max(a_max)
+    a_max = acceleration_bound(scenario, a_max)
     point = best_hover_point(scenario, Lemma1.beamforming(scenario, channel)) if target is None else target
     V = minimum_power_speed(params, scenario.v_max) if speed is None else float(speed)
     if not (np.isfinite(V) and 0 <= V <= scenario.v_max):
@@ -344,11 +356,14 @@ def _dinkelbach_run(
     max_iter: int,
     inner_max_iter: int,
     epsilon: float,
+    price: float | None = None,
 ) -> EnergyResult:
-    """Dinkelbach iterations from the flyable ``start``; see the module docstring."""
+    """Dinkelbach iterations from the flyable ``start``; see the module docstring. With
+    ``price`` (bit/Hz/J), lambda stays at it: the SCA of ``F = sum R - price sum P`` alone,
+    up to ``max_iter`` steps (``weighted_sca``)."""
     began = time.perf_counter()
     sc = scenario
-    name = f"dinkelbach:{start.name}"
+    name = f"{'dinkelbach' if price is None else 'weighted'}:{start.name}"
     q = start.trajectory
     if sc.N * sc.D - sc.span <= TOLERANCE_M:
         reason = "no slack (N D = |qF - q0|): the straight flight at v_max is the only feasible trajectory"
@@ -365,9 +380,9 @@ def _dinkelbach_run(
     iterations = 0
     stop = False
     while iterations < max_iter and not stop:
-        lam, q_lam = history[-1], q
-        F, _ = objective(q, lam)  # 0 up to rounding: lam is EE(q)
-        for _ in range(inner_max_iter):
+        lam, q_lam = (history[-1], q) if price is None else (price, q)
+        F, _ = objective(q, lam)  # Dinkelbach: 0 up to rounding, lam is EE(q)
+        for _ in range(inner_max_iter if price is None else max_iter):
             if iterations >= max_iter:
                 break
             iterations += 1
@@ -398,10 +413,15 @@ def _dinkelbach_run(
                 break
             q, F = q_new, F_new
             if gain < epsilon:
+                if price is not None:
+                    status, reason, stop = "converged", f"relative gain of F {gain:.2e} < epsilon = {epsilon:g}", True
                 break
         if q is q_lam:
             break  # no step accepted for this lambda (a failure or rounding: stop is set)
         ee = efficiency(sc, channel, q, params)[0]
+        if price is not None:
+            history.append(ee)  # the weighted run's end (F, not EE, rose over its steps)
+            break
         if ee < history[-1]:
             # F(q) >= F(q_lam) = 0 at lam = EE(q_lam) implies EE(q) >= lam, up to rounding.
             drop = (history[-1] - ee) / history[-1]
@@ -433,7 +453,7 @@ def dinkelbach_sca(
     scenario: Scenario,
     channel: Channel,
     *,
-    a_max: float | None = DEFAULT_A_MAX,
+    a_max: float | str | None = FROM_SCENARIO,
     params: RotaryWing = TABLE_I,
     starts: Sequence[str] = DEFAULT_STARTS,
     max_iter: int = DEFAULT_MAX_ITER,
@@ -445,7 +465,8 @@ def dinkelbach_sca(
     Args:
         scenario: the problem's parameters.
         channel: the channel realisation, fixed for the flight (optimal phases, eq. 12).
-        a_max: acceleration bound, m/s^2; None for none (the optimum then reverses every slot).
+        a_max: acceleration bound, m/s^2; None for none (the optimum then reverses every slot);
+            default ``acceleration_bound(scenario)``.
         params: the rotary-wing parameters of eq. (12) of Zeng et al. 2019.
         starts: names of the heuristics (``HEURISTICS``) to start from; the best run is kept.
         max_iter: subproblems per start at most.
@@ -458,7 +479,7 @@ def dinkelbach_sca(
     """
     began = time.perf_counter()
     channel.check(scenario)
-    a_max = check_a_max(a_max)
+    a_max = acceleration_bound(scenario, a_max)
     unknown = sorted(set(starts) - set(START_NAMES))
     if unknown or not starts:
         raise ValueError(f"starts = {list(starts)!r}: expected a non-empty subset of {START_NAMES}")
@@ -474,4 +495,47 @@ def dinkelbach_sca(
         runs.append(_dinkelbach_run(scenario, channel, lemma, start, params, a_max, max_iter, inner_max_iter, eps))
     best = max(runs, key=lambda r: r.energy_efficiency)
     # The best run as it is, timed and listed as the whole multi-start.
+    return dataclasses.replace(best, wall_time_s=time.perf_counter() - began, runs=tuple(runs))
+
+
+def weighted_sca(
+    scenario: Scenario,
+    channel: Channel,
+    price: float,
+    *,
+    a_max: float | str | None = FROM_SCENARIO,
+    params: RotaryWing = TABLE_I,
+    starts: Sequence[str] = DEFAULT_STARTS,
+    max_iter: int = DEFAULT_MAX_ITER,
+    epsilon: float | None = None,
+) -> EnergyResult:
+    """The rate-energy trade-off: maximise ``sum_n R[n] delta_t - price sum_n E[n]`` (bit/Hz),
+    i.e. ``R-bar - w E`` with the weight ``w = price / T`` (bps/Hz per J), by SCA from each of
+    ``starts``; the run with the largest weighted objective is kept.
+
+    This is Dinkelbach's subproblem with lambda held at ``price`` (bit/Hz/J): ``price = 0``
+    maximises R-bar alone (under the acceleration bound), and at ``price`` = the optimal EE its
+    maximiser is the EE-optimal trajectory (Dinkelbach's fixed point), so sweeping ``price``
+    traces the Pareto curve of R-bar against E through ``dinkelbach_sca``'s point.
+    ``history`` holds the EE of the start and of the end; the arguments are ``dinkelbach_sca``'s.
+    """
+    began = time.perf_counter()
+    channel.check(scenario)
+    a_max = acceleration_bound(scenario, a_max)
+    if not (isinstance(price, int | float) and not isinstance(price, bool) and np.isfinite(price) and price >= 0):
+        raise ValueError(f"price = {price!r}: expected a finite weight >= 0, bit/Hz/J")
+    unknown = sorted(set(starts) - set(START_NAMES))
+    if unknown or not starts:
+        raise ValueError(f"starts = {list(starts)!r}: expected a non-empty subset of {START_NAMES}")
+    if max_iter < 0:
+        raise ValueError(f"max_iter = {max_iter}: need >= 0")
+    eps = scenario.epsilon if epsilon is None else float(epsilon)
+    if not eps > 0:
+        raise ValueError(f"epsilon = {epsilon}: must be positive")
+    lemma = Lemma1.beamforming(scenario, channel)
+    runs = []
+    for name in starts:
+        start = HEURISTICS[name](scenario, channel, a_max=a_max, params=params)
+        runs.append(_dinkelbach_run(scenario, channel, lemma, start, params, a_max, max_iter, 1, eps, float(price)))
+    best = max(runs, key=lambda r: r.average_rate * scenario.T - price * r.energy_total)
     return dataclasses.replace(best, wall_time_s=time.perf_counter() - began, runs=tuple(runs))

@@ -21,8 +21,9 @@ from ris_uav_env.energy import (
     slot_speeds,
     slot_velocities,
 )
+from ris_uav_env.objectives import get_objective
 
-A_MAX = be.DEFAULT_A_MAX
+A_MAX = get_objective("energy_efficiency").a_max
 
 
 def power(V: float) -> float:
@@ -180,3 +181,41 @@ def test_the_energy_model_stays_in_the_core_layer() -> None:
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_bound_is_the_scenarios_or_the_objectives() -> None:
+    """``baselines.energy`` flies the bound ``gym.make(..., objective="energy_efficiency")`` flies."""
+    import gymnasium as gym
+
+    for fields, expected in (({}, A_MAX), ({"a_max": 2.0}, 2.0)):
+        sc = Scenario(T=60, **fields)
+        env = gym.make("RisUav-v0", objective="energy_efficiency", scenario=sc)
+        assert be.acceleration_bound(sc) == env.unwrapped.scenario.a_max == expected
+    sc = Scenario(T=60, a_max=2.0)
+    assert be.acceleration_bound(sc, None) is None and be.acceleration_bound(sc, 3.0) == 3.0
+    with pytest.raises(ValueError, match="a_max"):
+        be.acceleration_bound(sc, "5")  # type: ignore[arg-type]
+    channel, _ = draw_flight(sc, 0)
+    result = be.dinkelbach_sca(sc, channel)
+    assert result.a_max == 2.0 and all(run.a_max == 2.0 for run in result.runs)
+    assert_flyable(sc, result.trajectory, 2.0)
+    # The tighter bound is felt: the default-bounded optimum breaks it.
+    free = be.dinkelbach_sca(Scenario(T=60), channel)
+    assert free.a_max == A_MAX and not meets_acceleration(free.trajectory, sc.q_F, sc.delta_t, 2.0)
+
+
+def test_weighted_sca_traces_the_trade_off(flights: list) -> None:
+    """Price 0 maximises R-bar; the price EE* lands on Dinkelbach-SCA's EE; a dearer joule
+    spends fewer of them. Every point is flyable."""
+    sc, channel, a_max, best = flights[0]
+    points = [be.weighted_sca(sc, channel, f * best.energy_efficiency, a_max=a_max) for f in (0.0, 1.0, 2.0)]
+    for p in points:
+        assert_flyable(sc, p.trajectory, a_max)
+        assert p.status == "converged", p.stop_reason
+        assert p.energy_efficiency <= best.energy_efficiency * (1 + 1e-3)
+    rate_max, at_ee, dear = points
+    assert rate_max.average_rate > at_ee.average_rate > dear.average_rate
+    assert rate_max.energy_total > at_ee.energy_total > dear.energy_total
+    assert at_ee.energy_efficiency == pytest.approx(best.energy_efficiency, rel=2e-3)
+    with pytest.raises(ValueError, match="price"):
+        be.weighted_sca(sc, channel, -1.0)

@@ -1,0 +1,126 @@
+"""``python -m baselines.energy_scores``: Dinkelbach-SCA and the three heuristics on seeded draws.
+
+For each draw ``reset(seed=s)`` of ``RisUav-v0`` with ``objective="energy_efficiency"`` (the
+channel of ``draw_flight(scenario, s)``, a_max = 5 m/s^2 unless ``--a-max``), the paper
+scenario at ``--T`` (s): EE (bit/Hz/J), R-bar (bps/Hz) and total energy (J) of
+``dinkelbach_sca`` and of each heuristic, and whether Dinkelbach-SCA beats every heuristic
+on that draw (issue 23's check, recorded per draw and in the summary). The draws are
+``--episodes`` of ``--seed-range`` (``ris_uav_env.seeds``: validation to choose on, test for
+the final score). The record is rewritten after every draw (atomically), so a long run shows
+its progress; the trained policies' scores are added beside it by ``agents.energy_eval``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines import energy
+from ris_uav_env.phases import draw_flight
+from ris_uav_env.records import check_writable, provenance, standalone, write_json
+from ris_uav_env.scenario import Scenario
+from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
+
+DINKELBACH = "Dinkelbach-SCA"
+METHOD_NAMES = {"straight": "straight line", "hover": "fly-hover-fly", "loiter": "fly-loiter-fly"}
+"""Display names of ``energy.HEURISTICS``, the same in every table and figure."""
+
+
+def score_draw(scenario: Scenario, seed: int, a_max: float | str | None = energy.FROM_SCENARIO) -> dict[str, Any]:
+    """Every method on the draw of ``reset(seed=seed)``: per method its EE (bit/Hz/J), R-bar
+    (bps/Hz), energy (J) and wall time (s); and ``beats_all``."""
+    channel, _ = draw_flight(scenario, seed)
+    results = {DINKELBACH: energy.dinkelbach_sca(scenario, channel, a_max=a_max)}
+    for key, method in energy.HEURISTICS.items():
+        results[METHOD_NAMES[key]] = method(scenario, channel, a_max=a_max)
+    bound = energy.acceleration_bound(scenario, a_max)
+    for name, r in results.items():
+        if not energy.is_flyable(scenario, r.trajectory, bound):
+            raise RuntimeError(f"seed {seed}: {name}'s trajectory leaves constraint (1) or a_max = {bound}")
+    best = results[DINKELBACH].energy_efficiency
+    return {
+        "seed": seed,
+        "a_max": bound,
+        "methods": {
+            name: {
+                "energy_efficiency": r.energy_efficiency,
+                "average_rate": r.average_rate,
+                "energy_total": r.energy_total,
+                "wall_time_s": r.wall_time_s,
+                "status": r.status,
+            }
+            for name, r in results.items()
+        },
+        "beats_all": all(best > r.energy_efficiency for name, r in results.items() if name != DINKELBACH),
+    }
+
+
+def summary(draws: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per method: mean EE and the ratio to Dinkelbach-SCA per draw (mean, min); and the count
+    of draws where Dinkelbach-SCA beats every heuristic."""
+    names = list(draws[0]["methods"])
+    ee = {name: np.array([d["methods"][name]["energy_efficiency"] for d in draws]) for name in names}
+    return {
+        "draws": len(draws),
+        "beats_all": sum(bool(d["beats_all"]) for d in draws),
+        "methods": {
+            name: {
+                "mean_energy_efficiency": float(values.mean()),
+                "ratio_to_dinkelbach_mean": float((values / ee[DINKELBACH]).mean()),
+                "ratio_to_dinkelbach_min": float((values / ee[DINKELBACH]).min()),
+            }
+            for name, values in ee.items()
+        },
+    }
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--T", type=float, default=740.0, help="flight time, s (default 740)")
+    parser.add_argument("--episodes", type=int, default=100, help="draws (default 100)")
+    parser.add_argument("--first", type=int, default=0, help="index of the first draw in the range (default 0)")
+    add_seed_range_argument(parser)
+    parser.add_argument(
+        "--a-max", type=float, default=None, help="acceleration bound, m/s^2 (default: the objective's, 5)"
+    )
+    parser.add_argument("--out", type=Path, required=True, help="the JSON record to write")
+
+
+def run(args: argparse.Namespace) -> int:
+    sc = Scenario(T=args.T)
+    seeds = scored_seeds(args.seed_range, args.episodes, args.first)
+    check_writable(args.out.parent)
+    a_max = energy.FROM_SCENARIO if args.a_max is None else args.a_max
+    meta = provenance(args.command_line)
+    draws: list[dict[str, Any]] = []
+    began = time.perf_counter()
+    for seed in seeds:
+        draws.append(score_draw(sc, seed, a_max))
+        record = {
+            "meta": meta,
+            "T": sc.T,
+            "seed_range": args.seed_range,
+            "seeds": seeds,
+            "complete": len(draws) == len(seeds),
+            "wall_time_s": time.perf_counter() - began,
+            "summary": summary(draws),
+            "draws": draws,
+        }
+        write_json(args.out, record)
+        d = draws[-1]["methods"]
+        print(f"seed {seed}: EE " + ", ".join(f"{k} {v['energy_efficiency']:.4e}" for k, v in d.items()), flush=True)
+    print(f"wrote {args.out}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m baselines.energy_scores``."""
+    return standalone("python -m baselines.energy_scores", configure, run, argv, __doc__)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
