@@ -7,8 +7,8 @@ batched deterministic ``predict`` per slot), and writes ``<out>.json`` and ``<ou
 method its mean EE (bit/Hz/J) and its ratio to Dinkelbach-SCA per draw (mean, 95% bootstrap
 CI, worst), R-bar (bps/Hz) and energy (J); per draw every method's numbers; and the flown
 trajectory of the first draw (for ``baselines.energy_figures``). Each flight's EE is
-recomputed from its trajectory (``baselines.energy.efficiency``) and must meet constraint (1)
-and the acceleration bound.
+recomputed from its trajectory (``baselines.energy.efficiency``); every flight must meet
+constraint (1), and whether it meets the acceleration bound is recorded (``within_a_max``).
 """
 
 from __future__ import annotations
@@ -31,12 +31,19 @@ from ris_uav_env.records import (
     write_text,
 )
 
+TRAINING_ENVS = ("RisUav-v0", "ris_uav_env:RisUav-v0", "baselines.energy_penalty:RisUavEnergyPenalty-v0")
+"""The envs a policy scored here may have been trained on; every one is flown on RisUav-v0 with
+the policy's env kwargs (``baselines.energy_penalty`` only changes the training reward)."""
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scores", type=Path, required=True, help="a record of python -m baselines.energy_scores")
     parser.add_argument("--model", type=Path, action="append", required=True, help="a policy zip (repeatable)")
     parser.add_argument("--name", action="append", default=None, help="table name of each --model")
     parser.add_argument("--out", type=Path, required=True, help="output stem: writes <out>.json and <out>.md")
+    parser.add_argument(
+        "--partial", action="store_true", help="score the draws an unfinished --scores run has done (said in the table)"
+    )
 
 
 def fly(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], list[Any]]:
@@ -48,7 +55,7 @@ def fly(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], li
     policy = load_policy(path)
     env_id = policy.metadata.get("env_id")
     kwargs = dict(policy.metadata.get("env_kwargs", {}))
-    if env_id not in ("RisUav-v0", "ris_uav_env:RisUav-v0") or kwargs.get("objective") != "energy_efficiency":
+    if env_id not in TRAINING_ENVS or kwargs.get("objective") != "energy_efficiency":
         raise ValueError(f"{path}: trained on {env_id} with {kwargs}; expected RisUav-v0, objective=energy_efficiency")
     T = float(kwargs.pop("T", 740.0))
     if T != scenario.T:
@@ -66,7 +73,9 @@ def fly(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], li
 def run(args: argparse.Namespace) -> int:
     from baselines import energy
     from baselines.energy_scores import DINKELBACH
+    from baselines.feasibility import is_feasible
     from baselines.stats import bootstrap_ci
+    from ris_uav_env.energy import acceleration_excess
     from ris_uav_env.phases import draw_flight
     from ris_uav_env.scenario import Scenario
 
@@ -74,12 +83,16 @@ def run(args: argparse.Namespace) -> int:
     if len(names) != len(args.model):
         raise ValueError(f"{len(names)} --name for {len(args.model)} --model")
     scores = json.loads(args.scores.read_text())
-    if not scores.get("complete"):
-        raise ValueError(f"{args.scores}: the scores run is not complete")
+    if not scores.get("complete") and not args.partial:
+        raise ValueError(f"{args.scores}: the scores run is not complete (--partial scores the draws it has done)")
     check_writable(args.out.parent)
     sc = Scenario(T=scores["T"])
-    seeds = [int(s) for s in scores["seeds"]]
     draws = scores["draws"]
+    planned = len(scores["seeds"])
+    seeds = [int(d["seed"]) for d in draws]
+    if seeds != [int(s) for s in scores["seeds"][: len(seeds)]]:
+        raise ValueError(f"{args.scores}: its draws are not the first of its seeds")
+    beats = sum(bool(d["beats_all"]) for d in draws)
     bound = draws[0]["a_max"]
     models: dict[str, Any] = {}
     first: dict[str, Any] = {}
@@ -87,11 +100,17 @@ def run(args: argparse.Namespace) -> int:
         setting, trajectories = fly(path, sc, seeds)
         models[name] = {"path": str(path), **setting}
         for d, seed, q in zip(draws, seeds, trajectories, strict=True):
-            if not energy.is_flyable(sc, q, bound):
-                raise RuntimeError(f"{name}, seed {seed}: the flight leaves constraint (1) or a_max = {bound}")
+            if not is_feasible(sc, q):
+                raise RuntimeError(f"{name}, seed {seed}: the flight leaves constraint (1)")
             channel, _ = draw_flight(sc, seed)
             ee, rate, total = energy.efficiency(sc, channel, q)
-            d["methods"][name] = {"energy_efficiency": ee, "average_rate": rate, "energy_total": total}
+            d["methods"][name] = {
+                "energy_efficiency": ee,
+                "average_rate": rate,
+                "energy_total": total,
+                "acceleration_excess": acceleration_excess(q, sc.q_F, sc.delta_t, bound),
+                "within_a_max": energy.is_flyable(sc, q, bound),
+            }
         first[name] = trajectories[0]
     methods = list(draws[0]["methods"])
     best = np.array([d["methods"][DINKELBACH]["energy_efficiency"] for d in draws])
@@ -105,6 +124,8 @@ def run(args: argparse.Namespace) -> int:
             "ratio_ci95": bootstrap_ci(ratio),
             "ratio_worst": float(ratio.min()),
             "draws_at_least_0.99": int(np.sum(ratio >= 0.99)),
+            "flights_within_a_max": int(sum(d["methods"][name].get("within_a_max", True) for d in draws)),
+            "worst_acceleration_excess": max(d["methods"][name].get("acceleration_excess", 0.0) for d in draws),
             "mean_average_rate": float(np.mean([d["methods"][name]["average_rate"] for d in draws])),
             "mean_energy_total": float(np.mean([d["methods"][name]["energy_total"] for d in draws])),
         }
@@ -114,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
         "T": sc.T,
         "seed_range": scores["seed_range"],
         "seeds": seeds,
+        "planned_draws": planned,
         "a_max": bound,
         "models": models,
         "summary": summary,
@@ -131,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
             f"{s['draws_at_least_0.99']} / {len(draws)}",
             f"{s['mean_average_rate']:.4f}",
             f"{s['mean_energy_total']:.0f}",
+            f"{s['flights_within_a_max']} / {len(draws)}",
         ]
         for name, s in summary.items()
     ]
@@ -140,17 +163,30 @@ def run(args: argparse.Namespace) -> int:
         f"RisUav-v0, objective energy_efficiency, a_max = {bound:g} m/s^2, {len(draws)} {scores['seed_range']} draws "
         f"(seeds {seeds[0]} .. {seeds[-1]}); EE in bit/Hz/J, recomputed from each flown trajectory. Ratio: EE / EE of "
         "Dinkelbach-SCA on the same draw, its mean with a 95% percentile-bootstrap CI, and the worst draw. "
-        f"Dinkelbach-SCA beats every heuristic on {scores['summary']['beats_all']} of {len(draws)} draws.",
+        "'within a_max': flights that meet the acceleration bound (the env's projection lets the bound yield "
+        "where a UAV leaves too late for qF; such a flight is scored but breaks the physical model). "
+        f"Dinkelbach-SCA beats every heuristic on {beats} of {len(draws)} draws."
+        + ("" if len(draws) == planned else f" PARTIAL: {len(draws)} of the {planned} planned draws were scored."),
         "",
         *markdown_table(
-            ["method", "EE, mean", "ratio, mean", "95% CI", "worst", "draws >= 0.99", "R-bar (bps/Hz)", "E (J)"],
+            [
+                "method",
+                "EE, mean",
+                "ratio, mean",
+                "95% CI",
+                "worst",
+                "draws >= 0.99",
+                "R-bar (bps/Hz)",
+                "E (J)",
+                "within a_max",
+            ],
             rows,
         ),
         "",
         "Policies: " + ", ".join(f"{n} = `{m['path']}`" for n, m in models.items()) + ".",
         f"Baselines: `{args.scores}` ({scores['meta']['command']}, {scores['meta']['date_utc']}).",
         "",
-        *provenance_markdown(record),
+        *provenance_markdown(record["meta"]),
     ]
     write_text(args.out.with_suffix(".md"), "\n".join(lines) + "\n")
     print("\n".join(lines[4 : 6 + len(rows)]))

@@ -508,6 +508,7 @@ def weighted_sca(
     starts: Sequence[str] = DEFAULT_STARTS,
     max_iter: int = DEFAULT_MAX_ITER,
     epsilon: float | None = None,
+    initial: ArrayLike | None = None,
 ) -> EnergyResult:
     """The rate-energy trade-off: maximise ``sum_n R[n] delta_t - price sum_n E[n]`` (bit/Hz),
     i.e. ``R-bar - w E`` with the weight ``w = price / T`` (bps/Hz per J), by SCA from each of
@@ -517,7 +518,9 @@ def weighted_sca(
     maximises R-bar alone (under the acceleration bound), and at ``price`` = the optimal EE its
     maximiser is the EE-optimal trajectory (Dinkelbach's fixed point), so sweeping ``price``
     traces the Pareto curve of R-bar against E through ``dinkelbach_sca``'s point.
-    ``history`` holds the EE of the start and of the end; the arguments are ``dinkelbach_sca``'s.
+    ``history`` holds the EE of the start and of the end; the arguments are ``dinkelbach_sca``'s,
+    and ``initial`` (N, 2) in m, made flyable (``flyable``), replaces ``starts`` by one start:
+    the optimum of a nearby price, so that a sweep follows the curve in a few steps.
     """
     began = time.perf_counter()
     channel.check(scenario)
@@ -533,9 +536,16 @@ def weighted_sca(
     if not eps > 0:
         raise ValueError(f"epsilon = {epsilon}: must be positive")
     lemma = Lemma1.beamforming(scenario, channel)
-    runs = []
-    for name in starts:
-        start = HEURISTICS[name](scenario, channel, a_max=a_max, params=params)
-        runs.append(_dinkelbach_run(scenario, channel, lemma, start, params, a_max, max_iter, 1, eps, float(price)))
+    if initial is None:
+        first = [HEURISTICS[name](scenario, channel, a_max=a_max, params=params) for name in starts]
+    else:
+        q = np.asarray(initial, dtype=float)
+        if q.shape != (scenario.N, 2) or not np.all(np.isfinite(q)):
+            raise ValueError(f"initial: expected a finite ({scenario.N}, 2) trajectory in m; got shape {q.shape}")
+        first = [_result("initial", scenario, channel, flyable(scenario, q, a_max), params, a_max, began)]
+    runs = [
+        _dinkelbach_run(scenario, channel, lemma, start, params, a_max, max_iter, 1, eps, float(price))
+        for start in first
+    ]
     best = max(runs, key=lambda r: r.average_rate * scenario.T - price * r.energy_total)
     return dataclasses.replace(best, wall_time_s=time.perf_counter() - began, runs=tuple(runs))

@@ -315,20 +315,30 @@ def one_draw(args: argparse.Namespace) -> int:
         points[name] = {"energy_efficiency": ee, "average_rate": rate, "energy_total": total}
     best = points[DINKELBACH]["energy_efficiency"]
     curve = []
-    for f in prices:
-        result = energy.weighted_sca(sc, channel, f * best)
-        if not energy.is_flyable(sc, result.trajectory, a_max):
-            raise RuntimeError(f"weighted_sca at lambda = {f:g} EE*: the flight leaves constraint (1) or a_max")
-        curve.append(
-            {
-                "price_over_ee": f,
-                "price": f * best,
-                "energy_efficiency": result.energy_efficiency,
-                "average_rate": result.average_rate,
-                "energy_total": result.energy_total,
-                "status": result.status,
-            }
-        )
+    # A homotopy in the price: from Dinkelbach's optimum (the weighted optimum at lambda = EE*)
+    # up the prices above 1 and down those below, each sweep started at its neighbour's optimum.
+    above = sorted(f for f in prices if f >= 1.0)
+    below = sorted((f for f in prices if f < 1.0), reverse=True)
+    for sweep in (above, below):
+        q = flights[DINKELBACH]
+        for f in sweep:
+            result = energy.weighted_sca(sc, channel, f * best, initial=q)
+            if not energy.is_flyable(sc, result.trajectory, a_max):
+                raise RuntimeError(f"weighted_sca at lambda = {f:g} EE*: the flight leaves constraint (1) or a_max")
+            q = result.trajectory
+            curve.append((f, result))
+    curve = [
+        {
+            "price_over_ee": f,
+            "price": f * best,
+            "energy_efficiency": result.energy_efficiency,
+            "average_rate": result.average_rate,
+            "energy_total": result.energy_total,
+            "status": result.status,
+            "iterations": result.iterations,
+        }
+        for f, result in sorted(curve, key=lambda c: c[0])
+    ]
     V_power = energy.minimum_power_speed(energy.TABLE_I, sc.v_max)
     speeds = {name: slot_speeds(q, sc.q_F, sc.delta_t) for name, q in flights.items()}
     plt = _pyplot()
