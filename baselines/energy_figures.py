@@ -58,6 +58,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--prices", type=float, nargs="+", default=list(DEFAULT_PRICES), help="draw: lambda / EE* of the Pareto points"
     )
     parser.add_argument(
+        "--reuse",
+        type=Path,
+        default=None,
+        help="draw: an earlier draw record; its optimised flights and curve are kept",
+    )
+    parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default: a fresh runs/energy-figures-<timestamp>/)"
     )
 
@@ -281,6 +287,37 @@ def ee_vs_T(args: argparse.Namespace) -> int:
     return 0
 
 
+def _pareto(sc: Any, channel: Any, q_best: Any, best: float, prices: list[float], a_max: float | None) -> list[Any]:
+    """``weighted_sca`` at lambda = f EE* for each f of ``prices``: a homotopy in the price from
+    Dinkelbach's optimum (the weighted optimum at lambda = EE*), up the prices above 1 and down
+    those below, each solve started at its neighbour's optimum."""
+    from baselines import energy
+
+    curve = []
+    above = sorted(f for f in prices if f >= 1.0)
+    below = sorted((f for f in prices if f < 1.0), reverse=True)
+    for sweep in (above, below):
+        q = q_best
+        for f in sweep:
+            result = energy.weighted_sca(sc, channel, f * best, initial=q)
+            if not energy.is_flyable(sc, result.trajectory, a_max):
+                raise RuntimeError(f"weighted_sca at lambda = {f:g} EE*: the flight leaves constraint (1) or a_max")
+            q = result.trajectory
+            curve.append((f, result))
+    return [
+        {
+            "price_over_ee": f,
+            "price": f * best,
+            "energy_efficiency": result.energy_efficiency,
+            "average_rate": result.average_rate,
+            "energy_total": result.energy_total,
+            "status": result.status,
+            "iterations": result.iterations,
+        }
+        for f, result in sorted(curve, key=lambda c: c[0])
+    ]
+
+
 def one_draw(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -302,43 +339,34 @@ def one_draw(args: argparse.Namespace) -> int:
         raise ValueError(f"--agents: its first draw is seed {agents['seeds'][0]} at T = {agents['T']:g} s")
     channel, _ = draw_flight(sc, seed)
     a_max = energy.acceleration_bound(sc)
-    flights: dict[str, Any] = {DINKELBACH: energy.dinkelbach_sca(sc, channel).trajectory}
-    for key, method in energy.HEURISTICS.items():
-        flights[METHOD_NAMES[key]] = method(sc, channel).trajectory
-    for name in [] if agents is None else agents["models"]:
-        flights[name] = np.asarray(agents["first_draw_trajectories"][name], dtype=float)
-    points: dict[str, Any] = {}
+    earlier = _read(args.reuse, "energy_figures draw") if args.reuse is not None else None
+    if earlier is not None and (earlier["T"], earlier["seed"], earlier["a_max"]) != (sc.T, seed, a_max):
+        raise ValueError(
+            f"--reuse: a record of T = {earlier['T']:g} s, seed {earlier['seed']}, a_max {earlier['a_max']}"
+        )
+    if earlier is None:
+        flights: dict[str, Any] = {DINKELBACH: energy.dinkelbach_sca(sc, channel).trajectory}
+        for key, method in energy.HEURISTICS.items():
+            flights[METHOD_NAMES[key]] = method(sc, channel).trajectory
+    else:
+        flights = {name: np.asarray(m["trajectory"], dtype=float) for name, m in earlier["baselines"].items()}
+    baselines = dict(flights)
     for name, q in flights.items():
         if not energy.is_flyable(sc, q, a_max):
             raise RuntimeError(f"{name}: the flight leaves constraint (1) or a_max = {a_max:g} m/s^2")
+    for name in [] if agents is None else agents["models"]:
+        q = np.asarray(agents["first_draw_trajectories"][name], dtype=float)
+        # A policy's flight may break the bound where the env's projection let it yield: shown, and said.
+        flights[name if energy.is_flyable(sc, q, a_max) else f"{name} (breaks a_max)"] = q
+    points: dict[str, Any] = {}
+    for name, q in flights.items():
         ee, rate, total = energy.efficiency(sc, channel, q)
         points[name] = {"energy_efficiency": ee, "average_rate": rate, "energy_total": total}
     best = points[DINKELBACH]["energy_efficiency"]
-    curve = []
-    # A homotopy in the price: from Dinkelbach's optimum (the weighted optimum at lambda = EE*)
-    # up the prices above 1 and down those below, each sweep started at its neighbour's optimum.
-    above = sorted(f for f in prices if f >= 1.0)
-    below = sorted((f for f in prices if f < 1.0), reverse=True)
-    for sweep in (above, below):
-        q = flights[DINKELBACH]
-        for f in sweep:
-            result = energy.weighted_sca(sc, channel, f * best, initial=q)
-            if not energy.is_flyable(sc, result.trajectory, a_max):
-                raise RuntimeError(f"weighted_sca at lambda = {f:g} EE*: the flight leaves constraint (1) or a_max")
-            q = result.trajectory
-            curve.append((f, result))
-    curve = [
-        {
-            "price_over_ee": f,
-            "price": f * best,
-            "energy_efficiency": result.energy_efficiency,
-            "average_rate": result.average_rate,
-            "energy_total": result.energy_total,
-            "status": result.status,
-            "iterations": result.iterations,
-        }
-        for f, result in sorted(curve, key=lambda c: c[0])
-    ]
+    if earlier is not None:
+        curve = earlier["pareto"]
+    else:
+        curve = _pareto(sc, channel, flights[DINKELBACH], best, prices, a_max)
     V_power = energy.minimum_power_speed(energy.TABLE_I, sc.v_max)
     speeds = {name: slot_speeds(q, sc.q_F, sc.delta_t) for name, q in flights.items()}
     plt = _pyplot()
@@ -430,7 +458,9 @@ def one_draw(args: argparse.Namespace) -> int:
         "minimum_power_speed": V_power,
         "weighted_objective": "maximise sum_n R[n] delta_t - lambda sum_n E[n] (bit/Hz), = T (R-bar - (lambda / T) E)",
         "agents": None if agents is None else {"models": agents["models"], "meta": agents["meta"]},
+        "reused": None if earlier is None else {"path": str(args.reuse), "meta": earlier["meta"]},
         "methods": {name: {**p, "speeds": speeds[name]} for name, p in points.items()},
+        "baselines": {name: {"trajectory": q} for name, q in baselines.items()},
         "pareto": curve,
     }
     write_json(out / f"{stem}.json", record)
