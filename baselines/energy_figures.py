@@ -230,7 +230,9 @@ def ee_vs_T(args: argparse.Namespace) -> int:
         best = np.array([d["methods"][DINKELBACH]["energy_efficiency"] for d in scored["draws"][:k]])
         for j, name in enumerate(agents["models"]):
             ee = np.array([d["methods"][name]["energy_efficiency"] for d in agents["draws"][:k]])
-            plot(name, agents["T"], ee, best, "^v"[j % 2], f"C{len(names) + j}", True)
+            within = sum(d["methods"][name].get("within_a_max", True) for d in agents["draws"][:k])
+            label = name if within == k else f"{name} ({k - within} of {k} flights break a_max)"
+            plot(label, agents["T"], ee, best, "^v"[j % 2], f"C{len(names) + j}", True)
             by_T[agents["T"]]["methods"][name] = {"mean": float(ee.mean()), "ratio_min": float((ee / best).min())}
     ax_ee.set_xlabel("flight time T (s)")
     ax_ee.set_ylabel("energy efficiency EE (bit/Hz/J)")
