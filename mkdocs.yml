@@ -114,7 +114,11 @@ nav:
           - "Stage 1, T = 740 s": results/multiuser/stages/T740-stage1.md
           - "Stage 2, T = 740 s": results/multiuser/stages/T740-stage2.md
           - "Record: throughput": results/multiuser/bench/bench.md
-      - Propulsion energy (building blocks):
+      - Propulsion energy:
+          - Energy-efficient flight: results/energy.md
+          - "Record: EE against T": results/energy/ee_vs_T.md
+          - "Record: PPO, validation draws": results/energy/agents_T740_validation.md
+          - "Record: PPO, test draws": results/energy/agents_T740_test.md
           - "Record: Dinkelbach-SCA timing": results/energy/timing.md
           - "Record: env speed with the energy in every step": results/energy_env/before_after.md
       - Throughput and Ray:
