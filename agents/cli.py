@@ -19,25 +19,21 @@ from ris_uav_env.records import USER_ERRORS, one_line
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3)"),
-    "evaluate": ("agents.evaluate", "compare trained policies with SCA, the heuristic and the upper bound"),
+    "evaluate": ("agents.evaluate", "trained policies of any setting (--env) against its optimiser baselines"),
+    "imitate": ("agents.imitation", "clone a policy of any setting (--env) by DAgger from its expert"),
+    "compare": (
+        "baselines.compare",
+        "a setting's optimiser baselines (--env): the b-bit/CSI sweeps, BCD-SCA against T",
+    ),
+    "figures": ("agents.figures", "a setting's report figures (--env) from committed records, with trained policies"),
     "reproduce": ("agents.reproduce", "reproduce the paper's Figs. 2 and 3 (SCA, T/NPB, HT, upper bound)"),
     "sca-scaling": ("baselines.scaling", "time SCA against N and compare its forms (cone vs linearised, DPP)"),
-    "imitate": (
-        "agents.imitation",
-        "clone a RisUavRandom-v0 (or --env RisUav-v0) policy by DAgger from a hover expert",
-    ),
-    "imitate-multiuser": ("agents.multiuser_imitation", "clone a RisUavMultiUser-v0 policy from optimiser designs"),
-    "generalist": ("agents.generalist", "evaluate a RisUavRandom-v0 generalist against per-instance SCA and JT&PB"),
     "sweep": ("agents.sweep", "train one run per (configuration, seed), locally or as Ray Tune trials; one table"),
-    "variants": ("baselines.variants", "R-bar against b-bit phases and CSI error: SCA baselines, heuristic, bound"),
-    "variants-figures": ("agents.variants_figures", "the realistic-RIS figures with trained policies added"),
-    "variants-agent": (
-        "agents.variants_eval",
-        "policies on a b-bit or imperfect-CSI variant against that variant's SCA baselines",
-    ),
     "animate": ("agents.animate", "an animated GIF of one flight of a trained policy (the env's rgb_array frames)"),
     "bench": ("agents.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
 }
+"""Every command serves every setting through ``--env`` and ``--env-kwargs`` (``baselines.settings``);
+none is named after one."""
 
 
 DESCRIPTION = """\
@@ -48,7 +44,8 @@ Stable-Baselines3 agents.
 Start with:
   ris-uav reproduce --quick            the paper's Figs. 2 and 3 in a smoke run (seconds)
   ris-uav train --algo ppo             train a PPO agent on RisUav-v0
-  ris-uav evaluate --model MODEL.zip   score trained policies against SCA and the heuristic
+  ris-uav evaluate --model MODEL.zip   score trained policies against their setting's baselines
+  ris-uav compare --env RisUavMultiUser-v0   a setting's optimiser baselines (any --env, --env-kwargs)
 
 Results go to a new folder under runs/ (runs/<command>-<timestamp>/) unless --out (or --json)
 names a place; files of an earlier run there are replaced only with --overwrite.
@@ -93,15 +90,12 @@ def package_extras() -> dict[str, list[str]]:
 COMMAND_EXTRAS: dict[str, tuple[str, ...]] = {
     "train": ("agents",),
     "evaluate": ("agents", "baselines"),
+    "imitate": ("agents", "baselines"),
+    "compare": ("baselines",),
+    "figures": ("agents", "baselines"),
     "reproduce": ("baselines",),
     "sca-scaling": ("baselines",),
-    "imitate": ("agents",),
-    "imitate-multiuser": ("agents", "baselines"),
-    "generalist": ("agents", "baselines"),
     "sweep": ("agents",),
-    "variants": ("baselines",),
-    "variants-figures": ("agents", "baselines"),
-    "variants-agent": ("agents", "baselines"),
     "bench": ("agents", "baselines"),
 }
 """The extras each command runs on: named together when one of them is missing, and the one

@@ -1,11 +1,28 @@
-"""``ris-uav evaluate``: trained policies against SCA (JT&PB), the heuristic (HT/PB) and the
-upper bound, on test channel draws, through ``baselines.compare``.
+"""``ris-uav evaluate``: trained policies of any setting against that setting's optimiser
+baselines (``baselines.settings``), on test draws.
 
-Draw j is the channel of ``env.reset(seed=TEST.start + j)`` (``ris_uav_env.seeds``), a seed
+The setting is ``--env`` and ``--env-kwargs`` (a JSON object or ``KEY=VALUE`` items), or, by
+default, the env id and kwargs the models were trained on; ``--env-kwargs`` flies models of
+one setting on another (a continuous-trained policy on the 1-bit RIS). Its evaluation family
+(``Setting.evaluation``) scores it:
+
+* ``"rate"`` (``RisUav-v0``): R-bar of eq. (8) per channel draw against the setting's
+  baselines (JT&PB, HT/PB) and the upper bound, through ``baselines.compare``; a table, a JSON
+  record and a plot of learned trajectories over the baselines'.
+* ``"variant"`` (a b-bit or imperfect-CSI ``RisUav-v0``): every method scored under the
+  variant's phase model against the best of the setting's reference baselines on each draw.
+  Under imperfect CSI every method knows only the flight's estimate; the policy sees the
+  estimate's observation, as in the CSI env, and the genie JT&PB is a reference only.
+* ``"schedule"`` (``RisUavMultiUser-v0``): the max-min rate, the policies flying all draws at
+  once in the native vector env, the baselines (BCD-SCA, the hover heuristic) solving each
+  draw's ``baselines.multiuser.Flight``, all scored by ``multiuser.schedule_rates``.
+* ``"instances"`` (``RisUavRandom-v0``): ``agents.instances``, random instances and the paper
+  scenario.
+
+Draw j is the draw of ``env.reset(seed=TEST.start + j)`` (``ris_uav_env.seeds``), a seed
 that no training or selection uses; ``--seed-range validation`` scores validation draws
-instead, the ones to pick a stage or a run on. Every method flies the same draw and is
-scored by ``baselines.compare`` (R-bar of eq. 8, one formula). The command prints a table and
-writes a JSON record, a markdown table and a plot of learned trajectories over SCA's.
+instead, the ones to pick a stage or a run on. The JSON record goes to ``--json``, its
+markdown table (and figures) beside it.
 """
 
 from __future__ import annotations
@@ -13,47 +30,149 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from agents import instances
+from baselines.settings import add_family_options
 from baselines.stats import bootstrap_ci
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
     fresh_run_dir,
+    markdown_table,
     provenance,
+    provenance_markdown,
     save_figure,
     write_json,
     write_text,
 )
 from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
-SCA = "JT&PB"
-HEURISTIC = "HT/PB"
+
+def _draws_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
+
+
+def _plot_options(parser: argparse.ArgumentParser) -> None:
+    _draws_options(parser)
+    parser.add_argument(
+        "--plot", type=Path, default=None, help="trajectory figure (default: trajectories.png beside the JSON record)"
+    )
+    parser.add_argument("--plot-draws", type=int, default=3, help="draws shown in the figure (default: %(default)s)")
+
+
+def _schedule_options(parser: argparse.ArgumentParser) -> None:
+    _plot_options(parser)
+    parser.add_argument("--jobs", type=int, default=1, help="processes for the baselines (default: %(default)s)")
+
+
+FAMILIES = {
+    "rate": _plot_options,
+    "variant": _draws_options,
+    "schedule": _schedule_options,
+    "instances": instances.configure,
+}
+"""``Setting.evaluation`` -> the options of that family."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--model", type=Path, action="append", required=True, help="a model zip of `ris-uav train` (repeatable)"
     )
-    parser.add_argument("--name", action="append", help="table name of each --model (default: PPO, SAC, ...)")
-    parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
+    parser.add_argument("--name", action="append", help="table name of each --model, in order")
+    parser.add_argument("--env", default=None, help="the setting's Gymnasium id (default: the models')")
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        default=None,
+        metavar="KEY=VALUE",
+        help="the setting's env arguments, KEY=VALUE items or one JSON object (default: the models')",
+    )
     add_seed_range_argument(parser)
+    parser.add_argument(
+        "--first-draw",
+        type=int,
+        default=0,
+        help="index j of the first draw in the seed range (test: seed 1000000 + j; default: %(default)s)",
+    )
     parser.add_argument(
         "--json", type=Path, default=None, help="JSON record (default: runs/evaluate-<timestamp>/evaluation.json)"
     )
-    parser.add_argument(
-        "--plot", type=Path, default=None, help="trajectory figure (default: trajectories.png beside the JSON record)"
-    )
-    parser.add_argument("--plot-draws", type=int, default=3, help="draws shown in the figure (default: %(default)s)")
-    parser.add_argument(
-        "--jobs", type=int, default=1, help="processes for the baselines of RisUavMultiUser-v0 (default: %(default)s)"
-    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_overwrite_argument(parser)
+    add_family_options(parser, FAMILIES)
+
+
+def setting_kwargs(args: argparse.Namespace, policies: list[Any]) -> tuple[str, dict[str, Any]]:
+    """The env id and kwargs to score on: ``--env`` / ``--env-kwargs``, else the models' (one
+    setting for all of them)."""
+    from baselines.settings import parse_env_kwargs
+
+    trained = {
+        (p.metadata.get("env_id"), json.dumps(p.metadata.get("env_kwargs", {}), sort_keys=True)) for p in policies
+    }
+    if args.env is not None and args.env_kwargs is not None:
+        return args.env, parse_env_kwargs(args.env_kwargs)
+    if len(trained) != 1:
+        raise ValueError(
+            f"the models were trained on different settings {sorted(trained)}: name one with --env and --env-kwargs"
+        )
+    env_id, kwargs = next(iter(trained))
+    env_id = args.env if args.env is not None else env_id
+    return str(env_id), parse_env_kwargs(args.env_kwargs) if args.env_kwargs is not None else json.loads(kwargs)
+
+
+def run(args: argparse.Namespace) -> int:
+    from agents.policy import load_policy
+    from baselines.settings import family_arguments, family_of, setting_of
+
+    if args.name is not None and len(args.name) > len(args.model):
+        raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
+    json_path = args.json if args.json is not None else fresh_run_dir("evaluate") / "evaluation.json"
+    if json_path.is_dir():
+        raise IsADirectoryError(f"--json {json_path}: is a folder; name a file, such as {json_path}/evaluation.json")
+    if json_path.suffix == ".md":
+        raise ValueError(f"--json {json_path}: the markdown table is written beside it as .md; name a .json file")
+    policies = [load_policy(path) for path in args.model]
+    env_id, env_kwargs = setting_kwargs(args, policies)
+    setting = setting_of(env_id, env_kwargs)
+    family = family_of(setting, "evaluation")
+    chosen = family_arguments(args, FAMILIES, family, f"{env_id} ({setting.name})")
+    if family == "instances":
+        return instances.run(chosen, policies, env_kwargs, json_path)
+    runner = {"rate": _run_rate, "variant": _run_variant, "schedule": _run_schedule}[family]
+    return runner(chosen, setting, policies, env_kwargs, json_path)
+
+
+def _outputs(json_path: Path, plot_path: Path | None) -> list[Path]:
+    """The files a run writes: the JSON record, its markdown table, the figure (if drawn)."""
+    return [json_path, json_path.with_suffix(".md"), *([plot_path] if plot_path is not None else [])]
+
+
+def _algo_names(args: argparse.Namespace, policies: list[Any]) -> list[str]:
+    """``--name``, else each model's algo (PPO, SAC), numbered where two share one."""
+    names = list(args.name or [])
+    if names and len(names) != len(args.model):
+        raise ValueError(f"{len(names)} --name for {len(args.model)} --model")
+    names = names or [str(p.metadata.get("algo", "policy")).upper() for p in policies]
+    return [n if names.count(n) == 1 else f"{n}-{i}" for i, n in enumerate(names)]
+
+
+def _plot_path(args: argparse.Namespace, json_path: Path) -> Path | None:
+    if args.plot_draws < 0:
+        raise ValueError(f"--plot-draws {args.plot_draws}: must be >= 0")
+    if not args.plot_draws:
+        return None
+    return args.plot if args.plot is not None else json_path.with_name("trajectories.png")
+
+
+# The "rate" family ----------------------------------------------------------------------
 
 
 def fly_batched(
@@ -64,8 +183,6 @@ def fly_batched(
     the variant), and the wall time of the whole batch, s. Sub-env i replays
     ``reset(seed=seeds[i])``, the draw ``compare_seed`` scores, so the rates match the serial
     ones up to float32 rounding."""
-    import time
-
     from ris_uav_env.vector import RisUavVectorEnv
 
     envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, phase_mode=phase_mode, **env_kwargs)
@@ -80,10 +197,12 @@ def fly_batched(
     return np.asarray(info["average_rate"], dtype=float), elapsed
 
 
-def summarise(rates: dict[str, list[float]], times: dict[str, list[float]], bound: list[float]) -> dict[str, Any]:
-    """Per method: mean R-bar, ratio to SCA per draw (mean, 95% CI, worst), ratio to the bound,
-    and wall time per trajectory."""
-    sca = np.array(rates[SCA])
+def summarise(
+    rates: dict[str, list[float]], times: dict[str, list[float]], bound: list[float], reference: str
+) -> dict[str, Any]:
+    """Per method: mean R-bar, ratio to the reference baseline (SCA) per draw (mean, 95% CI,
+    worst), ratio to the bound, and wall time per trajectory."""
+    sca = np.array(rates[reference])
     bound_arr = np.array(bound)
     summary: dict[str, Any] = {}
     for name, values in rates.items():
@@ -99,7 +218,7 @@ def summarise(rates: dict[str, list[float]], times: dict[str, list[float]], boun
             "wall_time_s_mean": float(np.mean(times[name])),
             "wall_time_s_median": float(np.median(times[name])),
         }
-    sca_time = summary[SCA]["wall_time_s_mean"]
+    sca_time = summary[reference]["wall_time_s_mean"]
     for entry in summary.values():
         entry["speedup_vs_sca"] = sca_time / entry["wall_time_s_mean"]
     return summary
@@ -134,8 +253,9 @@ def table(summary: dict[str, Any], bound_mean: float, seeds: list[int]) -> str:
     return "\n".join(lines)
 
 
-def plot(path: Path, scenario: Any, shown: list[dict[str, Any]], names: list[str]) -> None:
-    """Top view of the learned trajectories over SCA's, one panel per draw."""
+def plot(path: Path, scenario: Any, shown: list[dict[str, Any]], names: list[str], baselines: list[str]) -> None:
+    """Top view of the learned trajectories over the baselines', one panel per draw: the
+    first baseline (the reference) as a thick grey band, the others dotted."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -144,10 +264,10 @@ def plot(path: Path, scenario: Any, shown: list[dict[str, Any]], names: list[str
     fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.6 * len(shown)), squeeze=False, sharex=True)
     for ax, draw in zip(axes[:, 0], shown, strict=True):
         q = draw["trajectories"]
-        ax.plot(q[SCA][:, 0], q[SCA][:, 1], "k-", lw=3, alpha=0.35, label=f"SCA (JT&PB) {draw['rates'][SCA]:.3f}")
-        ax.plot(
-            q[HEURISTIC][:, 0], q[HEURISTIC][:, 1], ":", color="grey", label=f"HT/PB {draw['rates'][HEURISTIC]:.3f}"
-        )
+        first, *rest = baselines
+        ax.plot(q[first][:, 0], q[first][:, 1], "k-", lw=3, alpha=0.35, label=f"{first} {draw['rates'][first]:.3f}")
+        for name in rest:
+            ax.plot(q[name][:, 0], q[name][:, 1], ":", color="grey", label=f"{name} {draw['rates'][name]:.3f}")
         for name, style in zip(names, ("o-", "s--", "^-.", "d:"), strict=False):
             ax.plot(q[name][:, 0], q[name][:, 1], style, ms=2.5, lw=1, label=f"{name} {draw['rates'][name]:.3f}")
         ax.plot(*scenario.w_G, "r*", ms=12, label="user $w_G$")
@@ -165,51 +285,30 @@ def plot(path: Path, scenario: Any, shown: list[dict[str, Any]], names: list[str
     plt.close(fig)
 
 
-def run(args: argparse.Namespace) -> int:
+def _run_rate(
+    args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
+) -> int:
+    """Policies of a setting scored by R-bar per draw against its baselines (``compare_seed``)."""
     from tqdm import tqdm
 
-    from agents.policy import load_policy
-    from baselines.compare import HeuristicMethod, PolicyMethod, ScaMethod, compare_seed
+    from baselines.compare import PolicyMethod, compare_seed
     from ris_uav_env.scenario import make_scenario
 
-    seeds = scored_seeds(args.seed_range, args.episodes)
-    if args.name is not None and len(args.name) != len(args.model):
-        raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
-    if args.plot_draws < 0:
-        raise ValueError(f"--plot-draws {args.plot_draws}: must be >= 0")
-    json_path = args.json if args.json is not None else fresh_run_dir("evaluate") / "evaluation.json"
-    if json_path.is_dir():
-        raise IsADirectoryError(f"--json {json_path}: is a folder; name a file, such as {json_path}/evaluation.json")
-    if json_path.suffix == ".md":
-        raise ValueError(f"--json {json_path}: the markdown table is written beside it as .md; name a .json file")
-    plot_path = args.plot if args.plot is not None else json_path.with_name("trajectories.png")
-    policies = [load_policy(path) for path in args.model]
-    names = list(args.name) if args.name else [str(p.metadata.get("algo", "policy")).upper() for p in policies]
-    names = [n if names.count(n) == 1 else f"{n}-{i}" for i, n in enumerate(names)]
-    settings = {
-        (p.metadata.get("env_id"), json.dumps(p.metadata.get("env_kwargs", {}), sort_keys=True)) for p in policies
-    }
-    if len(settings) != 1:
-        raise ValueError(f"the models were trained on different envs {sorted(settings)}; evaluate them separately")
-    env_id, env_kwargs = next(iter(settings))
-    if env_id == "RisUavMultiUser-v0":
-        return _run_multiuser(args, policies, names, json.loads(env_kwargs), seeds, json_path, plot_path)
-    if env_id != "RisUav-v0":
-        raise ValueError(
-            f"the models were trained on {env_id}; evaluate compares RisUav-v0 policies "
-            "or RisUavMultiUser-v0 policies (use ris-uav generalist for RisUavRandom-v0)"
-        )
-    fields = json.loads(env_kwargs)
-    from ris_uav_env.phases import PHASE_ARGUMENTS
-
-    if set(fields) & set(PHASE_ARGUMENTS):
-        return _run_variant(args, names, fields, json_path)
-    claim_outputs(_outputs(json_path, plot_path if args.plot_draws else None), args.overwrite, "--json")
+    seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
+    names = _algo_names(args, policies)
+    plot_path = _plot_path(args, json_path)
+    claim_outputs(_outputs(json_path, plot_path), args.overwrite, "--json")
+    fields = dict(env_kwargs)
     phase_mode = fields.pop("phase_mode", "optimal")
     scenario = make_scenario(None, fields)
-    methods = [PolicyMethod(p, name=n, phase_mode=phase_mode) for p, n in zip(policies, names, strict=True)]
-    methods += [ScaMethod(), HeuristicMethod(HEURISTIC, "optimal")]
-    order = [*names, SCA, HEURISTIC]
+    baselines = setting.baselines(env_kwargs, {})
+    reference = setting.reference[0]
+    methods = [
+        PolicyMethod(p, name=n, env_id=setting.env_id, phase_mode=phase_mode)
+        for p, n in zip(policies, names, strict=True)
+    ]
+    methods += baselines
+    order = [*names, *(m.name for m in baselines)]
 
     rates: dict[str, list[float]] = {n: [] for n in order}
     times: dict[str, list[float]] = {n: [] for n in order}
@@ -229,19 +328,19 @@ def run(args: argparse.Namespace) -> int:
                     "trajectories": {n: results[n].trajectory for n in order},
                 }
             )
-    summary = summarise(rates, times, bound)
+    summary = summarise(rates, times, bound, reference)
     for policy, name in zip(policies, names, strict=True):
         batched, elapsed = fly_batched(policy, scenario, seeds, phase_mode)
         per_trajectory = elapsed / len(seeds)
         summary[name]["batched_wall_time_s_per_trajectory"] = per_trajectory
-        summary[name]["batched_speedup_vs_sca"] = summary[SCA]["wall_time_s_mean"] / per_trajectory
+        summary[name]["batched_speedup_vs_sca"] = summary[reference]["wall_time_s_mean"] / per_trajectory
         summary[name]["batched_max_abs_rate_difference"] = float(np.max(np.abs(batched - np.array(rates[name]))))
     text = table(summary, float(np.mean(bound)), seeds)
     print(text)
     record = {
-        **provenance(),
-        "env_id": env_id,
-        "env_kwargs": json.loads(env_kwargs),
+        **provenance(getattr(args, "command_line", None)),
+        "env_id": setting.env_id,
+        "env_kwargs": env_kwargs,
         "models": {n: str(p) for n, p in zip(names, args.model, strict=True)},
         "seeds": seeds,
         "summary": summary,
@@ -251,69 +350,349 @@ def run(args: argparse.Namespace) -> int:
     }
     write_json(json_path, record)
     write_text(json_path.with_suffix(".md"), text + "\n")
-    if shown:
-        plot(plot_path, scenario, shown, names)
-    print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path if shown else 'no plot'}")
+    if plot_path is not None:
+        plot(plot_path, scenario, shown, names, [m.name for m in baselines])
+    print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path or 'no plot'}")
     return 0
 
 
-def _outputs(json_path: Path, plot_path: Path | None) -> list[Path]:
-    """The files a run writes: the JSON record, its markdown table, the figure (if drawn)."""
-    return [json_path, json_path.with_suffix(".md"), *([plot_path] if plot_path is not None else [])]
+# The "variant" family -------------------------------------------------------------------
 
 
-def _run_variant(args: argparse.Namespace, names: list[str], fields: dict[str, Any], json_path: Path) -> int:
-    """Policies of a realistic-RIS variant (``phase_bits`` or ``csi_error``), scored against
-    that variant's baselines: ``ris-uav variants-agent``'s table, written beside ``--json``."""
-    from agents import variants_eval
+@dataclass
+class EstimatePolicy:
+    """A policy under imperfect CSI: ``compare`` hands it the estimate, which the perfect-CSI
+    env installs as its channel, so the policy sees the observation the CSI env builds from the
+    estimate (``tests/test_realistic.py`` checks the trajectory against the CSI env's);
+    ``phase_mode`` is the CSI model's, so the flight is scored on the true channel."""
+
+    inner: Any
+    name: str
+    phase_mode: str
+
+    def trajectory(self, scenario: Any, channel: Any) -> NDArray[np.float64]:
+        return np.asarray(self.inner.trajectory(scenario, channel), dtype=float)
+
+
+def _ppo_names(args: argparse.Namespace) -> list[str]:
+    """``--name``, the rest PPO, PPO 2, ...; every name its own."""
+    names = list(args.name or [])
+    names += ["PPO" if k == 0 else f"PPO {k + 1}" for k in range(len(names), len(args.model))]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--name: every model needs its own name, got {names}")
+    return names
+
+
+def _run_variant(
+    args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
+) -> int:
+    """Policies on a realistic-RIS variant (``phase_bits`` or ``csi_error``) against that
+    variant's baselines, scored under its phase model; ratio to the best of the setting's
+    reference baselines on each draw."""
+    from baselines.bounds import upper_bound
+    from baselines.compare import PolicyMethod, compare
+    from ris_uav_env.phases import draw_flight, make_phase_model
     from ris_uav_env.scenario import Scenario
 
-    known = {"phase_bits", "csi_error", "T"}
-    if set(fields) - known or fields.get("csi_error", 1.0) <= 0:
-        raise ValueError(
-            f"env_kwargs {fields}: evaluate scores variants of phase_bits, or of csi_error > 0, and T only"
+    if set(env_kwargs) - {"phase_bits", "csi_error", "T"}:
+        raise ValueError(f"env_kwargs {env_kwargs}: the variant evaluation takes phase_bits or csi_error, and T")
+    if args.episodes < 2:
+        raise ValueError(f"--episodes {args.episodes}: need at least 2 draws")
+    seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
+    phase_bits, csi_error = env_kwargs.get("phase_bits"), env_kwargs.get("csi_error")
+    csi = csi_error is not None
+    model = make_phase_model(csi_error=csi_error) if csi else make_phase_model(phase_bits=phase_bits)
+    policy_names = _ppo_names(args)
+    md_path = json_path.with_suffix(".md")
+    claim_outputs([json_path, md_path], args.overwrite, "--json")
+    T = float(env_kwargs.get("T", Scenario().T))
+    sc = Scenario(T=T)
+    flown_kwargs = {"T": T} if T != Scenario().T else {}
+    best_of = setting.reference
+    baseline_names = tuple(m.name for m in setting.baselines(env_kwargs, {}))
+    names = (*policy_names, *baseline_names)
+    rates: dict[str, list[float]] = {name: [] for name in names}
+    times: dict[str, list[float]] = {name: [] for name in names}
+    bounds = []
+    began = time.perf_counter()
+    for seed in seeds:
+        channel, state = draw_flight(sc, seed, model)
+        methods: list[Any] = []
+        for policy, name in zip(policies, policy_names, strict=True):
+            if csi:
+                flown = PolicyMethod(policy, name, env_id=setting.env_id, env_kwargs=flown_kwargs)
+                methods.append(EstimatePolicy(flown, name, model.name))
+            else:
+                methods.append(
+                    PolicyMethod(policy, name, env_id=setting.env_id, env_kwargs=flown_kwargs, phase_mode=model.name)
+                )
+        methods += setting.baselines(env_kwargs, {})
+        for name, result in compare(sc, channel, methods, theta=state).items():
+            rates[name].append(result.average_rate)
+            times[name].append(result.wall_time_s)
+        bounds.append(upper_bound(sc, channel))
+    best = np.max([rates[name] for name in best_of], axis=0)
+    summary: dict[str, Any] = {}
+    for name in names:
+        r = np.asarray(rates[name])
+        ratio = r / best
+        summary[name] = {
+            "mean_average_rate": float(r.mean()),
+            "ratio_to_best_sca_mean": float(ratio.mean()),
+            "ratio_to_best_sca_ci95": bootstrap_ci(ratio),
+            "ratio_to_best_sca_worst": float(ratio.min()),
+            "draws_above_best_sca": int(np.sum(ratio > 1)),
+            "mean_gain_where_above": float((r - best)[ratio > 1].mean()) if np.any(ratio > 1) else 0.0,
+            "wall_time_s_mean": float(np.mean(times[name])),
+        }
+    variant = f"csi_error={csi_error:g}" if csi else f"phase_bits={phase_bits}"
+    record = {
+        **provenance(getattr(args, "command_line", None)),
+        "env_id": setting.env_id,
+        "env_kwargs": env_kwargs,
+        "models": {name: str(path) for name, path in zip(policy_names, args.model, strict=True)},
+        "variant": variant,
+        "phase_bits": phase_bits,
+        "csi_error": csi_error,
+        "phase_mode": model.name,
+        "best_sca": list(best_of),
+        "T": T,
+        "seeds": [seeds[0], seeds[-1]],
+        "wall_time_s": time.perf_counter() - began,
+        "summary": summary,
+        "bound_holds": bool(all(r <= b for name in names for r, b in zip(rates[name], bounds, strict=True))),
+        "average_rate": rates,
+        "upper_bound": bounds,
+    }
+    rows = []
+    for name, s in summary.items():
+        low, high = s["ratio_to_best_sca_ci95"]
+        rows.append(
+            [
+                name,
+                f"{s['mean_average_rate']:.4f}",
+                f"{s['ratio_to_best_sca_mean']:.4f} ({low:.4f}-{high:.4f})",
+                f"{s['ratio_to_best_sca_worst']:.4f}",
+                f"{s['draws_above_best_sca']} (mean gain {s['mean_gain_where_above']:.2e})",
+                f"{1e3 * s['wall_time_s_mean']:.1f} ms",
+            ]
         )
-    variant_args = argparse.Namespace(
-        model=args.model,
-        name=names,
-        phase_bits=fields.get("phase_bits"),
-        csi_error=fields.get("csi_error"),
-        episodes=args.episodes,
-        seed_range=args.seed_range,
-        T=float(fields.get("T", Scenario().T)),
-        out=json_path.parent,
-        overwrite=args.overwrite,
-        command_line=getattr(args, "command_line", None),
-    )
-    return variants_eval.run(variant_args)
+    genie = [n for n in baseline_names if n not in best_of and "genie" in n]
+    if csi:
+        scoring = (
+            f"every method designed on the flight's estimate (NMSE {csi_error:g}) with eq. (12) phases on the "
+            f"estimate and scored on the true channel, except the reference {genie[0]!r}, which knows the true "
+            f"channel; best SCA = {', '.join(best_of)}"
+        )
+    else:
+        scoring = (
+            f"every method scored with {phase_bits}-bit phases (optimal rule); best SCA = the better of the two "
+            "SCA baselines on each draw"
+        )
+    lines = [
+        f"# {', '.join(policy_names)} on `{setting.env_id}` with {variant} against that variant's baselines",
+        "",
+        *provenance_markdown(record),
+        "",
+        *(f"Model {name}: `{path}`  " for name, path in record["models"].items()),
+        "",
+        f"{args.episodes} {args.seed_range} draws (seeds {seeds[0]}-{seeds[-1]}), T = {T:g} s, "
+        f"{scoring}; mean continuous upper bound {np.mean(bounds):.4f} bps/Hz "
+        f"(holds for every method and draw: {record['bound_holds']}).",
+        "",
+        *markdown_table(
+            ["method", "mean R-bar", "ratio to best SCA (95% CI)", "worst ratio", "draws above best SCA", "time"], rows
+        ),
+        "",
+    ]
+    write_json(json_path, record)
+    write_text(md_path, "\n".join(lines))
+    print("\n".join(lines))
+    return 0
 
 
-def _run_multiuser(
-    args: argparse.Namespace,
+# The "schedule" family ------------------------------------------------------------------
+
+
+def fly_schedule(
+    policy: Any, env_id: str, env_kwargs: dict[str, Any], seeds: list[int]
+) -> tuple[dict[str, Any], float]:
+    """Fly ``policy`` (deterministic) on every seed at once in the native vector env of
+    ``env_id``; the last step's info (objective, trajectory, schedule, user_rates as arrays
+    over the seeds) and the wall time, s."""
+    import gymnasium as gym
+
+    from ris_uav_env.vector import RisUavVectorEnv
+
+    variant = gym.spec(env_id).kwargs["variant"]
+    envs = RisUavVectorEnv(num_envs=len(seeds), variant=variant, **env_kwargs)
+    start = time.perf_counter()
+    obs, _ = envs.reset(seed=list(seeds))
+    terminated = np.zeros(len(seeds), dtype=bool)
+    info: dict[str, Any] = {}
+    while not terminated.all():
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, _, info = envs.step(action)
+    return info, time.perf_counter() - start
+
+
+def solve_draw(env_id: str, env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The setting's baselines (``baselines.settings``) and the upper bound on the draw of
+    ``seed`` (picklable for joblib)."""
+    import gymnasium as gym
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+    from baselines.multiuser import Flight, draw, upper_bound
+    from baselines.settings import setting_of
+
+    env = gym.make(env_id, **env_kwargs).unwrapped
+    flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
+    out: dict[str, Any] = {"seed": seed}
+    for method in setting_of(env_id, env_kwargs).baselines(env_kwargs, {}):
+        result = method.design(flight)
+        out[method.name] = {
+            "min_rate": result.min_rate,
+            "user_rates": result.user_rates.tolist(),
+            "trajectory": result.trajectory,
+            "schedule": result.schedule,
+            "wall_time_s": result.wall_time_s,
+            "relaxed_min_rate": result.relaxed_min_rate,
+        }
+    begun = time.perf_counter()
+    out["upper_bound"] = float(upper_bound(flight))
+    out["upper_bound_wall_time_s"] = time.perf_counter() - begun
+    return out
+
+
+def summarise_schedule(
+    min_rates: dict[str, NDArray], times: dict[str, float], bound: NDArray, reference: str
+) -> dict[str, Any]:
+    """Per method: mean min rate, ratio to the reference (BCD-SCA) per draw (mean, 95% CI,
+    worst), the draws where it beats the reference and by how much, and its wall time per flight."""
+    best = min_rates[reference]
+    summary: dict[str, Any] = {}
+    for name, values in min_rates.items():
+        ratio = values / best
+        above = values > best
+        summary[name] = {
+            "mean_min_rate": float(values.mean()),
+            "ratio_to_bcd_mean": float(ratio.mean()),
+            "ratio_to_bcd_ci95": bootstrap_ci(ratio),
+            "ratio_to_bcd_worst": float(ratio.min()),
+            "draws_above_bcd": int(above.sum()),
+            "mean_gain_where_above_bcd": float((values - best)[above].mean()) if above.any() else 0.0,
+            "ratio_to_bound_mean": float((values / bound).mean()),
+            "at_most_bound": bool(np.all(values <= bound * (1 + 1e-9))),
+            "wall_time_s_per_flight": times[name],
+        }
+    return summary
+
+
+def schedule_table(summary: dict[str, Any], bound: NDArray, seeds: list[int], T: float, reference: str) -> str:
+    lines = [
+        f"Min user rate min_k R-bar_k (bps/Hz) on {len(seeds)} draws (seeds {seeds[0]}-{seeds[-1]}), T = {T:g} s; "
+        f"ratio = method / {reference} per draw; mean upper bound {bound.mean():.4f}.",
+        "",
+        f"| method | mean min rate | ratio to {reference} (95% CI) | worst ratio | draws above {reference} "
+        "(mean gain) | ratio to bound | <= bound | time / flight |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, s in summary.items():
+        low, high = s["ratio_to_bcd_ci95"]
+        lines.append(
+            f"| {name} | {s['mean_min_rate']:.4f} | {s['ratio_to_bcd_mean']:.4f} ({low:.4f}-{high:.4f}) "
+            f"| {s['ratio_to_bcd_worst']:.4f} | {s['draws_above_bcd']} ({s['mean_gain_where_above_bcd']:.2e}) "
+            f"| {s['ratio_to_bound_mean']:.4f} | {s['at_most_bound']} | {1e3 * s['wall_time_s_per_flight']:.1f} ms |"
+        )
+    return "\n".join(lines)
+
+
+def evaluate_schedule(
+    setting: Any,
     policies: list[Any],
     names: list[str],
     env_kwargs: dict[str, Any],
     seeds: list[int],
-    json_path: Path,
-    plot_path: Path,
+    jobs: int,
+    progress: bool,
+) -> tuple[dict[str, Any], str, dict[str, dict[str, Any]]]:
+    """The record, the markdown table, and the designs of the first draw (for the plot)."""
+    from joblib import Parallel, delayed
+    from tqdm import tqdm
+
+    env_id = setting.env_id
+    solved = Parallel(n_jobs=jobs)(
+        delayed(solve_draw)(env_id, env_kwargs, seed) for seed in tqdm(seeds, desc="baselines", disable=not progress)
+    )
+    min_rates: dict[str, NDArray] = {}
+    times: dict[str, float] = {}
+    first: dict[str, dict[str, Any]] = {}
+    per_draw: dict[str, Any] = {}
+    for policy, name in zip(policies, names, strict=True):
+        info, elapsed = fly_schedule(policy, env_id, env_kwargs, seeds)
+        min_rates[name] = np.asarray(info["objective"], dtype=float)
+        times[name] = elapsed / len(seeds)
+        per_draw[name] = {"min_rate": min_rates[name].tolist(), "user_rates": np.asarray(info["user_rates"]).tolist()}
+        first[name] = {
+            "trajectory": info["trajectory"][0],
+            "schedule": info["schedule"][0],
+            "user_rates": info["user_rates"][0].tolist(),
+            "min_rate": float(info["objective"][0]),
+        }
+    baselines = [m.name for m in setting.baselines(env_kwargs, {})]
+    for name in baselines:
+        min_rates[name] = np.array([d[name]["min_rate"] for d in solved])
+        times[name] = float(np.mean([d[name]["wall_time_s"] for d in solved]))
+        per_draw[name] = {
+            "min_rate": min_rates[name].tolist(),
+            "user_rates": [d[name]["user_rates"] for d in solved],
+            "relaxed_min_rate": [d[name]["relaxed_min_rate"] for d in solved],
+        }
+        first[name] = {key: solved[0][name][key] for key in ("trajectory", "schedule", "user_rates", "min_rate")}
+    bound = np.array([d["upper_bound"] for d in solved])
+    reference = setting.reference[0]
+    summary = summarise_schedule(min_rates, times, bound, reference)
+    T = float(env_kwargs.get("T", 740.0))
+    record = {"seeds": seeds, "summary": summary, "per_draw": per_draw, "upper_bound": bound.tolist()}
+    order = [reference, *names, *(n for n in baselines if n != reference)]
+    return (
+        record,
+        schedule_table({n: summary[n] for n in order}, bound, seeds, T, reference),
+        {n: first[n] for n in order},
+    )
+
+
+def _run_schedule(
+    args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
 ) -> int:
-    """``run`` for ``RisUavMultiUser-v0`` policies: against BCD-SCA and the heuristic."""
-    from agents.multiuser_eval import evaluate, plot
+    """Policies of a move+schedule setting against its baselines (max-min rate)."""
+    from agents.figures import plot_schedule
 
     if args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs}: must be >= 1")
-    claim_outputs(_outputs(json_path, plot_path if args.plot_draws else None), args.overwrite, "--json")
-    record, text, first = evaluate(policies, names, env_kwargs, seeds, args.jobs, not args.no_progress)
+    seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
+    names = _algo_names(args, policies)
+    plot_path = _plot_path(args, json_path)
+    claim_outputs(_outputs(json_path, plot_path), args.overwrite, "--json")
+    record, text, first = evaluate_schedule(
+        setting, policies, names, env_kwargs, seeds, args.jobs, not args.no_progress
+    )
     print(text)
     models = {n: str(p) for n, p in zip(names, args.model, strict=True)}
     write_json(
         json_path,
-        {**provenance(), "env_id": "RisUavMultiUser-v0", "env_kwargs": env_kwargs, "models": models, **record},
+        {
+            **provenance(getattr(args, "command_line", None)),
+            "env_id": setting.env_id,
+            "env_kwargs": env_kwargs,
+            "models": models,
+            **record,
+        },
     )
     write_text(json_path.with_suffix(".md"), text + "\n")
-    if args.plot_draws:
-        plot(plot_path, env_kwargs, first, seeds[0])
-    print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path if args.plot_draws else 'no plot'}")
+    if plot_path is not None:
+        plot_schedule(plot_path, setting.env_id, env_kwargs, first, seeds[0])
+    print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path or 'no plot'}")
     return 0
 
 

@@ -1,4 +1,5 @@
-"""One comparison path: every method, learned or not, scored on identical channel draws.
+"""One comparison path: every method, learned or not, scored on identical channel draws; and
+``ris-uav compare``, the optimiser baselines' report of any setting (``baselines.settings``).
 
 A *method* maps ``(scenario, channel)`` to a trajectory; ``compare`` scores each one with
 ``ris_uav_env.average_rate`` (eq. 8) under the method's phase mode, so R-bar is computed in
@@ -15,6 +16,7 @@ True
 
 from __future__ import annotations
 
+import argparse
 import importlib
 import time
 from collections.abc import Iterable
@@ -108,6 +110,45 @@ class HeuristicMethod:
         from baselines import heuristic
 
         return heuristic.trajectory(scenario)
+
+
+@dataclass
+class EnergyMethod:
+    """An energy-efficiency design of ``baselines.energy``: Dinkelbach-SCA (``solver="dinkelbach"``)
+    or one of its heuristics (``baselines.energy.HEURISTICS``: "straight", "hover", "loiter"),
+    under the scenario's acceleration bound ``a_max``. ``compare`` scores its R-bar; its energy
+    efficiency is ``last_result.energy_efficiency`` (``baselines.energy.efficiency``)."""
+
+    name: str = "Dinkelbach-SCA"
+    phase_mode: str = "optimal"
+    solver: str = "dinkelbach"
+    options: dict[str, Any] = field(default_factory=dict)
+    """Keyword arguments of ``baselines.energy.dinkelbach_sca`` (or of the heuristic)."""
+    last_result: Any = field(default=None, repr=False)
+    """The ``EnergyResult`` of the latest call."""
+
+    def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
+        from baselines import energy
+
+        design = energy.dinkelbach_sca if self.solver == "dinkelbach" else energy.HEURISTICS[self.solver]
+        self.last_result = design(scenario, channel, a_max=scenario.a_max, **self.options)
+        return self.last_result.trajectory
+
+
+@dataclass
+class FlightMethod:
+    """A design of a multi-user flight (``baselines.multiuser.Flight``): ``solver`` names the
+    function of ``baselines.multiuser`` (``bcd_sca``, ``hover_heuristic``) that returns its
+    ``MultiUserResult`` (trajectory, schedule, min rate of the served users)."""
+
+    name: str
+    solver: str
+    phase_mode: str = "optimal"
+
+    def design(self, flight: Any) -> Any:
+        from baselines import multiuser
+
+        return getattr(multiuser, self.solver)(flight)
 
 
 class PolicyMethod:
@@ -254,3 +295,43 @@ def compare_seed(scenario: Scenario, seed: int, methods: Iterable[Method]) -> tu
     use the phases ``RisUavEnv(phase_mode="random").reset(seed=seed)`` draws."""
     channel, theta = draw_flight(scenario, seed, "random")
     return compare_with_bound(scenario, channel, methods, theta)
+
+
+COMPARE_FAMILIES: dict[str, str] = {"variants": "baselines.variants", "schedule": "baselines.multiuser_report"}
+"""``ris-uav compare``'s families (``Setting.compare``) -> the module with their ``configure`` and ``run``:
+the b-bit and CSI sweeps of ``RisUav-v0``; the multi-user baselines against T."""
+
+
+def _compare_families() -> dict[str, Any]:
+    return {name: importlib.import_module(module).configure for name, module in COMPARE_FAMILIES.items()}
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """``ris-uav compare``: the options of every family; ``--env`` picks the setting."""
+    from baselines.settings import add_family_options
+
+    parser.add_argument("--env", default="RisUav-v0", help="the setting's Gymnasium id (default: %(default)s)")
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="env arguments of the setting (KEY=VALUE items or one JSON object); the sweeps set their own",
+    )
+    add_family_options(parser, _compare_families())
+
+
+def run(args: argparse.Namespace) -> int:
+    """The setting's baselines report (``Setting.compare``), with that family's options."""
+    from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
+
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    setting = setting_of(args.env, env_kwargs)
+    family = family_of(setting, "compare")
+    what = f"{args.env} ({setting.name})"
+    if env_kwargs:
+        raise ValueError(
+            f"--env-kwargs {env_kwargs}: the {family!r} report of {what} sweeps its settings itself (see --help)"
+        )
+    chosen = family_arguments(args, _compare_families(), family, what)
+    return int(importlib.import_module(COMPARE_FAMILIES[family]).run(chosen) or 0)

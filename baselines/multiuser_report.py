@@ -1,4 +1,4 @@
-"""``python -m baselines.multiuser_report``: the max-min baselines of ``RisUavMultiUser-v0`` over draws.
+"""``ris-uav compare --env RisUavMultiUser-v0``: the max-min baselines of ``RisUavMultiUser-v0`` over draws.
 
 For each T (``--T``, default 740 s and 200 s) and each of K draws (draw k: seed ``seed + k``,
 the channels of ``env.reset(seed=seed + k)``, ``multiuser.draw``), on the default users
@@ -39,9 +39,11 @@ METHODS: tuple[str, ...] = ("BCD-SCA", "heuristic", "upper bound")
 
 
 def draw_task(T: float, seed: int, keep_paths: bool) -> dict[str, Any]:
-    """One draw at one T: BCD-SCA, the heuristic and the bound (rates in bps/Hz, times in s)."""
+    """One draw at one T: the setting's baselines (``baselines.settings``: BCD-SCA, the
+    heuristic) and the bound (rates in bps/Hz, times in s)."""
     from baselines import multiuser as mu
     from baselines.feasibility import is_feasible
+    from baselines.settings import setting_of
     from ris_uav_env.multiuser import DEFAULT_USERS
     from ris_uav_env.scenario import Scenario
 
@@ -51,10 +53,9 @@ def draw_task(T: float, seed: int, keep_paths: bool) -> dict[str, Any]:
     began = time.perf_counter()
     bound = mu.upper_bound(flight)
     bound_time = time.perf_counter() - began
-    heur = mu.hover_heuristic(flight)
-    bcd = mu.bcd_sca(flight)
+    designs = [method.design(flight) for method in setting_of("RisUavMultiUser-v0").baselines({}, {})]
     record: dict[str, Any] = {"T": T, "seed": seed, "upper bound": bound, "upper bound wall_time_s": bound_time}
-    for result in (bcd, heur):
+    for result in designs:
         entry: dict[str, Any] = {
             "min_rate": result.min_rate,
             "user_rates": result.user_rates,
@@ -242,9 +243,3 @@ def run(args: argparse.Namespace) -> int:
     write_text(out / "baselines.md", report_markdown(summary, meta))
     print(f"wrote {out}/baselines.md, baselines.json")
     return 0
-
-
-if __name__ == "__main__":
-    from ris_uav_env.records import standalone
-
-    raise SystemExit(standalone("python -m baselines.multiuser_report", configure, run, description=__doc__))

@@ -1,4 +1,4 @@
-"""``ris-uav variants``: R-bar against the RIS phase resolution b and against the CSI error eps.
+"""``ris-uav compare`` (``--env RisUav-v0``): R-bar against the RIS phase resolution b and against the CSI error eps.
 
 Two sweeps over seeded channel draws (draw k: seed ``seed + k``, the draw of
 ``env.reset(seed=seed + k)``, the same draws for every b, eps and T):
@@ -168,7 +168,7 @@ def summarise(
     bits_records: list[dict[str, Any]], csi_records: list[dict[str, Any]], extra: tuple[str, ...] = ()
 ) -> dict[str, Any]:
     """Means with 95% CIs (Student t over the draws) and the checks. ``extra`` names methods
-    added to the records where they were flown (trained policies, ``agents.variants_figures``);
+    added to the records where they were flown (trained policies, ``agents.figures``);
     their paired ratios are summarised at those levels too."""
     bits_summary: dict[str, Any] = {}
     for T in sorted({r["T"] for r in bits_records}, reverse=True):
@@ -494,7 +494,7 @@ def bench(out: Path, command: str, seconds: float, repeats: int, bits: tuple[int
 
 
 SWEEP_KEYS: tuple[str, ...] = ("bits_draws", "csi_draws", "draws", "seed")
-"""What a ``variants.json`` holds for ``--parts report`` and ``ris-uav variants-figures``."""
+"""What a ``variants.json`` holds for ``--parts report`` and ``ris-uav figures``."""
 
 
 def read_sweep(path: Path, report: bool = False) -> dict[str, Any]:
@@ -508,22 +508,20 @@ def read_sweep(path: Path, report: bool = False) -> dict[str, Any]:
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file (the variants.json of `ris-uav variants`)")
+        raise FileNotFoundError(f"{path}: no such file (the variants.json of `ris-uav compare`)")
     try:
         record = json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"{path}: not a JSON file ({exc})") from exc
     missing = [key for key in SWEEP_KEYS if key not in record] if isinstance(record, dict) else list(SWEEP_KEYS)
     if missing:
-        raise ValueError(f"{path}: not a record of `ris-uav variants` (no {', '.join(missing)})")
+        raise ValueError(f"{path}: not a record of `ris-uav compare` (no {', '.join(missing)})")
     try:
         summary = summarise(record["bits_draws"], record["csi_draws"])
         if report:
             report_markdown(summary, record)
     except (KeyError, TypeError, IndexError, AttributeError, ValueError, ZeroDivisionError) as exc:
-        raise ValueError(
-            f"{path}: its draws are not those of `ris-uav variants` ({type(exc).__name__}: {exc})"
-        ) from exc
+        raise ValueError(f"{path}: its draws are not those of `ris-uav compare` ({type(exc).__name__}: {exc})") from exc
     return record
 
 
@@ -633,9 +631,3 @@ def run(args: argparse.Namespace) -> int:
         bench(out, command, args.bench_seconds, 3, tuple(b for b in args.bits if b <= 3))
         print(f"wrote {out}/bench.md")
     return 0
-
-
-if __name__ == "__main__":
-    from ris_uav_env.records import standalone
-
-    raise SystemExit(standalone("python -m baselines.variants", configure, run, description=__doc__))

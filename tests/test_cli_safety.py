@@ -17,9 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from agents import multiuser_figures
 from agents.cli import COMMANDS, build_parser, main, package_extras
-from baselines import multiuser_report
 from baselines.reproduce import ordering_note
 from baselines.variants import checks_table
 from ris_uav_env.records import claim_outputs, standalone, write_json, write_text
@@ -54,8 +52,13 @@ def _tree(folder: Path) -> dict[str, bytes]:
 # ------------------------------------------------------------------------------ nothing lost
 # (command line with OUT for the output folder, the output an earlier run left there)
 USED = {
-    "variants": (["variants", "--draws", "2", "--out", "OUT"], "variants.json"),
-    "variants bench": (["variants", "--draws", "2", "--parts", "bench", "--out", "OUT"], "bench.md"),
+    "compare": (["compare", "--draws", "2", "--out", "OUT"], "variants.json"),
+    "compare bench": (["compare", "--draws", "2", "--parts", "bench", "--out", "OUT"], "bench.md"),
+    "compare multi-user": (["compare", "--env", "RisUavMultiUser-v0", "--draws", "2", "--out", "OUT"], "baselines.json"),
+    "figures multi-user": (
+        ["figures", "--env", "RisUavMultiUser-v0", "--baselines", "none.json", "--out", "OUT"],
+        "min_rate_vs_T.md",
+    ),
     "reproduce": (["reproduce", "--draws", "2", "--T", "60", "--out", "OUT"], "fig3.json"),
     "evaluate --json": (["evaluate", "--model", str(PPO), "--episodes", "2", "--json", "OUT/e.json"], "e.md"),
     "evaluate --plot": (
@@ -64,16 +67,16 @@ USED = {
     ),
     "sca-scaling": (["sca-scaling", "--draws", "1", "--N", "40", "--out", "OUT"], "sca_scaling.md"),
     "bench": (["bench", "--quick", "--out", "OUT"], "bench_quick.json"),
-    "variants-agent": (
-        ["variants-agent", "--model", BITS1, "--phase-bits", "1", "--episodes", "2", "--out", "OUT"],
-        "agent-bits1.json",
+    "evaluate b-bit": (
+        ["evaluate", "--model", BITS1, "--env-kwargs", "phase_bits=1", "--episodes", "2", "--json", "OUT/b.json"],
+        "b.md",
     ),
-    "variants-figures": (
-        ["variants-figures", "--sweep", str(SWEEP), "--model", str(PPO), "--name", "PPO", "--out", "OUT"],
+    "figures": (
+        ["figures", "--sweep", str(SWEEP), "--model", str(PPO), "--name", "PPO", "--out", "OUT"],
         "csi_agents.png",
     ),
-    "generalist": (
-        ["generalist", "--model", GENERALIST, "--instances", "1", "--paper-draws", "0", "--out", "OUT"],
+    "evaluate instances": (
+        ["evaluate", "--model", GENERALIST, "--episodes", "1", "--paper-draws", "0", "--json", "OUT/evaluation.json"],
         "worst_trajectories.png",
     ),
 }
@@ -86,23 +89,8 @@ def test_a_used_output_is_refused_in_one_line_before_any_work(case, tmp_path, ca
     before = _tree(tmp_path)
     assert _status([a.replace("OUT", str(tmp_path)) for a in argv]) == 2
     line = _one_line(capsys, argv[0])
-    assert f"{tmp_path / earlier} exists" in line and "--overwrite" in line
+    assert f"{tmp_path / earlier} exists" in line and "--overwrite" in line, line
     assert _tree(tmp_path) == before
-
-
-@pytest.mark.parametrize(
-    ("module", "argv", "earlier"),
-    [
-        (multiuser_report, ["--draws", "2"], "baselines.json"),
-        (multiuser_figures, ["--baselines", "none.json"], "min_rate_vs_T.md"),
-    ],
-)
-def test_the_standalone_reports_refuse_a_used_out_too(module, argv, earlier, tmp_path, capsys):
-    (tmp_path / earlier).write_text("kept\n")
-    assert standalone("prog", module.configure, module.run, [*argv, "--out", str(tmp_path)]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("prog: error: --out:") and "--overwrite" in err[0], err
-    assert (tmp_path / earlier).read_text() == "kept\n"
 
 
 def test_overwrite_replaces_the_earlier_run_and_files_follow_the_umask(tmp_path, capsys):
@@ -155,7 +143,7 @@ def test_variants_report_rewrites_its_own_report_in_place(tmp_path, capsys):
         sweep[key] = [r for r in sweep[key] if r["seed"] < sweep["seed"] + 2]
     write_json(tmp_path / "variants.json", sweep)
     (tmp_path / "variants.md").write_text("old\n")
-    assert main(["variants", "--parts", "report", "--out", str(tmp_path)]) == 0
+    assert main(["compare", "--parts", "report", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "variants.md").read_text().startswith("# Realistic RIS: b-bit phases and imperfect CSI")
     assert json.loads((tmp_path / "variants.json").read_text())["bits_draws"] == sweep["bits_draws"]
     assert capsys.readouterr().out.splitlines()[-1].startswith("smallest_optimal_minus_nearest_per_slot ")
@@ -178,24 +166,48 @@ def test_evaluate_checks_plot_and_json_before_writing_anything(tmp_path, capsys)
 def test_foreign_records_and_env_ids_are_one_line(tmp_path, capsys):
     (tmp_path / "variants.json").write_text("{}")
     before = _tree(tmp_path)
-    assert _status(["variants", "--parts", "report", "--out", str(tmp_path)]) == 2
-    assert "not a record of `ris-uav variants`" in _one_line(capsys, "variants")
+    assert _status(["compare", "--parts", "report", "--out", str(tmp_path)]) == 2
+    assert "not a record of `ris-uav compare`" in _one_line(capsys, "compare")
     (tmp_path / "bad.json").write_text(json.dumps({"bits_draws": [{"T": 1}], "csi_draws": [], "draws": 2, "seed": 0}))
-    argv = ["variants-figures", "--model", str(PPO), "--name", "P", "--out", str(tmp_path / "f")]
+    argv = ["figures", "--model", str(PPO), "--name", "P", "--out", str(tmp_path / "f")]
     assert _status([*argv, "--sweep", str(tmp_path / "variants.json")]) == 2
-    assert "not a record of `ris-uav variants`" in _one_line(capsys, "variants-figures")
+    assert "not a record of `ris-uav compare`" in _one_line(capsys, "figures")
     assert _status([*argv, "--sweep", str(tmp_path / "bad.json")]) == 2
-    assert "its draws are not those of `ris-uav variants`" in _one_line(capsys, "variants-figures")
+    assert "its draws are not those of `ris-uav compare`" in _one_line(capsys, "figures")
     assert _status(["bench", "--env", "Bogus-v0", "--out", str(tmp_path / "b")]) == 2
     assert "--env Bogus-v0: unknown env id; the registered RisUav ids are RisUav-v0" in _one_line(capsys, "bench")
     assert _tree(tmp_path) == {**before, "bad.json": (tmp_path / "bad.json").read_bytes()}
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["evaluate", "--model", str(PPO), "--paper-draws", "2"], "--paper-draws does not apply to RisUav-v0 (paper)"),
+        (["evaluate", "--model", GENERALIST, "--plot-draws", "1"], "--plot-draws does not apply to RisUavRandom-v0"),
+        (["evaluate", "--model", str(PPO), "--env", "Bogus-v0"], "--env Bogus-v0: no setting registered for it"),
+        (["evaluate", "--model", str(PPO), "--env-kwargs", "{1"], "--env-kwargs '{1': not a JSON object"),
+        (["evaluate", "--model", str(PPO), "--env-kwargs", "T"], "--env-kwargs 'T': expected KEY=VALUE"),
+        (["compare", "--env", "RisUavMultiUser-v0", "--bits", "1"], "--bits does not apply to RisUavMultiUser-v0"),
+        (["compare", "--env", "RisUavRandom-v0"], "RisUavRandom-v0 (random instances): no compare registered"),
+        (["compare", "--env-kwargs", "phase_bits=1"], "sweeps its settings itself"),
+        (["figures", "--env", "RisUavMultiUser-v0", "--out", "x"], "RisUavMultiUser-v0 (multi-user) needs --baselines"),
+        (["imitate", "--env", "RisUavMultiUser-v0", "--n-envs", "4"], "--n-envs does not apply to RisUavMultiUser-v0"),
+        (["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_bits=0"], "phase_bits = 0"),
+    ],
+)
+def test_every_setting_takes_its_own_options_and_refuses_others_in_one_line(argv, message, tmp_path, capsys):
+    """The generic commands read the setting from ``baselines.settings`` and its family's options;
+    an option of another family, an unknown id or bad ``--env-kwargs`` is one line, exit 2."""
+    assert _status([*argv, *(["--json", str(tmp_path / "e.json")] if argv[0] == "evaluate" else [])]) == 2
+    assert message in _one_line(capsys, argv[0])
+    assert not any(tmp_path.iterdir())
+
+
 def test_no_abbreviated_options_and_no_negative_bench_time(tmp_path, capsys):
     assert _status(["train", "--algo", "ppo", "--timestep", "5", "--out", str(tmp_path / "r")]) == 2
     assert "unrecognized arguments: --timestep 5" in _one_line(capsys, "train")
-    assert _status(["variants", "--bench-seconds", "-1", "--out", str(tmp_path / "v")]) == 2
-    assert "--bench-seconds -1.0: expected a finite time > 0" in _one_line(capsys, "variants")
+    assert _status(["compare", "--bench-seconds", "-1", "--out", str(tmp_path / "v")]) == 2
+    assert "--bench-seconds -1.0: expected a finite time > 0" in _one_line(capsys, "compare")
     parser = build_parser()
     assert parser.allow_abbrev is False
     subparsers = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]

@@ -1,4 +1,5 @@
-"""``ris-uav generalist``: a smoke run with a tiny RisUavRandom-v0 PPO writes every output."""
+"""``ris-uav evaluate`` on a RisUavRandom-v0 policy (the "instances" family, ``agents.instances``): a
+smoke run with a tiny PPO writes every output."""
 
 import argparse
 import json
@@ -6,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from agents import generalist, generalist_eval, reproduce
+from agents import instances, reproduce
 from agents.cli import COMMANDS, main
 from agents.train import main as train_main
 from ris_uav_env import seeds
@@ -32,24 +33,22 @@ def tiny_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out / "model.zip"
 
 
-def _args(argv: list[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser()
-    generalist.configure(parser)
-    return parser.parse_args(argv)
+def _evaluate(model: Path, out: Path, *argv: str) -> int:
+    return main(["evaluate", "--model", str(model), *argv, "--json", str(out / "evaluation.json"), "--no-progress"])
 
 
 def test_registered_and_help(capsys: pytest.CaptureFixture[str]) -> None:
-    assert COMMANDS["generalist"][0] == "agents.generalist"
+    assert COMMANDS["evaluate"][0] == "agents.evaluate" and "generalist" not in COMMANDS
     with pytest.raises(SystemExit) as exit_info:
-        main(["generalist", "--help"])
+        main(["evaluate", "--help"])
     assert exit_info.value.code == 0
     assert "--paper-draws" in capsys.readouterr().out
 
 
 def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> None:
-    argv = ["--model", str(tiny_model), "--instances", "2", "--paper-draws", "1", "--paper-T", "60"]
-    argv += ["--jobs", "2", "--worst", "2", "--sca-max-iter", "5", "--out", str(tmp_path), "--no-progress"]
-    assert generalist.run(_args(argv)) == 0
+    argv = ["--episodes", "2", "--paper-draws", "1", "--paper-T", "60"]
+    argv += ["--jobs", "2", "--worst", "2", "--sca-max-iter", "5"]
+    assert _evaluate(tiny_model, tmp_path, *argv) == 0
     for name in ("evaluation.json", "summary.md", "ratio_hist.png", "worst_trajectories.png"):
         assert (tmp_path / name).stat().st_size > 0
     doc = json.loads((tmp_path / "evaluation.json").read_text())
@@ -75,16 +74,16 @@ def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> Non
         "batch_speedup_ge_1000",
         "paper_within_2pct_every_T",
     }
-    assert doc["meta"]["command"].startswith("ris-uav generalist --model")
+    assert doc["meta"]["command"].startswith("ris-uav evaluate --model")
     assert "machine" in doc["meta"] and "date_utc" in doc["meta"]
     md = (tmp_path / "summary.md").read_text()
-    assert "| target | measured | met |" in md and "Command: `ris-uav generalist" in md
+    assert "| target | measured | met |" in md and "Command: `ris-uav evaluate" in md
 
 
 def test_classify_the_paper_instance() -> None:
     sc = Scenario(T=60.0)
     channel, _ = draw_flight(sc, 0)
-    geometry = generalist_eval.landmarks(sc, channel)
+    geometry = instances.landmarks(sc, channel)
     # The q0-qF segment is y = 20 m: the paper's user (y = 70 m) sits 50 m off it, the RIS 20 m.
     off = 20.0 if geometry["better_landmark"] == "RIS" else 50.0
     assert geometry["off_route_m"] == pytest.approx(off)
@@ -94,19 +93,25 @@ def test_classify_the_paper_instance() -> None:
         "RIS" if geometry["hover_rate_ris"] > geometry["hover_rate_user"] else "user"
     )
     user_wins = {**geometry, "hover_rate_user": 1.0, "hover_rate_ris": 0.5}
-    assert generalist_eval.classify(user_wins) == [generalist_eval.OTHER]
+    assert instances.classify(user_wins) == [instances.OTHER]
     ris_wins = {**geometry, "hover_rate_user": 0.5, "hover_rate_ris": 1.0}
-    assert generalist_eval.classify(ris_wins) == [generalist_eval.RIS_DOMINATED]
+    assert instances.classify(ris_wins) == [instances.RIS_DOMINATED]
     short = {**geometry, "flight_m": geometry["route_m"] - 1.0, "off_route_m": 150.0}
-    assert generalist_eval.SHORT_T in generalist_eval.classify(short)
-    assert generalist_eval.LONG_DETOUR in generalist_eval.classify(short)
+    assert instances.SHORT_T in instances.classify(short)
+    assert instances.LONG_DETOUR in instances.classify(short)
 
 
-def test_rejects_bad_options(tmp_path: Path) -> None:
-    with pytest.raises(ValueError, match="instances"):
-        generalist.run(_args(["--model", str(tmp_path / "none.zip"), "--instances", "0"]))
-    with pytest.raises(ValueError, match="model"):
-        generalist.run(_args(["--model", str(tmp_path / "none.zip")]))
+def test_rejects_bad_options(tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for argv, message in (
+        (["--episodes", "0"], "0 test draws: expected >= 1"),
+        (["--worst", "0"], "--worst 0: must be >= 1"),
+        (["--model", str(tiny_model)], "2 --model: the instances evaluation scores one policy"),
+    ):
+        assert _evaluate(tiny_model, tmp_path, *argv) == 2
+        assert message in capsys.readouterr().err
+    assert _evaluate(tmp_path / "none.zip", tmp_path) == 2
+    assert "none.zip" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())
 
 
 def test_reproduce_adds_the_learned_curve(tiny_model: Path, tmp_path: Path) -> None:
@@ -126,17 +131,21 @@ def test_reproduce_adds_the_learned_curve(tiny_model: Path, tmp_path: Path) -> N
     assert reproduce.LEARNED in {row.split(",")[1] for row in (tmp_path / "fig3.csv").read_text().splitlines()}
 
 
-def test_first_instance_shifts_the_test_seeds(tiny_model: Path) -> None:
+def test_first_draw_shifts_the_seeds(tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert seeds.test_seeds(3, 100) == [1_000_100, 1_000_101, 1_000_102]
-    with pytest.raises(ValueError, match="test draws"):
-        generalist.run(_args(["--model", str(tiny_model), "--instances", "10", "--first-instance", "9995"]))
-    assert "--first-instance 7 " in generalist.command(_args(["--model", str(tiny_model), "--first-instance", "7"]))
+    assert _evaluate(tiny_model, tmp_path, "--episodes", "10", "--first-draw", "9995") == 2
+    assert "test draws 9995 .. 10004" in capsys.readouterr().err
+    argv = ["--episodes", "1", "--first-draw", "7", "--seed-range", "validation", "--paper-draws", "1"]
+    argv += ["--paper-T", "60", "--jobs", "1", "--worst", "1", "--sca-max-iter", "3"]
+    assert _evaluate(tiny_model, tmp_path, *argv) == 0
+    doc = json.loads((tmp_path / "evaluation.json").read_text())
+    first = seeds.VALIDATION.start + 7
+    assert [r["seed"] for r in doc["instances"]] == [first] and doc["meta"]["paper_seeds"] == [first]
 
 
 def test_without_paper_draws_the_paper_target_is_not_measured(tiny_model: Path, tmp_path: Path) -> None:
-    argv = ["--model", str(tiny_model), "--instances", "1", "--paper-draws", "0", "--jobs", "1", "--worst", "1"]
-    argv += ["--sca-max-iter", "3", "--out", str(tmp_path), "--no-progress"]
-    assert generalist.run(_args(argv)) == 0
+    argv = ["--episodes", "1", "--paper-draws", "0", "--jobs", "1", "--worst", "1", "--sca-max-iter", "3"]
+    assert _evaluate(tiny_model, tmp_path, *argv) == 0
     doc = json.loads((tmp_path / "evaluation.json").read_text())
     assert doc["summary"]["targets"]["paper_within_2pct_every_T"] is None and doc["paper"] == []
     md = (tmp_path / "summary.md").read_text()

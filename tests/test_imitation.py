@@ -102,7 +102,7 @@ def test_imitate_cli_trains_a_policy_that_acts_on_raw_observations(tmp_path):
 
 def test_imitate_cli_clones_for_the_paper_env_with_1_bit_phases(tmp_path):
     out = tmp_path / "run"
-    args = ["imitate", "--env", "RisUav-v0", "--phase-bits", "1", "--out", str(out), "--rounds", "2"]
+    args = ["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_bits=1", "--out", str(out), "--rounds", "2"]
     assert main([*args, "--steps", "30", "--n-envs", "3", "--epochs", "1", "--net", "16", "16"]) == 0
     policy = load_policy(out / "model.zip")
     assert policy.metadata["env_id"] == "RisUav-v0" and policy.metadata["env_kwargs"] == {"phase_bits": 1}
@@ -114,11 +114,20 @@ def test_imitate_cli_clones_for_the_paper_env_with_1_bit_phases(tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("flag", "value"), [("--n-envs", "0"), ("--n-envs", "20000"), ("--rounds", "0"), ("--phase-bits", "0")]
+    ("flag", "value", "message"),
+    [
+        ("--n-envs", "0", "--n-envs"),
+        ("--n-envs", "20000", "--n-envs"),
+        ("--rounds", "0", "--rounds"),
+        ("--env-kwargs", "phase_bits=0", "phase_bits = 0"),
+        ("--draws", "3", "--draws does not apply to RisUavRandom-v0"),
+    ],
 )
-def test_imitate_rejects_bad_sizes(tmp_path, flag, value, capsys):
+def test_imitate_rejects_bad_sizes(tmp_path, flag, value, message, capsys):
     assert main(["imitate", "--out", str(tmp_path / "run"), flag, value]) == 2
-    assert flag in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "run").exists()
 
 
 def test_defaults_are_the_shipped_generalists_training_arguments():
@@ -127,14 +136,16 @@ def test_defaults_are_the_shipped_generalists_training_arguments():
     from pathlib import Path
 
     from agents import imitation
+    from baselines.settings import family_arguments
 
     parser = argparse.ArgumentParser()
     imitation.configure(parser)
-    defaults = {k: str(v) for k, v in vars(parser.parse_args([])).items()}
+    args = family_arguments(parser.parse_args([]), imitation.FAMILIES, "hover", "RisUavRandom-v0")
+    defaults = {k: str(v) for k, v in vars(args).items()}
     run_json = Path(__file__).parents[1] / "agents/pretrained/ppo-RisUavRandom-v0.run.json"
     shipped = json.loads(run_json.read_text())["args"]
-    # --env and --phase-bits came later; their defaults (RisUavRandom-v0, continuous) are that run's env.
-    assert (defaults.pop("env"), defaults.pop("phase_bits")) == ("RisUavRandom-v0", "None")
+    # --env and --env-kwargs came later; their defaults (RisUavRandom-v0, none) are that run's env.
+    assert (defaults.pop("env"), defaults.pop("env_kwargs")) == ("RisUavRandom-v0", "[]")
     assert {k: v for k, v in shipped.items() if k not in ("out", "command", "_module")} == {
         k: v for k, v in defaults.items() if k != "out"
     }

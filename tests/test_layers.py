@@ -55,8 +55,11 @@ import numpy as np
 
 import baselines
 from baselines import bounds, compare, composition, energy, feasibility, heuristic, multiuser, multiuser_report, npb
-from baselines import reproduce, scaling, sca
+from baselines import reproduce, scaling, sca, settings
 from ris_uav_env import Scenario, draw_flight
+
+for env_id in ("RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0"):
+    assert settings.setting_of(env_id).baselines({}, {}), env_id
 
 sc = Scenario(T=60)
 results, bound = compare.compare_seed(sc, 0, compare.paper_methods())
@@ -107,3 +110,17 @@ def test_no_module_imports_a_layer_above_it():
                     continue
                 offences += [f"{path.relative_to(root)}: {n}" for n in names if n.split(".")[0] in above]
     assert not offences, offences
+
+
+def test_no_agents_module_or_command_is_named_after_a_setting():
+    """One pipeline above the envs (issue 22): the settings' own files are in ``baselines``
+    (``multiuser.py``, ``variants.py``, ``energy.py``); ``agents`` and the commands are generic."""
+    from pathlib import Path
+
+    from agents.cli import COMMANDS
+
+    words = ("multiuser", "variant", "generalist", "random", "energy", "bits", "csi")
+    root = Path(__file__).resolve().parents[1] / "agents"
+    named = [p.name for p in root.glob("*.py") if any(w in p.stem for w in words)]
+    named += [c for c in COMMANDS if any(w in c for w in words)]
+    assert not named, named

@@ -83,8 +83,8 @@ def _pairs_generalist(path: Path, draws: int) -> list[tuple[float, float]]:
 
 
 def _pairs_variant(path: Path, draws: int) -> list[tuple[float, float]]:
+    from agents.evaluate import EstimatePolicy
     from agents.policy import load_policy
-    from agents.variants_eval import EstimatePolicy
     from baselines.compare import PolicyMethod, compare
     from ris_uav_env import Scenario
     from ris_uav_env.phases import draw_flight, make_phase_model
@@ -109,14 +109,14 @@ def _pairs_variant(path: Path, draws: int) -> list[tuple[float, float]]:
 
 
 def _pairs_multiuser(path: Path, draws: int) -> list[tuple[float, float]]:
-    from agents.multiuser_eval import fly
+    from agents.evaluate import fly_schedule
     from agents.policy import load_policy
 
     doc = json.loads(path.read_text())
     out = []
     for name, model in doc["models"].items():
         # All draws in one batch, as the evaluation flew them (the batch size rounds float32 matmuls).
-        info, _ = fly(load_policy(ROOT / model), doc["env_kwargs"], doc["seeds"])
+        info, _ = fly_schedule(load_policy(ROOT / model), doc["env_id"], doc["env_kwargs"], doc["seeds"])
         out += list(zip(map(float, info["objective"]), doc["per_draw"][name]["min_rate"], strict=True))[:draws]
     return out
 

@@ -1,7 +1,7 @@
 """Multi-user clones against the cyclic hover heuristic on VALIDATION draws (seeds 10000-29999).
 
 ``python results/multiuser/stages/validate.py --T 200 --first 10000 --draws 30 --model NAME=PATH ...
---out FILE.json``: every model flies every draw (``agents.multiuser_eval.fly``); each draw's
+--out FILE.json``: every model flies every draw (``agents.evaluate.fly_schedule``); each draw's
 heuristic (``baselines.multiuser.hover_heuristic``, best of the U! orders) and, with ``--bcd``,
 BCD-SCA are solved; "NAME, schedule repaired" is the model's trajectory with its flown schedule
 repaired by ``baselines.multiuser.improve_schedule`` (what its trajectory is worth with a balanced
@@ -35,10 +35,10 @@ def baselines_of(T: float, seed: int, bcd: bool) -> dict[str, float]:
 
 def repaired(T: float, seeds: list[int], info: dict[str, Any]) -> list[float]:
     """The min rate of each flown trajectory with its schedule repaired by ``improve_schedule``."""
-    from agents.multiuser_imitation import hindsight_schedules
+    from agents.imitation import hindsight_schedules
 
     trajectories = np.asarray(info["trajectory"])
-    schedules = hindsight_schedules({"T": T}, seeds, (trajectories, np.asarray(info["schedule"])))
+    schedules = hindsight_schedules("RisUavMultiUser-v0", {"T": T}, seeds, (trajectories, np.asarray(info["schedule"])))
     out = []
     for seed, q, schedule in zip(seeds, trajectories, schedules, strict=True):
         out.append(float(_flight(T, seed).user_rates(q, schedule).min()))
@@ -58,7 +58,7 @@ def _flight(T: float, seed: int) -> Any:
 def main(argv: list[str] | None = None) -> int:
     import torch
 
-    from agents.multiuser_eval import fly
+    from agents.evaluate import fly_schedule
     from agents.policy import load_policy
     from baselines.stats import bootstrap_ci
     from ris_uav_env.records import provenance, write_json
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     began = time.perf_counter()
     for entry in args.model:
         name, _, path = entry.partition("=")
-        info, _ = fly(load_policy(path), env_kwargs, seeds)
+        info, _ = fly_schedule(load_policy(path), "RisUavMultiUser-v0", env_kwargs, seeds)
         rates[name] = [float(v) for v in info["objective"]]
         if args.repair:
             rates[f"{name}, schedule repaired"] = repaired(args.T, seeds, info)

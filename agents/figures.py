@@ -1,0 +1,417 @@
+"""``ris-uav figures``: a setting's report figures from committed records, with trained policies.
+
+``--env`` picks the setting (``baselines.settings``), its ``figures`` family what is drawn:
+
+* ``"variants"`` (``RisUav-v0``): the realistic-RIS figures of ``ris-uav compare``'s sweep
+  (``--sweep variants.json``) with trained policies added, on the very draws of that sweep.
+  Each ``--model`` is flown on the same draws (sub-env i of ``RisUavVectorEnv`` replays
+  ``reset(seed=s_i)``, the draw the sweep scored: the channel, then the CSI error) at the
+  sweep's T = 740 s levels: a policy trained on the continuous env (no ``phase_bits``/``csi_error``
+  in its env arguments) at every b and every eps, a policy fine-tuned on a variant at that
+  variant only. Only the T of ``--T`` (default 740 s, where the shipped policies are trained)
+  gets the policies; the sweep's other T (100 s) keeps its baselines only. Writes
+  ``bits_agents.png``, ``csi_agents.png`` and ``variants_agents.md``/``.json`` to ``--out``.
+* ``"schedule"`` (``RisUavMultiUser-v0``): the min user rate against T for every method, from
+  the baselines' record of ``ris-uav compare --env RisUavMultiUser-v0`` (``--baselines``) and
+  the records of ``ris-uav evaluate`` on its policies (``--evaluation``, each at its own T, on
+  the same draws when the report ran on them), with 95% CIs. No solve, no flight.
+
+Also the top views of one multi-user draw that ``ris-uav evaluate`` draws (``plot_schedule``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.settings import add_family_options
+from baselines.stats import t_half_width
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    markdown_table,
+    provenance,
+    provenance_markdown,
+    save_figure,
+    write_json,
+    write_text,
+)
+
+T_AGENT = 740.0
+"""s: the shipped policies are trained at T = 740 s."""
+COLOURS = (("tab:cyan", "-", "*"), ("tab:orange", "--", "v"), ("tab:olive", "-.", "P"), ("tab:brown", ":", "X"))
+"""Colours, lines and markers of the policies: none of the baselines' (``baselines.variants._figures``)."""
+
+
+REPORT_NAMES = ("BCD-SCA", "heuristic", "upper bound")
+HOVER_RADIUS_D = 0.2
+"""A hover: consecutive positions within this fraction of D (one slot's largest move) of the
+first, i.e. the UAV flies below a fifth of v_max there."""
+HOVER_MIN_SLOTS = 3
+
+
+def hover_points(
+    q: NDArray[np.float64], schedule: NDArray[np.int_], D: float, delta_t: float, U: int
+) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Where a trajectory ``q`` (N, 2) in m hovers, drawn one dot per slot a stack of dots that
+    hides how long the UAV stays: each run of at least ``HOVER_MIN_SLOTS`` consecutive positions
+    within ``HOVER_RADIUS_D * D`` m of the run's first, runs within ``D`` m of each other merged
+    (a figure cannot tell them apart). Per point, in the order flown: its mean position (m) and
+    the time (s, slots times ``delta_t``) spent there serving each of the ``U`` users
+    (``schedule`` (N,): the served user of each slot)."""
+    centres: list[NDArray[np.float64]] = []
+    seconds: list[NDArray[np.float64]] = []
+    start = 0
+    for n in range(1, len(q) + 1):
+        if n < len(q) and np.hypot(*(q[n] - q[start])) <= HOVER_RADIUS_D * D:
+            continue
+        if n - start >= HOVER_MIN_SLOTS:
+            centre, time = q[start:n].mean(axis=0), np.bincount(schedule[start:n], minlength=U) * delta_t
+            near = [i for i, c in enumerate(centres) if np.hypot(*(c - centre)) <= D]
+            if near:
+                i = near[0]
+                total = seconds[i].sum() + time.sum()
+                centres[i] = (seconds[i].sum() * centres[i] + time.sum() * centre) / total
+                seconds[i] = seconds[i] + time
+            else:
+                centres.append(centre)
+                seconds.append(time)
+        start = n
+    return list(zip(centres, seconds, strict=True))
+
+
+def _variants_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sweep", type=Path, required=True, help="variants.json of `ris-uav compare`")
+    parser.add_argument("--model", type=Path, action="append", required=True, help="a policy zip (repeatable)")
+    parser.add_argument("--name", action="append", required=True, help="the figure name of each --model, in order")
+    parser.add_argument("--out", type=Path, required=True, help="output folder")
+    parser.add_argument(
+        "--T", type=float, default=T_AGENT, help="flight time the policies fly, s; a T of the sweep (default: 740)"
+    )
+    add_overwrite_argument(parser)
+
+
+def _schedule_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--baselines", type=Path, required=True, help="baselines.json of `ris-uav compare --env RisUavMultiUser-v0`"
+    )
+    parser.add_argument(
+        "--evaluation", type=Path, action="append", default=[], help="evaluation.json of ris-uav evaluate (repeatable)"
+    )
+    parser.add_argument("--out", type=Path, required=True, help="folder for min_rate_vs_T.png and .md")
+    add_overwrite_argument(parser)
+
+
+def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], list[str]]:
+    """The b levels ("continuous" included) and eps levels ``policy`` is flown at."""
+    kwargs = policy.metadata.get("env_kwargs", {})
+    if "phase_bits" in kwargs:
+        return [str(kwargs["phase_bits"])], []
+    if "csi_error" in kwargs:
+        return [], [f"{float(kwargs['csi_error']):g}"]
+    return bits, eps
+
+
+def _run_variants(args: argparse.Namespace, setting: Any) -> int:
+    """The realistic-RIS figures of the sweep with the policies added."""
+    from agents.evaluate import fly_batched
+    from agents.policy import load_policy
+    from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
+    from ris_uav_env.scenario import Scenario
+
+    if len(args.name) != len(args.model):
+        raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
+    sweep = read_sweep(args.sweep)
+    bits_records = sweep["bits_draws"]
+    csi_records = sweep["csi_draws"]
+    out = args.out
+    figures = [*(["bits_agents.png"] if bits_records else []), *(["csi_agents.png"] if csi_records else [])]
+    claim_outputs([out / name for name in ("variants_agents.json", "variants_agents.md", *figures)], args.overwrite)
+    T = args.T
+    scenario = Scenario(T=T)
+    single_level: set[str] = set()  # names of policies flown at one level (their own variant)
+    for path, name in zip(args.model, args.name, strict=True):
+        policy = load_policy(path)
+        if policy.metadata.get("env_id") != setting.env_id:
+            raise ValueError(
+                f"{path}: a policy for {policy.metadata.get('env_id')}; this figure flies {setting.env_id}"
+            )
+        at_T = [r for r in bits_records if r["T"] == T]
+        csi_at_T = [r for r in csi_records if r["T"] == T]
+        if not at_T and not csi_at_T:
+            raise ValueError(f"--T {T:g}: the sweep has no draws at that T")
+        bits_levels = [k for k in at_T[0] if k not in ("T", "seed", "upper bound")] if at_T else []
+        eps_levels = [k for k in csi_at_T[0] if k not in ("T", "seed", "refresh", "upper bound")] if csi_at_T else []
+        own_bits, own_eps = levels_of(policy, bits_levels, eps_levels)
+        if len(own_bits) + len(own_eps) == 1:
+            single_level.add(name)
+        for level in own_bits:
+            kwargs = {} if level == CONTINUOUS else {"phase_bits": int(level)}
+            rates, _ = fly_batched(policy, scenario, [r["seed"] for r in at_T], **kwargs)
+            for record, value in zip(at_T, rates.tolist(), strict=True):
+                record[level][name] = value
+        for level in own_eps:
+            refresh = csi_at_T[0].get("refresh", "flight")
+            seeds = [r["seed"] for r in csi_at_T]
+            rates, _ = fly_batched(policy, scenario, seeds, csi_error=float(level), csi_refresh=refresh)
+            for record, value in zip(csi_at_T, rates.tolist(), strict=True):
+                record[level][name] = value
+    extra = tuple(dict.fromkeys(args.name))
+    summary = summarise(bits_records, csi_records, extra)
+    styles = {name: COLOURS[i % len(COLOURS)] for i, name in enumerate(extra)}
+    # Markers only for policies of one variant each: no curve joins different policies.
+    styles.update({name: (styles[name][0], "none", styles[name][2]) for name in single_level})
+    written = _figures(out, summary, styles, suffix="_agents")
+    record = {**provenance(getattr(args, "command_line", None)), "sweep": str(args.sweep), "summary": summary}
+    record["models"] = {n: str(p) for n, p in zip(args.name, args.model, strict=True)}
+    write_json(out / "variants_agents.json", record)
+    text = "\n".join(
+        [
+            "# Realistic RIS with trained policies",
+            "",
+            *provenance_markdown(record),
+            "",
+            f"The draws, baselines and levels of `{args.sweep}` ({sweep['draws']} draws from seed {sweep['seed']}); "
+            f"the policies flown at T = {T:g} s on the same draws. R-bar in bps/Hz, mean ± 95% CI; "
+            "ratio: paired per draw, to the continuous JT&PB (b-bit) or to the genie JT&PB (CSI).",
+            "",
+            *_ratio_table(summary, extra, T),
+            "",
+            "Figures: " + ", ".join(p.name for p in written),
+        ]
+    )
+    write_text(out / "variants_agents.md", text + "\n")
+    print(text)
+    return 0
+
+
+def _ratio_table(summary: dict[str, Any], extra: tuple[str, ...], T: float) -> list[str]:
+    rows = []
+    for kind, key in (("bits", "ratio to continuous JT&PB"), ("csi", "ratio to the genie")):
+        per = summary[kind].get(f"{T:g}", {})
+        for level, entry in per.items():
+            if not isinstance(entry, dict) or key not in entry:
+                continue
+            for name, ratio in entry[key].items():
+                r = entry[name]
+                label = f"b = {level}" if kind == "bits" and level != "continuous" else level
+                label = f"eps = {level}" if kind == "csi" else label
+                marker = " (policy)" if name in extra else ""
+                rows.append(
+                    [
+                        label,
+                        name + marker,
+                        f"{r['mean']:.4f} ± {r['ci95']:.4f}",
+                        f"{ratio['mean']:.4f} ± {ratio['ci95']:.4f}",
+                    ]
+                )
+    return markdown_table(["level", "method", "R-bar (bps/Hz)", "paired ratio"], rows)
+
+
+def _ratio_table(summary: dict[str, Any], extra: tuple[str, ...], T: float) -> list[str]:
+    rows = []
+    for kind, key in (("bits", "ratio to continuous JT&PB"), ("csi", "ratio to the genie")):
+        per = summary[kind].get(f"{T:g}", {})
+        for level, entry in per.items():
+            if not isinstance(entry, dict) or key not in entry:
+                continue
+            for name, ratio in entry[key].items():
+                r = entry[name]
+                label = f"b = {level}" if kind == "bits" and level != "continuous" else level
+                label = f"eps = {level}" if kind == "csi" else label
+                marker = " (policy)" if name in extra else ""
+                rows.append(
+                    [
+                        label,
+                        name + marker,
+                        f"{r['mean']:.4f} ± {r['ci95']:.4f}",
+                        f"{ratio['mean']:.4f} ± {ratio['ci95']:.4f}",
+                    ]
+                )
+    return markdown_table(["level", "method", "R-bar (bps/Hz)", "paired ratio"], rows)
+
+
+def curves(baselines: dict[str, Any], evaluations: list[dict[str, Any]]) -> dict[str, dict[float, dict[int, float]]]:
+    """Per method, per T (s), per draw seed: the min rate, bps/Hz."""
+    out: dict[str, dict[float, dict[int, float]]] = {name: {} for name in REPORT_NAMES}
+    for record in baselines["draws_records"]:
+        for name in REPORT_NAMES:
+            value = record[name] if name == "upper bound" else record[name]["min_rate"]
+            out[name].setdefault(float(record["T"]), {})[int(record["seed"])] = float(value)
+    for evaluation in evaluations:
+        T = float(evaluation["env_kwargs"].get("T", 740.0))
+        for name in evaluation["models"]:
+            rates = evaluation["per_draw"][name]["min_rate"]
+            out.setdefault(name, {})[T] = dict(zip(evaluation["seeds"], rates, strict=True))
+    return out
+
+
+def _run_schedule(args: argparse.Namespace, setting: Any) -> int:
+    """The min user rate against T of the baselines' record and the evaluations."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = args.out
+    claim_outputs([out / "min_rate_vs_T.png", out / "min_rate_vs_T.md"], args.overwrite)
+    baselines = json.loads(args.baselines.read_text())
+    evaluations = [json.loads(p.read_text()) for p in args.evaluation]
+    data = curves(baselines, evaluations)
+    reference = data["BCD-SCA"]
+    fig, (ax, ax_ratio) = plt.subplots(1, 2, figsize=(11, 4.2))
+    styles = {"BCD-SCA": "o-", "heuristic": "s--", "upper bound": "k:"}
+    lines = [
+        "| method | T (s) | draws | mean min rate (bps/Hz) | 95% CI half-width | ratio to BCD-SCA, paired (95% CI) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for i, (name, by_T) in enumerate(data.items()):
+        Ts = sorted(by_T)
+        shift = 6.0 * (i - 1.5)  # spreads the error bars of methods at the same T, s
+        style = styles.get(name, ("^", "v", "D", "P")[i % 4])
+        values = [np.array(list(by_T[T].values())) for T in Ts]
+        ratios = [np.array([by_T[T][s] / reference[T][s] for s in by_T[T]]) for T in Ts]
+        means = np.array([v.mean() for v in values])
+        half = np.array([t_half_width(v) for v in values])
+        r_means = np.array([r.mean() for r in ratios])
+        r_half = np.array([t_half_width(r) for r in ratios])
+        ax.errorbar(np.add(Ts, shift), means, yerr=half, fmt=style, capsize=3, ms=5, label=name, lw=1.2)
+        ax_ratio.errorbar(np.add(Ts, shift), r_means, yerr=r_half, fmt=style, capsize=3, ms=5, label=name, lw=1.2)
+        lines += [
+            f"| {name} | {T:g} | {len(v)} | {m:.4f} | {h:.4f} | {rm:.4f} ± {rh:.4f} |"
+            for T, v, m, h, rm, rh in zip(Ts, values, means, half, r_means, r_half, strict=True)
+        ]
+    seeds = sorted({r["seed"] for r in baselines["draws_records"]})
+    ax.set_title(f"{setting.env_id}, 4 users, {len(seeds)} draws (seeds {seeds[0]}-{seeds[-1]}), 95% CI", fontsize=9)
+    ax.set_ylabel(r"min user rate $\min_k \bar{R}_k$ (bps/Hz)")
+    ax_ratio.set_title("the same draws, each method's min rate / BCD-SCA's (paired), 95% CI", fontsize=9)
+    ax_ratio.set_ylabel("ratio to BCD-SCA (-)")
+    for a in (ax, ax_ratio):
+        a.set_xlabel("flight time T (s)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.tight_layout()
+    save_figure(fig, out / "min_rate_vs_T.png", dpi=130)
+    plt.close(fig)
+    sources = ", ".join(str(p) for p in [args.baselines, *args.evaluation])
+    header = provenance_markdown(provenance(getattr(args, "command_line", None)))
+    text = "\n".join(["# Min user rate against T", "", *header, "", f"Records: {sources}.", "", *lines])
+    write_text(out / "min_rate_vs_T.md", text + "\n")
+    print(f"wrote {out / 'min_rate_vs_T.png'} and {out / 'min_rate_vs_T.md'}")
+    return 0
+
+
+def plot_schedule(
+    path: Path, env_id: str, env_kwargs: dict[str, Any], shown: dict[str, dict[str, Any]], seed: int
+) -> None:
+    """Fig. 2 style top views of one draw, one panel per method: the trajectory with each slot
+    coloured by the user it serves, the users, the RIS, q0 and qF. Where the UAV hovers
+    (``hover_points``) its dots would stack, so a pie of area in
+    proportion to the time there, split by served user, and a label in s show how long."""
+    import gymnasium as gym
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Wedge
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    env = gym.make(env_id, **env_kwargs).unwrapped
+    sc, users = env.scenario, env.users
+    colours = plt.get_cmap("tab10").colors
+    # Pie radius 60 m at a hover of all T: area in proportion to the hover time.
+    radius_m = 60.0
+    fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.9 * len(shown) + 0.5), squeeze=False, sharex=True)
+    for ax, (name, design) in zip(axes[:, 0], shown.items(), strict=True):
+        q, s = np.asarray(design["trajectory"]), np.asarray(design["schedule"])
+        ax.plot(q[:, 0], q[:, 1], "-", color="0.6", lw=0.8, zorder=1)
+        for k in range(len(users)):
+            served = s == k
+            ax.scatter(q[served, 0], q[served, 1], s=6, color=colours[k], zorder=2)
+            ax.plot(*users[k], "*", ms=10, color=colours[k], mec="k", zorder=5)
+        for centre, seconds in hover_points(q, s, sc.D, sc.delta_t, len(users)):
+            total = seconds.sum()
+            radius = radius_m * np.sqrt(total / sc.T)
+            theta = 90.0 + 360.0 * np.concatenate([[0.0], np.cumsum(seconds)]) / total
+            for k in np.flatnonzero(seconds):
+                wedge = Wedge(tuple(centre), radius, theta[k], theta[k + 1], fc=colours[k], ec="k", lw=0.5)
+                ax.add_patch(wedge).set(alpha=0.75, zorder=3)
+            label = f"{total:.0f} s"
+            if np.count_nonzero(seconds) > 1:
+                label += "\n" + ", ".join(f"u{k + 1} {seconds[k]:.0f}" for k in np.flatnonzero(seconds))
+            ax.annotate(
+                label, (centre[0], centre[1] - radius), xytext=(0, -2), textcoords="offset points",
+                ha="center", va="top", fontsize=7, zorder=6,
+            )  # fmt: skip
+        ax.plot(*sc.w_R, "kD", ms=7, zorder=4)
+        ax.plot(*sc.q_0, "g>", ms=8)
+        ax.plot(*sc.q_F, "g<", ms=8)
+        rates = ", ".join(f"{r:.3f}" for r in design["user_rates"])
+        ax.set_title(f"{name}: min rate {design['min_rate']:.4f} bps/Hz (users: {rates})", fontsize=9)
+        ax.set_ylabel("y (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("x (m)")
+    hover_label = "hover: area ~ time, a wedge per served user; label: s (uk: user k)"
+    handles = [
+        *(
+            Line2D([], [], ls="none", marker="*", ms=10, color=colours[k], mec="k", label=f"user {k + 1}, its slots")
+            for k in range(len(users))
+        ),
+        Line2D([], [], ls="none", marker="D", color="k", label="RIS $w_R$"),
+        Line2D([], [], ls="none", marker=">", color="g", label="$q_0$"),
+        Line2D([], [], ls="none", marker="<", color="g", label="$q_F$"),
+        Line2D([], [], ls="none", marker="o", ms=10, mfc="w", mec="k", label=hover_label),
+    ]
+    fig.legend(handles=handles, loc="lower center", ncol=5, fontsize=7, frameon=False)
+    fig.suptitle(
+        f"draw seed {seed}, T = {sc.T:g} s, one dot per slot ({sc.delta_t:g} s), coloured by the served user",
+        fontsize=10,
+    )
+    fig.tight_layout(rect=(0, 0.5 / fig.get_figheight(), 1, 1))
+    save_figure(fig, path, dpi=130)
+    plt.close(fig)
+
+
+FAMILIES = {"variants": _variants_options, "schedule": _schedule_options}
+"""``Setting.figures`` -> the options of that family."""
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--env", default="RisUav-v0", help="the setting's Gymnasium id (default: %(default)s)")
+    parser.add_argument(
+        "--env-kwargs",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="the setting's env arguments (KEY=VALUE items or one JSON object)",
+    )
+    add_family_options(parser, FAMILIES)
+
+
+def run(args: argparse.Namespace) -> int:
+    from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
+
+    setting = setting_of(args.env, parse_env_kwargs(args.env_kwargs))
+    family = family_of(setting, "figures")
+    chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
+    return {"variants": _run_variants, "schedule": _run_schedule}[family](chosen, setting)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m agents.figures``: the same as ``ris-uav figures``."""
+    from agents.cli import run_standalone
+
+    return run_standalone("figures", argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,341 @@
+"""The settings of the pipeline, in one table: for every registered env id (and the env kwargs
+that make a variant of it: ``phase_bits``, ``csi_error``, ``objective``), its optimiser
+baselines as ``baselines.compare`` methods, the expert that ``ris-uav imitate`` clones, and
+the families that ``ris-uav evaluate``, ``compare`` and ``figures`` run for it.
+
+The generic commands (``ris-uav train | evaluate | imitate | compare | figures | sweep | bench``)
+take ``--env ID --env-kwargs ...`` (or read both from a model zip) and look the setting up
+here with ``setting_of``; none of them names a setting. A *family* is a way of scoring or
+reporting shared by settings (``"rate"``: R-bar of eq. 8 per channel draw against the
+setting's reference baselines; ``"variant"``: the same under a realistic-RIS phase model;
+``"schedule"``: the max-min rate of a move+schedule flight; ``"instances"``: random instances
+and the paper scenario). Adding a setting is one ``Setting`` in ``SETTINGS`` (or a
+``register_setting`` call in the setting's own file, imported through ``SETTING_MODULES``);
+the commands never change::
+
+    register_setting(Setting("toy", "Toy-v0", baselines=lambda kwargs, options: [HeuristicMethod()],
+                             reference=("HT/PB",), evaluation="rate"))
+
+``--env-kwargs`` is a JSON object or ``KEY=VALUE`` items (``parse_env_kwargs``). The families
+of a command each declare their options (``configure``); ``add_family_options`` puts them all
+on the command's parser once, and ``family_arguments`` refuses, in one line, an option that the
+setting's family does not take, and fills in that family's defaults.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import copy
+import importlib
+import importlib.util
+import json
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ris_uav_env.phases import PHASE_ARGUMENTS
+
+Baselines = Callable[[Mapping[str, Any], Mapping[str, Any]], list[Any]]
+"""``baselines(env_kwargs, options) -> methods``: ``options`` are solver options (``max_iter``)."""
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One setting of the pipeline.
+
+    Attributes:
+        name: the key in ``SETTINGS``.
+        env_id: the Gymnasium id its envs are made with.
+        applies: ``applies(env_kwargs)``: whether these kwargs of ``env_id`` make this setting
+            (the first setting of ``env_id`` that applies is the one).
+        baselines: the optimiser baselines (``Baselines``), in table order.
+        reference: the baselines a ratio is taken to: the best of them on each draw.
+        expert: the ``ris-uav imitate`` family that clones for it (None: none registered).
+        evaluation: the ``ris-uav evaluate`` family (None: none registered).
+        compare: the ``ris-uav compare`` family (None: none registered).
+        figures: the ``ris-uav figures`` family (None: none registered).
+        plots: what its reports plot, one line each (``ris-uav evaluate`` and ``figures``).
+    """
+
+    name: str
+    env_id: str
+    baselines: Baselines
+    reference: tuple[str, ...]
+    applies: Callable[[Mapping[str, Any]], bool] = field(default=lambda kwargs: True)
+    expert: str | None = None
+    evaluation: str | None = None
+    compare: str | None = None
+    figures: str | None = None
+    plots: tuple[str, ...] = ()
+
+
+def parse_env_kwargs(items: str | Iterable[str] | None) -> dict[str, Any]:
+    """``--env-kwargs``: a JSON object (``'{"phase_bits": 1}'``) or ``KEY=VALUE`` items
+    (``["T=200", "phase_bits=1"]``; a value that is not a Python literal stays a string).
+
+    Raises:
+        ValueError: one line naming the item that is neither.
+    """
+    words = [items] if isinstance(items, str) else list(items or [])
+    if len(words) == 1 and words[0].lstrip().startswith("{"):
+        try:
+            value = json.loads(words[0])
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"--env-kwargs {words[0]!r}: not a JSON object ({exc.msg})") from None
+        if not isinstance(value, dict):
+            raise ValueError(f"--env-kwargs {words[0]!r}: not a JSON object")
+        return value
+    kwargs: dict[str, Any] = {}
+    for item in words:
+        key, sep, value = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise ValueError(f"--env-kwargs {item!r}: expected KEY=VALUE or one JSON object")
+        try:
+            kwargs[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            kwargs[key] = value
+    return kwargs
+
+
+def _paper_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    from baselines.compare import HeuristicMethod, ScaMethod
+
+    return [ScaMethod(options=dict(options)), HeuristicMethod("HT/PB", "optimal")]
+
+
+def _bits_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """The continuous SCA trajectory flown with b-bit phases, the quantisation-aware SCA
+    (``baselines.discrete``) and the heuristic, all scored with the b-bit phases."""
+    from baselines.compare import HeuristicMethod, ScaMethod
+    from baselines.variants import HEURISTIC, QUANT_AWARE, QUANTISE_AFTER
+
+    bits = int(env_kwargs["phase_bits"])
+    mode = _phase_model(env_kwargs).name
+    return [
+        ScaMethod(QUANTISE_AFTER, mode, options={"dpp": True, **options}),
+        ScaMethod(QUANT_AWARE, mode, solver="discrete", options={"bits": bits, "dpp": True, **options}),
+        HeuristicMethod(HEURISTIC, mode),
+    ]
+
+
+def _csi_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """SCA designed on the flight's estimate, the perfect-CSI JT&PB (a genie, a reference
+    only) and HT/PB with the estimated phases; ``compare`` hands each the estimate or the
+    true channel by its phase model."""
+    from baselines.compare import HeuristicMethod, ScaMethod
+    from baselines.variants import CSI_HEURISTIC, GENIE, ON_ESTIMATE
+
+    mode = _phase_model(env_kwargs).name
+    return [
+        ScaMethod(ON_ESTIMATE, mode, options={"dpp": True, **options}),
+        ScaMethod(GENIE, options={"dpp": True, **options}),
+        HeuristicMethod(CSI_HEURISTIC, mode),
+    ]
+
+
+def _energy_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """Dinkelbach-SCA (``baselines.energy.dinkelbach_sca``) and the fly-hover-fly heuristic."""
+    from baselines.compare import EnergyMethod
+
+    return [EnergyMethod(options=dict(options)), EnergyMethod("fly-hover-fly", solver="hover")]
+
+
+def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """BCD-SCA and the cyclic hover heuristic of ``baselines.multiuser``."""
+    from baselines.compare import FlightMethod
+
+    return [FlightMethod("BCD-SCA", "bcd_sca"), FlightMethod("heuristic", "hover_heuristic")]
+
+
+def _phase_model(env_kwargs: Mapping[str, Any]) -> Any:
+    from ris_uav_env.phases import make_phase_model
+
+    return make_phase_model(**{k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS})
+
+
+def _has(name: str) -> Callable[[Mapping[str, Any]], bool]:
+    return lambda kwargs: kwargs.get(name) is not None
+
+
+def _energy(kwargs: Mapping[str, Any]) -> bool:
+    return kwargs.get("objective") == "energy_efficiency"
+
+
+SETTINGS: dict[str, Setting] = {}
+"""Every setting, by name, in lookup order."""
+
+SETTING_MODULES: tuple[str, ...] = ("baselines.mobility",)
+"""Files that register their own settings (``register_setting``) when imported: a setting
+whose baselines live in their own file (``baselines/mobility.py``) adds itself there and is
+named here; a module not installed yet is skipped."""
+
+
+def register_setting(setting: Setting) -> Setting:
+    """Add ``setting`` to ``SETTINGS`` (a name registered twice is an error)."""
+    if setting.name in SETTINGS and SETTINGS[setting.name] != setting:
+        raise ValueError(f"setting {setting.name!r} is registered already")
+    SETTINGS[setting.name] = setting
+    return setting
+
+
+for _setting in (
+    Setting(
+        "b-bit RIS",
+        "RisUav-v0",
+        _bits_baselines,
+        reference=("SCA, quantise after", "SCA, quantisation-aware"),
+        applies=_has("phase_bits"),
+        expert="hover",
+        evaluation="variant",
+        compare="variants",
+        figures="variants",
+        plots=("R-bar against b: SCA quantised after, quantisation-aware SCA, HT, the policies",),
+    ),
+    Setting(
+        "imperfect CSI",
+        "RisUav-v0",
+        _csi_baselines,
+        reference=("SCA on the estimate",),
+        applies=lambda kwargs: bool(kwargs.get("csi_error")),
+        expert="hover",
+        evaluation="variant",
+        compare="variants",
+        figures="variants",
+        plots=("R-bar against eps: SCA on the estimate, the genie, HT/PB, the policies",),
+    ),
+    Setting(
+        "energy efficiency",
+        "RisUav-v0",
+        _energy_baselines,
+        reference=("Dinkelbach-SCA",),
+        applies=_energy,
+        plots=("EE against T (baselines.energy_figures)",),
+    ),
+    Setting(
+        "paper",
+        "RisUav-v0",
+        _paper_baselines,
+        reference=("JT&PB",),
+        expert="hover",
+        evaluation="rate",
+        compare="variants",
+        figures="variants",
+        plots=("learned trajectories over JT&PB and HT/PB, one panel per draw",),
+    ),
+    Setting(
+        "random instances",
+        "RisUavRandom-v0",
+        _paper_baselines,
+        reference=("JT&PB",),
+        expert="hover",
+        evaluation="instances",
+        plots=("histogram of the ratio to JT&PB", "the worst instances' trajectories"),
+    ),
+    Setting(
+        "multi-user",
+        "RisUavMultiUser-v0",
+        _multiuser_baselines,
+        reference=("BCD-SCA",),
+        expert="designs",
+        evaluation="schedule",
+        compare="schedule",
+        figures="schedule",
+        plots=("one draw's top views, slots coloured by served user", "min rate against T"),
+    ),
+):
+    register_setting(_setting)
+
+
+def _import_setting_modules() -> None:
+    for module in SETTING_MODULES:
+        if importlib.util.find_spec(module) is not None:
+            importlib.import_module(module)
+
+
+def setting_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> Setting:
+    """The setting of ``env_id`` made with ``env_kwargs``: the first registered one that applies.
+
+    Raises:
+        ValueError: one line, naming the registered ids, when none does.
+    """
+    _import_setting_modules()
+    kwargs = dict(env_kwargs or {})
+    for setting in SETTINGS.values():
+        if setting.env_id == env_id and setting.applies(kwargs):
+            return setting
+    ids = sorted({s.env_id for s in SETTINGS.values()})
+    raise ValueError(f"--env {env_id}: no setting registered for it (baselines.settings has {', '.join(ids)})")
+
+
+def family_of(setting: Setting, command: str) -> str:
+    """``setting``'s family for ``command`` (``"evaluation"``, ``"expert"``, ``"compare"``,
+    ``"figures"``); ``ValueError``, one line, where none is registered."""
+    family = getattr(setting, command)
+    if family is None:
+        raise ValueError(
+            f"{setting.env_id} ({setting.name}): no {command} registered for this setting in baselines.settings"
+        )
+    return family
+
+
+Configure = Callable[[argparse.ArgumentParser], None]
+
+
+def _actions(configure: Configure) -> list[argparse.Action]:
+    scratch = argparse.ArgumentParser(add_help=False)
+    configure(scratch)
+    return [a for a in scratch._actions if a.option_strings]
+
+
+def _signature(action: argparse.Action) -> tuple[Any, ...]:
+    return (type(action), action.type, action.nargs, action.choices, action.const)
+
+
+def add_family_options(parser: argparse.ArgumentParser, families: Mapping[str, Configure]) -> None:
+    """Every option of every family once on ``parser``, with no default (absent unless given:
+    ``family_arguments`` fills in the defaults of the family that runs). An option that two
+    families spell alike must parse alike."""
+    seen: dict[str, tuple[str, tuple[Any, ...]]] = {
+        s: ("command", ()) for a in parser._actions for s in a.option_strings
+    }
+    for name, configure in families.items():
+        group = parser.add_argument_group(f"options of the {name!r} family")
+        for action in _actions(configure):
+            owners = [seen[s] for s in action.option_strings if s in seen]
+            if owners:
+                if any(sig != _signature(action) for _, sig in owners):
+                    raise TypeError(f"{action.option_strings}: families {owners[0][0]!r} and {name!r} parse it apart")
+                continue
+            copied = copy.copy(action)
+            if copied.help and action.default is not None and "%(default)s" in copied.help:
+                copied.help = copied.help.replace("%(default)s", str(action.default).replace("%", "%%"))
+            copied.default, copied.required = argparse.SUPPRESS, False
+            group._add_action(copied)
+            for s in action.option_strings:
+                seen[s] = (name, _signature(action))
+
+
+def family_arguments(
+    args: argparse.Namespace, families: Mapping[str, Configure], family: str, what: str
+) -> argparse.Namespace:
+    """``args`` with ``family``'s defaults for the family options not given.
+
+    Raises:
+        ValueError: one line, for an option of another family given here, or a required
+            option of this family not given; ``what`` names the setting.
+    """
+    own = {a.dest: a for a in _actions(families[family])}
+    others = {a.dest: a for name, c in families.items() if name != family for a in _actions(c)}
+    given = vars(args)
+    for dest, action in others.items():
+        if dest in given and dest not in own:
+            raise ValueError(f"{action.option_strings[0]} does not apply to {what}")
+    out = argparse.Namespace(**given)
+    for dest, action in own.items():
+        if dest in given:
+            continue
+        if action.required:
+            raise ValueError(f"{what} needs {action.option_strings[0]}")
+        setattr(out, dest, copy.copy(action.default))
+    return out
