@@ -31,13 +31,18 @@ import importlib
 import importlib.util
 import json
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from ris_uav_env.phases import PHASE_ARGUMENTS
 
 Baselines = Callable[[Mapping[str, Any], Mapping[str, Any]], list[Any]]
 """``baselines(env_kwargs, options) -> methods``: ``options`` are solver options (``max_iter``)."""
+
+
+def any_kwargs(kwargs: Mapping[str, Any]) -> bool:
+    """The ``applies`` of a setting that is its id's fallback: any kwargs the others do not claim."""
+    return True
 
 
 @dataclass(frozen=True)
@@ -48,7 +53,8 @@ class Setting:
         name: the key in ``SETTINGS``.
         env_id: the Gymnasium id its envs are made with.
         applies: ``applies(env_kwargs)``: whether these kwargs of ``env_id`` make this setting
-            (the first setting of ``env_id`` that applies is the one).
+            (the first registered setting of ``env_id`` that applies is the one; ``any_kwargs``,
+            the default, makes it the id's fallback, tried after the others).
         baselines: the optimiser baselines (``Baselines``), in table order.
         reference: the baselines a ratio is taken to: the best of them on each draw.
         expert: the ``ris-uav imitate`` family that clones for it (None: none registered).
@@ -62,7 +68,7 @@ class Setting:
     env_id: str
     baselines: Baselines
     reference: tuple[str, ...]
-    applies: Callable[[Mapping[str, Any]], bool] = field(default=lambda kwargs: True)
+    applies: Callable[[Mapping[str, Any]], bool] = any_kwargs
     expert: str | None = None
     evaluation: str | None = None
     compare: str | None = None
@@ -254,14 +260,16 @@ def _import_setting_modules() -> None:
 
 
 def setting_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> Setting:
-    """The setting of ``env_id`` made with ``env_kwargs``: the first registered one that applies.
+    """The setting of ``env_id`` made with ``env_kwargs``: the first registered one that applies,
+    the fallback (``applies=any_kwargs``) last.
 
     Raises:
         ValueError: one line, naming the registered ids, when none does.
     """
     _import_setting_modules()
     kwargs = dict(env_kwargs or {})
-    for setting in SETTINGS.values():
+    ordered = sorted(SETTINGS.values(), key=lambda s: s.applies is any_kwargs)
+    for setting in ordered:
         if setting.env_id == env_id and setting.applies(kwargs):
             return setting
     ids = sorted({s.env_id for s in SETTINGS.values()})

@@ -20,7 +20,7 @@ import pytest
 from agents.cli import COMMANDS, build_parser, main, package_extras
 from baselines.reproduce import ordering_note
 from baselines.variants import checks_table
-from ris_uav_env.records import claim_outputs, standalone, write_json, write_text
+from ris_uav_env.records import claim_outputs, write_json, write_text
 
 ROOT = Path(__file__).resolve().parents[1]
 PRETRAINED = ROOT / "agents" / "pretrained"
@@ -54,7 +54,10 @@ def _tree(folder: Path) -> dict[str, bytes]:
 USED = {
     "compare": (["compare", "--draws", "2", "--out", "OUT"], "variants.json"),
     "compare bench": (["compare", "--draws", "2", "--parts", "bench", "--out", "OUT"], "bench.md"),
-    "compare multi-user": (["compare", "--env", "RisUavMultiUser-v0", "--draws", "2", "--out", "OUT"], "baselines.json"),
+    "compare multi-user": (
+        ["compare", "--env", "RisUavMultiUser-v0", "--draws", "2", "--out", "OUT"],
+        "baselines.json",
+    ),
     "figures multi-user": (
         ["figures", "--env", "RisUavMultiUser-v0", "--baselines", "none.json", "--out", "OUT"],
         "min_rate_vs_T.md",

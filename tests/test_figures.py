@@ -53,7 +53,7 @@ def test_single_user_render_has_no_ring() -> None:
 
 
 def test_hover_points_sum_the_time_per_served_user() -> None:
-    from agents.multiuser_figures import hover_points
+    from agents.figures import hover_points
 
     D, delta_t = 25.0, 1.0
     # 4 moves at full speed, 10 slots near (100, 0) (5 serving user 0, 5 user 1), 3 moves on,

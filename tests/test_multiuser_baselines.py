@@ -16,7 +16,6 @@ from baselines import multiuser as mu
 from baselines.feasibility import is_feasible
 from baselines.heuristic import hover_trajectory
 from ris_uav_env.multiuser import DEFAULT_USERS, schedule_rates
-from ris_uav_env.records import standalone
 from ris_uav_env.scenario import Scenario
 
 T_VALUES = (50.0, 60.0)
@@ -129,13 +128,11 @@ def test_no_slack_flies_the_straight_line() -> None:
 
 
 def test_report_writes_the_tables_and_every_draw(tmp_path: Path) -> None:
-    from baselines import multiuser_report
+    from agents.cli import main
 
     out = tmp_path / "multiuser"
     argv = ["--draws", "2", "--T", "50", "--jobs", "1", "--figure-draws", "1", "--out", str(out)]
-    assert (
-        standalone("python -m baselines.multiuser_report", multiuser_report.configure, multiuser_report.run, argv) == 0
-    )
+    assert main(["compare", "--env", "RisUavMultiUser-v0", *argv]) == 0
     record = json.loads((out / "baselines.json").read_text())
     summary = record["summary"]["50"]
     assert summary["all feasible"] and summary["BCD-SCA >= heuristic on every draw"]

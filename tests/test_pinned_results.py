@@ -80,7 +80,7 @@ def test_generalist_teacher_on_every_test_instance():
     """``fly_expert`` reads ``slots`` and ``positions`` while ``fly`` runs (the bug this pins:
     a ``fly`` that left them at the reset changed the rates of the instances where the expert
     switches hover point by 3e-10). NumPy physics only, so the tolerance stays tight."""
-    from agents.generalist_eval import fly_expert
+    from agents.instances import fly_expert
 
     records = _json("generalist/evaluation.json")["instances"]
     seeds = [r["seed"] for r in records]
@@ -91,7 +91,7 @@ def test_generalist_teacher_on_every_test_instance():
 @pytest.mark.parametrize("name", ["agent-bits1.json", "agent-bits2.json", "agent-csi0.1.json"])
 def test_shipped_variant_agents_first_test_draw(name: str) -> None:
     """Each shipped realistic-RIS policy on the first test draw of its committed evaluation."""
-    from agents.variants_eval import EstimatePolicy
+    from agents.evaluate import EstimatePolicy
     from ris_uav_env.phases import make_phase_model
 
     doc = _json(f"variants/{name}")

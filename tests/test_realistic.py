@@ -364,12 +364,12 @@ def test_quantisation_aware_sca():
 def test_variants_command_writes_tables_and_figures(tmp_path):
     from agents.cli import main
 
-    argv = "variants --draws 2 --jobs 1 --bits 1 --bits-T 60 --csi-T 60 --eps 0 0.2 --parts sweep --out"
+    argv = "compare --draws 2 --jobs 1 --bits 1 --bits-T 60 --csi-T 60 --eps 0 0.2 --parts sweep --out"
     main([*argv.split(), str(tmp_path)])
     import json
 
     record = json.loads((tmp_path / "variants.json").read_text())
-    assert record["command"].startswith("ris-uav variants --draws 2")
+    assert record["command"].startswith("ris-uav compare --draws 2")
     assert record["summary"]["checks"]["bound_holds_for_every_method_and_draw"]
     assert record["summary"]["checks"]["optimal_never_below_nearest_on_any_slot"]
     ht = [r["1"]["HT"] for r in record["bits_draws"]]
@@ -391,10 +391,10 @@ def test_variants_figures_add_policies_on_the_sweeps_draws(tmp_path):
     from agents.cli import main
     from agents.evaluate import fly_batched
 
-    argv = "variants --draws 2 --jobs 1 --bits 1 --bits-T 60 --csi-T 60 --eps 0 0.1 --parts sweep --out"
+    argv = "compare --draws 2 --jobs 1 --bits 1 --bits-T 60 --csi-T 60 --eps 0 0.1 --parts sweep --out"
     main([*argv.split(), str(tmp_path)])
     continuous, bits1 = "agents/pretrained/ppo-RisUav-v0.zip", "agents/pretrained/ppo-RisUav-v0-bits1.zip"
-    argv = ["variants-figures", "--sweep", str(tmp_path / "variants.json"), "--T", "60", "--out", str(tmp_path)]
+    argv = ["figures", "--sweep", str(tmp_path / "variants.json"), "--T", "60", "--out", str(tmp_path)]
     argv += ["--model", continuous, "--name", "PPO", "--model", bits1, "--name", "PPO 1-bit"]
     assert main(argv) == 0
     summary = json.loads((tmp_path / "variants_agents.json").read_text())["summary"]
@@ -410,14 +410,14 @@ def test_variants_figures_add_policies_on_the_sweeps_draws(tmp_path):
 
 def test_variants_csi_sweep_with_an_estimate_per_slot(tmp_path):
     """``--csi-refresh slot``: each draw's methods are scored with the per-slot model, and a
-    policy added by ``variants-figures`` flies that model on the same draws."""
+    policy added by ``ris-uav figures`` flies that model on the same draws."""
     import json
 
     from agents import load_policy
     from agents.cli import main
     from agents.evaluate import fly_batched
 
-    argv = "variants --draws 2 --jobs 1 --bits-T --csi-T 60 --eps 0.2 --csi-refresh slot --parts sweep --out"
+    argv = "compare --draws 2 --jobs 1 --bits-T --csi-T 60 --eps 0.2 --csi-refresh slot --parts sweep --out"
     main([*argv.split(), str(tmp_path)])
     record = json.loads((tmp_path / "variants.json").read_text())
     assert record["csi_refresh"] == "slot" and not record["bits_draws"]
@@ -429,7 +429,7 @@ def test_variants_csi_sweep_with_an_estimate_per_slot(tmp_path):
         assert r["refresh"] == "slot" and r["0.2"]["HT/PB"] == pytest.approx(expected)
     assert "estimate refreshed every slot" in (tmp_path / "variants.md").read_text()
     continuous = "agents/pretrained/ppo-RisUav-v0.zip"
-    argv = ["variants-figures", "--sweep", str(tmp_path / "variants.json"), "--T", "60", "--out", str(tmp_path)]
+    argv = ["figures", "--sweep", str(tmp_path / "variants.json"), "--T", "60", "--out", str(tmp_path)]
     assert main([*argv, "--model", continuous, "--name", "PPO"]) == 0
     summary = json.loads((tmp_path / "variants_agents.json").read_text())["summary"]
     seeds = [r["seed"] for r in record["csi_draws"]]
@@ -438,8 +438,8 @@ def test_variants_csi_sweep_with_an_estimate_per_slot(tmp_path):
 
 
 def test_evaluate_scores_a_variant_policy_against_its_variants_baselines(tmp_path):
-    """``ris-uav evaluate`` on a policy of ``csi_error=0.1`` writes variants-agent's table for
-    that variant; its first test draw is the committed evaluation's."""
+    """``ris-uav evaluate`` on a policy of ``csi_error=0.1`` reads its setting from the zip and
+    writes the "variant" family's table for it; its first test draw is the committed evaluation's."""
     import json
     from pathlib import Path
 
@@ -448,7 +448,8 @@ def test_evaluate_scores_a_variant_policy_against_its_variants_baselines(tmp_pat
     model = "agents/pretrained/ppo-RisUav-v0-csi0.1.zip"
     argv = ["evaluate", "--model", model, "--name", "PPO", "--episodes", "2", "--json", str(tmp_path / "e.json")]
     assert main(argv) == 0
-    record = json.loads((tmp_path / "agent-csi0.1.json").read_text())
+    record = json.loads((tmp_path / "e.json").read_text())
+    assert (tmp_path / "e.md").read_text().startswith("# PPO on `RisUav-v0` with csi_error=0.1")
     assert record["variant"] == "csi_error=0.1" and record["seeds"] == [1_000_000, 1_000_001]
     committed = json.loads((Path(__file__).parents[1] / "results/test-range/variants/agent-csi0.1.json").read_text())
     name = next(n for n, path in committed["models"].items() if path == model)
@@ -457,3 +458,27 @@ def test_evaluate_scores_a_variant_policy_against_its_variants_baselines(tmp_pat
     assert record["average_rate"]["SCA on the estimate"][0] == pytest.approx(
         committed["average_rate"]["SCA on the estimate"][0], rel=1e-9
     )
+
+
+def test_evaluate_flies_a_continuous_policy_on_the_setting_of_env_kwargs(tmp_path):
+    """``--env-kwargs`` names the setting a model is scored on: the continuous-trained policy on
+    the 1-bit RIS against the 1-bit baselines of ``baselines.settings``, the first test draw of
+    the committed evaluation (``variants-agent --phase-bits 1`` before the generic commands)."""
+    import json
+    from pathlib import Path
+
+    from agents.cli import main
+    from baselines.settings import setting_of
+
+    model = "agents/pretrained/ppo-RisUav-v0.zip"
+    argv = ["evaluate", "--model", model, "--name", "PPO", "--env", "RisUav-v0", "--env-kwargs", "phase_bits=1"]
+    assert main([*argv, "--episodes", "2", "--json", str(tmp_path / "e.json")]) == 0
+    record = json.loads((tmp_path / "e.json").read_text())
+    setting = setting_of("RisUav-v0", {"phase_bits": 1})
+    assert record["best_sca"] == list(setting.reference) and record["phase_mode"] == "1-bit optimal"
+    assert set(record["average_rate"]) == {"PPO", *(m.name for m in setting.baselines({"phase_bits": 1}, {}))}
+    committed = json.loads((Path(__file__).parents[1] / "results/test-range/variants/agent-bits1.json").read_text())
+    name = next(n for n, path in committed["models"].items() if path == model)
+    for ours, theirs in ((n, n) for n in record["average_rate"] if n != "PPO"):
+        assert record["average_rate"][ours][:2] == committed["average_rate"][theirs][:2], ours
+    assert record["average_rate"]["PPO"][0] == pytest.approx(committed["average_rate"][name][0], rel=1e-6)

@@ -134,28 +134,31 @@ def test_python_api_never_runs_the_payload(tmp_path: Path, marker: Path) -> None
 # Each --model path of the CLI, on a zip whose every pickled part (policy.pth too) is the payload.
 SWEEP_JSON = PRETRAINED.parents[1] / "results" / "variants" / "variants.json"  # a whole committed sweep record
 COMMANDS = {
-    "evaluate": ["--episodes", "2", "--json", "{tmp}/e/evaluation.json", "--model", "{zip}"],
-    "variants-agent": ["--phase-bits", "1", "--episodes", "2", "--out", "{tmp}/v", "--model", "{zip}"],
-    "variants-figures": ["--sweep", "{tmp}/sweep.json", "--name", "p", "--out", "{tmp}/f", "--model", "{zip}"],
-    "generalist": ["--instances", "1", "--out", "{tmp}/g", "--model", "{zip}"],
-    "imitate": ["--env", "RisUav-v0", "--out", "{tmp}/i", "--from-model", "{zip}"],
-    "imitate-multiuser": ["--T", "200", "--out", "{tmp}/m", "--init-from", "{zip}"],
-    "train": ["--algo", "ppo", "--out", "{tmp}/t", "--init-from", "{zip}"],
-    "reproduce": ["--quick", "--out", "{tmp}/r", "--policy", "{zip}"],
-}
-SOURCES = {"imitate-multiuser": "ppo-RisUavMultiUser-v0-T200.zip", "generalist": "ppo-RisUavRandom-v0.zip"}
+    "evaluate": ["evaluate", "--episodes", "2", "--json", "{tmp}/e/evaluation.json", "--model", "{zip}"],
+    "evaluate b-bit": ["evaluate", "--env-kwargs", "phase_bits=1", "--json", "{tmp}/v/e.json", "--model", "{zip}"],
+    "figures": ["figures", "--sweep", "{tmp}/sweep.json", "--name", "p", "--out", "{tmp}/f", "--model", "{zip}"],
+    "evaluate instances": ["evaluate", "--episodes", "1", "--json", "{tmp}/g/e.json", "--model", "{zip}"],
+    "imitate": ["imitate", "--env", "RisUav-v0", "--out", "{tmp}/i", "--from-model", "{zip}"],
+    "imitate designs": [
+        "imitate", "--env", "RisUavMultiUser-v0", "--env-kwargs", "T=200", "--out", "{tmp}/m", "--init-from", "{zip}"
+    ],
+    "train": ["train", "--algo", "ppo", "--out", "{tmp}/t", "--init-from", "{zip}"],
+    "reproduce": ["reproduce", "--quick", "--out", "{tmp}/r", "--policy", "{zip}"],
+}  # fmt: skip
+SOURCES = {"imitate designs": "ppo-RisUavMultiUser-v0-T200.zip", "evaluate instances": "ppo-RisUavRandom-v0.zip"}
 
 
-@pytest.mark.parametrize("command", sorted(COMMANDS))
+@pytest.mark.parametrize("case", sorted(COMMANDS))
 def test_every_model_path_refuses_a_zip_of_pickles_without_running_it(
-    command: str, tmp_path: Path, marker: Path, capsys: pytest.CaptureFixture[str]
+    case: str, tmp_path: Path, marker: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    source = PRETRAINED / SOURCES.get(command, "ppo-RisUav-v0.zip")
+    command = COMMANDS[case][0]
+    source = PRETRAINED / SOURCES.get(case, "ppo-RisUav-v0.zip")
     with zipfile.ZipFile(source) as archive:
         pickled = tuple(name for name in archive.namelist() if name.endswith(".pth"))
     evil = inject(source, tmp_path / "evil.zip", marker, pickled)
     (tmp_path / "sweep.json").write_text(SWEEP_JSON.read_text())
-    argv = [command, *(a.format(tmp=tmp_path, zip=evil) for a in COMMANDS[command])]
+    argv = [a.format(tmp=tmp_path, zip=evil) for a in COMMANDS[case]]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"ris-uav {command}: error: ")

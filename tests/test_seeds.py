@@ -98,7 +98,8 @@ def test_train_refuses_training_seeds_outside_the_training_range(seed: str, tmp_
 def test_multiuser_imitation_refuses_draws_outside_training(seed, rounds, draws, tmp_path: Path, capsys) -> None:
     from agents.cli import main
 
-    argv = ["imitate-multiuser", "--seed", seed, "--rounds", rounds, "--draws", draws, "--out", str(tmp_path / "m")]
+    argv = ["imitate", "--env", "RisUavMultiUser-v0", "--seed", seed, "--rounds", rounds, "--draws", draws]
+    argv += ["--out", str(tmp_path / "m")]
     assert main(argv) == 2
     assert "training seeds must lie in [0, 10000)" in capsys.readouterr().err
     assert not (tmp_path / "m").exists()
@@ -147,10 +148,14 @@ PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
     ("argv", "target", "position"),
     [
         (["evaluate", "--model", "ppo-RisUav-v0.zip"], "baselines.compare.compare_seed", 1),
-        (["evaluate", "--model", "ppo-RisUavMultiUser-v0-T200.zip"], "agents.multiuser_eval.evaluate", 3),
+        (["evaluate", "--model", "ppo-RisUavMultiUser-v0-T200.zip"], "agents.evaluate.evaluate_schedule", 4),
         (["evaluate", "--model", "ppo-RisUav-v0-bits2.zip"], "ris_uav_env.phases.draw_flight", 1),
-        (["variants-agent", "--model", "ppo-RisUav-v0.zip", "--csi-error", "0.1"], "ris_uav_env.phases.draw_flight", 1),
-        (["generalist", "--model", "ppo-RisUavRandom-v0.zip"], "agents.generalist.run_instances", 1),
+        (
+            ["evaluate", "--model", "ppo-RisUav-v0.zip", "--env-kwargs", "csi_error=0.1"],
+            "ris_uav_env.phases.draw_flight",
+            1,
+        ),
+        (["evaluate", "--model", "ppo-RisUavRandom-v0.zip"], "agents.instances.run_instances", 1),
     ],
 )
 def test_scoring_commands_default_to_the_test_range(argv, target, position, monkeypatch, tmp_path: Path) -> None:
@@ -164,12 +169,9 @@ def test_scoring_commands_default_to_the_test_range(argv, target, position, monk
     seen: list = []
     monkeypatch.setattr(importlib.import_module(module), name, _capture(seen, position))
     argv = [argv[0], "--model", str(PRETRAINED / argv[2]), *argv[3:]]
-    out = ["--out", str(tmp_path / "out")] if argv[0] != "evaluate" else ["--json", str(tmp_path / "e.json")]
+    out = ["--json", str(tmp_path / "e.json")]
     for extra, expected in (([], TEST), (["--seed-range", "validation"], VALIDATION)):
-        if extra and argv[0] == "generalist":
-            continue
-        quiet = [] if argv[0] == "variants-agent" else ["--no-progress"]
-        args = build_parser().parse_args([*argv, *out, *extra, *quiet])
+        args = build_parser().parse_args([*argv, *out, *extra, "--no-progress"])
         with pytest.raises(_CapturedError):
             importlib.import_module(args._module).run(args)
         drawn = seen.pop()

@@ -240,7 +240,8 @@ BAD_VALUES = {
     "reproduce": ["--draws", "1"],
     "sca-scaling": ["--draws", "0"],
     "imitate": ["--net", "0"],
-    "generalist": ["--model", "no-such-model.zip"],
+    "compare": ["--draws", "1"],
+    "figures": ["--sweep", "no-such-sweep.json", "--model", "no-such-model.zip", "--name", "p", "--out", "f"],
     "bench": ["--sizes", "0"],
 }
 

@@ -1,4 +1,4 @@
-"""``ris-uav train --init-from`` (warm start) and ``ris-uav variants-agent`` under imperfect CSI.
+"""``ris-uav train --init-from`` (warm start) and ``ris-uav evaluate`` of an imperfect-CSI setting.
 
 Tiny runs (T = 60 s, a few hundred steps): seconds, not minutes.
 """
@@ -99,7 +99,7 @@ def test_warm_start_errors_are_one_line(
 
 def test_csi_policy_flies_the_csi_envs_trajectory(init_model: Path) -> None:
     """The evaluation's policy under imperfect CSI flies what it would fly in the CSI env."""
-    from agents.variants_eval import EstimatePolicy
+    from agents.evaluate import EstimatePolicy
     from baselines.compare import PolicyMethod, compare
     from ris_uav_env.phases import draw_flight, make_phase_model
     from ris_uav_env.scenario import Scenario
@@ -121,9 +121,9 @@ def test_csi_policy_flies_the_csi_envs_trajectory(init_model: Path) -> None:
 
 
 def test_variants_agent_on_a_csi_variant(init_model: Path, tmp_path: Path) -> None:
-    argv = ["variants-agent", "--model", str(init_model), "--model", str(init_model), "--name", "a", "--name", "b"]
-    argv += ["--csi-error", "0.1", "--episodes", "2", "--T", str(T_SMALL), "--out", str(tmp_path)]
-    assert main(argv) == 0
+    argv = ["evaluate", "--model", str(init_model), "--model", str(init_model), "--name", "a", "--name", "b"]
+    argv += ["--env", "RisUav-v0", "--env-kwargs", f'{{"csi_error": 0.1, "T": {T_SMALL}}}', "--episodes", "2"]
+    assert main([*argv, "--json", str(tmp_path / "agent-csi0.1.json")]) == 0
     record = json.loads((tmp_path / "agent-csi0.1.json").read_text())
     assert record["best_sca"] == ["SCA on the estimate"]
     assert record["summary"]["a"] == record["summary"]["b"] | {

@@ -1,0 +1,153 @@
+"""``baselines.settings``: one table of settings for every generic command (issue 22)."""
+
+import argparse
+
+import numpy as np
+import pytest
+from gymnasium.envs.registration import registry
+
+import ris_uav_env  # noqa: F401  (registers the ids)
+from baselines.compare import EnergyMethod, FlightMethod, Method, compare
+from baselines.settings import (
+    SETTINGS,
+    Setting,
+    add_family_options,
+    family_arguments,
+    family_of,
+    parse_env_kwargs,
+    register_setting,
+    setting_of,
+)
+from ris_uav_env.phases import draw_flight
+from ris_uav_env.scenario import Scenario
+
+
+def test_every_registered_id_has_a_setting_with_baselines():
+    ids = sorted(i for i in registry if i.startswith("RisUav"))
+    assert ids
+    for env_id in ids:
+        setting = setting_of(env_id)
+        methods = setting.baselines({}, {})
+        assert {m.name for m in methods} >= set(setting.reference), env_id
+        for method in methods:
+            assert isinstance(method, (Method, FlightMethod)), (env_id, method)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs", "name", "evaluation"),
+    [
+        ("RisUav-v0", {}, "paper", "rate"),
+        ("RisUav-v0", {"T": 100}, "paper", "rate"),
+        ("RisUav-v0", {"phase_bits": 1}, "b-bit RIS", "variant"),
+        ("RisUav-v0", {"csi_error": 0.1}, "imperfect CSI", "variant"),
+        ("RisUav-v0", {"csi_error": 0.0}, "paper", "rate"),
+        ("RisUav-v0", {"objective": "energy_efficiency"}, "energy efficiency", None),
+        ("RisUavRandom-v0", {}, "random instances", "instances"),
+        ("RisUavMultiUser-v0", {"T": 200}, "multi-user", "schedule"),
+    ],
+)
+def test_the_env_kwargs_pick_the_setting(env_id, kwargs, name, evaluation):
+    setting = setting_of(env_id, kwargs)
+    assert (setting.name, setting.evaluation) == (name, evaluation)
+    if evaluation is None:
+        with pytest.raises(ValueError, match="no evaluation registered for this setting"):
+            family_of(setting, "evaluation")
+
+
+def test_an_unknown_id_is_one_line():
+    with pytest.raises(ValueError, match=r"--env Bogus-v0: no setting registered for it \(baselines.settings has"):
+        setting_of("Bogus-v0")
+
+
+def test_env_kwargs_are_json_or_key_value_items():
+    assert parse_env_kwargs(['{"phase_bits": 1, "T": 200.5}']) == {"phase_bits": 1, "T": 200.5}
+    assert parse_env_kwargs(["phase_bits=1", "csi_refresh=slot", "T=1e2"]) == {
+        "phase_bits": 1,
+        "csi_refresh": "slot",
+        "T": 100.0,
+    }
+    assert parse_env_kwargs(None) == parse_env_kwargs([]) == {}
+    for bad, message in (
+        ("[1]", "expected KEY=VALUE or one JSON object"),
+        ('{"a": }', "not a JSON object"),
+        ("{1", "not a JSON object"),
+        ("1x=2", "expected KEY=VALUE"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            parse_env_kwargs([bad])
+
+
+def test_the_bit_and_csi_baselines_design_what_the_variant_needs():
+    """b-bit: the continuous design flown with b-bit phases, and the quantisation-aware one; CSI:
+    SCA on the estimate, and the genie on the true channel (``compare`` hands each its channel)."""
+    sc = Scenario(T=60)
+    bits = setting_of("RisUav-v0", {"phase_bits": 1}).baselines({"phase_bits": 1}, {"max_iter": 3})
+    assert [(m.name, m.phase_mode, m.solver) for m in bits[:2]] == [
+        ("SCA, quantise after", "1-bit optimal", "sca"),
+        ("SCA, quantisation-aware", "1-bit optimal", "discrete"),
+    ]
+    csi = setting_of("RisUav-v0", {"csi_error": 0.1}).baselines({"csi_error": 0.1}, {"max_iter": 3})
+    model_name = csi[0].phase_mode
+    channel, state = draw_flight(sc, 3, model_name)
+    results = compare(sc, channel, csi, theta=state)
+    genie = csi[1].last_result.trajectory
+    estimate = csi[0].last_result.trajectory
+    assert not np.array_equal(genie, estimate)  # designed on different channels
+    assert results["JT&PB, perfect CSI (genie)"].phase_mode == "optimal"
+
+
+def test_the_energy_setting_registers_dinkelbach_sca_as_a_method():
+    """Dinkelbach-SCA of ``baselines.energy`` as a ``compare`` method of the energy-efficiency
+    setting, under the scenario's acceleration bound."""
+    from baselines import energy
+
+    sc = Scenario(T=45, a_max=5.0)
+    channel, _ = draw_flight(sc, 0)
+    method, hover = setting_of("RisUav-v0", {"objective": "energy_efficiency"}).baselines({}, {"max_iter": 2})
+    assert isinstance(method, EnergyMethod) and method.name == "Dinkelbach-SCA"
+    results = compare(sc, channel, [method, hover])
+    direct = energy.dinkelbach_sca(sc, channel, a_max=5.0, max_iter=2)
+    np.testing.assert_array_equal(results["Dinkelbach-SCA"].trajectory, direct.trajectory)
+    assert method.last_result.energy_efficiency == direct.energy_efficiency
+    assert results["fly-hover-fly"].average_rate > 0
+
+
+def test_a_setting_is_one_entry_and_a_name_is_registered_once():
+    toy = Setting("toy", "RisUav-v0", baselines=lambda kwargs, options: [], reference=(), applies=lambda k: "z" in k)
+    try:
+        register_setting(toy)
+        register_setting(toy)  # the same entry again is no change
+        assert setting_of("RisUav-v0", {"z": 1}) is toy and setting_of("RisUav-v0", {}).name == "paper"
+        with pytest.raises(ValueError, match="registered already"):
+            register_setting(Setting("toy", "RisUav-v0", baselines=toy.baselines, reference=("x",)))
+    finally:
+        SETTINGS.pop("toy", None)
+
+
+def _family_a(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--draws", type=int, default=50)
+    parser.add_argument("--only-a", type=int, default=1)
+    parser.add_argument("--need", required=True)
+
+
+def _family_b(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--draws", type=int, default=100)
+
+
+def test_family_options_are_shared_once_and_refused_where_they_do_not_apply():
+    parser = argparse.ArgumentParser()
+    families = {"a": _family_a, "b": _family_b}
+    add_family_options(parser, families)
+    args = family_arguments(parser.parse_args([]), families, "b", "B")
+    assert args.draws == 100 and not hasattr(args, "only_a")
+    assert family_arguments(parser.parse_args(["--need", "x"]), families, "a", "A").draws == 50
+    with pytest.raises(ValueError, match="--only-a does not apply to B"):
+        family_arguments(parser.parse_args(["--only-a", "2"]), families, "b", "B")
+    with pytest.raises(ValueError, match="A needs --need"):
+        family_arguments(parser.parse_args([]), families, "a", "A")
+
+    def clash(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--draws", type=float, default=1.0)
+
+    with pytest.raises(TypeError, match="parse it apart"):
+        add_family_options(argparse.ArgumentParser(), {"a": _family_a, "c": clash})
