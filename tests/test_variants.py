@@ -25,6 +25,16 @@ def _readme_example() -> dict[str, Any]:
 
 
 EXAMPLE = _readme_example()
+
+
+def _setting_example() -> dict[str, Any]:
+    """Run the tutorial's second block (the ring's setting) after the first, as a user would."""
+    tutorial = (Path(__file__).resolve().parents[1] / "docs" / "tutorials" / "variant.md").read_text()
+    section = tutorial[tutorial.index("## Its setting") :]
+    start = section.index("```python") + len("```python")
+    namespace = dict(EXAMPLE)
+    exec(compile(section[start : section.index("```", start)], "docs/tutorials/variant.md", "exec"), namespace)
+    return namespace
 TOY = VARIANTS["ring"]
 KW = {"T": 45, "radius": 60.0}
 
@@ -129,3 +139,19 @@ def test_paper_variant_is_one_fixed_instance():
 def test_an_unknown_phase_mode_raises_everywhere(make):
     with pytest.raises(ValueError, match="phase_mode = 'best'"):
         make()
+
+
+def test_the_tutorials_setting_is_one_entry_that_compare_scores():
+    from baselines.settings import SETTINGS, setting_of
+
+    try:
+        example = _setting_example()
+        ring = setting_of("Ring-v0", {"radius": 60.0})
+        assert ring is SETTINGS["ring"] and ring.reference == ("JT&PB",)
+        assert set(example["rates"]) == {"JT&PB", "HT"} and all(r > 0 for r in example["rates"].values())
+        scenario, channel = example["scenario"], example["channel"]
+        heuristic = HeuristicMethod("HT", "sign")
+        expected = compare(scenario, channel, [heuristic])["HT"].average_rate
+        assert example["rates"]["HT"] == expected
+    finally:
+        SETTINGS.pop("ring", None)

@@ -407,13 +407,15 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
     result["vs_committed"] = compare_numbers(entry["kind"](committed), ours)
     if before is None:
         return result
-    if not old_draws:
-        result["vs_before_error"] = "the old command draws no seed of this record (its test-range twin checks it)"
-        return result
     old_dir = tmp / "old" / entry["record"].replace("/", "_")
     old_dir.mkdir(parents=True)
-    python_args = old_argv(shlex.join(["ris-uav", old_name, *_outputs(old, old_dir, entry["record"])]))
-    result["old"] = shlex.join(python_args[1:])
+    old_args = ["ris-uav", old_name, *_outputs(old, old_dir, entry["record"])]
+    python_args = old_argv(shlex.join(old_args))
+    if not old_draws:
+        # The old revision scores from the start of its ranges only: its seed function is
+        # shifted to the record's first seed (``SHIFTED``), the command itself runs as it is.
+        python_args = ["-c", SHIFTED.format(start=_first_seed(committed) - _offset(old)), *python_args[2:]]
+    result["old"] = shlex.join(old_args[1:]) + ("" if old_draws else f" (draws from seed {_first_seed(committed)})")
     try:
         result["old_s"] = _run(python_args, before, old_dir / "log.txt")
     except RuntimeError as exc:
@@ -422,6 +424,20 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
     found = sorted(old_dir.glob("agent-*.json")) if old_name == "variants-agent" else [old_dir / Path(record).name]
     result["vs_before"] = compare_numbers(entry["kind"](_load(found[0])), ours)
     return result
+
+
+SHIFTED = (
+    "import sys; import ris_uav_env.seeds as s; "
+    "s._draws = lambda span, name, count, first: list(range({start} + first, {start} + first + count)); "
+    "from agents.cli import main; sys.exit(main(sys.argv[1:]))"
+)
+"""``python -c`` of the old CLI with its scoring draws starting at seed ``start`` (``sys.argv[1:]``:
+the subcommand and its arguments)."""
+
+
+def _offset(argv: list[str]) -> int:
+    """The first-draw index an old command asks for itself (``--first-instance`` of ``generalist``)."""
+    return int(argv[argv.index("--first-instance") + 1]) if "--first-instance" in argv else 0
 
 
 def _draw_start(doc: dict[str, Any]) -> int:
