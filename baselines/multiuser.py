@@ -672,7 +672,7 @@ def sweep_order(users: ArrayLike) -> tuple[int, ...]:
     """The users from west to east (x ascending; north first where x ties): the route the
     heuristic's best order follows on most draws of the default layout (1-0-3-2 or 1-3-0-2),
     used where one order for every draw is wanted (the demonstrations of
-    ``agents.multiuser_imitation``)."""
+    ``ris-uav imitate --env RisUavMultiUser-v0``)."""
     u = check_users(users)
     return tuple(int(k) for k in np.lexsort((-u[:, 1], u[:, 0])))
 

@@ -11,8 +11,8 @@ draw that informed a choice in it.
   best checkpoint, the DAgger stage to keep, hyperparameters. It holds 10000-29999: the old
   training-time evaluation draws (10000+) and the old "held-out" draws (20000+), which
   informed stage and run choices, so they are validation draws now, not test draws.
-* ``TEST``: scored once, at the end (``ris-uav evaluate``, ``variants-agent``,
-  ``generalist``). No training or selection code reads it: those paths call
+* ``TEST``: scored once, at the end (``ris-uav evaluate``, for every setting).
+  No training or selection code reads it: those paths call
   ``check_not_test``, and ``tests/test_seeds.py`` checks that they do.
 
 Standard library only: the core package may use it, and so may ``baselines``.
@@ -59,7 +59,7 @@ def test_seeds(count: int, first: int = 0) -> list[int]:
 
 
 SCORED_RANGES = ("test", "validation")
-"""What a scoring command (``ris-uav evaluate``, ``variants-agent``) may draw from: the test
+"""What a scoring command (``ris-uav evaluate``) may draw from: the test
 range for the final score, the validation range to choose on."""
 
 

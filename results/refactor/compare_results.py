@@ -488,34 +488,41 @@ def mapping_rows() -> list[list[str]]:
     return rows
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", default=None, help="revision whose old commands rerun the subsets (none: skip)")
-    parser.add_argument("--only", nargs="*", default=None, help="records to rerun (default: every SUBSETS entry)")
-    parser.add_argument("--out", type=Path, default=None)
-    args = parser.parse_args()
-    sys.path.insert(0, str(ROOT))
-    from ris_uav_env.records import markdown_table, provenance, provenance_markdown, write_json, write_text
+NOTES = [
+    "Where a value differs from the committed record but not from `before`, the record predates the code",
+    "before the generic commands, and the rerun shows what that code gives now:",
+    "",
+    '- learned policies of the "schedule" family (the multi-user agents, 1e-8 to 1e-7 relative): the committed',
+    "  evaluations flew 50 or 100 draws in one vector env, the subset 2; float32 matrix products of another",
+    "  batch size round the actions in their last bits (`LEARNED_REL` of `tests/test_pinned_results.py`);",
+    "- records made before the flight-core refactor (`results/agents`, `results/variants`, `results/generalist`,",
+    "  the sweeps; 1e-11 to 1e-8 relative): the same physics in another order of floating-point operations",
+    "  (`results/refactor/rollouts.md`);",
+    "- `results/variants/agent-bits2.json` and the 2-bit curve of `results/variants/variants_agents.json` scored the",
+    "  earlier `ppo-RisUav-v0-bits2.zip` (PPO fine-tuned), which the DAgger clone replaced",
+    "  (`results/variants/bits2-selection/README.md`): their policy values are another policy's.",
+    "",
+    "Against `before`, every value is bit-identical (the differ column is 0) unless the table says otherwise.",
+]
+"""What the differences from the committed records are (written with the tables)."""
 
-    report: dict[str, Any] = {**provenance(), "before": args.before, "reruns": []}
-    with tempfile.TemporaryDirectory() as folder:
-        tmp = Path(folder)
-        before = extract_before(args.before, tmp) if args.before else None
-        for entry in SUBSETS:
-            if args.only is not None and entry["record"] not in args.only:
-                continue
-            print(f"{entry['record']} ...", flush=True)
-            result = rerun(entry, before, tmp)
-            report["reruns"].append(result)
-            against = _summary(result["vs_before"]) if "vs_before" in result else result.get("vs_before_error")
-            print(f"  committed: {_summary(result.get('vs_committed', {}))}; before: {against}", flush=True)
+
+def markdown(report: dict[str, Any]) -> str:
+    """The report's tables: per record, per field, and the map of recorded commands."""
+    import re
+
+    from ris_uav_env.records import markdown_table, provenance_markdown
+
+    def plain(command: str) -> str:
+        return re.sub(r"/tmp/tmp[^/\s]+/(new|old)/[^/\s]+", "$TMP", command)
+
     rows, field_rows = [], []
     for r in report["reruns"]:
         if "skipped" in r:
-            rows.append([r["record"], f"`{r['new']}`", r["skipped"], ""])
+            rows.append([r["record"], f"`{plain(r['new'])}`", r["skipped"], ""])
             continue
         before_text = _summary(r["vs_before"]) if "vs_before" in r else r.get("vs_before_error", "not run")
-        rows.append([r["record"], f"`{r['new']}`", _summary(r["vs_committed"]), before_text])
+        rows.append([r["record"], f"`{plain(r['new'])}`", _summary(r["vs_committed"]), before_text])
         for field, e in r["vs_committed"].items():
             b = r.get("vs_before", {}).get(field)
             field_rows.append(
@@ -528,18 +535,20 @@ def main() -> int:
                     "" if b is None else f"{b['values']} / {b['differ']} / {b['max_rel_diff']:.1e}",
                 ]
             )
-    report["mapping"] = mapping_rows()
     lines = [
         "# Committed results: the generic commands against the records and the code before them",
         "",
         *provenance_markdown(report),
         "",
         "Each committed record's command, mapped to the generic commands (`new_command`), rerun on a CI-sized",
-        "subset of its draws (the first ones: `SUBSETS`), and compared on the draws both hold with the committed",
-        f"record and with the old command run on the same subset at {args.before} (`before`). Values: numbers",
-        "compared (wall times and provenance skipped); differ: how many are not bit-identical.",
+        "subset of its draws (the first ones: `SUBSETS`; `$TMP`: a temporary folder), and compared on the draws",
+        f"both hold with the committed record and with the old command run on the same subset at {report['before']}",
+        "(`before`, a `git archive` of the code before the generic commands). Values: numbers compared (wall",
+        "times and provenance skipped); differ: how many are not bit-identical.",
         "",
         *markdown_table(["record", "rerun (CI-sized)", "against the committed record", "against before"], rows),
+        "",
+        *NOTES,
         "",
         "## Per field",
         "",
@@ -553,7 +562,42 @@ def main() -> int:
         *markdown_table(["record", "recorded command", "generic command"], report["mapping"]),
         "",
     ]
-    text = "\n".join(lines)
+    return "\n".join(lines)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", default=None, help="revision whose old commands rerun the subsets (none: skip)")
+    parser.add_argument("--only", nargs="*", default=None, help="records to rerun (default: every SUBSETS entry)")
+    parser.add_argument(
+        "--rewrite", action="store_true", help="only rewrite OUT/compare_results.md from OUT/compare_results.json"
+    )
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    sys.path.insert(0, str(ROOT))
+    from ris_uav_env.records import provenance, write_json, write_text
+
+    if args.rewrite:
+        if args.out is None:
+            parser.error("--rewrite needs --out")
+        write_text(
+            args.out / "compare_results.md", markdown(json.loads((args.out / "compare_results.json").read_text()))
+        )
+        return 0
+    report: dict[str, Any] = {**provenance(), "before": args.before, "reruns": []}
+    with tempfile.TemporaryDirectory() as folder:
+        tmp = Path(folder)
+        before = extract_before(args.before, tmp) if args.before else None
+        for entry in SUBSETS:
+            if args.only is not None and entry["record"] not in args.only:
+                continue
+            print(f"{entry['record']} ...", flush=True)
+            result = rerun(entry, before, tmp)
+            report["reruns"].append(result)
+            against = _summary(result["vs_before"]) if "vs_before" in result else result.get("vs_before_error")
+            print(f"  committed: {_summary(result.get('vs_committed', {}))}; before: {against}", flush=True)
+    report["mapping"] = mapping_rows()
+    text = markdown(report)
     print(text)
     if args.out is not None:
         write_json(args.out / "compare_results.json", report)
