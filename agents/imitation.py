@@ -106,7 +106,7 @@ def _designs_options(parser: argparse.ArgumentParser) -> None:
         "--init-from",
         type=Path,
         default=None,
-        help="continue DAgger from this clone of `imitate-multiuser` (its algo, network and normalisation; "
+        help="continue DAgger from this clone of the designs expert (its algo, network and normalisation; "
         "every round, the first included, flies it without noise)",
     )
     parser.add_argument(

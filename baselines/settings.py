@@ -300,28 +300,43 @@ def _signature(action: argparse.Action) -> tuple[Any, ...]:
     return (type(action), action.type, action.nargs, action.choices, action.const)
 
 
+def _without_default(text: str) -> str:
+    """``text`` without its parenthesised "(default ...)" (the families' defaults replace it)."""
+    start = text.find("(default")
+    if start < 0:
+        return text
+    depth = 0
+    for stop, char in enumerate(text[start:], start):
+        depth += {"(": 1, ")": -1}.get(char, 0)
+        if depth == 0:
+            return (text[:start].rstrip() + text[stop + 1 :]).strip()
+    return text
+
+
 def add_family_options(parser: argparse.ArgumentParser, families: Mapping[str, Configure]) -> None:
     """Every option of every family once on ``parser``, with no default (absent unless given:
-    ``family_arguments`` fills in the defaults of the family that runs). An option that two
-    families spell alike must parse alike."""
-    seen: dict[str, tuple[str, tuple[Any, ...]]] = {
-        s: ("command", ()) for a in parser._actions for s in a.option_strings
-    }
+    ``family_arguments`` fills in the defaults of the family that runs); its help names the
+    families that take it, with each one's default. An option that two families spell alike
+    must parse alike."""
+    taken = {s for a in parser._actions for s in a.option_strings}
+    first: dict[str, argparse.Action] = {}
+    takers: dict[str, list[str]] = {}
     for name, configure in families.items():
-        group = parser.add_argument_group(f"options of the {name!r} family")
         for action in _actions(configure):
-            owners = [seen[s] for s in action.option_strings if s in seen]
-            if owners:
-                if any(sig != _signature(action) for _, sig in owners):
-                    raise TypeError(f"{action.option_strings}: families {owners[0][0]!r} and {name!r} parse it apart")
-                continue
-            copied = copy.copy(action)
-            if copied.help and action.default is not None and "%(default)s" in copied.help:
-                copied.help = copied.help.replace("%(default)s", str(action.default).replace("%", "%%"))
-            copied.default, copied.required = argparse.SUPPRESS, False
-            group._add_action(copied)
-            for s in action.option_strings:
-                seen[s] = (name, _signature(action))
+            if set(action.option_strings) & taken:
+                raise TypeError(f"{action.option_strings}: family {name!r} takes an option of the command")
+            key = action.option_strings[0]
+            if key in first and _signature(first[key]) != _signature(action):
+                raise TypeError(f"{action.option_strings}: two families parse it apart ({name!r} and another)")
+            first.setdefault(key, action)
+            default = "" if action.default is None or action.default is False else f" {action.default}"
+            takers.setdefault(key, []).append(f"{name}{default}".replace("%", "%%"))
+    group = parser.add_argument_group("options of the settings' families (--env picks one; [family default])")
+    for key, action in first.items():
+        copied = copy.copy(action)
+        copied.help = f"{_without_default(action.help or '')} [{'; '.join(takers[key])}]"
+        copied.default, copied.required = argparse.SUPPRESS, False
+        group._add_action(copied)
 
 
 def family_arguments(
