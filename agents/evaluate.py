@@ -176,16 +176,24 @@ def _plot_path(args: argparse.Namespace, json_path: Path) -> Path | None:
 
 
 def fly_batched(
-    policy: Any, scenario: Any, seeds: list[int], phase_mode: str = "optimal", **env_kwargs: Any
+    policy: Any,
+    scenario: Any,
+    seeds: list[int],
+    phase_mode: str = "optimal",
+    env_id: str = "RisUav-v0",
+    **env_kwargs: Any,
 ) -> tuple[NDArray[np.float64], float]:
-    """R-bar (K,) of ``policy`` flying all ``seeds`` at once in ``RisUavVectorEnv`` (one
-    batched ``predict`` per slot; ``env_kwargs`` such as ``phase_bits`` or ``csi_error`` pick
-    the variant), and the wall time of the whole batch, s. Sub-env i replays
+    """R-bar (K,) of ``policy`` flying all ``seeds`` at once in the native vector env of
+    ``env_id`` (one batched ``predict`` per slot; ``env_kwargs`` such as ``phase_bits`` or
+    ``csi_error`` pick the variant), and the wall time of the whole batch, s. Sub-env i replays
     ``reset(seed=seeds[i])``, the draw ``compare_seed`` scores, so the rates match the serial
     ones up to float32 rounding."""
+    import gymnasium as gym
+
     from ris_uav_env.vector import RisUavVectorEnv
 
-    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, phase_mode=phase_mode, **env_kwargs)
+    variant = gym.spec(env_id).kwargs["variant"]
+    envs = RisUavVectorEnv(num_envs=len(seeds), variant=variant, scenario=scenario, phase_mode=phase_mode, **env_kwargs)
     start = time.perf_counter()
     obs, _ = envs.reset(seed=list(seeds))
     for _ in range(scenario.N):
@@ -330,7 +338,7 @@ def _run_rate(
             )
     summary = summarise(rates, times, bound, reference)
     for policy, name in zip(policies, names, strict=True):
-        batched, elapsed = fly_batched(policy, scenario, seeds, phase_mode)
+        batched, elapsed = fly_batched(policy, scenario, seeds, phase_mode, setting.env_id)
         per_trajectory = elapsed / len(seeds)
         summary[name]["batched_wall_time_s_per_trajectory"] = per_trajectory
         summary[name]["batched_speedup_vs_sca"] = summary[reference]["wall_time_s_mean"] / per_trajectory
