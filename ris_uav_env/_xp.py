@@ -1,7 +1,9 @@
-"""Array-or-scalar dispatch, so one formula serves one env (Python floats) and a batch (NumPy).
+"""Array-or-scalar dispatch, so one formula serves one env (Python floats), a batch (NumPy)
+and the functional env (JAX arrays, under ``jax.jit`` and ``jax.vmap``).
 
 NumPy ufuncs cost about 0.5 us each on a scalar; the single env's ``step`` calls these
-functions with Python floats and gets ``math`` speed instead.
+functions with Python floats and gets ``math`` speed instead. JAX is never imported here
+unless an input already is a JAX array (or a tracer of one), so the core needs numpy only.
 """
 
 from __future__ import annotations
@@ -27,9 +29,44 @@ class _ScalarOps:
 SCALAR = _ScalarOps()
 
 
+def is_jax(x: Any) -> bool:
+    """Whether ``x`` is a JAX array or tracer (``jaxlib._jax.ArrayImpl``, ``jax._src...Tracer``),
+    told from its type's module so that JAX need not be imported."""
+    return type(x).__module__.startswith(("jax", "jaxlib"))
+
+
+def namespace(*xs: Any) -> Any:
+    """``jax.numpy`` if any of ``xs`` is a JAX array or tracer, else ``np``."""
+    for x in xs:
+        if is_jax(x):
+            import jax.numpy as jnp
+
+            return jnp
+    return np
+
+
 def ops(x: Any) -> Any:
-    """``np`` for arrays, the scalar stand-in for Python numbers (NumPy scalars included)."""
+    """``np`` for NumPy arrays, ``jax.numpy`` for JAX arrays, the scalar stand-in for Python
+    numbers (NumPy scalars included)."""
     kind = type(x)
     if kind is float or kind is int:  # the single env's hot path: no isinstance walk
         return SCALAR
-    return SCALAR if isinstance(x, (float, int)) else np
+    if isinstance(x, (float, int)):
+        return SCALAR
+    return namespace(x)
+
+
+def may_hold(xp: Any, mask: Any) -> bool:
+    """Whether ``mask`` may be true somewhere, for code that skips work where it is nowhere:
+    its value for a Python bool or a NumPy mask; always True under JAX, whose traced values
+    are not known (both sides are computed and ``where`` picks)."""
+    if xp is SCALAR:
+        return bool(mask)
+    if xp is np:
+        return bool(mask.any())
+    return True
+
+
+def sqrt(x: Any) -> Any:
+    """``np.sqrt``, or ``jax.numpy.sqrt`` for a JAX array (``energy.RotaryWing.array_power``)."""
+    return np.sqrt(x) if type(x) is np.ndarray else namespace(x).sqrt(x)

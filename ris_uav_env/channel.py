@@ -15,6 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ris_uav_env._xp import is_jax, namespace
 from ris_uav_env.scenario import SNR_MAX, Scenario
 
 _LN2 = float(np.log(2.0))
@@ -75,9 +76,15 @@ def distances(scenario: Scenario, x: ArrayLike, y: ArrayLike) -> tuple[NDArray, 
     return d_UG, d_UR
 
 
-def rg_distance(scenario: Scenario) -> float:
-    """RIS-user distance d_RG in m (eq. 4, with the paper's z_I, w_I read as z_R, w_R)."""
-    return float(np.hypot(np.hypot(*np.subtract(scenario.w_R, scenario.w_G)), scenario.z_R))
+def rg_distance(scenario: Scenario) -> Any:
+    """RIS-user distance d_RG in m (eq. 4, with the paper's z_I, w_I read as z_R, w_R): a float,
+    or a JAX array where the scenario's positions are (``ris_uav_env.functional``)."""
+    x_R, y_R = scenario.w_R
+    x_G, y_G = scenario.w_G
+    xp = namespace(x_R, y_R, x_G, y_G, scenario.z_R)
+    if xp is np:
+        return float(np.hypot(np.hypot(*np.subtract(scenario.w_R, scenario.w_G)), scenario.z_R))
+    return xp.hypot(xp.hypot(x_R - x_G, y_R - y_G), scenario.z_R)
 
 
 def ula_response(phi: ArrayLike, M: int, d_over_lambda: float) -> NDArray[np.complex128]:
@@ -87,7 +94,9 @@ def ula_response(phi: ArrayLike, M: int, d_over_lambda: float) -> NDArray[np.com
     ``phi.shape + (M,)``.
     """
     i = np.arange(M)
-    return np.exp(-2j * np.pi * d_over_lambda * np.multiply.outer(phi, i))
+    xp = namespace(phi)
+    outer = np.multiply.outer(phi, i) if xp is np else phi[..., None] * i
+    return xp.exp(-2j * np.pi * d_over_lambda * outer)
 
 
 def draw_channel(scenario: Scenario, rng: np.random.Generator) -> Channel:
@@ -111,17 +120,25 @@ def draw_channels(
     for i, rng in enumerate(rngs):
         h_tilde[i] = _cn(rng, ())
         h_nlos[i] = _cn(rng, (M,))
+    return h_tilde, rg_channel(scenario, h_nlos)
+
+
+def rg_channel(scenario: Any, h_nlos: Any) -> Any:
+    """h_RG of eq. (4) from its CN(0, I) NLoS part ``h_nlos`` (..., M): the path loss
+    ``sqrt(rho d_RG^-alpha)`` times the Rician mix of the LoS array response and the NLoS part.
+    NumPy, or JAX where ``h_nlos`` or the scenario's positions are JAX arrays."""
     x_G = scenario.w_G[0]
     x_R = scenario.w_R[0]
     d_RG = rg_distance(scenario)
+    xp = namespace(h_nlos, d_RG)
     phi_RG = (x_G - x_R) / d_RG
-    h_los = ula_response(phi_RG, M, scenario.d_over_lambda)
+    if xp is not np:
+        phi_RG = xp.asarray(phi_RG)
+    h_los = ula_response(phi_RG, scenario.M, scenario.d_over_lambda)
     beta = scenario.beta
-    # eq. (4): path loss times the Rician mix of the LoS array response and CN(0, I) NLoS.
-    h_rg = np.sqrt(scenario.rho * d_RG**-scenario.alpha) * (
-        np.sqrt(beta / (1 + beta)) * h_los + np.sqrt(1 / (1 + beta)) * h_nlos
+    return xp.sqrt(scenario.rho * d_RG**-scenario.alpha) * (
+        xp.sqrt(beta / (1 + beta)) * h_los + xp.sqrt(1 / (1 + beta)) * h_nlos
     )
-    return h_tilde, h_rg
 
 
 def _cn(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.complex128]:
@@ -137,8 +154,9 @@ def gains(scenario: Scenario, channel: Channel) -> tuple[float, float]:
 
 def gains_of(scenario: Scenario, h_tilde: ArrayLike, h_rg: ArrayLike) -> tuple[NDArray, NDArray]:
     """``gains`` of channels given as arrays, h_tilde (...,) and h_RG (..., M): A and B (...,)."""
-    sqrt_rho = np.sqrt(scenario.rho)
-    return sqrt_rho * np.abs(h_tilde), sqrt_rho * np.sum(np.abs(h_rg), axis=-1)
+    xp = namespace(h_tilde, h_rg)
+    sqrt_rho = xp.sqrt(scenario.rho)
+    return sqrt_rho * xp.abs(h_tilde), sqrt_rho * xp.sum(xp.abs(h_rg), axis=-1)
 
 
 def check_channel_snr(scenario: Scenario, channel: Channel, what: str, z_R: float | None = None) -> None:
@@ -186,9 +204,10 @@ def cascade_polar(scenario: Scenario, channel: Channel) -> tuple[NDArray, NDArra
 
     Returns ``magnitude = sqrt(rho) |h_RG,i|`` (amplitude times m), ``angle = -arg h_RG,i``
     (rad), both (..., M), and ``slope = -2 pi (d / lambda) (i - 1)`` (rad), (M,)."""
-    magnitude = np.sqrt(scenario.rho) * np.abs(channel.h_rg)
+    xp = namespace(channel.h_rg)
+    magnitude = xp.sqrt(scenario.rho) * xp.abs(channel.h_rg)
     slope = -2 * np.pi * scenario.d_over_lambda * np.arange(scenario.M)
-    return magnitude, -np.angle(channel.h_rg), slope
+    return magnitude, -xp.angle(channel.h_rg), slope
 
 
 def cascade_coefficients(
@@ -228,8 +247,12 @@ def snr_full(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike, t
 
 def rate(snr: ArrayLike) -> NDArray:
     """Achievable rate log2(1 + SNR) of eq. (6), bps/Hz (``math`` for one slot, as ``_xp.ops``
-    would pick, without its call on the single env's hot path)."""
-    return np.log1p(snr) / _LN2 if isinstance(snr, np.ndarray) else math.log1p(snr) / _LN2
+    would pick, without its call on the single env's hot path; ``jax.numpy`` for JAX arrays)."""
+    if type(snr) is float:
+        return math.log1p(snr) / _LN2
+    if isinstance(snr, np.ndarray):
+        return np.log1p(snr) / _LN2
+    return namespace(snr).log1p(snr) / _LN2 if is_jax(snr) else math.log1p(snr) / _LN2
 
 
 def hover_rate(scenario: Any, A: Any, B: Any, point: tuple[Any, Any]) -> Any:

@@ -35,6 +35,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ris_uav_env._xp import sqrt
+
 ACCELERATION_TOLERANCE = 1e-9
 """Slack allowed on the acceleration bound for floating-point rounding, m/s (per slot)."""
 
@@ -110,8 +112,8 @@ class RotaryWing:
 
     @cached_property
     def array_power(self) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
-        """P(V) of eq. (12) for NumPy arrays V (m/s, each >= 0, unchecked), W (``eq12``)."""
-        return eq12(*self._coefficients, np.sqrt)
+        """P(V) of eq. (12) for NumPy (or JAX) arrays V (m/s, each >= 0, unchecked), W (``eq12``)."""
+        return eq12(*self._coefficients, sqrt)
 
     @property
     def _coefficients(self) -> tuple[float, float, float, float, float]:

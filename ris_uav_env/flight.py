@@ -14,6 +14,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ris_uav_env._xp import may_hold, ops
 from ris_uav_env.channel import Channel, check_channel_snr, distances, draw_channel, rate
 from ris_uav_env.instances import InstanceSampler
 from ris_uav_env.motion import bounded_move, move
@@ -79,15 +80,16 @@ def transition(
         return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, False if type(x) is float else _none_projected(x)
     x_F, y_F = scenario.q_F
     D = scenario.D
-    # Flights of different lengths: those that end keep their position.
+    xp = ops(x)
+    # Flights of different lengths (or JAX's traced slot index): those that end keep their position.
     violated = _none_projected(x)
     if scenario.a_max is not None:
         x_next, y_next, projected, violated = _bounded(scenario, x, y, a_x, a_y, n, N, previous)
     else:
-        x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, np.maximum(N - n, 1) * D)
-    if np.any(last):
-        x_next = np.where(last, x, x_next)
-        y_next = np.where(last, y, y_next)
+        x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, xp.maximum(N - n, 1) * D)
+    if may_hold(xp, last):
+        x_next = xp.where(last, x, x_next)
+        y_next = xp.where(last, y, y_next)
         projected = projected & ~last
         violated = violated & ~last
     return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ris_uav_env._xp import SCALAR, ops
+from ris_uav_env._xp import SCALAR, may_hold, ops
 
 _TINY = 1e-300
 _CORNER_MARGIN = 1.0 + 1e-12
@@ -43,6 +43,10 @@ def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, r
             return p_x, p_y, False
         n_x, n_y = _project(xp, x, y, p_x, p_y, e_x, e_y, dist, D, x_F, y_F, reach)
         return n_x, n_y, True
+    if xp is not np:
+        # JAX (traced values): every UAV pays for the projection and ``where`` picks.
+        n_x, n_y = _project(xp, x, y, p_x, p_y, e_x, e_y, dist, D, x_F, y_F, reach)
+        return xp.where(outside, n_x, p_x), xp.where(outside, n_y, p_y), outside
     if not outside.any():
         return p_x, p_y, outside
     # Only the few UAVs that must turn for qF pay for the projection.
@@ -95,7 +99,7 @@ def _project(
     # The margin keeps rounding from sending a point of the disk's boundary to the corner
     # branch, whose circle intersection degenerates when q[n] is at (or next to) qF.
     corner = (c_x - x) ** 2 + (c_y - y) ** 2 > D * D * _CORNER_MARGIN
-    if not (corner if xp is SCALAR else corner.any()):
+    if not may_hold(xp, corner):
         return c_x, c_y
 
     # Intersection of the circles |z - q[n]| = D and |z - qF| = reach.

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from ris_uav_env._xp import namespace
 from ris_uav_env.registry import lookup
 
 
@@ -66,6 +67,9 @@ class Objective:
             return f
         if isinstance(E, np.ndarray):
             return np.divide(f * T, E, out=np.zeros_like(E), where=E > 0)
+        xp = namespace(E)
+        if xp is not np:
+            return xp.where(E > 0, f * T / xp.where(E > 0, E, 1.0), 0.0)
         return f * T / E if E > 0 else 0.0
 
     def return_scale(self, N: Any) -> Any:
@@ -74,11 +78,11 @@ class Objective:
 
 
 def _min_rate(S: Any) -> Any:
-    return S.min(axis=-1) if isinstance(S, np.ndarray) else min(S)
+    return min(S) if isinstance(S, (list, tuple)) else S.min(axis=-1)
 
 
 def _sum_rate(S: Any) -> Any:
-    return S.sum(axis=-1) if isinstance(S, np.ndarray) else math.fsum(S)
+    return math.fsum(S) if isinstance(S, (list, tuple)) else S.sum(axis=-1)
 
 
 OBJECTIVES: dict[str, Objective] = {}
@@ -107,14 +111,27 @@ def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: A
     (``objective.value``), or ``r`` itself for a ``per_slot`` objective. A ``per_joule``
     objective needs ``energy = (E[n-1], E[n], T)``: the propulsion energy before and after
     this slot (J) and the flight time (s); its reward is EE[n] - EE[n-1] (``score``)."""
+    if type(served) is not int:
+        S_next, reward = received(objective, S, r, served, N, energy)
+        S[...] = S_next
+        return reward
     before = objective.value(S) if energy is None else objective.score(S, energy[0], energy[2])
-    if type(served) is int:
-        S[served] += r / N
-    else:
-        S += (np.arange(S.shape[-1]) == served[..., None]) * (r / N)[..., None]
+    S[served] += r / N
     if objective.per_slot:
         return r
     return (objective.value(S) if energy is None else objective.score(S, energy[1], energy[2])) - before
+
+
+def received(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any = None) -> tuple[Any, Any]:
+    """``receive`` without changing ``S``, for arrays (NumPy, or JAX in ``ris_uav_env.functional``):
+    S (..., U), ``served`` (...) ints, ``r`` and ``N`` (...). Returns the new S and the reward."""
+    xp = namespace(S, r, served)
+    before = objective.value(S) if energy is None else objective.score(S, energy[0], energy[2])
+    S_next = S + (xp.arange(S.shape[-1]) == served[..., None]) * (r / N)[..., None]
+    if objective.per_slot:
+        return S_next, r
+    after = objective.value(S_next) if energy is None else objective.score(S_next, energy[1], energy[2])
+    return S_next, after - before
 
 
 for _objective in (

@@ -19,7 +19,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from gymnasium import spaces
 
-from ris_uav_env._xp import ops
+from ris_uav_env._xp import is_jax, namespace, ops
 from ris_uav_env.channel import distances, gains_of, hover_rate, rate, rg_distance
 from ris_uav_env.scenario import Scenario
 
@@ -57,9 +57,10 @@ def channel_features(scenario: Any, h_tilde: Any, h_rg: Any) -> tuple[Any, Any]:
     ``= B / (sqrt(rho) M sqrt(rho d_RG^-alpha))`` are both about 1 for a typical draw; the
     map keeps the Box finite for any installed channel. Broadcasts over a leading batch axis.
     """
-    los_amplitude = np.sqrt(scenario.rho * rg_distance(scenario) ** -scenario.alpha)
-    c_A = np.abs(h_tilde)
-    c_B = np.mean(np.abs(h_rg), axis=-1) / los_amplitude
+    xp = namespace(h_tilde, h_rg)
+    los_amplitude = xp.sqrt(scenario.rho * rg_distance(scenario) ** -scenario.alpha)
+    c_A = xp.abs(h_tilde)
+    c_B = xp.mean(xp.abs(h_rg), axis=-1) / los_amplitude
     return c_A / (1.0 + c_A), c_B / (1.0 + c_B)
 
 
@@ -67,7 +68,7 @@ def flight_constants(scenario: Any, h_tilde: Any, h_rg: Any) -> FlightConstants:
     """``FlightConstants`` of one channel (Python floats) or of a batch sharing ``scenario``."""
     A, B = gains_of(scenario, h_tilde, h_rg)
     h_abs, g_mean = channel_features(scenario, h_tilde, h_rg)
-    if np.ndim(A) == 0:
+    if np.ndim(A) == 0 and not is_jax(A):
         return FlightConstants(float(A), float(B), float(h_abs), float(g_mean))
     return FlightConstants(A, B, h_abs, g_mean)
 

@@ -37,6 +37,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ris_uav_env._xp import is_jax, namespace
 from ris_uav_env.channel import (
     Channel,
     ChannelBatch,
@@ -146,7 +147,7 @@ class OptimalPhases(PhaseModel):
     def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
         # Eq. (13) equals eq. (5) with these phases and costs O(1) per slot instead of O(M).
         A, B = gains_of(scenario, channel.h_tilde, channel.h_rg)
-        if np.ndim(A) == 0:
+        if np.ndim(A) == 0 and not is_jax(A):
             # Python floats keep the single env on ``math`` speed (see ``_xp``).
             A, B = float(A), float(B)
         return functools.partial(_snr_aligned_at, scenario, A, B)
@@ -315,18 +316,19 @@ class DiscretePhases(PhaseModel):
         # The per-flight parts are computed here once; ``phases`` gives the same phases
         # explicitly, and the tests check that the two agree with eq. (5).
         magnitude, angle, slope = cascade_polar(scenario, channel)
+        xp = namespace(magnitude)
         per_level = self.L / (2 * np.pi)
         # -u_i = -(arg a0 - arg c_i) L / (2 pi) - 1/2 (``nearest_levels``' u_i), whose fractional
         # part is first_i.
-        offset = -(np.angle(channel.h_tilde)[..., None] - angle) * per_level - 0.5
-        direct = np.sqrt(scenario.rho) * np.abs(channel.h_tilde)
-        if np.ndim(direct) == 0:
+        offset = -(xp.angle(channel.h_tilde)[..., None] - angle) * per_level - 0.5
+        direct = xp.sqrt(scenario.rho) * xp.abs(channel.h_tilde)
+        if np.ndim(direct) == 0 and not is_jax(direct):
             direct = float(direct)
         # Batches build e^{j 2 pi first_i / L} without a complex exp per element (the costliest
         # ufunc at K = 1024): it is e^{j 2 pi offset_i / L} w^i e^{-j 2 pi floor(-u_i) / L} with
         # w = e^{-j 2 pi (d / lambda) phi_UR}, since 2 pi / L * rate_of_u_i = slope_i.
         batch = (
-            magnitude * np.exp(2j * np.pi / self.L * offset),
+            magnitude * xp.exp(2j * np.pi / self.L * offset),
             complex(-2j * np.pi * scenario.d_over_lambda),
             np.exp(-2j * np.pi * np.arange(self.L) / self.L),
         )
@@ -348,11 +350,13 @@ def _snr_discrete(
     batch_parts: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any,
 ) -> Any:  # fmt: skip
     phi_UR = (scenario.w_R[0] - x) / d_UR
-    batch = isinstance(phi_UR, np.ndarray)
+    xp = namespace(phi_UR)
+    # JAX (under jit and vmap, one flight's values are 0-d) takes the batch branch.
+    batch = isinstance(phi_UR, np.ndarray) or xp is not np
     # first_i = 1 - r_i in units of 2 pi / L: the offset of element i's first crossing
     # (``optimal_levels``); ``offset + rate_of_u phi_UR`` is -u_i.
     minus_u = offset + rate_of_u * (phi_UR[..., None] if batch else phi_UR)
-    whole = np.floor(minus_u)
+    whole = xp.floor(minus_u)
     first = minus_u - whole  # 5x faster than "% 1.0" on arrays
     # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight. Element i's term
     # of the "nearest" assignment is magnitude_i e^{j psi_i} = e^{-j pi / L} u_i with
@@ -361,18 +365,26 @@ def _snr_discrete(
     spin, half_turn, rotation, inverse, gap = sweep
     if batch:
         base, step, unwind = batch_parts
-        progression = np.empty(first.shape, dtype=np.complex128)
-        progression[..., 0] = 1.0
-        progression[..., 1:] = np.exp(step * phi_UR)[..., None]
-        np.cumprod(progression, axis=-1, out=progression)  # w^i
-        u = base * progression * unwind[whole.astype(np.int64) & (len(unwind) - 1)]
-        nearest = np.abs(a + half_turn * u.sum(axis=-1))
+        w = xp.exp(step * phi_UR)[..., None]
+        if xp is np:
+            progression = np.empty(first.shape, dtype=np.complex128)
+            progression[..., 0] = 1.0
+            progression[..., 1:] = w
+            np.cumprod(progression, axis=-1, out=progression)  # w^i
+        else:
+            ones = xp.ones((*first.shape[:-1], 1), dtype=w.dtype)
+            progression = xp.cumprod(
+                xp.concatenate([ones, xp.broadcast_to(w, (*first.shape[:-1], first.shape[-1] - 1))], axis=-1), axis=-1
+            )
+            unwind, rotation = xp.asarray(unwind), xp.asarray(rotation)
+        u = base * progression * unwind[whole.astype(int) & (len(unwind) - 1)]
+        nearest = xp.abs(a + half_turn * u.sum(axis=-1))
         if not optimal:
             return scenario.gamma0 * (nearest / d_UR) ** 2
-        U = np.cumsum(np.take_along_axis(u, np.argsort(first, axis=-1), axis=-1), axis=-1)
+        U = xp.cumsum(xp.take_along_axis(u, xp.argsort(first, axis=-1), axis=-1), axis=-1)
         ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
-        swept = np.abs(ends[..., :, None] + U[..., None, :])
-        best = np.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
+        swept = xp.abs(ends[..., :, None] + U[..., None, :])
+        best = xp.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
         return scenario.gamma0 * (best / d_UR) ** 2
     u = magnitude * np.exp(spin * first)
     nearest = abs(a + half_turn * complex(u.sum()))

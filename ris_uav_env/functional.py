@@ -1,0 +1,537 @@
+"""A functional JAX backend: the flight core of every setting under ``jax.jit`` and ``jax.vmap``.
+
+``make(env_id, **kwargs) -> (env, params)`` builds the setting of a registered id exactly as
+``gym.make`` does (``variants.Variant.build``: the same sampler, action model, phase model,
+objective and observation model), and ``env`` runs it as pure functions over explicit state,
+in the spirit of gymnax::
+
+    env, params = make("RisUav-v0")
+    obs, state = env.reset(key, params)
+    obs, state, reward, terminated, info = env.step(key, state, action, params)
+
+Both are pure and jit- and vmap-able, ``params`` included (``EnvParams``: the link budget and
+the user and RIS positions as arrays). There is no second copy of the physics: ``step`` calls
+``flight.transition`` (``channel.distances``, the phase model's SNR, ``channel.rate``,
+``motion.move``), ``objectives.received`` and ``energy.RotaryWing.array_power``, and the
+observation is the NumPy env's own ``ObservationModel``; those functions take the array
+namespace of their inputs (``_xp``), so here they trace to JAX. ``tests/test_functional.py``
+checks rewards and observations against the NumPy envs on the same channels and actions.
+
+Settings: ``RisUav-v0`` (the paper), ``RisUavRandom-v0`` (an instance drawn at every reset
+from ``EnvParams.ranges``), ``phase_bits`` (the exact b-bit optimum), ``csi_error`` with
+``csi_refresh`` "flight" or "slot", ``RisUavMultiUser-v0`` (move + TDMA schedule, "maxmin" or
+"sum") and ``objective="energy_efficiency"`` with ``a_max=None`` (the acceleration bound's
+projection, ``motion.bounded_move``, is a Python loop over disks; see ``make``). The
+phase modes "random" and "zero" are not offered.
+
+Where the NumPy env raises (a non-finite action, a step after the last slot), a jitted
+function cannot: non-finite actions propagate as NaN and a step after ``terminated`` keeps
+flying; ``step_autoreset`` starts a new flight instead, as gymnax does.
+
+Needs the ``jax`` extra (``pip install ris-uav-env[jax]``); the core package never imports it.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import math
+from types import SimpleNamespace
+from typing import Any, NamedTuple
+
+import gymnasium as gym
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium.experimental.functional import FuncEnv
+
+from ris_uav_env.channel import ChannelBatch, draw_channel, rg_channel
+from ris_uav_env.flight import transition
+from ris_uav_env.objectives import received
+from ris_uav_env.phases import DiscretePhases, EstimatedCsiPhases, OptimalPhases
+from ris_uav_env.scenario import Scenario
+from ris_uav_env.variants import Variant, get_variant
+
+STATIC_FIELDS = ("q_0", "q_F", "D", "delta_t", "v_max", "M", "d_over_lambda", "a_max", "rotary_wing", "span")
+"""``Scenario`` fields that stay Python values: they fix the array shapes (M), the moves and the
+observation's normalisation (q0, qF, D)."""
+
+
+class Instance(NamedTuple):
+    """The ``Scenario`` fields the physics reads as arrays (vmappable), in the Scenario's units:
+    flight time T (s) and its slot count N, the user w_G and RIS w_R (m, (x, y) pairs), the
+    heights z_R and z_U (m), gamma0 = P / sigma^2, the exponents kappa and alpha, the Rician
+    factor beta and the path loss rho at 1 m (linear)."""
+
+    T: Any
+    N: Any
+    w_G: tuple[Any, Any]
+    w_R: tuple[Any, Any]
+    z_R: Any
+    z_U: Any
+    gamma0: Any
+    kappa: Any
+    alpha: Any
+    beta: Any
+    rho: Any
+
+    @classmethod
+    def of(cls, scenario: Scenario, dtype: Any) -> Instance:
+        """The fields of ``scenario`` as arrays of ``dtype`` (N as int32)."""
+
+        def f(value: float) -> Any:
+            return jnp.asarray(value, dtype=dtype)
+
+        return cls(
+            T=f(scenario.T),
+            N=jnp.asarray(scenario.N, dtype=jnp.int32),
+            w_G=(f(scenario.w_G[0]), f(scenario.w_G[1])),
+            w_R=(f(scenario.w_R[0]), f(scenario.w_R[1])),
+            z_R=f(scenario.z_R),
+            z_U=f(scenario.z_U),
+            gamma0=f(scenario.gamma0),
+            kappa=f(scenario.kappa),
+            alpha=f(scenario.alpha),
+            beta=f(scenario.beta),
+            rho=f(scenario.rho),
+        )
+
+
+class Ranges(NamedTuple):
+    """``instances.InstanceRanges`` as arrays: the flight time in whole slots (low, high) and the
+    (low, high) of x_G, y_G, x_R and z_R in m; ``RisUavRandom-v0`` draws uniformly in them."""
+
+    slots: tuple[Any, Any]
+    x_G: tuple[Any, Any]
+    y_G: tuple[Any, Any]
+    x_R: tuple[Any, Any]
+    z_R: tuple[Any, Any]
+
+
+class EnvParams(NamedTuple):
+    """What a flight is flown in, as arrays (vmap over it to fly other link budgets or layouts).
+
+    Attributes:
+        instance: the scenario of ``RisUav-v0`` (or the base of the drawn instances).
+        ranges: where ``RisUavRandom-v0`` draws its instances; None for a fixed one.
+        users: the (U, 2) user positions in m of a multi-user setting; None for one user.
+    """
+
+    instance: Instance
+    ranges: Ranges | None = None
+    users: Any = None
+
+
+class EnvState(NamedTuple):
+    """One flight (or, under vmap, a batch of flights).
+
+    Attributes:
+        x, y: the UAV position q[n], m.
+        n: the slot index of q[n] (1..N; N + 1 after the last slot).
+        dx, dy: the last move q[n] - q[n-1], m (0 in slot 1).
+        E: propulsion energy so far, J (eq. 12 of Zeng et al. 2019).
+        total_rate: the sum of the rates served so far, bps/Hz (R-bar = total_rate / N, eq. 8).
+        S: what each user has received, (U,) bps/Hz (``objectives``).
+        instance: the drawn ``Instance`` (``RisUavRandom-v0``); None where it is ``params``'.
+        channel: ``ChannelBatch`` h_tilde and h_RG (eq. 2, 4), with a user axis (U,) where
+            there are several.
+        link: what the phase model's SNR reads of the channel for the whole flight.
+        constant: the observation's constant entries (``ObservationModel.CONSTANT``).
+        phase: the phase model's per-flight state (the channel estimates under imperfect CSI).
+        reward: the last step's reward (0 at reset), for ``RisUavFuncEnv.reward``.
+    """
+
+    x: Any
+    y: Any
+    n: Any
+    dx: Any
+    dy: Any
+    E: Any
+    total_rate: Any
+    S: Any
+    instance: Any
+    channel: Any
+    link: Any
+    constant: Any
+    phase: Any
+    reward: Any
+
+    @property
+    def at(self) -> _At:
+        """``state.at[rows].set(other)`` on every field, as on a JAX array: what Gymnasium's
+        ``FunctionalJaxVectorEnv`` calls to reset the flights that ended."""
+        return _At(self)
+
+
+class _At:
+    def __init__(self, state: EnvState) -> None:
+        self._state = state
+
+    def __getitem__(self, rows: Any) -> Any:
+        state = self._state
+
+        class _Setter:
+            @staticmethod
+            def set(other: EnvState) -> EnvState:
+                return jax.tree_util.tree_map(lambda a, b: a.at[rows].set(b), state, other)
+
+        return _Setter()
+
+
+def view(base: Scenario, instance: Instance, **changes: Any) -> SimpleNamespace:
+    """A ``Scenario`` for the leaf functions: ``base``'s static fields (``STATIC_FIELDS``) and
+    ``instance``'s arrays, with ``changes`` (e.g. the served user's w_G)."""
+    fields = {name: getattr(base, name) for name in STATIC_FIELDS}
+    return SimpleNamespace(**fields, **{**instance._asdict(), **changes})
+
+
+def _cn(key: Any, shape: tuple[int, ...], dtype: Any) -> Any:
+    """CN(0, 1) samples (``channel._cn``'s distribution), complex."""
+    re, im = jax.random.normal(key, (2, *shape), dtype=dtype)
+    return (re + 1j * im) / math.sqrt(2.0)
+
+
+class FunctionalRisUav:
+    """The functional env of one setting (``make``). Static: the five parts of the setting
+    (``variants.Variant.build``), the spaces and the array shapes; everything else is in
+    ``EnvParams`` and ``EnvState``."""
+
+    def __init__(
+        self,
+        variant: str | Variant = "paper",
+        phase_mode: Any = None,
+        scenario: Scenario | None = None,
+        objective: Any = None,
+        **kwargs: Any,
+    ) -> None:
+        self.variant = get_variant(variant)
+        parts = self.variant.build(scenario, kwargs, phase_mode, objective)
+        self.sampler, self.action_model, self.phase_model, self.objective, self.observer = parts
+        model = self.phase_model
+        if not isinstance(model, (OptimalPhases, DiscretePhases, EstimatedCsiPhases)):
+            raise ValueError(f"phase_mode={model.name!r}: the functional env offers the optimal, b-bit and CSI models")
+        self.base = self.sampler.base
+        if self.base.a_max is not None:
+            raise ValueError(
+                f"a_max = {self.base.a_max:g} m/s^2: the functional env has no acceleration bound"
+                " (motion.bounded_move projects onto disks in a Python loop); pass a_max=None"
+            )
+        self.users = self.sampler.users
+        self.U = 1 if self.users is None else len(self.users)
+        self.drawn = bool(self.sampler.varying)
+        self.N_max = self.sampler.N_max
+        self.action_space = self.action_model.space(self.U)
+        self.observation_space = self.observer.space
+        self.size = self.action_model.size(self.U)
+        self.slotwise = model.slotwise and self.users is None
+        self._order = np.argsort(self.observer.DYNAMIC + self.observer.CONSTANT)
+        # The SNR function of a closed-form phase model (``PhaseModel.bind`` a partial of it on
+        # the scenario and per-flight arrays); None where ``bind`` runs in every step.
+        self._closed_form = None
+        if not isinstance(model, DiscretePhases):
+            rng = np.random.default_rng(0)
+            probe = draw_channel(self.base, rng)
+            self._closed_form = model.bind(self.base, probe, model.draw(self.base, rng, probe)).func
+
+    # ----------------------------------------------------------------- params
+    def default_params(self, dtype: Any = None) -> EnvParams:
+        """The setting's ``EnvParams`` in ``dtype`` (default JAX's float: float32, or float64
+        with ``jax_enable_x64``)."""
+        dtype = jnp.zeros(()).dtype if dtype is None else dtype
+        ranges = None
+        if self.drawn:
+            r = self.sampler.ranges  # type: ignore[attr-defined]
+            delta_t = self.base.delta_t
+            slots = tuple(jnp.asarray(round(T / delta_t), dtype=jnp.int32) for T in r.T)
+            pair = functools.partial(_pair, dtype=dtype)
+            ranges = Ranges(slots, pair(r.x_G), pair(r.y_G), pair(r.x_R), pair(r.z_R))  # type: ignore[arg-type]
+        users = None if self.users is None else jnp.asarray(self.users, dtype=dtype)
+        return EnvParams(Instance.of(self.base, dtype), ranges, users)
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, key: Any, params: EnvParams, options: dict[str, Any] | None = None) -> tuple[Any, EnvState]:
+        """A new flight at q0: the instance (``RisUavRandom-v0``), the channel and the phase
+        model's state drawn from ``key``, or taken from ``options``: ``"scenario"`` (any of
+        ``T`` s, ``w_G``, ``w_R`` (x, y) m, ``z_R`` m), ``"channel"`` ({"h_tilde": (), "h_rg": (M,)}
+        complex; (U,) and (U, M) with several users) and ``"csi_errors"`` (the estimation error
+        of ``phases.draw_estimation_error``, (M + 1,), or (N, M + 1) with ``csi_refresh="slot"``;
+        per user (U, ...)). Options are arrays (batched under vmap) and are not validated here:
+        install only channels that ``flight.channel_from_option`` accepts."""
+        options = options or {}
+        dtype = params.instance.gamma0.dtype
+        k_instance, k_channel, k_phase = jax.random.split(key, 3)
+        instance = self._draw_instance(k_instance, params, options.get("scenario")) if self.drawn else None
+        sc = view(self.base, params.instance if instance is None else instance)
+        channel = self._draw_channel(k_channel, sc, params, options.get("channel"), dtype)
+        phase = self._draw_phase(k_phase, sc, params, channel, options.get("csi_errors"), dtype)
+        link = self._link(sc, params, channel, phase)
+        x, y = (jnp.asarray(v, dtype=dtype) for v in self.base.q_0)
+        zero = jnp.zeros((), dtype=dtype)
+        seen = self._seen(sc, params, channel, phase, 1)
+        constant = self._constant(sc, params, seen)
+        state = EnvState(
+            x=x,
+            y=y,
+            n=jnp.asarray(1, dtype=jnp.int32),
+            dx=zero,
+            dy=zero,
+            E=zero,
+            total_rate=zero,
+            S=jnp.zeros(self.U, dtype=dtype),
+            instance=instance,
+            channel=channel,
+            link=link,
+            constant=constant,
+            phase=phase,
+            reward=zero,
+        )
+        return self._observe(sc, params, state, seen), state
+
+    def _draw_instance(self, key: Any, params: EnvParams, pinned: dict[str, Any] | None) -> Instance:
+        """``instances.UniformInstances.sample`` from ``params.ranges``: T in whole slots, then
+        x_G, y_G, x_R, z_R uniform; ``pinned`` fields replace the drawn ones."""
+        r = params.ranges
+        assert r is not None
+        dtype = params.instance.gamma0.dtype
+        keys = jax.random.split(key, 5)
+        slots = jax.random.randint(keys[0], (), r.slots[0], r.slots[1] + 1, dtype=jnp.int32)
+
+        def uniform(k: Any, bounds: tuple[Any, Any]) -> Any:
+            return jax.random.uniform(k, (), dtype=dtype, minval=bounds[0], maxval=bounds[1])
+
+        x_G, y_G, x_R, z_R = (uniform(k, b) for k, b in zip(keys[1:], (r.x_G, r.y_G, r.x_R, r.z_R), strict=True))
+        drawn = params.instance._replace(
+            T=slots * self.base.delta_t, N=slots, w_G=(x_G, y_G), w_R=(x_R, jnp.zeros((), dtype)), z_R=z_R
+        )
+        pinned = pinned or {}
+        changes: dict[str, Any] = {}
+        if "T" in pinned:
+            T = jnp.asarray(pinned["T"], dtype=dtype)
+            changes.update(T=T, N=jnp.round(T / self.base.delta_t).astype(jnp.int32))
+        for name in ("w_G", "w_R"):
+            if name in pinned:
+                changes[name] = tuple(jnp.asarray(pinned[name], dtype=dtype)[i] for i in range(2))
+        if "z_R" in pinned:
+            changes["z_R"] = jnp.asarray(pinned["z_R"], dtype=dtype)
+        return drawn._replace(**changes)
+
+    def _user_view(self, sc: SimpleNamespace, params: EnvParams) -> SimpleNamespace:
+        """The scenario with one w_G per user, (U,) arrays: every link at once."""
+        return SimpleNamespace(**{**vars(sc), "w_G": (params.users[:, 0], params.users[:, 1])})
+
+    def _draw_channel(self, key: Any, sc: SimpleNamespace, params: EnvParams, given: Any, dtype: Any) -> ChannelBatch:
+        """h_tilde ~ CN(0, 1) (eq. 2) and h_RG of eq. (4) (``channel.rg_channel``), per user."""
+        links = () if self.users is None else (self.U,)
+        if given is not None:
+            complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
+            return ChannelBatch(
+                jnp.asarray(given["h_tilde"], dtype=complex_dtype), jnp.asarray(given["h_rg"], dtype=complex_dtype)
+            )
+        k_tilde, k_nlos = jax.random.split(key)
+        link_sc = sc if self.users is None else self._user_view(sc, params)
+        h_nlos = _cn(k_nlos, (*links, self.base.M), dtype)
+        return ChannelBatch(_cn(k_tilde, links, dtype), rg_channel(link_sc, h_nlos))
+
+    def _draw_phase(
+        self, key: Any, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, given: Any, dtype: Any
+    ) -> Any:
+        """The phase model's per-flight state: None, or the CSI estimation errors."""
+        return None
+
+    def _link(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any) -> Any:
+        """What the SNR reads of the channel for the whole flight: the per-flight arguments of
+        the phase model's closed form (``PhaseModel.bind``: A and B of eq. (13) with the optimal
+        phases, A' and B' under imperfect CSI), computed once; the channel itself for a b-bit
+        RIS, whose ``bind`` runs in every step (the sweep costs more than it)."""
+        if self._closed_form is None:
+            return channel
+        bound = self.phase_model.bind(sc, channel, phase)
+        assert bound.func is self._closed_form and bound.args[0] is sc
+        return bound.args[1:]
+
+    def _snr(self, sc: SimpleNamespace, state: EnvState) -> Any:
+        """The link's ``phases.SnrFunction`` (``PhaseModel.bind``'s, on ``state.link``)."""
+        if self._closed_form is None:
+            return self.phase_model.bind(sc, state.link, state.phase)
+        return functools.partial(self._closed_form, sc, *state.link)
+
+    def _seen(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any, n: Any) -> Any:
+        """``FlightConstants`` of the channel the observation reads in slot n."""
+        return self.phase_model.observed_constants(sc, channel, phase)
+
+    def _constant(self, sc: SimpleNamespace, params: EnvParams, seen: Any) -> tuple[Any, ...]:
+        """The observation's constant entries."""
+        observer = copy.copy(self.observer)
+        observer.bind(sc, seen)
+        return tuple(observer.constant_features())
+
+    def observation(self, state: EnvState, params: EnvParams) -> Any:
+        """The observation of ``state`` (at q[n], N - n + 1 slots left: 0 after the last)."""
+        instance = params.instance if state.instance is None else state.instance
+        sc = view(self.base, instance)
+        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(state.n, instance.N))
+        return self._observe(sc, params, state, seen)
+
+    def _observe(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, seen: Any) -> Any:
+        """The observation at q[n] with N - n + 1 slots left: the NumPy env's
+        ``ObservationModel`` bound to this flight (its constant entries from ``state.constant``),
+        as float32."""
+        observer = copy.copy(self.observer)
+        observer.bind(sc, seen)
+        dynamic = observer.dynamic_features(state.x, state.y, sc.N - state.n + 1)
+        entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])
+        return entries[self._order].astype(jnp.float32)
+
+    # ------------------------------------------------------------------- step
+    def step(
+        self, key: Any, state: EnvState, action: Any, params: EnvParams
+    ) -> tuple[Any, EnvState, Any, Any, dict[str, Any]]:
+        """Serve slot n at q[n] and move by ``action`` (``flight.transition``), as the NumPy env's
+        ``step``: returns the observation at q[n+1], the new state, the reward (the objective's),
+        ``terminated`` (slot N served) and the info (``rate``, ``snr``, ``d_UG``, ``d_UR``, ``slot``,
+        ``projected``, ``clipped``, ``energy`` and, with several users, ``served``)."""
+        dtype = state.x.dtype
+        instance = params.instance if state.instance is None else state.instance
+        sc = view(self.base, instance)
+        a = jnp.asarray(action, dtype=dtype)
+        # Gymnasium's convention for Box actions (``flight.clip_action``): clip, and say so.
+        clipped = jnp.any(jnp.abs(a) > 1.0)
+        a = jnp.clip(a, -1.0, 1.0)
+        served = jnp.argmax(a[2:]) if self.users is not None else jnp.asarray(0)
+        link_sc, snr = self._served(sc, params, state, served)
+        x_n, y_n, n = state.x, state.y, state.n
+        r, gamma, d_UG, d_UR, x, y, projected, last, _ = transition(
+            link_sc, snr, x_n, y_n, n, instance.N, a[0], a[1], None
+        )
+        # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (``energy``'s convention).
+        x_F, y_F = self.base.q_F
+        x_to = jnp.where(last, x_F, x)
+        y_to = jnp.where(last, y_F, y)
+        delta_t = self.base.delta_t
+        energy = self.base.rotary_wing.array_power(jnp.hypot(x_to - x_n, y_to - y_n) / delta_t) * delta_t
+        E = state.E + energy
+        if self.objective.per_slot:
+            S, reward = state.S, r
+        else:
+            per_joule = (state.E, E, instance.T) if self.objective.per_joule else None
+            S, reward = received(self.objective, state.S, r, served, instance.N, per_joule)
+        moved = ~last
+        next_state = state._replace(
+            x=x,
+            y=y,
+            n=n + 1,
+            dx=jnp.where(moved, x - x_n, 0.0),
+            dy=jnp.where(moved, y - y_n, 0.0),
+            E=E,
+            total_rate=state.total_rate + r,
+            S=S,
+            reward=reward,
+        )
+        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(n + 1, instance.N))
+        if self.slotwise:
+            next_state = next_state._replace(constant=self._constant(sc, params, seen))
+        obs = self._observe(sc, params, next_state, seen)
+        info = {
+            "rate": r,
+            "snr": gamma,
+            "d_UG": d_UG,
+            "d_UR": d_UR,
+            "slot": n,
+            "projected": projected,
+            "clipped": clipped,
+            "energy": energy,
+        }
+        if self.users is not None:
+            info["served"] = served
+        return obs, next_state, reward, last, info
+
+    def _served(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, served: Any) -> tuple[Any, Any]:
+        """The scenario and SNR function of the served user's link."""
+        return sc, self._snr(sc, state)
+
+    def step_autoreset(
+        self, key: Any, state: EnvState, action: Any, params: EnvParams
+    ) -> tuple[Any, EnvState, Any, Any, dict[str, Any]]:
+        """``step``, then a new flight (``reset`` with ``key``) where this one ended, gymnax's
+        way: the observation is the new flight's, the reward and ``terminated`` the last step's;
+        ``info["final_obs"]`` holds the terminal observation."""
+        k_step, k_reset = jax.random.split(key)
+        obs, next_state, reward, terminated, info = self.step(k_step, state, action, params)
+        reset_obs, reset_state = self.reset(k_reset, params)
+        state_out = jax.tree_util.tree_map(lambda a, b: jnp.where(terminated, a, b), reset_state, next_state)
+        info = {**info, "final_obs": obs}
+        return jnp.where(terminated, reset_obs, obs), state_out, reward, terminated, info
+
+    def summary(self, state: EnvState) -> dict[str, Any]:
+        """What the NumPy env's last info adds, from a state: ``average_rate`` (bps/Hz, eq. 8,
+        per-slot objectives), ``energy_total`` (J) and ``user_rates`` / ``objective``."""
+        instance = state.instance
+        out: dict[str, Any] = {"energy_total": state.E}
+        if self.objective.per_slot:
+            N = (instance.N if instance is not None else None) or self.base.N
+            out["average_rate"] = state.total_rate / N
+        else:
+            T = instance.T if instance is not None else self.base.T
+            out["user_rates"] = state.S
+            out["objective"] = self.objective.score(state.S, state.E, T)
+        return out
+
+
+class RisUavFuncEnv(FuncEnv):
+    """Gymnasium's ``FuncEnv`` over a ``FunctionalRisUav``, for its adapters:
+    ``gymnasium.envs.functional_jax_env.FunctionalJaxEnv(RisUavFuncEnv("RisUav-v0"))`` is a
+    ``gym.Env`` and ``FunctionalJaxVectorEnv(RisUavFuncEnv(...), num_envs=K)`` a vector env
+    (which resets a flight the step after it ends, ``EnvState.at``). Their methods take the
+    default params of ``make`` when given none."""
+
+    def __init__(self, env_id: str = "RisUav-v0", **kwargs: Any) -> None:
+        self.env, self._params = make(env_id, **kwargs)
+        self.observation_space = self.env.observation_space
+        self.action_space = self.env.action_space
+        super().__init__()
+
+    def get_default_params(self, **kwargs: Any) -> EnvParams:
+        return self._params
+
+    def initial(self, rng: Any, params: EnvParams | None = None) -> EnvState:
+        return self.env.reset(rng, params or self._params)[1]
+
+    def transition(self, state: EnvState, action: Any, rng: Any, params: EnvParams | None = None) -> EnvState:
+        return self.env.step(rng, state, action, params or self._params)[1]
+
+    def observation(self, state: EnvState, rng: Any, params: EnvParams | None = None) -> Any:
+        return self.env.observation(state, params or self._params)
+
+    def reward(
+        self, state: EnvState, action: Any, next_state: EnvState, rng: Any, params: EnvParams | None = None
+    ) -> Any:
+        return next_state.reward
+
+    def terminal(self, state: EnvState, rng: Any, params: EnvParams | None = None) -> Any:
+        instance = (params or self._params).instance if state.instance is None else state.instance
+        return state.n > instance.N
+
+
+def _pair(bounds: tuple[float, float], dtype: Any) -> tuple[Any, Any]:
+    return jnp.asarray(bounds[0], dtype=dtype), jnp.asarray(bounds[1], dtype=dtype)
+
+
+def make(env_id: str = "RisUav-v0", **kwargs: Any) -> tuple[FunctionalRisUav, EnvParams]:
+    """The functional env of a registered id and its default ``EnvParams``; ``kwargs`` are the
+    NumPy env's (``gym.make(env_id, **kwargs)``), e.g. ``phase_bits=1`` or ``csi_error=0.1``.
+
+    Raises:
+        ValueError: for an id that is not a ris_uav_env id, or a setting it does not offer
+            (phase modes "random" and "zero"; an acceleration bound ``a_max``, so
+            ``objective="energy_efficiency"`` needs ``a_max=None``).
+    """
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    try:
+        spec = gym.spec(env_id)
+    except gym.error.Error as exc:
+        raise ValueError(f"{env_id!r} is not a registered id ({exc})") from exc
+    if not str(spec.entry_point).startswith("ris_uav_env."):
+        raise ValueError(f"{env_id!r} is not a ris_uav_env id")
+    env = FunctionalRisUav(**{**spec.kwargs, **kwargs})
+    return env, env.default_params()

@@ -1,0 +1,207 @@
+"""The functional JAX env (``ris_uav_env.functional``) against the NumPy envs, setting by setting.
+
+On the same channels (installed from the NumPy env's draw) and the same actions:
+
+* slot by slot (each slot starts from the NumPy env's position, slot and running sums), the
+  rewards are equal to 1e-12 relative with float64 (``jax.enable_x64``) and to 1e-5 in float32
+  (JAX's default), the terminations equal and the observations close;
+* flown on its own for a whole flight, float64 follows the NumPy env to 1e-6 (the lens corner
+  of the projection near qF amplifies the last bits of the positions). In float32 the positions
+  accumulate float32 rounding (about a millimetre over 740 slots, centimetres through that
+  corner), which is why the float32 check is slot by slot.
+
+jit and vmap are exercised on every setting; Gymnasium's functional adapters step it too.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+jax = pytest.importorskip("jax")
+jnp = pytest.importorskip("jax.numpy")
+
+import ris_uav_env  # noqa: E402, F401
+from ris_uav_env.functional import EnvState, RisUavFuncEnv, make  # noqa: E402
+
+SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
+    "paper": ("RisUav-v0", {}),
+    "paper-T100": ("RisUav-v0", {"T": 100.0}),
+}
+
+
+def install(env: Any) -> dict[str, Any]:
+    """The functional reset options that reproduce the NumPy env's current flight."""
+    ne = env.unwrapped
+    options: dict[str, Any] = {}
+    if ne.users is None:
+        options["channel"] = {"h_tilde": np.asarray(ne.channel.h_tilde), "h_rg": ne.channel.h_rg}
+    return options
+
+
+def forced(state: EnvState, ne: Any, dtype: Any) -> EnvState:
+    """``state`` with the NumPy single env's position, slot and running sums."""
+    dx, dy = (0.0, 0.0) if ne._prev is None else ne._prev
+    S = np.zeros(ne.U) if ne._S is None else np.asarray(ne._S)
+    return state._replace(
+        x=jnp.asarray(ne._x, dtype),
+        y=jnp.asarray(ne._y, dtype),
+        n=jnp.asarray(ne._n, jnp.int32),
+        dx=jnp.asarray(dx, dtype),
+        dy=jnp.asarray(dy, dtype),
+        E=jnp.asarray(ne._E, dtype),
+        total_rate=jnp.asarray(ne._return, dtype),
+        S=jnp.asarray(S, dtype),
+    )
+
+
+def fly_both(setting: str, seed: int, force: bool) -> tuple[list[float], list[float], float]:
+    """One flight of the NumPy env and of the functional env on its channels, with the same
+    random actions (some out of the Box, to be clipped); returns both rewards and the largest
+    observation difference. ``force``: every slot starts from the NumPy env's state."""
+    env_id, kwargs = SETTINGS[setting]
+    ne = gym.make(env_id, **kwargs)
+    fenv, params = make(env_id, **kwargs)
+    dtype = params.instance.gamma0.dtype
+    obs_np, _ = ne.reset(seed=seed)
+    reset = jax.jit(fenv.reset)
+    step = jax.jit(fenv.step)
+    obs, state = reset(jax.random.PRNGKey(seed), params, install(ne))
+    worst = float(np.max(np.abs(np.asarray(obs) - obs_np)))
+    rng = np.random.default_rng(seed)
+    ours, theirs = [], []
+    terminated = False
+    while not terminated:
+        action = rng.uniform(-1.1, 1.1, ne.action_space.shape).astype(np.float32)
+        if force:
+            state = forced(state, ne.unwrapped, dtype)
+        obs_np, reward_np, terminated, _, _ = ne.step(action)
+        obs, state, reward, done, _ = step(jax.random.PRNGKey(0), state, jnp.asarray(action), params)
+        assert bool(done) == terminated
+        ours.append(float(reward))
+        theirs.append(float(reward_np))
+        worst = max(worst, float(np.max(np.abs(np.asarray(obs) - obs_np))))
+    return ours, theirs, worst
+
+
+@pytest.fixture
+def x64() -> Any:
+    with jax.enable_x64(True):
+        yield
+
+
+@pytest.mark.parametrize("setting", sorted(SETTINGS))
+def test_float64_slots_equal_numpy(setting: str, x64: Any) -> None:
+    ours, theirs, worst = fly_both(setting, seed=3, force=True)
+    np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-12 * max(map(abs, theirs)))
+    assert worst <= 1e-6
+
+
+@pytest.mark.parametrize("setting", sorted(SETTINGS))
+def test_float64_flight_follows_numpy(setting: str, x64: Any) -> None:
+    """Flown on its own for a whole flight: equal until the projection's lens corner near qF
+    (an intersection of two near-tangent circles, ill-conditioned) amplifies the last bits."""
+    ours, theirs, worst = fly_both(setting, seed=3, force=False)
+    np.testing.assert_allclose(ours, theirs, rtol=1e-6, atol=1e-6 * max(map(abs, theirs)))
+    assert worst <= 1e-5
+
+
+@pytest.mark.parametrize("setting", sorted(SETTINGS))
+def test_float32_slots_equal_numpy(setting: str) -> None:
+    ours, theirs, worst = fly_both(setting, seed=5, force=True)
+    np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-5 * max(map(abs, theirs)))
+    # The next position through the lens corner carries float32 rounding times its conditioning.
+    assert worst <= 1e-3
+
+
+@pytest.mark.parametrize("setting", sorted(SETTINGS))
+def test_vmap_of_jit_matches_one_by_one(setting: str) -> None:
+    """A batch under jit(vmap(...)) is each flight on its own, with per-flight keys."""
+    env_id, kwargs = SETTINGS[setting]
+    fenv, params = make(env_id, **kwargs)
+    K = 4
+    keys = jax.random.split(jax.random.PRNGKey(0), K)
+    reset = jax.jit(jax.vmap(fenv.reset, in_axes=(0, None)))
+    step = jax.jit(jax.vmap(fenv.step, in_axes=(0, 0, 0, None)))
+    obs, state = reset(keys, params)
+    actions = jax.random.uniform(jax.random.PRNGKey(1), (K, *fenv.action_space.shape), minval=-1.0, maxval=1.0)
+    _, _, reward, _, _ = step(keys, state, actions, params)
+    assert obs.shape == (K, *fenv.observation_space.shape) and reward.shape == (K,)
+    for i in range(K):
+        o, s = fenv.reset(keys[i], params)
+        np.testing.assert_allclose(np.asarray(o), np.asarray(obs[i]), rtol=1e-6, atol=1e-6)
+        _, _, r, _, _ = fenv.step(keys[i], s, actions[i], params)
+        np.testing.assert_allclose(float(r), float(reward[i]), rtol=1e-5)
+    assert bool(jnp.all(jnp.isfinite(reward)))
+
+
+def test_vmap_over_params() -> None:
+    """Params are data: a batch of link budgets in one call, each as its own make() would give."""
+    fenv, params = make("RisUav-v0", T=100.0)
+    P = jnp.asarray([1.0, 10.0])  # gamma0 scaled by 1 and 10
+    batch = params._replace(instance=params.instance._replace(gamma0=params.instance.gamma0 * P))
+    in_axes = params._replace(
+        instance=jax.tree_util.tree_map(lambda _: None, params.instance)._replace(gamma0=0), ranges=None, users=None
+    )
+    reset = jax.vmap(fenv.reset, in_axes=(None, in_axes))
+    _, state = reset(jax.random.PRNGKey(0), batch)
+    step = jax.vmap(fenv.step, in_axes=(None, 0, None, in_axes))
+    _, _, reward, _, _ = step(jax.random.PRNGKey(0), state, jnp.zeros(2), batch)
+    _, state_1 = fenv.reset(jax.random.PRNGKey(0), params)
+    _, _, reward_1, _, _ = fenv.step(jax.random.PRNGKey(0), state_1, jnp.zeros(2), params)
+    np.testing.assert_allclose(float(reward[0]), float(reward_1), rtol=1e-6)
+    assert float(reward[1]) > float(reward[0])
+
+
+def test_scan_over_a_flight_gives_its_average_rate() -> None:
+    """``lax.scan`` over the N slots: the return over N is the ``average_rate`` of the summary."""
+    fenv, params = make("RisUav-v0", T=100.0)
+    _, state = fenv.reset(jax.random.PRNGKey(2), params)
+
+    def body(state: EnvState, key: Any) -> tuple[EnvState, Any]:
+        _, state, reward, done, _ = fenv.step(key, state, jnp.asarray([1.0, 0.0]), params)
+        return state, (reward, done)
+
+    state, (rewards, done) = jax.jit(lambda s: jax.lax.scan(body, s, jax.random.split(jax.random.PRNGKey(3), 100)))(
+        state
+    )
+    assert bool(done[-1]) and not bool(jnp.any(done[:-1]))
+    np.testing.assert_allclose(float(rewards.sum()) / 100, float(fenv.summary(state)["average_rate"]), rtol=1e-5)
+
+
+def test_make_refuses_what_it_does_not_offer() -> None:
+    with pytest.raises(ValueError, match="phase_mode"):
+        make("RisUav-v0", phase_mode="random")
+    with pytest.raises(ValueError, match="a_max"):
+        make("RisUav-v0", a_max=5.0)
+    with pytest.raises(ValueError, match="registered"):
+        make("NoSuchEnv-v0")
+    with pytest.raises(ValueError, match="ris_uav_env"):
+        make("CartPole-v1")
+
+
+def test_gymnasium_adapters_step_it() -> None:
+    """Gymnasium's FunctionalJaxEnv and FunctionalJaxVectorEnv over ``RisUavFuncEnv``: a flight of
+    N = 50 slots through the Gymnasium API, and the vector env's reset the step after."""
+    from gymnasium.envs.functional_jax_env import FunctionalJaxEnv, FunctionalJaxVectorEnv
+
+    env = FunctionalJaxEnv(RisUavFuncEnv("RisUav-v0", T=50.0))
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(np.asarray(obs))
+    rewards = []
+    for _ in range(50):
+        obs, reward, terminated, truncated, _ = env.step(np.array([1.0, 0.0], dtype=np.float32))
+        rewards.append(reward)
+        assert not truncated
+    assert terminated and isinstance(rewards[0], float) and all(r > 0 for r in rewards)
+    venv = FunctionalJaxVectorEnv(RisUavFuncEnv("RisUav-v0", T=50.0), num_envs=3)
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (3, 6)
+    for _ in range(50):
+        obs, reward, terminated, _, _ = venv.step(jnp.tile(jnp.asarray([1.0, 0.0]), (3, 1)))
+    assert bool(jnp.all(terminated))
+    obs, reward, terminated, _, _ = venv.step(jnp.zeros((3, 2)))
+    assert not bool(jnp.any(terminated)) and np.all(np.asarray(venv.state.n) == 1)
