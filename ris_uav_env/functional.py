@@ -45,10 +45,12 @@ import jax.numpy as jnp
 import numpy as np
 from gymnasium.experimental.functional import FuncEnv
 
-from ris_uav_env.channel import ChannelBatch, draw_channel, rg_channel
+from ris_uav_env._xp import is_jax
+from ris_uav_env.channel import ChannelBatch, draw_channel, gains_of, rate, rg_channel
 from ris_uav_env.flight import transition
+from ris_uav_env.multiuser import _aligned_at, user_snr
 from ris_uav_env.objectives import received
-from ris_uav_env.phases import DiscretePhases, EstimatedCsiPhases, OptimalPhases
+from ris_uav_env.phases import DiscretePhases, EstimatedCsiPhases, OptimalPhases, nlos_amplitude
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
@@ -225,13 +227,16 @@ class FunctionalRisUav:
         self.size = self.action_model.size(self.U)
         self.slotwise = model.slotwise and self.users is None
         self._order = np.argsort(self.observer.DYNAMIC + self.observer.CONSTANT)
-        # The SNR function of a closed-form phase model (``PhaseModel.bind`` a partial of it on
-        # the scenario and per-flight arrays); None where ``bind`` runs in every step.
-        self._closed_form = None
-        if not isinstance(model, DiscretePhases):
-            rng = np.random.default_rng(0)
-            probe = draw_channel(self.base, rng)
-            self._closed_form = model.bind(self.base, probe, model.draw(self.base, rng, probe)).func
+        # The phase model's SNR function as ``PhaseModel.bind`` makes it for a batch (a partial of
+        # a module function): its arguments that depend on the flight are computed once per
+        # flight (``_link``) and kept in the state; the others (the scenario, constants of the
+        # model) are those of this probe, bound on the base scenario.
+        rng = np.random.default_rng(0)
+        probe = draw_channel(self.base, rng)
+        batch = ChannelBatch(np.array([probe.h_tilde]), probe.h_rg[None])
+        bound = model.bind(self.base, batch, model.stack([model.draw(self.base, rng, probe)]))
+        self._snr_function = bound.func
+        self._snr_arguments, self._snr_tree = jax.tree_util.tree_flatten(bound.args)
 
     # ----------------------------------------------------------------- params
     def default_params(self, dtype: Any = None) -> EnvParams:
@@ -319,6 +324,10 @@ class FunctionalRisUav:
         """The scenario with one w_G per user, (U,) arrays: every link at once."""
         return SimpleNamespace(**{**vars(sc), "w_G": (params.users[:, 0], params.users[:, 1])})
 
+    def _user(self, sc: SimpleNamespace, params: EnvParams, k: Any) -> SimpleNamespace:
+        """The scenario of user k's link (``multiuser.user_scenarios``): w_G = users[k]."""
+        return SimpleNamespace(**{**vars(sc), "w_G": (params.users[k, 0], params.users[k, 1])})
+
     def _draw_channel(self, key: Any, sc: SimpleNamespace, params: EnvParams, given: Any, dtype: Any) -> ChannelBatch:
         """h_tilde ~ CN(0, 1) (eq. 2) and h_RG of eq. (4) (``channel.rg_channel``), per user."""
         links = () if self.users is None else (self.U,)
@@ -328,42 +337,97 @@ class FunctionalRisUav:
                 jnp.asarray(given["h_tilde"], dtype=complex_dtype), jnp.asarray(given["h_rg"], dtype=complex_dtype)
             )
         k_tilde, k_nlos = jax.random.split(key)
-        link_sc = sc if self.users is None else self._user_view(sc, params)
         h_nlos = _cn(k_nlos, (*links, self.base.M), dtype)
-        return ChannelBatch(_cn(k_tilde, links, dtype), rg_channel(link_sc, h_nlos))
+        if self.users is None:
+            h_rg = rg_channel(sc, h_nlos)
+        else:
+            h_rg = jnp.stack([rg_channel(self._user(sc, params, k), h_nlos[k]) for k in range(self.U)])
+        return ChannelBatch(_cn(k_tilde, links, dtype), h_rg)
 
     def _draw_phase(
         self, key: Any, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, given: Any, dtype: Any
     ) -> Any:
-        """The phase model's per-flight state: None, or the CSI estimation errors."""
-        return None
+        """The phase model's per-flight state: None, or under imperfect CSI the estimation error
+        e of ``phases.draw_estimation_error`` ((M + 1,): e_tilde ~ CN(0, eps), e_RG ~ CN(0, eps
+        sigma^2 I), sigma = ``phases.nlos_amplitude``), or with ``csi_refresh="slot"`` one per
+        slot, kept as ``phases.SlotEstimates`` (``EstimatedCsiPhases.slot_estimates``)."""
+        model = self.phase_model
+        if not isinstance(model, EstimatedCsiPhases):
+            return None
+        links = () if self.users is None else (self.U,)
+        slots = (self.N_max,) if model.slotwise else ()
+        M = self.base.M
+        if given is not None:
+            complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
+            errors = jnp.asarray(given, dtype=complex_dtype)
+        else:
+            link_sc = sc if self.users is None else self._user_view(sc, params)
+            sigma = nlos_amplitude(link_sc)
+            scale = math.sqrt(model.csi_error) * jnp.concatenate(
+                [jnp.ones((*links, 1), dtype), jnp.broadcast_to(jnp.asarray(sigma)[..., None], (*links, M))], axis=-1
+            )
+            shape = (*links, *slots, M + 1)
+            errors = _cn(key, shape, dtype) * (scale[..., None, :] if slots else scale)
+        if not model.slotwise:
+            return errors
+        if self.users is None:
+            return model.slot_estimates(sc, channel, errors)
+        per_user = [model.slot_estimates(self._user(sc, params, k), _row(channel, k), errors[k]) for k in range(self.U)]
+        return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *per_user)
 
-    def _link(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any) -> Any:
-        """What the SNR reads of the channel for the whole flight: the per-flight arguments of
-        the phase model's closed form (``PhaseModel.bind``: A and B of eq. (13) with the optimal
-        phases, A' and B' under imperfect CSI), computed once; the channel itself for a b-bit
-        RIS, whose ``bind`` runs in every step (the sweep costs more than it)."""
-        if self._closed_form is None:
-            return channel
-        bound = self.phase_model.bind(sc, channel, phase)
-        assert bound.func is self._closed_form and bound.args[0] is sc
-        return bound.args[1:]
+    def _link(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any) -> tuple[Any, ...]:
+        """What the SNR reads of the flight, computed once: the arguments of ``PhaseModel.bind``'s
+        partial that are JAX arrays (A and B of eq. (13) with the optimal phases, A' and B' under
+        imperfect CSI, the sweep's per-element terms of a b-bit RIS), None for the others; with
+        several users, each with a leading user axis."""
+        bound = self.phase_model.bind(sc if self.users is None else self._user_view(sc, params), channel, phase)
+        arguments, tree = jax.tree_util.tree_flatten(bound.args)
+        assert bound.func is self._snr_function and tree == self._snr_tree
+        return tuple(a if is_jax(a) else None for a in arguments)
 
-    def _snr(self, sc: SimpleNamespace, state: EnvState) -> Any:
-        """The link's ``phases.SnrFunction`` (``PhaseModel.bind``'s, on ``state.link``)."""
-        if self._closed_form is None:
-            return self.phase_model.bind(sc, state.link, state.phase)
-        return functools.partial(self._closed_form, sc, *state.link)
+    def _snr(self, sc: SimpleNamespace, link: tuple[Any, ...]) -> Any:
+        """The link's ``phases.SnrFunction``: ``bind``'s partial rebuilt on ``sc`` from ``link``
+        and the probe's other arguments."""
+        arguments = [
+            sc if isinstance(probe, Scenario) else probe if value is None else value
+            for value, probe in zip(link, self._snr_arguments, strict=True)
+        ]
+        return functools.partial(self._snr_function, *jax.tree_util.tree_unflatten(self._snr_tree, arguments))
 
     def _seen(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any, n: Any) -> Any:
-        """``FlightConstants`` of the channel the observation reads in slot n."""
-        return self.phase_model.observed_constants(sc, channel, phase)
+        """What the observation reads of the channel in slot n: ``FlightConstants``; with several
+        users the observed channels (the first estimate under imperfect CSI, as
+        ``multiuser.UserFlight``) and their gains A, B of eq. (13)."""
+        model = self.phase_model
+        if self.users is not None:
+            seen = model.observed(channel, phase)
+            return (seen.h_tilde, seen.h_rg, *gains_of(sc, seen.h_tilde, seen.h_rg))
+        if self.slotwise:
+            return model.slot_constants(phase, n)
+        return model.observed_constants(sc, channel, phase)
+
+    def _bound_observer(self, sc: SimpleNamespace, params: EnvParams, seen: Any, S: Any, constant: Any) -> Any:
+        """A copy of the setting's ``ObservationModel`` bound to this flight."""
+        observer = copy.copy(self.observer)
+        if self.users is None:
+            observer.bind(sc, seen)
+            return observer
+        _, _, A_seen, B_seen = seen
+        users = params.users
+
+        def observed_rates(x: Any, y: Any) -> Any:
+            # ``UserFlight.observed_rates``: each user's rate if served at (x, y), eq. (13).
+            return rate(user_snr(sc, users, A_seen, B_seen, x, y))
+
+        observer.bind(sc, SimpleNamespace(gains=constant, observed_rates=observed_rates, S=S))
+        return observer
 
     def _constant(self, sc: SimpleNamespace, params: EnvParams, seen: Any) -> tuple[Any, ...]:
         """The observation's constant entries."""
-        observer = copy.copy(self.observer)
-        observer.bind(sc, seen)
-        return tuple(observer.constant_features())
+        if self.users is not None:
+            scenarios = [self._user(sc, params, k) for k in range(self.U)]
+            return tuple(self.observer.user_constants(scenarios, params.users, *seen))  # type: ignore[attr-defined]
+        return tuple(self._bound_observer(sc, params, seen, None, None).constant_features())
 
     def observation(self, state: EnvState, params: EnvParams) -> Any:
         """The observation of ``state`` (at q[n], N - n + 1 slots left: 0 after the last)."""
@@ -376,8 +440,7 @@ class FunctionalRisUav:
         """The observation at q[n] with N - n + 1 slots left: the NumPy env's
         ``ObservationModel`` bound to this flight (its constant entries from ``state.constant``),
         as float32."""
-        observer = copy.copy(self.observer)
-        observer.bind(sc, seen)
+        observer = self._bound_observer(sc, params, seen, state.S, state.constant)
         dynamic = observer.dynamic_features(state.x, state.y, sc.N - state.n + 1)
         entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])
         return entries[self._order].astype(jnp.float32)
@@ -446,8 +509,18 @@ class FunctionalRisUav:
         return obs, next_state, reward, last, info
 
     def _served(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, served: Any) -> tuple[Any, Any]:
-        """The scenario and SNR function of the served user's link."""
-        return sc, self._snr(sc, state)
+        """The scenario and SNR function of the served user's link (``multiuser.UserFlight.served``:
+        with the optimal phases eq. (13) as ``multiuser.user_snr`` computes it, else the phase
+        model bound to that user's scenario, channel and state)."""
+        if self.users is None:
+            return sc, self._snr(sc, state.link)
+        sc_k = self._user(sc, params, served)
+        link = jax.tree_util.tree_map(lambda a: a[served], state.link)
+        if isinstance(self.phase_model, OptimalPhases):
+            # ``bind``'s arguments are (scenario, A, B).
+            x_k, y_k = sc_k.w_G
+            return sc_k, functools.partial(_aligned_at, sc_k, x_k, y_k, *link[1:])
+        return sc_k, self._snr(sc_k, link)
 
     def step_autoreset(
         self, key: Any, state: EnvState, action: Any, params: EnvParams
@@ -510,6 +583,11 @@ class RisUavFuncEnv(FuncEnv):
     def terminal(self, state: EnvState, rng: Any, params: EnvParams | None = None) -> Any:
         instance = (params or self._params).instance if state.instance is None else state.instance
         return state.n > instance.N
+
+
+def _row(channel: ChannelBatch, k: int) -> ChannelBatch:
+    """User k's channel of a flight's (U, ...) channels."""
+    return ChannelBatch(channel.h_tilde[k], channel.h_rg[k])
 
 
 def _pair(bounds: tuple[float, float], dtype: Any) -> tuple[Any, Any]:

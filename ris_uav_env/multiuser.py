@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ris_uav_env._xp import namespace
 from ris_uav_env.channel import (
     Channel,
     ChannelBatch,
@@ -122,9 +123,10 @@ def user_snr(scenario: Scenario, users: Any, A: Any, B: Any, x: Any, y: Any) -> 
         return [
             _aligned(scenario, x_k, y_k, A_k, B_k, x, y, d_UR) for (x_k, y_k), A_k, B_k in zip(users, A, B, strict=True)
         ]
-    users = np.asarray(users)
-    x = np.asarray(x)[..., None]
-    y = np.asarray(y)[..., None]
+    xp = namespace(x, A)
+    users = xp.asarray(users)
+    x = xp.asarray(x)[..., None]
+    y = xp.asarray(y)[..., None]
     d_UR = ((scenario.z_U - scenario.z_R) ** 2 + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5
     return _aligned(scenario, users[:, 0], users[:, 1], A, B, x, y, d_UR)
 
@@ -362,17 +364,18 @@ class MultiUserObservation(ObservationModel):
     ) -> NDArray:
         """Entries 4 .. 3+3U from the users' channels, h_tilde (..., U) and h_RG (..., U, M),
         and their gains A, B (..., U) of eq. (13)."""
-        h_tilde = np.asarray(h_tilde)
-        h_rg = np.asarray(h_rg)
+        xp = namespace(h_tilde, h_rg)
+        h_tilde = xp.asarray(h_tilde)
+        h_rg = xp.asarray(h_rg)
         per_user = [channel_features(sc, h_tilde[..., k], h_rg[..., k, :]) for k, sc in enumerate(scenarios)]
-        c_A = np.stack([f[0] for f in per_user], axis=-1)
-        c_B = np.stack([f[1] for f in per_user], axis=-1)
+        c_A = xp.stack([f[0] for f in per_user], axis=-1)
+        c_B = xp.stack([f[1] for f in per_user], axis=-1)
         sc = scenarios[0]
         x_R, y_R = sc.w_R
         # Above user k: d_UG = z_U, and d_UR from the user's position (eqs. 2, 3, 13).
-        d_UR = np.sqrt((sc.z_U - sc.z_R) ** 2 + (users[:, 0] - x_R) ** 2 + (users[:, 1] - y_R) ** 2)
+        d_UR = xp.sqrt((sc.z_U - sc.z_R) ** 2 + (users[:, 0] - x_R) ** 2 + (users[:, 1] - y_R) ** 2)
         hover = rate(_aligned(sc, users[:, 0], users[:, 1], A, B, users[:, 0], users[:, 1], d_UR))
-        return np.concatenate([c_A, c_B, hover / (1.0 + hover)], axis=-1)
+        return xp.concatenate([c_A, c_B, hover / (1.0 + hover)], axis=-1)
 
     def bind(self, scenario: Any, flight: Any) -> None:  # type: ignore[override]
         """Use this flight's (or batch's) ``UserFlight`` from now on: its constant entries,
@@ -394,7 +397,11 @@ class MultiUserObservation(ObservationModel):
         if isinstance(x, float):
             return (*kin, *[r / (1.0 + r) for r in rates], *[s / (1.0 + s) for s in S])
         batch = np.shape(x)
-        head = [np.broadcast_to(np.asarray(v, dtype=np.float64), batch) for v in kin]
+        xp = namespace(x)
+        if xp is np:
+            head = [np.broadcast_to(np.asarray(v, dtype=np.float64), batch) for v in kin]
+        else:
+            head = [xp.broadcast_to(v, batch) for v in kin]
         return (*head, *(rates / (1.0 + rates)).T, *(S / (1.0 + S)).T)
 
     def features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:

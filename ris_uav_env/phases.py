@@ -432,7 +432,7 @@ def draw_estimation_error(
     from the geometry, stay exact. Draw order: one estimate's e_tilde, then its M entries of
     e_RG; with ``slots``, slot by slot, each entry's real then imaginary part.
     """
-    nlos = np.sqrt(scenario.rho * rg_distance(scenario) ** -scenario.alpha / (1 + scenario.beta))
+    nlos = nlos_amplitude(scenario)
     if slots is not None:
         # One draw of interleaved (re, im) pairs viewed as complex: a quarter of ``_cn``'s cost
         # for the N (M + 1) entries that every reset of a per-slot estimate needs.
@@ -443,6 +443,13 @@ def draw_estimation_error(
     e[0] = _cn(rng, ())
     e[1:] = nlos * _cn(rng, (scenario.M,))
     return np.sqrt(csi_error) * e
+
+
+def nlos_amplitude(scenario: Any) -> Any:
+    """sqrt(rho d_RG^-alpha / (1 + beta)): the standard deviation of an entry of h_RG's NLoS
+    part in eq. (4), the scale of its estimation error (``draw_estimation_error``)."""
+    d_RG = rg_distance(scenario)
+    return namespace(d_RG).sqrt(scenario.rho * d_RG**-scenario.alpha / (1 + scenario.beta))
 
 
 class SlotEstimates(NamedTuple):
@@ -510,13 +517,21 @@ class EstimatedCsiPhases(PhaseModel):
         if channel is None:
             raise ValueError(f"phase_mode={self.name!r} draws its state from the channel: pass channel")
         errors = draw_estimation_error(scenario, self.csi_error, rng, slots=scenario.N)
+        return self.slot_estimates(scenario, channel, errors)
+
+    def slot_estimates(self, scenario: Any, channel: Any, errors: Any) -> SlotEstimates:
+        """The ``SlotEstimates`` of a flight whose slots' estimation errors are ``errors``
+        (N, M + 1) (NumPy, or JAX without the Python lists)."""
         h_tilde = channel.h_tilde + errors[:, 0]
         h_rg = channel.h_rg + errors[:, 1:]
-        magnitude = np.abs(h_rg)
+        xp = namespace(h_rg)
+        magnitude = xp.abs(h_rg)
         # The observation's constants depend on the estimate through |h| only, so the
         # magnitudes serve both (|(|z|)| = |z| exactly).
         B = _mismatched_B(scenario, channel.h_rg, h_tilde, h_rg, magnitude)
-        constants = flight_constants(scenario, np.abs(h_tilde), magnitude)
+        constants = flight_constants(scenario, xp.abs(h_tilde), magnitude)
+        if xp is not np:
+            return SlotEstimates(errors[0], B, constants)
         rows = list(zip(*(c.tolist() for c in constants), strict=True))
         return SlotEstimates(errors[0], B, constants, B.tolist(), rows)
 
@@ -559,7 +574,8 @@ class EstimatedCsiPhases(PhaseModel):
         return e
 
     def observed(self, channel: Any, state: Any) -> Any:
-        e = np.asarray(state.first if self.slotwise else state)
+        e = state.first if self.slotwise else state
+        e = e if is_jax(e) else np.asarray(e)
         if isinstance(channel, Channel):
             return Channel(h_tilde=channel.h_tilde + complex(e[0]), h_rg=channel.h_rg + e[1:])
         return ChannelBatch(channel.h_tilde + e[..., 0], channel.h_rg + e[..., 1:])
@@ -572,14 +588,16 @@ class EstimatedCsiPhases(PhaseModel):
         return optimal_phases(scenario, self.observed(channel, state), x, y)
 
     def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
-        A = np.sqrt(scenario.rho) * np.asarray(channel.h_tilde)
+        xp = namespace(channel.h_tilde)
+        A = xp.sqrt(scenario.rho) * xp.asarray(channel.h_tilde)
+        traced = xp is not np
         if self.slotwise:
-            if np.ndim(A):
+            if np.ndim(A) or traced:
                 return functools.partial(_snr_slotwise, scenario, A, state.B, None)
             return functools.partial(_snr_slotwise, scenario, complex(A), state.B, state.B_list)
         estimate = self.observed(channel, state)
         B = _mismatched_B(scenario, channel.h_rg, estimate.h_tilde, estimate.h_rg)
-        if np.ndim(A) == 0:
+        if np.ndim(A) == 0 and not traced:
             A, B = complex(A), complex(B)
         return functools.partial(_snr_mismatched, scenario, A, B)
 
@@ -590,11 +608,15 @@ def _mismatched_B(scenario: Any, h_rg: Any, h_hat_tilde: Any, h_hat_rg: Any, mag
     # e^{j arg z} = z / |z| (z = 0 has probability 0 under a Gaussian error), divided on the
     # real and imaginary parts: a third of the cost of exp(1j * angle(z)) over the N M entries
     # of per-slot estimates.
-    z = np.ascontiguousarray(h_hat_rg)
-    magnitude = np.abs(z) if magnitude is None else magnitude
-    unit = (z.view(np.float64).reshape(*z.shape, 2) / magnitude[..., None]).view(np.complex128)[..., 0]
-    aligned = np.einsum("...i,...i->...", np.conj(h_rg), unit)
-    return np.sqrt(scenario.rho) * (h_hat_tilde / np.abs(h_hat_tilde)) * aligned
+    xp = namespace(h_hat_rg, h_rg)
+    if xp is np:
+        z = np.ascontiguousarray(h_hat_rg)
+        magnitude = np.abs(z) if magnitude is None else magnitude
+        unit = (z.view(np.float64).reshape(*z.shape, 2) / magnitude[..., None]).view(np.complex128)[..., 0]
+    else:
+        unit = h_hat_rg / (xp.abs(h_hat_rg) if magnitude is None else magnitude)
+    aligned = xp.einsum("...i,...i->...", xp.conj(h_rg), unit)
+    return xp.sqrt(scenario.rho) * (h_hat_tilde / xp.abs(h_hat_tilde)) * aligned
 
 
 def _snr_mismatched(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:

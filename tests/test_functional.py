@@ -25,20 +25,63 @@ jax = pytest.importorskip("jax")
 jnp = pytest.importorskip("jax.numpy")
 
 import ris_uav_env  # noqa: E402, F401
+from ris_uav_env.channel import draw_channel  # noqa: E402
 from ris_uav_env.functional import EnvState, RisUavFuncEnv, make  # noqa: E402
+from ris_uav_env.phases import EstimatedCsiPhases, draw_estimation_error  # noqa: E402
 
 SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "paper": ("RisUav-v0", {}),
     "paper-T100": ("RisUav-v0", {"T": 100.0}),
+    "random": ("RisUavRandom-v0", {"T_range": (60.0, 200.0)}),
+    "1-bit": ("RisUav-v0", {"T": 100.0, "phase_bits": 1}),
+    "3-bit": ("RisUavRandom-v0", {"T_range": (60.0, 200.0), "phase_bits": 3}),
+    "2-bit nearest": ("RisUav-v0", {"T": 100.0, "phase_bits": 2, "phase_rule": "nearest"}),
+    "csi": ("RisUav-v0", {"T": 100.0, "csi_error": 0.3}),
+    "csi per slot": ("RisUav-v0", {"T": 100.0, "csi_error": 0.3, "csi_refresh": "slot"}),
+    "csi random": ("RisUavRandom-v0", {"T_range": (60.0, 200.0), "csi_error": 0.1, "csi_refresh": "slot"}),
+    "multiuser": ("RisUavMultiUser-v0", {"T": 100.0}),
+    "multiuser sum": ("RisUavMultiUser-v0", {"T": 100.0, "objective": "sum"}),
+    "multiuser 1-bit": ("RisUavMultiUser-v0", {"T": 100.0, "phase_bits": 1}),
+    "multiuser csi": ("RisUavMultiUser-v0", {"T": 100.0, "csi_error": 0.2}),
+    "multiuser csi per slot": ("RisUavMultiUser-v0", {"T": 100.0, "csi_error": 0.2, "csi_refresh": "slot"}),
+    "energy efficiency": ("RisUav-v0", {"T": 100.0, "objective": "energy_efficiency", "a_max": None}),
 }
 
 
-def install(env: Any) -> dict[str, Any]:
-    """The functional reset options that reproduce the NumPy env's current flight."""
+def install(env: Any, seed: int) -> dict[str, Any]:
+    """The functional reset options that reproduce the NumPy env's flight of ``reset(seed=seed)``."""
     ne = env.unwrapped
     options: dict[str, Any] = {}
     if ne.users is None:
         options["channel"] = {"h_tilde": np.asarray(ne.channel.h_tilde), "h_rg": ne.channel.h_rg}
+    else:
+        channels = ne.channels
+        options["channel"] = {
+            "h_tilde": np.array([c.h_tilde for c in channels]),
+            "h_rg": np.stack([c.h_rg for c in channels]),
+        }
+    if ne.sampler.varying:
+        sc = ne.scenario
+        options["scenario"] = {"T": sc.T, "w_G": np.asarray(sc.w_G), "w_R": np.asarray(sc.w_R), "z_R": sc.z_R}
+    model = ne.phase_model
+    if isinstance(model, EstimatedCsiPhases):
+        if ne.users is not None:
+            # One estimate per user, drawn after the channels (``multiuser.start_user_flight``).
+            rng = np.random.default_rng(seed)
+            for sc in ne.sampler.scenarios:
+                draw_channel(sc, rng)
+            slots = ne.scenario.N if model.slotwise else None
+            errors = [draw_estimation_error(sc, model.csi_error, rng, slots=slots) for sc in ne.sampler.scenarios]
+            options["csi_errors"] = np.stack(errors)
+        elif not model.slotwise:
+            options["csi_errors"] = np.asarray(ne.theta)
+        else:
+            # The per-slot errors, drawn again from the env's stream (``start_flight``'s order).
+            rng = np.random.default_rng(seed)
+            ne.sampler.sample(rng)
+            draw_channel(ne.scenario, rng)
+            errors = draw_estimation_error(ne.scenario, model.csi_error, rng, slots=ne.scenario.N)
+            options["csi_errors"] = np.pad(errors, ((0, ne.sampler.N_max - ne.scenario.N), (0, 0)))
     return options
 
 
@@ -69,7 +112,7 @@ def fly_both(setting: str, seed: int, force: bool) -> tuple[list[float], list[fl
     obs_np, _ = ne.reset(seed=seed)
     reset = jax.jit(fenv.reset)
     step = jax.jit(fenv.step)
-    obs, state = reset(jax.random.PRNGKey(seed), params, install(ne))
+    obs, state = reset(jax.random.PRNGKey(seed), params, install(ne, seed))
     worst = float(np.max(np.abs(np.asarray(obs) - obs_np)))
     rng = np.random.default_rng(seed)
     ours, theirs = [], []
@@ -100,7 +143,7 @@ def test_float64_slots_equal_numpy(setting: str, x64: Any) -> None:
     assert worst <= 1e-6
 
 
-@pytest.mark.parametrize("setting", sorted(SETTINGS))
+@pytest.mark.parametrize("setting", ["paper", "random", "multiuser", "csi per slot"])
 def test_float64_flight_follows_numpy(setting: str, x64: Any) -> None:
     """Flown on its own for a whole flight: equal until the projection's lens corner near qF
     (an intersection of two near-tangent circles, ill-conditioned) amplifies the last bits."""
@@ -130,10 +173,11 @@ def test_vmap_of_jit_matches_one_by_one(setting: str) -> None:
     actions = jax.random.uniform(jax.random.PRNGKey(1), (K, *fenv.action_space.shape), minval=-1.0, maxval=1.0)
     _, _, reward, _, _ = step(keys, state, actions, params)
     assert obs.shape == (K, *fenv.observation_space.shape) and reward.shape == (K,)
+    reset_one, step_one = jax.jit(fenv.reset), jax.jit(fenv.step)
     for i in range(K):
-        o, s = fenv.reset(keys[i], params)
+        o, s = reset_one(keys[i], params)
         np.testing.assert_allclose(np.asarray(o), np.asarray(obs[i]), rtol=1e-6, atol=1e-6)
-        _, _, r, _, _ = fenv.step(keys[i], s, actions[i], params)
+        _, _, r, _, _ = step_one(keys[i], s, actions[i], params)
         np.testing.assert_allclose(float(r), float(reward[i]), rtol=1e-5)
     assert bool(jnp.all(jnp.isfinite(reward)))
 
@@ -146,12 +190,12 @@ def test_vmap_over_params() -> None:
     in_axes = params._replace(
         instance=jax.tree_util.tree_map(lambda _: None, params.instance)._replace(gamma0=0), ranges=None, users=None
     )
-    reset = jax.vmap(fenv.reset, in_axes=(None, in_axes))
+    reset = jax.jit(jax.vmap(fenv.reset, in_axes=(None, in_axes)))
     _, state = reset(jax.random.PRNGKey(0), batch)
-    step = jax.vmap(fenv.step, in_axes=(None, 0, None, in_axes))
+    step = jax.jit(jax.vmap(fenv.step, in_axes=(None, 0, None, in_axes)))
     _, _, reward, _, _ = step(jax.random.PRNGKey(0), state, jnp.zeros(2), batch)
-    _, state_1 = fenv.reset(jax.random.PRNGKey(0), params)
-    _, _, reward_1, _, _ = fenv.step(jax.random.PRNGKey(0), state_1, jnp.zeros(2), params)
+    _, state_1 = jax.jit(fenv.reset)(jax.random.PRNGKey(0), params)
+    _, _, reward_1, _, _ = jax.jit(fenv.step)(jax.random.PRNGKey(0), state_1, jnp.zeros(2), params)
     np.testing.assert_allclose(float(reward[0]), float(reward_1), rtol=1e-6)
     assert float(reward[1]) > float(reward[0])
 
@@ -188,7 +232,9 @@ def test_gymnasium_adapters_step_it() -> None:
     N = 50 slots through the Gymnasium API, and the vector env's reset the step after."""
     from gymnasium.envs.functional_jax_env import FunctionalJaxEnv, FunctionalJaxVectorEnv
 
-    env = FunctionalJaxEnv(RisUavFuncEnv("RisUav-v0", T=50.0))
+    func_env = RisUavFuncEnv("RisUav-v0", T=50.0)
+    func_env.transform(jax.jit)
+    env = FunctionalJaxEnv(func_env)
     obs, _ = env.reset(seed=0)
     assert env.observation_space.contains(np.asarray(obs))
     rewards = []
@@ -198,6 +244,7 @@ def test_gymnasium_adapters_step_it() -> None:
         assert not truncated
     assert terminated and isinstance(rewards[0], float) and all(r > 0 for r in rewards)
     venv = FunctionalJaxVectorEnv(RisUavFuncEnv("RisUav-v0", T=50.0), num_envs=3)
+    venv.func_env.transform(jax.jit)  # jit(vmap(...))
     obs, _ = venv.reset(seed=0)
     assert obs.shape == (3, 6)
     for _ in range(50):
