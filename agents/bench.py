@@ -6,7 +6,10 @@ reference measured in the same run.
 * SB3 PPO (``agents/hyperparams/ppo.yml``) through ``agents.sb3_adapter`` against
   ``make_vec_env`` (DummyVecEnv) at the same ``n_envs``;
 * SCA (``baselines.scaling.bench_sca``) wall time against N;
-* a profile of the vector env's hot path (per-call cost of each part of a step).
+* a profile of the vector env's hot path (per-call cost of each part of a step);
+* the functional JAX env (``ris_uav_env.functional``: ``jit(vmap(step))`` and a ``lax.scan`` over
+  a flight) against the NumPy vector env and CartPoleVectorEnv, for the paper's setting and a
+  1-bit RIS (``ris_uav_env.bench.bench_functional``; needs the ``jax`` extra, else skipped).
 
 Writes ``bench.json``, ``bench.md`` and ``bench_profile.txt`` (a cProfile of two flights at
 the largest size) under ``--out``; ``bench_quick.*`` with ``--quick``.
@@ -23,7 +26,9 @@ from pathlib import Path
 from typing import Any
 
 from ris_uav_env.bench import (
+    FUNCTIONAL_SETUPS,
     alternate,
+    bench_functional,
     bench_single,
     bench_vector,
     clock,
@@ -45,6 +50,7 @@ from ris_uav_env.records import (
 VECTOR_SIZES = (1, 64, 1024, 8192)
 PPO_N_ENVS = (8, 64, 256)
 SCA_N = (100, 300, 740)
+FUNCTIONAL_SIZES = (1024, 8192)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -58,6 +64,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ppo-n-envs", type=int, nargs="*", help=f"PPO n_envs (default {PPO_N_ENVS}; none to skip)")
     parser.add_argument("--ppo-rollouts", type=int, help="PPO rollouts per measurement (default 2; quick 1)")
     parser.add_argument("--sca-N", type=int, nargs="*", help=f"SCA slot counts (default {SCA_N}; none to skip)")
+    parser.add_argument(
+        "--functional-sizes",
+        type=int,
+        nargs="*",
+        help=f"functional JAX env sizes (default {FUNCTIONAL_SIZES}; none with --quick; none to skip)",
+    )
+    parser.add_argument(
+        "--functional-T",
+        type=float,
+        nargs=2,
+        metavar=("PAPER", "BITS"),
+        help="flight time T (s) of the functional benchmark's paper and 1-bit settings (default 740 740)",
+    )
     parser.add_argument(
         "--env", default="RisUav-v0", help="registered id of the single and vector env benchmarks (default RisUav-v0)"
     )
@@ -74,15 +93,21 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         "ppo_n_envs": args.ppo_n_envs if args.ppo_n_envs is not None else ([8] if quick else list(PPO_N_ENVS)),
         "ppo_rollouts": args.ppo_rollouts if args.ppo_rollouts is not None else 1 if quick else 2,
         "sca_N": args.sca_N if args.sca_N is not None else ([100] if quick else list(SCA_N)),
+        "functional_sizes": (
+            args.functional_sizes if args.functional_sizes is not None else ([] if quick else list(FUNCTIONAL_SIZES))
+        ),
+        "functional_T": list(args.functional_T) if args.functional_T else [740.0, 740.0],
         "T": 740.0,
         "env_id": args.env,
         "env_kwargs": {"T": 740.0} if args.env == "RisUav-v0" else {},
     }
-    for name in ("sizes", "ppo_n_envs", "sca_N"):
+    for name in ("sizes", "ppo_n_envs", "sca_N", "functional_sizes"):
         if any(v < 1 for v in settings[name]):
             raise ValueError(f"--{name.replace('_', '-')}: values must be >= 1, got {settings[name]}")
     if not (math.isfinite(settings["seconds"]) and settings["seconds"] > 0):
         raise ValueError(f"--seconds {settings['seconds']}: expected a finite time > 0")
+    if not all(math.isfinite(T) and T > 0 for T in settings["functional_T"]):
+        raise ValueError(f"--functional-T {settings['functional_T']}: expected flight times > 0 s")
     if settings["repeats"] < 1 or settings["ppo_rollouts"] < 1:
         raise ValueError("--repeats and --ppo-rollouts must be >= 1")
     import gymnasium as gym
@@ -269,6 +294,9 @@ def _markdown(report: dict[str, Any]) -> str:
             for row in sca["rows"]:
                 lines.append(f"| {row['N']} | {row['wall_s']:.2f} s | {row['iterations']} | {row['status']} |")
             lines.append("")
+    functional = report.get("functional")
+    if functional:
+        lines += _functional_markdown(functional)
     profile = report.get("profile")
     if profile:
         names = list(profile["rows"][0]["us_per_call"])
@@ -283,6 +311,58 @@ def _markdown(report: dict[str, Any]) -> str:
             lines.append(f"| {row['num_envs']} | {parts} | {row['step_us']:.1f} | {row['reset_us_per_step']:.1f} |")
         lines += ["", "A cProfile of two flights at the largest size is in the `_profile.txt` beside this file.", ""]
     return "\n".join(lines)
+
+
+def _functional_markdown(functional: dict[str, Any]) -> list[str]:
+    """The functional env's section of ``bench.md``."""
+    lines = ["## Functional JAX env (env-steps/s)", ""]
+    if "skipped" in functional:
+        return [*lines, f"Skipped: {functional['skipped']}", ""]
+    lines += [
+        f"JAX {functional['jax']} on `{functional['device']}`. Whole flights of `RisUav-v0` (N steps and a reset,"
+        " counted K (N + 1) env-steps as above); compilation timed apart and excluded.",
+        "",
+        "| setting | T | num_envs | NumPy vector env | jit(vmap(step)) | lax.scan | CartPoleVectorEnv "
+        "| step / NumPy | scan / NumPy | scan / CartPole | compile (step, scan) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for row in functional["rows"]:
+        r = row["results"]
+        compile_s = row["compile_s"]
+        lines.append(
+            f"| {row['setup']} | {row['env_kwargs']['T']:g} s | {row['num_envs']} "
+            f"| {_fmt_rate(r['numpy']['steps_per_s'])} "
+            f"| {_fmt_rate(r['jit(vmap(step))']['steps_per_s'])} | {_fmt_rate(r['lax.scan']['steps_per_s'])} "
+            f"| {_fmt_rate(r['CartPoleVectorEnv']['steps_per_s'])} | {row['step_vs_numpy']:.2f}x "
+            f"| {row['scan_vs_numpy']:.2f}x | {row['scan_vs_cartpole_vector']:.2f}x "
+            f"| {compile_s['jit(vmap(step))']:.0f} s, {compile_s['lax.scan']:.0f} s |"
+        )
+    targets = functional["targets"]
+    lines += ["", "| target at 8192 envs | best functional / NumPy | met |", "|---|---|---|"]
+    for setup, key in (("paper", "paper_vs_numpy_at_8192"), ("1-bit", "1-bit_vs_numpy_at_8192")):
+        ratios = [
+            max(row["step_vs_numpy"], row["scan_vs_numpy"])
+            for row in functional["rows"]
+            if row["setup"] == setup and row["num_envs"] == 8192
+        ]
+        if ratios:
+            met = "yes" if ratios[0] >= targets[key] else "**no**"
+            lines.append(f"| {setup}: >= {targets[key]:g}x | {ratios[0]:.2f}x | {met} |")
+    return [*lines, ""]
+
+
+def _functional(settings: dict[str, Any]) -> dict[str, Any]:
+    """``bench_functional`` on the settings' sizes and flight times, or why it was skipped."""
+    try:
+        import jax  # noqa: F401
+    except ImportError:
+        return {"skipped": "jax is not installed (pip install ris-uav-env[jax])"}
+    T_paper, T_bits = settings["functional_T"]
+    setups = {
+        "paper": {**FUNCTIONAL_SETUPS["paper"], "T": T_paper},
+        "1-bit": {**FUNCTIONAL_SETUPS["1-bit"], "T": T_bits},
+    }
+    return bench_functional(settings, setups)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -304,6 +384,8 @@ def run(args: argparse.Namespace) -> int:
         from baselines.scaling import bench_sca
 
         report["sca"] = bench_sca(settings["sca_N"])
+    if settings["functional_sizes"]:
+        report["functional"] = _functional(settings)
     report["profile"] = profile_hot_path([K for K in settings["sizes"] if K >= 64] or settings["sizes"], 1.0)
     cprofile = cprofile_flight(max(settings["sizes"]))
     report["load_after"] = [round(v, 2) for v in os.getloadavg()]

@@ -70,3 +70,19 @@ def may_hold(xp: Any, mask: Any) -> bool:
 def sqrt(x: Any) -> Any:
     """``np.sqrt``, or ``jax.numpy.sqrt`` for a JAX array (``energy.RotaryWing.array_power``)."""
     return np.sqrt(x) if type(x) is np.ndarray else namespace(x).sqrt(x)
+
+
+def unit_order(x: Any) -> Any:
+    """The order of values in [0, 1] along the last axis (``argsort``), for JAX: one sort of
+    integer keys, the value quantised to the float's resolution in the high bits and the index
+    in the low bits (ties within that resolution go by index). XLA's CPU sort of one integer
+    array runs several times faster than its ``argsort``, a sort of two arrays."""
+    import jax.numpy as jnp
+
+    n = x.shape[-1]
+    index_bits = max(1, (n - 1).bit_length())
+    key = jnp.int64 if x.dtype == jnp.float64 else jnp.int32
+    levels = 2 ** (8 * jnp.dtype(key).itemsize - 1 - index_bits)
+    quantised = jnp.minimum(jnp.floor(x * levels), levels - 1).astype(key)
+    keys = jnp.sort(quantised * (1 << index_bits) + jnp.arange(n, dtype=key), axis=-1)
+    return keys & ((1 << index_bits) - 1)

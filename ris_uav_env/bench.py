@@ -307,6 +307,32 @@ def bench_functional(settings: dict[str, Any], setups: dict[str, dict[str, Any]]
     each rate is the best of ``settings["repeats"]``, wall-clock (CPU time in the record).
     Returns one row per setup and size; ``jax`` is imported here only.
     """
+    import jax
+
+    setups = FUNCTIONAL_SETUPS if setups is None else setups
+    rows = []
+    for name, env_kwargs in setups.items():
+        for K in settings["functional_sizes"]:
+            row = _functional_row(env_kwargs, K, settings["repeats"])
+            rows.append({"setup": name, **row})
+            r = row["results"]
+            print(
+                f"functional {name} K={K}: numpy {r['numpy']['steps_per_s'] / 1e6:.2f} M/s, "
+                f"jit(vmap(step)) {r['jit(vmap(step))']['steps_per_s'] / 1e6:.2f} M/s, "
+                f"lax.scan {r['lax.scan']['steps_per_s'] / 1e6:.2f} M/s, "
+                f"CartPoleVectorEnv {r['CartPoleVectorEnv']['steps_per_s'] / 1e6:.2f} M/s",
+                flush=True,
+            )
+    return {
+        "rows": rows,
+        "device": str(jax.devices()[0]),
+        "jax": jax.__version__,
+        "targets": {"paper_vs_numpy_at_8192": 3.0, "1-bit_vs_numpy_at_8192": 10.0},
+    }
+
+
+def _functional_row(env_kwargs: dict[str, Any], K: int, repeats: int) -> dict[str, Any]:
+    """``bench_functional``'s four measurements of ``RisUav-v0`` with ``env_kwargs`` at K envs."""
     import gymnasium as gym
     import jax
     import jax.numpy as jnp
@@ -315,98 +341,73 @@ def bench_functional(settings: dict[str, Any], setups: dict[str, dict[str, Any]]
 
     from ris_uav_env.functional import make
 
-    setups = FUNCTIONAL_SETUPS if setups is None else setups
-    rows = []
-    for name, env_kwargs in setups.items():
-        env, params = make("RisUav-v0", **env_kwargs)
-        reset = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
-        step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))
-        N = env.base.N
+    env, params = make("RisUav-v0", **env_kwargs)
+    N = env.base.N
+    reset = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))
+    step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))
 
-        def episode(keys: Any, bank: Any, env: Any = env, N: int = N) -> Any:
-            _, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+    def episode(keys: Any, bank: Any) -> Any:
+        _, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
 
-            def body(carry: Any, i: Any) -> Any:
-                state, total = carry
-                _, state, reward, _, _ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-                    keys, state, bank[i % ACTION_BANK], params
-                )
-                return (state, total + reward), None
-
-            (state, total), _ = jax.lax.scan(body, (state, jnp.zeros(keys.shape[0])), jnp.arange(N))
-            return total
-
-        scan = jax.jit(episode)
-        for K in settings["functional_sizes"]:
-            rng = np.random.default_rng(K)
-            actions = rng.uniform(-1, 1, (ACTION_BANK, K, 2)).astype(np.float32)
-            bank = jnp.asarray(actions)
-            keys = jax.random.split(jax.random.PRNGKey(0), K)
-            start = clock()
-            _, state = reset(keys, params)
-            jax.block_until_ready(step(keys, state, bank[0], params))
-            compile_step = since(start)["wall_s"]
-            start = clock()
-            jax.block_until_ready(scan(keys, bank))
-            compile_scan = since(start)["wall_s"]
-
-            def loop(K: int = K, keys: Any = keys, bank: Any = bank) -> dict[str, float]:
-                start = clock()
-                _, state = reset(keys, params)
-                for i in range(N):
-                    _, state, reward, _, _ = step(keys, state, bank[i % ACTION_BANK], params)
-                jax.block_until_ready(reward)
-                return steps_rate(K * (N + 1), since(start))
-
-            def scanned(K: int = K, keys: Any = keys, bank: Any = bank) -> dict[str, float]:
-                start = clock()
-                jax.block_until_ready(scan(keys, bank))
-                return steps_rate(K * (N + 1), since(start))
-
-            native = gym.make_vec("RisUav-v0", num_envs=K, **env_kwargs)
-            native.reset(seed=0)
-            _vector_calls(native, actions, N + 1)  # the pooled buffers paged in
-            cartpole = CartPoleVectorEnv(num_envs=K)
-            cartpole.reset(seed=0)
-            cartpole_actions = rng.integers(0, 2, (ACTION_BANK, K))
-            results = alternate(
-                {
-                    "numpy": lambda K=K, native=native, actions=actions: steps_rate(
-                        K * (N + 1), _vector_calls(native, actions, N + 1)
-                    ),
-                    "CartPoleVectorEnv": lambda K=K, cartpole=cartpole, a=cartpole_actions: steps_rate(
-                        K * (N + 1), _vector_calls(cartpole, a, N + 1)
-                    ),
-                    "jit(vmap(step))": loop,
-                    "lax.scan": scanned,
-                },
-                settings["repeats"],
+        def body(carry: Any, i: Any) -> Any:
+            state, total = carry
+            _, state, reward, _, _ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+                keys, state, bank[i % ACTION_BANK], params
             )
-            numpy_rate = results["numpy"]["steps_per_s"]
-            rows.append(
-                {
-                    "setup": name,
-                    "env_kwargs": env_kwargs,
-                    "num_envs": K,
-                    "N": N,
-                    "results": results,
-                    "compile_s": {"jit(vmap(step))": compile_step, "lax.scan": compile_scan},
-                    "step_vs_numpy": results["jit(vmap(step))"]["steps_per_s"] / numpy_rate,
-                    "scan_vs_numpy": results["lax.scan"]["steps_per_s"] / numpy_rate,
-                    "scan_vs_cartpole_vector": results["lax.scan"]["steps_per_s"]
-                    / results["CartPoleVectorEnv"]["steps_per_s"],
-                }
-            )
-            print(
-                f"functional {name} K={K}: numpy {numpy_rate / 1e6:.2f} M/s, "
-                f"jit(vmap(step)) {results['jit(vmap(step))']['steps_per_s'] / 1e6:.2f} M/s, "
-                f"lax.scan {results['lax.scan']['steps_per_s'] / 1e6:.2f} M/s, "
-                f"CartPoleVectorEnv {results['CartPoleVectorEnv']['steps_per_s'] / 1e6:.2f} M/s",
-                flush=True,
-            )
+            return (state, total + reward), None
+
+        (_, total), _ = jax.lax.scan(body, (state, jnp.zeros(keys.shape[0])), jnp.arange(N))
+        return total
+
+    scan = jax.jit(episode)
+    rng = np.random.default_rng(K)
+    actions = rng.uniform(-1, 1, (ACTION_BANK, K, 2)).astype(np.float32)
+    bank = jnp.asarray(actions)
+    keys = jax.random.split(jax.random.PRNGKey(0), K)
+    start = clock()
+    _, state = reset(keys, params)
+    jax.block_until_ready(step(keys, state, bank[0], params))
+    compile_step = since(start)["wall_s"]
+    start = clock()
+    jax.block_until_ready(scan(keys, bank))
+    compile_scan = since(start)["wall_s"]
+
+    def loop() -> dict[str, float]:
+        start = clock()
+        _, state = reset(keys, params)
+        for i in range(N):
+            _, state, reward, _, _ = step(keys, state, bank[i % ACTION_BANK], params)
+        jax.block_until_ready(reward)
+        return steps_rate(K * (N + 1), since(start))
+
+    def scanned() -> dict[str, float]:
+        start = clock()
+        jax.block_until_ready(scan(keys, bank))
+        return steps_rate(K * (N + 1), since(start))
+
+    native = gym.make_vec("RisUav-v0", num_envs=K, **env_kwargs)
+    native.reset(seed=0)
+    _vector_calls(native, actions, N + 1)  # the pooled buffers paged in
+    cartpole = CartPoleVectorEnv(num_envs=K)
+    cartpole.reset(seed=0)
+    cartpole_actions = rng.integers(0, 2, (ACTION_BANK, K))
+    results = alternate(
+        {
+            "numpy": lambda: steps_rate(K * (N + 1), _vector_calls(native, actions, N + 1)),
+            "CartPoleVectorEnv": lambda: steps_rate(K * (N + 1), _vector_calls(cartpole, cartpole_actions, N + 1)),
+            "jit(vmap(step))": loop,
+            "lax.scan": scanned,
+        },
+        repeats,
+    )
+    numpy_rate = results["numpy"]["steps_per_s"]
     return {
-        "rows": rows,
-        "device": str(jax.devices()[0]),
-        "jax": jax.__version__,
-        "targets": {"paper_vs_numpy_at_8192": 3.0, "1-bit_vs_numpy_at_8192": 10.0},
+        "env_kwargs": env_kwargs,
+        "num_envs": K,
+        "N": N,
+        "results": results,
+        "compile_s": {"jit(vmap(step))": compile_step, "lax.scan": compile_scan},
+        "step_vs_numpy": results["jit(vmap(step))"]["steps_per_s"] / numpy_rate,
+        "scan_vs_numpy": results["lax.scan"]["steps_per_s"] / numpy_rate,
+        "scan_vs_cartpole_vector": results["lax.scan"]["steps_per_s"] / results["CartPoleVectorEnv"]["steps_per_s"],
     }

@@ -37,7 +37,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env._xp import is_jax, namespace
+from ris_uav_env._xp import is_jax, namespace, unit_order
 from ris_uav_env.channel import (
     Channel,
     ChannelBatch,
@@ -381,7 +381,8 @@ def _snr_discrete(
         nearest = xp.abs(a + half_turn * u.sum(axis=-1))
         if not optimal:
             return scenario.gamma0 * (nearest / d_UR) ** 2
-        U = xp.cumsum(xp.take_along_axis(u, xp.argsort(first, axis=-1), axis=-1), axis=-1)
+        order = np.argsort(first, axis=-1) if xp is np else unit_order(first)
+        U = xp.cumsum(xp.take_along_axis(u, order, axis=-1), axis=-1)
         ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
         swept = xp.abs(ends[..., :, None] + U[..., None, :])
         best = xp.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
