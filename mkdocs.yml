@@ -56,6 +56,7 @@ nav:
       - Adding a variant: tutorials/variant.md
   - The ris-uav command: cli.md
   - Scaling out (Ray, RLlib): scaling.md
+  - The functional JAX env: jax.md
   - Results:
       - Overview: results.md
       - The published agent numbers (test range):
@@ -127,6 +128,7 @@ nav:
           - "Record: results after the refactor": results/refactor/compare_results.md
           - "Record: before and after the flight core": results/refactor/flight_core.md
           - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
+          - "Record: the functional JAX env": results/jax/bench.md
   - Code layout: layout.md
   - API reference:
       - Core (ris_uav_env): api/core.md

@@ -252,3 +252,16 @@ def test_gymnasium_adapters_step_it() -> None:
     assert bool(jnp.all(terminated))
     obs, reward, terminated, _, _ = venv.step(jnp.zeros((3, 2)))
     assert not bool(jnp.any(terminated)) and np.all(np.asarray(venv.state.n) == 1)
+
+
+def test_bench_functional_measures_every_method_and_reports_them() -> None:
+    """``ris-uav bench``'s functional part, at 4 envs and N = 60 (no timing is asserted)."""
+    from agents.bench import _functional_markdown
+    from ris_uav_env.bench import bench_functional
+
+    report = bench_functional({"functional_sizes": [4], "repeats": 1}, {"paper": {"T": 60.0}})
+    (row,) = report["rows"]
+    assert set(row["results"]) == {"numpy", "CartPoleVectorEnv", "jit(vmap(step))", "lax.scan"}
+    assert all(r["steps_per_s"] > 0 and r["env_steps"] == 4 * 61 for r in row["results"].values())
+    markdown = "\n".join(_functional_markdown(report))
+    assert "| paper | 60 s | 4 |" in markdown and "lax.scan" in markdown
