@@ -37,6 +37,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ris_uav_env._xp import is_jax, namespace, unit_order
 from ris_uav_env.channel import (
     Channel,
     ChannelBatch,
@@ -146,7 +147,7 @@ class OptimalPhases(PhaseModel):
     def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
         # Eq. (13) equals eq. (5) with these phases and costs O(1) per slot instead of O(M).
         A, B = gains_of(scenario, channel.h_tilde, channel.h_rg)
-        if np.ndim(A) == 0:
+        if np.ndim(A) == 0 and not is_jax(A):
             # Python floats keep the single env on ``math`` speed (see ``_xp``).
             A, B = float(A), float(B)
         return functools.partial(_snr_aligned_at, scenario, A, B)
@@ -315,18 +316,19 @@ class DiscretePhases(PhaseModel):
         # The per-flight parts are computed here once; ``phases`` gives the same phases
         # explicitly, and the tests check that the two agree with eq. (5).
         magnitude, angle, slope = cascade_polar(scenario, channel)
+        xp = namespace(magnitude)
         per_level = self.L / (2 * np.pi)
         # -u_i = -(arg a0 - arg c_i) L / (2 pi) - 1/2 (``nearest_levels``' u_i), whose fractional
         # part is first_i.
-        offset = -(np.angle(channel.h_tilde)[..., None] - angle) * per_level - 0.5
-        direct = np.sqrt(scenario.rho) * np.abs(channel.h_tilde)
-        if np.ndim(direct) == 0:
+        offset = -(xp.angle(channel.h_tilde)[..., None] - angle) * per_level - 0.5
+        direct = xp.sqrt(scenario.rho) * xp.abs(channel.h_tilde)
+        if np.ndim(direct) == 0 and not is_jax(direct):
             direct = float(direct)
         # Batches build e^{j 2 pi first_i / L} without a complex exp per element (the costliest
         # ufunc at K = 1024): it is e^{j 2 pi offset_i / L} w^i e^{-j 2 pi floor(-u_i) / L} with
         # w = e^{-j 2 pi (d / lambda) phi_UR}, since 2 pi / L * rate_of_u_i = slope_i.
         batch = (
-            magnitude * np.exp(2j * np.pi / self.L * offset),
+            magnitude * xp.exp(2j * np.pi / self.L * offset),
             complex(-2j * np.pi * scenario.d_over_lambda),
             np.exp(-2j * np.pi * np.arange(self.L) / self.L),
         )
@@ -348,11 +350,13 @@ def _snr_discrete(
     batch_parts: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any,
 ) -> Any:  # fmt: skip
     phi_UR = (scenario.w_R[0] - x) / d_UR
-    batch = isinstance(phi_UR, np.ndarray)
+    xp = namespace(phi_UR)
+    # JAX (under jit and vmap, one flight's values are 0-d) takes the batch branch.
+    batch = isinstance(phi_UR, np.ndarray) or xp is not np
     # first_i = 1 - r_i in units of 2 pi / L: the offset of element i's first crossing
     # (``optimal_levels``); ``offset + rate_of_u phi_UR`` is -u_i.
     minus_u = offset + rate_of_u * (phi_UR[..., None] if batch else phi_UR)
-    whole = np.floor(minus_u)
+    whole = xp.floor(minus_u)
     first = minus_u - whole  # 5x faster than "% 1.0" on arrays
     # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight. Element i's term
     # of the "nearest" assignment is magnitude_i e^{j psi_i} = e^{-j pi / L} u_i with
@@ -361,18 +365,27 @@ def _snr_discrete(
     spin, half_turn, rotation, inverse, gap = sweep
     if batch:
         base, step, unwind = batch_parts
-        progression = np.empty(first.shape, dtype=np.complex128)
-        progression[..., 0] = 1.0
-        progression[..., 1:] = np.exp(step * phi_UR)[..., None]
-        np.cumprod(progression, axis=-1, out=progression)  # w^i
-        u = base * progression * unwind[whole.astype(np.int64) & (len(unwind) - 1)]
-        nearest = np.abs(a + half_turn * u.sum(axis=-1))
+        w = xp.exp(step * phi_UR)[..., None]
+        if xp is np:
+            progression = np.empty(first.shape, dtype=np.complex128)
+            progression[..., 0] = 1.0
+            progression[..., 1:] = w
+            np.cumprod(progression, axis=-1, out=progression)  # w^i
+        else:
+            ones = xp.ones((*first.shape[:-1], 1), dtype=w.dtype)
+            progression = xp.cumprod(
+                xp.concatenate([ones, xp.broadcast_to(w, (*first.shape[:-1], first.shape[-1] - 1))], axis=-1), axis=-1
+            )
+            unwind, rotation = xp.asarray(unwind), xp.asarray(rotation)
+        u = base * progression * unwind[whole.astype(int) & (len(unwind) - 1)]
+        nearest = xp.abs(a + half_turn * u.sum(axis=-1))
         if not optimal:
             return scenario.gamma0 * (nearest / d_UR) ** 2
-        U = np.cumsum(np.take_along_axis(u, np.argsort(first, axis=-1), axis=-1), axis=-1)
+        order = np.argsort(first, axis=-1) if xp is np else unit_order(first)
+        U = xp.cumsum(xp.take_along_axis(u, order, axis=-1), axis=-1)
         ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
-        swept = np.abs(ends[..., :, None] + U[..., None, :])
-        best = np.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
+        swept = xp.abs(ends[..., :, None] + U[..., None, :])
+        best = xp.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
         return scenario.gamma0 * (best / d_UR) ** 2
     u = magnitude * np.exp(spin * first)
     nearest = abs(a + half_turn * complex(u.sum()))
@@ -420,7 +433,7 @@ def draw_estimation_error(
     from the geometry, stay exact. Draw order: one estimate's e_tilde, then its M entries of
     e_RG; with ``slots``, slot by slot, each entry's real then imaginary part.
     """
-    nlos = np.sqrt(scenario.rho * rg_distance(scenario) ** -scenario.alpha / (1 + scenario.beta))
+    nlos = nlos_amplitude(scenario)
     if slots is not None:
         # One draw of interleaved (re, im) pairs viewed as complex: a quarter of ``_cn``'s cost
         # for the N (M + 1) entries that every reset of a per-slot estimate needs.
@@ -431,6 +444,13 @@ def draw_estimation_error(
     e[0] = _cn(rng, ())
     e[1:] = nlos * _cn(rng, (scenario.M,))
     return np.sqrt(csi_error) * e
+
+
+def nlos_amplitude(scenario: Any) -> Any:
+    """sqrt(rho d_RG^-alpha / (1 + beta)): the standard deviation of an entry of h_RG's NLoS
+    part in eq. (4), the scale of its estimation error (``draw_estimation_error``)."""
+    d_RG = rg_distance(scenario)
+    return namespace(d_RG).sqrt(scenario.rho * d_RG**-scenario.alpha / (1 + scenario.beta))
 
 
 class SlotEstimates(NamedTuple):
@@ -498,13 +518,21 @@ class EstimatedCsiPhases(PhaseModel):
         if channel is None:
             raise ValueError(f"phase_mode={self.name!r} draws its state from the channel: pass channel")
         errors = draw_estimation_error(scenario, self.csi_error, rng, slots=scenario.N)
+        return self.slot_estimates(scenario, channel, errors)
+
+    def slot_estimates(self, scenario: Any, channel: Any, errors: Any) -> SlotEstimates:
+        """The ``SlotEstimates`` of a flight whose slots' estimation errors are ``errors``
+        (N, M + 1) (NumPy, or JAX without the Python lists)."""
         h_tilde = channel.h_tilde + errors[:, 0]
         h_rg = channel.h_rg + errors[:, 1:]
-        magnitude = np.abs(h_rg)
+        xp = namespace(h_rg)
+        magnitude = xp.abs(h_rg)
         # The observation's constants depend on the estimate through |h| only, so the
         # magnitudes serve both (|(|z|)| = |z| exactly).
         B = _mismatched_B(scenario, channel.h_rg, h_tilde, h_rg, magnitude)
-        constants = flight_constants(scenario, np.abs(h_tilde), magnitude)
+        constants = flight_constants(scenario, xp.abs(h_tilde), magnitude)
+        if xp is not np:
+            return SlotEstimates(errors[0], B, constants)
         rows = list(zip(*(c.tolist() for c in constants), strict=True))
         return SlotEstimates(errors[0], B, constants, B.tolist(), rows)
 
@@ -547,7 +575,8 @@ class EstimatedCsiPhases(PhaseModel):
         return e
 
     def observed(self, channel: Any, state: Any) -> Any:
-        e = np.asarray(state.first if self.slotwise else state)
+        e = state.first if self.slotwise else state
+        e = e if is_jax(e) else np.asarray(e)
         if isinstance(channel, Channel):
             return Channel(h_tilde=channel.h_tilde + complex(e[0]), h_rg=channel.h_rg + e[1:])
         return ChannelBatch(channel.h_tilde + e[..., 0], channel.h_rg + e[..., 1:])
@@ -560,14 +589,16 @@ class EstimatedCsiPhases(PhaseModel):
         return optimal_phases(scenario, self.observed(channel, state), x, y)
 
     def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
-        A = np.sqrt(scenario.rho) * np.asarray(channel.h_tilde)
+        xp = namespace(channel.h_tilde)
+        A = xp.sqrt(scenario.rho) * xp.asarray(channel.h_tilde)
+        traced = xp is not np
         if self.slotwise:
-            if np.ndim(A):
+            if np.ndim(A) or traced:
                 return functools.partial(_snr_slotwise, scenario, A, state.B, None)
             return functools.partial(_snr_slotwise, scenario, complex(A), state.B, state.B_list)
         estimate = self.observed(channel, state)
         B = _mismatched_B(scenario, channel.h_rg, estimate.h_tilde, estimate.h_rg)
-        if np.ndim(A) == 0:
+        if np.ndim(A) == 0 and not traced:
             A, B = complex(A), complex(B)
         return functools.partial(_snr_mismatched, scenario, A, B)
 
@@ -612,11 +643,15 @@ def _mismatched_B(scenario: Any, h_rg: Any, h_hat_tilde: Any, h_hat_rg: Any, mag
     # e^{j arg z} = z / |z| (z = 0 has probability 0 under a Gaussian error), divided on the
     # real and imaginary parts: a third of the cost of exp(1j * angle(z)) over the N M entries
     # of per-slot estimates.
-    z = np.ascontiguousarray(h_hat_rg)
-    magnitude = np.abs(z) if magnitude is None else magnitude
-    unit = (z.view(np.float64).reshape(*z.shape, 2) / magnitude[..., None]).view(np.complex128)[..., 0]
-    aligned = np.einsum("...i,...i->...", np.conj(h_rg), unit)
-    return np.sqrt(scenario.rho) * (h_hat_tilde / np.abs(h_hat_tilde)) * aligned
+    xp = namespace(h_hat_rg, h_rg)
+    if xp is np:
+        z = np.ascontiguousarray(h_hat_rg)
+        magnitude = np.abs(z) if magnitude is None else magnitude
+        unit = (z.view(np.float64).reshape(*z.shape, 2) / magnitude[..., None]).view(np.complex128)[..., 0]
+    else:
+        unit = h_hat_rg / (xp.abs(h_hat_rg) if magnitude is None else magnitude)
+    aligned = xp.einsum("...i,...i->...", xp.conj(h_rg), unit)
+    return xp.sqrt(scenario.rho) * (h_hat_tilde / xp.abs(h_hat_tilde)) * aligned
 
 
 def _snr_mismatched(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any) -> Any:
