@@ -80,6 +80,13 @@ def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", choices=ALGOS, required=True, help="the SB3 algorithm")
+    parser.add_argument(
+        "--backend",
+        choices=("sb3", "jax"),
+        default="sb3",
+        help="sb3: Stable-Baselines3 on the NumPy env; jax: PPO in JAX on ris_uav_env.functional, one jit "
+        "(agents.jax_ppo; --params sets its PPOConfig) (default: %(default)s)",
+    )
     parser.add_argument("--env", default="RisUav-v0", help="Gymnasium id (default: %(default)s)")
     parser.add_argument("--timesteps", type=int, help="environment steps in total (default: n_timesteps of the yml)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the run; env i is seeded seed + i (default: 0)")
@@ -518,6 +525,10 @@ def _remove_new(out: Path, before: set[Path], created: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.backend == "jax":
+        from agents import jax_ppo
+
+        return jax_ppo.run(args)
     import torch
 
     setup = prepare(args)
