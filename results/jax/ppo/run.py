@@ -1,0 +1,171 @@
+"""``python results/jax/ppo/run.py``: JAX PPO against SB3 PPO on RisUav-v0, trained and timed in one run.
+
+1. The configuration: the candidate of ``selection.json`` (``tune.py``, validation draws) with the
+   best mean ratio to SCA.
+2. SB3 PPO, ``ris-uav train --algo ppo`` with agents/hyperparams/ppo.yml's RisUav-v0 entry for
+   ``SB3_STEPS`` steps (one evaluation and one checkpoint, at the end: the periodic ones would
+   add flights to its time), and JAX PPO, ``ris-uav train --algo ppo --backend jax`` with the
+   chosen configuration, one after the other, each a fresh process on one thread (torch's
+   ``--threads 1``; XLA's ``--threads 1``). Wall time: the whole process (imports, JAX's
+   compilation, the final evaluation flight included) and the training call alone (``run.json``).
+3. Both policies, SCA (``baselines.sca``) and the heuristic HT/PB fly the same ``TEST_DRAWS`` test
+   draws (``ris_uav_env.seeds.test_seeds``), scored by ``baselines.compare``: ratio to SCA per
+   draw, mean with a 95% percentile-bootstrap CI (``baselines.stats.bootstrap_ci``).
+
+Writes ``summary.json`` and ``summary.md`` beside this file (the two runs' folders go to a
+temporary folder; the JAX policy is kept as ``policy.npz``).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[2]
+sys.path.insert(0, str(ROOT))
+
+import numpy as np  # noqa: E402
+
+from baselines.stats import bootstrap_ci  # noqa: E402
+from ris_uav_env.records import markdown_table, provenance, provenance_markdown, write_json, write_text  # noqa: E402
+from ris_uav_env.seeds import test_seeds  # noqa: E402
+
+SB3_STEPS = 300_000
+TEST_DRAWS = 100
+SEED = 0
+
+
+def chosen() -> tuple[str, dict[str, Any]]:
+    """The name and ``PPOConfig`` overrides of the best candidate on validation draws."""
+    record = json.loads((HERE / "selection.json").read_text())
+    name = max(record["candidates"], key=lambda n: record["candidates"][n]["ratio_mean"])
+    return name, record["candidates"][name]["config"]
+
+
+def timed(argv: list[str]) -> float:
+    """Run ``python -m agents.cli ARGV`` to its end; its wall time, s."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "agents.cli", *argv], check=True, cwd=ROOT, env=env)
+    return time.perf_counter() - start
+
+
+def ratio(rates: list[float], reference: list[float]) -> dict[str, Any]:
+    values = np.asarray(rates) / np.asarray(reference)
+    return {"mean": float(values.mean()), "ci95": bootstrap_ci(values), "worst": float(values.min())}
+
+
+def main() -> int:
+    from agents.jax_ppo import load_policy as load_jax_policy
+    from agents.policy import load_policy
+    from baselines.compare import HeuristicMethod, PolicyMethod, ScaMethod, compare
+    from ris_uav_env.phases import draw_flight
+    from ris_uav_env.scenario import Scenario
+
+    record: dict[str, Any] = {**provenance("python results/jax/ppo/run.py"), "load_average_at_start": os.getloadavg()}
+    name, overrides = chosen()
+    jax_steps = overrides["total_timesteps"]
+    params = [f"{k}={v!r}" for k, v in overrides.items() if k != "total_timesteps"]
+    work = Path(tempfile.mkdtemp(prefix="jax-ppo-run-"))
+    sb3_argv = ["train", "--algo", "ppo", "--timesteps", str(SB3_STEPS), "--seed", str(SEED), "--threads", "1"]
+    sb3_argv += ["--eval-freq", str(SB3_STEPS), "--eval-episodes", "1", "--checkpoint-freq", str(SB3_STEPS)]
+    sb3_argv += ["--no-progress", "--out", str(work / "sb3")]
+    jax_argv = ["train", "--algo", "ppo", "--backend", "jax", "--timesteps", str(jax_steps), "--seed", str(SEED)]
+    jax_argv += ["--threads", "1", "--eval-episodes", "1", "--out", str(work / "jax"), "--params", *params]
+    wall = {"sb3": timed(sb3_argv), "jax": timed(jax_argv)}
+    runs = {k: json.loads((work / k / "run.json").read_text()) for k in ("sb3", "jax")}
+    shutil.copyfile(work / "jax" / "policy.npz", HERE / "policy.npz")
+
+    scenario = Scenario()
+    seeds = test_seeds(TEST_DRAWS)
+    methods = [
+        PolicyMethod(load_jax_policy(HERE / "policy.npz"), name="JAX PPO"),
+        PolicyMethod(load_policy(work / "sb3" / "model.zip"), name="SB3 PPO"),
+        ScaMethod(),
+        HeuristicMethod(),
+    ]
+    rates: dict[str, list[float]] = {m.name: [] for m in methods}
+    for seed in seeds:
+        channel, theta = draw_flight(scenario, seed, "random")
+        for method, result in compare(scenario, channel, methods, theta).items():
+            rates[method].append(result.average_rate)
+    shutil.rmtree(work)
+    sca = rates["JT&PB"]
+    record.update(
+        chosen={"name": name, "config": overrides},
+        commands={"sb3": "ris-uav " + " ".join(sb3_argv), "jax": "ris-uav " + " ".join(jax_argv)},
+        steps={"sb3": SB3_STEPS, "jax": jax_steps},
+        process_wall_time_s=wall,
+        training_wall_time_s={k: runs[k]["wall_time_s"] for k in runs},
+        speedup={
+            "process": wall["sb3"] / wall["jax"],
+            "training": runs["sb3"]["wall_time_s"] / runs["jax"]["wall_time_s"],
+        },
+        seeds=seeds,
+        average_rate=rates,
+        ratio_to_sca={n: ratio(rates[n], sca) for n in ("JAX PPO", "SB3 PPO", "HT/PB")},
+        load_average_at_end=os.getloadavg(),
+    )
+    write_json(HERE / "summary.json", record)
+    write_text(HERE / "summary.md", markdown(record))
+    print(markdown(record))
+    return 0
+
+
+def markdown(record: dict[str, Any]) -> str:
+    r, wall, train = record["ratio_to_sca"], record["process_wall_time_s"], record["training_wall_time_s"]
+
+    def cell(n: str) -> str:
+        return f"{r[n]['mean']:.4f} ({r[n]['ci95'][0]:.4f}-{r[n]['ci95'][1]:.4f})"
+
+    rows = [
+        ("JAX PPO", record["steps"]["jax"], cell("JAX PPO"), f"{r['JAX PPO']['worst']:.4f}", f"{train['jax']:.1f}",
+         f"{wall['jax']:.1f}"),
+        ("SB3 PPO", record["steps"]["sb3"], cell("SB3 PPO"), f"{r['SB3 PPO']['worst']:.4f}", f"{train['sb3']:.1f}",
+         f"{wall['sb3']:.1f}"),
+        ("HT/PB (heuristic)", "-", cell("HT/PB"), f"{r['HT/PB']['worst']:.4f}", "-", "-"),
+    ]  # fmt: skip
+    seeds = record["seeds"]
+    m = record["machine"]
+    return "\n".join(
+        [
+            "# PPO in JAX against SB3 PPO on RisUav-v0",
+            "",
+            f"Test draws: seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} draws), scored once. Ratio = R-bar / SCA's "
+            "(JT&PB) per draw, mean (95% percentile-bootstrap CI). Both agents trained and timed in this run, one "
+            f"after the other, seed {SEED}, each in a fresh process on one thread, on `{m['uname']}` with "
+            f"{m['nproc']} CPUs shared with other jobs (load average {record['load_average_at_start'][0]:.1f} at the "
+            f"start, {record['load_average_at_end'][0]:.1f} at the end; the wall times depend on that load).",
+            "",
+            *markdown_table(
+                ["agent", "env steps", "ratio to SCA (95% CI)", "worst", "training wall s", "process wall s"], rows
+            ),
+            "",
+            f"Speedup of JAX PPO over SB3 PPO: {record['speedup']['training']:.1f}x in training wall time "
+            "(compilation included), "
+            f"{record['speedup']['process']:.1f}x in process wall time (imports and the final evaluation flight "
+            "included). Target: >= 10x.",
+            "",
+            f"JAX configuration: `{record['chosen']['name']}`, chosen on validation draws (`selection.md`): "
+            + ", ".join(f"{k}={v}" for k, v in record["chosen"]["config"].items())
+            + ".",
+            "",
+            f"- SB3: `{record['commands']['sb3']}`",
+            f"- JAX: `{record['commands']['jax']}`",
+            "",
+            *provenance_markdown(record),
+            "",
+        ]
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main())
