@@ -56,6 +56,7 @@ nav:
       - Adding a variant: tutorials/variant.md
   - The ris-uav command: cli.md
   - Scaling out (Ray, RLlib): scaling.md
+  - PPO in JAX: jax-ppo.md
   - Results:
       - Overview: results.md
       - The published agent numbers (test range):
@@ -117,6 +118,9 @@ nav:
       - Propulsion energy (building blocks):
           - "Record: Dinkelbach-SCA timing": results/energy/timing.md
           - "Record: env speed with the energy in every step": results/energy_env/before_after.md
+      - PPO in JAX:
+          - "Record: JAX PPO against SB3 PPO": results/jax/ppo/summary.md
+          - "Record: configuration on validation draws": results/jax/ppo/selection.md
       - Throughput and Ray:
           - Throughput, Ray vs local: results/benchmarks.md
           - "Record: throughput": results/bench.md

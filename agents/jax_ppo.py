@@ -594,19 +594,39 @@ def limit_threads(threads: int) -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1".strip()
 
 
-SB3_ONLY = ("resume", "init_from", "init_log_std", "hyperparams")
+SB3_ONLY = (
+    "resume",
+    "init_from",
+    "init_log_std",
+    "hyperparams",
+    "eval_freq",
+    "checkpoint_freq",
+    "checkpoint_minutes",
+    "log_seconds",
+    "no_progress",
+    "verbose",
+)
+"""The ``ris-uav train`` options of the SB3 backend: a run here is one compiled call, with no step
+between which to evaluate, checkpoint, log or resume."""
 
 
 def check_jax_arguments(args: argparse.Namespace) -> None:
-    """Refuse the options of ``ris-uav train`` that the JAX backend does not have (one line)."""
+    """Refuse (one line) the options of ``ris-uav train`` that the JAX backend does not have, where
+    they differ from their defaults, and an algorithm other than PPO."""
+    from agents.train import configure
+
     if args.algo != "ppo":
         raise ValueError(f"--backend jax trains PPO only; got --algo {args.algo}")
+    parser = argparse.ArgumentParser()
+    configure(parser)
+    defaults = vars(parser.parse_args(["--algo", "ppo"]))
     for name in SB3_ONLY:
-        value = getattr(args, name, None)
-        if value not in (None, False):
+        if getattr(args, name) != defaults[name]:
             raise ValueError(f"--{name.replace('_', '-')}: not with --backend jax (SB3 only)")
     if args.eval_episodes < 1:
         raise ValueError(f"--eval-episodes {args.eval_episodes}: must be >= 1")
+    if args.threads < 1:
+        raise ValueError(f"--threads {args.threads}: must be >= 1")
 
 
 def run(args: argparse.Namespace) -> int:

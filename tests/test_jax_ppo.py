@@ -121,6 +121,7 @@ def test_another_seed_gives_other_weights() -> None:
         (["--params", "n_minibatches=7"], "n_minibatches = 7 does not divide the rollout"),
         (["--timesteps", "10"], "less than one rollout"),
         (["--resume"], "--resume: not with --backend jax"),
+        (["--eval-freq", "100"], "--eval-freq: not with --backend jax"),
         (["--env", "CartPole-v1"], "not a ris_uav_env id"),
         (["--env-kwargs", "T=-5"], "T"),
         (["--seed", "-1"], "training seeds must lie in"),
