@@ -68,7 +68,8 @@ def test_the_run_folder_holds_a_policy_that_flies_the_numpy_env(cli_run: Path) -
 
 def test_a_short_run_beats_its_initial_policy_and_is_a_function_of_its_seed(cli_run: Path) -> None:
     """Trained in this process with the CLI run's configuration and seed: the same weights
-    (bit for bit), and a policy that flies the validation draws better than its initialisation."""
+    (bit for bit), and a policy that flies the validation draws better than its initialisation;
+    another seed gives other weights."""
     from ris_uav_env import functional
 
     config = jax_ppo.config_from({**SMALL, "total_timesteps": STEPS})
@@ -100,16 +101,9 @@ def test_a_short_run_beats_its_initial_policy_and_is_a_function_of_its_seed(cli_
     returns = np.asarray(metrics["episode_return"])
     returns = returns[~np.isnan(returns)]
     assert returns[-5:].mean() > returns[:5].mean()
-
-
-def test_another_seed_gives_other_weights() -> None:
-    from ris_uav_env import functional
-
-    config = jax_ppo.config_from({**SMALL, "total_timesteps": 8 * 100 * 2})
-    trainer = jax_ppo.make_train(*functional.make("RisUav-v0", **ENV_KWARGS), config)
-    a, b = (trainer.fit(seed)[0].params for seed in (0, 1))
-    assert not np.array_equal(np.asarray(a), np.asarray(b))
-    assert np.all(np.isfinite(np.asarray(a)))
+    # Another seed, the same compiled program: other weights.
+    other = np.asarray(trainer.fit(SEED + 1)[0].params)
+    assert np.all(np.isfinite(other)) and not np.array_equal(other, np.asarray(runner.params))
 
 
 @pytest.mark.parametrize(

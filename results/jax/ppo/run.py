@@ -50,9 +50,9 @@ def chosen() -> tuple[str, dict[str, Any]]:
     return name, record["candidates"][name]["config"]
 
 
-def timed(argv: list[str]) -> float:
-    """Run ``python -m agents.cli ARGV`` to its end; its wall time, s."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT)}
+def timed(argv: list[str], **env_vars: str) -> float:
+    """Run ``python -m agents.cli ARGV`` to its end (with ``env_vars`` set); its wall time, s."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT), **env_vars}
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "agents.cli", *argv], check=True, cwd=ROOT, env=env)
     return time.perf_counter() - start
@@ -80,8 +80,16 @@ def main() -> int:
     sb3_argv += ["--no-progress", "--out", str(work / "sb3")]
     jax_argv = ["train", "--algo", "ppo", "--backend", "jax", "--timesteps", str(jax_steps), "--seed", str(SEED)]
     jax_argv += ["--threads", "1", "--eval-episodes", "1", "--out", str(work / "jax"), "--params", *params]
-    wall = {"sb3": timed(sb3_argv), "jax": timed(jax_argv)}
-    runs = {k: json.loads((work / k / "run.json").read_text()) for k in ("sb3", "jax")}
+    # JAX's persistent compilation cache, empty for the timed run; a second, identical run reads
+    # it (what a user's rerun of a configuration costs), timed beside it, not instead of it.
+    cache = {"JAX_COMPILATION_CACHE_DIR": str(work / "xla-cache"), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
+    wall = {"sb3": timed(sb3_argv), "jax": timed(jax_argv, **cache)}
+    warm_argv = [a if a != str(work / "jax") else str(work / "jax-warm") for a in jax_argv]
+    wall["jax_warm_cache"] = timed(warm_argv, **cache)
+    runs = {k: json.loads((work / k / "run.json").read_text()) for k in ("sb3", "jax", "jax-warm")}
+    first, rerun = (np.load(work / k / "policy.npz")["pi_w0"] for k in ("jax", "jax-warm"))
+    if not np.array_equal(first, rerun):
+        raise RuntimeError("the rerun of the JAX configuration trained other weights")
     shutil.copyfile(work / "jax" / "policy.npz", HERE / "policy.npz")
 
     scenario = Scenario()
@@ -104,10 +112,11 @@ def main() -> int:
         commands={"sb3": "ris-uav " + " ".join(sb3_argv), "jax": "ris-uav " + " ".join(jax_argv)},
         steps={"sb3": SB3_STEPS, "jax": jax_steps},
         process_wall_time_s=wall,
-        training_wall_time_s={k: runs[k]["wall_time_s"] for k in runs},
+        training_wall_time_s={k.replace("-", "_"): runs[k]["wall_time_s"] for k in runs},
         speedup={
             "process": wall["sb3"] / wall["jax"],
             "training": runs["sb3"]["wall_time_s"] / runs["jax"]["wall_time_s"],
+            "training_warm_cache": runs["sb3"]["wall_time_s"] / runs["jax-warm"]["wall_time_s"],
         },
         seeds=seeds,
         average_rate=rates,
@@ -152,7 +161,10 @@ def markdown(record: dict[str, Any]) -> str:
             f"Speedup of JAX PPO over SB3 PPO: {record['speedup']['training']:.1f}x in training wall time "
             "(compilation included), "
             f"{record['speedup']['process']:.1f}x in process wall time (imports and the final evaluation flight "
-            "included). Target: >= 10x.",
+            "included). Target: >= 10x. "
+            f"A rerun of the same JAX command with JAX's persistent compilation cache filled by the first "
+            f"(same weights, checked): {train['jax_warm']:.1f} s training, {wall['jax_warm_cache']:.1f} s process, "
+            f"{record['speedup']['training_warm_cache']:.1f}x SB3's training wall time.",
             "",
             f"JAX configuration: `{record['chosen']['name']}`, chosen on validation draws (`selection.md`): "
             + ", ".join(f"{k}={v}" for k, v in record["chosen"]["config"].items())

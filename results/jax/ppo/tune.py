@@ -35,6 +35,7 @@ from ris_uav_env.seeds import check_not_test, validation_seeds  # noqa: E402
 VALIDATION_DRAWS = 20
 SB3_LIKE = {"n_envs": 8, "n_steps": 1024, "n_epochs": 10, "n_minibatches": 16, "anneal_lr": False}
 """agents/hyperparams/ppo.yml's RisUav-v0 entry: 8 envs x 1024 slots, 10 epochs of minibatches of 512."""
+FAST = {**SB3_LIKE, "n_envs": 32, "n_steps": 256, "anneal_lr": True}
 CANDIDATES: dict[str, dict[str, Any]] = {
     "sb3-like": {**SB3_LIKE, "total_timesteps": 300_000},
     "32x256": {**SB3_LIKE, "n_envs": 32, "n_steps": 256, "total_timesteps": 300_000},
@@ -57,9 +58,12 @@ CANDIDATES: dict[str, dict[str, Any]] = {
         "learning_rate": 6e-4,
         "total_timesteps": 300_000,
     },
+    "32x256-anneal-lr1e-3": {**FAST, "learning_rate": 1e-3, "total_timesteps": 300_000},
     "sb3-like-600k": {**SB3_LIKE, "total_timesteps": 600_000},
-    "32x256-600k": {**SB3_LIKE, "n_envs": 32, "n_steps": 256, "total_timesteps": 600_000},
+    "32x256-anneal-lr6e-4-600k": {**FAST, "learning_rate": 6e-4, "total_timesteps": 600_000},
     "sb3-like-1M": {**SB3_LIKE, "total_timesteps": 1_000_000},
+    "32x256-anneal-lr6e-4-h32": {**FAST, "learning_rate": 6e-4, "hidden": (32, 32), "total_timesteps": 300_000},
+    "32x256-anneal-lr6e-4-h32-600k": {**FAST, "learning_rate": 6e-4, "hidden": (32, 32), "total_timesteps": 600_000},
 }
 
 
