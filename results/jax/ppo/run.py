@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -50,12 +51,22 @@ def chosen() -> tuple[str, dict[str, Any]]:
     return name, record["candidates"][name]["config"]
 
 
-def timed(argv: list[str], **env_vars: str) -> float:
-    """Run ``python -m agents.cli ARGV`` to its end (with ``env_vars`` set); its wall time, s."""
+CPU_S: dict[str, float] = {}
+"""CPU time (user + system) of each timed process, s, by its wall-time key: on a shared machine it
+depends less on the other jobs than the wall time does."""
+
+
+def timed(key: str, argv: list[str], **env_vars: str) -> float:
+    """Run ``python -m agents.cli ARGV`` to its end (with ``env_vars`` set); its wall time, s (and
+    its CPU time into ``CPU_S[key]``)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHONPATH": str(ROOT), **env_vars}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "agents.cli", *argv], check=True, cwd=ROOT, env=env)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    CPU_S[key] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall
 
 
 def ratio(rates: list[float], reference: list[float]) -> dict[str, Any]:
@@ -83,9 +94,9 @@ def main() -> int:
     # JAX's persistent compilation cache, empty for the timed run; a second, identical run reads
     # it (what a user's rerun of a configuration costs), timed beside it, not instead of it.
     cache = {"JAX_COMPILATION_CACHE_DIR": str(work / "xla-cache"), "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0"}
-    wall = {"sb3": timed(sb3_argv), "jax": timed(jax_argv, **cache)}
+    wall = {"sb3": timed("sb3", sb3_argv), "jax": timed("jax", jax_argv, **cache)}
     warm_argv = [a if a != str(work / "jax") else str(work / "jax-warm") for a in jax_argv]
-    wall["jax_warm_cache"] = timed(warm_argv, **cache)
+    wall["jax_warm_cache"] = timed("jax_warm_cache", warm_argv, **cache)
     runs = {k: json.loads((work / k / "run.json").read_text()) for k in ("sb3", "jax", "jax-warm")}
     first, rerun = (np.load(work / k / "policy.npz")["pi_w0"] for k in ("jax", "jax-warm"))
     if not np.array_equal(first, rerun):
@@ -112,11 +123,13 @@ def main() -> int:
         commands={"sb3": "ris-uav " + " ".join(sb3_argv), "jax": "ris-uav " + " ".join(jax_argv)},
         steps={"sb3": SB3_STEPS, "jax": jax_steps},
         process_wall_time_s=wall,
+        process_cpu_time_s=CPU_S,
         training_wall_time_s={k.replace("-", "_"): runs[k]["wall_time_s"] for k in runs},
         speedup={
             "process": wall["sb3"] / wall["jax"],
             "training": runs["sb3"]["wall_time_s"] / runs["jax"]["wall_time_s"],
             "training_warm_cache": runs["sb3"]["wall_time_s"] / runs["jax-warm"]["wall_time_s"],
+            "process_cpu": CPU_S["sb3"] / CPU_S["jax"],
         },
         seeds=seeds,
         average_rate=rates,
@@ -131,16 +144,17 @@ def main() -> int:
 
 def markdown(record: dict[str, Any]) -> str:
     r, wall, train = record["ratio_to_sca"], record["process_wall_time_s"], record["training_wall_time_s"]
+    cpu = record["process_cpu_time_s"]
 
     def cell(n: str) -> str:
         return f"{r[n]['mean']:.4f} ({r[n]['ci95'][0]:.4f}-{r[n]['ci95'][1]:.4f})"
 
     rows = [
         ("JAX PPO", record["steps"]["jax"], cell("JAX PPO"), f"{r['JAX PPO']['worst']:.4f}", f"{train['jax']:.1f}",
-         f"{wall['jax']:.1f}"),
+         f"{wall['jax']:.1f}", f"{cpu['jax']:.1f}"),
         ("SB3 PPO", record["steps"]["sb3"], cell("SB3 PPO"), f"{r['SB3 PPO']['worst']:.4f}", f"{train['sb3']:.1f}",
-         f"{wall['sb3']:.1f}"),
-        ("HT/PB (heuristic)", "-", cell("HT/PB"), f"{r['HT/PB']['worst']:.4f}", "-", "-"),
+         f"{wall['sb3']:.1f}", f"{cpu['sb3']:.1f}"),
+        ("HT/PB (heuristic)", "-", cell("HT/PB"), f"{r['HT/PB']['worst']:.4f}", "-", "-", "-"),
     ]  # fmt: skip
     seeds = record["seeds"]
     m = record["machine"]
@@ -155,13 +169,22 @@ def markdown(record: dict[str, Any]) -> str:
             f"start, {record['load_average_at_end'][0]:.1f} at the end; the wall times depend on that load).",
             "",
             *markdown_table(
-                ["agent", "env steps", "ratio to SCA (95% CI)", "worst", "training wall s", "process wall s"], rows
+                [
+                    "agent",
+                    "env steps",
+                    "ratio to SCA (95% CI)",
+                    "worst",
+                    "training wall s",
+                    "process wall s",
+                    "process CPU s",
+                ],
+                rows,
             ),
             "",
             f"Speedup of JAX PPO over SB3 PPO: {record['speedup']['training']:.1f}x in training wall time "
             "(compilation included), "
             f"{record['speedup']['process']:.1f}x in process wall time (imports and the final evaluation flight "
-            "included). Target: >= 10x. "
+            f"included), {record['speedup']['process_cpu']:.1f}x in process CPU time. Target: >= 10x. "
             f"A rerun of the same JAX command with JAX's persistent compilation cache filled by the first "
             f"(same weights, checked): {train['jax_warm']:.1f} s training, {wall['jax_warm_cache']:.1f} s process, "
             f"{record['speedup']['training_warm_cache']:.1f}x SB3's training wall time.",

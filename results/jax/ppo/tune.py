@@ -157,6 +157,9 @@ def write(record: dict[str, Any]) -> None:
         "",
         *markdown_table(["candidate", "steps", "ratio", "worst", "wall s", "CPU s", "PPOConfig overrides"], rows),
         "",
+        "The candidates come from one or more runs of `tune.py` on these draws; `selection.json` has each "
+        "one's command and date. The provenance below is the latest run's.",
+        "",
         *provenance_markdown(record),
         "",
     ]
