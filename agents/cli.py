@@ -18,7 +18,7 @@ from ris_uav_env.records import USER_ERRORS, one_line
 
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3)"),
+    "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3; PPO in JAX with --backend jax)"),
     "evaluate": ("agents.evaluate", "compare trained policies with SCA, the heuristic and the upper bound"),
     "reproduce": ("agents.reproduce", "reproduce the paper's Figs. 2 and 3 (SCA, T/NPB, HT, upper bound)"),
     "sca-scaling": ("baselines.scaling", "time SCA against N and compare its forms (cone vs linearised, DPP)"),

@@ -21,6 +21,11 @@ model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. SB
 whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so.
 The default folder is ``runs/train-<UTC timestamp>/``, new for every run.
 
+``--backend jax`` trains PPO in JAX on ``ris_uav_env.functional`` instead, the whole run under one
+``jax.jit`` (``agents.jax_ppo``; ``--params`` sets its ``PPOConfig``); its folder holds ``policy.npz``,
+``config.json``, ``evaluations.json`` and ``run.json``, and the options of the SB3 backend only
+(``--resume``, ``--init-from``, checkpoints, periodic evaluation) are refused.
+
 ``--init-from MODEL.zip`` warm-starts a fresh run (fine-tuning on a variant, say): the policy
 (actor, critic, log std) and the observation statistics packed in that model, a new optimiser
 and new reward statistics; ``config.json`` and ``run.json`` record the model (path, SHA-256,

@@ -13,7 +13,9 @@
    draw, mean with a 95% percentile-bootstrap CI (``baselines.stats.bootstrap_ci``).
 
 Writes ``summary.json`` and ``summary.md`` beside this file (the two runs' folders go to a
-temporary folder; the JAX policy is kept as ``policy.npz``).
+temporary folder; the JAX policy is kept as ``policy.npz``); ``run.log`` is its output
+(``python results/jax/ppo/run.py > results/jax/ppo/run.log``). ``summary.md`` is a function of
+``summary.json`` (``markdown``).
 """
 
 from __future__ import annotations
@@ -171,7 +173,7 @@ def markdown(record: dict[str, Any]) -> str:
             *markdown_table(
                 [
                     "agent",
-                    "env steps",
+                    "--timesteps",
                     "ratio to SCA (95% CI)",
                     "worst",
                     "training wall s",
@@ -188,6 +190,9 @@ def markdown(record: dict[str, Any]) -> str:
             f"A rerun of the same JAX command with JAX's persistent compilation cache filled by the first "
             f"(same weights, checked): {train['jax_warm']:.1f} s training, {wall['jax_warm_cache']:.1f} s process, "
             f"{record['speedup']['training_warm_cache']:.1f}x SB3's training wall time.",
+            "",
+            "Each trains whole rollouts: SB3 rounds `--timesteps` up, JAX down (the steps trained are in "
+            "`run.log`, this script's output).",
             "",
             f"JAX configuration: `{record['chosen']['name']}`, chosen on validation draws (`selection.md`): "
             + ", ".join(f"{k}={v}" for k, v in record["chosen"]["config"].items())
