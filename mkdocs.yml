@@ -57,6 +57,7 @@ nav:
   - The ris-uav command: cli.md
   - Scaling out (Ray, RLlib): scaling.md
   - The functional JAX env: jax.md
+  - PPO in JAX: jax-ppo.md
   - Results:
       - Overview: results.md
       - The published agent numbers (test range):
@@ -122,6 +123,9 @@ nav:
           - "Record: PPO, test draws": results/energy/agents_T740_test.md
           - "Record: Dinkelbach-SCA timing": results/energy/timing.md
           - "Record: env speed with the energy in every step": results/energy_env/before_after.md
+      - PPO in JAX:
+          - "Record: JAX PPO against SB3 PPO": results/jax/ppo/summary.md
+          - "Record: configuration on validation draws": results/jax/ppo/selection.md
       - Throughput and Ray:
           - Throughput, Ray vs local: results/benchmarks.md
           - "Record: throughput": results/bench.md
