@@ -143,7 +143,7 @@ def rg_channel(scenario: Any, h_nlos: Any) -> Any:
     xp = namespace(h_nlos, amplitude)
     beta = scenario.beta
     # eq. (4): path loss times the Rician mix of the LoS array response and CN(0, I) NLoS.
-    return xp.asarray(amplitude)[..., None] * (np.sqrt(beta / (1 + beta)) * h_los + np.sqrt(1 / (1 + beta)) * h_nlos)
+    return xp.asarray(amplitude)[..., None] * (xp.sqrt(beta / (1 + beta)) * h_los + xp.sqrt(1 / (1 + beta)) * h_nlos)
 
 
 def rg_nlos(scenario: Any, h_rg: ArrayLike) -> NDArray[np.complex128]:
