@@ -108,6 +108,7 @@ nav:
           - "Record: agents, T = 740 s": results/multiuser/agents-T740.md
           - "Record: min rate against T": results/multiuser/min_rate_vs_T.md
           - "Record: b-bit RIS and imperfect CSI": results/multiuser/composition/composition.md
+          - "Record: the same in random layouts": results/multiuser/composition/random_layouts/composition.md
           - "DAgger stages": results/multiuser/stages/README.md
           - "Stage 1, T = 200 s": results/multiuser/stages/T200-stage1.md
           - "Stage 2, T = 200 s": results/multiuser/stages/T200-stage2.md
