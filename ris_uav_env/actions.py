@@ -95,8 +95,10 @@ def schedule_action(size: int, action: Any) -> tuple[float, float, int, bool]:
     ``np.argmax``) and whether it was clipped."""
     if type(action) is np.ndarray and action.shape == (size,) and ((kind := action.dtype) is _F32 or kind is _F64):
         a = action.tolist()
-        # A NaN fails the comparisons, so this also screens non-finite values.
-        clipped = not all(-1.0 <= v <= 1.0 for v in a)
+        # Three C calls instead of a generator over the entries: min and max bound the finite
+        # ones and meet an infinity; a NaN, which min and max may skip, makes the sum NaN,
+        # which fails ``==`` with itself.
+        clipped = not (-1.0 <= min(a) and max(a) <= 1.0 and (total := sum(a)) == total)
     else:
         clipped = True
     if clipped:

@@ -24,12 +24,14 @@ from __future__ import annotations
 import functools
 from abc import abstractmethod
 from collections.abc import Mapping, Sequence
+from math import log1p, sqrt
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ris_uav_env.channel import (
+    _LN2,
     Channel,
     ChannelBatch,
     check_channel_snr,
@@ -418,8 +420,19 @@ class UserFlight:
             # Python floats: one flight's step is a few microseconds of arithmetic.
             self.gains = gains.tolist()
             self.S = [0.0] * U
-            self._users_list = users.tolist()
-            self._A_seen, self._B_seen = A_seen.tolist(), B_seen.tolist()
+            # eq. (13)'s constants for ``observed_shares``: the RIS, (z_U - z_R)^2, z_U^2, -kappa/4
+            # and gamma0, then (x_k, y_k, A_k, B_k) of each user.
+            self._constants = (
+                *sc.w_R,
+                (sc.z_U - sc.z_R) ** 2,
+                sc.z_U**2,
+                -0.25 * sc.kappa,
+                sc.gamma0,
+            )
+            self._per_user = [
+                (x_k, y_k, A_k, B_k)
+                for (x_k, y_k), A_k, B_k in zip(users.tolist(), A_seen.tolist(), B_seen.tolist(), strict=True)
+            ]
 
     def served(self, k: Any) -> tuple[Any, Any]:
         """The scenario and SNR function of the served user ``k`` (an int, or (K,) ints)."""
@@ -438,14 +451,33 @@ class UserFlight:
         return view, functools.partial(_served_snr, self.scenarios, self._snrs, k)
 
     def observed_rates(self, x: Any, y: Any) -> Any:
-        """Each user's rate if served at q = (x, y) on the observed channel, bps/Hz."""
-        if self.batch:
-            snr = user_snr(self._scenario, self._users_array, self._A_seen, self._B_seen, x, y)
-            self._snr_at = (x, y, snr)
-            return rate(snr)
-        snr = user_snr(self._scenario, self._users_list, self._A_seen, self._B_seen, x, y)
+        """K flights' rates (K, U) of each user if served at q = (x, y) (K,) each on the
+        observed channel, bps/Hz (``user_snr``); one flight's are ``observed_shares``."""
+        snr = user_snr(self._scenario, self._users_array, self._A_seen, self._B_seen, x, y)
         self._snr_at = (x, y, snr)
-        return [rate(g) for g in snr]
+        return rate(snr)
+
+    def observed_shares(self, x: float, y: float) -> list[float]:
+        """One flight's observation entries r_k / (1 + r_k) at q = (x, y), r_k the rate of
+        user k if served there on the observed channel (bps/Hz); the SNRs are kept for the
+        served link (``_read_snr``).
+
+        Eq. (13) as ``_aligned`` and eq. (6) as ``channel.rate`` compute them, written out in
+        one loop over the users with the per-flight constants bound: the single env's step
+        called eight functions for four users here, a tenth of its time. The tests check
+        that the SNRs equal ``user_snr``'s bit for bit."""
+        x_R, y_R, dz_squared, z_U_squared, exponent, gamma0 = self._constants
+        d_UR = (dz_squared + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5  # eq. (3)
+        snrs = []
+        shares = []
+        for x_k, y_k, A_k, B_k in self._per_user:
+            amplitude = A_k * (z_U_squared + (x - x_k) ** 2 + (y - y_k) ** 2) ** exponent + B_k / d_UR
+            gamma = gamma0 * amplitude * amplitude
+            r = log1p(gamma) / _LN2
+            snrs.append(gamma)
+            shares.append(r / (1.0 + r))
+        self._snr_at = (x, y, snrs)
+        return shares
 
 
 def _position(users: NDArray, k: int) -> tuple[Any, Any]:
@@ -534,7 +566,16 @@ class MultiUserObservation(ObservationModel):
     """
 
     def __init__(self, scenario: Scenario, U: int) -> None:
-        self._kinematics = _Kinematics(scenario, scenario.N)
+        kin = self._kinematics = _Kinematics(scenario, scenario.N)
+        self._L, self._c_x, self._c_y, self._x_F, self._y_F, self._D, self._N = (
+            kin.L,
+            kin.c_x,
+            kin.c_y,
+            kin.x_F,
+            kin.y_F,
+            kin.D,
+            kin.N,
+        )
         self.U = U
         layout = self.layout_entries(scenario)
         self.names = (
@@ -582,7 +623,7 @@ class MultiUserObservation(ObservationModel):
         the users' rates at a position and the rates S received so far (read, not copied:
         the env updates S in place)."""
         self._gains = flight.gains
-        self._rates = flight.observed_rates
+        self._rates = flight.observed_rates if flight.batch else flight.observed_shares
         self._S = flight.S
 
     def constant_features(self) -> tuple[Any, ...]:
@@ -592,10 +633,10 @@ class MultiUserObservation(ObservationModel):
 
     def dynamic_features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
         kin = self._kinematics.features(x, y, k)
-        rates = self._rates(x, y)
         S = self._S
         if isinstance(x, float):
-            return (*kin, *[r / (1.0 + r) for r in rates], *[s / (1.0 + s) for s in S])
+            return (*kin, *self._rates(x, y), *[s / (1.0 + s) for s in S])
+        rates = self._rates(x, y)
         batch = np.shape(x)
         head = [np.broadcast_to(np.asarray(v, dtype=np.float64), batch) for v in kin]
         return (*head, *(rates / (1.0 + rates)).T, *(S / (1.0 + S)).T)
@@ -603,12 +644,17 @@ class MultiUserObservation(ObservationModel):
     def features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
         """All entries, in order, at q[n] = (x, y) with ``k`` slots left."""
         if isinstance(x, float):
-            # The single env's hot path, in one tuple.
-            rates = self._rates(x, y)
+            # The single env's hot path in one tuple, ``_Kinematics.features`` inlined on this
+            # object's attributes (as ``PaperObservation.features``; a call is a tenth of a step).
+            L = self._L
+            to_F = sqrt((x - self._x_F) ** 2 + (y - self._y_F) ** 2)
             return (
-                *self._kinematics.features(x, y, k),
+                (x - self._c_x) / L,
+                (y - self._c_y) / L,
+                k / self._N,
+                (k * self._D - to_F) / L,
                 *self._gains,
-                *[r / (1.0 + r) for r in rates],
+                *self._rates(x, y),
                 *[s / (1.0 + s) for s in self._S],
             )
         dynamic = self.dynamic_features(x, y, k)

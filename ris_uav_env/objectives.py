@@ -50,6 +50,8 @@ class Objective:
             over the flight time T (s): bit/Hz/J (``score``).
         a_max: the acceleration bound (m/s^2) the flights take unless the env is given
             ``a_max``; None: the scenario's.
+        list_value: f of one flight's list of floats where a faster function than ``value``
+            computes it (a builtin: ``min``, ``math.fsum``); None: ``value``.
     """
 
     name: str
@@ -57,6 +59,7 @@ class Objective:
     per_slot: bool = False
     per_joule: bool = False
     a_max: float | None = None
+    list_value: Callable[[list[float]], float] | None = None
 
     def score(self, S: Any, E: Any, T: Any) -> Any:
         """The objective after received rates S (bps/Hz) and propulsion energy E (J) over T (s):
@@ -107,6 +110,12 @@ def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: A
     (``objective.value``), or ``r`` itself for a ``per_slot`` objective. A ``per_joule``
     objective needs ``energy = (E[n-1], E[n], T)``: the propulsion energy before and after
     this slot (J) and the flight time (s); its reward is EE[n] - EE[n-1] (``score``)."""
+    if energy is None and type(served) is int:
+        # One flight (the single env's step): f of the list, by ``list_value`` where there is one.
+        f = objective.list_value or objective.value
+        before = f(S)
+        S[served] += r / N
+        return r if objective.per_slot else f(S) - before
     before = objective.value(S) if energy is None else objective.score(S, energy[0], energy[2])
     if type(served) is int:
         S[served] += r / N
@@ -118,9 +127,9 @@ def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: A
 
 
 for _objective in (
-    Objective("rate", _sum_rate, per_slot=True),
-    Objective("maxmin", _min_rate),
-    Objective("sum", _sum_rate),
-    Objective("energy_efficiency", _sum_rate, per_joule=True, a_max=5.0),
+    Objective("rate", _sum_rate, per_slot=True, list_value=math.fsum),
+    Objective("maxmin", _min_rate, list_value=min),
+    Objective("sum", _sum_rate, list_value=math.fsum),
+    Objective("energy_efficiency", _sum_rate, per_joule=True, a_max=5.0, list_value=math.fsum),
 ):
     register_objective(_objective)

@@ -381,3 +381,23 @@ def test_a_b_bit_ris_set_on_the_estimate_by_brute_force(env_id):
     from ris_uav_env.phases import phase_model
 
     assert phase_model(u.phase_model.name).name == u.phase_model.name  # the name reads back
+
+
+def test_the_random_layout_composition_records_first_draw_is_reproduced():
+    """``results/multiuser/composition/random_layouts``: the hover heuristic's design for the
+    first validation draw's layout, flown continuous and quantised after to 1 bit."""
+    import json
+    from pathlib import Path
+
+    from baselines import composition
+
+    path = Path(__file__).resolve().parents[1] / "results/multiuser/composition/random_layouts/composition.json"
+    record = json.loads(path.read_text())
+    first = record["draws_records"][0]
+    env_id, seed, T = record["env_id"], first["seed"], first["T"]
+    assert env_id == "RisUavMultiUserRandom-v0"
+    design = composition.hover_heuristic(composition.flight_of(composition.make_env(env_id, T=T), seed))
+    flown = composition.fly(composition.make_env(env_id, T=T), seed, design)
+    assert flown.min_rate == pytest.approx(first["continuous"]["hover heuristic"]["min_rate"], rel=1e-12)
+    flown = composition.fly(composition.make_env(env_id, T=T, phase_bits=1), seed, design)
+    assert flown.min_rate == pytest.approx(first["bits"]["1"]["hover heuristic"]["min_rate"], rel=1e-12)

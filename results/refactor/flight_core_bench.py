@@ -2,14 +2,16 @@
 
 The package as of ``--before`` (a git revision: the multi-user env still in its own shells,
 ``multiuser_env.py``) is extracted under another name (``before_ris_uav_env``, as
-``bench_before_after.py`` does), so both versions run interleaved in the same process with
-the same CartPole references. Each measurement is repeated ``--repeats`` times, alternating,
+``bench_before_after.py`` does), and with ``--middle`` a second revision too
+(``middle_ris_uav_env``: e.g. main before this branch, with the energy of every step of
+issue 23), so all versions run interleaved in the same process with the same CartPole
+references. Each measurement is repeated ``--repeats`` times, alternating,
 and the best kept (interference only slows a run down). Rates are steps per second of the
 process's CPU time (``time.process_time``), which the other jobs of a loaded machine disturb
 far less than the wall clock (the time the process waits for a core is not counted). Settings: ``RisUav-v0`` and
 ``RisUavMultiUser-v0``, as a single env and as the native vector env at ``--sizes``.
 
-    python results/refactor/flight_core_bench.py --before 727cce7 --instructions --out results/refactor
+    python results/refactor/flight_core_bench.py --before 727cce7 --middle d4b0517 --instructions --out results/refactor
 
 ``--instructions`` adds the CPU instructions of one single-env step counted by valgrind's
 callgrind (the difference between runs of 2 and 1 times ``--callgrind-steps`` steps, so
@@ -38,15 +40,13 @@ SETTINGS = {"RisUav-v0": "paper", "RisUavMultiUser-v0": "multiuser"}
 
 
 def make(version: str, setting: str, num_envs: int | None = None) -> Any:
-    """The single (``num_envs`` None) or vector env of ``setting`` in ``version``."""
-    if version == "after":
+    """The single (``num_envs`` None) or vector env of ``setting`` in ``version`` ("before",
+    "middle": a flight core like "after", or "after")."""
+    if version in ("middle", "after"):
+        package = "ris_uav_env" if version == "after" else "middle_ris_uav_env"
         if num_envs is None:
-            from ris_uav_env.env import RisUavEnv
-
-            return RisUavEnv(variant=setting)
-        from ris_uav_env.vector import RisUavVectorEnv
-
-        return RisUavVectorEnv(num_envs=num_envs, variant=setting)
+            return importlib.import_module(f"{package}.env").RisUavEnv(variant=setting)
+        return importlib.import_module(f"{package}.vector").RisUavVectorEnv(num_envs=num_envs, variant=setting)
     if setting == "multiuser":
         shells = importlib.import_module("before_ris_uav_env.multiuser_env")
         if num_envs is None:
@@ -86,19 +86,32 @@ def vector_rate(env: Any, calls: int, discrete: bool = False) -> float:
     return K * calls / (time.process_time() - start)
 
 
-def _steps_only(version: str, setting: str, steps: int, before: str) -> None:
-    """Fly ``steps`` single-env steps of ``version``, nothing else (for callgrind)."""
-    if version == "before":
+def extract_as(revision: str, into: Path, name: str) -> None:
+    """``ris_uav_env`` at ``revision`` as the package ``name`` under ``into`` (``extract``'s
+    ``before_ris_uav_env`` renamed)."""
+    staging = into / f"staging-{name}"
+    staging.mkdir()
+    extract(revision, staging)
+    package = into / name
+    (staging / "before_ris_uav_env").rename(package)
+    for path in package.glob("*.py"):
+        path.write_text(path.read_text().replace("before_ris_uav_env", name))
+
+
+def _steps_only(version: str, setting: str, steps: int, revision: str) -> None:
+    """Fly ``steps`` single-env steps of ``version`` (at ``revision`` unless "after"),
+    nothing else (for callgrind)."""
+    if version != "after":
         tmp = tempfile.mkdtemp()
-        extract(before, Path(tmp))
+        extract_as(revision, Path(tmp), f"{version}_ris_uav_env")
         sys.path.insert(0, tmp)
     single_rate(make(version, setting), steps)
 
 
-def instructions_per_step(version: str, setting: str, before: str, steps: int) -> float:
+def instructions_per_step(version: str, setting: str, revision: str, steps: int) -> float:
     counts = []
     for n in (steps, 2 * steps):
-        argv = [sys.executable, __file__, "--steps-only", version, setting, "--steps", str(n), "--before", before]
+        argv = [sys.executable, __file__, "--steps-only", version, setting, "--steps", str(n), "--before", revision]
         done = subprocess.run(
             ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", *argv],
             capture_output=True,
@@ -110,12 +123,22 @@ def instructions_per_step(version: str, setting: str, before: str, steps: int) -
     return (counts[1] - counts[0]) / steps
 
 
+def _ratio_names(versions: list[str]) -> list[str]:
+    return [f"{v} / before" for v in versions[1:]]
+
+
+def _ratios(values: dict[str, float], versions: list[str]) -> list[str]:
+    """Each later version's value over the first's, to three decimals."""
+    return [f"{values[v] / values[versions[0]]:.3f}" for v in versions[1:]]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default="727cce7", help="git revision of the 'before' package")
+    parser.add_argument("--middle", default=None, help="git revision of a third package, measured between them")
     parser.add_argument("--repeats", type=int, default=9)
     parser.add_argument("--steps", type=int, default=30_000, help="single-env steps per measurement")
-    parser.add_argument("--sizes", type=int, nargs="+", default=[1024])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1024, 8192])
     parser.add_argument("--calls", type=int, default=200, help="vector steps per measurement")
     parser.add_argument("--out", type=Path, default=None, help="folder for flight_core.md/json (default: print)")
     parser.add_argument("--instructions", action="store_true", help="also count instructions per step (valgrind)")
@@ -130,23 +153,32 @@ def main() -> int:
 
     from ris_uav_env.records import markdown_table, provenance, provenance_markdown, write_json, write_text
 
-    record: dict[str, Any] = {**provenance(), "before": args.before, "repeats": args.repeats}
+    record: dict[str, Any] = {
+        **provenance(),
+        "before": args.before,
+        "middle": args.middle,
+        "repeats": args.repeats,
+        "steps": args.steps,
+        "calls": args.calls,
+    }
+    versions = ["before", *(["middle"] if args.middle else []), "after"]
+    revisions = {"before": args.before, "middle": args.middle, "after": "the working tree"}
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        extract(args.before, Path(tmp))
+        for version in versions[:-1]:
+            extract_as(revisions[version], Path(tmp), f"{version}_ris_uav_env")
         sys.path.insert(0, tmp)
         for env_id, setting in SETTINGS.items():
-            envs = {"before": make("before", setting), "after": make("after", setting), "CartPole-v1": CartPoleEnv()}
+            envs = {**{v: make(v, setting) for v in versions}, "CartPole-v1": CartPoleEnv()}
             best = {name: 0.0 for name in envs}
             for _ in range(args.repeats):
                 for name, env in envs.items():
                     best[name] = max(best[name], single_rate(env, args.steps, name == "CartPole-v1"))
             record[f"single {env_id}"] = best
-            rows.append([f"{env_id} single", *(f"{best[v] / 1e3:.1f} k" for v in envs), best["after"] / best["before"]])
+            rows.append([f"{env_id} single", *(f"{best[v] / 1e3:.1f} k" for v in envs), *_ratios(best, versions)])
             for K in args.sizes:
                 vector = {
-                    "before": make("before", setting, K),
-                    "after": make("after", setting, K),
+                    **{v: make(v, setting, K) for v in versions},
                     "CartPoleVectorEnv": CartPoleVectorEnv(num_envs=K),
                 }
                 vbest = {name: 0.0 for name in vector}
@@ -155,27 +187,26 @@ def main() -> int:
                         vbest[name] = max(vbest[name], vector_rate(env, args.calls, name == "CartPoleVectorEnv"))
                 record[f"vector {env_id} {K}"] = vbest
                 speeds = [f"{vbest[v] / 1e6:.2f} M" for v in vector]
-                rows.append([f"{env_id} vector, {K} envs", *speeds, vbest["after"] / vbest["before"]])
+                rows.append([f"{env_id} vector, {K} envs", *speeds, *_ratios(vbest, versions)])
+    middle = f", `middle` = at {args.middle}" if args.middle else ""
     lines = [
         "# Env throughput before and after the flight core (issue 22)",
         "",
         *provenance_markdown(record),
         "",
-        f"`before` = `ris_uav_env` at {args.before} (the multi-user env in its own shells), `after` = the working"
-        f" tree (every setting on `RisUavEnv` / `RisUavVectorEnv`); steps/s, best of {args.repeats} interleaved"
-        " repetitions in one process (steps per CPU second), with the CartPole reference of the same run.",
+        f"`before` = `ris_uav_env` at {args.before} (the multi-user env in its own shells){middle}, `after` = the"
+        f" working tree (every setting on `RisUavEnv` / `RisUavVectorEnv`); steps/s, best of {args.repeats}"
+        " interleaved repetitions in one process (steps per CPU second), with the CartPole reference of the same run.",
         "",
         *markdown_table(
-            ["env", "before steps/s", "after steps/s", "CartPole steps/s", "after / before"],
-            [[*row[:4], f"{row[4]:.3f}"] for row in rows],
+            ["env", *(f"{v} steps/s" for v in versions), "CartPole steps/s", *_ratio_names(versions)],
+            rows,
         ),
         "",
     ]
     if args.instructions:
         counts = {
-            env_id: {
-                v: instructions_per_step(v, setting, args.before, args.callgrind_steps) for v in ("before", "after")
-            }
+            env_id: {v: instructions_per_step(v, setting, revisions[v], args.callgrind_steps) for v in versions}
             for env_id, setting in SETTINGS.items()
         }
         record["instructions_per_step"] = counts
@@ -183,11 +214,8 @@ def main() -> int:
             "Instructions per single-env step (callgrind, independent of the machine's load):",
             "",
             *markdown_table(
-                ["env", "before", "after", "after / before"],
-                [
-                    [env_id, f"{c['before']:.0f}", f"{c['after']:.0f}", f"{c['after'] / c['before']:.3f}"]
-                    for env_id, c in counts.items()
-                ],
+                ["env", *versions, *_ratio_names(versions)],
+                [[env_id, *(f"{c[v]:.0f}" for v in versions), *_ratios(c, versions)] for env_id, c in counts.items()],
             ),
             "",
         ]
