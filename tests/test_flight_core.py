@@ -401,3 +401,23 @@ def test_the_random_layout_composition_records_first_draw_is_reproduced():
     assert flown.min_rate == pytest.approx(first["continuous"]["hover heuristic"]["min_rate"], rel=1e-12)
     flown = composition.fly(composition.make_env(env_id, T=T, phase_bits=1), seed, design)
     assert flown.min_rate == pytest.approx(first["bits"]["1"]["hover heuristic"]["min_rate"], rel=1e-12)
+
+
+@pytest.mark.parametrize("env_id", MULTIUSER_IDS)
+def test_the_observed_rates_of_one_flight_are_eq13_bit_for_bit(env_id):
+    """``UserFlight.observed_shares`` (one loop over the users, the single env's hot path)
+    gives the SNRs of ``user_snr`` exactly and r_k / (1 + r_k) of ``channel.rate``'s rates."""
+    from ris_uav_env.multiuser import user_snr
+
+    env = gym.make(env_id, T=T).unwrapped
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        flight = env._observer._rates.__self__
+        A, B = gains_of(
+            env.scenario, np.array([c.h_tilde for c in env.channels]), np.stack([c.h_rg for c in env.channels])
+        )
+        for x, y in [env.scenario.q_0, (120.0, -35.0), (0.1, 400.0)]:
+            shares = flight.observed_shares(x, y)
+            expected = user_snr(env.scenario, env.users.tolist(), A.tolist(), B.tolist(), x, y)
+            assert flight._snr_at[2] == expected
+            assert shares == [r / (1.0 + r) for r in (rate(g) for g in expected)]
