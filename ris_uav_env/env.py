@@ -203,8 +203,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self.U = self.sampler.U or 1
         self.user_scenarios: tuple[Scenario, ...] | None = getattr(self.sampler, "scenarios", None)
         """The single-user scenario of each user of the current flight (w_G = users[k])."""
-        # The observation of several users reads the flight's first channel estimate.
-        self._slotwise = self.phase_model.slotwise and not self._multiuser  # read every step
+        self._slotwise = self.phase_model.slotwise  # the observation reads each slot's estimate
         self._decode = self.action_model.decoder(self.U)
         self.base_scenario = self.sampler.base
         self.scenario = self.base_scenario
@@ -262,6 +261,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
                 self.theta,
             )
             self._observer.bind(self.scenario, flight)
+            self._user_flight = flight
             self._links = flight.links
             self._S = flight.S
             self._schedule = []
@@ -332,8 +332,11 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             self._y = y
             self._path.append((x, y))
             if self._slotwise:
-                # The observation of slot n + 1 reads that slot's estimate.
-                self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
+                # The observation of slot n + 1 reads that slot's estimate (each user's).
+                if self._multiuser:
+                    self._user_flight.observe_slot(n + 1)
+                else:
+                    self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
         self._n = n + 1
         self._last_rate = rate
         if self._a_max is not None:

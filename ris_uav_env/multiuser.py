@@ -388,6 +388,8 @@ class UserFlight:
                 ]
             )
         self._scenario = sc
+        self._layout = layout
+        self._model, self._states, self._observer = model, states, observer
         self._snr_at: tuple[Any, Any, Any] = (None, None, None)
         # The users' coordinates, (U,) each, or (K, U) where the flights have their own users.
         self._users_x, self._users_y = users[..., 0], users[..., 1]
@@ -433,6 +435,32 @@ class UserFlight:
                 (x_k, y_k, A_k, B_k)
                 for (x_k, y_k), A_k, B_k in zip(users.tolist(), A_seen.tolist(), B_seen.tolist(), strict=True)
             ]
+
+    def observe_slot(self, n: Any) -> None:
+        """Under a ``slotwise`` phase model (a fresh estimate every slot): the observation reads
+        each user's estimate of slot n from now on (``PhaseModel.slot_constants``), its gains
+        and the rates r_k of ``observed_rates`` alike; ``n`` an int, or (K,) slots of a batch."""
+        slot = [self._model.slot_constants(state, n) for state in self._states]
+        h_abs, g_mean, A, B = (np.stack([np.asarray(c[j]) for c in slot], axis=-1) for j in (2, 3, 0, 1))
+        layout = self._layout
+        if layout.flights is None:
+            gains = self._observer.link_entries(self.scenarios, self.users, h_abs, g_mean, A, B)
+        else:
+            gains = np.stack(
+                [
+                    self._observer.link_entries(f.scenarios, f.users, h_abs[i], g_mean[i], A[i], B[i])
+                    for i, f in enumerate(layout.flights)
+                ]
+            )
+        if self.batch:
+            self.gains[...] = gains  # in place: the observation holds this array
+            self._A_seen, self._B_seen = A, B
+            return
+        self.gains[:] = gains.tolist()
+        self._per_user = [
+            (x_k, y_k, A_k, B_k)
+            for (x_k, y_k, _, _), A_k, B_k in zip(self._per_user, A.tolist(), B.tolist(), strict=True)
+        ]
 
     def served(self, k: Any) -> tuple[Any, Any]:
         """The scenario and SNR function of the served user ``k`` (an int, or (K,) ints)."""
@@ -606,6 +634,14 @@ class MultiUserObservation(ObservationModel):
         per_user = [channel_features(sc, h_tilde[..., k], h_rg[..., k, :]) for k, sc in enumerate(scenarios)]
         c_A = np.stack([f[0] for f in per_user], axis=-1)
         c_B = np.stack([f[1] for f in per_user], axis=-1)
+        return self.link_entries(scenarios, users, c_A, c_B, A, B)
+
+    def link_entries(
+        self, scenarios: Sequence[Scenario], users: NDArray, c_A: Any, c_B: Any, A: Any, B: Any
+    ) -> NDArray:
+        """Entries 4 .. 3+3U from the users' mapped gains (``channel_features``) and their
+        A, B (..., U) of eq. (13); ``user_constants`` of the channels, ``UserFlight.observe_slot``
+        of one slot's estimate."""
         sc = scenarios[0]
         x_R, y_R = sc.w_R
         # Above user k: d_UG = z_U, and d_UR from the user's position (eqs. 2, 3, 13).
@@ -696,11 +732,11 @@ class RandomUsersObservation(MultiUserObservation):
             ("ris_height", (r.z_R[0] / scenario.z_U, r.z_R[1] / scenario.z_U)),
         ]
 
-    def user_constants(
-        self, scenarios: Sequence[Scenario], users: NDArray, h_tilde: ArrayLike, h_rg: ArrayLike, A: Any, B: Any
+    def link_entries(
+        self, scenarios: Sequence[Scenario], users: NDArray, c_A: Any, c_B: Any, A: Any, B: Any
     ) -> NDArray:
         """``MultiUserObservation``'s constant entries of one flight, then its layout."""
-        gains = super().user_constants(scenarios, users, h_tilde, h_rg, A, B)
+        gains = super().link_entries(scenarios, users, c_A, c_B, A, B)
         sc = scenarios[0]
         L = self._kinematics.L
         c_x, c_y = self._kinematics.c_x, self._kinematics.c_y

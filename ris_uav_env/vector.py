@@ -183,8 +183,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         draws its own); None: the one user w_G."""
         self._multiuser = self.sampler.U is not None
         self.U = U = self.sampler.U or 1
-        # The observation of several users reads the flight's first channel estimate.
-        self._slotwise = self.phase_model.slotwise and not self._multiuser
+        self._slotwise = self.phase_model.slotwise  # the observation reads each slot's estimate
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
@@ -417,7 +416,10 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """Under a ``slotwise`` phase model: the observation reads each flight's estimate of
         the slot it is in (its last slot once it has ended)."""
         n = np.minimum(self._n, self.scenarios.N)
-        self._observer.bind(self.scenarios, self.phase_model.slot_constants(self._batch_state, n))
+        if self._flight is not None:
+            self._flight.observe_slot(int(n))  # several users: each one's estimate, in lockstep
+        else:
+            self._observer.bind(self.scenarios, self.phase_model.slot_constants(self._batch_state, n))
         self._write_constants()
 
     def _reset_info(self) -> dict[str, Any]:

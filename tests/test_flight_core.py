@@ -421,3 +421,36 @@ def test_the_observed_rates_of_one_flight_are_eq13_bit_for_bit(env_id):
             expected = user_snr(env.scenario, env.users.tolist(), A.tolist(), B.tolist(), x, y)
             assert flight._snr_at[2] == expected
             assert shares == [r / (1.0 + r) for r in (rate(g) for g in expected)]
+
+
+@pytest.mark.parametrize("env_id", MULTIUSER_IDS)
+def test_multiuser_observation_reads_each_slots_estimate_under_slot_refresh(env_id):
+    """``csi_refresh="slot"`` with several users: in slot n the observation's gains and the
+    users' rates r_k are those of each user's slot-n estimate (as with one user), never the
+    true channel; the vector env observes the same."""
+    from ris_uav_env.observation import channel_features
+
+    eps, seed = 0.2, 11
+    env = gym.make(env_id, T=T, csi_error=eps, csi_refresh="slot")
+    u = env.unwrapped
+    obs, _ = env.reset(seed=seed)
+    scenarios, channels, errors = _estimates(env_id, u, seed, eps, "slot")
+    names = u._observer.names
+    envs = gym.make_vec(env_id, num_envs=1, T=T, csi_error=eps, csi_refresh="slot")
+    vector_obs, _ = envs.reset(seed=seed)
+    actions = _actions(env, seed, T)
+    for n in range(1, T + 1):
+        q = u.trajectory[-1]
+        for k, sc_k in enumerate(scenarios):
+            e = errors[k][n - 1]
+            estimate = Channel(h_tilde=channels[k].h_tilde + e[0], h_rg=channels[k].h_rg + e[1:])
+            c_A, c_B = channel_features(sc_k, estimate.h_tilde, estimate.h_rg)
+            assert obs[names.index(f"gain_A_{k}")] == pytest.approx(c_A, rel=1e-6)
+            assert obs[names.index(f"gain_B_{k}")] == pytest.approx(c_B, rel=1e-6)
+            theta = optimal_phases(sc_k, estimate, *q)  # eq. (12): the estimate's own rate, eq. (13)
+            r = float(rate(snr_full(sc_k, estimate, *q, theta)))
+            assert obs[names.index(f"rate_{k}")] == pytest.approx(r / (1 + r), rel=1e-6)
+        np.testing.assert_allclose(vector_obs[0], obs, rtol=1e-6, atol=1e-7)
+        if n < T:
+            obs, *_ = env.step(actions[n - 1])
+            vector_obs, *_ = envs.step(actions[n - 1][None])
