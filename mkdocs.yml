@@ -129,6 +129,7 @@ nav:
           - "Record: before and after the flight core": results/refactor/flight_core.md
           - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
           - "Record: the functional JAX env": results/jax/bench.md
+          - "Record: NumPy envs before and after the array-namespace leaves": results/jax/numpy_before_after.md
   - Code layout: layout.md
   - API reference:
       - Core (ris_uav_env): api/core.md

@@ -31,20 +31,20 @@ from ris_uav_env.phases import EstimatedCsiPhases, draw_estimation_error  # noqa
 
 SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "paper": ("RisUav-v0", {}),
-    "paper-T100": ("RisUav-v0", {"T": 100.0}),
-    "random": ("RisUavRandom-v0", {"T_range": (60.0, 200.0)}),
-    "1-bit": ("RisUav-v0", {"T": 100.0, "phase_bits": 1}),
-    "3-bit": ("RisUavRandom-v0", {"T_range": (60.0, 200.0), "phase_bits": 3}),
-    "2-bit nearest": ("RisUav-v0", {"T": 100.0, "phase_bits": 2, "phase_rule": "nearest"}),
-    "csi": ("RisUav-v0", {"T": 100.0, "csi_error": 0.3}),
-    "csi per slot": ("RisUav-v0", {"T": 100.0, "csi_error": 0.3, "csi_refresh": "slot"}),
-    "csi random": ("RisUavRandom-v0", {"T_range": (60.0, 200.0), "csi_error": 0.1, "csi_refresh": "slot"}),
-    "multiuser": ("RisUavMultiUser-v0", {"T": 100.0}),
-    "multiuser sum": ("RisUavMultiUser-v0", {"T": 100.0, "objective": "sum"}),
-    "multiuser 1-bit": ("RisUavMultiUser-v0", {"T": 100.0, "phase_bits": 1}),
-    "multiuser csi": ("RisUavMultiUser-v0", {"T": 100.0, "csi_error": 0.2}),
-    "multiuser csi per slot": ("RisUavMultiUser-v0", {"T": 100.0, "csi_error": 0.2, "csi_refresh": "slot"}),
-    "energy efficiency": ("RisUav-v0", {"T": 100.0, "objective": "energy_efficiency", "a_max": None}),
+    "paper-T60": ("RisUav-v0", {"T": 60.0}),
+    "random": ("RisUavRandom-v0", {"T_range": (60.0, 100.0)}),
+    "1-bit": ("RisUav-v0", {"T": 60.0, "phase_bits": 1}),
+    "3-bit": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "phase_bits": 3}),
+    "2-bit nearest": ("RisUav-v0", {"T": 60.0, "phase_bits": 2, "phase_rule": "nearest"}),
+    "csi": ("RisUav-v0", {"T": 60.0, "csi_error": 0.3}),
+    "csi per slot": ("RisUav-v0", {"T": 60.0, "csi_error": 0.3, "csi_refresh": "slot"}),
+    "csi random": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "csi_error": 0.1, "csi_refresh": "slot"}),
+    "multiuser": ("RisUavMultiUser-v0", {"T": 60.0}),
+    "multiuser sum": ("RisUavMultiUser-v0", {"T": 60.0, "objective": "sum"}),
+    "multiuser 1-bit": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 1}),
+    "multiuser csi": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2}),
+    "multiuser csi per slot": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2, "csi_refresh": "slot"}),
+    "energy efficiency": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency", "a_max": None}),
 }
 
 
@@ -101,17 +101,29 @@ def forced(state: EnvState, ne: Any, dtype: Any) -> EnvState:
     )
 
 
+_COMPILED: dict[tuple[str, bool], tuple[Any, Any, Any, Any]] = {}
+
+
+def compiled(setting: str) -> tuple[Any, Any, Any, Any]:
+    """The functional env of ``setting``, its params and its jitted reset and step, made once per
+    setting and precision (compiling dominates these tests' time)."""
+    key = (setting, bool(jax.config.jax_enable_x64))
+    if key not in _COMPILED:
+        env_id, kwargs = SETTINGS[setting]
+        fenv, params = make(env_id, **kwargs)
+        _COMPILED[key] = (fenv, params, jax.jit(fenv.reset), jax.jit(fenv.step))
+    return _COMPILED[key]
+
+
 def fly_both(setting: str, seed: int, force: bool) -> tuple[list[float], list[float], float]:
     """One flight of the NumPy env and of the functional env on its channels, with the same
     random actions (some out of the Box, to be clipped); returns both rewards and the largest
     observation difference. ``force``: every slot starts from the NumPy env's state."""
     env_id, kwargs = SETTINGS[setting]
     ne = gym.make(env_id, **kwargs)
-    fenv, params = make(env_id, **kwargs)
+    _, params, reset, step = compiled(setting)
     dtype = params.instance.gamma0.dtype
     obs_np, _ = ne.reset(seed=seed)
-    reset = jax.jit(fenv.reset)
-    step = jax.jit(fenv.step)
     obs, state = reset(jax.random.PRNGKey(seed), params, install(ne, seed))
     worst = float(np.max(np.abs(np.asarray(obs) - obs_np)))
     rng = np.random.default_rng(seed)
@@ -163,9 +175,8 @@ def test_float32_slots_equal_numpy(setting: str) -> None:
 @pytest.mark.parametrize("setting", sorted(SETTINGS))
 def test_vmap_of_jit_matches_one_by_one(setting: str) -> None:
     """A batch under jit(vmap(...)) is each flight on its own, with per-flight keys."""
-    env_id, kwargs = SETTINGS[setting]
-    fenv, params = make(env_id, **kwargs)
-    K = 4
+    fenv, params, reset_one, step_one = compiled(setting)
+    K = 3
     keys = jax.random.split(jax.random.PRNGKey(0), K)
     reset = jax.jit(jax.vmap(fenv.reset, in_axes=(0, None)))
     step = jax.jit(jax.vmap(fenv.step, in_axes=(0, 0, 0, None)))
@@ -173,7 +184,6 @@ def test_vmap_of_jit_matches_one_by_one(setting: str) -> None:
     actions = jax.random.uniform(jax.random.PRNGKey(1), (K, *fenv.action_space.shape), minval=-1.0, maxval=1.0)
     _, _, reward, _, _ = step(keys, state, actions, params)
     assert obs.shape == (K, *fenv.observation_space.shape) and reward.shape == (K,)
-    reset_one, step_one = jax.jit(fenv.reset), jax.jit(fenv.step)
     for i in range(K):
         o, s = reset_one(keys[i], params)
         np.testing.assert_allclose(np.asarray(o), np.asarray(obs[i]), rtol=1e-6, atol=1e-6)

@@ -111,7 +111,8 @@ def main() -> int:
         counts = {
             name: {v: instructions_per_step(v, variant, args.before, args.callgrind_steps) for v in ("before", "after")}
             for name, (variant, kwargs) in SETTINGS.items()
-            if not kwargs
+            # ``flight_core_bench``'s "before" multi-user env is the shells of 727cce7, gone at d4b0517.
+            if variant == "paper" and not kwargs
         }
         record["instructions_per_step"] = counts
         lines += [
