@@ -535,18 +535,16 @@ class FunctionalRisUav:
         info = {**info, "final_obs": obs}
         return jnp.where(terminated, reset_obs, obs), state_out, reward, terminated, info
 
-    def summary(self, state: EnvState) -> dict[str, Any]:
+    def summary(self, state: EnvState, params: EnvParams) -> dict[str, Any]:
         """What the NumPy env's last info adds, from a state: ``average_rate`` (bps/Hz, eq. 8,
         per-slot objectives), ``energy_total`` (J) and ``user_rates`` / ``objective``."""
-        instance = state.instance
+        instance = params.instance if state.instance is None else state.instance
         out: dict[str, Any] = {"energy_total": state.E}
         if self.objective.per_slot:
-            N = (instance.N if instance is not None else None) or self.base.N
-            out["average_rate"] = state.total_rate / N
+            out["average_rate"] = state.total_rate / instance.N
         else:
-            T = instance.T if instance is not None else self.base.T
             out["user_rates"] = state.S
-            out["objective"] = self.objective.score(state.S, state.E, T)
+            out["objective"] = self.objective.score(state.S, state.E, instance.T)
         return out
 
 

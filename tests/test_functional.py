@@ -213,7 +213,7 @@ def test_vmap_over_params() -> None:
 def test_scan_over_a_flight_gives_its_average_rate() -> None:
     """``lax.scan`` over the N slots: the return over N is the ``average_rate`` of the summary."""
     fenv, params = make("RisUav-v0", T=100.0)
-    _, state = fenv.reset(jax.random.PRNGKey(2), params)
+    _, state = jax.jit(fenv.reset)(jax.random.PRNGKey(2), params)
 
     def body(state: EnvState, key: Any) -> tuple[EnvState, Any]:
         _, state, reward, done, _ = fenv.step(key, state, jnp.asarray([1.0, 0.0]), params)
@@ -223,7 +223,8 @@ def test_scan_over_a_flight_gives_its_average_rate() -> None:
         state
     )
     assert bool(done[-1]) and not bool(jnp.any(done[:-1]))
-    np.testing.assert_allclose(float(rewards.sum()) / 100, float(fenv.summary(state)["average_rate"]), rtol=1e-5)
+    average = jax.jit(fenv.summary)(state, params)["average_rate"]
+    np.testing.assert_allclose(float(rewards.sum()) / 100, float(average), rtol=1e-5)
 
 
 def test_make_refuses_what_it_does_not_offer() -> None:
