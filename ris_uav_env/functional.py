@@ -224,7 +224,6 @@ class FunctionalRisUav:
         self.N_max = self.sampler.N_max
         self.action_space = self.action_model.space(self.U)
         self.observation_space = self.observer.space
-        self.size = self.action_model.size(self.U)
         self.slotwise = model.slotwise and self.users is None
         self._order = np.argsort(self.observer.DYNAMIC + self.observer.CONSTANT)
         # The phase model's SNR function as ``PhaseModel.bind`` makes it for a batch (a partial of
