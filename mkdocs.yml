@@ -114,6 +114,12 @@ nav:
           - "Stage 1, T = 740 s": results/multiuser/stages/T740-stage1.md
           - "Stage 2, T = 740 s": results/multiuser/stages/T740-stage2.md
           - "Record: throughput": results/multiuser/bench/bench.md
+      - Moving users:
+          - Moving ground users: results/mobility.md
+          - "Record: one user, speed sweep": results/mobility/paper/sweep.md
+          - "Record: four users, speed sweep": results/mobility/four-users/sweep.md
+          - "Record: compute": results/mobility/timing.md
+          - "Record: PPO on the test range": results/mobility/agent-test/agent.md
       - Propulsion energy (building blocks):
           - "Record: Dinkelbach-SCA timing": results/energy/timing.md
           - "Record: env speed with the energy in every step": results/energy_env/before_after.md
