@@ -117,6 +117,12 @@ nav:
           - "Stage 1, T = 740 s": results/multiuser/stages/T740-stage1.md
           - "Stage 2, T = 740 s": results/multiuser/stages/T740-stage2.md
           - "Record: throughput": results/multiuser/bench/bench.md
+      - Moving users:
+          - Moving ground users: results/mobility.md
+          - "Record: one user, speed sweep": results/mobility/paper/sweep.md
+          - "Record: four users, speed sweep": results/mobility/four-users/sweep.md
+          - "Record: compute": results/mobility/timing.md
+          - "Record: PPO on the test range": results/mobility/agent-test/agent.md
       - Propulsion energy:
           - Energy-efficient flight: results/energy.md
           - "Record: EE against T": results/energy/ee_vs_T.md
