@@ -243,6 +243,9 @@ for _setting in (
         "RisUavMultiUser-v0",
         _multiuser_baselines,
         reference=("BCD-SCA",),
+        # BCD-SCA designs for eq. (12)'s phases on the true channel: a b-bit or CSI multi-user
+        # setting needs its own baselines (BCD-SCA quantised after, on the estimate), its own entry.
+        applies=lambda kwargs: not set(kwargs) & set(PHASE_ARGUMENTS),
         expert="designs",
         evaluation="schedule",
         compare="schedule",
@@ -273,6 +276,8 @@ def setting_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> Sett
         if setting.env_id == env_id and setting.applies(kwargs):
             return setting
     ids = sorted({s.env_id for s in SETTINGS.values()})
+    if env_id in ids:
+        raise ValueError(f"--env {env_id} --env-kwargs {kwargs}: no setting of these env kwargs in baselines.settings")
     raise ValueError(f"--env {env_id}: no setting registered for it (baselines.settings has {', '.join(ids)})")
 
 

@@ -57,6 +57,11 @@ def test_the_env_kwargs_pick_the_setting(env_id, kwargs, name, evaluation):
 def test_an_unknown_id_is_one_line():
     with pytest.raises(ValueError, match=r"--env Bogus-v0: no setting registered for it \(baselines.settings has"):
         setting_of("Bogus-v0")
+    # BCD-SCA is no baseline of a b-bit multi-user downlink: that setting is not registered here.
+    with pytest.raises(
+        ValueError, match="--env RisUavMultiUser-v0 --env-kwargs {'phase_bits': 1}: no setting of these env kwargs"
+    ):
+        setting_of("RisUavMultiUser-v0", {"phase_bits": 1})
 
 
 def test_env_kwargs_are_json_or_key_value_items():
