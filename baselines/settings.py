@@ -32,6 +32,7 @@ import importlib.util
 import json
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ris_uav_env.phases import PHASE_ARGUMENTS
@@ -257,8 +258,11 @@ for _setting in (
 
 
 def _import_setting_modules() -> None:
+    """Import the ``SETTING_MODULES`` that this package holds (a file beside this one)."""
+    here = Path(__file__).resolve().parent
     for module in SETTING_MODULES:
-        if importlib.util.find_spec(module) is not None:
+        spec = importlib.util.find_spec(module)
+        if spec is not None and spec.origin is not None and Path(spec.origin).resolve().parent == here:
             importlib.import_module(module)
 
 

@@ -59,7 +59,7 @@ def test_an_unknown_id_is_one_line():
         setting_of("Bogus-v0")
     # BCD-SCA is no baseline of a b-bit multi-user downlink: that setting is not registered here.
     with pytest.raises(
-        ValueError, match="--env RisUavMultiUser-v0 --env-kwargs {'phase_bits': 1}: no setting of these env kwargs"
+        ValueError, match=r"--env RisUavMultiUser-v0 --env-kwargs \{'phase_bits': 1\}: no setting of these env kwargs"
     ):
         setting_of("RisUavMultiUser-v0", {"phase_bits": 1})
 
