@@ -53,9 +53,11 @@ nav:
   - Tutorials:
       - Training an agent: tutorials/training.md
       - Comparing with SCA: tutorials/compare.md
-      - Adding a variant: tutorials/variant.md
+      - Adding a setting: tutorials/variant.md
   - The ris-uav command: cli.md
   - Scaling out (Ray, RLlib): scaling.md
+  - The functional JAX env: jax.md
+  - PPO in JAX: jax-ppo.md
   - Results:
       - Overview: results.md
       - The published agent numbers (test range):
@@ -114,9 +116,16 @@ nav:
           - "Stage 1, T = 740 s": results/multiuser/stages/T740-stage1.md
           - "Stage 2, T = 740 s": results/multiuser/stages/T740-stage2.md
           - "Record: throughput": results/multiuser/bench/bench.md
-      - Propulsion energy (building blocks):
+      - Propulsion energy:
+          - Energy-efficient flight: results/energy.md
+          - "Record: EE against T": results/energy/ee_vs_T.md
+          - "Record: PPO, validation draws": results/energy/agents_T740_validation.md
+          - "Record: PPO, test draws": results/energy/agents_T740_test.md
           - "Record: Dinkelbach-SCA timing": results/energy/timing.md
           - "Record: env speed with the energy in every step": results/energy_env/before_after.md
+      - PPO in JAX:
+          - "Record: JAX PPO against SB3 PPO": results/jax/ppo/summary.md
+          - "Record: configuration on validation draws": results/jax/ppo/selection.md
       - Throughput and Ray:
           - Throughput, Ray vs local: results/benchmarks.md
           - "Record: throughput": results/bench.md
@@ -127,6 +136,7 @@ nav:
           - "Record: results after the refactor": results/refactor/compare_results.md
           - "Record: before and after the flight core": results/refactor/flight_core.md
           - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
+          - "Record: the functional JAX env": results/jax/bench.md
   - Code layout: layout.md
   - API reference:
       - Core (ris_uav_env): api/core.md

@@ -18,7 +18,7 @@ from ris_uav_env.records import USER_ERRORS, one_line
 
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3)"),
+    "train": ("agents.train", "train PPO or SAC on a RisUav env (Stable-Baselines3; PPO in JAX with --backend jax)"),
     "evaluate": ("agents.evaluate", "trained policies of any setting (--env) against its optimiser baselines"),
     "imitate": ("agents.imitation", "clone a policy of any setting (--env) by DAgger from its expert"),
     "compare": (

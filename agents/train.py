@@ -21,6 +21,11 @@ model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. SB
 whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so.
 The default folder is ``runs/train-<UTC timestamp>/``, new for every run.
 
+``--backend jax`` trains PPO in JAX on ``ris_uav_env.functional`` instead, the whole run under one
+``jax.jit`` (``agents.jax_ppo``; ``--params`` sets its ``PPOConfig``); its folder holds ``policy.npz``,
+``config.json``, ``evaluations.json`` and ``run.json``, and the options of the SB3 backend only
+(``--resume``, ``--init-from``, checkpoints, periodic evaluation) are refused.
+
 ``--init-from MODEL.zip`` warm-starts a fresh run (fine-tuning on a variant, say): the policy
 (actor, critic, log std) and the observation statistics packed in that model, a new optimiser
 and new reward statistics; ``config.json`` and ``run.json`` record the model (path, SHA-256,
@@ -80,6 +85,13 @@ def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--algo", choices=ALGOS, required=True, help="the SB3 algorithm")
+    parser.add_argument(
+        "--backend",
+        choices=("sb3", "jax"),
+        default="sb3",
+        help="sb3: Stable-Baselines3 on the NumPy env; jax: PPO in JAX on ris_uav_env.functional, one jit "
+        "(agents.jax_ppo; --params sets its PPOConfig) (default: %(default)s)",
+    )
     parser.add_argument("--env", default="RisUav-v0", help="Gymnasium id (default: %(default)s)")
     parser.add_argument("--timesteps", type=int, help="environment steps in total (default: n_timesteps of the yml)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the run; env i is seeded seed + i (default: 0)")
@@ -518,6 +530,10 @@ def _remove_new(out: Path, before: set[Path], created: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.backend == "jax":
+        from agents import jax_ppo
+
+        return jax_ppo.run(args)
     import torch
 
     setup = prepare(args)

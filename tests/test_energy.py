@@ -21,8 +21,9 @@ from ris_uav_env.energy import (
     slot_speeds,
     slot_velocities,
 )
+from ris_uav_env.objectives import get_objective
 
-A_MAX = be.DEFAULT_A_MAX
+A_MAX = get_objective("energy_efficiency").a_max
 
 
 def power(V: float) -> float:
@@ -180,3 +181,69 @@ def test_the_energy_model_stays_in_the_core_layer() -> None:
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert done.returncode == 0, done.stderr
+
+
+def test_the_bound_is_the_scenarios_or_the_objectives() -> None:
+    """``baselines.energy`` flies the bound ``gym.make(..., objective="energy_efficiency")`` flies."""
+    import gymnasium as gym
+
+    for fields, expected in (({}, A_MAX), ({"a_max": 2.0}, 2.0)):
+        sc = Scenario(T=60, **fields)
+        env = gym.make("RisUav-v0", objective="energy_efficiency", scenario=sc)
+        assert be.acceleration_bound(sc) == env.unwrapped.scenario.a_max == expected
+    sc = Scenario(T=60, a_max=2.0)
+    assert be.acceleration_bound(sc, None) is None and be.acceleration_bound(sc, 3.0) == 3.0
+    with pytest.raises(ValueError, match="a_max"):
+        be.acceleration_bound(sc, "5")  # type: ignore[arg-type]
+    channel, _ = draw_flight(sc, 0)
+    result = be.dinkelbach_sca(sc, channel)
+    assert result.a_max == 2.0 and all(run.a_max == 2.0 for run in result.runs)
+    assert_flyable(sc, result.trajectory, 2.0)
+    # The tighter bound is felt: the default-bounded optimum breaks it.
+    free = be.dinkelbach_sca(Scenario(T=60), channel)
+    assert free.a_max == A_MAX and not meets_acceleration(free.trajectory, sc.q_F, sc.delta_t, 2.0)
+
+
+def test_weighted_sca_traces_the_trade_off(flights: list) -> None:
+    """Price 0 maximises R-bar; the price EE* lands on Dinkelbach-SCA's EE; a dearer joule
+    spends fewer of them. Every point is flyable."""
+    sc, channel, a_max, best = flights[0]
+    points = [be.weighted_sca(sc, channel, f * best.energy_efficiency, a_max=a_max) for f in (0.0, 1.0, 2.0)]
+    for p in points:
+        assert_flyable(sc, p.trajectory, a_max)
+        assert p.status == "converged", p.stop_reason
+        assert p.energy_efficiency <= best.energy_efficiency * (1 + 1e-3)
+    rate_max, at_ee, dear = points
+    assert rate_max.average_rate > at_ee.average_rate > dear.average_rate
+    assert rate_max.energy_total > at_ee.energy_total > dear.energy_total
+    assert at_ee.energy_efficiency == pytest.approx(best.energy_efficiency, rel=2e-3)
+    with pytest.raises(ValueError, match="price"):
+        be.weighted_sca(sc, channel, -1.0)
+
+
+def test_the_penalised_training_env_differs_only_where_the_bound_yields() -> None:
+    """``RisUavEnergyPenalty-v0``: the EE reward of RisUav-v0, less the penalty on the slots
+    whose move broke a_max; a late departure (staying put, then full speed for qF) breaks it."""
+    import gymnasium as gym
+
+    from baselines import energy_penalty
+
+    kwargs = {"T": 60, "objective": "energy_efficiency"}
+    plain = gym.make("RisUav-v0", **kwargs)
+    penalised = gym.make(energy_penalty.ENV_ID, **kwargs)
+    assert penalised.unwrapped.scenario.a_max == A_MAX
+    for env in (plain, penalised):
+        env.reset(seed=3)
+    violated = 0
+    for n in range(1, 61):
+        action = np.zeros(2) if n < 25 else np.array([1.0, 0.0])
+        obs_a, r_a, done_a, _, info_a = plain.step(action)
+        obs_b, r_b, done_b, _, info_b = penalised.step(action)
+        np.testing.assert_array_equal(obs_a, obs_b)
+        assert done_a == done_b and info_a["energy"] == info_b["energy"]
+        violated += info_a["accel_violated"]
+        assert r_b == r_a - energy_penalty.VIOLATION_PENALTY * info_a["accel_violated"]
+    assert violated > 0
+    assert penalised.get_wrapper_attr("return_scale") == 1
+    with pytest.raises(ValueError, match="penalty"):
+        energy_penalty.AccelerationPenalty(plain, -1.0)
