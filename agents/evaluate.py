@@ -18,6 +18,11 @@ one setting on another (a continuous-trained policy on the 1-bit RIS). Its evalu
   draw's ``baselines.multiuser.Flight``, all scored by ``multiuser.schedule_rates``.
 * ``"instances"`` (``RisUavRandom-v0``): ``agents.instances``, random instances and the paper
   scenario.
+* ``"energy"`` (``objective="energy_efficiency"``): the policies' energy efficiency (bit/Hz/J,
+  ``baselines.energy.efficiency`` of each flown trajectory) beside a record of Dinkelbach-SCA and
+  the heuristics (``--scores``, ``python -m baselines.energy_scores``), on its draws.
+* ``"moving"`` (``user_speed``): a policy among moving users against ``baselines.mobility``'s
+  track, open loop and MPC at several user speeds.
 
 Draw j is the draw of ``env.reset(seed=TEST.start + j)`` (``ris_uav_env.seeds``), a seed
 that no training or selection uses; ``--seed-range validation`` scores validation draws
@@ -72,11 +77,26 @@ def _schedule_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jobs", type=int, default=1, help="processes for the baselines (default: %(default)s)")
 
 
+def _energy_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--scores", type=Path, required=True, help="a record of python -m baselines.energy_scores")
+    parser.add_argument(
+        "--partial", action="store_true", help="score the draws an unfinished --scores run has done (said in the table)"
+    )
+
+
+def _moving_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 2.0, 3.0, 4.0, 5.0], help="user speeds, m/s")
+    parser.add_argument("--episodes", type=int, default=10, help="draws per speed (default %(default)s)")
+    parser.add_argument("--mpc-k", type=int, default=1, help="MPC re-plan period, slots (default %(default)s)")
+
+
 FAMILIES = {
     "rate": _plot_options,
     "variant": _draws_options,
     "schedule": _schedule_options,
     "instances": instances.configure,
+    "energy": _energy_options,
+    "moving": _moving_options,
 }
 """``Setting.evaluation`` -> the options of that family."""
 
@@ -146,7 +166,8 @@ def run(args: argparse.Namespace) -> int:
     chosen = family_arguments(args, FAMILIES, family, f"{env_id} ({setting.name})")
     if family == "instances":
         return instances.run(chosen, policies, env_kwargs, json_path)
-    runner = {"rate": _run_rate, "variant": _run_variant, "schedule": _run_schedule}[family]
+    runners = {"rate": _run_rate, "variant": _run_variant, "schedule": _run_schedule}
+    runner = {**runners, "energy": _run_energy, "moving": _run_moving}[family]
     return runner(chosen, setting, policies, env_kwargs, json_path)
 
 
@@ -701,6 +722,283 @@ def _run_schedule(
     if plot_path is not None:
         plot_schedule(plot_path, setting.env_id, env_kwargs, first, seeds[0])
     print(f"wrote {json_path}, {json_path.with_suffix('.md')} and {plot_path or 'no plot'}")
+    return 0
+
+
+# The "energy" family -------------------------------------------------------------------
+
+
+TRAINING_ENVS = ("RisUav-v0", "ris_uav_env:RisUav-v0", "baselines.energy_penalty:RisUavEnergyPenalty-v0")
+"""The envs a policy scored here may have been trained on; every one is flown on RisUav-v0 with
+the policy's env kwargs (``baselines.energy_penalty`` only changes the training reward)."""
+
+
+def fly_energy(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], list[Any]]:
+    """Fly the policy at ``path`` on ``seeds``: its env kwargs (checked to be the energy
+    objective at ``scenario.T``) and the flown trajectories (N, 2) in m."""
+    from agents.policy import load_policy
+    from ris_uav_env.vector import RisUavVectorEnv
+
+    policy = load_policy(path)
+    env_id = policy.metadata.get("env_id")
+    kwargs = dict(policy.metadata.get("env_kwargs", {}))
+    if env_id not in TRAINING_ENVS or kwargs.get("objective") != "energy_efficiency":
+        raise ValueError(f"{path}: trained on {env_id} with {kwargs}; expected RisUav-v0, objective=energy_efficiency")
+    T = float(kwargs.pop("T", 740.0))
+    if T != scenario.T:
+        raise ValueError(f"{path}: trained at T = {T:g} s; the scores are at T = {scenario.T:g} s")
+    envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, **kwargs)
+    obs, _ = envs.reset(seed=list(seeds))
+    for _ in range(scenario.N):
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, _, terminated, _, info = envs.step(action)
+    if not np.all(terminated):
+        raise RuntimeError("the vector env did not end its flights after N steps")
+    return {"env_id": env_id, "env_kwargs": policy.metadata.get("env_kwargs", {})}, list(info["trajectory"])
+
+
+def _run_energy(
+    args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
+) -> int:
+    """Energy-efficiency policies beside the baselines' record ``--scores`` (Dinkelbach-SCA and the
+    heuristics of ``baselines.energy_scores``), on its draws: ``json_path`` and its ``.md``."""
+    from baselines import energy
+    from baselines.energy_scores import DINKELBACH
+    from baselines.feasibility import is_feasible
+    from baselines.stats import bootstrap_ci
+    from ris_uav_env.energy import acceleration_excess
+    from ris_uav_env.phases import draw_flight
+    from ris_uav_env.scenario import Scenario
+
+    names = args.name if args.name is not None else [p.stem for p in args.model]
+    if len(names) != len(args.model):
+        raise ValueError(f"{len(names)} --name for {len(args.model)} --model")
+    scores = json.loads(args.scores.read_text())
+    if not scores.get("complete") and not args.partial:
+        raise ValueError(f"{args.scores}: the scores run is not complete (--partial scores the draws it has done)")
+    claim_outputs([json_path, json_path.with_suffix(".md")], args.overwrite, "--json")
+    sc = Scenario(T=scores["T"])
+    draws = scores["draws"]
+    planned = len(scores["seeds"])
+    seeds = [int(d["seed"]) for d in draws]
+    if seeds != [int(s) for s in scores["seeds"][: len(seeds)]]:
+        raise ValueError(f"{args.scores}: its draws are not the first of its seeds")
+    beats = sum(bool(d["beats_all"]) for d in draws)
+    bound = draws[0]["a_max"]
+    models: dict[str, Any] = {}
+    first: dict[str, Any] = {}
+    for name, path in zip(names, args.model, strict=True):
+        flown, trajectories = fly_energy(path, sc, seeds)
+        models[name] = {"path": str(path), **flown}
+        for d, seed, q in zip(draws, seeds, trajectories, strict=True):
+            if not is_feasible(sc, q):
+                raise RuntimeError(f"{name}, seed {seed}: the flight leaves constraint (1)")
+            channel, _ = draw_flight(sc, seed)
+            ee, rate, total = energy.efficiency(sc, channel, q)
+            d["methods"][name] = {
+                "energy_efficiency": ee,
+                "average_rate": rate,
+                "energy_total": total,
+                "acceleration_excess": acceleration_excess(q, sc.q_F, sc.delta_t, bound),
+                "within_a_max": energy.is_flyable(sc, q, bound),
+            }
+        first[name] = trajectories[0]
+    methods = list(draws[0]["methods"])
+    best = np.array([d["methods"][DINKELBACH]["energy_efficiency"] for d in draws])
+    summary: dict[str, Any] = {}
+    for name in methods:
+        ee = np.array([d["methods"][name]["energy_efficiency"] for d in draws])
+        ratio = ee / best
+        summary[name] = {
+            "mean_energy_efficiency": float(ee.mean()),
+            "ratio_mean": float(ratio.mean()),
+            "ratio_ci95": bootstrap_ci(ratio),
+            "ratio_worst": float(ratio.min()),
+            "draws_at_least_0.99": int(np.sum(ratio >= 0.99)),
+            "flights_within_a_max": int(sum(d["methods"][name].get("within_a_max", True) for d in draws)),
+            "worst_acceleration_excess": max(d["methods"][name].get("acceleration_excess", 0.0) for d in draws),
+            "mean_average_rate": float(np.mean([d["methods"][name]["average_rate"] for d in draws])),
+            "mean_energy_total": float(np.mean([d["methods"][name]["energy_total"] for d in draws])),
+        }
+    record = {
+        "meta": provenance(getattr(args, "command_line", None)),
+        "scores": {"path": str(args.scores), "meta": scores["meta"]},
+        "T": sc.T,
+        "seed_range": scores["seed_range"],
+        "seeds": seeds,
+        "planned_draws": planned,
+        "a_max": bound,
+        "models": models,
+        "summary": summary,
+        "draws": draws,
+        "first_draw_trajectories": first,
+    }
+    write_json(json_path, record)
+    rows = [
+        [
+            name,
+            f"{s['mean_energy_efficiency']:.4e}",
+            f"{s['ratio_mean']:.4f}",
+            f"[{s['ratio_ci95'][0]:.4f}, {s['ratio_ci95'][1]:.4f}]",
+            f"{s['ratio_worst']:.4f}",
+            f"{s['draws_at_least_0.99']} / {len(draws)}",
+            f"{s['mean_average_rate']:.4f}",
+            f"{s['mean_energy_total']:.0f}",
+            f"{s['flights_within_a_max']} / {len(draws)}",
+        ]
+        for name, s in summary.items()
+    ]
+    lines = [
+        f"# Energy efficiency at T = {sc.T:g} s: policies, Dinkelbach-SCA and heuristics",
+        "",
+        f"RisUav-v0, objective energy_efficiency, a_max = {bound:g} m/s^2, {len(draws)} {scores['seed_range']} draws "
+        f"(seeds {seeds[0]} .. {seeds[-1]}); EE in bit/Hz/J, recomputed from each flown trajectory. Ratio: EE / EE of "
+        "Dinkelbach-SCA on the same draw, its mean with a 95% percentile-bootstrap CI, and the worst draw. "
+        "'within a_max': flights that meet the acceleration bound (the env's projection lets the bound yield "
+        "where a UAV leaves too late for qF; such a flight is scored but breaks the physical model). "
+        f"Dinkelbach-SCA beats every heuristic on {beats} of {len(draws)} draws."
+        + ("" if len(draws) == planned else f" PARTIAL: {len(draws)} of the {planned} planned draws were scored."),
+        "",
+        *markdown_table(
+            [
+                "method",
+                "EE, mean",
+                "ratio, mean",
+                "95% CI",
+                "worst",
+                "draws >= 0.99",
+                "R-bar (bps/Hz)",
+                "E (J)",
+                "within a_max",
+            ],
+            rows,
+        ),
+        "",
+        "Policies: " + ", ".join(f"{n} = `{m['path']}`" for n, m in models.items()) + ".",
+        f"Baselines: `{args.scores}` ({scores['meta']['command']}, {scores['meta']['date_utc']}).",
+        "",
+        *provenance_markdown(record["meta"]),
+    ]
+    write_text(json_path.with_suffix(".md"), "\n".join(lines) + "\n")
+    print("\n".join(lines[4 : 6 + len(rows)]))
+    return 0
+
+
+# The "moving" family -------------------------------------------------------------------
+
+
+MOVING_BASELINES = ("track", "open loop", "MPC")
+"""The baselines of ``baselines.mobility`` the "moving" family flies on each draw's user path."""
+
+
+def fly_moving(policy: Any, env: Any, seed: int) -> tuple[float, float, Any]:
+    """One flight of ``policy`` from ``reset(seed)``: its objective (R-bar), seconds per decision
+    and the env (for the draw the baselines get)."""
+    obs, _ = env.reset(seed=seed)
+    total = 0.0
+    spent = 0.0
+    steps = 0
+    done = False
+    while not done:
+        began = time.perf_counter()
+        action, _ = policy.predict(obs, deterministic=True)
+        spent += time.perf_counter() - began
+        obs, reward, done, _, _ = env.step(action)
+        total += float(reward)
+        steps += 1
+    return total / env.unwrapped.return_scale, spent / steps, env
+
+
+def _run_moving(
+    args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
+) -> int:
+    """A policy trained among moving users against ``baselines.mobility``'s track, open loop and
+    MPC at each ``--speeds`` (the policy flies its own env with ``user_speed`` set to each)."""
+    import gymnasium as gym
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+    from baselines import mobility
+    from baselines.stats import t_half_width
+
+    if len(policies) != 1:
+        raise ValueError(f"{len(policies)} --model: the moving-users evaluation scores one policy")
+    json_path, md_path = claim_outputs([json_path, json_path.with_suffix(".md")], args.overwrite, "--json")
+    (policy,) = policies
+    (model,) = args.model
+    env_id = policy.metadata.get("env_id")
+    env_kwargs = dict(policy.metadata.get("env_kwargs", {}))
+    if "user_speed" not in env_kwargs:
+        raise ValueError(f"{model} was not trained among moving users (no user_speed in its env arguments)")
+    seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
+    methods = {"track": mobility.track, "open loop": mobility.open_loop}
+    rows = []
+    for speed in args.speeds:
+        env = gym.make(env_id, **{**env_kwargs, "user_speed": speed})
+        for seed in seeds:
+            value, per_decision, env = fly_moving(policy, env, seed)
+            u: Any = env.unwrapped
+            channel = u.channel if u.channels is None else u.channels
+            row = {"speed": speed, "seed": seed, "agent": value, "agent_s_per_decision": per_decision}
+            for name, method in methods.items():
+                result = method(u.scenario, channel, u.user_path)
+                row[name], row[f"{name}_s_per_decision"] = result.average_rate, result.time_per_decision_s
+            result = mobility.mpc(u.scenario, channel, u.user_path, k=args.mpc_k)
+            row["MPC"], row["MPC_s_per_decision"] = result.average_rate, result.time_per_decision_s
+            rows.append(row)
+            print(
+                speed, seed, {k: round(v, 4) for k, v in row.items() if k in ("agent", *MOVING_BASELINES)}, flush=True
+            )
+    record = {
+        **provenance(getattr(args, "command_line", None)),
+        "model": str(model),
+        "env_id": env_id,
+        "env_kwargs": env_kwargs,
+        "seed_range": args.seed_range,
+        "seeds": seeds,
+        "mpc_k": args.mpc_k,
+        "rows": rows,
+    }
+    write_json(json_path, record)
+    table = []
+    for speed in args.speeds:
+        at = [r for r in rows if r["speed"] == speed]
+        agent = np.array([r["agent"] for r in at])
+        cells: list[Any] = [f"{speed:g}", f"{agent.mean():.4f} ± {t_half_width(agent):.4f}"]
+        for name in MOVING_BASELINES:
+            values = np.array([r[name] for r in at])
+            cells.append(f"{values.mean():.4f} ± {t_half_width(values):.4f}")
+        mpc = np.array([r["MPC"] for r in at])
+        wins = agent > mpc
+        cells += [
+            f"{agent.mean() / np.mean([r['track'] for r in at]):.3f}",
+            f"{agent.mean() / mpc.mean():.3f}",
+            f"{int(wins.sum())} of {len(at)}"
+            + (f" (by {np.mean(agent[wins] / mpc[wins]) - 1:.1%})" if wins.any() else ""),
+        ]
+        table.append(cells)
+    per_decision = {
+        name: float(np.mean([r[f"{key}_s_per_decision"] for r in rows]))
+        for name, key in (("agent", "agent"), ("track", "track"), ("open loop", "open loop"), ("MPC", "MPC"))
+    }
+    lines = [
+        f"# A policy among moving users ({env_id}, {json.dumps(env_kwargs)}), {args.seed_range} draws",
+        "",
+        *provenance_markdown(record),
+        "",
+        f"Model {model}; {len(seeds)} {args.seed_range} draws per speed (seeds {seeds[0]} .. {seeds[-1]}),"
+        f" Gauss-Markov users, fading frozen; MPC re-plans every {args.mpc_k} slot(s). R-bar in bps/Hz, mean and"
+        " 95% t half-width.",
+        "",
+        *markdown_table(
+            ["speed (m/s)", "agent", *MOVING_BASELINES, "agent / track", "agent / MPC", "agent above MPC"], table
+        ),
+        "",
+        "Compute per decision (s, this shared 2-core machine): "
+        + ", ".join(f"{name} {value:.2e}" for name, value in per_decision.items())
+        + f"; MPC / agent = {per_decision['MPC'] / per_decision['agent']:.0f}x.",
+        "",
+    ]
+    write_text(md_path, "\n".join(lines))
     return 0
 
 

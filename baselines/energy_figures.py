@@ -8,7 +8,7 @@ heuristic. Writes ``flight_T<T>_seed<seed>.png`` and ``.json``.
 
 ``--figure ee-vs-T``: EE against T for every method, one point per draw, from records of
 ``python -m baselines.energy_scores`` (``--scores``, one per T) and, with ``--agents``, the
-trained policies of a record of ``python -m agents.energy_eval`` on draws of the same range
+trained policies of an energy record of ``ris-uav evaluate`` on draws of the same range
 (at their T). Writes ``ee_vs_T.png``, ``.json`` and ``.md`` (the table, and on how many draws
 Dinkelbach-SCA beats every heuristic).
 
@@ -53,7 +53,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--T", type=float, default=None, help="flight time, s (default 120; draw: 740)")
     parser.add_argument("--seed", type=int, default=None, help="channel draw (default 0; draw: 10000, validation)")
     parser.add_argument("--scores", type=Path, nargs="+", default=[], help="ee-vs-T: energy_scores records")
-    parser.add_argument("--agents", type=Path, default=None, help="ee-vs-T, draw: an agents.energy_eval record")
+    parser.add_argument("--agents", type=Path, default=None, help="ee-vs-T, draw: an energy record of ris-uav evaluate")
     parser.add_argument(
         "--prices", type=float, nargs="+", default=list(DEFAULT_PRICES), help="draw: lambda / EE* of the Pareto points"
     )
@@ -195,7 +195,7 @@ def ee_vs_T(args: argparse.Namespace) -> int:
     ranges = {r["seed_range"] for r in records}
     if len(ranges) != 1 or len({r["T"] for r in records}) != len(records):
         raise ValueError(f"--scores: expected one record per T, all of one seed range; got {sorted(ranges)}")
-    agents = _read(args.agents, "agents.energy_eval") if args.agents is not None else None
+    agents = _read(args.agents, "ris-uav evaluate (energy)") if args.agents is not None else None
     if agents is not None and agents["seed_range"] not in ranges:
         raise ValueError(f"--agents: {agents['seed_range']} draws; the scores are {ranges.pop()} draws")
     names = list(records[0]["draws"][0]["methods"])
@@ -336,7 +336,7 @@ def one_draw(args: argparse.Namespace) -> int:
     prices = [float(f) for f in args.prices]
     if not prices or any(not (np.isfinite(f) and f >= 0) for f in prices):
         raise ValueError(f"--prices {args.prices}: expected finite multiples >= 0")
-    agents = _read(args.agents, "agents.energy_eval") if args.agents is not None else None
+    agents = _read(args.agents, "ris-uav evaluate (energy)") if args.agents is not None else None
     if agents is not None and (agents["seeds"][0] != seed or agents["T"] != sc.T):
         raise ValueError(f"--agents: its first draw is seed {agents['seeds'][0]} at T = {agents['T']:g} s")
     channel, _ = draw_flight(sc, seed)

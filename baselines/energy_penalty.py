@@ -8,7 +8,7 @@ late cannot also turn within a_max, so there the bound yields and the flight bre
 or two late: PPO's first run (1 M steps) broke the bound on 7 slots of its first validation
 flight, with a 16.5 m/s change of velocity in one slot. The penalty, 1e-3 a slot (7% of a
 typical EE of 0.015 bit/Hz/J), makes that a loss. The policies are scored on ``RisUav-v0``
-itself (``agents.energy_eval``), where a flight that breaks the bound is refused.
+itself (``ris-uav evaluate``'s "energy" family), where a flight that breaks the bound is refused.
 
 Train with ``ris-uav train --env baselines.energy_penalty:RisUavEnergyPenalty-v0
 --env-kwargs objective=energy_efficiency ...``.

@@ -7,7 +7,7 @@ scenario at ``--T`` (s): EE (bit/Hz/J), R-bar (bps/Hz) and total energy (J) of
 on that draw (issue 23's check, recorded per draw and in the summary). The draws are
 ``--episodes`` of ``--seed-range`` (``ris_uav_env.seeds``: validation to choose on, test for
 the final score). The record is rewritten after every draw (atomically), so a long run shows
-its progress; the trained policies' scores are added beside it by ``agents.energy_eval``.
+its progress; the trained policies' scores are added beside it by ``ris-uav evaluate``'s "energy" family.
 """
 
 from __future__ import annotations

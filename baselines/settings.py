@@ -148,6 +148,12 @@ def _energy_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any])
     return [EnergyMethod(options=dict(options)), EnergyMethod("fly-hover-fly", solver="hover")]
 
 
+def _moving_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """None as ``compare`` methods: ``baselines.mobility``'s designs (track, open loop, MPC) read
+    each draw's user path, which the "moving" family of ``ris-uav evaluate`` hands them."""
+    return []
+
+
 def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """BCD-SCA and the cyclic hover heuristic of ``baselines.multiuser``."""
     from baselines.compare import FlightMethod
@@ -172,10 +178,9 @@ def _energy(kwargs: Mapping[str, Any]) -> bool:
 SETTINGS: dict[str, Setting] = {}
 """Every setting, by name, in lookup order."""
 
-SETTING_MODULES: tuple[str, ...] = ("baselines.mobility",)
-"""Files that register their own settings (``register_setting``) when imported: a setting
-whose baselines live in their own file (``baselines/mobility.py``) adds itself there and is
-named here; a module not installed yet is skipped."""
+SETTING_MODULES: tuple[str, ...] = ()
+"""Files of this package that register their own settings (``register_setting``) when imported:
+a setting whose entry lives in its own file adds itself there and is named here."""
 
 
 def register_setting(setting: Setting) -> Setting:
@@ -217,7 +222,29 @@ for _setting in (
         _energy_baselines,
         reference=("Dinkelbach-SCA",),
         applies=_energy,
-        plots=("EE against T (baselines.energy_figures)",),
+        evaluation="energy",
+        plots=("EE against T, flights by speed, the Pareto curve (baselines.energy_figures)",),
+    ),
+    Setting(
+        "multi-user random instances",
+        "RisUavMultiUserRandom-v0",
+        _multiuser_baselines,
+        reference=("BCD-SCA",),
+        applies=lambda kwargs: not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"},
+        # The "schedule" family solves the env's fixed geometry; this id draws one per reset.
+        plots=(),
+    ),
+    *(
+        Setting(
+            f"moving users ({env_id})",
+            env_id,
+            _moving_baselines,
+            reference=(),
+            applies=_has("user_speed"),
+            evaluation="moving",
+            plots=("R-bar against the user speed (baselines.mobility's figure)",),
+        )
+        for env_id in ("RisUav-v0", "RisUavMultiUser-v0")
     ),
     Setting(
         "paper",
@@ -244,9 +271,10 @@ for _setting in (
         "RisUavMultiUser-v0",
         _multiuser_baselines,
         reference=("BCD-SCA",),
-        # BCD-SCA designs for eq. (12)'s phases on the true channel: a b-bit or CSI multi-user
-        # setting needs its own baselines (BCD-SCA quantised after, on the estimate), its own entry.
-        applies=lambda kwargs: not set(kwargs) & set(PHASE_ARGUMENTS),
+        # BCD-SCA designs for eq. (12)'s phases on the true channel of fixed users: a b-bit or CSI
+        # multi-user setting needs its own baselines (BCD-SCA quantised after, on the estimate),
+        # moving users theirs (below).
+        applies=lambda kwargs: not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"},
         expert="designs",
         evaluation="schedule",
         compare="schedule",

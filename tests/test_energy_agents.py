@@ -1,7 +1,7 @@
 """The shipped energy-efficiency policies and the committed energy records, recomputed.
 
 Each policy is flown through the single env on the first draw of its committed test-range
-record (``results/energy/agents_T740_test.json``, by ``python -m agents.energy_eval``): its
+record (``results/energy/agents_T740_test.json``, by ``ris-uav evaluate`` on the energy setting): its
 zip carries the env kwargs (``objective="energy_efficiency"``), the flight meets constraint (1)
 and breaks the acceleration bound exactly as the record says, the env's return is the
 flight's EE, and that EE is the record's to ``LEARNED_REL`` (``tests/test_pinned_results.py``

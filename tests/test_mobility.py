@@ -455,8 +455,9 @@ def test_sweep_and_figure_commands(tmp_path: object, capsys: pytest.CaptureFixtu
 def test_agent_evaluation_refuses_a_policy_of_fixed_users(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
     from pathlib import Path
 
-    from agents import mobility_eval
+    from agents.cli import main
 
     model = sorted(Path("agents/pretrained").glob("*.zip"))[0]
-    assert mobility_eval.main(["--model", str(model), "--out", str(tmp_path)]) == 2
+    argv = ["evaluate", "--model", str(model), "--env", "RisUav-v0", "--env-kwargs", "user_speed=1"]
+    assert main([*argv, "--json", str(Path(str(tmp_path)) / "agent.json")]) == 2
     assert "not trained among moving users" in capsys.readouterr().err

@@ -51,6 +51,8 @@ PREFIXES = {
     "python -m agents.multiuser_figures": "multiuser-figures",
     "python -m agents.imitation": "imitate",
     "python -m baselines.variants": "variants",
+    "python -m agents.energy_eval": "energy-eval",
+    "python -m agents.mobility_eval": "mobility-eval",
 }
 """How a recorded command starts -> the old subcommand it runs (None: the next word)."""
 
@@ -110,6 +112,18 @@ def new_command(command: str) -> list[str]:
     if old in ("variants-figures", "multiuser-figures"):
         env = "RisUav-v0" if old == "variants-figures" else "RisUavMultiUser-v0"
         return ["figures", "--env", env, *argv]
+    if old == "energy-eval":
+        out = _pop(argv, "--out")
+        kwargs = ["--env", "RisUav-v0", "--env-kwargs", "objective=energy_efficiency"]
+        return ["evaluate", *kwargs, *argv, *(["--json", f"{out[0]}.json"] if out else [])]
+    if old == "mobility-eval":
+        out, draws = _pop(argv, "--out"), _pop(argv, "--draws")
+        return [
+            "evaluate",
+            *argv,
+            *(["--episodes", draws[0]] if draws else []),
+            *(["--json", f"{out[0]}/agent.json"] * bool(out)),
+        ]
     if old == "imitate-multiuser":
         T = _pop(argv, "--T")
         return ["imitate", "--env", "RisUavMultiUser-v0", *argv, *(["--env-kwargs", f"T={T[0]}"] if T else [])]
@@ -127,6 +141,8 @@ def old_argv(command: str) -> list[str]:
         return ["-m", "baselines.multiuser_report", *argv]
     if old == "multiuser-figures":
         return ["-m", "agents.multiuser_figures", *argv]
+    if old in ("energy-eval", "mobility-eval"):
+        return ["-m", f"agents.{old.replace('-', '_')}", *argv]
     return ["-m", "agents.cli", old, *argv]
 
 
@@ -304,6 +320,14 @@ SUBSETS: list[dict[str, Any]] = [
     {"record": "results/variants/variants_agents.json", "set": {}, "kind": whole("summary")},
     {"record": "results/variants/slot-refresh/variants_agents.json", "set": {}, "kind": whole("summary")},
     {"record": "results/multiuser/min_rate_vs_T.md", "set": {}, "kind": table_rows},
+    # evaluate, "energy": the shipped EE policy on every draw of its baselines' record (the old
+    # command came after the code before the generic commands: its own "before")
+    {
+        "record": "results/energy/agents_T740_validation.json",
+        "set": {},
+        "kind": whole("summary"),
+        "before": "396084f",
+    },
     # reproduce: the paper's Fig. 3 with the generalist
     {
         "record": "results/fig3.json",
@@ -375,6 +399,8 @@ def _summary(fields: dict[str, dict[str, Any]]) -> str:
 
 
 def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, Any]:
+    if before is not None and "before" in entry:
+        before = extract_before(entry["before"], tmp / f"before-{entry['before']}")
     """One subset: the new command, against the committed record and the old revision."""
     record = ROOT / entry["record"]
     command = recorded_command(record)
@@ -393,7 +419,7 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
     # The old revision draws only from the start of a range; records of the old held-out
     # draws (seeds 20000..., validation draws now) are compared with the committed record.
     old_draws = True
-    if new[0] == "evaluate" and "--seed-range" not in new:
+    if old_name in ("evaluate", "variants-agent", "generalist") and "--seed-range" not in new:
         flags = _draw_flags(_first_seed(committed))
         for k in range(0, len(flags), 2):
             new = _set(new, flags[k], flags[k + 1])
@@ -409,7 +435,12 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
         return result
     old_dir = tmp / "old" / entry["record"].replace("/", "_")
     old_dir.mkdir(parents=True)
-    old_args = ["ris-uav", old_name, *_outputs(old, old_dir, entry["record"])]
+    stem = ["--out", str(old_dir / Path(record).stem)]  # the old energy evaluation's --out is a stem
+    old_args = [
+        "ris-uav",
+        old_name,
+        *(_set(old, *stem) if old_name == "energy-eval" else _outputs(old, old_dir, record)),
+    ]
     python_args = old_argv(shlex.join(old_args))
     if not old_draws:
         # The old revision scores from the start of its ranges only: its seed function is
@@ -463,6 +494,9 @@ def _first_seed(doc: dict[str, Any]) -> int:
 
 def extract_before(revision: str, into: Path) -> Path:
     """The tree of ``revision`` under ``into`` (``git archive``; nothing in the checkout changes)."""
+    into.mkdir(parents=True, exist_ok=True)
+    if (into / "before").is_dir():
+        return into / "before"
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision], capture_output=True, check=True).stdout
     tar_path = into / "before.tar"
     tar_path.write_bytes(archive)
@@ -522,6 +556,8 @@ def markdown(report: dict[str, Any]) -> str:
             rows.append([r["record"], f"`{plain(r['new'])}`", r["skipped"], ""])
             continue
         before_text = _summary(r["vs_before"]) if "vs_before" in r else r.get("vs_before_error", "not run")
+        if r.get("before", report["before"]) != report["before"]:
+            before_text += f" (before = {r['before']})"
         rows.append([r["record"], f"`{plain(r['new'])}`", _summary(r["vs_committed"]), before_text])
         for field, e in r["vs_committed"].items():
             b = r.get("vs_before", {}).get(field)
@@ -572,6 +608,9 @@ def main() -> int:
     parser.add_argument(
         "--rewrite", action="store_true", help="only rewrite OUT/compare_results.md from OUT/compare_results.json"
     )
+    parser.add_argument(
+        "--append", action="store_true", help="rerun --only into OUT/compare_results.json, replacing those records"
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
@@ -585,6 +624,13 @@ def main() -> int:
         )
         return 0
     report: dict[str, Any] = {**provenance(), "before": args.before, "reruns": []}
+    if args.append:
+        if args.out is None or args.only is None:
+            parser.error("--append needs --out and --only")
+        earlier = json.loads((args.out / "compare_results.json").read_text())
+        earlier["reruns"] = [r for r in earlier["reruns"] if r["record"] not in args.only]
+        earlier.setdefault("appended", []).append({k: report[k] for k in ("command", "date_utc", "machine")})
+        report = {**earlier, "reruns": earlier["reruns"]}
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         before = extract_before(args.before, tmp) if args.before else None
@@ -593,9 +639,12 @@ def main() -> int:
                 continue
             print(f"{entry['record']} ...", flush=True)
             result = rerun(entry, before, tmp)
+            result["before"] = entry.get("before", args.before)
             report["reruns"].append(result)
             against = _summary(result["vs_before"]) if "vs_before" in result else result.get("vs_before_error")
             print(f"  committed: {_summary(result.get('vs_committed', {}))}; before: {against}", flush=True)
+    order = [e["record"] for e in SUBSETS]
+    report["reruns"].sort(key=lambda r: order.index(r["record"]) if r["record"] in order else len(order))
     report["mapping"] = mapping_rows()
     text = markdown(report)
     print(text)
