@@ -331,7 +331,7 @@ SUBSETS: list[dict[str, Any]] = [
     # reproduce: the paper's Fig. 3 with the generalist
     {
         "record": "results/fig3.json",
-        "set": {"--draws": ["1"], "--T": ["60"], "--jobs": ["1"]},
+        "set": {"--draws": ["2"], "--T": ["60"], "--jobs": ["1"]},
         "kind": by_draw_records("draws"),
     },
 ]
@@ -532,9 +532,14 @@ NOTES = [
     "- records made before the flight-core refactor (`results/agents`, `results/variants`, `results/generalist`,",
     "  the sweeps; 1e-11 to 1e-8 relative): the same physics in another order of floating-point operations",
     "  (`results/refactor/rollouts.md`);",
-    "- `results/variants/agent-bits2.json` and the 2-bit curve of `results/variants/variants_agents.json` scored the",
-    "  earlier `ppo-RisUav-v0-bits2.zip` (PPO fine-tuned), which the DAgger clone replaced",
-    "  (`results/variants/bits2-selection/README.md`): their policy values are another policy's.",
+    "- `results/variants/agent-bits2.json`, the 2-bit curve of `results/variants/variants_agents.json` and the",
+    '  "shipped" row of `results/variants/bits2-selection` scored the earlier `ppo-RisUav-v0-bits2.zip` (PPO',
+    "  fine-tuned), which the DAgger clone replaced (`results/variants/bits2-selection/README.md`), and",
+    "  `results/multiuser/stages/T200-stage1.json` the T = 200 s clone before its later stages: their policy",
+    "  values are another policy's;",
+    "- `results/multiuser/baselines.json` and `timing-T740` (BCD-SCA and the heuristic, up to 4e-3 relative) were",
+    "  made before later changes to `baselines.multiuser` (users per slot, the refined heuristic): the rerun",
+    "  gives today's BCD-SCA, the same with the old command.",
     "",
     "Against `before`, every value is bit-identical (the differ column is 0) unless the table says otherwise.",
 ]
@@ -619,9 +624,9 @@ def main() -> int:
     if args.rewrite:
         if args.out is None:
             parser.error("--rewrite needs --out")
-        write_text(
-            args.out / "compare_results.md", markdown(json.loads((args.out / "compare_results.json").read_text()))
-        )
+        report = json.loads((args.out / "compare_results.json").read_text())
+        report["mapping"] = report.get("mapping") or mapping_rows()
+        write_text(args.out / "compare_results.md", markdown(report))
         return 0
     report: dict[str, Any] = {**provenance(), "before": args.before, "reruns": []}
     if args.append:
@@ -638,9 +643,14 @@ def main() -> int:
             if args.only is not None and entry["record"] not in args.only:
                 continue
             print(f"{entry['record']} ...", flush=True)
-            result = rerun(entry, before, tmp)
+            try:
+                result = rerun(entry, before, tmp)
+            except RuntimeError as exc:  # a failed rerun is a row of the table, not the end of the others
+                result = {"record": entry["record"], "new": "", "skipped": f"failed: {exc}"}
             result["before"] = entry.get("before", args.before)
             report["reruns"].append(result)
+            if args.out is not None:  # every record as it is done: a long run keeps what it did
+                write_json(args.out / "compare_results.json", {**report, "mapping": []})
             against = _summary(result["vs_before"]) if "vs_before" in result else result.get("vs_before_error")
             print(f"  committed: {_summary(result.get('vs_committed', {}))}; before: {against}", flush=True)
     order = [e["record"] for e in SUBSETS]
