@@ -35,6 +35,8 @@ def _setting_example() -> dict[str, Any]:
     namespace = dict(EXAMPLE)
     exec(compile(section[start : section.index("```", start)], "docs/tutorials/variant.md", "exec"), namespace)
     return namespace
+
+
 TOY = VARIANTS["ring"]
 KW = {"T": 45, "radius": 60.0}
 
