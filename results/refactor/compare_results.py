@@ -576,11 +576,13 @@ def markdown(report: dict[str, Any]) -> str:
                     "" if b is None else f"{b['values']} / {b['differ']} / {b['max_rel_diff']:.1e}",
                 ]
             )
+    parts = [f"`{p['command']}` ({p['date_utc']})" for p in report.get("parts", [])]
     lines = [
         "# Committed results: the generic commands against the records and the code before them",
         "",
         *provenance_markdown(report),
         "",
+        *(["The reruns of " + " and ".join(parts) + ", run side by side and joined here.", ""] if parts else []),
         "Each committed record's command, mapped to the generic commands (`new_command`), rerun on a CI-sized",
         "subset of its draws (the first ones: `SUBSETS`; `$TMP`: a temporary folder), and compared on the draws",
         f"both hold with the committed record and with the old command run on the same subset at {report['before']}",
@@ -616,11 +618,26 @@ def main() -> int:
     parser.add_argument(
         "--append", action="store_true", help="rerun --only into OUT/compare_results.json, replacing those records"
     )
+    parser.add_argument(
+        "--merge", type=Path, nargs="+", default=None, help="join the records of runs on parts of SUBSETS into OUT"
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     from ris_uav_env.records import provenance, write_json, write_text
 
+    if args.merge:
+        if args.out is None:
+            parser.error("--merge needs --out")
+        parts = [json.loads(p.read_text()) for p in args.merge]
+        order = [e["record"] for e in SUBSETS]
+        reruns = sorted((r for part in parts for r in part["reruns"]), key=lambda r: order.index(r["record"]))
+        header = {k: parts[0][k] for k in ("before",)}
+        merged = {**provenance(), **header, "parts": [{k: part[k] for k in ("command", "date_utc")} for part in parts]}
+        merged.update(reruns=reruns, mapping=mapping_rows())
+        write_json(args.out / "compare_results.json", merged)
+        write_text(args.out / "compare_results.md", markdown(merged))
+        return 0
     if args.rewrite:
         if args.out is None:
             parser.error("--rewrite needs --out")
