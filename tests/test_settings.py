@@ -41,7 +41,10 @@ def test_every_registered_id_has_a_setting_with_baselines():
         ("RisUav-v0", {"phase_bits": 1}, "b-bit RIS", "variant"),
         ("RisUav-v0", {"csi_error": 0.1}, "imperfect CSI", "variant"),
         ("RisUav-v0", {"csi_error": 0.0}, "paper", "rate"),
-        ("RisUav-v0", {"objective": "energy_efficiency"}, "energy efficiency", None),
+        ("RisUav-v0", {"objective": "energy_efficiency"}, "energy efficiency", "energy"),
+        ("RisUav-v0", {"user_speed": 2.0}, "moving users (RisUav-v0)", "moving"),
+        ("RisUavMultiUser-v0", {"user_speed": 2.0}, "moving users (RisUavMultiUser-v0)", "moving"),
+        ("RisUavMultiUserRandom-v0", {}, "multi-user random instances", None),
         ("RisUavRandom-v0", {}, "random instances", "instances"),
         ("RisUavMultiUser-v0", {"T": 200}, "multi-user", "schedule"),
     ],
@@ -57,6 +60,11 @@ def test_the_env_kwargs_pick_the_setting(env_id, kwargs, name, evaluation):
 def test_an_unknown_id_is_one_line():
     with pytest.raises(ValueError, match=r"--env Bogus-v0: no setting registered for it \(baselines.settings has"):
         setting_of("Bogus-v0")
+    # BCD-SCA is no baseline of a b-bit multi-user downlink: that setting is not registered here.
+    with pytest.raises(
+        ValueError, match=r"--env RisUavMultiUser-v0 --env-kwargs \{'phase_bits': 1\}: no setting of these env kwargs"
+    ):
+        setting_of("RisUavMultiUser-v0", {"phase_bits": 1})
 
 
 def test_env_kwargs_are_json_or_key_value_items():
