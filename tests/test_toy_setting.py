@@ -79,7 +79,7 @@ def test_the_evaluation_library_and_compare_score_the_toy_heuristic():
     scenario = Scenario(T=T)
     policy = toy.HoverPolicy(scenario)
     seeds = [3, 4]
-    rates, _ = fly_batched(policy, scenario, seeds, variant="toy-polar")
+    rates, _ = fly_batched(policy, scenario, seeds, env_id="ToyPolar-v0")
     for seed, flown in zip(seeds, rates, strict=True):
         channel, _ = draw_flight(scenario, seed)
         methods = [PolicyMethod(policy, "toy hover", env_id="ToyPolar-v0", env_kwargs={"T": T}), HeuristicMethod()]
