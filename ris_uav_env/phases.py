@@ -376,7 +376,7 @@ def _snr_discrete(
             progression = xp.cumprod(
                 xp.concatenate([ones, xp.broadcast_to(w, (*first.shape[:-1], first.shape[-1] - 1))], axis=-1), axis=-1
             )
-            unwind, rotation = xp.asarray(unwind), xp.asarray(rotation)
+            unwind, rotation = xp.asarray(unwind, dtype=w.dtype), xp.asarray(rotation, dtype=w.dtype)
         u = base * progression * unwind[whole.astype(int) & (len(unwind) - 1)]
         nearest = xp.abs(a + half_turn * u.sum(axis=-1))
         if not optimal:
