@@ -32,6 +32,7 @@ import importlib.util
 import json
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ris_uav_env.phases import PHASE_ARGUMENTS
@@ -147,6 +148,12 @@ def _energy_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any])
     return [EnergyMethod(options=dict(options)), EnergyMethod("fly-hover-fly", solver="hover")]
 
 
+def _moving_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """None as ``compare`` methods: ``baselines.mobility``'s designs (track, open loop, MPC) read
+    each draw's user path, which the "moving" family of ``ris-uav evaluate`` hands them."""
+    return []
+
+
 def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """BCD-SCA and the cyclic hover heuristic of ``baselines.multiuser``."""
     from baselines.compare import FlightMethod
@@ -171,10 +178,9 @@ def _energy(kwargs: Mapping[str, Any]) -> bool:
 SETTINGS: dict[str, Setting] = {}
 """Every setting, by name, in lookup order."""
 
-SETTING_MODULES: tuple[str, ...] = ("baselines.mobility",)
-"""Files that register their own settings (``register_setting``) when imported: a setting
-whose baselines live in their own file (``baselines/mobility.py``) adds itself there and is
-named here; a module not installed yet is skipped."""
+SETTING_MODULES: tuple[str, ...] = ()
+"""Files of this package that register their own settings (``register_setting``) when imported:
+a setting whose entry lives in its own file adds itself there and is named here."""
 
 
 def register_setting(setting: Setting) -> Setting:
@@ -216,7 +222,29 @@ for _setting in (
         _energy_baselines,
         reference=("Dinkelbach-SCA",),
         applies=_energy,
-        plots=("EE against T (baselines.energy_figures)",),
+        evaluation="energy",
+        plots=("EE against T, flights by speed, the Pareto curve (baselines.energy_figures)",),
+    ),
+    Setting(
+        "multi-user random instances",
+        "RisUavMultiUserRandom-v0",
+        _multiuser_baselines,
+        reference=("BCD-SCA",),
+        applies=lambda kwargs: not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"},
+        # The "schedule" family solves the env's fixed geometry; this id draws one per reset.
+        plots=(),
+    ),
+    *(
+        Setting(
+            f"moving users ({env_id})",
+            env_id,
+            _moving_baselines,
+            reference=(),
+            applies=_has("user_speed"),
+            evaluation="moving",
+            plots=("R-bar against the user speed (baselines.mobility's figure)",),
+        )
+        for env_id in ("RisUav-v0", "RisUavMultiUser-v0")
     ),
     Setting(
         "paper",
@@ -243,6 +271,10 @@ for _setting in (
         "RisUavMultiUser-v0",
         _multiuser_baselines,
         reference=("BCD-SCA",),
+        # BCD-SCA designs for eq. (12)'s phases on the true channel of fixed users: a b-bit or CSI
+        # multi-user setting needs its own baselines (BCD-SCA quantised after, on the estimate),
+        # moving users theirs (below).
+        applies=lambda kwargs: not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"},
         expert="designs",
         evaluation="schedule",
         compare="schedule",
@@ -254,8 +286,11 @@ for _setting in (
 
 
 def _import_setting_modules() -> None:
+    """Import the ``SETTING_MODULES`` that this package holds (a file beside this one)."""
+    here = Path(__file__).resolve().parent
     for module in SETTING_MODULES:
-        if importlib.util.find_spec(module) is not None:
+        spec = importlib.util.find_spec(module)
+        if spec is not None and spec.origin is not None and Path(spec.origin).resolve().parent == here:
             importlib.import_module(module)
 
 
@@ -273,6 +308,8 @@ def setting_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> Sett
         if setting.env_id == env_id and setting.applies(kwargs):
             return setting
     ids = sorted({s.env_id for s in SETTINGS.values()})
+    if env_id in ids:
+        raise ValueError(f"--env {env_id} --env-kwargs {kwargs}: no setting of these env kwargs in baselines.settings")
     raise ValueError(f"--env {env_id}: no setting registered for it (baselines.settings has {', '.join(ids)})")
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 from abc import abstractmethod
 from collections.abc import Mapping, Sequence
+from math import log1p, sqrt
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -31,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from ris_uav_env._xp import namespace
 from ris_uav_env.channel import (
+    _LN2,
     Channel,
     ChannelBatch,
     check_channel_snr,
@@ -388,6 +390,8 @@ class UserFlight:
                 ]
             )
         self._scenario = sc
+        self._layout = layout
+        self._model, self._states, self._observer = model, states, observer
         self._snr_at: tuple[Any, Any, Any] = (None, None, None)
         # The users' coordinates, (U,) each, or (K, U) where the flights have their own users.
         self._users_x, self._users_y = users[..., 0], users[..., 1]
@@ -420,8 +424,45 @@ class UserFlight:
             # Python floats: one flight's step is a few microseconds of arithmetic.
             self.gains = gains.tolist()
             self.S = [0.0] * U
-            self._users_list = users.tolist()
-            self._A_seen, self._B_seen = A_seen.tolist(), B_seen.tolist()
+            # eq. (13)'s constants for ``observed_shares``: the RIS, (z_U - z_R)^2, z_U^2, -kappa/4
+            # and gamma0, then (x_k, y_k, A_k, B_k) of each user.
+            self._constants = (
+                *sc.w_R,
+                (sc.z_U - sc.z_R) ** 2,
+                sc.z_U**2,
+                -0.25 * sc.kappa,
+                sc.gamma0,
+            )
+            self._per_user = [
+                (x_k, y_k, A_k, B_k)
+                for (x_k, y_k), A_k, B_k in zip(users.tolist(), A_seen.tolist(), B_seen.tolist(), strict=True)
+            ]
+
+    def observe_slot(self, n: Any) -> None:
+        """Under a ``slotwise`` phase model (a fresh estimate every slot): the observation reads
+        each user's estimate of slot n from now on (``PhaseModel.slot_constants``), its gains
+        and the rates r_k of ``observed_rates`` alike; ``n`` an int, or (K,) slots of a batch."""
+        slot = [self._model.slot_constants(state, n) for state in self._states]
+        h_abs, g_mean, A, B = (np.stack([np.asarray(c[j]) for c in slot], axis=-1) for j in (2, 3, 0, 1))
+        layout = self._layout
+        if layout.flights is None:
+            gains = self._observer.link_entries(self.scenarios, self.users, h_abs, g_mean, A, B)
+        else:
+            gains = np.stack(
+                [
+                    self._observer.link_entries(f.scenarios, f.users, h_abs[i], g_mean[i], A[i], B[i])
+                    for i, f in enumerate(layout.flights)
+                ]
+            )
+        if self.batch:
+            self.gains[...] = gains  # in place: the observation holds this array
+            self._A_seen, self._B_seen = A, B
+            return
+        self.gains[:] = gains.tolist()
+        self._per_user = [
+            (x_k, y_k, A_k, B_k)
+            for (x_k, y_k, _, _), A_k, B_k in zip(self._per_user, A.tolist(), B.tolist(), strict=True)
+        ]
 
     def served(self, k: Any) -> tuple[Any, Any]:
         """The scenario and SNR function of the served user ``k`` (an int, or (K,) ints)."""
@@ -440,14 +481,33 @@ class UserFlight:
         return view, functools.partial(_served_snr, self.scenarios, self._snrs, k)
 
     def observed_rates(self, x: Any, y: Any) -> Any:
-        """Each user's rate if served at q = (x, y) on the observed channel, bps/Hz."""
-        if self.batch:
-            snr = user_snr(self._scenario, self._users_array, self._A_seen, self._B_seen, x, y)
-            self._snr_at = (x, y, snr)
-            return rate(snr)
-        snr = user_snr(self._scenario, self._users_list, self._A_seen, self._B_seen, x, y)
+        """K flights' rates (K, U) of each user if served at q = (x, y) (K,) each on the
+        observed channel, bps/Hz (``user_snr``); one flight's are ``observed_shares``."""
+        snr = user_snr(self._scenario, self._users_array, self._A_seen, self._B_seen, x, y)
         self._snr_at = (x, y, snr)
-        return [rate(g) for g in snr]
+        return rate(snr)
+
+    def observed_shares(self, x: float, y: float) -> list[float]:
+        """One flight's observation entries r_k / (1 + r_k) at q = (x, y), r_k the rate of
+        user k if served there on the observed channel (bps/Hz); the SNRs are kept for the
+        served link (``_read_snr``).
+
+        Eq. (13) as ``_aligned`` and eq. (6) as ``channel.rate`` compute them, written out in
+        one loop over the users with the per-flight constants bound: the single env's step
+        called eight functions for four users here, a tenth of its time. The tests check
+        that the SNRs equal ``user_snr``'s bit for bit."""
+        x_R, y_R, dz_squared, z_U_squared, exponent, gamma0 = self._constants
+        d_UR = (dz_squared + (x - x_R) ** 2 + (y - y_R) ** 2) ** 0.5  # eq. (3)
+        snrs = []
+        shares = []
+        for x_k, y_k, A_k, B_k in self._per_user:
+            amplitude = A_k * (z_U_squared + (x - x_k) ** 2 + (y - y_k) ** 2) ** exponent + B_k / d_UR
+            gamma = gamma0 * amplitude * amplitude
+            r = log1p(gamma) / _LN2
+            snrs.append(gamma)
+            shares.append(r / (1.0 + r))
+        self._snr_at = (x, y, snrs)
+        return shares
 
 
 def _position(users: NDArray, k: int) -> tuple[Any, Any]:
@@ -536,7 +596,16 @@ class MultiUserObservation(ObservationModel):
     """
 
     def __init__(self, scenario: Scenario, U: int) -> None:
-        self._kinematics = _Kinematics(scenario, scenario.N)
+        kin = self._kinematics = _Kinematics(scenario, scenario.N)
+        self._L, self._c_x, self._c_y, self._x_F, self._y_F, self._D, self._N = (
+            kin.L,
+            kin.c_x,
+            kin.c_y,
+            kin.x_F,
+            kin.y_F,
+            kin.D,
+            kin.N,
+        )
         self.U = U
         layout = self.layout_entries(scenario)
         self.names = (
@@ -568,6 +637,15 @@ class MultiUserObservation(ObservationModel):
         per_user = [channel_features(sc, h_tilde[..., k], h_rg[..., k, :]) for k, sc in enumerate(scenarios)]
         c_A = xp.stack([f[0] for f in per_user], axis=-1)
         c_B = xp.stack([f[1] for f in per_user], axis=-1)
+        return self.link_entries(scenarios, users, c_A, c_B, A, B)
+
+    def link_entries(
+        self, scenarios: Sequence[Scenario], users: NDArray, c_A: Any, c_B: Any, A: Any, B: Any
+    ) -> NDArray:
+        """Entries 4 .. 3+3U from the users' mapped gains (``channel_features``) and their
+        A, B (..., U) of eq. (13); ``user_constants`` of the channels, ``UserFlight.observe_slot``
+        of one slot's estimate."""
+        xp = namespace(c_A, c_B, A, B)
         sc = scenarios[0]
         x_R, y_R = sc.w_R
         # Above user k: d_UG = z_U, and d_UR from the user's position (eqs. 2, 3, 13).
@@ -585,7 +663,7 @@ class MultiUserObservation(ObservationModel):
         the users' rates at a position and the rates S received so far (read, not copied:
         the env updates S in place)."""
         self._gains = flight.gains
-        self._rates = flight.observed_rates
+        self._rates = flight.observed_rates if flight.batch else flight.observed_shares
         self._S = flight.S
 
     def constant_features(self) -> tuple[Any, ...]:
@@ -595,10 +673,10 @@ class MultiUserObservation(ObservationModel):
 
     def dynamic_features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
         kin = self._kinematics.features(x, y, k)
-        rates = self._rates(x, y)
         S = self._S
         if isinstance(x, float):
-            return (*kin, *[r / (1.0 + r) for r in rates], *[s / (1.0 + s) for s in S])
+            return (*kin, *self._rates(x, y), *[s / (1.0 + s) for s in S])
+        rates = self._rates(x, y)
         batch = np.shape(x)
         xp = namespace(x)
         if xp is np:
@@ -610,12 +688,17 @@ class MultiUserObservation(ObservationModel):
     def features(self, x: Any, y: Any, k: Any) -> tuple[Any, ...]:
         """All entries, in order, at q[n] = (x, y) with ``k`` slots left."""
         if isinstance(x, float):
-            # The single env's hot path, in one tuple.
-            rates = self._rates(x, y)
+            # The single env's hot path in one tuple, ``_Kinematics.features`` inlined on this
+            # object's attributes (as ``PaperObservation.features``; a call is a tenth of a step).
+            L = self._L
+            to_F = sqrt((x - self._x_F) ** 2 + (y - self._y_F) ** 2)
             return (
-                *self._kinematics.features(x, y, k),
+                (x - self._c_x) / L,
+                (y - self._c_y) / L,
+                k / self._N,
+                (k * self._D - to_F) / L,
                 *self._gains,
-                *[r / (1.0 + r) for r in rates],
+                *self._rates(x, y),
                 *[s / (1.0 + s) for s in self._S],
             )
         dynamic = self.dynamic_features(x, y, k)
@@ -657,11 +740,11 @@ class RandomUsersObservation(MultiUserObservation):
             ("ris_height", (r.z_R[0] / scenario.z_U, r.z_R[1] / scenario.z_U)),
         ]
 
-    def user_constants(
-        self, scenarios: Sequence[Scenario], users: NDArray, h_tilde: ArrayLike, h_rg: ArrayLike, A: Any, B: Any
+    def link_entries(
+        self, scenarios: Sequence[Scenario], users: NDArray, c_A: Any, c_B: Any, A: Any, B: Any
     ) -> NDArray:
         """``MultiUserObservation``'s constant entries of one flight, then its layout."""
-        gains = super().user_constants(scenarios, users, h_tilde, h_rg, A, B)
+        gains = super().link_entries(scenarios, users, c_A, c_B, A, B)
         sc = scenarios[0]
         L = self._kinematics.L
         c_x, c_y = self._kinematics.c_x, self._kinematics.c_y

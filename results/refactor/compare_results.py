@@ -51,6 +51,8 @@ PREFIXES = {
     "python -m agents.multiuser_figures": "multiuser-figures",
     "python -m agents.imitation": "imitate",
     "python -m baselines.variants": "variants",
+    "python -m agents.energy_eval": "energy-eval",
+    "python -m agents.mobility_eval": "mobility-eval",
 }
 """How a recorded command starts -> the old subcommand it runs (None: the next word)."""
 
@@ -110,6 +112,18 @@ def new_command(command: str) -> list[str]:
     if old in ("variants-figures", "multiuser-figures"):
         env = "RisUav-v0" if old == "variants-figures" else "RisUavMultiUser-v0"
         return ["figures", "--env", env, *argv]
+    if old == "energy-eval":
+        out = _pop(argv, "--out")
+        kwargs = ["--env", "RisUav-v0", "--env-kwargs", "objective=energy_efficiency"]
+        return ["evaluate", *kwargs, *argv, *(["--json", f"{out[0]}.json"] if out else [])]
+    if old == "mobility-eval":
+        out, draws = _pop(argv, "--out"), _pop(argv, "--draws")
+        return [
+            "evaluate",
+            *argv,
+            *(["--episodes", draws[0]] if draws else []),
+            *(["--json", f"{out[0]}/agent.json"] * bool(out)),
+        ]
     if old == "imitate-multiuser":
         T = _pop(argv, "--T")
         return ["imitate", "--env", "RisUavMultiUser-v0", *argv, *(["--env-kwargs", f"T={T[0]}"] if T else [])]
@@ -127,6 +141,8 @@ def old_argv(command: str) -> list[str]:
         return ["-m", "baselines.multiuser_report", *argv]
     if old == "multiuser-figures":
         return ["-m", "agents.multiuser_figures", *argv]
+    if old in ("energy-eval", "mobility-eval"):
+        return ["-m", f"agents.{old.replace('-', '_')}", *argv]
     return ["-m", "agents.cli", old, *argv]
 
 
@@ -304,10 +320,18 @@ SUBSETS: list[dict[str, Any]] = [
     {"record": "results/variants/variants_agents.json", "set": {}, "kind": whole("summary")},
     {"record": "results/variants/slot-refresh/variants_agents.json", "set": {}, "kind": whole("summary")},
     {"record": "results/multiuser/min_rate_vs_T.md", "set": {}, "kind": table_rows},
+    # evaluate, "energy": the shipped EE policy on every draw of its baselines' record (the old
+    # command came after the code before the generic commands: its own "before")
+    {
+        "record": "results/energy/agents_T740_validation.json",
+        "set": {},
+        "kind": whole("summary"),
+        "before": "396084f",
+    },
     # reproduce: the paper's Fig. 3 with the generalist
     {
         "record": "results/fig3.json",
-        "set": {"--draws": ["1"], "--T": ["60"], "--jobs": ["1"]},
+        "set": {"--draws": ["2"], "--T": ["60"], "--jobs": ["1"]},
         "kind": by_draw_records("draws"),
     },
 ]
@@ -375,6 +399,8 @@ def _summary(fields: dict[str, dict[str, Any]]) -> str:
 
 
 def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, Any]:
+    if before is not None and "before" in entry:
+        before = extract_before(entry["before"], tmp / f"before-{entry['before']}")
     """One subset: the new command, against the committed record and the old revision."""
     record = ROOT / entry["record"]
     command = recorded_command(record)
@@ -393,7 +419,7 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
     # The old revision draws only from the start of a range; records of the old held-out
     # draws (seeds 20000..., validation draws now) are compared with the committed record.
     old_draws = True
-    if new[0] == "evaluate" and "--seed-range" not in new:
+    if old_name in ("evaluate", "variants-agent", "generalist") and "--seed-range" not in new:
         flags = _draw_flags(_first_seed(committed))
         for k in range(0, len(flags), 2):
             new = _set(new, flags[k], flags[k + 1])
@@ -409,7 +435,12 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
         return result
     old_dir = tmp / "old" / entry["record"].replace("/", "_")
     old_dir.mkdir(parents=True)
-    old_args = ["ris-uav", old_name, *_outputs(old, old_dir, entry["record"])]
+    stem = ["--out", str(old_dir / Path(record).stem)]  # the old energy evaluation's --out is a stem
+    old_args = [
+        "ris-uav",
+        old_name,
+        *(_set(old, *stem) if old_name == "energy-eval" else _outputs(old, old_dir, record)),
+    ]
     python_args = old_argv(shlex.join(old_args))
     if not old_draws:
         # The old revision scores from the start of its ranges only: its seed function is
@@ -463,6 +494,9 @@ def _first_seed(doc: dict[str, Any]) -> int:
 
 def extract_before(revision: str, into: Path) -> Path:
     """The tree of ``revision`` under ``into`` (``git archive``; nothing in the checkout changes)."""
+    into.mkdir(parents=True, exist_ok=True)
+    if (into / "before").is_dir():
+        return into / "before"
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", revision], capture_output=True, check=True).stdout
     tar_path = into / "before.tar"
     tar_path.write_bytes(archive)
@@ -498,9 +532,14 @@ NOTES = [
     "- records made before the flight-core refactor (`results/agents`, `results/variants`, `results/generalist`,",
     "  the sweeps; 1e-11 to 1e-8 relative): the same physics in another order of floating-point operations",
     "  (`results/refactor/rollouts.md`);",
-    "- `results/variants/agent-bits2.json` and the 2-bit curve of `results/variants/variants_agents.json` scored the",
-    "  earlier `ppo-RisUav-v0-bits2.zip` (PPO fine-tuned), which the DAgger clone replaced",
-    "  (`results/variants/bits2-selection/README.md`): their policy values are another policy's.",
+    "- `results/variants/agent-bits2.json`, the 2-bit curve of `results/variants/variants_agents.json` and the",
+    '  "shipped" row of `results/variants/bits2-selection` scored the earlier `ppo-RisUav-v0-bits2.zip` (PPO',
+    "  fine-tuned), which the DAgger clone replaced (`results/variants/bits2-selection/README.md`), and",
+    "  `results/multiuser/stages/T200-stage1.json` the T = 200 s clone before its later stages: their policy",
+    "  values are another policy's;",
+    "- `results/multiuser/baselines.json` and `timing-T740` (BCD-SCA and the heuristic, up to 4e-3 relative) were",
+    "  made before later changes to `baselines.multiuser` (users per slot, the refined heuristic): the rerun",
+    "  gives today's BCD-SCA, the same with the old command.",
     "",
     "Against `before`, every value is bit-identical (the differ column is 0) unless the table says otherwise.",
 ]
@@ -522,6 +561,8 @@ def markdown(report: dict[str, Any]) -> str:
             rows.append([r["record"], f"`{plain(r['new'])}`", r["skipped"], ""])
             continue
         before_text = _summary(r["vs_before"]) if "vs_before" in r else r.get("vs_before_error", "not run")
+        if r.get("before", report["before"]) != report["before"]:
+            before_text += f" (before = {r['before']})"
         rows.append([r["record"], f"`{plain(r['new'])}`", _summary(r["vs_committed"]), before_text])
         for field, e in r["vs_committed"].items():
             b = r.get("vs_before", {}).get(field)
@@ -535,11 +576,13 @@ def markdown(report: dict[str, Any]) -> str:
                     "" if b is None else f"{b['values']} / {b['differ']} / {b['max_rel_diff']:.1e}",
                 ]
             )
+    parts = [f"`{p['command']}` ({p['date_utc']})" for p in report.get("parts", [])]
     lines = [
         "# Committed results: the generic commands against the records and the code before them",
         "",
         *provenance_markdown(report),
         "",
+        *(["The reruns of " + " and ".join(parts) + ", run side by side and joined here.", ""] if parts else []),
         "Each committed record's command, mapped to the generic commands (`new_command`), rerun on a CI-sized",
         "subset of its draws (the first ones: `SUBSETS`; `$TMP`: a temporary folder), and compared on the draws",
         f"both hold with the committed record and with the old command run on the same subset at {report['before']}",
@@ -572,19 +615,44 @@ def main() -> int:
     parser.add_argument(
         "--rewrite", action="store_true", help="only rewrite OUT/compare_results.md from OUT/compare_results.json"
     )
+    parser.add_argument(
+        "--append", action="store_true", help="rerun --only into OUT/compare_results.json, replacing those records"
+    )
+    parser.add_argument(
+        "--merge", type=Path, nargs="+", default=None, help="join the records of runs on parts of SUBSETS into OUT"
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
     sys.path.insert(0, str(ROOT))
     from ris_uav_env.records import provenance, write_json, write_text
 
+    if args.merge:
+        if args.out is None:
+            parser.error("--merge needs --out")
+        parts = [json.loads(p.read_text()) for p in args.merge]
+        order = [e["record"] for e in SUBSETS]
+        reruns = sorted((r for part in parts for r in part["reruns"]), key=lambda r: order.index(r["record"]))
+        header = {k: parts[0][k] for k in ("before",)}
+        merged = {**provenance(), **header, "parts": [{k: part[k] for k in ("command", "date_utc")} for part in parts]}
+        merged.update(reruns=reruns, mapping=mapping_rows())
+        write_json(args.out / "compare_results.json", merged)
+        write_text(args.out / "compare_results.md", markdown(merged))
+        return 0
     if args.rewrite:
         if args.out is None:
             parser.error("--rewrite needs --out")
-        write_text(
-            args.out / "compare_results.md", markdown(json.loads((args.out / "compare_results.json").read_text()))
-        )
+        report = json.loads((args.out / "compare_results.json").read_text())
+        report["mapping"] = report.get("mapping") or mapping_rows()
+        write_text(args.out / "compare_results.md", markdown(report))
         return 0
     report: dict[str, Any] = {**provenance(), "before": args.before, "reruns": []}
+    if args.append:
+        if args.out is None or args.only is None:
+            parser.error("--append needs --out and --only")
+        earlier = json.loads((args.out / "compare_results.json").read_text())
+        earlier["reruns"] = [r for r in earlier["reruns"] if r["record"] not in args.only]
+        earlier.setdefault("appended", []).append({k: report[k] for k in ("command", "date_utc", "machine")})
+        report = {**earlier, "reruns": earlier["reruns"]}
     with tempfile.TemporaryDirectory() as folder:
         tmp = Path(folder)
         before = extract_before(args.before, tmp) if args.before else None
@@ -592,10 +660,18 @@ def main() -> int:
             if args.only is not None and entry["record"] not in args.only:
                 continue
             print(f"{entry['record']} ...", flush=True)
-            result = rerun(entry, before, tmp)
+            try:
+                result = rerun(entry, before, tmp)
+            except RuntimeError as exc:  # a failed rerun is a row of the table, not the end of the others
+                result = {"record": entry["record"], "new": "", "skipped": f"failed: {exc}"}
+            result["before"] = entry.get("before", args.before)
             report["reruns"].append(result)
+            if args.out is not None:  # every record as it is done: a long run keeps what it did
+                write_json(args.out / "compare_results.json", {**report, "mapping": []})
             against = _summary(result["vs_before"]) if "vs_before" in result else result.get("vs_before_error")
             print(f"  committed: {_summary(result.get('vs_committed', {}))}; before: {against}", flush=True)
+    order = [e["record"] for e in SUBSETS]
+    report["reruns"].sort(key=lambda r: order.index(r["record"]) if r["record"] in order else len(order))
     report["mapping"] = mapping_rows()
     text = markdown(report)
     print(text)
