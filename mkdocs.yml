@@ -122,6 +122,7 @@ nav:
           - "Record: one user, speed sweep": results/mobility/paper/sweep.md
           - "Record: four users, speed sweep": results/mobility/four-users/sweep.md
           - "Record: compute": results/mobility/timing.md
+          - "Record: PPO training": results/mobility/agent-train/README.md
           - "Record: PPO on the test range": results/mobility/agent-test/agent.md
       - Propulsion energy:
           - Energy-efficient flight: results/energy.md
