@@ -219,6 +219,12 @@ class FunctionalRisUav:
                 " (motion.bounded_move projects onto disks in a Python loop); pass a_max=None"
             )
         self.users = self.sampler.users
+        if model.slotwise and self.users is not None:
+            raise ValueError(
+                'csi_refresh="slot" with several users: the NumPy env observes each user\'s estimate of every'
+                " slot (multiuser.UserFlight.observe_slot), which the functional env does not yet; use"
+                ' csi_refresh="flight"'
+            )
         self.U = 1 if self.users is None else len(self.users)
         self.drawn = bool(self.sampler.varying)
         self.N_max = self.sampler.N_max
@@ -418,7 +424,8 @@ class FunctionalRisUav:
             # ``UserFlight.observed_rates``: each user's rate if served at (x, y), eq. (13).
             return rate(user_snr(sc, users, A_seen, B_seen, x, y))
 
-        observer.bind(sc, SimpleNamespace(gains=constant, observed_rates=observed_rates, S=S))
+        # ``batch``: the array path of ``MultiUserObservation`` (a traced position is never a float).
+        observer.bind(sc, SimpleNamespace(gains=constant, observed_rates=observed_rates, S=S, batch=True))
         return observer
 
     def _constant(self, sc: SimpleNamespace, params: EnvParams, seen: Any) -> tuple[Any, ...]:

@@ -43,7 +43,6 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "multiuser sum": ("RisUavMultiUser-v0", {"T": 60.0, "objective": "sum"}),
     "multiuser 1-bit": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 1}),
     "multiuser csi": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2}),
-    "multiuser csi per slot": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2, "csi_refresh": "slot"}),
     "energy efficiency": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency", "a_max": None}),
 }
 
@@ -232,6 +231,8 @@ def test_make_refuses_what_it_does_not_offer() -> None:
         make("RisUav-v0", phase_mode="random")
     with pytest.raises(ValueError, match="a_max"):
         make("RisUav-v0", a_max=5.0)
+    with pytest.raises(ValueError, match="several users"):
+        make("RisUavMultiUser-v0", csi_error=0.1, csi_refresh="slot")
     with pytest.raises(ValueError, match="registered"):
         make("NoSuchEnv-v0")
     with pytest.raises(ValueError, match="ris_uav_env"):
