@@ -255,12 +255,12 @@ def _status(main, argv):
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
-def test_every_subcommand_answers_a_bad_argument_with_one_line_and_status_2(command, capsys, tmp_path):
+def test_every_subcommand_answers_a_bad_argument_with_one_line_and_status_2(command, capsys, tmp_path, monkeypatch):
     assert _status(main, [command, "--no-such-flag"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"ris-uav {command}: error:"), err
     if command in BAD_VALUES:
-        os.chdir(tmp_path)  # anything a command writes despite the error lands here
+        monkeypatch.chdir(tmp_path)  # anything a command writes despite the error lands here (restored after)
         assert _status(main, [command, *BAD_VALUES[command]]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith(f"ris-uav {command}: error:"), err
