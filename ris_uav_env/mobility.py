@@ -343,12 +343,17 @@ class _UsersNow:
     """What ``multiuser.MultiUserObservation.bind`` reads of a flight, at one slot of moving
     users: its constant entries, the users' rates at a position (eq. 13) and S."""
 
-    def __init__(self, scenario: Any, users: Any, A: Any, B: Any, gains: Any, S: Any) -> None:
+    def __init__(self, scenario: Any, users: Any, A: Any, B: Any, gains: Any, S: Any, batch: bool) -> None:
         from ris_uav_env.multiuser import user_rates
 
         self.gains = gains
         self.S = S
+        self.batch = batch  # False: one flight on Python floats, observed through ``observed_shares``
         self.observed_rates = functools.partial(user_rates, scenario, users, A, B)
+
+    def observed_shares(self, x: float, y: float) -> list[float]:
+        """One flight's observation entries r_k / (1 + r_k) at q = (x, y) (``UserFlight.observed_shares``)."""
+        return [r / (1.0 + r) for r in self.observed_rates(x, y)]
 
 
 class MovingUsers:
@@ -447,7 +452,7 @@ class MovingUsers:
             users, A, B, gains = self.path[rows, j], self.A[rows, j], self.B[rows, j], self.gains[rows, j]  # type: ignore[index]
             if single:
                 users, A, B, gains = users[0].tolist(), A[0].tolist(), B[0].tolist(), gains[0].tolist()
-            self.observer.bind(self.base, _UsersNow(self.base, users, A, B, gains, S))
+            self.observer.bind(self.base, _UsersNow(self.base, users, A, B, gains, S, not single))
             return
         w = self.path[rows, j, 0]
         values = (self.A[rows, j, 0], self.B[rows, j, 0], self.h_abs[rows, j, 0], self.g_mean[rows, j, 0])
