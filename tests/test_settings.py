@@ -23,7 +23,8 @@ from ris_uav_env.scenario import Scenario
 
 
 def test_every_registered_id_has_a_setting_with_baselines():
-    ids = sorted(i for i in registry if i.startswith("RisUav"))
+    # Every id the core registers (a training wrapper such as baselines.energy_penalty's is not a setting).
+    ids = sorted(i for i, spec in registry.items() if str(spec.entry_point).startswith("ris_uav_env"))
     assert ids
     for env_id in ids:
         setting = setting_of(env_id)
