@@ -1,6 +1,8 @@
 """``baselines.settings``: one table of settings for every generic command (issue 22)."""
 
 import argparse
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -23,8 +25,12 @@ from ris_uav_env.scenario import Scenario
 
 
 def test_every_registered_id_has_a_setting_with_baselines():
-    # Every id the core registers (a training wrapper such as baselines.energy_penalty's is not a setting).
-    ids = sorted(i for i, spec in registry.items() if str(spec.entry_point).startswith("ris_uav_env"))
+    # Every id that importing the core registers, read in a fresh interpreter: ids that other tests
+    # register (toy variants) or training wrappers (baselines.energy_penalty) are not settings.
+    code = "import gymnasium, ris_uav_env; print(' '.join(i for i in gymnasium.registry if i.startswith('RisUav')))"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    ids = sorted(done.stdout.split())
+    assert set(ids) <= set(registry)
     assert ids
     for env_id in ids:
         setting = setting_of(env_id)
