@@ -214,29 +214,6 @@ def _ratio_table(summary: dict[str, Any], extra: tuple[str, ...], T: float) -> l
     return markdown_table(["level", "method", "R-bar (bps/Hz)", "paired ratio"], rows)
 
 
-def _ratio_table(summary: dict[str, Any], extra: tuple[str, ...], T: float) -> list[str]:
-    rows = []
-    for kind, key in (("bits", "ratio to continuous JT&PB"), ("csi", "ratio to the genie")):
-        per = summary[kind].get(f"{T:g}", {})
-        for level, entry in per.items():
-            if not isinstance(entry, dict) or key not in entry:
-                continue
-            for name, ratio in entry[key].items():
-                r = entry[name]
-                label = f"b = {level}" if kind == "bits" and level != "continuous" else level
-                label = f"eps = {level}" if kind == "csi" else label
-                marker = " (policy)" if name in extra else ""
-                rows.append(
-                    [
-                        label,
-                        name + marker,
-                        f"{r['mean']:.4f} ± {r['ci95']:.4f}",
-                        f"{ratio['mean']:.4f} ± {ratio['ci95']:.4f}",
-                    ]
-                )
-    return markdown_table(["level", "method", "R-bar (bps/Hz)", "paired ratio"], rows)
-
-
 def curves(baselines: dict[str, Any], evaluations: list[dict[str, Any]]) -> dict[str, dict[float, dict[int, float]]]:
     """Per method, per T (s), per draw seed: the min rate, bps/Hz."""
     out: dict[str, dict[float, dict[int, float]]] = {name: {} for name in REPORT_NAMES}
