@@ -571,11 +571,12 @@ def solve_draw(env_id: str, env_kwargs: dict[str, Any], seed: int) -> dict[str, 
     import gymnasium as gym
 
     import ris_uav_env  # noqa: F401  (registers the ids)
-    from baselines.multiuser import Flight, draw, upper_bound
+    from baselines.composition import flight_of
+    from baselines.multiuser import upper_bound
     from baselines.settings import setting_of
 
-    env = gym.make(env_id, **env_kwargs).unwrapped
-    flight = Flight(env.scenario, env.users, draw(seed, env.scenario, env.users))
+    # The layout and the channels that ``reset(seed=seed)`` installs (a random-layout id draws both).
+    flight = flight_of(gym.make(env_id, **env_kwargs), seed)
     out: dict[str, Any] = {"seed": seed}
     for method in setting_of(env_id, env_kwargs).baselines(env_kwargs, {}):
         result = method.design(flight)

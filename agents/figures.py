@@ -302,6 +302,7 @@ def plot_schedule(
     import ris_uav_env  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id, **env_kwargs).unwrapped
+    env.reset(seed=seed)  # the draw's layout where the id draws one
     sc, users = env.scenario, env.users
     colours = plt.get_cmap("tab10").colors
     # Pie radius 60 m at a hover of all T: area in proportion to the hover time.

@@ -231,8 +231,9 @@ for _setting in (
         _multiuser_baselines,
         reference=("BCD-SCA",),
         applies=lambda kwargs: not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"},
-        # The "schedule" family solves the env's fixed geometry; this id draws one per reset.
-        plots=(),
+        # "schedule" solves the layout each draw's reset installs.
+        evaluation="schedule",
+        plots=("one draw's top views, slots coloured by served user",),
     ),
     *(
         Setting(

@@ -156,7 +156,17 @@ def _eq12(coefficients: tuple[float, float, float, float, float], sqrt: Callable
     V2 = V * V
     x = V2 * half_over_v0_2
     # sqrt(1 + x^2) - x written as 1 / (sqrt(1 + x^2) + x): no cancellation at high speed.
-    return P0 + blade * V2 + Pi * sqrt(1.0 / (sqrt(1.0 + x * x) + x)) + parasite * V2 * V
+    return P0 + V2 * (blade + parasite * V) + Pi * sqrt(1.0 / (sqrt(1.0 + x * x) + x))
+
+
+def slot_energy(power: Callable[[Any], Any], d_x: Any, d_y: Any, delta_t: float) -> Any:
+    """``E[n] = P(V[n]) delta_t`` (J) of the move ``(d_x, d_y) = q[n+1] - q[n]`` (m) in a slot
+    of ``delta_t`` s, ``V[n] = |q[n+1] - q[n]| / delta_t``: Python floats (the single env, with
+    ``RotaryWing.scalar_power``), NumPy or JAX arrays (``array_power``)."""
+    # sqrt(dx^2 + dy^2) rather than hypot: NumPy's hypot costs six times as much per element,
+    # and the single and vector envs round alike (no overflow at these distances).
+    s = d_x * d_x + d_y * d_y
+    return power((math.sqrt(s) if type(s) is float else sqrt(s)) / delta_t) * delta_t
 
 
 def slot_velocities(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:

@@ -10,7 +10,6 @@ drawn and observed; ``RisUav-v0`` serves one user, ``RisUavMultiUser-v0`` severa
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -19,6 +18,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
+from ris_uav_env.energy import slot_energy
 from ris_uav_env.flight import (
     check_options,
     plan_reset,
@@ -363,11 +363,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (energy.py's convention).
         if last:
             x_F, y_F = sc.q_F
-            distance = math.hypot(x_F - x_n, y_F - y_n)
+            energy = slot_energy(self._power, x_F - x_n, y_F - y_n, self._delta_t)
         else:
-            distance = math.hypot(x - x_n, y - y_n)
-        delta_t = self._delta_t
-        energy = self._power(distance / delta_t) * delta_t
+            energy = slot_energy(self._power, x - x_n, y - y_n, self._delta_t)
         E_before = self._E
         self._E = E_before + energy
         info: dict[str, Any] = {

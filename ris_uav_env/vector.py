@@ -25,6 +25,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel, ChannelBatch, draw_channels
+from ris_uav_env.energy import slot_energy
 from ris_uav_env.env import check_motion, check_render_mode, path_slots, with_velocity
 from ris_uav_env.flight import (
     ResetPlan,
@@ -541,7 +542,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         else:
             x_to = np.where(slot.last, x_F, slot.x)
             y_to = np.where(slot.last, y_F, slot.y)
-        energy = self._power(np.hypot(x_to - x_n, y_to - y_n) / sc.delta_t) * sc.delta_t
+        energy = slot_energy(self._power, x_to - x_n, y_to - y_n, sc.delta_t)
         if self._lockstep:
             terminated = np.full(K, slot.last)
             if not slot.last:

@@ -51,7 +51,7 @@ def test_every_registered_id_has_a_setting_with_baselines():
         ("RisUav-v0", {"objective": "energy_efficiency"}, "energy efficiency", "energy"),
         ("RisUav-v0", {"user_speed": 2.0}, "moving users (RisUav-v0)", "moving"),
         ("RisUavMultiUser-v0", {"user_speed": 2.0}, "moving users (RisUavMultiUser-v0)", "moving"),
-        ("RisUavMultiUserRandom-v0", {}, "multi-user random instances", None),
+        ("RisUavMultiUserRandom-v0", {}, "multi-user random instances", "schedule"),
         ("RisUavRandom-v0", {}, "random instances", "instances"),
         ("RisUavMultiUser-v0", {"T": 200}, "multi-user", "schedule"),
     ],
@@ -59,9 +59,12 @@ def test_every_registered_id_has_a_setting_with_baselines():
 def test_the_env_kwargs_pick_the_setting(env_id, kwargs, name, evaluation):
     setting = setting_of(env_id, kwargs)
     assert (setting.name, setting.evaluation) == (name, evaluation)
-    if evaluation is None:
-        with pytest.raises(ValueError, match="no evaluation registered for this setting"):
-            family_of(setting, "evaluation")
+
+
+def test_a_family_a_setting_lacks_is_one_line():
+    setting = setting_of("RisUav-v0", {"objective": "energy_efficiency"})
+    with pytest.raises(ValueError, match=r"RisUav-v0 \(energy efficiency\): no compare registered for this setting"):
+        family_of(setting, "compare")
 
 
 def test_an_unknown_id_is_one_line():

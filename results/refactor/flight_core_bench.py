@@ -13,6 +13,8 @@ far less than the wall clock (the time the process waits for a core is not count
 
     python results/refactor/flight_core_bench.py --before 727cce7 --middle d4b0517 --instructions --out results/refactor
 
+``--callgrind-sizes 1024 8192`` counts the instructions of one vector-env call at those sizes too.
+
 ``--instructions`` adds the CPU instructions of one single-env step counted by valgrind's
 callgrind (the difference between runs of 2 and 1 times ``--callgrind-steps`` steps, so
 imports and set-up cancel): independent of the machine's load.
@@ -35,6 +37,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_before_after import extract
+
+from ris_uav_env.records import markdown_table
 
 SETTINGS = {"RisUav-v0": "paper", "RisUavMultiUser-v0": "multiuser"}
 
@@ -98,20 +102,26 @@ def extract_as(revision: str, into: Path, name: str) -> None:
         path.write_text(path.read_text().replace("before_ris_uav_env", name))
 
 
-def _steps_only(version: str, setting: str, steps: int, revision: str) -> None:
-    """Fly ``steps`` single-env steps of ``version`` (at ``revision`` unless "after"),
-    nothing else (for callgrind)."""
+def _steps_only(version: str, setting: str, steps: int, revision: str, num_envs: int | None) -> None:
+    """Fly ``steps`` single-env steps (vector-env calls with ``num_envs``) of ``version`` (at
+    ``revision`` unless "after"), nothing else (for callgrind)."""
     if version != "after":
         tmp = tempfile.mkdtemp()
         extract_as(revision, Path(tmp), f"{version}_ris_uav_env")
         sys.path.insert(0, tmp)
-    single_rate(make(version, setting), steps)
+    if num_envs is None:
+        single_rate(make(version, setting), steps)
+    else:
+        vector_rate(make(version, setting, num_envs), steps)
 
 
-def instructions_per_step(version: str, setting: str, revision: str, steps: int) -> float:
+def instructions_per_step(version: str, setting: str, revision: str, steps: int, num_envs: int | None = None) -> float:
+    """Instructions of one single-env step, or of one vector-env call of ``num_envs`` envs."""
     counts = []
     for n in (steps, 2 * steps):
         argv = [sys.executable, __file__, "--steps-only", version, setting, "--steps", str(n), "--before", revision]
+        if num_envs is not None:
+            argv += ["--steps-envs", str(num_envs)]
         done = subprocess.run(
             ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", *argv],
             capture_output=True,
@@ -121,6 +131,18 @@ def instructions_per_step(version: str, setting: str, revision: str, steps: int)
         )
         counts.append(int(re.search(r"Collected : (\d+)", done.stderr).group(1)))
     return (counts[1] - counts[0]) / steps
+
+
+def _instruction_lines(title: str, counts: dict[str, dict[str, float]], versions: list[str]) -> list[str]:
+    return [
+        f"{title} (callgrind, independent of the machine's load):",
+        "",
+        *markdown_table(
+            ["env", *versions, *_ratio_names(versions)],
+            [[name, *(f"{c[v]:.0f}" for v in versions), *_ratios(c, versions)] for name, c in counts.items()],
+        ),
+        "",
+    ]
 
 
 def _ratio_names(versions: list[str]) -> list[str]:
@@ -143,15 +165,20 @@ def main() -> int:
     parser.add_argument("--out", type=Path, default=None, help="folder for flight_core.md/json (default: print)")
     parser.add_argument("--instructions", action="store_true", help="also count instructions per step (valgrind)")
     parser.add_argument("--callgrind-steps", type=int, default=10_000)
+    parser.add_argument(
+        "--callgrind-sizes", type=int, nargs="*", default=[], help="vector sizes to count instructions per call at"
+    )
+    parser.add_argument("--callgrind-calls", type=int, default=100, help="vector calls per callgrind run")
     parser.add_argument("--steps-only", nargs=2, metavar=("VERSION", "SETTING"), help=argparse.SUPPRESS)
+    parser.add_argument("--steps-envs", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.steps_only:
-        _steps_only(*args.steps_only, args.steps, args.before)
+        _steps_only(*args.steps_only, args.steps, args.before, args.steps_envs)
         return 0
 
     from gymnasium.envs.classic_control.cartpole import CartPoleEnv, CartPoleVectorEnv
 
-    from ris_uav_env.records import markdown_table, provenance, provenance_markdown, write_json, write_text
+    from ris_uav_env.records import provenance, provenance_markdown, write_json, write_text
 
     record: dict[str, Any] = {
         **provenance(),
@@ -210,15 +237,17 @@ def main() -> int:
             for env_id, setting in SETTINGS.items()
         }
         record["instructions_per_step"] = counts
-        lines += [
-            "Instructions per single-env step (callgrind, independent of the machine's load):",
-            "",
-            *markdown_table(
-                ["env", *versions, *_ratio_names(versions)],
-                [[env_id, *(f"{c[v]:.0f}" for v in versions), *_ratios(c, versions)] for env_id, c in counts.items()],
-            ),
-            "",
-        ]
+        lines += _instruction_lines("Instructions per single-env step", counts, versions)
+    if args.instructions and args.callgrind_sizes:
+        vector_counts = {
+            f"{env_id} vector, {K} envs": {
+                v: instructions_per_step(v, setting, revisions[v], args.callgrind_calls, K) for v in versions
+            }
+            for env_id, setting in SETTINGS.items()
+            for K in args.callgrind_sizes
+        }
+        record["instructions_per_vector_call"] = vector_counts
+        lines += _instruction_lines("Instructions per vector-env call", vector_counts, versions)
     text = "\n".join(lines)
     print(text)
     if args.out is not None:
