@@ -233,11 +233,12 @@ def cascade_coefficients(
     e^{j theta_i}``. Amplitudes, dimensionless; ``a0`` has shape ``x.shape``, ``c`` shape
     ``x.shape + (M,)``. ``received_amplitude`` and the discrete phase rules
     (``ris_uav_env.phases``) read them from here."""
+    xp = namespace(x, y, channel.h_rg)
     d_UG, d_UR = distances(scenario, x, y)
-    phi_UR = np.asarray((scenario.w_R[0] - np.asarray(x)) / d_UR)
-    h_UG = np.sqrt(scenario.rho * d_UG**-scenario.kappa) * channel.h_tilde  # eq. (2)
+    phi_UR = xp.asarray((scenario.w_R[0] - xp.asarray(x)) / d_UR)
+    h_UG = xp.sqrt(scenario.rho * d_UG**-scenario.kappa) * channel.h_tilde  # eq. (2)
     magnitude, angle, slope = cascade_polar(scenario, channel)
-    c = magnitude / np.asarray(d_UR)[..., None] * np.exp(1j * (angle + slope * phi_UR[..., None]))
+    c = magnitude / xp.asarray(d_UR)[..., None] * xp.exp(1j * (angle + slope * phi_UR[..., None]))
     return h_UG, c
 
 
@@ -251,12 +252,14 @@ def received_amplitude(
 
 def amplitude_with(a0: ArrayLike, c: ArrayLike, theta: ArrayLike) -> NDArray[np.complex128]:
     """``a0 + sum_i c_i e^{j theta_i}``: eq. (5)'s amplitude from ``cascade_coefficients``."""
-    return a0 + np.sum(c * np.exp(1j * np.asarray(theta)), axis=-1)
+    xp = namespace(a0, c, theta)
+    return a0 + xp.sum(c * xp.exp(1j * xp.asarray(theta)), axis=-1)
 
 
 def snr_full(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike, theta: ArrayLike) -> NDArray:
     """SNR gamma_UG[n] = P |h_UG + h_RG^H Theta h_UR|^2 / sigma^2 of eq. (5), linear."""
-    return scenario.gamma0 * np.abs(received_amplitude(scenario, channel, x, y, theta)) ** 2
+    amplitude = received_amplitude(scenario, channel, x, y, theta)
+    return scenario.gamma0 * namespace(amplitude).abs(amplitude) ** 2
 
 
 def rate(snr: ArrayLike) -> NDArray:

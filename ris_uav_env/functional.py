@@ -50,7 +50,14 @@ from ris_uav_env.channel import ChannelBatch, draw_channel, gains_of, rate, rg_c
 from ris_uav_env.flight import transition
 from ris_uav_env.multiuser import _aligned_at, user_snr
 from ris_uav_env.objectives import received
-from ris_uav_env.phases import DiscretePhases, EstimatedCsiPhases, OptimalPhases, nlos_amplitude
+from ris_uav_env.phases import (
+    DiscretePhases,
+    EstimatedCsiPhases,
+    OptimalPhases,
+    RandomPhases,
+    ZeroPhases,
+    nlos_amplitude,
+)
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
@@ -210,8 +217,10 @@ class FunctionalRisUav:
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self.observer = parts
         model = self.phase_model
-        if not isinstance(model, (OptimalPhases, DiscretePhases, EstimatedCsiPhases)):
-            raise ValueError(f"phase_mode={model.name!r}: the functional env offers the optimal, b-bit and CSI models")
+        if not isinstance(model, (OptimalPhases, DiscretePhases, EstimatedCsiPhases, RandomPhases, ZeroPhases)):
+            raise ValueError(
+                f"phase_mode={model.name!r}: the functional env offers the optimal, random, zero, b-bit and CSI models"
+            )
         self.base = self.sampler.base
         if self.base.a_max is not None:
             raise ValueError(
@@ -273,7 +282,8 @@ class FunctionalRisUav:
         instance = self._draw_instance(k_instance, params, options.get("scenario")) if self.drawn else None
         sc = view(self.base, params.instance if instance is None else instance)
         channel = self._draw_channel(k_channel, sc, params, options.get("channel"), dtype)
-        phase = self._draw_phase(k_phase, sc, params, channel, options.get("csi_errors"), dtype)
+        given = options.get("theta") if isinstance(self.phase_model, RandomPhases) else options.get("csi_errors")
+        phase = self._draw_phase(k_phase, sc, params, channel, given, dtype)
         link = self._link(sc, params, channel, phase)
         x, y = (jnp.asarray(v, dtype=dtype) for v in self.base.q_0)
         zero = jnp.zeros((), dtype=dtype)
@@ -357,6 +367,12 @@ class FunctionalRisUav:
         sigma^2 I), sigma = ``phases.nlos_amplitude``), or with ``csi_refresh="slot"`` one per
         slot, kept as ``phases.SlotEstimates`` (``EstimatedCsiPhases.slot_estimates``)."""
         model = self.phase_model
+        if isinstance(model, RandomPhases):
+            # ``phases.draw_random_phases``: theta_i ~ U[0, 2 pi), one vector for the flight (the
+            # RIS's own, whoever is served: ``PhaseModel.state_per_user``).
+            if given is not None:
+                return jnp.asarray(given, dtype=dtype)
+            return jax.random.uniform(key, (self.base.M,), dtype=dtype, minval=0.0, maxval=2 * math.pi)
         if not isinstance(model, EstimatedCsiPhases):
             return None
         links = () if self.users is None else (self.U,)
@@ -521,6 +537,9 @@ class FunctionalRisUav:
         if self.users is None:
             return sc, self._snr(sc, state.link)
         sc_k = self._user(sc, params, served)
+        if not self.phase_model.state_per_user:
+            # One state for every user (random phases): the model bound to the served user's link.
+            return sc_k, self.phase_model.bind(sc_k, _row(state.channel, served), state.phase)
         link = jax.tree_util.tree_map(lambda a: a[served], state.link)
         if isinstance(self.phase_model, OptimalPhases):
             # ``bind``'s arguments are (scenario, A, B).

@@ -191,7 +191,7 @@ class RandomPhases(PhaseModel):
         return real_phases(state, scenario.M, "theta")
 
     def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
-        return np.broadcast_to(state, (*np.shape(x), scenario.M)) if np.ndim(state) == 1 else state
+        return namespace(state).broadcast_to(state, (*np.shape(x), scenario.M)) if np.ndim(state) == 1 else state
 
 
 class ZeroPhases(PhaseModel):
@@ -200,7 +200,7 @@ class ZeroPhases(PhaseModel):
     name = "zero"
 
     def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
-        return np.zeros((*np.shape(x), scenario.M))
+        return namespace(x).zeros((*np.shape(x), scenario.M))
 
 
 def phase_levels(bits: int) -> int:

@@ -27,7 +27,7 @@ jnp = pytest.importorskip("jax.numpy")
 import ris_uav_env  # noqa: E402, F401
 from ris_uav_env.channel import draw_channel  # noqa: E402
 from ris_uav_env.functional import EnvState, RisUavFuncEnv, make  # noqa: E402
-from ris_uav_env.phases import EstimatedCsiPhases, draw_estimation_error  # noqa: E402
+from ris_uav_env.phases import EstimatedCsiPhases, RandomPhases, draw_estimation_error  # noqa: E402
 
 SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "paper": ("RisUav-v0", {}),
@@ -44,6 +44,9 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "multiuser 1-bit": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 1}),
     "multiuser csi": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2}),
     "energy efficiency": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency", "a_max": None}),
+    "random phases": ("RisUav-v0", {"T": 60.0, "phase_mode": "random"}),
+    "zero phases": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "phase_mode": "zero"}),
+    "multiuser random phases": ("RisUavMultiUser-v0", {"T": 60.0, "phase_mode": "random"}),
 }
 
 
@@ -63,6 +66,9 @@ def install(env: Any, seed: int) -> dict[str, Any]:
         sc = ne.scenario
         options["scenario"] = {"T": sc.T, "w_G": np.asarray(sc.w_G), "w_R": np.asarray(sc.w_R), "z_R": sc.z_R}
     model = ne.phase_model
+    if isinstance(model, RandomPhases):
+        # One phase vector for the flight, shared by every user.
+        options["theta"] = np.asarray(ne.theta if ne.users is None else ne.theta[0])
     if isinstance(model, EstimatedCsiPhases):
         if ne.users is not None:
             # One estimate per user, drawn after the channels (``multiuser.start_user_flight``).
@@ -227,8 +233,6 @@ def test_scan_over_a_flight_gives_its_average_rate() -> None:
 
 
 def test_make_refuses_what_it_does_not_offer() -> None:
-    with pytest.raises(ValueError, match="phase_mode"):
-        make("RisUav-v0", phase_mode="random")
     with pytest.raises(ValueError, match="a_max"):
         make("RisUav-v0", a_max=5.0)
     with pytest.raises(ValueError, match="several users"):
