@@ -228,18 +228,12 @@ class FunctionalRisUav:
                 " (motion.bounded_move projects onto disks in a Python loop); pass a_max=None"
             )
         self.users = self.sampler.users
-        if model.slotwise and self.users is not None:
-            raise ValueError(
-                'csi_refresh="slot" with several users: the NumPy env observes each user\'s estimate of every'
-                " slot (multiuser.UserFlight.observe_slot), which the functional env does not yet; use"
-                ' csi_refresh="flight"'
-            )
         self.U = 1 if self.users is None else len(self.users)
         self.drawn = bool(self.sampler.varying)
         self.N_max = self.sampler.N_max
         self.action_space = self.action_model.space(self.U)
         self.observation_space = self.observer.space
-        self.slotwise = model.slotwise and self.users is None
+        self.slotwise = model.slotwise
         self._order = np.argsort(self.observer.DYNAMIC + self.observer.CONSTANT)
         # The phase model's SNR function as ``PhaseModel.bind`` makes it for a batch (a partial of
         # a module function): its arguments that depend on the flight are computed once per
@@ -418,9 +412,13 @@ class FunctionalRisUav:
     def _seen(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any, n: Any) -> Any:
         """What the observation reads of the channel in slot n: ``FlightConstants``; with several
         users the observed channels (the first estimate under imperfect CSI, as
-        ``multiuser.UserFlight``) and their gains A, B of eq. (13)."""
+        ``multiuser.UserFlight``) and their gains A, B of eq. (13), or under a fresh estimate
+        every slot that slot's mapped gains and A, B, (U,) each (``UserFlight.observe_slot``)."""
         model = self.phase_model
         if self.users is not None:
+            if self.slotwise:
+                c = model.slot_constants(phase, n)
+                return (c.h_abs, c.g_mean, c.A, c.B)
             seen = model.observed(channel, phase)
             return (seen.h_tilde, seen.h_rg, *gains_of(sc, seen.h_tilde, seen.h_rg))
         if self.slotwise:
@@ -448,7 +446,9 @@ class FunctionalRisUav:
         """The observation's constant entries."""
         if self.users is not None:
             scenarios = [self._user(sc, params, k) for k in range(self.U)]
-            return tuple(self.observer.user_constants(scenarios, params.users, *seen))  # type: ignore[attr-defined]
+            # The channels' entries (``user_constants``), or a slot's estimate's (``link_entries``).
+            entries = self.observer.link_entries if self.slotwise else self.observer.user_constants  # type: ignore[attr-defined]
+            return tuple(entries(scenarios, params.users, *seen))
         return tuple(self._bound_observer(sc, params, seen, None, None).constant_features())
 
     def observation(self, state: EnvState, params: EnvParams) -> Any:

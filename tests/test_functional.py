@@ -43,6 +43,7 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "multiuser sum": ("RisUavMultiUser-v0", {"T": 60.0, "objective": "sum"}),
     "multiuser 1-bit": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 1}),
     "multiuser csi": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2}),
+    "multiuser csi per slot": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2, "csi_refresh": "slot"}),
     "energy efficiency": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency", "a_max": None}),
     "random phases": ("RisUav-v0", {"T": 60.0, "phase_mode": "random"}),
     "zero phases": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "phase_mode": "zero"}),
@@ -235,8 +236,6 @@ def test_scan_over_a_flight_gives_its_average_rate() -> None:
 def test_make_refuses_what_it_does_not_offer() -> None:
     with pytest.raises(ValueError, match="a_max"):
         make("RisUav-v0", a_max=5.0)
-    with pytest.raises(ValueError, match="several users"):
-        make("RisUavMultiUser-v0", csi_error=0.1, csi_refresh="slot")
     with pytest.raises(ValueError, match="registered"):
         make("NoSuchEnv-v0")
     with pytest.raises(ValueError, match="ris_uav_env"):
