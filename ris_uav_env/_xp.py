@@ -72,6 +72,15 @@ def sqrt(x: Any) -> Any:
     return np.sqrt(x) if type(x) is np.ndarray else namespace(x).sqrt(x)
 
 
+def hypot(x: Any, y: Any) -> Any:
+    """sqrt(x^2 + y^2): ``math.hypot`` for one NumPy pair (a loop's slot, as the NumPy paths of
+    ``mobility`` always computed it: it rounds differently from ``np.hypot``), the namespace's
+    ``hypot`` for arrays and JAX."""
+    if np.ndim(x) == 0 and np.ndim(y) == 0 and not (is_jax(x) or is_jax(y)):
+        return math.hypot(x, y)
+    return namespace(x, y).hypot(x, y)
+
+
 def unit_order(x: Any) -> Any:
     """The order of values in [0, 1] along the last axis (``argsort``), for JAX: one sort of
     integer keys, the value quantised to the float's resolution in the high bits and the index

@@ -149,8 +149,9 @@ def rg_channel(scenario: Any, h_nlos: Any) -> Any:
 def rg_nlos(scenario: Any, h_rg: ArrayLike) -> NDArray[np.complex128]:
     """The NLoS part of ``h_rg`` at the user ``scenario.w_G``: eq. (4) solved for it (``rg_channel``'s inverse)."""
     amplitude, h_los = rg_los(scenario)
+    xp = namespace(h_rg, amplitude)
     beta = scenario.beta
-    return (np.asarray(h_rg) / np.asarray(amplitude)[..., None] - np.sqrt(beta / (1 + beta)) * h_los) / np.sqrt(
+    return (xp.asarray(h_rg) / xp.asarray(amplitude)[..., None] - xp.sqrt(beta / (1 + beta)) * h_los) / xp.sqrt(
         1 / (1 + beta)
     )
 

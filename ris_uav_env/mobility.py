@@ -41,6 +41,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from ris_uav_env._xp import hypot, namespace
 from ris_uav_env.channel import Channel, _cn, gains_of, rg_channel, rg_nlos
 from ris_uav_env.observation import FlightConstants, centre, channel_features, length_scale
 from ris_uav_env.phases import _snr_aligned_at
@@ -136,14 +137,43 @@ def split_motion(kwargs: Mapping[str, Any]) -> tuple[UserMotion, dict[str, Any]]
 
 
 # ----------------------------------------------------------------- motion models
-def _reflect(p: NDArray[np.float64], v: NDArray[np.float64], lo: NDArray, hi: NDArray) -> None:
-    """Mirror ``p`` into [lo, hi] per axis and flip ``v`` where it crossed (in place)."""
+# One slot of each model is a function of arrays (``_xp``): the NumPy paths below loop over it,
+# and ``ris_uav_env.functional`` scans it under ``jax.lax.scan``.
+def reflect(p: Any, v: Any, lo: Any, hi: Any) -> tuple[Any, Any]:
+    """``p`` mirrored into [lo, hi] per axis, and ``v`` with the crossed components flipped."""
+    xp = namespace(p, v)
     below = p < lo
     above = p > hi
-    p[below] = 2 * lo[below] - p[below]
-    p[above] = 2 * hi[above] - p[above]
-    v[below | above] *= -1.0
-    np.clip(p, lo, hi, out=p)  # a step longer than the region (never with its sizes)
+    p = xp.where(below, 2 * lo - p, xp.where(above, 2 * hi - p, p))
+    v = xp.where(below | above, -v, v)
+    return xp.clip(p, lo, hi), v  # a step longer than the region (never with its sizes)
+
+
+def gauss_markov_step(motion: UserMotion, delta_t: float, p: Any, v: Any, noise: Any) -> tuple[Any, Any]:
+    """Slot n of the Gauss-Markov model from w[n-1] = ``p`` and v[n-1] = ``v`` (m, m/s, (2,)) and the
+    innovation ``noise`` ~ N(0, I_2): v[n] (capped at ``speed_bound``) and w[n] = w[n-1] + v[n] delta_t,
+    reflected into the region."""
+    xp = namespace(p, v, noise)
+    a = motion.motion_memory
+    sigma = motion.user_speed * math.sqrt(2.0 / math.pi)
+    cap = motion.speed_bound
+    v = a * v + math.sqrt(1.0 - a * a) * sigma * noise
+    speed = hypot(v[..., 0], v[..., 1])
+    v = v * xp.where(speed > cap, cap / xp.maximum(speed, cap), 1.0)[..., None]
+    lo, hi = (xp.asarray(r) for r in zip(*motion.user_region, strict=True))
+    return reflect(p + v * delta_t, v, lo, hi)
+
+
+def waypoint_step(motion: UserMotion, delta_t: float, p: Any, target: Any) -> tuple[Any, Any]:
+    """Slot n of the random-waypoint model from w[n-1] = ``p`` (m, (2,)): ``user_speed`` delta_t towards
+    ``target``, or onto it where it lies within that step; returns w[n] and whether it arrived (the
+    caller then draws the next waypoint)."""
+    xp = namespace(p, target)
+    step = motion.user_speed * delta_t
+    gap = target - p
+    distance = hypot(gap[..., 0], gap[..., 1])
+    arrived = distance <= step
+    return xp.where(arrived, target, p + gap * (step / xp.maximum(distance, step))), arrived
 
 
 def gauss_markov_path(
@@ -151,22 +181,14 @@ def gauss_markov_path(
 ) -> NDArray[np.float64]:
     """One user's positions w[1..N], (N, 2) in m, from ``start`` (the module docstring).
     Draws 2 N normals: v[1] from the stationary law, then one innovation per slot."""
-    a = motion.motion_memory
     sigma = motion.user_speed * math.sqrt(2.0 / math.pi)
-    cap = motion.speed_bound
-    lo, hi = (np.array(r) for r in zip(*motion.user_region, strict=True))
     noise = rng.standard_normal((N, 2))
     path = np.empty((N, 2))
     p = np.array(start, dtype=float)
     v = sigma * noise[0]
     path[0] = p
     for n in range(1, N):
-        v = a * v + math.sqrt(1.0 - a * a) * sigma * noise[n]
-        speed = math.hypot(v[0], v[1])
-        if speed > cap:
-            v *= cap / speed
-        p = p + v * delta_t
-        _reflect(p, v, lo, hi)
+        p, v = gauss_markov_step(motion, delta_t, p, v, noise[n])
         path[n] = p
     return path
 
@@ -177,19 +199,14 @@ def random_waypoint_path(
     """One user's positions w[1..N], (N, 2) in m: towards uniform waypoints at ``user_speed``
     (two uniforms per waypoint, drawn when the last one is reached)."""
     (x_lo, x_hi), (y_lo, y_hi) = motion.user_region
-    step = motion.user_speed * delta_t
     path = np.empty((N, 2))
     p = np.array(start, dtype=float)
     target = np.array([rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)])
     path[0] = p
     for n in range(1, N):
-        gap = target - p
-        distance = math.hypot(gap[0], gap[1])
-        if distance <= step:
-            p = target
+        p, arrived = waypoint_step(motion, delta_t, p, target)
+        if arrived:
             target = np.array([rng.uniform(x_lo, x_hi), rng.uniform(y_lo, y_hi)])
-        else:
-            p = p + gap * (step / distance)
         path[n] = p
     return path
 
@@ -208,12 +225,11 @@ def draw_paths(
     return np.stack([draw(motion, start, N, delta_t, rng) for start in starts], axis=1)
 
 
-def velocities(path: NDArray[np.float64], delta_t: float) -> NDArray[np.float64]:
+def velocities(path: Any, delta_t: float) -> Any:
     """The observed velocity of each user in each slot, (w[n] - w[n-1]) / delta_t (0 in slot
     1), m/s, the shape of ``path``: what has happened, never the next move."""
-    v = np.zeros_like(path)
-    v[1:] = np.diff(path, axis=0) / delta_t
-    return v
+    xp = namespace(path)
+    return xp.concatenate([xp.zeros_like(path[:1]), xp.diff(path, axis=0) / delta_t])
 
 
 # ------------------------------------------------------------- per-slot channels
@@ -236,11 +252,25 @@ def evolve_fading(h: NDArray[np.complex128], corr: float, rng: np.random.Generat
     With ``corr = 1`` nothing is drawn and every slot keeps ``h``."""
     if corr >= 1.0:
         return np.broadcast_to(h, (N, *h.shape)).copy()
-    innovation = _cn(rng, (N - 1, *h.shape))
-    out = np.empty((N, *h.shape), dtype=np.complex128)
-    out[0] = h
+    return fading_along(h, corr, _cn(rng, (N - 1, *h.shape)))
+
+
+def fading_along(h: Any, corr: float, innovation: Any) -> Any:
+    """h[1] = ``h`` (...) and h[n+1] = corr h[n] + sqrt(1 - corr^2) w[n] with the CN(0, 1)
+    ``innovation`` w (N - 1, ...): (N, ...), NumPy or JAX (``jax.lax.scan``)."""
     spread = math.sqrt(1.0 - corr * corr)
-    for n in range(1, N):
+    if namespace(h, innovation) is not np:
+        import jax
+        import jax.numpy as jnp
+
+        def slot(h_n: Any, w_n: Any) -> tuple[Any, Any]:
+            h_next = corr * h_n + spread * w_n
+            return h_next, h_next
+
+        return jnp.concatenate([h[None], jax.lax.scan(slot, h, innovation)[1]])
+    out = np.empty((len(innovation) + 1, *h.shape), dtype=np.complex128)
+    out[0] = h
+    for n in range(1, len(out)):
         out[n] = corr * out[n - 1] + spread * innovation[n - 1]
     return out
 
@@ -274,26 +304,49 @@ def slot_links(
     rng: np.random.Generator | None = None,
 ) -> SlotLinks:
     """The per-slot links of users drawn at ``starts`` (U, 2) m with ``channels`` (one each,
-    ``channel.draw_channel``'s, at the start) who then follow ``path`` (N, U, 2) m: the NLoS
-    part is recovered at the start (eq. 4 inverted), evolves with the fading (``rng`` draws
-    h_tilde's innovations, then the NLoS ones, only where ``fading_corr < 1``), and eq. (4) is
-    evaluated at each slot's position."""
+    ``channel.draw_channel``'s, at the start) who then follow ``path`` (N, U, 2) m
+    (``links_along``); ``rng`` draws h_tilde's innovations, then the NLoS ones, only where
+    ``fading_corr < 1``."""
     N = path.shape[0]
     h_tilde = np.array([c.h_tilde for c in channels])
     h_rg = np.stack([c.h_rg for c in channels])
-    nlos = rg_nlos(at_users(scenario, starts[:, 0], starts[:, 1]), h_rg)
+    innovations = None
     if fading_corr < 1.0:
         assert rng is not None, "fading_corr < 1 draws innovations"
-        h_tilde_n = evolve_fading(h_tilde, fading_corr, rng, N)
-        nlos_n = evolve_fading(nlos, fading_corr, rng, N)
+        innovations = (_cn(rng, (N - 1, *h_tilde.shape)), _cn(rng, (N - 1, *h_rg.shape)))
+    return links_along(scenario, at_users, starts, h_tilde, h_rg, path, fading_corr, innovations)
+
+
+def links_along(
+    scenario: Any,
+    view: Any,
+    starts: Any,
+    h_tilde: Any,
+    h_rg: Any,
+    path: Any,
+    fading_corr: float = 1.0,
+    innovations: tuple[Any, Any] | None = None,
+) -> SlotLinks:
+    """``slot_links`` on arrays (NumPy or JAX): the users' channels h_tilde (U,) and h_RG (U, M)
+    at ``starts`` (U, 2) m, and ``path`` (N, U, 2) m. The NLoS part is recovered at the start
+    (eq. 4 inverted), evolves with the fading (``fading_along`` with ``innovations``, the CN(0, 1)
+    w of h_tilde (N - 1, U) and of the NLoS vector (N - 1, U, M); None: frozen), and eq. (4) is
+    evaluated at each slot's position. ``view(scenario, x_G, y_G)`` is the scenario with the
+    users at (x_G, y_G) (``at_users``)."""
+    N = path.shape[0]
+    xp = namespace(h_tilde, h_rg, path)
+    nlos = rg_nlos(view(scenario, starts[:, 0], starts[:, 1]), h_rg)
+    if innovations is not None:
+        h_tilde_n = fading_along(h_tilde, fading_corr, innovations[0])
+        nlos_n = fading_along(nlos, fading_corr, innovations[1])
     else:
-        h_tilde_n = np.broadcast_to(h_tilde, (N, *h_tilde.shape))
-        nlos_n = np.broadcast_to(nlos, (N, *nlos.shape))
-    here = at_users(scenario, path[..., 0], path[..., 1])
+        h_tilde_n = xp.broadcast_to(h_tilde, (N, *h_tilde.shape))
+        nlos_n = xp.broadcast_to(nlos, (N, *nlos.shape))
+    here = view(scenario, path[..., 0], path[..., 1])
     h_rg_n = rg_channel(here, nlos_n)
     A, B = gains_of(scenario, h_tilde_n, h_rg_n)
     h_abs, g_mean = channel_features(here, h_tilde_n, h_rg_n)
-    return SlotLinks(path, A, B, h_abs, g_mean, np.asarray(h_tilde_n), h_rg_n)
+    return SlotLinks(path, A, B, h_abs, g_mean, xp.asarray(h_tilde_n), h_rg_n)
 
 
 def check_path(value: Any, N: int, U: int, motion: UserMotion, delta_t: float) -> NDArray[np.float64]:
@@ -337,6 +390,15 @@ def with_users(space: spaces.Box, scenario: Scenario, motion: UserMotion, U: int
         high=np.concatenate([space.high, np.array(high, dtype=space.dtype)]),
         dtype=space.dtype,  # type: ignore[arg-type]
     )
+
+
+def user_entries(scenario: Any, w: Any, v: Any) -> Any:
+    """The observed entries of ``with_users`` from the users' positions ``w`` and velocities ``v``
+    (..., U, 2) in m and m/s: (..., 4 U), user after user (x, y, v_x, v_y)."""
+    xp = namespace(w, v)
+    velocity = xp.clip(v / scenario.v_max, -1.0, 1.0)
+    entries = xp.concatenate([(w - xp.asarray(centre(scenario))) / length_scale(scenario), velocity], axis=-1)
+    return entries.reshape(*entries.shape[:-2], 4 * entries.shape[-2])
 
 
 class _UsersNow:
@@ -386,8 +448,6 @@ class MovingUsers:
         self.N = np.ones(K, dtype=np.int64)
         self._rows = np.arange(K)
         self._views: dict[str, tuple[Any, ScenarioBatch]] = {}
-        self._L = length_scale(base)
-        self._c = np.array(centre(base))
 
     def start(
         self,
@@ -470,6 +530,4 @@ class MovingUsers:
         """The observed entries of ``with_users`` in slot n, (K, 4 U)."""
         j = self._index(n)
         rows = self._rows
-        v = np.clip(self.velocity[rows, j] / self.base.v_max, -1.0, 1.0)
-        entries = np.concatenate([(self.path[rows, j] - self._c) / self._L, v], axis=-1)
-        return entries.reshape(self.K, 4 * self.U)  # (K, U, 4) user after user
+        return user_entries(self.base, self.path[rows, j], self.velocity[rows, j])
