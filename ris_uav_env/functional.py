@@ -47,15 +47,27 @@ from gymnasium.experimental.functional import FuncEnv
 
 from ris_uav_env._xp import is_jax
 from ris_uav_env.channel import ChannelBatch, draw_channel, gains_of, rate, rg_channel
+from ris_uav_env.env import check_motion
 from ris_uav_env.flight import transition
+from ris_uav_env.mobility import (
+    gauss_markov_step,
+    links_along,
+    split_motion,
+    user_entries,
+    velocities,
+    waypoint_step,
+    with_users,
+)
 from ris_uav_env.multiuser import _aligned_at, user_snr
 from ris_uav_env.objectives import received
+from ris_uav_env.observation import FlightConstants
 from ris_uav_env.phases import (
     DiscretePhases,
     EstimatedCsiPhases,
     OptimalPhases,
     RandomPhases,
     ZeroPhases,
+    _snr_aligned_at,
     nlos_amplitude,
 )
 from ris_uav_env.scenario import Scenario
@@ -148,6 +160,8 @@ class EnvState(NamedTuple):
         constant: the observation's constant entries (``ObservationModel.CONSTANT``).
         phase: the phase model's per-flight state (the channel estimates under imperfect CSI).
         reward: the last step's reward (0 at reset), for ``RisUavFuncEnv.reward``.
+        users: with users that move or fade (``mobility``), their ``UserLinks`` of every slot;
+            None otherwise.
     """
 
     x: Any
@@ -164,6 +178,7 @@ class EnvState(NamedTuple):
     constant: Any
     phase: Any
     reward: Any
+    users: Any = None
 
     @property
     def at(self) -> _At:
@@ -185,6 +200,42 @@ class _At:
                 return jax.tree_util.tree_map(lambda a, b: a.at[rows].set(b), state, other)
 
         return _Setter()
+
+
+class _Seen(NamedTuple):
+    """What the observation of a slot reads (``FunctionalRisUav._seen``): the scenario it binds,
+    the users' positions (U, 2) m (None for one user) and what it reads of the channel."""
+
+    scenario: Any
+    users: Any
+    values: Any
+
+
+class UserLinks(NamedTuple):
+    """What every slot of a flight with moving (or fading) users serves and observes
+    (``mobility.links_along``), per slot (N_max, ...) and user k.
+
+    Attributes:
+        path: the users' positions w_k[n], (N_max, U, 2) in m.
+        velocity: their observed velocities (``mobility.velocities``), (N_max, U, 2) in m/s.
+        A, B: eq. (13)'s gains in slot n, (N_max, U).
+        h_abs, g_mean: ``observation.channel_features`` of slot n's channel, (N_max, U).
+        gains: with several users, the observation's constant entries of slot n
+            (``MultiUserObservation.user_constants``), (N_max, 3 U); None for one user.
+    """
+
+    path: Any
+    velocity: Any
+    A: Any
+    B: Any
+    h_abs: Any
+    g_mean: Any
+    gains: Any = None
+
+
+def at_users(scenario: SimpleNamespace, x_G: Any, y_G: Any) -> SimpleNamespace:
+    """``scenario`` with the user(s) at (x_G, y_G): ``mobility.at_users`` for the functional views."""
+    return SimpleNamespace(**{**vars(scenario), "w_G": (x_G, y_G)})
 
 
 def view(base: Scenario, instance: Instance, **changes: Any) -> SimpleNamespace:
@@ -214,6 +265,7 @@ class FunctionalRisUav:
         **kwargs: Any,
     ) -> None:
         self.variant = get_variant(variant)
+        self.motion, kwargs = split_motion(kwargs)
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self.observer = parts
         model = self.phase_model
@@ -228,11 +280,21 @@ class FunctionalRisUav:
                 " (motion.bounded_move projects onto disks in a Python loop); pass a_max=None"
             )
         self.users = self.sampler.users
+        if self.sampler.U is not None and self.users is None:
+            raise ValueError(
+                f"variant {self.variant.name!r}: the functional env has no user layouts drawn per flight"
+                " (multiuser.RandomUsers); use RisUavMultiUser-v0 and vmap over EnvParams.users"
+            )
+        check_motion(self.motion, self.sampler, model)
+        self.moving = self.motion.active
+        """Whether the users move or their fading evolves (``mobility``): the links change every slot."""
         self.U = 1 if self.users is None else len(self.users)
         self.drawn = bool(self.sampler.varying)
         self.N_max = self.sampler.N_max
         self.action_space = self.action_model.space(self.U)
         self.observation_space = self.observer.space
+        if self.motion.moving:
+            self.observation_space = with_users(self.observation_space, self.base, self.motion, self.U)
         self.slotwise = model.slotwise
         self._order = np.argsort(self.observer.DYNAMIC + self.observer.CONSTANT)
         # The phase model's SNR function as ``PhaseModel.bind`` makes it for a batch (a partial of
@@ -279,10 +341,15 @@ class FunctionalRisUav:
         given = options.get("theta") if isinstance(self.phase_model, RandomPhases) else options.get("csi_errors")
         phase = self._draw_phase(k_phase, sc, params, channel, given, dtype)
         link = self._link(sc, params, channel, phase)
+        users = None
+        if self.moving:
+            users = self._user_links(jax.random.fold_in(key, 3), sc, params, channel, options, dtype)
+        elif "user_path" in options or "fading" in options:
+            raise ValueError('options "user_path" and "fading" need user_speed > 0 or fading_corr < 1')
         x, y = (jnp.asarray(v, dtype=dtype) for v in self.base.q_0)
         zero = jnp.zeros((), dtype=dtype)
-        seen = self._seen(sc, params, channel, phase, 1)
-        constant = self._constant(sc, params, seen)
+        seen = self._seen(sc, params, channel, phase, 1, users)
+        constant = self._constant(seen)
         state = EnvState(
             x=x,
             y=y,
@@ -298,8 +365,91 @@ class FunctionalRisUav:
             constant=constant,
             phase=phase,
             reward=zero,
+            users=users,
         )
-        return self._observe(sc, params, state, seen), state
+        return self._observe(sc, state, seen), state
+
+    def _user_links(
+        self,
+        key: Any,
+        sc: SimpleNamespace,
+        params: EnvParams,
+        channel: ChannelBatch,
+        options: dict[str, Any],
+        dtype: Any,
+    ) -> UserLinks:
+        """The users' path over N_max slots (``options["user_path"]``, (N_max, U, 2) or (N_max, 2) m,
+        or drawn from ``key``: ``_draw_path``), the fading's CN(0, 1) innovations
+        (``options["fading"]``: {"h_tilde": (N_max - 1, U), "h_nlos": (N_max - 1, U, M)}, or drawn)
+        and the per-slot links they give (``mobility.links_along``). Slots after a flight's own N
+        are never read."""
+        U, N = self.U, self.N_max
+        starts = jnp.stack([jnp.stack(sc.w_G)]) if self.users is None else params.users
+        k_path, k_tilde, k_nlos = jax.random.split(key, 3)
+        path = options.get("user_path")
+        if path is not None:
+            path = jnp.asarray(path, dtype=dtype).reshape(N, U, 2)
+        elif self.motion.moving:
+            path = self._draw_path(k_path, starts)
+        else:
+            path = jnp.broadcast_to(starts, (N, U, 2))
+        innovations = None
+        if self.motion.fading_corr < 1.0:
+            given = options.get("fading")
+            complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
+            if given is not None:
+                innovations = (
+                    jnp.asarray(given["h_tilde"], dtype=complex_dtype),
+                    jnp.asarray(given["h_nlos"], dtype=complex_dtype),
+                )
+            else:
+                innovations = (_cn(k_tilde, (N - 1, U), dtype), _cn(k_nlos, (N - 1, U, self.base.M), dtype))
+        h_tilde = channel.h_tilde if self.users is not None else channel.h_tilde[None]
+        h_rg = channel.h_rg if self.users is not None else channel.h_rg[None]
+        links = links_along(sc, at_users, starts, h_tilde, h_rg, path, self.motion.fading_corr, innovations)
+        gains = None
+        if self.users is not None:
+            per_user = [at_users(sc, path[:, k, 0], path[:, k, 1]) for k in range(U)]
+            gains = self.observer.user_constants(  # type: ignore[attr-defined]
+                per_user, path, links.h_tilde, links.h_rg, links.A, links.B
+            )
+        velocity = velocities(path, self.base.delta_t)
+        return UserLinks(path, velocity, links.A, links.B, links.h_abs, links.g_mean, gains)
+
+    def _draw_path(self, key: Any, starts: Any) -> Any:
+        """The users' positions w[1..N_max], (N_max, U, 2) m, from ``starts`` (U, 2): the slots of
+        ``mobility``'s motion model (``gauss_markov_step``, ``waypoint_step``) under ``lax.scan``,
+        its draws from ``key`` (the same laws as ``mobility.draw_paths``, not the same numbers)."""
+        motion, delta_t = self.motion, self.base.delta_t
+        N, U = self.N_max, self.U
+        dtype = starts.dtype
+        if motion.user_motion == "gauss_markov":
+            noise = jax.random.normal(key, (N, U, 2), dtype=dtype)
+            # v[1] from the stationary law (sigma = v sqrt(2 / pi)), then one innovation per slot.
+            v = motion.user_speed * math.sqrt(2.0 / math.pi) * noise[0]
+
+            def slot(carry: Any, noise_n: Any) -> tuple[Any, Any]:
+                p, v = gauss_markov_step(motion, delta_t, *carry, noise_n)
+                return (p, v), p
+
+            _, positions = jax.lax.scan(slot, (starts, v), noise[1:])
+        else:
+            # One waypoint per slot at most is reached: N + 1 drawn cover every flight.
+            (x_lo, x_hi), (y_lo, y_hi) = motion.user_region
+            low, high = jnp.asarray([x_lo, y_lo], dtype=dtype), jnp.asarray([x_hi, y_hi], dtype=dtype)
+            waypoints = jax.random.uniform(key, (N + 1, U, 2), dtype=dtype, minval=low, maxval=high)
+            rows = jnp.arange(U)
+
+            def slot(carry: Any, _: Any) -> tuple[Any, Any]:
+                p, target, drawn = carry
+                p, arrived = waypoint_step(motion, delta_t, p, target)
+                drawn = drawn + arrived
+                target = jnp.where(arrived[:, None], waypoints[drawn, rows], target)
+                return (p, target, drawn), p
+
+            carry = (starts, waypoints[0], jnp.ones(U, dtype=jnp.int32))
+            _, positions = jax.lax.scan(slot, carry, None, length=N - 1)
+        return jnp.concatenate([starts[None], positions])
 
     def _draw_instance(self, key: Any, params: EnvParams, pinned: dict[str, Any] | None) -> Instance:
         """``instances.UniformInstances.sample`` from ``params.ranges``: T in whole slots, then
@@ -409,30 +559,42 @@ class FunctionalRisUav:
         ]
         return functools.partial(self._snr_function, *jax.tree_util.tree_unflatten(self._snr_tree, arguments))
 
-    def _seen(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any, n: Any) -> Any:
-        """What the observation reads of the channel in slot n: ``FlightConstants``; with several
-        users the observed channels (the first estimate under imperfect CSI, as
-        ``multiuser.UserFlight``) and their gains A, B of eq. (13), or under a fresh estimate
-        every slot that slot's mapped gains and A, B, (U,) each (``UserFlight.observe_slot``)."""
+    def _seen(
+        self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any, n: Any, links: Any
+    ) -> _Seen:
+        """What the observation reads in slot n: the scenario it binds and, with several users,
+        where they are, and of the channel: ``FlightConstants`` for one user; for several users
+        the observed channels (the first estimate under imperfect CSI, as ``multiuser.UserFlight``)
+        and their gains A, B of eq. (13), or under a fresh estimate every slot that slot's mapped
+        gains and A, B, (U,) each (``UserFlight.observe_slot``). With users that move (``links``,
+        ``UserLinks``) the slot-n links, at the users' slot-n positions (``mobility.MovingUsers.bind``)."""
         model = self.phase_model
+        if links is not None:
+            j = n - 1
+            if self.users is None:
+                w = links.path[j, 0]
+                constants = FlightConstants(links.A[j, 0], links.B[j, 0], links.h_abs[j, 0], links.g_mean[j, 0])
+                return _Seen(at_users(sc, w[0], w[1]), None, constants)
+            return _Seen(sc, links.path[j], (links.gains[j], links.A[j], links.B[j]))
         if self.users is not None:
             if self.slotwise:
                 c = model.slot_constants(phase, n)
-                return (c.h_abs, c.g_mean, c.A, c.B)
+                return _Seen(sc, params.users, (c.h_abs, c.g_mean, c.A, c.B))
             seen = model.observed(channel, phase)
-            return (seen.h_tilde, seen.h_rg, *gains_of(sc, seen.h_tilde, seen.h_rg))
+            return _Seen(sc, params.users, (seen.h_tilde, seen.h_rg, *gains_of(sc, seen.h_tilde, seen.h_rg)))
         if self.slotwise:
-            return model.slot_constants(phase, n)
-        return model.observed_constants(sc, channel, phase)
+            return _Seen(sc, None, model.slot_constants(phase, n))
+        return _Seen(sc, None, model.observed_constants(sc, channel, phase))
 
-    def _bound_observer(self, sc: SimpleNamespace, params: EnvParams, seen: Any, S: Any, constant: Any) -> Any:
+    def _bound_observer(self, seen: _Seen, S: Any, constant: Any) -> Any:
         """A copy of the setting's ``ObservationModel`` bound to this flight."""
         observer = copy.copy(self.observer)
+        sc = seen.scenario
         if self.users is None:
-            observer.bind(sc, seen)
+            observer.bind(sc, seen.values)
             return observer
-        _, _, A_seen, B_seen = seen
-        users = params.users
+        A_seen, B_seen = seen.values[-2:]
+        users = seen.users
 
         def observed_rates(x: Any, y: Any) -> Any:
             # ``UserFlight.observed_rates``: each user's rate if served at (x, y), eq. (13).
@@ -442,30 +604,38 @@ class FunctionalRisUav:
         observer.bind(sc, SimpleNamespace(gains=constant, observed_rates=observed_rates, S=S, batch=True))
         return observer
 
-    def _constant(self, sc: SimpleNamespace, params: EnvParams, seen: Any) -> tuple[Any, ...]:
+    def _constant(self, seen: _Seen) -> tuple[Any, ...]:
         """The observation's constant entries."""
-        if self.users is not None:
-            scenarios = [self._user(sc, params, k) for k in range(self.U)]
-            # The channels' entries (``user_constants``), or a slot's estimate's (``link_entries``).
-            entries = self.observer.link_entries if self.slotwise else self.observer.user_constants  # type: ignore[attr-defined]
-            return tuple(entries(scenarios, params.users, *seen))
-        return tuple(self._bound_observer(sc, params, seen, None, None).constant_features())
+        if self.users is None:
+            return tuple(self._bound_observer(seen, None, None).constant_features())
+        if self.moving:
+            return tuple(seen.values[0])  # ``UserLinks.gains`` of the slot
+        sc = seen.scenario
+        scenarios = [at_users(sc, seen.users[k, 0], seen.users[k, 1]) for k in range(self.U)]
+        # The channels' entries (``user_constants``), or a slot's estimate's (``link_entries``).
+        entries = self.observer.link_entries if self.slotwise else self.observer.user_constants  # type: ignore[attr-defined]
+        return tuple(entries(scenarios, seen.users, *seen.values))
 
     def observation(self, state: EnvState, params: EnvParams) -> Any:
         """The observation of ``state`` (at q[n], N - n + 1 slots left: 0 after the last)."""
         instance = params.instance if state.instance is None else state.instance
         sc = view(self.base, instance)
-        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(state.n, instance.N))
-        return self._observe(sc, params, state, seen)
+        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(state.n, instance.N), state.users)
+        return self._observe(sc, state, seen)
 
-    def _observe(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, seen: Any) -> Any:
+    def _observe(self, sc: SimpleNamespace, state: EnvState, seen: _Seen) -> Any:
         """The observation at q[n] with N - n + 1 slots left: the NumPy env's
         ``ObservationModel`` bound to this flight (its constant entries from ``state.constant``),
-        as float32."""
-        observer = self._bound_observer(sc, params, seen, state.S, state.constant)
+        then, where users move, their positions and velocities (``mobility.user_entries``), as
+        float32."""
+        observer = self._bound_observer(seen, state.S, state.constant)
         dynamic = observer.dynamic_features(state.x, state.y, sc.N - state.n + 1)
-        entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])
-        return entries[self._order].astype(jnp.float32)
+        entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])[self._order]
+        if self.motion.moving:
+            j = jnp.minimum(state.n, sc.N) - 1
+            users = user_entries(self.base, state.users.path[j], state.users.velocity[j])
+            entries = jnp.concatenate([entries, users.astype(entries.dtype)])
+        return entries.astype(jnp.float32)
 
     # ------------------------------------------------------------------- step
     def step(
@@ -512,10 +682,10 @@ class FunctionalRisUav:
             S=S,
             reward=reward,
         )
-        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(n + 1, instance.N))
-        if self.slotwise:
-            next_state = next_state._replace(constant=self._constant(sc, params, seen))
-        obs = self._observe(sc, params, next_state, seen)
+        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(n + 1, instance.N), state.users)
+        if self.slotwise or self.moving:
+            next_state = next_state._replace(constant=self._constant(seen))
+        obs = self._observe(sc, next_state, seen)
         info = {
             "rate": r,
             "snr": gamma,
@@ -528,12 +698,22 @@ class FunctionalRisUav:
         }
         if self.users is not None:
             info["served"] = served
+        if self.moving:
+            w = state.users.path[jnp.minimum(n, instance.N) - 1]
+            info["user_position"] = w[0] if self.users is None else w
         return obs, next_state, reward, last, info
 
     def _served(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, served: Any) -> tuple[Any, Any]:
         """The scenario and SNR function of the served user's link (``multiuser.UserFlight.served``:
         with the optimal phases eq. (13) as ``multiuser.user_snr`` computes it, else the phase
-        model bound to that user's scenario, channel and state)."""
+        model bound to that user's scenario, channel and state; where users move, eq. (13) at
+        the served user's slot-n position with its slot-n gains, ``mobility.MovingUsers.link``)."""
+        links = state.users
+        if links is not None:
+            j = jnp.minimum(state.n, sc.N) - 1
+            w = links.path[j, served]
+            sc_k = at_users(sc, w[0], w[1])
+            return sc_k, functools.partial(_snr_aligned_at, sc_k, links.A[j, served], links.B[j, served])
         if self.users is None:
             return sc, self._snr(sc, state.link)
         sc_k = self._user(sc, params, served)

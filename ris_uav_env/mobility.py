@@ -150,7 +150,7 @@ def reflect(p: Any, v: Any, lo: Any, hi: Any) -> tuple[Any, Any]:
 
 
 def gauss_markov_step(motion: UserMotion, delta_t: float, p: Any, v: Any, noise: Any) -> tuple[Any, Any]:
-    """Slot n of the Gauss-Markov model from w[n-1] = ``p`` and v[n-1] = ``v`` (m, m/s, (2,)) and the
+    """Slot n of the Gauss-Markov model from w[n-1] = ``p`` and v[n-1] = ``v`` (m, m/s, (..., 2)) and the
     innovation ``noise`` ~ N(0, I_2): v[n] (capped at ``speed_bound``) and w[n] = w[n-1] + v[n] delta_t,
     reflected into the region."""
     xp = namespace(p, v, noise)
@@ -165,15 +165,16 @@ def gauss_markov_step(motion: UserMotion, delta_t: float, p: Any, v: Any, noise:
 
 
 def waypoint_step(motion: UserMotion, delta_t: float, p: Any, target: Any) -> tuple[Any, Any]:
-    """Slot n of the random-waypoint model from w[n-1] = ``p`` (m, (2,)): ``user_speed`` delta_t towards
-    ``target``, or onto it where it lies within that step; returns w[n] and whether it arrived (the
-    caller then draws the next waypoint)."""
+    """Slot n of the random-waypoint model from w[n-1] = ``p`` (m, (..., 2)): ``user_speed`` delta_t
+    towards ``target``, or onto it where it lies within that step; returns w[n] and whether it
+    arrived (the caller then draws the next waypoint)."""
     xp = namespace(p, target)
     step = motion.user_speed * delta_t
     gap = target - p
     distance = hypot(gap[..., 0], gap[..., 1])
-    arrived = distance <= step
-    return xp.where(arrived, target, p + gap * (step / xp.maximum(distance, step))), arrived
+    arrived = xp.asarray(distance <= step)
+    ratio = xp.asarray(step / xp.maximum(distance, step))
+    return xp.where(arrived[..., None], target, p + gap * ratio[..., None]), arrived
 
 
 def gauss_markov_path(

@@ -25,8 +25,9 @@ jax = pytest.importorskip("jax")
 jnp = pytest.importorskip("jax.numpy")
 
 import ris_uav_env  # noqa: E402, F401
-from ris_uav_env.channel import draw_channel  # noqa: E402
+from ris_uav_env.channel import _cn, draw_channel  # noqa: E402
 from ris_uav_env.functional import EnvState, RisUavFuncEnv, make  # noqa: E402
+from ris_uav_env.mobility import draw_paths  # noqa: E402
 from ris_uav_env.phases import EstimatedCsiPhases, RandomPhases, draw_estimation_error  # noqa: E402
 
 SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -48,6 +49,15 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "random phases": ("RisUav-v0", {"T": 60.0, "phase_mode": "random"}),
     "zero phases": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "phase_mode": "zero"}),
     "multiuser random phases": ("RisUavMultiUser-v0", {"T": 60.0, "phase_mode": "random"}),
+    "moving user": ("RisUav-v0", {"T": 60.0, "user_speed": 3.0}),
+    "moving user, fading": ("RisUav-v0", {"T": 60.0, "user_speed": 2.0, "fading_corr": 0.9}),
+    "fading": ("RisUav-v0", {"T": 60.0, "fading_corr": 0.8, "objective": "energy_efficiency", "a_max": None}),
+    "moving random": (
+        "RisUavRandom-v0",
+        {"T_range": (60.0, 100.0), "user_speed": 2.0, "user_motion": "random_waypoint", "fading_corr": 0.95},
+    ),
+    "multiuser moving": ("RisUavMultiUser-v0", {"T": 60.0, "user_speed": 2.0, "fading_corr": 0.9}),
+    "multiuser moving sum": ("RisUavMultiUser-v0", {"T": 60.0, "user_speed": 4.0, "objective": "sum"}),
 }
 
 
@@ -88,6 +98,29 @@ def install(env: Any, seed: int) -> dict[str, Any]:
             draw_channel(ne.scenario, rng)
             errors = draw_estimation_error(ne.scenario, model.csi_error, rng, slots=ne.scenario.N)
             options["csi_errors"] = np.pad(errors, ((0, ne.sampler.N_max - ne.scenario.N), (0, 0)))
+    if ne.motion.active:
+        # The users' path (N, U, 2) and the fading's innovations, drawn after everything else
+        # (``mobility.MovingUsers.start``), padded to N_max slots.
+        rng = np.random.default_rng(seed)
+        if ne.users is None:
+            ne.sampler.sample(rng)
+            draw_channel(ne.scenario, rng)
+            starts = np.array([ne.scenario.w_G])
+        else:
+            for sc in ne.sampler.scenarios:
+                draw_channel(sc, rng)
+            starts = np.asarray(ne.users)
+        N, N_max, M = ne.scenario.N, ne.sampler.N_max, ne.scenario.M
+        path = draw_paths(ne.motion, starts, N, ne.scenario.delta_t, rng)
+        np.testing.assert_array_equal(path.reshape(ne.user_path.shape), ne.user_path)
+        options["user_path"] = np.pad(path, ((0, N_max - N), (0, 0), (0, 0)), mode="edge")
+        if ne.motion.fading_corr < 1.0:
+            U = len(starts)
+            pad = N_max - N
+            options["fading"] = {
+                "h_tilde": np.pad(_cn(rng, (N - 1, U)), ((0, pad), (0, 0))),
+                "h_nlos": np.pad(_cn(rng, (N - 1, U, M)), ((0, pad), (0, 0), (0, 0))),
+            }
     return options
 
 
