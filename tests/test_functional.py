@@ -313,3 +313,25 @@ def test_bench_functional_measures_every_method_and_reports_them() -> None:
     assert all(r["steps_per_s"] > 0 and r["env_steps"] == 4 * 61 for r in row["results"].values())
     markdown = "\n".join(_functional_markdown(report))
     assert "| paper | 60 s | 4 |" in markdown and "lax.scan" in markdown
+
+
+@pytest.mark.parametrize("user_motion", ["gauss_markov", "random_waypoint"])
+def test_drawn_user_paths_follow_the_motion_model(user_motion: str) -> None:
+    """Paths drawn under jit (``mobility``'s slots under ``lax.scan``): inside the region, no faster
+    than the model allows, at the mean speed of NumPy's ``draw_paths`` (the same law, other numbers)."""
+    from ris_uav_env.mobility import UserMotion
+
+    speed, K, N = 2.0, 64, 200
+    fenv, params = make("RisUavMultiUser-v0", T=float(N), user_speed=speed, user_motion=user_motion)
+    _, state = jax.jit(jax.vmap(fenv.reset, in_axes=(0, None)))(jax.random.split(jax.random.PRNGKey(4), K), params)
+    path = np.asarray(state.users.path)  # (K, N, U, 2)
+    motion = UserMotion(user_speed=speed, user_motion=user_motion)
+    assert path.shape == (K, N, fenv.U, 2) and motion.inside(path)
+    np.testing.assert_allclose(path[:, 0], np.broadcast_to(np.asarray(params.users), path[:, 0].shape))
+    step = np.hypot(*np.moveaxis(np.diff(path, axis=1), -1, 0))  # m per 1 s slot
+    assert step.max() <= motion.speed_bound * (1 + 1e-5)
+    rng = np.random.default_rng(0)
+    reference = np.stack([draw_paths(motion, np.asarray(fenv.users), N, 1.0, rng) for _ in range(K)])
+    expected = np.hypot(*np.moveaxis(np.diff(reference, axis=1), -1, 0)).mean()
+    assert abs(step.mean() - expected) < 0.1 * expected
+    assert np.all(np.isfinite(np.asarray(state.users.A)))
