@@ -7,12 +7,15 @@ scenario at ``--T`` (s): EE (bit/Hz/J), R-bar (bps/Hz) and total energy (J) of
 on that draw (issue 23's check, recorded per draw and in the summary). The draws are
 ``--episodes`` of ``--seed-range`` (``ris_uav_env.seeds``: validation to choose on, test for
 the final score). The record is rewritten after every draw (atomically), so a long run shows
-its progress; the trained policies' scores are added beside it by ``ris-uav evaluate``'s "energy" family.
+its progress, and ``--resume`` continues a stopped run's record (its scored draws kept, the
+rest scored; the earlier runs' provenance kept under ``earlier_runs``); the trained policies'
+scores are added beside it by ``ris-uav evaluate``'s "energy" family.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -88,6 +91,30 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--a-max", type=float, default=None, help="acceleration bound, m/s^2 (default: the objective's, 5)"
     )
     parser.add_argument("--out", type=Path, required=True, help="the JSON record to write")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the record at --out (same --T, draws and --a-max): keep its draws, score the rest",
+    )
+
+
+def _resumed(path: Path, T: float, seed_range: str, seeds: list[int], a_max: float) -> dict[str, Any]:
+    """The record of a stopped run at ``path``, checked to be one of the same draws."""
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"--resume: cannot read {path}: {exc}") from exc
+    draws = record.get("draws", [])
+    same = (
+        record.get("T") == T
+        and record.get("seed_range") == seed_range
+        and record.get("seeds") == seeds
+        and all(d.get("a_max") == a_max for d in draws)
+        and [d.get("seed") for d in draws] == seeds[: len(draws)]
+    )
+    if not same:
+        raise ValueError(f"--resume: {path} is not a record of these draws (T, seed range, seeds or a_max differ)")
+    return record
 
 
 def run(args: argparse.Namespace) -> int:
@@ -97,16 +124,24 @@ def run(args: argparse.Namespace) -> int:
     a_max = energy.FROM_SCENARIO if args.a_max is None else args.a_max
     meta = provenance(args.command_line)
     draws: list[dict[str, Any]] = []
+    earlier: list[dict[str, Any]] = []
+    spent = 0.0
+    if args.resume:
+        old = _resumed(args.out, sc.T, args.seed_range, seeds, energy.acceleration_bound(sc, a_max))
+        draws = old["draws"]
+        earlier = [*old.get("earlier_runs", []), old["meta"]]
+        spent = old["wall_time_s"]
     began = time.perf_counter()
-    for seed in seeds:
+    for seed in seeds[len(draws) :]:
         draws.append(score_draw(sc, seed, a_max))
         record = {
             "meta": meta,
+            **({"earlier_runs": earlier} if earlier else {}),
             "T": sc.T,
             "seed_range": args.seed_range,
             "seeds": seeds,
             "complete": len(draws) == len(seeds),
-            "wall_time_s": time.perf_counter() - began,
+            "wall_time_s": spent + time.perf_counter() - began,
             "summary": summary(draws),
             "draws": draws,
         }
