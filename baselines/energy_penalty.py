@@ -1,14 +1,14 @@
 """``RisUavEnergyPenalty-v0``: the training env of the energy-efficiency policies.
 
 ``RisUav-v0`` with ``objective="energy_efficiency"``, less ``penalty`` (bit/Hz/J) on every
-slot where the acceleration bound had to yield (``info["accel_violated"]``). The env's
-projection is greedy: it keeps qF reachable at v_max, but a UAV that leaves its loiter too
-late cannot also turn within a_max, so there the bound yields and the flight breaks it
-(``RisUavEnv``'s description). A policy trained on the EE reward alone learns to leave a slot
-or two late: PPO's first run (1 M steps) broke the bound on 7 slots of its first validation
-flight, with a 16.5 m/s change of velocity in one slot. The penalty, 1e-3 a slot (7% of a
-typical EE of 0.015 bit/Hz/J), makes that a loss. The policies are scored on ``RisUav-v0``
-itself (``ris-uav evaluate``'s "energy" family), where a flight that breaks the bound is refused.
+slot where the acceleration bound had to yield (``info["accel_violated"]``). Under the old
+reach (qF kept reachable at v_max), a UAV that left its loiter too late could not also turn
+within a_max, the bound yielded, and a policy trained on the EE reward alone learned to leave
+a slot or two late: the penalty, 1e-3 a slot (7% of a typical EE of 0.015 bit/Hz/J), made that
+a loss. The acceleration-aware reach (``motion.reach_disks``) keeps qF reachable under the
+bound, so from any valid scenario's start the bound never yields and the penalty never acts;
+the wrapper is kept for the runs that used it. The policies are scored on ``RisUav-v0`` itself
+(``ris-uav evaluate``'s "energy" family), where a flight that breaks the bound is refused.
 
 Train with ``ris-uav train --env baselines.energy_penalty:RisUavEnergyPenalty-v0
 --env-kwargs objective=energy_efficiency ...``.

@@ -98,22 +98,12 @@ def transition(
 def _bounded(scenario: Any, x: Any, y: Any, a_x: Any, a_y: Any, n: Any, N: Any, previous: Any) -> tuple[Any, ...]:
     """``motion.bounded_move`` for one UAV (floats) or each of K (arrays; a flight that has
     ended moves as if it had one slot left, and the caller keeps it in place)."""
-    D = scenario.D
     x_F, y_F = scenario.q_F
     a_bound = scenario.a_max * scenario.delta_t**2
     if type(x) is float:
-        return bounded_move(x, y, a_x, a_y, D, x_F, y_F, (N - n) * D, previous, a_bound, n == N - 1)
-    K = len(x)
-    n_k = np.broadcast_to(n, (K,))
-    N_k = np.broadcast_to(N, (K,))
-    out = np.empty((4, K))
-    for i in range(K):
-        left = max(int(N_k[i] - n_k[i]), 1)
-        prev = None if previous is None or n_k[i] == 1 else (float(previous[0][i]), float(previous[1][i]))
-        out[:, i] = bounded_move(
-            float(x[i]), float(y[i]), float(a_x[i]), float(a_y[i]), D, x_F, y_F, left * D, prev, a_bound, left == 1
-        )
-    return out[0], out[1], out[2].astype(np.bool_), out[3].astype(np.bool_)
+        return bounded_move(x, y, a_x, a_y, scenario.D, x_F, y_F, N - n, previous, False, a_bound)
+    xp = ops(x)
+    return bounded_move(x, y, a_x, a_y, scenario.D, x_F, y_F, xp.maximum(N - n, 1), previous, n == 1, a_bound)
 
 
 def _none_projected(x: Any) -> Any:

@@ -223,7 +223,9 @@ def test_weighted_sca_traces_the_trade_off(flights: list) -> None:
 
 def test_the_penalised_training_env_differs_only_where_the_bound_yields() -> None:
     """``RisUavEnergyPenalty-v0``: the EE reward of RisUav-v0, less the penalty on the slots
-    whose move broke a_max; a late departure (staying put, then full speed for qF) breaks it."""
+    whose move broke a_max. A late departure (staying put, then full speed for qF) broke it
+    under the old reach; the acceleration-aware reach sends the UAV off in time, so the bound
+    never yields and the penalised env is the plain one (``tests/test_accel_reach.py``)."""
     import gymnasium as gym
 
     from baselines import energy_penalty
@@ -243,7 +245,7 @@ def test_the_penalised_training_env_differs_only_where_the_bound_yields() -> Non
         assert done_a == done_b and info_a["energy"] == info_b["energy"]
         violated += info_a["accel_violated"]
         assert r_b == r_a - energy_penalty.VIOLATION_PENALTY * info_a["accel_violated"]
-    assert violated > 0
+    assert violated == 0
     assert penalised.get_wrapper_attr("return_scale") == 1
     with pytest.raises(ValueError, match="penalty"):
         energy_penalty.AccelerationPenalty(plain, -1.0)
