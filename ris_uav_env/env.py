@@ -122,7 +122,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     constraint (1), ``|q[N] - qF| <= D`` included; ``info["projected"]`` says when.
     With ``a_max`` (m/s^2) the feasible set also bounds the change of velocity,
     ``|v[n] - v[n-1]| <= a_max delta_t`` (the first move is free; the last, to qF, counts):
-    ``motion.bounded_move``; where no point keeps both qF reachable and the bound, the bound
+    ``motion.bounded_move``, whose reach keeps qF reachable under the bound (``motion.reach_disks``);
+    where no point keeps both (a start qF cannot be reached from under the bound), the bound
     yields and ``info["accel_violated"]`` says so.
     NaN/inf, a complex or non-numeric value or a wrong shape raises ``ValueError``.
 
