@@ -47,7 +47,7 @@ from gymnasium.experimental.functional import FuncEnv
 
 from ris_uav_env._xp import is_jax
 from ris_uav_env.channel import ChannelBatch, draw_channel, gains_of, rate, rg_channel
-from ris_uav_env.env import check_motion
+from ris_uav_env.env import check_motion, with_velocity
 from ris_uav_env.flight import transition
 from ris_uav_env.mobility import (
     gauss_markov_step,
@@ -274,11 +274,8 @@ class FunctionalRisUav:
                 f"phase_mode={model.name!r}: the functional env offers the optimal, random, zero, b-bit and CSI models"
             )
         self.base = self.sampler.base
-        if self.base.a_max is not None:
-            raise ValueError(
-                f"a_max = {self.base.a_max:g} m/s^2: the functional env has no acceleration bound"
-                " (motion.bounded_move projects onto disks in a Python loop); pass a_max=None"
-            )
+        self.bounded = self.base.a_max is not None
+        """Whether the moves obey the acceleration bound a_max (``motion.bounded_move``)."""
         self.users = self.sampler.users
         if self.sampler.U is not None and self.users is None:
             raise ValueError(
@@ -293,6 +290,8 @@ class FunctionalRisUav:
         self.N_max = self.sampler.N_max
         self.action_space = self.action_model.space(self.U)
         self.observation_space = self.observer.space
+        if self.bounded:
+            self.observation_space = with_velocity(self.observation_space)
         if self.motion.moving:
             self.observation_space = with_users(self.observation_space, self.base, self.motion, self.U)
         self.slotwise = model.slotwise
@@ -626,11 +625,15 @@ class FunctionalRisUav:
     def _observe(self, sc: SimpleNamespace, state: EnvState, seen: _Seen) -> Any:
         """The observation at q[n] with N - n + 1 slots left: the NumPy env's
         ``ObservationModel`` bound to this flight (its constant entries from ``state.constant``),
-        then, where users move, their positions and velocities (``mobility.user_entries``), as
-        float32."""
+        then under an acceleration bound the current velocity, and where users move their
+        positions and velocities (``mobility.user_entries``), as float32."""
         observer = self._bound_observer(seen, state.S, state.constant)
         dynamic = observer.dynamic_features(state.x, state.y, sc.N - state.n + 1)
         entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])[self._order]
+        if self.bounded:
+            # The current velocity v[n-1] / v_max (``env.with_velocity``; 0 in slot 1 and at the end).
+            D = self.base.D
+            entries = jnp.concatenate([entries, jnp.stack([state.dx / D, state.dy / D])])
         if self.motion.moving:
             j = jnp.minimum(state.n, sc.N) - 1
             users = user_entries(self.base, state.users.path[j], state.users.velocity[j])
@@ -646,6 +649,12 @@ class FunctionalRisUav:
         ``terminated`` (slot N served) and the info (``rate``, ``snr``, ``d_UG``, ``d_UR``, ``slot``,
         ``projected``, ``clipped``, ``energy`` and, with several users, ``served``)."""
         dtype = state.x.dtype
+        if self.bounded and dtype != jnp.float64:
+            # Its projection tests the disks to 1e-10 m (``motion._DISK_SLACK``): float32 positions
+            # (1e-5 m at 500 m) fail it, and the bound would yield where it need not.
+            raise ValueError(
+                f"a_max = {self.base.a_max:g} m/s^2 needs float64 in the functional env: enable jax_enable_x64"
+            )
         instance = params.instance if state.instance is None else state.instance
         sc = view(self.base, instance)
         a = jnp.asarray(action, dtype=dtype)
@@ -655,8 +664,10 @@ class FunctionalRisUav:
         served = jnp.argmax(a[2:]) if self.users is not None else jnp.asarray(0)
         link_sc, snr = self._served(sc, params, state, served)
         x_n, y_n, n = state.x, state.y, state.n
-        r, gamma, d_UG, d_UR, x, y, projected, last, _ = transition(
-            link_sc, snr, x_n, y_n, n, instance.N, a[0], a[1], None
+        # The last move q[n] - q[n-1] (0 in slot 1, where ``bounded_move`` leaves the move free).
+        previous = (state.dx, state.dy) if self.bounded else None
+        r, gamma, d_UG, d_UR, x, y, projected, last, violated = transition(
+            link_sc, snr, x_n, y_n, n, instance.N, a[0], a[1], previous
         )
         # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (``energy``'s convention).
         x_F, y_F = self.base.q_F
@@ -698,6 +709,8 @@ class FunctionalRisUav:
         }
         if self.users is not None:
             info["served"] = served
+        if self.bounded:
+            info["accel_violated"] = violated
         if self.moving:
             w = state.users.path[jnp.minimum(n, instance.N) - 1]
             info["user_position"] = w[0] if self.users is None else w

@@ -58,6 +58,9 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     ),
     "multiuser moving": ("RisUavMultiUser-v0", {"T": 60.0, "user_speed": 2.0, "fading_corr": 0.9}),
     "multiuser moving sum": ("RisUavMultiUser-v0", {"T": 60.0, "user_speed": 4.0, "objective": "sum"}),
+    "energy efficiency, a_max": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency"}),
+    "a_max random, moving": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "a_max": 3.0, "user_speed": 2.0}),
+    "multiuser a_max": ("RisUavMultiUser-v0", {"T": 60.0, "a_max": 5.0}),
 }
 
 
@@ -203,7 +206,11 @@ def test_float64_flight_follows_numpy(setting: str, x64: Any) -> None:
     assert worst <= 1e-5
 
 
-@pytest.mark.parametrize("setting", sorted(SETTINGS))
+BOUNDED = {name for name, (_, kwargs) in SETTINGS.items() if make(SETTINGS[name][0], **kwargs)[0].bounded}
+"""The settings with an acceleration bound a_max: float64 only (``FunctionalRisUav.step``)."""
+
+
+@pytest.mark.parametrize("setting", sorted(set(SETTINGS) - BOUNDED))
 def test_float32_slots_equal_numpy(setting: str) -> None:
     ours, theirs, worst = fly_both(setting, seed=5, force=True)
     np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-5 * max(map(abs, theirs)))
@@ -212,8 +219,10 @@ def test_float32_slots_equal_numpy(setting: str) -> None:
 
 
 @pytest.mark.parametrize("setting", sorted(SETTINGS))
-def test_vmap_of_jit_matches_one_by_one(setting: str) -> None:
+def test_vmap_of_jit_matches_one_by_one(setting: str, request: Any) -> None:
     """A batch under jit(vmap(...)) is each flight on its own, with per-flight keys."""
+    if setting in BOUNDED:
+        request.getfixturevalue("x64")
     fenv, params, reset_one, step_one = compiled(setting)
     K = 3
     keys = jax.random.split(jax.random.PRNGKey(0), K)
@@ -266,9 +275,18 @@ def test_scan_over_a_flight_gives_its_average_rate() -> None:
     np.testing.assert_allclose(float(rewards.sum()) / 100, float(average), rtol=1e-5)
 
 
+def test_an_acceleration_bound_needs_float64() -> None:
+    fenv, params = make("RisUav-v0", T=60.0, a_max=5.0)
+    _, state = fenv.reset(jax.random.PRNGKey(0), params)
+    with pytest.raises(ValueError, match="needs float64"):
+        fenv.step(jax.random.PRNGKey(0), state, jnp.zeros(2), params)
+
+
 def test_make_refuses_what_it_does_not_offer() -> None:
-    with pytest.raises(ValueError, match="a_max"):
-        make("RisUav-v0", a_max=5.0)
+    with pytest.raises(ValueError, match="user layouts drawn per flight"):
+        make("RisUavMultiUserRandom-v0")
+    with pytest.raises(ValueError, match="moving users are modelled with the optimal phases"):
+        make("RisUav-v0", user_speed=1.0, phase_bits=1)
     with pytest.raises(ValueError, match="registered"):
         make("NoSuchEnv-v0")
     with pytest.raises(ValueError, match="ris_uav_env"):
