@@ -64,6 +64,7 @@ from ris_uav_env.observation import FlightConstants
 from ris_uav_env.phases import (
     DiscretePhases,
     EstimatedCsiPhases,
+    EstimatedDiscretePhases,
     OptimalPhases,
     RandomPhases,
     ZeroPhases,
@@ -269,10 +270,9 @@ class FunctionalRisUav:
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self.observer = parts
         model = self.phase_model
-        if not isinstance(model, (OptimalPhases, DiscretePhases, EstimatedCsiPhases, RandomPhases, ZeroPhases)):
-            raise ValueError(
-                f"phase_mode={model.name!r}: the functional env offers the optimal, random, zero, b-bit and CSI models"
-            )
+        offered = (OptimalPhases, DiscretePhases, EstimatedCsiPhases, EstimatedDiscretePhases, RandomPhases, ZeroPhases)
+        if not isinstance(model, offered):
+            raise ValueError(f"phase_mode={model.name!r}: the functional env offers the built-in phase models only")
         self.base = self.sampler.base
         self.bounded = self.base.a_max is not None
         """Whether the moves obey the acceleration bound a_max (``motion.bounded_move``)."""
@@ -516,6 +516,8 @@ class FunctionalRisUav:
             if given is not None:
                 return jnp.asarray(given, dtype=dtype)
             return jax.random.uniform(key, (self.base.M,), dtype=dtype, minval=0.0, maxval=2 * math.pi)
+        if isinstance(model, EstimatedDiscretePhases):
+            model = model.estimate  # its state is the estimate's, one per flight
         if not isinstance(model, EstimatedCsiPhases):
             return None
         links = () if self.users is None else (self.U,)

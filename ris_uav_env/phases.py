@@ -212,8 +212,14 @@ def nearest_levels(a0: ArrayLike, c: ArrayLike, L: int) -> NDArray[np.int64]:
     """Level index l_i in 0..L-1 (phase 2 pi l_i / L) nearest to eq. (12)'s phase
     ``arg a0 - arg c_i`` of every element; ``a0`` (...,), ``c`` (..., M) from
     ``channel.cascade_coefficients``."""
-    u = (np.angle(a0)[..., None] - np.angle(c)) * (L / (2 * np.pi)) + 0.5
-    return np.mod(np.floor(u), L).astype(np.int64)
+    xp = namespace(a0, c)
+    u = (xp.angle(a0)[..., None] - xp.angle(c)) * (L / (2 * np.pi)) + 0.5
+    return xp.mod(xp.floor(u), L).astype(_index_type(xp))
+
+
+def _index_type(xp: Any) -> Any:
+    """The level indices' integer type: int64 in NumPy, JAX's default int (int32 without x64)."""
+    return np.int64 if xp is np else int
 
 
 # A crossing is taken over the nearest assignment only if it beats it by more than float
@@ -236,28 +242,32 @@ def optimal_levels(a0: ArrayLike, c: ArrayLike, L: int) -> NDArray[np.int64]:
     Element i's crossings lie at offsets (first_i + m) 2 pi / L, first_i in (0, 1], so sorting
     the M values first_i orders all M L crossings (round m, then first_i): O(M log M + M L).
     """
-    a0 = np.asarray(a0)
-    c = np.asarray(c)
+    xp = namespace(a0, c)
+    a0 = xp.asarray(a0)
+    c = xp.asarray(c)
     M = c.shape[-1]
-    u = (np.angle(a0)[..., None] - np.angle(c)) * (L / (2 * np.pi)) + 0.5
-    f = np.floor(u)
-    l0 = np.mod(f, L).astype(np.int64)
+    u = (xp.angle(a0)[..., None] - xp.angle(c)) * (L / (2 * np.pi)) + 0.5
+    f = xp.floor(u)
+    l0 = xp.mod(f, L).astype(_index_type(xp))
     first = 1.0 - (u - f)  # offset of element i's first crossing, in units of 2 pi / L
-    order = np.argsort(first, axis=-1)
+    order = xp.argsort(first, axis=-1)
     powers = np.exp(2j * np.pi * np.arange(L) / L)
-    base = np.take_along_axis(c * powers[l0], order, axis=-1)  # c_i e^{j theta_i} at phi = arg a0
-    s0 = a0 + np.sum(base, axis=-1)
+    base = xp.take_along_axis(c * xp.asarray(powers)[l0], order, axis=-1)  # c_i e^{j theta_i} at phi = arg a0
+    s0 = a0 + xp.sum(base, axis=-1)
     # Crossing m of element i moves it from level l0 + m to l0 + m + 1 (mod L).
-    deltas = base[..., None, :] * (powers * (powers[1 % L] - 1.0))[:, None]
-    sums = s0[..., None] + np.cumsum(deltas.reshape(*deltas.shape[:-2], L * M), axis=-1)
-    magnitude = np.abs(sums)
-    k = np.argmax(magnitude, axis=-1)
-    better = np.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > np.abs(s0) * (1 + _GAIN_RTOL)
+    deltas = base[..., None, :] * xp.asarray(powers * (powers[1 % L] - 1.0))[:, None]
+    sums = s0[..., None] + xp.cumsum(deltas.reshape(*deltas.shape[:-2], L * M), axis=-1)
+    magnitude = xp.abs(sums)
+    k = xp.argmax(magnitude, axis=-1)
+    better = xp.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > xp.abs(s0) * (1 + _GAIN_RTOL)
     # After crossing k = m M + j: every element crossed m times, the first j + 1 once more.
-    rounds, j = np.divmod(k, M)
-    crossed = np.where(better[..., None], rounds[..., None] + (np.arange(M) <= j[..., None]), 0)
+    rounds, j = xp.divmod(k, M)
+    crossed = xp.where(better[..., None], rounds[..., None] + (xp.arange(M) <= j[..., None]), 0)
+    ranked = xp.mod(xp.take_along_axis(l0, order, axis=-1) + crossed, L)
+    if xp is not np:
+        return xp.put_along_axis(xp.empty_like(l0), order, ranked, axis=-1, inplace=False)
     levels = np.empty_like(l0)
-    np.put_along_axis(levels, order, np.mod(np.take_along_axis(l0, order, axis=-1) + crossed, L), axis=-1)
+    np.put_along_axis(levels, order, ranked, axis=-1)
     return levels
 
 

@@ -28,7 +28,12 @@ import ris_uav_env  # noqa: E402, F401
 from ris_uav_env.channel import _cn, draw_channel  # noqa: E402
 from ris_uav_env.functional import EnvState, RisUavFuncEnv, make  # noqa: E402
 from ris_uav_env.mobility import draw_paths  # noqa: E402
-from ris_uav_env.phases import EstimatedCsiPhases, RandomPhases, draw_estimation_error  # noqa: E402
+from ris_uav_env.phases import (  # noqa: E402
+    EstimatedCsiPhases,
+    EstimatedDiscretePhases,
+    RandomPhases,
+    draw_estimation_error,
+)
 
 SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "paper": ("RisUav-v0", {}),
@@ -61,6 +66,8 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "energy efficiency, a_max": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency"}),
     "a_max random, moving": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "a_max": 3.0, "user_speed": 2.0}),
     "multiuser a_max": ("RisUavMultiUser-v0", {"T": 60.0, "a_max": 5.0}),
+    "1-bit on csi": ("RisUav-v0", {"T": 60.0, "phase_bits": 1, "csi_error": 0.2}),
+    "multiuser 2-bit on csi": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 2, "csi_error": 0.1}),
 }
 
 
@@ -83,6 +90,9 @@ def install(env: Any, seed: int) -> dict[str, Any]:
     if isinstance(model, RandomPhases):
         # One phase vector for the flight, shared by every user.
         options["theta"] = np.asarray(ne.theta if ne.users is None else ne.theta[0])
+    if isinstance(model, EstimatedDiscretePhases):
+        # The flight's estimate (each user's): the state of ``EstimatedCsiPhases``.
+        options["csi_errors"] = np.asarray(ne.theta) if ne.users is None else np.stack(ne.theta)
     if isinstance(model, EstimatedCsiPhases):
         if ne.users is not None:
             # One estimate per user, drawn after the channels (``multiuser.start_user_flight``).
