@@ -163,6 +163,8 @@ class EnvState(NamedTuple):
         reward: the last step's reward (0 at reset), for ``RisUavFuncEnv.reward``.
         users: with users that move or fade (``mobility``), their ``UserLinks`` of every slot;
             None otherwise.
+        layout: the (U, 2) user positions in m of a flight that draws its layout
+            (``RisUavMultiUserRandom-v0``); None where they are ``EnvParams.users``.
     """
 
     x: Any
@@ -180,6 +182,7 @@ class EnvState(NamedTuple):
     phase: Any
     reward: Any
     users: Any = None
+    layout: Any = None
 
     @property
     def at(self) -> _At:
@@ -277,15 +280,16 @@ class FunctionalRisUav:
         self.bounded = self.base.a_max is not None
         """Whether the moves obey the acceleration bound a_max (``motion.bounded_move``)."""
         self.users = self.sampler.users
-        if self.sampler.U is not None and self.users is None:
-            raise ValueError(
-                f"variant {self.variant.name!r}: the functional env has no user layouts drawn per flight"
-                " (multiuser.RandomUsers); use RisUavMultiUser-v0 and vmap over EnvParams.users"
-            )
+        """The fixed (U, 2) user positions in m; None for one user, or for layouts drawn per flight."""
+        self.multi = self.sampler.U is not None
+        """Whether a flight serves several users by TDMA."""
+        self.layouts = self.multi and self.users is None
+        """Whether each flight draws its users' layout (``multiuser.RandomUsers``): they are then
+        in ``EnvState.layout``, and ``EnvParams.users`` is None."""
         check_motion(self.motion, self.sampler, model)
         self.moving = self.motion.active
         """Whether the users move or their fading evolves (``mobility``): the links change every slot."""
-        self.U = 1 if self.users is None else len(self.users)
+        self.U = self.sampler.U or 1
         self.drawn = bool(self.sampler.varying)
         self.N_max = self.sampler.N_max
         self.action_space = self.action_model.space(self.U)
@@ -335,6 +339,10 @@ class FunctionalRisUav:
         dtype = params.instance.gamma0.dtype
         k_instance, k_channel, k_phase = jax.random.split(key, 3)
         instance = self._draw_instance(k_instance, params, options.get("scenario")) if self.drawn else None
+        layout = None
+        if self.layouts:
+            layout = self._draw_layout(jax.random.fold_in(key, 5), params, options.get("scenario"), dtype)
+            params = params._replace(users=layout)
         sc = view(self.base, params.instance if instance is None else instance)
         channel = self._draw_channel(k_channel, sc, params, options.get("channel"), dtype)
         given = options.get("theta") if isinstance(self.phase_model, RandomPhases) else options.get("csi_errors")
@@ -365,6 +373,7 @@ class FunctionalRisUav:
             phase=phase,
             reward=zero,
             users=users,
+            layout=layout,
         )
         return self._observe(sc, state, seen), state
 
@@ -383,7 +392,7 @@ class FunctionalRisUav:
         and the per-slot links they give (``mobility.links_along``). Slots after a flight's own N
         are never read."""
         U, N = self.U, self.N_max
-        starts = jnp.stack([jnp.stack(sc.w_G)]) if self.users is None else params.users
+        starts = jnp.stack([jnp.stack(sc.w_G)]) if not self.multi else params.users
         k_path, k_tilde, k_nlos = jax.random.split(key, 3)
         path = options.get("user_path")
         if path is not None:
@@ -403,11 +412,11 @@ class FunctionalRisUav:
                 )
             else:
                 innovations = (_cn(k_tilde, (N - 1, U), dtype), _cn(k_nlos, (N - 1, U, self.base.M), dtype))
-        h_tilde = channel.h_tilde if self.users is not None else channel.h_tilde[None]
-        h_rg = channel.h_rg if self.users is not None else channel.h_rg[None]
+        h_tilde = channel.h_tilde if self.multi else channel.h_tilde[None]
+        h_rg = channel.h_rg if self.multi else channel.h_rg[None]
         links = links_along(sc, at_users, starts, h_tilde, h_rg, path, self.motion.fading_corr, innovations)
         gains = None
-        if self.users is not None:
+        if self.multi:
             per_user = [at_users(sc, path[:, k, 0], path[:, k, 1]) for k in range(U)]
             gains = self.observer.user_constants(  # type: ignore[attr-defined]
                 per_user, path, links.h_tilde, links.h_rg, links.A, links.B
@@ -450,6 +459,20 @@ class FunctionalRisUav:
             _, positions = jax.lax.scan(slot, carry, None, length=N - 1)
         return jnp.concatenate([starts[None], positions])
 
+    def _draw_layout(self, key: Any, params: EnvParams, pinned: dict[str, Any] | None, dtype: Any) -> Any:
+        """The users of a flight whose layout is drawn (``multiuser.RandomUsers.layout``): (U, 2) m,
+        uniform in ``params.ranges``' x_G x y_G, or ``pinned["users"]``; its RIS is the instance's."""
+        if pinned is not None and "users" in pinned:
+            return jnp.asarray(pinned["users"], dtype=dtype)
+        r = params.ranges
+        assert r is not None
+        low, high = jnp.stack([r.x_G[0], r.y_G[0]]), jnp.stack([r.x_G[1], r.y_G[1]])
+        return jax.random.uniform(key, (self.U, 2), dtype=dtype, minval=low, maxval=high)
+
+    def _flight(self, params: EnvParams, state: EnvState) -> EnvParams:
+        """``params`` with the flight's own users where each flight draws its layout."""
+        return params._replace(users=state.layout) if self.layouts else params
+
     def _draw_instance(self, key: Any, params: EnvParams, pinned: dict[str, Any] | None) -> Instance:
         """``instances.UniformInstances.sample`` from ``params.ranges``: T in whole slots, then
         x_G, y_G, x_R, z_R uniform; ``pinned`` fields replace the drawn ones."""
@@ -488,7 +511,7 @@ class FunctionalRisUav:
 
     def _draw_channel(self, key: Any, sc: SimpleNamespace, params: EnvParams, given: Any, dtype: Any) -> ChannelBatch:
         """h_tilde ~ CN(0, 1) (eq. 2) and h_RG of eq. (4) (``channel.rg_channel``), per user."""
-        links = () if self.users is None else (self.U,)
+        links = () if not self.multi else (self.U,)
         if given is not None:
             complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
             return ChannelBatch(
@@ -496,7 +519,7 @@ class FunctionalRisUav:
             )
         k_tilde, k_nlos = jax.random.split(key)
         h_nlos = _cn(k_nlos, (*links, self.base.M), dtype)
-        if self.users is None:
+        if not self.multi:
             h_rg = rg_channel(sc, h_nlos)
         else:
             h_rg = jnp.stack([rg_channel(self._user(sc, params, k), h_nlos[k]) for k in range(self.U)])
@@ -520,14 +543,14 @@ class FunctionalRisUav:
             model = model.estimate  # its state is the estimate's, one per flight
         if not isinstance(model, EstimatedCsiPhases):
             return None
-        links = () if self.users is None else (self.U,)
+        links = () if not self.multi else (self.U,)
         slots = (self.N_max,) if model.slotwise else ()
         M = self.base.M
         if given is not None:
             complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
             errors = jnp.asarray(given, dtype=complex_dtype)
         else:
-            link_sc = sc if self.users is None else self._user_view(sc, params)
+            link_sc = sc if not self.multi else self._user_view(sc, params)
             sigma = nlos_amplitude(link_sc)
             scale = math.sqrt(model.csi_error) * jnp.concatenate(
                 [jnp.ones((*links, 1), dtype), jnp.broadcast_to(jnp.asarray(sigma)[..., None], (*links, M))], axis=-1
@@ -536,7 +559,7 @@ class FunctionalRisUav:
             errors = _cn(key, shape, dtype) * (scale[..., None, :] if slots else scale)
         if not model.slotwise:
             return errors
-        if self.users is None:
+        if not self.multi:
             return model.slot_estimates(sc, channel, errors)
         per_user = [model.slot_estimates(self._user(sc, params, k), _row(channel, k), errors[k]) for k in range(self.U)]
         return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *per_user)
@@ -546,7 +569,7 @@ class FunctionalRisUav:
         partial that are JAX arrays (A and B of eq. (13) with the optimal phases, A' and B' under
         imperfect CSI, the sweep's per-element terms of a b-bit RIS), None for the others; with
         several users, each with a leading user axis."""
-        bound = self.phase_model.bind(sc if self.users is None else self._user_view(sc, params), channel, phase)
+        bound = self.phase_model.bind(sc if not self.multi else self._user_view(sc, params), channel, phase)
         arguments, tree = jax.tree_util.tree_flatten(bound.args)
         assert bound.func is self._snr_function and tree == self._snr_tree
         return tuple(a if is_jax(a) else None for a in arguments)
@@ -572,12 +595,12 @@ class FunctionalRisUav:
         model = self.phase_model
         if links is not None:
             j = n - 1
-            if self.users is None:
+            if not self.multi:
                 w = links.path[j, 0]
                 constants = FlightConstants(links.A[j, 0], links.B[j, 0], links.h_abs[j, 0], links.g_mean[j, 0])
                 return _Seen(at_users(sc, w[0], w[1]), None, constants)
             return _Seen(sc, links.path[j], (links.gains[j], links.A[j], links.B[j]))
-        if self.users is not None:
+        if self.multi:
             if self.slotwise:
                 c = model.slot_constants(phase, n)
                 return _Seen(sc, params.users, (c.h_abs, c.g_mean, c.A, c.B))
@@ -591,7 +614,7 @@ class FunctionalRisUav:
         """A copy of the setting's ``ObservationModel`` bound to this flight."""
         observer = copy.copy(self.observer)
         sc = seen.scenario
-        if self.users is None:
+        if not self.multi:
             observer.bind(sc, seen.values)
             return observer
         A_seen, B_seen = seen.values[-2:]
@@ -607,7 +630,7 @@ class FunctionalRisUav:
 
     def _constant(self, seen: _Seen) -> tuple[Any, ...]:
         """The observation's constant entries."""
-        if self.users is None:
+        if not self.multi:
             return tuple(self._bound_observer(seen, None, None).constant_features())
         if self.moving:
             return tuple(seen.values[0])  # ``UserLinks.gains`` of the slot
@@ -619,6 +642,7 @@ class FunctionalRisUav:
 
     def observation(self, state: EnvState, params: EnvParams) -> Any:
         """The observation of ``state`` (at q[n], N - n + 1 slots left: 0 after the last)."""
+        params = self._flight(params, state)
         instance = params.instance if state.instance is None else state.instance
         sc = view(self.base, instance)
         seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(state.n, instance.N), state.users)
@@ -657,13 +681,14 @@ class FunctionalRisUav:
             raise ValueError(
                 f"a_max = {self.base.a_max:g} m/s^2 needs float64 in the functional env: enable jax_enable_x64"
             )
+        params = self._flight(params, state)
         instance = params.instance if state.instance is None else state.instance
         sc = view(self.base, instance)
         a = jnp.asarray(action, dtype=dtype)
         # Gymnasium's convention for Box actions (``flight.clip_action``): clip, and say so.
         clipped = jnp.any(jnp.abs(a) > 1.0)
         a = jnp.clip(a, -1.0, 1.0)
-        served = jnp.argmax(a[2:]) if self.users is not None else jnp.asarray(0)
+        served = jnp.argmax(a[2:]) if self.multi else jnp.asarray(0)
         link_sc, snr = self._served(sc, params, state, served)
         x_n, y_n, n = state.x, state.y, state.n
         # The last move q[n] - q[n-1] (0 in slot 1, where ``bounded_move`` leaves the move free).
@@ -709,13 +734,13 @@ class FunctionalRisUav:
             "clipped": clipped,
             "energy": energy,
         }
-        if self.users is not None:
+        if self.multi:
             info["served"] = served
         if self.bounded:
             info["accel_violated"] = violated
         if self.moving:
             w = state.users.path[jnp.minimum(n, instance.N) - 1]
-            info["user_position"] = w[0] if self.users is None else w
+            info["user_position"] = w[0] if not self.multi else w
         return obs, next_state, reward, last, info
 
     def _served(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, served: Any) -> tuple[Any, Any]:
@@ -729,7 +754,7 @@ class FunctionalRisUav:
             w = links.path[j, served]
             sc_k = at_users(sc, w[0], w[1])
             return sc_k, functools.partial(_snr_aligned_at, sc_k, links.A[j, served], links.B[j, served])
-        if self.users is None:
+        if not self.multi:
             return sc, self._snr(sc, state.link)
         sc_k = self._user(sc, params, served)
         if not self.phase_model.state_per_user:

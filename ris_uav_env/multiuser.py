@@ -748,5 +748,6 @@ class RandomUsersObservation(MultiUserObservation):
         sc = scenarios[0]
         L = self._kinematics.L
         c_x, c_y = self._kinematics.c_x, self._kinematics.c_y
-        ris = np.array([(sc.w_R[0] - c_x) / L, sc.z_R / sc.z_U])
-        return np.concatenate([gains, (users[:, 0] - c_x) / L, (users[:, 1] - c_y) / L, ris])
+        xp = namespace(gains, users, sc.w_R[0], sc.z_R)
+        ris = xp.stack([xp.asarray((sc.w_R[0] - c_x) / L), xp.asarray(sc.z_R / sc.z_U)])
+        return xp.concatenate([gains, (users[:, 0] - c_x) / L, (users[:, 1] - c_y) / L, ris])

@@ -68,6 +68,11 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "multiuser a_max": ("RisUavMultiUser-v0", {"T": 60.0, "a_max": 5.0}),
     "1-bit on csi": ("RisUav-v0", {"T": 60.0, "phase_bits": 1, "csi_error": 0.2}),
     "multiuser 2-bit on csi": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 2, "csi_error": 0.1}),
+    "multiuser layouts": ("RisUavMultiUserRandom-v0", {"T": 60.0}),
+    "multiuser layouts, csi per slot": (
+        "RisUavMultiUserRandom-v0",
+        {"T": 60.0, "U": 3, "csi_error": 0.1, "csi_refresh": "slot", "objective": "sum"},
+    ),
 }
 
 
@@ -86,6 +91,8 @@ def install(env: Any, seed: int) -> dict[str, Any]:
     if ne.sampler.varying:
         sc = ne.scenario
         options["scenario"] = {"T": sc.T, "w_G": np.asarray(sc.w_G), "w_R": np.asarray(sc.w_R), "z_R": sc.z_R}
+        if ne.users is not None:
+            options["scenario"]["users"] = np.asarray(ne.users)  # a layout drawn per flight
     model = ne.phase_model
     if isinstance(model, RandomPhases):
         # One phase vector for the flight, shared by every user.
@@ -95,12 +102,13 @@ def install(env: Any, seed: int) -> dict[str, Any]:
         options["csi_errors"] = np.asarray(ne.theta) if ne.users is None else np.stack(ne.theta)
     if isinstance(model, EstimatedCsiPhases):
         if ne.users is not None:
-            # One estimate per user, drawn after the channels (``multiuser.start_user_flight``).
+            # One estimate per user, drawn after the layout and channels (``multiuser.start_user_flight``).
             rng = np.random.default_rng(seed)
-            for sc in ne.sampler.scenarios:
+            scenarios = ne.sampler.layout(rng).scenarios
+            for sc in scenarios:
                 draw_channel(sc, rng)
             slots = ne.scenario.N if model.slotwise else None
-            errors = [draw_estimation_error(sc, model.csi_error, rng, slots=slots) for sc in ne.sampler.scenarios]
+            errors = [draw_estimation_error(sc, model.csi_error, rng, slots=slots) for sc in scenarios]
             options["csi_errors"] = np.stack(errors)
         elif not model.slotwise:
             options["csi_errors"] = np.asarray(ne.theta)
@@ -293,8 +301,6 @@ def test_an_acceleration_bound_needs_float64() -> None:
 
 
 def test_make_refuses_what_it_does_not_offer() -> None:
-    with pytest.raises(ValueError, match="user layouts drawn per flight"):
-        make("RisUavMultiUserRandom-v0")
     with pytest.raises(ValueError, match="moving users are modelled with the optimal phases"):
         make("RisUav-v0", user_speed=1.0, phase_bits=1)
     with pytest.raises(ValueError, match="registered"):
