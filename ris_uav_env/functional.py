@@ -47,10 +47,30 @@ from gymnasium.experimental.functional import FuncEnv
 
 from ris_uav_env._xp import is_jax
 from ris_uav_env.channel import ChannelBatch, draw_channel, gains_of, rate, rg_channel
+from ris_uav_env.env import check_motion, with_velocity
 from ris_uav_env.flight import transition
+from ris_uav_env.mobility import (
+    gauss_markov_step,
+    links_along,
+    split_motion,
+    user_entries,
+    velocities,
+    waypoint_step,
+    with_users,
+)
 from ris_uav_env.multiuser import _aligned_at, user_snr
 from ris_uav_env.objectives import received
-from ris_uav_env.phases import DiscretePhases, EstimatedCsiPhases, OptimalPhases, nlos_amplitude
+from ris_uav_env.observation import FlightConstants
+from ris_uav_env.phases import (
+    DiscretePhases,
+    EstimatedCsiPhases,
+    EstimatedDiscretePhases,
+    OptimalPhases,
+    RandomPhases,
+    ZeroPhases,
+    _snr_aligned_at,
+    nlos_amplitude,
+)
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
@@ -141,6 +161,10 @@ class EnvState(NamedTuple):
         constant: the observation's constant entries (``ObservationModel.CONSTANT``).
         phase: the phase model's per-flight state (the channel estimates under imperfect CSI).
         reward: the last step's reward (0 at reset), for ``RisUavFuncEnv.reward``.
+        users: with users that move or fade (``mobility``), their ``UserLinks`` of every slot;
+            None otherwise.
+        layout: the (U, 2) user positions in m of a flight that draws its layout
+            (``RisUavMultiUserRandom-v0``); None where they are ``EnvParams.users``.
     """
 
     x: Any
@@ -157,6 +181,8 @@ class EnvState(NamedTuple):
     constant: Any
     phase: Any
     reward: Any
+    users: Any = None
+    layout: Any = None
 
     @property
     def at(self) -> _At:
@@ -178,6 +204,42 @@ class _At:
                 return jax.tree_util.tree_map(lambda a, b: a.at[rows].set(b), state, other)
 
         return _Setter()
+
+
+class _Seen(NamedTuple):
+    """What the observation of a slot reads (``FunctionalRisUav._seen``): the scenario it binds,
+    the users' positions (U, 2) m (None for one user) and what it reads of the channel."""
+
+    scenario: Any
+    users: Any
+    values: Any
+
+
+class UserLinks(NamedTuple):
+    """What every slot of a flight with moving (or fading) users serves and observes
+    (``mobility.links_along``), per slot (N_max, ...) and user k.
+
+    Attributes:
+        path: the users' positions w_k[n], (N_max, U, 2) in m.
+        velocity: their observed velocities (``mobility.velocities``), (N_max, U, 2) in m/s.
+        A, B: eq. (13)'s gains in slot n, (N_max, U).
+        h_abs, g_mean: ``observation.channel_features`` of slot n's channel, (N_max, U).
+        gains: with several users, the observation's constant entries of slot n
+            (``MultiUserObservation.user_constants``), (N_max, 3 U); None for one user.
+    """
+
+    path: Any
+    velocity: Any
+    A: Any
+    B: Any
+    h_abs: Any
+    g_mean: Any
+    gains: Any = None
+
+
+def at_users(scenario: SimpleNamespace, x_G: Any, y_G: Any) -> SimpleNamespace:
+    """``scenario`` with the user(s) at (x_G, y_G): ``mobility.at_users`` for the functional views."""
+    return SimpleNamespace(**{**vars(scenario), "w_G": (x_G, y_G)})
 
 
 def view(base: Scenario, instance: Instance, **changes: Any) -> SimpleNamespace:
@@ -207,30 +269,36 @@ class FunctionalRisUav:
         **kwargs: Any,
     ) -> None:
         self.variant = get_variant(variant)
+        self.motion, kwargs = split_motion(kwargs)
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self.observer = parts
         model = self.phase_model
-        if not isinstance(model, (OptimalPhases, DiscretePhases, EstimatedCsiPhases)):
-            raise ValueError(f"phase_mode={model.name!r}: the functional env offers the optimal, b-bit and CSI models")
+        offered = (OptimalPhases, DiscretePhases, EstimatedCsiPhases, EstimatedDiscretePhases, RandomPhases, ZeroPhases)
+        if not isinstance(model, offered):
+            raise ValueError(f"phase_mode={model.name!r}: the functional env offers the built-in phase models only")
         self.base = self.sampler.base
-        if self.base.a_max is not None:
-            raise ValueError(
-                f"a_max = {self.base.a_max:g} m/s^2: the functional env has no acceleration bound"
-                " (motion.bounded_move projects onto disks in a Python loop); pass a_max=None"
-            )
+        self.bounded = self.base.a_max is not None
+        """Whether the moves obey the acceleration bound a_max (``motion.bounded_move``)."""
         self.users = self.sampler.users
-        if model.slotwise and self.users is not None:
-            raise ValueError(
-                'csi_refresh="slot" with several users: the NumPy env observes each user\'s estimate of every'
-                " slot (multiuser.UserFlight.observe_slot), which the functional env does not yet; use"
-                ' csi_refresh="flight"'
-            )
-        self.U = 1 if self.users is None else len(self.users)
+        """The fixed (U, 2) user positions in m; None for one user, or for layouts drawn per flight."""
+        self.multi = self.sampler.U is not None
+        """Whether a flight serves several users by TDMA."""
+        self.layouts = self.multi and self.users is None
+        """Whether each flight draws its users' layout (``multiuser.RandomUsers``): they are then
+        in ``EnvState.layout``, and ``EnvParams.users`` is None."""
+        check_motion(self.motion, self.sampler, model)
+        self.moving = self.motion.active
+        """Whether the users move or their fading evolves (``mobility``): the links change every slot."""
+        self.U = self.sampler.U or 1
         self.drawn = bool(self.sampler.varying)
         self.N_max = self.sampler.N_max
         self.action_space = self.action_model.space(self.U)
         self.observation_space = self.observer.space
-        self.slotwise = model.slotwise and self.users is None
+        if self.bounded:
+            self.observation_space = with_velocity(self.observation_space)
+        if self.motion.moving:
+            self.observation_space = with_users(self.observation_space, self.base, self.motion, self.U)
+        self.slotwise = model.slotwise
         self._order = np.argsort(self.observer.DYNAMIC + self.observer.CONSTANT)
         # The phase model's SNR function as ``PhaseModel.bind`` makes it for a batch (a partial of
         # a module function): its arguments that depend on the flight are computed once per
@@ -271,14 +339,24 @@ class FunctionalRisUav:
         dtype = params.instance.gamma0.dtype
         k_instance, k_channel, k_phase = jax.random.split(key, 3)
         instance = self._draw_instance(k_instance, params, options.get("scenario")) if self.drawn else None
+        layout = None
+        if self.layouts:
+            layout = self._draw_layout(jax.random.fold_in(key, 5), params, options.get("scenario"), dtype)
+            params = params._replace(users=layout)
         sc = view(self.base, params.instance if instance is None else instance)
         channel = self._draw_channel(k_channel, sc, params, options.get("channel"), dtype)
-        phase = self._draw_phase(k_phase, sc, params, channel, options.get("csi_errors"), dtype)
+        given = options.get("theta") if isinstance(self.phase_model, RandomPhases) else options.get("csi_errors")
+        phase = self._draw_phase(k_phase, sc, params, channel, given, dtype)
         link = self._link(sc, params, channel, phase)
+        users = None
+        if self.moving:
+            users = self._user_links(jax.random.fold_in(key, 3), sc, params, channel, options, dtype)
+        elif "user_path" in options or "fading" in options:
+            raise ValueError('options "user_path" and "fading" need user_speed > 0 or fading_corr < 1')
         x, y = (jnp.asarray(v, dtype=dtype) for v in self.base.q_0)
         zero = jnp.zeros((), dtype=dtype)
-        seen = self._seen(sc, params, channel, phase, 1)
-        constant = self._constant(sc, params, seen)
+        seen = self._seen(sc, params, channel, phase, 1, users)
+        constant = self._constant(seen)
         state = EnvState(
             x=x,
             y=y,
@@ -294,8 +372,106 @@ class FunctionalRisUav:
             constant=constant,
             phase=phase,
             reward=zero,
+            users=users,
+            layout=layout,
         )
-        return self._observe(sc, params, state, seen), state
+        return self._observe(sc, state, seen), state
+
+    def _user_links(
+        self,
+        key: Any,
+        sc: SimpleNamespace,
+        params: EnvParams,
+        channel: ChannelBatch,
+        options: dict[str, Any],
+        dtype: Any,
+    ) -> UserLinks:
+        """The users' path over N_max slots (``options["user_path"]``, (N_max, U, 2) or (N_max, 2) m,
+        or drawn from ``key``: ``_draw_path``), the fading's CN(0, 1) innovations
+        (``options["fading"]``: {"h_tilde": (N_max - 1, U), "h_nlos": (N_max - 1, U, M)}, or drawn)
+        and the per-slot links they give (``mobility.links_along``). Slots after a flight's own N
+        are never read."""
+        U, N = self.U, self.N_max
+        starts = jnp.stack([jnp.stack(sc.w_G)]) if not self.multi else params.users
+        k_path, k_tilde, k_nlos = jax.random.split(key, 3)
+        path = options.get("user_path")
+        if path is not None:
+            path = jnp.asarray(path, dtype=dtype).reshape(N, U, 2)
+        elif self.motion.moving:
+            path = self._draw_path(k_path, starts)
+        else:
+            path = jnp.broadcast_to(starts, (N, U, 2))
+        innovations = None
+        if self.motion.fading_corr < 1.0:
+            given = options.get("fading")
+            complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
+            if given is not None:
+                innovations = (
+                    jnp.asarray(given["h_tilde"], dtype=complex_dtype),
+                    jnp.asarray(given["h_nlos"], dtype=complex_dtype),
+                )
+            else:
+                innovations = (_cn(k_tilde, (N - 1, U), dtype), _cn(k_nlos, (N - 1, U, self.base.M), dtype))
+        h_tilde = channel.h_tilde if self.multi else channel.h_tilde[None]
+        h_rg = channel.h_rg if self.multi else channel.h_rg[None]
+        links = links_along(sc, at_users, starts, h_tilde, h_rg, path, self.motion.fading_corr, innovations)
+        gains = None
+        if self.multi:
+            per_user = [at_users(sc, path[:, k, 0], path[:, k, 1]) for k in range(U)]
+            gains = self.observer.user_constants(  # type: ignore[attr-defined]
+                per_user, path, links.h_tilde, links.h_rg, links.A, links.B
+            )
+        velocity = velocities(path, self.base.delta_t)
+        return UserLinks(path, velocity, links.A, links.B, links.h_abs, links.g_mean, gains)
+
+    def _draw_path(self, key: Any, starts: Any) -> Any:
+        """The users' positions w[1..N_max], (N_max, U, 2) m, from ``starts`` (U, 2): the slots of
+        ``mobility``'s motion model (``gauss_markov_step``, ``waypoint_step``) under ``lax.scan``,
+        its draws from ``key`` (the same laws as ``mobility.draw_paths``, not the same numbers)."""
+        motion, delta_t = self.motion, self.base.delta_t
+        N, U = self.N_max, self.U
+        dtype = starts.dtype
+        if motion.user_motion == "gauss_markov":
+            noise = jax.random.normal(key, (N, U, 2), dtype=dtype)
+            # v[1] from the stationary law (sigma = v sqrt(2 / pi)), then one innovation per slot.
+            v = motion.user_speed * math.sqrt(2.0 / math.pi) * noise[0]
+
+            def slot(carry: Any, noise_n: Any) -> tuple[Any, Any]:
+                p, v = gauss_markov_step(motion, delta_t, *carry, noise_n)
+                return (p, v), p
+
+            _, positions = jax.lax.scan(slot, (starts, v), noise[1:])
+        else:
+            # One waypoint per slot at most is reached: N + 1 drawn cover every flight.
+            (x_lo, x_hi), (y_lo, y_hi) = motion.user_region
+            low, high = jnp.asarray([x_lo, y_lo], dtype=dtype), jnp.asarray([x_hi, y_hi], dtype=dtype)
+            waypoints = jax.random.uniform(key, (N + 1, U, 2), dtype=dtype, minval=low, maxval=high)
+            rows = jnp.arange(U)
+
+            def slot(carry: Any, _: Any) -> tuple[Any, Any]:
+                p, target, drawn = carry
+                p, arrived = waypoint_step(motion, delta_t, p, target)
+                drawn = drawn + arrived
+                target = jnp.where(arrived[:, None], waypoints[drawn, rows], target)
+                return (p, target, drawn), p
+
+            carry = (starts, waypoints[0], jnp.ones(U, dtype=jnp.int32))
+            _, positions = jax.lax.scan(slot, carry, None, length=N - 1)
+        return jnp.concatenate([starts[None], positions])
+
+    def _draw_layout(self, key: Any, params: EnvParams, pinned: dict[str, Any] | None, dtype: Any) -> Any:
+        """The users of a flight whose layout is drawn (``multiuser.RandomUsers.layout``): (U, 2) m,
+        uniform in ``params.ranges``' x_G x y_G, or ``pinned["users"]``; its RIS is the instance's."""
+        if pinned is not None and "users" in pinned:
+            return jnp.asarray(pinned["users"], dtype=dtype)
+        r = params.ranges
+        assert r is not None
+        low, high = jnp.stack([r.x_G[0], r.y_G[0]]), jnp.stack([r.x_G[1], r.y_G[1]])
+        return jax.random.uniform(key, (self.U, 2), dtype=dtype, minval=low, maxval=high)
+
+    def _flight(self, params: EnvParams, state: EnvState) -> EnvParams:
+        """``params`` with the flight's own users where each flight draws its layout."""
+        return params._replace(users=state.layout) if self.layouts else params
 
     def _draw_instance(self, key: Any, params: EnvParams, pinned: dict[str, Any] | None) -> Instance:
         """``instances.UniformInstances.sample`` from ``params.ranges``: T in whole slots, then
@@ -335,7 +511,7 @@ class FunctionalRisUav:
 
     def _draw_channel(self, key: Any, sc: SimpleNamespace, params: EnvParams, given: Any, dtype: Any) -> ChannelBatch:
         """h_tilde ~ CN(0, 1) (eq. 2) and h_RG of eq. (4) (``channel.rg_channel``), per user."""
-        links = () if self.users is None else (self.U,)
+        links = () if not self.multi else (self.U,)
         if given is not None:
             complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
             return ChannelBatch(
@@ -343,7 +519,7 @@ class FunctionalRisUav:
             )
         k_tilde, k_nlos = jax.random.split(key)
         h_nlos = _cn(k_nlos, (*links, self.base.M), dtype)
-        if self.users is None:
+        if not self.multi:
             h_rg = rg_channel(sc, h_nlos)
         else:
             h_rg = jnp.stack([rg_channel(self._user(sc, params, k), h_nlos[k]) for k in range(self.U)])
@@ -357,16 +533,24 @@ class FunctionalRisUav:
         sigma^2 I), sigma = ``phases.nlos_amplitude``), or with ``csi_refresh="slot"`` one per
         slot, kept as ``phases.SlotEstimates`` (``EstimatedCsiPhases.slot_estimates``)."""
         model = self.phase_model
+        if isinstance(model, RandomPhases):
+            # ``phases.draw_random_phases``: theta_i ~ U[0, 2 pi), one vector for the flight (the
+            # RIS's own, whoever is served: ``PhaseModel.state_per_user``).
+            if given is not None:
+                return jnp.asarray(given, dtype=dtype)
+            return jax.random.uniform(key, (self.base.M,), dtype=dtype, minval=0.0, maxval=2 * math.pi)
+        if isinstance(model, EstimatedDiscretePhases):
+            model = model.estimate  # its state is the estimate's, one per flight
         if not isinstance(model, EstimatedCsiPhases):
             return None
-        links = () if self.users is None else (self.U,)
+        links = () if not self.multi else (self.U,)
         slots = (self.N_max,) if model.slotwise else ()
         M = self.base.M
         if given is not None:
             complex_dtype = (jnp.zeros((), dtype) + 0j).dtype
             errors = jnp.asarray(given, dtype=complex_dtype)
         else:
-            link_sc = sc if self.users is None else self._user_view(sc, params)
+            link_sc = sc if not self.multi else self._user_view(sc, params)
             sigma = nlos_amplitude(link_sc)
             scale = math.sqrt(model.csi_error) * jnp.concatenate(
                 [jnp.ones((*links, 1), dtype), jnp.broadcast_to(jnp.asarray(sigma)[..., None], (*links, M))], axis=-1
@@ -375,7 +559,7 @@ class FunctionalRisUav:
             errors = _cn(key, shape, dtype) * (scale[..., None, :] if slots else scale)
         if not model.slotwise:
             return errors
-        if self.users is None:
+        if not self.multi:
             return model.slot_estimates(sc, channel, errors)
         per_user = [model.slot_estimates(self._user(sc, params, k), _row(channel, k), errors[k]) for k in range(self.U)]
         return jax.tree_util.tree_map(lambda *a: jnp.stack(a), *per_user)
@@ -385,7 +569,7 @@ class FunctionalRisUav:
         partial that are JAX arrays (A and B of eq. (13) with the optimal phases, A' and B' under
         imperfect CSI, the sweep's per-element terms of a b-bit RIS), None for the others; with
         several users, each with a leading user axis."""
-        bound = self.phase_model.bind(sc if self.users is None else self._user_view(sc, params), channel, phase)
+        bound = self.phase_model.bind(sc if not self.multi else self._user_view(sc, params), channel, phase)
         arguments, tree = jax.tree_util.tree_flatten(bound.args)
         assert bound.func is self._snr_function and tree == self._snr_tree
         return tuple(a if is_jax(a) else None for a in arguments)
@@ -399,26 +583,42 @@ class FunctionalRisUav:
         ]
         return functools.partial(self._snr_function, *jax.tree_util.tree_unflatten(self._snr_tree, arguments))
 
-    def _seen(self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any, n: Any) -> Any:
-        """What the observation reads of the channel in slot n: ``FlightConstants``; with several
-        users the observed channels (the first estimate under imperfect CSI, as
-        ``multiuser.UserFlight``) and their gains A, B of eq. (13)."""
+    def _seen(
+        self, sc: SimpleNamespace, params: EnvParams, channel: ChannelBatch, phase: Any, n: Any, links: Any
+    ) -> _Seen:
+        """What the observation reads in slot n: the scenario it binds and, with several users,
+        where they are, and of the channel: ``FlightConstants`` for one user; for several users
+        the observed channels (the first estimate under imperfect CSI, as ``multiuser.UserFlight``)
+        and their gains A, B of eq. (13), or under a fresh estimate every slot that slot's mapped
+        gains and A, B, (U,) each (``UserFlight.observe_slot``). With users that move (``links``,
+        ``UserLinks``) the slot-n links, at the users' slot-n positions (``mobility.MovingUsers.bind``)."""
         model = self.phase_model
-        if self.users is not None:
+        if links is not None:
+            j = n - 1
+            if not self.multi:
+                w = links.path[j, 0]
+                constants = FlightConstants(links.A[j, 0], links.B[j, 0], links.h_abs[j, 0], links.g_mean[j, 0])
+                return _Seen(at_users(sc, w[0], w[1]), None, constants)
+            return _Seen(sc, links.path[j], (links.gains[j], links.A[j], links.B[j]))
+        if self.multi:
+            if self.slotwise:
+                c = model.slot_constants(phase, n)
+                return _Seen(sc, params.users, (c.h_abs, c.g_mean, c.A, c.B))
             seen = model.observed(channel, phase)
-            return (seen.h_tilde, seen.h_rg, *gains_of(sc, seen.h_tilde, seen.h_rg))
+            return _Seen(sc, params.users, (seen.h_tilde, seen.h_rg, *gains_of(sc, seen.h_tilde, seen.h_rg)))
         if self.slotwise:
-            return model.slot_constants(phase, n)
-        return model.observed_constants(sc, channel, phase)
+            return _Seen(sc, None, model.slot_constants(phase, n))
+        return _Seen(sc, None, model.observed_constants(sc, channel, phase))
 
-    def _bound_observer(self, sc: SimpleNamespace, params: EnvParams, seen: Any, S: Any, constant: Any) -> Any:
+    def _bound_observer(self, seen: _Seen, S: Any, constant: Any) -> Any:
         """A copy of the setting's ``ObservationModel`` bound to this flight."""
         observer = copy.copy(self.observer)
-        if self.users is None:
-            observer.bind(sc, seen)
+        sc = seen.scenario
+        if not self.multi:
+            observer.bind(sc, seen.values)
             return observer
-        _, _, A_seen, B_seen = seen
-        users = params.users
+        A_seen, B_seen = seen.values[-2:]
+        users = seen.users
 
         def observed_rates(x: Any, y: Any) -> Any:
             # ``UserFlight.observed_rates``: each user's rate if served at (x, y), eq. (13).
@@ -428,28 +628,43 @@ class FunctionalRisUav:
         observer.bind(sc, SimpleNamespace(gains=constant, observed_rates=observed_rates, S=S, batch=True))
         return observer
 
-    def _constant(self, sc: SimpleNamespace, params: EnvParams, seen: Any) -> tuple[Any, ...]:
+    def _constant(self, seen: _Seen) -> tuple[Any, ...]:
         """The observation's constant entries."""
-        if self.users is not None:
-            scenarios = [self._user(sc, params, k) for k in range(self.U)]
-            return tuple(self.observer.user_constants(scenarios, params.users, *seen))  # type: ignore[attr-defined]
-        return tuple(self._bound_observer(sc, params, seen, None, None).constant_features())
+        if not self.multi:
+            return tuple(self._bound_observer(seen, None, None).constant_features())
+        if self.moving:
+            return tuple(seen.values[0])  # ``UserLinks.gains`` of the slot
+        sc = seen.scenario
+        scenarios = [at_users(sc, seen.users[k, 0], seen.users[k, 1]) for k in range(self.U)]
+        # The channels' entries (``user_constants``), or a slot's estimate's (``link_entries``).
+        entries = self.observer.link_entries if self.slotwise else self.observer.user_constants  # type: ignore[attr-defined]
+        return tuple(entries(scenarios, seen.users, *seen.values))
 
     def observation(self, state: EnvState, params: EnvParams) -> Any:
         """The observation of ``state`` (at q[n], N - n + 1 slots left: 0 after the last)."""
+        params = self._flight(params, state)
         instance = params.instance if state.instance is None else state.instance
         sc = view(self.base, instance)
-        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(state.n, instance.N))
-        return self._observe(sc, params, state, seen)
+        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(state.n, instance.N), state.users)
+        return self._observe(sc, state, seen)
 
-    def _observe(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, seen: Any) -> Any:
+    def _observe(self, sc: SimpleNamespace, state: EnvState, seen: _Seen) -> Any:
         """The observation at q[n] with N - n + 1 slots left: the NumPy env's
         ``ObservationModel`` bound to this flight (its constant entries from ``state.constant``),
-        as float32."""
-        observer = self._bound_observer(sc, params, seen, state.S, state.constant)
+        then under an acceleration bound the current velocity, and where users move their
+        positions and velocities (``mobility.user_entries``), as float32."""
+        observer = self._bound_observer(seen, state.S, state.constant)
         dynamic = observer.dynamic_features(state.x, state.y, sc.N - state.n + 1)
-        entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])
-        return entries[self._order].astype(jnp.float32)
+        entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])[self._order]
+        if self.bounded:
+            # The current velocity v[n-1] / v_max (``env.with_velocity``; 0 in slot 1 and at the end).
+            D = self.base.D
+            entries = jnp.concatenate([entries, jnp.stack([state.dx / D, state.dy / D])])
+        if self.motion.moving:
+            j = jnp.minimum(state.n, sc.N) - 1
+            users = user_entries(self.base, state.users.path[j], state.users.velocity[j])
+            entries = jnp.concatenate([entries, users.astype(entries.dtype)])
+        return entries.astype(jnp.float32)
 
     # ------------------------------------------------------------------- step
     def step(
@@ -460,17 +675,26 @@ class FunctionalRisUav:
         ``terminated`` (slot N served) and the info (``rate``, ``snr``, ``d_UG``, ``d_UR``, ``slot``,
         ``projected``, ``clipped``, ``energy`` and, with several users, ``served``)."""
         dtype = state.x.dtype
+        if self.bounded and dtype != jnp.float64:
+            # Its projection tests the disks to 1e-10 m (``motion._DISK_SLACK``): float32 positions
+            # (1e-5 m at 500 m) fail it, and the bound would yield where it need not.
+            raise ValueError(
+                f"a_max = {self.base.a_max:g} m/s^2 needs float64 in the functional env: enable jax_enable_x64"
+            )
+        params = self._flight(params, state)
         instance = params.instance if state.instance is None else state.instance
         sc = view(self.base, instance)
         a = jnp.asarray(action, dtype=dtype)
         # Gymnasium's convention for Box actions (``flight.clip_action``): clip, and say so.
         clipped = jnp.any(jnp.abs(a) > 1.0)
         a = jnp.clip(a, -1.0, 1.0)
-        served = jnp.argmax(a[2:]) if self.users is not None else jnp.asarray(0)
+        served = jnp.argmax(a[2:]) if self.multi else jnp.asarray(0)
         link_sc, snr = self._served(sc, params, state, served)
         x_n, y_n, n = state.x, state.y, state.n
-        r, gamma, d_UG, d_UR, x, y, projected, last, _ = transition(
-            link_sc, snr, x_n, y_n, n, instance.N, a[0], a[1], None
+        # The last move q[n] - q[n-1] (0 in slot 1, where ``bounded_move`` leaves the move free).
+        previous = (state.dx, state.dy) if self.bounded else None
+        r, gamma, d_UG, d_UR, x, y, projected, last, violated = transition(
+            link_sc, snr, x_n, y_n, n, instance.N, a[0], a[1], previous
         )
         # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (``energy``'s convention).
         x_F, y_F = self.base.q_F
@@ -496,10 +720,10 @@ class FunctionalRisUav:
             S=S,
             reward=reward,
         )
-        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(n + 1, instance.N))
-        if self.slotwise:
-            next_state = next_state._replace(constant=self._constant(sc, params, seen))
-        obs = self._observe(sc, params, next_state, seen)
+        seen = self._seen(sc, params, state.channel, state.phase, jnp.minimum(n + 1, instance.N), state.users)
+        if self.slotwise or self.moving:
+            next_state = next_state._replace(constant=self._constant(seen))
+        obs = self._observe(sc, next_state, seen)
         info = {
             "rate": r,
             "snr": gamma,
@@ -510,17 +734,32 @@ class FunctionalRisUav:
             "clipped": clipped,
             "energy": energy,
         }
-        if self.users is not None:
+        if self.multi:
             info["served"] = served
+        if self.bounded:
+            info["accel_violated"] = violated
+        if self.moving:
+            w = state.users.path[jnp.minimum(n, instance.N) - 1]
+            info["user_position"] = w[0] if not self.multi else w
         return obs, next_state, reward, last, info
 
     def _served(self, sc: SimpleNamespace, params: EnvParams, state: EnvState, served: Any) -> tuple[Any, Any]:
         """The scenario and SNR function of the served user's link (``multiuser.UserFlight.served``:
         with the optimal phases eq. (13) as ``multiuser.user_snr`` computes it, else the phase
-        model bound to that user's scenario, channel and state)."""
-        if self.users is None:
+        model bound to that user's scenario, channel and state; where users move, eq. (13) at
+        the served user's slot-n position with its slot-n gains, ``mobility.MovingUsers.link``)."""
+        links = state.users
+        if links is not None:
+            j = jnp.minimum(state.n, sc.N) - 1
+            w = links.path[j, served]
+            sc_k = at_users(sc, w[0], w[1])
+            return sc_k, functools.partial(_snr_aligned_at, sc_k, links.A[j, served], links.B[j, served])
+        if not self.multi:
             return sc, self._snr(sc, state.link)
         sc_k = self._user(sc, params, served)
+        if not self.phase_model.state_per_user:
+            # One state for every user (random phases): the model bound to the served user's link.
+            return sc_k, self.phase_model.bind(sc_k, _row(state.channel, served), state.phase)
         link = jax.tree_util.tree_map(lambda a: a[served], state.link)
         if isinstance(self.phase_model, OptimalPhases):
             # ``bind``'s arguments are (scenario, A, B).

@@ -25,9 +25,15 @@ jax = pytest.importorskip("jax")
 jnp = pytest.importorskip("jax.numpy")
 
 import ris_uav_env  # noqa: E402, F401
-from ris_uav_env.channel import draw_channel  # noqa: E402
+from ris_uav_env.channel import _cn, draw_channel  # noqa: E402
 from ris_uav_env.functional import EnvState, RisUavFuncEnv, make  # noqa: E402
-from ris_uav_env.phases import EstimatedCsiPhases, draw_estimation_error  # noqa: E402
+from ris_uav_env.mobility import draw_paths  # noqa: E402
+from ris_uav_env.phases import (  # noqa: E402
+    EstimatedCsiPhases,
+    EstimatedDiscretePhases,
+    RandomPhases,
+    draw_estimation_error,
+)
 
 SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "paper": ("RisUav-v0", {}),
@@ -43,7 +49,30 @@ SETTINGS: dict[str, tuple[str, dict[str, Any]]] = {
     "multiuser sum": ("RisUavMultiUser-v0", {"T": 60.0, "objective": "sum"}),
     "multiuser 1-bit": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 1}),
     "multiuser csi": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2}),
+    "multiuser csi per slot": ("RisUavMultiUser-v0", {"T": 60.0, "csi_error": 0.2, "csi_refresh": "slot"}),
     "energy efficiency": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency", "a_max": None}),
+    "random phases": ("RisUav-v0", {"T": 60.0, "phase_mode": "random"}),
+    "zero phases": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "phase_mode": "zero"}),
+    "multiuser random phases": ("RisUavMultiUser-v0", {"T": 60.0, "phase_mode": "random"}),
+    "moving user": ("RisUav-v0", {"T": 60.0, "user_speed": 3.0}),
+    "moving user, fading": ("RisUav-v0", {"T": 60.0, "user_speed": 2.0, "fading_corr": 0.9}),
+    "fading": ("RisUav-v0", {"T": 60.0, "fading_corr": 0.8, "objective": "energy_efficiency", "a_max": None}),
+    "moving random": (
+        "RisUavRandom-v0",
+        {"T_range": (60.0, 100.0), "user_speed": 2.0, "user_motion": "random_waypoint", "fading_corr": 0.95},
+    ),
+    "multiuser moving": ("RisUavMultiUser-v0", {"T": 60.0, "user_speed": 2.0, "fading_corr": 0.9}),
+    "multiuser moving sum": ("RisUavMultiUser-v0", {"T": 60.0, "user_speed": 4.0, "objective": "sum"}),
+    "energy efficiency, a_max": ("RisUav-v0", {"T": 60.0, "objective": "energy_efficiency"}),
+    "a_max random, moving": ("RisUavRandom-v0", {"T_range": (60.0, 100.0), "a_max": 3.0, "user_speed": 2.0}),
+    "multiuser a_max": ("RisUavMultiUser-v0", {"T": 60.0, "a_max": 5.0}),
+    "1-bit on csi": ("RisUav-v0", {"T": 60.0, "phase_bits": 1, "csi_error": 0.2}),
+    "multiuser 2-bit on csi": ("RisUavMultiUser-v0", {"T": 60.0, "phase_bits": 2, "csi_error": 0.1}),
+    "multiuser layouts": ("RisUavMultiUserRandom-v0", {"T": 60.0}),
+    "multiuser layouts, csi per slot": (
+        "RisUavMultiUserRandom-v0",
+        {"T": 60.0, "U": 3, "csi_error": 0.1, "csi_refresh": "slot", "objective": "sum"},
+    ),
 }
 
 
@@ -62,15 +91,24 @@ def install(env: Any, seed: int) -> dict[str, Any]:
     if ne.sampler.varying:
         sc = ne.scenario
         options["scenario"] = {"T": sc.T, "w_G": np.asarray(sc.w_G), "w_R": np.asarray(sc.w_R), "z_R": sc.z_R}
+        if ne.users is not None:
+            options["scenario"]["users"] = np.asarray(ne.users)  # a layout drawn per flight
     model = ne.phase_model
+    if isinstance(model, RandomPhases):
+        # One phase vector for the flight, shared by every user.
+        options["theta"] = np.asarray(ne.theta if ne.users is None else ne.theta[0])
+    if isinstance(model, EstimatedDiscretePhases):
+        # The flight's estimate (each user's): the state of ``EstimatedCsiPhases``.
+        options["csi_errors"] = np.asarray(ne.theta) if ne.users is None else np.stack(ne.theta)
     if isinstance(model, EstimatedCsiPhases):
         if ne.users is not None:
-            # One estimate per user, drawn after the channels (``multiuser.start_user_flight``).
+            # One estimate per user, drawn after the layout and channels (``multiuser.start_user_flight``).
             rng = np.random.default_rng(seed)
-            for sc in ne.sampler.scenarios:
+            scenarios = ne.sampler.layout(rng).scenarios
+            for sc in scenarios:
                 draw_channel(sc, rng)
             slots = ne.scenario.N if model.slotwise else None
-            errors = [draw_estimation_error(sc, model.csi_error, rng, slots=slots) for sc in ne.sampler.scenarios]
+            errors = [draw_estimation_error(sc, model.csi_error, rng, slots=slots) for sc in scenarios]
             options["csi_errors"] = np.stack(errors)
         elif not model.slotwise:
             options["csi_errors"] = np.asarray(ne.theta)
@@ -81,6 +119,29 @@ def install(env: Any, seed: int) -> dict[str, Any]:
             draw_channel(ne.scenario, rng)
             errors = draw_estimation_error(ne.scenario, model.csi_error, rng, slots=ne.scenario.N)
             options["csi_errors"] = np.pad(errors, ((0, ne.sampler.N_max - ne.scenario.N), (0, 0)))
+    if ne.motion.active:
+        # The users' path (N, U, 2) and the fading's innovations, drawn after everything else
+        # (``mobility.MovingUsers.start``), padded to N_max slots.
+        rng = np.random.default_rng(seed)
+        if ne.users is None:
+            ne.sampler.sample(rng)
+            draw_channel(ne.scenario, rng)
+            starts = np.array([ne.scenario.w_G])
+        else:
+            for sc in ne.sampler.scenarios:
+                draw_channel(sc, rng)
+            starts = np.asarray(ne.users)
+        N, N_max, M = ne.scenario.N, ne.sampler.N_max, ne.scenario.M
+        path = draw_paths(ne.motion, starts, N, ne.scenario.delta_t, rng)
+        np.testing.assert_array_equal(path.reshape(ne.user_path.shape), ne.user_path)
+        options["user_path"] = np.pad(path, ((0, N_max - N), (0, 0), (0, 0)), mode="edge")
+        if ne.motion.fading_corr < 1.0:
+            U = len(starts)
+            pad = N_max - N
+            options["fading"] = {
+                "h_tilde": np.pad(_cn(rng, (N - 1, U)), ((0, pad), (0, 0))),
+                "h_nlos": np.pad(_cn(rng, (N - 1, U, M)), ((0, pad), (0, 0), (0, 0))),
+            }
     return options
 
 
@@ -163,7 +224,11 @@ def test_float64_flight_follows_numpy(setting: str, x64: Any) -> None:
     assert worst <= 1e-5
 
 
-@pytest.mark.parametrize("setting", sorted(SETTINGS))
+BOUNDED = {name for name, (_, kwargs) in SETTINGS.items() if make(SETTINGS[name][0], **kwargs)[0].bounded}
+"""The settings with an acceleration bound a_max: float64 only (``FunctionalRisUav.step``)."""
+
+
+@pytest.mark.parametrize("setting", sorted(set(SETTINGS) - BOUNDED))
 def test_float32_slots_equal_numpy(setting: str) -> None:
     ours, theirs, worst = fly_both(setting, seed=5, force=True)
     np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-5 * max(map(abs, theirs)))
@@ -172,8 +237,10 @@ def test_float32_slots_equal_numpy(setting: str) -> None:
 
 
 @pytest.mark.parametrize("setting", sorted(SETTINGS))
-def test_vmap_of_jit_matches_one_by_one(setting: str) -> None:
+def test_vmap_of_jit_matches_one_by_one(setting: str, request: Any) -> None:
     """A batch under jit(vmap(...)) is each flight on its own, with per-flight keys."""
+    if setting in BOUNDED:
+        request.getfixturevalue("x64")
     fenv, params, reset_one, step_one = compiled(setting)
     K = 3
     keys = jax.random.split(jax.random.PRNGKey(0), K)
@@ -226,13 +293,16 @@ def test_scan_over_a_flight_gives_its_average_rate() -> None:
     np.testing.assert_allclose(float(rewards.sum()) / 100, float(average), rtol=1e-5)
 
 
+def test_an_acceleration_bound_needs_float64() -> None:
+    fenv, params = make("RisUav-v0", T=60.0, a_max=5.0)
+    _, state = fenv.reset(jax.random.PRNGKey(0), params)
+    with pytest.raises(ValueError, match="needs float64"):
+        fenv.step(jax.random.PRNGKey(0), state, jnp.zeros(2), params)
+
+
 def test_make_refuses_what_it_does_not_offer() -> None:
-    with pytest.raises(ValueError, match="phase_mode"):
-        make("RisUav-v0", phase_mode="random")
-    with pytest.raises(ValueError, match="a_max"):
-        make("RisUav-v0", a_max=5.0)
-    with pytest.raises(ValueError, match="several users"):
-        make("RisUavMultiUser-v0", csi_error=0.1, csi_refresh="slot")
+    with pytest.raises(ValueError, match="moving users are modelled with the optimal phases"):
+        make("RisUav-v0", user_speed=1.0, phase_bits=1)
     with pytest.raises(ValueError, match="registered"):
         make("NoSuchEnv-v0")
     with pytest.raises(ValueError, match="ris_uav_env"):
@@ -277,3 +347,25 @@ def test_bench_functional_measures_every_method_and_reports_them() -> None:
     assert all(r["steps_per_s"] > 0 and r["env_steps"] == 4 * 61 for r in row["results"].values())
     markdown = "\n".join(_functional_markdown(report))
     assert "| paper | 60 s | 4 |" in markdown and "lax.scan" in markdown
+
+
+@pytest.mark.parametrize("user_motion", ["gauss_markov", "random_waypoint"])
+def test_drawn_user_paths_follow_the_motion_model(user_motion: str) -> None:
+    """Paths drawn under jit (``mobility``'s slots under ``lax.scan``): inside the region, no faster
+    than the model allows, at the mean speed of NumPy's ``draw_paths`` (the same law, other numbers)."""
+    from ris_uav_env.mobility import UserMotion
+
+    speed, K, N = 2.0, 64, 200
+    fenv, params = make("RisUavMultiUser-v0", T=float(N), user_speed=speed, user_motion=user_motion)
+    _, state = jax.jit(jax.vmap(fenv.reset, in_axes=(0, None)))(jax.random.split(jax.random.PRNGKey(4), K), params)
+    path = np.asarray(state.users.path)  # (K, N, U, 2)
+    motion = UserMotion(user_speed=speed, user_motion=user_motion)
+    assert path.shape == (K, N, fenv.U, 2) and motion.inside(path)
+    np.testing.assert_allclose(path[:, 0], np.broadcast_to(np.asarray(params.users), path[:, 0].shape))
+    step = np.hypot(*np.moveaxis(np.diff(path, axis=1), -1, 0))  # m per 1 s slot
+    assert step.max() <= motion.speed_bound * (1 + 1e-5)
+    rng = np.random.default_rng(0)
+    reference = np.stack([draw_paths(motion, np.asarray(fenv.users), N, 1.0, rng) for _ in range(K)])
+    expected = np.hypot(*np.moveaxis(np.diff(reference, axis=1), -1, 0)).mean()
+    assert abs(step.mean() - expected) < 0.1 * expected
+    assert np.all(np.isfinite(np.asarray(state.users.A)))
