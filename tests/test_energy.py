@@ -249,3 +249,31 @@ def test_the_penalised_training_env_differs_only_where_the_bound_yields() -> Non
     assert penalised.get_wrapper_attr("return_scale") == 1
     with pytest.raises(ValueError, match="penalty"):
         energy_penalty.AccelerationPenalty(plain, -1.0)
+
+
+def test_energy_scores_resume_keeps_the_scored_draws_and_scores_the_rest(tmp_path, capsys) -> None:
+    import json
+
+    from baselines import energy_scores
+
+    full, part = tmp_path / "full.json", tmp_path / "part.json"
+    args = ["--T", "60", "--episodes", "2", "--seed-range", "validation"]
+    assert energy_scores.main([*args, "--out", str(full)]) == 0
+    record = json.loads(full.read_text())
+    # A run stopped after its first draw, then resumed.
+    part.write_text(json.dumps({**record, "draws": record["draws"][:1], "complete": False}))
+    assert energy_scores.main([*args, "--out", str(part), "--resume"]) == 0
+    resumed = json.loads(part.read_text())
+    assert resumed["complete"] and resumed["earlier_runs"] == [record["meta"]]
+    assert resumed["draws"][0] == record["draws"][0]
+    for key in ("seed", "beats_all", "a_max"):
+        assert resumed["draws"][1][key] == record["draws"][1][key]
+    for name, scored in record["draws"][1]["methods"].items():
+        assert resumed["draws"][1]["methods"][name]["energy_efficiency"] == pytest.approx(
+            scored["energy_efficiency"], rel=1e-9
+        )
+    assert resumed["summary"]["methods"].keys() == record["summary"]["methods"].keys()
+    # Another setting's record is refused, unchanged.
+    before = part.read_text()
+    assert energy_scores.main(["--T", "80", *args[2:], "--out", str(part), "--resume"]) == 2
+    assert "not a record of these draws" in capsys.readouterr().err and part.read_text() == before
