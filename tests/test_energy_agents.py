@@ -3,7 +3,7 @@
 Each policy is flown through the single env on the first draw of its committed test-range
 record (``results/energy/agents_T740_test.json``, by ``ris-uav evaluate`` on the energy setting): its
 zip carries the env kwargs (``objective="energy_efficiency"``), the flight meets constraint (1)
-and breaks the acceleration bound exactly as the record says, the env's return is the
+and the acceleration bound (the record says so too), the env's return is the
 flight's EE, and that EE is the record's to ``LEARNED_REL`` (``tests/test_pinned_results.py``
 says why 1e-6).
 """
@@ -44,19 +44,21 @@ def test_shipped_policy_reproduces_its_first_test_draw(name: str) -> None:
     env = gym.make("RisUav-v0", **kwargs)
     seed = record["seeds"][0]
     obs, _ = env.reset(seed=seed)
-    episode_return, done = 0.0, False
+    episode_return, done, violated = 0.0, False, []
     while not done:
         action, _ = policy.predict(obs, deterministic=True)
         obs, reward, done, _, info = env.step(action)
         episode_return += reward
+        violated.append(info["accel_violated"])
     sc = env.unwrapped.scenario
     q = info["trajectory"]
     assert sc.T == record["T"] and sc.a_max == record["a_max"] == energy.acceleration_bound(Scenario())
     pinned = record["draws"][0]["methods"][name]
-    # Constraint (1) always; the bound as the record says (the env's projection lets it yield
-    # where the UAV leaves too late for qF, which the shipped PPO does: docs/results/energy.md).
+    # Constraint (1) and the bound: the env's reach keeps qF reachable under a_max
+    # (motion.reach_disks), so no flight has to break it.
     assert is_feasible(sc, q)
-    assert energy.is_flyable(sc, q, sc.a_max) == pinned["within_a_max"]
+    assert not any(violated)
+    assert energy.is_flyable(sc, q, sc.a_max) and pinned["within_a_max"]
     assert acceleration_excess(q, sc.q_F, sc.delta_t, sc.a_max) == pytest.approx(
         pinned["acceleration_excess"], rel=LEARNED_REL, abs=1e-9
     )
