@@ -891,10 +891,15 @@ MOVING_BASELINES = ("track", "open loop", "MPC")
 """The baselines of ``baselines.mobility`` the "moving" family flies on each draw's user path."""
 
 
-def fly_moving(policy: Any, env: Any, seed: int) -> tuple[float, float, Any]:
+def fly_moving(policy: Any, env: Any, seed: int, still: bool = False) -> tuple[float, float, Any]:
     """One flight of ``policy`` from ``reset(seed)``: its objective (R-bar), seconds per decision
-    and the env (for the draw the baselines get)."""
+    and the env (for the draw the baselines get). ``still``: the draw's users held at their
+    first positions (the reset option ``user_path``; the instance and channel are the draw's):
+    user speed 0 seen through the moving-user observation the policy was trained on."""
     obs, _ = env.reset(seed=seed)
+    if still:
+        path = env.unwrapped.user_path
+        obs, _ = env.reset(seed=seed, options={"user_path": np.broadcast_to(path[0], path.shape).copy()})
     total = 0.0
     spent = 0.0
     steps = 0
@@ -913,7 +918,9 @@ def _run_moving(
     args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
 ) -> int:
     """A policy trained among moving users against ``baselines.mobility``'s track, open loop and
-    MPC at each ``--speeds`` (the policy flies its own env with ``user_speed`` set to each)."""
+    MPC at each ``--speeds`` (the setting's env with ``user_speed`` set to each; at speed 0 the
+    users are held still in an env of the setting's speed, so the observation keeps its user
+    entries, and the open loop is SCA / BCD-SCA of the fixed users)."""
     import gymnasium as gym
 
     import ris_uav_env  # noqa: F401  (registers the ids)
@@ -925,17 +932,20 @@ def _run_moving(
     json_path, md_path = claim_outputs([json_path, json_path.with_suffix(".md")], args.overwrite, "--json")
     (policy,) = policies
     (model,) = args.model
-    env_id = policy.metadata.get("env_id")
-    env_kwargs = dict(policy.metadata.get("env_kwargs", {}))
-    if "user_speed" not in env_kwargs:
-        raise ValueError(f"{model} was not trained among moving users (no user_speed in its env arguments)")
+    env_id = setting.env_id
+    if not policy.metadata.get("env_kwargs", {}).get("user_speed"):
+        raise ValueError(f"{model} was not trained among moving users (no user_speed > 0 in its env arguments)")
+    if not env_kwargs.get("user_speed"):
+        raise ValueError(f"--env-kwargs {env_kwargs}: the moving-users evaluation needs a user_speed > 0")
+    if min(args.speeds) < 0:
+        raise ValueError(f"--speeds {' '.join(map(str, args.speeds))}: a speed is >= 0 m/s")
     seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
     methods = {"track": mobility.track, "open loop": mobility.open_loop}
     rows = []
     for speed in args.speeds:
-        env = gym.make(env_id, **{**env_kwargs, "user_speed": speed})
+        env = gym.make(env_id, **{**env_kwargs, "user_speed": speed or env_kwargs["user_speed"]})
         for seed in seeds:
-            value, per_decision, env = fly_moving(policy, env, seed)
+            value, per_decision, env = fly_moving(policy, env, seed, still=speed == 0)
             u: Any = env.unwrapped
             channel = u.channel if u.channels is None else u.channels
             row = {"speed": speed, "seed": seed, "agent": value, "agent_s_per_decision": per_decision}
@@ -987,7 +997,12 @@ def _run_moving(
         "",
         f"Model {model}; {len(seeds)} {args.seed_range} draws per speed (seeds {seeds[0]} .. {seeds[-1]}),"
         f" Gauss-Markov users, fading frozen; MPC re-plans every {args.mpc_k} slot(s). R-bar in bps/Hz, mean and"
-        " 95% t half-width.",
+        " 95% t half-width."
+        + (
+            " Speed 0: the drawn users held still (the open loop is the fixed users' SCA / BCD-SCA)."
+            if 0 in args.speeds
+            else ""
+        ),
         "",
         *markdown_table(
             ["speed (m/s)", "agent", *MOVING_BASELINES, "agent / track", "agent / MPC", "agent above MPC"], table

@@ -30,6 +30,13 @@ loses much of it (PPO fine-tuned on 1-bit phases drifted metres and kept 0.96 of
 while the expert, which lands exactly on its point and stays, keeps the rate of the
 continuous design flown with 1-bit phases. The clone is ``ppo-RisUav-v0-bits1.zip``.
 
+**"track"** (moving users: ``RisUav-v0`` or ``RisUavRandom-v0`` with ``user_speed``): the same
+DAgger with the options of "hover", on ``baselines.mobility.track`` made a feedback law
+(``TrackExpert``): in slot n, wherever the UAV is, full speed towards the best hover point of the
+user's position and gains in slot n, landing on it. Flown from q0 it is track (a test). The
+fixed hover points of "hover" go stale as the user moves; track's are re-read every slot from
+what the observation carries then (the user's position and its slot's channel), never the future.
+
 **"designs"** (``RisUavMultiUser-v0``): optimiser designs tracked by a feedback law.
 
 PPO from scratch learns the max-min schedule slowly (the reward of a slot is zero unless it
@@ -136,7 +143,7 @@ def _designs_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-FAMILIES = {"hover": _hover_options, "designs": _designs_options}
+FAMILIES = {"hover": _hover_options, "track": _hover_options, "designs": _designs_options}
 """``Setting.expert`` -> the options of that family."""
 
 
@@ -168,8 +175,9 @@ def run(args: argparse.Namespace) -> int:
     family = family_of(setting, "expert")
     chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
     gym.make(setting.env_id, **env_kwargs).close()  # a bad env argument fails here, in one line
-    runner = _run_hover if family == "hover" else _run_designs
-    return runner(chosen, setting.env_id, env_kwargs)
+    if family == "designs":
+        return _run_designs(chosen, setting.env_id, env_kwargs)
+    return _run_hover(chosen, setting.env_id, env_kwargs, TrackExpert if family == "track" else HoverExpert)
 
 
 def expert_action(x: NDArray, y: NDArray, target: NDArray, D: float) -> NDArray[np.float32]:
@@ -212,6 +220,10 @@ class HoverExpert:
             expert.bind(i, *vec.flight(i))
         return expert
 
+    def rebind(self, vec: Any, i: int) -> None:
+        """Use flight i's current instance and channel (after its reset)."""
+        self.bind(i, *vec.flight(i))
+
     def act(self, vec: Any) -> NDArray[np.float32]:
         """The expert's actions (K, 2) for the UAVs of ``vec`` where they are now."""
         positions = vec.positions
@@ -228,16 +240,50 @@ class HoverExpert:
         return self.points[np.arange(len(choice)), choice]
 
 
+class TrackExpert:
+    """``baselines.mobility.track`` as the feedback expert of K flights among moving users: in
+    slot n, from the UAV's position, full speed towards track's target of slot n
+    (``mobility.track_targets``: the best hover point of the user's position and gains then),
+    landing on it (``expert_action``, the move of track's ``_toward``; the env projects it as
+    track does)."""
+
+    def __init__(self, num_envs: int, D: float) -> None:
+        self.targets: list[NDArray[np.float64]] = [np.zeros((1, 2))] * num_envs  # (N_i, 2) m per flight
+        self.D = D
+
+    @classmethod
+    def of(cls, vec: Any) -> TrackExpert:
+        """The expert of every flight of ``vec`` (a reset vector env with ``user_speed``)."""
+        expert = cls(vec.num_envs, vec.scenarios.D)
+        for i in range(vec.num_envs):
+            expert.rebind(vec, i)
+        return expert
+
+    def rebind(self, vec: Any, i: int) -> None:
+        """Use flight i's current instance, channel and user path (after its reset)."""
+        from baselines.mobility import track_targets
+
+        self.targets[i] = track_targets(*vec.flight(i), vec.user_paths[i])[0]
+
+    def act(self, vec: Any) -> NDArray[np.float32]:
+        """The expert's actions (K, 2) for the UAVs of ``vec`` where they are now."""
+        positions = vec.positions
+        rows = [min(int(n), len(t)) - 1 for n, t in zip(vec.slots, self.targets, strict=True)]
+        targets = np.stack([t[r] for t, r in zip(self.targets, rows, strict=True)])
+        return expert_action(positions[:, 0], positions[:, 1], targets, self.D)
+
+
 def collect(
-    vec: Any, act: Any, steps: int, rng: np.random.Generator, noise: float
+    vec: Any, act: Any, steps: int, rng: np.random.Generator, noise: float, expert_type: Any = HoverExpert
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Roll out ``act(obs, expert_actions)`` plus Gaussian noise for ``steps`` vector steps;
-    return the visited observations and the expert's actions there."""
+    return the visited observations and the labels of ``expert_type`` (``HoverExpert``,
+    ``TrackExpert``) there."""
     # The labelled draws are training draws (ris_uav_env.seeds), disjoint from validation and test.
     first = int(rng.integers(TRAINING.start, TRAINING.stop - vec.num_envs + 1))
     check_training_seeds(first, vec.num_envs)
     obs, _ = vec.reset(seed=first)
-    expert = HoverExpert.of(vec)
+    expert = expert_type.of(vec)
     observations, labels = [], []
     pending = np.zeros(vec.num_envs, dtype=bool)
     for _ in range(steps):
@@ -248,13 +294,16 @@ def collect(
         action = act(obs, label) + noise * rng.standard_normal(label.shape).astype(np.float32)
         obs, _, terminated, _, _ = vec.step(np.clip(action, -1.0, 1.0))
         for i in np.flatnonzero(pending):
-            expert.bind(i, *vec.flight(i))
+            expert.rebind(vec, i)
         pending = terminated
     return np.concatenate(observations), np.concatenate(labels)
 
 
-def _run_hover(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any]) -> int:
-    """DAgger on the hover-point expert (``HoverExpert``) of the setting's vector env."""
+def _run_hover(
+    args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any], expert_type: Any = HoverExpert
+) -> int:
+    """DAgger on the hover-point expert (``HoverExpert``, or ``TrackExpert`` among moving users)
+    of the setting's vector env."""
     import gymnasium as gym
     import torch
     from gymnasium.envs.registration import load_env_creator
@@ -330,7 +379,7 @@ def _run_hover(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any]
         policy = model.policy
     for k in range(0 if args.from_model is not None else args.rounds):
         behaviour, noise = (expert, args.noise) if k == 0 else (learner, 0.0)
-        obs_k, act_k = collect(vec, behaviour, args.steps, rng, noise)
+        obs_k, act_k = collect(vec, behaviour, args.steps, rng, noise, expert_type)
         data_obs.append(obs_k)
         data_act.append(act_k)
         X = np.concatenate(data_obs)
@@ -352,6 +401,8 @@ def _run_hover(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any]
     command = getattr(args, "command_line", None)
     record = {
         **provenance(command),
+        "expert": expert_type.__name__,
+        "env_kwargs": env_kwargs,
         "seed": args.seed,
         "rounds": history,
         "args": {k: str(v) for k, v in vars(args).items()},

@@ -303,15 +303,12 @@ def _best_point(scenario: Scenario, flight: PathFlight, n: int, k: int) -> NDArr
     return sca.best_hover_point(here, sca.Lemma1.of_gains(scenario, flight.A[n, k], flight.B[n, k]))  # type: ignore[arg-type]
 
 
-def track(scenario: Scenario, channel: Channel | tuple[Channel, ...], user_path: ArrayLike) -> MobilityResult:
-    """Fly towards the current best hover point every slot (module docstring); several users:
-    the cyclic hover heuristic's order, timing and schedule, its points re-aimed every slot."""
-    began = time.perf_counter()
-    channels, path = _inputs(scenario, channel, user_path)
+def _track_plan(
+    scenario: Scenario, channels: tuple[Channel, ...], path: NDArray[np.float64]
+) -> tuple[PathFlight, NDArray[np.float64], NDArray[np.int64]]:
+    """The true flight, track's target of every slot (N, 2) m and its schedule (N,)."""
     flight = true_flight(scenario, channels, path)
     N = scenario.N
-    q = np.empty((N, 2))
-    q[0] = scenario.q_0
     if flight.U == 1:
         schedule = np.zeros(N, dtype=np.int64)
         turn = np.zeros(N, dtype=np.int64)
@@ -320,11 +317,34 @@ def track(scenario: Scenario, channel: Channel | tuple[Channel, ...], user_path:
         plan = hover_heuristic(start)
         schedule = plan.schedule
         turn = _turns(scenario, plan.trajectory, plan.start, hover_points(start))
-    for n in range(N - 1):
-        # The user whose point the plan heads for in slot n; -1: the last leg, to qF.
-        target = np.asarray(scenario.q_F, dtype=float) if turn[n] < 0 else _best_point(scenario, flight, n, turn[n])
-        q[n + 1] = _toward(scenario, q[n], target, n)
-    return _result("track", flight, q, schedule, N, began)
+    # The user whose point the plan heads for in slot n; -1: the last leg, to qF.
+    q_F = np.asarray(scenario.q_F, dtype=float)
+    targets = np.array([q_F if turn[n] < 0 else _best_point(scenario, flight, n, turn[n]) for n in range(N)])
+    return flight, targets, schedule
+
+
+def track_targets(
+    scenario: Scenario, channel: Channel | tuple[Channel, ...], user_path: ArrayLike
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Where ``track`` heads in each slot, (N, 2) m (row n: slot n + 1's target, read from the
+    users' positions and gains in that slot only), and its schedule (N,): track as a feedback
+    law, the move from any q[n] being full speed towards row n, landing on it (``_toward``)."""
+    channels, path = _inputs(scenario, channel, user_path)
+    _, targets, schedule = _track_plan(scenario, channels, path)
+    return targets, schedule
+
+
+def track(scenario: Scenario, channel: Channel | tuple[Channel, ...], user_path: ArrayLike) -> MobilityResult:
+    """Fly towards the current best hover point every slot (module docstring); several users:
+    the cyclic hover heuristic's order, timing and schedule, its points re-aimed every slot."""
+    began = time.perf_counter()
+    channels, path = _inputs(scenario, channel, user_path)
+    flight, targets, schedule = _track_plan(scenario, channels, path)
+    q = np.empty((scenario.N, 2))
+    q[0] = scenario.q_0
+    for n in range(scenario.N - 1):
+        q[n + 1] = _toward(scenario, q[n], targets[n], n)
+    return _result("track", flight, q, schedule, scenario.N, began)
 
 
 def _turns(scenario: Scenario, trajectory: NDArray[np.float64], order_name: str, points: NDArray) -> NDArray[np.int64]:

@@ -241,10 +241,12 @@ for _setting in (
             _moving_baselines,
             reference=(),
             applies=_has("user_speed"),
+            # One user: ``baselines.mobility.track`` as a feedback law (agents.imitation.TrackExpert).
+            expert="track" if env_id != "RisUavMultiUser-v0" else None,
             evaluation="moving",
             plots=("R-bar against the user speed (baselines.mobility's figure)",),
         )
-        for env_id in ("RisUav-v0", "RisUavMultiUser-v0")
+        for env_id in ("RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0")
     ),
     Setting(
         "paper",
