@@ -30,10 +30,12 @@ loses much of it (PPO fine-tuned on 1-bit phases drifted metres and kept 0.96 of
 while the expert, which lands exactly on its point and stays, keeps the rate of the
 continuous design flown with 1-bit phases. The clone is ``ppo-RisUav-v0-bits1.zip``.
 
-**"track"** (moving users: ``RisUav-v0`` or ``RisUavRandom-v0`` with ``user_speed``): the same
-DAgger with the options of "hover", on ``baselines.mobility.track`` made a feedback law
-(``TrackExpert``): in slot n, wherever the UAV is, full speed towards the best hover point of the
-user's position and gains in slot n, landing on it. Flown from q0 it is track (a test). The
+**"track"** (moving users: ``RisUav-v0``, ``RisUavRandom-v0`` or ``RisUavMultiUser-v0`` with
+``user_speed``): the same DAgger with the options of "hover", on ``baselines.mobility.track`` made
+a feedback law (``TrackExpert``): in slot n, wherever the UAV is, full speed towards the best hover
+point of the position and gains in slot n of the user whose turn it is, landing on it (several
+users: the re-aimed cyclic hover heuristic, whose schedule gives the served-user labels). Flown
+from q0 it is track (a test). The
 fixed hover points of "hover" go stale as the user moves; track's are re-read every slot from
 what the observation carries then (the user's position and its slot's channel), never the future.
 
@@ -243,34 +245,43 @@ class HoverExpert:
 class TrackExpert:
     """``baselines.mobility.track`` as the feedback expert of K flights among moving users: in
     slot n, from the UAV's position, full speed towards track's target of slot n
-    (``mobility.track_targets``: the best hover point of the user's position and gains then),
-    landing on it (``expert_action``, the move of track's ``_toward``; the env projects it as
-    track does)."""
+    (``mobility.track_targets``: the best hover point of the position and gains then of the
+    user whose turn it is), landing on it (``expert_action``, the move of track's ``_toward``;
+    the env projects it as track does); with several users, score +1 for the user track serves
+    in slot n and -1 for the others (the re-aimed cyclic heuristic's schedule)."""
 
-    def __init__(self, num_envs: int, D: float) -> None:
+    def __init__(self, num_envs: int, D: float, U: int = 1) -> None:
         self.targets: list[NDArray[np.float64]] = [np.zeros((1, 2))] * num_envs  # (N_i, 2) m per flight
+        self.schedules: list[NDArray[np.int64]] = [np.zeros(1, dtype=np.int64)] * num_envs  # (N_i,)
         self.D = D
+        self.U = U
 
     @classmethod
     def of(cls, vec: Any) -> TrackExpert:
         """The expert of every flight of ``vec`` (a reset vector env with ``user_speed``)."""
-        expert = cls(vec.num_envs, vec.scenarios.D)
+        users = getattr(vec, "users", None)
+        expert = cls(vec.num_envs, vec.scenarios.D, 1 if users is None else len(users))
         for i in range(vec.num_envs):
             expert.rebind(vec, i)
         return expert
 
     def rebind(self, vec: Any, i: int) -> None:
-        """Use flight i's current instance, channel and user path (after its reset)."""
+        """Use flight i's current instance, channel(s) and user path (after its reset)."""
         from baselines.mobility import track_targets
 
-        self.targets[i] = track_targets(*vec.flight(i), vec.user_paths[i])[0]
+        self.targets[i], self.schedules[i] = track_targets(*vec.flight(i), vec.user_paths[i])
 
     def act(self, vec: Any) -> NDArray[np.float32]:
-        """The expert's actions (K, 2) for the UAVs of ``vec`` where they are now."""
+        """The expert's actions (K, 2), or (K, 2 + U) with the users' scores, where the UAVs are now."""
         positions = vec.positions
         rows = [min(int(n), len(t)) - 1 for n, t in zip(vec.slots, self.targets, strict=True)]
         targets = np.stack([t[r] for t, r in zip(self.targets, rows, strict=True)])
-        return expert_action(positions[:, 0], positions[:, 1], targets, self.D)
+        move = expert_action(positions[:, 0], positions[:, 1], targets, self.D)
+        if self.U == 1:
+            return move
+        scores = -np.ones((len(rows), self.U), dtype=np.float32)
+        scores[np.arange(len(rows)), [s[r] for s, r in zip(self.schedules, rows, strict=True)]] = 1.0
+        return np.concatenate([move, scores], axis=1)
 
 
 def collect(

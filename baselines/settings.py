@@ -241,8 +241,8 @@ for _setting in (
             _moving_baselines,
             reference=(),
             applies=_has("user_speed"),
-            # One user: ``baselines.mobility.track`` as a feedback law (agents.imitation.TrackExpert).
-            expert="track" if env_id != "RisUavMultiUser-v0" else None,
+            # ``baselines.mobility.track`` as a feedback law (agents.imitation.TrackExpert).
+            expert="track",
             evaluation="moving",
             plots=("R-bar against the user speed (baselines.mobility's figure)",),
         )

@@ -16,13 +16,18 @@ from agents.imitation import TrackExpert
 from baselines import mobility as bm
 from baselines.settings import family_of, setting_of
 
-SETTINGS = [("RisUav-v0", {"T": 60, "user_speed": 3.0}), ("RisUavRandom-v0", {"T_range": (60, 60), "user_speed": 3.0})]
+SETTINGS = [
+    ("RisUav-v0", {"T": 60, "user_speed": 3.0}),
+    ("RisUavRandom-v0", {"T_range": (60, 60), "user_speed": 3.0}),
+    ("RisUavMultiUser-v0", {"T": 60, "user_speed": 3.0}),
+]
 
 
 @pytest.mark.parametrize(("env_id", "kwargs"), SETTINGS)
 def test_track_expert_flown_in_the_env_is_track(env_id: str, kwargs: dict) -> None:
     """The feedback expert flown from q0 in the vector env pays what ``mobility.track`` scores
-    on the same draws (its actions are float32: the positions agree to rounding)."""
+    on the same draws (its actions are float32: the positions agree to rounding): R-bar for one
+    user (the return over the single env's ``return_scale``, N), the min rate for several."""
     spec = gym.spec(env_id)
     vec = load_env_creator(spec.vector_entry_point)(num_envs=3, **spec.kwargs, **kwargs)
     vec.reset(seed=10000)
@@ -34,7 +39,10 @@ def test_track_expert_flown_in_the_env_is_track(env_id: str, kwargs: dict) -> No
         _, reward, terminated, _, _ = vec.step(expert.act(vec))
         total += reward
     expected = [bm.track(*draw).average_rate for draw in draws]
-    np.testing.assert_allclose(total / draws[0][0].N, expected, rtol=1e-6)
+    single = gym.make(env_id, **kwargs).unwrapped
+    single.reset(seed=10000)
+    scale = single.return_scale
+    np.testing.assert_allclose(total / scale, expected, rtol=1e-6)
 
 
 def test_track_targets_read_no_future_slot() -> None:
