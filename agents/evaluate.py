@@ -898,8 +898,14 @@ def fly_moving(policy: Any, env: Any, seed: int, still: bool = False) -> tuple[f
     user speed 0 seen through the moving-user observation the policy was trained on."""
     obs, _ = env.reset(seed=seed)
     if still:
-        path = env.unwrapped.user_path
-        obs, _ = env.reset(seed=seed, options={"user_path": np.broadcast_to(path[0], path.shape).copy()})
+        u = env.unwrapped
+        drawn, path = u.scenario, u.user_path
+        options: dict[str, Any] = {"user_path": np.broadcast_to(path[0], path.shape).copy()}
+        if "scenario" in u.reset_options:  # a variant that draws T: pin the draw's (pinned fields are drawn too)
+            options["scenario"] = {"T": drawn.T}
+        obs, _ = env.reset(seed=seed, options=options)
+        if u.scenario != drawn:
+            raise RuntimeError(f"seed {seed}: holding the users still changed the draw's instance")
     total = 0.0
     spent = 0.0
     steps = 0
