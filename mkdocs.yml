@@ -124,6 +124,12 @@ nav:
           - "Record: compute": results/mobility/timing.md
           - "Record: PPO training": results/mobility/agent-train/README.md
           - "Record: PPO on the test range": results/mobility/agent-test/agent.md
+          - "Record: the track clone, training": results/mobility/agent-imitate/README.md
+          - "Clone, validation: DAgger": results/mobility/agent-imitate/validation/dagger.md
+          - "Clone, validation: fine-tuned": results/mobility/agent-imitate/validation/finetune.md
+          - "Clone, validation: second fine-tune": results/mobility/agent-imitate/validation/finetune2.md
+          - "Record: the clone on the test range": results/mobility/agent-imitate/test/random.md
+          - "Record: the clone, paper geometry": results/mobility/agent-imitate/test/paper.md
       - Propulsion energy:
           - Energy-efficient flight: results/energy.md
           - "Record: EE against T": results/energy/ee_vs_T.md
