@@ -130,6 +130,7 @@ nav:
           - "Clone, validation: second fine-tune": results/mobility/agent-imitate/validation/finetune2.md
           - "Record: the clone on the test range": results/mobility/agent-imitate/test/random.md
           - "Record: the clone, paper geometry": results/mobility/agent-imitate/test/paper.md
+          - "Four users: validation": results/mobility/agent-imitate/four-users/validation.md
       - Propulsion energy:
           - Energy-efficient flight: results/energy.md
           - "Record: EE against T": results/energy/ee_vs_T.md
