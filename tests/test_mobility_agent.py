@@ -89,3 +89,20 @@ def test_imitate_track_then_evaluate_at_speed_zero(tmp_path: Path) -> None:
     assert rows[0]["open loop"] == pytest.approx(sca.solve(u.scenario, u.channel).average_rate, rel=1e-9)
     assert rows[2]["open loop"] != pytest.approx(rows[0]["open loop"], rel=1e-6)
     assert "Speed 0: the drawn users held still" in record_path.with_suffix(".md").read_text()
+
+
+@pytest.mark.parametrize("speed", [0.0, 3.0])
+def test_shipped_clone_reproduces_its_first_test_draw(speed: float) -> None:
+    """The shipped clone and track on the first test draw of the committed record, flown again."""
+    from agents import load_policy
+    from agents.evaluate import fly_moving
+
+    root = Path(__file__).resolve().parents[1]
+    record = json.loads((root / "results/mobility/agent-imitate/test/random.json").read_text())
+    row = next(r for r in record["rows"] if r["speed"] == speed)
+    policy = load_policy(root / record["model"])
+    kwargs = {**policy.metadata["env_kwargs"], "user_speed": speed or policy.metadata["env_kwargs"]["user_speed"]}
+    value, _, env = fly_moving(policy, gym.make(record["env_id"], **kwargs), row["seed"], still=speed == 0)
+    assert value == pytest.approx(row["agent"], rel=1e-6)
+    u = env.unwrapped
+    assert bm.track(u.scenario, u.channel, u.user_path).average_rate == pytest.approx(row["track"], rel=1e-9)
