@@ -242,10 +242,12 @@ for _setting in (
             _moving_baselines,
             reference=(),
             applies=_has("user_speed"),
+            # ``baselines.mobility.track`` as a feedback law (agents.imitation.TrackExpert).
+            expert="track",
             evaluation="moving",
             plots=("R-bar against the user speed (baselines.mobility's figure)",),
         )
-        for env_id in ("RisUav-v0", "RisUavMultiUser-v0")
+        for env_id in ("RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0")
     ),
     Setting(
         "paper",
