@@ -12,7 +12,7 @@ in the spirit of gymnax::
 Both are pure and jit- and vmap-able, ``params`` included (``EnvParams``: the link budget and
 the user and RIS positions as arrays). There is no second copy of the physics: ``step`` calls
 ``flight.transition`` (``channel.distances``, the phase model's SNR, ``channel.rate``,
-``motion.move``), ``objectives.received`` and ``energy.RotaryWing.array_power``, and the
+``motion.move``), ``objectives.received`` and ``energy.slot_energy``, and the
 observation is the NumPy env's own ``ObservationModel``; those functions take the array
 namespace of their inputs (``_xp``), so here they trace to JAX. ``tests/test_functional.py``
 checks rewards and observations against the NumPy envs on the same channels and actions.
@@ -47,6 +47,7 @@ from gymnasium.experimental.functional import FuncEnv
 
 from ris_uav_env._xp import is_jax
 from ris_uav_env.channel import ChannelBatch, draw_channel, gains_of, rate, rg_channel
+from ris_uav_env.energy import slot_energy
 from ris_uav_env.env import check_motion, with_velocity
 from ris_uav_env.flight import transition
 from ris_uav_env.mobility import (
@@ -701,7 +702,7 @@ class FunctionalRisUav:
         x_to = jnp.where(last, x_F, x)
         y_to = jnp.where(last, y_F, y)
         delta_t = self.base.delta_t
-        energy = self.base.rotary_wing.array_power(jnp.hypot(x_to - x_n, y_to - y_n) / delta_t) * delta_t
+        energy = slot_energy(self.base.rotary_wing.array_power, x_to - x_n, y_to - y_n, delta_t)
         E = state.E + energy
         if self.objective.per_slot:
             S, reward = state.S, r
