@@ -131,6 +131,8 @@ nav:
           - "Record: the clone on the test range": results/mobility/agent-imitate/test/random.md
           - "Record: the clone, paper geometry": results/mobility/agent-imitate/test/paper.md
           - "Four users: validation": results/mobility/agent-imitate/four-users/validation.md
+          - "Record: SAC from scratch, training": results/mobility/agent-sac/README.md
+          - "Record: SAC on the test range": results/mobility/agent-sac/test.md
       - Propulsion energy:
           - Energy-efficient flight: results/energy.md
           - "Record: EE against T": results/energy/ee_vs_T.md
