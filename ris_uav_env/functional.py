@@ -12,17 +12,21 @@ in the spirit of gymnax::
 Both are pure and jit- and vmap-able, ``params`` included (``EnvParams``: the link budget and
 the user and RIS positions as arrays). There is no second copy of the physics: ``step`` calls
 ``flight.transition`` (``channel.distances``, the phase model's SNR, ``channel.rate``,
-``motion.move``), ``objectives.received`` and ``energy.RotaryWing.array_power``, and the
-observation is the NumPy env's own ``ObservationModel``; those functions take the array
+``motion.move`` or, under ``a_max``, ``motion.bounded_move``), ``objectives.received`` and
+``energy.RotaryWing.array_power``; moving users fly ``mobility``'s motion models slot by slot
+(under ``lax.scan``) and are served on ``mobility.links_along``'s per-slot links; the
+observation is the NumPy env's own ``ObservationModel``. Those functions take the array
 namespace of their inputs (``_xp``), so here they trace to JAX. ``tests/test_functional.py``
-checks rewards and observations against the NumPy envs on the same channels and actions.
+checks rewards and observations against the NumPy envs on the same channels, draws and actions.
 
-Settings: ``RisUav-v0`` (the paper), ``RisUavRandom-v0`` (an instance drawn at every reset
-from ``EnvParams.ranges``), ``phase_bits`` (the exact b-bit optimum), ``csi_error`` with
-``csi_refresh`` "flight" or "slot", ``RisUavMultiUser-v0`` (move + TDMA schedule, "maxmin" or
-"sum") and ``objective="energy_efficiency"`` with ``a_max=None`` (the acceleration bound's
-projection, ``motion.bounded_move``, is a Python loop over disks; see ``make``). The
-phase modes "random" and "zero" are not offered.
+Settings: every registered id (``RisUav-v0``, ``RisUavRandom-v0``, ``RisUavMultiUser-v0``,
+``RisUavMultiUserRandom-v0``) with every keyword argument their NumPy envs take: the phase
+modes "optimal", "random" and "zero", ``phase_bits`` (the exact b-bit optimum, or "nearest"),
+``csi_error`` with ``csi_refresh`` "flight" or "slot" (and with ``phase_bits``), the objectives
+("rate", "maxmin", "sum", "energy_efficiency"), the acceleration bound ``a_max`` (float64
+only: ``FunctionalRisUav.step``) and users that move or fade (``user_speed``, ``user_motion``,
+``motion_memory``, ``user_region``, ``fading_corr``). Not offered: a ``PhaseModel`` or variant
+of one's own, and ``render_mode``.
 
 Where the NumPy env raises (a non-finite action, a step after the last slot), a jitted
 function cannot: non-finite actions propagate as NaN and a step after ``terminated`` keeps
@@ -268,6 +272,8 @@ class FunctionalRisUav:
         objective: Any = None,
         **kwargs: Any,
     ) -> None:
+        if "render_mode" in kwargs:
+            raise ValueError("render_mode: the functional env does not render; render the NumPy env's flight instead")
         self.variant = get_variant(variant)
         self.motion, kwargs = split_motion(kwargs)
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
@@ -275,7 +281,10 @@ class FunctionalRisUav:
         model = self.phase_model
         offered = (OptimalPhases, DiscretePhases, EstimatedCsiPhases, EstimatedDiscretePhases, RandomPhases, ZeroPhases)
         if not isinstance(model, offered):
-            raise ValueError(f"phase_mode={model.name!r}: the functional env offers the built-in phase models only")
+            raise ValueError(
+                f"phase_mode={model.name!r}: the functional env runs the built-in phase models only (optimal,"
+                " random, zero, phase_bits, csi_error), not a PhaseModel of its own"
+            )
         self.base = self.sampler.base
         self.bounded = self.base.a_max is not None
         """Whether the moves obey the acceleration bound a_max (``motion.bounded_move``)."""
@@ -334,7 +343,9 @@ class FunctionalRisUav:
         complex; (U,) and (U, M) with several users) and ``"csi_errors"`` (the estimation error
         of ``phases.draw_estimation_error``, (M + 1,), or (N, M + 1) with ``csi_refresh="slot"``;
         per user (U, ...)). Options are arrays (batched under vmap) and are not validated here:
-        install only channels that ``flight.channel_from_option`` accepts."""
+        install only channels that ``flight.channel_from_option`` accepts. Also ``"theta"``
+        (random phases, (M,) rad), ``"scenario": {"users": (U, 2)}`` (a drawn layout), and with
+        moving users ``"user_path"`` and ``"fading"`` (``_user_links``)."""
         options = options or {}
         dtype = params.instance.gamma0.dtype
         k_instance, k_channel, k_phase = jax.random.split(key, 3)
@@ -842,9 +853,9 @@ def make(env_id: str = "RisUav-v0", **kwargs: Any) -> tuple[FunctionalRisUav, En
     NumPy env's (``gym.make(env_id, **kwargs)``), e.g. ``phase_bits=1`` or ``csi_error=0.1``.
 
     Raises:
-        ValueError: for an id that is not a ris_uav_env id, or a setting it does not offer
-            (phase modes "random" and "zero"; an acceleration bound ``a_max``, so
-            ``objective="energy_efficiency"`` needs ``a_max=None``).
+        ValueError: for an id that is not a ris_uav_env id, a setting the NumPy env refuses, or
+            one the functional env does not offer (a ``PhaseModel`` of one's own, ``render_mode``);
+            ``step`` raises it for ``a_max`` in float32.
     """
     import ris_uav_env  # noqa: F401  (registers the ids)
 
