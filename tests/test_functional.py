@@ -31,6 +31,7 @@ from ris_uav_env.mobility import draw_paths  # noqa: E402
 from ris_uav_env.phases import (  # noqa: E402
     EstimatedCsiPhases,
     EstimatedDiscretePhases,
+    PhaseModel,
     RandomPhases,
     draw_estimation_error,
 )
@@ -303,6 +304,17 @@ def test_an_acceleration_bound_needs_float64() -> None:
 def test_make_refuses_what_it_does_not_offer() -> None:
     with pytest.raises(ValueError, match="moving users are modelled with the optimal phases"):
         make("RisUav-v0", user_speed=1.0, phase_bits=1)
+    with pytest.raises(ValueError, match="does not render"):
+        make("RisUav-v0", render_mode="rgb_array")
+
+    class Halved(PhaseModel):
+        name = "halved"
+
+        def phases(self, scenario: Any, channel: Any, x: Any, y: Any, state: Any) -> Any:
+            return np.full((*np.shape(x), scenario.M), np.pi)
+
+    with pytest.raises(ValueError, match="not a PhaseModel of its own"):
+        make("RisUav-v0", phase_mode=Halved())
     with pytest.raises(ValueError, match="registered"):
         make("NoSuchEnv-v0")
     with pytest.raises(ValueError, match="ris_uav_env"):
