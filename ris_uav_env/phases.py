@@ -375,24 +375,27 @@ def _snr_discrete(
     spin, half_turn, rotation, inverse, gap = sweep
     if batch:
         base, step, unwind = batch_parts
-        w = xp.exp(step * phi_UR)[..., None]
         if xp is np:
+            w = np.exp(step * phi_UR)[..., None]
             progression = np.empty(first.shape, dtype=np.complex128)
             progression[..., 0] = 1.0
             progression[..., 1:] = w
             np.cumprod(progression, axis=-1, out=progression)  # w^i
         else:
-            ones = xp.ones((*first.shape[:-1], 1), dtype=w.dtype)
-            progression = xp.cumprod(
-                xp.concatenate([ones, xp.broadcast_to(w, (*first.shape[:-1], first.shape[-1] - 1))], axis=-1), axis=-1
-            )
-            unwind, rotation = xp.asarray(unwind, dtype=w.dtype), xp.asarray(rotation, dtype=w.dtype)
+            # w^i as one exponential per element: XLA's complex cumprod on CPU costs about three.
+            progression = xp.exp(step * phi_UR[..., None] * xp.arange(first.shape[-1]))
+            unwind, rotation = (xp.asarray(v, dtype=progression.dtype) for v in (unwind, rotation))
         u = base * progression * unwind[whole.astype(int) & (len(unwind) - 1)]
         nearest = xp.abs(a + half_turn * u.sum(axis=-1))
         if not optimal:
             return scenario.gamma0 * (nearest / d_UR) ** 2
         order = np.argsort(first, axis=-1) if xp is np else unit_order(first)
-        U = xp.cumsum(xp.take_along_axis(u, order, axis=-1), axis=-1)
+        ranked = xp.take_along_axis(u, order, axis=-1)
+        if xp is np:
+            U = np.cumsum(ranked, axis=-1)
+        else:
+            # Two real cumulative sums: XLA's complex one on CPU costs about twice as much.
+            U = xp.cumsum(ranked.real, axis=-1) + 1j * xp.cumsum(ranked.imag, axis=-1)
         ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
         swept = xp.abs(ends[..., :, None] + U[..., None, :])
         best = xp.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
