@@ -729,9 +729,8 @@ def _run_schedule(
 # The "energy" family -------------------------------------------------------------------
 
 
-TRAINING_ENVS = ("RisUav-v0", "ris_uav_env:RisUav-v0", "baselines.energy_penalty:RisUavEnergyPenalty-v0")
-"""The envs a policy scored here may have been trained on; every one is flown on RisUav-v0 with
-the policy's env kwargs (``baselines.energy_penalty`` only changes the training reward)."""
+TRAINING_ENVS = ("RisUav-v0", "ris_uav_env:RisUav-v0")
+"""The envs a policy scored here may have been trained on: RisUav-v0, flown with the policy's env kwargs."""
 
 
 def fly_energy(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], list[Any]]:

@@ -221,36 +221,6 @@ def test_weighted_sca_traces_the_trade_off(flights: list) -> None:
         be.weighted_sca(sc, channel, -1.0)
 
 
-def test_the_penalised_training_env_differs_only_where_the_bound_yields() -> None:
-    """``RisUavEnergyPenalty-v0``: the EE reward of RisUav-v0, less the penalty on the slots
-    whose move broke a_max. A late departure (staying put, then full speed for qF) broke it
-    under the old reach; the acceleration-aware reach sends the UAV off in time, so the bound
-    never yields and the penalised env is the plain one (``tests/test_accel_reach.py``)."""
-    import gymnasium as gym
-
-    from baselines import energy_penalty
-
-    kwargs = {"T": 60, "objective": "energy_efficiency"}
-    plain = gym.make("RisUav-v0", **kwargs)
-    penalised = gym.make(energy_penalty.ENV_ID, **kwargs)
-    assert penalised.unwrapped.scenario.a_max == A_MAX
-    for env in (plain, penalised):
-        env.reset(seed=3)
-    violated = 0
-    for n in range(1, 61):
-        action = np.zeros(2) if n < 25 else np.array([1.0, 0.0])
-        obs_a, r_a, done_a, _, info_a = plain.step(action)
-        obs_b, r_b, done_b, _, info_b = penalised.step(action)
-        np.testing.assert_array_equal(obs_a, obs_b)
-        assert done_a == done_b and info_a["energy"] == info_b["energy"]
-        violated += info_a["accel_violated"]
-        assert r_b == r_a - energy_penalty.VIOLATION_PENALTY * info_a["accel_violated"]
-    assert violated == 0
-    assert penalised.get_wrapper_attr("return_scale") == 1
-    with pytest.raises(ValueError, match="penalty"):
-        energy_penalty.AccelerationPenalty(plain, -1.0)
-
-
 def test_energy_scores_resume_keeps_the_scored_draws_and_scores_the_rest(tmp_path, capsys) -> None:
     import json
 

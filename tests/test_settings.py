@@ -26,7 +26,7 @@ from ris_uav_env.scenario import Scenario
 
 def test_every_registered_id_has_a_setting_with_baselines():
     # Every id that importing the core registers, read in a fresh interpreter: ids that other tests
-    # register (toy variants) or training wrappers (baselines.energy_penalty) are not settings.
+    # register (toy variants) are not settings.
     code = "import gymnasium, ris_uav_env; print(' '.join(i for i in gymnasium.registry if i.startswith('RisUav')))"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     ids = sorted(done.stdout.split())

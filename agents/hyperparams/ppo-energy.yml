@@ -1,8 +1,6 @@
 # PPO for RisUav-v0 with objective="energy_efficiency" (issue 23): the settings of ppo.yml.
 # Read by `ris-uav train --algo ppo --hyperparams agents/hyperparams/ppo-energy.yml
-# --env-kwargs objective=energy_efficiency` (entry RisUav-v0) and, with
-# `--env baselines.energy_penalty:RisUavEnergyPenalty-v0` (the same env less a penalty where
-# the acceleration bound yields), the second entry. The reward is the change of EE[n]
+# --env-kwargs objective=energy_efficiency`. The reward is the change of EE[n]
 # (bit/Hz/J), so the return telescopes to the flight's EE; norm_reward rescales its magnitude.
 RisUav-v0: &ppo
   n_envs: 8
@@ -19,4 +17,3 @@ RisUav-v0: &ppo
   ent_coef: 0.0
   max_grad_norm: 0.5
   policy_kwargs: "dict(log_std_init=-1.0, net_arch=dict(pi=[64, 64], vf=[64, 64]))"
-"baselines.energy_penalty:RisUavEnergyPenalty-v0": *ppo

@@ -1,7 +1,6 @@
 # SAC for RisUav-v0 with objective="energy_efficiency" (issue 23): the settings of sac.yml
 # (gamma 0.9 as tuned there for the rate). Read by `ris-uav train --algo sac --hyperparams
-# agents/hyperparams/sac-energy.yml --env-kwargs objective=energy_efficiency`, with
-# `--env baselines.energy_penalty:RisUavEnergyPenalty-v0` for the penalised training env.
+# agents/hyperparams/sac-energy.yml --env-kwargs objective=energy_efficiency`.
 RisUav-v0: &sac
   n_envs: 4
   n_timesteps: !!float 4e5
@@ -17,4 +16,3 @@ RisUav-v0: &sac
   tau: 0.02
   ent_coef: 'auto'
   policy_kwargs: "dict(net_arch=[64, 64])"
-"baselines.energy_penalty:RisUavEnergyPenalty-v0": *sac
