@@ -190,7 +190,6 @@ def test_array_projection_is_the_single_uavs() -> None:
 
 def test_jax_projection_is_numpys() -> None:
     jax = pytest.importorskip("jax")
-    jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
     rng = np.random.default_rng(1)
@@ -201,7 +200,9 @@ def test_jax_projection_is_numpys() -> None:
     def step(x, y, a_x, a_y, k, m_x, m_y, free):
         return bounded_move(x, y, a_x, a_y, D, x_F, y_F, k, (m_x, m_y), free, a_bound)
 
-    got = step(*(jnp.asarray(v) for v in (x, y, a[0], a[1], k, m[0], m[1], free)))
+    # float64 for this test only: a global switch would turn the other tests' float32 runs into float64.
+    with jax.enable_x64(True):
+        got = step(*(jnp.asarray(v) for v in (x, y, a[0], a[1], k, m[0], m[1], free)))
     np.testing.assert_allclose(np.asarray(got[0]), expected[0], rtol=0, atol=1e-9)
     np.testing.assert_allclose(np.asarray(got[1]), expected[1], rtol=0, atol=1e-9)
     np.testing.assert_array_equal(np.asarray(got[3]), expected[3])
