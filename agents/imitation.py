@@ -310,6 +310,19 @@ def collect(
     return np.concatenate(observations), np.concatenate(labels)
 
 
+def _start_run(args: argparse.Namespace) -> tuple[np.random.Generator, float]:
+    """Claim ``--out`` (a fresh run folder, or an empty one given), seed torch and NumPy with
+    ``--seed``; the generator and the start time (s, ``perf_counter``)."""
+    import torch
+
+    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate"))
+    if any(args.out.iterdir()):
+        raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(args.seed)
+    return np.random.default_rng(args.seed), time.perf_counter()
+
+
 def _run_hover(
     args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any], expert_type: Any = HoverExpert
 ) -> int:
@@ -338,13 +351,7 @@ def _run_hover(
         raise ValueError(f"--noise {args.noise}: expected a finite value >= 0")
     if args.from_model is not None:
         check_from_model(args.from_model, env_id)
-    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate"))
-    if any(args.out.iterdir()):
-        raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
-    start = time.perf_counter()
+    rng, start = _start_run(args)
     spec = gym.spec(env_id)
     vec = load_env_creator(spec.vector_entry_point)(num_envs=args.n_envs, **spec.kwargs, **env_kwargs)
     from agents.wrappers import InstanceScaledReward
@@ -679,13 +686,7 @@ def _run_designs(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, An
     init = _init_record(args.init_from, env_id, env_kwargs["T"]) if args.init_from is not None else None
     if init is not None:
         args.algo = init["metadata"]["algo"]
-    args.out = check_writable(args.out if args.out is not None else fresh_run_dir("imitate"))
-    if any(args.out.iterdir()):
-        raise FileExistsError(f"{args.out} is not empty: choose a new --out (nothing is written over a run)")
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(args.seed)
-    rng = np.random.default_rng(args.seed)
-    start = time.perf_counter()
+    rng, start = _start_run(args)
     seeds = list(range(args.seed, args.seed + total))
     designs = Parallel(n_jobs=args.jobs)(
         delayed(expert_design)(env_id, env_kwargs, s, args.expert == "refined")

@@ -171,6 +171,11 @@ def _has(name: str) -> Callable[[Mapping[str, Any]], bool]:
     return lambda kwargs: kwargs.get(name) is not None
 
 
+def _fixed_users_optimal_phases(kwargs: Mapping[str, Any]) -> bool:
+    """Users that stay put, served with eq. (12)'s phases on the true channel: what BCD-SCA designs for."""
+    return not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"}
+
+
 def _energy(kwargs: Mapping[str, Any]) -> bool:
     return kwargs.get("objective") == "energy_efficiency"
 
@@ -230,7 +235,7 @@ for _setting in (
         "RisUavMultiUserRandom-v0",
         _multiuser_baselines,
         reference=("BCD-SCA",),
-        applies=lambda kwargs: not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"},
+        applies=_fixed_users_optimal_phases,
         # "schedule" solves the layout each draw's reset installs.
         evaluation="schedule",
         plots=("one draw's top views, slots coloured by served user",),
@@ -274,10 +279,9 @@ for _setting in (
         "RisUavMultiUser-v0",
         _multiuser_baselines,
         reference=("BCD-SCA",),
-        # BCD-SCA designs for eq. (12)'s phases on the true channel of fixed users: a b-bit or CSI
-        # multi-user setting needs its own baselines (BCD-SCA quantised after, on the estimate),
-        # moving users theirs (below).
-        applies=lambda kwargs: not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"},
+        # A b-bit or CSI multi-user setting needs its own baselines (BCD-SCA quantised after, on
+        # the estimate), moving users theirs (above).
+        applies=_fixed_users_optimal_phases,
         expert="designs",
         evaluation="schedule",
         compare="schedule",
