@@ -10,10 +10,11 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from disks import project_onto_disks
 
 import ris_uav_env  # noqa: F401  (registers the ids)
 from ris_uav_env.energy import slot_velocities
-from ris_uav_env.motion import bounded_move, project_onto_disks, ramp_slots, reach_disks
+from ris_uav_env.motion import bounded_move, ramp_slots, reach_disks
 from ris_uav_env.vector import RisUavVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]

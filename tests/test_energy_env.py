@@ -8,10 +8,10 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from disks import project_onto_disks
 
 import ris_uav_env  # noqa: F401  (registers the ids)
 from ris_uav_env.energy import flight_energy, meets_acceleration, slot_velocities
-from ris_uav_env.motion import project_onto_disks
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.vector import RisUavRandomVectorEnv, RisUavVectorEnv
 
