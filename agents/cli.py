@@ -140,6 +140,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (module, help_text) in COMMANDS.items():
         try:
             configure = importlib.import_module(module).configure
+            # Its options may come from modules of an extra (the families of ``compare``): a
+            # scratch parser finds out before the command is listed.
+            configure(argparse.ArgumentParser(add_help=False))
         except ImportError as exc:
             needs = missing_extra(exc, name)
             if needs is None:

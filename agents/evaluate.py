@@ -20,7 +20,7 @@ one setting on another (a continuous-trained policy on the 1-bit RIS). Its evalu
   scenario.
 * ``"energy"`` (``objective="energy_efficiency"``): the policies' energy efficiency (bit/Hz/J,
   ``baselines.energy.efficiency`` of each flown trajectory) beside a record of Dinkelbach-SCA and
-  the heuristics (``--scores``, ``python -m baselines.energy_scores``), on its draws.
+  the heuristics (``--scores``, ``ris-uav compare``), on its draws.
 * ``"moving"`` (``user_speed``): a policy among moving users against ``baselines.mobility``'s
   track, open loop and MPC at several user speeds.
 
@@ -78,7 +78,7 @@ def _schedule_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _energy_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--scores", type=Path, required=True, help="a record of python -m baselines.energy_scores")
+    parser.add_argument("--scores", type=Path, required=True, help="a record of ris-uav compare")
     parser.add_argument(
         "--partial", action="store_true", help="score the draws an unfinished --scores run has done (said in the table)"
     )
@@ -761,9 +761,9 @@ def _run_energy(
     args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
 ) -> int:
     """Energy-efficiency policies beside the baselines' record ``--scores`` (Dinkelbach-SCA and the
-    heuristics of ``baselines.energy_scores``), on its draws: ``json_path`` and its ``.md``."""
+    heuristics of ``baselines.energy.scores``), on its draws: ``json_path`` and its ``.md``."""
     from baselines import energy
-    from baselines.energy_scores import DINKELBACH
+    from baselines.energy.scores import DINKELBACH
     from baselines.feasibility import is_feasible
     from baselines.stats import bootstrap_ci
     from ris_uav_env.energy import acceleration_excess

@@ -108,6 +108,14 @@ def _schedule_options(parser: argparse.ArgumentParser) -> None:
     add_overwrite_argument(parser)
 
 
+def _moving_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sweep", type=Path, required=True, help="sweep.json of `ris-uav compare` (moving users)")
+    parser.add_argument("--model", type=Path, action="append", default=[], help="a policy zip (repeatable)")
+    parser.add_argument("--name", action="append", default=[], help="the figure name of each --model, in order")
+    parser.add_argument("--out", type=Path, required=True, help="folder for speed_sweep.png, .json and .md")
+    add_overwrite_argument(parser)
+
+
 def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], list[str]]:
     """The b levels ("continuous" included) and eps levels ``policy`` is flown at."""
     kwargs = policy.metadata.get("env_kwargs", {})
@@ -227,6 +235,151 @@ def curves(baselines: dict[str, Any], evaluations: list[dict[str, Any]]) -> dict
             rates = evaluation["per_draw"][name]["min_rate"]
             out.setdefault(name, {})[T] = dict(zip(evaluation["seeds"], rates, strict=True))
     return out
+
+
+def _run_moving(args: argparse.Namespace, setting: Any) -> int:
+    """The baselines of a moving-users sweep against the user speed, with each ``--model`` flown
+    on the sweep's very draws (the sweep's env and env kwargs, ``user_speed`` each speed; at
+    speed 0 the users held still in an env of the policy's training speed, as ``ris-uav
+    evaluate`` does): R-bar (min rate for several users) per speed, its ratio to the genie per
+    draw, and the first draw's flights at the top speed over the user's path."""
+    import gymnasium as gym
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from agents.evaluate import fly_moving
+    from agents.policy import load_policy
+    from baselines.mobility import METHODS
+
+    if len(args.name) != len(args.model):
+        raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
+    names = [*METHODS, *args.name]
+    if len(set(names)) != len(names):
+        raise ValueError(f"--name {' '.join(args.name)}: each name once, none of {', '.join(METHODS)}")
+    try:
+        sweep = json.loads(args.sweep.read_text())
+        env_id = sweep["rows"][0]["env"]
+    except (OSError, ValueError, KeyError, IndexError) as exc:
+        raise ValueError(f"--sweep {args.sweep}: not a sweep record of ris-uav compare ({exc})") from None
+    if env_id != setting.env_id:
+        raise ValueError(f"--sweep {args.sweep}: a sweep of {env_id}; --env is {setting.env_id}")
+    if args.model and "env_kwargs" not in sweep:
+        raise ValueError(f"--sweep {args.sweep}: the record has no env kwargs, so its draws cannot be flown again")
+    out = args.out
+    png, json_path, md_path = claim_outputs(
+        [out / "speed_sweep.png", out / "speed_sweep.json", out / "speed_sweep.md"], args.overwrite
+    )
+    rows = sweep["rows"]
+    speeds = sorted({r["speed"] for r in rows})
+    seeds = sorted({r["seed"] for r in rows})
+    value = {(r["speed"], r["seed"], r["method"]): r["average_rate"] for r in rows}
+    top = speeds[-1]
+    flights = {r["method"]: np.array(r["trajectory"]) for r in rows if r["speed"] == top and r["trajectory"]}
+    path = np.array(next(r["user_path"] for r in rows if r["speed"] == top and r["user_path"] is not None))
+    agent_rows: list[dict[str, Any]] = []
+    for model, name in zip(args.model, args.name, strict=True):
+        policy = load_policy(model)
+        trained = policy.metadata.get("env_kwargs", {}).get("user_speed")
+        if policy.metadata.get("env_id") != env_id or not trained:
+            raise ValueError(f"{model}: not a policy of {env_id} among moving users; the sweep flies {env_id}")
+        for speed in speeds:
+            env = gym.make(env_id, **{**sweep["env_kwargs"], "user_speed": speed or trained})
+            for seed in seeds:
+                rate, per_decision, env = fly_moving(policy, env, seed, still=speed == 0)
+                u: Any = env.unwrapped
+                if seed == seeds[0] and speed == top:
+                    if not np.array_equal(u.user_path.reshape(path.shape), path):
+                        raise RuntimeError(f"{model}: seed {seed} at {speed:g} m/s is not the sweep's draw")
+                    flights[name] = u.trajectory
+                value[speed, seed, name] = rate
+                agent_rows.append({"name": name, "speed": speed, "seed": seed, "average_rate": rate,
+                                   "s_per_decision": per_decision})  # fmt: skip
+    label = "min rate" if path.ndim == 3 and path.shape[1] > 1 else "R-bar"
+    summary: dict[str, Any] = {}
+    table = []
+    for speed in speeds:
+        at = {name: np.array([value[speed, seed, name] for seed in seeds]) for name in names}
+        over_genie = {name: at[name] / at["genie"] for name in names}
+        summary[f"{speed:g}"] = {
+            name: {"mean": float(at[name].mean()), "over_genie": float(over_genie[name].mean()),
+                   "over_genie_ci": t_half_width(over_genie[name])}
+            for name in names
+        }  # fmt: skip
+        cells: list[Any] = [f"{speed:g}", *(f"{at[n].mean():.4f}" for n in names)]
+        for name in args.name:
+            for ref in ("track", "MPC"):
+                wins = at[name] > at[ref]
+                cells.append(f"{at[name].mean() / at[ref].mean():.3f} ({int(wins.sum())} of {len(seeds)})")
+        table.append(cells)
+    fig, axes = plt.subplots(3, 1, figsize=(6.5, 14))
+    styles = {name: COLOURS[i % len(COLOURS)] for i, name in enumerate(args.name)}
+    for name in names:
+        colour, line, marker = styles.get(name, (None, "-", "o"))
+        means = [summary[f"{s:g}"][name]["mean"] for s in speeds]
+        axes[0].plot(speeds, means, color=colour, ls=line, marker=marker, label=name)
+        # Paired with the genie on each draw: the draws' spread in channel and geometry cancels.
+        axes[1].errorbar(
+            speeds,
+            [summary[f"{s:g}"][name]["over_genie"] for s in speeds],
+            yerr=[summary[f"{s:g}"][name]["over_genie_ci"] for s in speeds],
+            color=colour, ls=line, marker=marker, capsize=3, label=name,
+        )  # fmt: skip
+    axes[0].set_title(f"{env_id}: mean over {len(seeds)} {sweep['seed_range']} draws a speed")
+    axes[0].set_ylabel(f"{label} (bps/Hz)")
+    axes[1].set_title("per draw, over the genie's (mean, 95% CI)")
+    axes[1].set_ylabel(f"{label} / genie's")
+    for ax in axes[:2]:
+        ax.set_xlabel("user speed (m/s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    ax = axes[2]
+    for name in names:
+        colour, line, _ = styles.get(name, (None, "-", "o"))
+        q = flights[name]
+        ax.plot(q[:, 0], q[:, 1], color=colour, ls=line, lw=1.2, label=name)
+    users = path.reshape(len(path), -1, 2)
+    for k in range(users.shape[1]):
+        ax.plot(users[:, k, 0], users[:, k, 1], "k--", lw=1.0, label="user path" if k == 0 else None)
+        ax.plot(*users[0, k], "ko", ms=4)
+        ax.plot(*users[-1, k], "k^", ms=5)
+    ax.set_title(f"seed {seeds[0]}, users at {top:g} m/s: the flights (o start, ^ end)")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.suptitle(f"Moving users, T = {sweep['T']:g} s", y=0.995)
+    fig.tight_layout()
+    save_figure(fig, png, dpi=110)
+    plt.close(fig)
+    record = {
+        **provenance(getattr(args, "command_line", None)),
+        "sweep": str(args.sweep),
+        "models": {n: str(m) for n, m in zip(args.name, args.model, strict=True)},
+        "summary": summary,
+        "agent_rows": agent_rows,
+    }
+    write_json(json_path, record)
+    header = ["speed (m/s)", *names, *(f"{n} / {ref} (above on)" for n in args.name for ref in ("track", "MPC"))]
+    text = "\n".join(
+        [
+            f"# Moving users against the user speed: {env_id}, T = {sweep['T']:g} s",
+            "",
+            *provenance_markdown(record),
+            "",
+            f"The draws and baselines of `{args.sweep}` ({len(seeds)} {sweep['seed_range']} draws a speed, seeds"
+            f" {seeds[0]} .. {seeds[-1]}); each policy flown on the same draws. Mean {label}, bps/Hz; a policy's"
+            " ratio to track and to MPC is of the means, with the draws on which it is above.",
+            "",
+            *markdown_table(header, table),
+            "",
+        ]
+    )
+    write_text(md_path, text)
+    print(text)
+    return 0
 
 
 def _run_schedule(args: argparse.Namespace, setting: Any) -> int:
@@ -359,7 +512,28 @@ def plot_schedule(
     plt.close(fig)
 
 
-FAMILIES = {"variants": _variants_options, "schedule": _schedule_options}
+def _energy_options(parser: argparse.ArgumentParser) -> None:
+    from baselines.energy.figures import configure
+
+    configure(parser)
+
+
+def _run_energy(args: argparse.Namespace, setting: Any) -> int:
+    """The energy-efficiency figures of ``baselines.energy.figures`` (their ``--agents`` the
+    records of ``ris-uav evaluate``)."""
+    from baselines.energy.figures import run
+
+    if set(args.env_kwargs) - {"objective"}:
+        raise ValueError(f"--env-kwargs {args.env_kwargs}: the energy figures take objective only (the paper scenario)")
+    return run(args)
+
+
+FAMILIES = {
+    "variants": _variants_options,
+    "schedule": _schedule_options,
+    "moving": _moving_options,
+    "energy": _energy_options,
+}
 """``Setting.figures`` -> the options of that family."""
 
 
@@ -381,7 +555,9 @@ def run(args: argparse.Namespace) -> int:
     setting = setting_of(args.env, parse_env_kwargs(args.env_kwargs))
     family = family_of(setting, "figures")
     chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
-    return {"variants": _run_variants, "schedule": _run_schedule}[family](chosen, setting)
+    chosen.env_kwargs = parse_env_kwargs(args.env_kwargs)
+    runs = {"variants": _run_variants, "schedule": _run_schedule, "moving": _run_moving, "energy": _run_energy}
+    return runs[family](chosen, setting)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -297,9 +297,17 @@ def compare_seed(scenario: Scenario, seed: int, methods: Iterable[Method]) -> tu
     return compare_with_bound(scenario, channel, methods, theta)
 
 
-COMPARE_FAMILIES: dict[str, str] = {"variants": "baselines.variants", "schedule": "baselines.multiuser_report"}
+COMPARE_FAMILIES: dict[str, str] = {
+    "variants": "baselines.variants",
+    "schedule": "baselines.multiuser.report",
+    "energy": "baselines.energy.scores",
+    "moving": "baselines.mobility.sweep",
+}
 """``ris-uav compare``'s families (``Setting.compare``) -> the module with their ``configure`` and ``run``:
-the b-bit and CSI sweeps of ``RisUav-v0``; the multi-user baselines against T."""
+the b-bit and CSI sweeps of ``RisUav-v0``; the multi-user baselines against T; Dinkelbach-SCA and
+its heuristics against T; the moving-users baselines against the user speed."""
+SWEEPS_ITS_SETTINGS = ("variants", "schedule")
+"""The families whose report makes its envs itself: they take no env kwargs."""
 
 
 def _compare_families() -> dict[str, Any]:
@@ -316,22 +324,25 @@ def configure(parser: argparse.ArgumentParser) -> None:
         nargs="*",
         default=[],
         metavar="KEY=VALUE",
-        help="env arguments of the setting (KEY=VALUE items or one JSON object); the sweeps set their own",
+        help="env arguments of the setting (KEY=VALUE items or one JSON object); the b-bit/CSI and"
+        " multi-user sweeps set their own",
     )
     add_family_options(parser, _compare_families())
 
 
 def run(args: argparse.Namespace) -> int:
-    """The setting's baselines report (``Setting.compare``), with that family's options."""
+    """The setting's baselines report (``Setting.compare``), with that family's options; the
+    family's ``run`` gets the env kwargs parsed (``args.env_kwargs``)."""
     from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
 
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     setting = setting_of(args.env, env_kwargs)
     family = family_of(setting, "compare")
     what = f"{args.env} ({setting.name})"
-    if env_kwargs:
+    if env_kwargs and family in SWEEPS_ITS_SETTINGS:
         raise ValueError(
             f"--env-kwargs {env_kwargs}: the {family!r} report of {what} sweeps its settings itself (see --help)"
         )
     chosen = family_arguments(args, _compare_families(), family, what)
+    chosen.env_kwargs = env_kwargs
     return int(importlib.import_module(COMPARE_FAMILIES[family]).run(chosen) or 0)

@@ -228,7 +228,9 @@ for _setting in (
         reference=("Dinkelbach-SCA",),
         applies=_energy,
         evaluation="energy",
-        plots=("EE against T, flights by speed, the Pareto curve (baselines.energy_figures)",),
+        compare="energy",
+        figures="energy",
+        plots=("EE against T, flights by speed, the Pareto curve (baselines.energy.figures)",),
     ),
     Setting(
         "multi-user random instances",
@@ -250,7 +252,9 @@ for _setting in (
             # ``baselines.mobility.track`` as a feedback law (agents.imitation.TrackExpert).
             expert="track",
             evaluation="moving",
-            plots=("R-bar against the user speed (baselines.mobility's figure)",),
+            compare="moving",
+            figures="moving",
+            plots=("R-bar against the user speed, the policies on the sweep's draws; a flight over the user's path",),
         )
         for env_id in ("RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0")
     ),

@@ -247,6 +247,8 @@ def test_a_core_only_install_runs_help_and_names_the_missing_extra(tmp_path):
         (["train", "--algo", "ppo"], agents),
         (["train", "--help"], agents),
         (["sca-scaling", "--draws", "1", "--out", "new/out"], "needs the baselines extra (no module 'cvxpy')"),
+        # Its families' options are the baselines extra's modules.
+        (["compare", "--env", "RisUavMultiUser-v0", "--out", "new/c"], 'pip install "ris-uav-env[baselines]"'),
         (["evaluate", "--model", str(PPO), "--json", "e/e.json"], 'pip install "ris-uav-env[agents,baselines]"'),
     ]
     for argv, message in cases:

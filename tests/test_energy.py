@@ -222,18 +222,23 @@ def test_weighted_sca_traces_the_trade_off(flights: list) -> None:
 
 
 def test_energy_scores_resume_keeps_the_scored_draws_and_scores_the_rest(tmp_path, capsys) -> None:
+    """``ris-uav compare`` of the energy setting: one record per T, resumable, never written over."""
     import json
 
-    from baselines import energy_scores
+    from agents.cli import main
 
-    full, part = tmp_path / "full.json", tmp_path / "part.json"
-    args = ["--T", "60", "--episodes", "2", "--seed-range", "validation"]
-    assert energy_scores.main([*args, "--out", str(full)]) == 0
-    record = json.loads(full.read_text())
+    setting = ["compare", "--env", "RisUav-v0", "--env-kwargs", "objective=energy_efficiency"]
+    args = [*setting, "--T", "60", "--draws", "2", "--seed-range", "validation"]
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert main([*args, "--out", str(full)]) == 0
+    record = json.loads((full / "scores_T60_validation.json").read_text())
+    assert record["T"] == 60 and record["seeds"] == [10000, 10001] and record["complete"]
     # A run stopped after its first draw, then resumed.
-    part.write_text(json.dumps({**record, "draws": record["draws"][:1], "complete": False}))
-    assert energy_scores.main([*args, "--out", str(part), "--resume"]) == 0
-    resumed = json.loads(part.read_text())
+    part.mkdir()
+    stopped = part / "scores_T60_validation.json"
+    stopped.write_text(json.dumps({**record, "draws": record["draws"][:1], "complete": False}))
+    assert main([*args, "--out", str(part), "--resume"]) == 0
+    resumed = json.loads(stopped.read_text())
     assert resumed["complete"] and resumed["earlier_runs"] == [record["meta"]]
     assert resumed["draws"][0] == record["draws"][0]
     for key in ("seed", "beats_all", "a_max"):
@@ -243,7 +248,14 @@ def test_energy_scores_resume_keeps_the_scored_draws_and_scores_the_rest(tmp_pat
             scored["energy_efficiency"], rel=1e-9
         )
     assert resumed["summary"]["methods"].keys() == record["summary"]["methods"].keys()
-    # Another setting's record is refused, unchanged.
-    before = part.read_text()
-    assert energy_scores.main(["--T", "80", *args[2:], "--out", str(part), "--resume"]) == 2
-    assert "not a record of these draws" in capsys.readouterr().err and part.read_text() == before
+    capsys.readouterr()
+    # Other draws' record is refused, unchanged; so is a run over it without --overwrite, and
+    # env kwargs the report does not take.
+    before = stopped.read_text()
+    assert main([*args, "--first", "1", "--out", str(part), "--resume"]) == 2
+    assert "not a record of these draws" in capsys.readouterr().err and stopped.read_text() == before
+    assert main([*args, "--out", str(part)]) == 2
+    assert "--overwrite" in capsys.readouterr().err and stopped.read_text() == before
+    bad = [*setting, "T=60", "--draws", "2", "--out", str(tmp_path / "bad")]
+    assert main(bad) == 2
+    assert "but T (--T)" in capsys.readouterr().err and not (tmp_path / "bad").exists()

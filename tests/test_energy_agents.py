@@ -18,7 +18,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents.policy import load_policy
 from baselines import energy
-from baselines.energy_scores import DINKELBACH, score_draw
+from baselines.energy.scores import DINKELBACH, score_draw
 from baselines.feasibility import is_feasible
 from ris_uav_env import Scenario, draw_flight
 from ris_uav_env.energy import acceleration_excess

@@ -54,7 +54,11 @@ BASELINES_RUN = """
 import numpy as np
 
 import baselines
-from baselines import bounds, compare, composition, energy, feasibility, heuristic, multiuser, multiuser_report, npb
+from baselines import bounds, compare, composition, energy, feasibility, heuristic, mobility, multiuser, npb
+from baselines.energy import figures, scores, timing
+from baselines.mobility import sweep
+import baselines.mobility.timing
+from baselines.multiuser import report
 from baselines import reproduce, scaling, sca, settings
 from ris_uav_env import Scenario, draw_flight
 
@@ -114,13 +118,22 @@ def test_no_module_imports_a_layer_above_it():
 
 def test_no_agents_module_or_command_is_named_after_a_setting():
     """One pipeline above the envs (issue 22): the settings' own files are in ``baselines``
-    (``multiuser.py``, ``variants.py``, ``energy.py``); ``agents`` and the commands are generic."""
+    (``variants.py``, and the packages ``multiuser/``, ``energy/``, ``mobility/``, whose command
+    modules are the generic commands' families); ``agents`` and the commands are generic."""
     from pathlib import Path
 
     from agents.cli import COMMANDS
 
-    words = ("multiuser", "variant", "generalist", "random", "energy", "bits", "csi")
-    root = Path(__file__).resolve().parents[1] / "agents"
-    named = [p.name for p in root.glob("*.py") if any(w in p.stem for w in words)]
+    words = ("multiuser", "variant", "generalist", "random", "energy", "bits", "csi", "mobility", "moving")
+    root = Path(__file__).resolve().parents[1]
+    named = [p.name for p in (root / "agents").glob("*.py") if any(w in p.stem for w in words)]
     named += [c for c in COMMANDS if any(w in c for w in words)]
     assert not named, named
+    own = {"variants", "multiuser", "energy", "mobility"}
+    outside = [
+        str(p.relative_to(root))
+        for p in (root / "baselines").rglob("*.py")
+        if any(w in part for part in p.relative_to(root / "baselines").with_suffix("").parts[-1:] for w in words)
+        and p.with_suffix("").name not in own
+    ]
+    assert not outside, outside

@@ -432,24 +432,44 @@ def test_baseline_inputs_are_checked() -> None:
 
 # -------------------------------------------------------------------------- commands
 def test_sweep_and_figure_commands(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
+    """``ris-uav compare`` and ``figures`` of a moving-users setting: the sweep's rows are the
+    baselines on the env's draws; the figure flies a policy on the very same draws."""
     import json
     from pathlib import Path
 
+    from agents.cli import main
+    from agents.evaluate import fly_moving
+    from agents.policy import load_policy
+    from baselines.mobility.sweep import draw
+
     out = Path(str(tmp_path))
-    argv = ["--settings", "paper", "--speeds", "2", "--T", "42", "--draws", "1", "--seed-range", "validation"]
-    assert bm.main(["sweep", *argv, "--out", str(out)]) == 0
-    record = json.loads((out / "sweep.json").read_text())
-    assert {r["method"] for r in record["rows"]} == set(bm.METHODS)
-    sc, channel, path = bm._draw("RisUav-v0", {}, 42.0, 2.0, record["seeds"][0])
-    open_loop = next(r for r in record["rows"] if r["method"] == "open loop")
-    assert open_loop["average_rate"] == bm.open_loop(sc, channel, path).average_rate
-    assert bm.main(["figure", "--sweep", str(out / "sweep.json"), "--out", str(out / "fig.png")]) == 0
-    assert (out / "fig.png").stat().st_size > 0
+    env_kwargs = ["T_range=(42,42)", "user_speed=1"]
+    setting = ["--env", "RisUavRandom-v0", "--env-kwargs", *env_kwargs]
+    argv = ["compare", *setting, "--speeds", "0", "2", "--draws", "2", "--seed-range", "validation"]
+    assert main([*argv, "--out", str(out / "sweep")]) == 0
+    record = json.loads((out / "sweep" / "sweep.json").read_text())
+    assert {r["method"] for r in record["rows"]} == set(bm.METHODS) and record["T"] == 42
+    assert record["env_kwargs"] == {"T_range": [42, 42], "user_speed": 1}
+    seed = record["seeds"][1]
+    sc, channel, path = draw("RisUavRandom-v0", {"T_range": (42, 42)}, 2.0, seed)
+    track = next(r for r in record["rows"] if (r["method"], r["speed"], r["seed"]) == ("track", 2.0, seed))
+    assert track["average_rate"] == bm.track(sc, channel, path).average_rate
+    model = "agents/pretrained/ppo-RisUavRandom-v0-moving.zip"
+    figure = ["figures", *setting, "--sweep", str(out / "sweep" / "sweep.json"), "--out", str(out / "fig")]
+    assert main([*figure, "--model", model, "--name", "PPO"]) == 0
+    assert (out / "fig" / "speed_sweep.png").stat().st_size > 0
+    flown = json.loads((out / "fig" / "speed_sweep.json").read_text())["agent_rows"]
+    assert [(r["speed"], r["seed"]) for r in flown] == [(v, s) for v in (0.0, 2.0) for s in record["seeds"]]
+    env = gym.make("RisUavRandom-v0", T_range=(42, 42), user_speed=2.0)
+    assert flown[-1]["average_rate"] == fly_moving(load_policy(model), env, record["seeds"][-1])[0]
+    capsys.readouterr()
     # An earlier run's files are kept unless asked; bad input is one line and status 2.
-    assert bm.main(["sweep", *argv, "--out", str(out)]) == 2
-    assert bm.main(["sweep", *argv[:-2], "--seed-range", "test", "--draws", "0", "--out", str(out / "x")]) == 2
+    assert main([*argv, "--out", str(out / "sweep")]) == 2
+    assert main([*argv[:-2], "--seed-range", "test", "--draws", "0", "--out", str(out / "x")]) == 2
+    assert main([*figure[:-1], str(out / "fig2"), "--model", "agents/pretrained/ppo-RisUav-v0.zip", "--name", "x"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 2 and all(line.startswith("python -m baselines.mobility sweep: error:") for line in err)
+    assert len(err) == 3 and all(line.startswith("ris-uav ") and ": error:" in line for line in err), err
+    assert "not a policy of RisUavRandom-v0 among moving users" in err[-1]
 
 
 def test_agent_evaluation_refuses_a_policy_of_fixed_users(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:

@@ -62,8 +62,10 @@ def test_the_env_kwargs_pick_the_setting(env_id, kwargs, name, evaluation):
 
 
 def test_a_family_a_setting_lacks_is_one_line():
-    setting = setting_of("RisUav-v0", {"objective": "energy_efficiency"})
-    with pytest.raises(ValueError, match=r"RisUav-v0 \(energy efficiency\): no compare registered for this setting"):
+    setting = setting_of("RisUavMultiUserRandom-v0")
+    with pytest.raises(
+        ValueError, match=r"RisUavMultiUserRandom-v0 \(multi-user random instances\): no compare registered"
+    ):
         family_of(setting, "compare")
 
 

@@ -53,6 +53,8 @@ PREFIXES = {
     "python -m baselines.variants": "variants",
     "python -m agents.energy_eval": "energy-eval",
     "python -m agents.mobility_eval": "mobility-eval",
+    "python -m baselines.energy_scores": "energy-scores",
+    "python -m baselines.mobility sweep": "mobility-sweep",
 }
 """How a recorded command starts -> the old subcommand it runs (None: the next word)."""
 
@@ -124,6 +126,25 @@ def new_command(command: str) -> list[str]:
             *(["--episodes", draws[0]] if draws else []),
             *(["--json", f"{out[0]}/agent.json"] * bool(out)),
         ]
+    if old == "energy-scores":
+        episodes, out, a_max = _pop(argv, "--episodes"), _pop(argv, "--out"), _pop(argv, "--a-max")
+        _pop(argv, "--resume", 0)
+        kwargs = ["objective=energy_efficiency", *([f"a_max={a_max[0]}"] if a_max else [])]
+        return [
+            "compare",
+            "--env",
+            "RisUav-v0",
+            "--env-kwargs",
+            *kwargs,
+            *argv,
+            *(["--draws", episodes[0]] if episodes else []),
+            *(["--out", str(Path(out[0]).parent)] if out else []),
+        ]
+    if old == "mobility-sweep":
+        (setting,), T = _pop(argv, "--settings", -1) or ["paper"], (_pop(argv, "--T") or ["100"])[0]
+        env, length = {"paper": ("RisUav-v0", f"T={T}"), "four-users": ("RisUavMultiUser-v0", f"T={T}"),
+                       "random": ("RisUavRandom-v0", f"T_range=({T},{T})")}[setting]  # fmt: skip
+        return ["compare", "--env", env, "--env-kwargs", length, "user_speed=1", *argv]
     if old == "imitate-multiuser":
         T = _pop(argv, "--T")
         return ["imitate", "--env", "RisUavMultiUser-v0", *argv, *(["--env-kwargs", f"T={T[0]}"] if T else [])]
@@ -143,6 +164,10 @@ def old_argv(command: str) -> list[str]:
         return ["-m", "agents.multiuser_figures", *argv]
     if old in ("energy-eval", "mobility-eval"):
         return ["-m", f"agents.{old.replace('-', '_')}", *argv]
+    if old == "energy-scores":
+        return ["-m", "baselines.energy_scores", *argv]
+    if old == "mobility-sweep":
+        return ["-m", "baselines.mobility", "sweep", *argv]
     return ["-m", "agents.cli", old, *argv]
 
 
@@ -328,6 +353,23 @@ SUBSETS: list[dict[str, Any]] = [
         "kind": whole("summary"),
         "before": "396084f",
     },
+    # compare, "energy" and "moving": the baselines' records of the energy and moving-users
+    # settings (their old commands came after the code before the generic commands)
+    {
+        "record": "results/energy/scores_T120_validation.json",
+        "set": {"--episodes": ["2"]},
+        "kind": by_draw_records("draws"),
+        "before": "0b3d7c7",
+    },
+    *(
+        {
+            "record": f"results/mobility/{setting}/sweep.json",
+            "set": {"--speeds": ["0", "2"], "--draws": ["2"]},
+            "kind": lambda doc: _keyed(doc["rows"], lambda r: (r["method"], r["speed"], r["seed"]), "rows"),
+            "before": "0b3d7c7",
+        }
+        for setting in ("paper", "four-users")
+    ),
     # reproduce: the paper's Fig. 3 with the generalist
     {
         "record": "results/fig3.json",
@@ -412,7 +454,8 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
     new = kept
     old = _models_present(old) or old
     for flag, values in entry["set"].items():
-        new = _set(new, {"--instances": "--episodes"}.get(flag, flag), *values)
+        renamed = {"--instances": "--episodes", **({"--episodes": "--draws"} if old_name == "energy-scores" else {})}
+        new = _set(new, renamed.get(flag, flag), *values)
         old = _set(old, flag, *values)
     committed = _load(record)
     result: dict[str, Any] = {"record": entry["record"], "command": command}
@@ -439,7 +482,13 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
     old_args = [
         "ris-uav",
         old_name,
-        *(_set(old, *stem) if old_name == "energy-eval" else _outputs(old, old_dir, record)),
+        *(
+            _set(old, *stem)
+            if old_name == "energy-eval"
+            else _set(old, "--out", str(old_dir / record.name))
+            if old_name == "energy-scores"
+            else _outputs(old, old_dir, record)
+        ),
     ]
     python_args = old_argv(shlex.join(old_args))
     if not old_draws:

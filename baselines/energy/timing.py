@@ -1,4 +1,4 @@
-"""``python -m baselines.energy_timing``: Dinkelbach-SCA (``baselines.energy``) against N, and
+"""``python -m baselines.energy.timing``: Dinkelbach-SCA (``baselines.energy``) against N, and
 the effect of the acceleration bound.
 
 Each timing is one ``dinkelbach_sca`` call (both default starts, heuristics and problem
@@ -166,8 +166,8 @@ def _markdown(doc: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.energy_timing``."""
-    return standalone("python -m baselines.energy_timing", configure, run, argv, __doc__)
+    """``python -m baselines.energy.timing``."""
+    return standalone("python -m baselines.energy.timing", configure, run, argv, __doc__)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""``python -m baselines.energy_figures``: the energy-efficiency figures of issue 23.
+"""``ris-uav figures --env RisUav-v0 --env-kwargs objective=energy_efficiency``: the
+energy-efficiency figures (the "energy" figures family of ``baselines.settings``).
 
 ``--figure flight`` (default): one draw's energy-efficient flights, with and without the
 acceleration bound: top views coloured by speed, and speed against slot. Solves
@@ -7,7 +8,7 @@ acceleration bound: top views coloured by speed, and speed against slot. Solves
 heuristic. Writes ``flight_T<T>_seed<seed>.png`` and ``.json``.
 
 ``--figure ee-vs-T``: EE against T for every method, one point per draw, from records of
-``python -m baselines.energy_scores`` (``--scores``, one per T) and, with ``--agents``, the
+``ris-uav compare`` (``--scores``, one per T) and, with ``--agents``, the
 trained policies of an energy record of ``ris-uav evaluate`` on draws of the same range
 (at their T). Writes ``ee_vs_T.png``, ``.json`` and ``.md`` (the table, and on how many draws
 Dinkelbach-SCA beats every heuristic).
@@ -27,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +38,6 @@ from ris_uav_env.records import (
     provenance,
     provenance_markdown,
     save_figure,
-    standalone,
     write_json,
     write_text,
 )
@@ -52,7 +51,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--figure", choices=FIGURES, default="flight", help="which figure (default: flight)")
     parser.add_argument("--T", type=float, default=None, help="flight time, s (default 120; draw: 740)")
     parser.add_argument("--seed", type=int, default=None, help="channel draw (default 0; draw: 10000, validation)")
-    parser.add_argument("--scores", type=Path, nargs="+", default=[], help="ee-vs-T: energy_scores records")
+    parser.add_argument("--scores", type=Path, nargs="+", default=[], help="ee-vs-T: score records of ris-uav compare")
     parser.add_argument("--agents", type=Path, default=None, help="ee-vs-T, draw: an energy record of ris-uav evaluate")
     parser.add_argument(
         "--prices", type=float, nargs="+", default=list(DEFAULT_PRICES), help="draw: lambda / EE* of the Pareto points"
@@ -186,12 +185,12 @@ def _read(path: Path, what: str) -> dict[str, Any]:
 def ee_vs_T(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from baselines.energy_scores import DINKELBACH
+    from baselines.energy.scores import DINKELBACH
 
     if not args.scores:
-        raise ValueError("--figure ee-vs-T needs --scores (records of python -m baselines.energy_scores)")
+        raise ValueError("--figure ee-vs-T needs --scores (score records of ris-uav compare)")
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
-    records = sorted((_read(p, "energy_scores") for p in args.scores), key=lambda r: r["T"])
+    records = sorted((_read(p, "score record") for p in args.scores), key=lambda r: r["T"])
     ranges = {r["seed_range"] for r in records}
     if len(ranges) != 1 or len({r["T"] for r in records}) != len(records):
         raise ValueError(f"--scores: expected one record per T, all of one seed range; got {sorted(ranges)}")
@@ -324,7 +323,7 @@ def one_draw(args: argparse.Namespace) -> int:
     import numpy as np
 
     from baselines import energy
-    from baselines.energy_scores import DINKELBACH, METHOD_NAMES
+    from baselines.energy.scores import DINKELBACH, METHOD_NAMES
     from ris_uav_env.energy import slot_speeds
     from ris_uav_env.phases import draw_flight
     from ris_uav_env.scenario import Scenario
@@ -341,7 +340,7 @@ def one_draw(args: argparse.Namespace) -> int:
         raise ValueError(f"--agents: its first draw is seed {agents['seeds'][0]} at T = {agents['T']:g} s")
     channel, _ = draw_flight(sc, seed)
     a_max = energy.acceleration_bound(sc)
-    earlier = _read(args.reuse, "energy_figures draw") if args.reuse is not None else None
+    earlier = _read(args.reuse, "draw record") if args.reuse is not None else None
     if earlier is not None and (earlier["T"], earlier["seed"], earlier["a_max"]) != (sc.T, seed, a_max):
         raise ValueError(
             f"--reuse: a record of T = {earlier['T']:g} s, seed {earlier['seed']}, a_max {earlier['a_max']}"
@@ -468,12 +467,3 @@ def one_draw(args: argparse.Namespace) -> int:
     write_json(out / f"{stem}.json", record)
     print(f"wrote {out / stem}_flights.png, _pareto.png, .json")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.energy_figures``."""
-    return standalone("python -m baselines.energy_figures", configure, run, argv, __doc__)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

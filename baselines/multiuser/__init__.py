@@ -44,7 +44,7 @@ user k's gains; ``multiuser.user_rates``).
 Every trajectory returned passes ``feasibility.check_feasible``. Lengths in m, rates in
 bps/Hz, times in s.
 
-Measured (``results/multiuser``, ``python -m baselines.multiuser_report``, default users,
+Measured (``results/multiuser``, ``ris-uav compare --env RisUavMultiUser-v0``, default users,
 K = 50 draws): at T = 740 s (N = 740, U = 4) BCD-SCA takes 5.4-5.8 s per draw alone in a
 process on this 2-core machine (draws 0, 1; 1.2-1.4 s from the heuristic start only), and
 16.6 s on average, 27 s at most, with two draws in parallel beside other jobs. Its kept
