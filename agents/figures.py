@@ -49,6 +49,13 @@ COLOURS = (("tab:cyan", "-", "*"), ("tab:orange", "--", "v"), ("tab:olive", "-."
 """Colours, lines and markers of the policies: none of the baselines' (``baselines.variants._figures``)."""
 
 
+MOVING_STYLES = {
+    "open loop": ("tab:blue", "-", "o"),
+    "track": ("tab:orange", "--", "s"),
+    "MPC": ("tab:green", "-.", "^"),
+    "genie": ("tab:red", ":", "D"),
+}
+"""Colours, lines and markers of the moving-users baselines (``baselines.mobility.METHODS``)."""
 REPORT_NAMES = ("BCD-SCA", "heuristic", "upper bound")
 HOVER_RADIUS_D = 0.2
 """A hover: consecutive positions within this fraction of D (one slot's largest move) of the
@@ -314,11 +321,13 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
                 cells.append(f"{at[name].mean() / at[ref].mean():.3f} ({int(wins.sum())} of {len(seeds)})")
         table.append(cells)
     fig, axes = plt.subplots(3, 1, figsize=(6.5, 14))
-    styles = {name: COLOURS[i % len(COLOURS)] for i, name in enumerate(args.name)}
+    styles = {**MOVING_STYLES, **{name: COLOURS[i % len(COLOURS)] for i, name in enumerate(args.name)}}
     for name in names:
-        colour, line, marker = styles.get(name, (None, "-", "o"))
+        colour, line, marker = styles[name]
         means = [summary[f"{s:g}"][name]["mean"] for s in speeds]
         axes[0].plot(speeds, means, color=colour, ls=line, marker=marker, label=name)
+        if name == "open loop":
+            continue  # its fall would flatten the online methods' ratios into one line
         # Paired with the genie on each draw: the draws' spread in channel and geometry cancels.
         axes[1].errorbar(
             speeds,
@@ -328,7 +337,7 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
         )  # fmt: skip
     axes[0].set_title(f"{env_id}: mean over {len(seeds)} {sweep['seed_range']} draws a speed")
     axes[0].set_ylabel(f"{label} (bps/Hz)")
-    axes[1].set_title("per draw, over the genie's (mean, 95% CI)")
+    axes[1].set_title("online methods, per draw over the genie's (mean, 95% CI)")
     axes[1].set_ylabel(f"{label} / genie's")
     for ax in axes[:2]:
         ax.set_xlabel("user speed (m/s)")
@@ -336,7 +345,7 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
         ax.legend(fontsize=8)
     ax = axes[2]
     for name in names:
-        colour, line, _ = styles.get(name, (None, "-", "o"))
+        colour, line, _ = styles[name]
         q = flights[name]
         ax.plot(q[:, 0], q[:, 1], color=colour, ls=line, lw=1.2, label=name)
     users = path.reshape(len(path), -1, 2)
