@@ -121,6 +121,12 @@ nav:
           - Moving ground users: results/mobility.md
           - "Record: one user, speed sweep": results/mobility/paper/sweep.md
           - "Record: four users, speed sweep": results/mobility/four-users/sweep.md
+          - "Figure table: one user, speed sweep": results/mobility/paper/speed_sweep.md
+          - "Figure table: four users, speed sweep": results/mobility/four-users/speed_sweep.md
+          - "Record: test sweep, random layouts": results/mobility/test-random/sweep.md
+          - "Record: the clone on the test sweep, random layouts": results/mobility/test-random/speed_sweep.md
+          - "Record: test sweep, paper geometry": results/mobility/test-paper/sweep.md
+          - "Record: the clone on the test sweep, paper geometry": results/mobility/test-paper/speed_sweep.md
           - "Record: compute": results/mobility/timing.md
           - "Record: PPO training": results/mobility/agent-train/README.md
           - "Record: PPO on the test range": results/mobility/agent-test/agent.md

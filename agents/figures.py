@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -359,7 +360,10 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.suptitle(f"Moving users, T = {sweep['T']:g} s", y=0.995)
+    kwargs = {k: v for k, v in sweep.get("env_kwargs", {}).items() if k != "user_speed"}
+    given = " ".join(f"{k}={v}".replace(" ", "") for k, v in kwargs.items())
+    title = textwrap.fill(f"Moving users, T = {sweep['T']:g} s" + (f"; env kwargs {given}" if given else ""), 70)
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     save_figure(fig, png, dpi=110)
     plt.close(fig)

@@ -632,6 +632,16 @@ def markdown(report: dict[str, Any]) -> str:
         *provenance_markdown(report),
         "",
         *(["The reruns of " + " and ".join(parts) + ", run side by side and joined here.", ""] if parts else []),
+        *(
+            [
+                "Records rerun later and put in the table in place of their earlier rows: "
+                + "; ".join(f"`{a['command']}` ({a['date_utc']})" for a in report["appended"])
+                + ".",
+                "",
+            ]
+            if report.get("appended")
+            else []
+        ),
         "Each committed record's command, mapped to the generic commands (`new_command`), rerun on a CI-sized",
         "subset of its draws (the first ones: `SUBSETS`; `$TMP`: a temporary folder), and compared on the draws",
         f"both hold with the committed record and with the old command run on the same subset at {report['before']}",
