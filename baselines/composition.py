@@ -20,17 +20,19 @@ baseline and the env agree by construction; ``served_rates`` evaluates the same 
 again from the phase model's functions (``phases.slot_rates`` per user), a check recorded
 with every draw. Rates in bps/Hz, lengths in m, times in s.
 
-``python -m baselines.composition --draws K --T 200 --out results/multiuser/composition``
-scores both methods over K validation draws (``seeds.validation_seeds``) against b and
-against eps and writes ``composition.json``, ``composition.md`` and ``composition.png``;
-``--env RisUavMultiUserRandom-v0`` does the same in random layouts (each draw's seed draws
-its users and RIS, then the channels: every design is made for the drawn layout).
+``ris-uav compare --env RisUavMultiUser-v0 --env-kwargs phase_bits=1 --draws K --T 200 --out
+results/multiuser/composition`` (the "composition" compare family of ``baselines.settings``, the
+report of the multi-user b-bit and CSI settings: ``phase_bits`` or ``csi_error`` in the env kwargs
+picks it, and the report sweeps ``--bits`` and ``--csi-errors`` itself) scores both methods over
+K validation draws (``seeds.validation_seeds``) against b and against eps and writes
+``composition.json``, ``composition.md`` and ``composition.png``; ``--env
+RisUavMultiUserRandom-v0`` does the same in random layouts (each draw's seed draws its users and
+RIS, then the channels: every design is made for the drawn layout).
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -43,7 +45,7 @@ from numpy.typing import NDArray
 
 import ris_uav_env  # noqa: F401  (registers the ids)
 from baselines.multiuser import Flight, MultiUserResult, bcd_sca, hover_heuristic
-from ris_uav_env.phases import slot_rates
+from ris_uav_env.phases import PHASE_ARGUMENTS, slot_rates
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -52,7 +54,6 @@ from ris_uav_env.records import (
     provenance,
     provenance_markdown,
     save_figure,
-    standalone,
     write_json,
     write_text,
 )
@@ -340,10 +341,9 @@ def plot(summary: dict[str, Any], meta: dict[str, Any], path: Path) -> None:
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--env", default=ENV_ID, choices=ENV_IDS, help=f"the setting (default {ENV_ID})")
     parser.add_argument("--draws", type=int, default=20, help="validation draws K (default 20)")
     parser.add_argument("--first", type=int, default=0, help="first validation draw: seed 10000 + FIRST (default 0)")
-    parser.add_argument("--T", type=float, default=200.0, help="flight time, s (default 200)")
+    parser.add_argument("--T", type=float, nargs="+", default=[200.0], help="flight time, s, one (default 200)")
     parser.add_argument("--bits", type=int, nargs="+", default=list(BITS), help=f"phase bits b (default {BITS})")
     parser.add_argument(
         "--csi-errors", type=float, nargs="+", default=list(CSI_ERRORS), help=f"NMSE eps (default {CSI_ERRORS})"
@@ -355,6 +355,19 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """The report of ``args.env`` (one of ``ENV_IDS``); its env kwargs only pick the setting
+    (phase arguments: the report sweeps b and eps itself)."""
+    other = sorted(set(args.env_kwargs) - set(PHASE_ARGUMENTS))
+    if other:
+        raise ValueError(
+            f"--env-kwargs {', '.join(other)}: the composition report sweeps --bits and --csi-errors"
+            " and takes --T; its env kwargs only pick it (phase_bits, csi_error)"
+        )
+    if args.env not in ENV_IDS:
+        raise ValueError(f"--env {args.env}: the composition report serves {', '.join(ENV_IDS)}")
+    if len(args.T) != 1:
+        raise ValueError(f"--T {' '.join(f'{T:g}' for T in args.T)}: the composition report takes one flight time")
+    args = argparse.Namespace(**{**vars(args), "T": args.T[0]})
     if args.draws < 2:
         raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")
     if not args.T > 0:
@@ -387,12 +400,3 @@ def run(args: argparse.Namespace) -> int:
     plot(summary, meta, paths[2])
     print(f"wrote {out}/composition.json, composition.md, composition.png")
     return 0
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.composition``."""
-    return standalone("python -m baselines.composition", configure, run, argv, __doc__)
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -154,6 +154,13 @@ def _moving_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any])
     return []
 
 
+def _composed_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """None as ``compare`` methods: ``baselines.composition`` flies BCD-SCA's and the hover
+    heuristic's designs (quantised after; made on the estimate) through the env, whose phase
+    model scores them; its report is the setting's ``compare``."""
+    return []
+
+
 def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """BCD-SCA and the cyclic hover heuristic of ``baselines.multiuser``."""
     from baselines.compare import FlightMethod
@@ -258,6 +265,22 @@ for _setting in (
         )
         for env_id in ("RisUav-v0", "RisUavRandom-v0", "RisUavMultiUser-v0")
     ),
+    *(
+        Setting(
+            f"multi-user {name} ({env_id})",
+            env_id,
+            _composed_baselines,
+            reference=(),
+            applies=applies,
+            compare="composition",
+            plots=("min rate against b and against eps: BCD-SCA and the hover heuristic (baselines.composition)",),
+        )
+        for env_id in ("RisUavMultiUser-v0", "RisUavMultiUserRandom-v0")
+        for name, applies in (
+            ("b-bit RIS", _has("phase_bits")),
+            ("imperfect CSI", lambda kwargs: bool(kwargs.get("csi_error"))),
+        )
+    ),
     Setting(
         "paper",
         "RisUav-v0",
@@ -283,7 +306,7 @@ for _setting in (
         "RisUavMultiUser-v0",
         _multiuser_baselines,
         reference=("BCD-SCA",),
-        # A b-bit or CSI multi-user setting needs its own baselines (BCD-SCA quantised after, on
+        # A b-bit or CSI multi-user setting has its own baselines (BCD-SCA quantised after, on
         # the estimate), moving users theirs (above).
         applies=_fixed_users_optimal_phases,
         expert="designs",

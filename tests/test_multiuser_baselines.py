@@ -257,13 +257,15 @@ def test_a_design_the_env_cannot_fly_is_refused() -> None:
 
 
 def test_composition_report_writes_its_files_and_refuses_a_used_out(tmp_path: Path, capsys) -> None:
-    from baselines import composition
+    """``ris-uav compare`` of the multi-user b-bit setting runs ``baselines.composition``."""
+    from agents.cli import main
 
     out = tmp_path / "composition"
-    argv = ["--draws", "2", "--T", "45", "--bits", "1", "--csi-errors", "0", "0.1", "--out", str(out)]
-    assert composition.main(argv) == 0
+    setting = ["compare", "--env", "RisUavMultiUser-v0", "--env-kwargs", "phase_bits=1"]
+    argv = [*setting, "--draws", "2", "--T", "45", "--bits", "1", "--csi-errors", "0", "0.1", "--out", str(out)]
+    assert main(argv) == 0
     record = json.loads((out / "composition.json").read_text())
-    assert record["seeds"] == [10000, 10001]
+    assert record["seeds"] == [10000, 10001] and record["env_id"] == "RisUavMultiUser-v0"
     assert set(record["summary"]["bits"]) == {"1", "continuous"} and set(record["summary"]["csi"]) == {"0", "0.1"}
     assert record["summary"]["largest relative gap env vs recomputed"] < 1e-9
     first = record["draws_records"][0]
@@ -273,11 +275,17 @@ def test_composition_report_writes_its_files_and_refuses_a_used_out(tmp_path: Pa
     assert "BCD-SCA" in (out / "composition.md").read_text()
     assert (out / "composition.png").read_bytes()[:4] == b"\x89PNG"
     before = (out / "composition.json").read_bytes()
-    assert composition.main(argv) == 2
+    capsys.readouterr()
+    assert main(argv) == 2
     assert "--overwrite" in capsys.readouterr().err
     assert (out / "composition.json").read_bytes() == before
-    for bad in (["--draws", "1"], ["--first", "19999"], ["--bits", "9"], ["--csi-errors", "-0.1"]):
-        assert composition.main([*argv[:-2], "--out", str(tmp_path / "bad"), *bad]) == 2
+    bad_cases = (["--draws", "1"], ["--first", "19999"], ["--bits", "9"], ["--csi-errors", "-0.1"], ["--T", "45", "60"])
+    for bad in bad_cases:
+        assert main([*argv[:-2], "--out", str(tmp_path / "bad"), *bad]) == 2
+    assert main([*setting, "T=45", "--draws", "2", "--out", str(tmp_path / "bad")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == len(bad_cases) + 1 and all(line.startswith("ris-uav compare: error:") for line in err), err
+    assert "its env kwargs only pick it" in err[-1]
     assert not (tmp_path / "bad").exists()
 
 

@@ -72,11 +72,12 @@ def test_a_family_a_setting_lacks_is_one_line():
 def test_an_unknown_id_is_one_line():
     with pytest.raises(ValueError, match=r"--env Bogus-v0: no setting registered for it \(baselines.settings has"):
         setting_of("Bogus-v0")
-    # BCD-SCA is no baseline of a b-bit multi-user downlink: that setting is not registered here.
+    # Users that move on random multi-user layouts are no setting (the env refuses them too).
     with pytest.raises(
-        ValueError, match=r"--env RisUavMultiUser-v0 --env-kwargs \{'phase_bits': 1\}: no setting of these env kwargs"
+        ValueError,
+        match=r"--env RisUavMultiUserRandom-v0 --env-kwargs \{'user_speed': 1\}: no setting of these env kwargs",
     ):
-        setting_of("RisUavMultiUser-v0", {"phase_bits": 1})
+        setting_of("RisUavMultiUserRandom-v0", {"user_speed": 1})
 
 
 def test_env_kwargs_are_json_or_key_value_items():

@@ -55,6 +55,7 @@ PREFIXES = {
     "python -m agents.mobility_eval": "mobility-eval",
     "python -m baselines.energy_scores": "energy-scores",
     "python -m baselines.mobility sweep": "mobility-sweep",
+    "python -m baselines.composition": "composition",
 }
 """How a recorded command starts -> the old subcommand it runs (None: the next word)."""
 
@@ -145,6 +146,9 @@ def new_command(command: str) -> list[str]:
         env, length = {"paper": ("RisUav-v0", f"T={T}"), "four-users": ("RisUavMultiUser-v0", f"T={T}"),
                        "random": ("RisUavRandom-v0", f"T_range=({T},{T})")}[setting]  # fmt: skip
         return ["compare", "--env", env, "--env-kwargs", length, "user_speed=1", *argv]
+    if old == "composition":
+        env = _pop(argv, "--env") or ["RisUavMultiUser-v0"]
+        return ["compare", "--env", env[0], "--env-kwargs", "phase_bits=1", *argv]
     if old == "imitate-multiuser":
         T = _pop(argv, "--T")
         return ["imitate", "--env", "RisUavMultiUser-v0", *argv, *(["--env-kwargs", f"T={T[0]}"] if T else [])]
@@ -168,6 +172,8 @@ def old_argv(command: str) -> list[str]:
         return ["-m", "baselines.energy_scores", *argv]
     if old == "mobility-sweep":
         return ["-m", "baselines.mobility", "sweep", *argv]
+    if old == "composition":
+        return ["-m", "baselines.composition", *argv]
     return ["-m", "agents.cli", old, *argv]
 
 
@@ -369,6 +375,16 @@ SUBSETS: list[dict[str, Any]] = [
             "before": "0b3d7c7",
         }
         for setting in ("paper", "four-users")
+    ),
+    # compare, "composition": the multi-user b-bit and CSI reports
+    *(
+        {
+            "record": f"results/multiuser/composition/{where}composition.json",
+            "set": {"--draws": ["2"], "--bits": ["1"], "--csi-errors": ["0.1"]},
+            "kind": by_draw_records("draws_records"),
+            "before": "0b3d7c7",
+        }
+        for where in ("", "random_layouts/")
     ),
     # reproduce: the paper's Fig. 3 with the generalist
     {
