@@ -11,8 +11,8 @@
   variant only. Only the T of ``--T`` (default 740 s, where the shipped policies are trained)
   gets the policies; the sweep's other T (100 s) keeps its baselines only. Writes
   ``bits_agents.png``, ``csi_agents.png`` and ``variants_agents.md``/``.json`` to ``--out``.
-* ``"schedule"`` (``RisUavMultiUser-v0``): the min user rate against T for every method, from
-  the baselines' record of ``ris-uav compare --env RisUavMultiUser-v0`` (``--baselines``) and
+* ``"schedule"`` (``RisUavMultiUser-v0``, ``RisUavMultiUserRandom-v0``): the min user rate against T
+  for every method, from the baselines' record of ``ris-uav compare --env ID`` (``--baselines``) and
   the records of ``ris-uav evaluate`` on its policies (``--evaluation``, each at its own T, on
   the same draws when the report ran on them), with 95% CIs. No solve, no flight.
 
@@ -107,7 +107,7 @@ def _variants_options(parser: argparse.ArgumentParser) -> None:
 
 def _schedule_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--baselines", type=Path, required=True, help="baselines.json of `ris-uav compare --env RisUavMultiUser-v0`"
+        "--baselines", type=Path, required=True, help="baselines.json of `ris-uav compare` (a multi-user setting)"
     )
     parser.add_argument(
         "--evaluation", type=Path, action="append", default=[], help="evaluation.json of ris-uav evaluate (repeatable)"
@@ -405,6 +405,8 @@ def _run_schedule(args: argparse.Namespace, setting: Any) -> int:
     out = args.out
     claim_outputs([out / "min_rate_vs_T.png", out / "min_rate_vs_T.md"], args.overwrite)
     baselines = json.loads(args.baselines.read_text())
+    if baselines.get("env_id", "RisUavMultiUser-v0") != setting.env_id:
+        raise ValueError(f"--baselines {args.baselines}: a record of {baselines['env_id']}; --env is {setting.env_id}")
     evaluations = [json.loads(p.read_text()) for p in args.evaluation]
     data = curves(baselines, evaluations)
     reference = data["BCD-SCA"]
@@ -431,7 +433,7 @@ def _run_schedule(args: argparse.Namespace, setting: Any) -> int:
             for T, v, m, h, rm, rh in zip(Ts, values, means, half, r_means, r_half, strict=True)
         ]
     seeds = sorted({r["seed"] for r in baselines["draws_records"]})
-    ax.set_title(f"{setting.env_id}, 4 users, {len(seeds)} draws (seeds {seeds[0]}-{seeds[-1]}), 95% CI", fontsize=9)
+    ax.set_title(f"{setting.env_id}, {len(seeds)} draws (seeds {seeds[0]}-{seeds[-1]}), 95% CI", fontsize=9)
     ax.set_ylabel(r"min user rate $\min_k \bar{R}_k$ (bps/Hz)")
     ax_ratio.set_title("the same draws, each method's min rate / BCD-SCA's (paired), 95% CI", fontsize=9)
     ax_ratio.set_ylabel("ratio to BCD-SCA (-)")

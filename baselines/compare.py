@@ -303,11 +303,12 @@ COMPARE_FAMILIES: dict[str, str] = {
     "energy": "baselines.energy.scores",
     "moving": "baselines.mobility.sweep",
     "composition": "baselines.composition",
+    "instances": "baselines.instances",
 }
 """``ris-uav compare``'s families (``Setting.compare``) -> the module with their ``configure`` and ``run``:
 the b-bit and CSI sweeps of ``RisUav-v0``; the multi-user baselines against T; Dinkelbach-SCA and
 its heuristics against T; the moving-users baselines against the user speed; the multi-user
-baselines against b and eps."""
+baselines against b and eps; SCA and the heuristic on drawn instances."""
 SWEEPS_ITS_SETTINGS = ("variants", "schedule")
 """The families whose report makes its envs itself: they take no env kwargs."""
 

@@ -247,7 +247,9 @@ for _setting in (
         applies=_fixed_users_optimal_phases,
         # "schedule" solves the layout each draw's reset installs.
         evaluation="schedule",
-        plots=("one draw's top views, slots coloured by served user",),
+        compare="schedule",
+        figures="schedule",
+        plots=("one draw's top views, slots coloured by served user", "min rate against T"),
     ),
     *(
         Setting(
@@ -299,6 +301,7 @@ for _setting in (
         reference=("JT&PB",),
         expert="hover",
         evaluation="instances",
+        compare="instances",
         plots=("histogram of the ratio to JT&PB", "the worst instances' trajectories"),
     ),
     Setting(

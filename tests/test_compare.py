@@ -99,3 +99,38 @@ def test_bad_inputs_raise() -> None:
         compare(sc, channel, [HeuristicMethod("odd", "sideways")], theta=theta)
     with pytest.raises(ValueError, match="M = 10"):
         compare(sc.replace(M=10), channel, [ScaMethod()])
+
+
+def test_compare_serves_the_random_instances_and_the_random_multiuser_layouts(tmp_path, capsys) -> None:
+    """``ris-uav compare`` of the two random-instance settings: each draw is the instance its
+    reset installs, scored by the setting's baselines."""
+    import json
+
+    import gymnasium as gym
+
+    from agents.cli import main
+    from baselines.composition import flight_of
+    from baselines.settings import setting_of
+
+    argv = ["compare", "--env", "RisUavRandom-v0", "--env-kwargs", "T_range=(50,60)", "--draws", "2"]
+    assert main([*argv, "--seed-range", "validation", "--out", str(tmp_path / "one")]) == 0
+    record = json.loads((tmp_path / "one" / "instances.json").read_text())
+    env = gym.make("RisUavRandom-v0", T_range=(50, 60))
+    draw = record["draws"][1]
+    env.reset(seed=draw["seed"])
+    sc = env.unwrapped.scenario
+    assert draw["T"] == sc.T and draw["w_G"] == list(sc.w_G)
+    results = compare(sc, env.unwrapped.channel, setting_of("RisUavRandom-v0").baselines({}, {}))
+    assert draw["methods"]["JT&PB"]["average_rate"] == results["JT&PB"].average_rate
+    assert (tmp_path / "one" / "instances.png").read_bytes()[:4] == b"\x89PNG"
+    argv = ["compare", "--env", "RisUavMultiUserRandom-v0", "--draws", "2", "--T", "45", "--jobs", "1"]
+    assert main([*argv, "--out", str(tmp_path / "mu")]) == 0
+    record = json.loads((tmp_path / "mu" / "baselines.json").read_text())
+    assert record["env_id"] == "RisUavMultiUserRandom-v0"
+    draws = record["draws_records"]
+    assert draws[0]["users"] != draws[1]["users"]
+    flight = flight_of(gym.make("RisUavMultiUserRandom-v0", T=45.0), draws[1]["seed"])
+    assert draws[1]["users"] == flight.users.tolist()
+    capsys.readouterr()
+    assert main(["compare", "--env", "RisUavRandom-v0", "--draws", "1", "--out", str(tmp_path / "bad")]) == 2
+    assert "at least 2 draws" in capsys.readouterr().err and not (tmp_path / "bad").exists()

@@ -62,11 +62,12 @@ def test_the_env_kwargs_pick_the_setting(env_id, kwargs, name, evaluation):
 
 
 def test_a_family_a_setting_lacks_is_one_line():
-    setting = setting_of("RisUavMultiUserRandom-v0")
+    # The multi-user b-bit report draws its own figure; no figures family is registered for it.
+    setting = setting_of("RisUavMultiUser-v0", {"phase_bits": 1})
     with pytest.raises(
-        ValueError, match=r"RisUavMultiUserRandom-v0 \(multi-user random instances\): no compare registered"
+        ValueError, match=r"RisUavMultiUser-v0 \(multi-user b-bit RIS \(RisUavMultiUser-v0\)\): no figures registered"
     ):
-        family_of(setting, "compare")
+        family_of(setting, "figures")
 
 
 def test_an_unknown_id_is_one_line():

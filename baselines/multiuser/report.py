@@ -1,17 +1,18 @@
-"""``ris-uav compare --env RisUavMultiUser-v0``: the max-min baselines of ``RisUavMultiUser-v0`` over draws.
+"""``ris-uav compare --env RisUavMultiUser-v0`` (or ``RisUavMultiUserRandom-v0``): the max-min
+baselines of a multi-user setting over draws (the "schedule" compare family).
 
-For each T (``--T``, default 740 s and 200 s) and each of K draws (draw k: seed ``seed + k``,
-the channels of ``env.reset(seed=seed + k)``, ``multiuser.draw``), on the default users
-(``ris_uav_env.multiuser.DEFAULT_USERS``): BCD-SCA, the cyclic hover heuristic and the upper
-bound of ``baselines.multiuser``. Reported per T: each method's mean min rate with its 95% CI
-(Student t over the draws, ``baselines.stats``), BCD-SCA's wall time per draw (mean, max),
-feasibility of every trajectory (``feasibility.is_feasible``), whether BCD-SCA >= the
-heuristic on every draw, the relaxed vs rounded gap (LP over fractional schedules on the
-returned trajectory, against the TDMA min rate) and the bound's tightness (BCD-SCA / bound).
-The draws run through ``baselines.executor`` (``--jobs`` processes, 2 by default). Outputs
-under ``--out`` (default a fresh folder under runs/; ``results/multiuser`` to commit):
-``baselines.md`` and ``baselines.json`` (every draw; trajectories and schedules of the first
-``--figure-draws`` draws).
+For each T (``--T``, default 740 s and 200 s) and each of K draws (draw k: seed ``seed + k``, the
+layout and channels of ``env.reset(seed=seed + k)``, ``composition.flight_of``: the default users
+``ris_uav_env.multiuser.DEFAULT_USERS`` of ``RisUavMultiUser-v0``, or the layout a random id draws):
+BCD-SCA, the cyclic hover heuristic and the upper bound of ``baselines.multiuser``. Reported per T:
+each method's mean min rate with its 95% CI (Student t over the draws, ``baselines.stats``),
+BCD-SCA's wall time per draw (mean, max), feasibility of every trajectory
+(``feasibility.is_feasible``), whether BCD-SCA >= the heuristic on every draw, the relaxed vs
+rounded gap (LP over fractional schedules on the returned trajectory, against the TDMA min rate) and
+the bound's tightness (BCD-SCA / bound). The draws run through ``baselines.executor`` (``--jobs``
+processes, 2 by default). Outputs under ``--out`` (default a fresh folder under runs/;
+``results/multiuser`` to commit): ``baselines.md`` and ``baselines.json`` (every draw; trajectories
+and schedules of the first ``--figure-draws`` draws).
 """
 
 from __future__ import annotations
@@ -38,23 +39,25 @@ T_VALUES: tuple[float, ...] = (740.0, 200.0)
 METHODS: tuple[str, ...] = ("BCD-SCA", "heuristic", "upper bound")
 
 
-def draw_task(T: float, seed: int, keep_paths: bool) -> dict[str, Any]:
-    """One draw at one T: the setting's baselines (``baselines.settings``: BCD-SCA, the
-    heuristic) and the bound (rates in bps/Hz, times in s)."""
+def draw_task(T: float, seed: int, keep_paths: bool, env_id: str = "RisUavMultiUser-v0") -> dict[str, Any]:
+    """One draw of ``env_id`` at one T: the setting's baselines (``baselines.settings``: BCD-SCA,
+    the heuristic) and the bound (rates in bps/Hz, times in s); a random id's drawn layout too."""
+    import gymnasium as gym
+
     from baselines import multiuser as mu
+    from baselines.composition import flight_of
     from baselines.feasibility import is_feasible
     from baselines.settings import setting_of
-    from ris_uav_env.multiuser import DEFAULT_USERS
-    from ris_uav_env.scenario import Scenario
 
-    sc = Scenario(T=float(T))
-    users = np.array(DEFAULT_USERS)
-    flight = mu.Flight(sc, users, mu.draw(seed, sc, users))
+    flight = flight_of(gym.make(env_id, T=float(T)), seed)
+    sc = flight.scenario
     began = time.perf_counter()
     bound = mu.upper_bound(flight)
     bound_time = time.perf_counter() - began
-    designs = [method.design(flight) for method in setting_of("RisUavMultiUser-v0").baselines({}, {})]
+    designs = [method.design(flight) for method in setting_of(env_id).baselines({}, {})]
     record: dict[str, Any] = {"T": T, "seed": seed, "upper bound": bound, "upper bound wall_time_s": bound_time}
+    if env_id != "RisUavMultiUser-v0":
+        record["users"] = flight.users.tolist()
     for result in designs:
         entry: dict[str, Any] = {
             "min_rate": result.min_rate,
@@ -127,10 +130,12 @@ def _fmt(s: dict[str, float], digits: int = 4) -> str:
 
 
 def report_markdown(summary: dict[str, Any], meta: dict[str, Any]) -> str:
-    lines = ["# Max-min baselines of RisUavMultiUser-v0 (issue 13)", "", *provenance_markdown(meta), ""]
+    env_id = meta.get("env_id", "RisUavMultiUser-v0")
+    layout = "the 4 default users" if env_id == "RisUavMultiUser-v0" else "the layout each draw's reset draws"
+    lines = [f"# Max-min baselines of {env_id}", "", *provenance_markdown(meta), ""]
     lines += [
         f"K = {meta['draws']} draws per T (seeds {meta['seed']}..{meta['seed'] + meta['draws'] - 1}, the channels "
-        "of `env.reset(seed=s)`), the 4 default users, TDMA with the RIS aligned to the served user. Min rate "
+        f"of `env.reset(seed=s)`), {layout}, TDMA with the RIS aligned to the served user. Min rate "
         "min_k Rbar_k in bps/Hz, mean ± 95% CI (Student t over the draws). Methods: `baselines.multiuser` "
         "(BCD-SCA, the cyclic hover heuristic, the certified LP upper bound over the reachable sets). "
         f"Wall times per draw with {meta['jobs']} worker processes on a shared machine (other jobs running); "
@@ -220,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.out if args.out is not None else fresh_run_dir("multiuser")
     claim_outputs([out / "baselines.json", out / "baselines.md"], args.overwrite)
     executor = Executor(jobs=args.jobs)
-    tasks = [(T, args.seed + k, k < args.figure_draws) for T in args.T for k in range(args.draws)]
+    tasks = [(T, args.seed + k, k < args.figure_draws, args.env) for T in args.T for k in range(args.draws)]
     began = time.perf_counter()
     done = [0]
 
@@ -231,6 +236,7 @@ def run(args: argparse.Namespace) -> int:
     records = executor.map(draw_task, tasks, progress)
     meta = {
         **provenance(getattr(args, "command_line", None)),
+        "env_id": args.env,
         "draws": args.draws,
         "seed": args.seed,
         "T": args.T,
