@@ -142,6 +142,8 @@ def record_path(out: Path, T: float, seed_range: str) -> Path:
 
 def run(args: argparse.Namespace) -> int:
     scenarios = [scenario_of(args.env_kwargs, T) for T in args.T]
+    # ``a_max=None`` flies unbounded, as the env does; otherwise the scenario's or the objective's bound.
+    a_max = None if "a_max" in args.env_kwargs and args.env_kwargs["a_max"] is None else energy.FROM_SCENARIO
     seeds = scored_seeds(args.seed_range, args.draws, args.first)
     paths = [record_path(args.out, sc.T, args.seed_range) for sc in scenarios]
     if args.resume:
@@ -154,13 +156,13 @@ def run(args: argparse.Namespace) -> int:
         earlier: list[dict[str, Any]] = []
         spent = 0.0
         if args.resume and path.exists():
-            old = _resumed(path, sc.T, args.seed_range, seeds, energy.acceleration_bound(sc))
+            old = _resumed(path, sc.T, args.seed_range, seeds, energy.acceleration_bound(sc, a_max))
             draws = old["draws"]
             earlier = [*old.get("earlier_runs", []), old["meta"]]
             spent = old["wall_time_s"]
         began = time.perf_counter()
         for seed in seeds[len(draws) :]:
-            draws.append(score_draw(sc, seed))
+            draws.append(score_draw(sc, seed, a_max))
             record = {
                 "meta": meta,
                 **({"earlier_runs": earlier} if earlier else {}),
