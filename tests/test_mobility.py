@@ -481,3 +481,18 @@ def test_agent_evaluation_refuses_a_policy_of_fixed_users(tmp_path: object, caps
     argv = ["evaluate", "--model", str(model), "--env", "RisUav-v0", "--env-kwargs", "user_speed=1"]
     assert main([*argv, "--json", str(Path(str(tmp_path)) / "agent.json")]) == 2
     assert "not trained among moving users" in capsys.readouterr().err
+
+
+def test_timing_command_tables_the_sweeps_and_times_four_user_mpc(tmp_path: object) -> None:
+    import json
+    from pathlib import Path
+
+    from baselines.mobility import timing
+
+    out = Path(str(tmp_path)) / "timing.md"
+    sweeps = ["results/mobility/paper/sweep.json", "results/mobility/four-users/sweep.json"]
+    assert timing.main(["--k", "300", "--sweep", *sweeps, "--out", str(out)]) == 0
+    record = json.loads(out.with_suffix(".json").read_text())
+    assert record["sweep"] == sweeps and [r["k"] for r in record["N740"]] == [300]
+    text = out.read_text()
+    assert "| four-users | MPC |" in text and "Smallest measured k under 5 minutes a flight" in text

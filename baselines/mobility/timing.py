@@ -49,7 +49,13 @@ def run(args: argparse.Namespace) -> int:
             {"k": k, "wall_time_s": result.wall_time_s, "plans": result.plans, "min_rate": result.average_rate}
         )
         print("N = 740 MPC", long_runs[-1], flush=True)
-    record = {**provenance(args.command_line), "sweep": args.sweep, "seed": seed, "speed": 3.0, "N740": long_runs}
+    record = {
+        **provenance(args.command_line),
+        "sweep": [str(p) for p in args.sweep],
+        "seed": seed,
+        "speed": 3.0,
+        "N740": long_runs,
+    }
     write_json(json_path, record)
     table = []
     for setting in dict.fromkeys(r["setting"] for r in sweep["rows"]):
@@ -65,9 +71,9 @@ def run(args: argparse.Namespace) -> int:
         "",
         *provenance_markdown(record),
         "",
-        f"Per flight of the sweeps ({', '.join(args.sweep)}, T = {sweep['T']:g} s, one slot a second), mean over"
-        " their draws and"
-        " speeds, on this shared 2-core machine (other jobs ran beside it: times are upper bounds).",
+        f"Per flight of the sweeps ({', '.join(map(str, args.sweep))}, T = {sweep['T']:g} s, one slot a second),"
+        " mean over their draws and speeds, on this shared 2-core machine (other jobs ran beside it: times are"
+        " upper bounds).",
         "",
         *markdown_table(["setting", "method", "s / flight", "s / decision", "plans / flight"], table),
         "",
