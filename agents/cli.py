@@ -23,7 +23,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "imitate": ("agents.imitation", "clone a policy of any setting (--env) by DAgger from its expert"),
     "compare": (
         "baselines.compare",
-        "a setting's optimiser baselines (--env): the b-bit/CSI sweeps, BCD-SCA against T",
+        "a setting's optimiser baselines (--env): the b-bit/CSI sweeps, BCD-SCA against T, b and eps,"
+        " EE against T, R-bar against the user speed, instances",
     ),
     "figures": ("agents.figures", "a setting's report figures (--env) from committed records, with trained policies"),
     "reproduce": ("agents.reproduce", "reproduce the paper's Figs. 2 and 3 (SCA, T/NPB, HT, upper bound)"),
