@@ -56,6 +56,7 @@ PREFIXES = {
     "python -m baselines.energy_scores": "energy-scores",
     "python -m baselines.mobility sweep": "mobility-sweep",
     "python -m baselines.composition": "composition",
+    "python -m baselines.energy_figures": "energy-figures",
 }
 """How a recorded command starts -> the old subcommand it runs (None: the next word)."""
 
@@ -146,6 +147,8 @@ def new_command(command: str) -> list[str]:
         env, length = {"paper": ("RisUav-v0", f"T={T}"), "four-users": ("RisUavMultiUser-v0", f"T={T}"),
                        "random": ("RisUavRandom-v0", f"T_range=({T},{T})")}[setting]  # fmt: skip
         return ["compare", "--env", env, "--env-kwargs", length, "user_speed=1", *argv]
+    if old == "energy-figures":
+        return ["figures", "--env", "RisUav-v0", "--env-kwargs", "objective=energy_efficiency", *argv]
     if old == "composition":
         env = _pop(argv, "--env") or ["RisUavMultiUser-v0"]
         return ["compare", "--env", env[0], "--env-kwargs", "phase_bits=1", *argv]
@@ -174,6 +177,8 @@ def old_argv(command: str) -> list[str]:
         return ["-m", "baselines.mobility", "sweep", *argv]
     if old == "composition":
         return ["-m", "baselines.composition", *argv]
+    if old == "energy-figures":
+        return ["-m", "baselines.energy_figures", *argv]
     return ["-m", "agents.cli", old, *argv]
 
 
@@ -386,6 +391,13 @@ SUBSETS: list[dict[str, Any]] = [
         }
         for where in ("", "random_layouts/")
     ),
+    # figures, "energy": EE against T from the committed score records (no solve)
+    {
+        "record": "results/energy/ee_vs_T.json",
+        "set": {},
+        "kind": lambda doc: {(leaf, None): v for leaf, v in _leaves({k: doc[k] for k in doc if k != "meta"}).items()},
+        "before": "0b3d7c7",
+    },
     # reproduce: the paper's Fig. 3 with the generalist
     {
         "record": "results/fig3.json",
