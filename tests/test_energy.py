@@ -257,7 +257,8 @@ def test_energy_scores_resume_keeps_the_scored_draws_and_scores_the_rest(tmp_pat
     assert main([*args, "--out", str(part)]) == 2
     assert "--overwrite" in capsys.readouterr().err and stopped.read_text() == before
     # ``a_max=None`` is the env's unbounded flight, not the objective's default bound.
-    free = [*setting, "a_max=None", *args[5:], "--draws", "1", "--out", str(tmp_path / "free")]
+    free = [*setting, "a_max=None", "--T", "60", "--draws", "1", "--seed-range", "validation"]
+    free += ["--out", str(tmp_path / "free")]
     assert main(free) == 0
     assert json.loads((tmp_path / "free" / "scores_T60_validation.json").read_text())["draws"][0]["a_max"] is None
     bad = [*setting, "T=60", "--draws", "2", "--out", str(tmp_path / "bad")]

@@ -40,8 +40,8 @@ METHODS: tuple[str, ...] = ("BCD-SCA", "heuristic", "upper bound")
 
 
 def draw_task(T: float, seed: int, keep_paths: bool, env_id: str = "RisUavMultiUser-v0") -> dict[str, Any]:
-    """One draw of ``env_id`` at one T: the setting's baselines (``baselines.settings``: BCD-SCA,
-    the heuristic) and the bound (rates in bps/Hz, times in s); a random id's drawn layout too."""
+    """One draw of ``env_id`` at one T: its users' layout (m), the setting's baselines
+    (``baselines.settings``: BCD-SCA, the heuristic) and the bound (rates in bps/Hz, times in s)."""
     import gymnasium as gym
 
     from baselines import multiuser as mu
@@ -55,9 +55,8 @@ def draw_task(T: float, seed: int, keep_paths: bool, env_id: str = "RisUavMultiU
     bound = mu.upper_bound(flight)
     bound_time = time.perf_counter() - began
     designs = [method.design(flight) for method in setting_of(env_id).baselines({}, {})]
-    record: dict[str, Any] = {"T": T, "seed": seed, "upper bound": bound, "upper bound wall_time_s": bound_time}
-    if env_id != "RisUavMultiUser-v0":
-        record["users"] = flight.users.tolist()
+    record: dict[str, Any] = {"T": T, "seed": seed, "users": flight.users.tolist(), "upper bound": bound}
+    record["upper bound wall_time_s"] = bound_time
     for result in designs:
         entry: dict[str, Any] = {
             "min_rate": result.min_rate,
