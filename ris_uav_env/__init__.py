@@ -4,6 +4,7 @@ Importing the package registers ``RisUav-v0`` and ``RisUavRandom-v0`` (``variant
 The package needs only gymnasium and numpy; it imports neither ``baselines`` nor ``agents``.
 """
 
+from ris_uav_env._xp import namespace as array_namespace
 from ris_uav_env.channel import Channel, ChannelBatch, draw_channel, gains, optimal_phases
 from ris_uav_env.env import RisUavEnv, RisUavRandomEnv
 from ris_uav_env.instances import FixedInstance, InstanceSampler, UniformInstances
@@ -40,6 +41,7 @@ __all__ = [
     "Scenario",
     "UniformInstances",
     "Variant",
+    "array_namespace",
     "average_rate",
     "draw_channel",
     "draw_flight",

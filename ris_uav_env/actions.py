@@ -24,8 +24,9 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from ris_uav_env._xp import namespace
 from ris_uav_env.flight import clip_action
-from ris_uav_env.registry import lookup
+from ris_uav_env.registry import BACKENDS, lookup
 
 Decoder = Callable[[Any], tuple[float, float, int, bool]]
 """``decode(action) -> (a_x, a_y, served, clipped)`` for one flight."""
@@ -48,9 +49,18 @@ class ActionModel(ABC):
         """The single env's reader of one action: Python floats, an int user."""
 
     @abstractmethod
+    def select(self, a: Any) -> tuple[Any, Any, Any]:
+        """``(a_x, a_y, served)`` of actions ``a`` (..., size) already clipped to the Box: the
+        moves (units of D) and the served users (None: user 0 everywhere). NumPy arrays, and
+        JAX arrays where the model runs on JAX (``backends``): the functional backend decodes
+        through it, the vector env too (``decode_batch``)."""
+
     def decode_batch(self, actions: Any, K: int, U: int) -> tuple[NDArray, NDArray, Any, Any]:
         """``(a_x, a_y, served, clipped)`` of K actions: (K,) moves, (K,) served users (None:
         user 0 everywhere), and ``flight.clip_action``'s mask (None where none was clipped)."""
+        a, clipped = clip_action(actions, batch_shape=(K,), size=self.size(U))
+        a_x, a_y, served = self.select(a)
+        return a_x, a_y, served, clipped
 
 
 _F32 = np.dtype(np.float32)
@@ -73,6 +83,8 @@ def move_action(action: Any) -> tuple[float, float, int, bool]:
 class MoveAction(ActionModel):
     """The move only; the one user is served in every slot."""
 
+    backends = BACKENDS
+
     name = "move"
 
     def size(self, U: int) -> int:
@@ -84,9 +96,8 @@ class MoveAction(ActionModel):
         self.size(U)
         return move_action
 
-    def decode_batch(self, actions: Any, K: int, U: int) -> tuple[NDArray, NDArray, Any, Any]:
-        a, clipped = clip_action(actions, batch_shape=(K,))
-        return a[:, 0], a[:, 1], None, clipped
+    def select(self, a: Any) -> tuple[Any, Any, Any]:
+        return a[..., 0], a[..., 1], None
 
 
 def schedule_action(size: int, action: Any) -> tuple[float, float, int, bool]:
@@ -111,6 +122,8 @@ def schedule_action(size: int, action: Any) -> tuple[float, float, int, bool]:
 class MoveScheduleAction(ActionModel):
     """The move, then one score per user; the argmax is served."""
 
+    backends = BACKENDS
+
     name = "move+schedule"
 
     def size(self, U: int) -> int:
@@ -119,9 +132,9 @@ class MoveScheduleAction(ActionModel):
     def decoder(self, U: int) -> Decoder:
         return functools.partial(schedule_action, 2 + U)
 
-    def decode_batch(self, actions: Any, K: int, U: int) -> tuple[NDArray, NDArray, Any, Any]:
-        a, clipped = clip_action(actions, batch_shape=(K,), size=2 + U)
-        return a[:, 0], a[:, 1], np.argmax(a[:, 2:], axis=1), clipped
+    def select(self, a: Any) -> tuple[Any, Any, Any]:
+        # The lowest index on a tie, in NumPy and JAX alike.
+        return a[..., 0], a[..., 1], namespace(a).argmax(a[..., 2:], axis=-1)
 
 
 ACTION_MODELS: dict[str, ActionModel] = {}

@@ -66,18 +66,34 @@ def transition(
     gamma = snr(x, y, d_UG, d_UR, n)
     r = rate(gamma)
     last = n == N
+    x_next, y_next, projected, violated = advance(scenario, x, y, n, N, a_x, a_y, previous, last)
+    return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated
+
+
+def advance(
+    scenario: Any, x: Any, y: Any, n: Any, N: Any, a_x: Any, a_y: Any, previous: Any = None, last: Any = None
+) -> tuple[Any, Any, Any, Any]:
+    """The move of slot n: q[n+1] from q[n] = (x, y) and the action (a_x, a_y) (units of D),
+    under constraint (1) and, where ``scenario.a_max`` is set, the acceleration bound.
+
+    The one move of every flight: ``transition`` serves the slot and then calls it, and
+    ``RisUavVectorEnv.fly`` (moves without rates) calls it alone. Returns ``(x_next, y_next,
+    projected, accel_violated)``; where ``last`` (n = N, computed when None) the flight is over
+    and keeps its position.
+    """
+    if last is None:
+        last = n == N
     if type(last) is bool:
         # One flight, or K flights in lockstep.
         if last:
             none = _none_projected(x)
-            return r, gamma, d_UG, d_UR, x, y, none, last, none
-        D = scenario.D
-        x_F, y_F = scenario.q_F
+            return x, y, none, none
         if scenario.a_max is not None:
-            x_next, y_next, projected, violated = _bounded(scenario, x, y, a_x, a_y, n, N, previous)
-            return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated
+            return _bounded(scenario, x, y, a_x, a_y, n, N, previous)
+        x_F, y_F = scenario.q_F
+        D = scenario.D
         x_next, y_next, projected = move(x, y, a_x, a_y, D, x_F, y_F, (N - n) * D)
-        return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, False if type(x) is float else _none_projected(x)
+        return x_next, y_next, projected, False if type(x) is float else _none_projected(x)
     x_F, y_F = scenario.q_F
     D = scenario.D
     xp = ops(x)
@@ -92,7 +108,7 @@ def transition(
         y_next = xp.where(last, y, y_next)
         projected = projected & ~last
         violated = violated & ~last
-    return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated
+    return x_next, y_next, projected, violated
 
 
 def _bounded(scenario: Any, x: Any, y: Any, a_x: Any, a_y: Any, n: Any, N: Any, previous: Any) -> tuple[Any, ...]:

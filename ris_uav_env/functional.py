@@ -67,17 +67,19 @@ from ris_uav_env.multiuser import _aligned_at, user_snr
 from ris_uav_env.objectives import received
 from ris_uav_env.observation import FlightConstants
 from ris_uav_env.phases import (
-    DiscretePhases,
     EstimatedCsiPhases,
     EstimatedDiscretePhases,
     OptimalPhases,
     RandomPhases,
-    ZeroPhases,
     _snr_aligned_at,
     nlos_amplitude,
 )
+from ris_uav_env.registry import require_backend
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
+
+PART_KINDS = ("instance sampler", "action model", "phase model", "objective", "observation model")
+"""The parts of ``variants.Variant.build``, in its order."""
 
 STATIC_FIELDS = ("q_0", "q_F", "D", "delta_t", "v_max", "M", "d_over_lambda", "a_max", "rotary_wing", "span")
 """``Scenario`` fields that stay Python values: they fix the array shapes (M), the moves and the
@@ -280,12 +282,10 @@ class FunctionalRisUav:
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self.observer = parts
         model = self.phase_model
-        offered = (OptimalPhases, DiscretePhases, EstimatedCsiPhases, EstimatedDiscretePhases, RandomPhases, ZeroPhases)
-        if not isinstance(model, offered):
-            raise ValueError(
-                f"phase_mode={model.name!r}: the functional env runs the built-in phase models only (optimal,"
-                " random, zero, phase_bits, csi_error), not a PhaseModel of its own"
-            )
+        # Each part says whether it traces under JAX; one that does not is refused here, in one
+        # line naming it, rather than run wrongly (``registry.backends_of``).
+        for kind, part in zip(PART_KINDS, parts, strict=True):
+            require_backend(part, kind, "jax", f"variant {self.variant.name!r}")
         self.base = self.sampler.base
         self.bounded = self.base.a_max is not None
         """Whether the moves obey the acceleration bound a_max (``motion.bounded_move``)."""
@@ -700,13 +700,15 @@ class FunctionalRisUav:
         # Gymnasium's convention for Box actions (``flight.clip_action``): clip, and say so.
         clipped = jnp.any(jnp.abs(a) > 1.0)
         a = jnp.clip(a, -1.0, 1.0)
-        served = jnp.argmax(a[2:]) if self.multi else jnp.asarray(0)
+        # The setting's action model reads the move and the served user, as in the NumPy envs.
+        a_x, a_y, served = self.action_model.select(a)
+        served = jnp.asarray(0) if served is None else served
         link_sc, snr = self._served(sc, params, state, served)
         x_n, y_n, n = state.x, state.y, state.n
         # The last move q[n] - q[n-1] (0 in slot 1, where ``bounded_move`` leaves the move free).
         previous = (state.dx, state.dy) if self.bounded else None
         r, gamma, d_UG, d_UR, x, y, projected, last, violated = transition(
-            link_sc, snr, x_n, y_n, n, instance.N, a[0], a[1], previous
+            link_sc, snr, x_n, y_n, n, instance.N, a_x, a_y, previous
         )
         # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (``energy``'s convention).
         x_F, y_F = self.base.q_F
@@ -715,7 +717,7 @@ class FunctionalRisUav:
         delta_t = self.base.delta_t
         energy = slot_energy(self.base.rotary_wing.array_power, x_to - x_n, y_to - y_n, delta_t)
         E = state.E + energy
-        if self.objective.per_slot:
+        if self.objective.per_slot and not self.multi:
             S, reward = state.S, r
         else:
             per_joule = (state.E, E, instance.T) if self.objective.per_joule else None
@@ -797,9 +799,11 @@ class FunctionalRisUav:
         per-slot objectives), ``energy_total`` (J) and ``user_rates`` / ``objective``."""
         instance = params.instance if state.instance is None else state.instance
         out: dict[str, Any] = {"energy_total": state.E}
-        if self.objective.per_slot:
+        # The keys of the NumPy env's last info (``RisUavEnv._summary``): R-bar of every one-user
+        # flight whatever its objective, the users' rates where they are received.
+        if self.objective.per_slot or not self.multi:
             out["average_rate"] = state.total_rate / instance.N
-        else:
+        if self.multi or not self.objective.per_slot:
             out["user_rates"] = state.S
             out["objective"] = self.objective.score(state.S, state.E, instance.T)
         return out

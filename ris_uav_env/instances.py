@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ris_uav_env.registry import unknown_keys
+from ris_uav_env.registry import BACKENDS, unknown_keys
 from ris_uav_env.scenario import Scenario
 
 
@@ -73,6 +73,8 @@ class InstanceSampler(ABC):
 
 class FixedInstance(InstanceSampler):
     """Every flight in ``base``: the paper's ``RisUav-v0``. Draws nothing."""
+
+    backends = BACKENDS
 
     def __init__(self, base: Scenario) -> None:
         self.base = base
@@ -153,6 +155,8 @@ class UniformInstances(InstanceSampler):
     The draw order from the generator is T, x_G, y_G, x_R, z_R; pinned fields are drawn too
     (and then replaced), so pinning one field leaves the others' draws unchanged.
     """
+
+    backends = BACKENDS
 
     varying = ("T", "N", "w_G", "w_R", "z_R")
     pinnable = PINNABLE

@@ -102,12 +102,23 @@ def _project(
     if not may_hold(xp, corner):
         return c_x, c_y
 
-    # Intersection of the circles |z - q[n]| = D and |z - qF| = reach.
+    # Intersection of the circles |z - q[n]| = D and |z - qF| = reach, at ``along`` from q[n]
+    # towards qF and ``half`` to either side. Written through the overlap s = reach + D - d, which
+    # is small where the corner is ill-conditioned: D - along = s (reach + d - D) / (2 d), and
+    # half^2 = (D - along)(D + along), with no difference of the large squares reach^2 and d^2.
     g_x = x_F - x
     g_y = y_F - y
     d = xp.maximum(xp.sqrt(g_x * g_x + g_y * g_y), _TINY)
-    along = (D * D - reach * reach + d * d) / (2 * d)
-    half = xp.sqrt(xp.maximum(D * D - along * along, 0.0))
+    overlap = reach + D - d
+    short = overlap * (reach + d - D) / (2 * d)
+    along = D - short
+    # A UAV projected onto disk(qF, reach) in the last slot is at reach + D = d from qF up to the
+    # rounding of its coordinates: the circles are tangent and the lens is one point. There the
+    # square root would turn that rounding e into sqrt(2 D e) (4 cm in float32 at 500 m, the
+    # float32 drift of the functional backend; 1e-7 m in float64), so within a few units of d's
+    # last place the corner is the tangent point.
+    tangent = overlap <= _TANGENT_ULPS * _eps(d) * d
+    half = xp.where(tangent, 0.0, xp.sqrt(xp.maximum(short * (2 * D - short), 0.0)))
     b_x = x + along * g_x / d
     b_y = y + along * g_y / d
     k1_x = b_x - half * g_y / d
@@ -118,6 +129,16 @@ def _project(
     k_x = xp.where(first, k1_x, k2_x)
     k_y = xp.where(first, k1_y, k2_y)
     return xp.where(corner, k_x, c_x), xp.where(corner, k_y, c_y)
+
+
+_TANGENT_ULPS = 4.0
+"""How many units in the last place of d an overlap of the lens's circles may be and count as
+tangent (``_project``)."""
+
+
+def _eps(d: Any) -> float:
+    """The machine epsilon of ``d``'s float type (a Python float's is float64's)."""
+    return float(np.finfo(getattr(d, "dtype", np.float64)).eps)
 
 
 _DISK_SLACK = 1e-10

@@ -44,6 +44,7 @@ from ris_uav_env.channel import (
 )
 from ris_uav_env.instances import InstanceRanges, InstanceSampler
 from ris_uav_env.observation import ObservationModel, _Kinematics, centre, channel_features
+from ris_uav_env.registry import BACKENDS
 from ris_uav_env.scenario import Scenario, ScenarioBatch
 
 DEFAULT_USERS: tuple[tuple[float, float], ...] = ((0.0, 70.0), (-150.0, 50.0), (150.0, 50.0), (0.0, -100.0))
@@ -242,6 +243,8 @@ class UsersInstance(UserSampler):
     ``scenario.w_G`` is not used; ``scenarios[k]`` is the scenario with w_G = users[k]. Every
     flight has this layout; nothing is drawn."""
 
+    backends = BACKENDS
+
     def __init__(self, base: Scenario, users: Any = None) -> None:
         self.base = base
         self.users = check_users(DEFAULT_USERS if users is None else users)
@@ -274,6 +277,8 @@ class RandomUsers(UserSampler):
     pinned fields are drawn too (and then replaced), so pinning one leaves the others' draws
     unchanged.
     """
+
+    backends = BACKENDS
 
     varying = ("w_R", "z_R")
     pinnable = LAYOUT_PINNABLE
@@ -595,6 +600,8 @@ class MultiUserObservation(ObservationModel):
     from where it is.
     """
 
+    backends = BACKENDS
+
     def __init__(self, scenario: Scenario, U: int) -> None:
         kin = self._kinematics = _Kinematics(scenario, scenario.N)
         self._L, self._c_x, self._c_y, self._x_F, self._y_F, self._D, self._N = (
@@ -720,6 +727,8 @@ class RandomUsersObservation(MultiUserObservation):
     Each entry's bounds are those of its range (``RandomUsers``), so every layout the
     sampler draws or a reset pins lies in the Box.
     """
+
+    backends = BACKENDS
 
     def __init__(self, scenario: Scenario, U: int, ranges: InstanceRanges) -> None:
         self._ranges = ranges

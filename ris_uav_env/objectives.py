@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ris_uav_env._xp import namespace
-from ris_uav_env.registry import lookup
+from ris_uav_env.registry import BACKENDS, lookup
 
 
 @dataclass(frozen=True)
@@ -53,6 +53,8 @@ class Objective:
             ``a_max``; None: the scenario's.
         list_value: f of one flight's list of floats where a faster function than ``value``
             computes it (a builtin: ``min``, ``math.fsum``); None: ``value``.
+        backends: the array backends ``value`` runs on (``registry.backends_of``): ("numpy",
+            "jax") where it reduces NumPy and JAX arrays alike.
     """
 
     name: str
@@ -61,6 +63,7 @@ class Objective:
     per_joule: bool = False
     a_max: float | None = None
     list_value: Callable[[list[float]], float] | None = None
+    backends: tuple[str, ...] = ("numpy",)
 
     def score(self, S: Any, E: Any, T: Any) -> Any:
         """The objective after received rates S (bps/Hz) and propulsion energy E (J) over T (s):
@@ -142,9 +145,9 @@ def received(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: 
 
 
 for _objective in (
-    Objective("rate", _sum_rate, per_slot=True, list_value=math.fsum),
-    Objective("maxmin", _min_rate, list_value=min),
-    Objective("sum", _sum_rate, list_value=math.fsum),
-    Objective("energy_efficiency", _sum_rate, per_joule=True, a_max=5.0, list_value=math.fsum),
+    Objective("rate", _sum_rate, per_slot=True, list_value=math.fsum, backends=BACKENDS),
+    Objective("maxmin", _min_rate, list_value=min, backends=BACKENDS),
+    Objective("sum", _sum_rate, list_value=math.fsum, backends=BACKENDS),
+    Objective("energy_efficiency", _sum_rate, per_joule=True, a_max=5.0, list_value=math.fsum, backends=BACKENDS),
 ):
     register_objective(_objective)

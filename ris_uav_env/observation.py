@@ -21,6 +21,7 @@ from gymnasium import spaces
 
 from ris_uav_env._xp import is_jax, namespace, ops
 from ris_uav_env.channel import distances, gains_of, hover_rate, rate, rg_distance
+from ris_uav_env.registry import BACKENDS
 from ris_uav_env.scenario import Scenario
 
 _TINY_AMPLITUDE = 1e-300
@@ -147,6 +148,8 @@ class PaperObservation(ObservationModel):
     and B of eq. (13), which entries 4-5 fix; so the observation is Markov.
     """
 
+    backends = BACKENDS
+
     names = ("x", "y", "time_left", "slack", "gain_A", "gain_B")
     DYNAMIC = (0, 1, 2, 3)
     CONSTANT = (4, 5)
@@ -211,6 +214,8 @@ class InstanceObservation(ObservationModel):
     The best hover point depends on the gains only through B / A (the rate grows with
     the amplitude), and entries 15-17 resolve that ratio even when both rates are tiny.
     """
+
+    backends = BACKENDS
 
     names = (
         "x",

@@ -55,7 +55,7 @@ from ris_uav_env.channel import (
     snr_full,
 )
 from ris_uav_env.observation import FlightConstants, flight_constants
-from ris_uav_env.registry import lookup
+from ris_uav_env.registry import BACKENDS, lookup
 from ris_uav_env.scenario import Scenario
 
 SnrFunction = Callable[[Any, Any, Any, Any, Any], Any]
@@ -139,6 +139,8 @@ def _snr_aligned_at(scenario: Any, A: Any, B: Any, x: Any, y: Any, d_UG: Any, d_
 class OptimalPhases(PhaseModel):
     """Eq. (12): theta_i = arg(h_tilde) + arg(h_RG,i) + 2 pi d/lambda (i-1) phi_UR[n]."""
 
+    backends = BACKENDS
+
     name = "optimal"
 
     def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
@@ -175,6 +177,8 @@ def real_phases(value: Any, M: int, what: str) -> NDArray[np.float64]:
 class RandomPhases(PhaseModel):
     """i.i.d. uniform phases on [0, 2 pi), drawn once per flight (the NPB benchmarks), rad."""
 
+    backends = BACKENDS
+
     name = "random"
     needs_state = True
     state_per_user = False  # one unconfigured RIS, whoever is served
@@ -196,6 +200,8 @@ class RandomPhases(PhaseModel):
 
 class ZeroPhases(PhaseModel):
     """Every phase 0 rad: the RIS as an unconfigured reflector."""
+
+    backends = BACKENDS
 
     name = "zero"
 
@@ -302,6 +308,8 @@ class DiscretePhases(PhaseModel):
     ``bind`` accumulates eq. (5)'s sum along the sweep without listing the phases, and the
     tests check it against ``channel.snr_full`` with the phases of ``phases``.
     """
+
+    backends = BACKENDS
 
     def __init__(self, bits: int, rule: str = "optimal") -> None:
         self.bits = int(bits)
@@ -517,6 +525,8 @@ class EstimatedCsiPhases(PhaseModel):
     uses that (O(1) per slot), and the tests check it against eq. (5) with eq. (12)'s phases.
     """
 
+    backends = BACKENDS
+
     needs_state = True
 
     def __init__(self, csi_error: float, refresh: str = "flight") -> None:
@@ -629,6 +639,8 @@ class EstimatedDiscretePhases(PhaseModel):
     every slot (``csi_refresh="slot"``) is not offered with ``phase_bits``
     (``make_phase_model`` refuses it).
     """
+
+    backends = BACKENDS
 
     needs_state = True
 

@@ -23,6 +23,37 @@ def lookup(table: dict[str, T], key: Any, kind: str, cls: type[T]) -> T:
     return found
 
 
+BACKENDS = ("numpy", "jax")
+"""The array backends a setting's parts may run on: NumPy (the single and vector envs) and JAX
+(``ris_uav_env.functional``, under ``jax.jit`` and ``jax.vmap``)."""
+
+
+def backends_of(part: Any) -> tuple[str, ...]:
+    """The backends ``part`` (a sampler, action model, phase model, objective or observation
+    model) runs on: an instance's own ``backends`` attribute (``Objective(..., backends=...)``),
+    else what its class declares in its own body; ("numpy",) when it declares nothing.
+
+    A subclass declares again: one that overrides a method of a JAX-ready part may no longer
+    trace under ``jax.jit``, so it does not inherit the claim.
+    """
+    own = getattr(part, "__dict__", {}).get("backends")
+    if own is None:
+        own = type(part).__dict__.get("backends", ("numpy",))
+    return tuple(own)
+
+
+def require_backend(part: Any, kind: str, backend: str, setting: str) -> None:
+    """Raise ``ValueError`` (one line naming the part) unless ``part`` runs on ``backend``."""
+    backends = backends_of(part)
+    if backend not in backends:
+        name = getattr(part, "name", None) or type(part).__name__
+        raise ValueError(
+            f"{setting}: the {kind} {name!r} ({type(part).__name__}) runs on {', '.join(backends)} only, not on"
+            f' {backend}: a part runs there when it declares backends = ("numpy", "{backend}") and computes'
+            " over the array namespace of its inputs"
+        )
+
+
 def unknown_keys(mapping: Iterable[Any], known: Iterable[str], what: str) -> list[str]:
     """The keys of ``mapping`` that are not ``known``, sorted.
 

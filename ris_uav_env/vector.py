@@ -30,6 +30,7 @@ from ris_uav_env.env import check_motion, check_render_mode, path_slots, with_ve
 from ris_uav_env.flight import (
     ResetPlan,
     Slot,
+    advance,
     check_options,
     plan_reset,
     reset_options,
@@ -37,7 +38,6 @@ from ris_uav_env.flight import (
     transition,
 )
 from ris_uav_env.mobility import MovingUsers, check_path, split_motion, with_users
-from ris_uav_env.motion import move
 from ris_uav_env.multiuser import UserFlight, draw_user_channels, stack_layouts
 from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.observation import FlightConstants
@@ -734,10 +734,15 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         n = np.ones(K, dtype=np.int64)
         for j in range(1, int(N.max())):
             a_x, a_y, _, _ = self.action_model.decode_batch(act(self._obs(N - n + 1)), K, self.U)
-            x_new, y_new, _ = move(x, y, a_x, a_y, sc.D, sc.q_F[0], sc.q_F[1], np.maximum(N - n, 1) * sc.D)
+            # ``step``'s move (``flight.advance``), the acceleration bound included.
+            previous = None if self._a_max is None else (self._dx, self._dy)
+            x_new, y_new, _, _ = advance(sc, x, y, n, N, a_x, a_y, previous)
             moving = n < N
-            self._x = x = np.where(moving, x_new, x)
-            self._y = y = np.where(moving, y_new, y)
+            if self._a_max is not None:
+                self._dx = np.where(moving, x_new - x, 0.0)
+                self._dy = np.where(moving, y_new - y, 0.0)
+            self._x = x = x_new
+            self._y = y = y_new
             self._path[j, :, 0] = x
             self._path[j, :, 1] = y
             n = n + moving

@@ -5,13 +5,13 @@ evaluation library (``agents.evaluate``) and ``baselines.compare``."""
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from tutorials import tutorial_toy
 
 from ris_uav_env import RisUavEnv, RisUavVectorEnv, average_rate
 from ris_uav_env.scenario import Scenario
@@ -20,14 +20,7 @@ TOY_FILE = Path(__file__).resolve().parents[1] / "docs" / "tutorials" / "toy_set
 T = 60
 
 
-def _load_toy():
-    spec = importlib.util.spec_from_file_location("toy_setting", TOY_FILE)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-toy = _load_toy()
+toy = tutorial_toy()
 
 
 def test_the_tutorial_shows_the_toy_file():

@@ -8,23 +8,14 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
+from tutorials import tutorial_ring
 
 from baselines.compare import HeuristicMethod, PolicyMethod, compare
 from ris_uav_env import VARIANTS, FixedInstance, RisUavEnv, RisUavVectorEnv, Scenario, average_rate
 from ris_uav_env.variants import draw_instance
 
-
-def _readme_example() -> dict[str, Any]:
-    """Run the "Adding a variant" tutorial's block, as a user would paste it."""
-    tutorial = (Path(__file__).resolve().parents[1] / "docs" / "tutorials" / "variant.md").read_text()
-    section = tutorial[tutorial.index("# Adding a variant") :]
-    code = section[section.index("```python") + len("```python") : section.index("```", section.index("```python") + 9)]
-    namespace: dict[str, Any] = {}
-    exec(compile(code, "docs/tutorials/variant.md", "exec"), namespace)
-    return namespace
-
-
-EXAMPLE = _readme_example()
+EXAMPLE = tutorial_ring()
+"""The "Adding a variant" tutorial's block, run as a user would paste it."""
 
 
 def _setting_example() -> dict[str, Any]:

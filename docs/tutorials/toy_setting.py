@@ -23,8 +23,8 @@ import math
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from ris_uav_env import array_namespace as namespace
 from ris_uav_env.actions import ActionModel, Decoder, register_action_model
 from ris_uav_env.flight import clip_action
 from ris_uav_env.objectives import Objective, register_objective
@@ -37,10 +37,13 @@ R_TARGET = 1.0
 
 
 def polar_move(a_0: Any, a_1: Any) -> tuple[Any, Any]:
-    """The move (units of D) of heading ``pi a_0`` and speed ``(a_1 + 1) / 2``: floats or arrays."""
+    """The move (units of D) of heading ``pi a_0`` and speed ``(a_1 + 1) / 2``: floats, NumPy or
+    JAX arrays (``namespace`` picks ``jax.numpy`` for the latter, so the functional backend can
+    trace it)."""
+    xp = namespace(a_0)
     speed = 0.5 * (a_1 + 1.0)
     heading = np.pi * a_0
-    return speed * np.cos(heading), speed * np.sin(heading)
+    return speed * xp.cos(heading), speed * xp.sin(heading)
 
 
 def decode_polar(action: Any) -> tuple[float, float, int, bool]:
@@ -54,6 +57,7 @@ class PolarMove(ActionModel):
     """Heading and speed instead of the Cartesian move of ``"move"``; one user."""
 
     name = "polar"
+    backends = ("numpy", "jax")  # ``select`` computes over its input's array namespace
 
     def size(self, U: int) -> int:
         if U != 1:
@@ -64,21 +68,22 @@ class PolarMove(ActionModel):
         self.size(U)
         return decode_polar
 
-    def decode_batch(self, actions: Any, K: int, U: int) -> tuple[NDArray, NDArray, Any, Any]:
-        a, clipped = clip_action(actions, batch_shape=(K,))
-        a_x, a_y = polar_move(a[:, 0], a[:, 1])
-        return a_x, a_y, None, clipped
+    def select(self, a: Any) -> tuple[Any, Any, Any]:
+        """Clipped actions (..., 2) -> their moves, and the one user (None: user 0)."""
+        a_x, a_y = polar_move(a[..., 0], a[..., 1])
+        return a_x, a_y, None
 
 
 def capped_rate(S: Any) -> Any:
-    """min(sum_k S_k, R_TARGET), bps/Hz: one flight's list of received rates, or (K, U) arrays."""
-    if isinstance(S, np.ndarray):
-        return np.minimum(S.sum(axis=-1), R_TARGET)
-    return min(math.fsum(S), R_TARGET)
+    """min(sum_k S_k, R_TARGET), bps/Hz: one flight's list of received rates, or (K, U) NumPy or
+    JAX arrays."""
+    if isinstance(S, (list, tuple)):
+        return min(math.fsum(S), R_TARGET)
+    return namespace(S).minimum(S.sum(axis=-1), R_TARGET)
 
 
 register_action_model(PolarMove())
-register_objective(Objective("capped_rate", capped_rate))
+register_objective(Objective("capped_rate", capped_rate, backends=("numpy", "jax")))
 TOY = register_variant(
     Variant("toy-polar", paper_instance, paper_observation, action="polar", objective="capped_rate"),
     env_id="ToyPolar-v0",
