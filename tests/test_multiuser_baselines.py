@@ -15,7 +15,7 @@ import ris_uav_env  # noqa: F401  (registers the envs)
 from baselines import multiuser as mu
 from baselines.feasibility import is_feasible
 from baselines.heuristic import hover_trajectory
-from ris_uav_env.multiuser import DEFAULT_USERS, schedule_rates
+from ris_uav_env.multiuser import DEFAULT_USERS, draw_user_channels, schedule_rates
 from ris_uav_env.scenario import Scenario
 
 T_VALUES = (50.0, 60.0)
@@ -225,7 +225,7 @@ def test_on_the_estimate_is_designed_on_h_plus_e_and_rated_on_the_true_channel(r
     flight = composition.flight_of(env, COMPOSITION_SEED, estimate=True)
     # The estimate drawn again from the stream of reset(seed): the channels, then each user's error.
     rng = np.random.default_rng(COMPOSITION_SEED)
-    true = mu.draw_user_channels(env.unwrapped.sampler.scenarios, rng)
+    true = draw_user_channels(env.unwrapped.sampler.scenarios, rng)
     for k, (sc, channel) in enumerate(zip(env.unwrapped.sampler.scenarios, true, strict=True)):
         e = draw_estimation_error(sc, eps, rng, slots=None if refresh == "flight" else sc.N)
         e = e if refresh == "flight" else e[0]

@@ -350,10 +350,10 @@ def track(scenario: Scenario, channel: Channel | tuple[Channel, ...], user_path:
 def _turns(scenario: Scenario, trajectory: NDArray[np.float64], order_name: str, points: NDArray) -> NDArray[np.int64]:
     """For each slot of the cyclic heuristic's design, the user whose hover point it heads for
     or hovers at: the design's route visits the points (``points`` (U, 2) m, moved towards the
-    direct route where T is short: ``multiuser._shrunk``) in its order, and user order[j]'s
+    direct route where T is short: ``multiuser.heuristics._shrunk``) in its order, and user order[j]'s
     turn lasts until the last slot at its point; -1 afterwards (the leg to qF) and for the
     straight flight."""
-    from baselines.multiuser import _shrunk
+    from baselines.multiuser.heuristics import _shrunk
 
     N = len(trajectory)
     turn = np.full(N, -1, dtype=np.int64)
