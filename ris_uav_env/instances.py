@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from ris_uav_env.registry import BACKENDS, unknown_keys
+from ris_uav_env.registry import BACKENDS, lookup, unknown_keys
 from ris_uav_env.scenario import Scenario
 
 
@@ -197,6 +197,11 @@ class UniformInstances(InstanceSampler):
         return self.base.replace(**{**drawn, **(pinned or {})})
 
 
+def paper_instance(base: Scenario) -> FixedInstance:
+    """The paper's fixed scenario (``RisUav-v0``)."""
+    return FixedInstance(base)
+
+
 def random_instances(
     base: Scenario,
     T_range: tuple[float, float] = (60.0, 740.0),
@@ -208,3 +213,31 @@ def random_instances(
     """The sampler of ``RisUavRandom-v0`` from its keyword arguments (ranges in s and m)."""
     ranges = InstanceRanges(T=T_range, x_G=x_G_range, y_G=y_G_range, x_R=x_R_range, z_R=z_R_range)
     return UniformInstances(base, ranges)
+
+
+SamplerFactory = Callable[..., InstanceSampler]
+"""``factory(base, **kwargs) -> InstanceSampler``: its keyword arguments are the setting's own env
+arguments (``T_range``, ``users``, ...)."""
+
+SAMPLERS: dict[str, SamplerFactory] = {}
+"""The registry: sampler name -> factory (``users`` and ``random-users`` in ``multiuser``)."""
+
+
+def register_sampler(name: str, factory: SamplerFactory) -> SamplerFactory:
+    """Add ``factory`` under ``name``; a name taken by another factory raises."""
+    existing = SAMPLERS.get(name)
+    if existing is not None and existing is not factory:
+        raise ValueError(f"instance sampler {name!r} is already registered")
+    SAMPLERS[name] = factory
+    return factory
+
+
+def get_sampler(sampler: str | SamplerFactory) -> SamplerFactory:
+    """The registered factory of that name (a callable is returned as it is)."""
+    if callable(sampler):
+        return sampler
+    return lookup(SAMPLERS, sampler, "instance sampler", type(paper_instance))
+
+
+register_sampler("paper", paper_instance)
+register_sampler("random", random_instances)

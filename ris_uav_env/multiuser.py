@@ -42,8 +42,14 @@ from ris_uav_env.channel import (
     optimal_phases,
     rate,
 )
-from ris_uav_env.instances import InstanceRanges, InstanceSampler
-from ris_uav_env.observation import ObservationModel, _Kinematics, centre, channel_features
+from ris_uav_env.instances import InstanceRanges, InstanceSampler, register_sampler
+from ris_uav_env.observation import (
+    ObservationModel,
+    _Kinematics,
+    centre,
+    channel_features,
+    register_observation,
+)
 from ris_uav_env.registry import BACKENDS
 from ris_uav_env.scenario import Scenario, ScenarioBatch
 
@@ -760,3 +766,22 @@ class RandomUsersObservation(MultiUserObservation):
         xp = namespace(gains, users, sc.w_R[0], sc.z_R)
         ris = xp.stack([xp.asarray((sc.w_R[0] - c_x) / L), xp.asarray(sc.z_R / sc.z_U)])
         return xp.concatenate([gains, (users[:, 0] - c_x) / L, (users[:, 1] - c_y) / L, ris])
+
+
+def multiuser_instance(base: Scenario, users: Any = None) -> UsersInstance:
+    """The paper's scenario with U users (``DEFAULT_USERS`` by default): ``RisUavMultiUser-v0``."""
+    return UsersInstance(base, users)
+
+
+def multiuser_observation(sampler: Any) -> MultiUserObservation:
+    return MultiUserObservation(sampler.base, sampler.U)
+
+
+def random_users_observation(sampler: Any) -> RandomUsersObservation:
+    return RandomUsersObservation(sampler.base, sampler.U, sampler.ranges)
+
+
+register_sampler("users", multiuser_instance)
+register_sampler("random-users", random_users)
+register_observation("users", multiuser_observation)
+register_observation("random-users", random_users_observation)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import operator
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -21,7 +22,7 @@ from gymnasium import spaces
 
 from ris_uav_env._xp import is_jax, namespace, ops
 from ris_uav_env.channel import distances, gains_of, hover_rate, rate, rg_distance
-from ris_uav_env.registry import BACKENDS
+from ris_uav_env.registry import BACKENDS, lookup
 from ris_uav_env.scenario import Scenario
 
 _TINY_AMPLITUDE = 1e-300
@@ -312,3 +313,40 @@ class InstanceObservation(ObservationModel):
             share,
             r / (1.0 + r),
         )
+
+
+ObservationFactory = Callable[[Any], ObservationModel]
+"""``factory(sampler) -> ObservationModel``: the observation of the flights ``sampler`` draws."""
+
+OBSERVATIONS: dict[str, ObservationFactory] = {}
+"""The registry: observation name -> factory (``users`` and ``random-users`` in ``multiuser``)."""
+
+
+def register_observation(name: str, factory: ObservationFactory) -> ObservationFactory:
+    """Add ``factory`` under ``name``; a name taken by another factory raises."""
+    existing = OBSERVATIONS.get(name)
+    if existing is not None and existing is not factory:
+        raise ValueError(f"observation model {name!r} is already registered")
+    OBSERVATIONS[name] = factory
+    return factory
+
+
+def get_observation(observation: str | ObservationFactory) -> ObservationFactory:
+    """The registered factory of that name (a callable is returned as it is)."""
+    if callable(observation):
+        return observation
+    return lookup(OBSERVATIONS, observation, "observation model", type(paper_observation))
+
+
+def paper_observation(sampler: Any) -> PaperObservation:
+    """The paper's 6 entries (``RisUav-v0``)."""
+    return PaperObservation(sampler.base)
+
+
+def instance_observation(sampler: Any) -> InstanceObservation:
+    """The instance's 18 entries (``RisUavRandom-v0``): its sampler's ranges bound them."""
+    return InstanceObservation(sampler.base, sampler.ranges, sampler.N_max)
+
+
+register_observation("paper", paper_observation)
+register_observation("instance", instance_observation)

@@ -23,19 +23,19 @@ itself (``InstanceSampler.set_per_flight``); anything else raises ``ValueError``
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium.envs.registration import register, registry
 
+import ris_uav_env.multiuser  # noqa: F401  (registers the "users" and "random-users" parts)
 from ris_uav_env.actions import ActionModel, get_action_model
 from ris_uav_env.channel import Channel, draw_channel
-from ris_uav_env.instances import FixedInstance, InstanceSampler, random_instances
-from ris_uav_env.multiuser import MultiUserObservation, RandomUsersObservation, UsersInstance, random_users
+from ris_uav_env.instances import InstanceSampler, SamplerFactory, get_sampler
 from ris_uav_env.objectives import Objective, get_objective
-from ris_uav_env.observation import InstanceObservation, ObservationModel, PaperObservation
+from ris_uav_env.observation import ObservationFactory, ObservationModel, get_observation
 from ris_uav_env.phases import PHASE_ARGUMENTS, PhaseModel, make_phase_model
 from ris_uav_env.registry import lookup, unknown_keys
 from ris_uav_env.scenario import Scenario, field_names, make_scenario
@@ -58,9 +58,11 @@ class Variant:
 
     Attributes:
         name: the key in ``VARIANTS``.
-        sampler: ``sampler(base, **kwargs) -> InstanceSampler``; its keyword arguments are
-            the variant's own env arguments (e.g. ``T_range``).
-        observation: ``observation(sampler) -> ObservationModel``.
+        sampler: a name in ``instances.SAMPLERS`` (``"paper"``, ``"random"``, ``"users"``,
+            ``"random-users"``), or a factory ``sampler(base, **kwargs) -> InstanceSampler``; its
+            keyword arguments are the variant's own env arguments (e.g. ``T_range``).
+        observation: a name in ``observation.OBSERVATIONS`` (``"paper"``, ``"instance"``,
+            ``"users"``, ``"random-users"``), or a factory ``observation(sampler) -> ObservationModel``.
         phase_mode: the phase model used when the env is not given one.
         action: the action model (a name in ``actions.ACTION_MODELS``, or one).
         objective: the objective used when the env is not given one (a name in
@@ -68,15 +70,15 @@ class Variant:
     """
 
     name: str
-    sampler: Callable[..., InstanceSampler]
-    observation: Callable[[InstanceSampler], ObservationModel]
+    sampler: str | SamplerFactory
+    observation: str | ObservationFactory
     phase_mode: str | PhaseModel = "optimal"
     action: str | ActionModel = "move"
     objective: str | Objective = "rate"
 
     def argument_names(self) -> tuple[str, ...]:
         """The keyword arguments of ``sampler`` after the base scenario."""
-        parameters = list(inspect.signature(self.sampler).parameters.values())[1:]
+        parameters = list(inspect.signature(get_sampler(self.sampler)).parameters.values())[1:]
         return tuple(p.name for p in parameters if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD))
 
     def build(
@@ -107,7 +109,7 @@ class Variant:
                 f" {self.name!r} serves {users} users: use 'maxmin' or 'sum'"
             )
         action.size(users)  # an action model that cannot serve these users raises here
-        return Parts(sampler, action, model, goal, self.observation(sampler))
+        return Parts(sampler, action, model, goal, get_observation(self.observation)(sampler))
 
     def make_sampler(self, scenario: Scenario | None, kwargs: Mapping[str, Any]) -> InstanceSampler:
         """The instance sampler of an env made with ``kwargs`` (see ``build``).
@@ -126,7 +128,7 @@ class Variant:
                 f" and the Scenario fields {', '.join(field_names())}"
             )
         base = make_scenario(scenario, {k: v for k, v in kwargs.items() if k not in own})
-        sampler = self.sampler(base, **{k: v for k, v in kwargs.items() if k in own})
+        sampler = get_sampler(self.sampler)(base, **{k: v for k, v in kwargs.items() if k in own})
         for name in kwargs:
             if name in sampler.set_per_flight:
                 how = f"its arguments ({', '.join(own)})" if own else "its own arguments"
@@ -137,32 +139,6 @@ class Variant:
                     f" keyword would be ignored; use {how}"
                 )
         return sampler
-
-
-def paper_instance(base: Scenario) -> FixedInstance:
-    """The paper's fixed scenario (``RisUav-v0``)."""
-    return FixedInstance(base)
-
-
-def multiuser_instance(base: Scenario, users: Any = None) -> UsersInstance:
-    """The paper's scenario with U users (``multiuser.DEFAULT_USERS`` by default)."""
-    return UsersInstance(base, users)
-
-
-def multiuser_observation(sampler: InstanceSampler) -> MultiUserObservation:
-    return MultiUserObservation(sampler.base, sampler.U)  # type: ignore[arg-type]
-
-
-def random_users_observation(sampler: InstanceSampler) -> RandomUsersObservation:
-    return RandomUsersObservation(sampler.base, sampler.U, sampler.ranges)  # type: ignore[arg-type, attr-defined]
-
-
-def paper_observation(sampler: InstanceSampler) -> PaperObservation:
-    return PaperObservation(sampler.base)
-
-
-def instance_observation(sampler: InstanceSampler) -> InstanceObservation:
-    return InstanceObservation(sampler.base, sampler.ranges, sampler.N_max)  # type: ignore[attr-defined]
 
 
 VARIANTS: dict[str, Variant] = {}
@@ -206,13 +182,13 @@ def draw_instance(seed: int | None, variant: str | Variant = "random", **env_kwa
 
 
 PAPER = register_variant(
-    Variant("paper", sampler=paper_instance, observation=paper_observation),
+    Variant("paper", sampler="paper", observation="paper"),
     env_id="RisUav-v0",
     entry_point="ris_uav_env.env:RisUavEnv",
     vector_entry_point="ris_uav_env.vector:RisUavVectorEnv",
 )
 RANDOM = register_variant(
-    Variant("random", sampler=random_instances, observation=instance_observation),
+    Variant("random", sampler="random", observation="instance"),
     env_id="RisUavRandom-v0",
     entry_point="ris_uav_env.env:RisUavRandomEnv",
     vector_entry_point="ris_uav_env.vector:RisUavRandomVectorEnv",
@@ -220,8 +196,8 @@ RANDOM = register_variant(
 MULTIUSER = register_variant(
     Variant(
         "multiuser",
-        sampler=multiuser_instance,
-        observation=multiuser_observation,
+        sampler="users",
+        observation="users",
         action="move+schedule",
         objective="maxmin",
     ),
@@ -230,8 +206,8 @@ MULTIUSER = register_variant(
 MULTIUSER_RANDOM = register_variant(
     Variant(
         "multiuser-random",
-        sampler=random_users,
-        observation=random_users_observation,
+        sampler="random-users",
+        observation="random-users",
         action="move+schedule",
         objective="maxmin",
     ),

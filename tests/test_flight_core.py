@@ -20,14 +20,7 @@ from ris_uav_env.channel import Channel, distances, gains_of, optimal_phases, ra
 from ris_uav_env.multiuser import DEFAULT_USERS, UsersInstance, draw_user_channels
 from ris_uav_env.objectives import OBJECTIVES
 from ris_uav_env.phases import draw_estimation_error
-from ris_uav_env.variants import (
-    VARIANTS,
-    Variant,
-    multiuser_observation,
-    paper_instance,
-    paper_observation,
-    register_variant,
-)
+from ris_uav_env.variants import VARIANTS, Variant, register_variant
 
 T = 40
 
@@ -78,7 +71,7 @@ def test_a_new_setting_needs_no_shell_of_its_own():
         Variant(
             "two-users-sum",
             sampler=lambda base: UsersInstance(base, users),
-            observation=multiuser_observation,
+            observation="users",
             action="move+schedule",
             objective="sum",
         ),
@@ -106,7 +99,7 @@ def test_a_new_setting_needs_no_shell_of_its_own():
 def test_an_objective_swaps_on_the_paper_setting():
     """``objective="sum"`` on RisUav-v0: the reward is the change of S, so the return is
     R-bar (eq. 8) itself, return scale 1."""
-    register_variant(Variant("paper-sum", paper_instance, paper_observation, objective="sum"))
+    register_variant(Variant("paper-sum", "paper", "paper", objective="sum"))
     env = RisUavEnv(variant="paper-sum", T=T)
     assert env.return_scale == 1
     steps = _fly(env, 0, _actions(env, 0, T))

@@ -30,7 +30,7 @@ from ris_uav_env.flight import clip_action
 from ris_uav_env.objectives import Objective, register_objective
 from ris_uav_env.observation import centre, length_scale
 from ris_uav_env.scenario import Scenario
-from ris_uav_env.variants import Variant, paper_instance, paper_observation, register_variant
+from ris_uav_env.variants import Variant, register_variant
 
 R_TARGET = 1.0
 """The target rate of ``"capped_rate"``, bps/Hz."""
@@ -85,7 +85,7 @@ def capped_rate(S: Any) -> Any:
 register_action_model(PolarMove())
 register_objective(Objective("capped_rate", capped_rate, backends=("numpy", "jax")))
 TOY = register_variant(
-    Variant("toy-polar", paper_instance, paper_observation, action="polar", objective="capped_rate"),
+    Variant("toy-polar", sampler="paper", observation="paper", action="polar", objective="capped_rate"),
     env_id="ToyPolar-v0",
 )
 
