@@ -32,6 +32,11 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("agents.sweep", "train one run per (configuration, seed), locally or as Ray Tune trials; one table"),
     "animate": ("agents.animate", "an animated GIF of one flight of a trained policy (the env's rgb_array frames)"),
     "bench": ("agents.bench", "throughput benchmarks: single/vector env vs CartPole, SB3 adapter vs DummyVecEnv"),
+    "benchmark": (
+        "agents.benchmark",
+        "a policy or a training recipe scored on the benchmark's tasks: ratio to the optimiser, normalised"
+        " score, IQM and probability of improvement (rliable)",
+    ),
 }
 """Every command serves every setting through ``--env`` and ``--env-kwargs`` (``baselines.settings``);
 none is named after one."""
@@ -98,6 +103,7 @@ COMMAND_EXTRAS: dict[str, tuple[str, ...]] = {
     "sca-scaling": ("baselines",),
     "sweep": ("agents",),
     "bench": ("agents", "baselines"),
+    "benchmark": ("agents", "baselines"),
 }
 """The extras each command runs on: named together when one of them is missing, and the one
 named for a package that several extras install (matplotlib, tqdm)."""
