@@ -452,6 +452,20 @@ def score_matrix(summaries: Mapping[str, Mapping[str, Any]], tasks: Sequence[str
 AGGREGATE_NAMES = ("IQM", "mean")
 
 
+def _interval_estimates(scores: Mapping[str, Any], func: Any, reps: int, seed: int) -> tuple[Any, Any]:
+    """``rliable.library.get_interval_estimates`` seeded with a ``RandomState`` (arch, under
+    rliable, warns that it will take a ``Generator`` instead: the seeded state is what makes
+    the CIs reproducible, so that warning is silenced)."""
+    import warnings
+
+    import numpy as np
+    from rliable import library as rly
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="random_state is deprecated", category=FutureWarning)
+        return rly.get_interval_estimates(dict(scores), func, reps=reps, random_state=np.random.RandomState(seed))
+
+
 def _iqm_and_mean(scores: Any) -> Any:
     import numpy as np
     from rliable import metrics
@@ -463,12 +477,7 @@ def aggregate(matrices: Mapping[str, Any], reps: int = 2000, seed: int = 0) -> d
     """Per entry (its (runs, tasks) matrix of normalised scores): the IQM and the mean with their
     stratified-bootstrap 95% CIs (``rliable.library.get_interval_estimates``, ``reps`` resamples,
     seeded)."""
-    import numpy as np
-    from rliable import library as rly
-
-    points, intervals = rly.get_interval_estimates(
-        dict(matrices), _iqm_and_mean, reps=reps, random_state=np.random.RandomState(seed)
-    )
+    points, intervals = _interval_estimates(matrices, _iqm_and_mean, reps, seed)
     out: dict[str, dict[str, Any]] = {}
     for name in matrices:
         out[name] = {
@@ -485,12 +494,9 @@ def improvement(x: Any, y: Any, reps: int = 2000, seed: int = 0) -> dict[str, An
     """P(X > Y), the probability of improvement of the entry with score matrix ``x`` over ``y``
     (same tasks), with its stratified-bootstrap 95% CI (rliable)."""
     import numpy as np
-    from rliable import library as rly
     from rliable import metrics
 
-    points, intervals = rly.get_interval_estimates(
-        {"x,y": (x, y)}, metrics.probability_of_improvement, reps=reps, random_state=np.random.RandomState(seed)
-    )
+    points, intervals = _interval_estimates({"x,y": (x, y)}, metrics.probability_of_improvement, reps, seed)
     ci = np.asarray(intervals["x,y"]).ravel()
     return {"value": float(points["x,y"]), "ci95": [float(ci[0]), float(ci[1])]}
 
@@ -499,12 +505,6 @@ def performance_profiles(matrices: Mapping[str, Any], taus: Any, reps: int = 200
     """rliable's performance profiles (``score_distributions``: the fraction of runs with a
     normalised score above each tau) with their stratified-bootstrap CIs, as
     ``create_performance_profile`` computes them, seeded."""
-    import numpy as np
     from rliable import library as rly
 
-    return rly.get_interval_estimates(
-        dict(matrices),
-        lambda scores: rly.score_distributions(scores, taus),
-        reps=reps,
-        random_state=np.random.RandomState(seed),
-    )
+    return _interval_estimates(matrices, lambda scores: rly.score_distributions(scores, taus), reps, seed)

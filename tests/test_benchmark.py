@@ -1,0 +1,263 @@
+"""``ris-uav benchmark``: the task registry, the scores against a hand computation, the draws
+of the baselines and of a policy being the same, and the ``--quick`` run (resume, refusal)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+from unittest import mock
+
+import numpy as np
+import pytest
+
+from agents import benchmark as command
+from agents.cli import main
+from baselines import benchmark
+from baselines.benchmark import TASKS
+from ris_uav_env.records import provenance
+from ris_uav_env.seeds import TEST, VALIDATION
+
+ISSUE_TASKS = {
+    "paper-T740": ("RisUav-v0", {}),
+    "paper-T100": ("RisUav-v0", {"T": 100.0}),
+    "random": ("RisUavRandom-v0", {}),
+    "bits1": ("RisUav-v0", {"phase_bits": 1}),
+    "bits2": ("RisUav-v0", {"phase_bits": 2}),
+    "csi0.1": ("RisUav-v0", {"csi_error": 0.1}),
+    "multiuser-T200": ("RisUavMultiUser-v0", {"T": 200.0}),
+    "multiuser-T740": ("RisUavMultiUser-v0", {"T": 740.0}),
+    "multiuser-random": ("RisUavMultiUserRandom-v0", {}),
+    "multiuser-bits1": ("RisUavMultiUser-v0", {"T": 200.0, "phase_bits": 1}),
+    "energy": ("RisUav-v0", {"objective": "energy_efficiency"}),
+    "moving-one": ("RisUavRandom-v0", {"T_range": [100.0, 100.0], "user_speed": 3.0}),
+    "moving-four": ("RisUavMultiUser-v0", {"T": 100.0, "user_speed": 4.0}),
+}
+
+
+def test_registry_has_the_issue_tasks_with_their_settings_methods() -> None:
+    from baselines.composition import METHODS as DESIGNS
+    from baselines.energy.scores import DINKELBACH, METHOD_NAMES
+    from baselines.mobility import METHODS as MOVING
+    from baselines.settings import setting_of
+
+    assert {n: (t.env_id, dict(t.env_kwargs)) for n, t in TASKS.items()} == ISSUE_TASKS
+    for task in TASKS.values():
+        assert task.kind in benchmark.KINDS and task.reference and task.heuristics
+        setting = setting_of(task.env_id, task.env_kwargs)  # every task is a registered setting
+        if task.kind in ("rate", "schedule"):
+            assert task.reference == setting.reference, task.name
+            names = [m.name for m in setting.baselines(task.env_kwargs, {})]
+            assert set(task.methods) <= set(names), (task.name, names)
+        elif task.kind == "bits-schedule":
+            assert set(task.methods) <= set(DESIGNS)
+        elif task.kind == "energy":
+            assert task.reference == (DINKELBACH,) and set(task.heuristics) == set(METHOD_NAMES.values())
+        else:
+            assert set(task.methods) <= set(MOVING)
+        # Fixed, disjoint seed lists: the first draws of each range.
+        assert task.validation_seeds == list(range(VALIDATION.start, VALIDATION.start + task.draws))
+        assert task.test_seeds == list(range(TEST.start, TEST.start + task.draws))
+    assert set(benchmark.QUICK_TASKS) <= set(TASKS)
+    with pytest.raises(ValueError, match="no such task"):
+        benchmark.get_tasks(["paper-T740", "nope"])
+
+
+def _toy_record() -> dict[str, Any]:
+    """Two tasks, two draws each, two entries: A with four runs a task, B = A - 10."""
+    paper = {"JT&PB": [2.0, 4.0], "HT/PB": [1.0, 2.0]}
+    multi = {"BCD-SCA": [1.0, 1.0], "heuristic": [0.5, 0.5]}
+    runs_a = {
+        "paper-T100": [[2.0, 4.0], [1.0, 2.0], [1.5, 3.0], [2.5, 4.5]],
+        "multiuser-T200": [[1.0, 1.0], [0.75, 0.75], [0.5, 0.5], [0.25, 0.25]],
+    }
+    seeds = [TEST.start, TEST.start + 1]
+    tasks = {}
+    for name, values in (("paper-T100", paper), ("multiuser-T200", multi)):
+        tasks[name] = {
+            "env_id": TASKS[name].env_id,
+            "env_kwargs": dict(TASKS[name].env_kwargs),
+            "reference": list(TASKS[name].reference),
+            "heuristics": list(TASKS[name].heuristics),
+            "objective": TASKS[name].objective,
+            "seeds": seeds,
+            "baselines": {str(s): {m: v[j] for m, v in values.items()} for j, s in enumerate(seeds)},
+        }
+
+    def entry(shift: float) -> dict[str, Any]:
+        return {
+            "recipe": None,
+            "runs": {
+                t: [
+                    {"model": f"{t}-{i}.zip", "values": {str(s): r[j] + shift for j, s in enumerate(seeds)}}
+                    for i, r in enumerate(runs)
+                ]
+                for t, runs in runs_a.items()
+            },
+        }
+
+    return {
+        "meta": provenance("toy"),
+        "seed_range": "test",
+        "tasks": tasks,
+        "entries": {"A": entry(0.0), "B": entry(-10.0)},
+    }
+
+
+def test_normalised_scores_and_iqm_match_a_hand_computation() -> None:
+    from rliable import metrics
+
+    with mock.patch.object(metrics, "aggregate_iqm", wraps=metrics.aggregate_iqm) as iqm:
+        summary = command.summarise(_toy_record(), reps=200)
+    assert iqm.called  # rliable computes the IQM
+    paper, multi = summary["tasks"]["A"]["paper-T100"], summary["tasks"]["A"]["multiuser-T200"]
+    # paper: mean R_opt 3, mean R_heur 1.5; the runs' means 3, 1.5, 2.25, 3.5.
+    np.testing.assert_allclose(paper["normalised_runs"], [1.0, 0.0, 0.5, 4 / 3], rtol=1e-12)
+    # multi-user: mean R_opt 1, mean R_heur 0.5; the runs' means 1, 0.75, 0.5, 0.25.
+    np.testing.assert_allclose(multi["normalised_runs"], [1.0, 0.5, 0.0, -0.5], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(paper["normalised_mean"], (1 + 0 + 0.5 + 4 / 3) / 4, rtol=1e-12)
+    # Ratio R / R_opt: the runs' draws 1, 1 | 0.5, 0.5 | 0.75, 0.75 | 1.25, 1.125.
+    np.testing.assert_allclose(paper["ratio_mean"], (2 + 1 + 1.5 + 2.375) / 8, rtol=1e-12)
+    assert paper["ratio_worst"] == 0.5
+    # The eight scores sorted: -0.5, 0, 0, 0.5, 0.5, 1, 1, 4/3; the IQM drops two at each end.
+    a = summary["aggregates"]["A"]
+    np.testing.assert_allclose(a["IQM"]["value"], (0 + 0.5 + 0.5 + 1) / 4, rtol=1e-12)
+    np.testing.assert_allclose(a["mean"]["value"], (1 + 0 + 0.5 + 4 / 3 + 1 + 0.5 + 0 - 0.5) / 8, rtol=1e-12)
+    for stat in ("IQM", "mean"):
+        low, high = a[stat]["ci95"]
+        assert low <= a[stat]["value"] <= high
+    # B's runs are A's minus 10 on every draw: each of its scores is 10 / gap lower.
+    b = summary["tasks"]["B"]["paper-T100"]
+    np.testing.assert_allclose(b["normalised_runs"], np.array(paper["normalised_runs"]) - 10 / 1.5, rtol=1e-12)
+    assert summary["probability_of_improvement"]["P(A > B)"]["value"] == 1.0
+    assert summary["matrices"]["A"] == [[1.0, 1.0], [0.0, 0.5], [0.5, 0.0], [4 / 3, -0.5]]
+
+
+def test_undefined_normalised_score_is_said_and_left_out() -> None:
+    record = _toy_record()
+    for row in record["tasks"]["multiuser-T200"]["baselines"].values():
+        row["heuristic"] = row["BCD-SCA"]
+    summary = command.summarise(record, reps=200)
+    multi = summary["tasks"]["A"]["multiuser-T200"]
+    assert multi["normalised_mean"] is None and "not below" in multi["undefined"]
+    assert summary["aggregated_tasks"]["A"] == ["paper-T100"]
+    assert "undefined" in command.markdown({**record, "summary": summary})
+
+
+class Replay:
+    """A policy flying a design through ``env``: each action the move to the design's next
+    position from where the env's UAV is (and a one-hot score of its served user)."""
+
+    def __init__(self, env: Any, q: Any, schedule: Any = None) -> None:
+        self.env, self.q, self.schedule = env, q, schedule
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
+        u = self.env.unwrapped
+        n = len(u.trajectory) - 1
+        move = (self.q[n + 1] - u.trajectory[-1]) / u.scenario.D if n + 1 < len(self.q) else np.zeros(2)
+        if self.schedule is None:
+            return move, None
+        return np.concatenate([move, np.eye(u.U)[self.schedule[n]]]), None
+
+
+def test_a_policy_flying_the_optimiser_scores_its_value_on_the_same_draw() -> None:
+    """The baselines and the policy score the same draw: replaying the optimiser's design through
+    the task's env gives R_opt (ratio 1, normalised score 1)."""
+    from baselines import sca
+    from baselines.composition import flight_of
+    from baselines.multiuser import bcd_sca
+
+    seed = TEST.start + 1
+    task = TASKS["paper-T100"]
+    values = benchmark.baseline_values(task, seed)
+    env = benchmark.make_env(task)
+    env.reset(seed=seed)
+    q = sca.solve(env.unwrapped.scenario, env.unwrapped.channel).trajectory
+    R = benchmark.fly_policy(task, Replay(env, q), seed, env)
+    np.testing.assert_allclose(R, values["JT&PB"], rtol=1e-9)
+
+    task = TASKS["multiuser-T200"]
+    values = benchmark.baseline_values(task, seed)
+    env = benchmark.make_env(task)
+    design = bcd_sca(flight_of(env, seed))
+    R = benchmark.fly_policy(task, Replay(env, design.trajectory, design.schedule), seed, env)
+    np.testing.assert_allclose(R, values["BCD-SCA"], rtol=1e-9)
+
+
+def test_refusals_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for argv, message in (
+        (["--quick"], "name what to score"),
+        (["--policy", "a.zip", "--recipe", "sb3-ppo"], "not both"),
+        (["--recipe", "sb3-ppo"], "needs --budget"),
+        (["--quick", "--recipe", "sb3-ppo", "--tasks", "nope"], "no such task"),
+        (["--quick", "--policy", "nope=x.zip"], "no selected task"),
+        (["--quick", "--recipe", "sb3-ppo", "--resume"], "needs --out"),
+    ):
+        assert (
+            main(["benchmark", *argv, "--out", str(tmp_path / "x")] if "--resume" not in argv else ["benchmark", *argv])
+            == 2
+        )
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.slow
+def test_quick_recipe_run_resumes_adds_an_entry_and_refuses_a_used_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "bench"
+    argv = ["benchmark", "--quick", "--recipe", "sb3-ppo", "--seeds", "0", "1", "--reps", "200", "--out", str(out)]
+    assert main(argv) == 0
+    record = json.loads((out / command.RECORD).read_text())
+    assert list(record["tasks"]) == list(benchmark.QUICK_TASKS)
+    for name, task in record["tasks"].items():
+        assert task["seeds"] == [TEST.start, TEST.start + 1, TEST.start + 2]
+        assert set(task["baselines"]) == {str(s) for s in task["seeds"]}
+        runs = record["entries"]["sb3-ppo"]["runs"][name]
+        assert [Path(r["model"]).parent.name for r in runs] == ["seed0", "seed1"]
+    summary = record["summary"]
+    assert summary["aggregated_tasks"]["sb3-ppo"] == list(benchmark.QUICK_TASKS)
+    assert np.asarray(summary["matrices"]["sb3-ppo"]).shape == (2, 2)
+    for name in (command.TABLE, command.PROFILE, command.AGGREGATES):
+        assert (out / name).stat().st_size > 0
+    capsys.readouterr()
+    # A used folder is refused, in one line, and left as it was.
+    before = (out / command.RECORD).read_text()
+    assert main(argv) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert (out / command.RECORD).read_text() == before
+    # --resume recomputes nothing: no baseline, no training; a new --name adds an entry.
+    models = [r["model"] for r in record["entries"]["sb3-ppo"]["runs"]["paper-T100"]]
+    with (
+        mock.patch.object(benchmark, "baseline_values", side_effect=AssertionError("recomputed")),
+        mock.patch("agents.train.run", side_effect=AssertionError("retrained")),
+    ):
+        assert main([*argv, "--resume"]) == 0
+        again = json.loads((out / command.RECORD).read_text())
+        assert again["entries"] == record["entries"] and again["tasks"] == record["tasks"]
+        assert (
+            main(
+                [
+                    "benchmark",
+                    "--quick",
+                    "--tasks",
+                    "paper-T100",
+                    "--policy",
+                    f"paper-T100={models[0]}",
+                    "--name",
+                    "one",
+                    "--reps",
+                    "200",
+                    "--out",
+                    str(out),
+                    "--resume",
+                ]
+            )
+            == 0
+        )
+    summary = json.loads((out / command.RECORD).read_text())["summary"]
+    assert set(summary["aggregates"]) == {"sb3-ppo", "one"}
+    poi = summary["probability_of_improvement"]["P(sb3-ppo > one)"]
+    assert poi["tasks"] == ["paper-T100"] and 0.0 <= poi["value"] <= 1.0
+    assert "P(sb3-ppo > one)" in (out / command.TABLE).read_text()
