@@ -110,6 +110,7 @@ def policy_tasks(items: list[str], tasks: list[Any]) -> dict[str, list[str]]:
             task = matches[0]
         if not Path(path).is_file():
             raise FileNotFoundError(f"--policy {item}: no such file {path}")
+        read_model(path)  # refused before any work: a file that is no model, or one that would run code
         out.setdefault(task, []).append(path)
     return out
 

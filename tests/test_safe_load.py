@@ -144,6 +144,7 @@ COMMANDS = {
     ],
     "train": ["train", "--algo", "ppo", "--out", "{tmp}/t", "--init-from", "{zip}"],
     "reproduce": ["reproduce", "--quick", "--out", "{tmp}/r", "--policy", "{zip}"],
+    "benchmark": ["benchmark", "--quick", "--out", "{tmp}/b", "--policy", "paper-T100={zip}"],
 }  # fmt: skip
 SOURCES = {"imitate designs": "ppo-RisUavMultiUser-v0-T200.zip", "evaluate instances": "ppo-RisUavRandom-v0.zip"}
 

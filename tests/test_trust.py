@@ -243,6 +243,7 @@ BAD_VALUES = {
     "compare": ["--draws", "1"],
     "figures": ["--sweep", "no-such-sweep.json", "--model", "no-such-model.zip", "--name", "p", "--out", "f"],
     "bench": ["--sizes", "0"],
+    "benchmark": ["--quick", "--recipe", "sb3-ppo", "--budget", "0"],
 }
 
 
