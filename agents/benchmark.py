@@ -163,6 +163,11 @@ def run(args: argparse.Namespace) -> int:
     seeds = {t.name: t.seeds(args.seed_range, draws[t.name]) for t in tasks}
     name = args.name or (args.recipe or "policy")
     sources = policy_tasks(args.policy, tasks) if args.policy is not None else None
+    if args.recipe is not None:
+        from agents.hyperparams import load_hyperparams
+
+        for task in tasks:  # a task the recipe has no hyperparameters for is refused before any work
+            load_hyperparams(RECIPES[args.recipe], task.env_id)
     out = args.out if args.out is not None else fresh_run_dir("benchmark")
     paths = [out / f for f in (RECORD, TABLE, PROFILE, AGGREGATES)]
     meta = provenance(getattr(args, "command_line", None))

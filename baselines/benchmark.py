@@ -292,7 +292,8 @@ def _energy_values(task: Task, seed: int) -> dict[str, float]:
     env = make_env(task)
     env.reset(seed=seed)
     scenario = env.unwrapped.scenario
-    draw = score_draw(scenario, seed, scenario.a_max if "a_max" not in task.env_kwargs else task.env_kwargs["a_max"])
+    # The env's scenario holds the bound its flights take (the objective's 5 m/s^2 unless a_max is given).
+    draw = score_draw(scenario, seed, scenario.a_max)
     return {name: m["energy_efficiency"] for name, m in draw["methods"].items()}
 
 

@@ -160,28 +160,69 @@ class Replay:
         return np.concatenate([move, np.eye(u.U)[self.schedule[n]]]), None
 
 
-def test_a_policy_flying_the_optimiser_scores_its_value_on_the_same_draw() -> None:
-    """The baselines and the policy score the same draw: replaying the optimiser's design through
-    the task's env gives R_opt (ratio 1, normalised score 1)."""
-    from baselines import sca
+def _design(task: Any, env: Any, seed: int, method: str) -> tuple[Any, Any]:
+    """``method``'s design (trajectory, schedule or None) of the draw ``seed`` of ``task``."""
+    from baselines.compare import compare
     from baselines.composition import flight_of
-    from baselines.multiuser import bcd_sca
+    from baselines.mobility import METHODS
+    from baselines.mobility.sweep import draw
+    from baselines.settings import setting_of
 
+    if task.kind == "schedule":
+        (found,) = [
+            m for m in setting_of(task.env_id, task.env_kwargs).baselines(task.env_kwargs, {}) if m.name == method
+        ]
+        design = found.design(flight_of(env, seed))
+        return design.trajectory, design.schedule
+    if task.kind == "moving":
+        return METHODS[method](
+            *draw(task.env_id, dict(task.env_kwargs), task.env_kwargs["user_speed"], seed)
+        ).trajectory, None
+    env.reset(seed=seed)
+    u = env.unwrapped
+    methods = [m for m in setting_of(task.env_id, task.env_kwargs).baselines(task.env_kwargs, {}) if m.name == method]
+    return compare(u.scenario, u.channel, methods, theta=u.theta)[method].trajectory, None
+
+
+@pytest.mark.parametrize(
+    ("name", "method"),
+    [
+        ("paper-T100", "JT&PB"),
+        ("csi0.1", "SCA on the estimate"),
+        ("multiuser-T200", "BCD-SCA"),
+        ("moving-one", "track"),
+    ],
+)
+def test_a_policy_flying_a_baselines_design_scores_its_value_on_the_same_draw(name: str, method: str) -> None:
+    """The baselines and the policy score the same draw: replaying a baseline's design through
+    the task's env (under imperfect CSI, the design made on the estimate; among moving users,
+    track's flight on the user's path) gives that baseline's value."""
     seed = TEST.start + 1
-    task = TASKS["paper-T100"]
+    task = TASKS[name]
     values = benchmark.baseline_values(task, seed)
+    env = benchmark.make_env(task)
+    q, schedule = _design(task, env, seed, method)
+    R = benchmark.fly_policy(task, Replay(env, q, schedule), seed, env)
+    np.testing.assert_allclose(R, values[method], rtol=1e-9)
+
+
+def test_the_energy_task_scores_a_flight_as_its_baselines_are_scored() -> None:
+    """EE of the flown trajectory on the draw's channel (``draw_flight``), the function that
+    scores Dinkelbach-SCA and the heuristics (``baselines.energy.scores.score_draw``)."""
+    from baselines import energy
+    from ris_uav_env.phases import draw_flight
+
+    seed = TEST.start
+    task = TASKS["energy"]
     env = benchmark.make_env(task)
     env.reset(seed=seed)
-    q = sca.solve(env.unwrapped.scenario, env.unwrapped.channel).trajectory
+    u = env.unwrapped
+    q = energy.HEURISTICS["hover"](u.scenario, u.channel, a_max=energy.FROM_SCENARIO).trajectory
     R = benchmark.fly_policy(task, Replay(env, q), seed, env)
-    np.testing.assert_allclose(R, values["JT&PB"], rtol=1e-9)
-
-    task = TASKS["multiuser-T200"]
-    values = benchmark.baseline_values(task, seed)
-    env = benchmark.make_env(task)
-    design = bcd_sca(flight_of(env, seed))
-    R = benchmark.fly_policy(task, Replay(env, design.trajectory, design.schedule), seed, env)
-    np.testing.assert_allclose(R, values["BCD-SCA"], rtol=1e-9)
+    channel, _ = draw_flight(u.scenario, seed)
+    expected = energy.efficiency(u.scenario, channel, np.asarray(u.trajectory))[0]
+    np.testing.assert_allclose(R, expected, rtol=1e-12)
+    assert u.scenario.a_max == 5.0  # the objective's bound, which score_draw's FROM_SCENARIO reads
 
 
 def test_refusals_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
