@@ -13,11 +13,13 @@ The run folder (``--out``, default ``runs/benchmark-<UTC timestamp>/``) holds
 ``benchmark.json`` (the record: each task's optimiser and heuristic values on every draw, each
 entry's objective on every draw of every run, the scores), ``benchmark.md`` (the tables),
 ``profile.png`` (the performance profiles) and ``aggregates.png`` (IQM and mean with their CIs),
-and, for a recipe, its training runs under ``train/<entry>/<task>/seed<S>/``. A used folder is
-refused unless ``--overwrite`` (start again) or ``--resume`` (continue it: the draws, runs and
-baselines the record holds are kept, the rest scored; a new ``--name`` adds an entry beside the
-others, and the probability of improvement is reported between every two entries). The
-record is rewritten atomically after every draw, so a stopped run loses at most one.
+and, for a recipe, its training runs under ``train/<entry>/<task>/seed<S>-<budget>/``. A used
+folder is refused unless ``--overwrite`` (the record made again, the baselines recomputed; a
+training run there that reached the budget is kept, one that stopped short is continued, as
+``ris-uav train --resume`` does) or ``--resume`` (continue it: the baselines, runs and draws
+the record holds are kept, the rest scored; a new ``--name`` adds an entry beside the others,
+and the probability of improvement is reported between every two entries). The record is
+rewritten atomically after every draw, so a stopped run loses at most that draw.
 
 ``--quick``: the two tasks of ``baselines.benchmark.QUICK_TASKS``, 3 draws each, and for a
 recipe a budget of 512 steps with 2 envs of 128-step rollouts (a smoke run, not a score).
@@ -228,9 +230,21 @@ def _resumed(path: Path, seed_range: str, seeds: dict[str, list[int]], meta: dic
         raise ValueError(f"--resume: cannot read {path}: {exc}") from exc
     if record.get("seed_range") != seed_range:
         raise ValueError(f"--resume: {path} scores {record.get('seed_range')} draws, not {seed_range}")
+    from baselines.benchmark import TASKS
+
     for task, own in seeds.items():
-        held = record["tasks"].get(task, {}).get("seeds")
-        if held is not None and held != own:
+        if task not in record["tasks"]:
+            continue
+        t, kept = TASKS[task], record["tasks"][task]
+        if (kept["env_id"], kept["env_kwargs"], kept["reference"], kept["heuristics"]) != (
+            t.env_id,
+            json.loads(json.dumps(dict(t.env_kwargs))),
+            list(t.reference),
+            list(t.heuristics),
+        ):
+            raise ValueError(f"--resume: {path} holds another definition of {task} (env, kwargs or methods)")
+        held = kept["seeds"]
+        if held != own:
             raise ValueError(f"--resume: {path} scores {len(held)} draws of {task}, not {len(own)}: pass --draws")
     record["earlier_runs"] = [*record.get("earlier_runs", []), record["meta"]]
     record["meta"] = meta
@@ -285,7 +299,9 @@ def _train_recipe(task: Any, recipe: dict[str, Any], name: str, out: Path, args:
     algo = RECIPES[recipe["recipe"]]
     models = []
     for seed in recipe["seeds"]:
-        folder = out / "train" / name / task.name / f"seed{seed}"
+        # The budget in the name: a finished run is reused only by the same recipe, budget, task and seed
+        # (and ``ris-uav train --resume`` refuses one of other hyperparameters).
+        folder = out / "train" / name / task.name / f"seed{seed}-{recipe['budget']}"
         model = folder / "model.zip"
         models.append(str(model))
         if model.is_file() and train.trained_steps(folder) is not None:
@@ -399,6 +415,7 @@ def markdown(record: dict[str, Any]) -> str:
         "# ris-uav benchmark",
         "",
         *provenance_markdown(record["meta"]),
+        "",
         *(f"Continued from: `{m['command']}` ({m['date_utc']})  " for m in record.get("earlier_runs", [])),
         "",
         f"Draws: the first seeds of each task's {record['seed_range']} range (`ris_uav_env.seeds`). Ratio: R / R_opt on"

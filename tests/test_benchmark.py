@@ -256,7 +256,7 @@ def test_quick_recipe_run_resumes_adds_an_entry_and_refuses_a_used_folder(
         assert task["seeds"] == [TEST.start, TEST.start + 1, TEST.start + 2]
         assert set(task["baselines"]) == {str(s) for s in task["seeds"]}
         runs = record["entries"]["sb3-ppo"]["runs"][name]
-        assert [Path(r["model"]).parent.name for r in runs] == ["seed0", "seed1"]
+        assert [Path(r["model"]).parent.name for r in runs] == ["seed0-512", "seed1-512"]
     summary = record["summary"]
     assert summary["aggregated_tasks"]["sb3-ppo"] == list(benchmark.QUICK_TASKS)
     assert np.asarray(summary["matrices"]["sb3-ppo"]).shape == (2, 2)
