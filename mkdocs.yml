@@ -55,6 +55,7 @@ nav:
       - Comparing with SCA: tutorials/compare.md
       - Adding a setting: tutorials/variant.md
   - The ris-uav command: cli.md
+  - The benchmark: benchmark.md
   - Scaling out (Ray, RLlib): scaling.md
   - The functional JAX env: jax.md
   - PPO in JAX: jax-ppo.md
