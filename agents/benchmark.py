@@ -4,8 +4,9 @@
 An *entry* is what is scored, under ``--name``: policy files (``--policy [TASK=]MODEL.zip``,
 repeatable; several files of one task are its runs, e.g. one per training seed; a file without
 ``TASK=`` goes to the selected task whose env id and env kwargs its metadata names), or a recipe
-(``--recipe sb3-ppo|sb3-sac --budget STEPS --seeds S ...``: ``ris-uav train`` on every task
-with every seed, its final ``model.zip`` scored). Every task's draws are its fixed seeds of
+(``--recipe sb3-ppo|sb3-sac|jax-ppo --budget STEPS --seeds S ...``: ``ris-uav train`` on every
+task with every seed, its final ``model.zip``, or ``policy.npz`` for PPO in JAX, scored; one
+``ris-uav train --backend jax`` call per seed, the seeds not vmapped together). Every task's draws are its fixed seeds of
 ``--seed-range`` (test: the final score; validation: to choose on), ``--draws`` of them
 (default: the task's own count).
 
@@ -23,6 +24,7 @@ rewritten atomically after every draw, so a stopped run loses at most that draw.
 
 ``--quick``: the two tasks of ``baselines.benchmark.QUICK_TASKS``, 3 draws each, and for a
 recipe a budget of 512 steps with 2 envs of 128-step rollouts (a smoke run, not a score).
+A recipe is refused before any work on a task it cannot train on (``_check_recipe``).
 """
 
 from __future__ import annotations
@@ -38,13 +40,17 @@ RECORD = "benchmark.json"
 TABLE = "benchmark.md"
 PROFILE = "profile.png"
 AGGREGATES = "aggregates.png"
-RECIPES = {"sb3-ppo": "ppo", "sb3-sac": "sac"}
-"""``--recipe`` -> the ``ris-uav train --algo`` it trains (Stable-Baselines3, ``agents/hyperparams``)."""
+RECIPES = {"sb3-ppo": ("sb3", "ppo"), "sb3-sac": ("sb3", "sac"), "jax-ppo": ("jax", "ppo")}
+"""``--recipe`` -> the ``ris-uav train --backend --algo`` it trains: Stable-Baselines3 with the
+hyperparameters of ``agents/hyperparams``, or PPO in JAX (``agents.jax_ppo``, its ``PPOConfig``)."""
 QUICK_DRAWS = 3
 QUICK_BUDGET = 512
-QUICK_TRAIN = ["--n-envs", "2", "--params", "n_steps=128", "batch_size=64"]
-"""``--quick``'s training options for PPO (SAC gets ``--n-envs 2`` and ``learning_starts=64``)."""
-QUICK_SAC = ["--n-envs", "2", "--params", "learning_starts=64", "batch_size=64"]
+QUICK_TRAIN = {
+    "sb3-ppo": ["--n-envs", "2", "--params", "n_steps=128", "batch_size=64"],
+    "sb3-sac": ["--n-envs", "2", "--params", "learning_starts=64", "batch_size=64"],
+    "jax-ppo": ["--n-envs", "2", "--params", "n_steps=128", "n_minibatches=2"],
+}
+"""``--quick``'s training options: 2 envs, small rollouts and batches."""
 TAUS = 41
 """Thresholds of the performance profile, from the smallest score (0 at most) to the largest (1 at least)."""
 
@@ -87,21 +93,21 @@ def _list_tasks() -> int:
 
 
 def policy_tasks(items: list[str], tasks: list[Any]) -> dict[str, list[str]]:
-    """``--policy`` items -> task name -> model paths; a path without ``TASK=`` goes to the one
-    selected task whose env id and env kwargs its metadata names."""
-    from agents.policy import read_model
-
+    """``--policy`` items -> task name -> policy paths; a path without ``TASK=`` goes to the one
+    selected task whose env id and env kwargs its metadata names. Every file is read (safely:
+    no code of it runs) before any work."""
     names = {t.name: t for t in tasks}
     out: dict[str, list[str]] = {}
     for item in items:
         task, sep, path = item.partition("=")
-        if sep and task in names:
-            pass
-        elif sep and not Path(item).exists():
-            raise ValueError(f"--policy {item}: no selected task {task!r} (the tasks: {', '.join(names)})")
-        else:
-            path = item
-            metadata = read_model(path).metadata
+        if not sep or task not in names:
+            if sep and not Path(item).exists():
+                raise ValueError(f"--policy {item}: no selected task {task!r} (the tasks: {', '.join(names)})")
+            task, path = "", item
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"--policy {item}: no such file {path}")
+        metadata = _metadata(path)
+        if not task:
             trained = (metadata.get("env_id"), _canonical(metadata.get("env_kwargs", {})))
             matches = [t.name for t in tasks if (t.env_id, _canonical(t.env_kwargs)) == trained]
             if len(matches) != 1:
@@ -110,11 +116,17 @@ def policy_tasks(items: list[str], tasks: list[Any]) -> dict[str, list[str]]:
                     " name its task: --policy TASK=MODEL.zip"
                 )
             task = matches[0]
-        if not Path(path).is_file():
-            raise FileNotFoundError(f"--policy {item}: no such file {path}")
-        read_model(path)  # refused before any work: a file that is no model, or one that would run code
         out.setdefault(task, []).append(path)
     return out
+
+
+def _metadata(path: str | Path) -> dict[str, Any]:
+    """The packed metadata of a policy file (``load_model``'s kinds), read without running it."""
+    if Path(path).suffix == ".npz":
+        return dict(load_model(path).metadata)
+    from agents.policy import read_model
+
+    return dict(read_model(path).metadata)
 
 
 def _canonical(kwargs: Any) -> str:
@@ -166,10 +178,7 @@ def run(args: argparse.Namespace) -> int:
     name = args.name or (args.recipe or "policy")
     sources = policy_tasks(args.policy, tasks) if args.policy is not None else None
     if args.recipe is not None:
-        from agents.hyperparams import load_hyperparams
-
-        for task in tasks:  # a task the recipe has no hyperparameters for is refused before any work
-            load_hyperparams(RECIPES[args.recipe], task.env_id)
+        _check_recipe(args.recipe, tasks)
     out = args.out if args.out is not None else fresh_run_dir("benchmark")
     paths = [out / f for f in (RECORD, TABLE, PROFILE, AGGREGATES)]
     meta = provenance(getattr(args, "command_line", None))
@@ -272,7 +281,6 @@ def _score_baselines(task: Any, record: dict[str, Any], out: Path) -> None:
 
 def _score_runs(task: Any, record: dict[str, Any], entry: dict[str, Any], models: list[str], out: Path) -> None:
     """Each model's objective on every draw of ``task`` its run in the record lacks."""
-    from agents.policy import load_policy
     from baselines.benchmark import fly_policy, make_env
 
     runs = entry["runs"].setdefault(task.name, [])
@@ -284,11 +292,47 @@ def _score_runs(task: Any, record: dict[str, Any], entry: dict[str, Any], models
         todo = [s for s in record["tasks"][task.name]["seeds"] if str(s) not in run["values"]]
         if not todo:
             continue
-        policy = load_policy(model)
+        policy = load_model(model)
         env = make_env(task)
         for seed in todo:
             run["values"][str(seed)] = fly_policy(task, policy, seed, env)
             _save(record, out)
+
+
+def _check_recipe(recipe: str, tasks: list[Any]) -> None:
+    """Refuse, before any work, a task the recipe cannot train on: no entry for its env id in
+    the yml (SB3); an objective other than R-bar, or no functional env of its setting (JAX)."""
+    backend, algo = RECIPES[recipe]
+    for task in tasks:
+        if backend == "sb3":
+            from agents.hyperparams import load_hyperparams
+
+            load_hyperparams(algo, task.env_id)
+            continue
+        from baselines.benchmark import RATE
+        from ris_uav_env import functional
+
+        if task.objective != RATE:
+            # ``agents.jax_ppo`` scores its run by R-bar on validation draws, which this objective is not.
+            raise ValueError(
+                f"--recipe {recipe}: agents.jax_ppo trains for R-bar; task {task.name} scores {task.objective}"
+            )
+        try:
+            functional.make(task.env_id, **dict(task.env_kwargs))
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"--recipe {recipe}: task {task.name} has no functional env ({exc})") from None
+
+
+def load_model(path: str | Path) -> Any:
+    """A policy file: a ``policy.npz`` of ``ris-uav train --backend jax`` (``agents.jax_ppo``), or
+    a model zip (``agents.load_policy``)."""
+    if Path(path).suffix == ".npz":
+        from agents import jax_ppo
+
+        return jax_ppo.load_policy(path)
+    from agents.policy import load_policy
+
+    return load_policy(path)
 
 
 def _train_recipe(task: Any, recipe: dict[str, Any], name: str, out: Path, args: argparse.Namespace) -> list[str]:
@@ -296,20 +340,28 @@ def _train_recipe(task: Any, recipe: dict[str, Any], name: str, out: Path, args:
     kept; one stopped is resumed); the final models' paths."""
     from agents import train
 
-    algo = RECIPES[recipe["recipe"]]
+    backend, algo = RECIPES[recipe["recipe"]]
     models = []
     for seed in recipe["seeds"]:
         # The budget in the name: a finished run is reused only by the same recipe, budget, task and seed
         # (and ``ris-uav train --resume`` refuses one of other hyperparameters).
         folder = out / "train" / name / task.name / f"seed{seed}-{recipe['budget']}"
-        model = folder / "model.zip"
-        models.append(str(model))
-        if model.is_file() and train.trained_steps(folder) is not None:
-            if train.trained_steps(folder) >= recipe["budget"]:
+        if backend == "jax":
+            model = folder / "policy.npz"
+            models.append(str(model))
+            if model.is_file():  # one compiled call: a run is whole or absent
+                continue
+        else:
+            model = folder / "model.zip"
+            models.append(str(model))
+            steps = train.trained_steps(folder)
+            if steps is not None and steps >= recipe["budget"]:
                 continue
         argv = [
             "--algo",
             algo,
+            "--backend",
+            backend,
             "--env",
             task.env_id,
             "--env-kwargs",
@@ -320,9 +372,9 @@ def _train_recipe(task: Any, recipe: dict[str, Any], name: str, out: Path, args:
             str(seed),
             "--out",
             str(folder),
-            "--no-progress",
-            *((QUICK_TRAIN if algo == "ppo" else QUICK_SAC) if recipe["quick"] else []),
-            *(["--resume"] if folder.exists() else []),
+            *(["--no-progress"] if backend == "sb3" else []),
+            *(QUICK_TRAIN[recipe["recipe"]] if recipe["quick"] else []),
+            *(["--resume"] if backend == "sb3" and folder.exists() else []),
         ]
         parser = argparse.ArgumentParser()
         train.configure(parser)
@@ -565,7 +617,15 @@ def _figures(record: dict[str, Any], out: Path, reps: int) -> None:
         for n, a in summary["aggregates"].items()
     }
     fig, _ = plot_utils.plot_interval_estimates(
-        points, intervals, metric_names=list(AGGREGATE_NAMES), algorithms=list(points), xlabel="normalised score"
+        points,
+        intervals,
+        metric_names=list(AGGREGATE_NAMES),
+        algorithms=list(points),
+        xlabel="normalised score (0 heuristic, 1 optimiser)",
+        max_ticks=3,
+        subfigure_width=4.5,
+        row_height=0.6,
+        xlabel_y_coordinate=-0.4,
     )
     save_figure(fig, out / AGGREGATES, dpi=130, bbox_inches="tight")
     plt.close(fig)

@@ -302,3 +302,21 @@ def test_quick_recipe_run_resumes_adds_an_entry_and_refuses_a_used_folder(
     poi = summary["probability_of_improvement"]["P(sb3-ppo > one)"]
     assert poi["tasks"] == ["paper-T100"] and 0.0 <= poi["value"] <= 1.0
     assert "P(sb3-ppo > one)" in (out / command.TABLE).read_text()
+
+
+def test_a_jax_recipe_is_refused_where_agents_jax_ppo_cannot_score_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["benchmark", "--quick", "--recipe", "jax-ppo"]) == 2  # multiuser-T200 is a quick task
+    err = capsys.readouterr().err
+    assert "trains for R-bar; task multiuser-T200" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_quick_jax_recipe_scores_its_policy_npz(tmp_path: Path) -> None:
+    pytest.importorskip("jax")
+    out = tmp_path / "bench"
+    argv = ["benchmark", "--quick", "--recipe", "jax-ppo", "--seeds", "0", "--tasks", "paper-T100", "--out", str(out)]
+    assert main([*argv, "--reps", "200"]) == 0
+    record = json.loads((out / command.RECORD).read_text())
+    (run,) = record["entries"]["jax-ppo"]["runs"]["paper-T100"]
+    assert run["model"].endswith("seed0-512/policy.npz") and len(run["values"]) == 3
+    assert record["summary"]["tasks"]["jax-ppo"]["paper-T100"]["runs"] == 1
