@@ -6,9 +6,9 @@ repeatable; several files of one task are its runs, e.g. one per training seed; 
 ``TASK=`` goes to the selected task whose env id and env kwargs its metadata names), or a recipe
 (``--recipe sb3-ppo|sb3-sac|jax-ppo --budget STEPS --seeds S ...``: ``ris-uav train`` on every
 task with every seed, its final ``model.zip``, or ``policy.npz`` for PPO in JAX, scored; one
-``ris-uav train --backend jax`` call per seed, the seeds not vmapped together). Every task's draws are its fixed seeds of
-``--seed-range`` (test: the final score; validation: to choose on), ``--draws`` of them
-(default: the task's own count).
+``ris-uav train --backend jax`` call per seed, the seeds not vmapped together). Every task's
+draws are its fixed seeds of ``--seed-range`` (test: the final score; validation: to choose
+on), ``--draws`` of them (default: the task's own count).
 
 The run folder (``--out``, default ``runs/benchmark-<UTC timestamp>/``) holds
 ``benchmark.json`` (the record: each task's optimiser and heuristic values on every draw, each
