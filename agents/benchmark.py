@@ -126,7 +126,7 @@ def _metadata(path: str | Path) -> dict[str, Any]:
         return dict(load_model(path).metadata)
     from agents.policy import read_model
 
-    return dict(read_model(path).metadata)
+    return dict(read_model(path).record.get("metadata", {}))
 
 
 def _canonical(kwargs: Any) -> str:

@@ -232,6 +232,7 @@ def test_refusals_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str
         (["--recipe", "sb3-ppo"], "needs --budget"),
         (["--quick", "--recipe", "sb3-ppo", "--tasks", "nope"], "no such task"),
         (["--quick", "--policy", "nope=x.zip"], "no selected task"),
+        (["--quick", "--policy", "agents/pretrained/ppo-RisUav-v0.zip"], "which is no selected task"),
         (["--quick", "--recipe", "sb3-ppo", "--resume"], "needs --out"),
     ):
         assert (
@@ -320,3 +321,15 @@ def test_quick_jax_recipe_scores_its_policy_npz(tmp_path: Path) -> None:
     (run,) = record["entries"]["jax-ppo"]["runs"]["paper-T100"]
     assert run["model"].endswith("seed0-512/policy.npz") and len(run["values"]) == 3
     assert record["summary"]["tasks"]["jax-ppo"]["paper-T100"]["runs"] == 1
+
+
+def test_a_policy_file_goes_to_the_task_its_metadata_names() -> None:
+    shipped = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+    files = {
+        "paper-T740": shipped / "ppo-RisUav-v0.zip",
+        "multiuser-T200": shipped / "ppo-RisUavMultiUser-v0-T200.zip",
+        "moving-one": shipped / "ppo-RisUavRandom-v0-moving.zip",
+        "energy": shipped / "ppo-RisUav-v0-ee.zip",
+    }
+    found = command.policy_tasks([str(p) for p in files.values()], benchmark.get_tasks(None))
+    assert found == {task: [str(path)] for task, path in files.items()}
