@@ -425,6 +425,11 @@ def summarise(record: dict[str, Any], reps: int) -> dict[str, Any]:
             notes.append(f"{name}: not aggregated: {exc}")
             continue
         aggregated_tasks[name] = defined
+        if len(matrices[name]) == 1:
+            notes.append(
+                f"{name}: one run a task, so the stratified bootstrap (over runs within each task) has nothing to"
+                " resample: its aggregate CIs are the point estimates."
+            )
     aggregates = aggregate(matrices, reps) if matrices else {}
     pairs: dict[str, Any] = {}
     names = list(matrices)
