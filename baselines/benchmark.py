@@ -261,7 +261,7 @@ def _rate_values(task: Task, seed: int) -> dict[str, float]:
     env = make_env(task)
     env.reset(seed=seed)
     u = env.unwrapped
-    methods = [m for m in setting_of(task.env_id, task.env_kwargs).baselines(task.env_kwargs, {})]
+    methods = setting_of(task.env_id, task.env_kwargs).baselines(task.env_kwargs, {})
     methods = [m for m in methods if m.name in task.methods]
     results = compare(u.scenario, u.channel, methods, theta=u.theta)
     return {name: r.average_rate for name, r in results.items()}
