@@ -409,9 +409,7 @@ def summarise(record: dict[str, Any], reps: int) -> dict[str, Any]:
             if not done or not all(str(s) in baselines for s in seeds):
                 continue
             values = [[r["values"][str(s)] for s in seeds] for r in done]
-            per_task[name][task_name] = task_summary(
-                TASKS[task_name], {str(s): baselines[str(s)] for s in seeds}, values
-            )
+            per_task[name][task_name] = task_summary(TASKS[task_name], baselines, seeds, values)
     matrices: dict[str, Any] = {}
     aggregated_tasks: dict[str, list[str]] = {}
     notes: list[str] = []

@@ -401,9 +401,11 @@ def _normalised_ci(R: Any, R_opt: Any, R_heur: Any, level: float = 0.95) -> list
     return None if math.isnan(low) or math.isnan(high) else [low, high]
 
 
-def task_summary(task: Task, baselines: Mapping[str, Mapping[str, float]], runs: Sequence[Sequence[float]]) -> dict:
-    """The scores of one entry on ``task``: ``runs`` holds each run's objective on every draw of
-    ``seeds`` order (``baselines`` keyed by ``str(seed)``, each run's draws in that order).
+def task_summary(
+    task: Task, baselines: Mapping[str, Mapping[str, float]], seeds: Sequence[int], runs: Sequence[Sequence[float]]
+) -> dict[str, Any]:
+    """The scores of one entry on ``task``: ``runs`` holds each run's objective on the draws
+    ``seeds``, in that order; ``baselines`` the methods' values by ``str(seed)``.
 
     Returns the mean ratio R / R_opt over runs and draws with its bootstrap CI over draws (each
     draw's ratio averaged over the runs), each run's normalised score, their mean and a CI of it
@@ -412,7 +414,6 @@ def task_summary(task: Task, baselines: Mapping[str, Mapping[str, float]], runs:
 
     from baselines.stats import bootstrap_ci
 
-    seeds = sorted(int(s) for s in baselines)
     R_opt, R_heur = per_draw(task, baselines, seeds)
     R = np.asarray(runs, dtype=float)
     if R.ndim != 2 or R.shape[1] != len(seeds) or R.shape[0] < 1:
