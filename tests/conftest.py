@@ -6,6 +6,13 @@ import numpy as np
 
 from ris_uav_env import Scenario
 
+# Relative tolerances for floats (DEVELOPERS.md). The last bits of a float depend on the CPU's kernels (OpenBLAS's
+# core type, NumPy's SIMD dispatch), so only the same code run twice in one process is compared bit for bit.
+SAME_PATH_RTOL = 1e-12  # one code path, e.g. a return against the sum of its rewards
+CROSS_PATH_RTOL = 1e-9  # two code paths (a vector env against single envs, JAX against NumPy), or a committed record
+# float64 values that agree to CROSS_PATH_RTOL can round to neighbouring float32 values (an observation).
+FLOAT32_RTOL = float(np.finfo(np.float32).eps)
+
 # Feasibility is checked to this absolute tolerance in metres (float64 rounding of ~1e3 m values).
 TOL_M = 1e-9
 
@@ -17,3 +24,12 @@ def assert_feasible(scenario: Scenario, q: np.ndarray) -> None:
     steps = np.linalg.norm(np.diff(q, axis=0), axis=1)
     assert np.all(steps <= scenario.D + TOL_M), steps.max()
     assert np.linalg.norm(q[-1] - np.asarray(scenario.q_F)) <= scenario.D + TOL_M
+
+
+def assert_close(actual, desired, rtol: float = CROSS_PATH_RTOL, err_msg: str = "") -> None:
+    """``actual`` equals ``desired`` to the relative tolerance ``rtol`` (elementwise, no absolute slack);
+    float32 arrays to one float32 ulp at least. Integers and booleans compare exactly."""
+    actual, desired = np.asarray(actual), np.asarray(desired)
+    if np.float32 in (actual.dtype, desired.dtype):
+        rtol = max(rtol, FLOAT32_RTOL)
+    np.testing.assert_allclose(actual, desired, rtol=rtol, atol=0, err_msg=err_msg)

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import assert_close
 
 from baselines import heuristic
 from baselines.compare import (
@@ -119,9 +120,9 @@ def test_compare_serves_the_random_instances_and_the_random_multiuser_layouts(tm
     draw = record["draws"][1]
     env.reset(seed=draw["seed"])
     sc = env.unwrapped.scenario
-    assert draw["T"] == sc.T and draw["w_G"] == list(sc.w_G)
+    assert_close([draw["T"], *draw["w_G"]], [sc.T, *sc.w_G])
     results = compare(sc, env.unwrapped.channel, setting_of("RisUavRandom-v0").baselines({}, {}))
-    assert draw["methods"]["JT&PB"]["average_rate"] == results["JT&PB"].average_rate
+    assert draw["methods"]["JT&PB"]["average_rate"] == pytest.approx(results["JT&PB"].average_rate, rel=1e-9)
     assert (tmp_path / "one" / "instances.png").read_bytes()[:4] == b"\x89PNG"
     argv = ["compare", "--env", "RisUavMultiUserRandom-v0", "--draws", "2", "--T", "45", "--jobs", "1"]
     assert main([*argv, "--out", str(tmp_path / "mu")]) == 0
@@ -130,7 +131,7 @@ def test_compare_serves_the_random_instances_and_the_random_multiuser_layouts(tm
     draws = record["draws_records"]
     assert draws[0]["users"] != draws[1]["users"]
     flight = flight_of(gym.make("RisUavMultiUserRandom-v0", T=45.0), draws[1]["seed"])
-    assert draws[1]["users"] == flight.users.tolist()
+    assert_close(draws[1]["users"], flight.users)
     capsys.readouterr()
     assert main(["compare", "--env", "RisUavRandom-v0", "--draws", "1", "--out", str(tmp_path / "bad")]) == 2
     assert "at least 2 draws" in capsys.readouterr().err and not (tmp_path / "bad").exists()

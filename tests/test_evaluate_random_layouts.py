@@ -6,6 +6,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_close
 
 import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.evaluate import evaluate_schedule, solve_draw
@@ -42,7 +43,7 @@ def test_baselines_and_policy_meet_the_same_draws():
     for i, seed in enumerate(SEEDS):
         env.reset(seed=seed)
         layouts.append(env.users.copy())
-        np.testing.assert_array_equal(envs.unwrapped.users[i], env.users)
+        assert_close(envs.unwrapped.users[i], env.users)
     assert not np.array_equal(layouts[0], layouts[1])
     # The baselines of a draw solve the layout that the seed's reset installs (flight_of).
     solved = solve_draw(ENV_ID, KWARGS, SEEDS[0])

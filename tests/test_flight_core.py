@@ -10,6 +10,7 @@ import itertools
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_close
 from gymnasium.envs.registration import registry
 from gymnasium.utils.env_checker import check_env
 
@@ -94,13 +95,13 @@ def test_a_new_setting_needs_no_shell_of_its_own():
     actions = np.stack([_actions(env, 10 + i, T) for i in range(K)], axis=1)
     obs, _ = envs.reset(seed=3)
     singles = [gym.make("TwoUsersSum-v0", T=T) for _ in range(K)]
-    np.testing.assert_array_equal(obs, np.stack([e.reset(seed=3 + i)[0] for i, e in enumerate(singles)]))
+    assert_close(obs, np.stack([e.reset(seed=3 + i)[0] for i, e in enumerate(singles)]))
     for n in range(T):
         obs, reward, _, _, _ = envs.step(actions[n])
         for i, single in enumerate(singles):
             o, r, *_ = single.step(actions[n, i])
-            np.testing.assert_array_equal(obs[i], o)
-            assert reward[i] == r
+            assert_close(obs[i], o)
+            assert_close(reward[i], r)
 
 
 def test_an_objective_swaps_on_the_paper_setting():
@@ -216,7 +217,7 @@ def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(env_id, 
     singles = [gym.make(env_id, T=T, M=8, **kwargs) for _ in range(K)]
     actions = np.stack([_actions(singles[0], 20 + i, T) for i in range(K)], axis=1)
     obs, _ = envs.reset(seed=40)
-    np.testing.assert_array_equal(obs, np.stack([e.reset(seed=40 + i)[0] for i, e in enumerate(singles)]))
+    assert_close(obs, np.stack([e.reset(seed=40 + i)[0] for i, e in enumerate(singles)]))
     for n in range(T):
         obs, reward, terminated, _, info = envs.step(actions[n])
         for i, single in enumerate(singles):
@@ -229,7 +230,7 @@ def test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs(env_id, 
                 np.testing.assert_allclose(info["user_rates"][i], inf["user_rates"], rtol=1e-9)
     users = envs.unwrapped.users
     for i, single in enumerate(singles):
-        np.testing.assert_array_equal(users[i] if users.ndim == 3 else users, single.unwrapped.users)
+        assert_close(users[i] if users.ndim == 3 else users, single.unwrapped.users)
 
 
 def test_a_served_users_snr_is_eq13_also_away_from_the_observed_position():
@@ -303,7 +304,7 @@ def test_a_random_layout_is_pinned_by_a_reset_option():
     assert u.scenario == drawn[1]  # the RIS drawn as without the pin
     envs = gym.make_vec("RisUavMultiUserRandom-v0", num_envs=2, T=T)
     vector_obs, _ = envs.reset(seed=4, options={"scenario": {"users": users}})
-    np.testing.assert_array_equal(vector_obs[0], obs)
+    assert_close(vector_obs[0], obs)
     env.reset(seed=4, options={"scenario": {"w_R": (10.0, 0.0), "z_R": 30.0}})
     np.testing.assert_array_equal(u.users, drawn[0])
     assert (u.scenario.w_R, u.scenario.z_R) == ((10.0, 0.0), 30.0)

@@ -9,6 +9,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_close
 from gymnasium.utils.env_checker import check_env
 
 import ris_uav_env  # noqa: F401  (registers the ids)
@@ -323,11 +324,11 @@ def test_vector_env_equals_single_envs(env_id: str, kwargs: dict) -> None:
     obs, info = vec.reset(seed=20)
     for i, env in enumerate(singles):
         o, i_info = env.reset(seed=20 + i)
-        np.testing.assert_array_equal(obs[i], o)
-        np.testing.assert_array_equal(info["user_position"][i], i_info["user_position"])
+        assert_close(obs[i], o)
+        assert_close(info["user_position"][i], i_info["user_position"])
     paths = vec.unwrapped.user_paths
     for i, env in enumerate(singles):
-        np.testing.assert_array_equal(paths[i], env.unwrapped.user_path)
+        assert_close(paths[i], env.unwrapped.user_path)
     rng = np.random.default_rng(0)
     done = [False] * K
     for _ in range(75):
@@ -339,7 +340,7 @@ def test_vector_env_equals_single_envs(env_id: str, kwargs: dict) -> None:
             o, r, term, _, i_info = env.step(actions[i])
             np.testing.assert_allclose(obs[i], o, rtol=1e-6, atol=1e-7)
             assert reward[i] == pytest.approx(r, rel=1e-12)  # NumPy and Python float powers: an ulp
-            np.testing.assert_array_equal(info["user_position"][i], i_info["user_position"])
+            assert_close(info["user_position"][i], i_info["user_position"])
             done[i] = term
         if all(done):
             break
@@ -453,7 +454,7 @@ def test_sweep_and_figure_commands(tmp_path: object, capsys: pytest.CaptureFixtu
     seed = record["seeds"][1]
     sc, channel, path = draw("RisUavRandom-v0", {"T_range": (42, 42)}, 2.0, seed)
     track = next(r for r in record["rows"] if (r["method"], r["speed"], r["seed"]) == ("track", 2.0, seed))
-    assert track["average_rate"] == bm.track(sc, channel, path).average_rate
+    assert track["average_rate"] == pytest.approx(bm.track(sc, channel, path).average_rate, rel=1e-9)
     model = "agents/pretrained/ppo-RisUavRandom-v0-moving.zip"
     figure = ["figures", *setting, "--sweep", str(out / "sweep" / "sweep.json"), "--out", str(out / "fig")]
     assert main([*figure, "--model", model, "--name", "PPO"]) == 0
@@ -461,7 +462,9 @@ def test_sweep_and_figure_commands(tmp_path: object, capsys: pytest.CaptureFixtu
     flown = json.loads((out / "fig" / "speed_sweep.json").read_text())["agent_rows"]
     assert [(r["speed"], r["seed"]) for r in flown] == [(v, s) for v in (0.0, 2.0) for s in record["seeds"]]
     env = gym.make("RisUavRandom-v0", T_range=(42, 42), user_speed=2.0)
-    assert flown[-1]["average_rate"] == fly_moving(load_policy(model), env, record["seeds"][-1])[0]
+    assert flown[-1]["average_rate"] == pytest.approx(
+        fly_moving(load_policy(model), env, record["seeds"][-1])[0], rel=1e-9
+    )
     capsys.readouterr()
     # An earlier run's files are kept unless asked; bad input is one line and status 2.
     assert main([*argv, "--out", str(out / "sweep")]) == 2

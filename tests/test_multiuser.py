@@ -3,6 +3,7 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_close
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -92,7 +93,7 @@ def test_vector_env_equals_single_envs(objective):
     obs, _ = envs.reset(seed=10)
     singles = [gym.make("RisUavMultiUser-v0", T=T, objective=objective) for _ in range(K)]
     single_obs = [e.reset(seed=10 + i)[0] for i, e in enumerate(singles)]
-    np.testing.assert_array_equal(obs, np.stack(single_obs))
+    assert_close(obs, np.stack(single_obs))
     for n in range(T):
         obs, reward, terminated, _, info = envs.step(actions[n])
         for i, env in enumerate(singles):

@@ -270,7 +270,8 @@ def test_composition_report_writes_its_files_and_refuses_a_used_out(tmp_path: Pa
     assert record["summary"]["largest relative gap env vs recomputed"] < 1e-9
     first = record["draws_records"][0]
     # eps = 0 is the paper's RIS: the design on the estimate is the continuous one.
-    assert first["csi"]["0"]["BCD-SCA"]["min_rate"] == first["continuous"]["BCD-SCA"]["min_rate"]
+    continuous = first["continuous"]["BCD-SCA"]["min_rate"]
+    assert first["csi"]["0"]["BCD-SCA"]["min_rate"] == pytest.approx(continuous, rel=1e-9)
     assert first["bits"]["1"]["BCD-SCA"]["min_rate"] < first["continuous"]["BCD-SCA"]["min_rate"]
     assert "BCD-SCA" in (out / "composition.md").read_text()
     assert (out / "composition.png").read_bytes()[:4] == b"\x89PNG"

@@ -480,5 +480,5 @@ def test_evaluate_flies_a_continuous_policy_on_the_setting_of_env_kwargs(tmp_pat
     committed = json.loads((Path(__file__).parents[1] / "results/test-range/variants/agent-bits1.json").read_text())
     name = next(n for n, path in committed["models"].items() if path == model)
     for ours, theirs in ((n, n) for n in record["average_rate"] if n != "PPO"):
-        assert record["average_rate"][ours][:2] == committed["average_rate"][theirs][:2], ours
+        assert record["average_rate"][ours][:2] == pytest.approx(committed["average_rate"][theirs][:2], rel=1e-9), ours
     assert record["average_rate"]["PPO"][0] == pytest.approx(committed["average_rate"][name][0], rel=1e-6)

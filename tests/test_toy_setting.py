@@ -11,6 +11,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import assert_close
 from gymnasium.utils.env_checker import check_env
 
 from ris_uav_env import RisUavEnv, RisUavVectorEnv, average_rate
@@ -54,13 +55,13 @@ def test_the_return_is_the_capped_rate_and_the_vector_env_equals_the_single_envs
     assert isinstance(envs, RisUavVectorEnv)
     singles = [gym.make("ToyPolar-v0", T=T) for _ in range(K)]
     obs, _ = envs.reset(seed=7)
-    np.testing.assert_array_equal(obs, np.stack([e.reset(seed=7 + i)[0] for i, e in enumerate(singles)]))
+    assert_close(obs, np.stack([e.reset(seed=7 + i)[0] for i, e in enumerate(singles)]))
     returns = np.zeros(K)
     for n in range(T):
         obs, reward, terminated, _, info = envs.step(actions[n])
         for i, single in enumerate(singles):
             o, r, t, _, _ = single.step(actions[n, i])
-            np.testing.assert_array_equal(obs[i], o)
+            assert_close(obs[i], o)
             assert reward[i] == pytest.approx(r, rel=1e-12, abs=1e-15) and terminated[i] == t
             returns[i] += r
     assert terminated.all()
