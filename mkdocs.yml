@@ -33,6 +33,10 @@ markdown_extensions:
   - pymdownx.arithmatex
 plugins:
   - search
+  # An env page shows its observation class (ris_uav_env.multiuser.MultiUserObservation), which the API
+  # reference shows as well: a cross-reference goes to the copy nearest the page it is on.
+  - autorefs:
+      resolve_closest: true
   - mkdocstrings:
       handlers:
         python:
