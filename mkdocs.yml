@@ -27,9 +27,6 @@ markdown_extensions:
       permalink: true
   - pymdownx.highlight
   - pymdownx.superfences
-  - pymdownx.snippets:
-      base_path: ["."]
-      check_paths: true
   - pymdownx.arithmatex
 plugins:
   - search

@@ -17,33 +17,85 @@ import ris_uav_env
 
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
-BLOCKS = re.findall(r"^```python\n(.*?)^```$", README, flags=re.DOTALL | re.MULTILINE)
+TUTORIALS = sorted((ROOT / "docs" / "tutorials").glob("*.md"))
 # A block that imports a layer above the core needs that layer's extra (the core-only CI step has none).
 EXTRA_OF = {"baselines": "cvxpy", "agents": "stable_baselines3"}
+# An error at the prompt ends the session with this status (the prompt itself goes on after an error).
+ERROR_EXIT = 3
+EXIT_ON_ERROR = (
+    '__import__("sys").excepthook = lambda *e: '
+    f'(__import__("sys").__excepthook__(*e), __import__("os")._exit({ERROR_EXIT}))'
+)
 
 
-def test_readme_has_python_blocks() -> None:
-    assert len(BLOCKS) >= 3, "the quick start lost its Python blocks"
+def python_blocks(text: str) -> list[str]:
+    return re.findall(r"^```python\n(.*?)^```$", text, flags=re.DOTALL | re.MULTILINE)
 
 
-@pytest.mark.parametrize("index", range(len(BLOCKS)), ids=[f"block{i + 1}" for i in range(len(BLOCKS))])
-def test_readme_block_runs_alone(index: int) -> None:
-    """Each block in a fresh interpreter, from the checkout's root, with nothing defined before it."""
-    code = BLOCKS[index]
-    for layer, needs in EXTRA_OF.items():
-        if re.search(rf"^\s*(from|import) {layer}\b", code, flags=re.MULTILINE) and not importlib.util.find_spec(needs):
-            pytest.skip(f"needs the {layer} extra ({needs})")
+BLOCKS = python_blocks(README)
+# The README's blocks each pasted into a fresh prompt; a tutorial's blocks one after another into one prompt.
+SESSIONS = [(f"README block {i + 1}", [block]) for i, block in enumerate(BLOCKS)]
+SESSIONS += [(f"docs/tutorials/{path.name}", python_blocks(path.read_text())) for path in TUTORIALS]
+SESSIONS = [(name, blocks) for name, blocks in SESSIONS if blocks]
+
+
+def _needs_torch(blocks: list[str]) -> bool:
+    return any(re.search(r"^\s*(from|import) agents\b", block, flags=re.MULTILINE) for block in blocks)
+
+
+def paste(blocks: list[str]) -> subprocess.CompletedProcess:
+    """Type ``blocks`` into ``python -i`` line by line, Enter after each block, from the checkout's root, as a
+    user pasting them into the prompt: a blank line ends a compound statement there, and an indented line
+    after it is an error."""
+    lines = [EXIT_ON_ERROR]
+    for block in blocks:
+        lines += [*block.rstrip("\n").split("\n"), ""]
     env = os.environ | {
         "PYTHONPATH": os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]),
         "OMP_NUM_THREADS": "1",
         "MPLBACKEND": "Agg",
     }
-    done = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300, check=False
+    return subprocess.run(
+        [sys.executable, "-i", "-q"],
+        input="\n".join(lines) + "\n",
+        cwd=ROOT,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
     )
-    assert done.returncode == 0, f"README block {index + 1} failed alone:\n{code}\n{done.stderr}"
-    assert done.stdout.strip(), f"README block {index + 1} printed nothing"
+
+
+def test_readme_has_python_blocks() -> None:
+    assert len(BLOCKS) >= 3, "the quick start lost its Python blocks"
+    assert any(name.startswith("docs/tutorials/") for name, _ in SESSIONS), "the tutorials lost their Python blocks"
+
+
+@pytest.mark.parametrize(
+    "name, blocks",
+    [pytest.param(n, b, marks=[pytest.mark.slow] if _needs_torch(b) else []) for n, b in SESSIONS],
+    ids=[name for name, _ in SESSIONS],
+)
+def test_blocks_run_pasted_into_the_prompt(name: str, blocks: list[str]) -> None:
+    """Every Python block of the README and the tutorials, pasted into the interactive prompt with nothing
+    defined before it (a tutorial's blocks in order), runs without an error and prints no NaN."""
+    for layer, needs in EXTRA_OF.items():
+        pattern = rf"^\s*(from|import) {layer}\b"
+        if any(re.search(pattern, b, flags=re.MULTILINE) for b in blocks) and not importlib.util.find_spec(needs):
+            pytest.skip(f"needs the {layer} extra ({needs})")
+    done = paste(blocks)
+    assert done.returncode == 0, f"{name} failed pasted into the prompt:\n{done.stderr[-3000:]}"
+    assert "Error" not in done.stderr and "Traceback" not in done.stderr, done.stderr[-3000:]
+    if name.startswith("README"):
+        assert done.stdout.strip(), f"{name} printed nothing"
     assert "nan" not in done.stdout.lower(), done.stdout
+
+
+def test_paste_fails_on_a_loop_without_its_blank_line() -> None:
+    """The check can fail: a statement right after a loop is a syntax error at the prompt."""
+    done = paste(["for i in range(2):\n    x = i\nprint(x)"])
+    assert done.returncode == ERROR_EXIT and "SyntaxError" in done.stderr
 
 
 def test_readme_is_a_front_page() -> None:

@@ -52,18 +52,14 @@ def decode_polar(action: Any) -> tuple[float, float, int, bool]:
 
 class PolarMove(ActionModel):
     """Heading and speed instead of the Cartesian move of ``"move"``; one user."""
-
     name = "polar"
-
     def size(self, U: int) -> int:
         if U != 1:
             raise ValueError(f'action model "polar" serves one user, got U = {U}')
         return 2
-
     def decoder(self, U: int) -> Decoder:
         self.size(U)
         return decode_polar
-
     def decode_batch(self, actions: Any, K: int, U: int) -> tuple[NDArray, NDArray, Any, Any]:
         a, clipped = clip_action(actions, batch_shape=(K,))
         a_x, a_y = polar_move(a[:, 0], a[:, 1])
@@ -90,13 +86,11 @@ class HoverPolicy:
 
     It reads the UAV position from observation entries 0-1 (``PaperObservation``); the
     shell's projection keeps qF reachable, so the flight ends at qF."""
-
     def __init__(self, scenario: Scenario) -> None:
         self.L = length_scale(scenario)
         self.c = np.array(centre(scenario))
         self.w_G = np.array(scenario.w_G)
         self.D = scenario.D
-
     def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
         q = np.asarray(obs, dtype=np.float64)[..., :2] * self.L + self.c
         to_user = self.w_G - q
