@@ -32,8 +32,10 @@ toy = _load_toy()
 
 
 def test_the_tutorial_shows_the_toy_file():
+    """The tutorial's first block is this very file, so the checkout and the site show the code that is tested."""
     text = (TOY_FILE.parent / "variant.md").read_text()
-    assert '--8<-- "docs/tutorials/toy_setting.py"' in text
+    start = text.index("```python\n") + len("```python\n")
+    assert text[start : text.index("\n```", start) + 1] == TOY_FILE.read_text()
 
 
 def test_make_builds_the_toy_parts_and_the_checker_passes():
