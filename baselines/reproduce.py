@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from baselines.executor import Executor
-from baselines.stats import t_half_width
+from baselines.stats import bootstrap_ci, t_half_width
 from ris_uav_env.records import provenance_markdown, save_figure, write_json, write_text
 
 FIG3_T: tuple[int, ...] = (60, 100, 200, 300, 400, 500, 600, 740)
@@ -94,17 +94,24 @@ def _task(T: int, seed: int, phase_draws: int, extra: Callable[[], Any] | None =
     return record
 
 
-def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str, dict[str, float]]]:
+def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str, dict[str, Any]]]:
     import numpy as np
 
-    out: dict[int, dict[str, dict[str, float]]] = {}
+    out: dict[int, dict[str, dict[str, Any]]] = {}
     for T in Ts:
         rows = [r for r in records if r["T"] == T]
         out[T] = {}
         for name in (*_curves(records), BOUND, *(m + PHASE_MEAN for m in NPB_METHODS)):
             x = np.array([r[name] for r in rows])
-            half = t_half_width(x)
-            out[T][name] = {"mean": float(x.mean()), "ci95": half, "min": float(x.min()), "max": float(x.max())}
+            out[T][name] = {
+                "mean": float(x.mean()),
+                "ci95": t_half_width(x),
+                # Fig. 3's band: a percentile bootstrap lies within [min, max], so a rate's band never goes below 0
+                # (mean -+ the t half-width does, on a few draws).
+                "ci95_bootstrap": list(bootstrap_ci(x)),
+                "min": float(x.min()),
+                "max": float(x.max()),
+            }
         # Paired per draw (the same channel for both): the between-draw spread cancels.
         pairs = [(high, low, "") for high, _, low in ORDERING] + [("T/NPB", "HT/NPB", PHASE_MEAN)]
         for high, low, suffix in pairs:
@@ -128,7 +135,7 @@ def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str
     return out
 
 
-def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str, float]]]) -> dict[str, Any]:
+def _checks(records: list[dict[str, Any]], summary: dict[int, dict[str, dict[str, Any]]]) -> dict[str, Any]:
     ratios = [r["JT&PB"] / r[BOUND] for r in records]
     m = {T: {name: s[name]["mean"] for name in METHODS} for T, s in summary.items()}
     ordering = {T: bool(v["JT&PB"] > v["HT/PB"] > v["T/NPB"] >= v["HT/NPB"]) for T, v in m.items()}
@@ -259,7 +266,7 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
     return {name: r.average_rate for name, r in results.items()}
 
 
-def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) -> None:
+def _fig3(out: Path, summary: dict[int, dict[str, dict[str, Any]]], K: int) -> None:
     """Fig. 3 in two panels: R-bar vs T with 95% CI bands, and below it the curves that
     overlap JT&PB at this scale (the learned one, the bound) as their gap to JT&PB in %."""
     import matplotlib
@@ -284,12 +291,12 @@ def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) ->
         if name not in summary[Ts[0]]:
             continue
         mean = np.array([summary[T][name]["mean"] for T in Ts])
-        half = np.array([summary[T][name]["ci95"] for T in Ts])
+        low, high = np.array([summary[T][name]["ci95_bootstrap"] for T in Ts]).T
         ax.plot(Ts, mean, label=name, zorder=3, **style)
-        ax.fill_between(Ts, mean - half, mean + half, color=style["color"], alpha=0.15, lw=0)
+        ax.fill_between(Ts, low, high, color=style["color"], alpha=0.15, lw=0)
     ax.plot(Ts, [summary[T][BOUND]["mean"] for T in Ts], ":", color="k", lw=1.4, label=BOUND, zorder=4)
     ax.set_ylabel("average achievable rate R-bar (bps/Hz)")
-    ax.set_title(f"Fig. 3: R-bar vs T, mean of K = {K} draws, 95% CI bands", fontsize=10)
+    ax.set_title(f"Fig. 3: R-bar vs T, mean of K = {K} draws, 95% bootstrap CI bands", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2, loc="lower right")
     sca = np.array([summary[T]["JT&PB"]["mean"] for T in Ts])
@@ -309,7 +316,7 @@ def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) ->
 
 
 def _markdown(
-    command: str, summary: dict[int, dict[str, dict[str, float]]], checks: dict[str, Any], meta: dict[str, Any]
+    command: str, summary: dict[int, dict[str, dict[str, Any]]], checks: dict[str, Any], meta: dict[str, Any]
 ) -> str:
     curves = (*METHODS, LEARNED) if LEARNED in next(iter(summary.values())) else METHODS
     head = "| T (s) | " + " | ".join(curves) + " | upper bound | JT&PB / bound (min) |"

@@ -61,3 +61,22 @@ def test_scaling_writes_its_table(tmp_path: Path) -> None:
     assert len(doc["forms"]) == 4
     assert "wall_time" in doc["exponents"]
     assert "Command: `ris-uav sca-scaling" in (tmp_path / "sca_scaling.md").read_text()
+
+
+def test_fig3_bands_are_bootstrap_cis_that_stay_above_zero(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """On a few draws far apart (a quick run), mean -+ the t half-width reaches below 0 bps/Hz; Fig. 3's
+    bands are percentile-bootstrap CIs of the mean instead, within the draws' range, so never below 0."""
+    import matplotlib.axes
+
+    from baselines import reproduce as fig
+
+    names = (*fig.METHODS, fig.BOUND, *(m + fig.PHASE_MEAN for m in fig.NPB_METHODS))
+    records = [{"T": 60, **dict.fromkeys(names, rate)} for rate in (0.02, 3.0)]
+    summary = fig._summary(records, [60])
+    assert summary[60]["HT/NPB"]["mean"] - summary[60]["HT/NPB"]["ci95"] < 0  # the t interval would go below 0
+    bands = []
+    monkeypatch.setattr(matplotlib.axes.Axes, "fill_between", lambda ax, x, low, high, **kw: bands.append((low, high)))
+    fig._fig3(tmp_path, summary, K=2)
+    assert len(bands) == len(fig.METHODS)
+    for low, high in bands:
+        assert 0.02 <= low[0] <= high[0] <= 3.0
