@@ -4,8 +4,10 @@ page, and its test command is the one CI runs."""
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import re
+import shlex
 import subprocess
 import sys
 import tomllib
@@ -125,3 +127,83 @@ def test_citation_and_license_match_the_package() -> None:
     assert project["license"] == "MIT" and "LICENSE" in project["license-files"]
     assert (ROOT / "LICENSE").read_text().startswith("MIT License\n\nCopyright (c) 2026 the ris-uav-env authors\n")
     assert (ROOT / "CHANGELOG.md").read_text().count(f"## [{project['version']}]") == 1
+
+
+PAPER_RECORD = ROOT / "results" / "test-range" / "paper" / "evaluation.json"
+OUTPUT_OPTIONS = {"--json", "--plot", "--out"}  # where a command writes, not what it computes
+TIMES = ROOT / "results" / "readme_times" / "times.json"
+
+
+def _main_command() -> list[str]:
+    """The README's main command (its first bash block, after the install) as ``ris-uav`` arguments."""
+    bash = re.findall(r"^```bash\n(.*?)^```$", README, flags=re.DOTALL | re.MULTILINE)
+    words = shlex.split(bash[0].strip().rpartition(" && ")[2])
+    assert words[0] == "ris-uav"
+    return words[1:]
+
+
+def _computing(words: list[str]) -> list[str]:
+    """``words`` without the options that only say where to write, nor ``--no-progress``."""
+    kept, skip = [], False
+    for word in words:
+        if skip:
+            skip = False
+        elif word in OUTPUT_OPTIONS:
+            skip = True
+        elif word != "--no-progress":
+            kept.append(word)
+    return kept
+
+
+def _readme_row(label: str) -> list[str]:
+    row = next(line for line in README.splitlines() if line.startswith(f"| {label} |"))
+    return [cell.strip() for cell in row.strip("|").split("|")]
+
+
+def test_the_main_command_is_the_committed_record_of_the_readme_table() -> None:
+    """The README's main command computes what the committed record of its PPO and SAC rows computed (the
+    same models, names and draws), and those rows show that record's numbers."""
+    record = json.loads(PAPER_RECORD.read_text())
+    assert _computing(_main_command()) == _computing(shlex.split(record["command"])[3:])
+    seeds = record["seeds"]
+    assert f"each scored once on {len(seeds)} test draws" in README
+    assert f"seeds {seeds[0]}-{seeds[-1]}" in README
+    heuristic = record["summary"]["HT/PB"]["ratio_to_sca_mean"]
+    for name in ("PPO", "SAC"):
+        s = record["summary"][name]
+        low, high = s["ratio_to_sca_ci95"]
+        cells = _readme_row(f"{name}, `RisUav-v0`")
+        assert cells[2] == f"{s['ratio_to_sca_mean']:.4f} ({low:.4f}-{high:.4f})", cells
+        assert cells[3] == f"HT/PB {heuristic:.4f}", cells
+
+
+@pytest.mark.slow
+def test_the_main_command_prints_the_readme_table(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Run the README's main command: it prints the README's PPO, SAC and HT/PB ratios (95% CIs included)."""
+    from agents.cli import main
+
+    assert main([*_main_command(), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    printed = {
+        cells[0]: cells[2]
+        for line in capsys.readouterr().out.splitlines()
+        if line.startswith("| ") and len(cells := [c.strip() for c in line.strip("|").split("|")]) > 2
+    }
+    for name in ("PPO", "SAC"):
+        assert printed[name] == _readme_row(f"{name}, `RisUav-v0`")[2]
+    assert f"HT/PB {printed['HT/PB'].split()[0]}" == _readme_row("PPO, `RisUav-v0`")[3]
+
+
+def test_the_quoted_times_are_measured() -> None:
+    """Every time the README quotes for a command is the one results/readme_times/measure.py measured for it,
+    and the README names the record; the record ran the README's commands as they stand."""
+    record = json.loads(TIMES.read_text())
+    sys.path.insert(0, str(TIMES.parent))
+    try:
+        from measure import readme_commands
+    finally:
+        sys.path.remove(str(TIMES.parent))
+    commands = readme_commands()
+    assert "results/readme_times/times.md" in README
+    for row in record["rows"]:
+        assert row["command"] == commands[row["name"]], row["name"]
+        assert f"{round(row['wall_s'])} s" in README, f"the README does not quote {row['name']}'s {row['wall_s']} s"
