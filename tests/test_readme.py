@@ -182,7 +182,7 @@ def test_the_main_command_prints_the_readme_table(tmp_path: Path, capsys: pytest
     """Run the README's main command: it prints the README's PPO, SAC and HT/PB ratios (95% CIs included)."""
     from agents.cli import main
 
-    assert main([*_main_command(), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    assert main([*_main_command(), "--json", str(tmp_path / "evaluation.json"), "--no-progress"]) == 0
     printed = {
         cells[0]: cells[2]
         for line in capsys.readouterr().out.splitlines()

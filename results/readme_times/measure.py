@@ -49,10 +49,12 @@ def readme_commands() -> dict[str, str]:
 
 
 def _argv(command: str, out: Path) -> list[str]:
-    """``command`` as this interpreter runs it: ``ris-uav X`` is ``python -m agents.cli X --out OUT``."""
+    """``command`` as this interpreter runs it: ``ris-uav X`` is ``python -m agents.cli X``, writing under ``out``
+    (``evaluate`` names its JSON record, the other commands their folder)."""
     words = shlex.split(command)
     if words[0] == "ris-uav":
-        return [sys.executable, "-m", "agents.cli", *words[1:], "--out", str(out)]
+        where = ["--json", str(out / "evaluation.json")] if words[1] == "evaluate" else ["--out", str(out)]
+        return [sys.executable, "-m", "agents.cli", *words[1:], *where]
     if words[0] == "pytest":
         return [sys.executable, "-m", "pytest", *words[1:], "-p", "no:cacheprovider"]
     raise ValueError(f"no way to run {command!r}")
