@@ -26,13 +26,14 @@ import functools
 import math
 import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.executor import process_pool
 from baselines.reproduce import FIG3_T
 from baselines.stats import bootstrap_ci
 from ris_uav_env.records import claim_outputs, provenance, provenance_markdown, save_figure, write_json, write_text
@@ -344,7 +345,7 @@ def run_instances(
     instances: list[dict[str, Any]] = []
     trajectories: dict[int, dict[str, NDArray[np.float64]]] = {}
     paper: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(max_workers=jobs, initializer=init_worker) as pool:
+    with process_pool(jobs, initializer=init_worker) as pool:
         futures = {pool.submit(_instance_task, model, sca_options, seed): "instance" for seed in seeds}
         futures.update({pool.submit(_paper_task, model, sca_options, T, k): "paper" for T, k in paper_tasks})
         done = as_completed(futures) if progress is None else progress(as_completed(futures), len(futures))

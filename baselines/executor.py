@@ -5,7 +5,8 @@ order. Every task carries its own seeds, so the results are bit-identical whiche
 runs them and in whatever order the workers finish. Backends:
 
 - ``local`` (default, needs nothing installed): a ``ProcessPoolExecutor`` of ``jobs``
-  processes; ``jobs=1`` runs in this process.
+  processes (``process_pool``: workers started by a fork server, never forked from this
+  process); ``jobs=1`` runs in this process.
 - ``ray``: Ray tasks on the cluster at ``address``, or at ``RAY_ADDRESS`` when that is set, or
   on a private Ray started here (``connect_ray``: never a cluster that happens to run on this
   machine). Ray is imported only then.
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import multiprocessing
 import os
 import socket
 from collections.abc import Callable, Sequence
@@ -37,6 +39,18 @@ MAX_RETRIES = 3
 PROBE_TIMEOUT_S = 5.0
 """How long a Ray address may take to accept a TCP connection: ``ray.init`` itself retries a
 dead address for minutes."""
+POOL_START_METHOD = "forkserver"
+"""How a local pool starts its workers. Not ``fork``: a fork copies a parent that has loaded JAX
+(or torch) with its threads, and may deadlock; a fork server is a fresh process that forks the
+workers (Python 3.14's default on Linux). So a worker sees what it imports, not what the parent
+registered at run time, as on Ray."""
+
+
+def process_pool(workers: int, **kwargs: Any) -> ProcessPoolExecutor:
+    """A ``ProcessPoolExecutor`` of ``workers`` processes started by ``POOL_START_METHOD``."""
+    context = multiprocessing.get_context(POOL_START_METHOD)
+    return ProcessPoolExecutor(max_workers=workers, mp_context=context, **kwargs)
+
 
 Progress = Callable[[int], Any]
 """Called with the number of tasks that just finished (``tqdm.update`` fits)."""
@@ -169,7 +183,7 @@ class Executor:
             return results
         size = self.batch_size or 1
         chunks = chunk_indices(len(tasks), math.ceil(len(tasks) / size))
-        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+        with process_pool(self.workers) as pool:
             futures = {pool.submit(_run_chunk, fn, [tasks[i] for i in chunk]): chunk for chunk in chunks}
             for future in as_completed(futures):
                 chunk = futures[future]

@@ -30,7 +30,7 @@ import argparse
 import json
 import math
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.executor import process_pool
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -415,7 +416,7 @@ def sweep(args: argparse.Namespace) -> tuple[list[dict[str, Any]], list[dict[str
     bits_records: list[dict[str, Any]] = []
     csi_records: list[dict[str, Any]] = []
     began = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+    with process_pool(args.jobs) as pool:
         futures = {pool.submit(task, T, seed, *extra): task for task, T, seed, extra in tasks}
         for done, future in enumerate(as_completed(futures), 1):
             (bits_records if futures[future] is _bits_task else csi_records).append(future.result())

@@ -117,6 +117,24 @@ def test_readme_test_command_is_what_ci_runs() -> None:
     assert commands[0] == test_command
 
 
+def test_ci_runs_the_slow_tier_and_the_pins_under_other_kernels() -> None:
+    """`pytest -q` is the fast tier (slow deselected, the 15 slowest durations printed); `.ci/run` runs the slow
+    tier after it, and the pinned and record-comparing tests (every one of them a test that exists) under
+    torch's generic kernels, another OpenBLAS core type and NumPy without AVX-512."""
+    addopts = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]["addopts"]
+    assert "-m 'not slow'" in addopts and "--durations=15" in addopts
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert re.search(r"^tier -q -m slow$", ci, flags=re.MULTILINE)
+    pinned = re.search(r"^PINNED=\((.*?)^\)$", ci, flags=re.DOTALL | re.MULTILINE).group(1).split()
+    for node in pinned:
+        path, _, name = node.partition("::")
+        assert (ROOT / path).is_file(), node
+        assert not name or f"def {name}(" in (ROOT / path).read_text(), node
+    kernels = ("ATEN_CPU_CAPABILITY=default", "OPENBLAS_CORETYPE=Haswell", 'NPY_DISABLE_CPU_FEATURES="$NO_AVX512"')
+    for variable in kernels:
+        assert f'\n{variable} tier -q -m "" "${{PINNED[@]}}"\n' in ci, variable
+
+
 def test_citation_and_license_match_the_package() -> None:
     """CITATION.cff cites this version and the seed paper; LICENSE is the MIT text pyproject names."""
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
