@@ -13,6 +13,8 @@ CROSS_PATH_RTOL = 1e-9  # two code paths (a vector env against single envs, JAX 
 # float64 values that agree to CROSS_PATH_RTOL can round to neighbouring float32 values (an observation).
 FLOAT32_RTOL = float(np.finfo(np.float32).eps)
 
+T_SMALL = 60  # s: the flight of the tests' short training and evaluation runs
+
 # Feasibility is checked to this absolute tolerance in metres (float64 rounding of ~1e3 m values).
 TOL_M = 1e-9
 

@@ -15,6 +15,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from conftest import T_SMALL
+
 import ris_uav_env  # noqa: F401  (registers RisUav-v0)
 from agents import load_policy
 from agents.cli import COMMANDS, main
@@ -22,8 +24,6 @@ from agents.hyperparams import load_hyperparams
 from agents.policy import NumpyActor, read_record
 from agents.train import parse_env_kwargs
 from ris_uav_env import seeds
-
-T_SMALL = 60
 
 
 def train(tmp: Path, algo: str, *extra: str) -> Path:

@@ -22,13 +22,14 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from conftest import T_SMALL
+
 import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.cli import main
 from agents.policy import build_model, load_policy, read_model, save_packed
 
 PRETRAINED = Path(__file__).resolve().parent.parent / "agents" / "pretrained"
 SHIPPED = sorted(PRETRAINED.glob("*.zip"))
-T_SMALL = 60
 
 
 class Payload:

@@ -14,12 +14,13 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from conftest import T_SMALL
+
 import ris_uav_env  # noqa: F401  (registers RisUav-v0)
 from agents import load_policy
 from agents.cli import main
 from agents.policy import read_record
 
-T_SMALL = 60
 SMALL_PPO = ["--timesteps", "256", "--params", "n_steps=128", "batch_size=64"]
 
 
