@@ -76,6 +76,7 @@ def measure(name: str, command: str) -> dict[str, Any]:
         "command": command,
         "wall_s": round(wall_s, 1),
         "load_average_1min_before_after": [round(load_before[0], 2), round(load_after[0], 2)],
+        "niceness": os.nice(0),
         "last_line": done.stdout.strip().splitlines()[-1] if done.stdout.strip() else "",
     }
 
