@@ -54,6 +54,7 @@ def test_help_of_every_subcommand(command: str, capsys: pytest.CaptureFixture[st
     assert "usage: ris-uav" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("run_name", ["ppo_run", "sac_run"])
 def test_training_writes_models_checkpoints_and_evaluations(run_name: str, request: pytest.FixtureRequest) -> None:
     out: Path = request.getfixturevalue(run_name)
@@ -70,6 +71,7 @@ def test_training_writes_models_checkpoints_and_evaluations(run_name: str, reque
     assert record["command"] and record["date_utc"] and record["machine"]["nproc"] >= 1
 
 
+@pytest.mark.slow
 def test_resume_continues_from_the_latest_checkpoint(sac_run: Path, tmp_path: Path) -> None:
     import shutil
 
@@ -135,6 +137,7 @@ def test_numpy_actor_matches_sb3_predict(run_name: str, request: pytest.FixtureR
     np.testing.assert_allclose(policy.actor(obs[0]), expected[0], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_evaluate_on_two_draws_writes_valid_json(ppo_run: Path, sac_run: Path, tmp_path: Path) -> None:
     out = tmp_path / "evaluation.json"
     argv = ["evaluate", "--model", str(ppo_run / "model.zip"), "--model", str(sac_run / "model.zip")]

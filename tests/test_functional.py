@@ -203,13 +203,18 @@ def fly_both(setting: str, seed: int, force: bool) -> tuple[list[float], list[fl
     return ours, theirs, worst
 
 
+def _paper_fast(settings: list[str]) -> list[Any]:
+    """The paper's setting in the fast tier; every other one is jitted in the slow tier."""
+    return [pytest.param(s, marks=[] if s == "paper" else [pytest.mark.slow]) for s in settings]
+
+
 @pytest.fixture
 def x64() -> Any:
     with jax.enable_x64(True):
         yield
 
 
-@pytest.mark.parametrize("setting", sorted(SETTINGS))
+@pytest.mark.parametrize("setting", _paper_fast(sorted(SETTINGS)))
 def test_float64_slots_equal_numpy(setting: str, x64: Any) -> None:
     ours, theirs, worst = fly_both(setting, seed=3, force=True)
     np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-12 * max(map(abs, theirs)))
@@ -229,7 +234,7 @@ BOUNDED = {name for name, (_, kwargs) in SETTINGS.items() if make(SETTINGS[name]
 """The settings with an acceleration bound a_max: float64 only (``FunctionalRisUav.step``)."""
 
 
-@pytest.mark.parametrize("setting", sorted(set(SETTINGS) - BOUNDED))
+@pytest.mark.parametrize("setting", _paper_fast(sorted(set(SETTINGS) - BOUNDED)))
 def test_float32_slots_equal_numpy(setting: str) -> None:
     ours, theirs, worst = fly_both(setting, seed=5, force=True)
     np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-5 * max(map(abs, theirs)))
@@ -237,6 +242,7 @@ def test_float32_slots_equal_numpy(setting: str) -> None:
     assert worst <= 1e-3
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("setting", sorted(SETTINGS))
 def test_vmap_of_jit_matches_one_by_one(setting: str, request: Any) -> None:
     """A batch under jit(vmap(...)) is each flight on its own, with per-flight keys."""
@@ -259,6 +265,7 @@ def test_vmap_of_jit_matches_one_by_one(setting: str, request: Any) -> None:
     assert bool(jnp.all(jnp.isfinite(reward)))
 
 
+@pytest.mark.slow
 def test_vmap_over_params() -> None:
     """Params are data: a batch of link budgets in one call, each as its own make() would give."""
     fenv, params = make("RisUav-v0", T=100.0)
@@ -277,6 +284,7 @@ def test_vmap_over_params() -> None:
     assert float(reward[1]) > float(reward[0])
 
 
+@pytest.mark.slow
 def test_scan_over_a_flight_gives_its_average_rate() -> None:
     """``lax.scan`` over the N slots: the return over N is the ``average_rate`` of the summary."""
     fenv, params = make("RisUav-v0", T=100.0)
@@ -294,6 +302,7 @@ def test_scan_over_a_flight_gives_its_average_rate() -> None:
     np.testing.assert_allclose(float(rewards.sum()) / 100, float(average), rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_an_acceleration_bound_needs_float64() -> None:
     fenv, params = make("RisUav-v0", T=60.0, a_max=5.0)
     _, state = fenv.reset(jax.random.PRNGKey(0), params)
@@ -321,6 +330,7 @@ def test_make_refuses_what_it_does_not_offer() -> None:
         make("CartPole-v1")
 
 
+@pytest.mark.slow
 def test_gymnasium_adapters_step_it() -> None:
     """Gymnasium's FunctionalJaxEnv and FunctionalJaxVectorEnv over ``RisUavFuncEnv``: a flight of
     N = 50 slots through the Gymnasium API, and the vector env's reset the step after."""
@@ -348,6 +358,7 @@ def test_gymnasium_adapters_step_it() -> None:
     assert not bool(jnp.any(terminated)) and np.all(np.asarray(venv.state.n) == 1)
 
 
+@pytest.mark.slow
 def test_bench_functional_measures_every_method_and_reports_them() -> None:
     """``ris-uav bench``'s functional part, at 4 envs and N = 60 (no timing is asserted)."""
     from agents.bench import _functional_markdown
@@ -361,6 +372,7 @@ def test_bench_functional_measures_every_method_and_reports_them() -> None:
     assert "| paper | 60 s | 4 |" in markdown and "lax.scan" in markdown
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("user_motion", ["gauss_markov", "random_waypoint"])
 def test_drawn_user_paths_follow_the_motion_model(user_motion: str) -> None:
     """Paths drawn under jit (``mobility``'s slots under ``lax.scan``): inside the region, no faster

@@ -45,6 +45,7 @@ def test_registered_and_help(capsys: pytest.CaptureFixture[str]) -> None:
     assert "--paper-draws" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_smoke_run_writes_valid_outputs(tiny_model: Path, tmp_path: Path) -> None:
     argv = ["--episodes", "2", "--paper-draws", "1", "--paper-T", "60"]
     argv += ["--jobs", "2", "--worst", "2", "--sca-max-iter", "5"]
@@ -101,6 +102,7 @@ def test_classify_the_paper_instance() -> None:
     assert instances.LONG_DETOUR in instances.classify(short)
 
 
+@pytest.mark.slow
 def test_rejects_bad_options(tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     for argv, message in (
         (["--episodes", "0"], "0 test draws: expected >= 1"),
@@ -114,6 +116,7 @@ def test_rejects_bad_options(tiny_model: Path, tmp_path: Path, capsys: pytest.Ca
     assert not any(tmp_path.iterdir())
 
 
+@pytest.mark.slow
 def test_reproduce_adds_the_learned_curve(tiny_model: Path, tmp_path: Path) -> None:
     parser = argparse.ArgumentParser()
     reproduce.configure(parser)
@@ -131,6 +134,7 @@ def test_reproduce_adds_the_learned_curve(tiny_model: Path, tmp_path: Path) -> N
     assert reproduce.LEARNED in {row.split(",")[1] for row in (tmp_path / "fig3.csv").read_text().splitlines()}
 
 
+@pytest.mark.slow
 def test_first_draw_shifts_the_seeds(tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert seeds.test_seeds(3, 100) == [1_000_100, 1_000_101, 1_000_102]
     assert _evaluate(tiny_model, tmp_path, "--episodes", "10", "--first-draw", "9995") == 2
@@ -143,6 +147,7 @@ def test_first_draw_shifts_the_seeds(tiny_model: Path, tmp_path: Path, capsys: p
     assert [r["seed"] for r in doc["instances"]] == [first] and doc["meta"]["paper_seeds"] == [first]
 
 
+@pytest.mark.slow
 def test_without_paper_draws_the_paper_target_is_not_measured(tiny_model: Path, tmp_path: Path) -> None:
     argv = ["--episodes", "1", "--paper-draws", "0", "--jobs", "1", "--worst", "1", "--sca-max-iter", "3"]
     assert _evaluate(tiny_model, tmp_path, *argv) == 0

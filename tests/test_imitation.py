@@ -68,6 +68,7 @@ def test_instance_scaled_reward_divides_by_a_constant_per_flight():
         assert scaled.step(a)[1] == pytest.approx(raw.step(a)[1] / ref, rel=1e-12)
 
 
+@pytest.mark.slow
 def test_imitate_cli_trains_a_policy_that_acts_on_raw_observations(tmp_path):
     out = tmp_path / "run"
     args = [
@@ -100,6 +101,7 @@ def test_imitate_cli_trains_a_policy_that_acts_on_raw_observations(tmp_path):
     assert (out / "run.json").is_file()
 
 
+@pytest.mark.slow
 def test_imitate_cli_clones_for_the_paper_env_with_1_bit_phases(tmp_path):
     out = tmp_path / "run"
     args = ["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_bits=1", "--out", str(out), "--rounds", "2"]

@@ -52,6 +52,7 @@ def fly(policy: Any, seeds: list[int]) -> float:
     return float(np.mean(jax_ppo.validation_rates(policy, "RisUav-v0", ENV_KWARGS, seeds)))
 
 
+@pytest.mark.slow
 def test_the_run_folder_holds_a_policy_that_flies_the_numpy_env(cli_run: Path) -> None:
     assert sorted(p.name for p in cli_run.iterdir()) == ["config.json", "evaluations.json", "policy.npz", "run.json"]
     policy = jax_ppo.load_policy(cli_run / "policy.npz")
@@ -66,6 +67,7 @@ def test_the_run_folder_holds_a_policy_that_flies_the_numpy_env(cli_run: Path) -
     assert action.shape == (5, 2) and np.all(np.abs(action) <= 1.0)
 
 
+@pytest.mark.slow
 def test_a_short_run_beats_its_initial_policy_and_is_a_function_of_its_seed(cli_run: Path) -> None:
     """Trained in this process with the CLI run's configuration and seed: the same weights
     (bit for bit), and a policy that flies the validation draws better than its initialisation;

@@ -486,6 +486,7 @@ def test_agent_evaluation_refuses_a_policy_of_fixed_users(tmp_path: object, caps
     assert "not trained among moving users" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_timing_command_tables_the_sweeps_and_times_four_user_mpc(tmp_path: object) -> None:
     import json
     from pathlib import Path

@@ -66,6 +66,7 @@ def test_moving_user_settings_clone_track() -> None:
     assert family_of(setting_of("RisUavRandom-v0", {"T_range": (60, 60)}), "expert") == "hover"
 
 
+@pytest.mark.slow
 def test_imitate_track_then_evaluate_at_speed_zero(tmp_path: Path) -> None:
     """A tiny clone of track; its evaluation at speed 0 holds the users still, so the open loop
     there is SCA on today's env's draw of the same seed (instance and channel drawn first)."""

@@ -92,6 +92,7 @@ def clone(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFacto
     return out / "model.zip"
 
 
+@pytest.mark.slow
 def test_clone_acts_deterministically_as_sb3_predicts(clone: Path) -> None:
     from agents.evaluate import fly_schedule
 
@@ -107,6 +108,7 @@ def test_clone_acts_deterministically_as_sb3_predicts(clone: Path) -> None:
     np.testing.assert_array_equal(first["objective"], again["objective"])
 
 
+@pytest.mark.slow
 def test_clone_loads_and_evaluates_against_bcd_sca(clone: Path, tmp_path: Path) -> None:
     policy = load_policy(clone)
     assert policy.metadata["env_id"] == "RisUavMultiUser-v0" and policy.metadata["trained_by"] == "dagger"
@@ -125,6 +127,7 @@ def test_clone_loads_and_evaluates_against_bcd_sca(clone: Path, tmp_path: Path) 
     assert (tmp_path / "trajectories.png").stat().st_size > 0
 
 
+@pytest.mark.slow
 def test_init_from_continues_a_clone_from_its_own_flights(
     clone: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -149,6 +152,7 @@ def test_init_from_continues_a_clone_from_its_own_flights(
     assert "cloned at T = 50.0 s, not 60 s" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_init_from_with_hindsight_labels_and_the_margin(clone: Path, tmp_path: Path) -> None:
     argv = [
         "imitate",
@@ -179,6 +183,7 @@ def test_bad_margin_is_one_line_and_claims_no_folder(
     assert "--margin" in capsys.readouterr().err and not out.exists()
 
 
+@pytest.mark.slow
 def test_ppo_trains_on_the_multiuser_env(tmp_path: Path) -> None:
     argv = ["train", "--algo", "ppo", "--env", "RisUavMultiUser-v0", "--n-envs", "2", "--env-kwargs", f"T={T}"]
     argv += ["--timesteps", "256", "--params", "n_steps=128", "batch_size=64", "--eval-freq", "200"]

@@ -32,7 +32,7 @@ from ray.cluster_utils import Cluster  # noqa: E402
 from baselines.executor import Executor, map_tasks  # noqa: E402
 from baselines.reproduce import _task  # noqa: E402
 
-pytestmark = pytest.mark.ray
+pytestmark = [pytest.mark.ray, pytest.mark.slow]  # real clusters: the slow tier
 
 SWEEP_T = (100, 60)
 DRAWS = 6

@@ -24,6 +24,7 @@ def test_render_needs_reset():
         env.render()
 
 
+@pytest.mark.slow
 def test_record_video(tmp_path):
     pytest.importorskip("moviepy")
     env = gym.wrappers.RecordVideo(

@@ -168,6 +168,7 @@ def test_every_model_path_refuses_a_zip_of_pickles_without_running_it(
     assert not (tmp_path / "t").exists()  # train refuses before it claims its folder
 
 
+@pytest.mark.slow
 def test_evaluate_and_warm_start_use_a_zip_with_payloads_in_what_they_do_not_need(tmp_path: Path, marker: Path) -> None:
     clean = tiny_model(tmp_path / "clean.zip")
     evil = inject(clean, tmp_path / "evil.zip", marker, ("policy.optimizer.pth", "pytorch_variables.pth"))

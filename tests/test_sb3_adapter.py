@@ -69,6 +69,7 @@ def _params(model):
     return torch.cat([p.detach().flatten().clone() for p in model.policy.parameters()])
 
 
+@pytest.mark.slow
 def test_ppo_trains_through_the_adapter():
     venv = make_sb3_vec_env(num_envs=4, seed=0, T=T)
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=2, seed=0, device="cpu")
@@ -80,6 +81,7 @@ def test_ppo_trains_through_the_adapter():
     assert not torch.equal(before, _params(model))
 
 
+@pytest.mark.slow
 def test_sac_trains_through_the_adapter():
     venv = make_sb3_vec_env(num_envs=2, seed=0, T=T)
     model = SAC("MlpPolicy", venv, learning_starts=100, batch_size=64, seed=0, device="cpu")

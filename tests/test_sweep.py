@@ -20,6 +20,7 @@ def sweep_argv(out: Path, *extra: str) -> list[str]:
     return [*argv, "--eval-freq", "128", "--eval-episodes", "2", "--checkpoint-freq", "128", "--out", str(out), *extra]
 
 
+@pytest.mark.slow
 def test_local_sweep_writes_one_table_and_skips_finished_runs(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -58,6 +58,7 @@ def one_error(capsys: pytest.CaptureFixture[str], command: str = "train") -> str
     return err[0]
 
 
+@pytest.mark.slow
 def test_timesteps_rounded_up_to_whole_rollouts_are_said(finished: tuple[Path, str]) -> None:
     out, printed = finished
     assert "--timesteps 300 rounded up to 384 = 3 rollouts of n_steps x n_envs = 64 x 2" in printed
@@ -66,6 +67,7 @@ def test_timesteps_rounded_up_to_whole_rollouts_are_said(finished: tuple[Path, s
     assert (out / "checkpoints" / "rl_model_384_steps.zip").is_file()
 
 
+@pytest.mark.slow
 def test_resume_of_a_finished_run_without_checkpoints_keeps_its_files(
     finished: tuple[Path, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -82,6 +84,7 @@ def test_resume_of_a_finished_run_without_checkpoints_keeps_its_files(
     assert state(out) == before
 
 
+@pytest.mark.slow
 def test_resume_never_replaces_model_zip_by_an_older_checkpoint(
     finished: tuple[Path, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -100,6 +103,7 @@ def test_resume_never_replaces_model_zip_by_an_older_checkpoint(
     assert state(out) == before
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("extra", "params", "field"),
     [
@@ -131,6 +135,7 @@ def test_resume_refuses_another_configuration_naming_the_field(
     assert state(out) == before
 
 
+@pytest.mark.slow
 def test_resume_passes_over_a_truncated_checkpoint_and_refuses_when_none_is_whole(
     finished: tuple[Path, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -159,6 +164,7 @@ def test_resume_passes_over_a_truncated_checkpoint_and_refuses_when_none_is_whol
     assert read_record(out / "model.zip")["metadata"]["num_timesteps"] == 512
 
 
+@pytest.mark.slow
 def test_resume_refuses_checkpoints_without_their_vecnormalize_statistics(
     finished: tuple[Path, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -195,6 +201,7 @@ def test_bad_params_are_one_line_before_the_folder_is_claimed(
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_corrected_rerun_of_a_refused_run_trains(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"
     assert main(train_argv(out, timesteps=128, params=("learning_rat=1e-4",))) == 2
@@ -203,6 +210,7 @@ def test_the_corrected_rerun_of_a_refused_run_trains(tmp_path: Path, capsys: pyt
     assert (out / "model.zip").is_file()
 
 
+@pytest.mark.slow
 def test_a_run_failing_after_its_claim_leaves_no_trace(
     finished: tuple[Path, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -221,6 +229,7 @@ def test_a_run_failing_after_its_claim_leaves_no_trace(
     assert sorted(p.name for p in out.iterdir()) == ["attempts.json"]
 
 
+@pytest.mark.slow
 def test_temporary_files_of_cut_off_saves_are_removed(
     finished: tuple[Path, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -268,6 +277,7 @@ def test_an_unknown_env_id_is_named_with_the_registered_ones(
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_the_default_folder_is_new_for_every_run(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

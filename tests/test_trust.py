@@ -44,6 +44,7 @@ while True:
 """
 
 
+@pytest.mark.slow
 def test_save_packed_killed_at_random_moments_leaves_the_previous_model(tmp_path):
     from agents.policy import load_policy, save_packed
 
@@ -65,6 +66,7 @@ def _train(out: Path, *extra: str, timesteps: int = 256) -> list[str]:
     return [sys.executable, "-m", "agents.train", *argv]
 
 
+@pytest.mark.slow
 def test_sigint_saves_a_model_that_resume_continues(tmp_path):
     from agents.policy import load_policy
     from agents.train import latest_checkpoint
@@ -92,6 +94,7 @@ def test_sigint_saves_a_model_that_resume_continues(tmp_path):
     assert json.loads((out / "run.json").read_text())["timesteps"] >= steps + 512
 
 
+@pytest.mark.slow
 def test_a_used_run_folder_needs_resume_and_the_same_configuration(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["train", *_train(out)[3:]]) == 0
@@ -111,6 +114,7 @@ def test_train_rejects_bad_env_kwargs_and_frequencies_before_any_file(tmp_path, 
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_a_model_trained_with_random_phases_is_evaluated(tmp_path):
     out = tmp_path / "run"
     assert main(["train", *_train(out, "--env-kwargs", "T=40", "phase_mode='random'")[3:]]) == 0
@@ -266,6 +270,7 @@ def test_every_subcommand_answers_a_bad_argument_with_one_line_and_status_2(comm
         assert len(err) == 1 and err[0].startswith(f"ris-uav {command}: error:"), err
 
 
+@pytest.mark.slow
 def test_debug_shows_the_traceback():
     script = textwrap.dedent(
         """

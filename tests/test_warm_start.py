@@ -21,6 +21,7 @@ from agents import load_policy
 from agents.cli import main
 from agents.policy import read_record
 
+pytestmark = pytest.mark.slow  # every test here trains or warm-starts a PPO run (init_model): the slow tier
 SMALL_PPO = ["--timesteps", "256", "--params", "n_steps=128", "batch_size=64"]
 
 
