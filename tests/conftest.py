@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from ris_uav_env import Scenario
 
@@ -35,3 +36,19 @@ def assert_close(actual, desired, rtol: float = CROSS_PATH_RTOL, err_msg: str = 
     if np.float32 in (actual.dtype, desired.dtype):
         rtol = max(rtol, FLOAT32_RTOL)
     np.testing.assert_allclose(actual, desired, rtol=rtol, atol=0, err_msg=err_msg)
+
+
+def assert_records_close(actual, desired, rtol: float = CROSS_PATH_RTOL, where: str = "record") -> None:
+    """Two records (dicts, lists, numbers, strings) equal, their floats to the relative tolerance ``rtol``."""
+    if isinstance(desired, dict):
+        assert isinstance(actual, dict) and actual.keys() == desired.keys(), where
+        for key in desired:
+            assert_records_close(actual[key], desired[key], rtol, f"{where}[{key!r}]")
+    elif isinstance(desired, list | tuple):
+        assert isinstance(actual, list | tuple) and len(actual) == len(desired), where
+        for i, (a, d) in enumerate(zip(actual, desired, strict=True)):
+            assert_records_close(a, d, rtol, f"{where}[{i}]")
+    elif isinstance(desired, float):
+        assert actual == pytest.approx(desired, rel=rtol, abs=0), f"{where}: {actual} != {desired}"
+    else:
+        assert actual == desired, f"{where}: {actual!r} != {desired!r}"

@@ -27,6 +27,7 @@ CROSSING = {
     "subprocess": "another process",
     "ProcessPoolExecutor": "another process",
     "n_jobs": "worker processes",
+    "map_tasks": "worker processes",
 }
 # "file::test": why its exact comparisons are meant (the same code twice in one process, integers, copies).
 ALLOWED = {
@@ -65,6 +66,11 @@ ALLOWED = {
     "test_trust.py::test_a_model_trained_with_random_phases_is_evaluated": "kwargs given",
     "test_trust.py::test_sigint_saves_a_model_that_resume_continues": "exit status and timesteps",
     "test_vector.py::test_info_matches_sync_vector_env_of_the_single_env": "a mode name",
+    "test_executor.py::test_local_results_come_in_task_order": "integer tasks",
+    "test_ray.py::test_sweep_on_ray_equals_the_local_pool": "(T, seed) pairs (the numbers: assert_records_close)",
+    "test_ray.py::test_sweep_survives_a_killed_worker": "(T, seed) pairs (the numbers: assert_records_close)",
+    "test_readme.py::test_the_main_command_is_the_committed_record_of_the_readme_table": "command lines, table cells",
+    "test_readme.py::test_the_quoted_times_are_measured": "command lines",
     # Copies: a value written and read back, or kept where an operation had to leave it unchanged.
     "test_cli_safety.py::test_variants_report_rewrites_its_own_report_in_place": "a report redone keeps its draws",
     "test_energy.py::test_energy_scores_resume_keeps_the_scored_draws_and_scores_the_rest": "kept draws are copies",

@@ -27,12 +27,19 @@ ray = pytest.importorskip("ray")
 pytest.importorskip("ray.tune")
 pytest.importorskip("stable_baselines3")
 
+from conftest import SAME_PATH_RTOL, assert_records_close  # noqa: E402
 from ray.cluster_utils import Cluster  # noqa: E402
 
 from baselines.executor import Executor, map_tasks  # noqa: E402
 from baselines.reproduce import _task  # noqa: E402
 
-pytestmark = [pytest.mark.ray, pytest.mark.slow]  # real clusters: the slow tier
+# Real clusters: the slow tier. Ray starts its node processes with subprocess and a preexec_fn, a fork that execs
+# at once; JAX (loaded by the suite's other modules) warns of any fork. The local pools use a fork server.
+pytestmark = [
+    pytest.mark.ray,
+    pytest.mark.slow,
+    pytest.mark.filterwarnings("ignore:os.fork\\(\\) was called:RuntimeWarning:subprocess"),
+]
 
 SWEEP_T = (100, 60)
 DRAWS = 6
@@ -73,12 +80,13 @@ def test_cluster_has_two_nodes(cluster: Cluster) -> None:
 def test_sweep_on_ray_equals_the_local_pool(cluster: Cluster, local_records: list[dict[str, Any]]) -> None:
     records = map_tasks(_task, TASKS, backend="ray")
     assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in TASKS]
-    assert [numbers(r) for r in records] == [numbers(r) for r in local_records]
+    # The same code in other processes: equal to SAME_PATH_RTOL.
+    assert_records_close([numbers(r) for r in records], [numbers(r) for r in local_records], SAME_PATH_RTOL)
     # The in-process path (jobs=1) and another chunking give the same numbers too.
-    assert [numbers(r) for r in map_tasks(_task, TASKS[:3], jobs=1)] == [numbers(r) for r in local_records[:3]]
-    assert [numbers(r) for r in map_tasks(_task, TASKS, backend="ray", batch_size=5)] == [
-        numbers(r) for r in local_records
-    ]
+    in_process = map_tasks(_task, TASKS[:3], jobs=1)
+    assert_records_close([numbers(r) for r in in_process], [numbers(r) for r in local_records[:3]], SAME_PATH_RTOL)
+    rechunked = map_tasks(_task, TASKS, backend="ray", batch_size=5)
+    assert_records_close([numbers(r) for r in rechunked], [numbers(r) for r in local_records], SAME_PATH_RTOL)
 
 
 def _chunk_workers() -> list[int]:
@@ -125,7 +133,7 @@ def test_sweep_survives_a_killed_worker(cluster: Cluster) -> None:
         os.kill(killed[0], 0)
     assert len(records) == len(tasks)
     assert [(r["T"], r["seed"]) for r in records] == [(T, seed) for T, seed, *_ in tasks]
-    assert [numbers(r) for r in records] == [numbers(r) for r in reference]
+    assert_records_close([numbers(r) for r in records], [numbers(r) for r in reference], SAME_PATH_RTOL)
     # The worker was killed while executing a chunk, so those results can only come from Ray's rerun.
 
 
