@@ -119,9 +119,10 @@ def _is_exact_literal(node: ast.AST) -> bool:
     return False
 
 
-# Calls whose result is not a computed float: `len(record["x"]) == 3`, `set(record) == {...}`, ...
+# Attributes that are no computed float: `obs.shape == (6,)`.
 EXACT_ATTRIBUTES = {"shape", "dtype", "ndim", "size", "name"}
-# `approx` states its tolerance; seeds are integers.
+# Calls whose result is no computed float (`len(record["x"]) == 3`, `set(record) == {...}`, seeds), or states its
+# tolerance (`approx`).
 EXACT_WRAPPERS = {"len", "set", "sorted", "str", "int", "bool", "type", "keys", "isinstance", "frozenset", "approx"}
 EXACT_WRAPPERS |= {"test_seeds", "validation_seeds", "train_seeds"}
 
@@ -173,3 +174,24 @@ def test_the_allow_list_is_not_stale() -> None:
     stale = [key for key in ALLOWED if key not in tests or not _exact_comparisons(tests[key])]
     stale += [key for key in ALLOWED if key in tests and not _crossings(tests[key])]
     assert not stale, stale
+
+
+def test_the_checker_flags_the_comparisons_that_failed_on_another_cpu() -> None:
+    """Issue 32's two failures, as they were written: a vector env's reward against a single env's with ``==``,
+    and an evaluation's rates against a committed record's with ``==``."""
+    source = """
+def test_vector():
+    envs = gym.make_vec("X-v0", num_envs=2)
+    obs, reward, *_ = envs.step(actions)
+    o, r, *_ = single.step(actions[0])
+    np.testing.assert_array_equal(obs[0], o)
+    assert reward[0] == r
+
+def test_record():
+    committed = json.loads(path.read_text())
+    assert record["average_rate"]["HT"][:2] == committed["average_rate"]["HT"][:2]
+    assert record["average_rate"]["PPO"][0] == pytest.approx(committed["average_rate"]["PPO"][0], rel=1e-9)
+"""
+    vector, record = ast.parse(source).body
+    assert _crossings(vector) and _exact_comparisons(vector) == [6, 7]
+    assert _crossings(record) and _exact_comparisons(record) == [11]
