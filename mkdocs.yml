@@ -162,6 +162,9 @@ nav:
           - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
           - "Record: the functional JAX env": results/jax/bench.md
           - "Record: NumPy envs before and after the array-namespace leaves": results/jax/numpy_before_after.md
+      - The README's times and the test tiers:
+          - "Record: the quoted times": results/readme_times/times.md
+          - "Record: the test tiers": results/readme_times/tiers.md
   - Code layout: layout.md
   - API reference:
       - Core (ris_uav_env): api/core.md
