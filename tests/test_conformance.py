@@ -60,6 +60,10 @@ def shell_ids() -> list[str]:
     )
 
 
+IDS = shell_ids()
+"""The ids at collection (a test that registers one later is not flown here)."""
+
+
 def short(env_id: str) -> dict[str, Any]:
     """Keywords that keep a flight short: T = 60 s, or T in [60, 80] s where the id draws T."""
     try:
@@ -99,7 +103,7 @@ def applicable() -> tuple[tuple[str, tuple[tuple[str, Any], ...], tuple[int, ...
     """Every (id, kwargs, factor levels) that the NumPy env accepts."""
     found = []
     table = factors()
-    for env_id in shell_ids():
+    for env_id in IDS:
         base = short(env_id)
         for levels in itertools.product(*(range(len(values)) for values in table.values())):
             kwargs = dict(base)
@@ -212,7 +216,7 @@ def test_single_and_vector_fly_alike_on_every_setting(env_id: str, kwargs: dict[
 def test_the_suite_covers_every_registered_id_and_part() -> None:
     """The generated settings reach every id, every registered phase model and objective."""
     entries = applicable()
-    assert {e for e, _, _ in entries} == set(shell_ids()) >= {"RisUav-v0", "ToyPolar-v0", "Ring-v0"}
+    assert {e for e, _, _ in entries} == set(IDS) >= {"RisUav-v0", "RisUavMultiUserRandom-v0", "ToyPolar-v0", "Ring-v0"}
     table = factors()
     for name, values in table.items():
         used = {levels[list(table).index(name)] for _, _, levels in entries}
@@ -323,13 +327,37 @@ def rewards_flown(env_id: str, kwargs: dict[str, Any], seed: int, x64: bool) -> 
     return np.array(rewards)
 
 
-@pytest.mark.parametrize(("kwargs", "rtol"), [({}, 1e-5), ({"phase_bits": 1}, 1e-4), ({"phase_bits": 2}, 1e-4)])
-def test_float32_flies_as_float64(kwargs: dict[str, Any], rtol: float) -> None:
-    """Every slot of a whole flight at T = 100 s, on unseen draws (test-range seeds). Before the
-    lens corner of ``motion._project`` was written through the circles' overlap, float32 drifted
-    by 4 cm after the first projection onto qF's reach disk: 1.1e-4 relative on the paper setting."""
-    kwargs = {"T": 100.0, **kwargs}
+FLOAT32 = [
+    ("RisUav-v0", {"T": 100.0}, 1e-5),
+    ("RisUav-v0", {"T": 100.0, "phase_bits": 1}, 1e-4),
+    ("RisUav-v0", {"T": 100.0, "phase_bits": 2}, 1e-4),
+]
+FLOAT32_SLOW = [
+    ("RisUavRandom-v0", {"T_range": (100.0, 200.0)}, 1e-5),
+    ("RisUav-v0", {"T": 100.0, "csi_error": 0.1}, 1e-5),
+    ("RisUavMultiUser-v0", {"T": 100.0}, 1e-5),
+    ("RisUavMultiUser-v0", {"T": 100.0, "phase_bits": 1}, 1e-4),
+]
+
+
+def check_float32(env_id: str, kwargs: dict[str, Any], rtol: float) -> None:
+    """Every slot of whole flights on unseen draws (test-range seeds), the functional env flown
+    on its own in float32 and in float64."""
     for seed in test_seeds(2):
-        single = rewards_flown("RisUav-v0", kwargs, seed, x64=False)
-        double = rewards_flown("RisUav-v0", kwargs, seed, x64=True)
+        single = rewards_flown(env_id, kwargs, seed, x64=False)
+        double = rewards_flown(env_id, kwargs, seed, x64=True)
         np.testing.assert_allclose(single, double, rtol=rtol, atol=rtol * np.abs(double).max())
+
+
+@pytest.mark.parametrize(("env_id", "kwargs", "rtol"), FLOAT32, ids=lambda v: str(v))
+def test_float32_flies_as_float64(env_id: str, kwargs: dict[str, Any], rtol: float) -> None:
+    """Before the lens corner of ``motion._project`` was written through the circles' overlap,
+    float32 drifted by 4 cm after the first projection onto qF's reach disk: 1.1e-4 relative on
+    the paper setting at T = 100 s (8.4e-3 with a 1-bit RIS, issue 31)."""
+    check_float32(env_id, kwargs, rtol)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("env_id", "kwargs", "rtol"), FLOAT32_SLOW, ids=lambda v: str(v))
+def test_float32_flies_as_float64_on_the_other_ids(env_id: str, kwargs: dict[str, Any], rtol: float) -> None:
+    check_float32(env_id, kwargs, rtol)

@@ -22,13 +22,14 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from conftest import T_SMALL
+
 import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.cli import main
 from agents.policy import build_model, load_policy, read_model, save_packed
 
 PRETRAINED = Path(__file__).resolve().parent.parent / "agents" / "pretrained"
 SHIPPED = sorted(PRETRAINED.glob("*.zip"))
-T_SMALL = 60
 
 
 class Payload:
@@ -168,6 +169,7 @@ def test_every_model_path_refuses_a_zip_of_pickles_without_running_it(
     assert not (tmp_path / "t").exists()  # train refuses before it claims its folder
 
 
+@pytest.mark.slow
 def test_evaluate_and_warm_start_use_a_zip_with_payloads_in_what_they_do_not_need(tmp_path: Path, marker: Path) -> None:
     clean = tiny_model(tmp_path / "clean.zip")
     evil = inject(clean, tmp_path / "evil.zip", marker, ("policy.optimizer.pth", "pytorch_variables.pth"))
