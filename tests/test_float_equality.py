@@ -31,6 +31,9 @@ CROSSING = {
 }
 # "file::test": why its exact comparisons are meant (the same code twice in one process, integers, copies).
 ALLOWED = {
+    "test_benchmark.py::test_quick_recipe_run_resumes_adds_an_entry_and_refuses_a_used_folder": (
+        "seeds, names and shapes; the resumed record is the JSON it read, copied (nothing is recomputed)"
+    ),
     # Integers, strings, booleans or literals read back from a record (no computed float is compared).
     "test_agents.py::test_training_writes_models_checkpoints_and_evaluations": "env_kwargs and timesteps are ints",
     "test_agents.py::test_resume_continues_from_the_latest_checkpoint": "timesteps are ints",
