@@ -7,6 +7,7 @@ package and ``baselines`` never import it (their modules run standalone through
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import importlib.util
 import re
@@ -39,8 +40,8 @@ none is named after one."""
 
 DESCRIPTION = """\
 ris-uav: the RIS-assisted UAV downlink of Li et al. (IEEE WCL 2020) as Gymnasium envs
-(RisUav-v0, RisUavRandom-v0, RisUavMultiUser-v0), with the paper's SCA baselines and
-Stable-Baselines3 agents.
+({ids}),
+with the paper's SCA baselines and Stable-Baselines3 agents.
 
 Start with:
   ris-uav reproduce --quick            the paper's Figs. 2 and 3 in a smoke run (seconds)
@@ -67,6 +68,14 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
+def package_ids() -> list[str]:
+    """The Gymnasium ids this package registers (importing ``ris_uav_env`` registers them)."""
+    from gymnasium.envs.registration import registry
+
+    return [i for i, spec in registry.items() if str(spec.entry_point).startswith("ris_uav_env")]
+
+
+@functools.cache
 def package_extras() -> dict[str, list[str]]:
     """Import name -> the optional extras of pyproject.toml that install it, in their order there
     (read from the installed metadata: the one list is pyproject.toml's)."""
@@ -131,14 +140,38 @@ def missing_extra(exc: ImportError, command: str | None = None) -> str | None:
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of every command. A command whose module needs an extra that is not installed
-    is listed all the same, with the line that says so as its ``_unavailable`` default (``main``
-    refuses it with that line, ``--help`` included)."""
-    parser = _OneLineParser(prog="ris-uav", description=DESCRIPTION, formatter_class=argparse.RawTextHelpFormatter)
+def _unavailable_extras(command: str) -> str | None:
+    """``needs the X extra`` when a package of the extras ``command`` runs on is not installed,
+    found without importing the command (``find_spec``): how the top-level ``--help`` lists it."""
+    extras = package_extras()
+    needed = COMMAND_EXTRAS.get(command, ())
+    missing = [m for m, of in extras.items() if any(e in of for e in needed) and not _installed(m)]
+    if not missing:
+        return None
+    return missing_extra(ModuleNotFoundError(f"No module named {missing[0]!r}", name=missing[0]), command)
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The subcommand ``argv`` names (its first word that is not an option), or None."""
+    return next((word for word in argv if not word.startswith("-")), None)
+
+
+def build_parser(only: str | None = "*") -> argparse.ArgumentParser:
+    """The parser of every command (``only="*"``), or of the one command ``only`` names, the
+    others listed by their help line alone, so that ``ris-uav --help`` (``only=None``) imports no
+    command's module (torch, cvxpy and SB3 stay unloaded). A command whose module needs an extra
+    that is not installed is listed all the same, with the line that says so as its
+    ``_unavailable`` default (``main`` refuses it with that line, ``--help`` included)."""
+    description = DESCRIPTION.format(ids=", ".join(package_ids()))
+    parser = _OneLineParser(prog="ris-uav", description=description, formatter_class=argparse.RawTextHelpFormatter)
     parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_OneLineParser)
     for name, (module, help_text) in COMMANDS.items():
+        if only != "*" and name != only:
+            needs = _unavailable_extras(name)
+            listed = sub.add_parser(name, help=help_text if needs is None else f"{help_text} ({needs.split(' (')[0]})")
+            listed.set_defaults(_unavailable=needs, _module=module)
+            continue
         try:
             configure = importlib.import_module(module).configure
             # Its options may come from modules of an extra (the families of ``compare``): a
@@ -160,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None, program: str = "ris-uav") -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    args, unknown = build_parser().parse_known_args(argv)
+    args, unknown = build_parser(_command_of(argv)).parse_known_args(argv)
     if getattr(args, "_unavailable", None):
         print(f"ris-uav {args.command}: error: {args._unavailable}", file=sys.stderr)
         return 2
