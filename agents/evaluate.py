@@ -44,8 +44,18 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents import instances
-from baselines.settings import add_family_options
+from agents.policy import load_policy
+from baselines.settings import (
+    Family,
+    add_family_options,
+    family_arguments,
+    family_for,
+    family_options,
+    register_family,
+    setting_of,
+)
 from baselines.stats import bootstrap_ci
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -90,17 +100,6 @@ def _moving_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mpc-k", type=int, default=1, help="MPC re-plan period, slots (default %(default)s)")
 
 
-FAMILIES = {
-    "rate": _plot_options,
-    "variant": _draws_options,
-    "schedule": _schedule_options,
-    "instances": instances.configure,
-    "energy": _energy_options,
-    "moving": _moving_options,
-}
-"""``Setting.evaluation`` -> the options of that family."""
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--model", type=Path, action="append", required=True, help="a model zip of `ris-uav train` (repeatable)"
@@ -126,14 +125,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_overwrite_argument(parser)
-    add_family_options(parser, FAMILIES)
+    add_family_options(parser, family_options("evaluation"))
 
 
 def setting_kwargs(args: argparse.Namespace, policies: list[Any]) -> tuple[str, dict[str, Any]]:
     """The env id and kwargs to score on: ``--env`` / ``--env-kwargs``, else the models' (one
     setting for all of them)."""
-    from baselines.settings import parse_env_kwargs
-
     trained = {
         (p.metadata.get("env_id"), json.dumps(p.metadata.get("env_kwargs", {}), sort_keys=True)) for p in policies
     }
@@ -149,9 +146,6 @@ def setting_kwargs(args: argparse.Namespace, policies: list[Any]) -> tuple[str, 
 
 
 def run(args: argparse.Namespace) -> int:
-    from agents.policy import load_policy
-    from baselines.settings import family_arguments, family_of, setting_of
-
     if args.name is not None and len(args.name) > len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
     json_path = args.json if args.json is not None else fresh_run_dir("evaluate") / "evaluation.json"
@@ -162,13 +156,9 @@ def run(args: argparse.Namespace) -> int:
     policies = [load_policy(path) for path in args.model]
     env_id, env_kwargs = setting_kwargs(args, policies)
     setting = setting_of(env_id, env_kwargs)
-    family = family_of(setting, "evaluation")
-    chosen = family_arguments(args, FAMILIES, family, f"{env_id} ({setting.name})")
-    if family == "instances":
-        return instances.run(chosen, policies, env_kwargs, json_path)
-    runners = {"rate": _run_rate, "variant": _run_variant, "schedule": _run_schedule}
-    runner = {**runners, "energy": _run_energy, "moving": _run_moving}[family]
-    return runner(chosen, setting, policies, env_kwargs, json_path)
+    family = family_for(setting, "evaluation")
+    chosen = family_arguments(args, family_options("evaluation"), family.name, f"{env_id} ({setting.name})")
+    return int(family.run(chosen, setting, policies, env_kwargs, json_path) or 0)
 
 
 def _outputs(json_path: Path, plot_path: Path | None) -> list[Path]:
@@ -1021,6 +1011,23 @@ def _run_moving(
     ]
     write_text(md_path, "\n".join(lines))
     return 0
+
+
+def _run_instances(
+    args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
+) -> int:
+    return instances.run(args, policies, env_kwargs, json_path)
+
+
+for _family in (
+    Family("evaluation", "rate", _plot_options, _run_rate),
+    Family("evaluation", "variant", _draws_options, _run_variant),
+    Family("evaluation", "schedule", _schedule_options, _run_schedule),
+    Family("evaluation", "instances", instances.configure, _run_instances),
+    Family("evaluation", "energy", _energy_options, _run_energy),
+    Family("evaluation", "moving", _moving_options, _run_moving),
+):
+    register_family(_family)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -31,8 +31,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.settings import add_family_options
+from baselines.settings import (
+    Family,
+    add_family_options,
+    family_arguments,
+    family_for,
+    family_options,
+    register_family,
+    setting_of,
+)
 from baselines.stats import t_half_width
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -543,13 +552,13 @@ def _run_energy(args: argparse.Namespace, setting: Any) -> int:
     return run(args)
 
 
-FAMILIES = {
-    "variants": _variants_options,
-    "schedule": _schedule_options,
-    "moving": _moving_options,
-    "energy": _energy_options,
-}
-"""``Setting.figures`` -> the options of that family."""
+for _family in (
+    Family("figures", "variants", _variants_options, _run_variants),
+    Family("figures", "schedule", _schedule_options, _run_schedule),
+    Family("figures", "moving", _moving_options, _run_moving),
+    Family("figures", "energy", _energy_options, _run_energy),
+):
+    register_family(_family)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -561,18 +570,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="the setting's env arguments (KEY=VALUE items or one JSON object)",
     )
-    add_family_options(parser, FAMILIES)
+    add_family_options(parser, family_options("figures"))
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
-
-    setting = setting_of(args.env, parse_env_kwargs(args.env_kwargs))
-    family = family_of(setting, "figures")
-    chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
-    chosen.env_kwargs = parse_env_kwargs(args.env_kwargs)
-    runs = {"variants": _run_variants, "schedule": _run_schedule, "moving": _run_moving, "energy": _run_energy}
-    return runs[family](chosen, setting)
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    setting = setting_of(args.env, env_kwargs)
+    family = family_for(setting, "figures")
+    chosen = family_arguments(args, family_options("figures"), family.name, f"{args.env} ({setting.name})")
+    chosen.env_kwargs = env_kwargs
+    return int(family.run(chosen, setting) or 0)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -74,7 +74,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.settings import add_family_options
+from baselines.settings import (
+    Family,
+    add_family_options,
+    family_arguments,
+    family_for,
+    family_options,
+    register_family,
+    setting_of,
+)
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import TRAINING, check_training_seeds
 
@@ -145,10 +154,6 @@ def _designs_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-FAMILIES = {"hover": _hover_options, "track": _hover_options, "designs": _designs_options}
-"""``Setting.expert`` -> the options of that family."""
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="run directory, new or empty (default: runs/imitate-<timestamp>/)"
@@ -162,7 +167,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="the setting's env arguments, KEY=VALUE items or one JSON object (e.g. phase_bits=1, T=200)",
     )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
-    add_family_options(parser, FAMILIES)
+    add_family_options(parser, family_options("expert"))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,16 +175,13 @@ def run(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import ris_uav_env  # noqa: F401  (registers the ids)
-    from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
 
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     setting = setting_of(args.env, env_kwargs)
-    family = family_of(setting, "expert")
-    chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
+    family = family_for(setting, "expert")
+    chosen = family_arguments(args, family_options("expert"), family.name, f"{args.env} ({setting.name})")
     gym.make(setting.env_id, **env_kwargs).close()  # a bad env argument fails here, in one line
-    if family == "designs":
-        return _run_designs(chosen, setting.env_id, env_kwargs)
-    return _run_hover(chosen, setting.env_id, env_kwargs, TrackExpert if family == "track" else HoverExpert)
+    return int(family.run(chosen, setting, env_kwargs) or 0)
 
 
 def expert_action(x: NDArray, y: NDArray, target: NDArray, D: float) -> NDArray[np.float32]:
@@ -657,7 +659,7 @@ def margin_loss(margin: float, weight: float) -> Any:
     return loss
 
 
-def _run_designs(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any]) -> int:
+def _run_designs(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, Any]) -> int:
     """DAgger on the designs of ``baselines.multiuser`` tracked by ``TrackingExpert``."""
     import torch
     from joblib import Parallel, delayed
@@ -669,6 +671,7 @@ def _run_designs(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, An
     import ris_uav_env  # noqa: F401  (registers the ids)
     from agents.policy import save_packed
 
+    env_id = setting.env_id
     for name in ("rounds", "draws", "epochs", "jobs", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
@@ -796,6 +799,21 @@ def _init_record(path: Path, env_id: str, T: float) -> dict[str, Any]:
     if metadata.get("env_kwargs", {}).get("T") != T:
         raise ValueError(f"--init-from {path}: cloned at T = {metadata.get('env_kwargs', {}).get('T')} s, not {T:g} s")
     return record
+
+
+def _hover_family(expert_type: Any) -> Callable[..., int]:
+    def run(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, Any]) -> int:
+        return _run_hover(args, setting.env_id, env_kwargs, expert_type)
+
+    return run
+
+
+for _family in (
+    Family("expert", "hover", _hover_options, _hover_family(HoverExpert)),
+    Family("expert", "track", _hover_options, _hover_family(TrackExpert)),
+    Family("expert", "designs", _designs_options, _run_designs),
+):
+    register_family(_family)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -36,6 +36,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from ris_uav_env.options import parse_env_kwargs
+
 POLICY_FILE = "policy.npz"
 FORMAT = "ris-uav-jax-ppo-1"
 """The ``format`` entry of ``policy.npz``: what ``load_policy`` reads."""
@@ -631,24 +633,17 @@ def check_jax_arguments(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Train, save ``policy.npz``, score it on ``--eval-episodes`` validation draws in the NumPy env."""
-    from agents.train import parse_env_kwargs
     from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
     from ris_uav_env.seeds import check_training_seeds, validation_seeds
 
     check_jax_arguments(args)
-    try:
-        overrides = parse_env_kwargs(args.params)
-    except ValueError as exc:
-        raise ValueError(f"--params {exc}") from None
+    overrides = parse_env_kwargs(args.params, "--params")
     if args.timesteps is not None:
         overrides["total_timesteps"] = args.timesteps
     if args.n_envs is not None:
         overrides["n_envs"] = args.n_envs
     config = config_from(overrides)
-    try:
-        env_kwargs = parse_env_kwargs(args.env_kwargs)
-    except ValueError as exc:
-        raise ValueError(f"--env-kwargs {exc}") from None
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
     check_training_seeds(args.seed, 1)
     seeds = validation_seeds(args.eval_episodes)
     limit_threads(args.threads)

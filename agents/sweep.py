@@ -37,6 +37,7 @@ from typing import Any
 
 from agents.hyperparams import ALGOS
 from baselines.executor import RAY_INSTALL_HINT, connect_ray, probe_ray_address
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import provenance, write_text
 
 SWEEP_FILES = ("sweep.md", "sweep.json", "learning_curves.png")
@@ -437,7 +438,6 @@ def plot(path: Path, trials: list[dict[str, Any]], curves: list[dict[str, Any]])
 
 def run(args: argparse.Namespace) -> int:
     from agents.curves import curve
-    from agents.train import parse_env_kwargs
 
     seeds = parse_seeds(args.seeds)
     fixed, swept = parse_grid(args.params)

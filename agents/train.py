@@ -36,7 +36,6 @@ checkpoint as ever.
 from __future__ import annotations
 
 import argparse
-import ast
 import json
 import os
 import re
@@ -58,6 +57,7 @@ from agents.hyperparams import (
     parse_strings,
     split,
 )
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import check_not_test, check_training_seeds, validation_seeds
 
@@ -66,21 +66,6 @@ CONFIG = "config.json"
 """What makes two runs the same run: a ``--resume`` must match it (``hyperparams``: the yml entry
 with ``--params`` on top, its normalisation resolved, compared entry by entry)."""
 CONFIG_KEYS = ("algo", "env", "env_kwargs", "seed", "n_envs", "hyperparams")
-
-
-def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
-    """``["T=100", "phase_mode='optimal'"]`` -> ``{"T": 100, "phase_mode": "optimal"}``; a value that
-    is not a Python literal is kept as a string. Also parses ``--params``."""
-    kwargs: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.isidentifier():
-            raise ValueError(f"{item!r}: expected KEY=VALUE")
-        try:
-            kwargs[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            kwargs[key] = value
-    return kwargs
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -291,10 +276,7 @@ def prepare(args: argparse.Namespace) -> Setup:
 
     check_arguments(args)
     env_id = check_env_id(args.env)
-    try:
-        overrides = parse_env_kwargs(args.params)
-    except ValueError as exc:
-        raise ValueError(f"--params {exc}") from None
+    overrides = parse_env_kwargs(args.params, "--params")
     overrides = parse_strings(overrides, "--params")
     path = args.hyperparams if args.hyperparams is not None else HYPERPARAMS_DIR / f"{args.algo}.yml"
     entry = load_hyperparams(args.algo, args.env, path)
@@ -309,10 +291,7 @@ def prepare(args: argparse.Namespace) -> Setup:
     if n_envs < 1 or total < 1:
         raise ValueError(f"--n-envs {n_envs} and --timesteps {total} must be >= 1")
     check_training_seeds(args.seed, n_envs)
-    try:
-        env_kwargs = parse_env_kwargs(args.env_kwargs)
-    except ValueError as exc:
-        raise ValueError(f"--env-kwargs {exc}") from None
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
     # The env's own validation (unknown Scenario fields, bad values) before any file or step.
     gym.make(env_id, **env_kwargs).close()
     init = init_record(args.init_from, args.algo) if args.init_from is not None else None

@@ -16,7 +16,7 @@ the commands never change::
     register_setting(Setting("toy", "Toy-v0", baselines=lambda kwargs, options: [HeuristicMethod()],
                              reference=("HT/PB",), evaluation="rate"))
 
-``--env-kwargs`` is a JSON object or ``KEY=VALUE`` items (``parse_env_kwargs``). The families
+``--env-kwargs`` is a JSON object or ``KEY=VALUE`` items (``ris_uav_env.options.parse_env_kwargs``). The families
 of a command each declare their options (``configure``); ``add_family_options`` puts them all
 on the command's parser once, and ``family_arguments`` refuses, in one line, an option that the
 setting's family does not take, and fills in that family's defaults.
@@ -25,25 +25,18 @@ setting's family does not take, and fills in that family's defaults.
 from __future__ import annotations
 
 import argparse
-import ast
 import copy
 import importlib
-import importlib.util
-import json
-from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
-from pathlib import Path
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
+from ris_uav_env import plugins
 from ris_uav_env.phases import PHASE_ARGUMENTS
+from ris_uav_env.registry import did_you_mean
 
 Baselines = Callable[[Mapping[str, Any], Mapping[str, Any]], list[Any]]
 """``baselines(env_kwargs, options) -> methods``: ``options`` are solver options (``max_iter``)."""
-
-
-def any_kwargs(kwargs: Mapping[str, Any]) -> bool:
-    """The ``applies`` of a setting that is its id's fallback: any kwargs the others do not claim."""
-    return True
 
 
 @dataclass(frozen=True)
@@ -53,9 +46,11 @@ class Setting:
     Attributes:
         name: the key in ``SETTINGS``.
         env_id: the Gymnasium id its envs are made with.
-        applies: ``applies(env_kwargs)``: whether these kwargs of ``env_id`` make this setting
-            (the first registered setting of ``env_id`` that applies is the one; ``any_kwargs``,
-            the default, makes it the id's fallback, tried after the others).
+        parts: the values of each registered part (``PARTS``: the phase model, the objective,
+            the users' motion, the acceleration bound) that this setting serves, by part name; a
+            part not named takes the one value that ``env_id``'s env has without kwargs. The env
+            kwargs resolve to the one setting of ``env_id`` that serves every part they make
+            (``setting_of``), whatever the order of registration.
         baselines: the optimiser baselines (``Baselines``), in table order.
         reference: the baselines a ratio is taken to: the best of them on each draw.
         expert: the ``ris-uav imitate`` family that clones for it (None: none registered).
@@ -69,40 +64,12 @@ class Setting:
     env_id: str
     baselines: Baselines
     reference: tuple[str, ...]
-    applies: Callable[[Mapping[str, Any]], bool] = any_kwargs
+    parts: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     expert: str | None = None
     evaluation: str | None = None
     compare: str | None = None
     figures: str | None = None
     plots: tuple[str, ...] = ()
-
-
-def parse_env_kwargs(items: str | Iterable[str] | None) -> dict[str, Any]:
-    """``--env-kwargs``: a JSON object (``'{"phase_bits": 1}'``) or ``KEY=VALUE`` items
-    (``["T=200", "phase_bits=1"]``; a value that is not a Python literal stays a string).
-
-    Raises:
-        ValueError: one line naming the item that is neither.
-    """
-    words = [items] if isinstance(items, str) else list(items or [])
-    if len(words) == 1 and words[0].lstrip().startswith("{"):
-        try:
-            value = json.loads(words[0])
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"--env-kwargs {words[0]!r}: not a JSON object ({exc.msg})") from None
-        if not isinstance(value, dict):
-            raise ValueError(f"--env-kwargs {words[0]!r}: not a JSON object")
-        return value
-    kwargs: dict[str, Any] = {}
-    for item in words:
-        key, sep, value = item.partition("=")
-        if not sep or not key.isidentifier():
-            raise ValueError(f"--env-kwargs {item!r}: expected KEY=VALUE or one JSON object")
-        try:
-            kwargs[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            kwargs[key] = value
-    return kwargs
 
 
 def _paper_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
@@ -174,31 +141,123 @@ def _phase_model(env_kwargs: Mapping[str, Any]) -> Any:
     return make_phase_model(**{k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS})
 
 
-def _has(name: str) -> Callable[[Mapping[str, Any]], bool]:
-    return lambda kwargs: kwargs.get(name) is not None
+@dataclass(frozen=True)
+class Part:
+    """A registered part of a setting, as the env kwargs make it.
+
+    Attributes:
+        name: the key in ``PARTS`` and in ``Setting.parts``.
+        read: ``read(env_id, env_kwargs) -> value``: the part these kwargs of ``env_id`` make
+            (with no kwargs: the one ``env_id``'s env has by itself).
+        examples: a value -> env kwargs that make it (the pairwise resolution test's inputs).
+    """
+
+    name: str
+    read: Callable[[str, Mapping[str, Any]], str]
+    examples: Callable[[], Mapping[str, Mapping[str, Any]]]
 
 
-def _fixed_users_optimal_phases(kwargs: Mapping[str, Any]) -> bool:
-    """Users that stay put, served with eq. (12)'s phases on the true channel: what BCD-SCA designs for."""
-    return not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"}
+def _variant_of(env_id: str) -> Any:
+    from gymnasium.envs.registration import registry
+
+    from ris_uav_env.variants import get_variant
+
+    spec = registry.get(env_id)
+    name = spec.kwargs.get("variant") if spec is not None else None
+    return get_variant(name) if name is not None else None
 
 
-def _energy(kwargs: Mapping[str, Any]) -> bool:
-    return kwargs.get("objective") == "energy_efficiency"
+def _phase_part(env_id: str, kwargs: Mapping[str, Any]) -> str:
+    """``"bits"``, ``"csi"`` or ``"bits+csi"`` (phase_bits, csi_error > 0), else the phase mode."""
+    present = (("bits", kwargs.get("phase_bits") is not None), ("csi", bool(kwargs.get("csi_error"))))
+    kinds = [kind for kind, given in present if given]
+    if kinds:
+        return "+".join(kinds)
+    if kwargs.get("phase_mode") is not None:
+        return str(kwargs["phase_mode"])
+    variant = _variant_of(env_id)
+    mode = getattr(variant, "phase_mode", "optimal") if variant is not None else "optimal"
+    return str(getattr(mode, "name", mode))
+
+
+def _objective_part(env_id: str, kwargs: Mapping[str, Any]) -> str:
+    goal = kwargs.get("objective")
+    if goal is None:
+        variant = _variant_of(env_id)
+        goal = getattr(variant, "objective", "rate") if variant is not None else "rate"
+    return str(getattr(goal, "name", goal))
+
+
+def _objective_examples() -> dict[str, dict[str, Any]]:
+    from ris_uav_env.objectives import OBJECTIVES
+
+    return {name: {"objective": name} for name in OBJECTIVES}
+
+
+PARTS: dict[str, Part] = {}
+"""The parts a setting is resolved by, by name (``register_part`` adds one)."""
+
+
+def register_part(part: Part) -> Part:
+    """Add ``part`` to ``PARTS`` (a name registered twice is an error)."""
+    if part.name in PARTS and PARTS[part.name] != part:
+        raise ValueError(f"part {part.name!r} is registered already")
+    PARTS[part.name] = part
+    return part
+
+
+for _part in (
+    Part(
+        "phase",
+        _phase_part,
+        lambda: {
+            "optimal": {},
+            "random": {"phase_mode": "random"},
+            "zero": {"phase_mode": "zero"},
+            "bits": {"phase_bits": 1},
+            "csi": {"csi_error": 0.1},
+            "bits+csi": {"phase_bits": 1, "csi_error": 0.1},
+        },
+    ),
+    Part("objective", _objective_part, _objective_examples),
+    Part(
+        "motion",
+        lambda env_id, kwargs: "fixed" if kwargs.get("user_speed") is None else "moving",
+        lambda: {"fixed": {}, "moving": {"user_speed": 1.0}},
+    ),
+    Part(
+        "limit",
+        lambda env_id, kwargs: "none" if kwargs.get("a_max") is None else "a_max",
+        lambda: {"none": {}, "a_max": {"a_max": 5.0}},
+    ),
+):
+    register_part(_part)
+
+
+def parts_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> dict[str, str]:
+    """Every registered part that ``env_kwargs`` of ``env_id`` make, by part name."""
+    kwargs = dict(env_kwargs or {})
+    return {name: part.read(env_id, kwargs) for name, part in PARTS.items()}
+
+
+def serves(setting: Setting, parts: Mapping[str, str]) -> bool:
+    """Whether ``setting`` serves every part of ``parts`` (an unnamed part: its env's own)."""
+    own = parts_of(setting.env_id)
+    return all(value in setting.parts.get(name, (own[name],)) for name, value in parts.items())
 
 
 SETTINGS: dict[str, Setting] = {}
-"""Every setting, by name, in lookup order."""
-
-SETTING_MODULES: tuple[str, ...] = ()
-"""Files of this package that register their own settings (``register_setting``) when imported:
-a setting whose entry lives in its own file adds itself there and is named here."""
+"""Every setting, by name."""
 
 
 def register_setting(setting: Setting) -> Setting:
-    """Add ``setting`` to ``SETTINGS`` (a name registered twice is an error)."""
+    """Add ``setting`` to ``SETTINGS`` (a name registered twice is an error, as is a part no
+    ``register_part`` registered)."""
     if setting.name in SETTINGS and SETTINGS[setting.name] != setting:
         raise ValueError(f"setting {setting.name!r} is registered already")
+    unknown = sorted(set(setting.parts) - set(PARTS))
+    if unknown:
+        raise ValueError(f"setting {setting.name!r}: parts {unknown} are not registered (PARTS has {', '.join(PARTS)})")
     SETTINGS[setting.name] = setting
     return setting
 
@@ -209,7 +268,7 @@ for _setting in (
         "RisUav-v0",
         _bits_baselines,
         reference=("SCA, quantise after", "SCA, quantisation-aware"),
-        applies=_has("phase_bits"),
+        parts={"phase": ("bits",)},
         expert="hover",
         evaluation="variant",
         compare="variants",
@@ -221,7 +280,7 @@ for _setting in (
         "RisUav-v0",
         _csi_baselines,
         reference=("SCA on the estimate",),
-        applies=lambda kwargs: bool(kwargs.get("csi_error")),
+        parts={"phase": ("csi",)},
         expert="hover",
         evaluation="variant",
         compare="variants",
@@ -233,7 +292,8 @@ for _setting in (
         "RisUav-v0",
         _energy_baselines,
         reference=("Dinkelbach-SCA",),
-        applies=_energy,
+        # Dinkelbach-SCA flies under the scenario's acceleration bound (the objective's own by default).
+        parts={"objective": ("energy_efficiency",), "limit": ("none", "a_max")},
         evaluation="energy",
         compare="energy",
         figures="energy",
@@ -244,7 +304,6 @@ for _setting in (
         "RisUavMultiUserRandom-v0",
         _multiuser_baselines,
         reference=("BCD-SCA",),
-        applies=_fixed_users_optimal_phases,
         # "schedule" solves the layout each draw's reset installs.
         evaluation="schedule",
         compare="schedule",
@@ -257,7 +316,7 @@ for _setting in (
             env_id,
             _moving_baselines,
             reference=(),
-            applies=_has("user_speed"),
+            parts={"motion": ("moving",)},
             # ``baselines.mobility.track`` as a feedback law (agents.imitation.TrackExpert).
             expert="track",
             evaluation="moving",
@@ -273,21 +332,20 @@ for _setting in (
             env_id,
             _composed_baselines,
             reference=(),
-            applies=applies,
+            parts={"phase": (phase,)},
             compare="composition",
             plots=("min rate against b and against eps: BCD-SCA and the hover heuristic (baselines.composition)",),
         )
         for env_id in ("RisUavMultiUser-v0", "RisUavMultiUserRandom-v0")
-        for name, applies in (
-            ("b-bit RIS", _has("phase_bits")),
-            ("imperfect CSI", lambda kwargs: bool(kwargs.get("csi_error"))),
-        )
+        for name, phase in (("b-bit RIS", "bits"), ("imperfect CSI", "csi"))
     ),
     Setting(
         "paper",
         "RisUav-v0",
         _paper_baselines,
         reference=("JT&PB",),
+        # Random or zero phases: the policy flies them, the baselines eq. (12)'s.
+        parts={"phase": ("optimal", "random", "zero")},
         expert="hover",
         evaluation="rate",
         compare="variants",
@@ -299,6 +357,7 @@ for _setting in (
         "RisUavRandom-v0",
         _paper_baselines,
         reference=("JT&PB",),
+        parts={"phase": ("optimal", "random", "zero")},
         expert="hover",
         evaluation="instances",
         compare="instances",
@@ -310,8 +369,7 @@ for _setting in (
         _multiuser_baselines,
         reference=("BCD-SCA",),
         # A b-bit or CSI multi-user setting has its own baselines (BCD-SCA quantised after, on
-        # the estimate), moving users theirs (above).
-        applies=_fixed_users_optimal_phases,
+        # the estimate), moving users theirs (above): the parts tell them apart.
         expert="designs",
         evaluation="schedule",
         compare="schedule",
@@ -322,43 +380,144 @@ for _setting in (
     register_setting(_setting)
 
 
-def _import_setting_modules() -> None:
-    """Import the ``SETTING_MODULES`` that this package holds (a file beside this one)."""
-    here = Path(__file__).resolve().parent
-    for module in SETTING_MODULES:
-        spec = importlib.util.find_spec(module)
-        if spec is not None and spec.origin is not None and Path(spec.origin).resolve().parent == here:
-            importlib.import_module(module)
+def load_plugins() -> None:
+    """Load the settings from outside the package (``ris_uav_env.plugins``): an entry point
+    that names a ``Setting``, a ``Family`` or a ``Part`` registers it (a module registers its
+    own when imported)."""
+    for found in plugins.load_plugins().values():
+        for register, kind in ((register_part, Part), (register_setting, Setting), (register_family, Family)):
+            if isinstance(found, kind):
+                register(found)
+
+
+def _described(parts: Mapping[str, str], env_id: str) -> str:
+    own = parts_of(env_id)
+    named = [f"{k}={v}" for k, v in parts.items() if v != own[k]]
+    return " with ".join(named) if named else "the env's own parts"
+
+
+def _served(setting: Setting) -> str:
+    own = parts_of(setting.env_id)
+    values = {**{k: (v,) for k, v in own.items()}, **setting.parts}
+    named = [f"{k}={'|'.join(v)}" for k, v in values.items() if tuple(v) != (own[k],)]
+    return f"{setting.name}: {', '.join(named) or 'its own parts'}"
 
 
 def setting_of(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> Setting:
-    """The setting of ``env_id`` made with ``env_kwargs``: the first registered one that applies,
-    the fallback (``applies=any_kwargs``) last.
+    """The setting of ``env_id`` made with ``env_kwargs``: the one registered setting of
+    ``env_id`` that serves every part (``PARTS``) the kwargs make, whatever the order of
+    registration; kwargs that are no part (``T``, a sampler's range) do not choose.
 
     Raises:
-        ValueError: one line, naming the registered ids, when none does.
+        ValueError: one line: for an unknown id (``ris_uav_env.plugins.check_env_id``), an id
+            with no setting, or parts that no setting of the id serves together (naming the
+            parts and what each setting of the id serves).
     """
-    _import_setting_modules()
+    load_plugins()
     kwargs = dict(env_kwargs or {})
-    ordered = sorted(SETTINGS.values(), key=lambda s: s.applies is any_kwargs)
-    for setting in ordered:
-        if setting.env_id == env_id and setting.applies(kwargs):
-            return setting
-    ids = sorted({s.env_id for s in SETTINGS.values()})
-    if env_id in ids:
-        raise ValueError(f"--env {env_id} --env-kwargs {kwargs}: no setting of these env kwargs in baselines.settings")
-    raise ValueError(f"--env {env_id}: no setting registered for it (baselines.settings has {', '.join(ids)})")
+    ours = [s for s in SETTINGS.values() if s.env_id == env_id]
+    if not ours:
+        plugins.check_env_id(env_id)
+        ids = sorted({s.env_id for s in SETTINGS.values()})
+        raise ValueError(f"--env {env_id}: no setting registered for it (baselines.settings has {', '.join(ids)})")
+    parts = parts_of(env_id, kwargs)
+    found = [s for s in ours if serves(s, parts)]
+    if len(found) > 1:
+        names = " and ".join(repr(s.name) for s in found)
+        raise ValueError(f"--env {env_id} --env-kwargs {kwargs}: settings {names} both serve these parts")
+    if not found:
+        raise ValueError(
+            f"--env {env_id} --env-kwargs {kwargs}: no setting of these env kwargs serves "
+            f"{_described(parts, env_id)} ({env_id} has {'; '.join(_served(s) for s in ours)})"
+        )
+    return found[0]
+
+
+COMMAND_FIELDS: tuple[str, ...] = ("expert", "evaluation", "compare", "figures")
+"""The ``Setting`` fields that name a family of a command: ``ris-uav imitate | evaluate | compare | figures``."""
+
+
+@dataclass(frozen=True)
+class Family:
+    """A way of serving settings in one command, registered with ``register_family``.
+
+    Attributes:
+        command: the ``Setting`` field that names it (``COMMAND_FIELDS``).
+        name: the family's name there.
+        configure: ``configure(parser)``: its options (``add_family_options`` puts every
+            family's on the command).
+        run: what the command calls with the arguments and ``family_arguments``' defaults:
+            ``run(args, setting, policies, env_kwargs, json_path)`` for ``evaluation``,
+            ``run(args, setting, env_kwargs)`` for ``expert``, ``run(args)`` for ``compare``
+            and ``run(args, setting)`` for ``figures`` (``args.env_kwargs`` parsed); an int
+            exit status.
+    """
+
+    command: str
+    name: str
+    configure: Configure
+    run: Callable[..., int | None]
+
+
+FAMILIES: dict[str, dict[str, Family]] = {command: {} for command in COMMAND_FIELDS}
+"""Every command's families, by name."""
+
+
+def register_family(family: Family) -> Family:
+    """Add ``family`` to ``FAMILIES`` (a name registered twice in a command is an error)."""
+    if family.command not in FAMILIES:
+        raise ValueError(f"family {family.name!r}: command {family.command!r} is none of {', '.join(FAMILIES)}")
+    table = FAMILIES[family.command]
+    if family.name in table and table[family.name] != family:
+        raise ValueError(f"{family.command} family {family.name!r} is registered already")
+    table[family.name] = family
+    return family
+
+
+def families(command: str) -> dict[str, Family]:
+    """``command``'s families (those from outside the package loaded first)."""
+    load_plugins()
+    return dict(FAMILIES[command])
+
+
+def family_options(command: str) -> dict[str, Configure]:
+    """Family name -> its ``configure``, for ``add_family_options`` and ``family_arguments``."""
+    return {name: family.configure for name, family in families(command).items()}
 
 
 def family_of(setting: Setting, command: str) -> str:
-    """``setting``'s family for ``command`` (``"evaluation"``, ``"expert"``, ``"compare"``,
-    ``"figures"``); ``ValueError``, one line, where none is registered."""
-    family = getattr(setting, command)
-    if family is None:
+    """The name of ``setting``'s family for ``command`` (``"evaluation"``, ``"expert"``,
+    ``"compare"``, ``"figures"``); ``ValueError``, one line, where none is named."""
+    name = getattr(setting, command)
+    if name is None:
         raise ValueError(
             f"{setting.env_id} ({setting.name}): no {command} registered for this setting in baselines.settings"
         )
-    return family
+    return str(name)
+
+
+def family_for(setting: Setting, command: str) -> Family:
+    """``setting``'s registered ``Family`` for ``command``; ``ValueError``, one line, where none is
+    named or the one named is not registered."""
+    name = family_of(setting, command)
+    known = families(command)
+    if name not in known:
+        raise ValueError(
+            f"{setting.env_id} ({setting.name}): {command} family {name!r} is not registered"
+            f"{did_you_mean(name, known)}; registered: {', '.join(known)}"
+        )
+    return known[name]
+
+
+def lazy(module: str, attribute: str) -> Callable[..., Any]:
+    """``module.attribute`` called when called, the module imported then (a family whose
+    module needs an extra: cvxpy stays unloaded until it runs)."""
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        return getattr(importlib.import_module(module), attribute)(*args, **kwargs)
+
+    call.__qualname__ = call.__name__ = f"{module}.{attribute}"
+    return call
 
 
 Configure = Callable[[argparse.ArgumentParser], None]

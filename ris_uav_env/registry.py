@@ -3,6 +3,7 @@ the check of the keys of a mapping of named options."""
 
 from __future__ import annotations
 
+import difflib
 from collections.abc import Iterable
 from typing import Any, TypeVar
 
@@ -19,7 +20,7 @@ def lookup(table: dict[str, T], key: Any, kind: str, cls: type[T]) -> T:
         return key
     found = table.get(key) if isinstance(key, str) else None
     if found is None:
-        raise ValueError(f"{kind} = {key!r}: expected one of {', '.join(table)}")
+        raise ValueError(f"{kind} = {key!r}: expected one of {', '.join(table)}{did_you_mean(key, table)}")
     return found
 
 
@@ -37,3 +38,9 @@ def unknown_keys(mapping: Iterable[Any], known: Iterable[str], what: str) -> lis
                 f"{what}: key {key!r} ({type(key).__name__}) is not a string; expected one of {', '.join(known)}"
             )
     return sorted(set(mapping) - set(known))
+
+
+def did_you_mean(key: Any, known: Iterable[str]) -> str:
+    """``" (did you mean 'X'?)"`` for the closest of ``known`` to ``key`` (``difflib``), else ``""``."""
+    close = difflib.get_close_matches(str(key), [str(k) for k in known], n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""

@@ -20,8 +20,8 @@ from agents import load_policy
 from agents.cli import COMMANDS, main
 from agents.hyperparams import load_hyperparams
 from agents.policy import NumpyActor, read_record
-from agents.train import parse_env_kwargs
 from ris_uav_env import seeds
+from ris_uav_env.options import parse_env_kwargs
 
 T_SMALL = 60
 

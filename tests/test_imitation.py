@@ -136,11 +136,11 @@ def test_defaults_are_the_shipped_generalists_training_arguments():
     from pathlib import Path
 
     from agents import imitation
-    from baselines.settings import family_arguments
+    from baselines.settings import family_arguments, family_options
 
     parser = argparse.ArgumentParser()
     imitation.configure(parser)
-    args = family_arguments(parser.parse_args([]), imitation.FAMILIES, "hover", "RisUavRandom-v0")
+    args = family_arguments(parser.parse_args([]), family_options("expert"), "hover", "RisUavRandom-v0")
     defaults = {k: str(v) for k, v in vars(args).items()}
     run_json = Path(__file__).parents[1] / "agents/pretrained/ppo-RisUavRandom-v0.run.json"
     shipped = json.loads(run_json.read_text())["args"]

@@ -1,0 +1,44 @@
+"""The options every command shares, parsed one way: ``--env-kwargs`` (and ``--params``), a JSON
+object or ``KEY=VALUE`` items, and the check of a count. Standard library only: the core may use it."""
+
+from __future__ import annotations
+
+import ast
+import json
+from collections.abc import Iterable
+from typing import Any
+
+
+def parse_env_kwargs(items: str | Iterable[str] | None, option: str = "--env-kwargs") -> dict[str, Any]:
+    """``--env-kwargs`` (or ``--params``): a JSON object (``'{"phase_bits": 1}'``) or ``KEY=VALUE``
+    items (``["T=200", "phase_bits=1"]``; a value that is not a Python literal stays a string).
+
+    Raises:
+        ValueError: one line naming ``option`` and the item that is neither.
+    """
+    words = [items] if isinstance(items, str) else list(items or [])
+    if len(words) == 1 and words[0].lstrip().startswith("{"):
+        try:
+            value = json.loads(words[0])
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{option} {words[0]!r}: not a JSON object ({exc.msg})") from None
+        if not isinstance(value, dict):
+            raise ValueError(f"{option} {words[0]!r}: not a JSON object")
+        return value
+    kwargs: dict[str, Any] = {}
+    for item in words:
+        key, sep, value = item.partition("=")
+        if not sep or not key.isidentifier():
+            raise ValueError(f"{option} {item!r}: expected KEY=VALUE or one JSON object")
+        try:
+            kwargs[key] = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            kwargs[key] = value
+    return kwargs
+
+
+def check_count(value: int, option: str, least: int = 1) -> int:
+    """``value`` when it is at least ``least``; else ``ValueError``: ``"{option} {value}: must be >= {least}"``."""
+    if value < least:
+        raise ValueError(f"{option} {value}: must be >= {least}")
+    return value
