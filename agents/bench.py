@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ris_uav_env import plugins
 from ris_uav_env.bench import (
     FUNCTIONAL_SETUPS,
     alternate,
@@ -110,13 +111,7 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--functional-T {settings['functional_T']}: expected flight times > 0 s")
     if settings["repeats"] < 1 or settings["ppo_rollouts"] < 1:
         raise ValueError("--repeats and --ppo-rollouts must be >= 1")
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
-
-    if args.env not in gym.registry:
-        known = ", ".join(sorted(i for i in gym.registry if i.startswith("RisUav")))
-        raise ValueError(f"--env {args.env}: unknown env id; the registered RisUav ids are {known}")
+    plugins.check_env_id(args.env)
     return settings
 
 

@@ -57,6 +57,7 @@ from agents.hyperparams import (
     parse_strings,
     split,
 )
+from ris_uav_env import plugins
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import check_not_test, check_training_seeds, validation_seeds
@@ -230,21 +231,14 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
 
 
 def check_env_id(env: str) -> str:
-    """The id ``gym.make`` resolves for ``--env`` (``ris_uav_env:`` prefixed where no module is named).
+    """The id ``gym.make`` resolves for ``--env`` (``ris_uav_env:`` prefixed where no module is named,
+    so that it resolves where the package has not been imported yet).
 
     Raises:
-        ValueError: one line, for an id no Gymnasium registry entry has, listing the project's ids.
+        ValueError: one line, for an id no Gymnasium registry entry has (``plugins.check_env_id``).
     """
-    import importlib
-
-    import gymnasium as gym
-
-    module, _, name = env.rpartition(":")
-    importlib.import_module(module or "ris_uav_env")
-    if name not in gym.registry:
-        ours = sorted(k for k, spec in gym.registry.items() if str(spec.entry_point).startswith("ris_uav_env"))
-        raise ValueError(f"unknown env id {env}; registered: {', '.join(ours)}")
-    # "ris_uav_env:" makes the id resolvable where the package has not been imported yet.
+    plugins.check_env_id(env)
+    module = env.rpartition(":")[0]
     return env if module else f"ris_uav_env:{env}"
 
 

@@ -76,6 +76,7 @@ from ris_uav_env.phases import (
     _snr_aligned_at,
     nlos_amplitude,
 )
+from ris_uav_env.plugins import check_env_id
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
@@ -858,12 +859,8 @@ def make(env_id: str = "RisUav-v0", **kwargs: Any) -> tuple[FunctionalRisUav, En
             one the functional env does not offer (a ``PhaseModel`` of one's own, ``render_mode``);
             ``step`` raises it for ``a_max`` in float32.
     """
-    import ris_uav_env  # noqa: F401  (registers the ids)
-
-    try:
-        spec = gym.spec(env_id)
-    except gym.error.Error as exc:
-        raise ValueError(f"{env_id!r} is not a registered id ({exc})") from exc
+    check_env_id(env_id, "env_id")
+    spec = gym.spec(env_id)
     if not str(spec.entry_point).startswith("ris_uav_env."):
         raise ValueError(f"{env_id!r} is not a ris_uav_env id")
     env = FunctionalRisUav(**{**spec.kwargs, **kwargs})

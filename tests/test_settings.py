@@ -1,6 +1,7 @@
 """``baselines.settings``: one table of settings for every generic command (issue 22)."""
 
 import argparse
+import re
 import subprocess
 import sys
 
@@ -11,15 +12,18 @@ from gymnasium.envs.registration import registry
 import ris_uav_env  # noqa: F401  (registers the ids)
 from baselines.compare import EnergyMethod, FlightMethod, Method, compare
 from baselines.settings import (
+    PARTS,
     SETTINGS,
     Setting,
     add_family_options,
     family_arguments,
     family_of,
-    parse_env_kwargs,
+    parts_of,
     register_setting,
+    serves,
     setting_of,
 )
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.phases import draw_flight
 from ris_uav_env.scenario import Scenario
 
@@ -71,7 +75,7 @@ def test_a_family_a_setting_lacks_is_one_line():
 
 
 def test_an_unknown_id_is_one_line():
-    with pytest.raises(ValueError, match=r"--env Bogus-v0: no setting registered for it \(baselines.settings has"):
+    with pytest.raises(ValueError, match=r"--env Bogus-v0: unknown env id; registered: RisUav-v0"):
         setting_of("Bogus-v0")
     # Users that move on random multi-user layouts are no setting (the env refuses them too).
     with pytest.raises(
@@ -135,15 +139,78 @@ def test_the_energy_setting_registers_dinkelbach_sca_as_a_method():
 
 
 def test_a_setting_is_one_entry_and_a_name_is_registered_once():
-    toy = Setting("toy", "RisUav-v0", baselines=lambda kwargs, options: [], reference=(), applies=lambda k: "z" in k)
+    toy = Setting("toy", "RisUav-v0", baselines=lambda kwargs, options: [], reference=(), parts={"limit": ("a_max",)})
     try:
         register_setting(toy)
         register_setting(toy)  # the same entry again is no change
-        assert setting_of("RisUav-v0", {"z": 1}) is toy and setting_of("RisUav-v0", {}).name == "paper"
+        assert setting_of("RisUav-v0", {"a_max": 3.0}) is toy and setting_of("RisUav-v0", {}).name == "paper"
         with pytest.raises(ValueError, match="registered already"):
             register_setting(Setting("toy", "RisUav-v0", baselines=toy.baselines, reference=("x",)))
+        with pytest.raises(ValueError, match=r"parts \['colour'\] are not registered"):
+            register_setting(Setting("toy 2", "RisUav-v0", toy.baselines, (), parts={"colour": ("red",)}))
     finally:
         SETTINGS.pop("toy", None)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        # Issue 32: first-match predicates resolved these to the b-bit and the paper's settings.
+        ({"phase_bits": 1, "objective": "energy_efficiency"}, "serves phase=bits with objective=energy_efficiency"),
+        ({"a_max": 5.0}, "serves limit=a_max"),
+        ({"phase_bits": 1, "user_speed": 1.0}, "serves phase=bits with motion=moving"),
+        ({"phase_bits": 1, "csi_error": 0.1}, "serves phase=bits+csi"),
+    ],
+)
+def test_parts_no_setting_serves_together_are_refused_in_one_line(kwargs, message):
+    with pytest.raises(ValueError, match=re.escape("no setting of these env kwargs " + message)) as info:
+        setting_of("RisUav-v0", kwargs)
+    assert "\n" not in str(info.value) and "b-bit RIS: phase=bits" in str(info.value)
+
+
+def test_parts_compose_where_a_setting_serves_them_together():
+    energy = setting_of("RisUav-v0", {"objective": "energy_efficiency", "a_max": 5.0})
+    assert energy.name == "energy efficiency"
+    assert setting_of("RisUav-v0", {"phase_mode": "random", "T": 100}).name == "paper"
+    assert setting_of("RisUavMultiUser-v0", {"csi_error": 0.1, "T": 200}).name.startswith("multi-user imperfect CSI")
+
+
+def _combinations():
+    """Every pair of registered parts, every pair of their values (``Part.examples``), on every
+    id that has a setting: the kwargs that make them together."""
+    import itertools
+
+    for env_id in sorted({s.env_id for s in SETTINGS.values()}):
+        for (a, part_a), (b, part_b) in itertools.combinations(PARTS.items(), 2):
+            for (value_a, kwargs_a), (value_b, kwargs_b) in itertools.product(
+                part_a.examples().items(), part_b.examples().items()
+            ):
+                yield env_id, {a: value_a, b: value_b}, {**kwargs_a, **kwargs_b}
+
+
+def test_every_pair_of_registered_parts_resolves_to_the_setting_that_serves_both_or_is_refused():
+    """Generated from the registries (``PARTS``, ``SETTINGS``, the objectives): each combination
+    resolves to the one setting of its id whose parts hold both values, and the kwargs make
+    those parts; or, where no setting serves them together, one line says which parts."""
+    resolved = refused = 0
+    for env_id, wanted, kwargs in _combinations():
+        made = parts_of(env_id, kwargs)
+        assert {k: made[k] for k in wanted} == wanted, (env_id, kwargs, made)
+        serving = [s for s in SETTINGS.values() if s.env_id == env_id and serves(s, made)]
+        assert len(serving) <= 1, (env_id, kwargs, [s.name for s in serving])
+        if serving:
+            setting = setting_of(env_id, kwargs)
+            assert setting is serving[0], (env_id, kwargs)
+            own = parts_of(env_id)
+            for name, value in wanted.items():
+                assert value in setting.parts.get(name, (own[name],)), (env_id, kwargs, setting.name)
+            resolved += 1
+        else:
+            with pytest.raises(ValueError, match="no setting of these env kwargs serves") as info:
+                setting_of(env_id, kwargs)
+            assert "\n" not in str(info.value)
+            refused += 1
+    assert resolved and refused
 
 
 def _family_a(parser: argparse.ArgumentParser) -> None:

@@ -60,7 +60,7 @@ def test_sweep_rejects_bad_options(tmp_path: Path, capsys: pytest.CaptureFixture
         (["--eval-freq", str(10 * STEPS)], "no evaluation"),
         (["--address", "auto"], "only with --backend ray"),
         (["--hyperparams", str(tmp_path)], "a folder, not a hyperparameter file"),
-        (["--env", "RisUav-v9"], "unknown env id RisUav-v9; registered: "),
+        (["--env", "RisUav-v9"], "--env RisUav-v9: unknown env id (did you mean 'RisUav-v0'?); registered: "),
     ):
         assert main([*sweep_argv(tmp_path), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()

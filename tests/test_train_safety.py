@@ -264,7 +264,7 @@ def test_an_unknown_env_id_is_named_with_the_registered_ones(
     out = tmp_path / "run"
     assert main(train_argv(out, "--env", "RisUav-v9")) == 2
     message = one_error(capsys)
-    assert "unknown env id RisUav-v9; registered: " in message and "RisUav-v0" in message
+    assert "--env RisUav-v9: unknown env id (did you mean 'RisUav-v0'?); registered: " in message
     assert not out.exists()
 
 
