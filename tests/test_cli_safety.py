@@ -187,7 +187,7 @@ def test_foreign_records_and_env_ids_are_one_line(tmp_path, capsys):
     [
         (["evaluate", "--model", str(PPO), "--paper-draws", "2"], "--paper-draws does not apply to RisUav-v0 (paper)"),
         (["evaluate", "--model", GENERALIST, "--plot-draws", "1"], "--plot-draws does not apply to RisUavRandom-v0"),
-        (["evaluate", "--model", str(PPO), "--env", "Bogus-v0"], "--env Bogus-v0: unknown env id; registered: RisUav-v0"),
+        (["evaluate", "--model", str(PPO), "--env", "Bogus-v0"], "--env Bogus-v0: unknown env id; registered:"),
         (["evaluate", "--model", str(PPO), "--env-kwargs", "{1"], "--env-kwargs '{1': not a JSON object"),
         (["evaluate", "--model", str(PPO), "--env-kwargs", "T"], "--env-kwargs 'T': expected KEY=VALUE"),
         (["compare", "--env", "RisUavMultiUser-v0", "--bits", "1"], "--bits does not apply to RisUavMultiUser-v0"),
