@@ -15,20 +15,34 @@ edit to the package, as do the env checkers, ``agents.evaluate.fly_batched`` and
 ``baselines.compare`` (``tests/test_toy_setting.py``). ``HoverPolicy`` is a heuristic for it:
 fly to the user at full speed, hover there; the shell's projection turns the UAV back to
 qF in time.
+
+``TOY_SETTING`` is its row of the commands' table (``baselines.settings``): HT/PB as its
+baseline, scored by ``ris-uav evaluate``'s ``"rate"`` family and ``ris-uav compare``'s
+``"instances"`` family, and reported by a ``ris-uav figures`` family of its own,
+``"capped summary"`` (``CAPPED_SUMMARY``: each method's mean R-bar and mean capped rate, from
+records of ``ris-uav evaluate``). Named as an entry point of the ``ris_uav_env.settings`` group by an
+installed package, this module reaches every command: ``ris-uav bench | train | evaluate |
+compare --env ToyPolar-v0`` (``tests/test_plugins.py``).
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.compare import HeuristicMethod
+from baselines.settings import Family, Setting, register_family, register_setting
 from ris_uav_env.actions import ActionModel, Decoder, register_action_model
 from ris_uav_env.flight import clip_action
 from ris_uav_env.objectives import Objective, register_objective
 from ris_uav_env.observation import centre, length_scale
+from ris_uav_env.records import add_overwrite_argument, claim_outputs, markdown_table, provenance, write_text
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, paper_instance, paper_observation, register_variant
 
@@ -104,3 +118,43 @@ class HoverPolicy:
         heading = np.arctan2(to_user[..., 1], to_user[..., 0]) / np.pi
         speed = 2.0 * np.minimum(distance / self.D, 1.0) - 1.0
         return np.stack([heading, speed], axis=-1).astype(np.float32), state
+
+
+def toy_baselines(env_kwargs: dict[str, Any], options: dict[str, Any]) -> list[Any]:
+    """HT/PB: the heuristic trajectory with eq. (12)'s phases, scored by R-bar (eq. 8)."""
+    return [HeuristicMethod()]
+
+
+def summary_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--evaluation", type=Path, action="append", default=[], help="a record of ris-uav evaluate")
+    parser.add_argument("--out", type=Path, required=True, help="folder for capped.md")
+    add_overwrite_argument(parser)
+
+
+def capped_summary(args: argparse.Namespace, setting: Setting) -> int:
+    """``capped.md``: every method's mean R-bar and mean min(R-bar, R_target) over its draws."""
+    if not args.evaluation:
+        raise ValueError("--evaluation: name at least one record of ris-uav evaluate")
+    (path,) = claim_outputs([args.out / "capped.md"], args.overwrite)
+    rows = []
+    for record_path in args.evaluation:
+        for name, rates in json.loads(record_path.read_text())["average_rate"].items():
+            rows.append((name, f"{np.mean(rates):.4f}", f"{np.mean(np.minimum(rates, R_TARGET)):.4f}", len(rates)))
+    header = ("method", "mean R-bar (bps/Hz)", f"mean min(R-bar, {R_TARGET:g})", "draws")
+    record = provenance(getattr(args, "command_line", None))
+    write_text(path, "\n".join([f"Command: `{record['command']}`", "", *markdown_table(header, rows), ""]))
+    return 0
+
+
+CAPPED_SUMMARY = register_family(Family("figures", "capped summary", summary_options, capped_summary))
+TOY_SETTING = register_setting(
+    Setting(
+        "toy polar",
+        "ToyPolar-v0",
+        toy_baselines,
+        reference=("HT/PB",),
+        evaluation="rate",
+        compare="instances",
+        figures="capped summary",
+    )
+)
