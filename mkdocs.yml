@@ -161,6 +161,7 @@ nav:
           - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
           - "Record: the functional JAX env": results/jax/bench.md
           - "Record: NumPy envs before and after the array-namespace leaves": results/jax/numpy_before_after.md
+          - "Record: ris-uav --help wall time": results/cli/help_time.md
   - Code layout: layout.md
   - API reference:
       - Core (ris_uav_env): api/core.md

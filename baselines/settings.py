@@ -1,25 +1,32 @@
 """The settings of the pipeline, in one table: for every registered env id (and the env kwargs
-that make a variant of it: ``phase_bits``, ``csi_error``, ``objective``), its optimiser
-baselines as ``baselines.compare`` methods, the expert that ``ris-uav imitate`` clones, and
-the families that ``ris-uav evaluate``, ``compare`` and ``figures`` run for it.
+that make a variant of it: ``phase_bits``, ``csi_error``, ``objective``, ``user_speed``), its
+optimiser baselines as ``baselines.compare`` methods, the expert that ``ris-uav imitate``
+clones, and the families that ``ris-uav evaluate``, ``compare`` and ``figures`` run for it.
 
 The generic commands (``ris-uav train | evaluate | imitate | compare | figures | sweep | bench``)
 take ``--env ID --env-kwargs ...`` (or read both from a model zip) and look the setting up
-here with ``setting_of``; none of them names a setting. A *family* is a way of scoring or
-reporting shared by settings (``"rate"``: R-bar of eq. 8 per channel draw against the
-setting's reference baselines; ``"variant"``: the same under a realistic-RIS phase model;
-``"schedule"``: the max-min rate of a move+schedule flight; ``"instances"``: random instances
-and the paper scenario). Adding a setting is one ``Setting`` in ``SETTINGS`` (or a
-``register_setting`` call in the setting's own file, imported through ``SETTING_MODULES``);
-the commands never change::
+here with ``setting_of``; none of them names a setting. The env kwargs make one value of each
+registered *part* (``PARTS``: the phase model, the objective, the users' motion, the
+acceleration bound), and the setting is the one of that id that serves them all
+(``Setting.parts``), or none, said in one line: parts compose only where a setting serves
+them together.
+
+A *family* is a way of scoring or reporting shared by settings (``"rate"``: R-bar of eq. 8
+per channel draw against the setting's reference baselines; ``"variant"``: the same under a
+realistic-RIS phase model; ``"schedule"``: the max-min rate of a move+schedule flight;
+``"instances"``: random instances and the paper scenario). Each command's families are a
+registry (``register_family``, ``FAMILIES``); adding a setting or a family is one
+``register_setting`` / ``register_family`` call, in a module of this package or of another
+one that names it as an entry point of the ``ris_uav_env.settings`` group
+(``ris_uav_env.plugins``); the commands never change::
 
     register_setting(Setting("toy", "Toy-v0", baselines=lambda kwargs, options: [HeuristicMethod()],
                              reference=("HT/PB",), evaluation="rate"))
 
-``--env-kwargs`` is a JSON object or ``KEY=VALUE`` items (``ris_uav_env.options.parse_env_kwargs``). The families
-of a command each declare their options (``configure``); ``add_family_options`` puts them all
-on the command's parser once, and ``family_arguments`` refuses, in one line, an option that the
-setting's family does not take, and fills in that family's defaults.
+``--env-kwargs`` is a JSON object or ``KEY=VALUE`` items (``ris_uav_env.options.parse_env_kwargs``).
+The families of a command each declare their options (``configure``); ``add_family_options``
+puts them all on the command's parser once, and ``family_arguments`` refuses, in one line, an
+option that the setting's family does not take, and fills in that family's defaults.
 """
 
 from __future__ import annotations
