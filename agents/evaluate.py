@@ -55,7 +55,7 @@ from baselines.settings import (
     setting_of,
 )
 from baselines.stats import bootstrap_ci
-from ris_uav_env.options import parse_env_kwargs
+from ris_uav_env.options import parse_env_kwargs, positive_int
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -71,7 +71,7 @@ from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
 
 def _draws_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
+    parser.add_argument("--episodes", type=positive_int, default=50, help="channel draws (default: %(default)s)")
 
 
 def _plot_options(parser: argparse.ArgumentParser) -> None:
@@ -96,7 +96,7 @@ def _energy_options(parser: argparse.ArgumentParser) -> None:
 
 def _moving_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 2.0, 3.0, 4.0, 5.0], help="user speeds, m/s")
-    parser.add_argument("--episodes", type=int, default=10, help="draws per speed (default %(default)s)")
+    parser.add_argument("--episodes", type=positive_int, default=10, help="draws per speed (default %(default)s)")
     parser.add_argument("--mpc-k", type=int, default=1, help="MPC re-plan period, slots (default %(default)s)")
 
 

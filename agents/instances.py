@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 
 from baselines.reproduce import FIG3_T
 from baselines.stats import bootstrap_ci
+from ris_uav_env.options import positive_int
 from ris_uav_env.records import claim_outputs, provenance, provenance_markdown, save_figure, write_json, write_text
 from ris_uav_env.seeds import scored_seeds
 
@@ -613,7 +614,7 @@ BESIDE = ("summary.md", "ratio_hist.png", "worst_trajectories.png")
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """The options of ``ris-uav evaluate``'s "instances" family."""
-    parser.add_argument("--episodes", type=int, default=100, help="instances scored (default: %(default)s)")
+    parser.add_argument("--episodes", type=positive_int, default=100, help="instances scored (default: %(default)s)")
     parser.add_argument(
         "--paper-draws", type=int, default=10, help="channel draws K per T on the paper scenario (default: %(default)s)"
     )

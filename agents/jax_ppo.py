@@ -36,6 +36,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.hyperparams import whole_rounds
 from ris_uav_env.options import parse_env_kwargs
 
 POLICY_FILE = "policy.npz"
@@ -76,11 +77,12 @@ class PPOConfig:
 
     @property
     def n_updates(self) -> int:
-        return self.total_timesteps // (self.n_envs * self.n_steps)
+        """Rollouts the run collects: enough for ``total_timesteps``, rounded up as SB3 does."""
+        return -(-self.total_timesteps // (self.n_envs * self.n_steps))
 
     @property
     def steps(self) -> int:
-        """Environment steps the run takes: whole rollouts, at most ``total_timesteps``."""
+        """Environment steps the run takes: whole rollouts, at least ``total_timesteps``."""
         return self.n_updates * self.n_envs * self.n_steps
 
     def check(self) -> None:
@@ -89,11 +91,6 @@ class PPOConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name} = {value!r}: expected an int >= 1")
-        if self.n_updates < 1:
-            raise ValueError(
-                f"total_timesteps = {self.total_timesteps}: less than one rollout of n_envs x n_steps = "
-                f"{self.n_envs} x {self.n_steps}"
-            )
         if (self.n_envs * self.n_steps) % self.n_minibatches:
             raise ValueError(
                 f"n_minibatches = {self.n_minibatches} does not divide the rollout of {self.n_envs * self.n_steps}"
@@ -612,16 +609,11 @@ SB3_ONLY = (
 between which to evaluate, checkpoint, log or resume."""
 
 
-def check_jax_arguments(args: argparse.Namespace) -> None:
+def check_jax_arguments(args: argparse.Namespace, defaults: dict[str, Any]) -> None:
     """Refuse (one line) the options of ``ris-uav train`` that the JAX backend does not have, where
-    they differ from their defaults, and an algorithm other than PPO."""
-    from agents.train import configure
-
+    they differ from their ``defaults`` (``ris-uav train``'s), and an algorithm other than PPO."""
     if args.algo != "ppo":
         raise ValueError(f"--backend jax trains PPO only; got --algo {args.algo}")
-    parser = argparse.ArgumentParser()
-    configure(parser)
-    defaults = vars(parser.parse_args(["--algo", "ppo"]))
     for name in SB3_ONLY:
         if getattr(args, name) != defaults[name]:
             raise ValueError(f"--{name.replace('_', '-')}: not with --backend jax (SB3 only)")
@@ -631,13 +623,17 @@ def check_jax_arguments(args: argparse.Namespace) -> None:
         raise ValueError(f"--threads {args.threads}: must be >= 1")
 
 
-def run(args: argparse.Namespace) -> int:
-    """Train, save ``policy.npz``, score it on ``--eval-episodes`` validation draws in the NumPy env."""
+def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
+    """Train, save ``policy.npz``, score it on ``--eval-episodes`` validation draws in the NumPy env;
+    ``defaults`` are ``ris-uav train``'s (the options that differ from them are refused)."""
     from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
     from ris_uav_env.seeds import check_training_seeds, validation_seeds
 
-    check_jax_arguments(args)
+    check_jax_arguments(args, defaults)
     overrides = parse_env_kwargs(args.params, "--params")
+    for option, value in (("--timesteps", args.timesteps), ("--n-envs", args.n_envs)):
+        if value is not None and value < 1:
+            raise ValueError(f"{option} {value}: must be >= 1")
     if args.timesteps is not None:
         overrides["total_timesteps"] = args.timesteps
     if args.n_envs is not None:
@@ -657,6 +653,14 @@ def run(args: argparse.Namespace) -> int:
         raise FileExistsError(f"{out} already holds a run; choose another --out")
     check_writable(out.parent if not out.exists() else out)
 
+    _, rounded = whole_rounds(
+        config.total_timesteps,
+        config.n_envs * config.n_steps,
+        "rollout",
+        f"n_steps x n_envs = {config.n_steps} x {config.n_envs}",
+    )
+    if rounded is not None:
+        print(rounded)
     import jax
 
     record = provenance(getattr(args, "command_line", None))

@@ -56,6 +56,7 @@ from agents.hyperparams import (
     normalisation,
     parse_strings,
     split,
+    whole_rounds,
 )
 from ris_uav_env import plugins
 from ris_uav_env.options import parse_env_kwargs
@@ -282,8 +283,14 @@ def prepare(args: argparse.Namespace) -> Setup:
     if args.timesteps is None and "n_timesteps" not in settings:
         raise ValueError(f"{path} ({args.env}) has no n_timesteps; pass --timesteps")
     total = args.timesteps if args.timesteps is not None else int(settings["n_timesteps"])
-    if n_envs < 1 or total < 1:
-        raise ValueError(f"--n-envs {n_envs} and --timesteps {total} must be >= 1")
+    for option, key, value, given in (
+        ("--n-envs", "n_envs", n_envs, args.n_envs),
+        ("--timesteps", "n_timesteps", total, args.timesteps),
+    ):
+        if value < 1:
+            # Named where it came from: the option, or the yml entry.
+            source = option if given is not None else f"{path} ({args.env}): {key}"
+            raise ValueError(f"{source} {value}: must be >= 1")
     check_training_seeds(args.seed, n_envs)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     # The env's own validation (unknown Scenario fields, bad values) before any file or step.
@@ -506,7 +513,9 @@ def run(args: argparse.Namespace) -> int:
     if args.backend == "jax":
         from agents import jax_ppo
 
-        return jax_ppo.run(args)
+        parser = argparse.ArgumentParser()
+        configure(parser)
+        return jax_ppo.run(args, vars(parser.parse_args(["--algo", "ppo"])))
     import torch
 
     setup = prepare(args)
@@ -565,17 +574,11 @@ def _train(args: argparse.Namespace, setup: Setup, venv: Any, model: Any, contin
     previous_wall = wall_time_at(out, model.num_timesteps) if loaded is not None else 0.0
     # SB3 stops at the first whole rollout (collection) at or past the total: say so where that is more.
     start_steps = model.num_timesteps
-    target = total
-    collection = collection_steps(model, n_envs)
-    if collection is not None and total > start_steps:
-        per, noun, detail = collection
-        rounds = -(-(total - start_steps) // per)
-        target = start_steps + rounds * per
-        if target != total:
-            after = f" after the {start_steps} steps resumed" if start_steps else ""
-            print(
-                f"--timesteps {total} rounded up to {target} = {rounds} {noun}{'s' * (rounds != 1)} of {detail}{after}"
-            )
+    target, collection = total, collection_steps(model, n_envs)
+    if collection is not None:
+        target, rounded = whole_rounds(total, *collection, start=start_steps)
+        if rounded is not None:
+            print(rounded)
 
     # Early stopping and the best model are choices: they read validation draws only.
     seeds = validation_seeds(args.eval_episodes)

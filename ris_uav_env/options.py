@@ -3,6 +3,7 @@ object or ``KEY=VALUE`` items, and the check of a count. Standard library only: 
 
 from __future__ import annotations
 
+import argparse
 import ast
 import json
 from collections.abc import Iterable
@@ -41,4 +42,16 @@ def check_count(value: int, option: str, least: int = 1) -> int:
     """``value`` when it is at least ``least``; else ``ValueError``: ``"{option} {value}: must be >= {least}"``."""
     if value < least:
         raise ValueError(f"{option} {value}: must be >= {least}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """An argparse ``type`` of a count >= 1, so that the parser names the option in its error
+    (``argument --episodes: -3: must be >= 1``)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value}: must be >= 1")
     return value

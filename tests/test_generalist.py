@@ -103,7 +103,7 @@ def test_classify_the_paper_instance() -> None:
 
 def test_rejects_bad_options(tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     for argv, message in (
-        (["--episodes", "0"], "0 test draws: expected >= 1"),
+        (["--episodes", "0"], "argument --episodes: 0: must be >= 1"),
         (["--worst", "0"], "--worst 0: must be >= 1"),
         (["--model", str(tiny_model)], "2 --model: the instances evaluation scores one policy"),
     ):
