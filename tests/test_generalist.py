@@ -34,7 +34,11 @@ def tiny_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _evaluate(model: Path, out: Path, *argv: str) -> int:
-    return main(["evaluate", "--model", str(model), *argv, "--json", str(out / "evaluation.json"), "--no-progress"])
+    """The exit status of ``ris-uav evaluate``: what ``main`` returns, or what its parser exits with."""
+    try:
+        return main(["evaluate", "--model", str(model), *argv, "--json", str(out / "evaluation.json"), "--no-progress"])
+    except SystemExit as exc:
+        return int(exc.code)
 
 
 def test_registered_and_help(capsys: pytest.CaptureFixture[str]) -> None:
