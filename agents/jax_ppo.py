@@ -11,10 +11,13 @@ Observations and rewards are normalised as SB3's ``VecNormalize`` does (running 
 observations and of the discounted return, clipped at 10), inside the jit.
 
 The run is a function of its seed: the same seed on the same machine gives the same weights.
-The learned policy is saved as ``policy.npz`` (the actor's weights and the observation
-statistics, plain arrays read with ``allow_pickle=False``) and flown by ``NumpyPolicy``, whose
-``predict`` is SB3's: it flies the NumPy envs, so every score of it comes from the NumPy env and
-``baselines.compare``, not from the JAX env it was trained on.
+The learned policy is saved in the one model format of both backends, the ``model.zip`` of
+``ris-uav train`` (``save_model``: an SB3 PPO ``MlpPolicy`` of the same weights, with the
+observation statistics packed by ``agents.policy.save_packed``), so ``agents.policy.load_policy``
+and every command (``ris-uav evaluate``) read it as they read an SB3 model: it flies the NumPy
+envs, so every score of it comes from the NumPy env and ``baselines.compare``, not from the JAX
+env it was trained on. ``load_policy`` still reads a ``policy.npz`` of the earlier format
+(``results/jax/ppo``), as ``NumpyPolicy``.
 
 ``ris-uav train --backend jax`` runs it (``run``); ``--params KEY=VALUE`` overrides the fields
 of ``PPOConfig``.
@@ -24,7 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import io
+import importlib
 import json
 import os
 import time
@@ -33,15 +36,18 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
 from agents.hyperparams import whole_rounds
+from agents.policy import Policy, save_packed, statistics_record
+from agents.policy import load_policy as load_model
 from ris_uav_env.options import parse_env_kwargs
 
-POLICY_FILE = "policy.npz"
+MODEL_FILE = "model.zip"
 FORMAT = "ris-uav-jax-ppo-1"
-"""The ``format`` entry of ``policy.npz``: what ``load_policy`` reads."""
+"""The ``format`` entry of an earlier run's ``policy.npz``: what ``load_policy`` reads."""
 OBS_EPSILON = 1e-8
 CLIP_OBS = 10.0
 CLIP_REWARD = 10.0
@@ -521,13 +527,60 @@ def policy_arrays(
     return arrays
 
 
-def save_policy(path: Path, arrays: dict[str, NDArray[Any]], metadata: dict[str, Any]) -> None:
-    """``arrays`` and ``metadata`` (as a JSON string) into ``path`` (.npz), atomically."""
-    from ris_uav_env.records import write_bytes
+def save_model(
+    path: Path,
+    runner: Runner,
+    unravel: Callable[[Any], dict[str, Any]],
+    config: PPOConfig,
+    metadata: dict[str, Any],
+    spaces: tuple[Any, Any],
+) -> Path:
+    """The run's policy as the ``model.zip`` of ``ris-uav train``: SB3's PPO ``MlpPolicy`` of
+    ``config.hidden`` (tanh, separate actor and critic nets) on ``spaces`` (the NumPy env's
+    observation and action ``Box``), holding the actor, log std and critic of ``runner``, and
+    the observation statistics (``agents.policy.statistics_record``), written atomically.
 
-    buffer = io.BytesIO()
-    np.savez(buffer, format=np.array(FORMAT), metadata=np.array(json.dumps(metadata, default=str)), **arrays)
-    write_bytes(path, buffer.getvalue())
+    Raises:
+        ValueError: one line, when the run diverged (``policy_arrays``).
+    """
+    import torch
+    from stable_baselines3 import PPO
+
+    arrays = policy_arrays(runner, unravel, config)
+    params = unravel(runner.params)
+    hidden = list(config.hidden)
+    model = PPO(
+        "MlpPolicy",
+        None,
+        _init_setup_model=False,
+        policy_kwargs={"net_arch": {"pi": hidden, "vf": hidden}, "log_std_init": config.log_std_init},
+        device="cpu",
+        seed=metadata.get("seed"),
+    )
+    model.observation_space, model.action_space = spaces
+    model.n_envs = config.n_envs
+    model._setup_model()
+    state: dict[str, Any] = {"log_std": arrays["log_std"]}
+    # SB3 names: Linear layers at even indices of the Sequential (a Tanh between), then the head.
+    for net, trunk, head in (
+        ("pi", "mlp_extractor.policy_net", "action_net"),
+        ("vf", "mlp_extractor.value_net", "value_net"),
+    ):
+        layers = params[net]
+        names = [f"{trunk}.{2 * i}" for i in range(len(layers) - 1)] + [head]
+        for name, (w, b) in zip(names, layers, strict=True):
+            state[f"{name}.weight"] = np.asarray(w, dtype=np.float32).T
+            state[f"{name}.bias"] = np.asarray(b, dtype=np.float32)
+    model.policy.load_state_dict({k: torch.tensor(np.array(v)) for k, v in state.items()})
+    model.num_timesteps = config.steps
+    record = (
+        statistics_record(
+            metadata, arrays["obs_mean"], arrays["obs_var"], float(runner.obs_moments.count), CLIP_OBS, OBS_EPSILON
+        )
+        if config.norm_obs
+        else None
+    )
+    return save_packed(model, path, None, metadata, record)
 
 
 class NumpyPolicy:
@@ -648,6 +701,11 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
     # The env's own checks (unknown id or kwargs) before any folder is claimed.
     env, env_params = functional.make(args.env, **env_kwargs)
     action_size(env)
+    numpy_env = gym.make(args.env, **env_kwargs)
+    spaces = (numpy_env.observation_space, numpy_env.action_space)
+    numpy_env.close()
+    # The model zip is SB3's format (the agents extra): missing, it is said before the run, not after.
+    importlib.import_module("stable_baselines3")
     out = args.out if args.out is not None else fresh_run_dir("train")
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise FileExistsError(f"{out} already holds a run; choose another --out")
@@ -668,7 +726,6 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
     trainer = make_train(env, env_params, config)
     runner, metrics = trainer.fit(args.seed)
     wall = time.perf_counter() - start
-    arrays = policy_arrays(runner, trainer.unravel, config)
     metadata = {
         "algo": "ppo",
         "backend": "jax",
@@ -680,8 +737,7 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
     }
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "config.json", metadata)
-    save_policy(out / POLICY_FILE, arrays, metadata)
-    policy = NumpyPolicy(arrays, metadata)
+    policy = load_model(save_model(out / MODEL_FILE, runner, trainer.unravel, config, metadata, spaces))
     rates = validation_rates(policy, args.env, env_kwargs, seeds)
     returns = np.asarray(metrics["episode_return"])
     write_json(
@@ -700,12 +756,14 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
     )
     print(
         f"trained {config.steps} steps in {wall:.1f} s (compilation included); R-bar on {len(seeds)} validation "
-        f"draws {np.mean(rates):.4f} bps/Hz; policy: {out / POLICY_FILE}"
+        f"draws {np.mean(rates):.4f} bps/Hz; model: {out / MODEL_FILE}"
     )
     return 0
 
 
-def validation_rates(policy: NumpyPolicy, env_id: str, env_kwargs: dict[str, Any], seeds: list[int]) -> list[float]:
+def validation_rates(
+    policy: Policy | NumpyPolicy, env_id: str, env_kwargs: dict[str, Any], seeds: list[int]
+) -> list[float]:
     """R-bar (bps/Hz) of ``policy`` on each draw ``env.reset(seed=s)`` of the NumPy env ``env_id``."""
     import gymnasium as gym
 

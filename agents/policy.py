@@ -30,24 +30,36 @@ NORMALISATION_MEMBER = "ris_uav_normalisation.json"
 
 def normalisation_record(vec_normalize: Any, metadata: dict[str, Any]) -> dict[str, Any]:
     """The observation statistics of a ``VecNormalize`` (or None) as a JSON-able dict."""
-    record: dict[str, Any] = {"metadata": metadata, "norm_obs": False}
-    if vec_normalize is not None and vec_normalize.norm_obs:
-        record.update(
-            norm_obs=True,
-            mean=vec_normalize.obs_rms.mean.tolist(),
-            var=vec_normalize.obs_rms.var.tolist(),
-            count=float(vec_normalize.obs_rms.count),
-            clip_obs=float(vec_normalize.clip_obs),
-            epsilon=float(vec_normalize.epsilon),
-        )
-    return record
+    if vec_normalize is None or not vec_normalize.norm_obs:
+        return {"metadata": metadata, "norm_obs": False}
+    rms = vec_normalize.obs_rms
+    return statistics_record(metadata, rms.mean, rms.var, rms.count, vec_normalize.clip_obs, vec_normalize.epsilon)
 
 
-def save_packed(model: Any, path: str | Path, vec_normalize: Any, metadata: dict[str, Any]) -> Path:
-    """``model.save`` plus the normalisation record inside the same zip (SB3's loader ignores
-    members it does not know), written atomically: the zip is completed and fsynced under a
-    temporary name in the same folder, then renamed over ``path``, so a kill at any moment
-    leaves either the previous model or the new one, never a truncated file."""
+def statistics_record(
+    metadata: dict[str, Any], mean: Any, var: Any, count: float, clip_obs: float, epsilon: float
+) -> dict[str, Any]:
+    """The normalisation record of observation statistics: the network sees
+    ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)``, as ``VecNormalize`` gives it."""
+    return {
+        "metadata": metadata,
+        "norm_obs": True,
+        "mean": np.asarray(mean, dtype=np.float64).tolist(),
+        "var": np.asarray(var, dtype=np.float64).tolist(),
+        "count": float(count),
+        "clip_obs": float(clip_obs),
+        "epsilon": float(epsilon),
+    }
+
+
+def save_packed(
+    model: Any, path: str | Path, vec_normalize: Any, metadata: dict[str, Any], record: dict[str, Any] | None = None
+) -> Path:
+    """``model.save`` plus the normalisation record (``record``, else that of ``vec_normalize``)
+    inside the same zip (SB3's loader ignores members it does not know), written atomically:
+    the zip is completed and fsynced under a temporary name in the same folder, then renamed
+    over ``path``, so a kill at any moment leaves either the previous model or the new one,
+    never a truncated file."""
     path = Path(path)
     if path.suffix != ".zip":
         path = path.with_suffix(".zip")
@@ -58,7 +70,8 @@ def save_packed(model: Any, path: str | Path, vec_normalize: Any, metadata: dict
     try:
         model.save(tmp)
         with zipfile.ZipFile(tmp, "a") as archive:
-            archive.writestr(NORMALISATION_MEMBER, json.dumps(normalisation_record(vec_normalize, metadata), indent=1))
+            packed = record if record is not None else normalisation_record(vec_normalize, metadata)
+            archive.writestr(NORMALISATION_MEMBER, json.dumps(packed, indent=1))
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)

@@ -17,13 +17,14 @@ configuration differs from the folder's. Every input (``--params`` against the a
 constructor included) is checked before the folder is claimed, and a run that fails before its
 first checkpoint removes what it wrote. A ``--resume`` continues from the newest whole
 checkpoint (the final model has one too); it never replaces a ``model.zip`` by an older
-model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. SB3 trains in
+model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. Both backends train in
 whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so.
 The default folder is ``runs/train-<UTC timestamp>/``, new for every run.
 
 ``--backend jax`` trains PPO in JAX on ``ris_uav_env.functional`` instead, the whole run under one
-``jax.jit`` (``agents.jax_ppo``; ``--params`` sets its ``PPOConfig``); its folder holds ``policy.npz``,
-``config.json``, ``evaluations.json`` and ``run.json``, and the options of the SB3 backend only
+``jax.jit`` (``agents.jax_ppo``; ``--params`` sets its ``PPOConfig``); its folder holds ``model.zip``
+(the format of this backend's, so ``ris-uav evaluate`` scores it), ``config.json``, ``evaluations.json``
+and ``run.json``, and the options of the SB3 backend only
 (``--resume``, ``--init-from``, checkpoints, periodic evaluation) are refused.
 
 ``--init-from MODEL.zip`` warm-starts a fresh run (fine-tuning on a variant, say): the policy

@@ -16,6 +16,7 @@ pytest.importorskip("optax")
 
 from agents import jax_ppo
 from agents.cli import main
+from agents.policy import load_policy, read_model
 from ris_uav_env.seeds import validation_seeds
 
 jax_ppo.limit_threads(1)
@@ -53,8 +54,10 @@ def fly(policy: Any, seeds: list[int]) -> float:
 
 
 def test_the_run_folder_holds_a_policy_that_flies_the_numpy_env(cli_run: Path) -> None:
-    assert sorted(p.name for p in cli_run.iterdir()) == ["config.json", "evaluations.json", "policy.npz", "run.json"]
-    policy = jax_ppo.load_policy(cli_run / "policy.npz")
+    assert sorted(p.name for p in cli_run.iterdir()) == ["config.json", "evaluations.json", "model.zip", "run.json"]
+    # The one model format of both backends: read as an SB3 model zip is.
+    policy = load_policy(cli_run / "model.zip")
+    assert policy.metadata["backend"] == "jax" and policy.model_zip.algo == "ppo"
     assert policy.metadata["env_kwargs"] == ENV_KWARGS and policy.metadata["num_timesteps"] == STEPS
     evaluations = json.loads((cli_run / "evaluations.json").read_text())
     assert evaluations["seeds"] == validation_seeds(3)
@@ -64,6 +67,19 @@ def test_the_run_folder_holds_a_policy_that_flies_the_numpy_env(cli_run: Path) -
     assert run["wall_time_s"] > 0 and "--backend jax" in run["command"]
     action, _ = policy.predict(np.zeros((5, 6), np.float32))
     assert action.shape == (5, 2) and np.all(np.abs(action) <= 1.0)
+
+
+def test_ris_uav_evaluate_scores_a_jax_trained_policy(cli_run: Path, tmp_path: Path) -> None:
+    """Issue 32: ``evaluate`` answered "no ris_uav_normalisation.json inside" a JAX run's policy."""
+    record_path = tmp_path / "evaluation.json"
+    argv = ["evaluate", "--model", str(cli_run / "model.zip"), "--name", "JAX PPO", "--episodes", "2"]
+    assert main([*argv, "--plot-draws", "0", "--no-progress", "--json", str(record_path)]) == 0
+    record = json.loads(record_path.read_text())
+    assert record["env_id"] == "RisUav-v0" and record["env_kwargs"] == ENV_KWARGS
+    flown = record["average_rate"]["JAX PPO"]
+    assert flown == pytest.approx(
+        jax_ppo.validation_rates(load_policy(cli_run / "model.zip"), "RisUav-v0", ENV_KWARGS, record["seeds"]), rel=1e-9
+    )
 
 
 def test_a_short_run_beats_its_initial_policy_and_is_a_function_of_its_seed(cli_run: Path) -> None:
@@ -77,9 +93,23 @@ def test_a_short_run_beats_its_initial_policy_and_is_a_function_of_its_seed(cli_
     trainer = jax_ppo.make_train(env, params, config)
     runner, metrics = trainer.fit(SEED)
     arrays = jax_ppo.policy_arrays(runner, trainer.unravel, config)
-    with np.load(cli_run / "policy.npz") as saved:
-        for name, value in arrays.items():
-            np.testing.assert_array_equal(saved[name], value, err_msg=name)
+    zipped = read_model(cli_run / "model.zip")
+    depth = sum(1 for k in arrays if k.startswith("pi_w"))
+    names = [f"mlp_extractor.policy_net.{2 * i}" for i in range(depth - 1)] + ["action_net"]
+    for i, name in enumerate(names):
+        np.testing.assert_array_equal(zipped.state_dict[f"{name}.weight"].numpy().T, arrays[f"pi_w{i}"], err_msg=name)
+        np.testing.assert_array_equal(zipped.state_dict[f"{name}.bias"].numpy(), arrays[f"pi_b{i}"], err_msg=name)
+    np.testing.assert_array_equal(zipped.state_dict["log_std"].numpy(), arrays["log_std"])
+    for key, name in (("mean", "obs_mean"), ("var", "obs_var")):
+        np.testing.assert_array_equal(np.asarray(zipped.record[key], np.float32), arrays[name], err_msg=name)
+    # The zip's actor (agents.policy's) flies what the arrays' does, the same products in float32.
+    obs = np.random.default_rng(1).normal(size=(16, trainer.n_obs)).astype(np.float32) * 100.0
+    np.testing.assert_allclose(
+        load_policy(cli_run / "model.zip").predict(obs)[0],
+        jax_ppo.NumpyPolicy(arrays, {}).action(obs),
+        rtol=1e-6,
+        atol=1e-7,
+    )
 
     # The NumPy actor is the JAX one: the clipped mean of the normalised observation.
     import jax.numpy as jnp
