@@ -207,19 +207,21 @@ def split(params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     return run, algo_kwargs
 
 
-def whole_rounds(total: int, per: int, noun: str, detail: str, start: int = 0) -> tuple[int, str | None]:
+def whole_rounds(
+    total: int, per: int, noun: str, detail: str, start: int = 0, up: bool = True
+) -> tuple[int, str | None]:
     """The steps a run of ``--timesteps total`` takes in whole ``noun``s of ``per`` steps (from
-    ``start``, the steps resumed), rounded up, and the line that says so where that is more; the
-    one wording of both backends (``--timesteps 300 rounded up to 384 = 3 rollouts of n_steps x
-    n_envs = 64 x 2``)."""
+    ``start``, the steps resumed), rounded up (SB3's ``learn`` stops at the first whole one at or
+    past the total) or down (``up=False``: JAX PPO's one compiled run), and the line that says so
+    where that differs from ``total``: the one wording of both backends
+    (``--timesteps 300 rounded up to 384 = 3 rollouts of n_steps x n_envs = 64 x 2``)."""
     if total <= start:
         return total, None
-    rounds = -(-(total - start) // per)
+    rounds = -(-(total - start) // per) if up else (total - start) // per
     target = start + rounds * per
     if target == total:
         return total, None
     after = f" after the {start} steps resumed" if start else ""
-    return (
-        target,
-        f"--timesteps {total} rounded up to {target} = {rounds} {noun}{'s' * (rounds != 1)} of {detail}{after}",
-    )
+    plural = "s" * (rounds != 1)
+    way = "up" if up else "down"
+    return target, f"--timesteps {total} rounded {way} to {target} = {rounds} {noun}{plural} of {detail}{after}"

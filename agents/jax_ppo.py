@@ -83,12 +83,13 @@ class PPOConfig:
 
     @property
     def n_updates(self) -> int:
-        """Rollouts the run collects: enough for ``total_timesteps``, rounded up as SB3 does."""
-        return -(-self.total_timesteps // (self.n_envs * self.n_steps))
+        """Rollouts the run collects: the whole ones in ``total_timesteps`` (rounded down, the
+        runs of the committed records; ``run`` says so where that is fewer steps)."""
+        return self.total_timesteps // (self.n_envs * self.n_steps)
 
     @property
     def steps(self) -> int:
-        """Environment steps the run takes: whole rollouts, at least ``total_timesteps``."""
+        """Environment steps the run takes: whole rollouts, at most ``total_timesteps``."""
         return self.n_updates * self.n_envs * self.n_steps
 
     def check(self) -> None:
@@ -97,6 +98,11 @@ class PPOConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"{name} = {value!r}: expected an int >= 1")
+        if self.n_updates < 1:
+            raise ValueError(
+                f"total_timesteps = {self.total_timesteps}: less than one rollout of n_envs x n_steps = "
+                f"{self.n_envs} x {self.n_steps}"
+            )
         if (self.n_envs * self.n_steps) % self.n_minibatches:
             raise ValueError(
                 f"n_minibatches = {self.n_minibatches} does not divide the rollout of {self.n_envs * self.n_steps}"
@@ -716,6 +722,7 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
         config.n_envs * config.n_steps,
         "rollout",
         f"n_steps x n_envs = {config.n_steps} x {config.n_envs}",
+        up=False,
     )
     if rounded is not None:
         print(rounded)

@@ -17,8 +17,9 @@ configuration differs from the folder's. Every input (``--params`` against the a
 constructor included) is checked before the folder is claimed, and a run that fails before its
 first checkpoint removes what it wrote. A ``--resume`` continues from the newest whole
 checkpoint (the final model has one too); it never replaces a ``model.zip`` by an older
-model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. Both backends train in
-whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so.
+model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. SB3 trains in
+whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so (the
+JAX backend rounds down, said in the same words: ``agents.hyperparams.whole_rounds``).
 The default folder is ``runs/train-<UTC timestamp>/``, new for every run.
 
 ``--backend jax`` trains PPO in JAX on ``ris_uav_env.functional`` instead, the whole run under one

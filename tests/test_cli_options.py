@@ -79,19 +79,37 @@ def test_an_unknown_id_is_worded_one_way_everywhere_with_its_close_match(argv, c
     assert not any(tmp_path.iterdir())
 
 
-def test_both_backends_round_timesteps_up_to_whole_rollouts_in_one_wording():
+def test_both_backends_say_how_they_round_timesteps_to_whole_rollouts_in_one_wording():
     from agents.jax_ppo import PPOConfig
 
     config = PPOConfig(total_timesteps=1000, n_envs=8, n_steps=100)
     rollout, detail = config.n_envs * config.n_steps, f"n_steps x n_envs = {config.n_steps} x {config.n_envs}"
-    target, line = whole_rounds(config.total_timesteps, rollout, "rollout", detail)
-    # JAX: as SB3, up to the next whole rollout (it rounded down, silently, before).
-    assert config.steps == target == 1600 and config.n_updates == 2
-    assert line == "--timesteps 1000 rounded up to 1600 = 2 rollouts of n_steps x n_envs = 100 x 8"
-    # SB3's line (tests/test_train_safety.py runs it): the same function, resumed steps said.
+    # JAX: whole rollouts in the total (the committed runs' count), said now; it was silent.
+    target, line = whole_rounds(config.total_timesteps, rollout, "rollout", detail, up=False)
+    assert config.steps == target == 800 and config.n_updates == 1
+    assert line == "--timesteps 1000 rounded down to 800 = 1 rollout of n_steps x n_envs = 100 x 8"
+    # SB3's line (tests/test_train_safety.py runs it): the same function, the same words.
     assert whole_rounds(300, 128, "rollout", "n_steps x n_envs = 64 x 2") == (
         384,
         "--timesteps 300 rounded up to 384 = 3 rollouts of n_steps x n_envs = 64 x 2",
     )
     assert whole_rounds(500, 128, "rollout", "x", start=256)[1].endswith("x after the 256 steps resumed")
+    assert whole_rounds(1600, rollout, "rollout", detail) == whole_rounds(1600, rollout, "rollout", detail, up=False)
     assert whole_rounds(1600, rollout, "rollout", detail) == (1600, None)
+
+
+def test_the_jax_backend_prints_its_rounding(tmp_path, capsys, monkeypatch):
+    """The line is printed before the run: the trainer is stopped there (no compilation here)."""
+    from agents import jax_ppo
+
+    class StopError(Exception):
+        pass
+
+    def stop(*args, **kwargs):
+        raise StopError
+
+    monkeypatch.setattr(jax_ppo, "make_train", stop)
+    argv = ["train", "--algo", "ppo", "--backend", "jax", "--timesteps", "1000", "--n-envs", "8"]
+    with pytest.raises(StopError):
+        main([*argv, "--params", "n_steps=100", "n_minibatches=4", "--out", str(tmp_path / "run")])
+    assert "--timesteps 1000 rounded down to 800 = 1 rollout of n_steps x n_envs = 100 x 8" in capsys.readouterr().out

@@ -144,6 +144,7 @@ def test_a_short_run_beats_its_initial_policy_and_is_a_function_of_its_seed(cli_
         (["--params", "learning_rate='fast'"], "--params learning_rate='fast': expected a float"),
         (["--params", "n_minibatches=7"], "n_minibatches = 7 does not divide the rollout"),
         (["--timesteps", "0"], "--timesteps 0: must be >= 1"),
+        (["--timesteps", "10"], "less than one rollout"),
         (["--resume"], "--resume: not with --backend jax"),
         (["--eval-freq", "100"], "--eval-freq: not with --backend jax"),
         (["--env", "CartPole-v1"], "not a ris_uav_env id"),
