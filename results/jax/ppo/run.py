@@ -13,7 +13,9 @@
    draw, mean with a 95% percentile-bootstrap CI (``baselines.stats.bootstrap_ci``).
 
 Writes ``summary.json`` and ``summary.md`` beside this file (the two runs' folders go to a
-temporary folder; the JAX policy is kept as ``policy.npz``); ``run.log`` is its output
+temporary folder; the JAX policy is kept as ``model.zip``, the one model format of both backends
+since this record was made: the committed ``policy.npz`` is the recorded run's, of the format
+before, read by ``agents.jax_ppo.load_policy``); ``run.log`` is its output
 (``python results/jax/ppo/run.py > results/jax/ppo/run.log``). ``summary.md`` is a function of
 ``summary.json`` (``markdown``).
 """
@@ -77,8 +79,7 @@ def ratio(rates: list[float], reference: list[float]) -> dict[str, Any]:
 
 
 def main() -> int:
-    from agents.jax_ppo import load_policy as load_jax_policy
-    from agents.policy import load_policy
+    from agents.policy import load_policy, read_model
     from baselines.compare import HeuristicMethod, PolicyMethod, ScaMethod, compare
     from ris_uav_env.phases import draw_flight
     from ris_uav_env.scenario import Scenario
@@ -100,15 +101,15 @@ def main() -> int:
     warm_argv = [a if a != str(work / "jax") else str(work / "jax-warm") for a in jax_argv]
     wall["jax_warm_cache"] = timed("jax_warm_cache", warm_argv, **cache)
     runs = {k: json.loads((work / k / "run.json").read_text()) for k in ("sb3", "jax", "jax-warm")}
-    first, rerun = (np.load(work / k / "policy.npz")["pi_w0"] for k in ("jax", "jax-warm"))
-    if not np.array_equal(first, rerun):
+    first, rerun = (read_model(work / k / "model.zip").state_dict for k in ("jax", "jax-warm"))
+    if any(not np.array_equal(first[name].numpy(), rerun[name].numpy()) for name in first):
         raise RuntimeError("the rerun of the JAX configuration trained other weights")
-    shutil.copyfile(work / "jax" / "policy.npz", HERE / "policy.npz")
+    shutil.copyfile(work / "jax" / "model.zip", HERE / "model.zip")
 
     scenario = Scenario()
     seeds = test_seeds(TEST_DRAWS)
     methods = [
-        PolicyMethod(load_jax_policy(HERE / "policy.npz"), name="JAX PPO"),
+        PolicyMethod(load_policy(HERE / "model.zip"), name="JAX PPO"),
         PolicyMethod(load_policy(work / "sb3" / "model.zip"), name="SB3 PPO"),
         ScaMethod(),
         HeuristicMethod(),
