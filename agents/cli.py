@@ -23,7 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "evaluate": ("agents.evaluate", "trained policies of any setting (--env) against its optimiser baselines"),
     "imitate": ("agents.imitation", "clone a policy of any setting (--env) by DAgger from its expert"),
     "compare": (
-        "baselines.compare",
+        "agents.compare",
         "a setting's optimiser baselines (--env): the b-bit/CSI sweeps, BCD-SCA against T, b and eps,"
         " EE against T, R-bar against the user speed, instances",
     ),

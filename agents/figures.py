@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.rollout import fly_batched, fly_moving
 from baselines.settings import (
     Family,
     add_family_options,
@@ -145,7 +146,6 @@ def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], 
 
 def _run_variants(args: argparse.Namespace, setting: Any) -> int:
     """The realistic-RIS figures of the sweep with the policies added."""
-    from agents.evaluate import fly_batched
     from agents.policy import load_policy
     from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
     from ris_uav_env.scenario import Scenario
@@ -266,7 +266,6 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.evaluate import fly_moving
     from agents.policy import load_policy
     from baselines.mobility import METHODS
 

@@ -1,5 +1,6 @@
-"""One comparison path: every method, learned or not, scored on identical channel draws; and
-``ris-uav compare``, the optimiser baselines' report of any setting (``baselines.settings``).
+"""One comparison path: every method, learned or not, scored on identical channel draws (the
+method library, below the settings table; ``ris-uav compare``, the report of any setting's
+baselines, is ``agents.compare``).
 
 A *method* maps ``(scenario, channel)`` to a trajectory; ``compare`` scores each one with
 ``ris_uav_env.average_rate`` (eq. 8) under the method's phase mode, so R-bar is computed in
@@ -16,7 +17,6 @@ True
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import time
 from collections.abc import Iterable
@@ -27,18 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines.feasibility import check_feasible
-from baselines.settings import (
-    Family,
-    add_family_options,
-    family_arguments,
-    family_for,
-    family_options,
-    lazy,
-    register_family,
-    setting_of,
-)
 from ris_uav_env.channel import Channel
-from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.phases import average_rate, draw_flight, phase_model
 from ris_uav_env.scenario import Scenario, field_names
 
@@ -306,53 +295,3 @@ def compare_seed(scenario: Scenario, seed: int, methods: Iterable[Method]) -> tu
     use the phases ``RisUavEnv(phase_mode="random").reset(seed=seed)`` draws."""
     channel, theta = draw_flight(scenario, seed, "random")
     return compare_with_bound(scenario, channel, methods, theta)
-
-
-COMPARE_FAMILIES: dict[str, str] = {
-    "variants": "baselines.variants",
-    "schedule": "baselines.multiuser.report",
-    "energy": "baselines.energy.scores",
-    "moving": "baselines.mobility.sweep",
-    "composition": "baselines.composition",
-    "instances": "baselines.instances",
-}
-"""``ris-uav compare``'s own families (``Setting.compare``) -> the module with their ``configure`` and
-``run``, imported when the command runs (``settings.lazy``): the b-bit and CSI sweeps of ``RisUav-v0``;
-the multi-user baselines against T; Dinkelbach-SCA and its heuristics against T; the moving-users
-baselines against the user speed; the multi-user baselines against b and eps; SCA and the heuristic
-on drawn instances. A family from outside registers a ``settings.Family("compare", ...)``."""
-SWEEPS_ITS_SETTINGS = ("variants", "schedule")
-"""The families whose report makes its envs itself: they take no env kwargs."""
-
-for _name, _module in COMPARE_FAMILIES.items():
-    register_family(Family("compare", _name, lazy(_module, "configure"), lazy(_module, "run")))
-
-
-def configure(parser: argparse.ArgumentParser) -> None:
-    """``ris-uav compare``: the options of every family; ``--env`` picks the setting."""
-    parser.add_argument("--env", default="RisUav-v0", help="the setting's Gymnasium id (default: %(default)s)")
-    parser.add_argument(
-        "--env-kwargs",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="env arguments of the setting (KEY=VALUE items or one JSON object); the b-bit/CSI and"
-        " multi-user sweeps set their own",
-    )
-    add_family_options(parser, family_options("compare"))
-
-
-def run(args: argparse.Namespace) -> int:
-    """The setting's baselines report (``Setting.compare``), with that family's options; the
-    family's ``run`` gets the env kwargs parsed (``args.env_kwargs``)."""
-    env_kwargs = parse_env_kwargs(args.env_kwargs)
-    setting = setting_of(args.env, env_kwargs)
-    family = family_for(setting, "compare")
-    what = f"{args.env} ({setting.name})"
-    if env_kwargs and family.name in SWEEPS_ITS_SETTINGS:
-        raise ValueError(
-            f"--env-kwargs {env_kwargs}: the {family.name!r} report of {what} sweeps its settings itself (see --help)"
-        )
-    chosen = family_arguments(args, family_options("compare"), family.name, what)
-    chosen.env_kwargs = env_kwargs
-    return int(family.run(chosen) or 0)
