@@ -18,8 +18,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+import ris_uav_env  # noqa: F401  (registers the ids)
+from agents.cli import run_standalone
+from agents.policy import load_policy
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_bytes, write_json
 
 DEFAULT_MODEL = Path("agents/pretrained/ppo-RisUav-v0.zip")
@@ -109,11 +113,7 @@ def run(args: argparse.Namespace) -> int:
             raise FileExistsError(f"{path} exists: pass --overwrite to replace it, or choose another --out")
     check_writable(out.parent)
 
-    import gymnasium as gym
     import torch
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
-    from agents.policy import load_policy
 
     torch.set_num_threads(1)
     policy = load_policy(args.model)
@@ -148,7 +148,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.animate``: the same as ``ris-uav animate``."""
-    from agents.cli import run_standalone
 
     return run_standalone("animate", argv)
 

@@ -25,6 +25,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+from agents.cli import run_standalone
+from agents.hyperparams import load_hyperparams, split
+from baselines.scaling import bench_sca
 from ris_uav_env import plugins
 from ris_uav_env.bench import (
     FUNCTIONAL_SETUPS,
@@ -123,7 +126,6 @@ def _ppo_run(route: str, n_envs: int, settings: dict[str, Any]) -> dict[str, flo
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from agents.hyperparams import load_hyperparams, split
     from agents.sb3_adapter import make_sb3_vec_env
 
     run_keys, algo_kwargs = split(load_hyperparams("ppo", "RisUav-v0"))
@@ -376,8 +378,6 @@ def run(args: argparse.Namespace) -> int:
     if settings["ppo_n_envs"]:
         report["ppo"] = bench_ppo(settings)
     if settings["sca_N"]:
-        from baselines.scaling import bench_sca
-
         report["sca"] = bench_sca(settings["sca_N"])
     if settings["functional_sizes"]:
         report["functional"] = _functional(settings)
@@ -393,7 +393,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.bench``: the same as ``ris-uav bench``."""
-    from agents.cli import run_standalone
 
     return run_standalone("bench", argv)
 

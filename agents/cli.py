@@ -13,7 +13,10 @@ import importlib.util
 import re
 import shlex
 import sys
+from importlib import metadata
 from typing import Any, NoReturn
+
+from gymnasium.envs.registration import registry
 
 from ris_uav_env.records import USER_ERRORS, one_line
 
@@ -70,7 +73,6 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def package_ids() -> list[str]:
     """The Gymnasium ids this package registers (importing ``ris_uav_env`` registers them)."""
-    from gymnasium.envs.registration import registry
 
     return [i for i, spec in registry.items() if str(spec.entry_point).startswith("ris_uav_env")]
 
@@ -79,7 +81,6 @@ def package_ids() -> list[str]:
 def package_extras() -> dict[str, list[str]]:
     """Import name -> the optional extras of pyproject.toml that install it, in their order there
     (read from the installed metadata: the one list is pyproject.toml's)."""
-    from importlib import metadata
 
     try:
         requirements = metadata.requires("ris-uav-env") or []

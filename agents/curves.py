@@ -20,7 +20,10 @@ from typing import Any
 
 import numpy as np
 
+from agents.policy import read_record
+from baselines.compare import ScaMethod, compare_seed
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, save_figure, write_json
+from ris_uav_env.scenario import make_scenario
 from ris_uav_env.seeds import check_not_test
 
 TARGETS = (0.95, 0.99)
@@ -29,10 +32,8 @@ TARGETS = (0.95, 0.99)
 def sca_rates(seeds: list[int], env_kwargs: dict[str, Any], cache: Path) -> dict[int, float]:
     """SCA's R-bar for each seed, from ``cache`` where present; the rest are solved and added.
     The curves pick runs and hyperparameters (``ris-uav sweep``): never on test seeds."""
-    from baselines.compare import ScaMethod, compare_seed
 
     check_not_test(seeds, "learning curves (choosing a run or hyperparameters)")
-    from ris_uav_env.scenario import make_scenario
 
     key = json.dumps(env_kwargs, sort_keys=True)
     table: dict[str, Any] = json.loads(cache.read_text()) if cache.is_file() else {}
@@ -62,7 +63,6 @@ def first_reaching(ratio: list[float], values: list[float], target: float) -> fl
 
 def curve(run: Path, cache: Path) -> dict[str, Any]:
     """The learning-curve record of one run directory."""
-    from agents.policy import read_record
 
     evaluations = json.loads((run / "evaluations.json").read_text())
     meta = read_record(run / "best_model.zip")["metadata"]

@@ -40,12 +40,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+import ris_uav_env  # noqa: F401  (registers the ids)
 from agents import instances
+from agents.cli import run_standalone
+from agents.figures import plot_schedule
 from agents.policy import load_policy
 from agents.rollout import fly_batched, fly_moving
+from baselines.bounds import upper_bound
+from baselines.compare import PolicyMethod, compare, compare_seed
+from baselines.feasibility import is_feasible
 from baselines.settings import (
     Family,
     add_family_options,
@@ -55,8 +62,10 @@ from baselines.settings import (
     register_family,
     setting_of,
 )
-from baselines.stats import bootstrap_ci
+from baselines.stats import bootstrap_ci, t_half_width
+from ris_uav_env.energy import acceleration_excess
 from ris_uav_env.options import parse_env_kwargs, positive_int
+from ris_uav_env.phases import draw_flight, make_phase_model
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -68,7 +77,9 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.scenario import Scenario, make_scenario
 from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
+from ris_uav_env.vector import RisUavVectorEnv
 
 
 def _draws_options(parser: argparse.ArgumentParser) -> None:
@@ -281,9 +292,6 @@ def _run_rate(
     """Policies of a setting scored by R-bar per draw against its baselines (``compare_seed``)."""
     from tqdm import tqdm
 
-    from baselines.compare import PolicyMethod, compare_seed
-    from ris_uav_env.scenario import make_scenario
-
     seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
     names = _algo_names(args, policies)
     plot_path = _plot_path(args, json_path)
@@ -379,10 +387,6 @@ def _run_variant(
     """Policies on a realistic-RIS variant (``phase_bits`` or ``csi_error``) against that
     variant's baselines, scored under its phase model; ratio to the best of the setting's
     reference baselines on each draw."""
-    from baselines.bounds import upper_bound
-    from baselines.compare import PolicyMethod, compare
-    from ris_uav_env.phases import draw_flight, make_phase_model
-    from ris_uav_env.scenario import Scenario
 
     if set(env_kwargs) - {"phase_bits", "csi_error", "T"}:
         raise ValueError(f"env_kwargs {env_kwargs}: the variant evaluation takes phase_bits or csi_error, and T")
@@ -510,9 +514,6 @@ def fly_schedule(
     """Fly ``policy`` (deterministic) on every seed at once in the native vector env of
     ``env_id``; the last step's info (objective, trajectory, schedule, user_rates as arrays
     over the seeds) and the wall time, s."""
-    import gymnasium as gym
-
-    from ris_uav_env.vector import RisUavVectorEnv
 
     variant = gym.spec(env_id).kwargs["variant"]
     envs = RisUavVectorEnv(num_envs=len(seeds), variant=variant, **env_kwargs)
@@ -529,12 +530,9 @@ def fly_schedule(
 def solve_draw(env_id: str, env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
     """The setting's baselines (``baselines.settings``) and the upper bound on the draw of
     ``seed`` (picklable for joblib)."""
-    import gymnasium as gym
 
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines.composition import flight_of
     from baselines.multiuser import upper_bound
-    from baselines.settings import setting_of
 
     # The layout and the channels that ``reset(seed=seed)`` installs (a random-layout id draws both).
     flight = flight_of(gym.make(env_id, **env_kwargs), seed)
@@ -657,7 +655,6 @@ def _run_schedule(
     args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
 ) -> int:
     """Policies of a move+schedule setting against its baselines (max-min rate)."""
-    from agents.figures import plot_schedule
 
     if args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs}: must be >= 1")
@@ -697,8 +694,6 @@ TRAINING_ENVS = ("RisUav-v0", "ris_uav_env:RisUav-v0")
 def fly_energy(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], list[Any]]:
     """Fly the policy at ``path`` on ``seeds``: its env kwargs (checked to be the energy
     objective at ``scenario.T``) and the flown trajectories (N, 2) in m."""
-    from agents.policy import load_policy
-    from ris_uav_env.vector import RisUavVectorEnv
 
     policy = load_policy(path)
     env_id = policy.metadata.get("env_id")
@@ -725,11 +720,6 @@ def _run_energy(
     heuristics of ``baselines.energy.scores``), on its draws: ``json_path`` and its ``.md``."""
     from baselines import energy
     from baselines.energy.scores import DINKELBACH
-    from baselines.feasibility import is_feasible
-    from baselines.stats import bootstrap_ci
-    from ris_uav_env.energy import acceleration_excess
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     names = args.name if args.name is not None else [p.stem for p in args.model]
     if len(names) != len(args.model):
@@ -859,11 +849,8 @@ def _run_moving(
     MPC at each ``--speeds`` (the setting's env with ``user_speed`` set to each; at speed 0 the
     users are held still in an env of the setting's speed, so the observation keeps its user
     entries, and the open loop is SCA / BCD-SCA of the fixed users)."""
-    import gymnasium as gym
 
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines import mobility
-    from baselines.stats import t_half_width
 
     if len(policies) != 1:
         raise ValueError(f"{len(policies)} --model: the moving-users evaluation scores one policy")
@@ -974,7 +961,6 @@ for _family in (
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.evaluate``: the same as ``ris-uav evaluate``."""
-    from agents.cli import run_standalone
 
     return run_standalone("evaluate", argv)
 

@@ -28,10 +28,15 @@ import textwrap
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+import ris_uav_env  # noqa: F401  (registers the ids)
+from agents.cli import run_standalone
+from agents.policy import load_policy
 from agents.rollout import fly_batched, fly_moving
+from baselines.energy import figures as energy_figures
 from baselines.settings import (
     Family,
     add_family_options,
@@ -42,6 +47,7 @@ from baselines.settings import (
     setting_of,
 )
 from baselines.stats import t_half_width
+from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import (
     add_overwrite_argument,
@@ -53,6 +59,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.scenario import Scenario
 
 T_AGENT = 740.0
 """s: the shipped policies are trained at T = 740 s."""
@@ -146,9 +153,6 @@ def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], 
 
 def _run_variants(args: argparse.Namespace, setting: Any) -> int:
     """The realistic-RIS figures of the sweep with the policies added."""
-    from agents.policy import load_policy
-    from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
-    from ris_uav_env.scenario import Scenario
 
     if len(args.name) != len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
@@ -260,13 +264,11 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
     speed 0 the users held still in an env of the policy's training speed, as ``ris-uav
     evaluate`` does): R-bar (min rate for several users) per speed, its ratio to the genie per
     draw, and the first draw's flights at the top speed over the user's path."""
-    import gymnasium as gym
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.policy import load_policy
     from baselines.mobility import METHODS
 
     if len(args.name) != len(args.model):
@@ -467,15 +469,12 @@ def plot_schedule(
     coloured by the user it serves, the users, the RIS, q0 and qF. Where the UAV hovers
     (``hover_points``) its dots would stack, so a pie of area in
     proportion to the time there, split by served user, and a label in s show how long."""
-    import gymnasium as gym
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
     from matplotlib.patches import Wedge
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id, **env_kwargs).unwrapped
     env.reset(seed=seed)  # the draw's layout where the id draws one
@@ -535,27 +534,19 @@ def plot_schedule(
     plt.close(fig)
 
 
-def _energy_options(parser: argparse.ArgumentParser) -> None:
-    from baselines.energy.figures import configure
-
-    configure(parser)
-
-
 def _run_energy(args: argparse.Namespace, setting: Any) -> int:
     """The energy-efficiency figures of ``baselines.energy.figures`` (their ``--agents`` the
     records of ``ris-uav evaluate``)."""
-    from baselines.energy.figures import run
-
     if set(args.env_kwargs) - {"objective"}:
         raise ValueError(f"--env-kwargs {args.env_kwargs}: the energy figures take objective only (the paper scenario)")
-    return run(args)
+    return int(energy_figures.run(args) or 0)
 
 
 for _family in (
     Family("figures", "variants", _variants_options, _run_variants),
     Family("figures", "schedule", _schedule_options, _run_schedule),
     Family("figures", "moving", _moving_options, _run_moving),
-    Family("figures", "energy", _energy_options, _run_energy),
+    Family("figures", "energy", energy_figures.configure, _run_energy),
 ):
     register_family(_family)
 
@@ -583,7 +574,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.figures``: the same as ``ris-uav figures``."""
-    from agents.cli import run_standalone
 
     return run_standalone("figures", argv)
 

@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import ast
+import difflib
+import inspect
+import math
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -121,10 +126,6 @@ def _fits(value: Any, annotation: Any) -> bool:
     """Whether ``value``, a Python literal from a yml or ``--params``, has the type ``annotation``
     of a constructor argument. Callables and classes (a schedule, an action noise) cannot be
     written as literals, so nothing fits them."""
-    import inspect
-    import math
-    import types
-    import typing
 
     if annotation is inspect.Parameter.empty or annotation is Any:
         return True
@@ -155,8 +156,6 @@ def _fits(value: Any, annotation: Any) -> bool:
 
 def _describe(annotation: Any) -> str:
     """``float | Callable`` -> "a finite number": the literals that fit ``annotation``."""
-    import types
-    import typing
 
     origin = typing.get_origin(annotation)
     if origin is typing.Union or origin is types.UnionType:
@@ -179,8 +178,6 @@ def check_params(algo_cls: type, params: dict[str, Any], where: dict[str, str]) 
     Raises:
         ValueError: one line naming the first bad entry and where it came from.
     """
-    import difflib
-    import inspect
 
     signature = inspect.signature(algo_cls.__init__).parameters
     accepted = [k for k in signature if k != "self" and k not in SET_BY_TRAIN] + list(RUN_KEYS)

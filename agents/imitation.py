@@ -71,9 +71,15 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 from numpy.typing import NDArray
 
+import ris_uav_env  # noqa: F401  (registers the ids)
+from agents.cli import run_standalone
+from agents.policy import build_model, read_model, save_packed
+from agents.wrappers import InstanceScaledReward
 from baselines.settings import (
     Family,
     add_family_options,
@@ -86,6 +92,7 @@ from baselines.settings import (
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import TRAINING, check_training_seeds
+from ris_uav_env.vector import RisUavVectorEnv
 
 
 def _hover_options(parser: argparse.ArgumentParser) -> None:
@@ -172,9 +179,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """DAgger from the setting's expert family, with that family's options."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
 
     env_kwargs = parse_env_kwargs(args.env_kwargs)
     setting = setting_of(args.env, env_kwargs)
@@ -330,14 +334,10 @@ def _run_hover(
 ) -> int:
     """DAgger on the hover-point expert (``HoverExpert``, or ``TrackExpert`` among moving users)
     of the setting's vector env."""
-    import gymnasium as gym
     import torch
-    from gymnasium.envs.registration import load_env_creator
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from agents.policy import save_packed
 
     if not 1 <= args.n_envs <= len(TRAINING):
         raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {len(TRAINING)}")
@@ -356,7 +356,6 @@ def _run_hover(
     rng, start = _start_run(args)
     spec = gym.spec(env_id)
     vec = load_env_creator(spec.vector_entry_point)(num_envs=args.n_envs, **spec.kwargs, **env_kwargs)
-    from agents.wrappers import InstanceScaledReward
 
     # The normalisation statistics come from the cloning data and stay frozen (training=False);
     # the env itself is used only by the PPO fine-tuning.
@@ -502,7 +501,6 @@ def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
         ValueError: one line, when the zip is refused (``agents.policy.read_model``) or has no
             observation statistics.
     """
-    from agents.policy import build_model, read_model
 
     model_zip = read_model(path, training=True)
     record = model_zip.record
@@ -518,7 +516,6 @@ def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
 def check_from_model(path: Path, env_id: str) -> None:
     """``--from-model`` is a PPO clone of ``ris-uav imitate`` on ``env_id``, read without running
     anything from it; ``ValueError``, one line, otherwise (a foreign or corrupt zip)."""
-    from agents.policy import read_model
 
     if not path.is_file():
         raise ValueError(f"--from-model {path}: no such model file")
@@ -551,9 +548,7 @@ def expert_design(
     """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,) and its
     min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order, refined by BCD-SCA's
     binary step where ``refined`` (``baselines.multiuser.refined_ordered_heuristic``)."""
-    import gymnasium as gym
 
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines.multiuser import Flight, draw, ordered_heuristic, refined_ordered_heuristic, sweep_order
 
     env = gym.make(env_id, **env_kwargs).unwrapped
@@ -590,9 +585,6 @@ def rollout(
     std ``noise`` on the moves); the visited observations and the expert's labels there (rows
     n K + i: slot n + 1 of draw i), the min rate of each flight, and the flights (trajectories
     (K, N, 2) m, schedules (K, N))."""
-    import gymnasium as gym
-
-    from ris_uav_env.vector import RisUavVectorEnv
 
     envs = RisUavVectorEnv(num_envs=len(seeds), variant=gym.spec(env_id).kwargs["variant"], **env_kwargs)
     obs, _ = envs.reset(seed=list(seeds))
@@ -619,9 +611,7 @@ def hindsight_schedules(
     their schedules lose the rest (``results/multiuser/stages/README.md``), so where the
     schedule is wrong these labels say how to mend it without asking the policy to fly the
     expert's exact timing."""
-    import gymnasium as gym
 
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines.multiuser import Flight, draw, improve_schedule
 
     env = gym.make(env_id, **env_kwargs).unwrapped
@@ -667,9 +657,6 @@ def _run_designs(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, A
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
     from tqdm import tqdm
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
-    from agents.policy import save_packed
 
     env_id = setting.env_id
     for name in ("rounds", "draws", "epochs", "jobs", "threads"):
@@ -788,7 +775,6 @@ def _init_record(path: Path, env_id: str, T: float) -> dict[str, Any]:
     """The packed record of the clone ``--init-from`` continues, checked to be one of this
     command's at flight time ``T``, and the zip readable without unpickling anything
     (``agents.policy.read_model``), before the expert designs take their minutes."""
-    from agents.policy import read_model
 
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such model file")
@@ -818,7 +804,6 @@ for _family in (
 
 def main(argv: list[str] | None = None) -> int:
     """The same as ``ris-uav imitate``."""
-    from agents.cli import run_standalone
 
     return run_standalone("imitate", argv)
 

@@ -33,11 +33,21 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.imitation import HoverExpert
+from agents.policy import load_policy
+from baselines.compare import PolicyMethod, compare, compare_with_bound
 from baselines.reproduce import FIG3_T
+from baselines.settings import setting_of
 from baselines.stats import bootstrap_ci
+from ris_uav_env.channel import gains, hover_rate
+from ris_uav_env.instances import PINNABLE
 from ris_uav_env.options import positive_int
+from ris_uav_env.phases import average_rate, draw_flight
 from ris_uav_env.records import claim_outputs, provenance, provenance_markdown, save_figure, write_json, write_text
+from ris_uav_env.scenario import Scenario
 from ris_uav_env.seeds import scored_seeds
+from ris_uav_env.variants import draw_instance
+from ris_uav_env.vector import RisUavRandomVectorEnv
 
 SCA = "JT&PB"
 HEURISTIC = "HT/PB"
@@ -76,7 +86,6 @@ def init_worker() -> None:
 @functools.cache
 def _loaded(model: str) -> tuple[Any, dict[str, Any]]:
     """The policy of ``model`` and its env kwargs, loaded once per process."""
-    from agents.policy import load_policy
 
     policy = load_policy(model)
     return policy, dict(policy.metadata.get("env_kwargs", {}))
@@ -84,8 +93,6 @@ def _loaded(model: str) -> tuple[Any, dict[str, Any]]:
 
 def _methods(model: str, sca_options: dict[str, Any]) -> list[Any]:
     """The setting's baselines (``baselines.settings``: JT&PB, HT/PB) and the policy."""
-    from baselines.compare import PolicyMethod
-    from baselines.settings import setting_of
 
     policy, env_kwargs = _loaded(model)
     baselines = setting_of(ENV_ID, env_kwargs).baselines(env_kwargs, sca_options)
@@ -97,7 +104,6 @@ def landmarks(scenario: Any, channel: Any) -> dict[str, Any]:
     better one p (higher hover rate, eq. 13 with the optimal phases): its route
     ``|q0 - p| + |p - qF|`` (m), the longest flight ``N D`` (m), and its distance from the
     q0-qF segment (m)."""
-    from ris_uav_env.channel import gains, hover_rate
 
     A, B = gains(scenario, channel)
     r_G = float(hover_rate(scenario, A, B, scenario.w_G))
@@ -136,8 +142,6 @@ def _instance_task(
     model: str, sca_options: dict[str, Any], seed: int
 ) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
     """One held-out instance: its geometry, the three methods' R-bar and times, the bound."""
-    from baselines.compare import compare_with_bound
-    from ris_uav_env.variants import draw_instance
 
     scenario, channel = draw_instance(seed, **_loaded(model)[1])
     methods = _methods(model, sca_options)
@@ -171,9 +175,6 @@ def _instance_task(
 
 def _paper_task(model: str, sca_options: dict[str, Any], T: int, seed: int) -> dict[str, Any]:
     """One paper-scenario draw: JT&PB and the generalist pinned to ``Scenario(T=T)``."""
-    from baselines.compare import compare
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     scenario = Scenario(T=float(T))
     channel, _ = draw_flight(scenario, seed)
@@ -192,8 +193,6 @@ def _paper_task(model: str, sca_options: dict[str, Any], T: int, seed: int) -> d
 
 def _pinned(seeds: list[int], env_kwargs: dict[str, Any]) -> tuple[list[Any], list[dict[str, Any]]]:
     """The (scenario, channel) of every seed and the reset options that pin them."""
-    from ris_uav_env.instances import PINNABLE
-    from ris_uav_env.variants import draw_instance
 
     instances = [draw_instance(seed, **env_kwargs) for seed in seeds]
     options = [
@@ -204,7 +203,6 @@ def _pinned(seeds: list[int], env_kwargs: dict[str, Any]) -> tuple[list[Any], li
 
 def _score(instances: list[Any], trajectories: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     """R-bar (eq. 8, bps/Hz) of each instance's trajectory."""
-    from ris_uav_env.phases import average_rate
 
     return np.array([average_rate(sc, ch, q) for (sc, ch), q in zip(instances, trajectories, strict=True)])
 
@@ -212,8 +210,6 @@ def _score(instances: list[Any], trajectories: list[NDArray[np.float64]]) -> NDA
 def fly_expert(seeds: list[int], env_kwargs: dict[str, Any]) -> NDArray[np.float64]:
     """R-bar (bps/Hz) per instance of the generalist's teacher, ``agents.imitation.HoverExpert``,
     flown like the generalist in ``RisUavRandomVectorEnv.fly``."""
-    from agents.imitation import HoverExpert
-    from ris_uav_env.vector import RisUavRandomVectorEnv
 
     instances, options = _pinned(seeds, env_kwargs)
     envs = RisUavRandomVectorEnv(num_envs=len(seeds), **env_kwargs)
@@ -230,7 +226,6 @@ def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any], 
     reset and flight (s) of the median repeat, with its parts in the reset and in the
     policy's calls (normalisation and network, s), every repeat's time, and the time of
     building the env (s)."""
-    from ris_uav_env.vector import RisUavRandomVectorEnv
 
     instances, options = _pinned(seeds, env_kwargs)
     began = time.perf_counter()
@@ -580,8 +575,6 @@ def plot_worst(path: Path, shown: list[tuple[dict[str, Any], dict[str, NDArray[n
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from ris_uav_env.scenario import Scenario
 
     base = Scenario()
     fig, axes = plt.subplots(len(shown), 1, figsize=(9, 2.8 * len(shown)), squeeze=False, sharex=True)

@@ -40,10 +40,13 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.hyperparams import whole_rounds
 from agents.policy import Policy, save_packed, statistics_record
 from agents.policy import load_policy as load_model
 from ris_uav_env.options import parse_env_kwargs
+from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
+from ris_uav_env.seeds import check_training_seeds, validation_seeds
 
 MODEL_FILE = "model.zip"
 FORMAT = "ris-uav-jax-ppo-1"
@@ -685,8 +688,6 @@ def check_jax_arguments(args: argparse.Namespace, defaults: dict[str, Any]) -> N
 def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
     """Train, save ``policy.npz``, score it on ``--eval-episodes`` validation draws in the NumPy env;
     ``defaults`` are ``ris-uav train``'s (the options that differ from them are refused)."""
-    from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
-    from ris_uav_env.seeds import check_training_seeds, validation_seeds
 
     check_jax_arguments(args, defaults)
     overrides = parse_env_kwargs(args.params, "--params")
@@ -772,9 +773,6 @@ def validation_rates(
     policy: Policy | NumpyPolicy, env_id: str, env_kwargs: dict[str, Any], seeds: list[int]
 ) -> list[float]:
     """R-bar (bps/Hz) of ``policy`` on each draw ``env.reset(seed=s)`` of the NumPy env ``env_id``."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
 
     rates = []
     for seed in seeds:

@@ -21,8 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
+
+from baselines.compare import PolicyMethod
 
 # The member of the SB3 zip that carries the VecNormalize observation statistics.
 NORMALISATION_MEMBER = "ris_uav_normalisation.json"
@@ -199,7 +202,6 @@ def _policy_class(path: Path, data: dict[str, Any], algo: str) -> None:
 
 def _box(path: Path, data: dict[str, Any], key: str) -> Any:
     """The ``Box`` of ``data[key]`` from the shape, dtype and bounds SB3 writes as text beside the pickled space."""
-    import gymnasium as gym
 
     entry = data.get(key)
     if not isinstance(entry, dict) or entry.get(":type:") != "<class 'gymnasium.spaces.box.Box'>":
@@ -518,7 +520,6 @@ def _cached_policy(path: str) -> Policy:
 def generalist_method(path: str, name: str) -> Any:
     """A ``baselines.compare.PolicyMethod`` flying the ``RisUavRandom-v0`` policy at ``path``
     (loaded once per process) on pinned instances: a picklable factory for sweeps."""
-    from baselines.compare import PolicyMethod
 
     policy = _cached_policy(path)
     env_kwargs = policy.metadata.get("env_kwargs", {})

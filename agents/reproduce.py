@@ -13,6 +13,7 @@ import os
 import time
 from pathlib import Path
 
+from agents.policy import generalist_method, read_model
 from baselines.executor import add_backend_arguments, backend_flags, executor_from_args
 from baselines.reproduce import FIG3_T, LEARNED, LEARNED_GAP, OUTPUTS, QUICK_T, ordering_note, sweep, write_report
 from ris_uav_env.records import add_overwrite_argument, claim_outputs, fresh_run_dir, provenance
@@ -57,7 +58,6 @@ def run(args: argparse.Namespace) -> int:
     if args.policy is not None:
         if not args.policy.is_file():
             raise ValueError(f"--policy {args.policy}: no such file")
-        from agents.policy import read_model
 
         read_model(args.policy)  # a refused zip fails now, not in a worker after the SCA draws
     executor = executor_from_args(args)
@@ -71,8 +71,6 @@ def run(args: argparse.Namespace) -> int:
         command += f" --out {args.out}" + (" --overwrite" if args.overwrite else "")
     extra = None
     if args.policy is not None:
-        from agents.policy import generalist_method
-
         extra = functools.partial(generalist_method, str(args.policy), LEARNED)
         command += f" --policy {args.policy}"
 

@@ -23,6 +23,10 @@ from typing import Any
 
 import gymnasium as gym
 
+from ris_uav_env.env import RisUavEnv
+from ris_uav_env.scenario import make_scenario
+from ris_uav_env.vector import RisUavVectorEnv
+
 ENV_NAME = "RisUav-v0"
 VECTOR_ENTRY_POINT = "vector_entry_point"
 """The value (not the name) of ``gymnasium.VectorizeMode.VECTOR_ENTRY_POINT``, as RLlib takes it."""
@@ -35,8 +39,6 @@ def env_creator(env_config: dict[str, Any]) -> gym.Env[Any, Any] | gym.vector.Ve
     RLlib samples unclipped Gaussian actions; the envs clip out-of-bound actions to the Box
     themselves (Gymnasium's convention), so no wrapper is needed.
     """
-    from ris_uav_env.env import RisUavEnv
-    from ris_uav_env.vector import RisUavVectorEnv
 
     kwargs = dict(env_config)
     num_envs = kwargs.pop("num_envs", None)
@@ -69,8 +71,6 @@ def ppo_config(
     """
     from ray.rllib.algorithms.ppo import PPOConfig
 
-    from ris_uav_env.scenario import make_scenario
-
     env_config = dict(env_config or {})
     n_slots = make_scenario(None, env_config).N
     runners = max(num_env_runners, 1)
@@ -100,7 +100,6 @@ def train_ppo_example(
 
     Needs a connected Ray (``ray.init(...)``) with ``num_env_runners`` + 1 CPUs.
     """
-    from ris_uav_env.scenario import make_scenario
 
     n_slots = make_scenario(None, {"T": T}).N
     config = ppo_config(

@@ -35,10 +35,18 @@ import zipfile
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from agents import train
+from agents.cli import run_standalone
+from agents.curves import curve, sca_rates
 from agents.hyperparams import ALGOS
+from agents.policy import load_policy
 from baselines.executor import RAY_INSTALL_HINT, connect_ray, probe_ray_address
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import provenance, write_text
+from ris_uav_env.scenario import make_scenario
+from ris_uav_env.vector import RisUavVectorEnv
 
 SWEEP_FILES = ("sweep.md", "sweep.json", "learning_curves.png")
 
@@ -208,7 +216,6 @@ def drop_incomplete_checkpoints(run_dir: Path, kinds: set[str]) -> list[int]:
 
 def train_args(argv: list[str]) -> argparse.Namespace:
     """The ``ris-uav train`` options of ``argv`` (as ``train_argv`` wrote them)."""
-    from agents import train
 
     parser = argparse.ArgumentParser()
     train.configure(parser)
@@ -219,7 +226,6 @@ def check_trials(specs: list[dict[str, Any]]) -> None:
     """Every run's inputs, as ``ris-uav train`` checks them (``--params`` against the algorithm's
     constructor, the yml, the env), before any run trains or any folder is made: a bad value
     fails the sweep at once with one line, not after the runs before it."""
-    from agents import train
 
     built: set[tuple[str, ...]] = set()
     for spec in specs:
@@ -234,7 +240,6 @@ def check_trials(specs: list[dict[str, Any]]) -> None:
 
 def checkpoint_kinds(argv: list[str]) -> set[str]:
     """The files every checkpoint of the ``ris-uav train`` run of ``argv`` has."""
-    from agents import train
 
     args = train_args(argv)
     setup = train.prepare(args)
@@ -249,7 +254,6 @@ def checkpoint_kinds(argv: list[str]) -> set[str]:
 def run_trial(argv: list[str], run_dir: Path, timesteps: int | None) -> dict[str, Any]:
     """Train one run (``agents.train`` with ``argv``), resuming from its latest checkpoint, and
     record in ``run_dir/attempts.json`` the step each attempt started from."""
-    from agents import train
 
     if _finished(run_dir, timesteps):
         return {"run_dir": str(run_dir), "skipped": True}
@@ -310,7 +314,6 @@ def _run_with_tune(args: argparse.Namespace, specs: list[dict[str, Any]], storag
 
 
 def _ci95(values: list[float]) -> float:
-    import numpy as np
     from scipy import stats
 
     x = np.asarray(values, dtype=float)
@@ -324,12 +327,6 @@ def final_scores(run_dir: Path, cache: Path) -> dict[str, Any]:
     one ``RisUavVectorEnv``: its R-bar / SCA's on each seed (SCA cached in ``cache``), with the
     run's steps and wall time. The final model, not the last evaluation during training, because
     a run resumed from a checkpoint evaluates on a schedule shifted from the end."""
-    import numpy as np
-
-    from agents.curves import sca_rates
-    from agents.policy import load_policy
-    from ris_uav_env.scenario import make_scenario
-    from ris_uav_env.vector import RisUavVectorEnv
 
     seeds = json.loads((run_dir / "evaluations.json").read_text())["seeds"]
     policy = load_policy(run_dir / "model.zip")
@@ -356,7 +353,6 @@ def final_scores(run_dir: Path, cache: Path) -> dict[str, Any]:
 def summarise(trials: list[dict[str, Any]], finals: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per configuration: the final model's learned/SCA ratio across its seeds (mean, 95%
     CI half-width of the t distribution, min, max) and the mean training wall time."""
-    import numpy as np
 
     rows = []
     for tag in dict.fromkeys(t["tag"] for t in trials):
@@ -437,7 +433,6 @@ def plot(path: Path, trials: list[dict[str, Any]], curves: list[dict[str, Any]])
 
 
 def run(args: argparse.Namespace) -> int:
-    from agents.curves import curve
 
     seeds = parse_seeds(args.seeds)
     fixed, swept = parse_grid(args.params)
@@ -493,7 +488,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.sweep``: the same as ``ris-uav sweep``."""
-    from agents.cli import run_standalone
 
     return run_standalone("sweep", argv)
 

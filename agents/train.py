@@ -38,9 +38,11 @@ checkpoint as ever.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import os
 import re
+import shutil
 import signal
 import sys
 import threading
@@ -50,6 +52,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+import numpy as np
+
+from agents import jax_ppo
+from agents.cli import run_standalone
 from agents.hyperparams import (
     ALGOS,
     HYPERPARAMS_DIR,
@@ -60,6 +67,7 @@ from agents.hyperparams import (
     split,
     whole_rounds,
 )
+from agents.policy import read_model, read_record, save_packed
 from ris_uav_env import plugins
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
@@ -180,9 +188,6 @@ def init_record(path: Path, algo: str) -> dict[str, Any]:
     Raises:
         ValueError: one line, when ``path`` is no model zip of ``ris-uav train`` or of another algo.
     """
-    import hashlib
-
-    from agents.policy import read_model
 
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such file")
@@ -206,9 +211,6 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
     Raises:
         ValueError: one line, when the two policies differ in shape (another net_arch, say).
     """
-    import numpy as np
-
-    from agents.policy import read_model
 
     # Read without unpickling anything from the zip: its weights only (agents.policy.read_model).
     init = read_model(path)
@@ -268,7 +270,6 @@ def prepare(args: argparse.Namespace) -> Setup:
     """Check every input of a ``train`` run (options, env id and kwargs, the hyperparameter file,
     ``--params`` against the algorithm's constructor, seeds, ``--init-from``) without writing
     anything, and say what the run is: its configuration, the one ``--resume`` must match."""
-    import gymnasium as gym
     from stable_baselines3 import PPO, SAC
 
     check_arguments(args)
@@ -413,7 +414,6 @@ def trained_steps(out: Path) -> int | None:
     Raises:
         ValueError: when ``model.zip`` is there but says no step count (so it could be lost).
     """
-    from agents.policy import read_record
 
     path = out / "model.zip"
     if not path.is_file():
@@ -500,7 +500,6 @@ def remove_temp_files(out: Path) -> None:
 def _remove_new(out: Path, before: set[Path], created: bool) -> None:
     """Remove what a run that failed before its first checkpoint added to ``out`` (and ``out``
     itself where the run created it): it leaves no claim on the folder behind."""
-    import shutil
 
     for path in set(out.iterdir()) - before:
         if path.is_dir() and not path.is_symlink():
@@ -513,8 +512,6 @@ def _remove_new(out: Path, before: set[Path], created: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.backend == "jax":
-        from agents import jax_ppo
-
         parser = argparse.ArgumentParser()
         configure(parser)
         return jax_ppo.run(args, vars(parser.parse_args(["--algo", "ppo"])))
@@ -544,8 +541,6 @@ def _train(args: argparse.Namespace, setup: Setup, venv: Any, model: Any, contin
     ``continuing``, else from ``model`` (fresh, or warm-started from ``--init-from``)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from agents.policy import save_packed
 
     out, n_envs, total, env_id, env_kwargs = setup.out, setup.n_envs, setup.total, setup.env_id, setup.env_kwargs
     metadata = {"algo": args.algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
@@ -718,7 +713,6 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
         self._last_time = time.monotonic()
 
     def save(self) -> Path:
-        from agents.policy import save_packed
 
         steps = self.num_timesteps
         self.folder.mkdir(parents=True, exist_ok=True)
@@ -847,8 +841,6 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
             write_json(self.out / "evaluations.json", self.log)
             self.logger.record("eval/average_rate", sum(returns) / len(returns) / n_slots)
             if self.best_mean_reward > best:
-                from agents.policy import save_packed
-
                 meta = {**self.metadata, "num_timesteps": int(self.num_timesteps)}
                 save_packed(self.model, self.out / "best_model.zip", self.model.get_vec_normalize_env(), meta)
         return keep_going
@@ -856,7 +848,6 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.train``: the same as ``ris-uav train``."""
-    from agents.cli import run_standalone
 
     return run_standalone("train", argv)
 

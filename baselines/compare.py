@@ -23,9 +23,13 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import registry
 from numpy.typing import NDArray
 
+from baselines import heuristic
+from baselines.bounds import upper_bound
 from baselines.feasibility import check_feasible
 from ris_uav_env.channel import Channel
 from ris_uav_env.phases import average_rate, draw_flight, phase_model
@@ -107,7 +111,6 @@ class HeuristicMethod:
     phase_mode: str = "optimal"
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
-        from baselines import heuristic
 
         return heuristic.trajectory(scenario)
 
@@ -175,7 +178,6 @@ class PolicyMethod:
         env_kwargs: dict[str, Any] | None = None,
         phase_mode: str = "optimal",
     ) -> None:
-        from gymnasium.envs.registration import registry
 
         if not callable(getattr(policy, "predict", None)):
             raise ValueError(f"policy {policy!r} has no predict(obs, deterministic=...) method")
@@ -190,7 +192,6 @@ class PolicyMethod:
         self.env_kwargs = dict(env_kwargs or {})
 
     def _env_and_options(self, scenario: Scenario, channel: Channel) -> tuple[Any, dict[str, Any]]:
-        import gymnasium as gym
 
         env = gym.make(self.env_id, phase_mode=self.phase_mode, **self.env_kwargs).unwrapped
         if not env.sampler.pinnable and env.sampler.base != scenario:
@@ -285,7 +286,6 @@ def compare_with_bound(
 ) -> tuple[dict[str, MethodResult], float]:
     """``compare`` plus ``baselines.bounds.upper_bound``: no feasible trajectory beats the
     bound with any phases, so ``rate / bound`` certifies how close a method is to optimal."""
-    from baselines.bounds import upper_bound
 
     return compare(scenario, channel, methods, theta), upper_bound(scenario, channel)
 

@@ -45,6 +45,7 @@ from numpy.typing import NDArray
 
 import ris_uav_env  # noqa: F401  (registers the ids)
 from baselines.multiuser import Flight, MultiUserResult, bcd_sca, hover_heuristic
+from baselines.stats import t_half_width
 from ris_uav_env.phases import PHASE_ARGUMENTS, slot_rates
 from ris_uav_env.records import (
     add_overwrite_argument,
@@ -211,7 +212,6 @@ def draw_task(
 
 
 def _stats(values: list[float]) -> dict[str, float]:
-    from baselines.stats import t_half_width
 
     x = np.asarray(values, dtype=float)
     return {"mean": float(x.mean()), "ci95": t_half_width(x), "min": float(x.min()), "max": float(x.max())}

@@ -17,13 +17,27 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
-from ris_uav_env.records import add_overwrite_argument
+import ris_uav_env  # noqa: F401  (registers the ids)
+from baselines.compare import compare_with_bound
+from baselines.settings import setting_of
+from baselines.stats import bootstrap_ci, t_half_width
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    markdown_table,
+    provenance,
+    provenance_markdown,
+    save_figure,
+    write_json,
+    write_text,
+)
+from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from ris_uav_env.seeds import add_seed_range_argument
 
     parser.add_argument("--draws", type=int, default=20, help="drawn instances (default 20)")
     parser.add_argument("--first", type=int, default=0, help="index of the first draw in the range (default 0)")
@@ -35,7 +49,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def score_draw(env: Any, methods: list[Any], seed: int) -> dict[str, Any]:
     """The instance of ``env.reset(seed=seed)`` and every method's R-bar (bps/Hz) and time (s) on
     it, with the upper bound."""
-    from baselines.compare import compare_with_bound
 
     env.reset(seed=seed)
     u = env.unwrapped
@@ -53,25 +66,10 @@ def score_draw(env: Any, methods: list[Any], seed: int) -> dict[str, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import gymnasium as gym
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
-    from baselines.settings import setting_of
-    from baselines.stats import bootstrap_ci, t_half_width
-    from ris_uav_env.records import (
-        claim_outputs,
-        markdown_table,
-        provenance,
-        provenance_markdown,
-        save_figure,
-        write_json,
-        write_text,
-    )
-    from ris_uav_env.seeds import scored_seeds
 
     if args.draws < 2:
         raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")

@@ -20,9 +20,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from baselines.compare import compare_seed, paper_methods
 from baselines.executor import Executor
 from baselines.stats import t_half_width
+from ris_uav_env.phases import average_rate, draw_flight, draw_random_phases
 from ris_uav_env.records import provenance_markdown, save_figure, write_json, write_text
+from ris_uav_env.scenario import Scenario
 
 FIG3_T: tuple[int, ...] = (60, 100, 200, 300, 400, 500, 600, 740)
 QUICK_T: tuple[int, ...] = (60, 100, 200)
@@ -61,11 +66,6 @@ def _task(T: int, seed: int, phase_draws: int, extra: Callable[[], Any] | None =
     ``draw_flight`` first, then draws of ``default_rng((seed, PHASE_STREAM))``), shared by
     both methods: the same flights with the phase lottery averaged out.
     """
-    import numpy as np
-
-    from baselines.compare import compare_seed, paper_methods
-    from ris_uav_env.phases import average_rate, draw_flight, draw_random_phases
-    from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(T))
     # A worker solves many draws of each scenario: the compiled DPP problem pays off (sca_scaling.md).
@@ -95,7 +95,6 @@ def _task(T: int, seed: int, phase_draws: int, extra: Callable[[], Any] | None =
 
 
 def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str, dict[str, float]]]:
-    import numpy as np
 
     out: dict[int, dict[str, dict[str, float]]] = {}
     for T in Ts:
@@ -208,10 +207,6 @@ def ordering_note(checks: dict[str, Any], draws: int) -> str:
 
 def _median_draw(seeds: list[int]) -> int:
     """The seed whose direct-link fading |h_tilde| is the median of ``seeds``: a typical draw."""
-    import numpy as np
-
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(FIG2_T))
     strength = [abs(draw_flight(sc, seed)[0].h_tilde) for seed in seeds]
@@ -223,9 +218,6 @@ def _fig2(out: Path, seed: int) -> dict[str, float]:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from baselines.compare import compare_seed, paper_methods
-    from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(FIG2_T))
     results, _ = compare_seed(sc, seed, paper_methods())
@@ -266,7 +258,6 @@ def _fig3(out: Path, summary: dict[int, dict[str, dict[str, float]]], K: int) ->
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     Ts = sorted(summary)
     fig, (ax, gap) = plt.subplots(

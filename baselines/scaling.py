@@ -15,6 +15,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ris_uav_env.phases import draw_flight
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -25,6 +28,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.scenario import Scenario
 
 SCALING_N: tuple[int, ...] = (100, 300, 740, 1500)
 FORM_N: tuple[int, ...] = (300, 740)
@@ -42,8 +46,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def _time(N: int, seed: int, **options: Any) -> dict[str, Any]:
     from baselines import sca
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(N))
     channel, _ = draw_flight(sc, seed)
@@ -69,7 +71,6 @@ def _median(rows: list[dict[str, Any]], key: str) -> float:
 
 
 def _fit(Ns: list[int], values: list[float]) -> float:
-    import numpy as np
 
     slope, _ = np.polyfit(np.log(Ns), np.log(values), 1)
     return float(slope)
@@ -204,8 +205,6 @@ def bench_sca(slot_counts: list[int], seed: int = 0) -> dict[str, Any]:
     """Wall time of one ``baselines.sca.solve`` (all starts, construction included) at each N
     of the paper's scenario with T = N delta_t, on the channel of ``draw_flight(seed)``."""
     from baselines import sca
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     rows = []
     for N in slot_counts:

@@ -38,9 +38,15 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from gymnasium.envs.registration import registry
+
+from baselines.compare import EnergyMethod, FlightMethod, HeuristicMethod, ScaMethod
+from baselines.variants import CSI_HEURISTIC, GENIE, HEURISTIC, ON_ESTIMATE, QUANT_AWARE, QUANTISE_AFTER
 from ris_uav_env import plugins
-from ris_uav_env.phases import PHASE_ARGUMENTS
+from ris_uav_env.objectives import OBJECTIVES
+from ris_uav_env.phases import PHASE_ARGUMENTS, make_phase_model
 from ris_uav_env.registry import did_you_mean
+from ris_uav_env.variants import get_variant
 
 Baselines = Callable[[Mapping[str, Any], Mapping[str, Any]], list[Any]]
 """``baselines(env_kwargs, options) -> methods``: ``options`` are solver options (``max_iter``)."""
@@ -80,7 +86,6 @@ class Setting:
 
 
 def _paper_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
-    from baselines.compare import HeuristicMethod, ScaMethod
 
     return [ScaMethod(options=dict(options)), HeuristicMethod("HT/PB", "optimal")]
 
@@ -88,8 +93,6 @@ def _paper_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) 
 def _bits_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """The continuous SCA trajectory flown with b-bit phases, the quantisation-aware SCA
     (``baselines.discrete``) and the heuristic, all scored with the b-bit phases."""
-    from baselines.compare import HeuristicMethod, ScaMethod
-    from baselines.variants import HEURISTIC, QUANT_AWARE, QUANTISE_AFTER
 
     bits = int(env_kwargs["phase_bits"])
     mode = _phase_model(env_kwargs).name
@@ -104,8 +107,6 @@ def _csi_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) ->
     """SCA designed on the flight's estimate, the perfect-CSI JT&PB (a genie, a reference
     only) and HT/PB with the estimated phases; ``compare`` hands each the estimate or the
     true channel by its phase model."""
-    from baselines.compare import HeuristicMethod, ScaMethod
-    from baselines.variants import CSI_HEURISTIC, GENIE, ON_ESTIMATE
 
     mode = _phase_model(env_kwargs).name
     return [
@@ -117,7 +118,6 @@ def _csi_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) ->
 
 def _energy_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """Dinkelbach-SCA (``baselines.energy.dinkelbach_sca``) and the fly-hover-fly heuristic."""
-    from baselines.compare import EnergyMethod
 
     return [EnergyMethod(options=dict(options)), EnergyMethod("fly-hover-fly", solver="hover")]
 
@@ -137,13 +137,11 @@ def _composed_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any
 
 def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """BCD-SCA and the cyclic hover heuristic of ``baselines.multiuser``."""
-    from baselines.compare import FlightMethod
 
     return [FlightMethod("BCD-SCA", "bcd_sca"), FlightMethod("heuristic", "hover_heuristic")]
 
 
 def _phase_model(env_kwargs: Mapping[str, Any]) -> Any:
-    from ris_uav_env.phases import make_phase_model
 
     return make_phase_model(**{k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS})
 
@@ -165,9 +163,6 @@ class Part:
 
 
 def _variant_of(env_id: str) -> Any:
-    from gymnasium.envs.registration import registry
-
-    from ris_uav_env.variants import get_variant
 
     spec = registry.get(env_id)
     name = spec.kwargs.get("variant") if spec is not None else None
@@ -196,7 +191,6 @@ def _objective_part(env_id: str, kwargs: Mapping[str, Any]) -> str:
 
 
 def _objective_examples() -> dict[str, dict[str, Any]]:
-    from ris_uav_env.objectives import OBJECTIVES
 
     return {name: {"objective": name} for name in OBJECTIVES}
 

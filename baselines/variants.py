@@ -38,6 +38,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from baselines.bounds import upper_bound
+from baselines.compare import HeuristicMethod, ScaMethod, compare
+from baselines.stats import t_half_width
+from ris_uav_env.bench import bench_single, bench_vector
+from ris_uav_env.phases import draw_flight, make_phase_model, slot_rates
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -49,6 +54,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.scenario import Scenario
 
 BITS: tuple[int, ...] = (1, 2, 3, 4)
 BITS_T: tuple[int, ...] = (740, 100)
@@ -88,10 +94,6 @@ class FixedTrajectory:
 def _bits_task(T: int, seed: int, bits: tuple[int, ...]) -> dict[str, Any]:
     """One draw at one T: every b-bit method, the continuous references and the bound."""
     from baselines import discrete
-    from baselines.bounds import upper_bound
-    from baselines.compare import HeuristicMethod, ScaMethod, compare
-    from ris_uav_env.phases import draw_flight, make_phase_model, slot_rates
-    from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(T))
     channel, _ = draw_flight(sc, seed)
@@ -133,10 +135,6 @@ def _bits_task(T: int, seed: int, bits: tuple[int, ...]) -> dict[str, Any]:
 
 def _csi_task(T: int, seed: int, eps_values: tuple[float, ...], refresh: str = "flight") -> dict[str, Any]:
     """One draw: every CSI method at every eps (estimates refreshed per ``refresh``), and the bound."""
-    from baselines.bounds import upper_bound
-    from baselines.compare import HeuristicMethod, ScaMethod, compare
-    from ris_uav_env.phases import draw_flight, make_phase_model
-    from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=float(T))
     channel, _ = draw_flight(sc, seed)
@@ -158,7 +156,6 @@ def _csi_task(T: int, seed: int, eps_values: tuple[float, ...], refresh: str = "
 
 
 def _stats(values: list[float]) -> dict[str, float]:
-    from baselines.stats import t_half_width
 
     x = np.asarray(values, dtype=float)
     return {"mean": float(x.mean()), "ci95": t_half_width(x), "min": float(x.min()), "max": float(x.max())}
@@ -429,7 +426,6 @@ def bench(out: Path, command: str, seconds: float, repeats: int, bits: tuple[int
     """Single-env steps/s against CartPole-v1 and native vector throughput at 1024 envs for
     the b-bit envs (optimal rule, M = 90) and the CSI env (eps = 0.1, one estimate per flight
     and one per slot), in one run."""
-    from ris_uav_env.bench import bench_single, bench_vector
 
     settings = {"seconds": seconds, "repeats": repeats, "sizes": [1024]}
     cases = {f"phase_bits={b}": {"phase_bits": b} for b in bits}
@@ -586,7 +582,6 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")
     if args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs}: must be >= 1")
-    from ris_uav_env.phases import make_phase_model
 
     for b in args.bits:
         make_phase_model(phase_bits=b)

@@ -17,9 +17,22 @@ Wall-clock and process CPU time are both recorded.
 
 from __future__ import annotations
 
+import cProfile
+import io
+import pstats
 import time
 from collections.abc import Callable
 from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+import ris_uav_env  # noqa: F401  (registers the ids)
+from ris_uav_env.channel import distances, rate
+from ris_uav_env.flight import clip_action
+from ris_uav_env.motion import move
+from ris_uav_env.vector import RisUavVectorEnv
 
 ACTION_BANK = 16
 
@@ -74,10 +87,6 @@ def _single_steps(env: Any, actions: list[Any], steps: int) -> Timing:
 def bench_single(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[str, Any]:
     """Steps/s of ``env_id`` (unwrapped, with ``settings["env_kwargs"]``) and of CartPole-v1,
     each measurement taking about ``settings["seconds"]``, best of ``settings["repeats"]``."""
-    import gymnasium as gym
-    import numpy as np
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
 
     ours = gym.make(env_id, **settings.get("env_kwargs", {})).unwrapped
     cartpole = gym.make("CartPole-v1").unwrapped
@@ -128,11 +137,6 @@ def _native_flights(env: Any, actions: Any, seconds: float) -> tuple[int, Timing
 def bench_vector(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[str, Any]:
     """Env-steps/s of the native vector env of ``env_id`` at each of ``settings["sizes"]``,
     against ``CartPoleVectorEnv`` and ``SyncVectorEnv`` of the single env."""
-    import gymnasium as gym
-    import numpy as np
-    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
 
     env_kwargs = settings.get("env_kwargs", {})
 
@@ -191,9 +195,6 @@ def bench_vector(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[st
 # ------------------------------------------------------------------- profile
 def _hot_path_parts(env: Any, actions: Any) -> dict[str, Callable[[], Any]]:
     """The calls of one vector env step, on the env's current state (lockstep envs)."""
-    from ris_uav_env.channel import distances, rate
-    from ris_uav_env.flight import clip_action
-    from ris_uav_env.motion import move
 
     sc = env.scenario
     K = env.num_envs
@@ -216,9 +217,6 @@ def _hot_path_parts(env: Any, actions: Any) -> dict[str, Callable[[], Any]]:
 def profile_hot_path(sizes: list[int], seconds: float) -> dict[str, Any]:
     """Per-call cost of each part of ``RisUavVectorEnv.step`` (``RisUav-v0``) and of a reset,
     in microseconds, at the state after a few random steps, in the order ``step`` calls them."""
-    import numpy as np
-
-    from ris_uav_env.vector import RisUavVectorEnv
 
     rows = []
     for K in sizes:
@@ -257,13 +255,6 @@ def profile_hot_path(sizes: list[int], seconds: float) -> dict[str, Any]:
 
 def cprofile_flight(num_envs: int) -> str:
     """cProfile of ``RisUavVectorEnv`` over two flights (with their autoresets), by own time."""
-    import cProfile
-    import io
-    import pstats
-
-    import numpy as np
-
-    from ris_uav_env.vector import RisUavVectorEnv
 
     env = RisUavVectorEnv(num_envs=num_envs)
     env.reset(seed=0)
@@ -333,11 +324,8 @@ def bench_functional(settings: dict[str, Any], setups: dict[str, dict[str, Any]]
 
 def _functional_row(env_kwargs: dict[str, Any], K: int, repeats: int) -> dict[str, Any]:
     """``bench_functional``'s four measurements of ``RisUav-v0`` with ``env_kwargs`` at K envs."""
-    import gymnasium as gym
     import jax
     import jax.numpy as jnp
-    import numpy as np
-    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
     from ris_uav_env.functional import make
 

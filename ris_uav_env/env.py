@@ -30,6 +30,7 @@ from ris_uav_env.mobility import MovingUsers, check_path, split_motion, with_use
 from ris_uav_env.multiuser import UserFlight, start_user_flight
 from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.phases import PhaseModel
+from ris_uav_env.rendering import top_view
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
@@ -479,7 +480,6 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def render(self) -> NDArray[np.uint8] | None:
         if not render_ready(self.render_mode, self._n > 0):
             return None
-        from ris_uav_env.rendering import top_view
 
         slot = min(self._n, self.scenario.N)
         served = None

@@ -43,6 +43,7 @@ from numpy.typing import NDArray
 
 from ris_uav_env._xp import hypot, namespace
 from ris_uav_env.channel import Channel, _cn, gains_of, rg_channel, rg_nlos
+from ris_uav_env.multiuser import user_rates
 from ris_uav_env.observation import FlightConstants, centre, channel_features, length_scale
 from ris_uav_env.phases import _snr_aligned_at
 from ris_uav_env.scenario import Scenario, ScenarioBatch
@@ -407,7 +408,6 @@ class _UsersNow:
     users: its constant entries, the users' rates at a position (eq. 13) and S."""
 
     def __init__(self, scenario: Any, users: Any, A: Any, B: Any, gains: Any, S: Any, batch: bool) -> None:
-        from ris_uav_env.multiuser import user_rates
 
         self.gains = gains
         self.S = S

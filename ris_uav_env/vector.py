@@ -42,6 +42,7 @@ from ris_uav_env.multiuser import UserFlight, draw_user_channels, stack_layouts
 from ris_uav_env.objectives import Objective, receive
 from ris_uav_env.observation import FlightConstants
 from ris_uav_env.phases import PhaseModel
+from ris_uav_env.rendering import top_view
 from ris_uav_env.scenario import Scenario, ScenarioBatch
 from ris_uav_env.variants import Variant, get_variant
 
@@ -803,7 +804,6 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             gym.logger.warn('render() called without a render_mode; pass render_mode="rgb_array"')
             return None
         self._require_reset("render")
-        from ris_uav_env.rendering import top_view
 
         paths = self.trajectories
         rates = [None] * self.num_envs if self._last_rate is None else self._last_rate.tolist()

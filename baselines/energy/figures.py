@@ -31,6 +31,10 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from ris_uav_env.energy import slot_speeds
+from ris_uav_env.phases import draw_flight
 from ris_uav_env.records import (
     check_writable,
     fresh_run_dir,
@@ -41,6 +45,8 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.scenario import Scenario
+from ris_uav_env.seeds import validation_seeds
 
 FIGURES = ("flight", "ee-vs-T", "draw")
 DEFAULT_PRICES = (0.0, 0.25, 0.5, 0.75, 0.9, 1.0, 1.1, 1.25, 1.5, 2.0)
@@ -82,12 +88,8 @@ def flight(args: argparse.Namespace) -> int:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     from baselines import energy
-    from ris_uav_env.energy import slot_speeds
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
     sc = Scenario(T=args.T)
@@ -183,7 +185,6 @@ def _read(path: Path, what: str) -> dict[str, Any]:
 
 
 def ee_vs_T(args: argparse.Namespace) -> int:
-    import numpy as np
 
     from baselines.energy.scores import DINKELBACH
 
@@ -320,14 +321,9 @@ def _pareto(sc: Any, channel: Any, q_best: Any, best: float, prices: list[float]
 
 
 def one_draw(args: argparse.Namespace) -> int:
-    import numpy as np
 
     from baselines import energy
     from baselines.energy.scores import DINKELBACH, METHOD_NAMES
-    from ris_uav_env.energy import slot_speeds
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
-    from ris_uav_env.seeds import validation_seeds
 
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
     sc = Scenario(T=740.0 if args.T is None else args.T)

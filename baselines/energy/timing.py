@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from ris_uav_env.phases import draw_flight
 from ris_uav_env.records import (
     check_writable,
     fresh_run_dir,
@@ -27,6 +28,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.scenario import Scenario
 
 TIMING_N: tuple[int, ...] = (120, 240, 740)
 BOUND_T = 120.0
@@ -43,8 +45,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def _solve(T: float, seed: int, a_max: float | None) -> dict[str, Any]:
     from baselines import energy
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     sc = Scenario(T=T)
     channel, _ = draw_flight(sc, seed)

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from baselines import sca
+from baselines import heuristic, sca
 from baselines.feasibility import TOLERANCE_M, check_feasible
 from baselines.multiuser import DEFAULT_EPSILON, Flight, bcd_sca, hover_heuristic, hover_points, refine
 from ris_uav_env.channel import Channel, distances
@@ -269,7 +269,6 @@ def _better_start(
     several: ``multiuser.hover_heuristic`` on their current positions), whichever the predicted
     links score higher (what each user received counted). The refinement is local, so a warm
     start alone stays by the first plan's hover point after the user has left it."""
-    from baselines import heuristic
 
     sc = flight.scenario
     if flight.U == 1:

@@ -14,13 +14,26 @@ rate for several users, in bps/Hz; the trajectories and user path of the first d
 from __future__ import annotations
 
 import argparse
+import json
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+import ris_uav_env  # noqa: F401  (registers the ids)
 from baselines.mobility import METHODS
-from ris_uav_env.records import add_overwrite_argument
+from baselines.stats import t_half_width
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    markdown_table,
+    provenance,
+    provenance_markdown,
+    write_json,
+    write_text,
+)
+from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
 SPEEDS = (0.0, 1.0, 2.0, 4.0, 6.0, 8.0, 10.0)
 """Default user speeds of the sweep, m/s."""
@@ -32,9 +45,6 @@ four-user flight's MPC under 5 minutes at N = 740 (``results/mobility/timing.md`
 def draw(env_id: str, env_kwargs: dict[str, Any], speed: float, seed: int) -> tuple[Any, ...]:
     """The scenario, channel(s) and user path (N, 2) or (N, U, 2) in m of ``reset(seed)`` of
     ``env_id`` made with ``env_kwargs`` and users at ``speed`` (m/s)."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id, **{**env_kwargs, "user_speed": speed})
     env.reset(seed=seed)
@@ -43,7 +53,6 @@ def draw(env_id: str, env_kwargs: dict[str, Any], speed: float, seed: int) -> tu
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from ris_uav_env.seeds import add_seed_range_argument
 
     parser.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS), help="user speeds, m/s")
     parser.add_argument("--draws", type=int, default=10, help="draws per speed (default 10)")
@@ -56,16 +65,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.stats import t_half_width
-    from ris_uav_env.records import (
-        claim_outputs,
-        markdown_table,
-        provenance,
-        provenance_markdown,
-        write_json,
-        write_text,
-    )
-    from ris_uav_env.seeds import scored_seeds
 
     env_id, env_kwargs = args.env, dict(args.env_kwargs)
     if min(args.speeds) < 0:
@@ -136,7 +135,6 @@ def run(args: argparse.Namespace) -> int:
 
 def read_sweeps(paths: list[Path]) -> dict[str, Any]:
     """The rows of several ``sweep.json`` files of one T as one record (T, the draw counts)."""
-    import json
 
     records = [json.loads(Path(p).read_text()) for p in paths]
     if len({r["T"] for r in records}) != 1:

@@ -14,10 +14,20 @@ import numpy as np
 
 from baselines.mobility import METHODS, mpc
 from baselines.mobility.sweep import draw, read_sweeps
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    markdown_table,
+    provenance,
+    provenance_markdown,
+    standalone,
+    write_json,
+    write_text,
+)
+from ris_uav_env.seeds import validation_seeds
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from ris_uav_env.records import add_overwrite_argument
 
     add_overwrite_argument(parser)
     parser.add_argument("--k", type=int, nargs="+", default=[20, 10, 8], help="MPC re-plan periods to time at N = 740")
@@ -26,15 +36,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ris_uav_env.records import (
-        claim_outputs,
-        markdown_table,
-        provenance,
-        provenance_markdown,
-        write_json,
-        write_text,
-    )
-    from ris_uav_env.seeds import validation_seeds
 
     md_path = Path(args.out)
     json_path = md_path.with_suffix(".json")
@@ -93,7 +94,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m baselines.mobility.timing``."""
-    from ris_uav_env.records import standalone
 
     return standalone("python -m baselines.mobility.timing", configure, run, argv, __doc__)
 

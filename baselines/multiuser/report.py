@@ -22,8 +22,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
+from baselines.executor import Executor
+from baselines.feasibility import is_feasible
+from baselines.settings import setting_of
+from baselines.stats import t_half_width
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -42,12 +47,9 @@ METHODS: tuple[str, ...] = ("BCD-SCA", "heuristic", "upper bound")
 def draw_task(T: float, seed: int, keep_paths: bool, env_id: str = "RisUavMultiUser-v0") -> dict[str, Any]:
     """One draw of ``env_id`` at one T: its users' layout (m), the setting's baselines
     (``baselines.settings``: BCD-SCA, the heuristic) and the bound (rates in bps/Hz, times in s)."""
-    import gymnasium as gym
 
     from baselines import multiuser as mu
     from baselines.composition import flight_of
-    from baselines.feasibility import is_feasible
-    from baselines.settings import setting_of
 
     flight = flight_of(gym.make(env_id, T=float(T)), seed)
     sc = flight.scenario
@@ -78,7 +80,6 @@ def draw_task(T: float, seed: int, keep_paths: bool, env_id: str = "RisUavMultiU
 
 
 def _stats(values: list[float]) -> dict[str, float]:
-    from baselines.stats import t_half_width
 
     x = np.asarray(values, dtype=float)
     return {"mean": float(x.mean()), "ci95": t_half_width(x), "min": float(x.min()), "max": float(x.max())}
@@ -217,7 +218,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.executor import Executor
 
     if args.draws < 2:
         raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")
