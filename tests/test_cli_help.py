@@ -4,6 +4,8 @@
 from __future__ import annotations
 
 import importlib.util
+import subprocess
+import sys
 from pathlib import Path
 
 from agents.cli import COMMANDS
@@ -28,10 +30,12 @@ def test_help_lists_every_command_and_imports_no_heavy_module():
 
 
 def test_help_names_every_registered_id():
-    from agents.cli import package_ids
-
-    help_time = _script()
-    _, text, _ = help_time.probe()
-    ids = package_ids()
-    assert "RisUavMultiUserRandom-v0" in ids
+    """The ids a fresh interpreter registers (this process's tests register toy ids of their own)."""
+    code = "from agents.cli import package_ids; print(' '.join(package_ids()))"
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=SCRIPT.parents[2]
+    )
+    ids = done.stdout.split()
+    assert "RisUavMultiUserRandom-v0" in ids and len(ids) >= 4
+    _, text, _ = _script().probe()
     assert all(env_id in text for env_id in ids), ids
