@@ -36,7 +36,6 @@ import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.cli import run_standalone
 from agents.policy import load_policy
 from agents.rollout import fly_batched, fly_moving
-from baselines.energy import figures as energy_figures
 from baselines.settings import (
     Family,
     add_family_options,
@@ -534,19 +533,27 @@ def plot_schedule(
     plt.close(fig)
 
 
+def _energy_options(parser: argparse.ArgumentParser) -> None:
+    from baselines.energy.figures import configure as energy_configure
+
+    energy_configure(parser)
+
+
 def _run_energy(args: argparse.Namespace, setting: Any) -> int:
     """The energy-efficiency figures of ``baselines.energy.figures`` (their ``--agents`` the
     records of ``ris-uav evaluate``)."""
+    from baselines.energy.figures import run as energy_run
+
     if set(args.env_kwargs) - {"objective"}:
         raise ValueError(f"--env-kwargs {args.env_kwargs}: the energy figures take objective only (the paper scenario)")
-    return int(energy_figures.run(args) or 0)
+    return int(energy_run(args) or 0)
 
 
 for _family in (
     Family("figures", "variants", _variants_options, _run_variants),
     Family("figures", "schedule", _schedule_options, _run_schedule),
     Family("figures", "moving", _moving_options, _run_moving),
-    Family("figures", "energy", energy_figures.configure, _run_energy),
+    Family("figures", "energy", _energy_options, _run_energy),
 ):
     register_family(_family)
 
