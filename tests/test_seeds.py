@@ -147,12 +147,12 @@ PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
 @pytest.mark.parametrize(
     ("argv", "target", "position"),
     [
-        (["evaluate", "--model", "ppo-RisUav-v0.zip"], "baselines.compare.compare_seed", 1),
+        (["evaluate", "--model", "ppo-RisUav-v0.zip"], "agents.evaluate.compare_seed", 1),
         (["evaluate", "--model", "ppo-RisUavMultiUser-v0-T200.zip"], "agents.evaluate.evaluate_schedule", 4),
-        (["evaluate", "--model", "ppo-RisUav-v0-bits2.zip"], "ris_uav_env.phases.draw_flight", 1),
+        (["evaluate", "--model", "ppo-RisUav-v0-bits2.zip"], "agents.evaluate.draw_flight", 1),
         (
             ["evaluate", "--model", "ppo-RisUav-v0.zip", "--env-kwargs", "csi_error=0.1"],
-            "ris_uav_env.phases.draw_flight",
+            "agents.evaluate.draw_flight",
             1,
         ),
         (["evaluate", "--model", "ppo-RisUavRandom-v0.zip"], "agents.instances.run_instances", 1),
