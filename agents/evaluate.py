@@ -49,7 +49,6 @@ from agents import instances
 from agents.cli import run_standalone
 from agents.figures import plot_schedule
 from agents.policy import load_policy
-from agents.rollout import fly_batched, fly_moving
 from baselines.bounds import upper_bound
 from baselines.compare import PolicyMethod, compare, compare_seed
 from baselines.feasibility import is_feasible
@@ -77,6 +76,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.rollout import fly_batched, fly_moving, fly_vector
 from ris_uav_env.scenario import Scenario, make_scenario
 from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 from ris_uav_env.vector import RisUavVectorEnv
@@ -517,14 +517,8 @@ def fly_schedule(
 
     variant = gym.spec(env_id).kwargs["variant"]
     envs = RisUavVectorEnv(num_envs=len(seeds), variant=variant, **env_kwargs)
-    start = time.perf_counter()
-    obs, _ = envs.reset(seed=list(seeds))
-    terminated = np.zeros(len(seeds), dtype=bool)
-    info: dict[str, Any] = {}
-    while not terminated.all():
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, _, info = envs.step(action)
-    return info, time.perf_counter() - start
+    flight = fly_vector(policy, envs, seed=list(seeds))
+    return flight.info, flight.seconds
 
 
 def solve_draw(env_id: str, env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
@@ -704,12 +698,7 @@ def fly_energy(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, A
     if T != scenario.T:
         raise ValueError(f"{path}: trained at T = {T:g} s; the scores are at T = {scenario.T:g} s")
     envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, **kwargs)
-    obs, _ = envs.reset(seed=list(seeds))
-    for _ in range(scenario.N):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, _, info = envs.step(action)
-    if not np.all(terminated):
-        raise RuntimeError("the vector env did not end its flights after N steps")
+    info = fly_vector(policy, envs, seed=list(seeds), max_steps=scenario.N).info
     return {"env_id": env_id, "env_kwargs": policy.metadata.get("env_kwargs", {})}, list(info["trajectory"])
 
 

@@ -35,7 +35,6 @@ from numpy.typing import NDArray
 import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.cli import run_standalone
 from agents.policy import load_policy
-from agents.rollout import fly_batched, fly_moving
 from baselines.settings import (
     Family,
     add_family_options,
@@ -58,6 +57,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.rollout import fly_batched, fly_moving
 from ris_uav_env.scenario import Scenario
 
 T_AGENT = 740.0

@@ -46,6 +46,7 @@ from agents.policy import Policy, save_packed, statistics_record
 from agents.policy import load_policy as load_model
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
+from ris_uav_env.rollout import fly
 from ris_uav_env.seeds import check_training_seeds, validation_seeds
 
 MODEL_FILE = "model.zip"
@@ -773,16 +774,9 @@ def validation_rates(
     policy: Policy | NumpyPolicy, env_id: str, env_kwargs: dict[str, Any], seeds: list[int]
 ) -> list[float]:
     """R-bar (bps/Hz) of ``policy`` on each draw ``env.reset(seed=s)`` of the NumPy env ``env_id``."""
-
     rates = []
     for seed in seeds:
         env = gym.make(env_id, **env_kwargs)
-        obs, _ = env.reset(seed=seed)
-        while True:
-            action, _ = policy.predict(obs)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                break
-        rates.append(float(info["average_rate"]))
+        rates.append(float(fly(policy, env, seed).info["average_rate"]))
         env.close()
     return rates

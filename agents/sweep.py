@@ -45,6 +45,7 @@ from agents.policy import load_policy
 from baselines.executor import RAY_INSTALL_HINT, connect_ray, probe_ray_address
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import provenance, write_text
+from ris_uav_env.rollout import fly_vector
 from ris_uav_env.scenario import make_scenario
 from ris_uav_env.vector import RisUavVectorEnv
 
@@ -333,12 +334,7 @@ def final_scores(run_dir: Path, cache: Path) -> dict[str, Any]:
     env_kwargs = dict(policy.metadata.get("env_kwargs", {}))
     scenario = make_scenario(None, env_kwargs)
     envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario)
-    obs, _ = envs.reset(seed=list(seeds))
-    for _ in range(scenario.N):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, _, info = envs.step(action)
-    if not np.all(terminated):
-        raise RuntimeError(f"{run_dir}: the flights did not end after N = {scenario.N} steps")
+    info = fly_vector(policy, envs, seed=list(seeds), max_steps=scenario.N).info
     sca = sca_rates(seeds, env_kwargs, cache)
     ratios = np.asarray(info["average_rate"], dtype=float) / np.array([sca[s] for s in seeds])
     record = json.loads((run_dir / "run.json").read_text())

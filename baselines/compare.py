@@ -33,6 +33,7 @@ from baselines.bounds import upper_bound
 from baselines.feasibility import check_feasible
 from ris_uav_env.channel import Channel
 from ris_uav_env.phases import average_rate, draw_flight, phase_model
+from ris_uav_env.rollout import fly
 from ris_uav_env.scenario import Scenario, field_names
 
 UPPER_BOUND = "upper bound"
@@ -212,17 +213,8 @@ class PolicyMethod:
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
         env, options = self._env_and_options(scenario, channel)
-        obs, _ = env.reset(options=options)
-        state = None
-        episode_start = np.ones((1,), dtype=bool)
-        while True:
-            action, state = self.policy.predict(
-                obs, state=state, episode_start=episode_start, deterministic=self.deterministic
-            )
-            episode_start = np.zeros((1,), dtype=bool)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                return np.asarray(info["trajectory"], dtype=float)
+        flight = fly(self.policy, env, options=options, deterministic=self.deterministic)
+        return np.asarray(flight.info["trajectory"], dtype=float)
 
 
 def paper_methods(**sca_options: Any) -> list[Method]:
