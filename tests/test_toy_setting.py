@@ -1,7 +1,7 @@
 """The "adding a setting" tutorial's toy setting (``docs/tutorials/toy_setting.py``, one file
 outside the package): a new action model and a new objective, registered through the
 registries, run through ``gym.make``, ``gym.make_vec``, Gymnasium's env checker, the
-evaluation library (``agents.evaluate``) and ``baselines.compare``."""
+rollouts (``ris_uav_env.rollout``) and ``baselines.compare``."""
 
 from __future__ import annotations
 
@@ -72,9 +72,9 @@ def test_the_return_is_the_capped_rate_and_the_vector_env_equals_the_single_envs
 
 
 def test_the_evaluation_library_and_compare_score_the_toy_heuristic():
-    from agents.evaluate import fly_batched
     from baselines.compare import HeuristicMethod, PolicyMethod, compare
     from ris_uav_env.phases import draw_flight
+    from ris_uav_env.rollout import fly_batched
 
     scenario = Scenario(T=T)
     policy = toy.HoverPolicy(scenario)

@@ -11,7 +11,7 @@ added to its registry, and the setting registered with Gymnasium:
   ``min(R-bar, R_target)`` (eq. 8) and slots after the target earn nothing.
 
 ``gym.make("ToyPolar-v0")`` and ``gym.make_vec("ToyPolar-v0", num_envs=K)`` then work with no
-edit to the package, as do the env checkers, ``agents.evaluate.fly_batched`` and
+edit to the package, as do the env checkers, ``ris_uav_env.rollout.fly_batched`` and
 ``baselines.compare`` (``tests/test_toy_setting.py``). ``HoverPolicy`` is a heuristic for it:
 fly to the user at full speed, hover there; the shell's projection turns the UAV back to
 qF in time.
