@@ -19,6 +19,7 @@ from typing import Any, NoReturn
 from gymnasium.envs.registration import registry
 
 from ris_uav_env.records import USER_ERRORS, one_line
+from ris_uav_env.registry import did_you_mean
 
 # Each module defines ``configure(parser)`` (cheap: no heavy imports) and ``run(args) -> int``.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -60,14 +61,22 @@ IMPORT_NAMES = {"pyyaml": "yaml"}
 """Install names whose import name is not the install name with - read as _."""
 
 
+INVALID_CHOICE = re.compile(r"invalid choice: '(?P<value>[^']*)' \(choose from (?P<choices>.*)\)$")
+"""argparse's words for a value none of the choices (a command, ``--algo``), which get a close match."""
+
+
 class _OneLineParser(argparse.ArgumentParser):
-    """Argument errors as one line, ``ris-uav COMMAND: error: ...``, exit status 2; no
-    abbreviated options (``--timestep`` is not ``--timesteps``)."""
+    """Argument errors as one line, ``ris-uav COMMAND: error: ...``, exit status 2, a value
+    none of the choices with the close one (``did you mean 'train'?``); no abbreviated options
+    (``--timestep`` is not ``--timesteps``)."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         super().__init__(*args, allow_abbrev=False, **kwargs)
 
     def error(self, message: str) -> NoReturn:
+        found = INVALID_CHOICE.search(message)
+        if found is not None:
+            message += did_you_mean(found["value"], re.findall(r"'([^']*)'", found["choices"]))
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 

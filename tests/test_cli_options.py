@@ -113,3 +113,23 @@ def test_the_jax_backend_prints_its_rounding(tmp_path, capsys, monkeypatch):
     with pytest.raises(StopError):
         main([*argv, "--params", "n_steps=100", "n_minibatches=4", "--out", str(tmp_path / "run")])
     assert "--timesteps 1000 rounded down to 800 = 1 rollout of n_steps x n_envs = 100 x 8" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("argv", "prefix", "message"),
+    [
+        (["trian"], "ris-uav", "invalid choice: 'trian' (choose from 'train', "),
+        (
+            ["train", "--algo", "ppp"],
+            "ris-uav train",
+            "argument --algo: invalid choice: 'ppp' (choose from 'ppo', 'sac')",
+        ),
+    ],
+)
+def test_a_bad_choice_gets_its_close_match(argv, prefix, message, capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith(f"{prefix}: error: ") and message in line, line
+    assert line.endswith(f"(did you mean {'train' if argv == ['trian'] else 'ppo'!r}?) (see --help)"), line
