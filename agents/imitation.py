@@ -89,6 +89,7 @@ from baselines.settings import (
     register_family,
     setting_of,
 )
+from ris_uav_env import plugins
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import TRAINING, check_training_seeds
@@ -179,12 +180,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """DAgger from the setting's expert family, with that family's options."""
-
     env_kwargs = parse_env_kwargs(args.env_kwargs)
+    # A bad env argument fails first, in the env's own line (then the kwargs pick the setting).
+    gym.make(plugins.check_env_id(args.env), **env_kwargs).close()
     setting = setting_of(args.env, env_kwargs)
     family = family_for(setting, "expert")
     chosen = family_arguments(args, family_options("expert"), family.name, f"{args.env} ({setting.name})")
-    gym.make(setting.env_id, **env_kwargs).close()  # a bad env argument fails here, in one line
     return int(family.run(chosen, setting, env_kwargs) or 0)
 
 
