@@ -148,7 +148,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.animate``: the same as ``ris-uav animate``."""
-
     return run_standalone("animate", argv)
 
 

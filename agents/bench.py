@@ -393,7 +393,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.bench``: the same as ``ris-uav bench``."""
-
     return run_standalone("bench", argv)
 
 

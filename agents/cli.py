@@ -82,7 +82,6 @@ class _OneLineParser(argparse.ArgumentParser):
 
 def package_ids() -> list[str]:
     """The Gymnasium ids this package registers (importing ``ris_uav_env`` registers them)."""
-
     return [i for i, spec in registry.items() if str(spec.entry_point).startswith("ris_uav_env")]
 
 
@@ -90,7 +89,6 @@ def package_ids() -> list[str]:
 def package_extras() -> dict[str, list[str]]:
     """Import name -> the optional extras of pyproject.toml that install it, in their order there
     (read from the installed metadata: the one list is pyproject.toml's)."""
-
     try:
         requirements = metadata.requires("ris-uav-env") or []
     except metadata.PackageNotFoundError:

@@ -32,7 +32,6 @@ TARGETS = (0.95, 0.99)
 def sca_rates(seeds: list[int], env_kwargs: dict[str, Any], cache: Path) -> dict[int, float]:
     """SCA's R-bar for each seed, from ``cache`` where present; the rest are solved and added.
     The curves pick runs and hyperparameters (``ris-uav sweep``): never on test seeds."""
-
     check_not_test(seeds, "learning curves (choosing a run or hyperparameters)")
 
     key = json.dumps(env_kwargs, sort_keys=True)
@@ -63,7 +62,6 @@ def first_reaching(ratio: list[float], values: list[float], target: float) -> fl
 
 def curve(run: Path, cache: Path) -> dict[str, Any]:
     """The learning-curve record of one run directory."""
-
     evaluations = json.loads((run / "evaluations.json").read_text())
     meta = read_record(run / "best_model.zip")["metadata"]
     sca = sca_rates(evaluations["seeds"], meta.get("env_kwargs", {}), cache)

@@ -387,7 +387,6 @@ def _run_variant(
     """Policies on a realistic-RIS variant (``phase_bits`` or ``csi_error``) against that
     variant's baselines, scored under its phase model; ratio to the best of the setting's
     reference baselines on each draw."""
-
     if set(env_kwargs) - {"phase_bits", "csi_error", "T"}:
         raise ValueError(f"env_kwargs {env_kwargs}: the variant evaluation takes phase_bits or csi_error, and T")
     if args.episodes < 2:
@@ -514,7 +513,6 @@ def fly_schedule(
     """Fly ``policy`` (deterministic) on every seed at once in the native vector env of
     ``env_id``; the last step's info (objective, trajectory, schedule, user_rates as arrays
     over the seeds) and the wall time, s."""
-
     variant = gym.spec(env_id).kwargs["variant"]
     envs = RisUavVectorEnv(num_envs=len(seeds), variant=variant, **env_kwargs)
     flight = fly_vector(policy, envs, seed=list(seeds))
@@ -524,7 +522,6 @@ def fly_schedule(
 def solve_draw(env_id: str, env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
     """The setting's baselines (``baselines.settings``) and the upper bound on the draw of
     ``seed`` (picklable for joblib)."""
-
     from baselines.composition import flight_of
     from baselines.multiuser import upper_bound
 
@@ -649,7 +646,6 @@ def _run_schedule(
     args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
 ) -> int:
     """Policies of a move+schedule setting against its baselines (max-min rate)."""
-
     if args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs}: must be >= 1")
     seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
@@ -688,7 +684,6 @@ TRAINING_ENVS = ("RisUav-v0", "ris_uav_env:RisUav-v0")
 def fly_energy(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], list[Any]]:
     """Fly the policy at ``path`` on ``seeds``: its env kwargs (checked to be the energy
     objective at ``scenario.T``) and the flown trajectories (N, 2) in m."""
-
     policy = load_policy(path)
     env_id = policy.metadata.get("env_id")
     kwargs = dict(policy.metadata.get("env_kwargs", {}))
@@ -838,7 +833,6 @@ def _run_moving(
     MPC at each ``--speeds`` (the setting's env with ``user_speed`` set to each; at speed 0 the
     users are held still in an env of the setting's speed, so the observation keeps its user
     entries, and the open loop is SCA / BCD-SCA of the fixed users)."""
-
     from baselines import mobility
 
     if len(policies) != 1:
@@ -950,7 +944,6 @@ for _family in (
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.evaluate``: the same as ``ris-uav evaluate``."""
-
     return run_standalone("evaluate", argv)
 
 

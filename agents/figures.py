@@ -152,7 +152,6 @@ def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], 
 
 def _run_variants(args: argparse.Namespace, setting: Any) -> int:
     """The realistic-RIS figures of the sweep with the policies added."""
-
     if len(args.name) != len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
     sweep = read_sweep(args.sweep)
@@ -581,7 +580,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.figures``: the same as ``ris-uav figures``."""
-
     return run_standalone("figures", argv)
 
 

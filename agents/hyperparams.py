@@ -126,7 +126,6 @@ def _fits(value: Any, annotation: Any) -> bool:
     """Whether ``value``, a Python literal from a yml or ``--params``, has the type ``annotation``
     of a constructor argument. Callables and classes (a schedule, an action noise) cannot be
     written as literals, so nothing fits them."""
-
     if annotation is inspect.Parameter.empty or annotation is Any:
         return True
     origin = typing.get_origin(annotation)
@@ -156,7 +155,6 @@ def _fits(value: Any, annotation: Any) -> bool:
 
 def _describe(annotation: Any) -> str:
     """``float | Callable`` -> "a finite number": the literals that fit ``annotation``."""
-
     origin = typing.get_origin(annotation)
     if origin is typing.Union or origin is types.UnionType:
         words = [_describe(a) for a in typing.get_args(annotation)]
@@ -178,7 +176,6 @@ def check_params(algo_cls: type, params: dict[str, Any], where: dict[str, str]) 
     Raises:
         ValueError: one line naming the first bad entry and where it came from.
     """
-
     signature = inspect.signature(algo_cls.__init__).parameters
     accepted = [k for k in signature if k != "self" and k not in SET_BY_TRAIN] + list(RUN_KEYS)
     for key, value in params.items():

@@ -502,7 +502,6 @@ def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
         ValueError: one line, when the zip is refused (``agents.policy.read_model``) or has no
             observation statistics.
     """
-
     model_zip = read_model(path, training=True)
     record = model_zip.record
     if not record["norm_obs"]:
@@ -517,7 +516,6 @@ def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
 def check_from_model(path: Path, env_id: str) -> None:
     """``--from-model`` is a PPO clone of ``ris-uav imitate`` on ``env_id``, read without running
     anything from it; ``ValueError``, one line, otherwise (a foreign or corrupt zip)."""
-
     if not path.is_file():
         raise ValueError(f"--from-model {path}: no such model file")
     metadata = read_model(path, training=True).record.get("metadata", {})
@@ -549,7 +547,6 @@ def expert_design(
     """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,) and its
     min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order, refined by BCD-SCA's
     binary step where ``refined`` (``baselines.multiuser.refined_ordered_heuristic``)."""
-
     from baselines.multiuser import Flight, draw, ordered_heuristic, refined_ordered_heuristic, sweep_order
 
     env = gym.make(env_id, **env_kwargs).unwrapped
@@ -586,7 +583,6 @@ def rollout(
     std ``noise`` on the moves); the visited observations and the expert's labels there (rows
     n K + i: slot n + 1 of draw i), the min rate of each flight, and the flights (trajectories
     (K, N, 2) m, schedules (K, N))."""
-
     envs = RisUavVectorEnv(num_envs=len(seeds), variant=gym.spec(env_id).kwargs["variant"], **env_kwargs)
     obs, _ = envs.reset(seed=list(seeds))
     seen, labels = [], []
@@ -612,7 +608,6 @@ def hindsight_schedules(
     their schedules lose the rest (``results/multiuser/stages/README.md``), so where the
     schedule is wrong these labels say how to mend it without asking the policy to fly the
     expert's exact timing."""
-
     from baselines.multiuser import Flight, draw, improve_schedule
 
     env = gym.make(env_id, **env_kwargs).unwrapped
@@ -776,7 +771,6 @@ def _init_record(path: Path, env_id: str, T: float) -> dict[str, Any]:
     """The packed record of the clone ``--init-from`` continues, checked to be one of this
     command's at flight time ``T``, and the zip readable without unpickling anything
     (``agents.policy.read_model``), before the expert designs take their minutes."""
-
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such model file")
     record = read_model(path, training=True).record
@@ -805,7 +799,6 @@ for _family in (
 
 def main(argv: list[str] | None = None) -> int:
     """The same as ``ris-uav imitate``."""
-
     return run_standalone("imitate", argv)
 
 

@@ -86,14 +86,12 @@ def init_worker() -> None:
 @functools.cache
 def _loaded(model: str) -> tuple[Any, dict[str, Any]]:
     """The policy of ``model`` and its env kwargs, loaded once per process."""
-
     policy = load_policy(model)
     return policy, dict(policy.metadata.get("env_kwargs", {}))
 
 
 def _methods(model: str, sca_options: dict[str, Any]) -> list[Any]:
     """The setting's baselines (``baselines.settings``: JT&PB, HT/PB) and the policy."""
-
     policy, env_kwargs = _loaded(model)
     baselines = setting_of(ENV_ID, env_kwargs).baselines(env_kwargs, sca_options)
     return [*baselines, PolicyMethod(policy, LEARNED, env_id=ENV_ID, env_kwargs=env_kwargs)]
@@ -104,7 +102,6 @@ def landmarks(scenario: Any, channel: Any) -> dict[str, Any]:
     better one p (higher hover rate, eq. 13 with the optimal phases): its route
     ``|q0 - p| + |p - qF|`` (m), the longest flight ``N D`` (m), and its distance from the
     q0-qF segment (m)."""
-
     A, B = gains(scenario, channel)
     r_G = float(hover_rate(scenario, A, B, scenario.w_G))
     r_R = float(hover_rate(scenario, A, B, scenario.w_R))
@@ -142,7 +139,6 @@ def _instance_task(
     model: str, sca_options: dict[str, Any], seed: int
 ) -> tuple[dict[str, Any], dict[str, NDArray[np.float64]]]:
     """One held-out instance: its geometry, the three methods' R-bar and times, the bound."""
-
     scenario, channel = draw_instance(seed, **_loaded(model)[1])
     methods = _methods(model, sca_options)
     results, bound = compare_with_bound(scenario, channel, methods)
@@ -175,7 +171,6 @@ def _instance_task(
 
 def _paper_task(model: str, sca_options: dict[str, Any], T: int, seed: int) -> dict[str, Any]:
     """One paper-scenario draw: JT&PB and the generalist pinned to ``Scenario(T=T)``."""
-
     scenario = Scenario(T=float(T))
     channel, _ = draw_flight(scenario, seed)
     methods = [m for m in _methods(model, sca_options) if m.name != HEURISTIC]
@@ -193,7 +188,6 @@ def _paper_task(model: str, sca_options: dict[str, Any], T: int, seed: int) -> d
 
 def _pinned(seeds: list[int], env_kwargs: dict[str, Any]) -> tuple[list[Any], list[dict[str, Any]]]:
     """The (scenario, channel) of every seed and the reset options that pin them."""
-
     instances = [draw_instance(seed, **env_kwargs) for seed in seeds]
     options = [
         {"scenario": {name: getattr(sc, name) for name in PINNABLE}, "channel": channel} for sc, channel in instances
@@ -203,14 +197,12 @@ def _pinned(seeds: list[int], env_kwargs: dict[str, Any]) -> tuple[list[Any], li
 
 def _score(instances: list[Any], trajectories: list[NDArray[np.float64]]) -> NDArray[np.float64]:
     """R-bar (eq. 8, bps/Hz) of each instance's trajectory."""
-
     return np.array([average_rate(sc, ch, q) for (sc, ch), q in zip(instances, trajectories, strict=True)])
 
 
 def fly_expert(seeds: list[int], env_kwargs: dict[str, Any]) -> NDArray[np.float64]:
     """R-bar (bps/Hz) per instance of the generalist's teacher, ``agents.imitation.HoverExpert``,
     flown like the generalist in ``RisUavRandomVectorEnv.fly``."""
-
     instances, options = _pinned(seeds, env_kwargs)
     envs = RisUavRandomVectorEnv(num_envs=len(seeds), **env_kwargs)
     envs.reset(options=options)
@@ -226,7 +218,6 @@ def fly_pinned_batch(policy: Any, seeds: list[int], env_kwargs: dict[str, Any], 
     reset and flight (s) of the median repeat, with its parts in the reset and in the
     policy's calls (normalisation and network, s), every repeat's time, and the time of
     building the env (s)."""
-
     instances, options = _pinned(seeds, env_kwargs)
     began = time.perf_counter()
     envs = RisUavRandomVectorEnv(num_envs=len(seeds), **env_kwargs)

@@ -689,7 +689,6 @@ def check_jax_arguments(args: argparse.Namespace, defaults: dict[str, Any]) -> N
 def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
     """Train, save ``policy.npz``, score it on ``--eval-episodes`` validation draws in the NumPy env;
     ``defaults`` are ``ris-uav train``'s (the options that differ from them are refused)."""
-
     check_jax_arguments(args, defaults)
     overrides = parse_env_kwargs(args.params, "--params")
     for option, value in (("--timesteps", args.timesteps), ("--n-envs", args.n_envs)):

@@ -202,7 +202,6 @@ def _policy_class(path: Path, data: dict[str, Any], algo: str) -> None:
 
 def _box(path: Path, data: dict[str, Any], key: str) -> Any:
     """The ``Box`` of ``data[key]`` from the shape, dtype and bounds SB3 writes as text beside the pickled space."""
-
     entry = data.get(key)
     if not isinstance(entry, dict) or entry.get(":type:") != "<class 'gymnasium.spaces.box.Box'>":
         raise ValueError(f"{path}: {DATA_MEMBER}'s {key} is no gymnasium Box")
@@ -520,7 +519,6 @@ def _cached_policy(path: str) -> Policy:
 def generalist_method(path: str, name: str) -> Any:
     """A ``baselines.compare.PolicyMethod`` flying the ``RisUavRandom-v0`` policy at ``path``
     (loaded once per process) on pinned instances: a picklable factory for sweeps."""
-
     policy = _cached_policy(path)
     env_kwargs = policy.metadata.get("env_kwargs", {})
     return PolicyMethod(policy, name, env_id="RisUavRandom-v0", env_kwargs=env_kwargs)

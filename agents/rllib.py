@@ -39,7 +39,6 @@ def env_creator(env_config: dict[str, Any]) -> gym.Env[Any, Any] | gym.vector.Ve
     RLlib samples unclipped Gaussian actions; the envs clip out-of-bound actions to the Box
     themselves (Gymnasium's convention), so no wrapper is needed.
     """
-
     kwargs = dict(env_config)
     num_envs = kwargs.pop("num_envs", None)
     if num_envs is None:
@@ -100,7 +99,6 @@ def train_ppo_example(
 
     Needs a connected Ray (``ray.init(...)``) with ``num_env_runners`` + 1 CPUs.
     """
-
     n_slots = make_scenario(None, {"T": T}).N
     config = ppo_config(
         {"T": T}, num_env_runners=num_env_runners, num_envs_per_env_runner=num_envs_per_env_runner, seed=seed

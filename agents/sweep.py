@@ -217,7 +217,6 @@ def drop_incomplete_checkpoints(run_dir: Path, kinds: set[str]) -> list[int]:
 
 def train_args(argv: list[str]) -> argparse.Namespace:
     """The ``ris-uav train`` options of ``argv`` (as ``train_argv`` wrote them)."""
-
     parser = argparse.ArgumentParser()
     train.configure(parser)
     return parser.parse_args(argv)
@@ -227,7 +226,6 @@ def check_trials(specs: list[dict[str, Any]]) -> None:
     """Every run's inputs, as ``ris-uav train`` checks them (``--params`` against the algorithm's
     constructor, the yml, the env), before any run trains or any folder is made: a bad value
     fails the sweep at once with one line, not after the runs before it."""
-
     built: set[tuple[str, ...]] = set()
     for spec in specs:
         args = train_args(spec["argv"])
@@ -241,7 +239,6 @@ def check_trials(specs: list[dict[str, Any]]) -> None:
 
 def checkpoint_kinds(argv: list[str]) -> set[str]:
     """The files every checkpoint of the ``ris-uav train`` run of ``argv`` has."""
-
     args = train_args(argv)
     setup = train.prepare(args)
     kinds = {"model"}
@@ -255,7 +252,6 @@ def checkpoint_kinds(argv: list[str]) -> set[str]:
 def run_trial(argv: list[str], run_dir: Path, timesteps: int | None) -> dict[str, Any]:
     """Train one run (``agents.train`` with ``argv``), resuming from its latest checkpoint, and
     record in ``run_dir/attempts.json`` the step each attempt started from."""
-
     if _finished(run_dir, timesteps):
         return {"run_dir": str(run_dir), "skipped": True}
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -328,7 +324,6 @@ def final_scores(run_dir: Path, cache: Path) -> dict[str, Any]:
     one ``RisUavVectorEnv``: its R-bar / SCA's on each seed (SCA cached in ``cache``), with the
     run's steps and wall time. The final model, not the last evaluation during training, because
     a run resumed from a checkpoint evaluates on a schedule shifted from the end."""
-
     seeds = json.loads((run_dir / "evaluations.json").read_text())["seeds"]
     policy = load_policy(run_dir / "model.zip")
     env_kwargs = dict(policy.metadata.get("env_kwargs", {}))
@@ -349,7 +344,6 @@ def final_scores(run_dir: Path, cache: Path) -> dict[str, Any]:
 def summarise(trials: list[dict[str, Any]], finals: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One row per configuration: the final model's learned/SCA ratio across its seeds (mean, 95%
     CI half-width of the t distribution, min, max) and the mean training wall time."""
-
     rows = []
     for tag in dict.fromkeys(t["tag"] for t in trials):
         mine = [f for t, f in zip(trials, finals, strict=True) if t["tag"] == tag]
@@ -429,7 +423,6 @@ def plot(path: Path, trials: list[dict[str, Any]], curves: list[dict[str, Any]])
 
 
 def run(args: argparse.Namespace) -> int:
-
     seeds = parse_seeds(args.seeds)
     fixed, swept = parse_grid(args.params)
     parse_env_kwargs(args.env_kwargs)  # a malformed KEY=VALUE fails before any training
@@ -484,7 +477,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.sweep``: the same as ``ris-uav sweep``."""
-
     return run_standalone("sweep", argv)
 
 

@@ -188,7 +188,6 @@ def init_record(path: Path, algo: str) -> dict[str, Any]:
     Raises:
         ValueError: one line, when ``path`` is no model zip of ``ris-uav train`` or of another algo.
     """
-
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such file")
     # The whole zip read (safely) before the run claims its folder: a refused one leaves nothing.
@@ -211,7 +210,6 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
     Raises:
         ValueError: one line, when the two policies differ in shape (another net_arch, say).
     """
-
     # Read without unpickling anything from the zip: its weights only (agents.policy.read_model).
     init = read_model(path)
     try:
@@ -414,7 +412,6 @@ def trained_steps(out: Path) -> int | None:
     Raises:
         ValueError: when ``model.zip`` is there but says no step count (so it could be lost).
     """
-
     path = out / "model.zip"
     if not path.is_file():
         return None
@@ -500,7 +497,6 @@ def remove_temp_files(out: Path) -> None:
 def _remove_new(out: Path, before: set[Path], created: bool) -> None:
     """Remove what a run that failed before its first checkpoint added to ``out`` (and ``out``
     itself where the run created it): it leaves no claim on the folder behind."""
-
     for path in set(out.iterdir()) - before:
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path)
@@ -713,7 +709,6 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
         self._last_time = time.monotonic()
 
     def save(self) -> Path:
-
         steps = self.num_timesteps
         self.folder.mkdir(parents=True, exist_ok=True)
         vec_normalize = self.model.get_vec_normalize_env()
@@ -848,7 +843,6 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.train``: the same as ``ris-uav train``."""
-
     return run_standalone("train", argv)
 
 

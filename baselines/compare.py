@@ -112,7 +112,6 @@ class HeuristicMethod:
     phase_mode: str = "optimal"
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
-
         return heuristic.trajectory(scenario)
 
 
@@ -179,7 +178,6 @@ class PolicyMethod:
         env_kwargs: dict[str, Any] | None = None,
         phase_mode: str = "optimal",
     ) -> None:
-
         if not callable(getattr(policy, "predict", None)):
             raise ValueError(f"policy {policy!r} has no predict(obs, deterministic=...) method")
         if env_id not in registry:
@@ -193,7 +191,6 @@ class PolicyMethod:
         self.env_kwargs = dict(env_kwargs or {})
 
     def _env_and_options(self, scenario: Scenario, channel: Channel) -> tuple[Any, dict[str, Any]]:
-
         env = gym.make(self.env_id, phase_mode=self.phase_mode, **self.env_kwargs).unwrapped
         if not env.sampler.pinnable and env.sampler.base != scenario:
             # A variant of one fixed instance (``RisUav-v0``) flies the given scenario itself.
@@ -278,7 +275,6 @@ def compare_with_bound(
 ) -> tuple[dict[str, MethodResult], float]:
     """``compare`` plus ``baselines.bounds.upper_bound``: no feasible trajectory beats the
     bound with any phases, so ``rate / bound`` certifies how close a method is to optimal."""
-
     return compare(scenario, channel, methods, theta), upper_bound(scenario, channel)
 
 

@@ -212,7 +212,6 @@ def draw_task(
 
 
 def _stats(values: list[float]) -> dict[str, float]:
-
     x = np.asarray(values, dtype=float)
     return {"mean": float(x.mean()), "ci95": t_half_width(x), "min": float(x.min()), "max": float(x.max())}
 

@@ -38,7 +38,6 @@ from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-
     parser.add_argument("--draws", type=int, default=20, help="drawn instances (default 20)")
     parser.add_argument("--first", type=int, default=0, help="index of the first draw in the range (default 0)")
     add_seed_range_argument(parser)
@@ -49,7 +48,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def score_draw(env: Any, methods: list[Any], seed: int) -> dict[str, Any]:
     """The instance of ``env.reset(seed=seed)`` and every method's R-bar (bps/Hz) and time (s) on
     it, with the upper bound."""
-
     env.reset(seed=seed)
     u = env.unwrapped
     sc = u.scenario

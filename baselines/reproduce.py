@@ -66,7 +66,6 @@ def _task(T: int, seed: int, phase_draws: int, extra: Callable[[], Any] | None =
     ``draw_flight`` first, then draws of ``default_rng((seed, PHASE_STREAM))``), shared by
     both methods: the same flights with the phase lottery averaged out.
     """
-
     sc = Scenario(T=float(T))
     # A worker solves many draws of each scenario: the compiled DPP problem pays off (sca_scaling.md).
     methods = paper_methods(dpp=True)
@@ -95,7 +94,6 @@ def _task(T: int, seed: int, phase_draws: int, extra: Callable[[], Any] | None =
 
 
 def _summary(records: list[dict[str, Any]], Ts: list[int]) -> dict[int, dict[str, dict[str, float]]]:
-
     out: dict[int, dict[str, dict[str, float]]] = {}
     for T in Ts:
         rows = [r for r in records if r["T"] == T]
@@ -207,7 +205,6 @@ def ordering_note(checks: dict[str, Any], draws: int) -> str:
 
 def _median_draw(seeds: list[int]) -> int:
     """The seed whose direct-link fading |h_tilde| is the median of ``seeds``: a typical draw."""
-
     sc = Scenario(T=float(FIG2_T))
     strength = [abs(draw_flight(sc, seed)[0].h_tilde) for seed in seeds]
     return seeds[int(np.argsort(strength)[len(seeds) // 2])]

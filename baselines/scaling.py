@@ -71,7 +71,6 @@ def _median(rows: list[dict[str, Any]], key: str) -> float:
 
 
 def _fit(Ns: list[int], values: list[float]) -> float:
-
     slope, _ = np.polyfit(np.log(Ns), np.log(values), 1)
     return float(slope)
 

@@ -44,7 +44,7 @@ from baselines.compare import EnergyMethod, FlightMethod, HeuristicMethod, ScaMe
 from baselines.variants import CSI_HEURISTIC, GENIE, HEURISTIC, ON_ESTIMATE, QUANT_AWARE, QUANTISE_AFTER
 from ris_uav_env import plugins
 from ris_uav_env.objectives import OBJECTIVES
-from ris_uav_env.phases import PHASE_ARGUMENTS, make_phase_model
+from ris_uav_env.phases import PHASE_ARGUMENTS, PHASE_MODELS, make_phase_model
 from ris_uav_env.registry import did_you_mean
 from ris_uav_env.variants import get_variant
 
@@ -86,14 +86,12 @@ class Setting:
 
 
 def _paper_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
-
     return [ScaMethod(options=dict(options)), HeuristicMethod("HT/PB", "optimal")]
 
 
 def _bits_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """The continuous SCA trajectory flown with b-bit phases, the quantisation-aware SCA
     (``baselines.discrete``) and the heuristic, all scored with the b-bit phases."""
-
     bits = int(env_kwargs["phase_bits"])
     mode = _phase_model(env_kwargs).name
     return [
@@ -107,7 +105,6 @@ def _csi_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) ->
     """SCA designed on the flight's estimate, the perfect-CSI JT&PB (a genie, a reference
     only) and HT/PB with the estimated phases; ``compare`` hands each the estimate or the
     true channel by its phase model."""
-
     mode = _phase_model(env_kwargs).name
     return [
         ScaMethod(ON_ESTIMATE, mode, options={"dpp": True, **options}),
@@ -118,7 +115,6 @@ def _csi_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) ->
 
 def _energy_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """Dinkelbach-SCA (``baselines.energy.dinkelbach_sca``) and the fly-hover-fly heuristic."""
-
     return [EnergyMethod(options=dict(options)), EnergyMethod("fly-hover-fly", solver="hover")]
 
 
@@ -137,12 +133,10 @@ def _composed_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any
 
 def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """BCD-SCA and the cyclic hover heuristic of ``baselines.multiuser``."""
-
     return [FlightMethod("BCD-SCA", "bcd_sca"), FlightMethod("heuristic", "hover_heuristic")]
 
 
 def _phase_model(env_kwargs: Mapping[str, Any]) -> Any:
-
     return make_phase_model(**{k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS})
 
 
@@ -163,7 +157,6 @@ class Part:
 
 
 def _variant_of(env_id: str) -> Any:
-
     spec = registry.get(env_id)
     name = spec.kwargs.get("variant") if spec is not None else None
     return get_variant(name) if name is not None else None
@@ -182,6 +175,17 @@ def _phase_part(env_id: str, kwargs: Mapping[str, Any]) -> str:
     return str(getattr(mode, "name", mode))
 
 
+def _phase_examples() -> dict[str, dict[str, Any]]:
+    """Every registered phase mode (``PHASE_MODELS``), and the realistic-RIS models of the kwargs."""
+    modes: dict[str, dict[str, Any]] = {name: {"phase_mode": name} for name in PHASE_MODELS}
+    return {
+        **modes,
+        "bits": {"phase_bits": 1},
+        "csi": {"csi_error": 0.1},
+        "bits+csi": {"phase_bits": 1, "csi_error": 0.1},
+    }
+
+
 def _objective_part(env_id: str, kwargs: Mapping[str, Any]) -> str:
     goal = kwargs.get("objective")
     if goal is None:
@@ -191,7 +195,6 @@ def _objective_part(env_id: str, kwargs: Mapping[str, Any]) -> str:
 
 
 def _objective_examples() -> dict[str, dict[str, Any]]:
-
     return {name: {"objective": name} for name in OBJECTIVES}
 
 
@@ -208,18 +211,7 @@ def register_part(part: Part) -> Part:
 
 
 for _part in (
-    Part(
-        "phase",
-        _phase_part,
-        lambda: {
-            "optimal": {},
-            "random": {"phase_mode": "random"},
-            "zero": {"phase_mode": "zero"},
-            "bits": {"phase_bits": 1},
-            "csi": {"csi_error": 0.1},
-            "bits+csi": {"phase_bits": 1, "csi_error": 0.1},
-        },
-    ),
+    Part("phase", _phase_part, _phase_examples),
     Part("objective", _objective_part, _objective_examples),
     Part(
         "motion",

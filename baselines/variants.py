@@ -135,7 +135,6 @@ def _bits_task(T: int, seed: int, bits: tuple[int, ...]) -> dict[str, Any]:
 
 def _csi_task(T: int, seed: int, eps_values: tuple[float, ...], refresh: str = "flight") -> dict[str, Any]:
     """One draw: every CSI method at every eps (estimates refreshed per ``refresh``), and the bound."""
-
     sc = Scenario(T=float(T))
     channel, _ = draw_flight(sc, seed)
     genie = ScaMethod(GENIE, options={"dpp": True})
@@ -156,7 +155,6 @@ def _csi_task(T: int, seed: int, eps_values: tuple[float, ...], refresh: str = "
 
 
 def _stats(values: list[float]) -> dict[str, float]:
-
     x = np.asarray(values, dtype=float)
     return {"mean": float(x.mean()), "ci95": t_half_width(x), "min": float(x.min()), "max": float(x.max())}
 
@@ -426,7 +424,6 @@ def bench(out: Path, command: str, seconds: float, repeats: int, bits: tuple[int
     """Single-env steps/s against CartPole-v1 and native vector throughput at 1024 envs for
     the b-bit envs (optimal rule, M = 90) and the CSI env (eps = 0.1, one estimate per flight
     and one per slot), in one run."""
-
     settings = {"seconds": seconds, "repeats": repeats, "sizes": [1024]}
     cases = {f"phase_bits={b}": {"phase_bits": b} for b in bits}
     cases["csi_error=0.1"] = {"csi_error": 0.1}

@@ -87,7 +87,6 @@ def _single_steps(env: Any, actions: list[Any], steps: int) -> Timing:
 def bench_single(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[str, Any]:
     """Steps/s of ``env_id`` (unwrapped, with ``settings["env_kwargs"]``) and of CartPole-v1,
     each measurement taking about ``settings["seconds"]``, best of ``settings["repeats"]``."""
-
     ours = gym.make(env_id, **settings.get("env_kwargs", {})).unwrapped
     cartpole = gym.make("CartPole-v1").unwrapped
     rng = np.random.default_rng(0)
@@ -137,7 +136,6 @@ def _native_flights(env: Any, actions: Any, seconds: float) -> tuple[int, Timing
 def bench_vector(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[str, Any]:
     """Env-steps/s of the native vector env of ``env_id`` at each of ``settings["sizes"]``,
     against ``CartPoleVectorEnv`` and ``SyncVectorEnv`` of the single env."""
-
     env_kwargs = settings.get("env_kwargs", {})
 
     rows = []
@@ -195,7 +193,6 @@ def bench_vector(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[st
 # ------------------------------------------------------------------- profile
 def _hot_path_parts(env: Any, actions: Any) -> dict[str, Callable[[], Any]]:
     """The calls of one vector env step, on the env's current state (lockstep envs)."""
-
     sc = env.scenario
     K = env.num_envs
     a, _ = clip_action(actions, batch_shape=(K,))
@@ -217,7 +214,6 @@ def _hot_path_parts(env: Any, actions: Any) -> dict[str, Callable[[], Any]]:
 def profile_hot_path(sizes: list[int], seconds: float) -> dict[str, Any]:
     """Per-call cost of each part of ``RisUavVectorEnv.step`` (``RisUav-v0``) and of a reset,
     in microseconds, at the state after a few random steps, in the order ``step`` calls them."""
-
     rows = []
     for K in sizes:
         env = RisUavVectorEnv(num_envs=K)
@@ -255,7 +251,6 @@ def profile_hot_path(sizes: list[int], seconds: float) -> dict[str, Any]:
 
 def cprofile_flight(num_envs: int) -> str:
     """cProfile of ``RisUavVectorEnv`` over two flights (with their autoresets), by own time."""
-
     env = RisUavVectorEnv(num_envs=num_envs)
     env.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (ACTION_BANK, num_envs, 2)).astype(np.float32)

@@ -408,7 +408,6 @@ class _UsersNow:
     users: its constant entries, the users' rates at a position (eq. 13) and S."""
 
     def __init__(self, scenario: Any, users: Any, A: Any, B: Any, gains: Any, S: Any, batch: bool) -> None:
-
         self.gains = gains
         self.S = S
         self.batch = batch  # False: one flight on Python floats, observed through ``observed_shares``

@@ -185,7 +185,6 @@ def _read(path: Path, what: str) -> dict[str, Any]:
 
 
 def ee_vs_T(args: argparse.Namespace) -> int:
-
     from baselines.energy.scores import DINKELBACH
 
     if not args.scores:
@@ -321,7 +320,6 @@ def _pareto(sc: Any, channel: Any, q_best: Any, best: float, prices: list[float]
 
 
 def one_draw(args: argparse.Namespace) -> int:
-
     from baselines import energy
     from baselines.energy.scores import DINKELBACH, METHOD_NAMES
 

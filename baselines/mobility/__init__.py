@@ -269,7 +269,6 @@ def _better_start(
     several: ``multiuser.hover_heuristic`` on their current positions), whichever the predicted
     links score higher (what each user received counted). The refinement is local, so a warm
     start alone stays by the first plan's hover point after the user has left it."""
-
     sc = flight.scenario
     if flight.U == 1:
         point = _best_point(sc, flight, 0, 0)

@@ -45,7 +45,6 @@ four-user flight's MPC under 5 minutes at N = 740 (``results/mobility/timing.md`
 def draw(env_id: str, env_kwargs: dict[str, Any], speed: float, seed: int) -> tuple[Any, ...]:
     """The scenario, channel(s) and user path (N, 2) or (N, U, 2) in m of ``reset(seed)`` of
     ``env_id`` made with ``env_kwargs`` and users at ``speed`` (m/s)."""
-
     env = gym.make(env_id, **{**env_kwargs, "user_speed": speed})
     env.reset(seed=seed)
     u: Any = env.unwrapped
@@ -53,7 +52,6 @@ def draw(env_id: str, env_kwargs: dict[str, Any], speed: float, seed: int) -> tu
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-
     parser.add_argument("--speeds", type=float, nargs="+", default=list(SPEEDS), help="user speeds, m/s")
     parser.add_argument("--draws", type=int, default=10, help="draws per speed (default 10)")
     add_seed_range_argument(parser)
@@ -65,7 +63,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-
     env_id, env_kwargs = args.env, dict(args.env_kwargs)
     if min(args.speeds) < 0:
         raise ValueError(f"--speeds {' '.join(map(str, args.speeds))}: a speed is >= 0 m/s")
@@ -135,7 +132,6 @@ def run(args: argparse.Namespace) -> int:
 
 def read_sweeps(paths: list[Path]) -> dict[str, Any]:
     """The rows of several ``sweep.json`` files of one T as one record (T, the draw counts)."""
-
     records = [json.loads(Path(p).read_text()) for p in paths]
     if len({r["T"] for r in records}) != 1:
         raise ValueError(f"--sweep: the files have different T ({sorted({r['T'] for r in records})})")

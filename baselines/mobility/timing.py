@@ -28,7 +28,6 @@ from ris_uav_env.seeds import validation_seeds
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-
     add_overwrite_argument(parser)
     parser.add_argument("--k", type=int, nargs="+", default=[20, 10, 8], help="MPC re-plan periods to time at N = 740")
     parser.add_argument("--sweep", type=Path, nargs="+", required=True, help="sweep.json files whose times to table")
@@ -36,7 +35,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-
     md_path = Path(args.out)
     json_path = md_path.with_suffix(".json")
     claim_outputs([md_path, json_path], overwrite=args.overwrite)
@@ -94,7 +92,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m baselines.mobility.timing``."""
-
     return standalone("python -m baselines.mobility.timing", configure, run, argv, __doc__)
 
 

@@ -47,7 +47,6 @@ METHODS: tuple[str, ...] = ("BCD-SCA", "heuristic", "upper bound")
 def draw_task(T: float, seed: int, keep_paths: bool, env_id: str = "RisUavMultiUser-v0") -> dict[str, Any]:
     """One draw of ``env_id`` at one T: its users' layout (m), the setting's baselines
     (``baselines.settings``: BCD-SCA, the heuristic) and the bound (rates in bps/Hz, times in s)."""
-
     from baselines import multiuser as mu
     from baselines.composition import flight_of
 
@@ -80,7 +79,6 @@ def draw_task(T: float, seed: int, keep_paths: bool, env_id: str = "RisUavMultiU
 
 
 def _stats(values: list[float]) -> dict[str, float]:
-
     x = np.asarray(values, dtype=float)
     return {"mean": float(x.mean()), "ci95": t_half_width(x), "min": float(x.min()), "max": float(x.max())}
 
@@ -218,7 +216,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-
     if args.draws < 2:
         raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")
     out = args.out if args.out is not None else fresh_run_dir("multiuser")
