@@ -25,6 +25,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+from agents.cli import run_standalone
+from agents.hyperparams import load_hyperparams, split
+from baselines.scaling import bench_sca
+from ris_uav_env import plugins
 from ris_uav_env.bench import (
     FUNCTIONAL_SETUPS,
     alternate,
@@ -110,13 +114,7 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         raise ValueError(f"--functional-T {settings['functional_T']}: expected flight times > 0 s")
     if settings["repeats"] < 1 or settings["ppo_rollouts"] < 1:
         raise ValueError("--repeats and --ppo-rollouts must be >= 1")
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
-
-    if args.env not in gym.registry:
-        known = ", ".join(sorted(i for i in gym.registry if i.startswith("RisUav")))
-        raise ValueError(f"--env {args.env}: unknown env id; the registered RisUav ids are {known}")
+    plugins.check_env_id(args.env)
     return settings
 
 
@@ -128,7 +126,6 @@ def _ppo_run(route: str, n_envs: int, settings: dict[str, Any]) -> dict[str, flo
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from agents.hyperparams import load_hyperparams, split
     from agents.sb3_adapter import make_sb3_vec_env
 
     run_keys, algo_kwargs = split(load_hyperparams("ppo", "RisUav-v0"))
@@ -381,8 +378,6 @@ def run(args: argparse.Namespace) -> int:
     if settings["ppo_n_envs"]:
         report["ppo"] = bench_ppo(settings)
     if settings["sca_N"]:
-        from baselines.scaling import bench_sca
-
         report["sca"] = bench_sca(settings["sca_N"])
     if settings["functional_sizes"]:
         report["functional"] = _functional(settings)
@@ -398,8 +393,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.bench``: the same as ``ris-uav bench``."""
-    from agents.cli import run_standalone
-
     return run_standalone("bench", argv)
 
 

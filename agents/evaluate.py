@@ -40,12 +40,31 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+import ris_uav_env  # noqa: F401  (registers the ids)
 from agents import instances
-from baselines.settings import add_family_options
-from baselines.stats import bootstrap_ci
+from agents.cli import run_standalone
+from agents.figures import plot_schedule
+from agents.policy import load_policy
+from baselines.bounds import upper_bound
+from baselines.compare import PolicyMethod, compare, compare_seed
+from baselines.feasibility import is_feasible
+from baselines.settings import (
+    Family,
+    add_family_options,
+    family_arguments,
+    family_for,
+    family_options,
+    register_family,
+    setting_of,
+)
+from baselines.stats import bootstrap_ci, t_half_width
+from ris_uav_env.energy import acceleration_excess
+from ris_uav_env.options import parse_env_kwargs, positive_int
+from ris_uav_env.phases import draw_flight, make_phase_model
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -57,11 +76,14 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.rollout import fly_batched, fly_moving, fly_vector
+from ris_uav_env.scenario import Scenario, make_scenario
 from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
+from ris_uav_env.vector import RisUavVectorEnv
 
 
 def _draws_options(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--episodes", type=int, default=50, help="channel draws (default: %(default)s)")
+    parser.add_argument("--episodes", type=positive_int, default=50, help="channel draws (default: %(default)s)")
 
 
 def _plot_options(parser: argparse.ArgumentParser) -> None:
@@ -86,19 +108,8 @@ def _energy_options(parser: argparse.ArgumentParser) -> None:
 
 def _moving_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speeds", type=float, nargs="+", default=[1.0, 2.0, 3.0, 4.0, 5.0], help="user speeds, m/s")
-    parser.add_argument("--episodes", type=int, default=10, help="draws per speed (default %(default)s)")
+    parser.add_argument("--episodes", type=positive_int, default=10, help="draws per speed (default %(default)s)")
     parser.add_argument("--mpc-k", type=int, default=1, help="MPC re-plan period, slots (default %(default)s)")
-
-
-FAMILIES = {
-    "rate": _plot_options,
-    "variant": _draws_options,
-    "schedule": _schedule_options,
-    "instances": instances.configure,
-    "energy": _energy_options,
-    "moving": _moving_options,
-}
-"""``Setting.evaluation`` -> the options of that family."""
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -126,14 +137,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_overwrite_argument(parser)
-    add_family_options(parser, FAMILIES)
+    add_family_options(parser, family_options("evaluation"))
 
 
 def setting_kwargs(args: argparse.Namespace, policies: list[Any]) -> tuple[str, dict[str, Any]]:
     """The env id and kwargs to score on: ``--env`` / ``--env-kwargs``, else the models' (one
     setting for all of them)."""
-    from baselines.settings import parse_env_kwargs
-
     trained = {
         (p.metadata.get("env_id"), json.dumps(p.metadata.get("env_kwargs", {}), sort_keys=True)) for p in policies
     }
@@ -149,9 +158,6 @@ def setting_kwargs(args: argparse.Namespace, policies: list[Any]) -> tuple[str, 
 
 
 def run(args: argparse.Namespace) -> int:
-    from agents.policy import load_policy
-    from baselines.settings import family_arguments, family_of, setting_of
-
     if args.name is not None and len(args.name) > len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
     json_path = args.json if args.json is not None else fresh_run_dir("evaluate") / "evaluation.json"
@@ -162,13 +168,9 @@ def run(args: argparse.Namespace) -> int:
     policies = [load_policy(path) for path in args.model]
     env_id, env_kwargs = setting_kwargs(args, policies)
     setting = setting_of(env_id, env_kwargs)
-    family = family_of(setting, "evaluation")
-    chosen = family_arguments(args, FAMILIES, family, f"{env_id} ({setting.name})")
-    if family == "instances":
-        return instances.run(chosen, policies, env_kwargs, json_path)
-    runners = {"rate": _run_rate, "variant": _run_variant, "schedule": _run_schedule}
-    runner = {**runners, "energy": _run_energy, "moving": _run_moving}[family]
-    return runner(chosen, setting, policies, env_kwargs, json_path)
+    family = family_for(setting, "evaluation")
+    chosen = family_arguments(args, family_options("evaluation"), family.name, f"{env_id} ({setting.name})")
+    return int(family.run(chosen, setting, policies, env_kwargs, json_path) or 0)
 
 
 def _outputs(json_path: Path, plot_path: Path | None) -> list[Path]:
@@ -194,36 +196,6 @@ def _plot_path(args: argparse.Namespace, json_path: Path) -> Path | None:
 
 
 # The "rate" family ----------------------------------------------------------------------
-
-
-def fly_batched(
-    policy: Any,
-    scenario: Any,
-    seeds: list[int],
-    phase_mode: str = "optimal",
-    env_id: str = "RisUav-v0",
-    **env_kwargs: Any,
-) -> tuple[NDArray[np.float64], float]:
-    """R-bar (K,) of ``policy`` flying all ``seeds`` at once in the native vector env of
-    ``env_id`` (one batched ``predict`` per slot; ``env_kwargs`` such as ``phase_bits`` or
-    ``csi_error`` pick the variant), and the wall time of the whole batch, s. Sub-env i replays
-    ``reset(seed=seeds[i])``, the draw ``compare_seed`` scores, so the rates match the serial
-    ones up to float32 rounding."""
-    import gymnasium as gym
-
-    from ris_uav_env.vector import RisUavVectorEnv
-
-    variant = gym.spec(env_id).kwargs["variant"]
-    envs = RisUavVectorEnv(num_envs=len(seeds), variant=variant, scenario=scenario, phase_mode=phase_mode, **env_kwargs)
-    start = time.perf_counter()
-    obs, _ = envs.reset(seed=list(seeds))
-    for _ in range(scenario.N):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, _, info = envs.step(action)
-    elapsed = time.perf_counter() - start
-    if not np.all(terminated):
-        raise RuntimeError("the vector env did not end its flights after N steps")
-    return np.asarray(info["average_rate"], dtype=float), elapsed
 
 
 def summarise(
@@ -320,9 +292,6 @@ def _run_rate(
     """Policies of a setting scored by R-bar per draw against its baselines (``compare_seed``)."""
     from tqdm import tqdm
 
-    from baselines.compare import PolicyMethod, compare_seed
-    from ris_uav_env.scenario import make_scenario
-
     seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
     names = _algo_names(args, policies)
     plot_path = _plot_path(args, json_path)
@@ -418,11 +387,6 @@ def _run_variant(
     """Policies on a realistic-RIS variant (``phase_bits`` or ``csi_error``) against that
     variant's baselines, scored under its phase model; ratio to the best of the setting's
     reference baselines on each draw."""
-    from baselines.bounds import upper_bound
-    from baselines.compare import PolicyMethod, compare
-    from ris_uav_env.phases import draw_flight, make_phase_model
-    from ris_uav_env.scenario import Scenario
-
     if set(env_kwargs) - {"phase_bits", "csi_error", "T"}:
         raise ValueError(f"env_kwargs {env_kwargs}: the variant evaluation takes phase_bits or csi_error, and T")
     if args.episodes < 2:
@@ -549,31 +513,17 @@ def fly_schedule(
     """Fly ``policy`` (deterministic) on every seed at once in the native vector env of
     ``env_id``; the last step's info (objective, trajectory, schedule, user_rates as arrays
     over the seeds) and the wall time, s."""
-    import gymnasium as gym
-
-    from ris_uav_env.vector import RisUavVectorEnv
-
     variant = gym.spec(env_id).kwargs["variant"]
     envs = RisUavVectorEnv(num_envs=len(seeds), variant=variant, **env_kwargs)
-    start = time.perf_counter()
-    obs, _ = envs.reset(seed=list(seeds))
-    terminated = np.zeros(len(seeds), dtype=bool)
-    info: dict[str, Any] = {}
-    while not terminated.all():
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, _, info = envs.step(action)
-    return info, time.perf_counter() - start
+    flight = fly_vector(policy, envs, seed=list(seeds))
+    return flight.info, flight.seconds
 
 
 def solve_draw(env_id: str, env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
     """The setting's baselines (``baselines.settings``) and the upper bound on the draw of
     ``seed`` (picklable for joblib)."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines.composition import flight_of
     from baselines.multiuser import upper_bound
-    from baselines.settings import setting_of
 
     # The layout and the channels that ``reset(seed=seed)`` installs (a random-layout id draws both).
     flight = flight_of(gym.make(env_id, **env_kwargs), seed)
@@ -696,8 +646,6 @@ def _run_schedule(
     args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
 ) -> int:
     """Policies of a move+schedule setting against its baselines (max-min rate)."""
-    from agents.figures import plot_schedule
-
     if args.jobs < 1:
         raise ValueError(f"--jobs {args.jobs}: must be >= 1")
     seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)
@@ -736,9 +684,6 @@ TRAINING_ENVS = ("RisUav-v0", "ris_uav_env:RisUav-v0")
 def fly_energy(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, Any], list[Any]]:
     """Fly the policy at ``path`` on ``seeds``: its env kwargs (checked to be the energy
     objective at ``scenario.T``) and the flown trajectories (N, 2) in m."""
-    from agents.policy import load_policy
-    from ris_uav_env.vector import RisUavVectorEnv
-
     policy = load_policy(path)
     env_id = policy.metadata.get("env_id")
     kwargs = dict(policy.metadata.get("env_kwargs", {}))
@@ -748,12 +693,7 @@ def fly_energy(path: Path, scenario: Any, seeds: list[int]) -> tuple[dict[str, A
     if T != scenario.T:
         raise ValueError(f"{path}: trained at T = {T:g} s; the scores are at T = {scenario.T:g} s")
     envs = RisUavVectorEnv(num_envs=len(seeds), scenario=scenario, **kwargs)
-    obs, _ = envs.reset(seed=list(seeds))
-    for _ in range(scenario.N):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, _, info = envs.step(action)
-    if not np.all(terminated):
-        raise RuntimeError("the vector env did not end its flights after N steps")
+    info = fly_vector(policy, envs, seed=list(seeds), max_steps=scenario.N).info
     return {"env_id": env_id, "env_kwargs": policy.metadata.get("env_kwargs", {})}, list(info["trajectory"])
 
 
@@ -764,11 +704,6 @@ def _run_energy(
     heuristics of ``baselines.energy.scores``), on its draws: ``json_path`` and its ``.md``."""
     from baselines import energy
     from baselines.energy.scores import DINKELBACH
-    from baselines.feasibility import is_feasible
-    from baselines.stats import bootstrap_ci
-    from ris_uav_env.energy import acceleration_excess
-    from ris_uav_env.phases import draw_flight
-    from ris_uav_env.scenario import Scenario
 
     names = args.name if args.name is not None else [p.stem for p in args.model]
     if len(names) != len(args.model):
@@ -891,35 +826,6 @@ MOVING_BASELINES = ("track", "open loop", "MPC")
 """The baselines of ``baselines.mobility`` the "moving" family flies on each draw's user path."""
 
 
-def fly_moving(policy: Any, env: Any, seed: int, still: bool = False) -> tuple[float, float, Any]:
-    """One flight of ``policy`` from ``reset(seed)``: its objective (R-bar), seconds per decision
-    and the env (for the draw the baselines get). ``still``: the draw's users held at their
-    first positions (the reset option ``user_path``; the instance and channel are the draw's):
-    user speed 0 seen through the moving-user observation the policy was trained on."""
-    obs, _ = env.reset(seed=seed)
-    if still:
-        u = env.unwrapped
-        drawn, path = u.scenario, u.user_path
-        options: dict[str, Any] = {"user_path": np.broadcast_to(path[0], path.shape).copy()}
-        if "scenario" in u.reset_options:  # a variant that draws T: pin the draw's (pinned fields are drawn too)
-            options["scenario"] = {"T": drawn.T}
-        obs, _ = env.reset(seed=seed, options=options)
-        if u.scenario != drawn:
-            raise RuntimeError(f"seed {seed}: holding the users still changed the draw's instance")
-    total = 0.0
-    spent = 0.0
-    steps = 0
-    done = False
-    while not done:
-        began = time.perf_counter()
-        action, _ = policy.predict(obs, deterministic=True)
-        spent += time.perf_counter() - began
-        obs, reward, done, _, _ = env.step(action)
-        total += float(reward)
-        steps += 1
-    return total / env.unwrapped.return_scale, spent / steps, env
-
-
 def _run_moving(
     args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
 ) -> int:
@@ -927,11 +833,7 @@ def _run_moving(
     MPC at each ``--speeds`` (the setting's env with ``user_speed`` set to each; at speed 0 the
     users are held still in an env of the setting's speed, so the observation keeps its user
     entries, and the open loop is SCA / BCD-SCA of the fixed users)."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines import mobility
-    from baselines.stats import t_half_width
 
     if len(policies) != 1:
         raise ValueError(f"{len(policies)} --model: the moving-users evaluation scores one policy")
@@ -1023,10 +925,25 @@ def _run_moving(
     return 0
 
 
+def _run_instances(
+    args: argparse.Namespace, setting: Any, policies: list[Any], env_kwargs: dict[str, Any], json_path: Path
+) -> int:
+    return instances.run(args, policies, env_kwargs, json_path)
+
+
+for _family in (
+    Family("evaluation", "rate", _plot_options, _run_rate),
+    Family("evaluation", "variant", _draws_options, _run_variant),
+    Family("evaluation", "schedule", _schedule_options, _run_schedule),
+    Family("evaluation", "instances", instances.configure, _run_instances),
+    Family("evaluation", "energy", _energy_options, _run_energy),
+    Family("evaluation", "moving", _moving_options, _run_moving),
+):
+    register_family(_family)
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.evaluate``: the same as ``ris-uav evaluate``."""
-    from agents.cli import run_standalone
-
     return run_standalone("evaluate", argv)
 
 

@@ -28,11 +28,25 @@ import textwrap
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.settings import add_family_options
+import ris_uav_env  # noqa: F401  (registers the ids)
+from agents.cli import run_standalone
+from agents.policy import load_policy
+from baselines.settings import (
+    Family,
+    add_family_options,
+    family_arguments,
+    family_for,
+    family_options,
+    register_family,
+    setting_of,
+)
 from baselines.stats import t_half_width
+from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -43,6 +57,8 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
+from ris_uav_env.rollout import fly_batched, fly_moving
+from ris_uav_env.scenario import Scenario
 
 T_AGENT = 740.0
 """s: the shipped policies are trained at T = 740 s."""
@@ -136,11 +152,6 @@ def levels_of(policy: Any, bits: list[str], eps: list[str]) -> tuple[list[str], 
 
 def _run_variants(args: argparse.Namespace, setting: Any) -> int:
     """The realistic-RIS figures of the sweep with the policies added."""
-    from agents.evaluate import fly_batched
-    from agents.policy import load_policy
-    from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
-    from ris_uav_env.scenario import Scenario
-
     if len(args.name) != len(args.model):
         raise ValueError(f"{len(args.name)} --name for {len(args.model)} --model")
     sweep = read_sweep(args.sweep)
@@ -251,14 +262,11 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
     speed 0 the users held still in an env of the policy's training speed, as ``ris-uav
     evaluate`` does): R-bar (min rate for several users) per speed, its ratio to the genie per
     draw, and the first draw's flights at the top speed over the user's path."""
-    import gymnasium as gym
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from agents.evaluate import fly_moving
-    from agents.policy import load_policy
     from baselines.mobility import METHODS
 
     if len(args.name) != len(args.model):
@@ -459,15 +467,12 @@ def plot_schedule(
     coloured by the user it serves, the users, the RIS, q0 and qF. Where the UAV hovers
     (``hover_points``) its dots would stack, so a pie of area in
     proportion to the time there, split by served user, and a label in s show how long."""
-    import gymnasium as gym
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
     from matplotlib.patches import Wedge
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
 
     env = gym.make(env_id, **env_kwargs).unwrapped
     env.reset(seed=seed)  # the draw's layout where the id draws one
@@ -528,28 +533,28 @@ def plot_schedule(
 
 
 def _energy_options(parser: argparse.ArgumentParser) -> None:
-    from baselines.energy.figures import configure
+    from baselines.energy.figures import configure as energy_configure
 
-    configure(parser)
+    energy_configure(parser)
 
 
 def _run_energy(args: argparse.Namespace, setting: Any) -> int:
     """The energy-efficiency figures of ``baselines.energy.figures`` (their ``--agents`` the
     records of ``ris-uav evaluate``)."""
-    from baselines.energy.figures import run
+    from baselines.energy.figures import run as energy_run
 
     if set(args.env_kwargs) - {"objective"}:
         raise ValueError(f"--env-kwargs {args.env_kwargs}: the energy figures take objective only (the paper scenario)")
-    return run(args)
+    return int(energy_run(args) or 0)
 
 
-FAMILIES = {
-    "variants": _variants_options,
-    "schedule": _schedule_options,
-    "moving": _moving_options,
-    "energy": _energy_options,
-}
-"""``Setting.figures`` -> the options of that family."""
+for _family in (
+    Family("figures", "variants", _variants_options, _run_variants),
+    Family("figures", "schedule", _schedule_options, _run_schedule),
+    Family("figures", "moving", _moving_options, _run_moving),
+    Family("figures", "energy", _energy_options, _run_energy),
+):
+    register_family(_family)
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -561,24 +566,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="the setting's env arguments (KEY=VALUE items or one JSON object)",
     )
-    add_family_options(parser, FAMILIES)
+    add_family_options(parser, family_options("figures"))
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
-
-    setting = setting_of(args.env, parse_env_kwargs(args.env_kwargs))
-    family = family_of(setting, "figures")
-    chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
-    chosen.env_kwargs = parse_env_kwargs(args.env_kwargs)
-    runs = {"variants": _run_variants, "schedule": _run_schedule, "moving": _run_moving, "energy": _run_energy}
-    return runs[family](chosen, setting)
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
+    setting = setting_of(args.env, env_kwargs)
+    family = family_for(setting, "figures")
+    chosen = family_arguments(args, family_options("figures"), family.name, f"{args.env} ({setting.name})")
+    chosen.env_kwargs = env_kwargs
+    return int(family.run(chosen, setting) or 0)
 
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.figures``: the same as ``ris-uav figures``."""
-    from agents.cli import run_standalone
-
     return run_standalone("figures", argv)
 
 

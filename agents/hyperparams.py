@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import ast
+import difflib
+import inspect
+import math
+import types
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -121,11 +126,6 @@ def _fits(value: Any, annotation: Any) -> bool:
     """Whether ``value``, a Python literal from a yml or ``--params``, has the type ``annotation``
     of a constructor argument. Callables and classes (a schedule, an action noise) cannot be
     written as literals, so nothing fits them."""
-    import inspect
-    import math
-    import types
-    import typing
-
     if annotation is inspect.Parameter.empty or annotation is Any:
         return True
     origin = typing.get_origin(annotation)
@@ -155,9 +155,6 @@ def _fits(value: Any, annotation: Any) -> bool:
 
 def _describe(annotation: Any) -> str:
     """``float | Callable`` -> "a finite number": the literals that fit ``annotation``."""
-    import types
-    import typing
-
     origin = typing.get_origin(annotation)
     if origin is typing.Union or origin is types.UnionType:
         words = [_describe(a) for a in typing.get_args(annotation)]
@@ -179,9 +176,6 @@ def check_params(algo_cls: type, params: dict[str, Any], where: dict[str, str]) 
     Raises:
         ValueError: one line naming the first bad entry and where it came from.
     """
-    import difflib
-    import inspect
-
     signature = inspect.signature(algo_cls.__init__).parameters
     accepted = [k for k in signature if k != "self" and k not in SET_BY_TRAIN] + list(RUN_KEYS)
     for key, value in params.items():
@@ -205,3 +199,23 @@ def split(params: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     run = {k: params[k] for k in RUN_KEYS if k in params}
     algo_kwargs = {k: v for k, v in params.items() if k not in RUN_KEYS}
     return run, algo_kwargs
+
+
+def whole_rounds(
+    total: int, per: int, noun: str, detail: str, start: int = 0, up: bool = True
+) -> tuple[int, str | None]:
+    """The steps a run of ``--timesteps total`` takes in whole ``noun``s of ``per`` steps (from
+    ``start``, the steps resumed), rounded up (SB3's ``learn`` stops at the first whole one at or
+    past the total) or down (``up=False``: JAX PPO's one compiled run), and the line that says so
+    where that differs from ``total``: the one wording of both backends
+    (``--timesteps 300 rounded up to 384 = 3 rollouts of n_steps x n_envs = 64 x 2``)."""
+    if total <= start:
+        return total, None
+    rounds = -(-(total - start) // per) if up else (total - start) // per
+    target = start + rounds * per
+    if target == total:
+        return total, None
+    after = f" after the {start} steps resumed" if start else ""
+    plural = "s" * (rounds != 1)
+    way = "up" if up else "down"
+    return target, f"--timesteps {total} rounded {way} to {target} = {rounds} {noun}{plural} of {detail}{after}"

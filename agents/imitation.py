@@ -71,12 +71,29 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 from numpy.typing import NDArray
 
-from baselines.settings import add_family_options
+import ris_uav_env  # noqa: F401  (registers the ids)
+from agents.cli import run_standalone
+from agents.policy import build_model, read_model, save_packed
+from agents.wrappers import InstanceScaledReward
+from baselines.settings import (
+    Family,
+    add_family_options,
+    family_arguments,
+    family_for,
+    family_options,
+    register_family,
+    setting_of,
+)
+from ris_uav_env import plugins
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import TRAINING, check_training_seeds
+from ris_uav_env.vector import RisUavVectorEnv
 
 
 def _hover_options(parser: argparse.ArgumentParser) -> None:
@@ -145,10 +162,6 @@ def _designs_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-FAMILIES = {"hover": _hover_options, "track": _hover_options, "designs": _designs_options}
-"""``Setting.expert`` -> the options of that family."""
-
-
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="run directory, new or empty (default: runs/imitate-<timestamp>/)"
@@ -162,24 +175,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="the setting's env arguments, KEY=VALUE items or one JSON object (e.g. phase_bits=1, T=200)",
     )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
-    add_family_options(parser, FAMILIES)
+    add_family_options(parser, family_options("expert"))
 
 
 def run(args: argparse.Namespace) -> int:
     """DAgger from the setting's expert family, with that family's options."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
-    from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
-
     env_kwargs = parse_env_kwargs(args.env_kwargs)
+    # A bad env argument fails first, in the env's own line (then the kwargs pick the setting).
+    gym.make(plugins.check_env_id(args.env), **env_kwargs).close()
     setting = setting_of(args.env, env_kwargs)
-    family = family_of(setting, "expert")
-    chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
-    gym.make(setting.env_id, **env_kwargs).close()  # a bad env argument fails here, in one line
-    if family == "designs":
-        return _run_designs(chosen, setting.env_id, env_kwargs)
-    return _run_hover(chosen, setting.env_id, env_kwargs, TrackExpert if family == "track" else HoverExpert)
+    family = family_for(setting, "expert")
+    chosen = family_arguments(args, family_options("expert"), family.name, f"{args.env} ({setting.name})")
+    return int(family.run(chosen, setting, env_kwargs) or 0)
 
 
 def expert_action(x: NDArray, y: NDArray, target: NDArray, D: float) -> NDArray[np.float32]:
@@ -328,14 +335,10 @@ def _run_hover(
 ) -> int:
     """DAgger on the hover-point expert (``HoverExpert``, or ``TrackExpert`` among moving users)
     of the setting's vector env."""
-    import gymnasium as gym
     import torch
-    from gymnasium.envs.registration import load_env_creator
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from agents.policy import save_packed
 
     if not 1 <= args.n_envs <= len(TRAINING):
         raise ValueError(f"--n-envs {args.n_envs}: expected 1 .. {len(TRAINING)}")
@@ -354,7 +357,6 @@ def _run_hover(
     rng, start = _start_run(args)
     spec = gym.spec(env_id)
     vec = load_env_creator(spec.vector_entry_point)(num_envs=args.n_envs, **spec.kwargs, **env_kwargs)
-    from agents.wrappers import InstanceScaledReward
 
     # The normalisation statistics come from the cloning data and stay frozen (training=False);
     # the env itself is used only by the PPO fine-tuning.
@@ -500,8 +502,6 @@ def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
         ValueError: one line, when the zip is refused (``agents.policy.read_model``) or has no
             observation statistics.
     """
-    from agents.policy import build_model, read_model
-
     model_zip = read_model(path, training=True)
     record = model_zip.record
     if not record["norm_obs"]:
@@ -516,8 +516,6 @@ def load_clone(path: Path, venv: Any) -> tuple[Any, list[Any]]:
 def check_from_model(path: Path, env_id: str) -> None:
     """``--from-model`` is a PPO clone of ``ris-uav imitate`` on ``env_id``, read without running
     anything from it; ``ValueError``, one line, otherwise (a foreign or corrupt zip)."""
-    from agents.policy import read_model
-
     if not path.is_file():
         raise ValueError(f"--from-model {path}: no such model file")
     metadata = read_model(path, training=True).record.get("metadata", {})
@@ -549,9 +547,6 @@ def expert_design(
     """The expert's design on the draw of ``seed``: trajectory (N, 2) m, schedule (N,) and its
     min rate (bps/Hz); the heuristic with ``sweep_order``'s fixed order, refined by BCD-SCA's
     binary step where ``refined`` (``baselines.multiuser.refined_ordered_heuristic``)."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines.multiuser import Flight, draw, ordered_heuristic, refined_ordered_heuristic, sweep_order
 
     env = gym.make(env_id, **env_kwargs).unwrapped
@@ -588,10 +583,6 @@ def rollout(
     std ``noise`` on the moves); the visited observations and the expert's labels there (rows
     n K + i: slot n + 1 of draw i), the min rate of each flight, and the flights (trajectories
     (K, N, 2) m, schedules (K, N))."""
-    import gymnasium as gym
-
-    from ris_uav_env.vector import RisUavVectorEnv
-
     envs = RisUavVectorEnv(num_envs=len(seeds), variant=gym.spec(env_id).kwargs["variant"], **env_kwargs)
     obs, _ = envs.reset(seed=list(seeds))
     seen, labels = [], []
@@ -617,9 +608,6 @@ def hindsight_schedules(
     their schedules lose the rest (``results/multiuser/stages/README.md``), so where the
     schedule is wrong these labels say how to mend it without asking the policy to fly the
     expert's exact timing."""
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
     from baselines.multiuser import Flight, draw, improve_schedule
 
     env = gym.make(env_id, **env_kwargs).unwrapped
@@ -657,7 +645,7 @@ def margin_loss(margin: float, weight: float) -> Any:
     return loss
 
 
-def _run_designs(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any]) -> int:
+def _run_designs(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, Any]) -> int:
     """DAgger on the designs of ``baselines.multiuser`` tracked by ``TrackingExpert``."""
     import torch
     from joblib import Parallel, delayed
@@ -666,9 +654,7 @@ def _run_designs(args: argparse.Namespace, env_id: str, env_kwargs: dict[str, An
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
     from tqdm import tqdm
 
-    import ris_uav_env  # noqa: F401  (registers the ids)
-    from agents.policy import save_packed
-
+    env_id = setting.env_id
     for name in ("rounds", "draws", "epochs", "jobs", "threads"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name} {getattr(args, name)}: expected >= 1")
@@ -785,8 +771,6 @@ def _init_record(path: Path, env_id: str, T: float) -> dict[str, Any]:
     """The packed record of the clone ``--init-from`` continues, checked to be one of this
     command's at flight time ``T``, and the zip readable without unpickling anything
     (``agents.policy.read_model``), before the expert designs take their minutes."""
-    from agents.policy import read_model
-
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such model file")
     record = read_model(path, training=True).record
@@ -798,10 +782,23 @@ def _init_record(path: Path, env_id: str, T: float) -> dict[str, Any]:
     return record
 
 
+def _hover_family(expert_type: Any) -> Callable[..., int]:
+    def run(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, Any]) -> int:
+        return _run_hover(args, setting.env_id, env_kwargs, expert_type)
+
+    return run
+
+
+for _family in (
+    Family("expert", "hover", _hover_options, _hover_family(HoverExpert)),
+    Family("expert", "track", _hover_options, _hover_family(TrackExpert)),
+    Family("expert", "designs", _designs_options, _run_designs),
+):
+    register_family(_family)
+
+
 def main(argv: list[str] | None = None) -> int:
     """The same as ``ris-uav imitate``."""
-    from agents.cli import run_standalone
-
     return run_standalone("imitate", argv)
 
 

@@ -21,8 +21,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
+
+from baselines.compare import PolicyMethod
 
 # The member of the SB3 zip that carries the VecNormalize observation statistics.
 NORMALISATION_MEMBER = "ris_uav_normalisation.json"
@@ -30,24 +33,36 @@ NORMALISATION_MEMBER = "ris_uav_normalisation.json"
 
 def normalisation_record(vec_normalize: Any, metadata: dict[str, Any]) -> dict[str, Any]:
     """The observation statistics of a ``VecNormalize`` (or None) as a JSON-able dict."""
-    record: dict[str, Any] = {"metadata": metadata, "norm_obs": False}
-    if vec_normalize is not None and vec_normalize.norm_obs:
-        record.update(
-            norm_obs=True,
-            mean=vec_normalize.obs_rms.mean.tolist(),
-            var=vec_normalize.obs_rms.var.tolist(),
-            count=float(vec_normalize.obs_rms.count),
-            clip_obs=float(vec_normalize.clip_obs),
-            epsilon=float(vec_normalize.epsilon),
-        )
-    return record
+    if vec_normalize is None or not vec_normalize.norm_obs:
+        return {"metadata": metadata, "norm_obs": False}
+    rms = vec_normalize.obs_rms
+    return statistics_record(metadata, rms.mean, rms.var, rms.count, vec_normalize.clip_obs, vec_normalize.epsilon)
 
 
-def save_packed(model: Any, path: str | Path, vec_normalize: Any, metadata: dict[str, Any]) -> Path:
-    """``model.save`` plus the normalisation record inside the same zip (SB3's loader ignores
-    members it does not know), written atomically: the zip is completed and fsynced under a
-    temporary name in the same folder, then renamed over ``path``, so a kill at any moment
-    leaves either the previous model or the new one, never a truncated file."""
+def statistics_record(
+    metadata: dict[str, Any], mean: Any, var: Any, count: float, clip_obs: float, epsilon: float
+) -> dict[str, Any]:
+    """The normalisation record of observation statistics: the network sees
+    ``clip((obs - mean) / sqrt(var + epsilon), -clip_obs, clip_obs)``, as ``VecNormalize`` gives it."""
+    return {
+        "metadata": metadata,
+        "norm_obs": True,
+        "mean": np.asarray(mean, dtype=np.float64).tolist(),
+        "var": np.asarray(var, dtype=np.float64).tolist(),
+        "count": float(count),
+        "clip_obs": float(clip_obs),
+        "epsilon": float(epsilon),
+    }
+
+
+def save_packed(
+    model: Any, path: str | Path, vec_normalize: Any, metadata: dict[str, Any], record: dict[str, Any] | None = None
+) -> Path:
+    """``model.save`` plus the normalisation record (``record``, else that of ``vec_normalize``)
+    inside the same zip (SB3's loader ignores members it does not know), written atomically:
+    the zip is completed and fsynced under a temporary name in the same folder, then renamed
+    over ``path``, so a kill at any moment leaves either the previous model or the new one,
+    never a truncated file."""
     path = Path(path)
     if path.suffix != ".zip":
         path = path.with_suffix(".zip")
@@ -58,7 +73,8 @@ def save_packed(model: Any, path: str | Path, vec_normalize: Any, metadata: dict
     try:
         model.save(tmp)
         with zipfile.ZipFile(tmp, "a") as archive:
-            archive.writestr(NORMALISATION_MEMBER, json.dumps(normalisation_record(vec_normalize, metadata), indent=1))
+            packed = record if record is not None else normalisation_record(vec_normalize, metadata)
+            archive.writestr(NORMALISATION_MEMBER, json.dumps(packed, indent=1))
         with open(tmp, "rb+") as f:
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -186,8 +202,6 @@ def _policy_class(path: Path, data: dict[str, Any], algo: str) -> None:
 
 def _box(path: Path, data: dict[str, Any], key: str) -> Any:
     """The ``Box`` of ``data[key]`` from the shape, dtype and bounds SB3 writes as text beside the pickled space."""
-    import gymnasium as gym
-
     entry = data.get(key)
     if not isinstance(entry, dict) or entry.get(":type:") != "<class 'gymnasium.spaces.box.Box'>":
         raise ValueError(f"{path}: {DATA_MEMBER}'s {key} is no gymnasium Box")
@@ -505,8 +519,6 @@ def _cached_policy(path: str) -> Policy:
 def generalist_method(path: str, name: str) -> Any:
     """A ``baselines.compare.PolicyMethod`` flying the ``RisUavRandom-v0`` policy at ``path``
     (loaded once per process) on pinned instances: a picklable factory for sweeps."""
-    from baselines.compare import PolicyMethod
-
     policy = _cached_policy(path)
     env_kwargs = policy.metadata.get("env_kwargs", {})
     return PolicyMethod(policy, name, env_id="RisUavRandom-v0", env_kwargs=env_kwargs)

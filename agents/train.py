@@ -18,12 +18,14 @@ constructor included) is checked before the folder is claimed, and a run that fa
 first checkpoint removes what it wrote. A ``--resume`` continues from the newest whole
 checkpoint (the final model has one too); it never replaces a ``model.zip`` by an older
 model, and a run whose ``model.zip`` has reached ``--timesteps`` is finished. SB3 trains in
-whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so.
+whole rollouts, so a ``--timesteps`` between two is rounded up, with a line that says so (the
+JAX backend rounds down, said in the same words: ``agents.hyperparams.whole_rounds``).
 The default folder is ``runs/train-<UTC timestamp>/``, new for every run.
 
 ``--backend jax`` trains PPO in JAX on ``ris_uav_env.functional`` instead, the whole run under one
-``jax.jit`` (``agents.jax_ppo``; ``--params`` sets its ``PPOConfig``); its folder holds ``policy.npz``,
-``config.json``, ``evaluations.json`` and ``run.json``, and the options of the SB3 backend only
+``jax.jit`` (``agents.jax_ppo``; ``--params`` sets its ``PPOConfig``); its folder holds ``model.zip``
+(the format of this backend's, so ``ris-uav evaluate`` scores it), ``config.json``, ``evaluations.json``
+and ``run.json``, and the options of the SB3 backend only
 (``--resume``, ``--init-from``, checkpoints, periodic evaluation) are refused.
 
 ``--init-from MODEL.zip`` warm-starts a fresh run (fine-tuning on a variant, say): the policy
@@ -36,10 +38,11 @@ checkpoint as ever.
 from __future__ import annotations
 
 import argparse
-import ast
+import hashlib
 import json
 import os
 import re
+import shutil
 import signal
 import sys
 import threading
@@ -49,6 +52,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
+import numpy as np
+
+from agents import jax_ppo
+from agents.cli import run_standalone
 from agents.hyperparams import (
     ALGOS,
     HYPERPARAMS_DIR,
@@ -57,7 +65,11 @@ from agents.hyperparams import (
     normalisation,
     parse_strings,
     split,
+    whole_rounds,
 )
+from agents.policy import read_model, read_record, save_packed
+from ris_uav_env import plugins
+from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import check_not_test, check_training_seeds, validation_seeds
 
@@ -66,21 +78,6 @@ CONFIG = "config.json"
 """What makes two runs the same run: a ``--resume`` must match it (``hyperparams``: the yml entry
 with ``--params`` on top, its normalisation resolved, compared entry by entry)."""
 CONFIG_KEYS = ("algo", "env", "env_kwargs", "seed", "n_envs", "hyperparams")
-
-
-def parse_env_kwargs(items: list[str]) -> dict[str, Any]:
-    """``["T=100", "phase_mode='optimal'"]`` -> ``{"T": 100, "phase_mode": "optimal"}``; a value that
-    is not a Python literal is kept as a string. Also parses ``--params``."""
-    kwargs: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.isidentifier():
-            raise ValueError(f"{item!r}: expected KEY=VALUE")
-        try:
-            kwargs[key] = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            kwargs[key] = value
-    return kwargs
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -191,10 +188,6 @@ def init_record(path: Path, algo: str) -> dict[str, Any]:
     Raises:
         ValueError: one line, when ``path`` is no model zip of ``ris-uav train`` or of another algo.
     """
-    import hashlib
-
-    from agents.policy import read_model
-
     if not path.is_file():
         raise ValueError(f"--init-from {path}: no such file")
     # The whole zip read (safely) before the run claims its folder: a refused one leaves nothing.
@@ -217,10 +210,6 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
     Raises:
         ValueError: one line, when the two policies differ in shape (another net_arch, say).
     """
-    import numpy as np
-
-    from agents.policy import read_model
-
     # Read without unpickling anything from the zip: its weights only (agents.policy.read_model).
     init = read_model(path)
     try:
@@ -245,21 +234,14 @@ def warm_start(model: Any, path: Path, log_std: float | None = None) -> None:
 
 
 def check_env_id(env: str) -> str:
-    """The id ``gym.make`` resolves for ``--env`` (``ris_uav_env:`` prefixed where no module is named).
+    """The id ``gym.make`` resolves for ``--env`` (``ris_uav_env:`` prefixed where no module is named,
+    so that it resolves where the package has not been imported yet).
 
     Raises:
-        ValueError: one line, for an id no Gymnasium registry entry has, listing the project's ids.
+        ValueError: one line, for an id no Gymnasium registry entry has (``plugins.check_env_id``).
     """
-    import importlib
-
-    import gymnasium as gym
-
-    module, _, name = env.rpartition(":")
-    importlib.import_module(module or "ris_uav_env")
-    if name not in gym.registry:
-        ours = sorted(k for k, spec in gym.registry.items() if str(spec.entry_point).startswith("ris_uav_env"))
-        raise ValueError(f"unknown env id {env}; registered: {', '.join(ours)}")
-    # "ris_uav_env:" makes the id resolvable where the package has not been imported yet.
+    plugins.check_env_id(env)
+    module = env.rpartition(":")[0]
     return env if module else f"ris_uav_env:{env}"
 
 
@@ -286,15 +268,11 @@ def prepare(args: argparse.Namespace) -> Setup:
     """Check every input of a ``train`` run (options, env id and kwargs, the hyperparameter file,
     ``--params`` against the algorithm's constructor, seeds, ``--init-from``) without writing
     anything, and say what the run is: its configuration, the one ``--resume`` must match."""
-    import gymnasium as gym
     from stable_baselines3 import PPO, SAC
 
     check_arguments(args)
     env_id = check_env_id(args.env)
-    try:
-        overrides = parse_env_kwargs(args.params)
-    except ValueError as exc:
-        raise ValueError(f"--params {exc}") from None
+    overrides = parse_env_kwargs(args.params, "--params")
     overrides = parse_strings(overrides, "--params")
     path = args.hyperparams if args.hyperparams is not None else HYPERPARAMS_DIR / f"{args.algo}.yml"
     entry = load_hyperparams(args.algo, args.env, path)
@@ -306,13 +284,16 @@ def prepare(args: argparse.Namespace) -> Setup:
     if args.timesteps is None and "n_timesteps" not in settings:
         raise ValueError(f"{path} ({args.env}) has no n_timesteps; pass --timesteps")
     total = args.timesteps if args.timesteps is not None else int(settings["n_timesteps"])
-    if n_envs < 1 or total < 1:
-        raise ValueError(f"--n-envs {n_envs} and --timesteps {total} must be >= 1")
+    for option, key, value, given in (
+        ("--n-envs", "n_envs", n_envs, args.n_envs),
+        ("--timesteps", "n_timesteps", total, args.timesteps),
+    ):
+        if value < 1:
+            # Named where it came from: the option, or the yml entry.
+            source = option if given is not None else f"{path} ({args.env}): {key}"
+            raise ValueError(f"{source} {value}: must be >= 1")
     check_training_seeds(args.seed, n_envs)
-    try:
-        env_kwargs = parse_env_kwargs(args.env_kwargs)
-    except ValueError as exc:
-        raise ValueError(f"--env-kwargs {exc}") from None
+    env_kwargs = parse_env_kwargs(args.env_kwargs)
     # The env's own validation (unknown Scenario fields, bad values) before any file or step.
     gym.make(env_id, **env_kwargs).close()
     init = init_record(args.init_from, args.algo) if args.init_from is not None else None
@@ -431,8 +412,6 @@ def trained_steps(out: Path) -> int | None:
     Raises:
         ValueError: when ``model.zip`` is there but says no step count (so it could be lost).
     """
-    from agents.policy import read_record
-
     path = out / "model.zip"
     if not path.is_file():
         return None
@@ -518,8 +497,6 @@ def remove_temp_files(out: Path) -> None:
 def _remove_new(out: Path, before: set[Path], created: bool) -> None:
     """Remove what a run that failed before its first checkpoint added to ``out`` (and ``out``
     itself where the run created it): it leaves no claim on the folder behind."""
-    import shutil
-
     for path in set(out.iterdir()) - before:
         if path.is_dir() and not path.is_symlink():
             shutil.rmtree(path)
@@ -531,9 +508,9 @@ def _remove_new(out: Path, before: set[Path], created: bool) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.backend == "jax":
-        from agents import jax_ppo
-
-        return jax_ppo.run(args)
+        parser = argparse.ArgumentParser()
+        configure(parser)
+        return jax_ppo.run(args, vars(parser.parse_args(["--algo", "ppo"])))
     import torch
 
     setup = prepare(args)
@@ -560,8 +537,6 @@ def _train(args: argparse.Namespace, setup: Setup, venv: Any, model: Any, contin
     ``continuing``, else from ``model`` (fresh, or warm-started from ``--init-from``)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
-
-    from agents.policy import save_packed
 
     out, n_envs, total, env_id, env_kwargs = setup.out, setup.n_envs, setup.total, setup.env_id, setup.env_kwargs
     metadata = {"algo": args.algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed}
@@ -592,17 +567,11 @@ def _train(args: argparse.Namespace, setup: Setup, venv: Any, model: Any, contin
     previous_wall = wall_time_at(out, model.num_timesteps) if loaded is not None else 0.0
     # SB3 stops at the first whole rollout (collection) at or past the total: say so where that is more.
     start_steps = model.num_timesteps
-    target = total
-    collection = collection_steps(model, n_envs)
-    if collection is not None and total > start_steps:
-        per, noun, detail = collection
-        rounds = -(-(total - start_steps) // per)
-        target = start_steps + rounds * per
-        if target != total:
-            after = f" after the {start_steps} steps resumed" if start_steps else ""
-            print(
-                f"--timesteps {total} rounded up to {target} = {rounds} {noun}{'s' * (rounds != 1)} of {detail}{after}"
-            )
+    target, collection = total, collection_steps(model, n_envs)
+    if collection is not None:
+        target, rounded = whole_rounds(total, *collection, start=start_steps)
+        if rounded is not None:
+            print(rounded)
 
     # Early stopping and the best model are choices: they read validation draws only.
     seeds = validation_seeds(args.eval_episodes)
@@ -740,8 +709,6 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
         self._last_time = time.monotonic()
 
     def save(self) -> Path:
-        from agents.policy import save_packed
-
         steps = self.num_timesteps
         self.folder.mkdir(parents=True, exist_ok=True)
         vec_normalize = self.model.get_vec_normalize_env()
@@ -869,8 +836,6 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
             write_json(self.out / "evaluations.json", self.log)
             self.logger.record("eval/average_rate", sum(returns) / len(returns) / n_slots)
             if self.best_mean_reward > best:
-                from agents.policy import save_packed
-
                 meta = {**self.metadata, "num_timesteps": int(self.num_timesteps)}
                 save_packed(self.model, self.out / "best_model.zip", self.model.get_vec_normalize_env(), meta)
         return keep_going
@@ -878,8 +843,6 @@ class HeldOutEval(_eval_callback_base()):  # type: ignore[misc]
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.train``: the same as ``ris-uav train``."""
-    from agents.cli import run_standalone
-
     return run_standalone("train", argv)
 
 

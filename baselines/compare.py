@@ -1,5 +1,6 @@
-"""One comparison path: every method, learned or not, scored on identical channel draws; and
-``ris-uav compare``, the optimiser baselines' report of any setting (``baselines.settings``).
+"""One comparison path: every method, learned or not, scored on identical channel draws (the
+method library, below the settings table; ``ris-uav compare``, the report of any setting's
+baselines, is ``agents.compare``).
 
 A *method* maps ``(scenario, channel)`` to a trajectory; ``compare`` scores each one with
 ``ris_uav_env.average_rate`` (eq. 8) under the method's phase mode, so R-bar is computed in
@@ -16,19 +17,23 @@ True
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import time
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import registry
 from numpy.typing import NDArray
 
+from baselines import heuristic
+from baselines.bounds import upper_bound
 from baselines.feasibility import check_feasible
 from ris_uav_env.channel import Channel
 from ris_uav_env.phases import average_rate, draw_flight, phase_model
+from ris_uav_env.rollout import fly
 from ris_uav_env.scenario import Scenario, field_names
 
 UPPER_BOUND = "upper bound"
@@ -107,8 +112,6 @@ class HeuristicMethod:
     phase_mode: str = "optimal"
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
-        from baselines import heuristic
-
         return heuristic.trajectory(scenario)
 
 
@@ -175,8 +178,6 @@ class PolicyMethod:
         env_kwargs: dict[str, Any] | None = None,
         phase_mode: str = "optimal",
     ) -> None:
-        from gymnasium.envs.registration import registry
-
         if not callable(getattr(policy, "predict", None)):
             raise ValueError(f"policy {policy!r} has no predict(obs, deterministic=...) method")
         if env_id not in registry:
@@ -190,8 +191,6 @@ class PolicyMethod:
         self.env_kwargs = dict(env_kwargs or {})
 
     def _env_and_options(self, scenario: Scenario, channel: Channel) -> tuple[Any, dict[str, Any]]:
-        import gymnasium as gym
-
         env = gym.make(self.env_id, phase_mode=self.phase_mode, **self.env_kwargs).unwrapped
         if not env.sampler.pinnable and env.sampler.base != scenario:
             # A variant of one fixed instance (``RisUav-v0``) flies the given scenario itself.
@@ -211,17 +210,8 @@ class PolicyMethod:
 
     def trajectory(self, scenario: Scenario, channel: Channel) -> NDArray[np.float64]:
         env, options = self._env_and_options(scenario, channel)
-        obs, _ = env.reset(options=options)
-        state = None
-        episode_start = np.ones((1,), dtype=bool)
-        while True:
-            action, state = self.policy.predict(
-                obs, state=state, episode_start=episode_start, deterministic=self.deterministic
-            )
-            episode_start = np.zeros((1,), dtype=bool)
-            obs, _, terminated, truncated, info = env.step(action)
-            if terminated or truncated:
-                return np.asarray(info["trajectory"], dtype=float)
+        flight = fly(self.policy, env, options=options, deterministic=self.deterministic)
+        return np.asarray(flight.info["trajectory"], dtype=float)
 
 
 def paper_methods(**sca_options: Any) -> list[Method]:
@@ -285,8 +275,6 @@ def compare_with_bound(
 ) -> tuple[dict[str, MethodResult], float]:
     """``compare`` plus ``baselines.bounds.upper_bound``: no feasible trajectory beats the
     bound with any phases, so ``rate / bound`` certifies how close a method is to optimal."""
-    from baselines.bounds import upper_bound
-
     return compare(scenario, channel, methods, theta), upper_bound(scenario, channel)
 
 
@@ -295,57 +283,3 @@ def compare_seed(scenario: Scenario, seed: int, methods: Iterable[Method]) -> tu
     use the phases ``RisUavEnv(phase_mode="random").reset(seed=seed)`` draws."""
     channel, theta = draw_flight(scenario, seed, "random")
     return compare_with_bound(scenario, channel, methods, theta)
-
-
-COMPARE_FAMILIES: dict[str, str] = {
-    "variants": "baselines.variants",
-    "schedule": "baselines.multiuser.report",
-    "energy": "baselines.energy.scores",
-    "moving": "baselines.mobility.sweep",
-    "composition": "baselines.composition",
-    "instances": "baselines.instances",
-}
-"""``ris-uav compare``'s families (``Setting.compare``) -> the module with their ``configure`` and ``run``:
-the b-bit and CSI sweeps of ``RisUav-v0``; the multi-user baselines against T; Dinkelbach-SCA and
-its heuristics against T; the moving-users baselines against the user speed; the multi-user
-baselines against b and eps; SCA and the heuristic on drawn instances."""
-SWEEPS_ITS_SETTINGS = ("variants", "schedule")
-"""The families whose report makes its envs itself: they take no env kwargs."""
-
-
-def _compare_families() -> dict[str, Any]:
-    return {name: importlib.import_module(module).configure for name, module in COMPARE_FAMILIES.items()}
-
-
-def configure(parser: argparse.ArgumentParser) -> None:
-    """``ris-uav compare``: the options of every family; ``--env`` picks the setting."""
-    from baselines.settings import add_family_options
-
-    parser.add_argument("--env", default="RisUav-v0", help="the setting's Gymnasium id (default: %(default)s)")
-    parser.add_argument(
-        "--env-kwargs",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="env arguments of the setting (KEY=VALUE items or one JSON object); the b-bit/CSI and"
-        " multi-user sweeps set their own",
-    )
-    add_family_options(parser, _compare_families())
-
-
-def run(args: argparse.Namespace) -> int:
-    """The setting's baselines report (``Setting.compare``), with that family's options; the
-    family's ``run`` gets the env kwargs parsed (``args.env_kwargs``)."""
-    from baselines.settings import family_arguments, family_of, parse_env_kwargs, setting_of
-
-    env_kwargs = parse_env_kwargs(args.env_kwargs)
-    setting = setting_of(args.env, env_kwargs)
-    family = family_of(setting, "compare")
-    what = f"{args.env} ({setting.name})"
-    if env_kwargs and family in SWEEPS_ITS_SETTINGS:
-        raise ValueError(
-            f"--env-kwargs {env_kwargs}: the {family!r} report of {what} sweeps its settings itself (see --help)"
-        )
-    chosen = family_arguments(args, _compare_families(), family, what)
-    chosen.env_kwargs = env_kwargs
-    return int(importlib.import_module(COMPARE_FAMILIES[family]).run(chosen) or 0)

@@ -34,7 +34,11 @@ def tiny_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def _evaluate(model: Path, out: Path, *argv: str) -> int:
-    return main(["evaluate", "--model", str(model), *argv, "--json", str(out / "evaluation.json"), "--no-progress"])
+    """The exit status of ``ris-uav evaluate``: what ``main`` returns, or what its parser exits with."""
+    try:
+        return main(["evaluate", "--model", str(model), *argv, "--json", str(out / "evaluation.json"), "--no-progress"])
+    except SystemExit as exc:
+        return int(exc.code)
 
 
 def test_registered_and_help(capsys: pytest.CaptureFixture[str]) -> None:
@@ -105,7 +109,7 @@ def test_classify_the_paper_instance() -> None:
 @pytest.mark.slow
 def test_rejects_bad_options(tiny_model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     for argv, message in (
-        (["--episodes", "0"], "0 test draws: expected >= 1"),
+        (["--episodes", "0"], "argument --episodes: 0: must be >= 1"),
         (["--worst", "0"], "--worst 0: must be >= 1"),
         (["--model", str(tiny_model)], "2 --model: the instances evaluation scores one policy"),
     ):
