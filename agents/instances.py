@@ -33,10 +33,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.executor import process_pool
 from agents.imitation import HoverExpert
 from agents.policy import load_policy
 from baselines.compare import PolicyMethod, compare, compare_with_bound
+from baselines.executor import process_pool
 from baselines.reproduce import FIG3_T
 from baselines.settings import setting_of
 from baselines.stats import bootstrap_ci

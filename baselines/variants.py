@@ -38,9 +38,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines.executor import process_pool
 from baselines.bounds import upper_bound
 from baselines.compare import HeuristicMethod, ScaMethod, compare
+from baselines.executor import process_pool
 from baselines.stats import t_half_width
 from ris_uav_env.bench import bench_single, bench_vector
 from ris_uav_env.phases import draw_flight, make_phase_model, slot_rates

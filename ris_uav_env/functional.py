@@ -74,8 +74,8 @@ from ris_uav_env.phases import (
     _snr_aligned_at,
     nlos_amplitude,
 )
-from ris_uav_env.registry import require_backend
 from ris_uav_env.plugins import check_env_id
+from ris_uav_env.registry import require_backend
 from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
