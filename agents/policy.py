@@ -15,7 +15,6 @@ import re
 import tempfile
 import warnings
 import zipfile
-import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,8 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from agents.safe_io import check_nested_zip, loads_json, zip_member
 
 # The member of the SB3 zip that carries the VecNormalize observation statistics.
 NORMALISATION_MEMBER = "ris_uav_normalisation.json"
@@ -81,9 +82,9 @@ def read_record(path: str | Path) -> dict[str, Any]:
                 raise ValueError(
                     f"{path}: no {NORMALISATION_MEMBER} inside; save models with agents.policy.save_packed"
                 )
-            return json.loads(archive.read(NORMALISATION_MEMBER))
-    except (zipfile.BadZipFile, zlib.error, json.JSONDecodeError, UnicodeDecodeError, EOFError) as exc:
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
         raise ValueError(f"{path}: not a model zip of ris-uav train ({type(exc).__name__}: {exc})") from exc
+    return loads_json(zip_member(path, NORMALISATION_MEMBER), f"{path}: {NORMALISATION_MEMBER}")
 
 
 # What the safe loader reads of SB3's members (``read_model``): the ``data`` JSON, plain fields
@@ -106,9 +107,18 @@ ACTOR_PREFIXES = {"ppo": ("mlp_extractor.policy_net.", "action_net."), "sac": ("
 """The state-dict names of the deterministic action's hidden layers and head."""
 
 
+MAX_LAYERS = 16
+"""The most hidden layers a model's ``net_arch`` may name (the project's have 2)."""
+MAX_LAYER_WIDTH = 4096
+"""The widest hidden layer a model's ``net_arch`` may name (the project's are 64 to 256 wide)."""
+DEFAULT_NET_ARCH = {"ppo": [64, 64], "sac": [256, 256]}
+"""The actor's hidden widths of each algo's ``MlpPolicy`` when ``policy_kwargs`` names no ``net_arch``."""
+
+
 def _is_net_arch(value: Any) -> bool:
     def layers(v: Any) -> bool:
-        return isinstance(v, list) and all(type(n) is int and n >= 1 for n in v)
+        widths = isinstance(v, list) and all(type(n) is int and 1 <= n <= MAX_LAYER_WIDTH for n in v)
+        return widths and len(v) <= MAX_LAYERS
 
     return layers(value) or (
         isinstance(value, dict) and all(isinstance(k, str) and layers(v) for k, v in value.items())
@@ -120,21 +130,24 @@ POLICY_KWARGS: dict[str, Callable[[Any], bool]] = {
     "log_std_init": lambda v: type(v) in (int, float) and math.isfinite(v),
     "ortho_init": lambda v: type(v) is bool,
     "use_sde": lambda v: type(v) is bool,
-    "n_critics": lambda v: type(v) is int and v >= 1,
+    "n_critics": lambda v: type(v) is int and 1 <= v <= 10,
     "share_features_extractor": lambda v: type(v) is bool,
 }
 """The ``policy_kwargs`` a model is rebuilt with, and the plain values each may take."""
 
 
-def _member(path: Path, name: str) -> bytes:
-    """The bytes of member ``name`` of the zip at ``path``; ``ValueError`` naming both if absent or corrupt."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            if name not in archive.namelist():
-                raise ValueError(f"{path}: no {name} inside: not a model zip of ris-uav train")
-            return archive.read(name)
-    except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
-        raise ValueError(f"{path}: {name} unreadable ({type(exc).__name__}: {exc})") from exc
+def _non_finite(value: Any, name: str = "") -> str | None:
+    """The name of the first tensor in ``value`` (a tensor or nested containers of them) with a NaN or an infinity."""
+    import torch
+
+    if isinstance(value, torch.Tensor):
+        return name if value.is_floating_point() and not bool(torch.isfinite(value).all()) else None
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list | tuple) else ()
+    for key, item in items:
+        found = _non_finite(item, f"{name}.{key}" if name else str(key))
+        if found is not None:
+            return found
+    return None
 
 
 def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
@@ -146,7 +159,9 @@ def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
     """
     import torch
 
-    raw = _member(Path(path), member)
+    raw = zip_member(Path(path), member)
+    # torch's format is itself a zip, whose records torch inflates: each within the caps too.
+    check_nested_zip(path, member, raw)
     try:
         with warnings.catch_warnings():
             # torch warns of a pickle protocol it did not write before refusing: the refusal says it.
@@ -160,6 +175,9 @@ def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
         ) from exc
     if not isinstance(value, dict):
         raise ValueError(f"{path}: {member} holds a {type(value).__name__}, not a state dict")
+    bad = _non_finite(value)
+    if bad is not None:
+        raise ValueError(f"{path}: {member}: {bad} holds NaN or infinite values, refused")
     return value
 
 
@@ -245,13 +263,18 @@ def _check_record(path: Path, record: dict[str, Any], n_obs: int) -> None:
     if record["norm_obs"]:
         try:
             mean, var = np.asarray(record["mean"], dtype=float), np.asarray(record["var"], dtype=float)
-            scalars = np.array([record["epsilon"], record["clip_obs"]], dtype=float)
+            scalars = np.array([record["epsilon"], record["clip_obs"], record["count"]], dtype=float)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: {NORMALISATION_MEMBER}: unreadable statistics ({exc})") from exc
         if mean.shape != (n_obs,) or var.shape != (n_obs,):
             raise ValueError(f"{path}: {NORMALISATION_MEMBER}: statistics of {mean.shape}, observations of ({n_obs},)")
         if not (np.isfinite(mean).all() and np.isfinite(var).all() and np.isfinite(scalars).all()):
             raise ValueError(f"{path}: {NORMALISATION_MEMBER}: non-finite statistics")
+        if (var < 0).any() or not (scalars > 0).all():
+            raise ValueError(
+                f"{path}: {NORMALISATION_MEMBER}: a negative variance or a non-positive epsilon, clip_obs or "
+                "count, refused"
+            )
 
 
 @dataclass(frozen=True)
@@ -295,10 +318,7 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
     algo = record.get("metadata", {}).get("algo") if isinstance(record.get("metadata", {}), dict) else None
     if algo not in POLICY_CLASSES:
         raise ValueError(f"{path}: unknown algo {algo!r} in the packed metadata; expected ppo or sac")
-    try:
-        data = json.loads(_member(path, DATA_MEMBER))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: {DATA_MEMBER} is not JSON ({exc})") from exc
+    data = loads_json(zip_member(path, DATA_MEMBER), f"{path}: {DATA_MEMBER}")
     if not isinstance(data, dict):
         raise ValueError(f"{path}: {DATA_MEMBER} is no JSON object")
     _policy_class(path, data, algo)
@@ -386,6 +406,12 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
     return model
 
 
+def actor_widths(model_zip: ModelZip) -> list[int]:
+    """The actor's hidden widths that the zip's ``policy_kwargs`` declare (SB3's default without a ``net_arch``)."""
+    arch = model_zip.policy_kwargs.get("net_arch", DEFAULT_NET_ARCH[model_zip.algo])
+    return list(arch.get("pi", []) if isinstance(arch, dict) else arch)
+
+
 class NumpyActor:
     """The deterministic actor of an SB3 ``MlpPolicy`` (PPO: clipped Gaussian mean; SAC:
     tanh-squashed mean) as NumPy matrix products. One slot's action costs microseconds,
@@ -423,6 +449,13 @@ class NumpyActor:
             layers.append(("activation", _ACTIVATIONS[model_zip.activation]))
             width = shapes[0][0]
         layers.pop()  # the head has no activation
+        widths = [layer[1].shape[1] for layer in layers[:-1:2]]
+        declared = actor_widths(model_zip)
+        if widths != declared:
+            raise ValueError(
+                f"{model_zip.path}: {POLICY_MEMBER}: hidden layers of {widths}, where the declared net_arch gives "
+                f"the actor {declared}"
+            )
         space = model_zip.action_space
         if width != space.shape[0]:
             raise ValueError(f"{model_zip.path}: {POLICY_MEMBER}: {width} outputs for actions of {space.shape}")
