@@ -105,6 +105,9 @@ ACTIVATION_TEXT = re.compile(r"<class 'torch\.nn\.modules\.activation\.(\w+)'>")
 """How SB3 writes an ``activation_fn`` beside the pickled ``policy_kwargs``."""
 ACTOR_PREFIXES = {"ppo": ("mlp_extractor.policy_net.", "action_net."), "sac": ("actor.latent_pi.", "actor.mu.")}
 """The state-dict names of the deterministic action's hidden layers and head."""
+TRAINING_COUNTERS = ("num_timesteps", "_n_updates", "_episode_num")
+"""The plain counts of SB3's ``data`` that a continued run restores (the learning-rate schedule's
+progress follows from ``num_timesteps``; the rest SB3 pickles is logging or rebuilt by ``learn``)."""
 
 
 MAX_LAYERS = 16
@@ -295,6 +298,8 @@ class ModelZip:
     """``policy.pth``: parameter name -> tensor."""
     training_state: dict[str, Any] | None = None
     """The other ``*.pth`` members by name (optimiser states, ``pytorch_variables``), when read."""
+    counters: dict[str, int] | None = None
+    """SB3's plain counters of ``data`` (``TRAINING_COUNTERS``) that are there, when read for training."""
 
 
 def read_model(path: str | Path, training: bool = False) -> ModelZip:
@@ -331,13 +336,27 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
         raise ValueError(f"{path}: {DATA_MEMBER}'s seed {seed!r} is no integer")
     _check_record(path, record, observation_space.shape[0])
     state_dict = read_state_dict(path)
-    training_state = None
+    training_state = counters = None
     if training:
         with zipfile.ZipFile(path) as archive:
             members = [m for m in archive.namelist() if m.endswith(".pth") and m != POLICY_MEMBER]
         training_state = {m.removesuffix(".pth"): read_state_dict(path, m) for m in members}
+        counters = {k: data[k] for k in TRAINING_COUNTERS if k in data}
+        bad = [f"{k}={v!r}" for k, v in counters.items() if type(v) is not int or v < 0]
+        if bad:
+            raise ValueError(f"{path}: {DATA_MEMBER}'s {', '.join(bad)}: expected counts >= 0")
     return ModelZip(
-        path, record, algo, policy_kwargs, activation, observation_space, action_space, seed, state_dict, training_state
+        path,
+        record,
+        algo,
+        policy_kwargs,
+        activation,
+        observation_space,
+        action_space,
+        seed,
+        state_dict,
+        training_state,
+        counters,
     )
 
 
@@ -355,7 +374,6 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
     """
     import torch
     from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.save_util import recursive_setattr
 
     path = model_zip.path
     # The zip's seed, as SB3's load reseeds with it: a continuation draws what it drew under PPO.load.
@@ -380,6 +398,21 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
                 f"{model_zip.action_space.shape}; this env has {spaces[0]} and {spaces[1]}"
             )
         model = algo_cls("MlpPolicy", env, **kwargs)
+    load_parameters(model, model_zip, device)
+    return model
+
+
+def load_parameters(model: Any, model_zip: ModelZip, device: str = "cpu") -> None:
+    """Load the zip's weights into ``model`` (an SB3 model of the zip's policy), and, for a zip
+    read with ``training``, its optimiser states and SB3's torch variables too, as SB3's
+    ``load`` restores them; nothing of the zip is unpickled.
+
+    Raises:
+        ValueError: one line naming the member, when it does not fit the model.
+    """
+    from stable_baselines3.common.save_util import recursive_setattr
+
+    path = model_zip.path
     names, variables = model._get_torch_save_params()
     saved = model_zip.training_state
     member = POLICY_MEMBER
@@ -403,7 +436,6 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
         raise ValueError(f"{path}: {member} does not fit a {model_zip.algo} MlpPolicy ({detail})") from exc
     if model.use_sde:
         model.policy.reset_noise()
-    return model
 
 
 def actor_widths(model_zip: ModelZip) -> list[int]:

@@ -27,7 +27,6 @@ import ast
 import itertools
 import json
 import os
-import pickle
 import re
 import sys
 import time
@@ -162,17 +161,20 @@ def _finished(run_dir: Path, timesteps: int | None) -> bool:
     return timesteps is None or int(json.loads(path.read_text())["timesteps"]) >= timesteps
 
 
-CHECKPOINT_FILE = re.compile(r"rl_model(?:_(vecnormalize|replay_buffer))?_(\d+)_steps\.(?:zip|pkl)")
+CHECKPOINT_FILE = re.compile(r"rl_model(?:_(vecnormalize|replay_buffer))?_(\d+)_steps\.(?:zip|json|npz)")
+"""A checkpoint's files (``agents.checkpoints``); an older version's pickles are left to ``--resume`` to refuse."""
 
 
 def _readable(path: Path) -> bool:
+    """Whether a checkpoint file reads whole: a zip (an ``.npz`` too) by its CRCs, JSON parsed; nothing unpickled."""
+    from agents.safe_io import read_json
+
     try:
-        if path.suffix == ".zip":
-            with zipfile.ZipFile(path) as archive:
-                return archive.testzip() is None
-        with open(path, "rb") as f:
-            pickle.load(f)
-        return True
+        if path.suffix == ".json":
+            read_json(path)
+            return True
+        with zipfile.ZipFile(path) as archive:
+            return archive.testzip() is None
     except Exception:
         return False
 

@@ -5,7 +5,8 @@ seed, n_envs, the hyperparameters: the yml entry with ``--params`` on top, norma
 included: what ``--resume`` checks before continuing), ``model.zip`` (final) and
 ``best_model.zip`` (best on the evaluation seeds), both with the observation normalisation
 packed inside (``agents.load_policy``), ``vecnormalize.pkl`` (the final ``VecNormalize``, for
-SB3/rl-zoo3 tools), ``checkpoints/`` for ``--resume``, ``tb/`` (TensorBoard),
+SB3/rl-zoo3 tools; never read back), ``checkpoints/`` for ``--resume`` (safe files only:
+``agents.checkpoints``; nothing of a run folder is unpickled), ``tb/`` (TensorBoard),
 ``evaluations.json`` (R-bar per evaluation seed against environment steps and wall time)
 and ``run.json`` (command, seeds, wall time, machine).
 
@@ -49,6 +50,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from agents.checkpoints import CHECKPOINT_PREFIX
 from agents.hyperparams import (
     ALGOS,
     HYPERPARAMS_DIR,
@@ -61,7 +63,6 @@ from agents.hyperparams import (
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import check_not_test, check_training_seeds, validation_seeds
 
-CHECKPOINT_PREFIX = "rl_model"
 CONFIG = "config.json"
 """What makes two runs the same run: a ``--resume`` must match it (``hyperparams``: the yml entry
 with ``--params`` on top, its normalisation resolved, compared entry by entry)."""
@@ -442,39 +443,62 @@ def trained_steps(out: Path) -> int | None:
     return steps
 
 
-def resume_from(setup: Setup, venv: Any) -> tuple[Any, int, Path] | None:
+def resume_from(setup: Setup, venv: Any, verbose: int = 0) -> tuple[Any, int, Path] | None:
     """(model, steps, path) of the newest whole checkpoint of ``setup.out``, loaded on ``venv``
     (wrapped in its ``VecNormalize`` statistics), or None where the run has no checkpoint.
 
-    A checkpoint is whole when its zip, its ``VecNormalize`` statistics (a normalised run) and
-    its replay buffer (SAC) are all there and load; a newer one that is not (a truncated zip, a
-    lost pickle) is passed over with a line, so a run never resumes unnormalised or half-loaded.
+    Nothing is unpickled (``agents.checkpoints``): the model is built afresh from the run's own
+    hyperparameters and the checkpoint's weights, optimiser states, statistics (JSON) and replay
+    buffer (``.npz``) are loaded into it after they are checked. A checkpoint is whole when all
+    its files are there and load; a newer one that is not (a truncated zip, a lost file) is
+    passed over with a line, so a run never resumes unnormalised or half-loaded.
 
     Raises:
-        ValueError: one line, when there are checkpoints but none is whole.
+        ValueError: one line, when there are checkpoints but none is whole, or the newest keeps its
+            statistics or buffer only as a pickle (an older version's), with how to convert it.
     """
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from agents import checkpoints
+
     folder = setup.out / "checkpoints"
     skipped: list[str] = []
+    sac = setup.algo_cls.__name__ == "SAC"
     for steps, path in checkpoint_files(setup.out):
-        stats = folder / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl"
-        buffer = folder / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl"
-        if setup.normalize is not None and not stats.is_file():
-            skipped.append(f"{path.name} has no VecNormalize statistics ({stats.name})")
-            continue
-        if setup.algo_cls.__name__ == "SAC" and not buffer.is_file():
-            skipped.append(f"{path.name} has no replay buffer ({buffer.name})")
+        stats, buffer = checkpoints.stats_path(folder, steps), checkpoints.buffer_path(folder, steps)
+        missing = [
+            p for p, needed in ((stats, setup.normalize is not None), (buffer, sac)) if needed and not p.is_file()
+        ]
+        pickled = checkpoints.pickled_paths(folder, steps)
+        if missing and pickled:
+            raise ValueError(
+                f"--resume: {path.name} keeps its {pickled[0].name} as a pickle (an older ris-uav train), which is "
+                f"never unpickled; if you trust {setup.out}, convert it with: {checkpoints.CONVERT} {setup.out}"
+            )
+        if missing:
+            what = "VecNormalize statistics" if missing[0] == stats else "replay buffer"
+            skipped.append(f"{path.name} has no {what} ({missing[0].name})")
             continue
         try:
-            env = VecNormalize.load(str(stats), venv) if setup.normalize is not None else venv
-            model = setup.algo_cls.load(path, env=env, tensorboard_log=str(setup.out / "tb"), device="cpu")
-            if setup.algo_cls.__name__ == "SAC":
-                model.load_replay_buffer(buffer)
-        # SB3 and pickle fail on a truncated file with any of zipfile's, pickle's or torch's
-        # errors (an AssertionError among them); each means this checkpoint is not whole.
-        except Exception as exc:
-            skipped.append(f"{path.name} does not load ({type(exc).__name__})")
+            env = venv
+            if setup.normalize is not None:
+                env = VecNormalize(venv, **setup.normalize)
+                checkpoints.load_stats(stats, env)
+            model = setup.algo_cls(
+                setup.settings.get("policy", "MlpPolicy"),
+                env,
+                seed=setup.config["seed"],
+                tensorboard_log=str(setup.out / "tb"),
+                verbose=verbose,
+                device="cpu",
+                **setup.algo_kwargs,
+            )
+            checkpoints.restore(model, path, steps)
+            if sac:
+                checkpoints.load_buffer(buffer, model.replay_buffer)
+        except ValueError as exc:
+            # The reason with the file it names by its name: the folder is said once.
+            skipped.append(f"{path.name} does not load: {str(exc).replace(f'{folder}{os.sep}', '')}")
             continue
         for reason in skipped:
             print(f"--resume: passed over a newer checkpoint: {reason}")
@@ -501,7 +525,8 @@ def collection_steps(model: Any, n_envs: int) -> tuple[int, str, str] | None:
 TEMP_FILE = re.compile(
     rf"\.(?:model|best_model|{CHECKPOINT_PREFIX}_\d+_steps)\..+\.zip"
     rf"|\.(?:{CHECKPOINT_PREFIX}_(?:vecnormalize|replay_buffer)_\d+_steps\.pkl|vecnormalize\.pkl)\.tmp"
-    r"|\.(?:config|run|evaluations)\.json\..+\.tmp"
+    rf"|\.(?:config|run|evaluations|{CHECKPOINT_PREFIX}_vecnormalize_\d+_steps)\.json\..+\.tmp"
+    rf"|\.{CHECKPOINT_PREFIX}_replay_buffer_\d+_steps\.npz\..+\.tmp"
 )
 """The temporary files of the run's atomic saves (``save_packed``, ``write_json``, ``_save_atomically``)."""
 
@@ -573,7 +598,7 @@ def _train(args: argparse.Namespace, setup: Setup, venv: Any, model: Any, contin
         if trained is not None and trained >= total:
             print(f"{out} is finished: its model.zip has {trained} steps (--timesteps {total}); nothing to train")
             return 0
-        loaded = resume_from(setup, venv)
+        loaded = resume_from(setup, venv, args.verbose)
         if trained is not None and (loaded is None or loaded[1] < trained):
             newest = f"the newest whole checkpoint has {loaded[1]}" if loaded else "there is no checkpoint"
             raise FileExistsError(
@@ -716,7 +741,8 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
     and one when ``stop`` (a ``StopOnSignal``) has caught a signal, which also ends training.
 
     A checkpoint is ``rl_model_{steps}_steps.zip`` (``save_packed``: atomic, normalisation
-    inside) with the ``VecNormalize`` statistics and, for SAC, the replay buffer beside it;
+    inside) with the ``VecNormalize`` statistics (JSON) and, for SAC, the replay buffer (``.npz``)
+    beside it (``agents.checkpoints``: files ``--resume`` reads without unpickling);
     those are written first and the zip last, so ``latest_checkpoint`` (which looks for the
     zip) only ever finds complete checkpoints."""
 
@@ -740,17 +766,16 @@ class Checkpoints(_callback_base()):  # type: ignore[misc]
         self._last_time = time.monotonic()
 
     def save(self) -> Path:
+        from agents import checkpoints
         from agents.policy import save_packed
 
         steps = self.num_timesteps
         self.folder.mkdir(parents=True, exist_ok=True)
         vec_normalize = self.model.get_vec_normalize_env()
         if vec_normalize is not None:
-            _save_atomically(self.folder / f"{CHECKPOINT_PREFIX}_vecnormalize_{steps}_steps.pkl", vec_normalize.save)
+            checkpoints.save_stats(checkpoints.stats_path(self.folder, steps), vec_normalize)
         if self.replay_buffer:
-            _save_atomically(
-                self.folder / f"{CHECKPOINT_PREFIX}_replay_buffer_{steps}_steps.pkl", self.model.save_replay_buffer
-            )
+            checkpoints.save_buffer(checkpoints.buffer_path(self.folder, steps), self.model.replay_buffer)
         meta = {**self.metadata, "num_timesteps": int(steps)}
         path = save_packed(self.model, self.folder / f"{CHECKPOINT_PREFIX}_{steps}_steps.zip", vec_normalize, meta)
         self.saved_steps = steps

@@ -96,8 +96,6 @@ def test_sweep_grid_and_seeds() -> None:
 
 
 def test_incomplete_checkpoints_are_dropped(tmp_path: Path) -> None:
-    import pickle
-
     from agents.sweep import drop_incomplete_checkpoints
 
     folder = tmp_path / "checkpoints"
@@ -106,14 +104,14 @@ def test_incomplete_checkpoints_are_dropped(tmp_path: Path) -> None:
         with zipfile.ZipFile(folder / f"rl_model_{steps}_steps.zip", "w") as archive:
             archive.writestr("data", json.dumps({"steps": steps}))
         if steps != 300:  # the newest lost its statistics: the worker died between the two files
-            (folder / f"rl_model_vecnormalize_{steps}_steps.pkl").write_bytes(pickle.dumps({"steps": steps}))
+            (folder / f"rl_model_vecnormalize_{steps}_steps.json").write_text(json.dumps({"steps": steps}))
     # The middle one's zip is cut short, as a kill in the middle of the write leaves it.
     whole = (folder / "rl_model_200_steps.zip").read_bytes()
     (folder / "rl_model_200_steps.zip").write_bytes(whole[: len(whole) // 2])
     assert drop_incomplete_checkpoints(tmp_path, {"model", "vecnormalize"}) == [300, 200]
     assert sorted(p.name for p in folder.glob("*_steps.*")) == [
         "rl_model_100_steps.zip",
-        "rl_model_vecnormalize_100_steps.pkl",
+        "rl_model_vecnormalize_100_steps.json",
     ]
     assert len(list((folder / "incomplete").iterdir())) == 3
     # Nothing left to drop: the newest is whole.

@@ -164,7 +164,7 @@ def test_resume_refuses_checkpoints_without_their_vecnormalize_statistics(
 ) -> None:
     out = copy_of(finished, tmp_path)
     (out / "model.zip").unlink()
-    for path in (out / "checkpoints").glob("rl_model_vecnormalize_*_steps.pkl"):
+    for path in (out / "checkpoints").glob("rl_model_vecnormalize_*_steps.json"):
         path.unlink()
     before = state(out)
     capsys.readouterr()
@@ -232,6 +232,8 @@ def test_temporary_files_of_cut_off_saves_are_removed(
         out / ".vecnormalize.pkl.tmp",
         out / "checkpoints" / ".rl_model_512_steps.z9y8.zip",
         out / "checkpoints" / ".rl_model_vecnormalize_512_steps.pkl.tmp",
+        out / "checkpoints" / ".rl_model_vecnormalize_512_steps.json.u7i8o9.tmp",
+        out / "checkpoints" / ".rl_model_replay_buffer_512_steps.npz.p0o9i8.tmp",
     ]
     for path in temps:
         path.write_bytes(b"cut off")
