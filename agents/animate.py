@@ -101,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--frames {args.frames}: need at least 2")
     if not args.fps > 0:
         raise ValueError(f"--fps {args.fps}: must be positive")
+    if args.seed < 0:
+        raise ValueError(f"--seed {args.seed}: expected a non-negative integer (the draw of reset(seed=SEED))")
     overrides = _env_kwargs(args.env_kwargs)
     out = args.out if args.out is not None else fresh_run_dir("animate") / "flight.gif"
     record_path = out.with_name(out.name + ".json")

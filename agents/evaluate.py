@@ -425,6 +425,9 @@ def _run_variant(
 
     if set(env_kwargs) - {"phase_bits", "csi_error", "T"}:
         raise ValueError(f"env_kwargs {env_kwargs}: the variant evaluation takes phase_bits or csi_error, and T")
+    if {"phase_bits", "csi_error"} <= set(env_kwargs):
+        # Its baselines and scoring are of one variant: b-bit phases, or phases designed on a CSI estimate.
+        raise ValueError(f"env_kwargs {env_kwargs}: the variant evaluation takes phase_bits or csi_error, not both")
     if args.episodes < 2:
         raise ValueError(f"--episodes {args.episodes}: need at least 2 draws")
     seeds = scored_seeds(args.seed_range, args.episodes, args.first_draw)

@@ -22,7 +22,6 @@ Also the top views of one multi-user draw that ``ris-uav evaluate`` draws (``plo
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import textwrap
 from pathlib import Path
@@ -31,6 +30,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.safe_io import read_json
 from baselines.settings import add_family_options
 from baselines.stats import t_half_width
 from ris_uav_env.records import (
@@ -267,9 +267,9 @@ def _run_moving(args: argparse.Namespace, setting: Any) -> int:
     if len(set(names)) != len(names):
         raise ValueError(f"--name {' '.join(args.name)}: each name once, none of {', '.join(METHODS)}")
     try:
-        sweep = json.loads(args.sweep.read_text())
+        sweep = read_json(args.sweep)
         env_id = sweep["rows"][0]["env"]
-    except (OSError, ValueError, KeyError, IndexError) as exc:
+    except (ValueError, KeyError, IndexError, TypeError) as exc:
         raise ValueError(f"--sweep {args.sweep}: not a sweep record of ris-uav compare ({exc})") from None
     if env_id != setting.env_id:
         raise ValueError(f"--sweep {args.sweep}: a sweep of {env_id}; --env is {setting.env_id}")
@@ -404,11 +404,22 @@ def _run_schedule(args: argparse.Namespace, setting: Any) -> int:
 
     out = args.out
     claim_outputs([out / "min_rate_vs_T.png", out / "min_rate_vs_T.md"], args.overwrite)
-    baselines = json.loads(args.baselines.read_text())
-    if baselines.get("env_id", "RisUavMultiUser-v0") != setting.env_id:
-        raise ValueError(f"--baselines {args.baselines}: a record of {baselines['env_id']}; --env is {setting.env_id}")
-    evaluations = [json.loads(p.read_text()) for p in args.evaluation]
-    data = curves(baselines, evaluations)
+    baselines = read_json(args.baselines)
+    if not isinstance(baselines, dict) or baselines.get("env_id", "RisUavMultiUser-v0") != setting.env_id:
+        found = baselines.get("env_id") if isinstance(baselines, dict) else type(baselines).__name__
+        raise ValueError(f"--baselines {args.baselines}: a record of {found}; --env is {setting.env_id}")
+    evaluations = [read_json(p) for p in args.evaluation]
+    try:
+        data = curves(baselines, evaluations)
+        if not baselines["draws_records"]:
+            raise KeyError("draws_records is empty")
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        # Another family's record (a variants sweep, say) or an empty one has not these fields.
+        sources = " ".join(str(p) for p in [args.baselines, *args.evaluation])
+        raise ValueError(
+            f"--baselines/--evaluation {sources}: not the records of ris-uav compare / evaluate on "
+            f"{setting.env_id} (no {exc})"
+        ) from None
     reference = data["BCD-SCA"]
     fig, (ax, ax_ratio) = plt.subplots(1, 2, figsize=(11, 4.2))
     styles = {"BCD-SCA": "o-", "heuristic": "s--", "upper bound": "k:"}
@@ -571,6 +582,12 @@ def run(args: argparse.Namespace) -> int:
     family = family_of(setting, "figures")
     chosen = family_arguments(args, FAMILIES, family, f"{args.env} ({setting.name})")
     chosen.env_kwargs = parse_env_kwargs(args.env_kwargs)
+    import gymnasium as gym
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    # Every family, also those whose figures fly no env: an unknown or bad env argument is refused.
+    gym.make(setting.env_id, **chosen.env_kwargs).close()
     runs = {"variants": _run_variants, "schedule": _run_schedule, "moving": _run_moving, "energy": _run_energy}
     return runs[family](chosen, setting)
 

@@ -312,7 +312,9 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
 
     Raises:
         ValueError: one line naming ``path`` and the member, when the zip is not one of
-            ``save_packed`` or a needed part exists only as a pickled object.
+            ``save_packed``, a needed part exists only as a pickled object, a member is over the
+            caps of ``agents.safe_io``, or its content is poisoned: non-finite weights or
+            statistics, a negative variance, weights of another shape than the declared net_arch.
     """
     path = Path(path)
     if not path.is_file():
@@ -345,7 +347,7 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
         bad = [f"{k}={v!r}" for k, v in counters.items() if type(v) is not int or v < 0]
         if bad:
             raise ValueError(f"{path}: {DATA_MEMBER}'s {', '.join(bad)}: expected counts >= 0")
-    return ModelZip(
+    model_zip = ModelZip(
         path,
         record,
         algo,
@@ -358,6 +360,10 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
         training_state,
         counters,
     )
+    # The actor's layers chain from the observation to the action in the declared net_arch's
+    # widths, or the zip is refused here, whichever path reads it (a warm start, a fine-tune).
+    NumpyActor.from_state_dict(model_zip)
+    return model_zip
 
 
 def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> Any:

@@ -489,7 +489,17 @@ def solve(
 
     Returns:
         ``ScaResult``; its trajectory is feasible for (1) whatever the status.
+
+    Raises:
+        ValueError: one line naming ``scenario`` or ``channel`` when it is not a ``Scenario`` or
+            a ``Channel`` of its M elements, or the argument that is out of range.
     """
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario: a {type(scenario).__name__}, expected a ris_uav_env.scenario.Scenario")
+    if not isinstance(channel, Channel):
+        raise ValueError(
+            f"channel: a {type(channel).__name__}, expected a ris_uav_env.channel.Channel (draw_channel, Channel(...))"
+        )
     channel.check(scenario)
     lemma = Lemma1.beamforming(scenario, channel)
 

@@ -208,9 +208,22 @@ def meets_acceleration(
     return acceleration_excess(q, q_F, delta_t, a_max) <= tol
 
 
+A_MAX_LIMIT = 1e6
+"""m/s^2: the largest acceleration bound accepted (10^5 g). Any bound above 2 v_max / delta_t never
+binds; one near float64's limit would overflow the squared radii of ``motion.bounded_move``."""
+
+
 def check_a_max(a_max: float | None) -> float | None:
-    """``a_max`` as a float (m/s^2), or None (no bound); raise ``ValueError`` unless positive and finite."""
-    return None if a_max is None else _positive("a_max", a_max)
+    """``a_max`` as a float (m/s^2), or None (no bound); raise ``ValueError`` unless positive,
+    finite and at most ``A_MAX_LIMIT``."""
+    if a_max is None:
+        return None
+    value = _positive("a_max", a_max)
+    if value > A_MAX_LIMIT:
+        raise ValueError(
+            f"a_max = {a_max!r}: above {A_MAX_LIMIT:g} m/s^2, where its squares overflow; pass a_max=None for no bound"
+        )
+    return value
 
 
 def _speeds(V: ArrayLike) -> NDArray[np.float64]:

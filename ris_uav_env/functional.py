@@ -28,9 +28,13 @@ only: ``FunctionalRisUav.step``) and users that move or fade (``user_speed``, ``
 ``motion_memory``, ``user_region``, ``fading_corr``). Not offered: a ``PhaseModel`` or variant
 of one's own, and ``render_mode``.
 
-Where the NumPy env raises (a non-finite action, a step after the last slot), a jitted
-function cannot: non-finite actions propagate as NaN and a step after ``terminated`` keeps
-flying; ``step_autoreset`` starts a new flight instead, as gymnax does.
+Inputs are checked where they enter, by the NumPy env's rules (``validation``): ``make`` its id
+and arguments, ``reset`` the options' shapes and dtypes (and, where they are concrete arrays,
+their values), ``step`` the action's shape and dtype (static under ``jit``). Where the NumPy env
+raises on a value (a non-finite action, a step after the last slot), a jitted function cannot:
+a non-finite action moves as the zero action with ``info["non_finite_action"]`` set (the NaN
+guard; ``checked_step`` refuses it instead, outside ``jit``), and a step after ``terminated``
+keeps flying; ``step_autoreset`` starts a new flight instead, as gymnax does.
 
 Needs the ``jax`` extra (``pip install ris-uav-env[jax]``); the core package never imports it.
 """
@@ -77,6 +81,7 @@ from ris_uav_env.phases import (
     nlos_amplitude,
 )
 from ris_uav_env.scenario import Scenario
+from ris_uav_env.validation import check_action, check_env_id, check_reset_options
 from ris_uav_env.variants import Variant, get_variant
 
 STATIC_FIELDS = ("q_0", "q_F", "D", "delta_t", "v_max", "M", "d_over_lambda", "a_max", "rotary_wing", "span")
@@ -343,11 +348,20 @@ class FunctionalRisUav:
         ``T`` s, ``w_G``, ``w_R`` (x, y) m, ``z_R`` m), ``"channel"`` ({"h_tilde": (), "h_rg": (M,)}
         complex; (U,) and (U, M) with several users) and ``"csi_errors"`` (the estimation error
         of ``phases.draw_estimation_error``, (M + 1,), or (N, M + 1) with ``csi_refresh="slot"``;
-        per user (U, ...)). Options are arrays (batched under vmap) and are not validated here:
-        install only channels that ``flight.channel_from_option`` accepts. Also ``"theta"``
-        (random phases, (M,) rad), ``"scenario": {"users": (U, 2)}`` (a drawn layout), and with
-        moving users ``"user_path"`` and ``"fading"`` (``_user_links``)."""
-        options = options or {}
+        per user (U, ...)). Also ``"theta"`` (random phases, (M,) rad), ``"scenario": {"users":
+        (U, 2)}`` (a drawn layout), and with moving users ``"user_path"`` and ``"fading"``
+        (``_user_links``). Options are arrays (batched under vmap), checked as ``Raises`` says;
+        the SNR bound of ``flight.channel_from_option`` is not: install only channels it accepts.
+
+        Raises:
+            ValueError: naming the option of another shape or dtype (``validation.check_reset_options``),
+                or, where the options are concrete arrays (not traced under ``jit`` / ``vmap``), a
+                non-finite one.
+        """
+        flags = {"M": self.base.M, "U": self.U, "N": self.N_max, "multi": self.multi}
+        options = check_reset_options(
+            options, **flags, drawn=self.drawn, layouts=self.layouts, values=_concrete(options)
+        )
         dtype = params.instance.gamma0.dtype
         k_instance, k_channel, k_phase = jax.random.split(key, 3)
         instance = self._draw_instance(k_instance, params, options.get("scenario")) if self.drawn else None
@@ -696,7 +710,12 @@ class FunctionalRisUav:
         params = self._flight(params, state)
         instance = params.instance if state.instance is None else state.instance
         sc = view(self.base, instance)
+        check_action(action, self.action_space.shape, values=False)  # shape and dtype: static under jit
         a = jnp.asarray(action, dtype=dtype)
+        # The NaN guard: a non-finite action (which ``checked_step`` refuses) moves as the zero
+        # action, and ``info["non_finite_action"]`` says so; NaN never reaches the state.
+        non_finite = ~jnp.all(jnp.isfinite(a))
+        a = jnp.where(non_finite, 0.0, a)
         # Gymnasium's convention for Box actions (``flight.clip_action``): clip, and say so.
         clipped = jnp.any(jnp.abs(a) > 1.0)
         a = jnp.clip(a, -1.0, 1.0)
@@ -745,6 +764,7 @@ class FunctionalRisUav:
             "projected": projected,
             "clipped": clipped,
             "energy": energy,
+            "non_finite_action": non_finite,
         }
         if self.multi:
             info["served"] = served
@@ -778,6 +798,18 @@ class FunctionalRisUav:
             x_k, y_k = sc_k.w_G
             return sc_k, functools.partial(_aligned_at, sc_k, x_k, y_k, *link[1:])
         return sc_k, self._snr(sc_k, link)
+
+    def checked_step(
+        self, key: Any, state: EnvState, action: Any, params: EnvParams
+    ) -> tuple[Any, EnvState, Any, Any, dict[str, Any]]:
+        """``step`` once ``action`` passes the NumPy env's rules with its values (real, numeric, of
+        the action space's shape, finite): the entry for concrete actions, outside ``jit``.
+
+        Raises:
+            ValueError: naming the action and the rule it breaks.
+        """
+        check_action(action, self.action_space.shape)
+        return self.step(key, state, action, params)
 
     def step_autoreset(
         self, key: Any, state: EnvState, action: Any, params: EnvParams
@@ -840,6 +872,11 @@ class RisUavFuncEnv(FuncEnv):
         return state.n > instance.N
 
 
+def _concrete(tree: Any) -> bool:
+    """Whether no leaf of ``tree`` is traced (under ``jit`` / ``vmap``): its values can be checked."""
+    return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(tree))
+
+
 def _row(channel: ChannelBatch, k: int) -> ChannelBatch:
     """User k's channel of a flight's (U, ...) channels."""
     return ChannelBatch(channel.h_tilde[k], channel.h_rg[k])
@@ -860,6 +897,7 @@ def make(env_id: str = "RisUav-v0", **kwargs: Any) -> tuple[FunctionalRisUav, En
     """
     import ris_uav_env  # noqa: F401  (registers the ids)
 
+    env_id = check_env_id(env_id)
     try:
         spec = gym.spec(env_id)
     except gym.error.Error as exc:

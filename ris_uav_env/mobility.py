@@ -46,6 +46,7 @@ from ris_uav_env.channel import Channel, _cn, gains_of, rg_channel, rg_nlos
 from ris_uav_env.observation import FlightConstants, centre, channel_features, length_scale
 from ris_uav_env.phases import _snr_aligned_at
 from ris_uav_env.scenario import Scenario, ScenarioBatch
+from ris_uav_env.validation import positions
 
 MOTION_MODELS = ("gauss_markov", "random_waypoint")
 MOTION_ARGUMENTS = ("user_speed", "user_motion", "motion_memory", "user_region", "fading_corr")
@@ -352,19 +353,12 @@ def links_along(
 
 def check_path(value: Any, N: int, U: int, motion: UserMotion, delta_t: float) -> NDArray[np.float64]:
     """``reset(options={"user_path": value})`` as (N, U, 2) m: (N, 2) for one user or (N, U, 2),
-    finite; where the observation carries the users (``user_speed > 0``), inside the region
-    and no faster than ``motion.speed_bound``, so it stays in its Box."""
+    real, finite and within ``validation.COORDINATE_MAX_M``; where the observation carries the
+    users (``user_speed > 0``), inside the region and no faster than ``motion.speed_bound``, so
+    it stays in its Box."""
     what = 'options["user_path"]'
-    try:
-        path = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{what} must be an array of user positions in m") from exc
-    shapes = [(N, U, 2)] + ([(N, 2)] if U == 1 else [])
-    if path.shape not in shapes:
-        raise ValueError(f"{what} must have shape {' or '.join(map(str, shapes))}, got {path.shape}")
-    if not np.all(np.isfinite(path)):
-        raise ValueError(f"{what} must be finite")
-    path = path.reshape(N, U, 2)
+    # Real, finite and within COORDINATE_MAX_M: the rules of every backend (``validation``).
+    path = positions(value, what, [(N, U, 2)] + ([(N, 2)] if U == 1 else [])).reshape(N, U, 2)
     if motion.moving:
         if not motion.inside(path):
             raise ValueError(f"{what} leaves user_region = {motion.user_region}")

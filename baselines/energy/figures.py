@@ -32,7 +32,9 @@ from pathlib import Path
 from typing import Any
 
 from ris_uav_env.records import (
+    add_overwrite_argument,
     check_writable,
+    claim_outputs,
     fresh_run_dir,
     markdown_table,
     provenance,
@@ -65,6 +67,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default: a fresh runs/energy-figures-<timestamp>/)"
     )
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,6 +94,8 @@ def flight(args: argparse.Namespace) -> int:
 
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
     sc = Scenario(T=args.T)
+    stem = f"flight_T{sc.T:g}_seed{args.seed}"
+    claim_outputs([out / f"{stem}.png", out / f"{stem}.json"], args.overwrite)
     channel, _ = draw_flight(sc, args.seed)
     flights = {
         f"Dinkelbach-SCA, a_max = {energy.acceleration_bound(sc):g} m/s^2": energy.dinkelbach_sca(sc, channel),
@@ -138,7 +143,6 @@ def flight(args: argparse.Namespace) -> int:
     axes[2].set_title(f"speed against slot, T = {sc.T:g} s, seed {args.seed}", fontsize=9)
     axes[2].legend(fontsize=6.5, loc="center")
     fig.tight_layout()
-    stem = f"flight_T{sc.T:g}_seed{args.seed}"
     save_figure(fig, out / f"{stem}.png", dpi=120)
     plt.close(fig)
     record = {
@@ -190,6 +194,7 @@ def ee_vs_T(args: argparse.Namespace) -> int:
     if not args.scores:
         raise ValueError("--figure ee-vs-T needs --scores (score records of ris-uav compare)")
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
+    claim_outputs([out / f"ee_vs_T{suffix}" for suffix in (".png", ".json", ".md")], args.overwrite)
     records = sorted((_read(p, "score record") for p in args.scores), key=lambda r: r["T"])
     ranges = {r["seed_range"] for r in records}
     if len(ranges) != 1 or len({r["T"] for r in records}) != len(records):
@@ -332,6 +337,8 @@ def one_draw(args: argparse.Namespace) -> int:
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
     sc = Scenario(T=740.0 if args.T is None else args.T)
     seed = validation_seeds(1)[0] if args.seed is None else args.seed
+    stem = f"draw_T{sc.T:g}_seed{seed}"
+    claim_outputs([out / f"{stem}{suffix}" for suffix in ("_flights.png", "_pareto.png", ".json")], args.overwrite)
     prices = [float(f) for f in args.prices]
     if not prices or any(not (np.isfinite(f) and f >= 0) for f in prices):
         raise ValueError(f"--prices {args.prices}: expected finite multiples >= 0")
@@ -371,7 +378,6 @@ def one_draw(args: argparse.Namespace) -> int:
     V_power = energy.minimum_power_speed(energy.TABLE_I, sc.v_max)
     speeds = {name: slot_speeds(q, sc.q_F, sc.delta_t) for name, q in flights.items()}
     plt = _pyplot()
-    stem = f"draw_T{sc.T:g}_seed{seed}"
     # (1) the flights: a zoomed top view per method coloured by speed, then speed against slot.
     fig = plt.figure(figsize=(3.3 * len(flights) + 1, 8.2))
     grid = fig.add_gridspec(2, len(flights) + 1, width_ratios=[1] * len(flights) + [0.06], height_ratios=[1, 0.9])
