@@ -8,7 +8,8 @@ swept values, each trained with every seed of ``--seeds`` (``0-4`` or ``0,3,7``)
 the grid goes to ``RUNS/TAG-seedS`` (``--runs``, default ``OUT/runs``; TAG names the configuration) and is trained by
 ``agents.train`` with ``--resume``, so a run that stops, or whose Ray worker dies, continues
 from its latest checkpoint (``--checkpoint-freq``) when it is run again. Runs already finished
-are skipped, so rerunning the command after an interruption completes the sweep.
+are skipped, so rerunning the command with ``--resume`` after an interruption completes the
+sweep; without it, a ``--out`` (or ``--runs``) that holds a sweep is refused before any work.
 
 With ``--backend ray`` each run is a Ray Tune trial (``--cpus-per-trial`` CPUs each, restarted
 up to ``--max-failures`` times if its worker dies; on a multi-node cluster ``--out`` must be on
@@ -123,6 +124,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--out", type=Path, default=Path("runs/sweep"), help="sweep folder (default: %(default)s)")
     parser.add_argument("--runs", type=Path, default=None, help="where the run folders go (default: OUT/runs)")
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep in --out: its finished runs are skipped, the others resumed, its table replaced",
+    )
     parser.add_argument(
         "--backend", choices=("local", "ray"), default="local", help="runs one after the other (local) or Ray Tune"
     )
@@ -457,6 +463,10 @@ def run(args: argparse.Namespace) -> int:
     out = args.out.resolve()
     trials = grid(fixed, swept, seeds)
     runs = args.runs if args.runs is not None else out / "runs"
+    used = [p for p in (out / "sweep.json", out / "sweep.md", out / "learning_curves.png") if p.exists()]
+    used += [runs] if runs.is_dir() and any(runs.iterdir()) else []
+    if used and not args.resume:
+        raise FileExistsError(f"{used[0]} holds a sweep's results: pass --resume to continue it, or use another --out")
     specs = []
     for trial in trials:
         run_dir = _run_dir(runs, trial)

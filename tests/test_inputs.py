@@ -266,3 +266,131 @@ def test_sca_solve_checks_its_arguments_before_any_work(kwargs, name):
         lemma = sca.Lemma1.beamforming(SC, channel)
         with pytest.raises(ValueError, match=name):
             sca.run(SC, lemma, lambda q: 0.0, np.zeros((T, 2)), **kwargs)
+
+
+# ------------------------------------------------------------- issue 36: values, backends, CLI
+# The other classes of issue 36 have their own files: tests/test_safe_resume.py (resume without
+# unpickling), tests/test_bounded_load.py (bounded, checked model files), tests/test_cli_twice.py
+# (every writing command run twice into one output).
+def test_an_a_max_that_overflows_later_is_refused_at_make():
+    with pytest.raises(ValueError, match=r"a_max = 1e\+300: above 1e\+06 m/s\^2"):
+        gym.make("RisUav-v0", a_max=1e300)
+    gym.make("RisUav-v0", a_max=1e6).close()  # the limit itself is accepted
+
+
+def _with(path: np.ndarray, value: float) -> np.ndarray:
+    changed = path.copy()
+    changed[3, 0] = value
+    return changed
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda p: _with(p, 1e300), r"must stay within 1e\+07 in magnitude"),
+        (lambda p: _with(p, np.nan), "must be finite"),
+        (lambda p: p + 1j, "must be real, got complex values"),
+    ],
+    ids=["1e300", "nan", "complex"],
+)
+def test_a_user_path_that_overflows_or_loses_its_imaginary_part_is_refused_at_reset(change, message):
+    env = gym.make("RisUav-v0", user_speed=1.0)
+    N = env.unwrapped.scenario.N
+    path = np.tile(np.asarray(env.unwrapped.scenario.w_G, dtype=float), (N, 1))
+    env.reset(seed=0, options={"user_path": path})  # the still user's path is accepted
+    with pytest.raises(ValueError, match=r'options\["user_path"\] ' + message):
+        env.reset(seed=0, options={"user_path": change(path)})
+
+
+def test_sca_given_a_dict_for_the_channel_names_it():
+    channel = draw_channel(SC, np.random.default_rng(0))
+    with pytest.raises(ValueError, match=r"channel: a dict, expected a ris_uav_env\.channel\.Channel"):
+        sca.solve(SC, {"h_tilde": channel.h_tilde, "h_rg": channel.h_rg})
+    with pytest.raises(ValueError, match=r"scenario: a dict, expected a ris_uav_env\.scenario\.Scenario"):
+        sca.solve({"T": T}, channel)
+
+
+def test_functional_make_refuses_a_bad_id_and_bad_kwargs():
+    functional = pytest.importorskip("ris_uav_env.functional")
+    with pytest.raises(ValueError, match="env_id = 5: expected a registered id string"):
+        functional.make(5)
+    with pytest.raises(ValueError, match="not a registered id"):
+        functional.make("RisUav-v9")
+    with pytest.raises(ValueError, match="unknown Scenario field"):
+        functional.make("RisUav-v0", foo=1)
+    with pytest.raises(ValueError, match="a_max"):
+        functional.make("RisUav-v0", a_max=1e300)
+
+
+def _functional_options(M: int, N: int) -> dict[str, tuple[dict, str]]:
+    ones = np.ones(M, dtype=complex)
+    return {
+        "nan channel": ({"channel": {"h_tilde": np.nan + 0j, "h_rg": ones}}, r'\["h_tilde"\] must be finite'),
+        "h_rg of 3": ({"channel": {"h_tilde": 1 + 0j, "h_rg": ones[:3]}}, rf'\["h_rg"\] must have shape \({M},\)'),
+        "no h_rg": ({"channel": {"h_tilde": 1 + 0j}}, 'needs "h_tilde" and "h_rg"'),
+        "text channel": ({"channel": {"h_tilde": "1", "h_rg": ones}}, r'\["h_tilde"\] must be numeric'),
+        "unknown key": ({"chanel": {}}, "unknown key 'chanel'"),
+        "not a dict": ([("channel", 1)], "options must be a dict"),
+        "fixed instance": ({"scenario": {"T": 100.0}}, "draws no instance to pin"),
+    }
+
+
+@pytest.mark.parametrize("case", sorted(_functional_options(1, 1)))
+def test_functional_reset_refuses_bad_options_naming_them_eager_and_under_jit(case):
+    pytest.importorskip("jax")
+    import jax
+
+    from ris_uav_env import functional
+
+    env, params = functional.make("RisUav-v0")
+    options, message = _functional_options(env.base.M, env.N_max)[case]
+    key = jax.random.PRNGKey(0)
+    with pytest.raises(ValueError, match=message):
+        env.reset(key, params, options)
+    # Under jit the values are traced (and JAX itself refuses text): the shapes and keys are still checked.
+    if case not in ("nan channel", "text channel", "not a dict"):
+        with pytest.raises(ValueError, match=message):
+            jax.jit(env.reset)(key, params, options)
+
+
+def test_functional_user_path_is_checked_as_the_numpy_envs():
+    pytest.importorskip("jax")
+    import jax
+
+    from ris_uav_env import functional
+
+    env, params = functional.make("RisUav-v0", user_speed=1.0)
+    path = np.zeros((env.N_max, 2))
+    path[3, 0] = 1e300
+    with pytest.raises(ValueError, match=r'options\["user_path"\] must stay within'):
+        env.reset(jax.random.PRNGKey(0), params, {"user_path": path})
+    with pytest.raises(ValueError, match=r'options\["user_path"\] must have shape'):
+        env.reset(jax.random.PRNGKey(0), params, {"user_path": path[:, :1]})
+
+
+def test_functional_actions_are_checked_and_nan_is_guarded_under_jit():
+    pytest.importorskip("jax")
+    import jax
+    import jax.numpy as jnp
+
+    from ris_uav_env import functional
+
+    env, params = functional.make("RisUav-v0")
+    key = jax.random.PRNGKey(0)
+    _, state = env.reset(key, params)
+    step = jax.jit(env.step)
+    for action, message in ((jnp.zeros(3), r"action must have shape \(2,\), got \(3,\)"),
+                            (jnp.array([1 + 1j, 0j]), "action must be real")):  # fmt: skip
+        with pytest.raises(ValueError, match=message):
+            env.step(key, state, action, params)
+        with pytest.raises(ValueError, match=message):
+            step(key, state, action, params)
+    with pytest.raises(ValueError, match="action must be finite"):
+        env.checked_step(key, state, jnp.array([jnp.nan, 0.0]), params)
+    # The NaN guard: the zero action's move, flagged; nothing NaN in the state or observation.
+    obs, guarded, reward, _, info = step(key, state, jnp.array([jnp.nan, 0.0]), params)
+    _, zero, zero_reward, _, zero_info = step(key, state, jnp.zeros(2), params)
+    assert bool(info["non_finite_action"]) and not bool(zero_info["non_finite_action"])
+    assert bool(jnp.all(jnp.isfinite(obs)))
+    assert float(guarded.x) == float(zero.x) and float(guarded.y) == float(zero.y)
+    assert float(reward) == float(zero_reward)

@@ -46,9 +46,11 @@ def test_local_sweep_writes_one_table_and_skips_finished_runs(
     assert curves[0]["average_rate"] != curves[1]["average_rate"]
     assert "Command: `" in (out / "sweep.md").read_text()
     assert (out / "learning_curves.png").stat().st_size > 0
-    # Rerunning finds every run finished: nothing is trained again.
+    # Rerunning without --resume is refused; with it, it finds every run finished: nothing is trained again.
     before = {p: (p / "model.zip").stat().st_mtime_ns for p in runs.iterdir()}
-    assert main(sweep_argv(out, "--runs", str(runs))) == 0
+    assert main(sweep_argv(out, "--runs", str(runs))) == 2
+    assert "holds a sweep's results: pass --resume" in capsys.readouterr().err
+    assert main(sweep_argv(out, "--runs", str(runs), "--resume")) == 0
     assert {p: (p / "model.zip").stat().st_mtime_ns for p in runs.iterdir()} == before
     for run in runs.iterdir():
         assert len(json.loads((run / "attempts.json").read_text())) == 1
