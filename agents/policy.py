@@ -1,8 +1,11 @@
 """A trained SB3 model with its observation normalisation, acting on raw observations.
 
 A model zip is read without running anything from it (``read_model``): SB3's own ``load``
-unpickles parts of the zip, so a zip with a pickle payload in them would run it. SB3's full
-``load`` remains only for ``ris-uav train --resume`` of the user's own run folder."""
+unpickles parts of the zip, so a zip with a pickle payload in them would run it. It is called
+on no file a user points at (``ris-uav train --resume`` reads its checkpoints through
+``read_model`` too: ``agents.checkpoints``). Every member is read through the bounded readers of
+``agents.safe_io``, and its content checked: finite weights and statistics, variances >= 0, an
+actor of the declared ``net_arch``."""
 
 from __future__ import annotations
 

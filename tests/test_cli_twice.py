@@ -1,6 +1,6 @@
 """Every ``ris-uav`` command that writes, run twice into one output: the second run is refused in
 one line (exit 2) and leaves the first run's files as they were; ``--overwrite`` (or, for the
-commands that continue a run, ``--resume``) is the one way on.
+commands that continue a run, ``--resume``; for ``imitate``, a new ``--out``) is the way on.
 
 The table is checked against the CLI's own command table (``agents.cli.COMMANDS``), so a new
 command fails here until it has its case. The budgets are the smallest each command takes.
@@ -35,11 +35,14 @@ TWICE: dict[str, tuple[list[str], str]] = {
                  "--overwrite"),
     "imitate": (
         ["imitate", "--env", "RisUav-v0", "--env-kwargs", "T=60", "--rounds", "1", "--n-envs", "2", "--steps", "8",
-         "--epochs", "1", "--no-progress", "--out", "OUT"],
+         "--epochs", "1", "--out", "OUT"],
+        "choose a new --out",  # a clone's folder is never written over
+    ),
+    "compare": (
+        ["compare", "--draws", "2", "--parts", "sweep", "--bits", "1", "--bits-T", "60", "--eps", "0.1",
+         "--csi-T", "60", "--jobs", "1", "--out", "OUT"],
         "--overwrite",
     ),
-    "compare": (["compare", "--draws", "2", "--parts", "bench", "--bench-seconds", "0.05", "--out", "OUT"],
-                "--overwrite"),
     "figures": (
         ["figures", "--env-kwargs", "objective=energy_efficiency", "--figure", "ee-vs-T", "--scores",
          *(str(ENERGY / f"scores_T{T}_validation.json") for T in (120, 240)), "--out", "OUT"],
