@@ -572,15 +572,20 @@ def load_policy(path: str | Path) -> NumpyPolicy:
     Raises:
         ValueError: one line, when ``path`` is no such file.
     """
+    from agents.safe_io import load_npz, loads_json
+
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"{path}: not a policy.npz of ris-uav train --backend jax ({exc})") from None
+        # Each member's size checked before it is read (agents.safe_io), never a pickle.
+        arrays = load_npz(path)
+    except ValueError as exc:
+        raise ValueError(f"not a policy.npz of ris-uav train --backend jax: {exc}") from None
     if str(arrays.get("format", "")) != FORMAT or "pi_w0" not in arrays:
         raise ValueError(f"{path}: not a policy.npz of ris-uav train --backend jax (format {FORMAT})")
-    return NumpyPolicy(arrays, json.loads(str(arrays["metadata"])))
+    bad = [k for k, v in arrays.items() if v.dtype.kind == "f" and not np.all(np.isfinite(v))]
+    if bad:
+        raise ValueError(f"{path}: {bad[0]} holds NaN or infinite values, refused")
+    return NumpyPolicy(arrays, loads_json(str(arrays["metadata"]), f"{path}: metadata"))
 
 
 # ---------------------------------------------------------------------------------------------
