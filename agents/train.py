@@ -398,10 +398,14 @@ def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> bool:
     if used and resume and has_run:
         if not path.is_file():
             raise FileExistsError(f"{out} has no {CONFIG}: ris-uav train did not write it, so it cannot be resumed")
+        from agents.safe_io import read_json
+
         try:
-            previous = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ValueError(f"--resume: {path} is no JSON ({exc}); it cannot be resumed") from None
+            previous = read_json(path)  # its size and depth bounded
+        except ValueError as exc:
+            raise ValueError(f"--resume: {exc}; it cannot be resumed") from None
+        if not isinstance(previous, dict):
+            raise ValueError(f"--resume: {path} is no JSON object; it cannot be resumed")
         unrecorded = [k for k in CONFIG_KEYS if k not in previous]
         if unrecorded:
             raise ValueError(
