@@ -34,6 +34,18 @@ def test_figures_given_another_familys_record_or_an_empty_one_is_one_line(record
     assert not out.exists()
 
 
+@pytest.mark.parametrize("record", ["variants", "empty"])
+@pytest.mark.parametrize("option", [["--figure", "ee-vs-T", "--scores"], ["--figure", "draw", "--agents"]])
+def test_energy_figures_given_another_familys_record_or_an_empty_one_is_one_line(record, option, tmp_path, capsys):
+    path = tmp_path / "record.json"
+    path.write_text({"variants": Path(SWEEP).read_text(), "empty": "{}"}[record])
+    out = tmp_path / "out"
+    argv = ["figures", "--env-kwargs", "objective=energy_efficiency", *option, str(path), "--out", str(out)]
+    assert main(argv) == 2
+    assert f"{path}: not a" in _one_line(capsys, "figures")
+    assert not any(out.rglob("*.png"))
+
+
 def test_animate_refuses_a_negative_seed(tmp_path, capsys):
     out = tmp_path / "flight.gif"
     assert main(["animate", "--seed", "-1", "--out", str(out)]) == 2

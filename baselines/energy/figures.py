@@ -176,11 +176,26 @@ def _pyplot() -> Any:
     return plt
 
 
-def _read(path: Path, what: str) -> dict[str, Any]:
-    """A complete JSON record, or a one-line ``ValueError``."""
+SCORE_KEYS = ("T", "seed_range", "seeds", "draws", "summary")
+"""What ``ee-vs-T`` reads of a score record of ``ris-uav compare`` (the energy setting)."""
+AGENT_KEYS = ("T", "seed_range", "seeds", "models", "draws")
+"""What the figures read of an energy record of ``ris-uav evaluate``."""
+DRAW_KEYS = ("T", "seed", "a_max", "baselines", "pareto", "meta")
+"""What ``--reuse`` reads of an earlier draw record."""
+
+
+def _read(path: Path, what: str, keys: tuple[str, ...]) -> dict[str, Any]:
+    """A complete JSON record with ``keys``, or a one-line ``ValueError`` naming ``path`` (another
+    family's record, an empty one)."""
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such {what} record")
-    record = json.loads(path.read_text())
+    try:
+        record = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not JSON ({exc})") from None
+    missing = [k for k in keys if k not in record] if isinstance(record, dict) else list(keys)
+    if missing:
+        raise ValueError(f"{path}: not a {what} record (no {', '.join(missing)})")
     if record.get("complete") is False:
         raise ValueError(f"{path}: the run is not complete")
     return record
@@ -195,11 +210,11 @@ def ee_vs_T(args: argparse.Namespace) -> int:
         raise ValueError("--figure ee-vs-T needs --scores (score records of ris-uav compare)")
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
     claim_outputs([out / f"ee_vs_T{suffix}" for suffix in (".png", ".json", ".md")], args.overwrite)
-    records = sorted((_read(p, "score record") for p in args.scores), key=lambda r: r["T"])
+    records = sorted((_read(p, "score", SCORE_KEYS) for p in args.scores), key=lambda r: r["T"])
     ranges = {r["seed_range"] for r in records}
     if len(ranges) != 1 or len({r["T"] for r in records}) != len(records):
         raise ValueError(f"--scores: expected one record per T, all of one seed range; got {sorted(ranges)}")
-    agents = _read(args.agents, "ris-uav evaluate (energy)") if args.agents is not None else None
+    agents = _read(args.agents, "ris-uav evaluate (energy)", AGENT_KEYS) if args.agents is not None else None
     if agents is not None and agents["seed_range"] not in ranges:
         raise ValueError(f"--agents: {agents['seed_range']} draws; the scores are {ranges.pop()} draws")
     names = list(records[0]["draws"][0]["methods"])
@@ -342,12 +357,12 @@ def one_draw(args: argparse.Namespace) -> int:
     prices = [float(f) for f in args.prices]
     if not prices or any(not (np.isfinite(f) and f >= 0) for f in prices):
         raise ValueError(f"--prices {args.prices}: expected finite multiples >= 0")
-    agents = _read(args.agents, "ris-uav evaluate (energy)") if args.agents is not None else None
+    agents = _read(args.agents, "ris-uav evaluate (energy)", AGENT_KEYS) if args.agents is not None else None
     if agents is not None and (agents["seeds"][0] != seed or agents["T"] != sc.T):
         raise ValueError(f"--agents: its first draw is seed {agents['seeds'][0]} at T = {agents['T']:g} s")
     channel, _ = draw_flight(sc, seed)
     a_max = energy.acceleration_bound(sc)
-    earlier = _read(args.reuse, "draw record") if args.reuse is not None else None
+    earlier = _read(args.reuse, "draw", DRAW_KEYS) if args.reuse is not None else None
     if earlier is not None and (earlier["T"], earlier["seed"], earlier["a_max"]) != (sc.T, seed, a_max):
         raise ValueError(
             f"--reuse: a record of T = {earlier['T']:g} s, seed {earlier['seed']}, a_max {earlier['a_max']}"
