@@ -1,8 +1,11 @@
 """A trained SB3 model with its observation normalisation, acting on raw observations.
 
 A model zip is read without running anything from it (``read_model``): SB3's own ``load``
-unpickles parts of the zip, so a zip with a pickle payload in them would run it. SB3's full
-``load`` remains only for ``ris-uav train --resume`` of the user's own run folder."""
+unpickles parts of the zip, so a zip with a pickle payload in them would run it. It is called
+on no file a user points at (``ris-uav train --resume`` reads its checkpoints through
+``read_model`` too: ``agents.checkpoints``). Every member is read through the bounded readers of
+``agents.safe_io``, and its content checked: finite weights and statistics, variances >= 0, an
+actor of the declared ``net_arch``."""
 
 from __future__ import annotations
 
@@ -15,7 +18,6 @@ import re
 import tempfile
 import warnings
 import zipfile
-import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.safe_io import check_nested_zip, loads_json, zip_member
 from baselines.compare import PolicyMethod
 
 # The member of the SB3 zip that carries the VecNormalize observation statistics.
@@ -97,9 +100,9 @@ def read_record(path: str | Path) -> dict[str, Any]:
                 raise ValueError(
                     f"{path}: no {NORMALISATION_MEMBER} inside; save models with agents.policy.save_packed"
                 )
-            return json.loads(archive.read(NORMALISATION_MEMBER))
-    except (zipfile.BadZipFile, zlib.error, json.JSONDecodeError, UnicodeDecodeError, EOFError) as exc:
+    except (zipfile.BadZipFile, OSError, EOFError) as exc:
         raise ValueError(f"{path}: not a model zip of ris-uav train ({type(exc).__name__}: {exc})") from exc
+    return loads_json(zip_member(path, NORMALISATION_MEMBER), f"{path}: {NORMALISATION_MEMBER}")
 
 
 # What the safe loader reads of SB3's members (``read_model``): the ``data`` JSON, plain fields
@@ -120,11 +123,23 @@ ACTIVATION_TEXT = re.compile(r"<class 'torch\.nn\.modules\.activation\.(\w+)'>")
 """How SB3 writes an ``activation_fn`` beside the pickled ``policy_kwargs``."""
 ACTOR_PREFIXES = {"ppo": ("mlp_extractor.policy_net.", "action_net."), "sac": ("actor.latent_pi.", "actor.mu.")}
 """The state-dict names of the deterministic action's hidden layers and head."""
+TRAINING_COUNTERS = ("num_timesteps", "_n_updates", "_episode_num")
+"""The plain counts of SB3's ``data`` that a continued run restores (the learning-rate schedule's
+progress follows from ``num_timesteps``; the rest SB3 pickles is logging or rebuilt by ``learn``)."""
+
+
+MAX_LAYERS = 16
+"""The most hidden layers a model's ``net_arch`` may name (the project's have 2)."""
+MAX_LAYER_WIDTH = 4096
+"""The widest hidden layer a model's ``net_arch`` may name (the project's are 64 to 256 wide)."""
+DEFAULT_NET_ARCH = {"ppo": [64, 64], "sac": [256, 256]}
+"""The actor's hidden widths of each algo's ``MlpPolicy`` when ``policy_kwargs`` names no ``net_arch``."""
 
 
 def _is_net_arch(value: Any) -> bool:
     def layers(v: Any) -> bool:
-        return isinstance(v, list) and all(type(n) is int and n >= 1 for n in v)
+        widths = isinstance(v, list) and all(type(n) is int and 1 <= n <= MAX_LAYER_WIDTH for n in v)
+        return widths and len(v) <= MAX_LAYERS
 
     return layers(value) or (
         isinstance(value, dict) and all(isinstance(k, str) and layers(v) for k, v in value.items())
@@ -136,21 +151,24 @@ POLICY_KWARGS: dict[str, Callable[[Any], bool]] = {
     "log_std_init": lambda v: type(v) in (int, float) and math.isfinite(v),
     "ortho_init": lambda v: type(v) is bool,
     "use_sde": lambda v: type(v) is bool,
-    "n_critics": lambda v: type(v) is int and v >= 1,
+    "n_critics": lambda v: type(v) is int and 1 <= v <= 10,
     "share_features_extractor": lambda v: type(v) is bool,
 }
 """The ``policy_kwargs`` a model is rebuilt with, and the plain values each may take."""
 
 
-def _member(path: Path, name: str) -> bytes:
-    """The bytes of member ``name`` of the zip at ``path``; ``ValueError`` naming both if absent or corrupt."""
-    try:
-        with zipfile.ZipFile(path) as archive:
-            if name not in archive.namelist():
-                raise ValueError(f"{path}: no {name} inside: not a model zip of ris-uav train")
-            return archive.read(name)
-    except (zipfile.BadZipFile, zlib.error, EOFError) as exc:
-        raise ValueError(f"{path}: {name} unreadable ({type(exc).__name__}: {exc})") from exc
+def _non_finite(value: Any, name: str = "") -> str | None:
+    """The name of the first tensor in ``value`` (a tensor or nested containers of them) with a NaN or an infinity."""
+    import torch
+
+    if isinstance(value, torch.Tensor):
+        return name if value.is_floating_point() and not bool(torch.isfinite(value).all()) else None
+    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list | tuple) else ()
+    for key, item in items:
+        found = _non_finite(item, f"{name}.{key}" if name else str(key))
+        if found is not None:
+            return found
+    return None
 
 
 def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
@@ -162,7 +180,9 @@ def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
     """
     import torch
 
-    raw = _member(Path(path), member)
+    raw = zip_member(Path(path), member)
+    # torch's format is itself a zip, whose records torch inflates: each within the caps too.
+    check_nested_zip(path, member, raw)
     try:
         with warnings.catch_warnings():
             # torch warns of a pickle protocol it did not write before refusing: the refusal says it.
@@ -176,6 +196,9 @@ def read_state_dict(path: str | Path, member: str = POLICY_MEMBER) -> Any:
         ) from exc
     if not isinstance(value, dict):
         raise ValueError(f"{path}: {member} holds a {type(value).__name__}, not a state dict")
+    bad = _non_finite(value)
+    if bad is not None:
+        raise ValueError(f"{path}: {member}: {bad} holds NaN or infinite values, refused")
     return value
 
 
@@ -259,13 +282,18 @@ def _check_record(path: Path, record: dict[str, Any], n_obs: int) -> None:
     if record["norm_obs"]:
         try:
             mean, var = np.asarray(record["mean"], dtype=float), np.asarray(record["var"], dtype=float)
-            scalars = np.array([record["epsilon"], record["clip_obs"]], dtype=float)
+            scalars = np.array([record["epsilon"], record["clip_obs"], record["count"]], dtype=float)
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: {NORMALISATION_MEMBER}: unreadable statistics ({exc})") from exc
         if mean.shape != (n_obs,) or var.shape != (n_obs,):
             raise ValueError(f"{path}: {NORMALISATION_MEMBER}: statistics of {mean.shape}, observations of ({n_obs},)")
         if not (np.isfinite(mean).all() and np.isfinite(var).all() and np.isfinite(scalars).all()):
             raise ValueError(f"{path}: {NORMALISATION_MEMBER}: non-finite statistics")
+        if (var < 0).any() or not (scalars > 0).all():
+            raise ValueError(
+                f"{path}: {NORMALISATION_MEMBER}: a negative variance or a non-positive epsilon, clip_obs or "
+                "count, refused"
+            )
 
 
 @dataclass(frozen=True)
@@ -286,6 +314,8 @@ class ModelZip:
     """``policy.pth``: parameter name -> tensor."""
     training_state: dict[str, Any] | None = None
     """The other ``*.pth`` members by name (optimiser states, ``pytorch_variables``), when read."""
+    counters: dict[str, int] | None = None
+    """SB3's plain counters of ``data`` (``TRAINING_COUNTERS``) that are there, when read for training."""
 
 
 def read_model(path: str | Path, training: bool = False) -> ModelZip:
@@ -298,7 +328,9 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
 
     Raises:
         ValueError: one line naming ``path`` and the member, when the zip is not one of
-            ``save_packed`` or a needed part exists only as a pickled object.
+            ``save_packed``, a needed part exists only as a pickled object, a member is over the
+            caps of ``agents.safe_io``, or its content is poisoned: non-finite weights or
+            statistics, a negative variance, weights of another shape than the declared net_arch.
     """
     path = Path(path)
     if not path.is_file():
@@ -309,10 +341,7 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
     algo = record.get("metadata", {}).get("algo") if isinstance(record.get("metadata", {}), dict) else None
     if algo not in POLICY_CLASSES:
         raise ValueError(f"{path}: unknown algo {algo!r} in the packed metadata; expected ppo or sac")
-    try:
-        data = json.loads(_member(path, DATA_MEMBER))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{path}: {DATA_MEMBER} is not JSON ({exc})") from exc
+    data = loads_json(zip_member(path, DATA_MEMBER), f"{path}: {DATA_MEMBER}")
     if not isinstance(data, dict):
         raise ValueError(f"{path}: {DATA_MEMBER} is no JSON object")
     _policy_class(path, data, algo)
@@ -325,14 +354,32 @@ def read_model(path: str | Path, training: bool = False) -> ModelZip:
         raise ValueError(f"{path}: {DATA_MEMBER}'s seed {seed!r} is no integer")
     _check_record(path, record, observation_space.shape[0])
     state_dict = read_state_dict(path)
-    training_state = None
+    training_state = counters = None
     if training:
         with zipfile.ZipFile(path) as archive:
             members = [m for m in archive.namelist() if m.endswith(".pth") and m != POLICY_MEMBER]
         training_state = {m.removesuffix(".pth"): read_state_dict(path, m) for m in members}
-    return ModelZip(
-        path, record, algo, policy_kwargs, activation, observation_space, action_space, seed, state_dict, training_state
+        counters = {k: data[k] for k in TRAINING_COUNTERS if k in data}
+        bad = [f"{k}={v!r}" for k, v in counters.items() if type(v) is not int or v < 0]
+        if bad:
+            raise ValueError(f"{path}: {DATA_MEMBER}'s {', '.join(bad)}: expected counts >= 0")
+    model_zip = ModelZip(
+        path,
+        record,
+        algo,
+        policy_kwargs,
+        activation,
+        observation_space,
+        action_space,
+        seed,
+        state_dict,
+        training_state,
+        counters,
     )
+    # The actor's layers chain from the observation to the action in the declared net_arch's
+    # widths, or the zip is refused here, whichever path reads it (a warm start, a fine-tune).
+    NumpyActor.from_state_dict(model_zip)
+    return model_zip
 
 
 def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> Any:
@@ -349,7 +396,6 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
     """
     import torch
     from stable_baselines3 import PPO, SAC
-    from stable_baselines3.common.save_util import recursive_setattr
 
     path = model_zip.path
     # The zip's seed, as SB3's load reseeds with it: a continuation draws what it drew under PPO.load.
@@ -374,6 +420,21 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
                 f"{model_zip.action_space.shape}; this env has {spaces[0]} and {spaces[1]}"
             )
         model = algo_cls("MlpPolicy", env, **kwargs)
+    load_parameters(model, model_zip, device)
+    return model
+
+
+def load_parameters(model: Any, model_zip: ModelZip, device: str = "cpu") -> None:
+    """Load the zip's weights into ``model`` (an SB3 model of the zip's policy), and, for a zip
+    read with ``training``, its optimiser states and SB3's torch variables too, as SB3's
+    ``load`` restores them; nothing of the zip is unpickled.
+
+    Raises:
+        ValueError: one line naming the member, when it does not fit the model.
+    """
+    from stable_baselines3.common.save_util import recursive_setattr
+
+    path = model_zip.path
     names, variables = model._get_torch_save_params()
     saved = model_zip.training_state
     member = POLICY_MEMBER
@@ -397,7 +458,12 @@ def build_model(model_zip: ModelZip, env: Any = None, device: str = "cpu") -> An
         raise ValueError(f"{path}: {member} does not fit a {model_zip.algo} MlpPolicy ({detail})") from exc
     if model.use_sde:
         model.policy.reset_noise()
-    return model
+
+
+def actor_widths(model_zip: ModelZip) -> list[int]:
+    """The actor's hidden widths that the zip's ``policy_kwargs`` declare (SB3's default without a ``net_arch``)."""
+    arch = model_zip.policy_kwargs.get("net_arch", DEFAULT_NET_ARCH[model_zip.algo])
+    return list(arch.get("pi", []) if isinstance(arch, dict) else arch)
 
 
 class NumpyActor:
@@ -437,6 +503,13 @@ class NumpyActor:
             layers.append(("activation", _ACTIVATIONS[model_zip.activation]))
             width = shapes[0][0]
         layers.pop()  # the head has no activation
+        widths = [layer[1].shape[1] for layer in layers[:-1:2]]
+        declared = actor_widths(model_zip)
+        if widths != declared:
+            raise ValueError(
+                f"{model_zip.path}: {POLICY_MEMBER}: hidden layers of {widths}, where the declared net_arch gives "
+                f"the actor {declared}"
+            )
         space = model_zip.action_space
         if width != space.shape[0]:
             raise ValueError(f"{model_zip.path}: {POLICY_MEMBER}: {width} outputs for actions of {space.shape}")

@@ -8,7 +8,8 @@ swept values, each trained with every seed of ``--seeds`` (``0-4`` or ``0,3,7``)
 the grid goes to ``RUNS/TAG-seedS`` (``--runs``, default ``OUT/runs``; TAG names the configuration) and is trained by
 ``agents.train`` with ``--resume``, so a run that stops, or whose Ray worker dies, continues
 from its latest checkpoint (``--checkpoint-freq``) when it is run again. Runs already finished
-are skipped, so rerunning the command after an interruption completes the sweep.
+are skipped, so rerunning the command with ``--resume`` after an interruption completes the
+sweep; without it, a ``--out`` (or ``--runs``) that holds a sweep is refused before any work.
 
 With ``--backend ray`` each run is a Ray Tune trial (``--cpus-per-trial`` CPUs each, restarted
 up to ``--max-failures`` times if its worker dies; on a multi-node cluster ``--out`` must be on
@@ -27,7 +28,6 @@ import ast
 import itertools
 import json
 import os
-import pickle
 import re
 import sys
 import time
@@ -135,6 +135,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/sweep"), help="sweep folder (default: %(default)s)")
     parser.add_argument("--runs", type=Path, default=None, help="where the run folders go (default: OUT/runs)")
     parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the sweep in --out: its finished runs are skipped, the others resumed, its table replaced",
+    )
+    parser.add_argument(
         "--backend", choices=("local", "ray"), default="local", help="runs one after the other (local) or Ray Tune"
     )
     parser.add_argument("--address", default=None, help="a running Ray cluster, with --backend ray")
@@ -172,17 +177,20 @@ def _finished(run_dir: Path, timesteps: int | None) -> bool:
     return timesteps is None or int(json.loads(path.read_text())["timesteps"]) >= timesteps
 
 
-CHECKPOINT_FILE = re.compile(r"rl_model(?:_(vecnormalize|replay_buffer))?_(\d+)_steps\.(?:zip|pkl)")
+CHECKPOINT_FILE = re.compile(r"rl_model(?:_(vecnormalize|replay_buffer))?_(\d+)_steps\.(?:zip|json|npz)")
+"""A checkpoint's files (``agents.checkpoints``); an older version's pickles are left to ``--resume`` to refuse."""
 
 
 def _readable(path: Path) -> bool:
+    """Whether a checkpoint file reads whole: a zip (an ``.npz`` too) by its CRCs, JSON parsed; nothing unpickled."""
+    from agents.safe_io import read_json
+
     try:
-        if path.suffix == ".zip":
-            with zipfile.ZipFile(path) as archive:
-                return archive.testzip() is None
-        with open(path, "rb") as f:
-            pickle.load(f)
-        return True
+        if path.suffix == ".json":
+            read_json(path)
+            return True
+        with zipfile.ZipFile(path) as archive:
+            return archive.testzip() is None
     except Exception:
         return False
 
@@ -439,6 +447,10 @@ def run(args: argparse.Namespace) -> int:
     out = args.out.resolve()
     trials = grid(fixed, swept, seeds)
     runs = args.runs if args.runs is not None else out / "runs"
+    used = [p for p in (out / "sweep.json", out / "sweep.md", out / "learning_curves.png") if p.exists()]
+    used += [runs] if runs.is_dir() and any(runs.iterdir()) else []
+    if used and not args.resume:
+        raise FileExistsError(f"{used[0]} holds a sweep's results: pass --resume to continue it, or use another --out")
     specs = []
     for trial in trials:
         run_dir = _run_dir(runs, trial)

@@ -36,7 +36,9 @@ import numpy as np
 from ris_uav_env.energy import slot_speeds
 from ris_uav_env.phases import draw_flight
 from ris_uav_env.records import (
+    add_overwrite_argument,
     check_writable,
+    claim_outputs,
     fresh_run_dir,
     markdown_table,
     provenance,
@@ -71,6 +73,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--out", type=Path, default=None, help="output folder (default: a fresh runs/energy-figures-<timestamp>/)"
     )
+    add_overwrite_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,6 +96,8 @@ def flight(args: argparse.Namespace) -> int:
 
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
     sc = Scenario(T=args.T)
+    stem = f"flight_T{sc.T:g}_seed{args.seed}"
+    claim_outputs([out / f"{stem}.png", out / f"{stem}.json"], args.overwrite)
     channel, _ = draw_flight(sc, args.seed)
     flights = {
         f"Dinkelbach-SCA, a_max = {energy.acceleration_bound(sc):g} m/s^2": energy.dinkelbach_sca(sc, channel),
@@ -140,7 +145,6 @@ def flight(args: argparse.Namespace) -> int:
     axes[2].set_title(f"speed against slot, T = {sc.T:g} s, seed {args.seed}", fontsize=9)
     axes[2].legend(fontsize=6.5, loc="center")
     fig.tight_layout()
-    stem = f"flight_T{sc.T:g}_seed{args.seed}"
     save_figure(fig, out / f"{stem}.png", dpi=120)
     plt.close(fig)
     record = {
@@ -174,11 +178,26 @@ def _pyplot() -> Any:
     return plt
 
 
-def _read(path: Path, what: str) -> dict[str, Any]:
-    """A complete JSON record, or a one-line ``ValueError``."""
+SCORE_KEYS = ("T", "seed_range", "seeds", "draws", "summary")
+"""What ``ee-vs-T`` reads of a score record of ``ris-uav compare`` (the energy setting)."""
+AGENT_KEYS = ("T", "seed_range", "seeds", "models", "draws")
+"""What the figures read of an energy record of ``ris-uav evaluate``."""
+DRAW_KEYS = ("T", "seed", "a_max", "baselines", "pareto", "meta")
+"""What ``--reuse`` reads of an earlier draw record."""
+
+
+def _read(path: Path, what: str, keys: tuple[str, ...]) -> dict[str, Any]:
+    """A complete JSON record with ``keys``, or a one-line ``ValueError`` naming ``path`` (another
+    family's record, an empty one)."""
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such {what} record")
-    record = json.loads(path.read_text())
+    try:
+        record = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{path}: not JSON ({exc})") from None
+    missing = [k for k in keys if k not in record] if isinstance(record, dict) else list(keys)
+    if missing:
+        raise ValueError(f"{path}: not a {what} record (no {', '.join(missing)})")
     if record.get("complete") is False:
         raise ValueError(f"{path}: the run is not complete")
     return record
@@ -190,11 +209,12 @@ def ee_vs_T(args: argparse.Namespace) -> int:
     if not args.scores:
         raise ValueError("--figure ee-vs-T needs --scores (score records of ris-uav compare)")
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
-    records = sorted((_read(p, "score record") for p in args.scores), key=lambda r: r["T"])
+    claim_outputs([out / f"ee_vs_T{suffix}" for suffix in (".png", ".json", ".md")], args.overwrite)
+    records = sorted((_read(p, "score", SCORE_KEYS) for p in args.scores), key=lambda r: r["T"])
     ranges = {r["seed_range"] for r in records}
     if len(ranges) != 1 or len({r["T"] for r in records}) != len(records):
         raise ValueError(f"--scores: expected one record per T, all of one seed range; got {sorted(ranges)}")
-    agents = _read(args.agents, "ris-uav evaluate (energy)") if args.agents is not None else None
+    agents = _read(args.agents, "ris-uav evaluate (energy)", AGENT_KEYS) if args.agents is not None else None
     if agents is not None and agents["seed_range"] not in ranges:
         raise ValueError(f"--agents: {agents['seed_range']} draws; the scores are {ranges.pop()} draws")
     names = list(records[0]["draws"][0]["methods"])
@@ -326,15 +346,17 @@ def one_draw(args: argparse.Namespace) -> int:
     out = check_writable(args.out if args.out is not None else fresh_run_dir("energy-figures"))
     sc = Scenario(T=740.0 if args.T is None else args.T)
     seed = validation_seeds(1)[0] if args.seed is None else args.seed
+    stem = f"draw_T{sc.T:g}_seed{seed}"
+    claim_outputs([out / f"{stem}{suffix}" for suffix in ("_flights.png", "_pareto.png", ".json")], args.overwrite)
     prices = [float(f) for f in args.prices]
     if not prices or any(not (np.isfinite(f) and f >= 0) for f in prices):
         raise ValueError(f"--prices {args.prices}: expected finite multiples >= 0")
-    agents = _read(args.agents, "ris-uav evaluate (energy)") if args.agents is not None else None
+    agents = _read(args.agents, "ris-uav evaluate (energy)", AGENT_KEYS) if args.agents is not None else None
     if agents is not None and (agents["seeds"][0] != seed or agents["T"] != sc.T):
         raise ValueError(f"--agents: its first draw is seed {agents['seeds'][0]} at T = {agents['T']:g} s")
     channel, _ = draw_flight(sc, seed)
     a_max = energy.acceleration_bound(sc)
-    earlier = _read(args.reuse, "draw record") if args.reuse is not None else None
+    earlier = _read(args.reuse, "draw", DRAW_KEYS) if args.reuse is not None else None
     if earlier is not None and (earlier["T"], earlier["seed"], earlier["a_max"]) != (sc.T, seed, a_max):
         raise ValueError(
             f"--reuse: a record of T = {earlier['T']:g} s, seed {earlier['seed']}, a_max {earlier['a_max']}"
@@ -365,7 +387,6 @@ def one_draw(args: argparse.Namespace) -> int:
     V_power = energy.minimum_power_speed(energy.TABLE_I, sc.v_max)
     speeds = {name: slot_speeds(q, sc.q_F, sc.delta_t) for name, q in flights.items()}
     plt = _pyplot()
-    stem = f"draw_T{sc.T:g}_seed{seed}"
     # (1) the flights: a zoomed top view per method coloured by speed, then speed against slot.
     fig = plt.figure(figsize=(3.3 * len(flights) + 1, 8.2))
     grid = fig.add_gridspec(2, len(flights) + 1, width_ratios=[1] * len(flights) + [0.06], height_ratios=[1, 0.9])
