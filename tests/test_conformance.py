@@ -361,3 +361,38 @@ def test_float32_flies_as_float64(env_id: str, kwargs: dict[str, Any], rtol: flo
 @pytest.mark.parametrize(("env_id", "kwargs", "rtol"), FLOAT32_SLOW, ids=lambda v: str(v))
 def test_float32_flies_as_float64_on_the_other_ids(env_id: str, kwargs: dict[str, Any], rtol: float) -> None:
     check_float32(env_id, kwargs, rtol)
+
+
+BAD_ACTIONS = {
+    "a wrong shape": lambda space: np.zeros(space.shape[0] + 1, dtype=np.float32),
+    "a NaN": lambda space: np.full(space.shape, np.nan, dtype=np.float32),
+    "an infinity": lambda space: np.full(space.shape, np.inf, dtype=np.float32),
+    "a complex value": lambda space: np.zeros(space.shape, dtype=np.complex64),
+}
+
+
+@pytest.mark.parametrize("bad", sorted(BAD_ACTIONS))
+@pytest.mark.parametrize("env_id", [e for e in IDS if refused(e, short(e)) is None])
+def test_a_bad_action_is_refused_alike_on_every_backend(env_id: str, bad: str) -> None:
+    """The NumPy envs and the functional backend's checked entry refuse it with a ValueError, and
+    leave the flight as it was; the jitted step's NaN guard moves as the zero action and says so."""
+    kwargs = short(env_id)
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=0)
+    action = BAD_ACTIONS[bad](env.action_space)
+    with pytest.raises(ValueError, match="action"):
+        env.step(action)
+    assert env.unwrapped._n == 1
+    envs = gym.make_vec(env_id, num_envs=2, **kwargs)
+    envs.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        envs.step(np.stack([action, action]))
+    fenv, params, reset, step, _ = functional(env_id, kwargs)
+    _, state = reset(jax.random.PRNGKey(0), params)
+    with pytest.raises(ValueError, match="action"):
+        fenv.checked_step(None, state, action, params)
+    if bad in ("a NaN", "an infinity"):
+        _, moved, reward, _, info = step(None, state, jnp.asarray(action), params)
+        _, zero, _, _, _ = step(None, state, jnp.zeros(env.action_space.shape), params)
+        assert bool(info["non_finite_action"]) and np.isfinite(float(reward))
+        close([moved.x, moved.y], [zero.x, zero.y], f"{env_id}: the NaN guard's move")
