@@ -36,6 +36,41 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from agents import jax_ppo, train
+from agents.cli import run_standalone
+from agents.hyperparams import load_hyperparams
+from agents.policy import load_policy, read_model
+from baselines.benchmark import (
+    AGGREGATE_NAMES,
+    QUICK_TASKS,
+    RATE,
+    TASKS,
+    aggregate,
+    baseline_values,
+    fly_policy,
+    get_tasks,
+    improvement,
+    make_env,
+    per_draw,
+    performance_profiles,
+    score_matrix,
+    task_summary,
+)
+from ris_uav_env.records import (
+    add_overwrite_argument,
+    claim_outputs,
+    fresh_run_dir,
+    markdown_table,
+    provenance,
+    provenance_markdown,
+    save_figure,
+    write_json,
+    write_text,
+)
+from ris_uav_env.seeds import add_seed_range_argument
+
 RECORD = "benchmark.json"
 TABLE = "benchmark.md"
 PROFILE = "profile.png"
@@ -56,10 +91,6 @@ TAUS = 41
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
-    from baselines.benchmark import TASKS
-    from ris_uav_env.records import add_overwrite_argument
-    from ris_uav_env.seeds import add_seed_range_argument
-
     parser.add_argument(
         "--policy",
         action="append",
@@ -82,8 +113,6 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _list_tasks() -> int:
-    from baselines.benchmark import TASKS
-
     for t in TASKS.values():
         print(
             f"{t.name}: {t.env_id} {json.dumps(dict(t.env_kwargs))}; optimiser {' / '.join(t.reference)}; "
@@ -124,7 +153,6 @@ def _metadata(path: str | Path) -> dict[str, Any]:
     """The packed metadata of a policy file (``load_model``'s kinds), read without running it."""
     if Path(path).suffix == ".npz":
         return dict(load_model(path).metadata)
-    from agents.policy import read_model
 
     return dict(read_model(path).record.get("metadata", {}))
 
@@ -166,9 +194,6 @@ def _check(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from baselines.benchmark import QUICK_TASKS, get_tasks
-    from ris_uav_env.records import claim_outputs, fresh_run_dir, provenance
-
     if args.list:
         return _list_tasks()
     _check(args)
@@ -239,7 +264,6 @@ def _resumed(path: Path, seed_range: str, seeds: dict[str, list[int]], meta: dic
         raise ValueError(f"--resume: cannot read {path}: {exc}") from exc
     if record.get("seed_range") != seed_range:
         raise ValueError(f"--resume: {path} scores {record.get('seed_range')} draws, not {seed_range}")
-    from baselines.benchmark import TASKS
 
     for task, own in seeds.items():
         if task not in record["tasks"]:
@@ -261,14 +285,11 @@ def _resumed(path: Path, seed_range: str, seeds: dict[str, list[int]], meta: dic
 
 
 def _save(record: dict[str, Any], out: Path) -> None:
-    from ris_uav_env.records import write_json
-
     write_json(out / RECORD, record)
 
 
 def _score_baselines(task: Any, record: dict[str, Any], out: Path) -> None:
     """The task's optimiser and heuristics on every draw the record lacks, saved after each."""
-    from baselines.benchmark import baseline_values
 
     held = record["tasks"][task.name]["baselines"]
     for seed in record["tasks"][task.name]["seeds"]:
@@ -281,7 +302,6 @@ def _score_baselines(task: Any, record: dict[str, Any], out: Path) -> None:
 
 def _score_runs(task: Any, record: dict[str, Any], entry: dict[str, Any], models: list[str], out: Path) -> None:
     """Each model's objective on every draw of ``task`` its run in the record lacks."""
-    from baselines.benchmark import fly_policy, make_env
 
     runs = entry["runs"].setdefault(task.name, [])
     for model in models:
@@ -305,11 +325,8 @@ def _check_recipe(recipe: str, tasks: list[Any]) -> None:
     backend, algo = RECIPES[recipe]
     for task in tasks:
         if backend == "sb3":
-            from agents.hyperparams import load_hyperparams
-
             load_hyperparams(algo, task.env_id)
             continue
-        from baselines.benchmark import RATE
         from ris_uav_env import functional
 
         if task.objective != RATE:
@@ -327,10 +344,7 @@ def load_model(path: str | Path) -> Any:
     """A policy file: a ``policy.npz`` of ``ris-uav train --backend jax`` (``agents.jax_ppo``), or
     a model zip (``agents.load_policy``)."""
     if Path(path).suffix == ".npz":
-        from agents import jax_ppo
-
         return jax_ppo.load_policy(path)
-    from agents.policy import load_policy
 
     return load_policy(path)
 
@@ -338,7 +352,6 @@ def load_model(path: str | Path) -> Any:
 def _train_recipe(task: Any, recipe: dict[str, Any], name: str, out: Path, args: argparse.Namespace) -> list[str]:
     """``ris-uav train`` of ``recipe`` on ``task`` for each of its seeds (a run finished before is
     kept; one stopped is resumed); the final models' paths."""
-    from agents import train
 
     backend, algo = RECIPES[recipe["recipe"]]
     models = []
@@ -395,9 +408,6 @@ def summarise(record: dict[str, Any], reps: int) -> dict[str, Any]:
     the IQM and mean of its normalised scores over the tasks where every run is finished and
     the score is defined; the probability of improvement between every two entries on their
     common tasks."""
-    import numpy as np
-
-    from baselines.benchmark import TASKS, aggregate, improvement, score_matrix, task_summary
 
     per_task: dict[str, dict[str, Any]] = {}
     for name, entry in record["entries"].items():
@@ -450,8 +460,6 @@ def summarise(record: dict[str, Any], reps: int) -> dict[str, Any]:
 
 
 def _finish(record: dict[str, Any], out: Path, reps: int) -> None:
-    from ris_uav_env.records import write_text
-
     record["summary"] = summarise(record, reps)
     _save(record, out)
     write_text(out / TABLE, markdown(record))
@@ -463,8 +471,6 @@ def _ci(ci: list[float] | None, digits: int = 4) -> str:
 
 
 def markdown(record: dict[str, Any]) -> str:
-    from ris_uav_env.records import markdown_table, provenance_markdown
-
     summary = record["summary"]
     lines = [
         "# ris-uav benchmark",
@@ -573,7 +579,6 @@ def markdown(record: dict[str, Any]) -> str:
 
 def _heuristic_ratio(name: str, task: dict[str, Any]) -> str:
     """The mean over the scored draws of R_heur / R_opt."""
-    from baselines.benchmark import TASKS, per_draw
 
     seeds = [s for s in task["seeds"] if str(s) in task["baselines"]]
     if not seeds:
@@ -588,11 +593,7 @@ def _figures(record: dict[str, Any], out: Path, reps: int) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
     from rliable import plot_utils
-
-    from baselines.benchmark import AGGREGATE_NAMES, performance_profiles
-    from ris_uav_env.records import save_figure
 
     summary = record["summary"]
     matrices = {n: np.asarray(m) for n, m in summary["matrices"].items()}
@@ -636,7 +637,6 @@ def _figures(record: dict[str, Any], out: Path, reps: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m agents.benchmark``: the same as ``ris-uav benchmark``."""
-    from agents.cli import run_standalone
 
     return run_standalone("benchmark", argv)
 

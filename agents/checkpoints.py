@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.policy import load_parameters, read_model
 from agents.safe_io import load_npz, read_json
 from ris_uav_env.records import write_bytes, write_json
 
@@ -171,7 +172,6 @@ def restore(model: Any, path: Path, steps: int) -> None:
     Raises:
         ValueError: one line naming ``path``, when the zip is refused or is not of ``steps`` steps.
     """
-    from agents.policy import load_parameters, read_model
 
     model_zip = read_model(path, training=True)
     recorded = model_zip.record.get("metadata", {}).get("num_timesteps")

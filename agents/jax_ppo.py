@@ -43,6 +43,7 @@ import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.hyperparams import whole_rounds
 from agents.policy import Policy, save_packed, statistics_record
 from agents.policy import load_policy as load_model
+from agents.safe_io import load_npz, loads_json
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.rollout import fly
@@ -633,7 +634,6 @@ def load_policy(path: str | Path) -> NumpyPolicy:
     Raises:
         ValueError: one line, when ``path`` is no such file.
     """
-    from agents.safe_io import load_npz, loads_json
 
     path = Path(path)
     try:

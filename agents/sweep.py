@@ -42,6 +42,7 @@ from agents.cli import run_standalone
 from agents.curves import curve, sca_rates
 from agents.hyperparams import ALGOS
 from agents.policy import load_policy
+from agents.safe_io import read_json
 from baselines.executor import RAY_INSTALL_HINT, connect_ray, probe_ray_address
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import provenance, write_text
@@ -183,7 +184,6 @@ CHECKPOINT_FILE = re.compile(r"rl_model(?:_(vecnormalize|replay_buffer))?_(\d+)_
 
 def _readable(path: Path) -> bool:
     """Whether a checkpoint file reads whole: a zip (an ``.npz`` too) by its CRCs, JSON parsed; nothing unpickled."""
-    from agents.safe_io import read_json
 
     try:
         if path.suffix == ".json":

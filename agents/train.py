@@ -70,6 +70,7 @@ from agents.hyperparams import (
     whole_rounds,
 )
 from agents.policy import read_model, read_record, save_packed
+from agents.safe_io import read_json
 from ris_uav_env import plugins
 from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
@@ -379,7 +380,6 @@ def claim_run_dir(out: Path, config: dict[str, Any], resume: bool) -> bool:
     if used and resume and has_run:
         if not path.is_file():
             raise FileExistsError(f"{out} has no {CONFIG}: ris-uav train did not write it, so it cannot be resumed")
-        from agents.safe_io import read_json
 
         try:
             previous = read_json(path)  # its size and depth bounded
@@ -441,8 +441,6 @@ def resume_from(setup: Setup, venv: Any, verbose: int = 0) -> tuple[Any, int, Pa
             statistics or buffer only as a pickle (an older version's), with how to convert it.
     """
     from stable_baselines3.common.vec_env import VecNormalize
-
-    from agents import checkpoints
 
     folder = setup.out / "checkpoints"
     skipped: list[str] = []

@@ -40,10 +40,19 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium as gym
+import numpy as np
+
+import ris_uav_env  # noqa: F401  (registers the ids)
+from baselines.compare import compare
+from baselines.mobility.sweep import draw
+from baselines.settings import setting_of
+from baselines.stats import BOOTSTRAP_RESAMPLES, bootstrap_ci
 from ris_uav_env.seeds import scored_seeds
 
 KINDS = ("rate", "schedule", "bits-schedule", "energy", "moving")
@@ -229,10 +238,6 @@ def get_tasks(names: Sequence[str] | None) -> list[Task]:
 
 
 def make_env(task: Task) -> Any:
-    import gymnasium as gym
-
-    import ris_uav_env  # noqa: F401  (registers the ids)
-
     return gym.make(task.env_id, **dict(task.env_kwargs))
 
 
@@ -255,8 +260,6 @@ def baseline_values(task: Task, seed: int) -> dict[str, float]:
 def _rate_values(task: Task, seed: int) -> dict[str, float]:
     """The setting's baselines (``baselines.settings``) through ``compare`` on the env's draw:
     designed on what each one's phase model lets it know, scored on the true channel."""
-    from baselines.compare import compare
-    from baselines.settings import setting_of
 
     env = make_env(task)
     env.reset(seed=seed)
@@ -270,7 +273,6 @@ def _rate_values(task: Task, seed: int) -> dict[str, float]:
 def _schedule_values(task: Task, seed: int) -> dict[str, float]:
     """The setting's multi-user designs of the draw's ``Flight`` (layout and channels of the reset)."""
     from baselines.composition import flight_of
-    from baselines.settings import setting_of
 
     flight = flight_of(make_env(task), seed)
     methods = setting_of(task.env_id, task.env_kwargs).baselines(task.env_kwargs, {})
@@ -299,7 +301,6 @@ def _energy_values(task: Task, seed: int) -> dict[str, float]:
 
 def _moving_values(task: Task, seed: int) -> dict[str, float]:
     from baselines import mobility
-    from baselines.mobility.sweep import draw
 
     kwargs = dict(task.env_kwargs)
     scenario, channel, path = draw(task.env_id, kwargs, kwargs["user_speed"], seed)
@@ -329,7 +330,6 @@ def fly_policy(task: Task, policy: Any, seed: int, env: Any = None) -> float:
     (min user rate), its R-bar (one user), or for the energy task the efficiency of the flown
     trajectory on the draw's channel (``baselines.energy.efficiency``, as its baselines are
     scored)."""
-    import numpy as np
 
     env = make_env(task) if env is None else env
     obs, _ = env.reset(seed=seed)
@@ -354,7 +354,6 @@ def fly_policy(task: Task, policy: Any, seed: int, env: Any = None) -> float:
 
 def per_draw(task: Task, baselines: Mapping[str, Mapping[str, float]], seeds: Sequence[int]) -> tuple[Any, Any]:
     """(R_opt, R_heur) on ``seeds``, each the best of its methods on every draw, as arrays."""
-    import numpy as np
 
     rows = [baselines[str(s)] for s in seeds]
     reference = np.array([max(r[m] for m in task.reference) for r in rows])
@@ -365,7 +364,6 @@ def per_draw(task: Task, baselines: Mapping[str, Mapping[str, float]], seeds: Se
 def normalised(R: Any, R_opt: Any, R_heur: Any) -> float | None:
     """(mean R - mean R_heur) / (mean R_opt - mean R_heur); None where the heuristic is not
     below the optimiser on these draws."""
-    import numpy as np
 
     gap = float(np.mean(R_opt) - np.mean(R_heur))
     if not gap > 0:
@@ -375,10 +373,7 @@ def normalised(R: Any, R_opt: Any, R_heur: Any) -> float | None:
 
 def _normalised_ci(R: Any, R_opt: Any, R_heur: Any, level: float = 0.95) -> list[float] | None:
     """Percentile-bootstrap CI of ``normalised`` over draws (paired: a draw keeps its three values)."""
-    import numpy as np
     from scipy import stats
-
-    from baselines.stats import BOOTSTRAP_RESAMPLES
 
     if len(R) < 2:
         return None
@@ -410,9 +405,6 @@ def task_summary(
     Returns the mean ratio R / R_opt over runs and draws with its bootstrap CI over draws (each
     draw's ratio averaged over the runs), each run's normalised score, their mean and a CI of it
     over draws, and the means of R, R_opt and R_heur."""
-    import numpy as np
-
-    from baselines.stats import bootstrap_ci
 
     R_opt, R_heur = per_draw(task, baselines, seeds)
     R = np.asarray(runs, dtype=float)
@@ -443,7 +435,6 @@ def task_summary(
 def score_matrix(summaries: Mapping[str, Mapping[str, Any]], tasks: Sequence[str]) -> Any:
     """An entry's normalised scores as the (runs, tasks) matrix rliable takes, the tasks in
     ``tasks`` order; ``ValueError`` where they hold different numbers of runs."""
-    import numpy as np
 
     counts = {t: summaries[t]["runs"] for t in tasks}
     if len(set(counts.values())) != 1:
@@ -458,9 +449,7 @@ def _interval_estimates(scores: Mapping[str, Any], func: Any, reps: int, seed: i
     """``rliable.library.get_interval_estimates`` seeded with a ``RandomState`` (arch, under
     rliable, warns that it will take a ``Generator`` instead: the seeded state is what makes
     the CIs reproducible, so that warning is silenced)."""
-    import warnings
 
-    import numpy as np
     from rliable import library as rly
 
     with warnings.catch_warnings():
@@ -469,7 +458,6 @@ def _interval_estimates(scores: Mapping[str, Any], func: Any, reps: int, seed: i
 
 
 def _iqm_and_mean(scores: Any) -> Any:
-    import numpy as np
     from rliable import metrics
 
     return np.array([metrics.aggregate_iqm(scores), metrics.aggregate_mean(scores)])
@@ -495,7 +483,6 @@ def aggregate(matrices: Mapping[str, Any], reps: int = 2000, seed: int = 0) -> d
 def improvement(x: Any, y: Any, reps: int = 2000, seed: int = 0) -> dict[str, Any]:
     """P(X > Y), the probability of improvement of the entry with score matrix ``x`` over ``y``
     (same tasks), with its stratified-bootstrap 95% CI (rliable)."""
-    import numpy as np
     from rliable import metrics
 
     points, intervals = _interval_estimates({"x,y": (x, y)}, metrics.probability_of_improvement, reps, seed)

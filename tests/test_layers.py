@@ -143,7 +143,7 @@ def test_no_agents_module_or_command_is_named_after_a_setting():
 PACKAGES = ("ris_uav_env", "baselines", "agents")
 EXTRAS = frozenset(
     {"torch", "stable_baselines3", "cvxpy", "clarabel", "scipy", "joblib", "matplotlib", "tqdm", "tensorboard"}
-    | {"yaml", "rich", "threadpoolctl", "ray", "jax", "optax", "equinox", "pygame", "moviepy", "PIL"}
+    | {"yaml", "rich", "threadpoolctl", "ray", "jax", "optax", "equinox", "pygame", "moviepy", "PIL", "rliable"}
 )
 """The import names of the optional extras' packages (pyproject.toml): what a function-level import may keep lazy."""
 LAZY_MODULES = frozenset(

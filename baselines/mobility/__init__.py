@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from baselines import heuristic, sca
 from baselines.feasibility import TOLERANCE_M, check_feasible
 from baselines.multiuser import DEFAULT_EPSILON, Flight, bcd_sca, hover_heuristic, hover_points, refine
+from baselines.multiuser.heuristics import _shrunk
 from ris_uav_env.channel import Channel, distances
 from ris_uav_env.mobility import at_users, slot_links
 from ris_uav_env.motion import move
@@ -351,7 +352,6 @@ def _turns(scenario: Scenario, trajectory: NDArray[np.float64], order_name: str,
     direct route where T is short: ``multiuser.heuristics._shrunk``) in its order, and user order[j]'s
     turn lasts until the last slot at its point; -1 afterwards (the leg to qF) and for the
     straight flight."""
-    from baselines.multiuser.heuristics import _shrunk
 
     N = len(trajectory)
     turn = np.full(N, -1, dtype=np.int64)
