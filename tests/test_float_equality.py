@@ -31,6 +31,17 @@ CROSSING = {
 }
 # "file::test": why its exact comparisons are meant (the same code twice in one process, integers, copies).
 ALLOWED = {
+    "test_bounded_load.py::poisoned": "zip member sizes are ints",
+    "test_bounded_load.py::test_a_load_of_the_zip_bomb_stays_under_1_gb": "byte counts are ints",
+    "test_inputs.py::test_functional_actions_are_checked_and_nan_is_guarded_under_jit": (
+        "the same jitted step twice in one process: the guard replaces the action by the zero action"
+    ),
+    "test_jax_ppo.py::test_ris_uav_evaluate_scores_a_jax_trained_policy": "env_kwargs is the literal it was given",
+    "test_layers.py::_graph": "sets of module names",
+    "test_layers.py::test_function_level_imports_only_keep_an_extra_lazy": "sets of module names",
+    "test_safe_resume.py::test_restore_equals_sb3_load_of_a_clean_checkpoint": (
+        "tensors and statistics read back from the files they were saved to (copies, nothing recomputed)"
+    ),
     "test_benchmark.py::test_quick_recipe_run_resumes_adds_an_entry_and_refuses_a_used_folder": (
         "seeds, names and shapes; the resumed record is the JSON it read, copied (nothing is recomputed)"
     ),
