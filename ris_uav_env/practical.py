@@ -1,0 +1,361 @@
+"""The practical RIS: a reflection amplitude that depends on the phase, and the phases that
+maximise the received amplitude under it.
+
+Abeywickrama, Zhang, Yuen, "Intelligent reflecting surface: practical phase shift model and
+beamforming optimization", IEEE TCOM 68(9), 2020, eq. (5): an element set to phase theta
+reflects with the coefficient ``beta(theta) e^{j theta}``,
+
+    beta(theta) = (1 - beta_min) ((sin(theta - phi) + 1) / 2)^alpha + beta_min,
+
+beta_min >= 0 the least amplitude (at theta = phi - pi/2), phi >= 0 the horizontal offset (rad),
+alpha >= 0 the steepness. ``Reflection()`` holds the values that later code uses for that
+paper's fitted model: beta_min = 0.2, phi = 0.43 pi, alpha = 1.6 (what was checked, and what
+was not, is in ``Reflection``'s docstring). beta_min = 1 (or alpha = 0) is the ideal RIS.
+
+Eq. (12) aligns every path with unit amplitude; here an element's best phase trades alignment
+against amplitude. Eq. (5)'s amplitude is ``a0 + sum_i c_i beta(theta_i) e^{j theta_i}``
+(``channel.cascade_coefficients``), and its largest modulus over the M phases is found here
+exactly up to a one-dimensional search:
+
+    |S| = max_psi Re(e^{-j psi} S)   so   max_theta |S| = max_psi F(psi),
+    F(psi) = Re(e^{-j psi} a0) + sum_i |c_i| g(psi - arg c_i),
+    g(delta) = max_theta beta(theta) cos(theta - delta),
+
+because for a fixed direction psi the elements separate. g is the support function of the
+reflection curve ``P(theta) = beta(theta) e^{j theta}``, so element i's best phase for the
+direction psi, ``theta*(psi - arg c_i)``, lies on the curve's convex hull; where the curve is
+not convex (for the fitted values, phases within about 0.4 rad of the least amplitude) those
+phases are never chosen and theta* jumps across them. The M-dimensional problem is therefore
+one angle psi: ``best_phases`` scans F on a grid of psi (``PSI_GRID`` points, g read from a
+table of the hull), then refines psi by a safeguarded Newton iteration whose inner problem,
+theta* of every element, is solved by Newton from its hull vertex to rounding (the tests
+check the stationarity residual below 1e-10 rad). Only the grid makes it a search: a narrower
+global peak of F between two grid points could be missed; the tests compare it with brute
+force over the phases at M = 2-4 and with the paper's element-wise alternating optimisation
+(AO) from many starts at M = 90.
+
+This is the AO's fixed point made global: at the optimum each theta_i maximises
+``|a + c_i beta(theta) e^{j theta}|`` with the others fixed (the first-order conditions of
+both are Re(e^{-j arg S} dS/dtheta_i) = 0), but AO over elements is a local method that must
+visit the M elements one after another, whereas the scan over psi treats the M elements at
+once (vectorised over slots and flights as well).
+
+A b-bit RIS under the same amplitude (``best_levels``) is solved exactly: for a fixed
+direction each element takes the vertex of the convex hull of its L = 2^b points ``P(2 pi l /
+L)`` with the largest projection, which changes only where psi crosses an edge normal, so one
+sweep of psi around the circle visits every assignment that can be optimal (the sweep of
+``phases.optimal_levels``, whose L points all lie on the unit circle).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+PAPER_BETA_MIN = 0.2
+PAPER_PHI = 0.43 * np.pi
+PAPER_ALPHA = 1.6
+
+PSI_GRID = 64
+"""Directions psi of the coarse scan of F (spacing 2 pi / 64 = 0.098 rad)."""
+HULL_POINTS = 8192
+"""Phases sampled on the reflection curve to build its convex hull (spacing 7.7e-4 rad)."""
+TABLE_POINTS = 4096
+"""Directions delta at which g is sampled for its Fourier coefficients."""
+HARMONICS = 24
+"""Fourier harmonics of g in the coarse scan (g has corners where theta* jumps: its
+coefficients fall as k^-2)."""
+INNER_NEWTON = 3
+"""Newton iterations of theta* from its hull vertex (quadratic from 7.7e-4 rad: below 1e-12)."""
+OUTER_NEWTON = 12
+"""Safeguarded Newton iterations on psi from the best grid direction."""
+
+_TINY = 1e-300
+STEP_TOLERANCE = 1e-11
+"""The refinement of psi stops once every Newton step is below this, rad."""
+_ROUNDING = 1e-15
+
+
+def _check_real(name: str, value: Any) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} = {value!r}: expected a real number")
+    if not np.isfinite(value):
+        raise ValueError(f"{name} = {value!r}: expected a finite number")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Reflection:
+    """The amplitude model of one practical RIS (Abeywickrama, Zhang, Yuen 2020, eq. 5).
+
+    Attributes:
+        beta_min: the least amplitude, in [0, 1] (1: the ideal RIS). Dimensionless.
+        phi: the phase offset, rad (the amplitude is least at theta = phi - pi/2).
+        alpha: the steepness, >= 0 (0: the ideal RIS). Dimensionless.
+
+    The defaults (beta_min = 0.2, phi = 0.43 pi, alpha = 1.6) are the values the issue and the
+    later literature quote as the paper's fit to a measured element (Abeywickrama et al. fit
+    the model to the reflection of the circuit of Zhu et al.'s element, and quote
+    beta_min = 0.2, phi = 0.43 pi, alpha = 1.6 for it). What was checked: the formula and the
+    three values against the paper's own text could not be read here (no copy of the paper or
+    of its code was found by search); they agree with the project's domain notes and with the
+    issue, and the curve they give has the shape the paper describes (least amplitude 0.2 at
+    theta = phi - pi/2 = -0.07 pi, amplitude 1 at theta = phi + pi/2, an asymmetric dip).
+    """
+
+    beta_min: float = PAPER_BETA_MIN
+    phi: float = PAPER_PHI
+    alpha: float = PAPER_ALPHA
+
+    def __post_init__(self) -> None:
+        beta_min = _check_real("beta_min", self.beta_min)
+        phi = _check_real("beta_phi", self.phi)
+        alpha = _check_real("beta_alpha", self.alpha)
+        if not 0.0 <= beta_min <= 1.0:
+            raise ValueError(f"beta_min = {beta_min!r}: expected 0 <= beta_min <= 1 (1 is the ideal RIS)")
+        if alpha < 0:
+            raise ValueError(f"beta_alpha = {alpha!r}: expected alpha >= 0 (0 is the ideal RIS)")
+        object.__setattr__(self, "beta_min", beta_min)
+        object.__setattr__(self, "phi", phi)
+        object.__setattr__(self, "alpha", alpha)
+
+    @property
+    def ideal(self) -> bool:
+        """Whether every phase reflects with amplitude 1."""
+        return self.beta_min == 1.0 or self.alpha == 0.0
+
+    def amplitude(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """beta(theta), dimensionless, for phases theta in rad."""
+        s = (np.sin(np.asarray(theta) - self.phi) + 1.0) / 2.0
+        return (1.0 - self.beta_min) * s**self.alpha + self.beta_min
+
+    def coefficient(self, theta: ArrayLike) -> NDArray[np.complex128]:
+        """The reflection coefficient beta(theta) e^{j theta}."""
+        theta = np.asarray(theta)
+        return self.amplitude(theta) * np.exp(1j * theta)
+
+    def derivatives(self, theta: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """beta, d beta / d theta and d^2 beta / d theta^2 at theta (rad).
+
+        With s = (sin u + 1) / 2, u = theta - phi: beta' = (1 - beta_min) alpha s^(alpha-1) cos u / 2
+        and, since cos^2 u = 2 s (1 - sin u), beta'' = (1 - beta_min) alpha s^(alpha-1)
+        ((alpha - 1)(1 - sin u) - sin u) / 2: no s^(alpha-2), finite at s = 0 for alpha >= 1."""
+        u = np.asarray(theta) - self.phi
+        sin_u, cos_u = np.sin(u), np.cos(u)
+        s = np.maximum((sin_u + 1.0) / 2.0, _TINY)
+        scale = 1.0 - self.beta_min
+        p = s ** (self.alpha - 1.0)
+        beta = scale * p * s + self.beta_min
+        d1 = 0.5 * scale * self.alpha * p * cos_u
+        d2 = 0.5 * scale * self.alpha * p * ((self.alpha - 1.0) * (1.0 - sin_u) - sin_u)
+        return beta, d1, d2
+
+    @functools.cached_property
+    def hull(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The convex hull of the sampled curve P(theta), counter-clockwise: its vertices'
+        phases (H,) rad, and the directions (H,) rad in [0, 2 pi) of the outward normals of the
+        edges leaving them, sorted, and the vertex index of each normal's start (H,)."""
+        theta = np.arange(HULL_POINTS) * (2 * np.pi / HULL_POINTS)
+        vertices = convex_hull(self.coefficient(theta))
+        theta_v = theta[vertices]
+        points = self.coefficient(theta_v)
+        normal = np.mod(np.angle(np.roll(points, -1) - points) - np.pi / 2, 2 * np.pi)
+        order = np.argsort(normal)
+        return theta_v, normal[order], order
+
+    @functools.cached_property
+    def harmonics(self) -> NDArray[np.complex128]:
+        """The Fourier coefficients g_k, k = 0..``HARMONICS``, of g(delta) = sum_k g_k e^{j k delta}
+        (g real: g_-k = conj(g_k)), from g at ``TABLE_POINTS`` directions: the coarse scan's g."""
+        delta = np.arange(TABLE_POINTS) * (2 * np.pi / TABLE_POINTS)
+        theta = support_phase(self, delta)
+        g = self.amplitude(theta) * np.cos(theta - delta)
+        return np.fft.rfft(g)[: HARMONICS + 1] / TABLE_POINTS
+
+
+def convex_hull(points: NDArray[np.complex128]) -> NDArray[np.int64]:
+    """Indices of the vertices of the convex hull of ``points`` (complex), counter-clockwise
+    (Andrew's monotone chain; collinear points dropped)."""
+    order = np.lexsort((points.imag, points.real))
+
+    def cross(o: complex, a: complex, b: complex) -> float:
+        return (a.real - o.real) * (b.imag - o.imag) - (a.imag - o.imag) * (b.real - o.real)
+
+    def chain(indices: NDArray[np.int64]) -> list[int]:
+        kept: list[int] = []
+        for i in indices.tolist():
+            while len(kept) >= 2 and cross(points[kept[-2]], points[kept[-1]], points[i]) <= 0:
+                kept.pop()
+            kept.append(i)
+        return kept
+
+    lower, upper = chain(order), chain(order[::-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
+
+
+def support_vertex(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float64]:
+    """The phase (rad) of the hull vertex of the sampled curve with the largest projection on
+    the direction delta (rad), shape of ``delta``: theta*(delta) to the sampling step."""
+    theta_v, normal, start = reflection.hull
+    k = np.searchsorted(normal, np.mod(delta, 2 * np.pi))
+    # Between the normals of edges e-1 and e the support vertex is edge e's start.
+    return theta_v[start[k % len(start)]]
+
+
+def support_phase(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float64]:
+    """theta*(delta) = argmax_theta beta(theta) cos(theta - delta), rad: Newton on the
+    stationarity condition from the hull vertex, each step clipped to a few sampling steps."""
+    return _support(reflection, np.asarray(delta, dtype=float))[0]
+
+
+def _support(reflection: Reflection, delta: NDArray) -> tuple[NDArray, ...]:
+    """theta*(delta) and, there, beta, beta', beta'', sin(theta - delta), cos(theta - delta)."""
+    theta = support_vertex(reflection, delta)
+    if reflection.ideal:
+        theta = delta + 0.0 * theta
+        one = np.ones_like(theta)
+        return theta, one, 0.0 * one, 0.0 * one, 0.0 * one, one
+    clip = 4 * 2 * np.pi / HULL_POINTS
+    sin_d, cos_d = np.sin(delta), np.cos(delta)
+    start = theta
+    for i in range(INNER_NEWTON + 1):
+        beta, d1, d2 = reflection.derivatives(theta)
+        sin_t, cos_t = np.sin(theta), np.cos(theta)
+        sin = sin_t * cos_d - cos_t * sin_d
+        cos = cos_t * cos_d + sin_t * sin_d
+        if i == 0:
+            f_start = beta * cos
+        if i == INNER_NEWTON:
+            break
+        f1 = d1 * cos - beta * sin
+        f2 = d2 * cos - 2 * d1 * sin - beta * cos
+        concave = f2 < 0
+        step = np.where(concave, -f1 / np.where(concave, f2, -1.0), np.sign(f1) * clip)
+        theta = theta + np.clip(step, -clip, clip)
+    # Newton from a hull vertex stays at that vertex's local maximum; should it ever end lower
+    # than where it started (beyond rounding), the vertex is kept.
+    worse = beta * cos < f_start - 1e-12
+    if worse.any():
+        theta = np.where(worse, start, theta)
+        beta, d1, d2 = reflection.derivatives(theta)
+        sin, cos = np.sin(theta - delta), np.cos(theta - delta)
+    return theta, beta, d1, d2, sin, cos
+
+
+def stationarity(reflection: Reflection, theta: ArrayLike, delta: ArrayLike) -> NDArray:
+    """d/dtheta [beta(theta) cos(theta - delta)] at theta: 0 at theta*(delta) (tests)."""
+    beta, d1, _ = reflection.derivatives(theta)
+    u = np.asarray(theta) - np.asarray(delta)
+    return d1 * np.cos(u) - beta * np.sin(u)
+
+
+def _direction_terms(
+    reflection: Reflection, r: NDArray, gamma: NDArray, psi: NDArray
+) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """At direction psi (...,): theta*_i (..., M), and sum_i r_i g, g', g'' of (psi - gamma_i)."""
+    theta, beta, d1, d2, sin, cos = _support(reflection, psi[..., None] - gamma)
+    g = beta * cos
+    g1 = beta * sin  # envelope theorem: dg/ddelta = partial f / partial delta at theta*
+    f_td = d1 * sin + beta * cos
+    f_tt = d2 * cos - 2 * d1 * sin - beta * cos
+    g2 = -beta * cos - f_td**2 / np.where(f_tt < 0, f_tt, -np.inf)
+    return theta, (r * g).sum(-1), (r * g1).sum(-1), (r * g2).sum(-1)
+
+
+def best_phases(reflection: Reflection, a0: ArrayLike, c: ArrayLike) -> tuple[NDArray[np.float64], NDArray]:
+    """The phases theta (..., M), rad, maximising ``|a0 + sum_i c_i beta(theta_i) e^{j theta_i}|``,
+    and that modulus (...,); ``a0`` (...,) and ``c`` (..., M) complex, as from
+    ``channel.cascade_coefficients`` (see the module docstring for the method)."""
+    a0 = np.asarray(a0, dtype=np.complex128)
+    c = np.asarray(c, dtype=np.complex128)
+    r, gamma = np.abs(c), np.angle(c)
+    a_abs, a_arg = np.abs(a0), np.angle(a0)
+    psi = _coarse_direction(reflection, a0, c, r)
+    radius = np.full(psi.shape, 2 * np.pi / PSI_GRID)
+    # F is a sum of |a0| + sum_i r_i terms of modulus <= 1 each: its rounding error.
+    rounding = _ROUNDING * (a_abs + r.sum(-1))
+    theta, G, G1, G2 = _direction_terms(reflection, r, gamma, psi)
+    F = a_abs * np.cos(psi - a_arg) + G
+    for _ in range(OUTER_NEWTON):
+        F1 = -a_abs * np.sin(psi - a_arg) + G1
+        F2 = -a_abs * np.cos(psi - a_arg) + G2
+        step = np.clip(np.where(F2 < 0, -F1 / np.where(F2 < 0, F2, -1.0), np.sign(F1) * radius), -radius, radius)
+        if np.all(np.abs(step) < STEP_TOLERANCE):
+            break
+        trial = psi + step
+        theta_t, G_t, G1_t, G2_t = _direction_terms(reflection, r, gamma, trial)
+        F_t = a_abs * np.cos(trial - a_arg) + G_t
+        # A step that lowers F beyond rounding was too long (F is not concave there, or has a
+        # corner): stay, and quarter the radius.
+        accept = F_t >= F - rounding
+        psi, F, G1, G2 = (np.where(accept, new, old) for new, old in ((trial, psi), (F_t, F), (G1_t, G1), (G2_t, G2)))
+        theta = np.where(accept[..., None], theta_t, theta)
+        radius = np.where(accept, radius, radius / 4)
+    S = a0 + (c * reflection.coefficient(theta)).sum(-1)
+    return theta, np.abs(S)
+
+
+def _coarse_direction(reflection: Reflection, a0: NDArray, c: NDArray, r: NDArray) -> NDArray[np.float64]:
+    """The best of ``PSI_GRID`` directions psi for F, with g from its Fourier series:
+    sum_i r_i g(psi - arg c_i) = sum_k g_k z_k e^{j k psi}, z_k = sum_i r_i e^{-j k arg c_i}."""
+    unit = np.conj(c) / np.where(r > 0, r, 1.0)
+    power = r.astype(np.complex128)
+    z = np.empty((*c.shape[:-1], HARMONICS + 1), dtype=np.complex128)
+    for k in range(HARMONICS + 1):
+        z[..., k] = power.sum(-1)
+        power = power * unit
+    psi = np.arange(PSI_GRID) * (2 * np.pi / PSI_GRID)
+    weights = reflection.harmonics * np.where(np.arange(HARMONICS + 1) > 0, 2.0, 1.0)
+    waves = np.exp(1j * np.multiply.outer(np.arange(HARMONICS + 1), psi))
+    F = ((z * weights) @ waves).real + (np.conj(a0)[..., None] * np.exp(1j * psi)).real
+    return psi[np.argmax(F, axis=-1)]
+
+
+@functools.lru_cache(maxsize=64)
+def level_hull(reflection: Reflection, L: int) -> tuple[NDArray[np.int64], NDArray[np.complex128], NDArray[np.float64]]:
+    """The convex hull of a b-bit RIS's L reflection coefficients ``P_l = beta(2 pi l / L)
+    e^{j 2 pi l / L}``, counter-clockwise: its vertices' level indices (H,), the vertices
+    (H,) complex and the direction (rad, in [0, 2 pi)) of the outward normal of the edge from
+    vertex e to vertex e + 1 (H,)."""
+    points = reflection.coefficient(np.arange(L) * (2 * np.pi / L))
+    levels = convex_hull(points)
+    vertices = points[levels]
+    normal = np.mod(np.angle(np.roll(vertices, -1) - vertices) - np.pi / 2, 2 * np.pi)
+    return levels, vertices, normal
+
+
+def best_levels(reflection: Reflection, L: int, a0: ArrayLike, c: ArrayLike) -> tuple[NDArray[np.int64], NDArray]:
+    """The exact maximiser of ``|a0 + sum_i c_i P_{l_i}|`` over the L^M level assignments of a
+    b-bit practical RIS (``level_hull``), and that modulus; ``a0`` (...,), ``c`` (..., M).
+
+    For a direction psi element i takes the hull vertex e with the largest Re(e^{-j psi} c_i
+    V_e); it moves from vertex e to e + 1 where psi - arg c_i crosses edge e's normal. Sweeping
+    psi once around from arg a0 crosses the M H normals in the order of their offsets
+    ``(arg c_i + n_e - arg a0) mod 2 pi``, each adding ``c_i (V_{e+1} - V_e)`` to the running
+    sum; the largest modulus among the sums is the optimum (the module docstring). With unit
+    amplitude the hull is all L levels and this is ``phases.optimal_levels``' sweep."""
+    a0 = np.asarray(a0, dtype=np.complex128)
+    c = np.asarray(c, dtype=np.complex128)
+    levels_v, vertices, normal = level_hull(reflection, L)
+    H = len(vertices)
+    M = c.shape[-1]
+    offsets = np.mod(np.angle(c)[..., None] + normal - np.angle(a0)[..., None, None], 2 * np.pi)
+    first = np.argmin(offsets, axis=-1)  # the vertex each element holds at psi = arg a0
+    s0 = a0 + (c * vertices[first]).sum(-1)
+    deltas = c[..., None] * (np.roll(vertices, -1) - vertices)
+    flat = offsets.reshape(*offsets.shape[:-2], M * H)
+    order = np.argsort(flat, axis=-1)
+    sums = s0[..., None] + np.cumsum(np.take_along_axis(deltas.reshape(flat.shape), order, axis=-1), axis=-1)
+    magnitude = np.abs(sums)
+    k = np.argmax(magnitude, axis=-1)
+    better = np.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > np.abs(s0) * (1 + 1e-12)
+    rank = np.empty_like(order)
+    np.put_along_axis(rank, order, np.broadcast_to(np.arange(M * H), order.shape), axis=-1)
+    crossed = (rank.reshape(offsets.shape) <= k[..., None, None]).sum(-1) * better[..., None]
+    levels = levels_v[(first + crossed) % H]
+    points = reflection.coefficient(levels * (2 * np.pi / L))
+    return levels, np.abs(a0 + (c * points).sum(-1))
