@@ -55,6 +55,7 @@ from ris_uav_env.channel import (
     snr_full,
 )
 from ris_uav_env.observation import FlightConstants, flight_constants
+from ris_uav_env.practical import PAPER_ALPHA, PAPER_BETA_MIN, PAPER_PHI, Reflection, best_levels, best_phases
 from ris_uav_env.registry import lookup
 from ris_uav_env.scenario import Scenario
 
@@ -650,6 +651,91 @@ class EstimatedDiscretePhases(PhaseModel):
         return self.discrete.phases(scenario, self.observed(channel, state), x, y, None)
 
 
+PRACTICAL = "practical"
+"""The ``phase_mode`` of the practical RIS (``PracticalPhases``), with the paper's fit."""
+
+
+class PracticalPhases(PhaseModel):
+    """A practical RIS: element i reflects with ``beta(theta_i) e^{j theta_i}``, the amplitude
+    depending on the phase (``practical.Reflection``: Abeywickrama, Zhang, Yuen, IEEE TCOM
+    2020), and the phases of every slot maximise that slot's SNR under it.
+
+    The SNR is eq. (5) with the reflection coefficient in place of e^{j theta_i}:
+    ``gamma0 |h_UG + sum_i c_i beta(theta_i) e^{j theta_i}|^2``, with ``h_UG`` and ``c_i``
+    from ``channel.cascade_coefficients``. The phases are ``practical.best_phases`` (continuous:
+    a scan over one direction psi and Newton refinements, see ``ris_uav_env.practical``) or,
+    with ``bits``, ``practical.best_levels`` (the exact b-bit optimum under beta). With
+    ``csi_error`` the phases are designed on the flight's estimate (``EstimatedCsiPhases``:
+    its state, draw and observation) and the SNR is the true channel's with those phases.
+
+    With unit amplitude (beta_min = 1) the continuous phases are eq. (12)'s and the SNR is
+    eq. (13)'s, to rounding; the b-bit phases are ``DiscretePhases``' optimum. The tests check
+    both, and the SNR against eq. (5) with the reported phases.
+    """
+
+    def __init__(self, reflection: Reflection | None = None, bits: int | None = None, csi_error: float | None = None):
+        self.reflection = Reflection() if reflection is None else reflection
+        self.bits = bits
+        self.L = None if bits is None else phase_levels(bits)
+        self.estimate = None if csi_error is None else EstimatedCsiPhases(csi_error)
+        self.needs_state = self.estimate is not None
+        defaults = Reflection()
+        shown = [
+            f" beta_{key}={_short(getattr(self.reflection, field))}"
+            for key, field in (("min", "beta_min"), ("phi", "phi"), ("alpha", "alpha"))
+            if getattr(self.reflection, field) != getattr(defaults, field)
+        ]
+        self.name = (
+            ("" if bits is None else f"{bits}-bit ")
+            + PRACTICAL
+            + "".join(shown)
+            + ("" if self.estimate is None else f" on {self.estimate.name}")
+        )
+
+    def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
+        return None if self.estimate is None else self.estimate.draw(scenario, rng, channel)
+
+    def require_state(self, scenario: Scenario, state: Any) -> Any:
+        return state if self.estimate is None else self.estimate.require_state(scenario, state)
+
+    def stack(self, states: list[Any]) -> Any:
+        return super().stack(states) if self.estimate is None else self.estimate.stack(states)
+
+    def observed(self, channel: Any, state: Any) -> Any:
+        return channel if self.estimate is None else self.estimate.observed(channel, state)
+
+    def design(self, a0: Any, c: Any) -> tuple[NDArray[np.float64], Any]:
+        """The phases (..., M), rad, for the coefficients ``a0`` (...,) and ``c`` (..., M) of
+        ``channel.cascade_coefficients``, and the modulus of eq. (5)'s amplitude they give."""
+        if self.L is None:
+            return best_phases(self.reflection, a0, c)
+        levels, modulus = best_levels(self.reflection, self.L, a0, c)
+        return levels * (2 * np.pi / self.L), modulus
+
+    def phases(self, scenario: Any, channel: Any, x: ArrayLike, y: ArrayLike, state: Any) -> NDArray[np.float64]:
+        a0, c = cascade_coefficients(scenario, self.observed(channel, state), x, y)
+        return self.design(a0, c)[0]
+
+    def bind(self, scenario: Any, channel: Any, state: Any) -> SnrFunction:
+        designed = None if self.estimate is None else self.observed(channel, state)
+        return functools.partial(_snr_practical, self, scenario, channel, designed)
+
+
+def _snr_practical(
+    model: PracticalPhases, scenario: Any, channel: Any, designed: Any, x: Any, y: Any, d_UG: Any, d_UR: Any, n: Any
+) -> Any:
+    """Eq. (5) under beta(theta) with ``model``'s phases, designed on ``designed`` (the
+    estimate) or, where it is None, on ``channel`` itself."""
+    a0, c = cascade_coefficients(scenario, channel, x, y)
+    if designed is None:
+        modulus = model.design(a0, c)[1]
+    else:
+        theta = model.design(*cascade_coefficients(scenario, designed, x, y))[0]
+        modulus = np.abs(a0 + (c * model.reflection.coefficient(theta)).sum(-1))
+    snr = scenario.gamma0 * modulus**2
+    return float(snr) if np.ndim(snr) == 0 else snr
+
+
 def _mismatched_B(scenario: Any, h_rg: Any, h_hat_tilde: Any, h_hat_rg: Any, magnitude: Any = None) -> Any:
     """B' of ``EstimatedCsiPhases``: sqrt(rho) e^{j arg h_hat_tilde} sum_i conj(h_RG,i) e^{j arg h_hat_RG,i};
     ``magnitude`` is |h_hat_RG| when the caller has it."""
@@ -709,6 +795,7 @@ def phase_model(phase_mode: str | PhaseModel) -> PhaseModel:
 _BITS_NAME = re.compile(r"(\d+)-bit (\w+)")
 _CSI_NAME = re.compile(r"csi (\S+?)( per slot)?")
 _BITS_ON_CSI_NAME = re.compile(r"(\d+)-bit (\w+) on csi (\S+)")
+_PRACTICAL_NAME = re.compile(r"(?:(\d+)-bit )?practical((?: beta_(?:min|phi|alpha)=\S+)*)(?: on csi (\S+))?")
 
 
 @functools.lru_cache(maxsize=64)
@@ -716,7 +803,17 @@ def _parameterised(name: str) -> PhaseModel | None:
     """The model whose ``name`` is ``name`` among those ``make_phase_model`` builds, or None.
     Only a model's own name is read back (``"csi 0.10"`` is not ``"csi 0.1"``); cached, so one
     name gives one object, as a registered model does."""
-    if match := _BITS_ON_CSI_NAME.fullmatch(name):
+    if match := _PRACTICAL_NAME.fullmatch(name):
+        try:
+            kwargs = {key: float(value) for key, value in (item.split("=") for item in match[2].split())}
+            if match[3] is not None:
+                kwargs["csi_error"] = float(match[3])
+        except ValueError:
+            return None
+        if match[1] is not None:
+            kwargs["phase_bits"] = int(match[1])
+        kwargs["phase_mode"] = PRACTICAL
+    elif match := _BITS_ON_CSI_NAME.fullmatch(name):
         try:
             eps = float(match[3])
         except ValueError:
@@ -747,7 +844,15 @@ PHASE_MODES: tuple[str, ...] = tuple(PHASE_MODELS)
 ``register_phase_model``, never by making an env)."""
 
 
-PHASE_ARGUMENTS: tuple[str, ...] = ("phase_bits", "phase_rule", "csi_error", "csi_refresh")
+PHASE_ARGUMENTS: tuple[str, ...] = (
+    "phase_bits",
+    "phase_rule",
+    "csi_error",
+    "csi_refresh",
+    "beta_min",
+    "beta_phi",
+    "beta_alpha",
+)
 """Env keyword arguments that ``make_phase_model`` turns into a phase model."""
 
 
@@ -758,12 +863,16 @@ def make_phase_model(
     phase_rule: Any = None,
     csi_error: Any = None,
     csi_refresh: Any = None,
+    beta_min: Any = None,
+    beta_phi: Any = None,
+    beta_alpha: Any = None,
 ) -> PhaseModel:
     """The phase model of an env made with these arguments: the one place they are read.
 
     Args:
-        phase_mode: the registered model (default "optimal"); ``phase_bits`` and
-            ``csi_error`` refine "optimal" only.
+        phase_mode: the registered model (default "optimal"), or "practical" (the practical
+            RIS, ``PracticalPhases``); ``phase_bits``, ``csi_error`` and the ``beta_*``
+            arguments refine "optimal" (and "practical") only.
         phase_bits: None (continuous phases, the paper) or an int b in 1..``MAX_PHASE_BITS``
             (8; see there why): a b-bit RIS.
         phase_rule: "optimal" (default, the exact discrete maximiser) or "nearest"
@@ -773,6 +882,16 @@ def make_phase_model(
         csi_refresh: "flight" (default: one estimate per flight) or "slot" (a fresh estimate
             every slot, for the phases and the observation alike); "slot" only with
             ``csi_error``. With eps = 0 there is nothing to refresh: the paper's model.
+        beta_min, beta_phi, beta_alpha: the practical RIS's amplitude beta(theta) =
+            (1 - beta_min) ((sin(theta - beta_phi) + 1) / 2)^beta_alpha + beta_min
+            (``practical.Reflection``; defaults 0.2, 0.43 pi rad, 1.6). Any of them, or
+            ``phase_mode="practical"``, makes the model a ``PracticalPhases``. They are not
+            called ``phi`` and ``alpha``: ``alpha`` is the Scenario's R-G path-loss exponent.
+
+    The practical RIS composes with ``phase_bits`` (a b-bit practical RIS, the exact optimum,
+    rule "optimal" only) and ``csi_error`` (its phases designed on the flight's estimate, one
+    per flight); ``phase_rule="nearest"`` or ``csi_refresh="slot"`` with it raise
+    ``ValueError``.
 
     ``phase_bits`` with ``csi_error`` > 0 is a b-bit RIS set on the flight's estimate
     (``EstimatedDiscretePhases``); with ``csi_refresh="slot"`` it raises ``ValueError``.
@@ -782,7 +901,8 @@ def make_phase_model(
     to ``PHASE_MODELS`` (``phase_model`` reads its name back). Bad values raise
     ``ValueError`` naming the argument.
     """
-    model = phase_model(phase_mode)
+    practical = phase_mode == PRACTICAL or any(v is not None for v in (beta_min, beta_phi, beta_alpha))
+    model = phase_model("optimal" if phase_mode == PRACTICAL else phase_mode)
     if phase_bits is not None:
         if isinstance(phase_bits, bool) or not isinstance(phase_bits, (int, np.integer)):
             raise ValueError(f"phase_bits = {phase_bits!r}: expected None or a whole number of bits >= 1")
@@ -805,6 +925,9 @@ def make_phase_model(
     if csi_refresh is not None and csi_error is None and csi_refresh != "flight":
         raise ValueError(f"csi_refresh = {csi_refresh!r} applies only with csi_error (imperfect CSI)")
     imperfect = csi_error is not None and csi_error > 0
+    if practical:
+        return _practical_model(model, phase_bits, phase_rule, csi_error if imperfect else None, csi_refresh,
+                                (beta_min, beta_phi, beta_alpha))  # fmt: skip
     if phase_bits is None and not imperfect:
         return model
     if model.name != "optimal":
@@ -819,6 +942,30 @@ def make_phase_model(
     if phase_bits is not None:
         return DiscretePhases(int(phase_bits), phase_rule or "optimal")
     return EstimatedCsiPhases(float(csi_error), csi_refresh or "flight")
+
+
+def _practical_model(
+    model: PhaseModel, bits: Any, rule: Any, csi_error: Any, refresh: Any, beta: tuple[Any, Any, Any]
+) -> PracticalPhases:
+    """``make_phase_model``'s practical RIS, its arguments already checked but for beta's."""
+    if model.name != "optimal":
+        raise ValueError(
+            f"phase_mode = {model.name!r}: beta_min, beta_phi and beta_alpha refine phase_mode='optimal' only"
+            " (or name phase_mode='practical')"
+        )
+    if rule not in (None, "optimal"):
+        raise ValueError(
+            f"phase_rule = {rule!r} is not offered with the practical RIS (phase_mode='practical'): its b-bit"
+            " phases are the exact optimum under beta(theta)"
+        )
+    if csi_error is not None and refresh == "slot":
+        raise ValueError(
+            "csi_refresh = \"slot\" is not offered with the practical RIS (phase_mode='practical'): its phases are"
+            ' designed on one estimate per flight (csi_refresh = "flight")'
+        )
+    defaults = (PAPER_BETA_MIN, PAPER_PHI, PAPER_ALPHA)
+    reflection = Reflection(*(d if v is None else v for v, d in zip(beta, defaults, strict=True)))
+    return PracticalPhases(reflection, None if bits is None else int(bits), csi_error)
 
 
 def draw_random_phases(M: int, rng: np.random.Generator) -> NDArray[np.float64]:
