@@ -174,13 +174,19 @@ def _phase_model(env_kwargs: Mapping[str, Any]) -> Any:
     return make_phase_model(**{k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS})
 
 
+def _ideal_ris(kwargs: Mapping[str, Any]) -> bool:
+    """Whether the kwargs keep the ideal RIS (unit amplitude): not ``phase_mode="practical"``,
+    no ``beta_*`` (the practical RIS's own setting, ``baselines.practical``)."""
+    return kwargs.get("phase_mode") != "practical" and not any(k.startswith("beta_") for k in kwargs)
+
+
 def _has(name: str) -> Callable[[Mapping[str, Any]], bool]:
-    return lambda kwargs: kwargs.get(name) is not None
+    return lambda kwargs: kwargs.get(name) is not None and _ideal_ris(kwargs)
 
 
 def _fixed_users_optimal_phases(kwargs: Mapping[str, Any]) -> bool:
     """Users that stay put, served with eq. (12)'s phases on the true channel: what BCD-SCA designs for."""
-    return not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"}
+    return not set(kwargs) & {*PHASE_ARGUMENTS, "user_speed"} and _ideal_ris(kwargs)
 
 
 def _energy(kwargs: Mapping[str, Any]) -> bool:
@@ -190,7 +196,7 @@ def _energy(kwargs: Mapping[str, Any]) -> bool:
 SETTINGS: dict[str, Setting] = {}
 """Every setting, by name, in lookup order."""
 
-SETTING_MODULES: tuple[str, ...] = ()
+SETTING_MODULES: tuple[str, ...] = ("baselines.practical",)
 """Files of this package that register their own settings (``register_setting``) when imported:
 a setting whose entry lives in its own file adds itself there and is named here."""
 
@@ -221,7 +227,7 @@ for _setting in (
         "RisUav-v0",
         _csi_baselines,
         reference=("SCA on the estimate",),
-        applies=lambda kwargs: bool(kwargs.get("csi_error")),
+        applies=lambda kwargs: bool(kwargs.get("csi_error")) and _ideal_ris(kwargs),
         expert="hover",
         evaluation="variant",
         compare="variants",
@@ -280,7 +286,7 @@ for _setting in (
         for env_id in ("RisUavMultiUser-v0", "RisUavMultiUserRandom-v0")
         for name, applies in (
             ("b-bit RIS", _has("phase_bits")),
-            ("imperfect CSI", lambda kwargs: bool(kwargs.get("csi_error"))),
+            ("imperfect CSI", lambda kwargs: bool(kwargs.get("csi_error")) and _ideal_ris(kwargs)),
         )
     ),
     Setting(

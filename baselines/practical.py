@@ -1,0 +1,162 @@
+"""Baselines of the practical RIS (``phase_mode="practical"``: amplitude beta(theta), see
+``ris_uav_env.practical``), registered as the setting "practical RIS" of ``RisUav-v0``.
+
+Every design is flown through the practical phase model (``average_rate`` with the env's
+``PracticalPhases``: per slot the phases that maximise the rate under beta), so the designs
+differ only in their trajectory:
+
+* **SCA, ideal model** (the mismatched optimiser): the paper's Algorithm 1 (``baselines.sca``),
+  which assumes unit amplitude (eqs. 12-13), its trajectory then flown on the practical RIS.
+* **SCA, matched** (``solve``): alternates the per-slot practical phase step with the SCA
+  trajectory step. Given the trajectory, the practical phases of slot n fix the reflected sum
+  ``B_n e^{j chi_n} / d_UR`` (``B_n`` complex amplitude times m, chi_n its angle to the direct
+  path's); eq. (5) is then ``gamma0 |A d_UG^(-kappa/2) + B_n e^{j chi_n} / d_UR|^2``, which is
+  Lemma 1's ``f(u, v)`` with per-slot ``K1 = gamma0 A^2``, ``K2 = gamma0 |B_n|^2``,
+  ``K3 = 2 gamma0 A |B_n| max(cos chi_n, 0)`` (``practical_lemma``; the max keeps Lemma 1's
+  convexity). SCA runs on that rate model
+  (``baselines.sca.run``), each iterate accepted only if the *practical* R-bar (phases
+  re-optimised at the new positions) does not fall; then the phases are recomputed, and so on
+  until a round gains less than epsilon. It starts from the mismatched design, so it is at
+  least the mismatched optimiser on every draw, by construction (the tests check it); with
+  unit amplitude its rate model is the ideal one and it returns the paper's SCA trajectory.
+* **HT**: the heuristic (fly to the user, hover, leave) under the practical phases.
+* **upper bound** (``baselines.bounds.upper_bound``): certified for the practical RIS too. For
+  any phases, ``|a0 + sum_i c_i beta(theta_i) e^{j theta_i}| <= |a0| + sum_i |c_i| beta(theta_i)
+  <= |a0| + sum_i |c_i|`` since 0 <= beta <= 1: each slot's practical SNR is at most the ideal
+  aligned SNR of eq. (13) at the same position, which the bound maximises over each slot's
+  reachable set.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines import sca
+from baselines.settings import Setting, register_setting
+from ris_uav_env.channel import Channel, cascade_polar, distances
+from ris_uav_env.phases import PRACTICAL, PracticalPhases, average_rate, make_phase_model, phase_model
+from ris_uav_env.scenario import Scenario
+
+MISMATCHED = "SCA, ideal model"
+MATCHED = "SCA, matched"
+HEURISTIC = "HT"
+METHODS: tuple[str, ...] = (MISMATCHED, MATCHED, HEURISTIC)
+DEFAULT_ROUNDS = 10
+"""Phase-step / trajectory-step rounds of the matched SCA at most."""
+BETA_KEYWORDS: tuple[str, ...] = ("beta_min", "beta_phi", "beta_alpha")
+
+
+def practical_lemma(
+    scenario: Scenario, channel: Channel, trajectory: NDArray[np.float64], model: PracticalPhases
+) -> sca.Lemma1:
+    """Lemma 1's coefficients per slot with the reflected sum of ``model``'s phases at
+    ``trajectory`` (N, 2) in m held fixed (module docstring): K1, K2, K3 (N,) each."""
+    q = np.asarray(trajectory, dtype=float)
+    x, y = q[:, 0], q[:, 1]
+    _, d_UR = distances(scenario, x, y)
+    theta = model.phases(scenario, channel, x, y, None)
+    magnitude, angle, slope = cascade_polar(scenario, channel)
+    phi_UR = (scenario.w_R[0] - x) / d_UR
+    # d_UR times the reflected sum of eq. (5), rotated by -arg h_tilde (the direct path's phase).
+    B = np.sum(
+        magnitude * np.exp(1j * (angle + slope * phi_UR[:, None] - np.angle(channel.h_tilde)))
+        * model.reflection.coefficient(theta),
+        axis=-1,
+    )  # fmt: skip
+    A = np.sqrt(scenario.rho) * abs(channel.h_tilde)
+    g0 = scenario.gamma0
+    # Lemma 1 needs K3 >= 0 (f convex and decreasing in u and v, the SCA's weights >= 0); a
+    # reflected sum opposing the direct path (cos chi_n < 0) is clipped to orthogonal. Every
+    # step is still accepted only on the practical R-bar itself.
+    return sca.Lemma1(g0 * A**2, g0 * np.abs(B) ** 2, 2 * g0 * A * np.maximum(B.real, 0.0), scenario.kappa)
+
+
+def solve(
+    scenario: Scenario,
+    channel: Channel,
+    *,
+    phase_mode: str | PracticalPhases = PRACTICAL,
+    init: NDArray[np.float64] | None = None,
+    max_rounds: int = DEFAULT_ROUNDS,
+    max_iter: int = sca.DEFAULT_MAX_ITER,
+    epsilon: float | None = None,
+    dpp: bool = False,
+) -> sca.ScaResult:
+    """The matched SCA: alternate the practical phase step and the SCA trajectory step
+    (module docstring) from ``init`` (default: the paper's SCA trajectory, the mismatched
+    design). Returns an ``sca.ScaResult`` whose ``average_rate`` is the practical R-bar."""
+    began = time.perf_counter()
+    model = phase_model(phase_mode)
+    if not isinstance(model, PracticalPhases) or model.estimate is not None:
+        raise ValueError(f"phase_mode = {model.name!r}: the matched SCA designs for a practical RIS with perfect CSI")
+    if isinstance(max_rounds, bool) or not isinstance(max_rounds, (int, np.integer)) or max_rounds < 0:
+        raise ValueError(f"max_rounds = {max_rounds!r}: expected a whole number of rounds >= 0")
+    sca.check_arguments(max_iter, epsilon)
+    eps = scenario.epsilon if epsilon is None else float(epsilon)
+    channel.check(scenario)
+    q = sca.solve(scenario, channel, dpp=dpp).trajectory if init is None else np.asarray(init, dtype=float)
+
+    def objective(trajectory: NDArray[np.float64]) -> float:
+        return average_rate(scenario, channel, trajectory, model)
+
+    history = [objective(q)]
+    runs: list[sca.ScaRun] = []
+    sub = sca.Subproblem(scenario, dpp=dpp)
+    status, reason = "max_iter", f"max_rounds = {max_rounds} rounds before epsilon"
+    for k in range(max_rounds):
+        lemma = practical_lemma(scenario, channel, q, model)
+        run = sca.run(scenario, lemma, objective, q, start_name=f"round {k + 1}", max_iter=max_iter, epsilon=eps,
+                      subproblem=sub)  # fmt: skip
+        runs.append(run)
+        gain = (run.rate - history[-1]) / run.rate
+        if gain < eps:
+            # Keep the round's start: with unit amplitude this returns the paper's trajectory as it is.
+            status, reason = "converged", f"round {k + 1} gained {gain:.2e} < epsilon = {eps:g}"
+            break
+        q = run.trajectory
+        history.append(run.rate)
+    best = sca.ScaRun("matched", q, history, len(runs), status, reason, runs[-1].solver_status if runs else "", 0.0)
+    return sca.ScaResult.of_best(best, runs, time.perf_counter() - began, objective(q))
+
+
+def is_practical(kwargs: Mapping[str, Any]) -> bool:
+    """Whether env kwargs make the practical RIS (``phase_mode="practical"`` or a ``beta_*``)."""
+    return kwargs.get("phase_mode") == PRACTICAL or any(kwargs.get(k) is not None for k in BETA_KEYWORDS)
+
+
+def _model(env_kwargs: Mapping[str, Any]) -> PracticalPhases:
+    from ris_uav_env.phases import PHASE_ARGUMENTS
+
+    chosen = {k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS}
+    model = make_phase_model(PRACTICAL, **chosen)
+    assert isinstance(model, PracticalPhases)
+    return model
+
+
+def methods(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """The setting's designs as ``baselines.compare`` methods, each scored under its phase model."""
+    from baselines.compare import HeuristicMethod, ScaMethod
+
+    mode = _model(env_kwargs).name
+    return [
+        ScaMethod(MISMATCHED, mode, options={"dpp": True, **options}),
+        ScaMethod(MATCHED, mode, solver="practical", options={"phase_mode": mode, "dpp": True, **options}),
+        HeuristicMethod(HEURISTIC, mode),
+    ]
+
+
+SETTING = register_setting(
+    Setting(
+        "practical RIS",
+        "RisUav-v0",
+        methods,
+        reference=(MATCHED,),
+        applies=is_practical,
+        plots=("R-bar against beta_min and against alpha: SCA ideal model, SCA matched, HT (results/practical)",),
+    )
+)
