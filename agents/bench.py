@@ -7,6 +7,9 @@ reference measured in the same run.
   ``make_vec_env`` (DummyVecEnv) at the same ``n_envs``;
 * SCA (``baselines.scaling.bench_sca``) wall time against N;
 * a profile of the vector env's hot path (per-call cost of each part of a step);
+* the cost of a step under each phase model (``ris_uav_env.bench.PHASE_MODEL_SETUPS``: eq. (12),
+  a 1-bit RIS, imperfect CSI, the practical RIS and a 2-bit practical RIS), single env and
+  vector env at 64 envs (``--phase-models`` off to skip);
 * the functional JAX env (``ris_uav_env.functional``: ``jit(vmap(step))`` and a ``lax.scan`` over
   a flight) against the NumPy vector env and CartPoleVectorEnv, for the paper's setting and a
   1-bit RIS (``ris_uav_env.bench.bench_functional``; needs the ``jax`` extra, else skipped).
@@ -29,6 +32,7 @@ from ris_uav_env.bench import (
     FUNCTIONAL_SETUPS,
     alternate,
     bench_functional,
+    bench_phase_models,
     bench_single,
     bench_vector,
     clock,
@@ -80,6 +84,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--env", default="RisUav-v0", help="registered id of the single and vector env benchmarks (default RisUav-v0)"
     )
+    parser.add_argument(
+        "--phase-models",
+        choices=("on", "off"),
+        default="on",
+        help="measure a step's cost under each phase model (default on)",
+    )
     add_overwrite_argument(parser)
 
 
@@ -99,6 +109,7 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         "functional_T": list(args.functional_T) if args.functional_T else [740.0, 740.0],
         "T": 740.0,
         "env_id": args.env,
+        "phase_models": getattr(args, "phase_models", "on") == "on",
         "env_kwargs": {"T": 740.0} if args.env == "RisUav-v0" else {},
     }
     for name in ("sizes", "ppo_n_envs", "sca_N", "functional_sizes"):
@@ -297,6 +308,23 @@ def _markdown(report: dict[str, Any]) -> str:
     functional = report.get("functional")
     if functional:
         lines += _functional_markdown(functional)
+    phase_models = report.get("phase_models")
+    if phase_models:
+        lines += [
+            f"## Phase models: cost of a step of RisUav-v0 (T = {phase_models['T']:g} s, resets included)",
+            "",
+            f"| setting | phase_mode | single env steps/s | us per step | vector env-steps/s "
+            f"({phase_models['num_envs']} envs) | us per vector step |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in phase_models["rows"]:
+            r = row["results"]
+            lines.append(
+                f"| {row['setup']} | {row['phase_mode']} | {_fmt_rate(r['single']['steps_per_s'])} "
+                f"| {row['single_us_per_step']:.1f} | {_fmt_rate(r['vector']['steps_per_s'])} "
+                f"| {row['vector_us_per_call']:.0f} |"
+            )
+        lines.append("")
     profile = report.get("profile")
     if profile:
         names = list(profile["rows"][0]["us_per_call"])
@@ -386,6 +414,8 @@ def run(args: argparse.Namespace) -> int:
         report["sca"] = bench_sca(settings["sca_N"])
     if settings["functional_sizes"]:
         report["functional"] = _functional(settings)
+    if settings["phase_models"]:
+        report["phase_models"] = bench_phase_models(settings)
     report["profile"] = profile_hot_path([K for K in settings["sizes"] if K >= 64] or settings["sizes"], 1.0)
     cprofile = cprofile_flight(max(settings["sizes"]))
     report["load_after"] = [round(v, 2) for v in os.getloadavg()]

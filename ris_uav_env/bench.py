@@ -17,6 +17,8 @@ Wall-clock and process CPU time are both recorded.
 
 from __future__ import annotations
 
+import functools
+import itertools
 import time
 from collections.abc import Callable
 from typing import Any
@@ -411,3 +413,83 @@ def _functional_row(env_kwargs: dict[str, Any], K: int, repeats: int) -> dict[st
         "scan_vs_numpy": results["lax.scan"]["steps_per_s"] / numpy_rate,
         "scan_vs_cartpole_vector": results["lax.scan"]["steps_per_s"] / results["CartPoleVectorEnv"]["steps_per_s"],
     }
+
+
+# -------------------------------------------------------------- phase models
+PHASE_MODEL_SETUPS: dict[str, dict[str, Any]] = {
+    "optimal (eq. 12)": {},
+    "1-bit": {"phase_bits": 1},
+    "CSI eps = 0.1": {"csi_error": 0.1},
+    "practical": {"phase_mode": "practical"},
+    "2-bit practical": {"phase_mode": "practical", "phase_bits": 2},
+}
+"""The phase models whose cost per step ``bench_phase_models`` measures (env kwargs of ``RisUav-v0``)."""
+
+
+def _single_step(env: Any, actions: Any, counter: Any) -> None:
+    _, _, terminated, truncated, _ = env.step(actions[next(counter) % ACTION_BANK])
+    if terminated or truncated:
+        env.reset()
+
+
+def _vector_step(env: Any, actions: Any, counter: Any) -> None:
+    env.step(actions[next(counter) % ACTION_BANK])
+
+
+def _timed_steps(step: Callable[[], Any], seconds: float) -> tuple[int, Timing]:
+    """Calls of ``step`` until ``seconds`` have passed."""
+    calls = 0
+    start = clock()
+    while True:
+        step()
+        calls += 1
+        timing = since(start)
+        if timing["wall_s"] >= seconds:
+            return calls, timing
+
+
+def bench_phase_models(
+    settings: dict[str, Any], setups: dict[str, dict[str, Any]] | None = None, num_envs: int = 64
+) -> dict[str, Any]:
+    """Cost of a step of ``RisUav-v0`` under each phase model of ``setups`` (default
+    ``PHASE_MODEL_SETUPS``): the single env's steps/s and the native vector env's env-steps/s at
+    ``num_envs``, each measurement about ``settings["seconds"]``, best of ``settings["repeats"]``.
+    The episodes run on (autoreset), so resets are included at their share of a flight."""
+    import gymnasium as gym
+    import numpy as np
+
+    import ris_uav_env  # noqa: F401  (registers the ids)
+
+    rows = []
+    T = settings.get("T", 740.0)
+    for name, kwargs in (PHASE_MODEL_SETUPS if setups is None else setups).items():
+        rng = np.random.default_rng(0)
+        single = gym.make("RisUav-v0", T=T, **kwargs).unwrapped
+        vector = gym.make_vec("RisUav-v0", num_envs=num_envs, T=T, **kwargs)
+        actions = rng.uniform(-1, 1, (ACTION_BANK, 2)).astype(np.float32)
+        batches = rng.uniform(-1, 1, (ACTION_BANK, num_envs, 2)).astype(np.float32)
+        single.reset(seed=0)
+        vector.reset(seed=0)
+        counter = itertools.count()
+        single_step = functools.partial(_single_step, single, actions, counter)
+        vector_step = functools.partial(_vector_step, vector, batches, counter)
+        runs: dict[str, list[dict[str, float]]] = {"single": [], "vector": []}
+        for _ in range(settings["repeats"]):
+            calls, timing = _timed_steps(single_step, settings["seconds"])
+            runs["single"].append(steps_rate(calls, timing))
+            calls, timing = _timed_steps(vector_step, settings["seconds"])
+            runs["vector"].append(steps_rate(calls * num_envs, timing))
+        results = {key: best(value) for key, value in runs.items()}
+        vector.close()
+        rows.append(
+            {
+                "setup": name,
+                "env_kwargs": kwargs,
+                "phase_mode": single.phase_mode,
+                "results": results,
+                "single_us_per_step": 1e6 / results["single"]["steps_per_s"],
+                "vector_us_per_call": 1e6 * num_envs / results["vector"]["steps_per_s"],
+            }
+        )
+        print(f"phase model {name}: single {rows[-1]['single_us_per_step']:.1f} us/step", flush=True)
+    return {"num_envs": num_envs, "T": T, "rows": rows}

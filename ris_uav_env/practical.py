@@ -69,8 +69,10 @@ TABLE_POINTS = 4096
 HARMONICS = 24
 """Fourier harmonics of g in the coarse scan (g has corners where theta* jumps: its
 coefficients fall as k^-2)."""
+START_BINS = 1 << 14
+"""Bins of delta in the table of Newton's starting vertices (``Reflection.starts``)."""
 INNER_NEWTON = 3
-"""Newton iterations of theta* from its hull vertex (quadratic from 7.7e-4 rad: below 1e-12)."""
+"""Newton iterations of theta* from its starting vertex (quadratic from 1e-3 rad: below 1e-12)."""
 OUTER_NEWTON = 12
 """Safeguarded Newton iterations on psi from the best grid direction."""
 
@@ -145,7 +147,10 @@ class Reflection:
         and, since cos^2 u = 2 s (1 - sin u), beta'' = (1 - beta_min) alpha s^(alpha-1)
         ((alpha - 1)(1 - sin u) - sin u) / 2: no s^(alpha-2), finite at s = 0 for alpha >= 1."""
         u = np.asarray(theta) - self.phi
-        sin_u, cos_u = np.sin(u), np.cos(u)
+        return self._derivatives(np.sin(u), np.cos(u))
+
+    def _derivatives(self, sin_u: NDArray, cos_u: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        """``derivatives`` from sin and cos of u = theta - phi."""
         s = np.maximum((sin_u + 1.0) / 2.0, _TINY)
         scale = 1.0 - self.beta_min
         p = s ** (self.alpha - 1.0)
@@ -166,6 +171,16 @@ class Reflection:
         normal = np.mod(np.angle(np.roll(points, -1) - points) - np.pi / 2, 2 * np.pi)
         order = np.argsort(normal)
         return theta_v, normal[order], order
+
+    @functools.cached_property
+    def starts(self) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Newton's start for theta*(delta) in each of ``START_BINS`` equal bins of delta: the
+        hull vertex at the bin's left end (rad), and whether theta* jumps inside the bin (its
+        ends' vertices more than two sampling steps apart), where the vertex is looked up
+        exactly (``support_vertex``) instead."""
+        ends = support_vertex(self, np.arange(START_BINS + 1) * (2 * np.pi / START_BINS))
+        moved = np.abs(np.angle(np.exp(1j * (ends[1:] - ends[:-1]))))
+        return ends[:-1], moved > 2 * (2 * np.pi / HULL_POINTS)
 
     @functools.cached_property
     def harmonics(self) -> NDArray[np.complex128]:
@@ -214,19 +229,26 @@ def support_phase(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float6
 
 def _support(reflection: Reflection, delta: NDArray) -> tuple[NDArray, ...]:
     """theta*(delta) and, there, beta, beta', beta'', sin(theta - delta), cos(theta - delta)."""
-    theta = support_vertex(reflection, delta)
     if reflection.ideal:
-        theta = delta + 0.0 * theta
-        one = np.ones_like(theta)
-        return theta, one, 0.0 * one, 0.0 * one, 0.0 * one, one
+        one = np.ones_like(delta)
+        return delta + 0.0, one, 0.0 * one, 0.0 * one, 0.0 * one, one
+    first, jumps = reflection.starts
+    k = np.floor(delta * (START_BINS / (2 * np.pi))).astype(np.int64) & (START_BINS - 1)
+    theta = first[k]
+    near_jump = jumps[k]
+    if near_jump.any():
+        theta[near_jump] = support_vertex(reflection, delta[near_jump])
     clip = 4 * 2 * np.pi / HULL_POINTS
-    sin_d, cos_d = np.sin(delta), np.cos(delta)
+    # theta - delta = u + (phi - delta): its sine and cosine from u's, one pair of trig calls per step.
+    w = reflection.phi - delta
+    sin_w, cos_w = np.sin(w), np.cos(w)
     start = theta
     for i in range(INNER_NEWTON + 1):
-        beta, d1, d2 = reflection.derivatives(theta)
-        sin_t, cos_t = np.sin(theta), np.cos(theta)
-        sin = sin_t * cos_d - cos_t * sin_d
-        cos = cos_t * cos_d + sin_t * sin_d
+        u = theta - reflection.phi
+        sin_u, cos_u = np.sin(u), np.cos(u)
+        beta, d1, d2 = reflection._derivatives(sin_u, cos_u)
+        sin = sin_u * cos_w + cos_u * sin_w
+        cos = cos_u * cos_w - sin_u * sin_w
         if i == 0:
             f_start = beta * cos
         if i == INNER_NEWTON:

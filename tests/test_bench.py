@@ -22,6 +22,9 @@ def test_quick_bench_writes_json_markdown_and_profile(tmp_path):
     markdown = (tmp_path / "bench_quick.md").read_text()
     assert "| 8 |" in markdown and "CartPoleVectorEnv" in markdown
     assert "tottime" in (tmp_path / "bench_quick_profile.txt").read_text()
+    rows = {row["setup"]: row for row in report["phase_models"]["rows"]}
+    assert rows["practical"]["phase_mode"] == "practical" and rows["2-bit practical"]["single_us_per_step"] > 0
+    assert "## Phase models" in markdown and "| practical | practical |" in markdown
 
 
 def test_bad_arguments_give_one_line_and_status_2(capsys):
