@@ -102,6 +102,11 @@ nav:
           - "Record: CSI 0.1 policy": results/variants/agent-csi0.1.md
           - "The 2-bit DAgger clone: selection": results/variants/bits2-selection/README.md
           - "Record: 2-bit selection on validation draws": results/variants/bits2-selection/agent-bits2.md
+      - Practical RIS:
+          - Phase-dependent amplitude: results/practical-ris.md
+          - "Record: R-bar against beta_min and alpha": results/practical/practical.md
+          - "Record: optimality at M = 90": results/practical/optimality.md
+          - "Record: cost of a step": results/practical/bench/bench.md
       - Several users:
           - RisUavMultiUser-v0 results: results/multi-user.md
           - "Record: baselines": results/multiuser/baselines.md

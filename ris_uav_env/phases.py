@@ -882,11 +882,14 @@ def make_phase_model(
         csi_refresh: "flight" (default: one estimate per flight) or "slot" (a fresh estimate
             every slot, for the phases and the observation alike); "slot" only with
             ``csi_error``. With eps = 0 there is nothing to refresh: the paper's model.
-        beta_min, beta_phi, beta_alpha: the practical RIS's amplitude beta(theta) =
-            (1 - beta_min) ((sin(theta - beta_phi) + 1) / 2)^beta_alpha + beta_min
-            (``practical.Reflection``; defaults 0.2, 0.43 pi rad, 1.6). Any of them, or
-            ``phase_mode="practical"``, makes the model a ``PracticalPhases``. They are not
-            called ``phi`` and ``alpha``: ``alpha`` is the Scenario's R-G path-loss exponent.
+        beta_min: the practical RIS's least amplitude in [0, 1] (default 0.2; 1 is the ideal
+            RIS) in beta(theta) = (1 - beta_min) ((sin(theta - beta_phi) + 1) / 2)^beta_alpha
+            + beta_min (``practical.Reflection``). Any ``beta_*``, or ``phase_mode="practical"``,
+            makes the model a ``PracticalPhases``.
+        beta_phi: its phase offset, rad (default 0.43 pi). Not called ``phi``, like
+            ``beta_alpha``, so that the three read as beta's parameters.
+        beta_alpha: its steepness >= 0 (default 1.6; 0 is the ideal RIS). Not ``alpha``:
+            that is the Scenario's R-G path-loss exponent.
 
     The practical RIS composes with ``phase_bits`` (a b-bit practical RIS, the exact optimum,
     rule "optimal" only) and ``csi_error`` (its phases designed on the flight's estimate, one

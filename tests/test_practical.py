@@ -128,9 +128,9 @@ def test_phases_match_brute_force_at_small_M(reflection, M):
 
 
 def test_phases_beat_multistart_alternating_optimisation_at_M90():
-    """On the paper's channel (M = 90, slots along a flight), the element-wise AO from eq. (12)'s
-    phases and from 3 random starts never ends above the scan over psi; measured when written,
-    it ended below it by 1e-7 to 1e-6 (relative) on these slots: AO stops at local optima."""
+    """On the paper's channel (M = 90), the element-wise AO from eq. (12)'s phases and from 3
+    random starts never ends above the scan over psi (results/practical/optimality.md records
+    the gaps on test draws: AO 2e-8 to 1.5e-7 below it)."""
     channel, _ = draw_flight(SC, 7)
     model = PracticalPhases()
     from ris_uav_env.channel import cascade_coefficients, optimal_phases
@@ -270,3 +270,22 @@ def test_functional_backend_refuses_the_part_in_one_line():
     with pytest.raises(ValueError, match="practical") as info:
         make("RisUav-v0", phase_mode="practical")
     assert "\n" not in str(info.value)
+
+
+def test_sweep_script_writes_its_record(tmp_path):
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "results" / "practical" / "sweep.py"
+    spec = importlib.util.spec_from_file_location("practical_sweep", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    assert module.main(["--draws", "2", "--T", "40", "--out", str(tmp_path)]) == 0
+    record = json.loads((tmp_path / "practical.json").read_text())
+    for draw in record["per_draw"]:
+        for point in draw["points"]:
+            assert point["SCA, matched"] >= point["SCA, ideal model"]
+            assert max(point[name] for name in ("SCA, ideal model", "SCA, matched", "HT")) <= draw["upper bound"]
+    assert (tmp_path / "practical.png").stat().st_size > 0
+    assert module.main(["--draws", "2", "--T", "40", "--out", str(tmp_path)]) == 2  # no overwrite unasked
