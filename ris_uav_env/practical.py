@@ -2,15 +2,14 @@
 maximise the received amplitude under it.
 
 Abeywickrama, Zhang, Yuen, "Intelligent reflecting surface: practical phase shift model and
-beamforming optimization", IEEE TCOM 68(9), 2020, eq. (5): an element set to phase theta
-reflects with the coefficient ``beta(theta) e^{j theta}``,
+beamforming optimization", IEEE TCOM 68(9), 2020: an element set to phase theta reflects with
+the coefficient ``beta(theta) e^{j theta}``,
 
     beta(theta) = (1 - beta_min) ((sin(theta - phi) + 1) / 2)^alpha + beta_min,
 
-beta_min >= 0 the least amplitude (at theta = phi - pi/2), phi >= 0 the horizontal offset (rad),
-alpha >= 0 the steepness. ``Reflection()`` holds the values that later code uses for that
-paper's fitted model: beta_min = 0.2, phi = 0.43 pi, alpha = 1.6 (what was checked, and what
-was not, is in ``Reflection``'s docstring). beta_min = 1 (or alpha = 0) is the ideal RIS.
+beta_min in [0, 1] the least amplitude (at theta = phi - pi/2), phi the phase offset (rad),
+alpha >= 0 the steepness. ``Reflection()`` holds the paper's fit, beta_min = 0.2, phi =
+0.43 pi, alpha = 1.6 (what was checked is in ``Reflection``'s docstring). beta_min = 1 (or alpha = 0) is the ideal RIS.
 
 Eq. (12) aligns every path with unit amplitude; here an element's best phase trades alignment
 against amplitude. Eq. (5)'s amplitude is ``a0 + sum_i c_i beta(theta_i) e^{j theta_i}``
@@ -26,8 +25,8 @@ reflection curve ``P(theta) = beta(theta) e^{j theta}``, so element i's best pha
 direction psi, ``theta*(psi - arg c_i)``, lies on the curve's convex hull; where the curve is
 not convex (for the fitted values, phases within about 0.4 rad of the least amplitude) those
 phases are never chosen and theta* jumps across them. The M-dimensional problem is therefore
-one angle psi: ``best_phases`` scans F on a grid of psi (``PSI_GRID`` points, g read from a
-table of the hull), then refines psi by a safeguarded Newton iteration whose inner problem,
+one angle psi: ``best_phases`` scans F on a grid of psi (``PSI_GRID`` points, g from its
+Fourier series), then refines psi by a safeguarded Newton iteration whose inner problem,
 theta* of every element, is solved by Newton from its hull vertex to rounding (the tests
 check the stationarity residual below 1e-10 rad). Only the grid makes it a search: a narrower
 global peak of F between two grid points could be missed; the tests compare it with brute
@@ -92,21 +91,24 @@ def _check_real(name: str, value: Any) -> float:
 
 @dataclass(frozen=True)
 class Reflection:
-    """The amplitude model of one practical RIS (Abeywickrama, Zhang, Yuen 2020, eq. 5).
+    """The amplitude model of one practical RIS (Abeywickrama, Zhang, Yuen 2020).
 
     Attributes:
         beta_min: the least amplitude, in [0, 1] (1: the ideal RIS). Dimensionless.
         phi: the phase offset, rad (the amplitude is least at theta = phi - pi/2).
         alpha: the steepness, >= 0 (0: the ideal RIS). Dimensionless.
 
-    The defaults (beta_min = 0.2, phi = 0.43 pi, alpha = 1.6) are the values the issue and the
-    later literature quote as the paper's fit to a measured element (Abeywickrama et al. fit
-    the model to the reflection of the circuit of Zhu et al.'s element, and quote
-    beta_min = 0.2, phi = 0.43 pi, alpha = 1.6 for it). What was checked: the formula and the
-    three values against the paper's own text could not be read here (no copy of the paper or
-    of its code was found by search); they agree with the project's domain notes and with the
-    issue, and the curve they give has the shape the paper describes (least amplitude 0.2 at
-    theta = phi - pi/2 = -0.07 pi, amplitude 1 at theta = phi + pi/2, an asymmetric dip).
+    The defaults (beta_min = 0.2, phi = 0.43 pi, alpha = 1.6) are the fit quoted for the
+    paper's element. What was checked (no copy of the paper itself could be read here): the
+    public code of Wang, Lam, Ng, Liu (IEEE TVT 2025, "On the impact of phase errors in
+    phase-dependent amplitudes of near-field RISs", github.com/ken0225/On-Impact-PEs-PDAs-NF-RISs)
+    uses this formula with b = 0.2, a = 1.6, c = 0.43 pi and plots it over the reflection
+    coefficient of the paper's element circuit (its eq. (3): inductances L1 = 2.5 nH, L2 =
+    0.7 nH, resistance R = 0.5 ... 2.5 Ohm, capacitance C = 0.47 ... 2.35 pF, 2.4 GHz, Z0 =
+    377 Ohm). Recomputing that circuit here (``tests/test_practical.py``), at R = 2.5 Ohm its
+    least amplitude is 0.198 at phase -0.065 pi (the model: 0.2 at phi - pi/2 = -0.07 pi), and
+    the model's beta(arg v) is within 0.031 of |v| over the capacitance range (0.009 rms): the
+    values are the fit to R = 2.5 Ohm.
     """
 
     beta_min: float = PAPER_BETA_MIN

@@ -20,6 +20,21 @@ def _beta(theta, beta_min=0.2, phi=0.43 * np.pi, alpha=1.6):
     return (1 - beta_min) * ((np.sin(theta - phi) + 1) / 2) ** alpha + beta_min
 
 
+def test_fit_matches_the_papers_element_circuit():
+    """Abeywickrama et al.'s element circuit (their eq. 3, with the values of Wang et al.'s public
+    code: L1 = 2.5 nH, L2 = 0.7 nH, R = 2.5 Ohm, C = 0.47-2.35 pF at 2.4 GHz): its reflection
+    coefficient v = (Z - Z0) / (Z + Z0) has |v| close to beta(arg v) with the fitted values."""
+    omega = 2 * np.pi * 2.4e9
+    C = np.linspace(0.47, 2.35, 2000) * 1e-12
+    branch = 1j * omega * 0.7e-9 + 1 / (1j * omega * C) + 2.5
+    Z = 1j * omega * 2.5e-9 * branch / (1j * omega * 2.5e-9 + branch)
+    v = (Z - 377) / (Z + 377)
+    assert np.abs(v).min() == pytest.approx(0.2, abs=0.005)
+    assert np.angle(v[np.argmin(np.abs(v))]) == pytest.approx(0.43 * np.pi - np.pi / 2, abs=0.02 * np.pi)
+    error = PAPER.amplitude(np.angle(v)) - np.abs(v)
+    assert np.abs(error).max() < 0.035 and np.sqrt(np.mean(error**2)) < 0.01
+
+
 def _independent_snr(sc, channel, q, theta, **beta):
     """gamma0 |h_d + sum_m g_m beta(theta_m) e^{j theta_m}|^2 from eqs. (2)-(4): h_d = sqrt(rho
     d_UG^-kappa) h_tilde, g_m = conj(h_RG,m) h_UR,m with h_UR = sqrt(rho) / d_UR a(phi_UR)."""
