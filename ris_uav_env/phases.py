@@ -15,8 +15,8 @@ Built in:
 * ``"zero"``: every phase 0; SNR of eq. (5).
 
 Parameterised (made by ``make_phase_model`` from the env arguments ``phase_bits``,
-``phase_rule``, ``csi_error``, ``csi_refresh``; not registered, but ``phase_model`` reads
-their names back):
+``phase_rule``, ``csi_error``, ``csi_refresh``, ``beta_min``, ``beta_phi``, ``beta_alpha`` and
+``phase_mode="practical"``; not registered, but ``phase_model`` reads their names back):
 
 * ``DiscretePhases(bits, rule)``: a b-bit RIS, phases in {0, 2 pi / L, ...}, L = 2^b, set by
   the exact discrete maximiser of eq. (5)'s amplitude ("optimal") or by rounding eq. (12)
@@ -24,6 +24,10 @@ their names back):
 * ``EstimatedCsiPhases(eps, refresh)``: eq. (12) on an estimate of the small-scale fading
   with NMSE eps, one estimate per flight or a fresh one every slot; the agent observes the
   estimate, the reward is the true channel's eq. (5).
+* ``PracticalPhases(reflection, bits, csi_error)``: the practical RIS, amplitude beta(theta)
+  depending on the phase (``ris_uav_env.practical``), each slot's phases optimal under it
+  (continuous or b-bit, on the true channel or the flight's estimate); SNR of eq. (5) with
+  the reflection coefficient beta(theta) e^{j theta}.
 """
 
 from __future__ import annotations
