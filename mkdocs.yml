@@ -104,6 +104,7 @@ nav:
           - "Record: 2-bit selection on validation draws": results/variants/bits2-selection/agent-bits2.md
       - Practical RIS:
           - Phase-dependent amplitude: results/practical-ris.md
+          - "Records: commands": results/practical/README.md
           - "Record: R-bar against beta_min and alpha": results/practical/practical.md
           - "Record: optimality at M = 90": results/practical/optimality.md
           - "Record: cost of a step": results/practical/bench/bench.md

@@ -304,11 +304,13 @@ COMPARE_FAMILIES: dict[str, str] = {
     "moving": "baselines.mobility.sweep",
     "composition": "baselines.composition",
     "instances": "baselines.instances",
+    "practical": "baselines.practical_sweep",
 }
 """``ris-uav compare``'s families (``Setting.compare``) -> the module with their ``configure`` and ``run``:
 the b-bit and CSI sweeps of ``RisUav-v0``; the multi-user baselines against T; Dinkelbach-SCA and
 its heuristics against T; the moving-users baselines against the user speed; the multi-user
-baselines against b and eps; SCA and the heuristic on drawn instances."""
+baselines against b and eps; SCA and the heuristic on drawn instances; the practical RIS's
+designs against beta_min and alpha."""
 SWEEPS_ITS_SETTINGS = ("variants", "schedule")
 """The families whose report makes its envs itself: they take no env kwargs."""
 

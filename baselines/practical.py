@@ -157,6 +157,9 @@ SETTING = register_setting(
         methods,
         reference=(MATCHED,),
         applies=is_practical,
-        plots=("R-bar against beta_min and against alpha: SCA ideal model, SCA matched, HT (results/practical)",),
+        compare="practical",
+        plots=(
+            "R-bar against beta_min and against alpha: SCA ideal model, SCA matched, HT (baselines.practical_sweep)",
+        ),
     )
 )

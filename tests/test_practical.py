@@ -287,20 +287,19 @@ def test_functional_backend_refuses_the_part_in_one_line():
     assert "\n" not in str(info.value)
 
 
-def test_sweep_script_writes_its_record(tmp_path):
-    import importlib.util
+def test_compare_writes_the_sweep_record(tmp_path):
     import json
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "results" / "practical" / "sweep.py"
-    spec = importlib.util.spec_from_file_location("practical_sweep", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    assert module.main(["--draws", "2", "--T", "40", "--out", str(tmp_path)]) == 0
+    from agents.cli import main
+
+    args = ["compare", "--env", "RisUav-v0", "--env-kwargs", "phase_mode=practical", "--draws", "2", "--T", "40"]
+    assert main([*args, "--seed-range", "validation", "--out", str(tmp_path)]) == 0
     record = json.loads((tmp_path / "practical.json").read_text())
+    assert record["seeds"] == [10000, 10001] and record["command"].startswith("ris-uav compare")
     for draw in record["per_draw"]:
         for point in draw["points"]:
             assert point["SCA, matched"] >= point["SCA, ideal model"]
             assert max(point[name] for name in ("SCA, ideal model", "SCA, matched", "HT")) <= draw["upper bound"]
     assert (tmp_path / "practical.png").stat().st_size > 0
-    assert module.main(["--draws", "2", "--T", "40", "--out", str(tmp_path)]) == 2  # no overwrite unasked
+    assert main([*args, "--out", str(tmp_path)]) == 2  # no overwrite unasked
+    assert main([*args[:4], "phase_mode=practical", "T=50", *args[5:], "--out", str(tmp_path / "b")]) == 2

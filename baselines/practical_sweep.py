@@ -1,31 +1,32 @@
-"""R-bar of the practical RIS against beta_min and against alpha: the record behind
-docs/results/practical-ris.md.
+"""``ris-uav compare --env RisUav-v0 --env-kwargs phase_mode=practical``: R-bar of the practical RIS
+against beta_min and against alpha (the "practical" family of ``baselines.settings``), the record
+behind docs/results/practical-ris.md.
 
-For each test draw (``ris_uav_env.seeds.test_seeds``; draw k is ``reset(seed=1000000 + k)``'s
-channel) the paper's SCA is solved once for the ideal RIS; then for each (beta_min, alpha) of
-the two sweeps (the other parameter at the fit of Abeywickrama et al.: beta_min = 0.2,
-alpha = 1.6; phi = 0.43 pi throughout) four numbers are recorded, every one flown through the
-practical phase model (``average_rate`` with ``phase_mode="practical"``):
+For each draw (``--seed-range``, test by default: draw k is ``reset(seed=...)``'s channel) the
+paper's SCA is solved once for the ideal RIS; then for each (beta_min, alpha) of the two sweeps
+(the other parameter at the fit of Abeywickrama et al.: beta_min = 0.2, alpha = 1.6; phi = 0.43 pi
+unless ``beta_phi`` is given) four numbers are recorded, every one flown through the practical
+phase model (``average_rate`` with ``phase_mode="practical"``):
 
 * "SCA, ideal model": the ideal-RIS SCA trajectory (the mismatched optimiser);
 * "SCA, matched": ``baselines.practical.solve`` from that trajectory;
 * "HT": the heuristic trajectory;
 * "upper bound": ``baselines.bounds.upper_bound`` (the ideal RIS's, valid since beta <= 1).
 
-Run from the repository root (a few CPU-minutes at the defaults)::
+The committed record (a few CPU-minutes)::
 
-    PYTHONPATH=. python results/practical/sweep.py --draws 8 --T 100 --overwrite
+    ris-uav compare --env RisUav-v0 --env-kwargs phase_mode=practical --draws 8 --T 100 --out results/practical
 
 It writes practical.json (every draw's numbers and the provenance), practical.md (the tables)
-and practical.png next to this file (or under ``--out``).
+and practical.png under ``--out``.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -36,8 +37,8 @@ from ris_uav_env import Scenario, draw_flight
 from ris_uav_env.phases import average_rate, make_phase_model
 from ris_uav_env.practical import PAPER_ALPHA, PAPER_BETA_MIN
 from ris_uav_env.records import (
+    add_overwrite_argument,
     claim_outputs,
-    command_line,
     markdown_table,
     provenance,
     provenance_markdown,
@@ -45,16 +46,15 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
-from ris_uav_env.seeds import test_seeds
+from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
-HERE = Path(__file__).resolve().parent
 BETA_MINS = (0.2, 0.4, 0.6, 0.8, 1.0)
 ALPHAS = (0.0, 0.8, 1.6, 2.4, 3.2)
 CURVES = (practical.MISMATCHED, practical.MATCHED, practical.HEURISTIC)
 BOUND = "upper bound"
 
 
-def one_draw(scenario: Scenario, seed: int) -> dict:
+def one_draw(scenario: Scenario, seed: int, beta_phi: float | None = None) -> dict:
     """Every sweep point of one draw: R-bar (bps/Hz) of each design, and its wall time (s)."""
     channel, _ = draw_flight(scenario, seed)
     ideal = sca.solve(scenario, channel, dpp=True)
@@ -62,7 +62,7 @@ def one_draw(scenario: Scenario, seed: int) -> dict:
     points = [("beta_min", b, b, PAPER_ALPHA) for b in BETA_MINS] + [("alpha", a, PAPER_BETA_MIN, a) for a in ALPHAS]
     out = {"seed": seed, "ideal_sca": ideal.average_rate, BOUND: upper_bound(scenario, channel), "points": []}
     for sweep, value, beta_min, alpha in points:
-        model = make_phase_model("practical", beta_min=beta_min, beta_alpha=alpha)
+        model = make_phase_model("practical", beta_min=beta_min, beta_phi=beta_phi, beta_alpha=alpha)
         began = time.perf_counter()
         matched = practical.solve(scenario, channel, phase_mode=model, init=ideal.trajectory, dpp=True)
         out["points"].append(
@@ -108,8 +108,9 @@ def markdown(record: dict) -> str:
         "",
         *provenance_markdown(record),
         "",
-        f"{record['draws']} test draws (seeds {record['seeds'][0]}..{record['seeds'][-1]}), T = {record['T']:g} s, "
-        f"M = {record['M']}; phi = 0.43 pi. R-bar in bps/Hz, mean +- 95% t half-width over the draws. "
+        f"{record['draws']} {record['seed_range']} draws (seeds {record['seeds'][0]}..{record['seeds'][-1]}),"
+        f" T = {record['T']:g} s, M = {record['M']}; phi = {record['beta_phi'] / np.pi:g} pi."
+        " R-bar in bps/Hz, mean +- 95% t half-width over the draws. "
         f"Ideal-RIS JT&PB: {s['ideal_sca']['mean']:.4f} +- {s['ideal_sca']['ci95']:.4f}; "
         f"upper bound {s[BOUND]['mean']:.4f}.",
         "",
@@ -179,7 +180,7 @@ def figure(record: dict, path: Path) -> None:
     axes[0, 0].legend(loc="lower right", fontsize=8)
     axes[1, 0].legend(loc="lower left", fontsize=8)
     fig.suptitle(
-        f"Practical RIS: {record['draws']} test draws, T = {record['T']:g} s, mean and 95% CI;"
+        f"Practical RIS: {record['draws']} {record['seed_range']} draws, T = {record['T']:g} s, mean and 95% CI;"
         " every design flown with the phases optimal under beta"
     )
     fig.tight_layout()
@@ -187,31 +188,45 @@ def figure(record: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0], allow_abbrev=False)
-    parser.add_argument("--draws", type=int, default=8, help="test draws (default 8)")
-    parser.add_argument("--T", type=float, default=100.0, help="flight time, s (default 100)")
-    parser.add_argument("--out", type=Path, default=HERE, help="output folder (default this script's)")
-    parser.add_argument("--overwrite", action="store_true", help="replace an earlier run's files")
-    args = parser.parse_args(argv)
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--draws", type=int, default=8, help="channel draws (default 8)")
+    parser.add_argument("--first", type=int, default=0, help="index of the first draw in the range (default 0)")
+    add_seed_range_argument(parser)
+    parser.add_argument("--T", type=float, nargs="+", default=[100.0], help="flight time, s, one (default 100)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder (practical.json, .md, .png)")
+    add_overwrite_argument(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    kwargs: dict[str, Any] = dict(getattr(args, "env_kwargs", {}) or {})
     if args.draws < 2:
-        print("sweep.py: error: --draws must be >= 2 (a confidence interval needs two draws)", file=sys.stderr)
-        return 2
-    try:
-        outputs = claim_outputs([args.out / f"practical.{ext}" for ext in ("json", "md", "png")], args.overwrite)
-        scenario = Scenario(T=args.T)
-    except (ValueError, OSError) as exc:
-        print(f"sweep.py: error: {exc}", file=sys.stderr)
-        return 2
-    seeds = test_seeds(args.draws)
+        raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")
+    if len(args.T) != 1:
+        raise ValueError(f"--T {args.T}: the practical sweep takes one flight time")
+    other = sorted(set(kwargs) - {"phase_mode", "beta_phi"})
+    if other:
+        raise ValueError(
+            f"--env-kwargs {', '.join(other)}: the practical sweep varies beta_min and beta_alpha itself and"
+            " takes phase_mode and beta_phi only"
+        )
+    beta_phi = kwargs.get("beta_phi")
+    phi = make_phase_model("practical", beta_phi=beta_phi).reflection.phi  # checks beta_phi
+    scenario = Scenario(T=args.T[0])
+    outputs = claim_outputs([args.out / f"practical.{ext}" for ext in ("json", "md", "png")], args.overwrite)
+    seeds = scored_seeds(args.seed_range, args.draws, args.first)
     began = time.perf_counter()
-    draws = [one_draw(scenario, seed) for seed in seeds]
+    draws = []
+    for seed in seeds:
+        draws.append(one_draw(scenario, seed, beta_phi))
+        print(f"seed {seed}: ideal JT&PB {draws[-1]['ideal_sca']:.4f} bps/Hz", flush=True)
     record = {
-        **provenance(command_line(argv, program="python results/practical/sweep.py")),
+        **provenance(getattr(args, "command_line", None)),
         "draws": args.draws,
+        "seed_range": args.seed_range,
         "seeds": seeds,
-        "T": args.T,
+        "T": scenario.T,
         "M": scenario.M,
+        "beta_phi": phi,
         "wall_s": time.perf_counter() - began,
         "summary": summary(draws),
         "per_draw": draws,
@@ -219,9 +234,5 @@ def main(argv: list[str] | None = None) -> int:
     write_json(outputs[0], record)
     write_text(outputs[1], markdown(record))
     figure(record, outputs[2])
-    print(markdown(record))
+    print(f"wrote {', '.join(str(p) for p in outputs)}")
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
