@@ -108,6 +108,9 @@ nav:
           - "Record: R-bar against beta_min and alpha": results/practical/practical.md
           - "Record: optimality at M = 90": results/practical/optimality.md
           - "Record: cost of a step": results/practical/bench/bench.md
+          - "Record: PPO fine-tune, training": results/practical/agent-train/README.md
+          - "Record: policies, validation draws": results/practical/agents-validation/agents.md
+          - "Record: the chosen policy, test draws": results/practical/agents-test/agents.md
       - Several users:
           - RisUavMultiUser-v0 results: results/multi-user.md
           - "Record: baselines": results/multiuser/baselines.md

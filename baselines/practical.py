@@ -16,9 +16,11 @@ differ only in their trajectory:
   convexity). SCA runs on that rate model
   (``baselines.sca.run``), each iterate accepted only if the *practical* R-bar (phases
   re-optimised at the new positions) does not fall; then the phases are recomputed, and so on
-  until a round gains less than epsilon. It starts from the mismatched design, so it is at
-  least the mismatched optimiser on every draw, by construction (the tests check it); with
-  unit amplitude its rate model is the ideal one and it returns the paper's SCA trajectory.
+  until a round gains less than epsilon. It runs from three starts (``starts``: the mismatched
+  design, the heuristic, and the flight to the best hover point under the practical phases) and
+  keeps the best, the mismatched design's run unless another beats it by more than epsilon, so
+  it is at least the mismatched optimiser on every draw, by construction (the tests check it);
+  with unit amplitude its rate model is the ideal one and it returns the paper's SCA trajectory.
 * **HT**: the heuristic (fly to the user, hover, leave) under the practical phases.
 * **upper bound** (``baselines.bounds.upper_bound``): certified for the practical RIS too. For
   any phases, ``|a0 + sum_i c_i beta(theta_i) e^{j theta_i}| <= |a0| + sum_i |c_i| beta(theta_i)
@@ -36,10 +38,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from baselines import sca
+from baselines import heuristic, sca
 from baselines.settings import Setting, register_setting
 from ris_uav_env.channel import Channel, cascade_polar, distances
-from ris_uav_env.phases import PRACTICAL, PracticalPhases, average_rate, make_phase_model, phase_model
+from ris_uav_env.phases import PRACTICAL, PracticalPhases, average_rate, make_phase_model, phase_model, slot_snr
 from ris_uav_env.scenario import Scenario
 
 MISMATCHED = "SCA, ideal model"
@@ -48,6 +50,9 @@ HEURISTIC = "HT"
 METHODS: tuple[str, ...] = (MISMATCHED, MATCHED, HEURISTIC)
 DEFAULT_ROUNDS = 10
 """Phase-step / trajectory-step rounds of the matched SCA at most."""
+START_NAMES: tuple[str, ...] = ("ideal SCA", "heuristic", "practical hover")
+"""The matched SCA's starts (``starts``)."""
+_HOVER_POINTS = 401
 BETA_KEYWORDS: tuple[str, ...] = ("beta_min", "beta_phi", "beta_alpha")
 
 
@@ -76,43 +81,43 @@ def practical_lemma(
     return sca.Lemma1(g0 * A**2, g0 * np.abs(B) ** 2, 2 * g0 * A * np.maximum(B.real, 0.0), scenario.kappa)
 
 
-def solve(
-    scenario: Scenario,
-    channel: Channel,
-    *,
-    phase_mode: str | PracticalPhases = PRACTICAL,
-    init: NDArray[np.float64] | None = None,
-    max_rounds: int = DEFAULT_ROUNDS,
-    max_iter: int = sca.DEFAULT_MAX_ITER,
-    epsilon: float | None = None,
-    dpp: bool = False,
-) -> sca.ScaResult:
-    """The matched SCA: alternate the practical phase step and the SCA trajectory step
-    (module docstring) from ``init`` (default: the paper's SCA trajectory, the mismatched
-    design). Returns an ``sca.ScaResult`` whose ``average_rate`` is the practical R-bar."""
+def starts(
+    scenario: Scenario, channel: Channel, model: PracticalPhases, ideal: NDArray[np.float64] | None = None
+) -> dict[str, NDArray[np.float64]]:
+    """The matched SCA's starts (``START_NAMES``): the paper's SCA trajectory (``ideal``, solved
+    here if None: the mismatched design), the heuristic, and the flight to the best hover point
+    under the practical phases (the best of 401 points on the segment [w_G, w_R], where the ideal
+    rate's best hover point lies: ``sca.best_hover_point``), hover, leave."""
+    if ideal is None:
+        ideal = sca.solve(scenario, channel, dpp=True).trajectory
+    t = np.linspace(0.0, 1.0, _HOVER_POINTS)
+    points = np.asarray(scenario.w_G) + np.multiply.outer(t, np.subtract(scenario.w_R, scenario.w_G))
+    snr = slot_snr(scenario, channel, points[:, 0], points[:, 1], model)
+    return {
+        START_NAMES[0]: np.asarray(ideal, dtype=float),
+        START_NAMES[1]: heuristic.trajectory(scenario),
+        START_NAMES[2]: heuristic.hover_trajectory(scenario, points[int(np.argmax(snr))]),
+    }
+
+
+def _alternate(
+    scenario: Scenario, channel: Channel, model: PracticalPhases, q: NDArray[np.float64], name: str,
+    max_rounds: int, max_iter: int, eps: float, sub: sca.Subproblem,
+) -> sca.ScaRun:  # fmt: skip
+    """The phase step and the trajectory step alternated from ``q`` until a round gains < eps."""
     began = time.perf_counter()
-    model = phase_model(phase_mode)
-    if not isinstance(model, PracticalPhases) or model.estimate is not None:
-        raise ValueError(f"phase_mode = {model.name!r}: the matched SCA designs for a practical RIS with perfect CSI")
-    if isinstance(max_rounds, bool) or not isinstance(max_rounds, (int, np.integer)) or max_rounds < 0:
-        raise ValueError(f"max_rounds = {max_rounds!r}: expected a whole number of rounds >= 0")
-    sca.check_arguments(max_iter, epsilon)
-    eps = scenario.epsilon if epsilon is None else float(epsilon)
-    channel.check(scenario)
-    q = sca.solve(scenario, channel, dpp=dpp).trajectory if init is None else np.asarray(init, dtype=float)
 
     def objective(trajectory: NDArray[np.float64]) -> float:
         return average_rate(scenario, channel, trajectory, model)
 
     history = [objective(q)]
-    runs: list[sca.ScaRun] = []
-    sub = sca.Subproblem(scenario, dpp=dpp)
-    status, reason = "max_iter", f"max_rounds = {max_rounds} rounds before epsilon"
+    status, reason, solver_status = "max_iter", f"max_rounds = {max_rounds} rounds before epsilon", ""
+    rounds = 0
     for k in range(max_rounds):
         lemma = practical_lemma(scenario, channel, q, model)
-        run = sca.run(scenario, lemma, objective, q, start_name=f"round {k + 1}", max_iter=max_iter, epsilon=eps,
-                      subproblem=sub)  # fmt: skip
-        runs.append(run)
+        run = sca.run(scenario, lemma, objective, q, start_name=f"{name}, round {k + 1}", max_iter=max_iter,
+                      epsilon=eps, subproblem=sub)  # fmt: skip
+        rounds, solver_status = k + 1, run.solver_status
         gain = (run.rate - history[-1]) / run.rate
         if gain < eps:
             # Keep the round's start: with unit amplitude this returns the paper's trajectory as it is.
@@ -120,8 +125,49 @@ def solve(
             break
         q = run.trajectory
         history.append(run.rate)
-    best = sca.ScaRun("matched", q, history, len(runs), status, reason, runs[-1].solver_status if runs else "", 0.0)
-    return sca.ScaResult.of_best(best, runs, time.perf_counter() - began, objective(q))
+    return sca.ScaRun(name, q, history, rounds, status, reason, solver_status, time.perf_counter() - began)
+
+
+def solve(
+    scenario: Scenario,
+    channel: Channel,
+    *,
+    phase_mode: str | PracticalPhases = PRACTICAL,
+    init: NDArray[np.float64] | None = None,
+    start_names: tuple[str, ...] = START_NAMES,
+    max_rounds: int = DEFAULT_ROUNDS,
+    max_iter: int = sca.DEFAULT_MAX_ITER,
+    epsilon: float | None = None,
+    dpp: bool = False,
+) -> sca.ScaResult:
+    """The matched SCA: the phase step and the trajectory step alternated (module docstring)
+    from each of ``start_names`` (``starts``; ``init`` is the "ideal SCA" start when given, else
+    the paper's SCA is solved for it). The best run is kept, the "ideal SCA" one unless another
+    beats it by more than epsilon (relative): so it is never below the mismatched design, and
+    with unit amplitude it is the paper's trajectory. ``average_rate`` is the practical R-bar."""
+    began = time.perf_counter()
+    model = phase_model(phase_mode)
+    if not isinstance(model, PracticalPhases) or model.estimate is not None:
+        raise ValueError(f"phase_mode = {model.name!r}: the matched SCA designs for a practical RIS with perfect CSI")
+    if isinstance(max_rounds, bool) or not isinstance(max_rounds, (int, np.integer)) or max_rounds < 0:
+        raise ValueError(f"max_rounds = {max_rounds!r}: expected a whole number of rounds >= 0")
+    unknown = sorted(set(start_names) - set(START_NAMES))
+    if unknown or START_NAMES[0] not in start_names:
+        raise ValueError(
+            f"start_names = {list(start_names)!r}: expected a subset of {START_NAMES} with {START_NAMES[0]!r}"
+        )
+    sca.check_arguments(max_iter, epsilon)
+    eps = scenario.epsilon if epsilon is None else float(epsilon)
+    channel.check(scenario)
+    every = starts(scenario, channel, model, init)
+    sub = sca.Subproblem(scenario, dpp=dpp)
+    runs = [_alternate(scenario, channel, model, every[n], n, max_rounds, max_iter, eps, sub) for n in START_NAMES
+            if n in start_names]  # fmt: skip
+    best = runs[0]
+    for run in runs[1:]:
+        if run.rate > best.rate * (1 + eps):
+            best = run
+    return sca.ScaResult.of_best(best, runs, time.perf_counter() - began, best.rate)
 
 
 def is_practical(kwargs: Mapping[str, Any]) -> bool:

@@ -21,6 +21,8 @@ def test_matched_is_at_least_mismatched_on_every_draw_and_the_bound_holds():
         results = compare(SC, channel, methods)
         matched, mismatched = results[practical.MATCHED], results[practical.MISMATCHED]
         assert matched.average_rate >= mismatched.average_rate
+        # The heuristic is one of its starts: it ends above it, up to the epsilon of the tie rule.
+        assert matched.average_rate >= results[practical.HEURISTIC].average_rate * (1 - SC.epsilon)
         bound = upper_bound(SC, channel)
         assert all(r.average_rate <= bound for r in results.values())
         # The practical R-bar is below the ideal JT&PB's on the same draw.
