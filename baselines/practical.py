@@ -52,7 +52,10 @@ DEFAULT_ROUNDS = 10
 """Phase-step / trajectory-step rounds of the matched SCA at most."""
 START_NAMES: tuple[str, ...] = ("ideal SCA", "heuristic", "practical hover")
 """The matched SCA's starts (``starts``)."""
-_HOVER_POINTS = 401
+HOVER_STEP = 20.0
+"""Spacing of the coarse grid of ``best_hover_point``, m."""
+HOVER_MARGIN = 50.0
+"""How far the grid of ``best_hover_point`` reaches beyond q0, qF, w_G and w_R, m."""
 BETA_KEYWORDS: tuple[str, ...] = ("beta_min", "beta_phi", "beta_alpha")
 
 
@@ -81,22 +84,40 @@ def practical_lemma(
     return sca.Lemma1(g0 * A**2, g0 * np.abs(B) ** 2, 2 * g0 * A * np.maximum(B.real, 0.0), scenario.kappa)
 
 
+def best_hover_point(scenario: Scenario, channel: Channel, model: PracticalPhases) -> NDArray[np.float64]:
+    """The position (m) where one slot's SNR under ``model``'s phases is largest, on a grid: every
+    ``HOVER_STEP`` m over the box around q0, qF, w_G and w_R (``HOVER_MARGIN`` m wider), then every
+    ``HOVER_STEP / 10`` m within a step of the best. Unlike the ideal RIS's (``sca.best_hover_point``)
+    it need not lie on [w_G, w_R]: the amplitude of each element depends on the phase it must take,
+    which depends on the direction to the RIS, so the practical SNR is not a function of the two
+    distances alone."""
+    corners = np.array([scenario.q_0, scenario.q_F, scenario.w_G, scenario.w_R], dtype=float)
+    lo, hi = corners.min(axis=0) - HOVER_MARGIN, corners.max(axis=0) + HOVER_MARGIN
+    best = _best_on_grid(scenario, channel, model, lo, hi, HOVER_STEP)
+    return _best_on_grid(scenario, channel, model, best - HOVER_STEP, best + HOVER_STEP, HOVER_STEP / 10)
+
+
+def _best_on_grid(
+    scenario: Scenario, channel: Channel, model: PracticalPhases, lo: NDArray, hi: NDArray, step: float
+) -> NDArray[np.float64]:
+    x, y = (np.arange(lo[i], hi[i] + step / 2, step) for i in (0, 1))
+    X, Y = np.meshgrid(x, y)
+    k = int(np.argmax(slot_snr(scenario, channel, X.ravel(), Y.ravel(), model)))
+    return np.array([X.ravel()[k], Y.ravel()[k]])
+
+
 def starts(
     scenario: Scenario, channel: Channel, model: PracticalPhases, ideal: NDArray[np.float64] | None = None
 ) -> dict[str, NDArray[np.float64]]:
     """The matched SCA's starts (``START_NAMES``): the paper's SCA trajectory (``ideal``, solved
     here if None: the mismatched design), the heuristic, and the flight to the best hover point
-    under the practical phases (the best of 401 points on the segment [w_G, w_R], where the ideal
-    rate's best hover point lies: ``sca.best_hover_point``), hover, leave."""
+    under the practical phases (``best_hover_point``), hover, leave."""
     if ideal is None:
         ideal = sca.solve(scenario, channel, dpp=True).trajectory
-    t = np.linspace(0.0, 1.0, _HOVER_POINTS)
-    points = np.asarray(scenario.w_G) + np.multiply.outer(t, np.subtract(scenario.w_R, scenario.w_G))
-    snr = slot_snr(scenario, channel, points[:, 0], points[:, 1], model)
     return {
         START_NAMES[0]: np.asarray(ideal, dtype=float),
         START_NAMES[1]: heuristic.trajectory(scenario),
-        START_NAMES[2]: heuristic.hover_trajectory(scenario, points[int(np.argmax(snr))]),
+        START_NAMES[2]: heuristic.hover_trajectory(scenario, best_hover_point(scenario, channel, model)),
     }
 
 
