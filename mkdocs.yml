@@ -104,6 +104,15 @@ nav:
           - "Record: CSI 0.1 policy": results/variants/agent-csi0.1.md
           - "The 2-bit DAgger clone: selection": results/variants/bits2-selection/README.md
           - "Record: 2-bit selection on validation draws": results/variants/bits2-selection/agent-bits2.md
+      - Practical RIS:
+          - Phase-dependent amplitude: results/practical-ris.md
+          - "Records: commands": results/practical/README.md
+          - "Record: R-bar against beta_min and alpha": results/practical/practical.md
+          - "Record: optimality at M = 90": results/practical/optimality.md
+          - "Record: cost of a step": results/practical/bench/bench.md
+          - "Record: PPO fine-tune, training": results/practical/agent-train/README.md
+          - "Record: policies, validation draws": results/practical/agents-validation/agents.md
+          - "Record: the chosen policy, test draws": results/practical/agents-test/agents.md
       - Several users:
           - RisUavMultiUser-v0 results: results/multi-user.md
           - "Record: baselines": results/multiuser/baselines.md

@@ -44,7 +44,7 @@ from baselines.compare import EnergyMethod, FlightMethod, HeuristicMethod, ScaMe
 from baselines.variants import CSI_HEURISTIC, GENIE, HEURISTIC, ON_ESTIMATE, QUANT_AWARE, QUANTISE_AFTER
 from ris_uav_env import plugins
 from ris_uav_env.objectives import OBJECTIVES
-from ris_uav_env.phases import PHASE_ARGUMENTS, PHASE_MODELS, make_phase_model
+from ris_uav_env.phases import BETA_ARGUMENTS, PHASE_ARGUMENTS, PHASE_MODELS, PRACTICAL, make_phase_model
 from ris_uav_env.registry import did_you_mean
 from ris_uav_env.variants import get_variant
 
@@ -163,8 +163,15 @@ def _variant_of(env_id: str) -> Any:
 
 
 def _phase_part(env_id: str, kwargs: Mapping[str, Any]) -> str:
-    """``"bits"``, ``"csi"`` or ``"bits+csi"`` (phase_bits, csi_error > 0), else the phase mode."""
-    present = (("bits", kwargs.get("phase_bits") is not None), ("csi", bool(kwargs.get("csi_error"))))
+    """``"bits"``, ``"csi"`` or ``"bits+csi"`` (phase_bits, csi_error > 0), each after ``"practical+"``
+    on the practical RIS (``phase_mode="practical"`` or a ``beta_*``: ``"practical"`` alone), else
+    the phase mode."""
+    practical = kwargs.get("phase_mode") == PRACTICAL or any(kwargs.get(k) is not None for k in BETA_ARGUMENTS)
+    present = (
+        ("practical", practical),
+        ("bits", kwargs.get("phase_bits") is not None),
+        ("csi", bool(kwargs.get("csi_error"))),
+    )
     kinds = [kind for kind, given in present if given]
     if kinds:
         return "+".join(kinds)
@@ -183,6 +190,8 @@ def _phase_examples() -> dict[str, dict[str, Any]]:
         "bits": {"phase_bits": 1},
         "csi": {"csi_error": 0.1},
         "bits+csi": {"phase_bits": 1, "csi_error": 0.1},
+        "practical+bits": {"phase_mode": "practical", "phase_bits": 1},
+        "practical+csi": {"phase_mode": "practical", "csi_error": 0.1},
     }
 
 
@@ -253,6 +262,17 @@ def register_setting(setting: Setting) -> Setting:
         raise ValueError(f"setting {setting.name!r}: parts {unknown} are not registered (PARTS has {', '.join(PARTS)})")
     SETTINGS[setting.name] = setting
     return setting
+
+
+def lazy(module: str, attribute: str) -> Callable[..., Any]:
+    """``module.attribute`` called when called, the module imported then (a family whose
+    module needs an extra: cvxpy stays unloaded until it runs)."""
+
+    def call(*args: Any, **kwargs: Any) -> Any:
+        return getattr(importlib.import_module(module), attribute)(*args, **kwargs)
+
+    call.__qualname__ = call.__name__ = f"{module}.{attribute}"
+    return call
 
 
 for _setting in (
@@ -368,6 +388,17 @@ for _setting in (
         compare="schedule",
         figures="schedule",
         plots=("one draw's top views, slots coloured by served user", "min rate against T"),
+    ),
+    Setting(
+        "practical RIS",
+        "RisUav-v0",
+        lazy("baselines.practical", "methods"),
+        reference=("SCA, matched",),
+        # The phase-dependent amplitude (``phases.PracticalPhases``), alone, on a b-bit RIS or on
+        # the estimate: its own designs (the ideal-model SCA flown on it, the matched SCA).
+        parts={"phase": ("practical", "practical+bits", "practical+csi", "practical+bits+csi")},
+        compare="practical",
+        plots=("R-bar against beta_min and alpha: SCA ideal model, SCA matched, HT (baselines.practical_sweep)",),
     ),
 ):
     register_setting(_setting)
@@ -500,17 +531,6 @@ def family_for(setting: Setting, command: str) -> Family:
             f"{did_you_mean(name, known)}; registered: {', '.join(known)}"
         )
     return known[name]
-
-
-def lazy(module: str, attribute: str) -> Callable[..., Any]:
-    """``module.attribute`` called when called, the module imported then (a family whose
-    module needs an extra: cvxpy stays unloaded until it runs)."""
-
-    def call(*args: Any, **kwargs: Any) -> Any:
-        return getattr(importlib.import_module(module), attribute)(*args, **kwargs)
-
-    call.__qualname__ = call.__name__ = f"{module}.{attribute}"
-    return call
 
 
 Configure = Callable[[argparse.ArgumentParser], None]
