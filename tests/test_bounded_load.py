@@ -149,14 +149,17 @@ def test_a_load_of_the_zip_bomb_stays_under_1_gb(tmp_path: Path, bombs: Bombs) -
     evil = poisoned("bomb:policy.pth", PRETRAINED / "ppo-RisUav-v0.zip", tmp_path / "evil.zip", bombs)
     with zipfile.ZipFile(evil) as archive:
         assert archive.getinfo("policy.pth").file_size == BOMB_BYTES  # the test can fail: 2.5 GiB if read
+    # The peak of this process's own memory (VmHWM, KiB): ``ru_maxrss`` would carry over the peak of
+    # the process that forked it (Linux keeps it across exec), a whole test session's.
     script = (
-        "import resource, sys\n"
+        "import sys\n"
         "from agents.policy import load_policy\n"
         "try:\n"
         "    load_policy(sys.argv[1])\n"
         "except ValueError as exc:\n"
         "    print('refused:', exc)\n"
-        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\n"  # KiB on Linux
+        "status = open('/proc/self/status').read().split('VmHWM:')[1]\n"
+        "print(int(status.split()[0]))\n"
     )
     done = subprocess.run(
         [sys.executable, "-c", script, str(evil)], capture_output=True, text=True, cwd=ROOT, timeout=300, check=True

@@ -298,8 +298,14 @@ def test_single_and_functional_fly_alike_on_every_pair_of_parts(env_id: str, kwa
     check_functional(env_id, kwargs)
 
 
+NUMPY_ONLY = {
+    "PracticalPhases": "its per-slot optimiser (ris_uav_env.practical) masks and branches on values: not traced yet",
+}
+"""The package's parts that run on NumPy only, each with why; the functional backend refuses them."""
+
+
 def test_every_built_in_part_runs_on_every_backend() -> None:
-    """The package's own parts declare both backends; only a user's part may be NumPy-only."""
+    """The package's own parts declare both backends, but for ``NUMPY_ONLY``; a user's part may be NumPy-only."""
     for env_id, kwargs in PAIRS:
         u = gym.make(env_id, **kwargs).unwrapped
         for part in (u.sampler, u.action_model, u.phase_model, u.objective, u._observer):
@@ -307,7 +313,8 @@ def test_every_built_in_part_runs_on_every_backend() -> None:
             if type(home).__module__.startswith("ris_uav_env") or getattr(home, "__module__", "").startswith(
                 "ris_uav_env"
             ):
-                assert backends_of(part) == BACKENDS, (env_id, part)
+                expected = ("numpy",) if type(part).__name__ in NUMPY_ONLY else BACKENDS
+                assert backends_of(part) == expected, (env_id, part)
 
 
 def rewards_flown(env_id: str, kwargs: dict[str, Any], seed: int, x64: bool) -> np.ndarray:
