@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from baselines import heuristic, sca
+from baselines.compare import HeuristicMethod, ScaMethod
 from ris_uav_env.channel import Channel, cascade_polar, distances
 from ris_uav_env.phases import (
     PHASE_ARGUMENTS,
@@ -198,7 +199,6 @@ def solve(
 
 
 def _model(env_kwargs: Mapping[str, Any]) -> PracticalPhases:
-
     chosen = {k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS}
     model = make_phase_model(PRACTICAL, **chosen)
     assert isinstance(model, PracticalPhases)
@@ -207,7 +207,6 @@ def _model(env_kwargs: Mapping[str, Any]) -> PracticalPhases:
 
 def methods(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """The setting's designs as ``baselines.compare`` methods, each scored under its phase model."""
-    from baselines.compare import HeuristicMethod, ScaMethod
 
     mode = _model(env_kwargs).name
     return [

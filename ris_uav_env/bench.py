@@ -438,8 +438,6 @@ def bench_phase_models(
     ``PHASE_MODEL_SETUPS``): the single env's steps/s and the native vector env's env-steps/s at
     ``num_envs``, each measurement about ``settings["seconds"]``, best of ``settings["repeats"]``.
     The episodes run on (autoreset), so resets are included at their share of a flight."""
-    import gymnasium as gym
-    import numpy as np
 
     rows = []
     T = settings.get("T", 740.0)

@@ -58,7 +58,8 @@ def test_evaluate_of_two_variants_at_once_is_one_line(tmp_path, capsys):
     argv = ["evaluate", "--model", str(PRETRAINED / "ppo-RisUav-v0-bits1.zip"), "--env-kwargs", "phase_bits=1"]
     argv += ["csi_error=0.1", "--episodes", "2", "--json", str(out)]
     assert main(argv) == 2
-    assert "takes phase_bits or csi_error, not both" in _one_line(capsys, "evaluate")
+    # No setting serves a b-bit RIS set on an estimate of RisUav-v0 (``baselines.settings``).
+    assert "no setting of these env kwargs serves phase=bits+csi" in _one_line(capsys, "evaluate")
     assert not out.exists()
 
 

@@ -16,6 +16,7 @@ from agents.cli import COMMANDS, main
 
 ROOT = Path(__file__).resolve().parents[1]
 ENERGY = ROOT / "results" / "energy"
+PRETRAINED = ROOT / "agents" / "pretrained"
 TINY_PPO = ["--params", "n_steps=64", "batch_size=64", "n_epochs=1", "--eval-freq", "64", "--eval-episodes", "1"]
 
 # command -> (argv with OUT for the output folder and MODEL for a tiny T = 60 s policy; the option
@@ -52,8 +53,13 @@ TWICE: dict[str, tuple[list[str], str]] = {
     "sca-scaling": (["sca-scaling", "--draws", "1", "--N", "40", "--out", "OUT"], "--overwrite"),
     "animate": (["animate", "--model", "MODEL", "--frames", "2", "--out", "OUT/flight.gif"], "--overwrite"),
     "bench": (["bench", "--quick", "--out", "OUT"], "--overwrite"),
+    "benchmark": (
+        ["benchmark", "--policy", f"paper-T100={PRETRAINED / 'ppo-RisUav-v0.zip'}", "--tasks", "paper-T100",
+         "--draws", "2", "--seed-range", "validation", "--reps", "100", "--out", "OUT"],
+        "--overwrite",
+    ),
 }  # fmt: skip
-SLOW = {"bench", "compare", "imitate", "reproduce", "sca-scaling", "sweep"}
+SLOW = {"bench", "benchmark", "compare", "imitate", "reproduce", "sca-scaling", "sweep"}
 """Over ~20 s each on a loaded 2-core machine: run with ``-m slow``."""
 
 

@@ -314,7 +314,7 @@ def test_functional_make_refuses_a_bad_id_and_bad_kwargs():
     functional = pytest.importorskip("ris_uav_env.functional")
     with pytest.raises(ValueError, match="env_id = 5: expected a registered id string"):
         functional.make(5)
-    with pytest.raises(ValueError, match="not a registered id"):
+    with pytest.raises(ValueError, match="unknown env id"):
         functional.make("RisUav-v9")
     with pytest.raises(ValueError, match="unknown Scenario field"):
         functional.make("RisUav-v0", foo=1)
