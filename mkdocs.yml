@@ -171,6 +171,8 @@ nav:
           - "Record: before and after the flight core": results/refactor/flight_core.md
           - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
           - "Record: the functional JAX env": results/jax/bench.md
+          - "Record: float32 against float64": results/jax/float32.md
+          - "Record: float32 against float64, before issue 31": results/jax/float32_before.md
           - "Record: NumPy envs before and after the array-namespace leaves": results/jax/numpy_before_after.md
       - The README's times and the test tiers:
           - "Record: the quoted times": results/readme_times/times.md
