@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from ris_uav_env.registry import BACKENDS, lookup, unknown_keys
+from ris_uav_env.registry import BACKENDS, get_factory, register_factory, unknown_keys
 from ris_uav_env.scenario import Scenario
 
 
@@ -225,18 +225,12 @@ SAMPLERS: dict[str, SamplerFactory] = {}
 
 def register_sampler(name: str, factory: SamplerFactory) -> SamplerFactory:
     """Add ``factory`` under ``name``; a name taken by another factory raises."""
-    existing = SAMPLERS.get(name)
-    if existing is not None and existing is not factory:
-        raise ValueError(f"instance sampler {name!r} is already registered")
-    SAMPLERS[name] = factory
-    return factory
+    return register_factory(SAMPLERS, name, factory, "instance sampler")
 
 
 def get_sampler(sampler: str | SamplerFactory) -> SamplerFactory:
     """The registered factory of that name (a callable is returned as it is)."""
-    if callable(sampler):
-        return sampler
-    return lookup(SAMPLERS, sampler, "instance sampler", type(paper_instance))
+    return get_factory(SAMPLERS, sampler, "instance sampler")
 
 
 register_sampler("paper", paper_instance)

@@ -22,7 +22,7 @@ from gymnasium import spaces
 
 from ris_uav_env._xp import is_jax, namespace, ops
 from ris_uav_env.channel import distances, gains_of, hover_rate, rate, rg_distance
-from ris_uav_env.registry import BACKENDS, lookup
+from ris_uav_env.registry import BACKENDS, get_factory, register_factory
 from ris_uav_env.scenario import Scenario
 
 _TINY_AMPLITUDE = 1e-300
@@ -324,18 +324,12 @@ OBSERVATIONS: dict[str, ObservationFactory] = {}
 
 def register_observation(name: str, factory: ObservationFactory) -> ObservationFactory:
     """Add ``factory`` under ``name``; a name taken by another factory raises."""
-    existing = OBSERVATIONS.get(name)
-    if existing is not None and existing is not factory:
-        raise ValueError(f"observation model {name!r} is already registered")
-    OBSERVATIONS[name] = factory
-    return factory
+    return register_factory(OBSERVATIONS, name, factory, "observation model")
 
 
 def get_observation(observation: str | ObservationFactory) -> ObservationFactory:
     """The registered factory of that name (a callable is returned as it is)."""
-    if callable(observation):
-        return observation
-    return lookup(OBSERVATIONS, observation, "observation model", type(paper_observation))
+    return get_factory(OBSERVATIONS, observation, "observation model")
 
 
 def paper_observation(sampler: Any) -> PaperObservation:

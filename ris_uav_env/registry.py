@@ -55,6 +55,21 @@ def require_backend(part: Any, kind: str, backend: str, setting: str) -> None:
         )
 
 
+def register_factory(table: dict[str, Any], name: str, factory: Any, kind: str) -> Any:
+    """Add ``factory`` to ``table`` under ``name`` (the sampler and observation registries); a
+    name taken by another factory raises ``ValueError``."""
+    existing = table.get(name)
+    if existing is not None and existing is not factory:
+        raise ValueError(f"{kind} {name!r} is already registered")
+    table[name] = factory
+    return factory
+
+
+def get_factory(table: dict[str, Any], key: Any, kind: str) -> Any:
+    """``key`` itself when it is callable (a factory, or a class), else ``table[key]``."""
+    return key if callable(key) else lookup(table, key, kind, type)
+
+
 def unknown_keys(mapping: Iterable[Any], known: Iterable[str], what: str) -> list[str]:
     """The keys of ``mapping`` that are not ``known``, sorted.
 
