@@ -181,6 +181,13 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
       entries are those of the estimate and the reward is the true channel's rate; with
       ``phase_bits`` too, the b-bit RIS is set on the flight's estimate
       (``phases.EstimatedDiscretePhases``; not with ``csi_refresh="slot"``).
+    * ``phase_mode="practical"`` with ``beta_min`` (the least amplitude in [0, 1], default 0.2; 1 is
+      the ideal RIS), ``beta_phi`` (rad, default 0.43 pi) and ``beta_alpha`` (default 1.6), any of
+      which also selects it: a practical RIS whose amplitude depends on its phase,
+      beta(theta) = (1 - beta_min) ((sin(theta - beta_phi) + 1) / 2)^beta_alpha + beta_min
+      (Abeywickrama, Zhang, Yuen 2020; ``phases.PracticalPhases``), its per-slot phases the served
+      rate's maximiser under beta; with ``phase_bits`` a b-bit practical RIS, with ``csi_error``
+      phases set on the estimate. NumPy only: the functional backend refuses it in one line.
     * ``variant``: the ``ris_uav_env.variants.Variant`` (or its name) the env is a shell over;
       registered ids set it. Its sampler's keyword arguments are accepted too; any other
       keyword must be a ``Scenario`` field the variant does not set itself (``ValueError``
