@@ -5,7 +5,7 @@ An *entry* is what is scored, under ``--name``: policy files (``--policy [TASK=]
 repeatable; several files of one task are its runs, e.g. one per training seed; a file without
 ``TASK=`` goes to the selected task whose env id and env kwargs its metadata names), or a recipe
 (``--recipe sb3-ppo|sb3-sac|jax-ppo --budget STEPS --seeds S ...``: ``ris-uav train`` on every
-task with every seed, its final ``model.zip``, or ``policy.npz`` for PPO in JAX, scored; one
+task with every seed, its final ``model.zip`` (PPO in JAX writes one too), scored; one
 ``ris-uav train --backend jax`` call per seed, the seeds not vmapped together). Every task's
 draws are its fixed seeds of ``--seed-range`` (test: the final score; validation: to choose
 on), ``--draws`` of them (default: the task's own count).
@@ -360,7 +360,8 @@ def _train_recipe(task: Any, recipe: dict[str, Any], name: str, out: Path, args:
         # (and ``ris-uav train --resume`` refuses one of other hyperparameters).
         folder = out / "train" / name / task.name / f"seed{seed}-{recipe['budget']}"
         if backend == "jax":
-            model = folder / "policy.npz"
+            # The one model format of both backends (``agents.jax_ppo.save_model``).
+            model = folder / "model.zip"
             models.append(str(model))
             if model.is_file():  # one compiled call: a run is whole or absent
                 continue

@@ -312,14 +312,14 @@ def test_a_jax_recipe_is_refused_where_agents_jax_ppo_cannot_score_it(capsys: py
 
 
 @pytest.mark.slow
-def test_quick_jax_recipe_scores_its_policy_npz(tmp_path: Path) -> None:
+def test_quick_jax_recipe_scores_its_model_zip(tmp_path: Path) -> None:
     pytest.importorskip("jax")
     out = tmp_path / "bench"
     argv = ["benchmark", "--quick", "--recipe", "jax-ppo", "--seeds", "0", "--tasks", "paper-T100", "--out", str(out)]
     assert main([*argv, "--reps", "200"]) == 0
     record = json.loads((out / command.RECORD).read_text())
     (run,) = record["entries"]["jax-ppo"]["runs"]["paper-T100"]
-    assert run["model"].endswith("seed0-512/policy.npz") and len(run["values"]) == 3
+    assert run["model"].endswith("seed0-512/model.zip") and len(run["values"]) == 3
     assert record["summary"]["tasks"]["jax-ppo"]["paper-T100"]["runs"] == 1
 
 
