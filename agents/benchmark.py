@@ -341,7 +341,7 @@ def _check_recipe(recipe: str, tasks: list[Any]) -> None:
 
 
 def load_model(path: str | Path) -> Any:
-    """A policy file: a ``policy.npz`` of ``ris-uav train --backend jax`` (``agents.jax_ppo``), or
+    """A policy file: an older ``policy.npz`` of ``ris-uav train --backend jax`` (``agents.jax_ppo``), or
     a model zip (``agents.load_policy``)."""
     if Path(path).suffix == ".npz":
         return jax_ppo.load_policy(path)
