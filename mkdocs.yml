@@ -177,6 +177,7 @@ nav:
       - The README's times and the test tiers:
           - "Record: the quoted times": results/readme_times/times.md
           - "Record: the test tiers": results/readme_times/tiers.md
+          - "Record: .ci/run on a fresh clone": results/readme_times/ci.md
           - "Record: ris-uav --help wall time": results/cli/help_time.md
   - Code layout: layout.md
   - API reference:

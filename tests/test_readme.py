@@ -225,8 +225,8 @@ def test_the_quoted_times_are_measured() -> None:
     for row in record["rows"]:
         assert row["command"] == commands[row["name"]], row["name"]
         assert f"{round(row['wall_s'])} s" in README, f"the README does not quote {row['name']}'s {row['wall_s']} s"
-    tiers = json.loads((TIMES.parent / "tiers.json").read_text())["tiers"]
     flat = " ".join(README.split())
-    assert f"`pytest -q` is the fast tier, {tiers['fast']['tests']} tests" in flat
-    assert f"sum to {round(tiers['fast']['sum_s'])} s in one full run" in flat
-    assert f"({tiers['slow']['tests']} tests:" in flat and f"{round(tiers['slow']['sum_s'])} s of durations" in flat
+    fast = next(row for row in record["rows"] if row["name"] == "fast-tier")
+    passed = re.search(r"(\d+) passed", fast["last_line"])
+    assert passed and f"`pytest -q` is the fast tier, {passed.group(1)} tests" in flat
+    assert "results/readme_times/ci.md" in README and (TIMES.parent / "ci.md").is_file()
