@@ -83,6 +83,8 @@ def factors() -> dict[str, list[dict[str, Any]]]:
         {"csi_error": 0.2},
         {"csi_error": 0.2, "csi_refresh": "slot"},
         {"phase_bits": 1, "csi_error": 0.2},
+        {"phase_mode": "practical"},
+        {"beta_min": 0.5, "phase_bits": 1},
     ]
     motion: list[dict[str, Any]] = [{}, {"fading_corr": 0.9}]
     motion += [{"user_speed": 2.0, "user_motion": name} for name in MOTION_MODELS]
