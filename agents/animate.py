@@ -24,6 +24,7 @@ import numpy as np
 import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.cli import run_standalone
 from agents.policy import load_policy
+from ris_uav_env.options import add_env_kwargs_argument
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_bytes, write_json
 
 DEFAULT_MODEL = Path("agents/pretrained/ppo-RisUav-v0.zip")
@@ -36,13 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--model", type=Path, default=DEFAULT_MODEL, help="policy zip (default: %(default)s, the shipped PPO agent)"
     )
     parser.add_argument("--seed", type=int, default=0, help="the flight is the draw of reset(seed=SEED) (default 0)")
-    parser.add_argument(
-        "--env-kwargs",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="env arguments over the model's own, e.g. T=100 (default: the model's)",
-    )
+    add_env_kwargs_argument(parser, "env arguments over the model's own, e.g. T=100 (default: the model's)")
     parser.add_argument("--frames", type=int, default=100, help="frames kept, evenly spaced (default %(default)s)")
     parser.add_argument("--fps", type=float, default=10.0, help="frames per second of the GIF (default %(default)s)")
     parser.add_argument("--out", type=Path, default=None, help="the GIF (default: runs/animate-<timestamp>/flight.gif)")

@@ -19,7 +19,7 @@ from baselines.settings import (
     register_family,
     setting_of,
 )
-from ris_uav_env.options import parse_env_kwargs
+from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs
 
 COMPARE_FAMILIES: dict[str, str] = {
     "variants": "baselines.variants",
@@ -46,12 +46,9 @@ for _name, _module in COMPARE_FAMILIES.items():
 def configure(parser: argparse.ArgumentParser) -> None:
     """``ris-uav compare``: the options of every family; ``--env`` picks the setting."""
     parser.add_argument("--env", default="RisUav-v0", help="the setting's Gymnasium id (default: %(default)s)")
-    parser.add_argument(
-        "--env-kwargs",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="env arguments of the setting (KEY=VALUE items or one JSON object); the b-bit/CSI and"
+    add_env_kwargs_argument(
+        parser,
+        "env arguments of the setting (KEY=VALUE items or one JSON object); the b-bit/CSI and"
         " multi-user sweeps set their own",
     )
     add_family_options(parser, family_options("compare"))

@@ -63,7 +63,7 @@ from baselines.settings import (
 )
 from baselines.stats import bootstrap_ci, t_half_width
 from ris_uav_env.energy import acceleration_excess
-from ris_uav_env.options import parse_env_kwargs, positive_int
+from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs, positive_int
 from ris_uav_env.phases import draw_flight, make_phase_model
 from ris_uav_env.records import (
     add_overwrite_argument,
@@ -118,12 +118,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--name", action="append", help="table name of each --model, in order")
     parser.add_argument("--env", default=None, help="the setting's Gymnasium id (default: the models')")
-    parser.add_argument(
-        "--env-kwargs",
-        nargs="*",
-        default=None,
-        metavar="KEY=VALUE",
-        help="the setting's env arguments, KEY=VALUE items or one JSON object (default: the models')",
+    add_env_kwargs_argument(
+        parser, "the setting's env arguments, KEY=VALUE items or one JSON object (default: the models')", default=None
     )
     add_seed_range_argument(parser)
     parser.add_argument(

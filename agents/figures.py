@@ -46,7 +46,7 @@ from baselines.settings import (
 )
 from baselines.stats import t_half_width
 from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
-from ris_uav_env.options import parse_env_kwargs
+from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -570,13 +570,7 @@ for _family in (
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="RisUav-v0", help="the setting's Gymnasium id (default: %(default)s)")
-    parser.add_argument(
-        "--env-kwargs",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="the setting's env arguments (KEY=VALUE items or one JSON object)",
-    )
+    add_env_kwargs_argument(parser, "the setting's env arguments (KEY=VALUE items or one JSON object)")
     add_family_options(parser, family_options("figures"))
 
 

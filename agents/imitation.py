@@ -90,7 +90,7 @@ from baselines.settings import (
     setting_of,
 )
 from ris_uav_env import plugins
-from ris_uav_env.options import parse_env_kwargs
+from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import TRAINING, check_training_seeds
 from ris_uav_env.vector import RisUavVectorEnv
@@ -167,12 +167,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--out", type=Path, default=None, help="run directory, new or empty (default: runs/imitate-<timestamp>/)"
     )
     parser.add_argument("--env", default="RisUavRandom-v0", help="the setting's Gymnasium id (default: %(default)s)")
-    parser.add_argument(
-        "--env-kwargs",
-        nargs="*",
-        default=[],
-        metavar="KEY=VALUE",
-        help="the setting's env arguments, KEY=VALUE items or one JSON object (e.g. phase_bits=1, T=200)",
+    add_env_kwargs_argument(
+        parser, "the setting's env arguments, KEY=VALUE items or one JSON object (e.g. phase_bits=1, T=200)"
     )
     parser.add_argument("--threads", type=int, default=1, help="torch CPU threads (default: %(default)s)")
     add_family_options(parser, family_options("expert"))

@@ -44,7 +44,7 @@ from agents.hyperparams import ALGOS
 from agents.policy import load_policy
 from agents.safe_io import read_json
 from baselines.executor import RAY_INSTALL_HINT, connect_ray, probe_ray_address
-from ris_uav_env.options import parse_env_kwargs
+from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs
 from ris_uav_env.records import provenance, write_text
 from ris_uav_env.rollout import fly_vector
 from ris_uav_env.scenario import make_scenario
@@ -124,7 +124,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--timesteps", type=int, help="environment steps per run (default: n_timesteps of the yml)")
     parser.add_argument("--n-envs", type=int, help="parallel envs per run (default: n_envs of the yml)")
-    parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="env arguments, e.g. T=100")
+    add_env_kwargs_argument(parser, "env arguments, e.g. T=100")
     parser.add_argument("--hyperparams", type=Path, help="yml file (default: agents/hyperparams/ALGO.yml)")
     parser.add_argument(
         "--eval-freq", type=int, default=25_000, help="env steps between evaluations (default: %(default)s)"

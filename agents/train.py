@@ -72,7 +72,7 @@ from agents.hyperparams import (
 from agents.policy import read_model, read_record, save_packed
 from agents.safe_io import read_json
 from ris_uav_env import plugins
-from ris_uav_env.options import parse_env_kwargs
+from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import check_not_test, check_training_seeds, validation_seeds
 
@@ -95,7 +95,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--timesteps", type=int, help="environment steps in total (default: n_timesteps of the yml)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the run; env i is seeded seed + i (default: 0)")
     parser.add_argument("--n-envs", type=int, help="parallel envs (default: n_envs of the yml)")
-    parser.add_argument("--env-kwargs", nargs="*", default=[], metavar="KEY=VALUE", help="env arguments, e.g. T=100")
+    add_env_kwargs_argument(parser, "env arguments, e.g. T=100")
     parser.add_argument("--out", type=Path, help="run directory (default: a new runs/train-<UTC timestamp>/)")
     parser.add_argument(
         "--params",

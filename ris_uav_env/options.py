@@ -38,6 +38,14 @@ def parse_env_kwargs(items: str | Iterable[str] | None, option: str = "--env-kwa
     return kwargs
 
 
+def add_env_kwargs_argument(parser: argparse.ArgumentParser, help: str, default: Any = ()) -> None:
+    """``--env-kwargs KEY=VALUE ... | JSON``: the one declaration of the option that ``parse_env_kwargs``
+    reads, for every command (``help`` says what the command does with them)."""
+    parser.add_argument(
+        "--env-kwargs", nargs="*", default=None if default is None else list(default), metavar="KEY=VALUE", help=help
+    )
+
+
 def check_count(value: int, option: str, least: int = 1) -> int:
     """``value`` when it is at least ``least``; else ``ValueError``: ``"{option} {value}: must be >= {least}"``."""
     if value < least:
