@@ -200,13 +200,14 @@ def _hot_path_parts(env: Any, actions: Any) -> dict[str, Callable[[], Any]]:
     a, _ = clip_action(actions, batch_shape=(K,))
     x, y = env._x, env._y
     d_UG, d_UR = distances(sc, x, y)
-    snr = env._snr(x, y, d_UG, d_UR, 1)
+    _, snr_of = env._serve(sc, None, 1)
+    snr = snr_of(x, y, d_UG, d_UR, 1)
     k = sc.N - env._n
     x_F, y_F = sc.q_F
     return {
         "clip_action": lambda: clip_action(actions, batch_shape=(K,)),
         "distances": lambda: distances(sc, x, y),
-        "snr": lambda: env._snr(x, y, d_UG, d_UR, 1),
+        "snr": lambda: snr_of(x, y, d_UG, d_UR, 1),
         "rate": lambda: rate(snr),
         "move": lambda: move(x, y, a[:, 0], a[:, 1], sc.D, x_F, y_F, k * sc.D),
         "observation": lambda: env._obs(k),

@@ -14,21 +14,14 @@ from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
 from ris_uav_env.energy import slot_energy
-from ris_uav_env.flight import (
-    check_options,
-    plan_reset,
-    reset_options,
-    start_flight,
-    transition,
-)
-from ris_uav_env.mobility import MovingUsers, check_path, split_motion, with_users
-from ris_uav_env.multiuser import UserFlight, start_user_flight
+from ris_uav_env.flight import check_options, transition
+from ris_uav_env.mobility import MovingUsers, check_motion, check_path, split_motion
 from ris_uav_env.objectives import Objective, receive
+from ris_uav_env.parts import acceleration, fixed_links, population
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.rendering import top_view
 from ris_uav_env.scenario import Scenario
@@ -41,14 +34,6 @@ def check_render_mode(render_mode: str | None, modes: list[str]) -> None:
         raise ValueError(f"render_mode = {render_mode!r}: expected None or one of {modes}")
 
 
-def with_velocity(space: spaces.Box) -> spaces.Box:
-    """``space`` with two more entries, the current velocity v[n-1] / v_max in [-1, 1] (x, y):
-    the observation of a flight under an acceleration bound (``Scenario.a_max``)."""
-    low = np.concatenate([space.low, np.full(2, -1.0, dtype=space.dtype)])
-    high = np.concatenate([space.high, np.full(2, 1.0, dtype=space.dtype)])
-    return spaces.Box(low=low, high=high, dtype=space.dtype)  # type: ignore[arg-type]
-
-
 def render_ready(render_mode: str | None, started: bool) -> bool:
     """Whether ``render()`` draws a frame: False (with Gymnasium's warning) without a
     render_mode; ``RuntimeError`` before the first reset."""
@@ -58,41 +43,6 @@ def render_ready(render_mode: str | None, started: bool) -> bool:
     if not started:
         raise RuntimeError("call reset() before render()")
     return True
-
-
-def check_motion(motion: Any, sampler: Any, model: PhaseModel) -> None:
-    """Raise ``ValueError`` unless the users' motion (``mobility.UserMotion``) fits the setting:
-    the optimal phases (eq. 13 per slot), and every user starting inside the region."""
-    if not motion.active:
-        return
-    if model.name != "optimal":
-        raise ValueError(
-            f"user_speed / fading_corr: moving users are modelled with the optimal phases (eq. 12), not {model.name!r}"
-        )
-    if sampler.U is not None and sampler.users is None:
-        raise ValueError("user_speed / fading_corr: users that move are not modelled on random user layouts yet")
-    if not motion.moving:
-        return
-    if sampler.users is not None:
-        starts = np.asarray(sampler.users)
-    elif "w_G" in sampler.varying:
-        r = sampler.ranges
-        starts = np.array([[x, y] for x in r.x_G for y in r.y_G])
-    else:
-        starts = np.array([sampler.base.w_G])
-    if not motion.inside(starts):
-        raise ValueError(f"user_region = {motion.user_region}: the users start outside it ({starts.tolist()})")
-
-
-def path_slots(sampler: Any, pinned: dict[str, Any] | None) -> int:
-    """The slot count N a ``"user_path"`` reset option must have: the variant's, or the pinned T's."""
-    if sampler.U is not None and sampler.users is None:
-        raise ValueError('options["user_path"]: users that move are not modelled on random user layouts yet')
-    if "N" not in sampler.varying:
-        return int(sampler.base.N)
-    if pinned is None or "T" not in pinned:
-        raise ValueError('options["user_path"]: this variant draws T; pin it with options["scenario"] = {"T": ...}')
-    return int(sampler.base.replace(T=pinned["T"]).N)
 
 
 class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
@@ -252,31 +202,26 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         check_motion(self.motion, self.sampler, self.phase_model)
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.phase_mode = self.phase_model.name
+        self._population = population(self.sampler, self.phase_model, self._observer, self.objective)
         self.users = self.sampler.users
         """The (U, 2) user positions in m of a multi-user setting (the current flight's where
         they are drawn); None: the one user w_G."""
-        self._multiuser = self.sampler.U is not None
         self.U = self.sampler.U or 1
         self.user_scenarios: tuple[Scenario, ...] | None = getattr(self.sampler, "scenarios", None)
         """The single-user scenario of each user of the current flight (w_G = users[k])."""
-        self._slotwise = self.phase_model.slotwise  # the observation reads each slot's estimate
         self._decode = self.action_model.decoder(self.U)
         self.base_scenario = self.sampler.base
         self.scenario = self.base_scenario
-        self.reset_options = (*reset_options(self.sampler), "user_path")
+        self.reset_options = (*self._population.reset_options, "user_path")
         self.render_mode = render_mode
         self.action_space = self.action_model.space(self.U)
-        self.observation_space = self._observer.space
-        self._a_max = self.base_scenario.a_max
-        if self._a_max is not None:
-            self.observation_space = with_velocity(self.observation_space)
-        self._users_observed = self.motion.moving  # the observation carries the users
-        if self._users_observed:
-            self.observation_space = with_users(self.observation_space, self.base_scenario, self.motion, self.U)
+        self._accel = acceleration(self.base_scenario.a_max)
         self._users = MovingUsers(
             self.motion, self._observer, self.base_scenario, 1, self.sampler.N_max, self.U, floats=True
         )
-        self._moved = False  # whether this flight's users move (or fade) slot by slot
+        # The observation: the model's entries, then the velocity's and the users' (their parts').
+        self.observation_space = self._users.space(self._accel.space(self._observer.space))
+        self._serve: Any = None
         self._prev: tuple[float, float] | None = None
         self._E = 0.0
         self._power = self.base_scenario.rotary_wing.scalar_power
@@ -289,57 +234,30 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._last_rate: float | None = None
         self._return = 0.0
         self._S: list[float] | None = None
-        self._schedule: list[int] | None = None
+        self._starts = np.zeros((self.U, 2))
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         # Every option is validated before the generator or the flight changes.
         options = check_options(options, self.reset_options)
-        if not self._multiuser:
-            plan = plan_reset(options, self.sampler, self.phase_model)
-        else:
-            sampler: Any = self.sampler
-            value = options.get("channels")
-            installed = None if value is None else sampler.check_installed(value)
-            pinned = sampler.check_pinned(options["scenario"]) if options.get("scenario") is not None else None
+        plan = self._population.plan(options)
         path = options.get("user_path")
         if path is not None:
-            N = path_slots(self.sampler, None if self._multiuser else plan.pinned)
+            N = self._population.path_slots(plan)
             path = check_path(path, N, self.U, self.motion, self.base_scenario.delta_t)
         super().reset(seed=seed)
-        if not self._multiuser:
-            self.scenario, self.channel, self.theta = start_flight(plan, self.sampler, self.phase_model, self.np_random)
-            sc = self.scenario
-            self._snr = self.phase_model.bind(sc, self.channel, self.theta)
-            self._observer.bind(sc, self.phase_model.observed_constants(sc, self.channel, self.theta))
-            self._links: Any = ((sc, self._snr),)
-            self._S = None if self.objective.per_slot else [0.0]
-        else:
-            layout = sampler.layout(self.np_random, pinned)
-            self.scenario, self.users, self.user_scenarios = layout.scenario, layout.users, layout.scenarios
-            self.channels, self.theta = start_user_flight(installed, layout, self.phase_model, self.np_random)
-            flight = UserFlight(
-                self.phase_model,
-                layout,
-                self._observer,  # type: ignore[arg-type]
-                np.array([c.h_tilde for c in self.channels]),
-                np.stack([c.h_rg for c in self.channels]),
-                self.theta,
-            )
-            self._observer.bind(self.scenario, flight)
-            self._user_flight = flight
-            self._links = flight.links
-            self._S = flight.S
-            self._schedule = []
-            sc = self.scenario
-        self._moved = self.motion.active or path is not None
-        if self._moved:
-            # After today's draws: the users' paths and fading (``mobility``).
-            starts = np.array([sc.w_G]) if not self._multiuser else self.users
-            channels = (self.channel,) if not self._multiuser else self.channels
-            self._users.start(0, sc, starts, channels, self.np_random, path)  # type: ignore[arg-type]
-            self._users.bind(sc, 1, self._S)
+        start = self._population.start(plan, self.np_random)
+        self.scenario = sc = start.scenario
+        self.channel, self.channels, self.theta = start.channel, start.channels, start.theta
+        self.users, self.user_scenarios = start.users, start.user_scenarios
+        self._S = start.S
+        self._users.arm(path is not None)
+        self._serve = self._users.server(fixed_links(start.links))
+        # After today's draws: the users' paths and fading (``mobility``), where they move.
+        self._users.start(0, sc, start.starts, start.user_channels, self.np_random, path)
+        self._starts = start.starts
+        self._users.bind(sc, 1, self._S)
         self._n = 1
         self._x, self._y = sc.q_0
         self._path = [sc.q_0]
@@ -349,9 +267,9 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._prev = None
         self._power = sc.rotary_wing.scalar_power
         self._delta_t = sc.delta_t
-        if self._moved:
-            return self._obs(sc.N), {"slot": 1, "user_position": self._user_position(1)}
-        return self._obs(sc.N), {"slot": 1}
+        info: dict[str, Any] = {"slot": 1}
+        self._users.annotate(info, 1, self._population.shaped)
+        return self._obs(sc.N), info
 
     def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         n = self._n
@@ -363,18 +281,15 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             raise RuntimeError(f"the flight is over (all N = {N} slots served): call reset()")
         # The action model gives the move and the served user; slot n is that user's link.
         a_x, a_y, served, clipped = self._decode(action)
-        link, snr_of = self._users.link(sc, served, n) if self._moved else self._links[served]
+        link, snr_of = self._serve(sc, served, n)
         x_n, y_n = self._x, self._y
         r, snr, d_UG, d_UR, x, y, projected, last, violated = transition(
             link, snr_of, x_n, y_n, n, N, a_x, a_y, self._prev
         )
-        rate = r if type(r) is float else float(r)
+        rate = float(r)
         # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (energy.py's convention).
-        if last:
-            x_F, y_F = sc.q_F
-            energy = slot_energy(self._power, x_F - x_n, y_F - y_n, self._delta_t)
-        else:
-            energy = slot_energy(self._power, x - x_n, y - y_n, self._delta_t)
+        x_to, y_to = sc.q_F if last else (x, y)
+        energy = slot_energy(self._power, x_to - x_n, y_to - y_n, self._delta_t)
         E_before = self._E
         self._E = E_before + energy
         info: dict[str, Any] = {
@@ -388,76 +303,40 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
             "energy": energy,
         }
         self._return += rate
-        # The objective turns the served rate into the reward: the rate itself (per slot), or
-        # the change of f(S) (``objectives.receive``), or of EE[n] (per joule).
-        if self._S is None:
-            reward = rate
-        elif self.objective.per_joule:
-            reward = receive(self.objective, self._S, rate, served, N, (E_before, self._E, sc.T))
-        else:
-            reward = receive(self.objective, self._S, rate, served, N)
-        if self._schedule is not None:
-            self._schedule.append(served)
-            info["served"] = served
+        # The objective turns the served rate into the reward (``objectives.receive``).
+        reward = receive(self.objective, self._S, rate, served, N, (E_before, self._E, sc.T))
+        self._population.record(served, info)
+        self._accel.annotate(info, violated)
         if last:
             info.update(self._summary())
         else:
             self._x = x
             self._y = y
             self._path.append((x, y))
-            if self._slotwise:
-                # The observation of slot n + 1 reads that slot's estimate (each user's).
-                if self._multiuser:
-                    self._user_flight.observe_slot(n + 1)
-                else:
-                    self._observer.bind(sc, self.phase_model.slot_constants(self.theta, n + 1))
-            if self._moved:
-                self._users.bind(sc, n + 1, self._S)  # the users' slot n + 1
-        if self._moved:
-            info["user_position"] = self._user_position(n)
+            self._population.observe_slot(n + 1)
+            self._users.bind(sc, n + 1, self._S)  # the users' slot n + 1
+        self._users.annotate(info, n, self._population.shaped)
         self._n = n + 1
         self._last_rate = rate
-        if self._a_max is not None or self._users_observed:
-            if self._a_max is not None:
-                info["accel_violated"] = violated
-                self._prev = None if last else (x - x_n, y - y_n)
-            return self._obs(N - n), reward, last, False, info
-        # ``_obs`` inlined: the single env's step is a few microseconds, a call is a tenth of one.
-        obs = np.array(self._observer.features(self._x, self._y, N - n), dtype=np.float32)
-        return obs, reward, last, False, info
+        self._prev = None if last else (x - x_n, y - y_n)
+        return self._obs(N - n), reward, last, False, info
 
     def _summary(self) -> dict[str, Any]:
-        """The last step's info: the flown trajectory (N, 2) m and the objective's record."""
+        """The last step's info: the flown trajectory (N, 2) m and the objective's record.
+
+        R-bar (eq. 8) is the mean of the N slot rates the steps already computed, the same
+        function at the same positions as ``average_rate`` of the trajectory (as in the vector
+        env); recomputing it cost a b-bit env a sweep of all N slots."""
         info: dict[str, Any] = {"trajectory": np.array(self._path), "energy_total": self._E}
-        if self.objective.per_slot or not self._multiuser:
-            # R-bar (eq. 8), of every one-user flight whatever its objective: the mean of the N
-            # slot rates the steps already computed, the same function at the same positions as
-            # ``average_rate`` of the trajectory (as in the vector env); recomputing it cost a
-            # b-bit env a sweep of all N slots.
-            info["average_rate"] = self._return / self.scenario.N
-        if self._schedule is not None:
-            info["schedule"] = np.array(self._schedule)
-        if self._S is not None:
-            info["user_rates"] = np.array(self._S)
-            info["objective"] = float(self.objective.score(self._S, self._E, self.scenario.T))
+        sc = self.scenario
+        self._population.summary(info, self._S, self._E, sc.T, self._return / sc.N)
         return info
 
     def _obs(self, k: int) -> NDArray[np.float32]:
+        # The model's entries, then the velocity v[n-1] / v_max and the users' (their parts').
         features = self._observer.features(self._x, self._y, k)
-        if self._a_max is not None:
-            # The current velocity v[n-1] / v_max (0 in slot 1 and after the last slot).
-            dx, dy = (0.0, 0.0) if self._prev is None else self._prev
-            D = self.scenario.D
-            features = (*features, dx / D, dy / D)
-        if self._users_observed:
-            # The users' current positions and velocities (``mobility.with_users``).
-            features = (*features, *self._users.features(self._n)[0].tolist())
-        return np.array(features, dtype=np.float32)
-
-    def _user_position(self, n: int) -> NDArray[np.float64]:
-        """The users' positions in slot n, m: (2,) for one user, (U, 2) for several."""
-        w = self._users.positions(n)[0]
-        return w[0] if not self._multiuser else w
+        velocity = self._accel.features(self._prev, self.scenario.D)
+        return np.array((*features, *velocity, *self._users.observed(self._n)), dtype=np.float32)
 
     @property
     def user_path(self) -> NDArray[np.float64]:
@@ -465,13 +344,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         several (fixed users: their positions in every slot)."""
         if self._n == 0:
             raise RuntimeError("call reset() before reading user_path")
-        N = self.scenario.N
-        if self._moved:
-            path = self._users.path[0, :N].copy()
-        else:
-            starts = np.array([self.scenario.w_G]) if not self._multiuser else np.asarray(self.users)
-            path = np.broadcast_to(starts, (N, *starts.shape)).copy()
-        return path[:, 0] if not self._multiuser else path
+        return self._population.shaped(self._users.paths([0], [self.scenario.N], [self._starts])[0])
 
     @property
     def return_scale(self) -> int:
@@ -487,13 +360,8 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     def render(self) -> NDArray[np.uint8] | None:
         if not render_ready(self.render_mode, self._n > 0):
             return None
-
         slot = min(self._n, self.scenario.N)
-        served = None
-        if self._schedule:
-            # Slot n served its user from q[n]: the path's last point after the last slot, the
-            # one before it after a move.
-            served = (self._schedule[-1], np.array(self._path[len(self._schedule) - 1]))
+        served = self._population.served_marker(self._path)
         return top_view(self.scenario, self.trajectory, self._last_rate, slot, users=self.users, served=served)
 
 

@@ -56,9 +56,9 @@ from gymnasium.experimental.functional import FuncEnv
 from ris_uav_env._xp import is_jax
 from ris_uav_env.channel import ChannelBatch, draw_channel, gains_of, rate, rg_channel
 from ris_uav_env.energy import slot_energy
-from ris_uav_env.env import check_motion, with_velocity
 from ris_uav_env.flight import transition
 from ris_uav_env.mobility import (
+    check_motion,
     gauss_markov_step,
     links_along,
     split_motion,
@@ -70,6 +70,7 @@ from ris_uav_env.mobility import (
 from ris_uav_env.multiuser import _aligned_at, user_snr
 from ris_uav_env.objectives import received
 from ris_uav_env.observation import FlightConstants
+from ris_uav_env.parts import with_velocity
 from ris_uav_env.phases import (
     EstimatedCsiPhases,
     EstimatedDiscretePhases,

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -412,6 +412,30 @@ class _UsersNow:
         return [r / (1.0 + r) for r in self.observed_rates(x, y)]
 
 
+def check_motion(motion: Any, sampler: Any, model: Any) -> None:
+    """Raise ``ValueError`` unless the users' motion (``mobility.UserMotion``) fits the setting:
+    the optimal phases (eq. 13 per slot), and every user starting inside the region."""
+    if not motion.active:
+        return
+    if model.name != "optimal":
+        raise ValueError(
+            f"user_speed / fading_corr: moving users are modelled with the optimal phases (eq. 12), not {model.name!r}"
+        )
+    if sampler.U is not None and sampler.users is None:
+        raise ValueError("user_speed / fading_corr: users that move are not modelled on random user layouts yet")
+    if not motion.moving:
+        return
+    if sampler.users is not None:
+        starts = np.asarray(sampler.users)
+    elif "w_G" in sampler.varying:
+        r = sampler.ranges
+        starts = np.array([[x, y] for x in r.x_G for y in r.y_G])
+    else:
+        starts = np.array([sampler.base.w_G])
+    if not motion.inside(starts):
+        raise ValueError(f"user_region = {motion.user_region}: the users start outside it ({starts.tolist()})")
+
+
 class MovingUsers:
     """The moving users of K flights (K = 1 in the single env): their per-slot links, stored
     (K, N_max, U, ...), and what the shells read of them each slot.
@@ -442,6 +466,48 @@ class MovingUsers:
         self.N = np.ones(K, dtype=np.int64)
         self._rows = np.arange(K)
         self._views: dict[str, tuple[Any, ScenarioBatch]] = {}
+        self.moved = False
+        """Whether the current flights' users move (or fade) slot by slot: they do with a motion,
+        or where a reset installed their path (``arm``)."""
+        self.width = 4 * U if motion.moving else 0
+        """How many observation entries the users add (``with_users``): none for users that stay."""
+
+    def space(self, space: spaces.Box) -> spaces.Box:
+        """The observation space with the users' entries (``with_users``), where they are observed."""
+        return with_users(space, self.base, self.motion, self.U) if self.width else space
+
+    def arm(self, installed: bool) -> None:
+        """Before a reset's flights start: whether their users move (``installed``: a reset option
+        gave a path)."""
+        self.moved = self.motion.active or installed
+
+    def server(self, fixed: Callable[[Any, Any, Any], tuple[Any, Any]]) -> Callable[[Any, Any, Any], tuple[Any, Any]]:
+        """What serves slot n, ``(scenario, served, n) -> (link, snr)``: ``link`` where the users
+        move, else ``fixed``, the population's links."""
+        return self.link if self.moved else fixed
+
+    def annotate(self, info: dict[str, Any], n: Any, shaped: Callable[[NDArray], NDArray]) -> None:
+        """``info["user_position"]``, the users' positions in slot n (m, ``shaped`` as the env
+        reports them), where they move."""
+        if self.moved:
+            w = self.positions(n)
+            info["user_position"] = shaped(w[0] if self.floats else w)
+
+    def observed(self, n: Any) -> list[float]:
+        """The single env's observed user entries in slot n (``with_users``; none for users that stay)."""
+        return self.features(n)[0].tolist() if self.width else []
+
+    def write(self, buffer: NDArray[np.float32], n: Any) -> None:
+        """The vector env's observed user entries in slot n, into the last columns of ``buffer``."""
+        if self.width:
+            buffer[:, -self.width :] = self.features(n)
+
+    def paths(self, rows: Any, N: Any, starts: Any) -> list[NDArray[np.float64]]:
+        """The users' positions w[1..N_i] of flights ``rows`` (each (N_i, U, 2), m): their paths,
+        or ``starts[j]`` (U, 2) in every slot where they stay."""
+        if self.moved:
+            return [self.path[i, : self.N[i]].copy() for i in rows]
+        return [np.broadcast_to(w, (N_i, *np.shape(w))).copy() for w, N_i in zip(starts, N, strict=True)]
 
     def start(
         self,
@@ -453,7 +519,10 @@ class MovingUsers:
         installed: NDArray[np.float64] | None = None,
     ) -> None:
         """Flight i's users: drawn from ``rng`` (after the flight's other draws), or ``installed``
-        (the path is still drawn, so the fading draws do not depend on the option)."""
+        (the path is still drawn, so the fading draws do not depend on the option). Nothing is
+        drawn where the users stay (``arm``)."""
+        if not self.moved:
+            return
         N = scenario.N
         path = draw_paths(self.motion, starts, N, scenario.delta_t, rng)
         if installed is not None:
@@ -469,6 +538,15 @@ class MovingUsers:
             self.gains[i, :N] = self.observer.user_constants(
                 per_user, path, links.h_tilde, links.h_rg, links.A, links.B
             )
+
+    def start_rows(self, rows: NDArray[np.intp], population: Any, rngs: list[Any], paths: list[Any] | None) -> None:
+        """``start`` for flights ``rows`` of the vector env (``paths[j]`` row j's installed path,
+        or None), from each flight's own stream; nothing where the users stay."""
+        if not self.moved:
+            return
+        for j, i in enumerate(rows.tolist()):
+            instance, starts, channels = population.user_start(i)
+            self.start(i, instance, starts, channels, rngs[i], None if paths is None else paths[j])
 
     def _index(self, n: Any) -> NDArray[np.int64]:
         """Slot n (1-based; an int or (K,)) as a row index, the last slot once a flight has ended."""
@@ -497,8 +575,16 @@ class MovingUsers:
         view.w_G = (x_G, y_G)
         return view
 
-    def bind(self, scenario: Any, n: Any, S: Any = None) -> None:
-        """Point the observation at slot n: the users' channels and positions then."""
+    def bind(self, scenario: Any, n: Any, S: Any = None, then: Callable[[], None] | None = None) -> None:
+        """Point the observation at slot n: the users' channels and positions then (where they
+        move), and call ``then`` (the vector env rewrites its constant entries)."""
+        if not self.moved:
+            return
+        self._bind(scenario, n, S)
+        if then is not None:
+            then()
+
+    def _bind(self, scenario: Any, n: Any, S: Any) -> None:
         j = self._index(n)
         rows = self._rows
         single = self.floats

@@ -109,19 +109,24 @@ def get_objective(objective: str | Objective) -> Objective:
     return lookup(OBJECTIVES, objective, "objective", Objective)
 
 
-def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any = None) -> Any:
+def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any) -> Any:
     """Credit the served user(s) with this slot's rate ``r`` (bps/Hz) and return the reward.
 
     ``S`` is updated in place: a list of U floats with ``served`` an int (one flight), or a
-    (K, U) array with ``served`` (K,) ints and ``r`` (K,). The reward is f(S[n]) - f(S[n-1])
-    (``objective.value``), or ``r`` itself for a ``per_slot`` objective. A ``per_joule``
-    objective needs ``energy = (E[n-1], E[n], T)``: the propulsion energy before and after
-    this slot (J) and the flight time (s); its reward is EE[n] - EE[n-1] (``score``)."""
+    (K, U) array with ``served`` (K,) ints and ``r`` (K,); None where nothing reads what the
+    users received (one user, a per-slot objective): the reward is then ``r``. The reward is
+    f(S[n]) - f(S[n-1]) (``objective.value``), or ``r`` itself for a ``per_slot`` objective.
+    ``energy = (E[n-1], E[n], T)`` is the propulsion energy before and after this slot (J) and
+    the flight time (s), which a ``per_joule`` objective reads: its reward is EE[n] - EE[n-1]
+    (``score``)."""
+    if S is None:
+        return r
+    per_joule = energy if objective.per_joule else None
     if type(served) is not int:
-        S_next, reward = received(objective, S, r, served, N, energy)
+        S_next, reward = received(objective, S, r, served, N, per_joule)
         S[...] = S_next
         return reward
-    if energy is None:
+    if per_joule is None:
         # One flight (the single env's step): f of the list, by ``list_value`` where there is one.
         f = objective.list_value or objective.value
         before = f(S)

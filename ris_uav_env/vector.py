@@ -24,30 +24,18 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from ris_uav_env.channel import Channel, ChannelBatch, draw_channels
 from ris_uav_env.energy import slot_energy
-from ris_uav_env.env import check_motion, check_render_mode, path_slots, with_velocity
-from ris_uav_env.flight import (
-    ResetPlan,
-    Slot,
-    advance,
-    check_options,
-    plan_reset,
-    reset_options,
-    start_flight,
-    transition,
-)
-from ris_uav_env.mobility import MovingUsers, check_path, split_motion, with_users
-from ris_uav_env.multiuser import UserFlight, draw_user_channels, stack_layouts
+from ris_uav_env.env import check_render_mode
+from ris_uav_env.flight import ResetPlan, Slot, advance, transition
+from ris_uav_env.mobility import MovingUsers, check_motion, check_path, split_motion
 from ris_uav_env.objectives import Objective, receive
-from ris_uav_env.observation import FlightConstants
+from ris_uav_env.parts import acceleration, batch_population
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.rendering import top_view
-from ris_uav_env.scenario import Scenario, ScenarioBatch
+from ris_uav_env.scenario import Scenario
 from ris_uav_env.variants import Variant, get_variant
 
 AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
-STEP_INFO_KEYS = ("rate", "snr", "d_UG", "d_UR", "slot", "projected", "clipped", "energy")
 # Position buffers kept for reuse in lockstep. Fresh memory costs a page fault per 4 KiB on
 # first write, which at K = 8192 cost more than the physics of a step (measured with the
 # bench's cProfile, results/bench_profile.txt).
@@ -95,17 +83,6 @@ def reseeded(
     if rngs is None:
         rngs = [np.random.Generator(np.random.PCG64(s)) for s in np.random.SeedSequence().spawn(len(fresh))]
     return [old if new is None else new for old, new in zip(rngs, fresh, strict=True)]
-
-
-def _per_env(value: Any, num_envs: int) -> list[Any] | None:
-    """The entries of a per-sub-env option value (a list or tuple of ``num_envs`` items, each
-    non-scalar or None, or a 2-D array), or None when ``value`` is one value for all."""
-    if isinstance(value, np.ndarray) and value.ndim == 2 and value.shape[0] == num_envs:
-        return list(value)
-    if isinstance(value, (list, tuple)) and len(value) == num_envs:
-        if all(v is None or isinstance(v, (Channel, dict)) or np.ndim(v) >= 1 for v in value):
-            return list(value)
-    return None
 
 
 class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]]):
@@ -183,12 +160,11 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         parts = self.variant.build(scenario, kwargs, phase_mode, objective)
         self.sampler, self.action_model, self.phase_model, self.objective, self._observer = parts
         check_motion(self.motion, self.sampler, self.phase_model)
+        self._population = batch_population(self.sampler, self.phase_model, self._observer, self.objective, K)
         self.users = self.sampler.users
         """The (U, 2) user positions in m of a multi-user setting ((K, U, 2) where each flight
         draws its own); None: the one user w_G."""
-        self._multiuser = self.sampler.U is not None
         self.U = U = self.sampler.U or 1
-        self._slotwise = self.phase_model.slotwise  # the observation reads each slot's estimate
         check_render_mode(render_mode, self.metadata["render_modes"])
         self.autoreset_mode = check_autoreset_mode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
@@ -198,41 +174,24 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self.scenario = base
         """The scenario the instances share (the paper's in ``RisUav-v0``); ``flight(i)``
         gives sub-env i's instance."""
-        self.reset_options = (*reset_options(self.sampler), "user_path")
+        self.reset_options = (*self._population.reset_options, "user_path")
         self.single_action_space = self.action_model.space(U)
         self.action_space = batch_space(self.single_action_space, K)
-        self.single_observation_space = self._observer.space
-        self._a_max = base.a_max
-        if self._a_max is not None:
-            self.single_observation_space = with_velocity(self.single_observation_space)
-        self._users_observed = self.motion.moving  # the observation carries the users
-        if self._users_observed:
-            self.single_observation_space = with_users(self.single_observation_space, base, self.motion, U)
+        self._accel = acceleration(base.a_max)
         self._users = MovingUsers(self.motion, self._observer, base, K, self.sampler.N_max, U)
-        self._moved = False  # whether the flights' users move (or fade) slot by slot
+        # The observation: the model's entries, then the velocity's and the users' (their parts').
+        self.single_observation_space = self._users.space(self._accel.space(self._observer.space))
+        self._velocity_column = self._observer.space.shape[0]
         self.observation_space = batch_space(self.single_observation_space, K)
         # Lockstep when every instance has the same N: the slot index is one int.
         self._lockstep = "N" not in self.sampler.varying
-        varying = self.sampler.varying and not self._multiuser  # a layout of users batches itself
-        self.scenarios: Any = ScenarioBatch(base, K, self.sampler.varying) if varying else base
-        self._instances: list[Scenario] = [base] * K
+        self.scenarios: Any = self._population.scenarios
+        self._serve: Any = self._population.serve
         self._all = np.ones(K, dtype=np.bool_)
         self._all.setflags(write=False)
         self._none = np.zeros(K, dtype=np.bool_)
         self._none.setflags(write=False)
         self._rngs: list[np.random.Generator] | None = None
-        links = (U,) if self._multiuser else ()
-        self._h_tilde = np.zeros((K, *links), dtype=np.complex128)
-        self._h_rg = np.zeros((K, *links, base.M), dtype=np.complex128)
-        self._flight: UserFlight | None = None
-        # What each user has received so far (objectives.receive), where the objective or the
-        # observation reads it; the served users of every slot where the action schedules.
-        self._S: NDArray[np.float64] | None = None
-        self._schedule = np.zeros((self.sampler.N_max, K), dtype=np.int64) if self._multiuser else None
-        self._first_user = np.zeros(K, dtype=np.int64)
-        self._states: list[Any] = [None] * K
-        self._batch_state: Any = None
-        self._constants = FlightConstants(*(np.zeros(K) for _ in FlightConstants._fields))
         self._x = np.zeros(K)
         self._y = np.zeros(K)
         self._n: Any = 0 if self._lockstep else np.zeros(K, dtype=np.int64)
@@ -260,12 +219,13 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         a list of K ints (or None: keep that sub-env's stream), or None."""
         K = self.num_envs
         fresh = fresh_generators(seed, K)
-        plans = self._plans(options)
+        plans = self._population.plans(options, self.reset_options)
         paths = self._user_paths(options, plans)
         if isinstance(seed, (int, np.integer)):
             super().reset(seed=int(seed))
         self._rngs = reseeded(self._rngs, fresh)
-        self._moved = self.motion.active or any(p is not None for p in paths)
+        self._users.arm(any(p is not None for p in paths))
+        self._serve = self._users.server(self._population.serve)
         self._start(np.arange(K), plans, paths)
         self._started = True
         self._pending[:] = False
@@ -289,64 +249,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             if value is None:
                 paths.append(None)
                 continue
-            N = path_slots(self.sampler, None if self._multiuser else plan.pinned)
+            N = self._population.path_slots(plan)
             paths.append(check_path(value, N, self.U, self.motion, self.base_scenario.delta_t))
         return paths
-
-    def _plans(self, options: Any) -> list[ResetPlan]:
-        """One validated ``ResetPlan`` per sub-env from the reset options."""
-        K = self.num_envs
-        if isinstance(options, (list, tuple)):
-            if len(options) != K:
-                raise ValueError(f"a list of reset options needs num_envs = {K} entries, got {len(options)}")
-            per_env = [check_options(o, self.reset_options) for o in options]
-        elif self._multiuser:
-            per_env = [check_options(options, self.reset_options)] * K
-        else:
-            common = check_options(options, self.reset_options)
-            per_env = [{} for _ in range(K)]
-            for key, value in common.items():
-                entries = _per_env(value, K) if key in ("channel", "theta") else None
-                for i in range(K):
-                    per_env[i][key] = value if entries is None else entries[i]
-        if self._multiuser:
-            sampler: Any = self.sampler
-            return [
-                ResetPlan(
-                    None if o.get("scenario") is None else sampler.check_pinned(o["scenario"]),
-                    None if o.get("channels") is None else sampler.check_installed(o["channels"]),
-                    None,
-                )
-                for o in per_env
-            ]
-        return [plan_reset(o, self.sampler, self.phase_model) for o in per_env]
 
     def _start(self, rows: NDArray[np.intp], plans: list[ResetPlan], paths: list[Any] | None = None) -> None:
         """New flights in sub-envs ``rows`` (``plans[j]`` for row ``rows[j]``; ``paths[j]`` its
         installed user path, or None)."""
         assert self._rngs is not None
-        sampler, model = self.sampler, self.phase_model
-        if self._multiuser:
-            self._start_users(plans)
-        elif not self.sampler.varying:
-            self._start_shared(rows, plans)
-        else:
-            for i, plan in zip(rows.tolist(), plans, strict=True):
-                scenario, channel, state = start_flight(plan, sampler, model, self._rngs[i])
-                self.scenarios.set(i, scenario)
-                self._instances[i] = scenario
-                self._h_tilde[i] = channel.h_tilde
-                self._h_rg[i] = channel.h_rg
-                self._states[i] = state
-                # Per flight, as the single env computes them (bit for bit).
-                constants = model.observed_constants(scenario, channel, state)
-                for array, value in zip(self._constants, constants, strict=True):
-                    array[i] = value
-        if not self._multiuser:
-            self._bind()
-            if not self.objective.per_slot:
-                self._S = np.zeros((self.num_envs, 1)) if self._S is None else self._S
-                self._S[rows] = 0.0
+        population = self._population
+        population.start(rows, plans, self._rngs)
+        self.scenarios, self.users = population.scenarios, population.users
         q_0 = self.base_scenario.q_0
         if self._lockstep:
             self._n = 1
@@ -360,143 +273,41 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._dx[rows] = 0.0
         self._dy[rows] = 0.0
         self._last_rate = None
-        if self._slotwise:
-            self._observe_slots()
-        if self._moved:
-            # After each flight's other draws, from its own stream (``mobility``).
-            for j, i in enumerate(rows.tolist()):
-                instance = self._instances[i]
-                starts = np.array([instance.w_G]) if not self._multiuser else self.users
-                h_tilde, h_rg = np.atleast_1d(self._h_tilde[i]), np.atleast_2d(self._h_rg[i])
-                channels = tuple(Channel(h_tilde=a, h_rg=b) for a, b in zip(h_tilde, h_rg, strict=True))
-                self._users.start(i, instance, starts, channels, self._rngs[i], None if paths is None else paths[j])
-            self._observe_users()
-
-    def _start_users(self, plans: list[ResetPlan]) -> None:
-        """New flights of a multi-user setting, in every sub-env (they run in lockstep). Each
-        generator draws its layout, then its users' channels in the single env's order (user
-        after user), then each user's phase state. Where every flight has the same layout,
-        drawing user k for all the generators before user k + 1 (eq. 4's LoS part evaluated
-        once per user) gives the same numbers."""
-        assert self._rngs is not None
-        sampler: Any = self.sampler
-        rngs = self._rngs
-        layouts = [sampler.layout(rng, plan.pinned) for rng, plan in zip(rngs, plans, strict=True)]
-        for i, plan in enumerate(plans):
-            if plan.channel is not None:
-                self._h_tilde[i] = [c.h_tilde for c in plan.channel]
-                self._h_rg[i] = [c.h_rg for c in plan.channel]
-        drawn = [i for i, plan in enumerate(plans) if plan.channel is None]
-        if sampler.users is not None:
-            layout = layouts[0]
-            for k, sc_k in enumerate(layout.scenarios):
-                if drawn:
-                    self._h_tilde[drawn, k], self._h_rg[drawn, k] = draw_channels(sc_k, [rngs[i] for i in drawn])
-            user_scenarios: list[tuple[Scenario, ...]] = [layout.scenarios] * len(rngs)
-        else:
-            for i in drawn:
-                for k, channel in enumerate(draw_user_channels(layouts[i].scenarios, rngs[i])):
-                    self._h_tilde[i, k], self._h_rg[i, k] = channel.h_tilde, channel.h_rg
-            self._instances = [layout.scenario for layout in layouts]
-            self.users = np.stack([layout.users for layout in layouts])
-            layout = stack_layouts(self.base_scenario, layouts)
-            user_scenarios = [f.scenarios for f in layouts]
-        model = self.phase_model
-        U = self.U if model.state_per_user else 1  # one RIS state for all users
-        states = [
-            model.stack(
-                [
-                    model.draw(user_scenarios[i][k], rng, Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]))
-                    for i, rng in enumerate(rngs)
-                ]
-            )
-            for k in range(U)
-        ]
-        if not model.state_per_user:
-            states = states * self.U
-        self._states = states
-        self.scenarios = layout.scenario
-        self._flight = UserFlight(model, layout, self._observer, self._h_tilde, self._h_rg, states)  # type: ignore[arg-type]
-        self._observer.bind(self.scenarios, self._flight)
-        self._S = self._flight.S
-        self._write_constants()
-
-    def _start_shared(self, rows: NDArray[np.intp], plans: list[ResetPlan]) -> None:
-        """``_start`` when every flight has the same scenario: the channels of all the rows
-        drawn in one batch (eq. 4 evaluated once), the phase states after them per stream."""
-        assert self._rngs is not None
-        sc = self.base_scenario
-        drawn = [i for i, plan in zip(rows.tolist(), plans, strict=True) if plan.channel is None]
-        for i, plan in zip(rows.tolist(), plans, strict=True):
-            if plan.channel is not None:
-                self._h_tilde[i] = plan.channel.h_tilde
-                self._h_rg[i] = plan.channel.h_rg
-        if drawn:
-            self._h_tilde[drawn], self._h_rg[drawn] = draw_channels(sc, [self._rngs[i] for i in drawn])
-        model = self.phase_model
-        for i, plan in zip(rows.tolist(), plans, strict=True):
-            if plan.state is not None:
-                self._states[i] = plan.state
-            else:
-                self._states[i] = model.draw(sc, self._rngs[i], Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i]))
-        states = model.stack([self._states[i] for i in rows.tolist()])
-        constants = model.observed_constants(sc, ChannelBatch(self._h_tilde[rows], self._h_rg[rows]), states)
-        for array, value in zip(self._constants, constants, strict=True):
-            array[rows] = value
-
-    def _bind(self) -> None:
-        """Bind the phase model and the observation to the current flights; the constant
-        observation entries are written once here, not every step."""
-        self._batch_state = states = self.phase_model.stack(self._states)
-        self._snr = self.phase_model.bind(self.scenarios, ChannelBatch(self._h_tilde, self._h_rg), states)
-        self._observer.bind(self.scenarios, self._constants)
+        population.observe_slots(self._slot_now())
+        # After each flight's other draws, from its own stream (``mobility``), where users move.
+        self._users.start_rows(rows, population, self._rngs, paths)
+        self._users.bind(self.scenarios, self._n, population.S)
         self._write_constants()
 
     def _write_constants(self) -> None:
+        """The constant observation entries, written where they change, not every step."""
         for j, feature in zip(self._observer.CONSTANT, self._observer.constant_features(), strict=True):
             self._obs_buffer[:, j] = feature
 
-    def _observe_slots(self) -> None:
-        """Under a ``slotwise`` phase model: the observation reads each flight's estimate of
-        the slot it is in (its last slot once it has ended)."""
-        n = np.minimum(self._n, self.scenarios.N)
-        if self._flight is not None:
-            self._flight.observe_slot(int(n))  # several users: each one's estimate, in lockstep
-        else:
-            self._observer.bind(self.scenarios, self.phase_model.slot_constants(self._batch_state, n))
-        self._write_constants()
-
-    def _observe_users(self) -> None:
-        """With moving users: the observation reads each flight's users of the slot it is in."""
-        self._users.bind(self.scenarios, self._n, self._S)
-        self._write_constants()
+    def _slot_now(self) -> Any:
+        """Each flight's slot (its last slot once it has ended): what a ``slotwise`` phase
+        model's observation reads the estimate of."""
+        return np.minimum(self._n, self.scenarios.N)
 
     def _reset_info(self) -> dict[str, Any]:
         slots = np.full(self.num_envs, self._n) if self._lockstep else self._n.copy()
-        if self._moved:
-            return {
-                "slot": slots,
-                "_slot": self._all,
-                "user_position": self._user_position(self._n),
-                "_user_position": self._all,
-            }
-        return {"slot": slots, "_slot": self._all}
-
-    def _user_position(self, n: Any) -> NDArray[np.float64]:
-        """The users' positions in slot n, m: (K, 2) for one user, (K, U, 2) for several."""
-        w = self._users.positions(n)
-        return w[:, 0] if not self._multiuser else w
+        values: dict[str, Any] = {"slot": slots}
+        self._users.annotate(values, self._n, self._population.shaped)
+        info: dict[str, Any] = {}
+        for key, value in values.items():
+            info[key] = value
+            info[f"_{key}"] = self._all
+        return info
 
     @property
     def user_paths(self) -> list[NDArray[np.float64]]:
         """Each sub-env's user positions w[1..N_i], m: (N_i, 2) for one user, (N_i, U, 2) for several."""
         self._require_reset("user_paths")
-        if not self._moved:
-            starts = [np.array([sc.w_G]) if not self._multiuser else np.asarray(self.users) for sc in self._instances]
-            paths = [np.broadcast_to(w, (sc.N, *w.shape)).copy() for w, sc in zip(starts, self._instances, strict=True)]
-        else:
-            paths = [self._users.path[i, : self._users.N[i]].copy() for i in range(self.num_envs)]
-        return [p[:, 0] if not self._multiuser else p for p in paths]
+        population = self._population
+        K = self.num_envs
+        starts = [population.user_start(i)[1] for i in range(K)]
+        paths = self._users.paths(range(K), [sc.N for sc in population.instances], starts)
+        return [population.shaped(p) for p in paths]
 
     # ------------------------------------------------------------------- step
     def step(
@@ -524,13 +335,11 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             active = ~self._pending
             self._pending = np.zeros(K, dtype=np.bool_)
         sc = self.scenarios
+        population = self._population
         n = self._n
-        if self._moved:
-            link, snr_of = self._users.link(sc, served, n)
-        else:
-            link, snr_of = (sc, self._snr) if self._flight is None else self._flight.served(served)
+        link, snr_of = self._serve(sc, served, n)
         x_n, y_n = self._x, self._y
-        previous = None if self._a_max is None or (self._lockstep and n == 1) else (self._dx, self._dy)
+        previous = self._accel.previous(self._dx, self._dy, self._lockstep and n == 1)
         slot = Slot(*transition(link, snr_of, x_n, y_n, n, sc.N, a_x, a_y, previous))
         reward = rate = slot.rate
         projected = slot.projected
@@ -549,8 +358,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             if not slot.last:
                 self._path[n, :, 0] = slot.x
                 self._path[n, :, 1] = slot.y
-            if self._schedule is not None:
-                self._schedule[n - 1] = served
+            population.record(n, served)
             self._n = n + 1
             k: Any = sc.N - n
             slots = np.full(K, n)
@@ -579,22 +387,16 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._return += rate
         E_before = self._E
         self._E = E_before + energy
-        if self._a_max is not None:
-            moved = ~terminated & active
-            self._dx = np.where(moved, self._x - x_n, 0.0)
-            self._dy = np.where(moved, self._y - y_n, 0.0)
+        self._accel.track(self, ~terminated & active, x_n, y_n)
         self._last_rate = rate
-        if self._S is not None:
-            # The objective turns the served rates into rewards (``objectives.receive``).
-            users = self._first_user if served is None else served
-            per_joule = (E_before, self._E, sc.T) if self.objective.per_joule else None
-            reward = receive(self.objective, self._S, rate, users, sc.N, per_joule)
-            if active is not self._all:
-                reward = np.where(active, reward, 0.0)
-        if self._slotwise:
-            self._observe_slots()
-        if self._moved:
-            self._observe_users()
+        # The objective turns the served rates into rewards (``objectives.receive``).
+        credited = population.credited(served)
+        reward = receive(self.objective, population.S, rate, credited, sc.N, (E_before, self._E, sc.T))
+        if active is not self._all:
+            reward = np.where(active, reward, 0.0)
+        population.observe_slots(self._slot_now())
+        self._users.bind(sc, self._n, population.S)
+        self._write_constants()
         obs = self._obs(k)
         values = {
             "rate": rate,
@@ -606,12 +408,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             "clipped": self._none if clipped is None else clipped,
             "energy": energy,
         }
-        if self._a_max is not None:
-            values["accel_violated"] = violated
-        if self._schedule is not None:
-            values["served"] = served
-        if self._moved:
-            values["user_position"] = self._user_position(n)
+        self._accel.annotate(values, violated)
+        population.annotate(values, served)
+        self._users.annotate(values, n, population.shaped)
         info: dict[str, Any] = {}
         for key, value in values.items():
             info[key] = value
@@ -623,13 +422,18 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._pending = terminated
             return obs, reward.copy(), terminated, truncated, info
-        return self._same_step_reset(obs, reward, terminated, info)
+        return self._same_step_reset(obs, reward, terminated, info, tuple(values))
 
     def _same_step_reset(
-        self, obs: NDArray[np.float32], reward: NDArray[np.float64], terminated: NDArray[np.bool_], info: dict[str, Any]
+        self,
+        obs: NDArray[np.float32],
+        reward: NDArray[np.float64],
+        terminated: NDArray[np.bool_],
+        info: dict[str, Any],
+        keys: tuple[str, ...],
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         """SAME_STEP autoreset of the flights that just ended, in Gymnasium's layout: their
-        entries of ``info`` become the reset info, the step's go to ``final_info``."""
+        entries of ``info`` become the reset info, the step's (``keys``) go to ``final_info``."""
         K = self.num_envs
         rows = np.flatnonzero(terminated)
         final_obs = np.empty(K, dtype=object)
@@ -638,12 +442,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._start(rows, [ResetPlan(None, None, None)] * len(rows))
         live = ~terminated
         reset_info: dict[str, Any] = {}
-        keys = (
-            *STEP_INFO_KEYS,
-            *(("served",) if self._schedule is not None else ()),
-            *(("user_position",) if self._moved else ()),
-        )
-        for key in (*keys, "accel_violated") if self._a_max is not None else keys:
+        for key in keys:
             if live.any():
                 reset_info[key] = info[key]
                 reset_info[f"_{key}"] = info[f"_{key}"] & live
@@ -670,13 +469,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 trajectories[i] = self._path[:N_i, i].copy()
                 average[i] = self._return[i] / N_i
         summary = {"trajectory": trajectories, "energy_total": self._E.copy()}
-        if self.objective.per_slot or not self._multiuser:
-            summary["average_rate"] = average  # of every one-user flight, whatever its objective
-        if self._schedule is not None:
-            summary["schedule"] = self._schedule.T.copy()
-        if self._S is not None:
-            summary["user_rates"] = self._S.copy()
-            summary["objective"] = self.objective.score(self._S, self._E, self.scenarios.T)
+        self._population.summary(summary, self._E, average)
         info: dict[str, Any] = {}
         for key, value in summary.items():
             info[key] = value
@@ -697,21 +490,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         return buffer
 
     def _obs(self, k: Any = None) -> NDArray[np.float32]:
-        """Observations with ``k`` slots left (default: those of flights at their q[n])."""
+        """Observations with ``k`` slots left (default: those of flights at their q[n]): the
+        model's entries, then the velocity's and the users' (their parts')."""
         if k is None:
             k = self.scenarios.N - self._n + 1
         dynamic = self._observer.dynamic_features(self._x, self._y, k)
         for j, feature in zip(self._observer.DYNAMIC, dynamic, strict=True):
             self._obs_buffer[:, j] = feature
-        if self._a_max is not None:
-            # The current velocity v[n-1] / v_max (``env.with_velocity``).
-            D = self.base_scenario.D
-            column = self._obs_buffer.shape[1] - (4 * self.U if self._users_observed else 0)
-            self._obs_buffer[:, column - 2] = self._dx / D
-            self._obs_buffer[:, column - 1] = self._dy / D
-        if self._users_observed:
-            # The users' current positions and velocities (``mobility.with_users``).
-            self._obs_buffer[:, -4 * self.U :] = self._users.features(self._n)
+        velocity = self._accel.columns(self._dx, self._dy, self.base_scenario.D)
+        for j, feature in enumerate(velocity, start=self._velocity_column):
+            self._obs_buffer[:, j] = feature
+        self._users.write(self._obs_buffer, self._n)
         return self._obs_buffer.copy()
 
     # ------------------------------------------------------------------- fly
@@ -725,8 +514,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """
         if not self._started or self._pending.any() or np.any(self._n != 1):
             raise RuntimeError("fly() starts from a fresh reset(): call reset() first")
-        if self._S is not None:
-            raise ValueError(f"fly() computes no rates, and {self.variant.name!r} observes them: use step()")
+        self._population.check_fly(self.variant.name)
         self._started = False
         K = self.num_envs
         sc = self.scenarios
@@ -736,14 +524,12 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         for j in range(1, int(N.max())):
             a_x, a_y, _, _ = self.action_model.decode_batch(act(self._obs(N - n + 1)), K, self.U)
             # ``step``'s move (``flight.advance``), the acceleration bound included.
-            previous = None if self._a_max is None else (self._dx, self._dy)
+            previous = self._accel.previous(self._dx, self._dy, False)
             x_new, y_new, _, _ = advance(sc, x, y, n, N, a_x, a_y, previous)
             moving = n < N
-            if self._a_max is not None:
-                self._dx = np.where(moving, x_new - x, 0.0)
-                self._dy = np.where(moving, y_new - y, 0.0)
-            self._x = x = x_new
-            self._y = y = y_new
+            self._x, self._y = x_new, y_new
+            self._accel.track(self, moving, x, y)
+            x, y = x_new, y_new
             self._path[j, :, 0] = x
             self._path[j, :, 1] = y
             n = n + moving
@@ -781,28 +567,19 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         """The channel of each sub-env's current flight (a tuple of one per user where the
         setting has several)."""
         self._require_reset("channels")
-        if self._multiuser:
-            return [
-                tuple(Channel(h_tilde=self._h_tilde[i, k], h_rg=self._h_rg[i, k]) for k in range(self.U))
-                for i in range(self.num_envs)
-            ]
-        return [Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i]) for i in range(self.num_envs)]
+        return [self._population.channel(i) for i in range(self.num_envs)]
 
     @property
     def thetas(self) -> Any:
         """The phase model's per-flight states stacked (K, ...) (the random phases in rad);
         None for models without one. With several users, one such stack per user."""
-        if self._multiuser:
-            return self._states
-        return self.phase_model.stack(self._states)
+        return self._population.thetas()
 
     def flight(self, i: int) -> tuple[Scenario, Any]:
         """The scenario and channel of sub-env i's current flight (with several users, a
         tuple of one channel per user)."""
         self._require_reset("flights")
-        if self._multiuser:
-            return self._instances[i], self.channels[i]
-        return self._instances[i], Channel(h_tilde=self._h_tilde[i], h_rg=self._h_rg[i])
+        return self._population.instances[i], self._population.channel(i)
 
     def render(self) -> tuple[NDArray[np.uint8], ...] | None:
         if self.render_mode is None:
@@ -813,9 +590,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         paths = self.trajectories
         rates = [None] * self.num_envs if self._last_rate is None else self._last_rate.tolist()
         slots = self.slots
-        users = [self.users] * self.num_envs if self.users is None or self.users.ndim == 2 else self.users
+        instances, users = self._population.instances, self._population.users_of
         return tuple(
-            top_view(self._instances[i], paths[i], rates[i], min(int(slots[i]), self._instances[i].N), users=users[i])
+            top_view(instances[i], paths[i], rates[i], min(int(slots[i]), instances[i].N), users=users(i))
             for i in range(self.num_envs)
         )
 

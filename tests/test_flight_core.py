@@ -240,14 +240,14 @@ def test_a_served_users_snr_is_eq13_also_away_from_the_observed_position():
     for x, y in [env.scenario.q_0, (120.0, -35.0)]:
         expected_single = user_snr(sc, users.tolist(), A.tolist(), B.tolist(), x, y)
         for k in range(env.U):
-            link, snr = env._links[k]
+            link, snr = env._serve(env.scenario, k, 1)
             d_UG, d_UR = distances(link, x, y)
             assert snr(x, y, d_UG, d_UR, 1) == expected_single[k]
         served = np.array([0, 3, 1])
-        link, snr = envs._flight.served(served)
+        link, snr = envs._serve(envs.scenarios, served, 1)
         xs, ys = np.full(3, x), np.full(3, y)
         d_UG, d_UR = distances(link, xs, ys)
-        A_K, B_K = gains_of(sc, envs._h_tilde, envs._h_rg)
+        A_K, B_K = gains_of(sc, envs._population.h_tilde, envs._population.h_rg)
         expected = user_snr(sc, users, A_K, B_K, xs, ys)[np.arange(3), served]
         np.testing.assert_array_equal(snr(xs, ys, d_UG, d_UR, 1), expected)
 
