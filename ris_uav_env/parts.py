@@ -314,7 +314,12 @@ class OneUserBatch:
         self.S: NDArray[np.float64] | None = None if objective.per_slot else np.zeros((K, 1))
         """What each flight's user has received (bps/Hz), where the objective reads it."""
         self._first_user = np.zeros(K, dtype=np.int64)
-        self.observe_slots: Callable[[Any], None] = self._observe_slots if model.slotwise else _ignore
+        self.observe_slots: Callable[[Any, Callable[[], None]], None] = (
+            self._observe_slots if model.slotwise else _ignore
+        )
+        """``observe_slots(n, then)``: under a ``slotwise`` phase model the observation reads each
+        flight's estimate of slot n (its last slot once it has ended), then ``then()`` (the
+        vector env rewrites its constant entries); nothing otherwise."""
 
     def plans(self, options: Any, known: tuple[str, ...]) -> list[ResetPlan]:
         """One validated ``ResetPlan`` per flight: a dict for all (whose ``"channel"`` and
@@ -385,8 +390,10 @@ class OneUserBatch:
         """The link of every flight's user: its instance and the bound SNR."""
         return self.scenarios, self._snr
 
-    def _observe_slots(self, n: Any) -> None:
+    def _observe_slots(self, n: Any, then: Callable[[], None]) -> None:
+        n = np.minimum(n, self.scenarios.N)
         self.observer.bind(self.scenarios, self.model.slot_constants(self._batch_state, n))
+        then()
 
     def credited(self, served: Any) -> NDArray[np.int64]:
         """The users whom the objective credits: the one user of every flight."""
@@ -510,9 +517,10 @@ class SeveralUsersBatch(OneUserBatch):
         assert self._flight is not None
         return self._flight.served(served)
 
-    def _observe_slots(self, n: Any) -> None:
+    def _observe_slots(self, n: Any, then: Callable[[], None]) -> None:
         assert self._flight is not None
-        self._flight.observe_slot(int(n))  # each user's estimate, in lockstep
+        self._flight.observe_slot(int(np.minimum(n, self.scenarios.N)))  # each user's estimate, in lockstep
+        then()
 
     def credited(self, served: Any) -> Any:
         return served

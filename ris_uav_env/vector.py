@@ -273,21 +273,16 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._dx[rows] = 0.0
         self._dy[rows] = 0.0
         self._last_rate = None
-        population.observe_slots(self._slot_now())
+        self._write_constants()
+        population.observe_slots(self._n, self._write_constants)
         # After each flight's other draws, from its own stream (``mobility``), where users move.
         self._users.start_rows(rows, population, self._rngs, paths)
-        self._users.bind(self.scenarios, self._n, population.S)
-        self._write_constants()
+        self._users.bind(self.scenarios, self._n, population.S, self._write_constants)
 
     def _write_constants(self) -> None:
         """The constant observation entries, written where they change, not every step."""
         for j, feature in zip(self._observer.CONSTANT, self._observer.constant_features(), strict=True):
             self._obs_buffer[:, j] = feature
-
-    def _slot_now(self) -> Any:
-        """Each flight's slot (its last slot once it has ended): what a ``slotwise`` phase
-        model's observation reads the estimate of."""
-        return np.minimum(self._n, self.scenarios.N)
 
     def _reset_info(self) -> dict[str, Any]:
         slots = np.full(self.num_envs, self._n) if self._lockstep else self._n.copy()
@@ -394,9 +389,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         reward = receive(self.objective, population.S, rate, credited, sc.N, (E_before, self._E, sc.T))
         if active is not self._all:
             reward = np.where(active, reward, 0.0)
-        population.observe_slots(self._slot_now())
-        self._users.bind(sc, self._n, population.S)
-        self._write_constants()
+        population.observe_slots(self._n, self._write_constants)
+        self._users.bind(sc, self._n, population.S, self._write_constants)
         obs = self._obs(k)
         values = {
             "rate": rate,
