@@ -1,6 +1,7 @@
 """ris-uav-env: the RIS-assisted UAV downlink of Li et al. (IEEE WCL 2020) as Gymnasium environments.
 
-Importing the package registers ``RisUav-v0`` and ``RisUavRandom-v0`` (``variants.py``).
+Importing the package registers ``RisUav-v0`` and ``RisUavRandom-v0`` (``variants.py``), and
+``RisUavMultiUav-v0`` (several UAVs, ``multi_uav.py``).
 The package needs only gymnasium and numpy; it imports neither ``baselines`` nor ``agents``.
 """
 
@@ -8,6 +9,7 @@ from ris_uav_env._xp import namespace as array_namespace
 from ris_uav_env.channel import Channel, ChannelBatch, draw_channel, gains, optimal_phases
 from ris_uav_env.env import RisUavEnv, RisUavRandomEnv
 from ris_uav_env.instances import FixedInstance, InstanceSampler, UniformInstances
+from ris_uav_env.multi_uav import RisUavMultiUavEnv
 from ris_uav_env.observation import ObservationModel
 from ris_uav_env.phases import (
     PHASE_MODELS,
@@ -35,6 +37,7 @@ __all__ = [
     "ObservationModel",
     "PhaseModel",
     "RisUavEnv",
+    "RisUavMultiUavEnv",
     "RisUavRandomEnv",
     "RisUavRandomVectorEnv",
     "RisUavVectorEnv",

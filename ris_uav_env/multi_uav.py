@@ -1,0 +1,718 @@
+"""Several UAVs sharing one RIS: the model of ``RisUavMultiUav-v0`` as array functions over the
+one-UAV core, its single-agent Gymnasium env, and ``parallel_env`` (PettingZoo, optional).
+
+The setting follows the multi-UAV design of Wu, Zeng and Zhang ("Joint trajectory and
+communication design for multi-UAV enabled wireless networks", IEEE TWC 2018: scheduling,
+trajectory and collision constraints, max-min) on the RIS downlink of Li et al. (IEEE WCL 2020).
+
+* K rotary-wing UAVs (default 2, at most ``MAX_UAVS`` = 4) at the altitude z_U (m). UAV k flies
+  from q0_k to qF_k in N = T / delta_t slots under constraint (1) of the paper, each on its own
+  (``flight.advance``, the one move of every flight). The default endpoints are lanes
+  ``LANE_SPACING`` = 50 m apart in y, symmetric about the paper's q0 = (-500, 20) m and
+  qF = (500, 20) m (``default_endpoints``).
+* A minimum separation |q_k[n] - q_j[n]| >= d_min (default 10 m) holds in every slot, enforced by
+  a projection after each UAV's own one (``separate``; the proof that it always succeeds is there).
+* U ground users (default ``multiuser.DEFAULT_USERS``, U = 4) and one RIS at the paper's
+  parameters. The link (UAV k, user u) has its own U-G fading h_tilde_{k,u} (eq. 2); user u's R-G
+  channel h_RG,u (eq. 4) and UAV k's U-R link (eq. 3) are shared by the links that use them. The
+  random parts are drawn once per flight (``draw_links``).
+* Each UAV serves one of the users per slot (TDMA) in its own band: the bands are orthogonal, so
+  no link interferes with another. The narrowband RIS has one phase vector per slot for every
+  band: it is aligned by eq. (12) to one (UAV, user) link, the RIS link, and every link's SNR is
+  eq. (5) under those phases, ``gamma_{k,u}[n] = gamma0 |h_UG,k,u[n] + sum_i c_{k,u,i}[n]
+  e^{j theta_i[n]}|^2`` with ``c_{k,u,i} = conj(h_RG,u,i) h_UR,k,i`` (``link_snr``): only the RIS
+  link gets eq. (13)'s coherent sum.
+* User u's average rate is ``Rbar_u = (1/N) sum_n sum_k a_{k,u}[n] log2(1 + gamma_{k,u}[n])``
+  (bps/Hz; a_{k,u}[n] = 1 where UAV k serves u in slot n). The objective is max-min,
+  ``min_u Rbar_u`` (Wu, Zeng, Zhang), or ``"sum"``; the reward of slot n is the change of the
+  objective of the rates received so far, so the return telescopes to it (``objectives.py``).
+
+``interference=True`` (all UAVs on one band, SINR) is not modelled yet and is refused in one line.
+Only gymnasium and numpy are imported here; ``parallel_env`` imports PettingZoo when called.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.envs.registration import register, registry
+from numpy.typing import NDArray
+
+from ris_uav_env.actions import MoveScheduleAction
+from ris_uav_env.channel import (
+    Channel,
+    ChannelBatch,
+    _cn,
+    amplitude_with,
+    cascade_coefficients,
+    gains_of,
+    optimal_phases,
+    rate,
+)
+from ris_uav_env.flight import advance, clip_action
+from ris_uav_env.multiuser import DEFAULT_USERS, check_users, draw_user_channels, user_rates, user_scenarios
+from ris_uav_env.objectives import Objective, get_objective
+from ris_uav_env.observation import centre
+from ris_uav_env.scenario import Scenario, make_scenario
+from ris_uav_env.variants import Variant, register_variant
+
+ENV_ID = "RisUavMultiUav-v0"
+MAX_UAVS = 4
+"""The most UAVs a flight may have."""
+LANE_SPACING = 50.0
+"""The y spacing of the default lanes q0_k, qF_k, m."""
+SEPARATION_MARGIN = 1e-9
+"""Relative margin over d_min that a commanded or repaired joint move must keep (m/m), so that
+the rounding of later slots (about 1e-13 m a slot) never takes a flight below d_min."""
+REPAIR_SWEEPS = 4
+"""How many passes over the pairs ``separate`` makes before it falls back."""
+OBJECTIVE_NAMES = ("maxmin", "sum")
+"""The objectives of several UAVs (``objectives.OBJECTIVES``)."""
+_MOVE_SCHEDULE = MoveScheduleAction()
+_TINY = 1e-300
+
+
+# ------------------------------------------------------------------ geometry
+def default_endpoints(scenario: Scenario, K: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The default q0_k and qF_k (K, 2) in m: the scenario's q0 and qF shifted in y by
+    ``(k - (K - 1) / 2) * LANE_SPACING``, so the lanes are parallel, symmetric about the paper's
+    q0 = (-500, 20) m and qF = (500, 20) m, and 50 m apart (K = 2: y = -5 and 45 m)."""
+    offsets = (np.arange(K) - 0.5 * (K - 1)) * LANE_SPACING
+    q0s = np.column_stack([np.full(K, scenario.q_0[0]), scenario.q_0[1] + offsets])
+    qFs = np.column_stack([np.full(K, scenario.q_F[0]), scenario.q_F[1] + offsets])
+    return q0s, qFs
+
+
+def check_points(name: str, value: Any, K: int) -> NDArray[np.float64]:
+    """``value`` as a finite float (K, 2) array of positions in m; ``ValueError`` names ``name``."""
+    try:
+        array = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name} must be a (K, 2) array of positions in m, got {value!r}") from exc
+    if array.shape != (K, 2) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} must be K = {K} finite positions [x, y] in m, shape ({K}, 2), got {array.shape}")
+    array.setflags(write=False)
+    return array
+
+
+def pair_distances(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """|q_k - q_j| over the pairs k < j of positions q (..., K, 2) in m: (..., K (K - 1) / 2)."""
+    i, j = np.triu_indices(q.shape[-2], k=1)
+    return np.hypot(q[..., i, 0] - q[..., j, 0], q[..., i, 1] - q[..., j, 1])
+
+
+def min_separation(q: NDArray[np.float64]) -> float:
+    """The smallest distance between two of the positions q (K, 2), m (inf for one UAV)."""
+    d = pair_distances(q)
+    return float(d.min()) if d.size else math.inf
+
+
+def dash_plan(q: NDArray[np.float64], q_F: NDArray[np.float64], D: float, moves: int) -> NDArray[np.float64]:
+    """Every UAV's dash to its qF: straight at D per slot, then hovering at qF (m).
+
+    Row j (j = 0 .. ``moves``) is where the UAVs at q (K, 2) are after j slots of it:
+    ``q + min(j D, |qF - q|) (qF - q) / |qF - q|``; shape (moves + 1, K, 2). From a position
+    within ``moves * D`` of qF it meets constraint (1) in every slot."""
+    g = q_F - q
+    d = np.hypot(g[:, 0], g[:, 1])
+    u = g / np.maximum(d, _TINY)[:, None]
+    step = np.minimum(np.arange(moves + 1)[:, None] * D, d[None, :])
+    return q[None] + step[..., None] * u[None]
+
+
+def dash_safe(q: NDArray[np.float64], q_F: NDArray[np.float64], D: float, moves: int, d_min: float) -> bool:
+    """Whether the dash plan of the UAVs at q (``dash_plan``) keeps every pair at least
+    d_min (1 + ``SEPARATION_MARGIN``) apart in each of its slots (the positions q included). Only
+    the slots until the last UAV arrives are checked: after them the UAVs hover at their qF."""
+    if len(q) < 2:
+        return True
+    g = q_F - q
+    arrive = math.ceil(float(np.max(np.hypot(g[:, 0], g[:, 1]))) / D)
+    plan = dash_plan(q, q_F, D, max(0, min(moves, arrive)))
+    return bool(pair_distances(plan).min() >= d_min * (1.0 + SEPARATION_MARGIN))
+
+
+# ------------------------------------------------------------------ the fleet
+@dataclass(frozen=True, eq=False)
+class Fleet:
+    """One instance of the setting: the scenario, the UAVs' endpoints and the users.
+
+    Attributes:
+        scenario: the paper's parameters (its q_0, q_F centre the default lanes; its w_G is not used).
+        q0s, qFs: UAV k's start and final positions, (K, 2) m.
+        users: the users' positions, (U, 2) m.
+        d_min: the minimum separation, m.
+        uav_scenarios: UAV k's scenario (q_0 = q0s[k], q_F = qFs[k]), whose constraint (1) it flies.
+        user_scenarios: user u's scenario (w_G = users[u]), whose channel (eqs. 2-4) its links use.
+    """
+
+    scenario: Scenario
+    q0s: NDArray[np.float64]
+    qFs: NDArray[np.float64]
+    users: NDArray[np.float64]
+    d_min: float
+    uav_scenarios: tuple[Scenario, ...]
+    user_scenarios: tuple[Scenario, ...]
+
+    @property
+    def K(self) -> int:
+        return len(self.q0s)
+
+    @property
+    def U(self) -> int:
+        return len(self.users)
+
+
+def make_fleet(
+    scenario: Scenario, K: int = 2, users: Any = None, q0s: Any = None, qFs: Any = None, d_min: float = 10.0
+) -> Fleet:
+    """A validated ``Fleet``: K in 1 .. ``MAX_UAVS``, the users (``multiuser.check_users``, default
+    ``DEFAULT_USERS``), q0s and qFs (default ``default_endpoints``), d_min > 0 (m).
+
+    Raises:
+        ValueError: one line naming the argument: a K out of range, an endpoint that T cannot
+            reach (``Scenario``'s own check, per UAV), endpoints closer than d_min, or starts whose
+            dash plans (``dash_safe``) would bring two UAVs closer than d_min, from which no
+            flight could be guaranteed to keep the separation.
+    """
+    if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= K <= MAX_UAVS:
+        raise ValueError(f"K = {K!r}: expected a whole number of UAVs from 1 to {MAX_UAVS}")
+    K = int(K)
+    if isinstance(d_min, bool) or not isinstance(d_min, (int, float, np.integer, np.floating)) or not d_min > 0:
+        raise ValueError(f"d_min = {d_min!r}: expected a positive separation in m")
+    d_min = float(d_min)
+    if not math.isfinite(d_min):
+        raise ValueError(f"d_min = {d_min}: must be finite")
+    lanes = default_endpoints(scenario, K)
+    q0s = lanes[0] if q0s is None else check_points("q0s", q0s, K)
+    qFs = lanes[1] if qFs is None else check_points("qFs", qFs, K)
+    users = check_users(DEFAULT_USERS if users is None else users)
+    uav_scenarios = []
+    for k in range(K):
+        try:
+            uav_scenarios.append(scenario.replace(q_0=tuple(q0s[k]), q_F=tuple(qFs[k])))
+        except ValueError as exc:
+            raise ValueError(f"UAV {k} (q0s[{k}] = {q0s[k].tolist()}, qFs[{k}] = {qFs[k].tolist()}): {exc}") from None
+    for name, points in (("q0s", q0s), ("qFs", qFs)):
+        if min_separation(points) < d_min:
+            raise ValueError(
+                f"{name}: two UAVs are {min_separation(points):.6g} m apart, closer than d_min = {d_min:g} m"
+            )
+    if not dash_safe(q0s, qFs, scenario.D, scenario.N - 1, d_min):
+        raise ValueError(
+            f"q0s, qFs: the UAVs' straight dashes from q0s to qFs at v_max pass within d_min = {d_min:g} m of each"
+            " other, so the separation could not be guaranteed (multi_uav.separate)"
+        )
+    return Fleet(scenario, q0s, qFs, users, d_min, tuple(uav_scenarios), user_scenarios(scenario, users))
+
+
+# ------------------------------------------------------------------ the links
+def draw_links(fleet: Fleet, rng: np.random.Generator) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    """The random parts of one flight's links, drawn once: h_tilde (K, U), the U-G fading of each
+    (UAV, user) link (eq. 2), and h_RG (U, M), each user's R-G channel (eq. 4, path loss included).
+
+    The draw order: UAV 0's channel to each user as ``RisUavMultiUser-v0`` draws its one UAV's
+    (``multiuser.draw_user_channels``: h_tilde_{0,u}, then h_RG,u's NLoS part, user after user),
+    then h_tilde of UAVs 1 .. K-1, row after row."""
+    first = draw_user_channels(fleet.user_scenarios, rng)
+    h_tilde = np.empty((fleet.K, fleet.U), dtype=np.complex128)
+    h_tilde[0] = [c.h_tilde for c in first]
+    h_tilde[1:] = _cn(rng, (fleet.K - 1, fleet.U))
+    h_rg = np.stack([c.h_rg for c in first])
+    return h_tilde, h_rg
+
+
+def link_coefficients(
+    fleet: Fleet, h_tilde: NDArray[np.complex128], h_rg: NDArray[np.complex128], q: NDArray[np.float64]
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    """The pieces of eq. (5) of every link at the UAVs' positions q (K, 2) m: the direct term
+    a0 = h_UG,k,u (K, U) (eq. 2) and the cascaded coefficients c_{k,u,i} = conj(h_RG,u,i) h_UR,k,i
+    (K, U, M) (eqs. 3-4), from ``channel.cascade_coefficients`` user by user."""
+    a0 = np.empty(h_tilde.shape, dtype=np.complex128)
+    c = np.empty((*h_tilde.shape, h_rg.shape[-1]), dtype=np.complex128)
+    for u, sc in enumerate(fleet.user_scenarios):
+        a0[:, u], c[:, u] = cascade_coefficients(sc, ChannelBatch(h_tilde[:, u], h_rg[u]), q[:, 0], q[:, 1])
+    return a0, c
+
+
+def ris_phases(
+    fleet: Fleet,
+    h_tilde: NDArray[np.complex128],
+    h_rg: NDArray[np.complex128],
+    q: NDArray[np.float64],
+    link: tuple[int, int],
+) -> NDArray[np.float64]:
+    """The RIS phases theta (M,) rad of one slot: eq. (12) for the RIS link ``link = (k, u)``,
+    UAV k at q[k] serving user u (``channel.optimal_phases``)."""
+    k, u = link
+    channel = Channel(h_tilde=complex(h_tilde[k, u]), h_rg=h_rg[u])
+    return optimal_phases(fleet.user_scenarios[u], channel, float(q[k, 0]), float(q[k, 1]))
+
+
+def link_snr(scenario: Scenario, a0: NDArray, c: NDArray, theta: NDArray) -> NDArray[np.float64]:
+    """Every link's SNR under the phases theta (M,): gamma0 |a0 + sum_i c_i e^{j theta_i}|^2
+    (eq. 5; ``channel.amplitude_with``), linear, (K, U)."""
+    return scenario.gamma0 * np.abs(amplitude_with(a0, c, theta)) ** 2
+
+
+def link_rates(
+    fleet: Fleet,
+    h_tilde: NDArray[np.complex128],
+    h_rg: NDArray[np.complex128],
+    q: NDArray[np.float64],
+    link: tuple[int, int],
+) -> NDArray[np.float64]:
+    """Every link's rate log2(1 + gamma_{k,u}) (eq. 6), bps/Hz (K, U), at the positions q (K, 2)
+    m with the RIS aligned to ``link`` (``ris_phases``): eq. (13) for that link, eq. (5) under
+    its phases for the others."""
+    a0, c = link_coefficients(fleet, h_tilde, h_rg, q)
+    return rate(link_snr(fleet.scenario, a0, c, ris_phases(fleet, h_tilde, h_rg, q, link)))
+
+
+# ------------------------------------------------------------------ the moves
+def own_moves(
+    fleet: Fleet, q: NDArray[np.float64], n: int, N: int, a: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], tuple[bool, ...]]:
+    """Each UAV's move of slot n on its own: q_k[n+1] from q_k[n] = q[k] and the action a[k] (units
+    of D), under constraint (1) of its scenario (``flight.advance``). Returns the positions (K, 2)
+    m and where the projection onto the reachable set acted."""
+    z = np.empty_like(q)
+    projected = []
+    for k, sc in enumerate(fleet.uav_scenarios):
+        x, y, hit, _ = advance(sc, float(q[k, 0]), float(q[k, 1]), n, N, float(a[k, 0]), float(a[k, 1]))
+        z[k] = x, y
+        projected.append(bool(hit))
+    return z, tuple(projected)
+
+
+def _reachable(fleet: Fleet, k: int, p: NDArray, z: NDArray, n: int, N: int) -> NDArray[np.float64]:
+    """A point of UAV k's reachable set disk(p, D) ∩ disk(qF_k, (N - n) D) near z: ``advance`` of
+    the move (z - p) / D (the nearest point of disk(p, D), then the projection onto the reach)."""
+    D = fleet.scenario.D
+    x, y, _, _ = advance(fleet.uav_scenarios[k], float(p[0]), float(p[1]), n, N, *((z - p) / D).tolist())
+    return np.array([x, y])
+
+
+def separate(fleet: Fleet, q: NDArray[np.float64], z: NDArray[np.float64], n: int, N: int) -> tuple[NDArray, str]:
+    """The joint move of slot n: the UAVs' own moves z (``own_moves``) from q = q[n], made to keep
+    the separation. Returns q[n+1] (K, 2) m and how it was found:
+
+    * ``"commanded"``: z itself, when it is *safe*: every pair at least d_min (1 + margin) apart
+      and the UAVs' dashes from z (``dash_safe``) keeping that in every later slot;
+    * ``"repaired"``: otherwise, up to ``REPAIR_SWEEPS`` passes over the pairs k < j closer than
+      d_min (1 + 2 margin): both are moved apart along the line through them, each by half the
+      shortfall (along q_j[n] - q_k[n] where they coincide), and put back into its own reachable
+      set (``_reachable``); kept when the result is safe;
+    * ``"fallback"``: otherwise, every UAV takes the first slot of its dash (``dash_plan``).
+
+    Why the fallback always keeps the separation: the start is safe (``make_fleet`` checks it),
+    and every position the env moves to is safe. A commanded or repaired one is checked. The
+    fallback from a safe q[n] is slot 1 of the dash plan from q[n], whose remaining slots are the
+    dash plan from there, so it is safe again (up to rounding, about 1e-13 m a slot, far inside
+    the margin of d_min 1e-9). The dash also keeps constraint (1): it moves at most D, and
+    brings each UAV D nearer qF (or onto it), so |q_k[n+1] - qF_k| <= (N - n) D. So d_min and
+    constraint (1) hold in every slot, whatever the actions; the price is that the env turns a
+    commanded move that would leave the safe set, even one an optimiser could complete.
+    """
+    D = fleet.scenario.D
+    d_min = fleet.d_min
+    moves = N - n - 1  # slots after q[n+1]
+
+    def safe(points: NDArray) -> bool:
+        return dash_safe(points, fleet.qFs, D, moves, d_min)
+
+    if safe(z):
+        return z, "commanded"
+    target = d_min * (1.0 + 2.0 * SEPARATION_MARGIN)
+    repaired = z.copy()
+    pairs = list(zip(*np.triu_indices(fleet.K, k=1), strict=True))
+    for _ in range(REPAIR_SWEEPS):
+        for i, j in pairs:
+            e = repaired[j] - repaired[i]
+            gap = float(np.hypot(*e))
+            if gap >= target:
+                continue
+            if gap <= _TINY:
+                e = q[j] - q[i]  # q[n] is separated, so this is a direction
+                gap_q = float(np.hypot(*e))
+                e = e / gap_q
+            else:
+                e = e / gap
+            push = 0.5 * (target - gap) * e
+            repaired[i] = _reachable(fleet, i, q[i], repaired[i] - push, n, N)
+            repaired[j] = _reachable(fleet, j, q[j], repaired[j] + push, n, N)
+        if safe(repaired):
+            return repaired, "repaired"
+    return dash_plan(q, fleet.qFs, D, 1)[1], "fallback"
+
+
+# ------------------------------------------------------------------ actions
+def action_size(U: int) -> int:
+    """Entries of one UAV's action: the move (2, units of D), one score per user (U), one bid (1)."""
+    return 3 + U
+
+
+def decode(a: NDArray[np.float64], U: int) -> tuple[NDArray, NDArray, int]:
+    """The K UAVs' actions a (K, 3 + U), clipped to [-1, 1]: their moves (K, 2) in units of D, the
+    user each serves (K,) (the argmax of its scores, ``actions.MoveScheduleAction``: the lowest
+    index on a tie) and the UAV whose link the RIS is aligned to (the highest bid, the lowest index
+    on a tie)."""
+    a_x, a_y, served = _MOVE_SCHEDULE.select(a[:, : 2 + U])
+    return np.stack([a_x, a_y], axis=-1), np.asarray(served), int(np.argmax(a[:, 2 + U]))
+
+
+# ------------------------------------------------------------------ one flight
+@dataclass(frozen=True)
+class SlotResult:
+    """What ``MultiUavFlight.step`` returns for slot n.
+
+    Attributes:
+        n: the slot served.
+        rates: every link's rate at q[n] under the slot's phases, bps/Hz (K, U).
+        served: the user each UAV served, (K,).
+        link: the RIS link (UAV, user).
+        reward: f(S[n]) - f(S[n-1]) of the objective f, bps/Hz.
+        projected: where a UAV's own projection (constraint 1) acted.
+        separation: ``separate``'s status ("commanded", "repaired", "fallback"); "" in slot N.
+        positions: q[n], (K, 2) m.
+    """
+
+    n: int
+    rates: NDArray[np.float64]
+    served: NDArray[np.int64]
+    link: tuple[int, int]
+    reward: float
+    projected: tuple[bool, ...]
+    separation: str
+    positions: NDArray[np.float64]
+
+
+class MultiUavFlight:
+    """The state of one flight of ``fleet`` (positions, slot, received rates) and its step: the
+    one core the Gymnasium env and the PettingZoo env are shells of."""
+
+    def __init__(
+        self, fleet: Fleet, objective: Objective, h_tilde: NDArray[np.complex128], h_rg: NDArray[np.complex128]
+    ) -> None:
+        self.fleet = fleet
+        self.objective = objective
+        self.h_tilde, self.h_rg = h_tilde, h_rg
+        sc = fleet.scenario
+        A, B = gains_of(sc, h_tilde, h_rg[None])  # eq. (13): A (K, U), B (1, U)
+        self.A, self.B = A, B[0]
+        self.N = sc.N
+        self.n = 1
+        self.q = np.array(fleet.q0s, dtype=np.float64)
+        self.S = np.zeros(fleet.U)
+        """S_u[n] = (1/N) sum_{m<n} sum_k a_{k,u}[m] R_{k,u}[m], bps/Hz."""
+        self.path = [self.q.copy()]
+        self.schedule: list[NDArray] = []
+        self.links: list[tuple[int, int]] = []
+
+    @property
+    def done(self) -> bool:
+        return self.n > self.N
+
+    def aligned_rates(self) -> NDArray[np.float64]:
+        """Each link's rate if the RIS were aligned to it at q[n] (eq. 13; ``multiuser.user_rates``),
+        bps/Hz (K, U): what the observation shows of the channel."""
+        fleet = self.fleet
+        return user_rates(fleet.scenario, fleet.users, self.A, self.B, self.q[:, 0], self.q[:, 1])
+
+    def step(self, moves: NDArray[np.float64], served: NDArray, link_uav: int) -> SlotResult:
+        """Serve slot n at q[n] (UAV k serves user served[k]; the RIS aligned to UAV link_uav's
+        link), credit the users, then move the UAVs by ``moves`` (K, 2), units of D."""
+        fleet, n, N = self.fleet, self.n, self.N
+        link = (int(link_uav), int(served[link_uav]))
+        rates = link_rates(fleet, self.h_tilde, self.h_rg, self.q, link)
+        received = np.bincount(served, weights=rates[np.arange(fleet.K), served], minlength=fleet.U) / N
+        before = float(self.objective.value(self.S))
+        self.S = self.S + received
+        reward = float(self.objective.value(self.S)) - before
+        positions = self.q.copy()
+        self.schedule.append(np.array(served))
+        self.links.append(link)
+        status = ""
+        projected: tuple[bool, ...] = (False,) * fleet.K
+        if n < N:
+            z, projected = own_moves(fleet, self.q, n, N, moves)
+            self.q, status = separate(fleet, self.q, z, n, N)
+            self.path.append(self.q.copy())
+        self.n = n + 1
+        return SlotResult(n, rates, np.array(served), link, reward, projected, status, positions)
+
+    def summary(self) -> dict[str, Any]:
+        """The flight's trajectory (K, N, 2) m, schedule (N, K), RIS links (N, 2), users' average
+        rates Rbar_u (U,) bps/Hz and the objective f(Rbar), bps/Hz."""
+        return {
+            "trajectory": np.stack(self.path, axis=1),
+            "schedule": np.array(self.schedule),
+            "ris_links": np.array(self.links),
+            "user_rates": self.S.copy(),
+            "objective": float(self.objective.value(self.S)),
+        }
+
+
+# ------------------------------------------------------------------ observations
+class MultiUavObservation:
+    """The observations of a flight of ``fleet``, all float32 and entries mapped into bounded ranges.
+
+    ``L = |qF - q0| / 2`` and ``c = (q0 + qF) / 2`` of the base scenario (500 m and (0, 20) m in
+    the paper), ``kleft = N - n + 1`` the slots left (0 in the terminal observation),
+    r_{k,u} the rate of link (k, u) at q_k[n] if the RIS were aligned to it (eq. 13, bps/Hz), S_u
+    what user u has received (bps/Hz; the max-min objective is not a sum of per-slot terms, so
+    without S the problem would not be Markov).
+
+    Global (``RisUavMultiUav-v0``), ``Box(3K + 1 + KU + 3U,)``:
+
+    | Index                | Observation                                   | Unit |
+    |----------------------|-----------------------------------------------|------|
+    | 0 .. 2K-1            | (q_k[n] - c) / L, UAV after UAV (x, y)         | -    |
+    | 2K .. 3K-1           | (kleft D - \\|q_k[n] - qF_k\\|) / L, slack to qF_k | -  |
+    | 3K                   | kleft / N, time left                           | -    |
+    | 3K+1 .. 3K+KU        | r_{k,u} / (1 + r_{k,u}), UAV after UAV         | -    |
+    | 3K+KU+1 .. 3K+KU+2U  | (w_u - c) / L, the users (x, y)                | -    |
+    | 3K+KU+2U+1 ..        | S_u / (1 + S_u)                                | -    |
+
+    Agent k's (``parallel_env``), ``Box(4 + U + 2 (K - 1) + 3U,)``: (q_k - c) / L (2), its slack,
+    the time left, r_{k,u} / (1 + r_{k,u}) (U), the other UAVs' (q_j - c) / L in index order
+    (2 (K - 1)), the users (2U) and S_u / (1 + S_u) (U).
+    """
+
+    def __init__(self, fleet: Fleet) -> None:
+        sc = fleet.scenario
+        self.fleet = fleet
+        self.c = np.array(centre(sc))
+        self.L = 0.5 * sc.span if sc.span > 0 else sc.D
+        self.users = ((fleet.users - self.c) / self.L).ravel()
+        # Any reachable position lies within N D / 2 + D of the midpoint of its q0_k and qF_k.
+        mids = 0.5 * (fleet.q0s + fleet.qFs)
+        reach = float(np.max(np.abs(mids - self.c))) + 0.5 * sc.N * sc.D + sc.D
+        self._position = (-reach / self.L, reach / self.L)
+        self._slack = (-2.0 * sc.D / self.L, sc.N * sc.D / self.L)
+        K, U = fleet.K, fleet.U
+        user_bound = float(np.max(np.abs(self.users))) + 1.0
+        self.global_space = self._box(
+            [self._position] * (2 * K) + [self._slack] * K + [(0.0, 1.0)] * (1 + K * U),
+            [(-user_bound, user_bound)] * (2 * U) + [(0.0, 1.0)] * U,
+        )
+        self.agent_space = self._box(
+            [self._position] * 2 + [self._slack] + [(0.0, 1.0)] * (1 + U) + [self._position] * (2 * (K - 1)),
+            [(-user_bound, user_bound)] * (2 * U) + [(0.0, 1.0)] * U,
+        )
+
+    @staticmethod
+    def _box(*parts: list[tuple[float, float]]) -> spaces.Box:
+        bounds = np.array([b for part in parts for b in part], dtype=np.float64)
+        return spaces.Box(bounds[:, 0].astype(np.float32), bounds[:, 1].astype(np.float32), dtype=np.float32)
+
+    def _entries(self, flight: MultiUavFlight) -> tuple[NDArray, NDArray, float, NDArray, NDArray]:
+        sc = self.fleet.scenario
+        kleft = max(flight.N - flight.n + 1, 0)
+        position = (flight.q - self.c) / self.L
+        g = flight.q - self.fleet.qFs
+        slack = (kleft * sc.D - np.hypot(g[:, 0], g[:, 1])) / self.L
+        r = flight.aligned_rates()
+        return position, slack, kleft / flight.N, r / (1.0 + r), flight.S / (1.0 + flight.S)
+
+    def global_obs(self, flight: MultiUavFlight) -> NDArray[np.float32]:
+        position, slack, time_left, shares, S = self._entries(flight)
+        parts = (position.ravel(), slack, [time_left], shares.ravel(), self.users, S)
+        return np.concatenate(parts).astype(np.float32)
+
+    def agent_obs(self, flight: MultiUavFlight) -> list[NDArray[np.float32]]:
+        """Each agent's observation, in UAV order."""
+        position, slack, time_left, shares, S = self._entries(flight)
+        out = []
+        for k in range(self.fleet.K):
+            others = np.delete(position, k, axis=0).ravel()
+            parts = (position[k], [slack[k]], [time_left], shares[k], others, self.users, S)
+            out.append(np.concatenate(parts).astype(np.float32))
+        return out
+
+
+# ------------------------------------------------------------------ building
+SCENARIO_REFUSED = {
+    "w_G": "the users replace it: pass users=",
+    "a_max": "the acceleration bound is not modelled for several UAVs yet",
+}
+
+
+def build(
+    scenario: Scenario | None = None,
+    K: int = 2,
+    users: Any = None,
+    q0s: Any = None,
+    qFs: Any = None,
+    d_min: float = 10.0,
+    objective: str | Objective = "maxmin",
+    interference: bool = False,
+    **fields: Any,
+) -> tuple[Fleet, Objective]:
+    """The fleet and objective of an env made with these keyword arguments (``Scenario`` fields
+    for the rest, q_0 and q_F centring the default lanes).
+
+    Raises:
+        ValueError: one line naming the argument: ``interference=True`` (one band with SINR, not
+            modelled yet), an objective other than ``OBJECTIVE_NAMES``, a ``SCENARIO_REFUSED``
+            field, or what ``make_scenario`` and ``make_fleet`` refuse.
+    """
+    if interference is not False:
+        raise ValueError(
+            f"interference = {interference!r}: all UAVs on one band with SINR is not modelled yet; the UAVs serve in"
+            " orthogonal bands (interference=False)"
+        )
+    for name, why in SCENARIO_REFUSED.items():
+        if name in fields:
+            raise ValueError(f"{name} = {fields[name]!r}: {why}")
+    goal = get_objective(objective)
+    if goal.name not in OBJECTIVE_NAMES or goal.per_slot or goal.per_joule:
+        raise ValueError(f"objective = {goal.name!r}: several UAVs take {', '.join(map(repr, OBJECTIVE_NAMES))}")
+    base = make_scenario(scenario, fields)
+    return make_fleet(base, K, users, q0s, qFs, d_min), goal
+
+
+class RisUavMultiUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    """
+    ## Description
+    K UAVs (default 2) fly from q0_k to qF_k at altitude z_U over N = T / delta_t slots, each
+    serving one of U ground users (default 4) per slot by TDMA in its own band, through one RIS
+    whose phases are aligned by eq. (12) to one (UAV, user) link per slot; the other links see
+    those phases (eq. 5). The model, its equations and units: ``ris_uav_env.multi_uav``. The
+    single-agent view: one agent commands every UAV (SB3 trains it as one Box).
+
+    ## Action Space
+    ``Box(-1, 1, (K (3 + U),), float32)``, UAV after UAV, each ``3 + U`` entries:
+
+    | Num (UAV k)          | Action                                          | Unit |
+    |----------------------|-------------------------------------------------|------|
+    | k (3+U), +1          | x-move / D, y-move / D                           | -    |
+    | k (3+U) + 2 .. +1+U  | one score per user: the argmax is served        | -    |
+    | k (3+U) + 2 + U      | the bid: the RIS aligns to the highest bidder's link | - |
+
+    A finite action outside the Box is clipped to it (``info["clipped"]``). Each move is then
+    ``flight.advance``'s (constraint 1 per UAV; ``info["projected"]``), and the joint move keeps
+    the separation d_min (``separate``; ``info["separation"]``). NaN/inf or a wrong shape raises
+    ``ValueError``.
+
+    ## Observation Space
+    ``MultiUavObservation.global_space``: positions, slacks, time left, the links' aligned
+    rates, the users and the rates received so far (the table in ``MultiUavObservation``).
+
+    ## Rewards
+    f(S[n]) - f(S[n-1]), f = min (``objective="maxmin"``, default) or sum (``"sum"``) of the users'
+    received rates S_u[n] (bps/Hz): the return is f(Rbar) exactly (return scale 1).
+
+    ## Starting State
+    The UAVs at q0_k; the links' fading drawn from the reset's seed (``draw_links``).
+
+    ## Episode End
+    Terminated after slot N; ``info`` then has ``trajectory`` (K, N, 2) m, ``schedule`` (N, K),
+    ``ris_links`` (N, 2), ``user_rates`` (U,) bps/Hz and ``objective``.
+
+    ## Arguments
+    ``K`` (1-4), ``users`` ((U, 2) m), ``q0s``, ``qFs`` ((K, 2) m), ``d_min`` (m), ``objective``,
+    ``interference`` (only False), ``scenario`` and ``Scenario`` fields (``T``, ``M``, ...).
+
+    >>> env = gym.make("RisUavMultiUav-v0", K=3, T=100)
+
+    ## Version History
+    * v0: first version (orthogonal bands; no vector or functional backend yet).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+
+    def __init__(self, variant: str = "multi-uav", render_mode: str | None = None, **kwargs: Any) -> None:
+        if variant != "multi-uav":
+            raise ValueError(f"variant = {variant!r}: RisUavMultiUavEnv flies the variant 'multi-uav' only")
+        if render_mode is not None:
+            raise ValueError(f"render_mode = {render_mode!r}: RisUavMultiUav-v0 does not render yet")
+        self.fleet, self.objective = build(**kwargs)
+        self.observer = MultiUavObservation(self.fleet)
+        self.observation_space = self.observer.global_space
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.fleet.K * action_size(self.fleet.U),), dtype=np.float32)
+        self.flight: MultiUavFlight | None = None
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """A new flight; ``options`` must be None or empty (this env takes none yet)."""
+        if options:
+            raise ValueError(f"options = {options!r}: RisUavMultiUav-v0 takes no reset options yet")
+        super().reset(seed=seed)
+        self.flight = start(self.fleet, self.objective, self.np_random)
+        return self.observer.global_obs(self.flight), {"slot": 1}
+
+    def step(self, action: Any) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        flight = self.flight
+        if flight is None or flight.done:
+            raise RuntimeError("call reset() before step() (and after the last slot)")
+        K, U = self.fleet.K, self.fleet.U
+        a, clipped = clip_action(action, size=K * action_size(U))
+        result = flight.step(*decode(a.reshape(K, action_size(U)), U))
+        info = slot_info(result)
+        info["clipped"] = bool(clipped)
+        if flight.done:
+            info.update(flight.summary())
+        return self.observer.global_obs(flight), result.reward, flight.done, False, info
+
+
+def start(fleet: Fleet, objective: Objective, rng: np.random.Generator) -> MultiUavFlight:
+    """A new flight of ``fleet``, its links drawn from ``rng`` (``draw_links``)."""
+    return MultiUavFlight(fleet, objective, *draw_links(fleet, rng))
+
+
+def slot_info(result: SlotResult) -> dict[str, Any]:
+    """The info of a step, in Python values: ``slot``, ``served`` (K,), ``ris_link`` (UAV, user),
+    ``rate`` (each UAV's served link's, bps/Hz), ``positions`` q[n] (m), ``projected`` (per UAV),
+    ``separation`` (``separate``'s status; "" in slot N) and ``min_separation`` at q[n] (m)."""
+    served = result.served.tolist()
+    return {
+        "slot": result.n,
+        "served": tuple(served),
+        "ris_link": result.link,
+        "rate": tuple(result.rates[np.arange(len(served)), served].tolist()),
+        "positions": tuple(map(tuple, result.positions.tolist())),
+        "projected": result.projected,
+        "separation": result.separation,
+        "min_separation": min_separation(result.positions),
+    }
+
+
+def parallel_env(**kwargs: Any) -> Any:
+    """The PettingZoo ``ParallelEnv`` of this setting (``multi_uav_pettingzoo.MultiUavParallelEnv``),
+    made with ``RisUavMultiUav-v0``'s keyword arguments; needs the ``pettingzoo`` extra."""
+    try:
+        from ris_uav_env.multi_uav_pettingzoo import MultiUavParallelEnv
+    except ImportError as exc:
+        raise ImportError(f"parallel_env needs PettingZoo: pip install 'ris-uav-env[pettingzoo]' ({exc})") from None
+    return MultiUavParallelEnv(**kwargs)
+
+
+# ------------------------------------------------------------------ registration
+def _not_on_single_uav_shells(
+    base: Scenario,
+    K: int = 2,
+    users: Any = None,
+    q0s: Any = None,
+    qFs: Any = None,
+    d_min: float = 10.0,
+    interference: bool = False,
+) -> Any:
+    """The sampler of the variant ``multi-uav``: refuses, because the single-UAV shells (the vector
+    env, ``ris_uav_env.functional``) cannot fly several UAVs; its arguments are the env's, so a
+    keyword reaches this refusal rather than an unknown-field one."""
+    raise ValueError(
+        f"{ENV_ID} (variant 'multi-uav') flies K UAVs in ris_uav_env.multi_uav's own step; the single-UAV shells"
+        " (the vector env, the functional backend) do not run it yet (issue 34)"
+    )
+
+
+MULTI_UAV = register_variant(Variant("multi-uav", sampler=_not_on_single_uav_shells, observation="paper"))
+if ENV_ID not in registry:
+    register(id=ENV_ID, entry_point="ris_uav_env.multi_uav:RisUavMultiUavEnv", kwargs={"variant": MULTI_UAV.name})
