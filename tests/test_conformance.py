@@ -51,12 +51,20 @@ OBS_RTOL = 2.0**-22
 """Observations are float32: two units in the last place."""
 
 
+NOT_FLOWN = {
+    "RisUavMultiUav-v0": "several UAVs fly their own step (ris_uav_env.multi_uav), with no native vector env or"
+    " functional backend yet (issue 34); tests/test_multi_uav.py flies it and checks that the functional backend"
+    " refuses it",
+}
+"""Ids of ``ris_uav_env`` entry points that the single-UAV shells do not fly, with the reason."""
+
+
 def shell_ids() -> list[str]:
-    """Every registered id whose entry point is a ``ris_uav_env`` shell."""
+    """Every registered id whose entry point is a ``ris_uav_env`` shell (``NOT_FLOWN`` left out)."""
     return sorted(
         env_id
         for env_id, spec in gym.registry.items()
-        if str(spec.entry_point).startswith("ris_uav_env.") and "variant" in spec.kwargs
+        if str(spec.entry_point).startswith("ris_uav_env.") and "variant" in spec.kwargs and env_id not in NOT_FLOWN
     )
 
 

@@ -58,7 +58,7 @@ def test_the_entry_point_is_found_and_an_unknown_id_suggests_it(site: Path, tmp_
     assert refused.returncode == 2
     assert refused.stderr.strip() == (
         "ris-uav bench: error: --env ToyPolar-v1: unknown env id (did you mean 'ToyPolar-v0'?); registered: "
-        "RisUav-v0, RisUavRandom-v0, RisUavMultiUser-v0, RisUavMultiUserRandom-v0, ToyPolar-v0"
+        "RisUav-v0, RisUavRandom-v0, RisUavMultiUser-v0, RisUavMultiUserRandom-v0, RisUavMultiUav-v0, ToyPolar-v0"
     )
     assert not (tmp_path / "b").exists()
 

@@ -27,6 +27,12 @@ from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.phases import draw_flight
 from ris_uav_env.scenario import Scenario
 
+NO_SETTING_YET = {
+    "RisUavMultiUav-v0": "several UAVs: their setting comes with its BCD-SCA and bound (issue 34); the cyclic hover"
+    " heuristic (baselines.multi_uav) is flown by tests/test_multi_uav_heuristic.py",
+}
+"""Registered ids with no pipeline setting yet, with the reason: each must still be refused in one line."""
+
 
 def test_every_registered_id_has_a_setting_with_baselines():
     # Every id that importing the core registers, read in a fresh interpreter: ids that other tests
@@ -37,6 +43,10 @@ def test_every_registered_id_has_a_setting_with_baselines():
     assert set(ids) <= set(registry)
     assert ids
     for env_id in ids:
+        if env_id in NO_SETTING_YET:
+            with pytest.raises(ValueError, match=f"--env {env_id}: no setting registered for it"):
+                setting_of(env_id)
+            continue
         setting = setting_of(env_id)
         methods = setting.baselines({}, {})
         assert {m.name for m in methods} >= set(setting.reference), env_id
