@@ -1,0 +1,91 @@
+"""The cyclic hover heuristic of several UAVs sharing one RIS (``RisUavMultiUav-v0``), flown
+through the env.
+
+The users, sorted by x (then by index), are cut into K contiguous groups of sizes as equal as
+``numpy.array_split`` makes them (where U < K, the empty groups take user k mod U). The groups go
+to the UAVs by the assignment that minimises the total path length sum_k |q0_k - h_k| +
+|h_k - qF_k|, h_k the centroid of UAV k's group (the first in ``itertools.permutations`` order on
+a tie), so that the UAVs do not cut across each other's lanes to reach their groups (K <= 4: at
+most 24 assignments). Each UAV flies the paper's heuristic trajectory HT
+(``baselines.heuristic.hover_trajectory``: straight to a point at v_max, hover, leave just in
+time for qF_k) to the centroid of its group, m, and serves the users of its group in turn, one a
+slot (slot n: the ((n - 1) mod G_k)-th of its G_k users). The RIS link rotates over the UAVs
+with a fixed period: in slot n the RIS is aligned (eq. 12) to the link of UAV (n - 1) mod K.
+
+The plan is flown in closed loop: in every slot each UAV commands the move to its plan's next
+point from where it is, and the env's projections (constraint 1, the separation d_min) act on
+it as on any action, so the flight is the env's and every constraint holds.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from baselines.heuristic import hover_trajectory
+from ris_uav_env.multi_uav import ENV_ID, Fleet, action_size
+
+
+@dataclass(frozen=True)
+class CyclicHover:
+    """The heuristic's plan for a fleet: each UAV's users (indices), hover point (m) and
+    trajectory (N, 2) m."""
+
+    groups: tuple[tuple[int, ...], ...]
+    hover_points: NDArray[np.float64]
+    plans: NDArray[np.float64]
+
+
+def plan(fleet: Fleet) -> CyclicHover:
+    """The groups, hover points and HT trajectories of ``fleet`` (see the module docstring)."""
+    order = np.lexsort((np.arange(fleet.U), fleet.users[:, 0]))
+    cut = [tuple(int(u) for u in group) or (k % fleet.U,) for k, group in enumerate(np.array_split(order, fleet.K))]
+    centroids = np.array([fleet.users[list(group)].mean(axis=0) for group in cut])
+
+    def length(assignment: tuple[int, ...]) -> float:
+        h = centroids[list(assignment)]
+        return float(np.sum(np.hypot(*(h - fleet.q0s).T)) + np.sum(np.hypot(*(fleet.qFs - h).T)))
+
+    best = min(itertools.permutations(range(fleet.K)), key=length)
+    groups = tuple(cut[g] for g in best)
+    hover = centroids[list(best)]
+    plans = np.stack([hover_trajectory(sc, hover[k]) for k, sc in enumerate(fleet.uav_scenarios)])
+    return CyclicHover(groups, hover, plans)
+
+
+def actions(fleet: Fleet, heuristic: CyclicHover, q: NDArray[np.float64], n: int) -> NDArray[np.float32]:
+    """The joint action (``RisUavMultiUav-v0``'s Box) of slot n at the positions q = q[n] (K, 2) m:
+    each UAV's move towards its plan's point of slot n + 1 (units of D, at most one), a score of 1
+    for the user it serves and 0 for the others, and a bid of 1 for UAV (n - 1) mod K, 0 else."""
+    K, U, D = fleet.K, fleet.U, fleet.scenario.D
+    a = np.zeros((K, action_size(U)), dtype=np.float64)
+    target = heuristic.plans[:, min(n, fleet.scenario.N - 1)]
+    move = (target - q) / D
+    a[:, :2] = move / np.maximum(np.hypot(move[:, 0], move[:, 1]), 1.0)[:, None]
+    for k, group in enumerate(heuristic.groups):
+        a[k, 2 + group[(n - 1) % len(group)]] = 1.0
+    a[(n - 1) % K, 2 + U] = 1.0
+    return a.ravel().astype(np.float32)
+
+
+def fly(seed: int, **env_kwargs: Any) -> dict[str, Any]:
+    """Fly the heuristic through ``RisUavMultiUav-v0`` made with ``env_kwargs``, on the draw of
+    ``reset(seed=seed)``; returns the last info (``trajectory``, ``schedule``, ``ris_links``,
+    ``user_rates`` bps/Hz and ``objective``) with each slot's separation status under
+    ``"separations"``."""
+    env = gym.make(ENV_ID, **env_kwargs)
+    core = env.unwrapped
+    heuristic = plan(core.fleet)
+    env.reset(seed=seed)
+    statuses = []
+    n, done = 0, False
+    while not done:
+        n += 1
+        _, _, done, _, info = env.step(actions(core.fleet, heuristic, core.flight.q, n))
+        statuses.append(info["separation"])
+    return {**info, "separations": statuses}
