@@ -33,6 +33,7 @@ Only gymnasium and numpy are imported here; ``parallel_env`` imports PettingZoo 
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -308,10 +309,13 @@ def separate(fleet: Fleet, q: NDArray[np.float64], z: NDArray[np.float64], n: in
       d_min (1 + 2 margin): both are moved apart along the line through them, each by half the
       shortfall (along q_j[n] - q_k[n] where they coincide), and put back into its own reachable
       set (``_reachable``); kept when the result is safe;
-    * ``"fallback"``: otherwise, every UAV takes the first slot of its dash (``dash_plan``).
+    * ``"partial"``: otherwise, the fewest UAVs take the first slot of their dash (``dash_plan``)
+      while the others keep their own moves z: the first safe choice, the subsets of the UAVs in
+      ``itertools.combinations`` order by size (K <= 4: at most 14 checks);
+    * ``"fallback"``: otherwise, every UAV takes the first slot of its dash.
 
     Why the fallback always keeps the separation: the start is safe (``make_fleet`` checks it),
-    and every position the env moves to is safe. A commanded or repaired one is checked. The
+    and every position the env moves to is safe. A commanded, repaired or partial one is checked. The
     fallback from a safe q[n] is slot 1 of the dash plan from q[n], whose remaining slots are the
     dash plan from there, so it is safe again (up to rounding, about 1e-13 m a slot, far inside
     the margin of d_min 1e-9). The dash also keeps constraint (1): it moves at most D, and
@@ -348,7 +352,14 @@ def separate(fleet: Fleet, q: NDArray[np.float64], z: NDArray[np.float64], n: in
             repaired[j] = _reachable(fleet, j, q[j], repaired[j] + push, n, N)
         if safe(repaired):
             return repaired, "repaired"
-    return dash_plan(q, fleet.qFs, D, 1)[1], "fallback"
+    dash = dash_plan(q, fleet.qFs, D, 1)[1]
+    for size in range(1, fleet.K):
+        for dashing in itertools.combinations(range(fleet.K), size):
+            mixed = z.copy()
+            mixed[list(dashing)] = dash[list(dashing)]
+            if safe(mixed):
+                return mixed, "partial"
+    return dash, "fallback"
 
 
 # ------------------------------------------------------------------ actions
@@ -378,7 +389,7 @@ class SlotResult:
         link: the RIS link (UAV, user).
         reward: f(S[n]) - f(S[n-1]) of the objective f, bps/Hz.
         projected: where a UAV's own projection (constraint 1) acted.
-        separation: ``separate``'s status ("commanded", "repaired", "fallback"); "" in slot N.
+        separation: ``separate``'s status ("commanded", "repaired", "partial", "fallback"); "" in slot N.
         positions: q[n], (K, 2) m.
     """
 

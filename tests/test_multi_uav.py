@@ -146,7 +146,7 @@ def test_adversarial_flights_keep_d_min_and_constraint_1(case: str) -> None:
     info, statuses = fly(env, commanding(directions, env.unwrapped.fleet.U))
     check_flight(env.unwrapped.fleet, info["trajectory"])
     # The flights did conflict, and the first slots (far apart) were flown as commanded.
-    assert set(statuses) & {"repaired", "fallback"}, statuses
+    assert set(statuses) & {"repaired", "partial", "fallback"}, statuses
     assert statuses[0] == "commanded"
     np.testing.assert_allclose(info["trajectory"][:, 1] - info["trajectory"][:, 0], 25.0 * directions, rtol=RTOL)
 
