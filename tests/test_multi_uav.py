@@ -176,14 +176,17 @@ def test_the_return_is_the_max_min_rate_and_sum_is_an_option() -> None:
         assert math.isclose(total, f(info["user_rates"]), rel_tol=1e-9, abs_tol=1e-15)
 
 
-def test_the_gymnasium_env_passes_the_env_checkers() -> None:
+def test_the_gymnasium_env_passes_the_env_checkers_and_sb3_trains_it() -> None:
     from gymnasium.utils.env_checker import check_env
 
     check_env(gym.make(ENV_ID, T=60.0).unwrapped, skip_render_check=True)
-    sb3 = pytest.importorskip("stable_baselines3.common.env_checker")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # SB3 advises a symmetric normalised Box; ours is bounded
-        sb3.check_env(gym.make(ENV_ID, K=3, T=60.0).unwrapped, warn=False)
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    sb3_check_env(gym.make(ENV_ID, K=3, T=60.0).unwrapped, warn=False)
+    model = sb3.PPO("MlpPolicy", gym.make(ENV_ID, K=2, T=60.0), n_steps=64, batch_size=32, n_epochs=1, seed=0)
+    model.learn(128)
+    assert model.num_timesteps == 128
 
 
 def test_observations_stay_in_their_boxes_and_seeds_repeat() -> None:
