@@ -50,6 +50,7 @@ nav:
       - RisUav-v0: envs/risuav-v0.md
       - RisUavRandom-v0: envs/risuav-random-v0.md
       - RisUavMultiUser-v0: envs/risuav-multiuser-v0.md
+      - "Several UAVs: RisUavMultiUav-v0": multi-uav.md
       - Vector envs: envs/vector.md
   - Tutorials:
       - Training an agent: tutorials/training.md
