@@ -15,6 +15,7 @@ import pytest
 from ris_uav_env import Scenario
 from ris_uav_env.multi_uav import (
     ENV_ID,
+    MultiUavFlight,
     action_size,
     build,
     dash_safe,
@@ -23,6 +24,7 @@ from ris_uav_env.multi_uav import (
     make_fleet,
     pair_distances,
 )
+from ris_uav_env.objectives import get_objective
 
 RTOL = 1e-9
 """Across code paths: relative."""
@@ -72,6 +74,10 @@ def test_link_rates_equal_eqs_2_to_5_with_the_ris_aligned_to_one_link(K: int, se
         expected, aligned = independent_rates(fleet.scenario, fleet.users, h_tilde, h_rg, q, link)
         np.testing.assert_allclose(rates, expected, rtol=RTOL)
         assert math.isclose(rates[link], aligned, rel_tol=RTOL)
+        # The observation's rates are each link's eq. (13), as if the RIS were aligned to it.
+        flight = MultiUavFlight(fleet, get_objective("maxmin"), h_tilde, h_rg)
+        flight.q = q
+        assert math.isclose(flight.aligned_rates()[link], aligned, rel_tol=RTOL)
         # The other links see the RIS link's phases, not their own: they get less than eq. (13) would give.
         others = [(k, u) for k in range(K) for u in range(fleet.U) if (k, u) != link]
         for k, u in others:
