@@ -129,6 +129,8 @@ nav:
           - "Stage 1, T = 740 s": results/multiuser/stages/T740-stage1.md
           - "Stage 2, T = 740 s": results/multiuser/stages/T740-stage2.md
           - "Record: throughput": results/multiuser/bench/bench.md
+      - Several UAVs:
+          - "Record: the cyclic hover heuristic": results/multi_uav/heuristic.md
       - Moving users:
           - Moving ground users: results/mobility.md
           - "Record: one user, speed sweep": results/mobility/paper/sweep.md
