@@ -1,5 +1,6 @@
 """Several UAVs sharing one RIS: the model of ``RisUavMultiUav-v0`` as array functions over the
-one-UAV core, its single-agent Gymnasium env, and ``parallel_env`` (PettingZoo, optional).
+one-UAV core, and its single-agent Gymnasium env (the PettingZoo env, an optional extra, is
+``ris_uav_env.multi_uav_pettingzoo.parallel_env``).
 
 The setting follows the multi-UAV design of Wu, Zeng and Zhang ("Joint trajectory and
 communication design for multi-UAV enabled wireless networks", IEEE TWC 2018: scheduling,
@@ -28,7 +29,7 @@ trajectory and collision constraints, max-min) on the RIS downlink of Li et al. 
   objective of the rates received so far, so the return telescopes to it (``objectives.py``).
 
 ``interference=True`` (all UAVs on one band, SINR) is not modelled yet and is refused in one line.
-Only gymnasium and numpy are imported here; ``parallel_env`` imports PettingZoo when called.
+Only gymnasium and numpy are imported here; ``multi_uav_pettingzoo`` imports PettingZoo.
 """
 
 from __future__ import annotations
@@ -490,7 +491,7 @@ class MultiUavObservation:
     | 3K+KU+1 .. 3K+KU+2U  | (w_u - c) / L, the users (x, y)                | -    |
     | 3K+KU+2U+1 ..        | S_u / (1 + S_u)                                | -    |
 
-    Agent k's (``parallel_env``), ``Box(4 + U + 2 (K - 1) + 3U,)``: (q_k - c) / L (2), its slack,
+    Agent k's (``multi_uav_pettingzoo.parallel_env``), ``Box(4 + U + 2 (K - 1) + 3U,)``: (q_k - c) / L (2), its slack,
     the time left, r_{k,u} / (1 + r_{k,u}) (U), the other UAVs' (q_j - c) / L in index order
     (2 (K - 1)), the users (2U) and S_u / (1 + S_u) (U).
     """
@@ -693,16 +694,6 @@ def slot_info(result: SlotResult) -> dict[str, Any]:
         "separation": result.separation,
         "min_separation": min_separation(result.positions),
     }
-
-
-def parallel_env(**kwargs: Any) -> Any:
-    """The PettingZoo ``ParallelEnv`` of this setting (``multi_uav_pettingzoo.MultiUavParallelEnv``),
-    made with ``RisUavMultiUav-v0``'s keyword arguments; needs the ``pettingzoo`` extra."""
-    try:
-        from ris_uav_env.multi_uav_pettingzoo import MultiUavParallelEnv
-    except ImportError as exc:
-        raise ImportError(f"parallel_env needs PettingZoo: pip install 'ris-uav-env[pettingzoo]' ({exc})") from None
-    return MultiUavParallelEnv(**kwargs)
 
 
 # ------------------------------------------------------------------ registration

@@ -1,7 +1,7 @@
 """The PettingZoo ``ParallelEnv`` of several UAVs sharing one RIS (``ris_uav_env.multi_uav``).
 
-The one module of the package that imports PettingZoo (the ``pettingzoo`` extra); make it with
-``ris_uav_env.multi_uav.parallel_env(**kwargs)``, whose keyword arguments are
+The one module of the package that imports PettingZoo (the ``pettingzoo`` extra: ``pip install
+"ris-uav-env[pettingzoo]"``); make it with ``parallel_env(**kwargs)``, whose keyword arguments are
 ``RisUavMultiUav-v0``'s. Its step is ``multi_uav.MultiUavFlight``'s, the single-agent env's.
 """
 
@@ -132,3 +132,9 @@ class MultiUavParallelEnv(ParallelEnv[str, NDArray[np.float32], NDArray[np.float
 
     def close(self) -> None:
         """Nothing to release."""
+
+
+def parallel_env(**kwargs: Any) -> MultiUavParallelEnv:
+    """The PettingZoo ``ParallelEnv`` of several UAVs, made with ``RisUavMultiUav-v0``'s keyword
+    arguments (PettingZoo's ``parallel_env()`` factory convention)."""
+    return MultiUavParallelEnv(**kwargs)

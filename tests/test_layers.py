@@ -144,6 +144,7 @@ PACKAGES = ("ris_uav_env", "baselines", "agents")
 EXTRAS = frozenset(
     {"torch", "stable_baselines3", "cvxpy", "clarabel", "scipy", "joblib", "matplotlib", "tqdm", "tensorboard"}
     | {"yaml", "rich", "threadpoolctl", "ray", "jax", "optax", "equinox", "pygame", "moviepy", "PIL", "rliable"}
+    | {"pettingzoo"}
 )
 """The import names of the optional extras' packages (pyproject.toml): what a function-level import may keep lazy."""
 LAZY_MODULES = frozenset(

@@ -278,7 +278,7 @@ def test_the_pettingzoo_env_passes_the_api_and_seed_tests() -> None:
     pytest.importorskip("pettingzoo")
     from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-    from ris_uav_env.multi_uav import parallel_env
+    from ris_uav_env.multi_uav_pettingzoo import parallel_env
 
     for K in (2, 3):
         with warnings.catch_warnings():
@@ -289,7 +289,7 @@ def test_the_pettingzoo_env_passes_the_api_and_seed_tests() -> None:
 
 def test_the_pettingzoo_env_flies_the_single_agent_envs_flight() -> None:
     pytest.importorskip("pettingzoo")
-    from ris_uav_env.multi_uav import parallel_env
+    from ris_uav_env.multi_uav_pettingzoo import parallel_env
 
     par = parallel_env(K=3, T=60.0)
     single = gym.make(ENV_ID, K=3, T=60.0)
