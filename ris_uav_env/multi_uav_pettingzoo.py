@@ -96,23 +96,38 @@ class MultiUavParallelEnv(ParallelEnv[str, NDArray[np.float32], NDArray[np.float
     def step(
         self, actions: dict[str, Any]
     ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, Any]]:
-        """Slot n with every live agent's action; ``ValueError`` (one line) when one is missing."""
+        """Slot n with every live agent's action: ``ValueError`` (one line, naming the agent) for a
+        missing or unknown agent, or an action that is not finite numbers of shape (3 + U,)."""
         flight = self.flight
         if flight is None or not self.agents:
             raise RuntimeError("call reset() before step() (and after the last slot)")
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict of agent -> action, got {type(actions).__name__}")
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"actions: no action for {', '.join(missing)}; every agent acts in every slot")
-        U = self.fleet.U
-        stacked = np.stack([np.asarray(actions[a], dtype=np.float64) for a in self.agents])
-        a, clipped = clip_action(stacked, batch_shape=(len(self.agents),), size=action_size(U))
-        result = flight.step(*decode(a, U))
+        unknown = [str(a) for a in actions if a not in self.agents]
+        if unknown:
+            raise ValueError(
+                f"actions: {', '.join(unknown)} is not a live agent; the agents are {', '.join(self.agents)}"
+            )
+        size = action_size(self.fleet.U)
+        rows, clipped = [], []
+        for agent in self.agents:
+            try:
+                row, hit = clip_action(actions[agent], size=size)
+            except ValueError as exc:
+                raise ValueError(f"actions[{agent!r}]: {exc}") from None
+            rows.append(row)
+            clipped.append(bool(hit))
+        a = np.stack(rows)
+        result = flight.step(*decode(a, self.fleet.U))
         info = slot_info(result)
         done = flight.done
         if done:
             info.update(flight.summary())
         agents = self.agents
-        infos = {agent: {**info, "clipped": bool(clipped is not None and clipped[k])} for k, agent in enumerate(agents)}
+        infos = {agent: {**info, "clipped": clipped[k]} for k, agent in enumerate(agents)}
         obs = dict(zip(agents, self.observer.agent_obs(flight), strict=True))
         rewards = dict.fromkeys(agents, result.reward)
         terminations = dict.fromkeys(agents, done)

@@ -227,6 +227,7 @@ def test_the_suite_covers_every_registered_id_and_part() -> None:
     """The generated settings reach every id, every registered phase model and objective."""
     entries = applicable()
     assert {e for e, _, _ in entries} == set(IDS) >= {"RisUav-v0", "RisUavMultiUserRandom-v0", "ToyPolar-v0", "Ring-v0"}
+    assert set(NOT_FLOWN) <= set(gym.registry), "an id left out of the suite is no longer registered"
     table = factors()
     for name, values in table.items():
         used = {levels[list(table).index(name)] for _, _, levels in entries}

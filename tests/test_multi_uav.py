@@ -309,5 +309,15 @@ def test_the_pettingzoo_env_flies_the_single_agent_envs_flight() -> None:
     with pytest.raises(RuntimeError, match="reset"):
         par.step({})
     par.reset(seed=0)
-    with pytest.raises(ValueError, match="no action for uav_2"):
-        par.step({"uav_0": np.zeros(7), "uav_1": np.zeros(7)})
+    good = {agent: np.zeros(7) for agent in par.agents}
+    for bad, match in (
+        ({"uav_0": np.zeros(7), "uav_1": np.zeros(7)}, "no action for uav_2"),
+        ({**good, "uav_9": np.zeros(7)}, "uav_9 is not a live agent"),
+        ({**good, "uav_1": np.zeros(6)}, r"actions\['uav_1'\]: action must have shape \(7,\)"),
+        ({**good, "uav_2": np.full(7, np.inf)}, r"actions\['uav_2'\]: action must be finite"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            par.step(bad)
+    _, _, _, _, infos = par.step({**good, "uav_1": np.full(7, 3.0)})
+    assert infos["uav_0"]["slot"] == 1  # the refused steps left the flight where it was
+    assert [infos[a]["clipped"] for a in par.possible_agents] == [False, True, False]
