@@ -170,6 +170,33 @@ def test_random_flights_of_the_gymnasium_id_keep_d_min_and_constraint_1(K: int) 
     assert info["schedule"].shape == (80, K) and info["ris_links"].shape == (80, 2)
 
 
+def test_random_fleets_with_random_actions_keep_d_min_and_constraint_1() -> None:
+    """Endpoints drawn in a 300 m square (the fleets make_fleet accepts), flown with random actions
+    biased towards one point, so that the UAVs keep meeting."""
+    rng = np.random.default_rng(7)
+    flown = 0
+    statuses: set[str] = set()
+    while flown < 30:
+        K = int(rng.integers(2, 5))
+        q0s, qFs = rng.uniform(-150.0, 150.0, (2, K, 2))
+        try:
+            env = gym.make(ENV_ID, K=K, q0s=q0s, qFs=qFs, T=40.0, d_min=float(rng.uniform(5.0, 40.0)))
+        except ValueError:
+            continue
+        flown += 1
+        size = action_size(env.unwrapped.fleet.U)
+
+        def policy(q: np.ndarray, n: int, K: int = K, size: int = size) -> np.ndarray:
+            a = rng.uniform(-1.0, 1.0, (K, size))
+            a[:, :2] = 0.5 * a[:, :2] - q / np.maximum(np.linalg.norm(q, axis=1, keepdims=True), 1.0)
+            return a.ravel()
+
+        info, seen = fly(env, policy, seed=flown)
+        check_flight(env.unwrapped.fleet, info["trajectory"])
+        statuses |= set(seen)
+    assert statuses >= {"commanded", "partial", "fallback"}, statuses
+
+
 def test_the_return_is_the_max_min_rate_and_sum_is_an_option() -> None:
     for objective, f in (("maxmin", np.min), ("sum", np.sum)):
         env = gym.make(ENV_ID, T=60.0, objective=objective)
