@@ -87,6 +87,8 @@ def default_endpoints(scenario: Scenario, K: int) -> tuple[NDArray[np.float64], 
     offsets = (np.arange(K) - 0.5 * (K - 1)) * LANE_SPACING
     q0s = np.column_stack([np.full(K, scenario.q_0[0]), scenario.q_0[1] + offsets])
     qFs = np.column_stack([np.full(K, scenario.q_F[0]), scenario.q_F[1] + offsets])
+    q0s.setflags(write=False)
+    qFs.setflags(write=False)
     return q0s, qFs
 
 
