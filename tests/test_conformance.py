@@ -51,12 +51,20 @@ OBS_RTOL = 2.0**-22
 """Observations are float32: two units in the last place."""
 
 
+NOT_FLOWN = {
+    "RisUavMultiUav-v0": "several UAVs fly their own step (ris_uav_env.multi_uav), with no native vector env or"
+    " functional backend yet (issue 34); tests/test_multi_uav.py flies it and checks that the functional backend"
+    " refuses it",
+}
+"""Ids of ``ris_uav_env`` entry points that the single-UAV shells do not fly, with the reason."""
+
+
 def shell_ids() -> list[str]:
-    """Every registered id whose entry point is a ``ris_uav_env`` shell."""
+    """Every registered id whose entry point is a ``ris_uav_env`` shell (``NOT_FLOWN`` left out)."""
     return sorted(
         env_id
         for env_id, spec in gym.registry.items()
-        if str(spec.entry_point).startswith("ris_uav_env.") and "variant" in spec.kwargs
+        if str(spec.entry_point).startswith("ris_uav_env.") and "variant" in spec.kwargs and env_id not in NOT_FLOWN
     )
 
 
@@ -219,6 +227,7 @@ def test_the_suite_covers_every_registered_id_and_part() -> None:
     """The generated settings reach every id, every registered phase model and objective."""
     entries = applicable()
     assert {e for e, _, _ in entries} == set(IDS) >= {"RisUav-v0", "RisUavMultiUserRandom-v0", "ToyPolar-v0", "Ring-v0"}
+    assert set(NOT_FLOWN) <= set(gym.registry), "an id left out of the suite is no longer registered"
     table = factors()
     for name, values in table.items():
         used = {levels[list(table).index(name)] for _, _, levels in entries}
