@@ -91,6 +91,19 @@ class PhaseModel(ABC):
         """The per-flight state, drawn from ``rng`` right after ``channel``; None by default."""
         return None
 
+    state_option: str | None = None
+    """The key of the functional backend's reset options that installs the per-flight state
+    (``ris_uav_env.functional``); None where there is no state."""
+
+    def functional_state(self, draw: Any, channel: Any, given: Any) -> Any:
+        """The per-flight state under the functional backend: ``given`` (the ``state_option``'s
+        value, or None) or drawn by ``draw``, the backend's sampler of one flight (its
+        ``uniform(shape, low, high)``, ``cn(shape)`` CN(0, 1), ``real`` / ``complex`` casts, array
+        namespace ``xp``, link axes ``links`` ((), or (U,) with several users), ``M``, ``N_max``,
+        ``link_scenario`` and ``per_link(f, channel, values)``). The same laws as ``draw``, not
+        the same numbers. None by default."""
+        return None
+
     def stack(self, states: list[Any]) -> Any:
         """The states of K flights as one batch state (stacked along a leading axis)."""
         return None if states[0] is None else np.stack(states)
@@ -187,6 +200,15 @@ class RandomPhases(PhaseModel):
     name = "random"
     needs_state = True
     state_per_user = False  # one unconfigured RIS, whoever is served
+
+    state_option = "theta"
+
+    def functional_state(self, draw: Any, channel: Any, given: Any) -> Any:
+        # ``draw_random_phases``: theta_i ~ U[0, 2 pi), one vector for the flight (the RIS's own,
+        # whoever is served: ``state_per_user``).
+        if given is not None:
+            return draw.real(given)
+        return draw.uniform((draw.M,), 0.0, 2 * np.pi)
 
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> NDArray[np.float64]:
         return draw_random_phases(scenario.M, rng)
@@ -540,6 +562,26 @@ class EstimatedCsiPhases(PhaseModel):
         self.slotwise = refresh == "slot"
         self.name = f"csi {_short(self.csi_error)}" + (" per slot" if self.slotwise else "")
 
+    state_option = "csi_errors"
+
+    def functional_state(self, draw: Any, channel: Any, given: Any) -> Any:
+        # ``draw_estimation_error``: e_tilde ~ CN(0, eps), e_RG ~ CN(0, eps sigma^2 I) with sigma
+        # ``nlos_amplitude`` (per link), once per flight or, under "slot", once per slot.
+        if given is not None:
+            errors = draw.complex(given)
+        else:
+            xp, links, M = draw.xp, draw.links, draw.M
+            sigma = xp.asarray(nlos_amplitude(draw.link_scenario))
+            ones = xp.ones((*links, 1), dtype=sigma.dtype)
+            scale = np.sqrt(self.csi_error) * xp.concatenate([ones, xp.broadcast_to(sigma[..., None], (*links, M))], -1)
+            if self.slotwise:
+                errors = draw.cn((*links, draw.N_max, M + 1)) * scale[..., None, :]
+            else:
+                errors = draw.cn((*links, M + 1)) * scale
+        if not self.slotwise:
+            return errors
+        return draw.per_link(self.slot_estimates, channel, errors)
+
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
         if not self.slotwise:
             return draw_estimation_error(scenario, self.csi_error, rng)
@@ -654,6 +696,11 @@ class EstimatedDiscretePhases(PhaseModel):
         self.estimate = EstimatedCsiPhases(csi_error)
         self.name = f"{self.discrete.name} on {self.estimate.name}"
 
+    state_option = "csi_errors"
+
+    def functional_state(self, draw: Any, channel: Any, given: Any) -> Any:
+        return self.estimate.functional_state(draw, channel, given)  # the estimate's, one per flight
+
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
         return self.estimate.draw(scenario, rng, channel)
 
@@ -710,6 +757,13 @@ class PracticalPhases(PhaseModel):
 
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
         return None if self.estimate is None else self.estimate.draw(scenario, rng, channel)
+
+    @property
+    def state_option(self) -> str | None:  # type: ignore[override]
+        return None if self.estimate is None else self.estimate.state_option
+
+    def functional_state(self, draw: Any, channel: Any, given: Any) -> Any:
+        return None if self.estimate is None else self.estimate.functional_state(draw, channel, given)
 
     def require_state(self, scenario: Scenario, state: Any) -> Any:
         return state if self.estimate is None else self.estimate.require_state(scenario, state)

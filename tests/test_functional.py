@@ -142,7 +142,7 @@ def test_float64_flight_follows_numpy(setting: str, x64: Any) -> None:
     assert worst <= 1e-5
 
 
-BOUNDED = {name for name, (_, kwargs) in SETTINGS.items() if make(SETTINGS[name][0], **kwargs)[0].bounded}
+BOUNDED = {name for name, (env_id, kwargs) in SETTINGS.items() if make(env_id, **kwargs)[0].base.a_max is not None}
 """The settings with an acceleration bound a_max: float64 only (``FunctionalRisUav.step``)."""
 
 
