@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env._xp import sqrt
+from ris_uav_env._xp import namespace, sqrt
 
 ACCELERATION_TOLERANCE = 1e-9
 """Slack allowed on the acceleration bound for floating-point rounding, m/s (per slot)."""
@@ -167,6 +167,21 @@ def slot_energy(power: Callable[[Any], Any], d_x: Any, d_y: Any, delta_t: float)
     # and the single and vector envs round alike (no overflow at these distances).
     s = d_x * d_x + d_y * d_y
     return power((math.sqrt(s) if type(s) is float else sqrt(s)) / delta_t) * delta_t
+
+
+def flown_energy(
+    power: Callable[[Any], Any], x_n: Any, y_n: Any, x_next: Any, y_next: Any, last: Any, q_F: Any, delta_t: float
+) -> Any:
+    """E[n] of slot n flown from q[n] = (x_n, y_n) to q[n+1] = (x_next, y_next), m: slot N flies
+    to qF (this module's convention, q[N+1] = qF), where ``last`` (a bool, or arrays of flights
+    that each have their own N). The one endpoint of every shell's step."""
+    x_F, y_F = q_F
+    if type(last) is bool:
+        x_to, y_to = (x_F, y_F) if last else (x_next, y_next)
+    else:
+        xp = namespace(last)
+        x_to, y_to = xp.where(last, x_F, x_next), xp.where(last, y_F, y_next)
+    return slot_energy(power, x_to - x_n, y_to - y_n, delta_t)
 
 
 def slot_velocities(q: ArrayLike, q_F: ArrayLike, delta_t: float) -> NDArray[np.float64]:

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ris_uav_env.channel import Channel
-from ris_uav_env.energy import slot_energy
+from ris_uav_env.energy import flown_energy
 from ris_uav_env.flight import check_options, transition
 from ris_uav_env.mobility import MovingUsers, check_motion, check_path, split_motion
 from ris_uav_env.objectives import Objective, receive
@@ -288,8 +288,7 @@ class RisUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         )
         rate = float(r)
         # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (energy.py's convention).
-        x_to, y_to = sc.q_F if last else (x, y)
-        energy = slot_energy(self._power, x_to - x_n, y_to - y_n, self._delta_t)
+        energy = flown_energy(self._power, x_n, y_n, x, y, last, sc.q_F, self._delta_t)
         E_before = self._E
         self._E = E_before + energy
         info: dict[str, Any] = {

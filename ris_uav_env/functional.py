@@ -54,7 +54,7 @@ from gymnasium.experimental.functional import FuncEnv
 from ris_uav_env import functional_parts as fp
 from ris_uav_env._xp import is_jax
 from ris_uav_env.channel import ChannelBatch, draw_channel
-from ris_uav_env.energy import slot_energy
+from ris_uav_env.energy import flown_energy
 from ris_uav_env.flight import transition
 from ris_uav_env.functional_parts import Ranges
 from ris_uav_env.mobility import check_motion, split_motion
@@ -387,11 +387,8 @@ class FunctionalRisUav:
             link_sc, snr, x_n, y_n, n, instance.N, a_x, a_y, self.acceleration.previous(state)
         )
         # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (``energy``'s convention).
-        x_F, y_F = self.base.q_F
-        x_to = jnp.where(last, x_F, x)
-        y_to = jnp.where(last, y_F, y)
-        delta_t = self.base.delta_t
-        energy = slot_energy(self.base.rotary_wing.array_power, x_to - x_n, y_to - y_n, delta_t)
+        base = self.base
+        energy = flown_energy(base.rotary_wing.array_power, x_n, y_n, x, y, last, base.q_F, base.delta_t)
         E = state.E + energy
         # The objective turns the served rate into the reward (``objectives.received``).
         S, reward = received(self.objective, state.S, r, served, instance.N, (state.E, E, instance.T))

@@ -24,7 +24,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from ris_uav_env.energy import slot_energy
+from ris_uav_env.energy import flown_energy
 from ris_uav_env.env import check_render_mode
 from ris_uav_env.flight import ResetPlan, Slot, advance, transition
 from ris_uav_env.mobility import MovingUsers, check_motion, check_path, split_motion
@@ -341,13 +341,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         violated = slot.accel_violated
         # E[n] = P(V[n]) delta_t (eq. 12 of Zeng et al. 2019, ``energy``): slot n flies to q[n+1],
         # slot N to qF (energy.py's convention).
-        x_F, y_F = sc.q_F
-        if type(slot.last) is bool:
-            x_to, y_to = (x_F, y_F) if slot.last else (slot.x, slot.y)
-        else:
-            x_to = np.where(slot.last, x_F, slot.x)
-            y_to = np.where(slot.last, y_F, slot.y)
-        energy = slot_energy(self._power, x_to - x_n, y_to - y_n, sc.delta_t)
+        energy = flown_energy(self._power, x_n, y_n, slot.x, slot.y, slot.last, sc.q_F, sc.delta_t)
         if self._lockstep:
             terminated = np.full(K, slot.last)
             if not slot.last:

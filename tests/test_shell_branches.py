@@ -33,7 +33,7 @@ ALLOWED: dict[tuple[str, str, str], tuple[int, str]] = {
     ("ris_uav_env/env.py", "reset", "path is not None"): (1, OPTIONS),
     ("ris_uav_env/env.py", "step", "n == 0"): (1, API),
     ("ris_uav_env/env.py", "step", "n > N"): (1, API),
-    ("ris_uav_env/env.py", "step", "last"): (3, LAST),
+    ("ris_uav_env/env.py", "step", "last"): (2, LAST),
     ("ris_uav_env/env.py", "user_path", "self._n == 0"): (1, API),
     ("ris_uav_env/env.py", "render", "not render_ready(self.render_mode, self._n > 0)"): (1, API),
     # vector.py
@@ -55,8 +55,6 @@ ALLOWED: dict[tuple[str, str, str], tuple[int, str]] = {
     ("ris_uav_env/vector.py", "step", "not self._started"): (1, API),
     ("ris_uav_env/vector.py", "step", "self._pending.any()"): (1, API),
     ("ris_uav_env/vector.py", "step", "self._lockstep"): (2, BATCH),
-    ("ris_uav_env/vector.py", "step", "type(slot.last) is bool"): (1, BATCH),
-    ("ris_uav_env/vector.py", "step", "slot.last"): (1, LAST),
     ("ris_uav_env/vector.py", "step", "not slot.last"): (1, LAST),
     ("ris_uav_env/vector.py", "step", "active is not self._all"): (2, API),
     ("ris_uav_env/vector.py", "step", "clipped is None"): (2, API),
