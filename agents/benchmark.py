@@ -45,7 +45,6 @@ from agents.policy import load_policy, read_model
 from baselines.benchmark import (
     AGGREGATE_NAMES,
     QUICK_TASKS,
-    RATE,
     TASKS,
     aggregate,
     baseline_values,
@@ -321,7 +320,8 @@ def _score_runs(task: Any, record: dict[str, Any], entry: dict[str, Any], models
 
 def _check_recipe(recipe: str, tasks: list[Any]) -> None:
     """Refuse, before any work, a task the recipe cannot train on: no entry for its env id in
-    the yml (SB3); an objective other than R-bar, or no functional env of its setting (JAX)."""
+    the yml (SB3); no functional env of its setting (JAX, which selects its run on the setting's
+    objective: ``rollout.Flight.score``)."""
     backend, algo = RECIPES[recipe]
     for task in tasks:
         if backend == "sb3":
@@ -329,11 +329,6 @@ def _check_recipe(recipe: str, tasks: list[Any]) -> None:
             continue
         from ris_uav_env import functional
 
-        if task.objective != RATE:
-            # ``agents.jax_ppo`` scores its run by R-bar on validation draws, which this objective is not.
-            raise ValueError(
-                f"--recipe {recipe}: agents.jax_ppo trains for R-bar; task {task.name} scores {task.objective}"
-            )
         try:
             functional.make(task.env_id, **dict(task.env_kwargs))
         except (ValueError, TypeError) as exc:

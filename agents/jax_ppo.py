@@ -767,8 +767,8 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
         },
     )
     print(
-        f"trained {config.steps} steps in {wall:.1f} s (compilation included); R-bar on {len(seeds)} validation "
-        f"draws {np.mean(rates):.4f} bps/Hz; model: {out / MODEL_FILE}"
+        f"trained {config.steps} steps in {wall:.1f} s (compilation included); objective on {len(seeds)} "
+        f"validation draws {np.mean(rates):.4f}; model: {out / MODEL_FILE}"
     )
     return 0
 
@@ -776,10 +776,11 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
 def validation_rates(
     policy: Policy | NumpyPolicy, env_id: str, env_kwargs: dict[str, Any], seeds: list[int]
 ) -> list[float]:
-    """R-bar (bps/Hz) of ``policy`` on each draw ``env.reset(seed=s)`` of the NumPy env ``env_id``."""
+    """The objective of ``policy`` (R-bar in bps/Hz, or the setting's: ``rollout.Flight.score``) on
+    each draw ``env.reset(seed=s)`` of the NumPy env ``env_id``."""
     rates = []
     for seed in seeds:
         env = gym.make(env_id, **env_kwargs)
-        rates.append(float(fly(policy, env, seed).info["average_rate"]))
+        rates.append(float(fly(policy, env, seed).score))
         env.close()
     return rates

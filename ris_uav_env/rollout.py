@@ -41,6 +41,12 @@ class Flight:
     policy_seconds: float
     seconds: float
 
+    @property
+    def score(self) -> Any:
+        """What the setting's objective made of the flight: ``info["objective"]`` where it reports
+        one (the users' min or sum of R-bar_k, bps/Hz; EE, bit/Hz/J), else R-bar (eq. 8, bps/Hz)."""
+        return self.info["objective"] if "objective" in self.info else self.info["average_rate"]
+
 
 def fly(
     policy: Any, env: Any, seed: int | None = None, options: dict[str, Any] | None = None, deterministic: bool = True

@@ -4,18 +4,22 @@ of the baselines and of a policy being the same, and the ``--quick`` run (resume
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 from unittest import mock
 
+import gymnasium as gym
 import numpy as np
 import pytest
+from tutorials import load_tutorial_settings
 
 from agents import benchmark as command
 from agents.cli import main
 from baselines import benchmark
 from baselines.benchmark import TASKS
 from ris_uav_env.records import provenance
+from ris_uav_env.rollout import fly
 from ris_uav_env.seeds import TEST, VALIDATION
 
 ISSUE_TASKS = {
@@ -305,10 +309,33 @@ def test_quick_recipe_run_resumes_adds_an_entry_and_refuses_a_used_folder(
     assert "P(sb3-ppo > one)" in (out / command.TABLE).read_text()
 
 
-def test_a_jax_recipe_is_refused_where_agents_jax_ppo_cannot_score_it(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["benchmark", "--quick", "--recipe", "jax-ppo"]) == 2  # multiuser-T200 is a quick task
-    err = capsys.readouterr().err
-    assert "trains for R-bar; task multiuser-T200" in err and len(err.strip().splitlines()) == 1
+def test_a_jax_recipe_is_refused_on_a_task_with_no_functional_env() -> None:
+    """A task whose setting has a NumPy-only part (the tutorial's ``Ring-v0``) is refused before any
+    work, in one line naming it; every registered task has a functional env."""
+    load_tutorial_settings()
+    ring = replace(TASKS["paper-T100"], name="ring", env_id="Ring-v0", env_kwargs={"T": 100.0})
+    with pytest.raises(ValueError, match="task ring has no functional env") as caught:
+        command._check_recipe("jax-ppo", [ring])
+    assert "\n" not in str(caught.value)
+    command._check_recipe("jax-ppo", list(TASKS.values()))
+
+
+def test_agents_jax_ppo_selects_its_run_on_the_settings_objective() -> None:
+    """Several users: a run is scored by the users' min rate (``info["objective"]``), which their
+    flights report instead of R-bar (a KeyError before)."""
+    from agents import jax_ppo
+
+    env_kwargs = {"T": 60.0}
+    size = gym.make("RisUavMultiUser-v0", **env_kwargs).action_space.shape[0]
+
+    class Hover:
+        def predict(self, obs: Any, **_: Any) -> tuple[Any, None]:
+            return np.zeros(size, dtype=np.float32), None
+
+    scores = jax_ppo.validation_rates(Hover(), "RisUavMultiUser-v0", env_kwargs, [5, 6])
+    for seed, score in zip([5, 6], scores, strict=True):
+        flight = fly(Hover(), gym.make("RisUavMultiUser-v0", **env_kwargs), seed)
+        assert score == pytest.approx(flight.info["objective"], rel=1e-12)
 
 
 @pytest.mark.slow
