@@ -30,6 +30,16 @@ loses much of it (PPO fine-tuned on 1-bit phases drifted metres and kept 0.96 of
 while the expert, which lands exactly on its point and stays, keeps the rate of the
 continuous design flown with 1-bit phases. The clone is ``ppo-RisUav-v0-bits1.zip``.
 
+**"practical hover"** (``RisUav-v0`` with ``phase_mode="practical"``, the practical RIS of
+``ris_uav_env.practical``): the hover-point expert with one hover point per draw, the best of one slot's
+rate under the practical phases (``baselines.practical.best_hover_point``, a 2-D grid: with the amplitude
+beta(theta) it need not lie on [w_G, w_R]). Flown from q0 it is the matched SCA's "practical hover" start.
+The point depends on the whole channel, of which the observation carries |h_tilde| and the mean |h_RG,i|
+only, so the clone learns the best point given those (``results/practical/`` has how near that comes). The
+rollouts fly the env with the ideal RIS's phases (eq. 12): DAgger uses no reward, and the phase model
+changes only the rewards (the observations and the channel draws are the same, a test checks it), while a
+practical step costs milliseconds. The clone's metadata names the practical env.
+
 **"track"** (moving users: ``RisUav-v0``, ``RisUavRandom-v0`` or ``RisUavMultiUser-v0`` with
 ``user_speed``): the same DAgger with the options of "hover", on ``baselines.mobility.track`` made
 a feedback law (``TrackExpert``): in slot n, wherever the UAV is, full speed towards the best hover
@@ -68,6 +78,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -287,12 +298,44 @@ class TrackExpert:
         return np.concatenate([move, scores], axis=1)
 
 
+class PracticalHoverExpert(HoverExpert):
+    """``HoverExpert`` with one hover point per flight: where one slot's SNR under the practical phases of
+    ``model`` (a ``phases.PracticalPhases`` with perfect CSI) is largest (``baselines.practical.best_hover_point``)."""
+
+    def __init__(self, num_envs: int, q_F: tuple[float, float], D: float, model: Any) -> None:
+        super().__init__(num_envs, q_F, D, most=1)
+        self.model = model
+
+    def bind(self, i: int, scenario: Any, channel: Any) -> None:
+        from baselines.practical import best_hover_point
+        from ris_uav_env.phases import slot_snr
+
+        point = best_hover_point(scenario, channel, self.model)
+        self.points[i, 0] = point
+        self.rates[i, 0] = np.log2(1.0 + float(slot_snr(scenario, channel, point[0], point[1], self.model)))  # eq. (6)
+        self.valid[i, 0] = True
+
+
+@dataclass(frozen=True)
+class PracticalHoverExperts:
+    """``collect``'s expert type of the "practical hover" family: ``of(vec)`` is the
+    ``PracticalHoverExpert`` of ``model`` for every flight of ``vec``."""
+
+    model: Any
+
+    def of(self, vec: Any) -> PracticalHoverExpert:
+        expert = PracticalHoverExpert(vec.num_envs, vec.scenarios.q_F, vec.scenarios.D, self.model)
+        for i in range(vec.num_envs):
+            expert.bind(i, *vec.flight(i))
+        return expert
+
+
 def collect(
     vec: Any, act: Any, steps: int, rng: np.random.Generator, noise: float, expert_type: Any = HoverExpert
 ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
     """Roll out ``act(obs, expert_actions)`` plus Gaussian noise for ``steps`` vector steps;
     return the visited observations and the labels of ``expert_type`` (``HoverExpert``,
-    ``TrackExpert``) there."""
+    ``TrackExpert``, ``PracticalHoverExperts``: its ``of(vec)``) there."""
     # The labelled draws are training draws (ris_uav_env.seeds), disjoint from validation and test.
     first = int(rng.integers(TRAINING.start, TRAINING.stop - vec.num_envs + 1))
     check_training_seeds(first, vec.num_envs)
@@ -327,10 +370,16 @@ def _start_run(args: argparse.Namespace) -> tuple[np.random.Generator, float]:
 
 
 def _run_hover(
-    args: argparse.Namespace, env_id: str, env_kwargs: dict[str, Any], expert_type: Any = HoverExpert
+    args: argparse.Namespace,
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    expert_type: Any = HoverExpert,
+    rollout_kwargs: dict[str, Any] | None = None,
 ) -> int:
-    """DAgger on the hover-point expert (``HoverExpert``, or ``TrackExpert`` among moving users)
-    of the setting's vector env."""
+    """DAgger on the hover-point expert (``HoverExpert``, ``TrackExpert`` among moving users, or
+    ``PracticalHoverExperts``) of the setting's vector env; the rollouts fly it with
+    ``rollout_kwargs`` where given (the same observations and draws, cheaper rewards), and the
+    clone records ``env_kwargs``."""
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
@@ -352,7 +401,8 @@ def _run_hover(
         check_from_model(args.from_model, env_id)
     rng, start = _start_run(args)
     spec = gym.spec(env_id)
-    vec = load_env_creator(spec.vector_entry_point)(num_envs=args.n_envs, **spec.kwargs, **env_kwargs)
+    rollout = env_kwargs if rollout_kwargs is None else rollout_kwargs
+    vec = load_env_creator(spec.vector_entry_point)(num_envs=args.n_envs, **spec.kwargs, **rollout)
 
     # The normalisation statistics come from the cloning data and stay frozen (training=False);
     # the env itself is used only by the PPO fine-tuning.
@@ -417,8 +467,9 @@ def _run_hover(
     command = getattr(args, "command_line", None)
     record = {
         **provenance(command),
-        "expert": expert_type.__name__,
+        "expert": getattr(expert_type, "__name__", None) or type(expert_type).__name__,
         "env_kwargs": env_kwargs,
+        **({} if rollout_kwargs is None else {"rollout_env_kwargs": rollout_kwargs}),
         "seed": args.seed,
         "rounds": history,
         "args": {k: str(v) for k, v in vars(args).items()},
@@ -785,9 +836,23 @@ def _hover_family(expert_type: Any) -> Callable[..., int]:
     return run
 
 
+def _run_practical_hover(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, Any]) -> int:
+    """DAgger on ``PracticalHoverExperts``, the rollouts flown with the ideal RIS's phases."""
+    from ris_uav_env.phases import PHASE_ARGUMENTS, PracticalPhases, make_phase_model
+
+    if env_kwargs.get("csi_error"):
+        raise ValueError("--env-kwargs csi_error: the practical hover expert designs on the true channel (perfect CSI)")
+    phase = {k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS}
+    model = make_phase_model("practical", **phase)
+    assert isinstance(model, PracticalPhases)
+    rollout = {k: v for k, v in env_kwargs.items() if k != "phase_mode" and k not in PHASE_ARGUMENTS}
+    return _run_hover(args, setting.env_id, env_kwargs, PracticalHoverExperts(model), rollout)
+
+
 for _family in (
     Family("expert", "hover", _hover_options, _hover_family(HoverExpert)),
     Family("expert", "track", _hover_options, _hover_family(TrackExpert)),
+    Family("expert", "practical hover", _hover_options, _run_practical_hover),
     Family("expert", "designs", _designs_options, _run_designs),
 ):
     register_family(_family)

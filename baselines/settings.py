@@ -397,6 +397,7 @@ for _setting in (
         # The phase-dependent amplitude (``phases.PracticalPhases``), alone, on a b-bit RIS or on
         # the estimate: its own designs (the ideal-model SCA flown on it, the matched SCA).
         parts={"phase": ("practical", "practical+bits", "practical+csi", "practical+bits+csi")},
+        expert="practical hover",
         compare="practical",
         plots=("R-bar against beta_min and alpha: SCA ideal model, SCA matched, HT (baselines.practical_sweep)",),
     ),

@@ -1,3 +1,5 @@
+import json
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -172,3 +174,59 @@ def test_expert_on_the_paper_geometry_hovers_still_on_its_point_with_1_bit_phase
         hovering = np.flatnonzero(np.linalg.norm(q - points[i], axis=1) <= 1e-6)  # float rounding only
         assert hovering.size > sc.N - 50 and np.all(np.diff(hovering) == 1)  # one still hover, most of the flight
         np.testing.assert_allclose(q, hover_trajectory(sc, points[i]), atol=1e-4)  # float32 actions in transit
+
+
+def test_practical_setting_clones_the_practical_hover_expert():
+    from baselines.settings import family_of, setting_of
+
+    assert family_of(setting_of("RisUav-v0", {"phase_mode": "practical"}), "expert") == "practical hover"
+    assert family_of(setting_of("RisUav-v0", {"beta_min": 0.5}), "expert") == "practical hover"
+
+
+def test_practical_hover_expert_flies_the_matched_scas_practical_hover_start():
+    # Flown from q0, the expert is q0 -> best practical hover point -> qF at v_max, the matched
+    # SCA's "practical hover" start; its rollouts fly the ideal RIS's phases, whose observations
+    # and channels are the practical env's.
+    from agents.imitation import PracticalHoverExperts
+    from baselines.heuristic import hover_trajectory
+    from baselines.practical import best_hover_point
+    from ris_uav_env.phases import make_phase_model
+    from ris_uav_env.vector import RisUavVectorEnv
+
+    model = make_phase_model("practical")
+    ideal, practical = RisUavVectorEnv(num_envs=2, T=60.0), RisUavVectorEnv(num_envs=2, T=60.0, phase_mode="practical")
+    obs, _ = ideal.reset(seed=3)
+    obs_p, _ = practical.reset(seed=3)
+    expert = PracticalHoverExperts(model).of(ideal)
+    sc = ideal.scenario
+    for i in range(2):
+        scenario, channel = practical.flight(i)
+        np.testing.assert_allclose(expert.points[i, 0], best_hover_point(scenario, channel, model), rtol=1e-12)
+    for _ in range(sc.N):
+        np.testing.assert_allclose(obs, obs_p, rtol=1e-12, atol=0)
+        action = expert.act(ideal)
+        obs, _, terminated, _, info = ideal.step(action)
+        obs_p, *_ = practical.step(action)
+    assert terminated.all()
+    for i in range(2):
+        start = hover_trajectory(sc, expert.points[i, 0])  # practical.starts' "practical hover"
+        np.testing.assert_allclose(info["trajectory"][i], start, atol=1e-4)  # float32 actions in transit
+
+
+def test_practical_hover_expert_refuses_an_estimated_channel(tmp_path, capsys):
+    args = ["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_mode=practical", "csi_error=0.1"]
+    assert main([*args, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "csi_error" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_imitate_cli_clones_for_the_practical_ris(tmp_path):
+    out = tmp_path / "run"
+    args = ["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_mode=practical", "--out", str(out)]
+    assert main([*args, "--rounds", "2", "--steps", "30", "--n-envs", "3", "--epochs", "1", "--net", "16", "16"]) == 0
+    policy = load_policy(out / "model.zip")
+    assert policy.metadata["env_kwargs"] == {"phase_mode": "practical"} and policy.metadata["trained_by"] == "dagger"
+    record = json.loads((out / "run.json").read_text())
+    assert record["expert"] == "PracticalHoverExperts" and record["rollout_env_kwargs"] == {}
