@@ -34,11 +34,15 @@ continuous design flown with 1-bit phases. The clone is ``ppo-RisUav-v0-bits1.zi
 ``ris_uav_env.practical``): the hover-point expert with one hover point per draw, the best of one slot's
 rate under the practical phases (``baselines.practical.best_hover_point``, a 2-D grid: with the amplitude
 beta(theta) it need not lie on [w_G, w_R]). Flown from q0 it is the matched SCA's "practical hover" start.
-The point depends on the whole channel, of which the observation carries |h_tilde| and the mean |h_RG,i|
-only, so the clone learns the best point given those (``results/practical/`` has how near that comes). The
-rollouts fly the env with the ideal RIS's phases (eq. 12): DAgger uses no reward, and the phase model
-changes only the rewards (the observations and the channel draws are the same, a test checks it), while a
-practical step costs milliseconds. The clone's metadata names the practical env.
+The point depends on the whole channel (the phases of h_RG's NLoS part move the practical rate's peaks by
+metres), of which the observation carries |h_tilde| and the mean |h_RG,i| only (c_A, c_B), so no policy of
+the observation can aim at it. ``--expected-draws K`` gives the expert the target that one can: the hover
+point of largest *expected* rate given (c_A, c_B) (``ExpectedHoverTable``: one slot's practical rate at a
+grid of candidate points on K training draws, averaged with Gaussian weights of bandwidth ``--bandwidth``
+in (c_A, c_B)), a function of the observation learnt from training draws' rates. The rollouts fly the env
+with the ideal RIS's phases (eq. 12): DAgger uses no reward, and the phase model changes only the rewards
+(the observations and the channel draws are the same, a test checks it), while a practical step costs
+milliseconds. The clone's metadata names the practical env.
 
 **"track"** (moving users: ``RisUav-v0``, ``RisUavRandom-v0`` or ``RisUavMultiUser-v0`` with
 ``user_speed``): the same DAgger with the options of "hover", on ``baselines.mobility.track`` made
@@ -298,33 +302,90 @@ class TrackExpert:
         return np.concatenate([move, scores], axis=1)
 
 
+EXPECTED_STEP = (2.0, 1.0)
+"""Spacing (x, y) of ``ExpectedHoverTable``'s candidate hover points, m."""
+EXPECTED_MARGIN = (20.0, 10.0)
+"""How far (x, y) the candidates reach beyond the box of w_G and w_R, m."""
+
+
+class ExpectedHoverTable:
+    """The hover point of largest expected practical rate given the observation's channel features.
+
+    ``rates`` (K, P) holds one slot's rate (bps/Hz, eq. 6, under ``model``'s phases) at the P candidate
+    ``points`` (a grid of ``EXPECTED_STEP`` over the box of w_G and w_R widened by ``EXPECTED_MARGIN``,
+    where every draw's best practical hover point lies, ``baselines.practical.best_hover_point``) on K
+    draws whose features (c_A, c_B) of the observation (``observation.channel_features``) are ``features``
+    (K, 2). ``target(f)`` is the candidate whose rate, averaged over the draws with Gaussian weights
+    ``exp(-|f - f_k|^2 / (2 h^2))`` (Nadaraya-Watson), is largest: a function of the observation alone.
+    """
+
+    def __init__(self, scenario: Any, model: Any, seeds: list[int], bandwidth: float) -> None:
+        from ris_uav_env.phases import draw_flight, slot_snr
+
+        corners = np.array([scenario.w_G, scenario.w_R], dtype=float)
+        lo, hi = corners.min(axis=0) - EXPECTED_MARGIN, corners.max(axis=0) + EXPECTED_MARGIN
+        axes = [np.arange(lo[j], hi[j] + EXPECTED_STEP[j] / 2, EXPECTED_STEP[j]) for j in (0, 1)]
+        self.points = np.stack([g.ravel() for g in np.meshgrid(*axes)], axis=1)
+        self.rates = np.empty((len(seeds), len(self.points)))
+        self.features = np.empty((len(seeds), 2))
+        for k, seed in enumerate(seeds):
+            channel, _ = draw_flight(scenario, seed)
+            snr = slot_snr(scenario, channel, self.points[:, 0], self.points[:, 1], model)
+            self.rates[k] = np.log2(1.0 + snr)  # eq. (6)
+            self.features[k] = features_of(scenario, channel)
+        self.bandwidth = bandwidth
+
+    def expected(self, features: NDArray) -> NDArray[np.float64]:
+        """The kernel-weighted mean rate (P,) of every candidate at the features (2,)."""
+        weights = np.exp(-0.5 * np.sum((self.features - features) ** 2, axis=1) / self.bandwidth**2)
+        return weights @ self.rates / max(weights.sum(), np.finfo(float).tiny)
+
+    def target(self, features: NDArray) -> NDArray[np.float64]:
+        """The candidate point (2,), m, of largest expected rate at the features (2,)."""
+        return self.points[int(np.argmax(self.expected(features)))]
+
+
+def features_of(scenario: Any, channel: Any) -> NDArray[np.float64]:
+    """(c_A, c_B) of the observation (entries 4-5) of a flight on ``channel``."""
+    from ris_uav_env.observation import channel_features
+
+    return np.array(channel_features(scenario, channel.h_tilde, channel.h_rg), dtype=float)
+
+
 class PracticalHoverExpert(HoverExpert):
     """``HoverExpert`` with one hover point per flight: where one slot's SNR under the practical phases of
-    ``model`` (a ``phases.PracticalPhases`` with perfect CSI) is largest (``baselines.practical.best_hover_point``)."""
+    ``model`` (a ``phases.PracticalPhases`` with perfect CSI) is largest (``baselines.practical.best_hover_point``),
+    or, with a ``table``, the point of largest expected rate given the observation (``ExpectedHoverTable``)."""
 
-    def __init__(self, num_envs: int, q_F: tuple[float, float], D: float, model: Any) -> None:
+    def __init__(
+        self, num_envs: int, q_F: tuple[float, float], D: float, model: Any, table: ExpectedHoverTable | None = None
+    ) -> None:
         super().__init__(num_envs, q_F, D, most=1)
         self.model = model
+        self.table = table
 
     def bind(self, i: int, scenario: Any, channel: Any) -> None:
         from baselines.practical import best_hover_point
-        from ris_uav_env.phases import slot_snr
 
-        point = best_hover_point(scenario, channel, self.model)
-        self.points[i, 0] = point
-        self.rates[i, 0] = np.log2(1.0 + float(slot_snr(scenario, channel, point[0], point[1], self.model)))  # eq. (6)
+        if self.table is None:
+            self.points[i, 0] = best_hover_point(scenario, channel, self.model)
+        else:
+            self.points[i, 0] = self.table.target(features_of(scenario, channel))
+        # One point per flight: its rate only has to be positive for ``target``'s choice.
+        self.rates[i, 0] = 1.0
         self.valid[i, 0] = True
 
 
 @dataclass(frozen=True)
 class PracticalHoverExperts:
     """``collect``'s expert type of the "practical hover" family: ``of(vec)`` is the
-    ``PracticalHoverExpert`` of ``model`` for every flight of ``vec``."""
+    ``PracticalHoverExpert`` of ``model`` (and ``table``) for every flight of ``vec``."""
 
     model: Any
+    table: ExpectedHoverTable | None = None
 
     def of(self, vec: Any) -> PracticalHoverExpert:
-        expert = PracticalHoverExpert(vec.num_envs, vec.scenarios.q_F, vec.scenarios.D, self.model)
+        expert = PracticalHoverExpert(vec.num_envs, vec.scenarios.q_F, vec.scenarios.D, self.model, self.table)
         for i in range(vec.num_envs):
             expert.bind(i, *vec.flight(i))
         return expert
@@ -836,23 +897,47 @@ def _hover_family(expert_type: Any) -> Callable[..., int]:
     return run
 
 
+def _practical_hover_options(parser: argparse.ArgumentParser) -> None:
+    """The options of the "practical hover" family: those of "hover" and the expected-rate target's."""
+    _hover_options(parser)
+    parser.add_argument(
+        "--expected-draws",
+        type=int,
+        default=0,
+        help="training draws (seeds 0 ..) of the expected-rate target given the observation; 0: each draw's "
+        "best practical hover point (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--bandwidth", type=float, default=0.05, help="kernel bandwidth in (c_A, c_B) (default: %(default)s)"
+    )
+
+
 def _run_practical_hover(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, Any]) -> int:
     """DAgger on ``PracticalHoverExperts``, the rollouts flown with the ideal RIS's phases."""
     from ris_uav_env.phases import PHASE_ARGUMENTS, PracticalPhases, make_phase_model
 
     if env_kwargs.get("csi_error"):
         raise ValueError("--env-kwargs csi_error: the practical hover expert designs on the true channel (perfect CSI)")
+    if args.expected_draws < 0:
+        raise ValueError(f"--expected-draws {args.expected_draws}: expected >= 0")
+    if not (np.isfinite(args.bandwidth) and args.bandwidth > 0):
+        raise ValueError(f"--bandwidth {args.bandwidth}: expected a finite value > 0")
     phase = {k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS}
     model = make_phase_model("practical", **phase)
     assert isinstance(model, PracticalPhases)
     rollout = {k: v for k, v in env_kwargs.items() if k != "phase_mode" and k not in PHASE_ARGUMENTS}
-    return _run_hover(args, setting.env_id, env_kwargs, PracticalHoverExperts(model), rollout)
+    table = None
+    if args.expected_draws > 0:
+        check_training_seeds(0, args.expected_draws)
+        scenario = gym.make(setting.env_id, **env_kwargs).unwrapped.scenario
+        table = ExpectedHoverTable(scenario, model, list(range(args.expected_draws)), args.bandwidth)
+    return _run_hover(args, setting.env_id, env_kwargs, PracticalHoverExperts(model, table), rollout)
 
 
 for _family in (
     Family("expert", "hover", _hover_options, _hover_family(HoverExpert)),
     Family("expert", "track", _hover_options, _hover_family(TrackExpert)),
-    Family("expert", "practical hover", _hover_options, _run_practical_hover),
+    Family("expert", "practical hover", _practical_hover_options, _run_practical_hover),
     Family("expert", "designs", _designs_options, _run_designs),
 ):
     register_family(_family)

@@ -16,6 +16,7 @@ Run from the repository root, e.g.::
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -65,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     methods = [*practical.methods({"phase_mode": "practical"}, {}), *policies]
     seeds = scored_seeds(args.seed_range, args.draws)
-    began = time.perf_counter()
+    began, load_start = time.perf_counter(), os.getloadavg()
     draws = []
     for seed in seeds:
         channel, _ = draw_flight(scenario, seed)
@@ -91,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         "T": args.T,
         "models": dict(zip(args.name, args.model, strict=True)),
         "wall_s": time.perf_counter() - began,
+        "load_average": {"start": list(load_start), "end": list(os.getloadavg())},
         "summary": summary,
         "per_draw": draws,
     }
@@ -107,6 +109,9 @@ def main(argv: list[str] | None = None) -> int:
             "# Policies on the practical RIS against its baselines",
             "",
             *provenance_markdown(record),
+            f"Load average (1, 5, 15 min) at the start {' '.join(f'{v:.2f}' for v in load_start)},"
+            f" at the end {' '.join(f'{v:.2f}' for v in record['load_average']['end'])};"
+            f" wall time {record['wall_s']:.0f} s",
             "",
             f"{len(seeds)} {args.seed_range} draws (seeds {seeds[0]}..{seeds[-1]}), T = {args.T:g} s, beta_min = 0.2,"
             " phi = 0.43 pi, alpha = 1.6; every method flown with the practical phases. R-bar in bps/Hz.",
