@@ -225,8 +225,49 @@ def test_practical_hover_expert_refuses_an_estimated_channel(tmp_path, capsys):
 def test_imitate_cli_clones_for_the_practical_ris(tmp_path):
     out = tmp_path / "run"
     args = ["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_mode=practical", "--out", str(out)]
-    assert main([*args, "--rounds", "2", "--steps", "30", "--n-envs", "3", "--epochs", "1", "--net", "16", "16"]) == 0
+    tiny = ["--rounds", "2", "--steps", "30", "--n-envs", "3", "--epochs", "1", "--net", "16", "16"]
+    assert main([*args, *tiny, "--expected-draws", "2"]) == 0
     policy = load_policy(out / "model.zip")
     assert policy.metadata["env_kwargs"] == {"phase_mode": "practical"} and policy.metadata["trained_by"] == "dagger"
     record = json.loads((out / "run.json").read_text())
     assert record["expert"] == "PracticalHoverExperts" and record["rollout_env_kwargs"] == {}
+
+
+def test_expected_hover_table_aims_at_the_largest_kernel_weighted_mean_rate():
+    from agents.imitation import ExpectedHoverTable, PracticalHoverExpert, features_of
+    from ris_uav_env import Scenario, draw_flight
+    from ris_uav_env.phases import make_phase_model, slot_snr
+
+    sc, model = Scenario(), make_phase_model("practical")
+    table = ExpectedHoverTable(sc, model, [0, 1, 2], bandwidth=0.05)
+    for k in range(3):
+        channel, _ = draw_flight(sc, k)
+        np.testing.assert_allclose(table.features[k], features_of(sc, channel), rtol=1e-12)
+        j = [0, len(table.points) // 2, len(table.points) - 1]
+        snr = slot_snr(sc, channel, table.points[j, 0], table.points[j, 1], model)
+        np.testing.assert_allclose(table.rates[k, j], np.log2(1 + snr), rtol=1e-12)
+    f = table.features.mean(axis=0)
+    w = np.exp(-0.5 * np.sum((table.features - f) ** 2, axis=1) / 0.05**2)
+    mean = (w[:, None] * table.rates).sum(axis=0) / w.sum()
+    np.testing.assert_allclose(table.expected(f), mean, rtol=1e-12)
+    np.testing.assert_array_equal(table.target(f), table.points[np.argmax(mean)])
+    # A bandwidth far below the draws' spacing in (c_A, c_B): each draw's own best candidate.
+    table.bandwidth = 1e-6
+    expert = PracticalHoverExpert(3, sc.q_F, sc.D, model, table)
+    for k in range(3):
+        expert.bind(k, sc, draw_flight(sc, k)[0])
+        np.testing.assert_array_equal(expert.points[k, 0], table.points[np.argmax(table.rates[k])])
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "message"),
+    [("--expected-draws", "-1", "--expected-draws -1"), ("--bandwidth", "0", "--bandwidth 0")],
+)
+def test_practical_hover_refuses_bad_table_options(tmp_path, flag, value, message, capsys):
+    args = ["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_mode=practical", flag, value]
+    assert main([*args, "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert main(["imitate", "--env", "RisUav-v0", "--out", str(tmp_path / "run"), flag, "1"]) == 2
+    assert "does not apply" in capsys.readouterr().err
+    assert not (tmp_path / "run").exists()
