@@ -110,9 +110,14 @@ nav:
           - "Record: R-bar against beta_min and alpha": results/practical/practical.md
           - "Record: optimality at M = 90": results/practical/optimality.md
           - "Record: cost of a step": results/practical/bench/bench.md
+          - "Record: hover points a policy can aim at": results/practical/expected-hover/expected_hover.md
+          - "Record: DAgger, best point per draw": results/practical/clone-s0/README.md
+          - "Record: DAgger, expected-rate point": results/practical/clone-expected-s0/README.md
+          - "Record: the clones, validation draws": results/practical/clone-validation/agents.md
+          - "Record: the chosen clone, test draws": results/practical/clone-test/agents.md
           - "Record: PPO fine-tune, training": results/practical/agent-train/README.md
-          - "Record: policies, validation draws": results/practical/agents-validation/agents.md
-          - "Record: the chosen policy, test draws": results/practical/agents-test/agents.md
+          - "Record: PPO fine-tune, validation draws": results/practical/agents-validation/agents.md
+          - "Record: PPO fine-tune, test draws": results/practical/agents-test/agents.md
       - Several users:
           - RisUavMultiUser-v0 results: results/multi-user.md
           - "Record: baselines": results/multiuser/baselines.md
