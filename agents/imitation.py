@@ -105,7 +105,9 @@ from baselines.settings import (
     setting_of,
 )
 from ris_uav_env import plugins
+from ris_uav_env.observation import channel_features
 from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs
+from ris_uav_env.phases import PHASE_ARGUMENTS, PracticalPhases, draw_flight, make_phase_model, slot_snr
 from ris_uav_env.records import check_writable, fresh_run_dir, provenance, write_json
 from ris_uav_env.seeds import TRAINING, check_training_seeds
 from ris_uav_env.vector import RisUavVectorEnv
@@ -320,8 +322,6 @@ class ExpectedHoverTable:
     """
 
     def __init__(self, scenario: Any, model: Any, seeds: list[int], bandwidth: float) -> None:
-        from ris_uav_env.phases import draw_flight, slot_snr
-
         corners = np.array([scenario.w_G, scenario.w_R], dtype=float)
         lo, hi = corners.min(axis=0) - EXPECTED_MARGIN, corners.max(axis=0) + EXPECTED_MARGIN
         axes = [np.arange(lo[j], hi[j] + EXPECTED_STEP[j] / 2, EXPECTED_STEP[j]) for j in (0, 1)]
@@ -347,8 +347,6 @@ class ExpectedHoverTable:
 
 def features_of(scenario: Any, channel: Any) -> NDArray[np.float64]:
     """(c_A, c_B) of the observation (entries 4-5) of a flight on ``channel``."""
-    from ris_uav_env.observation import channel_features
-
     return np.array(channel_features(scenario, channel.h_tilde, channel.h_rg), dtype=float)
 
 
@@ -914,8 +912,6 @@ def _practical_hover_options(parser: argparse.ArgumentParser) -> None:
 
 def _run_practical_hover(args: argparse.Namespace, setting: Any, env_kwargs: dict[str, Any]) -> int:
     """DAgger on ``PracticalHoverExperts``, the rollouts flown with the ideal RIS's phases."""
-    from ris_uav_env.phases import PHASE_ARGUMENTS, PracticalPhases, make_phase_model
-
     if env_kwargs.get("csi_error"):
         raise ValueError("--env-kwargs csi_error: the practical hover expert designs on the true channel (perfect CSI)")
     if args.expected_draws < 0:

@@ -156,6 +156,7 @@ LAZY_MODULES = frozenset(
         "baselines.energy.scores",
         "baselines.mobility",
         "baselines.multiuser",
+        "baselines.practical",
         "baselines.sca",
         "ris_uav_env.functional",
     }
