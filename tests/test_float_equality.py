@@ -65,6 +65,7 @@ ALLOWED = {
     "test_compare.py::test_compare_serves_the_random_instances_and_the_random_multiuser_layouts": "two layouts differ",
     "test_flight_core.py::test_multiuser_vector_env_with_a_phase_model_equals_the_single_envs": "served user, done",
     "test_imitation.py::test_defaults_are_the_shipped_generalists_training_arguments": "command-line arguments",
+    "test_imitation.py::test_imitate_cli_clones_for_the_practical_ris": "kwargs given, the expert's name",
     "test_inputs.py::test_random_variant_refuses_the_fields_it_draws": "fields given as literals",
     "test_jax_ppo.py::test_the_run_folder_holds_a_policy_that_flies_the_numpy_env": "kwargs and timesteps given",
     "test_mobility_agent.py::test_imitate_track_then_evaluate_at_speed_zero": "kwargs given",
