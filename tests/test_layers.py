@@ -157,6 +157,7 @@ LAZY_MODULES = frozenset(
         "baselines.energy.scores",
         "baselines.mobility",
         "baselines.multiuser",
+        "baselines.practical",
         "baselines.sca",
         "ris_uav_env.functional",
     }
