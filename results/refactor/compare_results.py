@@ -469,7 +469,7 @@ def _summary(fields: dict[str, dict[str, Any]]) -> str:
 
 
 def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, Any]:
-    if before is not None and "before" in entry:
+    if before is not None and "before" in entry and not SAME_COMMAND:
         before = extract_before(entry["before"], tmp / f"before-{entry['before']}")
     """One subset: the new command, against the committed record and the old revision."""
     record = ROOT / entry["record"]
@@ -497,6 +497,7 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
         old_draws = flags[1] == "test" and _first_seed(committed) == _draw_start(committed)
     new_dir = tmp / "new" / entry["record"].replace("/", "_")
     new_dir.mkdir(parents=True)
+    generic = list(new)
     new = _outputs(new, new_dir, entry["record"])
     result["new"] = shlex.join(["ris-uav", *new])
     result["new_s"] = _run(["-m", "agents.cli", *new], ROOT, new_dir / "log.txt")
@@ -506,6 +507,18 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
         return result
     old_dir = tmp / "old" / entry["record"].replace("/", "_")
     old_dir.mkdir(parents=True)
+    if SAME_COMMAND:
+        # The revision runs the same generic command: a refactor of the code below it must leave
+        # every number as it was.
+        same = _outputs(generic, old_dir, entry["record"])
+        result["old"] = shlex.join(same)
+        try:
+            result["old_s"] = _run(["-m", "agents.cli", *same], before, old_dir / "log.txt")
+        except RuntimeError as exc:
+            result["vs_before_error"] = str(exc)
+            return result
+        result["vs_before"] = compare_numbers(entry["kind"](_load(old_dir / Path(record).name)), ours)
+        return result
     stem = ["--out", str(old_dir / Path(record).stem)]  # the old energy evaluation's --out is a stem
     old_args = [
         "ris-uav",
@@ -533,6 +546,9 @@ def rerun(entry: dict[str, Any], before: Path | None, tmp: Path) -> dict[str, An
     result["vs_before"] = compare_numbers(entry["kind"](_load(found[0])), ours)
     return result
 
+
+SAME_COMMAND = False
+"""Whether ``--before`` runs the same generic command (``--same-command``) rather than the old one."""
 
 SHIFTED = (
     "import sys; import ris_uav_env.seeds as s; "
@@ -708,8 +724,15 @@ def main() -> int:
     parser.add_argument(
         "--merge", type=Path, nargs="+", default=None, help="join the records of runs on parts of SUBSETS into OUT"
     )
+    parser.add_argument(
+        "--same-command",
+        action="store_true",
+        help="--before runs the same generic command as the new code (a refactor below the commands)",
+    )
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
+    global SAME_COMMAND
+    SAME_COMMAND = args.same_command
     sys.path.insert(0, str(ROOT))
     from ris_uav_env.records import provenance, write_json, write_text
 
@@ -751,7 +774,7 @@ def main() -> int:
                 result = rerun(entry, before, tmp)
             except RuntimeError as exc:  # a failed rerun is a row of the table, not the end of the others
                 result = {"record": entry["record"], "new": "", "skipped": f"failed: {exc}"}
-            result["before"] = entry.get("before", args.before)
+            result["before"] = args.before if SAME_COMMAND else entry.get("before", args.before)
             report["reruns"].append(result)
             if args.out is not None:  # every record as it is done: a long run keeps what it did
                 write_json(args.out / "compare_results.json", {**report, "mapping": []})
