@@ -191,6 +191,23 @@ TASKS: dict[str, Task] = {
             EE,
             "energy efficiency, a_max = 5 m/s^2, T = 740 s",
         ),
+        *(
+            Task(
+                name,
+                "RisUav-v0",
+                {"phase_mode": "practical", **extra},
+                "rate",
+                ("SCA, matched",),
+                ("HT",),
+                20,
+                RATE,
+                f"practical RIS (phase-dependent amplitude, {label}), T = 740 s",
+            )
+            for name, extra, label in (
+                ("practical", {}, "beta_min = 0.2, phi = 0.43 pi, alpha = 1.6"),
+                ("practical-beta0.5", {"beta_min": 0.5}, "beta_min = 0.5"),
+            )
+        ),
         Task(
             "moving-one",
             "RisUavRandom-v0",

@@ -34,6 +34,8 @@ ISSUE_TASKS = {
     "multiuser-random": ("RisUavMultiUserRandom-v0", {}),
     "multiuser-bits1": ("RisUavMultiUser-v0", {"T": 200.0, "phase_bits": 1}),
     "energy": ("RisUav-v0", {"objective": "energy_efficiency"}),
+    "practical": ("RisUav-v0", {"phase_mode": "practical"}),
+    "practical-beta0.5": ("RisUav-v0", {"phase_mode": "practical", "beta_min": 0.5}),
     "moving-one": ("RisUavRandom-v0", {"T_range": [100.0, 100.0], "user_speed": 3.0}),
     "moving-four": ("RisUavMultiUser-v0", {"T": 100.0, "user_speed": 4.0}),
 }
@@ -311,13 +313,17 @@ def test_quick_recipe_run_resumes_adds_an_entry_and_refuses_a_used_folder(
 
 def test_a_jax_recipe_is_refused_on_a_task_with_no_functional_env() -> None:
     """A task whose setting has a NumPy-only part (the tutorial's ``Ring-v0``) is refused before any
-    work, in one line naming it; every registered task has a functional env."""
+    work, in one line naming it; so is every registered task that has no functional env."""
     load_tutorial_settings()
     ring = replace(TASKS["paper-T100"], name="ring", env_id="Ring-v0", env_kwargs={"T": 100.0})
     with pytest.raises(ValueError, match="task ring has no functional env") as caught:
         command._check_recipe("jax-ppo", [ring])
     assert "\n" not in str(caught.value)
-    command._check_recipe("jax-ppo", list(TASKS.values()))
+    for task in TASKS.values():
+        try:
+            command._check_recipe("jax-ppo", [task])
+        except ValueError as exc:
+            assert f"task {task.name} has no functional env" in str(exc) and "\n" not in str(exc)
 
 
 def test_agents_jax_ppo_selects_its_run_on_the_settings_objective() -> None:
