@@ -41,6 +41,7 @@ from ris_uav_env.bench import (
     bench_vector,
     clock,
     cprofile_flight,
+    cpu,
     profile_hot_path,
     since,
     steps_rate,
@@ -230,6 +231,7 @@ def _markdown(report: dict[str, Any]) -> str:
         "",
         *provenance_markdown(report),
         "",
+        f"CPU: {report['cpu']['model']}; SIMD flags: {', '.join(report['cpu']['simd']) or 'none read'}  ",
         f"Load average (1/5/15 min) before: {report['load_before']}, after: {report['load_after']}  ",
         f"Scenario: T = {report['settings']['T']:g} s; best of {report['settings']['repeats']} interleaved "
         "repetitions; steps/s from wall-clock time (CPU-time figures in bench.json).",
@@ -397,6 +399,7 @@ def run(args: argparse.Namespace) -> int:
     claim_outputs([args.out / f"{stem}{end}" for end in (".json", ".md", "_profile.txt")], args.overwrite)
     report: dict[str, Any] = {
         **provenance(getattr(args, "command_line", None)),
+        "cpu": cpu(),
         "settings": settings,
         "load_before": [round(v, 2) for v in os.getloadavg()],
     }

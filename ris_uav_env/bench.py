@@ -24,6 +24,7 @@ import itertools
 import pstats
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -39,6 +40,23 @@ from ris_uav_env.vector import RisUavVectorEnv
 ACTION_BANK = 16
 
 Timing = dict[str, float]
+
+
+SIMD_FLAGS = ("sse4_2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512bw", "avx512vl", "avx512_vnni", "amx_tile")
+"""The CPU flags that pick NumPy's, OpenBLAS's and XLA's kernels: what a speed figure depends on."""
+
+
+def cpu() -> dict[str, Any]:
+    """The CPU a measurement ran on: its model name and which of ``SIMD_FLAGS`` it has (from
+    ``/proc/cpuinfo``; empty where the system has none)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return {"model": None, "simd": []}
+    fields = dict(line.split(":", 1) for line in text.splitlines() if ":" in line)
+    fields = {key.strip(): value.strip() for key, value in fields.items()}
+    flags = set(fields.get("flags", "").split())
+    return {"model": fields.get("model name"), "simd": [f for f in SIMD_FLAGS if f in flags]}
 
 
 def clock() -> tuple[float, float]:
