@@ -16,8 +16,10 @@ from numpy.typing import NDArray
 
 from ris_uav_env._xp import may_hold, ops
 from ris_uav_env.channel import Channel, check_channel_snr, distances, draw_channel, rate
+from ris_uav_env.energy import flown_energy
 from ris_uav_env.instances import InstanceSampler
 from ris_uav_env.motion import bounded_move, move
+from ris_uav_env.objectives import credited
 from ris_uav_env.phases import PhaseModel, SnrFunction
 from ris_uav_env.registry import unknown_keys
 from ris_uav_env.scenario import Scenario
@@ -68,6 +70,72 @@ def transition(
     last = n == N
     x_next, y_next, projected, violated = advance(scenario, x, y, n, N, a_x, a_y, previous, last)
     return r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated
+
+
+class Flown(NamedTuple):
+    """What ``fly_slot`` returns: slot n served and flown (the fields of ``Slot``), and what it
+    changed.
+
+    Attributes:
+        energy: E[n], J (``energy.flown_energy``).
+        E: the propulsion energy after the slot, J.
+        S: what each user has received after it, bps/Hz (None where nothing reads it).
+        reward: the objective's reward of the slot.
+    """
+
+    rate: Any
+    snr: Any
+    d_UG: Any
+    d_UR: Any
+    x: Any
+    y: Any
+    projected: Any
+    last: Any
+    accel_violated: Any
+    energy: Any
+    E: Any
+    S: Any
+    reward: Any
+
+
+def fly_slot(
+    link: Any,
+    snr: SnrFunction,
+    x: Any,
+    y: Any,
+    n: Any,
+    N: Any,
+    a_x: Any,
+    a_y: Any,
+    previous: Any,
+    power: Any,
+    objective: Any,
+    S: Any,
+    served: Any,
+    E: Any,
+    T: Any,
+    active: Any = None,
+) -> Flown:
+    """Slot n of K flights, the step of the vector env and of the functional backend (NumPy or
+    JAX arrays): ``transition`` (serve at q[n], then move), E[n] of the move (``energy.flown_energy``,
+    with ``power`` the rotary wing's array power), and the objective's reward with what the users
+    have received (``objectives.credited``, pure: ``S`` is not changed; ``E`` J before the slot,
+    ``T`` s). Where ``active`` is False (a flight the vector env resets in this step) the flight
+    stays, earns nothing and spends nothing; None: every flight steps."""
+    r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated = transition(
+        link, snr, x, y, n, N, a_x, a_y, previous
+    )
+    energy = flown_energy(power, x, y, x_next, y_next, last, link.q_F, link.delta_t)
+    if active is not None:
+        xp = ops(x)
+        r, energy = xp.where(active, r, 0.0), xp.where(active, energy, 0.0)
+        x_next, y_next = xp.where(active, x_next, x), xp.where(active, y_next, y)
+        projected, violated = projected & active, violated & active
+    E_next = E + energy
+    S_next, reward = credited(objective, S, r, served, N, (E, E_next, T))
+    if active is not None:
+        reward = ops(x).where(active, reward, 0.0)
+    return Flown(r, gamma, d_UG, d_UR, x_next, y_next, projected, last, violated, energy, E_next, S_next, reward)
 
 
 def advance(

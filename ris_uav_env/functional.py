@@ -54,11 +54,9 @@ from gymnasium.experimental.functional import FuncEnv
 from ris_uav_env import functional_parts as fp
 from ris_uav_env._xp import is_jax
 from ris_uav_env.channel import ChannelBatch, draw_channel
-from ris_uav_env.energy import flown_energy
-from ris_uav_env.flight import transition
+from ris_uav_env.flight import fly_slot
 from ris_uav_env.functional_parts import Ranges
 from ris_uav_env.mobility import check_motion, split_motion
-from ris_uav_env.objectives import received
 from ris_uav_env.plugins import check_env_id
 from ris_uav_env.registry import require_backend
 from ris_uav_env.scenario import Scenario
@@ -383,15 +381,14 @@ class FunctionalRisUav:
         served = population.served_index(served)
         link_sc, snr = self.users.served(self, sc, params, state, served)
         x_n, y_n, n = state.x, state.y, state.n
-        r, gamma, d_UG, d_UR, x, y, projected, last, violated = transition(
-            link_sc, snr, x_n, y_n, n, instance.N, a_x, a_y, self.acceleration.previous(state)
-        )
-        # E[n] = P(V[n]) delta_t: slot n flies to q[n+1], slot N to qF (``energy``'s convention).
         base = self.base
-        energy = flown_energy(base.rotary_wing.array_power, x_n, y_n, x, y, last, base.q_F, base.delta_t)
-        E = state.E + energy
-        # The objective turns the served rate into the reward (``objectives.received``).
-        S, reward = received(self.objective, state.S, r, served, instance.N, (state.E, E, instance.T))
+        # Slot n served and flown (``flight.fly_slot``, the NumPy vector env's step too): E[n] and
+        # the objective's reward.
+        flown = fly_slot(
+            *(link_sc, snr, x_n, y_n, n, instance.N, a_x, a_y, self.acceleration.previous(state)),
+            *(base.rotary_wing.array_power, self.objective, state.S, served, state.E, instance.T),
+        )
+        x, y, last, reward = flown.x, flown.y, flown.last, flown.reward
         moved = ~last
         next_state = state._replace(
             x=x,
@@ -399,9 +396,9 @@ class FunctionalRisUav:
             n=n + 1,
             dx=jnp.where(moved, x - x_n, 0.0),
             dy=jnp.where(moved, y - y_n, 0.0),
-            E=E,
-            total_rate=state.total_rate + r,
-            S=S,
+            E=flown.E,
+            total_rate=state.total_rate + flown.rate,
+            S=flown.S,
             reward=reward,
         )
         n_next = jnp.minimum(n + 1, instance.N)
@@ -409,18 +406,18 @@ class FunctionalRisUav:
         next_state = next_state._replace(constant=self._next_constant(state.constant, seen))
         obs = self._observe(sc, next_state, seen)
         info = {
-            "rate": r,
-            "snr": gamma,
-            "d_UG": d_UG,
-            "d_UR": d_UR,
+            "rate": flown.rate,
+            "snr": flown.snr,
+            "d_UG": flown.d_UG,
+            "d_UR": flown.d_UR,
             "slot": n,
-            "projected": projected,
+            "projected": flown.projected,
             "clipped": clipped,
-            "energy": energy,
+            "energy": flown.energy,
             "non_finite_action": non_finite,
         }
         population.annotate(info, served)
-        self.acceleration.annotate(info, violated)
+        self.acceleration.annotate(info, flown.accel_violated)
         self.users.annotate(info, state, n, instance.N)
         return obs, next_state, reward, last, info
 

@@ -119,12 +119,11 @@ def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: A
     ``energy = (E[n-1], E[n], T)`` is the propulsion energy before and after this slot (J) and
     the flight time (s), which a ``per_joule`` objective reads: its reward is EE[n] - EE[n-1]
     (``score``)."""
-    if S is None:
-        return r
     per_joule = energy if objective.per_joule else None
-    if type(served) is not int:
-        S_next, reward = received(objective, S, r, served, N, per_joule)
-        S[...] = S_next
+    if S is None or type(served) is not int:
+        S_next, reward = credited(objective, S, r, served, N, energy)
+        if S is not None:
+            S[...] = S_next
         return reward
     if per_joule is None:
         # One flight (the single env's step): f of the list, by ``list_value`` where there is one.
@@ -135,6 +134,14 @@ def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: A
     before = objective.score(S, energy[0], energy[2])
     S[served] += r / N
     return r if objective.per_slot else objective.score(S, energy[1], energy[2]) - before
+
+
+def credited(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any) -> tuple[Any, Any]:
+    """``received`` with the slot's energy ``(E[n-1], E[n], T)`` (J, J, s), which only a ``per_joule``
+    objective reads; ``(None, r)`` where ``S`` is None (nothing reads what the users received)."""
+    if S is None:
+        return None, r
+    return received(objective, S, r, served, N, energy if objective.per_joule else None)
 
 
 def received(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any = None) -> tuple[Any, Any]:

@@ -399,6 +399,12 @@ class OneUserBatch:
         """The users whom the objective credits: the one user of every flight."""
         return self._first_user
 
+    def keep(self, S: Any) -> None:
+        """What the users have received after a step (``flight.fly_slot``'s), kept in place: the
+        observation reads the same array (several users)."""
+        if self.S is not None:
+            self.S[...] = S
+
     def record(self, n: int, served: Any) -> None:
         return None
 

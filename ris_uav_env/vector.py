@@ -24,11 +24,10 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from ris_uav_env.energy import flown_energy
 from ris_uav_env.env import check_render_mode
-from ris_uav_env.flight import ResetPlan, Slot, advance, transition
+from ris_uav_env.flight import ResetPlan, advance, fly_slot
 from ris_uav_env.mobility import MovingUsers, check_motion, check_path, split_motion
-from ris_uav_env.objectives import Objective, receive
+from ris_uav_env.objectives import Objective
 from ris_uav_env.parts import acceleration, batch_population
 from ris_uav_env.phases import PhaseModel
 from ris_uav_env.rendering import top_view
@@ -335,68 +334,53 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         link, snr_of = self._serve(sc, served, n)
         x_n, y_n = self._x, self._y
         previous = self._accel.previous(self._dx, self._dy, self._lockstep and n == 1)
-        slot = Slot(*transition(link, snr_of, x_n, y_n, n, sc.N, a_x, a_y, previous))
-        reward = rate = slot.rate
-        projected = slot.projected
-        violated = slot.accel_violated
-        # E[n] = P(V[n]) delta_t (eq. 12 of Zeng et al. 2019, ``energy``): slot n flies to q[n+1],
-        # slot N to qF (energy.py's convention).
-        energy = flown_energy(self._power, x_n, y_n, slot.x, slot.y, slot.last, sc.q_F, sc.delta_t)
+        # Slot n served and flown (``flight.fly_slot``, the functional backend's step too): E[n] of
+        # eq. (12) of Zeng et al. 2019 and the objective's reward. A flight reset by this step
+        # stays at q0 and earns nothing.
+        flown = fly_slot(
+            *(link, snr_of, x_n, y_n, n, sc.N, a_x, a_y, previous, self._power, self.objective),
+            *(population.S, population.credited(served), self._E, sc.T, None if active is self._all else active),
+        )
+        population.keep(flown.S)
+        reward, rate, energy = flown.reward, flown.rate, flown.energy
+        self._x, self._y = flown.x, flown.y
         if self._lockstep:
-            terminated = np.full(K, slot.last)
-            if not slot.last:
-                self._path[n, :, 0] = slot.x
-                self._path[n, :, 1] = slot.y
+            terminated = np.full(K, flown.last)
+            if not flown.last:
+                self._path[n, :, 0] = flown.x
+                self._path[n, :, 1] = flown.y
             population.record(n, served)
             self._n = n + 1
             k: Any = sc.N - n
             slots = np.full(K, n)
-            self._x, self._y = slot.x, slot.y
         else:
-            terminated = slot.last
-            if active is not self._all:
-                # The flights reset by this step stay at q0 and earn nothing.
-                terminated = terminated & active
-                reward = rate = np.where(active, reward, 0.0)
-                energy = np.where(active, energy, 0.0)
-                projected = projected & active
-                violated = violated & active
-                clipped = None if clipped is None else clipped & active
-                self._x = np.where(active, slot.x, self._x)
-                self._y = np.where(active, slot.y, self._y)
-            else:
-                self._x, self._y = slot.x, slot.y
+            terminated = flown.last & active
+            clipped = None if clipped is None else clipped & active
             moving = ~terminated & active
             rows = np.flatnonzero(moving)
-            self._path[n[rows], rows, 0] = slot.x[rows]
-            self._path[n[rows], rows, 1] = slot.y[rows]
+            self._path[n[rows], rows, 0] = flown.x[rows]
+            self._path[n[rows], rows, 1] = flown.y[rows]
             self._n = n + moving
             k = np.where(terminated, 0, sc.N - self._n + 1)
             slots = n
         self._return += rate
-        E_before = self._E
-        self._E = E_before + energy
+        self._E = flown.E
         self._accel.track(self, ~terminated & active, x_n, y_n)
         self._last_rate = rate
-        # The objective turns the served rates into rewards (``objectives.receive``).
-        credited = population.credited(served)
-        reward = receive(self.objective, population.S, rate, credited, sc.N, (E_before, self._E, sc.T))
-        if active is not self._all:
-            reward = np.where(active, reward, 0.0)
         population.observe_slots(self._n, self._write_constants)
         self._users.bind(sc, self._n, population.S, self._write_constants)
         obs = self._obs(k)
         values = {
             "rate": rate,
-            "snr": slot.snr,
-            "d_UG": slot.d_UG,
-            "d_UR": slot.d_UR,
+            "snr": flown.snr,
+            "d_UG": flown.d_UG,
+            "d_UR": flown.d_UR,
             "slot": slots,
-            "projected": projected,
+            "projected": flown.projected,
             "clipped": self._none if clipped is None else clipped,
             "energy": energy,
         }
-        self._accel.annotate(values, violated)
+        self._accel.annotate(values, flown.accel_violated)
         population.annotate(values, served)
         self._users.annotate(values, n, population.shaped)
         info: dict[str, Any] = {}
