@@ -74,6 +74,7 @@ from ris_uav_env.phases import (
     EstimatedCsiPhases,
     EstimatedDiscretePhases,
     OptimalPhases,
+    PracticalPhases,
     RandomPhases,
     _snr_aligned_at,
     nlos_amplitude,
@@ -567,8 +568,8 @@ class FunctionalRisUav:
             if given is not None:
                 return jnp.asarray(given, dtype=dtype)
             return jax.random.uniform(key, (self.base.M,), dtype=dtype, minval=0.0, maxval=2 * math.pi)
-        if isinstance(model, EstimatedDiscretePhases):
-            model = model.estimate  # its state is the estimate's, one per flight
+        if isinstance(model, (EstimatedDiscretePhases, PracticalPhases)):
+            model = model.estimate  # its state is the estimate's (one per flight), or None
         if not isinstance(model, EstimatedCsiPhases):
             return None
         links = () if not self.multi else (self.U,)

@@ -687,7 +687,12 @@ class PracticalPhases(PhaseModel):
     With unit amplitude (beta_min = 1) the continuous phases are eq. (12)'s and the SNR is
     eq. (13)'s, to rounding; the b-bit phases are ``DiscretePhases``' optimum. The tests check
     both, and the SNR against eq. (5) with the reported phases.
+
+    Runs on both backends: ``ris_uav_env.practical`` computes over the array namespace of its
+    inputs with fixed iteration counts, so the functional env traces the same optimiser.
     """
+
+    backends = BACKENDS
 
     def __init__(self, reflection: Reflection | None = None, bits: int | None = None, csi_error: float | None = None):
         self.reflection = Reflection() if reflection is None else reflection
@@ -747,9 +752,9 @@ def _snr_practical(
         modulus = model.design(a0, c)[1]
     else:
         theta = model.design(*cascade_coefficients(scenario, designed, x, y))[0]
-        modulus = np.abs(a0 + (c * model.reflection.coefficient(theta)).sum(-1))
+        modulus = namespace(c).abs(a0 + (c * model.reflection.coefficient(theta)).sum(-1))
     snr = scenario.gamma0 * modulus**2
-    return float(snr) if np.ndim(snr) == 0 else snr
+    return float(snr) if np.ndim(snr) == 0 and not is_jax(snr) else snr
 
 
 def _mismatched_B(scenario: Any, h_rg: Any, h_hat_tilde: Any, h_hat_rg: Any, magnitude: Any = None) -> Any:

@@ -55,6 +55,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ris_uav_env._xp import may_hold, namespace
+
 PAPER_BETA_MIN = 0.2
 PAPER_PHI = 0.43 * np.pi
 PAPER_ALPHA = 1.6
@@ -134,13 +136,15 @@ class Reflection:
 
     def amplitude(self, theta: ArrayLike) -> NDArray[np.float64]:
         """beta(theta), dimensionless, for phases theta in rad."""
-        s = (np.sin(np.asarray(theta) - self.phi) + 1.0) / 2.0
+        xp = namespace(theta)
+        s = (xp.sin(xp.asarray(theta) - self.phi) + 1.0) / 2.0
         return (1.0 - self.beta_min) * s**self.alpha + self.beta_min
 
     def coefficient(self, theta: ArrayLike) -> NDArray[np.complex128]:
         """The reflection coefficient beta(theta) e^{j theta}."""
-        theta = np.asarray(theta)
-        return self.amplitude(theta) * np.exp(1j * theta)
+        xp = namespace(theta)
+        theta = xp.asarray(theta)
+        return self.amplitude(theta) * xp.exp(1j * theta)
 
     def derivatives(self, theta: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
         """beta, d beta / d theta and d^2 beta / d theta^2 at theta (rad).
@@ -148,12 +152,14 @@ class Reflection:
         With s = (sin u + 1) / 2, u = theta - phi: beta' = (1 - beta_min) alpha s^(alpha-1) cos u / 2
         and, since cos^2 u = 2 s (1 - sin u), beta'' = (1 - beta_min) alpha s^(alpha-1)
         ((alpha - 1)(1 - sin u) - sin u) / 2: no s^(alpha-2), finite at s = 0 for alpha >= 1."""
-        u = np.asarray(theta) - self.phi
-        return self._derivatives(np.sin(u), np.cos(u))
+        xp = namespace(theta)
+        u = xp.asarray(theta) - self.phi
+        return self._derivatives(xp.sin(u), xp.cos(u))
 
     def _derivatives(self, sin_u: NDArray, cos_u: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """``derivatives`` from sin and cos of u = theta - phi."""
-        s = np.maximum((sin_u + 1.0) / 2.0, _TINY)
+        xp = namespace(sin_u)
+        s = xp.maximum((sin_u + 1.0) / 2.0, _rounding(sin_u, _TINY, tiny=True))
         scale = 1.0 - self.beta_min
         p = s ** (self.alpha - 1.0)
         beta = scale * p * s + self.beta_min
@@ -214,40 +220,71 @@ def convex_hull(points: NDArray[np.complex128]) -> NDArray[np.int64]:
     return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
 
 
+def _rounding(x: Any, value: float, tiny: bool = False) -> float:
+    """A float64 tolerance ``value`` for the precision of ``x``'s dtype: itself in float64; in
+    float32 (JAX) scaled by the ratio of the machine epsilons or, with ``tiny``, the least
+    normal float32 (1e-300 underflows there)."""
+    dtype = getattr(x, "dtype", np.dtype(np.float64))
+    if np.finfo(dtype).bits >= 64:
+        return value
+    info = np.finfo(dtype)
+    return float(info.tiny) if tiny else value * float(info.eps / np.finfo(np.float64).eps)
+
+
+def _constant(xp: Any, values: NDArray, like: Any) -> Any:
+    """A NumPy constant (a hull, a table) as an array of ``xp`` in the real or complex float of ``like``."""
+    if xp is np:
+        return values
+    real = xp.real(xp.zeros((), like.dtype)).dtype
+    return xp.asarray(values, dtype=(xp.zeros((), real) + 0j).dtype if np.iscomplexobj(values) else real)
+
+
+def _as_complex(xp: Any, value: ArrayLike) -> Any:
+    """``value`` as a complex array: complex128 in NumPy; in JAX its own precision."""
+    if xp is np:
+        return np.asarray(value, dtype=np.complex128)
+    value = xp.asarray(value)
+    return value if xp.iscomplexobj(value) else value.astype((xp.zeros((), value.dtype) + 0j).dtype)
+
+
 def support_vertex(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float64]:
     """The phase (rad) of the hull vertex of the sampled curve with the largest projection on
     the direction delta (rad), shape of ``delta``: theta*(delta) to the sampling step."""
+    xp = namespace(delta)
+    delta = xp.asarray(delta)
     theta_v, normal, start = reflection.hull
-    k = np.searchsorted(normal, np.mod(delta, 2 * np.pi))
+    k = xp.searchsorted(_constant(xp, normal, delta), xp.mod(delta, 2 * np.pi))
     # Between the normals of edges e-1 and e the support vertex is edge e's start.
-    return theta_v[start[k % len(start)]]
+    return _constant(xp, theta_v, delta)[xp.asarray(start)[k % len(start)]]
 
 
 def support_phase(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float64]:
     """theta*(delta) = argmax_theta beta(theta) cos(theta - delta), rad: Newton on the
     stationarity condition from the hull vertex, each step clipped to a few sampling steps."""
-    return _support(reflection, np.asarray(delta, dtype=float))[0]
+    xp = namespace(delta)
+    return _support(reflection, xp.asarray(delta, dtype=float) if xp is np else xp.asarray(delta))[0]
 
 
-def _support(reflection: Reflection, delta: NDArray) -> tuple[NDArray, ...]:
+def _support(reflection: Reflection, delta: Any) -> tuple[Any, ...]:
     """theta*(delta) and, there, beta, beta', beta'', sin(theta - delta), cos(theta - delta)."""
+    xp = namespace(delta)
     if reflection.ideal:
-        one = np.ones_like(delta)
+        one = xp.ones_like(delta)
         return delta + 0.0, one, 0.0 * one, 0.0 * one, 0.0 * one, one
     first, jumps = reflection.starts
-    k = np.floor(delta * (START_BINS / (2 * np.pi))).astype(np.int64) & (START_BINS - 1)
-    theta = first[k]
-    near_jump = jumps[k]
-    if near_jump.any():
-        theta[near_jump] = support_vertex(reflection, delta[near_jump])
+    k = xp.floor(delta * (START_BINS / (2 * np.pi))).astype(int) & (START_BINS - 1)
+    theta = _constant(xp, first, delta)[k]
+    near_jump = xp.asarray(jumps)[k]
+    if may_hold(xp, near_jump):
+        theta = xp.where(near_jump, support_vertex(reflection, delta), theta)
     clip = 4 * 2 * np.pi / HULL_POINTS
     # theta - delta = u + (phi - delta): its sine and cosine from u's, one pair of trig calls per step.
     w = reflection.phi - delta
-    sin_w, cos_w = np.sin(w), np.cos(w)
+    sin_w, cos_w = xp.sin(w), xp.cos(w)
     start = theta
     for i in range(INNER_NEWTON + 1):
         u = theta - reflection.phi
-        sin_u, cos_u = np.sin(u), np.cos(u)
+        sin_u, cos_u = xp.sin(u), xp.cos(u)
         beta, d1, d2 = reflection._derivatives(sin_u, cos_u)
         sin = sin_u * cos_w + cos_u * sin_w
         cos = cos_u * cos_w - sin_u * sin_w
@@ -258,85 +295,89 @@ def _support(reflection: Reflection, delta: NDArray) -> tuple[NDArray, ...]:
         f1 = d1 * cos - beta * sin
         f2 = d2 * cos - 2 * d1 * sin - beta * cos
         concave = f2 < 0
-        step = np.where(concave, -f1 / np.where(concave, f2, -1.0), np.sign(f1) * clip)
-        theta = theta + np.clip(step, -clip, clip)
+        step = xp.where(concave, -f1 / xp.where(concave, f2, -1.0), xp.sign(f1) * clip)
+        theta = theta + xp.clip(step, -clip, clip)
     # Newton from a hull vertex stays at that vertex's local maximum; should it ever end lower
     # than where it started (beyond rounding), the vertex is kept.
-    worse = beta * cos < f_start - 1e-12
-    if worse.any():
-        theta = np.where(worse, start, theta)
+    worse = beta * cos < f_start - _rounding(delta, 1e-12)
+    if may_hold(xp, worse):
+        theta = xp.where(worse, start, theta)
         beta, d1, d2 = reflection.derivatives(theta)
-        sin, cos = np.sin(theta - delta), np.cos(theta - delta)
+        sin, cos = xp.sin(theta - delta), xp.cos(theta - delta)
     return theta, beta, d1, d2, sin, cos
 
 
 def stationarity(reflection: Reflection, theta: ArrayLike, delta: ArrayLike) -> NDArray:
     """d/dtheta [beta(theta) cos(theta - delta)] at theta: 0 at theta*(delta) (tests)."""
+    xp = namespace(theta, delta)
     beta, d1, _ = reflection.derivatives(theta)
-    u = np.asarray(theta) - np.asarray(delta)
-    return d1 * np.cos(u) - beta * np.sin(u)
+    u = xp.asarray(theta) - xp.asarray(delta)
+    return d1 * xp.cos(u) - beta * xp.sin(u)
 
 
-def _direction_terms(
-    reflection: Reflection, r: NDArray, gamma: NDArray, psi: NDArray
-) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+def _direction_terms(reflection: Reflection, r: Any, gamma: Any, psi: Any) -> tuple[Any, Any, Any, Any]:
     """At direction psi (...,): theta*_i (..., M), and sum_i r_i g, g', g'' of (psi - gamma_i)."""
+    xp = namespace(psi)
     theta, beta, d1, d2, sin, cos = _support(reflection, psi[..., None] - gamma)
     g = beta * cos
     g1 = beta * sin  # envelope theorem: dg/ddelta = partial f / partial delta at theta*
     f_td = d1 * sin + beta * cos
     f_tt = d2 * cos - 2 * d1 * sin - beta * cos
-    g2 = -beta * cos - f_td**2 / np.where(f_tt < 0, f_tt, -np.inf)
+    g2 = -beta * cos - f_td**2 / xp.where(f_tt < 0, f_tt, -np.inf)
     return theta, (r * g).sum(-1), (r * g1).sum(-1), (r * g2).sum(-1)
 
 
 def best_phases(reflection: Reflection, a0: ArrayLike, c: ArrayLike) -> tuple[NDArray[np.float64], NDArray]:
     """The phases theta (..., M), rad, maximising ``|a0 + sum_i c_i beta(theta_i) e^{j theta_i}|``,
     and that modulus (...,); ``a0`` (...,) and ``c`` (..., M) complex, as from
-    ``channel.cascade_coefficients`` (see the module docstring for the method)."""
-    a0 = np.asarray(a0, dtype=np.complex128)
-    c = np.asarray(c, dtype=np.complex128)
-    r, gamma = np.abs(c), np.angle(c)
-    a_abs, a_arg = np.abs(a0), np.angle(a0)
+    ``channel.cascade_coefficients`` (see the module docstring for the method). NumPy or JAX
+    arrays (under ``jax.jit`` and ``jax.vmap``): fixed iteration counts, no branch on values."""
+    xp = namespace(a0, c)
+    a0 = _as_complex(xp, a0)
+    c = _as_complex(xp, c)
+    r, gamma = xp.abs(c), xp.angle(c)
+    a_abs, a_arg = xp.abs(a0), xp.angle(a0)
     psi = _coarse_direction(reflection, a0, c, r)
-    radius = np.full(psi.shape, 2 * np.pi / PSI_GRID)
+    radius = xp.full(psi.shape, 2 * np.pi / PSI_GRID, dtype=psi.dtype)
     # F is a sum of |a0| + sum_i r_i terms of modulus <= 1 each: its rounding error.
-    rounding = _ROUNDING * (a_abs + r.sum(-1))
+    rounding = _rounding(r, _ROUNDING) * (a_abs + r.sum(-1))
     theta, G, G1, G2 = _direction_terms(reflection, r, gamma, psi)
-    F = a_abs * np.cos(psi - a_arg) + G
+    F = a_abs * xp.cos(psi - a_arg) + G
     for _ in range(OUTER_NEWTON):
-        F1 = -a_abs * np.sin(psi - a_arg) + G1
-        F2 = -a_abs * np.cos(psi - a_arg) + G2
-        step = np.clip(np.where(F2 < 0, -F1 / np.where(F2 < 0, F2, -1.0), np.sign(F1) * radius), -radius, radius)
-        if np.all(np.abs(step) < STEP_TOLERANCE):
-            break
+        F1 = -a_abs * xp.sin(psi - a_arg) + G1
+        F2 = -a_abs * xp.cos(psi - a_arg) + G2
+        step = xp.clip(xp.where(F2 < 0, -F1 / xp.where(F2 < 0, F2, -1.0), xp.sign(F1) * radius), -radius, radius)
+        if not may_hold(xp, xp.abs(step) >= STEP_TOLERANCE):
+            break  # NumPy only: the steps left would move psi by less than the tolerance
         trial = psi + step
         theta_t, G_t, G1_t, G2_t = _direction_terms(reflection, r, gamma, trial)
-        F_t = a_abs * np.cos(trial - a_arg) + G_t
+        F_t = a_abs * xp.cos(trial - a_arg) + G_t
         # A step that lowers F beyond rounding was too long (F is not concave there, or has a
         # corner): stay, and quarter the radius.
         accept = F_t >= F - rounding
-        psi, F, G1, G2 = (np.where(accept, new, old) for new, old in ((trial, psi), (F_t, F), (G1_t, G1), (G2_t, G2)))
-        theta = np.where(accept[..., None], theta_t, theta)
-        radius = np.where(accept, radius, radius / 4)
+        psi, F, G1, G2 = (xp.where(accept, new, old) for new, old in ((trial, psi), (F_t, F), (G1_t, G1), (G2_t, G2)))
+        theta = xp.where(accept[..., None], theta_t, theta)
+        radius = xp.where(accept, radius, radius / 4)
     S = a0 + (c * reflection.coefficient(theta)).sum(-1)
-    return theta, np.abs(S)
+    return theta, xp.abs(S)
 
 
-def _coarse_direction(reflection: Reflection, a0: NDArray, c: NDArray, r: NDArray) -> NDArray[np.float64]:
+def _coarse_direction(reflection: Reflection, a0: Any, c: Any, r: Any) -> Any:
     """The best of ``PSI_GRID`` directions psi for F, with g from its Fourier series:
     sum_i r_i g(psi - arg c_i) = sum_k g_k z_k e^{j k psi}, z_k = sum_i r_i e^{-j k arg c_i}."""
-    unit = np.conj(c) / np.where(r > 0, r, 1.0)
-    power = r.astype(np.complex128)
-    z = np.empty((*c.shape[:-1], HARMONICS + 1), dtype=np.complex128)
-    for k in range(HARMONICS + 1):
-        z[..., k] = power.sum(-1)
+    xp = namespace(c)
+    unit = xp.conj(c) / xp.where(r > 0, r, 1.0)
+    power = r.astype(c.dtype)
+    z = []
+    for _ in range(HARMONICS + 1):
+        z.append(power.sum(-1))
         power = power * unit
     psi = np.arange(PSI_GRID) * (2 * np.pi / PSI_GRID)
     weights = reflection.harmonics * np.where(np.arange(HARMONICS + 1) > 0, 2.0, 1.0)
     waves = np.exp(1j * np.multiply.outer(np.arange(HARMONICS + 1), psi))
-    F = ((z * weights) @ waves).real + (np.conj(a0)[..., None] * np.exp(1j * psi)).real
-    return psi[np.argmax(F, axis=-1)]
+    scan = (xp.stack(z, axis=-1) * _constant(xp, weights, c)) @ _constant(xp, waves, c)
+    F = scan.real + (xp.conj(a0)[..., None] * _constant(xp, np.exp(1j * psi), c)).real
+    return _constant(xp, psi, r)[xp.argmax(F, axis=-1)]
 
 
 @functools.lru_cache(maxsize=64)
@@ -354,7 +395,8 @@ def level_hull(reflection: Reflection, L: int) -> tuple[NDArray[np.int64], NDArr
 
 def best_levels(reflection: Reflection, L: int, a0: ArrayLike, c: ArrayLike) -> tuple[NDArray[np.int64], NDArray]:
     """The exact maximiser of ``|a0 + sum_i c_i P_{l_i}|`` over the L^M level assignments of a
-    b-bit practical RIS (``level_hull``), and that modulus; ``a0`` (...,), ``c`` (..., M).
+    b-bit practical RIS (``level_hull``), and that modulus; ``a0`` (...,), ``c`` (..., M), NumPy
+    or JAX arrays.
 
     For a direction psi element i takes the hull vertex e with the largest Re(e^{-j psi} c_i
     V_e); it moves from vertex e to e + 1 where psi - arg c_i crosses edge e's normal. Sweeping
@@ -362,24 +404,25 @@ def best_levels(reflection: Reflection, L: int, a0: ArrayLike, c: ArrayLike) -> 
     ``(arg c_i + n_e - arg a0) mod 2 pi``, each adding ``c_i (V_{e+1} - V_e)`` to the running
     sum; the largest modulus among the sums is the optimum (the module docstring). With unit
     amplitude the hull is all L levels and this is ``phases.optimal_levels``' sweep."""
-    a0 = np.asarray(a0, dtype=np.complex128)
-    c = np.asarray(c, dtype=np.complex128)
+    xp = namespace(a0, c)
+    a0 = _as_complex(xp, a0)
+    c = _as_complex(xp, c)
     levels_v, vertices, normal = level_hull(reflection, L)
     H = len(vertices)
     M = c.shape[-1]
-    offsets = np.mod(np.angle(c)[..., None] + normal - np.angle(a0)[..., None, None], 2 * np.pi)
-    first = np.argmin(offsets, axis=-1)  # the vertex each element holds at psi = arg a0
-    s0 = a0 + (c * vertices[first]).sum(-1)
-    deltas = c[..., None] * (np.roll(vertices, -1) - vertices)
+    offsets = xp.mod(xp.angle(c)[..., None] + _constant(xp, normal, c.real) - xp.angle(a0)[..., None, None], 2 * np.pi)
+    first = xp.argmin(offsets, axis=-1)  # the vertex each element holds at psi = arg a0
+    s0 = a0 + (c * _constant(xp, vertices, c)[first]).sum(-1)
+    deltas = c[..., None] * _constant(xp, np.roll(vertices, -1) - vertices, c)
     flat = offsets.reshape(*offsets.shape[:-2], M * H)
-    order = np.argsort(flat, axis=-1)
-    sums = s0[..., None] + np.cumsum(np.take_along_axis(deltas.reshape(flat.shape), order, axis=-1), axis=-1)
-    magnitude = np.abs(sums)
-    k = np.argmax(magnitude, axis=-1)
-    better = np.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > np.abs(s0) * (1 + 1e-12)
-    rank = np.empty_like(order)
-    np.put_along_axis(rank, order, np.broadcast_to(np.arange(M * H), order.shape), axis=-1)
+    order = xp.argsort(flat, axis=-1)
+    sums = s0[..., None] + xp.cumsum(xp.take_along_axis(deltas.reshape(flat.shape), order, axis=-1), axis=-1)
+    magnitude = xp.abs(sums)
+    k = xp.argmax(magnitude, axis=-1)
+    gain = 1 + _rounding(c.real, 1e-12)
+    better = xp.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > xp.abs(s0) * gain
+    rank = xp.argsort(order, axis=-1)  # the inverse permutation: each normal's place in the sweep
     crossed = (rank.reshape(offsets.shape) <= k[..., None, None]).sum(-1) * better[..., None]
-    levels = levels_v[(first + crossed) % H]
+    levels = xp.asarray(levels_v)[(first + crossed) % H]
     points = reflection.coefficient(levels * (2 * np.pi / L))
-    return levels, np.abs(a0 + (c * points).sum(-1))
+    return levels, xp.abs(a0 + (c * points).sum(-1))

@@ -12,7 +12,13 @@ import numpy as np
 from ris_uav_env.channel import _cn, draw_channel
 from ris_uav_env.functional import EnvState
 from ris_uav_env.mobility import draw_paths
-from ris_uav_env.phases import EstimatedCsiPhases, EstimatedDiscretePhases, RandomPhases, draw_estimation_error
+from ris_uav_env.phases import (
+    EstimatedCsiPhases,
+    EstimatedDiscretePhases,
+    PracticalPhases,
+    RandomPhases,
+    draw_estimation_error,
+)
 
 
 def install(env: Any, seed: int) -> dict[str, Any]:
@@ -36,7 +42,7 @@ def install(env: Any, seed: int) -> dict[str, Any]:
     if isinstance(model, RandomPhases):
         # One phase vector for the flight, shared by every user.
         options["theta"] = np.asarray(ne.theta if ne.users is None else ne.theta[0])
-    if isinstance(model, EstimatedDiscretePhases):
+    if isinstance(model, EstimatedDiscretePhases) or (isinstance(model, PracticalPhases) and model.needs_state):
         # The flight's estimate (each user's): the state of ``EstimatedCsiPhases``.
         options["csi_errors"] = np.asarray(ne.theta) if ne.users is None else np.stack(ne.theta)
     if isinstance(model, EstimatedCsiPhases):

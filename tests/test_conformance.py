@@ -85,6 +85,7 @@ def factors() -> dict[str, list[dict[str, Any]]]:
         {"phase_bits": 1, "csi_error": 0.2},
         {"phase_mode": "practical"},
         {"beta_min": 0.5, "phase_bits": 1},
+        {"phase_mode": "practical", "phase_bits": 2, "csi_error": 0.2},
     ]
     motion: list[dict[str, Any]] = [{}, {"fading_corr": 0.9}]
     motion += [{"user_speed": 2.0, "user_motion": name} for name in MOTION_MODELS]
@@ -119,16 +120,33 @@ def applicable() -> tuple[tuple[str, tuple[tuple[str, Any], ...], tuple[int, ...
     return tuple(found)
 
 
-def covering(strength: int) -> list[tuple[str, dict[str, Any]]]:
-    """A greedy covering set of the applicable settings: every value of every factor (strength 1),
-    or every pair of values of two factors (strength 2), the id counted as a factor, in at least one
-    setting (where some applicable setting has it)."""
+@cache
+def functional_ids() -> frozenset[str]:
+    """The ids whose own parts the functional backend runs (none without JAX)."""
+    try:
+        from ris_uav_env.functional import make
+    except ImportError:
+        return frozenset()
+    runs = set()
+    for env_id in IDS:
+        try:
+            make(env_id, **short(env_id))
+        except ValueError:
+            continue
+        runs.add(env_id)
+    return frozenset(runs)
+
+
+def covering(strength: int, ids: frozenset[str] | None = None) -> list[tuple[str, dict[str, Any]]]:
+    """A greedy covering set of the applicable settings (on ``ids`` only, if given): every value of
+    every factor (strength 1), or every pair of values of two factors (strength 2), the id counted as
+    a factor, in at least one setting (where some applicable setting has it)."""
 
     def tuples(entry: tuple[str, Any, tuple[int, ...]]) -> set[tuple[tuple[int, Any], ...]]:
         values = (entry[0], *entry[2])
         return set(itertools.combinations(enumerate(values), strength))
 
-    entries = list(applicable())
+    entries = [e for e in applicable() if ids is None or e[0] in ids]
     todo = set().union(*(tuples(e) for e in entries))
     chosen = []
     while todo:
@@ -145,7 +163,10 @@ def minus(settings: list[tuple[str, dict[str, Any]]], done: list[tuple[str, dict
 
 EVERY = [(e, dict(k)) for e, k, _ in applicable()]
 PAIRS = covering(2)
-VALUES = covering(1)
+VALUES = covering(1, functional_ids()) + [(e, short(e)) for e in IDS if e not in functional_ids()]
+"""The fast tier's functional settings: every value of every factor on an id the functional
+backend runs (on an id it refuses for the id's own parts, a value would be refused, not flown),
+and each other id once, for its refusal."""
 
 
 # ------------------------------------------------------------------ comparisons
@@ -300,14 +321,8 @@ def test_single_and_functional_fly_alike_on_every_pair_of_parts(env_id: str, kwa
     check_functional(env_id, kwargs)
 
 
-NUMPY_ONLY = {
-    "PracticalPhases": "its per-slot optimiser (ris_uav_env.practical) masks and branches on values: not traced yet",
-}
-"""The package's parts that run on NumPy only, each with why; the functional backend refuses them."""
-
-
 def test_every_built_in_part_runs_on_every_backend() -> None:
-    """The package's own parts declare both backends, but for ``NUMPY_ONLY``; a user's part may be NumPy-only."""
+    """The package's own parts declare both backends; a user's part may be NumPy-only."""
     for env_id, kwargs in PAIRS:
         u = gym.make(env_id, **kwargs).unwrapped
         for part in (u.sampler, u.action_model, u.phase_model, u.objective, u._observer):
@@ -315,8 +330,7 @@ def test_every_built_in_part_runs_on_every_backend() -> None:
             if type(home).__module__.startswith("ris_uav_env") or getattr(home, "__module__", "").startswith(
                 "ris_uav_env"
             ):
-                expected = ("numpy",) if type(part).__name__ in NUMPY_ONLY else BACKENDS
-                assert backends_of(part) == expected, (env_id, part)
+                assert backends_of(part) == BACKENDS, (env_id, part)
 
 
 def rewards_flown(env_id: str, kwargs: dict[str, Any], seed: int, x64: bool) -> np.ndarray:
