@@ -39,6 +39,11 @@ both are Re(e^{-j arg S} dS/dtheta_i) = 0), but AO over elements is a local meth
 visit the M elements one after another, whereas the scan over psi treats the M elements at
 once (vectorised over slots and flights as well).
 
+Both optimisers compute over the array namespace of their inputs (``_xp``): NumPy arrays, or
+JAX arrays under ``jax.jit`` and ``jax.vmap`` (the functional env). The iteration counts are
+fixed (``INNER_NEWTON``, ``OUTER_NEWTON``), masks are ``where``s, and the constants of a
+``Reflection`` (its hull, start table and harmonics) are NumPy arrays computed once.
+
 A b-bit RIS under the same amplitude (``best_levels``) is solved exactly: for a fixed
 direction each element takes the vertex of the convex hull of its L = 2^b points ``P(2 pi l /
 L)`` with the largest projection, which changes only where psi crosses an edge normal, so one
@@ -75,11 +80,21 @@ START_BINS = 1 << 14
 INNER_NEWTON = 3
 """Newton iterations of theta* from its starting vertex (quadratic from 1e-3 rad: below 1e-12)."""
 OUTER_NEWTON = 12
-"""Safeguarded Newton iterations on psi from the best grid direction."""
+"""Safeguarded Newton iterations on psi from the best grid direction: under JAX always all 12
+(a fixed count, so that ``jax.jit`` and ``jax.vmap`` trace one loop); NumPy stops once every
+step of the batch is below ``STEP_TOLERANCE``, as the steps left would move psi by less.
+
+Why 12 reach the tolerance: an iteration either takes a step or rejects it and quarters the
+radius. Near a peak of F (F'' < 0) Newton's error obeys e_(k+1) <= K e_k^2, K = |F'''| /
+(2 |F''|); from the grid's error e_0 <= pi / 64 = 0.049 rad, with K e_0 <= 1/2, e_k <= e_0
+2^(1 - 2^k): 2.3e-11 rad after 5 steps, 5e-21 after 6, which leaves 6 iterations for
+rejections. Measured on 400 slots of the paper setting (M = 90, 20 draws; the paper's fit and
+beta_min = 0.5, alpha = 2.5): the step fell below the tolerance after 2 to 7 iterations, with
+at most one rejection."""
 
 _TINY = 1e-300
 STEP_TOLERANCE = 1e-11
-"""The refinement of psi stops once every Newton step is below this, rad."""
+"""A Newton step on psi below this is the end of the refinement, rad (``OUTER_NEWTON``)."""
 _ROUNDING = 1e-15
 
 
@@ -343,12 +358,15 @@ def best_phases(reflection: Reflection, a0: ArrayLike, c: ArrayLike) -> tuple[ND
     rounding = _rounding(r, _ROUNDING) * (a_abs + r.sum(-1))
     theta, G, G1, G2 = _direction_terms(reflection, r, gamma, psi)
     F = a_abs * xp.cos(psi - a_arg) + G
-    for _ in range(OUTER_NEWTON):
+
+    def newton_step(state: tuple[Any, ...]) -> Any:
+        psi, _, G1, G2, _, radius = state
         F1 = -a_abs * xp.sin(psi - a_arg) + G1
         F2 = -a_abs * xp.cos(psi - a_arg) + G2
-        step = xp.clip(xp.where(F2 < 0, -F1 / xp.where(F2 < 0, F2, -1.0), xp.sign(F1) * radius), -radius, radius)
-        if not may_hold(xp, xp.abs(step) >= STEP_TOLERANCE):
-            break  # NumPy only: the steps left would move psi by less than the tolerance
+        return xp.clip(xp.where(F2 < 0, -F1 / xp.where(F2 < 0, F2, -1.0), xp.sign(F1) * radius), -radius, radius)
+
+    def advance(state: tuple[Any, ...], step: Any) -> tuple[Any, ...]:
+        psi, F, G1, G2, theta, radius = state
         trial = psi + step
         theta_t, G_t, G1_t, G2_t = _direction_terms(reflection, r, gamma, trial)
         F_t = a_abs * xp.cos(trial - a_arg) + G_t
@@ -357,7 +375,21 @@ def best_phases(reflection: Reflection, a0: ArrayLike, c: ArrayLike) -> tuple[ND
         accept = F_t >= F - rounding
         psi, F, G1, G2 = (xp.where(accept, new, old) for new, old in ((trial, psi), (F_t, F), (G1_t, G1), (G2_t, G2)))
         theta = xp.where(accept[..., None], theta_t, theta)
-        radius = xp.where(accept, radius, radius / 4)
+        return psi, F, G1, G2, theta, xp.where(accept, radius, radius / 4)
+
+    state = (psi, F, G1, G2, theta, radius)
+    if xp is np:
+        for _ in range(OUTER_NEWTON):
+            step = newton_step(state)
+            if np.all(np.abs(step) < STEP_TOLERANCE):
+                break  # the steps left would move psi by less than the tolerance
+            state = advance(state, step)
+    else:
+        # All OUTER_NEWTON iterations, as one loop for XLA (unrolled, they cost 4 s to compile).
+        import jax
+
+        state = jax.lax.fori_loop(0, OUTER_NEWTON, lambda _, s: advance(s, newton_step(s)), state)
+    theta = state[4]
     S = a0 + (c * reflection.coefficient(theta)).sum(-1)
     return theta, xp.abs(S)
 

@@ -278,13 +278,25 @@ def test_bad_arguments_are_refused_at_make(kwargs, word):
         gym.make("RisUav-v0", **kwargs)
 
 
-def test_functional_backend_refuses_the_part_in_one_line():
-    pytest.importorskip("jax")
-    from ris_uav_env.functional import make
+def test_optimisers_trace_under_jit_and_vmap_as_numpy_computes_them():
+    """The same functions on JAX arrays (float64) under ``jax.jit`` and ``jax.vmap``: the NumPy
+    results within 1e-12, though JAX runs every outer Newton iteration and NumPy stops early."""
+    jax = pytest.importorskip("jax")
+    jnp = jax.numpy
+    channel, _ = draw_flight(SC, 8)
+    from ris_uav_env.channel import cascade_coefficients
 
-    with pytest.raises(ValueError, match="practical") as info:
-        make("RisUav-v0", phase_mode="practical")
-    assert "\n" not in str(info.value)
+    rng = np.random.default_rng(1)
+    a0, c = cascade_coefficients(SC, channel, rng.uniform(-400, 400, 6), rng.uniform(-50, 50, 6))
+    with jax.enable_x64(True):
+        phases = jax.jit(jax.vmap(lambda a, b: best_phases(PAPER, a, b)))
+        levels = jax.jit(jax.vmap(lambda a, b: best_levels(PAPER, 4, a, b)))
+        (theta, modulus), (index, modulus_4) = (f(jnp.asarray(a0), jnp.asarray(c)) for f in (phases, levels))
+    np.testing.assert_allclose(np.asarray(modulus), best_phases(PAPER, a0, c)[1], rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(theta), best_phases(PAPER, a0, c)[0], rtol=0, atol=1e-9)
+    expected_index, expected_modulus = best_levels(PAPER, 4, a0, c)
+    np.testing.assert_array_equal(np.asarray(index), expected_index)
+    np.testing.assert_allclose(np.asarray(modulus_4), expected_modulus, rtol=1e-12)
 
 
 def test_compare_writes_the_sweep_record(tmp_path):
