@@ -9,7 +9,9 @@ reference measured in the same run.
 * a profile of the vector env's hot path (per-call cost of each part of a step);
 * the cost of a step under each phase model (``ris_uav_env.bench.PHASE_MODEL_SETUPS``: eq. (12),
   a 1-bit RIS, imperfect CSI, the practical RIS and a 2-bit practical RIS), single env and
-  vector env at 64 envs (``--phase-models`` off to skip);
+  vector env at 64 envs and, with the ``jax`` extra, the functional env's ``jit(vmap(step))`` at
+  64 envs (``--phase-models numpy`` for the NumPy envs only, the default with ``--quick``;
+  ``off`` to skip);
 * the functional JAX env (``ris_uav_env.functional``: ``jit(vmap(step))`` and a ``lax.scan`` over
   a flight) against the NumPy vector env and CartPoleVectorEnv, for the paper's setting and a
   1-bit RIS (``ris_uav_env.bench.bench_functional``; needs the ``jax`` extra, else skipped).
@@ -90,9 +92,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--phase-models",
-        choices=("on", "off"),
-        default="on",
-        help="measure a step's cost under each phase model (default on)",
+        choices=("on", "numpy", "off"),
+        default=None,
+        help="measure a step's cost under each phase model: on the NumPy envs and, with the jax extra, the"
+        " functional env (on; the default), on the NumPy envs only (numpy; the default with --quick), or not",
     )
     add_overwrite_argument(parser)
 
@@ -113,7 +116,8 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         "functional_T": list(args.functional_T) if args.functional_T else [740.0, 740.0],
         "T": 740.0,
         "env_id": args.env,
-        "phase_models": getattr(args, "phase_models", "on") == "on",
+        "phase_models": (getattr(args, "phase_models", None) or ("numpy" if quick else "on")) != "off",
+        "phase_models_functional": (getattr(args, "phase_models", None) or ("numpy" if quick else "on")) == "on",
         "env_kwargs": {"T": 740.0} if args.env == "RisUav-v0" else {},
     }
     for name in ("sizes", "ppo_n_envs", "sca_N", "functional_sizes"):
@@ -307,20 +311,35 @@ def _markdown(report: dict[str, Any]) -> str:
         lines += _functional_markdown(functional)
     phase_models = report.get("phase_models")
     if phase_models:
+        K = phase_models["num_envs"]
+        jax_rows = all("functional" in row["results"] for row in phase_models["rows"])
         lines += [
             f"## Phase models: cost of a step of RisUav-v0 (T = {phase_models['T']:g} s, resets included)",
             "",
-            f"| setting | phase_mode | single env steps/s | us per step | vector env-steps/s "
-            f"({phase_models['num_envs']} envs) | us per vector step |",
-            "|---|---|---|---|---|---|",
-        ]
+            f"| setting | phase_mode | single env steps/s | us per step | vector env-steps/s ({K} envs) "
+            "| us per vector step |" + (f" functional env-steps/s ({K} envs) | us per functional step | compile |"
+            if jax_rows else ""),
+            "|---|---|---|---|---|---|" + ("---|---|---|" if jax_rows else ""),
+        ]  # fmt: skip
         for row in phase_models["rows"]:
             r = row["results"]
-            lines.append(
+            line = (
                 f"| {row['setup']} | {row['phase_mode']} | {_fmt_rate(r['single']['steps_per_s'])} "
                 f"| {row['single_us_per_step']:.1f} | {_fmt_rate(r['vector']['steps_per_s'])} "
                 f"| {row['vector_us_per_call']:.0f} |"
             )
+            if jax_rows:
+                line += (
+                    f" {_fmt_rate(r['functional']['steps_per_s'])} | {row['functional_us_per_call']:.0f} "
+                    f"| {row['functional_compile_s']:.1f} s |"
+                )
+            lines.append(line)
+        if jax_rows:
+            lines += [
+                "",
+                "Functional: `jit(vmap(step))` of `ris_uav_env.functional` in JAX's default float (float32),",
+                "one call per vector step, no resets; its compilation is timed apart (compile).",
+            ]
         lines.append("")
     profile = report.get("profile")
     if profile:

@@ -431,13 +431,45 @@ def _timed_steps(step: Callable[[], Any], seconds: float) -> tuple[int, Timing]:
             return calls, timing
 
 
+def _functional_stepper(kwargs: dict[str, Any], T: float, num_envs: int) -> tuple[Callable[[], Any], float] | None:
+    """One call of the functional env's ``jit(vmap(step))`` of ``RisUav-v0`` with ``kwargs`` at
+    ``num_envs`` flights (JAX's default float, the state carried from call to call, waited for),
+    and the seconds its compilation took; None without JAX."""
+    try:
+        import jax
+        import jax.numpy as jnp
+
+        from ris_uav_env.functional import make
+    except ImportError:
+        return None
+    env, params = make("RisUav-v0", T=T, **kwargs)
+    keys = jax.random.split(jax.random.PRNGKey(0), num_envs)
+    _, state = jax.jit(jax.vmap(env.reset, in_axes=(0, None)))(keys, params)
+    step = jax.jit(jax.vmap(env.step, in_axes=(0, 0, 0, None)))
+    bank = jnp.asarray(np.random.default_rng(0).uniform(-1, 1, (ACTION_BANK, num_envs, 2)).astype(np.float32))
+    carried = {"state": state, "i": 0}
+
+    def call() -> None:
+        # A flight past its last slot keeps flying (``FunctionalRisUav.step``) at the same cost: no resets.
+        _, carried["state"], reward, _, _ = step(keys, carried["state"], bank[carried["i"] % ACTION_BANK], params)
+        carried["i"] += 1
+        jax.block_until_ready(reward)
+
+    start = clock()
+    call()
+    return call, since(start)["wall_s"]
+
+
 def bench_phase_models(
     settings: dict[str, Any], setups: dict[str, dict[str, Any]] | None = None, num_envs: int = 64
 ) -> dict[str, Any]:
     """Cost of a step of ``RisUav-v0`` under each phase model of ``setups`` (default
     ``PHASE_MODEL_SETUPS``): the single env's steps/s and the native vector env's env-steps/s at
     ``num_envs``, each measurement about ``settings["seconds"]``, best of ``settings["repeats"]``.
-    The episodes run on (autoreset), so resets are included at their share of a flight."""
+    The episodes run on (autoreset), so resets are included at their share of a flight. With
+    ``settings["phase_models_functional"]`` and JAX installed, also the functional env's
+    ``jit(vmap(step))`` at ``num_envs`` (``functional``: env-steps/s, no resets; its compilation
+    timed apart in ``functional_compile_s``)."""
 
     rows = []
     T = settings.get("T", 740.0)
@@ -452,12 +484,18 @@ def bench_phase_models(
         counter = itertools.count()
         single_step = functools.partial(_single_step, single, actions, counter)
         vector_step = functools.partial(_vector_step, vector, batches, counter)
+        functional = _functional_stepper(kwargs, T, num_envs) if settings.get("phase_models_functional") else None
         runs: dict[str, list[dict[str, float]]] = {"single": [], "vector": []}
+        if functional is not None:
+            runs["functional"] = []
         for _ in range(settings["repeats"]):
             calls, timing = _timed_steps(single_step, settings["seconds"])
             runs["single"].append(steps_rate(calls, timing))
             calls, timing = _timed_steps(vector_step, settings["seconds"])
             runs["vector"].append(steps_rate(calls * num_envs, timing))
+            if functional is not None:
+                calls, timing = _timed_steps(functional[0], settings["seconds"])
+                runs["functional"].append(steps_rate(calls * num_envs, timing))
         results = {key: best(value) for key, value in runs.items()}
         vector.close()
         rows.append(
@@ -470,5 +508,8 @@ def bench_phase_models(
                 "vector_us_per_call": 1e6 * num_envs / results["vector"]["steps_per_s"],
             }
         )
+        if functional is not None:
+            rows[-1]["functional_us_per_call"] = 1e6 * num_envs / results["functional"]["steps_per_s"]
+            rows[-1]["functional_compile_s"] = functional[1]
         print(f"phase model {name}: single {rows[-1]['single_us_per_step']:.1f} us/step", flush=True)
     return {"num_envs": num_envs, "T": T, "rows": rows}

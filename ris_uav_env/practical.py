@@ -96,6 +96,8 @@ _TINY = 1e-300
 STEP_TOLERANCE = 1e-11
 """A Newton step on psi below this is the end of the refinement, rad (``OUTER_NEWTON``)."""
 _ROUNDING = 1e-15
+_ROUNDING_32 = 5e-7
+"""The relative rounding error of F in float64 and in float32 (about 4.5 float epsilons)."""
 
 
 def _check_real(name: str, value: Any) -> float:
@@ -174,7 +176,7 @@ class Reflection:
     def _derivatives(self, sin_u: NDArray, cos_u: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """``derivatives`` from sin and cos of u = theta - phi."""
         xp = namespace(sin_u)
-        s = xp.maximum((sin_u + 1.0) / 2.0, _rounding(sin_u, _TINY, tiny=True))
+        s = xp.maximum((sin_u + 1.0) / 2.0, _precise(sin_u, _TINY, float(np.finfo(np.float32).tiny)))
         scale = 1.0 - self.beta_min
         p = s ** (self.alpha - 1.0)
         beta = scale * p * s + self.beta_min
@@ -235,15 +237,10 @@ def convex_hull(points: NDArray[np.complex128]) -> NDArray[np.int64]:
     return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
 
 
-def _rounding(x: Any, value: float, tiny: bool = False) -> float:
-    """A float64 tolerance ``value`` for the precision of ``x``'s dtype: itself in float64; in
-    float32 (JAX) scaled by the ratio of the machine epsilons or, with ``tiny``, the least
-    normal float32 (1e-300 underflows there)."""
-    dtype = getattr(x, "dtype", np.dtype(np.float64))
-    if np.finfo(dtype).bits >= 64:
-        return value
-    info = np.finfo(dtype)
-    return float(info.tiny) if tiny else value * float(info.eps / np.finfo(np.float64).eps)
+def _precise(x: Any, double: float, single: float) -> float:
+    """A tolerance for the precision of ``x``'s dtype: ``double`` in float64 (NumPy, and JAX
+    with x64), ``single`` in float32."""
+    return double if np.finfo(getattr(x, "dtype", np.float64)).bits >= 64 else single
 
 
 def _constant(xp: Any, values: NDArray, like: Any) -> Any:
@@ -314,7 +311,7 @@ def _support(reflection: Reflection, delta: Any) -> tuple[Any, ...]:
         theta = theta + xp.clip(step, -clip, clip)
     # Newton from a hull vertex stays at that vertex's local maximum; should it ever end lower
     # than where it started (beyond rounding), the vertex is kept.
-    worse = beta * cos < f_start - _rounding(delta, 1e-12)
+    worse = beta * cos < f_start - _precise(delta, 1e-12, 1e-6)
     if may_hold(xp, worse):
         theta = xp.where(worse, start, theta)
         beta, d1, d2 = reflection.derivatives(theta)
@@ -355,7 +352,7 @@ def best_phases(reflection: Reflection, a0: ArrayLike, c: ArrayLike) -> tuple[ND
     psi = _coarse_direction(reflection, a0, c, r)
     radius = xp.full(psi.shape, 2 * np.pi / PSI_GRID, dtype=psi.dtype)
     # F is a sum of |a0| + sum_i r_i terms of modulus <= 1 each: its rounding error.
-    rounding = _rounding(r, _ROUNDING) * (a_abs + r.sum(-1))
+    rounding = _precise(r, _ROUNDING, _ROUNDING_32) * (a_abs + r.sum(-1))
     theta, G, G1, G2 = _direction_terms(reflection, r, gamma, psi)
     F = a_abs * xp.cos(psi - a_arg) + G
 
@@ -451,7 +448,8 @@ def best_levels(reflection: Reflection, L: int, a0: ArrayLike, c: ArrayLike) -> 
     sums = s0[..., None] + xp.cumsum(xp.take_along_axis(deltas.reshape(flat.shape), order, axis=-1), axis=-1)
     magnitude = xp.abs(sums)
     k = xp.argmax(magnitude, axis=-1)
-    gain = 1 + _rounding(c.real, 1e-12)
+    # A crossing is taken only if it beats the start by more than the running sums' rounding.
+    gain = 1 + _precise(c.real, 1e-12, 1e-6)
     better = xp.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > xp.abs(s0) * gain
     rank = xp.argsort(order, axis=-1)  # the inverse permutation: each normal's place in the sweep
     crossed = (rank.reshape(offsets.shape) <= k[..., None, None]).sum(-1) * better[..., None]
