@@ -60,7 +60,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env._xp import may_hold, namespace
+from ris_uav_env._xp import may_hold, namespace, unit_order
 
 PAPER_BETA_MIN = 0.2
 PAPER_PHI = 0.43 * np.pi
@@ -444,14 +444,21 @@ def best_levels(reflection: Reflection, L: int, a0: ArrayLike, c: ArrayLike) -> 
     s0 = a0 + (c * _constant(xp, vertices, c)[first]).sum(-1)
     deltas = c[..., None] * _constant(xp, np.roll(vertices, -1) - vertices, c)
     flat = offsets.reshape(*offsets.shape[:-2], M * H)
-    order = xp.argsort(flat, axis=-1)
+    # XLA's CPU argsort is slow: in JAX one sort of integer keys (``unit_order``) orders the offsets.
+    order = np.argsort(flat, axis=-1) if xp is np else unit_order(flat * (1 / (2 * np.pi)))
     sums = s0[..., None] + xp.cumsum(xp.take_along_axis(deltas.reshape(flat.shape), order, axis=-1), axis=-1)
     magnitude = xp.abs(sums)
     k = xp.argmax(magnitude, axis=-1)
     # A crossing is taken only if it beats the start by more than the running sums' rounding.
     gain = 1 + _precise(c.real, 1e-12, 1e-6)
     better = xp.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > xp.abs(s0) * gain
-    rank = xp.argsort(order, axis=-1)  # the inverse permutation: each normal's place in the sweep
+    # The inverse permutation: each normal's place in the sweep.
+    places = xp.broadcast_to(xp.arange(M * H), order.shape)
+    if xp is np:
+        rank = np.empty_like(order)
+        np.put_along_axis(rank, order, places, axis=-1)
+    else:
+        rank = xp.put_along_axis(xp.empty_like(order), order, places, axis=-1, inplace=False)
     crossed = (rank.reshape(offsets.shape) <= k[..., None, None]).sum(-1) * better[..., None]
     levels = xp.asarray(levels_v)[(first + crossed) % H]
     points = reflection.coefficient(levels * (2 * np.pi / L))

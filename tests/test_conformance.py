@@ -18,7 +18,8 @@ id, phase model or objective joins the suite with no test written.
   fields, and the next position. The fast tier flies a covering set in which every value of every
   factor appears; the slow tier flies every pair of values of two factors (``pairwise``).
   A setting the functional backend cannot run is refused at ``make`` in one line that names the part.
-* functional float32 against float64: within 1e-5 relative on the paper setting, 1e-4 with b-bit phases.
+* functional float32 against float64: within 1e-5 relative on the paper setting, 1e-4 with b-bit phases
+  and with the practical RIS (``FLOAT32`` says why).
 
 Floats from different code paths are compared with a relative tolerance (1e-9), never ``==``;
 observations are float32, so to two units in their last place.
@@ -354,10 +355,17 @@ FLOAT32 = [
     ("RisUav-v0", {"T": 100.0}, 1e-5),
     ("RisUav-v0", {"T": 100.0, "phase_bits": 1}, 1e-4),
     ("RisUav-v0", {"T": 100.0, "phase_bits": 2}, 1e-4),
+    # The practical RIS: 1e-4, not the paper's 1e-5. Its optimum depends on the phase of each c_i
+    # (beta(theta_i)), which x turns by up to 2 pi (d / lambda) (M - 1) / d_UR rad per m (5 rad/m at
+    # d_UR = 52 m); the ideal optimum |a0| + sum_i |c_i| does not. So float32's drift of the position
+    # (up to 2e-4 m) moves a slot's reward 100 times more near the RIS: 3.5e-5 continuous and 2.0e-5
+    # with 2 bits on the first 5 test draws (results/practical/float32/float32.md).
+    ("RisUav-v0", {"T": 100.0, "phase_mode": "practical", "phase_bits": 2}, 1e-4),
 ]
 FLOAT32_SLOW = [
     ("RisUavRandom-v0", {"T_range": (100.0, 200.0)}, 1e-5),
     ("RisUav-v0", {"T": 100.0, "csi_error": 0.1}, 1e-5),
+    ("RisUav-v0", {"T": 100.0, "phase_mode": "practical"}, 1e-4),  # 5-10 s, mostly compiling
     ("RisUavMultiUser-v0", {"T": 100.0}, 1e-5),
     ("RisUavMultiUser-v0", {"T": 100.0, "phase_bits": 1}, 1e-4),
 ]

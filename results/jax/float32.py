@@ -5,6 +5,7 @@ both precisions (``reset(options={"channel": ...})``), the same random actions (
 Box), and the largest relative difference of a slot's reward, of R-bar and of the position.
 
     python results/jax/float32.py --draws 5 --out results/jax
+    python results/jax/float32.py --draws 5 --settings paper practical "2-bit practical" --out results/practical/float32
 
 writes ``float32.json`` and ``float32.md`` (with the command, the date and the machine).
 """
@@ -36,7 +37,10 @@ SETTINGS: dict[str, dict[str, Any]] = {
     "paper": {"T": 100.0},
     "1-bit": {"T": 100.0, "phase_bits": 1},
     "2-bit": {"T": 100.0, "phase_bits": 2},
+    "practical": {"T": 100.0, "phase_mode": "practical"},
+    "2-bit practical": {"T": 100.0, "phase_mode": "practical", "phase_bits": 2},
 }
+DEFAULT_SETTINGS = ("paper", "1-bit", "2-bit")
 
 
 def fly(kwargs: dict[str, Any], channel: dict[str, Any], actions: np.ndarray, x64: bool) -> tuple[np.ndarray, ...]:
@@ -81,12 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--draws", type=int, default=5, help="test-range draws per setting")
     parser.add_argument("--out", type=Path, required=True, help="folder for float32.json and float32.md")
+    parser.add_argument(
+        "--settings", nargs="+", choices=list(SETTINGS), default=list(DEFAULT_SETTINGS), help="settings to fly"
+    )
     add_overwrite_argument(parser)
     args = parser.parse_args(argv)
     if args.draws < 1:
         parser.error(f"--draws {args.draws}: expected >= 1")
     claim_outputs([args.out / "float32.json", args.out / "float32.md"], args.overwrite)
-    rows = [measure(name, kwargs, args.draws) for name, kwargs in SETTINGS.items()]
+    rows = [measure(name, SETTINGS[name], args.draws) for name in args.settings]
     record = {**provenance(), "rows": rows}
     write_json(args.out / "float32.json", record)
     lines = [
