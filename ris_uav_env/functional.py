@@ -22,7 +22,9 @@ checks rewards and observations against the NumPy envs on the same channels, dra
 Settings: every registered id (``RisUav-v0``, ``RisUavRandom-v0``, ``RisUavMultiUser-v0``,
 ``RisUavMultiUserRandom-v0``) with every keyword argument their NumPy envs take: the phase
 modes "optimal", "random" and "zero", ``phase_bits`` (the exact b-bit optimum, or "nearest"),
-``csi_error`` with ``csi_refresh`` "flight" or "slot" (and with ``phase_bits``), the objectives
+``csi_error`` with ``csi_refresh`` "flight" or "slot" (and with ``phase_bits``), the practical RIS
+(``phase_mode="practical"`` and ``beta_*``, continuous or with ``phase_bits``, with ``csi_error``:
+``ris_uav_env.practical``'s optimiser traced as it is), the objectives
 ("rate", "maxmin", "sum", "energy_efficiency"), the acceleration bound ``a_max`` (float64
 only: ``FunctionalRisUav.step``) and users that move or fade (``user_speed``, ``user_motion``,
 ``motion_memory``, ``user_region``, ``fading_corr``). Not offered: a ``PhaseModel`` or variant
