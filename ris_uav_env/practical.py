@@ -75,8 +75,9 @@ TABLE_POINTS = 4096
 HARMONICS = 24
 """Fourier harmonics of g in the coarse scan (g has corners where theta* jumps: its
 coefficients fall as k^-2)."""
-START_BINS = 1 << 14
-"""Bins of delta in the table of Newton's starting vertices (``Reflection.starts``)."""
+NORMAL_BINS = 1 << 16
+"""Bins of delta in the table of the hull's normals (``Reflection.normals_ahead``): at most 5
+normals share a bin for the paper's fit (13 at 2^14 bins), so a lookup compares 5 of them."""
 INNER_NEWTON = 3
 """Newton iterations of theta* from its starting vertex (quadratic from 1e-3 rad: below 1e-12)."""
 OUTER_NEWTON = 12
@@ -198,14 +199,18 @@ class Reflection:
         return theta_v, normal[order], order
 
     @functools.cached_property
-    def starts(self) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Newton's start for theta*(delta) in each of ``START_BINS`` equal bins of delta: the
-        hull vertex at the bin's left end (rad), and whether theta* jumps inside the bin (its
-        ends' vertices more than two sampling steps apart), where the vertex is looked up
-        exactly (``support_vertex``) instead."""
-        ends = support_vertex(self, np.arange(START_BINS + 1) * (2 * np.pi / START_BINS))
-        moved = np.abs(np.angle(np.exp(1j * (ends[1:] - ends[:-1]))))
-        return ends[:-1], moved > 2 * (2 * np.pi / HULL_POINTS)
+    def normals_ahead(self) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The hull's normals (``hull``) binned for a lookup without a search: for each of
+        ``NORMAL_BINS`` equal bins of delta in [0, 2 pi), the number of normals below its left
+        end (NORMAL_BINS,), and the P normals from there on (NORMAL_BINS, P), padded with inf, P
+        the most that one bin holds (5 for the paper's fit, and over beta_min in [0, 0.99],
+        alpha in [0.01, 1000]). The normals below delta in its bin are those of its row below
+        delta, so their count is ``np.searchsorted(normal, delta)`` (``support_vertex``)."""
+        _, normal, _ = self.hull
+        below = np.searchsorted(normal, np.arange(NORMAL_BINS + 1) * (2 * np.pi / NORMAL_BINS))
+        P = max(1, int(np.diff(below).max()))
+        padded = np.concatenate([normal, np.full(P, np.inf)])
+        return below[:-1], padded[below[:-1, None] + np.arange(P)]
 
     @functools.cached_property
     def harmonics(self) -> NDArray[np.complex128]:
@@ -263,11 +268,14 @@ def support_vertex(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float
     """The phase (rad) of the hull vertex of the sampled curve with the largest projection on
     the direction delta (rad), shape of ``delta``: theta*(delta) to the sampling step."""
     xp = namespace(delta)
-    delta = xp.asarray(delta)
-    theta_v, normal, start = reflection.hull
-    k = xp.searchsorted(_constant(xp, normal, delta), xp.mod(delta, 2 * np.pi))
+    delta = xp.mod(xp.asarray(delta), 2 * np.pi)
+    theta_v, _, start = reflection.hull
+    below, ahead = reflection.normals_ahead
+    k = xp.minimum(xp.floor(delta * (NORMAL_BINS / (2 * np.pi))).astype(int), NORMAL_BINS - 1)
+    # The normals below delta: those below its bin, and those of the bin below delta.
+    crossed = xp.asarray(below)[k] + (_constant(xp, ahead, delta)[k] < delta[..., None]).sum(-1)
     # Between the normals of edges e-1 and e the support vertex is edge e's start.
-    return _constant(xp, theta_v, delta)[xp.asarray(start)[k % len(start)]]
+    return _constant(xp, theta_v, delta)[xp.asarray(start)[crossed % len(start)]]
 
 
 def support_phase(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float64]:
@@ -283,12 +291,7 @@ def _support(reflection: Reflection, delta: Any) -> tuple[Any, ...]:
     if reflection.ideal:
         one = xp.ones_like(delta)
         return delta + 0.0, one, 0.0 * one, 0.0 * one, 0.0 * one, one
-    first, jumps = reflection.starts
-    k = xp.floor(delta * (START_BINS / (2 * np.pi))).astype(int) & (START_BINS - 1)
-    theta = _constant(xp, first, delta)[k]
-    near_jump = xp.asarray(jumps)[k]
-    if may_hold(xp, near_jump):
-        theta = xp.where(near_jump, support_vertex(reflection, delta), theta)
+    theta = support_vertex(reflection, delta)
     clip = 4 * 2 * np.pi / HULL_POINTS
     # theta - delta = u + (phi - delta): its sine and cosine from u's, one pair of trig calls per step.
     w = reflection.phi - delta
