@@ -42,7 +42,8 @@ once (vectorised over slots and flights as well).
 Both optimisers compute over the array namespace of their inputs (``_xp``): NumPy arrays, or
 JAX arrays under ``jax.jit`` and ``jax.vmap`` (the functional env). The iteration counts are
 fixed (``INNER_NEWTON``, ``OUTER_NEWTON``), masks are ``where``s, and the constants of a
-``Reflection`` (its hull, start table and harmonics) are NumPy arrays computed once.
+``Reflection`` (its hull, the binned table of its normals, its harmonics) are NumPy arrays
+computed once.
 
 A b-bit RIS under the same amplitude (``best_levels``) is solved exactly: for a fixed
 direction each element takes the vertex of the convex hull of its L = 2^b points ``P(2 pi l /
