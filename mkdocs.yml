@@ -110,6 +110,8 @@ nav:
           - "Record: R-bar against beta_min and alpha": results/practical/practical.md
           - "Record: optimality at M = 90": results/practical/optimality.md
           - "Record: cost of a step": results/practical/bench/bench.md
+          - "Record: cost of a step, functional env too": results/practical/bench-jax/bench.md
+          - "Record: float32 against float64": results/practical/float32/float32.md
           - "Record: PPO fine-tune, training": results/practical/agent-train/README.md
           - "Record: policies, validation draws": results/practical/agents-validation/agents.md
           - "Record: the chosen policy, test draws": results/practical/agents-test/agents.md
