@@ -203,15 +203,16 @@ class Reflection:
     def normals_ahead(self) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """The hull's normals (``hull``) binned for a lookup without a search: for each of
         ``NORMAL_BINS`` equal bins of delta in [0, 2 pi), the number of normals below its left
-        end (NORMAL_BINS,), and the P normals from there on (NORMAL_BINS, P), padded with inf, P
+        end (NORMAL_BINS,), and the P normals from there on (P, NORMAL_BINS), padded with inf, P
         the most that one bin holds (5 for the paper's fit, and over beta_min in [0, 0.99],
-        alpha in [0.01, 1000]). The normals below delta in its bin are those of its row below
-        delta, so their count is ``np.searchsorted(normal, delta)`` (``support_vertex``)."""
+        alpha in [0.01, 1000]). The normals below delta in its bin are those of its column below
+        delta, so their count is ``np.searchsorted(normal, delta)`` (``support_vertex``). One row
+        per place, compared row by row: a third of the time of one (n, P) comparison in NumPy."""
         _, normal, _ = self.hull
         below = np.searchsorted(normal, np.arange(NORMAL_BINS + 1) * (2 * np.pi / NORMAL_BINS))
         P = max(1, int(np.diff(below).max()))
         padded = np.concatenate([normal, np.full(P, np.inf)])
-        return below[:-1], padded[below[:-1, None] + np.arange(P)]
+        return below[:-1], padded[np.arange(P)[:, None] + below[:-1]]
 
     @functools.cached_property
     def harmonics(self) -> NDArray[np.complex128]:
@@ -244,9 +245,9 @@ def convex_hull(points: NDArray[np.complex128]) -> NDArray[np.int64]:
 
 
 def _precise(x: Any, double: float, single: float) -> float:
-    """A tolerance for the precision of ``x``'s dtype: ``double`` in float64 (NumPy, and JAX
-    with x64), ``single`` in float32."""
-    return double if np.finfo(getattr(x, "dtype", np.float64)).bits >= 64 else single
+    """A tolerance for the precision of ``x``'s dtype: ``single`` in float32 (JAX's default),
+    else ``double`` (NumPy's float64, and JAX with x64)."""
+    return single if getattr(x, "dtype", None) == np.float32 else double
 
 
 def _constant(xp: Any, values: NDArray, like: Any) -> Any:
@@ -274,7 +275,9 @@ def support_vertex(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float
     below, ahead = reflection.normals_ahead
     k = xp.minimum(xp.floor(delta * (NORMAL_BINS / (2 * np.pi))).astype(int), NORMAL_BINS - 1)
     # The normals below delta: those below its bin, and those of the bin below delta.
-    crossed = xp.asarray(below)[k] + (_constant(xp, ahead, delta)[k] < delta[..., None]).sum(-1)
+    crossed = xp.asarray(below)[k]
+    for row in ahead:
+        crossed = crossed + (_constant(xp, row, delta)[k] < delta)
     # Between the normals of edges e-1 and e the support vertex is edge e's start.
     return _constant(xp, theta_v, delta)[xp.asarray(start)[crossed % len(start)]]
 
