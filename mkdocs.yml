@@ -112,6 +112,7 @@ nav:
           - "Record: cost of a step": results/practical/bench/bench.md
           - "Record: cost of a step, functional env too": results/practical/bench-jax/bench.md
           - "Record: float32 against float64": results/practical/float32/float32.md
+          - "Record: NumPy optimisers before and after the array namespace": results/practical/numpy_before_after/numpy_before_after.md
           - "Record: PPO fine-tune, training": results/practical/agent-train/README.md
           - "Record: policies, validation draws": results/practical/agents-validation/agents.md
           - "Record: the chosen policy, test draws": results/practical/agents-test/agents.md
