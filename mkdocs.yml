@@ -116,6 +116,9 @@ nav:
           - "Record: DAgger, expected-rate point": results/practical/clone-expected-s0/README.md
           - "Record: the clones, validation draws": results/practical/clone-validation/agents.md
           - "Record: the chosen clone, test draws": results/practical/clone-test/agents.md
+          - "Record: cost of a step, functional env too": results/practical/bench-jax/bench.md
+          - "Record: float32 against float64": results/practical/float32/float32.md
+          - "Record: NumPy optimisers before and after the array namespace": results/practical/numpy_before_after/numpy_before_after.md
           - "Record: PPO fine-tune, training": results/practical/agent-train/README.md
           - "Record: PPO fine-tune, validation draws": results/practical/agents-validation/agents.md
           - "Record: PPO fine-tune, test draws": results/practical/agents-test/agents.md

@@ -39,6 +39,12 @@ both are Re(e^{-j arg S} dS/dtheta_i) = 0), but AO over elements is a local meth
 visit the M elements one after another, whereas the scan over psi treats the M elements at
 once (vectorised over slots and flights as well).
 
+Both optimisers compute over the array namespace of their inputs (``_xp``): NumPy arrays, or
+JAX arrays under ``jax.jit`` and ``jax.vmap`` (the functional env). The iteration counts are
+fixed (``INNER_NEWTON``, ``OUTER_NEWTON``), masks are ``where``s, and the constants of a
+``Reflection`` (its hull, the binned table of its normals, its harmonics) are NumPy arrays
+computed once.
+
 A b-bit RIS under the same amplitude (``best_levels``) is solved exactly: for a fixed
 direction each element takes the vertex of the convex hull of its L = 2^b points ``P(2 pi l /
 L)`` with the largest projection, which changes only where psi crosses an edge normal, so one
@@ -55,6 +61,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ris_uav_env._xp import may_hold, namespace, unit_order
+
 PAPER_BETA_MIN = 0.2
 PAPER_PHI = 0.43 * np.pi
 PAPER_ALPHA = 1.6
@@ -68,17 +76,30 @@ TABLE_POINTS = 4096
 HARMONICS = 24
 """Fourier harmonics of g in the coarse scan (g has corners where theta* jumps: its
 coefficients fall as k^-2)."""
-START_BINS = 1 << 14
-"""Bins of delta in the table of Newton's starting vertices (``Reflection.starts``)."""
+NORMAL_BINS = 1 << 16
+"""Bins of delta in the table of the hull's normals (``Reflection.normals_ahead``): at most 5
+normals share a bin for the paper's fit (13 at 2^14 bins), so a lookup compares 5 of them."""
 INNER_NEWTON = 3
 """Newton iterations of theta* from its starting vertex (quadratic from 1e-3 rad: below 1e-12)."""
 OUTER_NEWTON = 12
-"""Safeguarded Newton iterations on psi from the best grid direction."""
+"""Safeguarded Newton iterations on psi from the best grid direction: under JAX always all 12
+(a fixed count, so that ``jax.jit`` and ``jax.vmap`` trace one loop); NumPy stops once every
+step of the batch is below ``STEP_TOLERANCE``, as the steps left would move psi by less.
+
+Why 12 reach the tolerance: an iteration either takes a step or rejects it and quarters the
+radius. Near a peak of F (F'' < 0) Newton's error obeys e_(k+1) <= K e_k^2, K = |F'''| /
+(2 |F''|); from the grid's error e_0 <= pi / 64 = 0.049 rad, with K e_0 <= 1/2, e_k <= e_0
+2^(1 - 2^k): 2.3e-11 rad after 5 steps, 5e-21 after 6, which leaves 6 iterations for
+rejections. Measured on 400 slots of the paper setting (M = 90, 20 draws; the paper's fit and
+beta_min = 0.5, alpha = 2.5): the step fell below the tolerance after 2 to 7 iterations, with
+at most one rejection."""
 
 _TINY = 1e-300
 STEP_TOLERANCE = 1e-11
-"""The refinement of psi stops once every Newton step is below this, rad."""
+"""A Newton step on psi below this is the end of the refinement, rad (``OUTER_NEWTON``)."""
 _ROUNDING = 1e-15
+_ROUNDING_32 = 5e-7
+"""The relative rounding error of F in float64 and in float32 (about 4.5 float epsilons)."""
 
 
 def _check_real(name: str, value: Any) -> float:
@@ -134,13 +155,15 @@ class Reflection:
 
     def amplitude(self, theta: ArrayLike) -> NDArray[np.float64]:
         """beta(theta), dimensionless, for phases theta in rad."""
-        s = (np.sin(np.asarray(theta) - self.phi) + 1.0) / 2.0
+        xp = namespace(theta)
+        s = (xp.sin(xp.asarray(theta) - self.phi) + 1.0) / 2.0
         return (1.0 - self.beta_min) * s**self.alpha + self.beta_min
 
     def coefficient(self, theta: ArrayLike) -> NDArray[np.complex128]:
         """The reflection coefficient beta(theta) e^{j theta}."""
-        theta = np.asarray(theta)
-        return self.amplitude(theta) * np.exp(1j * theta)
+        xp = namespace(theta)
+        theta = xp.asarray(theta)
+        return self.amplitude(theta) * xp.exp(1j * theta)
 
     def derivatives(self, theta: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
         """beta, d beta / d theta and d^2 beta / d theta^2 at theta (rad).
@@ -148,12 +171,14 @@ class Reflection:
         With s = (sin u + 1) / 2, u = theta - phi: beta' = (1 - beta_min) alpha s^(alpha-1) cos u / 2
         and, since cos^2 u = 2 s (1 - sin u), beta'' = (1 - beta_min) alpha s^(alpha-1)
         ((alpha - 1)(1 - sin u) - sin u) / 2: no s^(alpha-2), finite at s = 0 for alpha >= 1."""
-        u = np.asarray(theta) - self.phi
-        return self._derivatives(np.sin(u), np.cos(u))
+        xp = namespace(theta)
+        u = xp.asarray(theta) - self.phi
+        return self._derivatives(xp.sin(u), xp.cos(u))
 
     def _derivatives(self, sin_u: NDArray, cos_u: NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """``derivatives`` from sin and cos of u = theta - phi."""
-        s = np.maximum((sin_u + 1.0) / 2.0, _TINY)
+        xp = namespace(sin_u)
+        s = xp.maximum((sin_u + 1.0) / 2.0, _precise(sin_u, _TINY, float(np.finfo(np.float32).tiny)))
         scale = 1.0 - self.beta_min
         p = s ** (self.alpha - 1.0)
         beta = scale * p * s + self.beta_min
@@ -175,14 +200,19 @@ class Reflection:
         return theta_v, normal[order], order
 
     @functools.cached_property
-    def starts(self) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-        """Newton's start for theta*(delta) in each of ``START_BINS`` equal bins of delta: the
-        hull vertex at the bin's left end (rad), and whether theta* jumps inside the bin (its
-        ends' vertices more than two sampling steps apart), where the vertex is looked up
-        exactly (``support_vertex``) instead."""
-        ends = support_vertex(self, np.arange(START_BINS + 1) * (2 * np.pi / START_BINS))
-        moved = np.abs(np.angle(np.exp(1j * (ends[1:] - ends[:-1]))))
-        return ends[:-1], moved > 2 * (2 * np.pi / HULL_POINTS)
+    def normals_ahead(self) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """The hull's normals (``hull``) binned for a lookup without a search: for each of
+        ``NORMAL_BINS`` equal bins of delta in [0, 2 pi), the number of normals below its left
+        end (NORMAL_BINS,), and the P normals from there on (P, NORMAL_BINS), padded with inf, P
+        the most that one bin holds (5 for the paper's fit, and over beta_min in [0, 0.99],
+        alpha in [0.01, 1000]). The normals below delta in its bin are those of its column below
+        delta, so their count is ``np.searchsorted(normal, delta)`` (``support_vertex``). One row
+        per place, compared row by row: a third of the time of one (n, P) comparison in NumPy."""
+        _, normal, _ = self.hull
+        below = np.searchsorted(normal, np.arange(NORMAL_BINS + 1) * (2 * np.pi / NORMAL_BINS))
+        P = max(1, int(np.diff(below).max()))
+        padded = np.concatenate([normal, np.full(P, np.inf)])
+        return below[:-1], padded[np.arange(P)[:, None] + below[:-1]]
 
     @functools.cached_property
     def harmonics(self) -> NDArray[np.complex128]:
@@ -214,40 +244,66 @@ def convex_hull(points: NDArray[np.complex128]) -> NDArray[np.int64]:
     return np.array(lower[:-1] + upper[:-1], dtype=np.int64)
 
 
+def _precise(x: Any, double: float, single: float) -> float:
+    """A tolerance for the precision of ``x``'s dtype: ``single`` in float32 (JAX's default),
+    else ``double`` (NumPy's float64, and JAX with x64)."""
+    return single if getattr(x, "dtype", None) == np.float32 else double
+
+
+def _constant(xp: Any, values: NDArray, like: Any) -> Any:
+    """A NumPy constant (a hull, a table) as an array of ``xp`` in the real or complex float of ``like``."""
+    if xp is np:
+        return values
+    real = xp.real(xp.zeros((), like.dtype)).dtype
+    return xp.asarray(values, dtype=(xp.zeros((), real) + 0j).dtype if np.iscomplexobj(values) else real)
+
+
+def _as_complex(xp: Any, value: ArrayLike) -> Any:
+    """``value`` as a complex array: complex128 in NumPy; in JAX its own precision."""
+    if xp is np:
+        return np.asarray(value, dtype=np.complex128)
+    value = xp.asarray(value)
+    return value if xp.iscomplexobj(value) else value.astype((xp.zeros((), value.dtype) + 0j).dtype)
+
+
 def support_vertex(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float64]:
     """The phase (rad) of the hull vertex of the sampled curve with the largest projection on
     the direction delta (rad), shape of ``delta``: theta*(delta) to the sampling step."""
-    theta_v, normal, start = reflection.hull
-    k = np.searchsorted(normal, np.mod(delta, 2 * np.pi))
+    xp = namespace(delta)
+    delta = xp.mod(xp.asarray(delta), 2 * np.pi)
+    theta_v, _, start = reflection.hull
+    below, ahead = reflection.normals_ahead
+    k = xp.minimum(xp.floor(delta * (NORMAL_BINS / (2 * np.pi))).astype(int), NORMAL_BINS - 1)
+    # The normals below delta: those below its bin, and those of the bin below delta.
+    crossed = xp.asarray(below)[k]
+    for row in ahead:
+        crossed = crossed + (_constant(xp, row, delta)[k] < delta)
     # Between the normals of edges e-1 and e the support vertex is edge e's start.
-    return theta_v[start[k % len(start)]]
+    return _constant(xp, theta_v, delta)[xp.asarray(start)[crossed % len(start)]]
 
 
 def support_phase(reflection: Reflection, delta: ArrayLike) -> NDArray[np.float64]:
     """theta*(delta) = argmax_theta beta(theta) cos(theta - delta), rad: Newton on the
     stationarity condition from the hull vertex, each step clipped to a few sampling steps."""
-    return _support(reflection, np.asarray(delta, dtype=float))[0]
+    xp = namespace(delta)
+    return _support(reflection, xp.asarray(delta, dtype=float) if xp is np else xp.asarray(delta))[0]
 
 
-def _support(reflection: Reflection, delta: NDArray) -> tuple[NDArray, ...]:
+def _support(reflection: Reflection, delta: Any) -> tuple[Any, ...]:
     """theta*(delta) and, there, beta, beta', beta'', sin(theta - delta), cos(theta - delta)."""
+    xp = namespace(delta)
     if reflection.ideal:
-        one = np.ones_like(delta)
+        one = xp.ones_like(delta)
         return delta + 0.0, one, 0.0 * one, 0.0 * one, 0.0 * one, one
-    first, jumps = reflection.starts
-    k = np.floor(delta * (START_BINS / (2 * np.pi))).astype(np.int64) & (START_BINS - 1)
-    theta = first[k]
-    near_jump = jumps[k]
-    if near_jump.any():
-        theta[near_jump] = support_vertex(reflection, delta[near_jump])
+    theta = support_vertex(reflection, delta)
     clip = 4 * 2 * np.pi / HULL_POINTS
     # theta - delta = u + (phi - delta): its sine and cosine from u's, one pair of trig calls per step.
     w = reflection.phi - delta
-    sin_w, cos_w = np.sin(w), np.cos(w)
+    sin_w, cos_w = xp.sin(w), xp.cos(w)
     start = theta
     for i in range(INNER_NEWTON + 1):
         u = theta - reflection.phi
-        sin_u, cos_u = np.sin(u), np.cos(u)
+        sin_u, cos_u = xp.sin(u), xp.cos(u)
         beta, d1, d2 = reflection._derivatives(sin_u, cos_u)
         sin = sin_u * cos_w + cos_u * sin_w
         cos = cos_u * cos_w - sin_u * sin_w
@@ -258,85 +314,106 @@ def _support(reflection: Reflection, delta: NDArray) -> tuple[NDArray, ...]:
         f1 = d1 * cos - beta * sin
         f2 = d2 * cos - 2 * d1 * sin - beta * cos
         concave = f2 < 0
-        step = np.where(concave, -f1 / np.where(concave, f2, -1.0), np.sign(f1) * clip)
-        theta = theta + np.clip(step, -clip, clip)
+        step = xp.where(concave, -f1 / xp.where(concave, f2, -1.0), xp.sign(f1) * clip)
+        theta = theta + xp.clip(step, -clip, clip)
     # Newton from a hull vertex stays at that vertex's local maximum; should it ever end lower
     # than where it started (beyond rounding), the vertex is kept.
-    worse = beta * cos < f_start - 1e-12
-    if worse.any():
-        theta = np.where(worse, start, theta)
+    worse = beta * cos < f_start - _precise(delta, 1e-12, 1e-6)
+    if may_hold(xp, worse):
+        theta = xp.where(worse, start, theta)
         beta, d1, d2 = reflection.derivatives(theta)
-        sin, cos = np.sin(theta - delta), np.cos(theta - delta)
+        sin, cos = xp.sin(theta - delta), xp.cos(theta - delta)
     return theta, beta, d1, d2, sin, cos
 
 
 def stationarity(reflection: Reflection, theta: ArrayLike, delta: ArrayLike) -> NDArray:
     """d/dtheta [beta(theta) cos(theta - delta)] at theta: 0 at theta*(delta) (tests)."""
+    xp = namespace(theta, delta)
     beta, d1, _ = reflection.derivatives(theta)
-    u = np.asarray(theta) - np.asarray(delta)
-    return d1 * np.cos(u) - beta * np.sin(u)
+    u = xp.asarray(theta) - xp.asarray(delta)
+    return d1 * xp.cos(u) - beta * xp.sin(u)
 
 
-def _direction_terms(
-    reflection: Reflection, r: NDArray, gamma: NDArray, psi: NDArray
-) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+def _direction_terms(reflection: Reflection, r: Any, gamma: Any, psi: Any) -> tuple[Any, Any, Any, Any]:
     """At direction psi (...,): theta*_i (..., M), and sum_i r_i g, g', g'' of (psi - gamma_i)."""
+    xp = namespace(psi)
     theta, beta, d1, d2, sin, cos = _support(reflection, psi[..., None] - gamma)
     g = beta * cos
     g1 = beta * sin  # envelope theorem: dg/ddelta = partial f / partial delta at theta*
     f_td = d1 * sin + beta * cos
     f_tt = d2 * cos - 2 * d1 * sin - beta * cos
-    g2 = -beta * cos - f_td**2 / np.where(f_tt < 0, f_tt, -np.inf)
+    g2 = -beta * cos - f_td**2 / xp.where(f_tt < 0, f_tt, -np.inf)
     return theta, (r * g).sum(-1), (r * g1).sum(-1), (r * g2).sum(-1)
 
 
 def best_phases(reflection: Reflection, a0: ArrayLike, c: ArrayLike) -> tuple[NDArray[np.float64], NDArray]:
     """The phases theta (..., M), rad, maximising ``|a0 + sum_i c_i beta(theta_i) e^{j theta_i}|``,
     and that modulus (...,); ``a0`` (...,) and ``c`` (..., M) complex, as from
-    ``channel.cascade_coefficients`` (see the module docstring for the method)."""
-    a0 = np.asarray(a0, dtype=np.complex128)
-    c = np.asarray(c, dtype=np.complex128)
-    r, gamma = np.abs(c), np.angle(c)
-    a_abs, a_arg = np.abs(a0), np.angle(a0)
+    ``channel.cascade_coefficients`` (see the module docstring for the method). NumPy or JAX
+    arrays (under ``jax.jit`` and ``jax.vmap``): fixed iteration counts, no branch on values."""
+    xp = namespace(a0, c)
+    a0 = _as_complex(xp, a0)
+    c = _as_complex(xp, c)
+    r, gamma = xp.abs(c), xp.angle(c)
+    a_abs, a_arg = xp.abs(a0), xp.angle(a0)
     psi = _coarse_direction(reflection, a0, c, r)
-    radius = np.full(psi.shape, 2 * np.pi / PSI_GRID)
+    radius = xp.full(psi.shape, 2 * np.pi / PSI_GRID, dtype=psi.dtype)
     # F is a sum of |a0| + sum_i r_i terms of modulus <= 1 each: its rounding error.
-    rounding = _ROUNDING * (a_abs + r.sum(-1))
+    rounding = _precise(r, _ROUNDING, _ROUNDING_32) * (a_abs + r.sum(-1))
     theta, G, G1, G2 = _direction_terms(reflection, r, gamma, psi)
-    F = a_abs * np.cos(psi - a_arg) + G
-    for _ in range(OUTER_NEWTON):
-        F1 = -a_abs * np.sin(psi - a_arg) + G1
-        F2 = -a_abs * np.cos(psi - a_arg) + G2
-        step = np.clip(np.where(F2 < 0, -F1 / np.where(F2 < 0, F2, -1.0), np.sign(F1) * radius), -radius, radius)
-        if np.all(np.abs(step) < STEP_TOLERANCE):
-            break
+    F = a_abs * xp.cos(psi - a_arg) + G
+
+    def newton_step(state: tuple[Any, ...]) -> Any:
+        psi, _, G1, G2, _, radius = state
+        F1 = -a_abs * xp.sin(psi - a_arg) + G1
+        F2 = -a_abs * xp.cos(psi - a_arg) + G2
+        return xp.clip(xp.where(F2 < 0, -F1 / xp.where(F2 < 0, F2, -1.0), xp.sign(F1) * radius), -radius, radius)
+
+    def advance(state: tuple[Any, ...], step: Any) -> tuple[Any, ...]:
+        psi, F, G1, G2, theta, radius = state
         trial = psi + step
         theta_t, G_t, G1_t, G2_t = _direction_terms(reflection, r, gamma, trial)
-        F_t = a_abs * np.cos(trial - a_arg) + G_t
+        F_t = a_abs * xp.cos(trial - a_arg) + G_t
         # A step that lowers F beyond rounding was too long (F is not concave there, or has a
         # corner): stay, and quarter the radius.
         accept = F_t >= F - rounding
-        psi, F, G1, G2 = (np.where(accept, new, old) for new, old in ((trial, psi), (F_t, F), (G1_t, G1), (G2_t, G2)))
-        theta = np.where(accept[..., None], theta_t, theta)
-        radius = np.where(accept, radius, radius / 4)
+        psi, F, G1, G2 = (xp.where(accept, new, old) for new, old in ((trial, psi), (F_t, F), (G1_t, G1), (G2_t, G2)))
+        theta = xp.where(accept[..., None], theta_t, theta)
+        return psi, F, G1, G2, theta, xp.where(accept, radius, radius / 4)
+
+    state = (psi, F, G1, G2, theta, radius)
+    if xp is np:
+        for _ in range(OUTER_NEWTON):
+            step = newton_step(state)
+            if np.all(np.abs(step) < STEP_TOLERANCE):
+                break  # the steps left would move psi by less than the tolerance
+            state = advance(state, step)
+    else:
+        # All OUTER_NEWTON iterations, as one loop for XLA (unrolled, they cost 4 s to compile).
+        import jax
+
+        state = jax.lax.fori_loop(0, OUTER_NEWTON, lambda _, s: advance(s, newton_step(s)), state)
+    theta = state[4]
     S = a0 + (c * reflection.coefficient(theta)).sum(-1)
-    return theta, np.abs(S)
+    return theta, xp.abs(S)
 
 
-def _coarse_direction(reflection: Reflection, a0: NDArray, c: NDArray, r: NDArray) -> NDArray[np.float64]:
+def _coarse_direction(reflection: Reflection, a0: Any, c: Any, r: Any) -> Any:
     """The best of ``PSI_GRID`` directions psi for F, with g from its Fourier series:
     sum_i r_i g(psi - arg c_i) = sum_k g_k z_k e^{j k psi}, z_k = sum_i r_i e^{-j k arg c_i}."""
-    unit = np.conj(c) / np.where(r > 0, r, 1.0)
-    power = r.astype(np.complex128)
-    z = np.empty((*c.shape[:-1], HARMONICS + 1), dtype=np.complex128)
-    for k in range(HARMONICS + 1):
-        z[..., k] = power.sum(-1)
+    xp = namespace(c)
+    unit = xp.conj(c) / xp.where(r > 0, r, 1.0)
+    power = r.astype(c.dtype)
+    z = []
+    for _ in range(HARMONICS + 1):
+        z.append(power.sum(-1))
         power = power * unit
     psi = np.arange(PSI_GRID) * (2 * np.pi / PSI_GRID)
     weights = reflection.harmonics * np.where(np.arange(HARMONICS + 1) > 0, 2.0, 1.0)
     waves = np.exp(1j * np.multiply.outer(np.arange(HARMONICS + 1), psi))
-    F = ((z * weights) @ waves).real + (np.conj(a0)[..., None] * np.exp(1j * psi)).real
-    return psi[np.argmax(F, axis=-1)]
+    scan = (xp.stack(z, axis=-1) * _constant(xp, weights, c)) @ _constant(xp, waves, c)
+    F = scan.real + (xp.conj(a0)[..., None] * _constant(xp, np.exp(1j * psi), c)).real
+    return _constant(xp, psi, r)[xp.argmax(F, axis=-1)]
 
 
 @functools.lru_cache(maxsize=64)
@@ -354,7 +431,8 @@ def level_hull(reflection: Reflection, L: int) -> tuple[NDArray[np.int64], NDArr
 
 def best_levels(reflection: Reflection, L: int, a0: ArrayLike, c: ArrayLike) -> tuple[NDArray[np.int64], NDArray]:
     """The exact maximiser of ``|a0 + sum_i c_i P_{l_i}|`` over the L^M level assignments of a
-    b-bit practical RIS (``level_hull``), and that modulus; ``a0`` (...,), ``c`` (..., M).
+    b-bit practical RIS (``level_hull``), and that modulus; ``a0`` (...,), ``c`` (..., M), NumPy
+    or JAX arrays.
 
     For a direction psi element i takes the hull vertex e with the largest Re(e^{-j psi} c_i
     V_e); it moves from vertex e to e + 1 where psi - arg c_i crosses edge e's normal. Sweeping
@@ -362,24 +440,33 @@ def best_levels(reflection: Reflection, L: int, a0: ArrayLike, c: ArrayLike) -> 
     ``(arg c_i + n_e - arg a0) mod 2 pi``, each adding ``c_i (V_{e+1} - V_e)`` to the running
     sum; the largest modulus among the sums is the optimum (the module docstring). With unit
     amplitude the hull is all L levels and this is ``phases.optimal_levels``' sweep."""
-    a0 = np.asarray(a0, dtype=np.complex128)
-    c = np.asarray(c, dtype=np.complex128)
+    xp = namespace(a0, c)
+    a0 = _as_complex(xp, a0)
+    c = _as_complex(xp, c)
     levels_v, vertices, normal = level_hull(reflection, L)
     H = len(vertices)
     M = c.shape[-1]
-    offsets = np.mod(np.angle(c)[..., None] + normal - np.angle(a0)[..., None, None], 2 * np.pi)
-    first = np.argmin(offsets, axis=-1)  # the vertex each element holds at psi = arg a0
-    s0 = a0 + (c * vertices[first]).sum(-1)
-    deltas = c[..., None] * (np.roll(vertices, -1) - vertices)
+    offsets = xp.mod(xp.angle(c)[..., None] + _constant(xp, normal, c.real) - xp.angle(a0)[..., None, None], 2 * np.pi)
+    first = xp.argmin(offsets, axis=-1)  # the vertex each element holds at psi = arg a0
+    s0 = a0 + (c * _constant(xp, vertices, c)[first]).sum(-1)
+    deltas = c[..., None] * _constant(xp, np.roll(vertices, -1) - vertices, c)
     flat = offsets.reshape(*offsets.shape[:-2], M * H)
-    order = np.argsort(flat, axis=-1)
-    sums = s0[..., None] + np.cumsum(np.take_along_axis(deltas.reshape(flat.shape), order, axis=-1), axis=-1)
-    magnitude = np.abs(sums)
-    k = np.argmax(magnitude, axis=-1)
-    better = np.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > np.abs(s0) * (1 + 1e-12)
-    rank = np.empty_like(order)
-    np.put_along_axis(rank, order, np.broadcast_to(np.arange(M * H), order.shape), axis=-1)
+    # XLA's CPU argsort is slow: in JAX one sort of integer keys (``unit_order``) orders the offsets.
+    order = np.argsort(flat, axis=-1) if xp is np else unit_order(flat * (1 / (2 * np.pi)))
+    sums = s0[..., None] + xp.cumsum(xp.take_along_axis(deltas.reshape(flat.shape), order, axis=-1), axis=-1)
+    magnitude = xp.abs(sums)
+    k = xp.argmax(magnitude, axis=-1)
+    # A crossing is taken only if it beats the start by more than the running sums' rounding.
+    gain = 1 + _precise(c.real, 1e-12, 1e-6)
+    better = xp.take_along_axis(magnitude, k[..., None], axis=-1)[..., 0] > xp.abs(s0) * gain
+    # The inverse permutation: each normal's place in the sweep.
+    places = xp.broadcast_to(xp.arange(M * H), order.shape)
+    if xp is np:
+        rank = np.empty_like(order)
+        np.put_along_axis(rank, order, places, axis=-1)
+    else:
+        rank = xp.put_along_axis(xp.empty_like(order), order, places, axis=-1, inplace=False)
     crossed = (rank.reshape(offsets.shape) <= k[..., None, None]).sum(-1) * better[..., None]
-    levels = levels_v[(first + crossed) % H]
+    levels = xp.asarray(levels_v)[(first + crossed) % H]
     points = reflection.coefficient(levels * (2 * np.pi / L))
-    return levels, np.abs(a0 + (c * points).sum(-1))
+    return levels, xp.abs(a0 + (c * points).sum(-1))
