@@ -160,8 +160,6 @@ class OneUser:
     channel and phase state (``flight.start_flight``); the reward is the slot's rate unless
     the objective reads what the user has received (energy efficiency)."""
 
-    several = False
-
     def __init__(self, sampler: Any, model: PhaseModel, observer: Any, objective: Objective) -> None:
         self.sampler, self.model, self.observer, self.objective = sampler, model, observer, objective
         self.reset_options = reset_options(sampler)
@@ -212,8 +210,6 @@ class SeveralUsers(OneUser):
     each user's channel and phase state (``multiuser.start_user_flight``) and their links
     (``multiuser.UserFlight``); the action chooses the served user, whose rate the objective
     credits to it (``objectives.receive``), and the schedule is recorded."""
-
-    several = True
 
     def __init__(self, sampler: Any, model: PhaseModel, observer: Any, objective: Objective) -> None:
         super().__init__(sampler, model, observer, objective)
@@ -295,8 +291,6 @@ class OneUserBatch:
     instances (a ``ScenarioBatch`` where the sampler draws them, else the shared scenario) and
     the observation's constant entries, drawn from each flight's own generator in the single
     env's order; the SNR of every flight is one call of the bound phase model."""
-
-    several = False
 
     def __init__(self, sampler: Any, model: PhaseModel, observer: Any, objective: Objective, K: int) -> None:
         self.sampler, self.model, self.observer, self.objective, self.K = sampler, model, observer, objective, K
@@ -441,8 +435,6 @@ class OneUserBatch:
 
 class SeveralUsersBatch(OneUserBatch):
     """``SeveralUsers`` for K flights in lockstep: a ``multiuser.UserFlight`` over (K, U) arrays."""
-
-    several = True
 
     def __init__(self, sampler: Any, model: PhaseModel, observer: Any, objective: Objective, K: int) -> None:
         super().__init__(sampler, model, observer, objective, K)
