@@ -181,6 +181,11 @@ nav:
           - "Record: results after the refactor": results/refactor/compare_results.md
           - "Record: before and after the flight core": results/refactor/flight_core.md
           - "Record: shipped policies before and after the flight core": results/refactor/rollouts.md
+          - "Record: settings as parts, every record rerun": results/refactor/issue31/README.md
+          - "Record: settings as parts, the reruns against 871e421": results/refactor/issue31/compare_results.md
+          - "Record: settings as parts, two reruns against 6fbb75a": results/refactor/issue31-6fbb75a/compare_results.md
+          - "Record: settings as parts, speed": results/refactor/bench-parts/README.md
+          - "Record: settings as parts, ris-uav bench": results/refactor/bench-parts/bench.md
           - "Record: the functional JAX env": results/jax/bench.md
           - "Record: float32 against float64": results/jax/float32.md
           - "Record: float32 against float64, before issue 31": results/jax/float32_before.md
