@@ -228,10 +228,12 @@ class FunctionalRisUav:
         self.instances = fp.instances(self.sampler)
         self.population = fp.population(self.sampler, model, self.observer, self.objective)
         self.acceleration = fp.acceleration(self.base.a_max)
-        self.users = fp.motion(self.motion, self.population, self.base, self.N_max)
-        self._next_constant = fp.constants_update(self.population, self.users)
+        self.users = self.sampler.users
+        """The fixed (U, 2) user positions in m; None for one user, or for layouts drawn per flight."""
+        self.movement = fp.motion(self.motion, self.population, self.base, self.N_max)
+        self._next_constant = fp.constants_update(self.population, self.movement)
         self.action_space = self.action_model.space(self.U)
-        self.observation_space = self.users.space(self.acceleration.space(self.observer.space))
+        self.observation_space = self.movement.space(self.acceleration.space(self.observer.space))
         self._order = np.argsort(self.observer.DYNAMIC + self.observer.CONSTANT)
         # What ``validation.check_reset_options`` checks the options' shapes against.
         self._option_shapes = {
@@ -293,10 +295,10 @@ class FunctionalRisUav:
         draw = fp.Draw(k_phase, dtype, self.base.M, self.N_max, population, sc, params)
         phase = model.functional_state(draw, channel, options.get(model.state_option))
         link = self._link(sc, params, channel, phase)
-        users = self.users.links(jax.random.fold_in(key, 3), sc, params, channel, options, dtype)
+        users = self.movement.links(jax.random.fold_in(key, 3), sc, params, channel, options, dtype)
         x, y = (jnp.asarray(v, dtype=dtype) for v in self.base.q_0)
         zero = jnp.zeros((), dtype=dtype)
-        seen = self.users.seen(sc, params, channel, phase, 1, users)
+        seen = self.movement.seen(sc, params, channel, phase, 1, users)
         state = EnvState(
             x=x,
             y=y,
@@ -342,7 +344,7 @@ class FunctionalRisUav:
         instance = self.instances.of(params, state)
         sc = view(self.base, instance)
         n = jnp.minimum(state.n, instance.N)
-        return self._observe(sc, state, self.users.seen(sc, params, state.channel, state.phase, n, state.users))
+        return self._observe(sc, state, self.movement.seen(sc, params, state.channel, state.phase, n, state.users))
 
     def _observe(self, sc: SimpleNamespace, state: EnvState, seen: fp.Seen) -> Any:
         """The observation at q[n] with N - n + 1 slots left: the NumPy env's
@@ -351,7 +353,7 @@ class FunctionalRisUav:
         observer = self.population.bound_observer(seen, state.S, state.constant)
         dynamic = observer.dynamic_features(state.x, state.y, sc.N - state.n + 1)
         entries = jnp.stack([jnp.asarray(v, dtype=state.x.dtype) for v in (*dynamic, *state.constant)])[self._order]
-        extra = [*self.acceleration.features(state, self.base.D), *self.users.features(state, sc)]
+        extra = [*self.acceleration.features(state, self.base.D), *self.movement.features(state, sc)]
         entries = jnp.concatenate([entries, *(e.astype(entries.dtype) for e in extra)])
         return entries.astype(jnp.float32)
 
@@ -381,7 +383,7 @@ class FunctionalRisUav:
         # The setting's action model reads the move and the served user, as in the NumPy envs.
         a_x, a_y, served = self.action_model.select(a)
         served = population.served_index(served)
-        link_sc, snr = self.users.served(self, sc, params, state, served)
+        link_sc, snr = self.movement.served(self, sc, params, state, served)
         x_n, y_n, n = state.x, state.y, state.n
         base = self.base
         # Slot n served and flown (``flight.fly_slot``, the NumPy vector env's step too): E[n] and
@@ -404,7 +406,7 @@ class FunctionalRisUav:
             reward=reward,
         )
         n_next = jnp.minimum(n + 1, instance.N)
-        seen = self.users.seen(sc, params, state.channel, state.phase, n_next, state.users)
+        seen = self.movement.seen(sc, params, state.channel, state.phase, n_next, state.users)
         next_state = next_state._replace(constant=self._next_constant(state.constant, seen))
         obs = self._observe(sc, next_state, seen)
         info = {
@@ -420,7 +422,7 @@ class FunctionalRisUav:
         }
         population.annotate(info, served)
         self.acceleration.annotate(info, flown.accel_violated)
-        self.users.annotate(info, state, n, instance.N)
+        self.movement.annotate(info, state, n, instance.N)
         return obs, next_state, reward, last, info
 
     def checked_step(
