@@ -11,9 +11,10 @@ in the spirit of gymnax::
 
 Both are pure and jit- and vmap-able, ``params`` included (``EnvParams``: the link budget and
 the user and RIS positions as arrays). There is no second copy of the physics: ``step`` calls
-``flight.transition`` (``channel.distances``, the phase model's SNR, ``channel.rate``,
-``motion.move`` or, under ``a_max``, ``motion.bounded_move``), ``objectives.received`` and
-``energy.slot_energy``; moving users fly ``mobility``'s motion models slot by slot
+``flight.fly_slot``, the NumPy vector env's step too (``flight.transition``: ``channel.distances``,
+the phase model's SNR, ``channel.rate``, ``motion.move`` or, under ``a_max``,
+``motion.bounded_move``; ``energy.flown_energy``; ``objectives.credited``), through the setting's
+parts (``functional_parts``); moving users fly ``mobility``'s motion models slot by slot
 (under ``lax.scan``) and are served on ``mobility.links_along``'s per-slot links; the
 observation is the NumPy env's own ``ObservationModel``. Those functions take the array
 namespace of their inputs (``_xp``), so here they trace to JAX. ``tests/test_functional.py``
@@ -361,7 +362,7 @@ class FunctionalRisUav:
     def step(
         self, key: Any, state: EnvState, action: Any, params: EnvParams
     ) -> tuple[Any, EnvState, Any, Any, dict[str, Any]]:
-        """Serve slot n at q[n] and move by ``action`` (``flight.transition``), as the NumPy env's
+        """Serve slot n at q[n] and move by ``action`` (``flight.fly_slot``), as the NumPy env's
         ``step``: returns the observation at q[n+1], the new state, the reward (the objective's),
         ``terminated`` (slot N served) and the info (``rate``, ``snr``, ``d_UG``, ``d_UR``, ``slot``,
         ``projected``, ``clipped``, ``energy`` and, with several users, ``served``)."""

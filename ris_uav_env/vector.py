@@ -2,10 +2,10 @@
 
 ``RisUavVectorEnv`` is the vector entry point of every registered variant
 (``gym.make_vec(id, num_envs=K)``). It holds the state of K flights as arrays and steps
-them with the same ``flight.transition`` as the single env, on the link of the user each
-flight serves (the variant's action model says which; ``multiuser.UserFlight`` gives the
-link of each flight's served user), the objective turning the rates into rewards
-(``objectives.receive``). When the variant's instances
+them with ``flight.fly_slot`` (the functional backend's step too: the single env's
+``flight.transition``, the energy and the objective's reward), on the link of the user each
+flight serves (the variant's action model says which; the population part, ``parts``, gives
+the link of each flight's served user). When the variant's instances
 all have the same N (``RisUav-v0``) the flights advance in lockstep and the slot index is
 one int; otherwise (``RisUavRandom-v0``) every flight has its own slot index and resets on
 its own.
