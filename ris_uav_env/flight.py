@@ -25,35 +25,6 @@ from ris_uav_env.registry import unknown_keys
 from ris_uav_env.scenario import Scenario
 
 
-class Slot(NamedTuple):
-    """What ``transition`` returns: the served slot n and the next position q[n+1].
-
-    ``transition`` builds a plain tuple in this order (a NamedTuple's constructor is a
-    Python call, a tenth of the single env's step); ``Slot(*values)`` names the fields.
-
-    Attributes:
-        rate: R_UG[n], bps/Hz (eq. 7).
-        snr: gamma_UG[n], linear (eq. 5).
-        d_UG, d_UR: distances at q[n], m.
-        x, y: q[n+1], m (q[n] where n = N: the flight is over).
-        projected: where the move was projected to keep qF reachable (or, with ``a_max``,
-            to meet the acceleration bound).
-        last: where n = N.
-        accel_violated: where the acceleration bound (``Scenario.a_max``) had to yield to
-            keep qF reachable (``motion.bounded_move``); False without a bound.
-    """
-
-    rate: Any
-    snr: Any
-    d_UG: Any
-    d_UR: Any
-    x: Any
-    y: Any
-    projected: Any
-    last: Any
-    accel_violated: Any
-
-
 def transition(
     scenario: Any, snr: SnrFunction, x: Any, y: Any, n: Any, N: Any, a_x: Any, a_y: Any, previous: Any = None
 ) -> tuple[Any, Any, Any, Any, Any, Any, Any, Any, Any]:
@@ -73,10 +44,20 @@ def transition(
 
 
 class Flown(NamedTuple):
-    """What ``fly_slot`` returns: slot n served and flown (the fields of ``Slot``), and what it
-    changed.
+    """What ``fly_slot`` returns: slot n served at q[n], the move to q[n+1], and what they changed.
+    Its first nine fields are ``transition``'s tuple, in this order (a plain tuple there: a
+    NamedTuple's constructor is a Python call, a tenth of the single env's step).
 
     Attributes:
+        rate: R_UG[n], bps/Hz (eq. 7).
+        snr: gamma_UG[n], linear (eq. 5).
+        d_UG, d_UR: distances at q[n], m.
+        x, y: q[n+1], m (q[n] where n = N: the flight is over).
+        projected: where the move was projected to keep qF reachable (or, with ``a_max``,
+            to meet the acceleration bound).
+        last: where n = N.
+        accel_violated: where the acceleration bound (``Scenario.a_max``) had to yield to
+            keep qF reachable (``motion.bounded_move``); False without a bound.
         energy: E[n], J (``energy.flown_energy``).
         E: the propulsion energy after the slot, J.
         S: what each user has received after it, bps/Hz (None where nothing reads it).

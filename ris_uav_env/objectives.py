@@ -21,8 +21,8 @@ objective is a function f of S = (S_1, ..., S_U) (``Objective.value``):
 
 For the last three the reward of slot n is the change of the objective (f(S[n]) - f(S[n-1]),
 or EE[n] - EE[n-1] with EE[0] = 0), so the return telescopes to the problem's objective
-exactly (return scale 1). ``receive`` is that one update, for one flight (lists of U floats)
-or a batch ((K, U) arrays).
+exactly (return scale 1). ``receive`` is that one update for one flight (lists of U floats, in
+place), ``received`` / ``credited`` for a batch ((K, U) arrays, NumPy or JAX, pure).
 """
 
 from __future__ import annotations
@@ -109,24 +109,16 @@ def get_objective(objective: str | Objective) -> Objective:
     return lookup(OBJECTIVES, objective, "objective", Objective)
 
 
-def receive(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any) -> Any:
-    """Credit the served user(s) with this slot's rate ``r`` (bps/Hz) and return the reward.
-
-    ``S`` is updated in place: a list of U floats with ``served`` an int (one flight), or a
-    (K, U) array with ``served`` (K,) ints and ``r`` (K,); None where nothing reads what the
-    users received (one user, a per-slot objective): the reward is then ``r``. The reward is
-    f(S[n]) - f(S[n-1]) (``objective.value``), or ``r`` itself for a ``per_slot`` objective.
-    ``energy = (E[n-1], E[n], T)`` is the propulsion energy before and after this slot (J) and
-    the flight time (s), which a ``per_joule`` objective reads: its reward is EE[n] - EE[n-1]
-    (``score``)."""
-    per_joule = energy if objective.per_joule else None
-    if S is None or type(served) is not int:
-        S_next, reward = credited(objective, S, r, served, N, energy)
-        if S is not None:
-            S[...] = S_next
-        return reward
-    if per_joule is None:
-        # One flight (the single env's step): f of the list, by ``list_value`` where there is one.
+def receive(objective: Objective, S: list[float] | None, r: float, served: int, N: int, energy: Any) -> float:
+    """One flight's slot (the single env's step, on Python floats): credit user ``served`` with the
+    slot's rate ``r`` (bps/Hz) in ``S``, the list of what the U users have received (updated in
+    place), and return the reward: f(S[n]) - f(S[n-1]) (``list_value``, or ``value``), or ``r``
+    itself for a ``per_slot`` objective, or where ``S`` is None (nothing reads it). A ``per_joule``
+    objective reads ``energy = (E[n-1], E[n], T)`` (J, J, s): its reward is EE[n] - EE[n-1]
+    (``score``). K flights' arrays go through ``credited``, which is pure."""
+    if S is None:
+        return r
+    if not objective.per_joule:
         f = objective.list_value or objective.value
         before = f(S)
         S[served] += r / N
@@ -145,7 +137,7 @@ def credited(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: 
 
 
 def received(objective: Objective, S: Any, r: Any, served: Any, N: Any, energy: Any = None) -> tuple[Any, Any]:
-    """``receive`` without changing ``S``, for arrays (NumPy, or JAX in ``ris_uav_env.functional``):
+    """``receive``'s update without changing ``S``, for arrays (NumPy, or JAX in ``ris_uav_env.functional``):
     S (..., U), ``served`` (...) ints, ``r`` and ``N`` (...). Returns the new S and the reward."""
     xp = namespace(S, r, served)
     before = objective.value(S) if energy is None else objective.score(S, energy[0], energy[2])

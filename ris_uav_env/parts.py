@@ -86,8 +86,10 @@ class Unbounded:
     def previous(self, dx: Any, dy: Any, first: bool) -> None:
         return None
 
-    def track(self, shell: Any, moved: NDArray[np.bool_], x_n: NDArray, y_n: NDArray) -> None:
-        return None
+    def track(self, dx: Any, dy: Any, moved: Any, x: Any, y: Any, x_n: Any, y_n: Any) -> tuple[Any, Any]:
+        """The last move (dx, dy) after flights moved from (x_n, y_n) to (x, y), m: kept where
+        nothing reads it."""
+        return dx, dy
 
 
 class Bounded(Unbounded):
@@ -115,9 +117,8 @@ class Bounded(Unbounded):
         # Flights in lockstep make their first move together, free of the bound.
         return None if first else (dx, dy)
 
-    def track(self, shell: Any, moved: NDArray[np.bool_], x_n: NDArray, y_n: NDArray) -> None:
-        shell._dx = np.where(moved, shell._x - x_n, 0.0)
-        shell._dy = np.where(moved, shell._y - y_n, 0.0)
+    def track(self, dx: Any, dy: Any, moved: Any, x: Any, y: Any, x_n: Any, y_n: Any) -> tuple[Any, Any]:
+        return np.where(moved, x - x_n, 0.0), np.where(moved, y - y_n, 0.0)
 
 
 def acceleration(a_max: float | None) -> Unbounded:

@@ -365,7 +365,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             slots = n
         self._return += rate
         self._E = flown.E
-        self._accel.track(self, ~terminated & active, x_n, y_n)
+        self._dx, self._dy = self._accel.track(self._dx, self._dy, ~terminated & active, self._x, self._y, x_n, y_n)
         self._last_rate = rate
         population.observe_slots(self._n, self._write_constants)
         self._users.bind(sc, self._n, population.S, self._write_constants)
@@ -499,9 +499,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             previous = self._accel.previous(self._dx, self._dy, False)
             x_new, y_new, _, _ = advance(sc, x, y, n, N, a_x, a_y, previous)
             moving = n < N
-            self._x, self._y = x_new, y_new
-            self._accel.track(self, moving, x, y)
-            x, y = x_new, y_new
+            self._dx, self._dy = self._accel.track(self._dx, self._dy, moving, x_new, y_new, x, y)
+            self._x = x = x_new
+            self._y = y = y_new
             self._path[j, :, 0] = x
             self._path[j, :, 1] = y
             n = n + moving
