@@ -63,6 +63,7 @@ def test_the_entry_point_is_found_and_an_unknown_id_suggests_it(site: Path, tmp_
     assert not (tmp_path / "b").exists()
 
 
+@pytest.mark.slow
 def test_bench_train_evaluate_compare_and_figures_run_a_setting_from_outside(site: Path, tmp_path: Path) -> None:
     bench = ["bench", "--env", "ToyPolar-v0", "--quick", "--sizes", "1", "4", "--ppo-n-envs", "--sca-N"]
     _ok(_ris_uav(site, tmp_path, *bench, "--functional-sizes", "--out", "bench"))

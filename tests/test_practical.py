@@ -142,6 +142,7 @@ def test_phases_match_brute_force_at_small_M(reflection, M):
         assert _alternating(reflection, a0, c, start, sweeps=6) <= modulus * (1 + 1e-10)
 
 
+@pytest.mark.slow
 def test_phases_beat_multistart_alternating_optimisation_at_M90():
     """On the paper's channel (M = 90), the element-wise AO from eq. (12)'s phases and from 3
     random starts never ends above the scan over psi (results/practical/optimality.md records
@@ -299,6 +300,7 @@ def test_optimisers_trace_under_jit_and_vmap_as_numpy_computes_them():
     np.testing.assert_allclose(np.asarray(modulus_4), expected_modulus, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_compare_writes_the_sweep_record(tmp_path):
     import json
 
