@@ -59,7 +59,9 @@ class ActionModel(ABC):
         """``(a_x, a_y, served, clipped)`` of K actions: (K,) moves, (K,) served users (None:
         user 0 everywhere), and ``flight.clip_action``'s mask (None where none was clipped)."""
         a, clipped = clip_action(actions, batch_shape=(K,), size=self.size(U))
-        a_x, a_y, served = self.select(a)
+        # Column-major, so that each entry's (K,) column is contiguous: the step's ufuncs run at
+        # about half speed on strided columns.
+        a_x, a_y, served = self.select(np.asfortranarray(a))
         return a_x, a_y, served, clipped
 
 

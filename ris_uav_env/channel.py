@@ -115,11 +115,13 @@ def draw_channels(
     """``draw_channel`` with each generator of ``rngs``: h_tilde (K,) and h_RG (K, M), the
     same numbers from the same streams, with eq. (4) evaluated once for the whole batch."""
     M = scenario.M
-    h_tilde = np.empty(len(rngs), dtype=np.complex128)
-    h_nlos = np.empty((len(rngs), M), dtype=np.complex128)
-    for i, rng in enumerate(rngs):
-        h_tilde[i] = _cn(rng, ())
-        h_nlos[i] = _cn(rng, (M,))
+    # Stream i's 2 + 2 M normals in one call: Re, Im of h_tilde, then the M real parts and the M
+    # imaginary parts of the NLoS entries, the order of ``_cn(rng, ())`` then ``_cn(rng, (M,))``.
+    normals = np.empty((len(rngs), 2 * M + 2))
+    for row, rng in zip(normals, rngs, strict=True):
+        rng.standard_normal(out=row)
+    h_tilde = (normals[:, 0] + 1j * normals[:, 1]) / np.sqrt(2.0)
+    h_nlos = (normals[:, 2 : M + 2] + 1j * normals[:, M + 2 :]) / np.sqrt(2.0)
     return h_tilde, rg_channel(scenario, h_nlos)
 
 

@@ -183,6 +183,11 @@ def clip_action(action: Any, batch_shape: tuple[int, ...] = (), size: int = 2) -
     or a (K,) mask; None for a batch that needed none, to spare the mask). NaN/inf, a wrong
     shape, a complex or non-numeric value raise ``ValueError``.
     """
+    if type(action) is np.ndarray and action.dtype in _REAL and action.shape == (*batch_shape, size) and action.size:
+        # The vector env's path: one reduction checks the Box (a NaN fails ``<=``); column-major
+        # for ``ActionModel.decode_batch``.
+        if abs(action).max() <= 1.0:
+            return np.asfortranarray(action, dtype=np.float64), (None if batch_shape else False)
     if np.iscomplexobj(action) or (isinstance(action, (list, tuple)) and any(isinstance(v, complex) for v in action)):
         raise ValueError(f"action must be real, got {action!r}")
     try:
@@ -198,6 +203,9 @@ def clip_action(action: Any, batch_shape: tuple[int, ...] = (), size: int = 2) -
         raise ValueError(f"action must be finite, got {action!r}")
     clipped = np.abs(a) > 1.0
     return np.clip(a, -1.0, 1.0), (clipped.any(axis=-1) if batch_shape else bool(clipped.any()))
+
+
+_REAL = (np.dtype(np.float32), np.dtype(np.float64))
 
 
 RESET_OPTIONS = ("channel", "theta", "scenario")

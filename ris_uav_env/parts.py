@@ -371,11 +371,13 @@ class OneUserBatch:
         if drawn:
             self.h_tilde[drawn], self.h_rg[drawn] = draw_channels(sc, [rngs[i] for i in drawn])
         model = self.model
+        fresh = [i for i, plan in zip(rows.tolist(), plans, strict=True) if plan.state is None]
         for i, plan in zip(rows.tolist(), plans, strict=True):
             if plan.state is not None:
                 self.states[i] = plan.state
-            else:
-                self.states[i] = model.draw(sc, rngs[i], Channel(h_tilde=self.h_tilde[i], h_rg=self.h_rg[i]))
+        states = model.draws([sc] * len(fresh), [rngs[i] for i in fresh], self.h_tilde[fresh], self.h_rg[fresh])
+        for i, state in zip(fresh, states, strict=True):
+            self.states[i] = state
         states = model.stack([self.states[i] for i in rows.tolist()])
         constants = model.observed_constants(sc, ChannelBatch(self.h_tilde[rows], self.h_rg[rows]), states)
         for array, value in zip(self._constants, constants, strict=True):
@@ -496,12 +498,7 @@ class SeveralUsersBatch(OneUserBatch):
         model = self.model
         U = sampler.U if model.state_per_user else 1  # one RIS state for all users
         states = [
-            model.stack(
-                [
-                    model.draw(user_scenarios[i][k], rng, Channel(h_tilde=self.h_tilde[i, k], h_rg=self.h_rg[i, k]))
-                    for i, rng in enumerate(rngs)
-                ]
-            )
+            model.stack(model.draws([f[k] for f in user_scenarios], rngs, self.h_tilde[:, k], self.h_rg[:, k]))
             for k in range(U)
         ]
         if not model.state_per_user:

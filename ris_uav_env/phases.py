@@ -35,7 +35,7 @@ from __future__ import annotations
 import functools
 import re
 from abc import ABC, abstractmethod
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -90,6 +90,19 @@ class PhaseModel(ABC):
     def draw(self, scenario: Scenario, rng: np.random.Generator, channel: Channel | None = None) -> Any:
         """The per-flight state, drawn from ``rng`` right after ``channel``; None by default."""
         return None
+
+    def draws(
+        self, scenarios: Sequence[Scenario], rngs: Sequence[np.random.Generator], h_tilde: NDArray, h_rg: NDArray
+    ) -> list[Any]:
+        """``draw`` for each flight j of a batch: ``scenarios[j]`` and ``rngs[j]``, right after its
+        channel ``h_tilde[j]``, ``h_rg[j]``. A model that keeps ``draw``'s default draws nothing and
+        builds no ``Channel`` per flight (most of a vector env's reset, else)."""
+        if type(self).draw is PhaseModel.draw:
+            return [None] * len(rngs)
+        return [
+            self.draw(scenario, rng, Channel(h_tilde=h_tilde[j], h_rg=h_rg[j]))
+            for j, (scenario, rng) in enumerate(zip(scenarios, rngs, strict=True))
+        ]
 
     state_option: str | None = None
     """The key of the functional backend's reset options that installs the per-flight state

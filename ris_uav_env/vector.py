@@ -13,6 +13,7 @@ its own.
 
 from __future__ import annotations
 
+import functools
 import sys
 from collections.abc import Callable, Sequence
 from typing import Any, ClassVar
@@ -200,7 +201,8 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         # The last move q[n] - q[n-1] of each flight, m (0 in slot 1): the acceleration bound's.
         self._dx = np.zeros(K)
         self._dy = np.zeros(K)
-        self._pending = np.zeros(K, dtype=np.bool_)
+        # The flights that ended in the last step (NEXT_STEP autoreset); None where none did.
+        self._pending: NDArray[np.bool_] | None = None
         self._started = False
         self._last_rate: NDArray[np.float64] | None = None
         self._path_pool: list[NDArray[np.float64]] = []
@@ -227,7 +229,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._serve = self._users.server(self._population.serve)
         self._start(np.arange(K), plans, paths)
         self._started = True
-        self._pending[:] = False
+        self._pending = None
         return self._obs(), self._reset_info()
 
     def _user_paths(self, options: Any, plans: list[ResetPlan]) -> list[Any]:
@@ -287,11 +289,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         slots = np.full(self.num_envs, self._n) if self._lockstep else self._n.copy()
         values: dict[str, Any] = {"slot": slots}
         self._users.annotate(values, self._n, self._population.shaped)
-        info: dict[str, Any] = {}
-        for key, value in values.items():
-            info[key] = value
-            info[f"_{key}"] = self._all
-        return info
+        return _with_masks(values, self._all)
 
     @property
     def user_paths(self) -> list[NDArray[np.float64]]:
@@ -313,12 +311,12 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         # The action model gives the moves and the served users; slot n is that user's link.
         a_x, a_y, served, clipped = self.action_model.decode_batch(actions, K, self.U)
         active = self._all
-        if self._pending.any():
+        if self._pending is not None:
             rows = np.flatnonzero(self._pending)
             self._start(rows, [ResetPlan(None, None, None)] * len(rows))
+            pending, self._pending = self._pending, None
             if self._lockstep:
                 # Every flight ended together: this step only resets.
-                self._pending = np.zeros(K, dtype=np.bool_)
                 return (
                     self._obs(),
                     np.zeros(K),
@@ -326,8 +324,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                     np.zeros(K, dtype=np.bool_),
                     self._reset_info(),
                 )
-            active = ~self._pending
-            self._pending = np.zeros(K, dtype=np.bool_)
+            active = ~pending
         sc = self.scenarios
         population = self._population
         n = self._n
@@ -345,14 +342,17 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         reward, rate, energy = flown.reward, flown.rate, flown.energy
         self._x, self._y = flown.x, flown.y
         if self._lockstep:
-            terminated = np.full(K, flown.last)
+            ended = flown.last
+            terminated = np.empty(K, dtype=np.bool_)
+            terminated.fill(ended)
             if not flown.last:
                 self._path[n, :, 0] = flown.x
                 self._path[n, :, 1] = flown.y
             population.record(n, served)
             self._n = n + 1
             k: Any = sc.N - n
-            slots = np.full(K, n)
+            slots = np.empty(K, dtype=np.int64)
+            slots.fill(n)
         else:
             terminated = flown.last & active
             clipped = None if clipped is None else clipped & active
@@ -363,6 +363,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
             self._n = n + moving
             k = np.where(terminated, 0, sc.N - self._n + 1)
             slots = n
+            ended = bool(terminated.any())
         self._return += rate
         self._E = flown.E
         self._dx, self._dy = self._accel.track(self._dx, self._dy, ~terminated & active, self._x, self._y, x_n, y_n)
@@ -383,12 +384,9 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         self._accel.annotate(values, flown.accel_violated)
         population.annotate(values, served)
         self._users.annotate(values, n, population.shaped)
-        info: dict[str, Any] = {}
-        for key, value in values.items():
-            info[key] = value
-            info[f"_{key}"] = active
+        info = _with_masks(values, active)
         truncated = np.zeros(K, dtype=np.bool_)
-        if not terminated.any():
+        if not ended:
             return obs, reward.copy(), terminated, truncated, info
         info.update(self._summaries(terminated))
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
@@ -442,11 +440,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
                 average[i] = self._return[i] / N_i
         summary = {"trajectory": trajectories, "energy_total": self._E.copy()}
         self._population.summary(summary, self._E, average)
-        info: dict[str, Any] = {}
-        for key, value in summary.items():
-            info[key] = value
-            info[f"_{key}"] = terminated
-        return info
+        return _with_masks(summary, terminated)
 
     def _path_buffer(self) -> NDArray[np.float64]:
         """A (N, K, 2) buffer for the next lockstep flights' positions, slot-major so that
@@ -484,7 +478,7 @@ class RisUavVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArra
         computed: this is what producing trajectories with a policy costs. Call it right
         after ``reset``; ``step`` needs a new ``reset`` afterwards.
         """
-        if not self._started or self._pending.any() or np.any(self._n != 1):
+        if not self._started or self._pending is not None or np.any(self._n != 1):
             raise RuntimeError("fly() starts from a fresh reset(): call reset() first")
         self._population.check_fly(self.variant.name)
         self._started = False
@@ -580,3 +574,17 @@ class RisUavRandomVectorEnv(RisUavVectorEnv):
 
     def __init__(self, num_envs: int = 1, variant: str | Variant = "random", **kwargs: Any) -> None:
         super().__init__(num_envs=num_envs, variant=variant, **kwargs)
+
+
+@functools.cache
+def _mask_key(key: str) -> str:
+    return f"_{key}"
+
+
+def _with_masks(values: dict[str, Any], mask: NDArray[np.bool_]) -> dict[str, Any]:
+    """Gymnasium's vector info: each entry of ``values`` followed by ``_<key>``, the sub-envs it holds for."""
+    info: dict[str, Any] = {}
+    for key, value in values.items():
+        info[key] = value
+        info[_mask_key(key)] = mask
+    return info
