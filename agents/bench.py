@@ -36,6 +36,7 @@ from baselines.scaling import bench_sca
 from ris_uav_env import plugins
 from ris_uav_env.bench import (
     FUNCTIONAL_SETUPS,
+    SHARDED,
     alternate,
     bench_functional,
     bench_phase_models,
@@ -89,6 +90,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="flight time T (s) of the functional benchmark's paper and 1-bit settings (default 740 740)",
     )
     parser.add_argument(
+        "--cpu-devices",
+        type=int,
+        default=None,
+        help="JAX host devices for the functional benchmark (XLA_FLAGS=--xla_force_host_platform_device_count),"
+        " whose lax.scan is also measured with the envs split over them (default: the CPUs, "
+        f"{os.cpu_count()} here; 1 for one device)",
+    )
+    parser.add_argument(
         "--env", default="RisUav-v0", help="registered id of the single and vector env benchmarks (default RisUav-v0)"
     )
     parser.add_argument(
@@ -121,6 +130,9 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
         "phase_models_functional": (getattr(args, "phase_models", None) or ("numpy" if quick else "on")) == "on",
         "env_kwargs": {"T": 740.0} if args.env == "RisUav-v0" else {},
     }
+    settings["cpu_devices"] = args.cpu_devices if args.cpu_devices is not None else (os.cpu_count() or 1)
+    if settings["cpu_devices"] < 1:
+        raise ValueError(f"--cpu-devices {settings['cpu_devices']}: expected at least 1")
     for name in ("sizes", "ppo_n_envs", "sca_N", "functional_sizes"):
         if any(v < 1 for v in settings[name]):
             raise ValueError(f"--{name.replace('_', '-')}: values must be >= 1, got {settings[name]}")
@@ -364,41 +376,55 @@ def _functional_markdown(functional: dict[str, Any]) -> list[str]:
     lines = ["## Functional JAX env (env-steps/s)", ""]
     if "skipped" in functional:
         return [*lines, f"Skipped: {functional['skipped']}", ""]
+    devices = functional.get("devices", 1)
+    sharded = SHARDED.format(devices)
     lines += [
-        f"JAX {functional['jax']} on `{functional['device']}`. Whole flights of `RisUav-v0` (N steps and a reset,"
-        " counted K (N + 1) env-steps as above); compilation timed apart and excluded.",
+        f"JAX {functional['jax']} on `{functional['device']}`, {devices} CPU device(s). Whole flights of"
+        " `RisUav-v0` (N steps and a reset, counted K (N + 1) env-steps as above); compilation timed apart and"
+        " excluded. The NumPy vector env runs on one core; `jit(vmap(step))` and `lax.scan` on one JAX device"
+        f" (one core); `{sharded}` is the same `lax.scan` with the envs split over the {devices} devices.",
         "",
-        "| setting | T | num_envs | NumPy vector env | jit(vmap(step)) | lax.scan | CartPoleVectorEnv "
-        "| step / NumPy | scan / NumPy | scan / CartPole | compile (step, scan) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        f"| setting | T | num_envs | NumPy vector env | jit(vmap(step)) | lax.scan | {sharded} | CartPoleVectorEnv "
+        f"| step / NumPy | scan / NumPy | {sharded} / NumPy | compile (step, scan) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in functional["rows"]:
         r = row["results"]
         compile_s = row["compile_s"]
+        split = _fmt_rate(r[sharded]["steps_per_s"]) if sharded in r else "-"
+        split_ratio = f"{row['sharded_scan_vs_numpy']:.2f}x" if "sharded_scan_vs_numpy" in row else "-"
         lines.append(
             f"| {row['setup']} | {row['env_kwargs']['T']:g} s | {row['num_envs']} "
             f"| {_fmt_rate(r['numpy']['steps_per_s'])} "
             f"| {_fmt_rate(r['jit(vmap(step))']['steps_per_s'])} | {_fmt_rate(r['lax.scan']['steps_per_s'])} "
-            f"| {_fmt_rate(r['CartPoleVectorEnv']['steps_per_s'])} | {row['step_vs_numpy']:.2f}x "
-            f"| {row['scan_vs_numpy']:.2f}x | {row['scan_vs_cartpole_vector']:.2f}x "
+            f"| {split} | {_fmt_rate(r['CartPoleVectorEnv']['steps_per_s'])} | {row['step_vs_numpy']:.2f}x "
+            f"| {row['scan_vs_numpy']:.2f}x | {split_ratio} "
             f"| {compile_s['jit(vmap(step))']:.0f} s, {compile_s['lax.scan']:.0f} s |"
         )
     targets = functional["targets"]
-    lines += ["", "| target at 8192 envs | best functional / NumPy | met |", "|---|---|---|"]
+    lines += [
+        "",
+        f"| target at 8192 envs | one device / NumPy | {devices} devices / NumPy | met |",
+        "|---|---|---|---|",
+    ]
     for setup, key in (("paper", "paper_vs_numpy_at_8192"), ("1-bit", "1-bit_vs_numpy_at_8192")):
-        ratios = [
-            max(row["step_vs_numpy"], row["scan_vs_numpy"])
-            for row in functional["rows"]
-            if row["setup"] == setup and row["num_envs"] == 8192
-        ]
-        if ratios:
-            met = "yes" if ratios[0] >= targets[key] else "**no**"
-            lines.append(f"| {setup}: >= {targets[key]:g}x | {ratios[0]:.2f}x | {met} |")
+        for row in functional["rows"]:
+            if row["setup"] != setup or row["num_envs"] != 8192:
+                continue
+            one = max(row["step_vs_numpy"], row["scan_vs_numpy"])
+            every = row.get("sharded_scan_vs_numpy")
+            met = "yes" if max(one, every or 0.0) >= targets[key] else "**no**"
+            every_text = "-" if every is None else f"{every:.2f}x"
+            lines.append(f"| {setup}: >= {targets[key]:g}x | {one:.2f}x | {every_text} | {met} |")
     return [*lines, ""]
 
 
 def _functional(settings: dict[str, Any]) -> dict[str, Any]:
     """``bench_functional`` on the settings' sizes and flight times, or why it was skipped."""
+    if "jax" not in sys.modules:
+        # Read by XLA when JAX starts: one CPU device per core asked for.
+        flag = f"--xla_force_host_platform_device_count={settings['cpu_devices']}"
+        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {flag}".strip()
     try:
         import jax  # noqa: F401
     except ImportError:

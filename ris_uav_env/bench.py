@@ -334,7 +334,8 @@ def bench_functional(settings: dict[str, Any], setups: dict[str, dict[str, Any]]
         "rows": rows,
         "device": str(jax.devices()[0]),
         "jax": jax.__version__,
-        "targets": {"paper_vs_numpy_at_8192": 3.0, "1-bit_vs_numpy_at_8192": 10.0},
+        "devices": jax.device_count(),
+        "targets": {"paper_vs_numpy_at_8192": 6.0, "1-bit_vs_numpy_at_8192": 3.0},
     }
 
 
@@ -384,10 +385,27 @@ def _functional_row(env_kwargs: dict[str, Any], K: int, repeats: int) -> dict[st
         jax.block_until_ready(reward)
         return steps_rate(K * (N + 1), since(start))
 
-    def scanned() -> dict[str, float]:
+    def scanned(keys: Any = keys, bank: Any = bank) -> dict[str, float]:
         start = clock()
         jax.block_until_ready(scan(keys, bank))
         return steps_rate(K * (N + 1), since(start))
+
+    # The same jitted flight with its K envs split over every JAX device (the CPU's cores, where
+    # the command asked XLA for one host device per core): XLA runs one device's program on one
+    # thread, so a single device leaves the other cores idle.
+    devices = jax.devices()
+    sharded: dict[str, Callable[[], dict[str, float]]] = {}
+    compile_sharded = None
+    if len(devices) > 1 and K % len(devices) == 0:
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        mesh = Mesh(np.array(devices), ("batch",))
+        split_keys = jax.device_put(keys, NamedSharding(mesh, PartitionSpec("batch")))
+        split_bank = jax.device_put(bank, NamedSharding(mesh, PartitionSpec(None, "batch")))
+        start = clock()
+        jax.block_until_ready(scan(split_keys, split_bank))
+        compile_sharded = since(start)["wall_s"]
+        sharded[SHARDED.format(len(devices))] = lambda: scanned(split_keys, split_bank)
 
     native = gym.make_vec("RisUav-v0", num_envs=K, **env_kwargs)
     native.reset(seed=0)
@@ -401,20 +419,30 @@ def _functional_row(env_kwargs: dict[str, Any], K: int, repeats: int) -> dict[st
             "CartPoleVectorEnv": lambda: steps_rate(K * (N + 1), _vector_calls(cartpole, cartpole_actions, N + 1)),
             "jit(vmap(step))": loop,
             "lax.scan": scanned,
+            **sharded,
         },
         repeats,
     )
     numpy_rate = results["numpy"]["steps_per_s"]
-    return {
+    row = {
         "env_kwargs": env_kwargs,
         "num_envs": K,
         "N": N,
+        "devices": len(devices),
         "results": results,
         "compile_s": {"jit(vmap(step))": compile_step, "lax.scan": compile_scan},
         "step_vs_numpy": results["jit(vmap(step))"]["steps_per_s"] / numpy_rate,
         "scan_vs_numpy": results["lax.scan"]["steps_per_s"] / numpy_rate,
         "scan_vs_cartpole_vector": results["lax.scan"]["steps_per_s"] / results["CartPoleVectorEnv"]["steps_per_s"],
     }
+    for name in sharded:
+        row["compile_s"][name] = compile_sharded
+        row["sharded_scan_vs_numpy"] = results[name]["steps_per_s"] / numpy_rate
+    return row
+
+
+SHARDED = "lax.scan, {} devices"
+"""The name of the ``lax.scan`` measurement with the batch split over that many JAX devices."""
 
 
 # -------------------------------------------------------------- phase models

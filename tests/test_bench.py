@@ -1,11 +1,17 @@
 """Smoke test of ``ris-uav bench``: it runs and writes its report (no timing is asserted)."""
 
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("stable_baselines3")
 from agents.bench import main
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_quick_bench_writes_json_markdown_and_profile(tmp_path):
@@ -30,3 +36,21 @@ def test_quick_bench_writes_json_markdown_and_profile(tmp_path):
 def test_bad_arguments_give_one_line_and_status_2(capsys):
     assert main(["--quick", "--sizes", "0"]) == 2
     assert capsys.readouterr().err.strip() == "ris-uav bench: error: --sizes: values must be >= 1, got [0]"
+
+
+@pytest.mark.slow
+def test_functional_bench_splits_the_envs_over_the_cpu_devices(tmp_path):
+    """``--cpu-devices 2`` gives JAX two host devices, and the functional rows carry the
+    ``lax.scan`` with the envs split over them beside the one-device run."""
+    out = tmp_path / "b"
+    command = [sys.executable, "-m", "agents.bench", "--out", str(out), "--sizes", "1", "--ppo-n-envs", "--sca-N"]
+    command += ["--functional-sizes", "64", "--functional-T", "41", "41", "--phase-models", "off"]
+    command += ["--repeats", "1", "--seconds", "0.05", "--cpu-devices", "2"]
+    subprocess.run(command, check=True, capture_output=True, cwd=ROOT, env={**os.environ, "XLA_FLAGS": ""})
+    functional = json.loads((out / "bench.json").read_text())["functional"]
+    assert functional["devices"] == 2
+    for row in functional["rows"]:
+        assert row["devices"] == 2
+        assert row["results"]["lax.scan, 2 devices"]["steps_per_s"] > 0
+        assert row["sharded_scan_vs_numpy"] > 0
+    assert "lax.scan, 2 devices" in (out / "bench.md").read_text()
