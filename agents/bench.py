@@ -269,6 +269,7 @@ def _markdown(report: dict[str, Any]) -> str:
         ]
     vector = report.get("vector")
     if vector:
+        targets = vector["targets"]
         lines += [
             "## Vector environment (env-steps/s)",
             "",
@@ -286,7 +287,8 @@ def _markdown(report: dict[str, Any]) -> str:
             )
         lines += [
             "",
-            "Targets: >= 5 M env-steps/s at 8192 envs; >= 0.5x CartPoleVectorEnv at 1024 envs. The native runs",
+            f"Targets: >= {targets['steps_per_s_at_8192'] / 1e6:g} M env-steps/s at 8192 envs; >="
+            f" {targets['ratio_vs_cartpole_vector_at_1024']:g}x CartPoleVectorEnv at 1024 envs. The native runs",
             "include their autoresets (whole flights); the sync runs are too short to reach one at large sizes.",
             "",
         ]

@@ -206,7 +206,7 @@ def bench_vector(settings: dict[str, Any], env_id: str = "RisUav-v0") -> dict[st
     return {
         "env_id": env_id,
         "rows": rows,
-        "targets": {"steps_per_s_at_8192": 5e6, "ratio_vs_cartpole_vector_at_1024": 0.5},
+        "targets": {"steps_per_s_at_8192": 5e6, "ratio_vs_cartpole_vector_at_1024": 1.0},
     }
 
 
