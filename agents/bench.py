@@ -32,6 +32,7 @@ from typing import Any
 
 from agents.cli import run_standalone
 from agents.hyperparams import load_hyperparams, split
+from agents.jax_ppo import request_cpu_devices
 from baselines.scaling import bench_sca
 from ris_uav_env import plugins
 from ris_uav_env.bench import (
@@ -423,10 +424,7 @@ def _functional_markdown(functional: dict[str, Any]) -> list[str]:
 
 def _functional(settings: dict[str, Any]) -> dict[str, Any]:
     """``bench_functional`` on the settings' sizes and flight times, or why it was skipped."""
-    if "jax" not in sys.modules:
-        # Read by XLA when JAX starts: one CPU device per core asked for.
-        flag = f"--xla_force_host_platform_device_count={settings['cpu_devices']}"
-        os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {flag}".strip()
+    request_cpu_devices(settings["cpu_devices"])
     try:
         import jax  # noqa: F401
     except ImportError:

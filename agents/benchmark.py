@@ -5,8 +5,9 @@ An *entry* is what is scored, under ``--name``: policy files (``--policy [TASK=]
 repeatable; several files of one task are its runs, e.g. one per training seed; a file without
 ``TASK=`` goes to the selected task whose env id and env kwargs its metadata names), or a recipe
 (``--recipe sb3-ppo|sb3-sac|jax-ppo --budget STEPS --seeds S ...``: ``ris-uav train`` on every
-task with every seed, its final ``model.zip`` (PPO in JAX writes one too), scored; one
-``ris-uav train --backend jax`` call per seed, the seeds not vmapped together). Every task's
+task with every seed, its final ``model.zip`` (PPO in JAX writes one too), scored; the jax-ppo
+recipe trains a task's seeds in one vmapped program, ``ris-uav train --backend jax --seeds``, split
+over ``--cpu-devices`` host devices). Every task's
 draws are its fixed seeds of ``--seed-range`` (test: the final score; validation: to choose
 on), ``--draws`` of them (default: the task's own count).
 
@@ -31,6 +32,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -99,6 +102,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recipe", choices=sorted(RECIPES), help="train on every task, then score the final models")
     parser.add_argument("--budget", type=int, help="a recipe's env steps per task and seed (--quick: 512)")
     parser.add_argument("--seeds", type=int, nargs="+", help="a recipe's training seeds (default: 0 1 2)")
+    parser.add_argument(
+        "--cpu-devices",
+        type=int,
+        metavar="N",
+        help="jax-ppo: JAX host devices (one per CPU core) that a task's seeds, trained in one program, are split"
+        f" over (default: the CPUs, {os.cpu_count()} here)",
+    )
     parser.add_argument("--name", help="the entry's name in the tables (default: the recipe, or 'policy')")
     parser.add_argument("--tasks", nargs="+", metavar="TASK", help=f"the tasks (default: all: {', '.join(TASKS)})")
     parser.add_argument("--draws", type=int, help="draws per task (default: each task's own; --quick: 3)")
@@ -190,6 +200,10 @@ def _check(args: argparse.Namespace) -> None:
         raise ValueError("--resume needs --out, the run folder to continue")
     if args.seeds is not None and len(set(args.seeds)) != len(args.seeds):
         raise ValueError(f"--seeds {' '.join(map(str, args.seeds))}: a seed named twice")
+    if args.cpu_devices is not None and (args.recipe is None or RECIPES[args.recipe][0] != "jax"):
+        raise ValueError("--cpu-devices: the jax-ppo recipe's")
+    if args.cpu_devices is not None and args.cpu_devices < 1:
+        raise ValueError(f"--cpu-devices {args.cpu_devices}: must be >= 1")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -202,6 +216,10 @@ def run(args: argparse.Namespace) -> int:
     name = args.name or (args.recipe or "policy")
     sources = policy_tasks(args.policy, tasks) if args.policy is not None else None
     if args.recipe is not None:
+        if RECIPES[args.recipe][0] == "jax":
+            # Before JAX starts (``_check_recipe`` makes the functional envs).
+            args.cpu_devices = args.cpu_devices if args.cpu_devices is not None else (os.cpu_count() or 1)
+            jax_ppo.request_cpu_devices(args.cpu_devices)
         _check_recipe(args.recipe, tasks)
     out = args.out if args.out is not None else fresh_run_dir("benchmark")
     paths = [out / f for f in (RECORD, TABLE, PROFILE, AGGREGATES)]
@@ -349,51 +367,48 @@ def _train_recipe(task: Any, recipe: dict[str, Any], name: str, out: Path, args:
     kept; one stopped is resumed); the final models' paths."""
 
     backend, algo = RECIPES[recipe["recipe"]]
-    models = []
-    for seed in recipe["seeds"]:
-        # The budget in the name: a finished run is reused only by the same recipe, budget, task and seed
-        # (and ``ris-uav train --resume`` refuses one of other hyperparameters).
-        folder = out / "train" / name / task.name / f"seed{seed}-{recipe['budget']}"
-        if backend == "jax":
-            # The one model format of both backends (``agents.jax_ppo.save_model``).
-            model = folder / "model.zip"
-            models.append(str(model))
-            if model.is_file():  # one compiled call: a run is whole or absent
-                continue
-        else:
-            model = folder / "model.zip"
-            models.append(str(model))
-            steps = train.trained_steps(folder)
-            if steps is not None and steps >= recipe["budget"]:
-                continue
-        argv = [
-            "--algo",
-            algo,
-            "--backend",
-            backend,
-            "--env",
-            task.env_id,
-            "--env-kwargs",
-            *(f"{k}={v!r}" for k, v in task.env_kwargs.items()),
-            "--timesteps",
-            str(recipe["budget"]),
-            "--seed",
-            str(seed),
-            "--out",
-            str(folder),
-            *(["--no-progress"] if backend == "sb3" else []),
-            *(QUICK_TRAIN[recipe["recipe"]] if recipe["quick"] else []),
-            *(["--resume"] if backend == "sb3" and folder.exists() else []),
-        ]
-        parser = argparse.ArgumentParser()
-        train.configure(parser)
-        train_args = parser.parse_args(argv)
-        train_args.command_line = (
-            f"{getattr(args, 'command_line', 'ris-uav benchmark')} (ris-uav train {' '.join(argv)})"
-        )
+    # The budget in the name: a finished run is reused only by the same recipe, budget, task and seed
+    # (and ``ris-uav train --resume`` refuses one of other hyperparameters).
+    folders = {seed: out / "train" / name / task.name / f"seed{seed}-{recipe['budget']}" for seed in recipe["seeds"]}
+    common = [
+        *("--algo", algo, "--backend", backend, "--env", task.env_id, "--env-kwargs"),
+        *(f"{k}={v!r}" for k, v in task.env_kwargs.items()),
+        *("--timesteps", str(recipe["budget"])),
+        *(QUICK_TRAIN[recipe["recipe"]] if recipe["quick"] else []),
+    ]
+    if backend == "jax":
+        # The seeds whose run is absent (one compiled call: a run is whole or absent), trained together in
+        # one vmapped program over the CPU devices (``Trainer.fit_seeds``), then each moved to its folder.
+        missing = [seed for seed in recipe["seeds"] if not (folders[seed] / "model.zip").is_file()]
+        if missing:
+            program = out / "train" / name / task.name / f"program-{recipe['budget']}"
+            shutil.rmtree(program, ignore_errors=True)  # a program stopped before it wrote its runs
+            seeds = [str(seed) for seed in missing]
+            argv = [*common, "--seeds", *seeds, "--cpu-devices", str(args.cpu_devices), "--out", str(program)]
+            print(f"{task.name}: training {recipe['recipe']} seeds {' '.join(seeds)} for {recipe['budget']} steps")
+            _train(argv, args)
+            for seed in missing:
+                shutil.rmtree(folders[seed], ignore_errors=True)
+                (program / f"seed{seed}").rename(folders[seed])
+            program.rmdir()
+        return [str(folders[seed] / "model.zip") for seed in recipe["seeds"]]
+    for seed, folder in folders.items():
+        steps = train.trained_steps(folder)
+        if steps is not None and steps >= recipe["budget"]:
+            continue
+        argv = [*common, "--seed", str(seed), "--out", str(folder), "--no-progress"]
         print(f"{task.name}: training {recipe['recipe']} seed {seed} for {recipe['budget']} steps", flush=True)
-        train.run(train_args)
-    return models
+        _train([*argv, *(["--resume"] if folder.exists() else [])], args)
+    return [str(folder / "model.zip") for folder in folders.values()]
+
+
+def _train(argv: list[str], args: argparse.Namespace) -> None:
+    """``ris-uav train`` with ``argv``, its record naming the benchmark's command line."""
+    parser = argparse.ArgumentParser()
+    train.configure(parser)
+    train_args = parser.parse_args(argv)
+    train_args.command_line = f"{getattr(args, 'command_line', 'ris-uav benchmark')} (ris-uav train {' '.join(argv)})"
+    train.run(train_args)
 
 
 # The scores, the tables and the figures ----------------------------------------------------------

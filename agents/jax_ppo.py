@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import importlib
 import os
 import time
@@ -59,6 +60,10 @@ PRNG_IMPL = "unsafe_rbg"
 """JAX's PRNG of a run: XLA's RngBitGenerator, which compiles to a quarter fewer kernels than
 threefry (measured: 10.5 s against 14.2 s of CPU time to compile a run); its ``split`` is
 weaker than threefry's, which PPO's exploration noise and channel draws do not notice."""
+SEEDS_PRNG_IMPL = "threefry2x32"
+"""JAX's PRNG of runs trained together (``Trainer.fit_seeds``): under ``vmap`` threefry draws each
+key's own numbers, where ``unsafe_rbg``'s batched draws depend on every key of the batch (measured:
+row 1 of a vmapped ``uniform`` over the keys of seeds (3, 4) and (5, 4) differs)."""
 
 
 @dataclass(frozen=True)
@@ -320,6 +325,37 @@ class Trainer:
 
         key = jax.random.key(seed, impl=PRNG_IMPL)
         return jax.block_until_ready(jax.jit(self.train)(key, self.initial(seed)))
+
+    def fit_seeds(self, seeds: list[int]) -> list[tuple[Runner, dict[str, Any]]]:
+        """The runs of ``seeds`` as one program, ``train`` vmapped over them under one ``jax.jit``
+        (compiled on this call). Their keys are ``SEEDS_PRNG_IMPL``'s, whose batched draws are each
+        key's own: run i is a function of ``seeds[i]`` alone (the same in any list, up to the rounding
+        of batched kernels), but not ``fit(seeds[i])``'s stream (``PRNG_IMPL``'s batched draws mix the
+        keys of a batch).
+
+        With several JAX devices (on a CPU, one per core: ``XLA_FLAGS=--xla_force_host_platform_device_count``,
+        which ``--cpu-devices`` sets) the seeds are split over them, each device running its share on
+        its own thread; the list is padded with repeats of its last seed to a multiple of the device
+        count, and the repeats' runs dropped.
+        """
+        import jax
+        import jax.numpy as jnp
+
+        devices = jax.devices()
+        padded = [*seeds, *[seeds[-1]] * (-len(seeds) % len(devices))]
+        keys = jax.vmap(lambda s: jax.random.key(s, impl=SEEDS_PRNG_IMPL))(jnp.asarray(padded, dtype=jnp.uint32))
+        thetas = jnp.asarray(np.stack([self.initial(s) for s in padded]))
+        if len(devices) > 1:
+            from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+            split = NamedSharding(Mesh(np.array(devices), ("seed",)), PartitionSpec("seed"))
+            keys, thetas = jax.device_put(keys, split), jax.device_put(thetas, split)
+        runners, metrics = jax.block_until_ready(jax.jit(jax.vmap(self.train))(keys, thetas))
+        return [jax.tree_util.tree_map(functools.partial(_row, i), (runners, metrics)) for i in range(len(seeds))]
+
+
+def _row(i: int, x: Any) -> Any:
+    return x[i]
 
 
 def make_train(env: Any, env_params: Any, config: PPOConfig) -> Trainer:
@@ -653,6 +689,15 @@ def load_policy(path: str | Path) -> NumpyPolicy:
 # ris-uav train --backend jax
 
 
+def request_cpu_devices(count: int) -> None:
+    """One XLA host device per CPU core asked for, ``count`` (an XLA flag read when JAX starts; no
+    effect once ``jax`` has run: the devices of ``jax.devices()`` are then those already made)."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if count > 1 and "xla_force_host_platform_device_count" not in flags:
+        # First: XLA stops reading the flags at a word it does not parse (``limit_threads``' last).
+        os.environ["XLA_FLAGS"] = f"--xla_force_host_platform_device_count={count} {flags}".strip()
+
+
 def limit_threads(threads: int) -> None:
     """XLA's CPU threads before JAX starts (an XLA flag; no effect once ``jax`` has run)."""
     flags = os.environ.get("XLA_FLAGS", "")
@@ -688,6 +733,13 @@ def check_jax_arguments(args: argparse.Namespace, defaults: dict[str, Any]) -> N
         raise ValueError(f"--eval-episodes {args.eval_episodes}: must be >= 1")
     if args.threads < 1:
         raise ValueError(f"--threads {args.threads}: must be >= 1")
+    if args.cpu_devices < 1:
+        raise ValueError(f"--cpu-devices {args.cpu_devices}: must be >= 1")
+    if args.seeds is not None:
+        if args.seed != defaults["seed"]:
+            raise ValueError("--seed and --seeds: give one (--seeds trains several in one program)")
+        if len(set(args.seeds)) != len(args.seeds):
+            raise ValueError(f"--seeds {' '.join(map(str, args.seeds))}: a seed named twice")
 
 
 def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
@@ -704,9 +756,12 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
         overrides["n_envs"] = args.n_envs
     config = config_from(overrides)
     env_kwargs = parse_env_kwargs(args.env_kwargs)
-    check_training_seeds(args.seed, 1)
+    runs = [args.seed] if args.seeds is None else list(args.seeds)
+    for seed in runs:
+        check_training_seeds(seed, 1)
     seeds = validation_seeds(args.eval_episodes)
     limit_threads(args.threads)
+    request_cpu_devices(args.cpu_devices)
     from ris_uav_env import functional
 
     # The env's own checks (unknown id or kwargs) before any folder is claimed.
@@ -736,40 +791,47 @@ def run(args: argparse.Namespace, defaults: dict[str, Any]) -> int:
     record = provenance(getattr(args, "command_line", None))
     start = time.perf_counter()
     trainer = make_train(env, env_params, config)
-    runner, metrics = trainer.fit(args.seed)
+    results = [trainer.fit(args.seed)] if args.seeds is None else trainer.fit_seeds(runs)
     wall = time.perf_counter() - start
-    metadata = {
-        "algo": "ppo",
-        "backend": "jax",
-        "env_id": args.env,
-        "env_kwargs": env_kwargs,
-        "seed": args.seed,
-        "num_timesteps": config.steps,
-        "config": dataclasses.asdict(config),
-    }
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / "config.json", metadata)
-    policy = load_model(save_model(out / MODEL_FILE, runner, trainer.unravel, config, metadata, spaces))
-    rates = validation_rates(policy, args.env, env_kwargs, seeds)
-    returns = np.asarray(metrics["episode_return"])
-    write_json(
-        out / "evaluations.json",
-        {"seeds": seeds, "timesteps": [config.steps], "wall_time_s": [round(wall, 2)], "average_rate": [rates]},
-    )
-    write_json(
-        out / "run.json",
-        {
-            **record,
-            "jax": {"version": jax.__version__, "devices": [str(d) for d in jax.devices()]},
+    program = {"jax": {"version": jax.__version__, "devices": [str(d) for d in jax.devices()]}}
+    if args.seeds is not None:
+        # Every run's wall time is the one program's: the seeds trained together.
+        program["seeds_in_program"] = runs
+    for seed, (runner, metrics) in zip(runs, results, strict=True):
+        folder = out if args.seeds is None else out / f"seed{seed}"
+        metadata = {
+            "algo": "ppo",
+            "backend": "jax",
+            "env_id": args.env,
+            "env_kwargs": env_kwargs,
+            "seed": seed,
             "num_timesteps": config.steps,
-            "wall_time_s": wall,
-            "training_episode_return": [None if np.isnan(r) else float(r) for r in returns],
-        },
-    )
-    print(
-        f"trained {config.steps} steps in {wall:.1f} s (compilation included); objective on {len(seeds)} "
-        f"validation draws {np.mean(rates):.4f}; model: {out / MODEL_FILE}"
-    )
+            "config": dataclasses.asdict(config),
+        }
+        folder.mkdir(parents=True, exist_ok=True)
+        write_json(folder / "config.json", metadata)
+        policy = load_model(save_model(folder / MODEL_FILE, runner, trainer.unravel, config, metadata, spaces))
+        rates = validation_rates(policy, args.env, env_kwargs, seeds)
+        returns = np.asarray(metrics["episode_return"])
+        write_json(
+            folder / "evaluations.json",
+            {"seeds": seeds, "timesteps": [config.steps], "wall_time_s": [round(wall, 2)], "average_rate": [rates]},
+        )
+        write_json(
+            folder / "run.json",
+            {
+                **record,
+                **program,
+                "num_timesteps": config.steps,
+                "wall_time_s": wall,
+                "training_episode_return": [None if np.isnan(r) else float(r) for r in returns],
+            },
+        )
+        print(
+            f"seed {seed}: trained {config.steps} steps in {wall:.1f} s (compilation included"
+            f"{'; the seeds in one program' if args.seeds is not None else ''}); objective on {len(seeds)} "
+            f"validation draws {np.mean(rates):.4f}; model: {folder / MODEL_FILE}"
+        )
     return 0
 
 

@@ -94,6 +94,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default="RisUav-v0", help="Gymnasium id (default: %(default)s)")
     parser.add_argument("--timesteps", type=int, help="environment steps in total (default: n_timesteps of the yml)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the run; env i is seeded seed + i (default: 0)")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        metavar="S",
+        help="--backend jax: train these seeds in one vmapped program, one run folder each (--out/seed<S>/);"
+        " its runs draw from threefry keys (each a function of its seed alone), not --seed's stream",
+    )
+    parser.add_argument(
+        "--cpu-devices",
+        type=int,
+        default=1,
+        metavar="N",
+        help="--backend jax: JAX host devices (one per CPU core) to split --seeds over (default: %(default)s)",
+    )
     parser.add_argument("--n-envs", type=int, help="parallel envs (default: n_envs of the yml)")
     add_env_kwargs_argument(parser, "env arguments, e.g. T=100")
     parser.add_argument("--out", type=Path, help="run directory (default: a new runs/train-<UTC timestamp>/)")
@@ -538,6 +553,8 @@ def run(args: argparse.Namespace) -> int:
         parser = argparse.ArgumentParser()
         configure(parser)
         return jax_ppo.run(args, vars(parser.parse_args(["--algo", "ppo"])))
+    if args.seeds is not None or args.cpu_devices != 1:
+        raise ValueError("--seeds and --cpu-devices: with --backend jax only (an SB3 run has one seed, --seed)")
     import torch
 
     setup = prepare(args)

@@ -348,12 +348,18 @@ def test_agents_jax_ppo_selects_its_run_on_the_settings_objective() -> None:
 def test_quick_jax_recipe_scores_its_model_zip(tmp_path: Path) -> None:
     pytest.importorskip("jax")
     out = tmp_path / "bench"
-    argv = ["benchmark", "--quick", "--recipe", "jax-ppo", "--seeds", "0", "--tasks", "paper-T100", "--out", str(out)]
-    assert main([*argv, "--reps", "200"]) == 0
+    argv = ["benchmark", "--quick", "--recipe", "jax-ppo", "--seeds", "0", "1", "--tasks", "paper-T100"]
+    assert main([*argv, "--out", str(out), "--reps", "200"]) == 0
     record = json.loads((out / command.RECORD).read_text())
-    (run,) = record["entries"]["jax-ppo"]["runs"]["paper-T100"]
-    assert run["model"].endswith("seed0-512/model.zip") and len(run["values"]) == 3
-    assert record["summary"]["tasks"]["jax-ppo"]["paper-T100"]["runs"] == 1
+    runs = record["entries"]["jax-ppo"]["runs"]["paper-T100"]
+    assert [r["model"].rsplit("/", 2)[-2] for r in runs] == ["seed0-512", "seed1-512"]
+    assert all(len(r["values"]) == 3 for r in runs)
+    assert record["summary"]["tasks"]["jax-ppo"]["paper-T100"]["runs"] == 2
+    # Both seeds in one program, each moved to its own folder.
+    trained = out / "train" / "jax-ppo" / "paper-T100"
+    assert sorted(p.name for p in trained.iterdir()) == ["seed0-512", "seed1-512"]
+    for seed in (0, 1):
+        assert json.loads((trained / f"seed{seed}-512" / "run.json").read_text())["seeds_in_program"] == [0, 1]
 
 
 def test_a_policy_file_goes_to_the_task_its_metadata_names() -> None:

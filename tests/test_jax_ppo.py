@@ -153,6 +153,10 @@ def test_a_short_run_beats_its_initial_policy_and_is_a_function_of_its_seed(cli_
         (["--env", "CartPole-v1"], "not a ris_uav_env id"),
         (["--env-kwargs", "T=-5"], "T"),
         (["--seed", "-1"], "training seeds must lie in"),
+        (["--seeds", "1", "1"], "--seeds 1 1: a seed named twice"),
+        (["--seed", "2", "--seeds", "3"], "--seed and --seeds: give one"),
+        (["--seeds", "-1"], "training seeds must lie in"),
+        (["--cpu-devices", "0"], "--cpu-devices 0: must be >= 1"),
     ],
 )
 def test_bad_input_is_one_line_and_exit_status_2(
@@ -183,3 +187,79 @@ def test_a_file_that_is_not_a_policy_is_refused(tmp_path: Path) -> None:
     (tmp_path / "text.npz").write_text("no")
     with pytest.raises(ValueError, match=r"not a policy\.npz"):
         jax_ppo.load_policy(tmp_path / "text.npz")
+
+
+TINY = {**SMALL, "n_envs": 4, "n_minibatches": 2, "total_timesteps": 800}
+"""Two updates of four 100-slot rollouts: seeds vmapped together against the same seeds in other lists."""
+
+
+def test_the_default_prng_mixes_a_batch_of_keys_and_the_seeds_prng_does_not() -> None:
+    """Why ``fit_seeds`` keys its runs with ``SEEDS_PRNG_IMPL``: under ``vmap`` a key's draws are its
+    own with threefry, but depend on the other keys of the batch with ``PRNG_IMPL``."""
+    import jax
+    import jax.numpy as jnp
+
+    def row_1(impl: str, seeds: list[int]) -> np.ndarray:
+        keys = jax.vmap(lambda s: jax.random.key(s, impl=impl))(jnp.asarray(seeds, dtype=jnp.uint32))
+        return np.asarray(jax.vmap(lambda k: jax.random.uniform(k, (3,)))(keys)[1])
+
+    assert not np.array_equal(row_1(jax_ppo.PRNG_IMPL, [3, 4]), row_1(jax_ppo.PRNG_IMPL, [5, 4]))
+    np.testing.assert_array_equal(row_1(jax_ppo.SEEDS_PRNG_IMPL, [3, 4]), row_1(jax_ppo.SEEDS_PRNG_IMPL, [5, 4]))
+
+
+def _trainer() -> Any:
+    from ris_uav_env import functional
+
+    env, params = functional.make("RisUav-v0", **ENV_KWARGS)
+    return jax_ppo.make_train(env, params, jax_ppo.config_from(TINY))
+
+
+@pytest.mark.slow
+def test_a_run_trained_with_other_seeds_is_a_function_of_its_own_seed() -> None:
+    """``fit_seeds`` vmaps the run over its seeds: seed 4's weights and metrics are the same beside
+    seed 3 as beside seed 5 and alone (1e-5 relative: batched float32 kernels may round apart), and
+    seeds 3 and 4 differ."""
+    trainer = _trainer()
+    together = trainer.fit_seeds([SEED, SEED + 1])
+    for other in (trainer.fit_seeds([SEED + 2, SEED + 1])[1], trainer.fit_seeds([SEED + 1])[0]):
+        np.testing.assert_allclose(np.asarray(other[0].params), np.asarray(together[1][0].params), rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(
+            np.asarray(other[1]["loss"]), np.asarray(together[1][1]["loss"]), rtol=1e-4, atol=1e-6
+        )
+    assert not np.allclose(np.asarray(together[0][0].params), np.asarray(together[1][0].params))
+
+
+@pytest.mark.slow
+def test_train_seeds_split_over_two_cpu_devices_write_a_run_each(tmp_path: Path) -> None:
+    """``ris-uav train --backend jax --seeds 3 4 5 --cpu-devices 2`` (a fresh process, so that XLA makes
+    the two host devices): one program on both devices, the seed list padded to four; a run folder
+    per seed holding that seed's policy (``fit_seeds`` on this process's one device, 1e-5 relative)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "seeds"
+    params = [f"{k}={v!r}" for k, v in TINY.items() if k not in ("n_envs", "total_timesteps")]
+    argv = [sys.executable, "-m", "agents.cli", "train", "--algo", "ppo", "--backend", "jax"]
+    argv += ["--env-kwargs", "T=100.0", "--seeds", "3", "4", "5", "--cpu-devices", "2", "--n-envs", "4"]
+    argv += ["--timesteps", str(TINY["total_timesteps"]), "--eval-episodes", "1", "--out", str(out), "--params"]
+    subprocess.run([*argv, *params], check=True, capture_output=True, cwd=Path(__file__).resolve().parents[1])
+    assert sorted(p.name for p in out.iterdir()) == ["seed3", "seed4", "seed5"]
+    trainer = _trainer()
+    runs = trainer.fit_seeds([3, 4, 5])
+    for seed, (runner, _) in zip((3, 4, 5), runs, strict=True):
+        run = json.loads((out / f"seed{seed}" / "run.json").read_text())
+        assert run["seeds_in_program"] == [3, 4, 5]
+        assert len(run["jax"]["devices"]) == 2
+        assert json.loads((out / f"seed{seed}" / "config.json").read_text())["seed"] == seed
+        zipped = read_model(out / f"seed{seed}" / "model.zip")
+        arrays = jax_ppo.policy_arrays(runner, trainer.unravel, trainer.config)
+        np.testing.assert_allclose(
+            zipped.state_dict["action_net.weight"].numpy().T, arrays["pi_w2"], rtol=1e-5, atol=1e-6
+        )
+
+
+def test_an_sb3_run_refuses_the_jax_only_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    for extra in (["--seeds", "1", "2"], ["--cpu-devices", "2"]):
+        assert main(["train", "--algo", "ppo", "--out", str(tmp_path / "r"), *extra]) == 2
+        assert "with --backend jax only" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
