@@ -79,18 +79,27 @@ def one_draw(scenario: Scenario, seed: int, beta_phi: float | None = None) -> di
     return out
 
 
-def summary(draws: list[dict]) -> dict:
-    """Per sweep point: mean and 95% t half-width of each curve, and of the matched-minus-mismatched gap."""
+def summary(draws: list[dict], curves: tuple[str, ...] = CURVES) -> dict:
+    """Per sweep point: mean and 95% t half-width of each of ``curves`` (the baselines', then any a
+    caller added to every point of ``draws``, such as an agent's), the paired difference of every other
+    curve to the mismatched SCA (mean, half-width, least), and each added curve's ratio to the matched
+    SCA (the mean of the per-draw ratios)."""
     table: dict = {}
     for i, point in enumerate(draws[0]["points"]):
         rows = [d["points"][i] for d in draws]
-        entry = {"sweep": point["sweep"], "value": point["value"]}
-        for name in CURVES:
+        entry: dict = {"sweep": point["sweep"], "value": point["value"], "minus_mismatched": {}, "ratio_to_matched": {}}
+        for name in curves:
             values = [r[name] for r in rows]
             entry[name] = {"mean": float(np.mean(values)), "ci95": t_half_width(values)}
-        for key, name in (("gap", practical.MATCHED), ("heuristic_gap", practical.HEURISTIC)):
-            gap = [r[name] - r[practical.MISMATCHED] for r in rows]
-            entry[key] = {"mean": float(np.mean(gap)), "ci95": t_half_width(gap), "min": float(np.min(gap))}
+            if name != practical.MISMATCHED:
+                gap = [r[name] - r[practical.MISMATCHED] for r in rows]
+                entry["minus_mismatched"][name] = {
+                    "mean": float(np.mean(gap)),
+                    "ci95": t_half_width(gap),
+                    "min": float(np.min(gap)),
+                }
+            if name not in CURVES:
+                entry["ratio_to_matched"][name] = float(np.mean([r[name] / r[practical.MATCHED] for r in rows]))
         table[f"{point['sweep']}={point['value']:g}"] = entry
     bounds = [d[BOUND] for d in draws]
     ideal = [d["ideal_sca"] for d in draws]
@@ -101,20 +110,30 @@ def summary(draws: list[dict]) -> dict:
     }
 
 
+def curves_of(record: dict) -> tuple[str, ...]:
+    """The curves of a sweep record: the baselines', and those a caller added (``record["curves"]``)."""
+    return tuple(record.get("curves", CURVES))
+
+
 def markdown(record: dict) -> str:
+    """The tables of a sweep record; ``record["notes"]`` (markdown lines) follow its description."""
     s = record["summary"]
+    curves = curves_of(record)
+    added = [n for n in curves if n not in CURVES]
     lines = [
-        "# Practical RIS: R-bar against beta_min and alpha",
+        f"# Practical RIS: R-bar against beta_min and alpha{''.join(f', {n}' for n in added)}",
         "",
         *provenance_markdown(record),
         "",
         f"{record['draws']} {record['seed_range']} draws (seeds {record['seeds'][0]}..{record['seeds'][-1]}),"
         f" T = {record['T']:g} s, M = {record['M']}; phi = {record['beta_phi'] / np.pi:g} pi."
-        " R-bar in bps/Hz, mean +- 95% t half-width over the draws. "
+        " R-bar in bps/Hz, mean +- 95% t half-width over the draws; differences paired per draw. "
         f"Ideal-RIS JT&PB: {s['ideal_sca']['mean']:.4f} +- {s['ideal_sca']['ci95']:.4f}; "
         f"upper bound {s[BOUND]['mean']:.4f}.",
         "",
+        *record.get("notes", []),
     ]
+    others = [n for n in curves if n != practical.MISMATCHED]
     for sweep, fixed in (("beta_min", f"alpha = {PAPER_ALPHA}"), ("alpha", f"beta_min = {PAPER_BETA_MIN}")):
         lines += [f"## Against {sweep} ({fixed})", ""]
         rows = []
@@ -122,32 +141,47 @@ def markdown(record: dict) -> str:
             if entry["sweep"] != sweep:
                 continue
             cells = [f"{entry['value']:g}"]
-            cells += [f"{entry[n]['mean']:.4f} +- {entry[n]['ci95']:.4f}" for n in CURVES]
-            for key in ("gap", "heuristic_gap"):
-                g = entry[key]
+            cells += [f"{entry[n]['mean']:.4f} +- {entry[n]['ci95']:.4f}" for n in curves]
+            for name in others:
+                g = entry["minus_mismatched"][name]
                 cells.append(f"{g['mean']:+.4f} +- {g['ci95']:.4f} (min {g['min']:+.4f})")
+            cells += [f"{entry['ratio_to_matched'][n]:.4f}" for n in added]
             rows.append(cells)
-        header = [sweep, *CURVES, f"{practical.MATCHED} - {practical.MISMATCHED}", f"HT - {practical.MISMATCHED}"]
+        header = [
+            sweep,
+            *curves,
+            *(f"{n} - {practical.MISMATCHED}" for n in others),
+            *(f"{n} / {practical.MATCHED}" for n in added),
+        ]
         lines += markdown_table(header, rows)
         lines.append("")
     return "\n".join(lines) + "\n"
 
 
+STYLES = (
+    {"marker": "o", "linestyle": "-", "color": "C0"},
+    {"marker": "x", "linestyle": "--", "color": "C1"},
+    {"marker": "s", "linestyle": ":", "color": "C2"},
+    {"marker": "^", "linestyle": "-.", "color": "C3"},
+    {"marker": "v", "linestyle": (0, (5, 1)), "color": "C4"},
+)
+"""Marker, line and colour of the record's curves, in ``curves_of``'s order."""
+
+
 def figure(record: dict, path: Path) -> None:
-    """Top: R-bar of each design (mean, 95% CI over the draws; the points of the three designs
-    side by side). Bottom: the paired differences to the mismatched SCA on the same draws."""
+    """Top: R-bar of each design (mean, 95% CI over the draws; the points of the designs side by
+    side). Bottom: the paired differences to the mismatched SCA on the same draws."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     s = record["summary"]
-    fig, axes = plt.subplots(2, 2, figsize=(10, 7), sharex="col", sharey="row")
-    styles = {
-        practical.MISMATCHED: {"marker": "o", "linestyle": "-", "color": "C0"},
-        practical.MATCHED: {"marker": "x", "linestyle": "--", "color": "C1"},
-        practical.HEURISTIC: {"marker": "s", "linestyle": ":", "color": "C2"},
-    }
+    curves = curves_of(record)
+    if len(curves) > len(STYLES):
+        raise ValueError(f"{len(curves)} curves: the figure draws at most {len(STYLES)}")
+    styles = dict(zip(curves, STYLES, strict=False))
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), sharex="col", sharey="row")
     for column, (sweep, label) in enumerate(
         (
             ("beta_min", r"least amplitude $\beta_{\min}$ (dimensionless; $\alpha$ = 1.6)"),
@@ -158,18 +192,20 @@ def figure(record: dict, path: Path) -> None:
         x = np.array([e["value"] for e in entries])
         shift = 0.012 * (x.max() - x.min())
         top, bottom = axes[0, column], axes[1, column]
-        for j, name in enumerate(CURVES):
+        for j, name in enumerate(curves):
             top.errorbar(
-                x + (j - 1) * shift, [e[name]["mean"] for e in entries], yerr=[e[name]["ci95"] for e in entries],
-                label=name, capsize=3, **styles[name],
+                x + (j - (len(curves) - 1) / 2) * shift, [e[name]["mean"] for e in entries],
+                yerr=[e[name]["ci95"] for e in entries], label=name, capsize=3, **styles[name],
             )  # fmt: skip
         top.axhline(s[BOUND]["mean"], color="grey", linewidth=1, label="upper bound (mean over the draws)")
         bottom.axhline(
             0.0, label=f"{practical.MISMATCHED} (reference)", **{**styles[practical.MISMATCHED], "marker": None}
         )
-        for key, name in (("gap", practical.MATCHED), ("heuristic_gap", practical.HEURISTIC)):
+        others = [n for n in curves if n != practical.MISMATCHED]
+        for j, name in enumerate(others):
+            g = [e["minus_mismatched"][name] for e in entries]
             bottom.errorbar(
-                x, [e[key]["mean"] for e in entries], yerr=[e[key]["ci95"] for e in entries],
+                x + (j - (len(others) - 1) / 2) * shift, [v["mean"] for v in g], yerr=[v["ci95"] for v in g],
                 label=f"{name} - {practical.MISMATCHED}", capsize=3, **styles[name],
             )  # fmt: skip
         bottom.set_xlabel(label)
@@ -180,7 +216,7 @@ def figure(record: dict, path: Path) -> None:
     axes[0, 0].legend(loc="lower right", fontsize=8)
     axes[1, 0].legend(loc="lower left", fontsize=8)
     fig.suptitle(
-        f"Practical RIS: {record['draws']} {record['seed_range']} draws, T = {record['T']:g} s, mean and 95% CI;"
+        f"Practical RIS: {record['draws']} {record['seed_range']} draws, T = {record['T']:g} s, mean and 95% CI;\n"
         " every design flown with the phases optimal under beta"
     )
     fig.tight_layout()
