@@ -16,7 +16,7 @@ model, as the baselines' are.
 The committed record (about 4 CPU-minutes)::
 
     python -m agents.practical_sweep --sweep results/practical/practical.json \\
-        --clones results/practical/sweep-clones --validation-draws 8 --out results/practical/agent-sweep
+        --clones results/practical/sweep-clones --validation-draws 16 --out results/practical/agent-sweep
 
 It writes practical.json (the sweep's draws with the agent's numbers added, the validation choice, the
 provenance of both commands), practical.md (the tables) and practical.png (the figure) under ``--out``.
@@ -183,22 +183,22 @@ def notes(record: dict) -> list[str]:
                     score["candidate"],
                     f"`{score['model']}`",
                     f"{score['mean']:.4f}",
-                    "chosen" if score["candidate"] == entry["chosen"] else "",
+                    "yes" if score["candidate"] == entry["chosen"] else "",
                 ]
             )
     return [
-        f"The baselines' numbers are those of `{record['sweep_path']}` (`{sweep['command']}`,"
-        f" {sweep['date_utc']}, the same machine type unless it says otherwise: `{sweep['machine']['uname']}`).",
+        f"The baselines' numbers are copied from `{record['sweep_path']}`, written by `{sweep['command']}`"
+        f" ({sweep['date_utc']}, `{sweep['machine']['uname']}`, {sweep['machine']['nproc']} CPUs).",
         "",
-        f"{AGENT}: at every point, a clone trained on training draws of that point's env at T = {record['T']:g} s"
-        " (`ris-uav imitate`, expected-rate target; its run.json), or an `--also` policy, whichever has the"
+        f"{AGENT}: at every point, the clone trained on training draws of that point's env at T = {record['T']:g} s"
+        " (`ris-uav imitate`, expected-rate target; its run.json) or another candidate below, whichever has the"
         f" larger mean R-bar on {len(record['validation_seeds'])} validation draws (seeds"
         f" {record['validation_seeds'][0]}..{record['validation_seeds'][-1]}); the chosen one scored once on the"
         " test draws above. Every policy flies the point's practical env.",
         "",
         "### The validation choice",
         "",
-        *markdown_table(["beta_min", "alpha", "candidate", "model", "R-bar, validation (bps/Hz)", ""], rows),
+        *markdown_table(["beta_min", "alpha", "candidate", "model", "R-bar, validation (bps/Hz)", "chosen"], rows),
         "",
     ]
 

@@ -18,7 +18,9 @@ The committed record (a few CPU-minutes)::
     ris-uav compare --env RisUav-v0 --env-kwargs phase_mode=practical --draws 8 --T 100 --out results/practical
 
 It writes practical.json (every draw's numbers and the provenance), practical.md (the tables)
-and practical.png under ``--out``.
+and practical.png under ``--out``. ``summary``, ``markdown`` and ``figure`` also draw a record with
+more curves (``record["curves"]``, each added to every point of every draw): ``agents.practical_sweep``
+adds the agent's that way, which this layer cannot fly (it imports no agents).
 """
 
 from __future__ import annotations
@@ -217,7 +219,7 @@ def figure(record: dict, path: Path) -> None:
     axes[1, 0].legend(loc="lower left", fontsize=8)
     fig.suptitle(
         f"Practical RIS: {record['draws']} {record['seed_range']} draws, T = {record['T']:g} s, mean and 95% CI;\n"
-        " every design flown with the phases optimal under beta"
+        "every design flown with the phases optimal under beta"
     )
     fig.tight_layout()
     save_figure(fig, path, dpi=120)
