@@ -109,6 +109,8 @@ nav:
           - Phase-dependent amplitude: results/practical-ris.md
           - "Records: commands": results/practical/README.md
           - "Record: R-bar against beta_min and alpha": results/practical/practical.md
+          - "Record: the per-point DAgger clones of the sweep": results/practical/sweep-clones/README.md
+          - "Record: R-bar against beta_min and alpha, with the agent": results/practical/agent-sweep/practical.md
           - "Record: optimality at M = 90": results/practical/optimality.md
           - "Record: cost of a step": results/practical/bench/bench.md
           - "Record: hover points a policy can aim at": results/practical/expected-hover/expected_hover.md
