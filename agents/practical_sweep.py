@@ -13,7 +13,7 @@ Every policy flies the point's env (``RisUav-v0`` with ``phase_mode="practical"`
 ``beta_alpha``, ``T``), and its R-bar is ``average_rate`` of the flown trajectory under the point's phase
 model, as the baselines' are.
 
-The committed record (about 4 CPU-minutes)::
+The committed record (about 1 CPU-minute)::
 
     python -m agents.practical_sweep --sweep results/practical/practical.json \\
         --clones results/practical/sweep-clones --validation-draws 16 --out results/practical/agent-sweep

@@ -154,3 +154,57 @@ def test_the_command_refuses_a_record_of_validation_draws(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "expected a record of test draws" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "practical.md").exists()
+
+
+@pytest.mark.slow
+def test_the_command_writes_the_record_with_the_agents_curve(tmp_path):
+    from agents.cli import main as cli
+
+    T = 50.0
+    clone = tmp_path / "clones" / "fit"
+    imitate = ["imitate", "--env", "RisUav-v0", "--env-kwargs", "phase_mode=practical", f"T={T:g}"]
+    tiny = ["--expected-draws", "3", "--rounds", "1", "--steps", "50", "--n-envs", "2", "--epochs", "1", "--net", "8"]
+    assert cli([*imitate, *tiny, "--out", str(clone)]) == 0
+    seeds = test_seeds(2)
+    rng = np.random.default_rng(0)
+    # Both sweeps' points at the paper's fit: one env, one clone, chosen and flown once.
+    points = [
+        {"sweep": s, "value": v, **{c: float(rng.uniform(1, 2)) for c in sweep.CURVES}}
+        for s, v in (("beta_min", 0.2), ("alpha", 1.6))
+    ]
+    record = {
+        "command": "ris-uav compare ...",
+        "date_utc": "then",
+        "machine": {"uname": "there", "nproc": 2, "versions": {}},
+        "draws": 2,
+        "seed_range": "test",
+        "seeds": seeds,
+        "T": T,
+        "M": 90,
+        "beta_phi": PHI,
+        "per_draw": [
+            {"seed": s, "ideal_sca": 2.0, sweep.BOUND: 2.5, "points": [dict(p) for p in points]} for s in seeds
+        ],
+    }
+    (tmp_path / "practical.json").write_text(json.dumps(record))
+    shipped = str(ROOT / agent_sweep.SHIPPED)
+    argv = ["--sweep", str(tmp_path / "practical.json"), "--clones", str(tmp_path / "clones"), "--also", shipped]
+    assert agent_sweep.main([*argv, "--validation-draws", "1", "--out", str(tmp_path / "out")]) == 0
+    out = json.loads((tmp_path / "out" / "practical.json").read_text())
+    assert out["command"].startswith("python -m agents.practical_sweep --sweep")
+    assert out["sweep_record"]["command"] == "ris-uav compare ..." and out["curves"][-1] == agent_sweep.AGENT
+    assert list(out["validation"]) == ["beta_min=0.2,alpha=1.6"]
+    entry = out["validation"]["beta_min=0.2,alpha=1.6"]
+    assert [c["candidate"] for c in entry["validation"]] == [
+        agent_sweep.AT_THE_POINT,
+        "trained at T = 740 s, beta_min = 0.2, alpha = 1.6",
+    ]
+    chosen = agent_sweep.load_policy(entry["model"])
+    for d in out["per_draw"]:
+        flown = agent_sweep.agent_rate(chosen, Scenario(T=T), d["seed"], 0.2, 1.6, PHI)
+        for point, given in zip(d["points"], points, strict=True):
+            assert {c: point[c] for c in sweep.CURVES} == {c: given[c] for c in sweep.CURVES}  # copied, not redone
+            assert point[agent_sweep.AGENT] == pytest.approx(flown, rel=1e-12)
+    assert agent_sweep.AGENT in (tmp_path / "out" / "practical.md").read_text()
+    assert (tmp_path / "out" / "practical.png").stat().st_size > 10_000
+    assert agent_sweep.main([*argv, "--validation-draws", "1", "--out", str(tmp_path / "out")]) == 2  # no overwrite
