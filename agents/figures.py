@@ -15,6 +15,15 @@
   for every method, from the baselines' record of ``ris-uav compare --env ID`` (``--baselines``) and
   the records of ``ris-uav evaluate`` on its policies (``--evaluation``, each at its own T, on
   the same draws when the report ran on them), with 95% CIs. No solve, no flight.
+* ``"practical"`` (``RisUav-v0``, ``phase_mode="practical"``): the practical sweep of ``ris-uav compare``
+  (``--sweep practical.json``, ``baselines.practical_sweep``: R-bar against beta_min and alpha) with the
+  agent's curve, on the sweep's test draws. The protocol: at every (beta_min, alpha) point the agent is the
+  clone trained on training draws of that point's env at the sweep's T (``ris-uav imitate``, found among
+  the ``--clones`` folders by its metadata) or an ``--also`` policy (the shipped practical clone, trained at
+  the paper's fit and T = 740 s only, by default), whichever has the larger mean R-bar on
+  ``--validation-draws`` validation draws; the chosen one is scored once on the sweep's draws, flying the
+  point's env, its R-bar ``average_rate`` of the flown trajectory under the point's phase model (as the
+  baselines', whose numbers are copied from the record). Writes ``practical.json``, ``.md`` and ``.png``.
 
 Also the top views of one multi-user draw that ``ris-uav evaluate`` draws (``plot_schedule``).
 """
@@ -22,8 +31,11 @@ Also the top views of one multi-user draw that ``ris-uav evaluate`` draws (``plo
 from __future__ import annotations
 
 import argparse
+import copy
+import os
 import sys
 import textwrap
+import time
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +47,8 @@ import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.cli import run_standalone
 from agents.policy import load_policy
 from agents.safe_io import read_json
+from baselines import practical_sweep
+from baselines.compare import PolicyMethod
 from baselines.settings import (
     Family,
     add_family_options,
@@ -47,6 +61,8 @@ from baselines.settings import (
 from baselines.stats import t_half_width
 from baselines.variants import CONTINUOUS, _figures, read_sweep, summarise
 from ris_uav_env.options import add_env_kwargs_argument, parse_env_kwargs
+from ris_uav_env.phases import average_rate, draw_flight, make_phase_model
+from ris_uav_env.practical import PAPER_ALPHA, PAPER_BETA_MIN
 from ris_uav_env.records import (
     add_overwrite_argument,
     claim_outputs,
@@ -59,6 +75,7 @@ from ris_uav_env.records import (
 )
 from ris_uav_env.rollout import fly_batched, fly_moving
 from ris_uav_env.scenario import Scenario
+from ris_uav_env.seeds import TEST, test_seeds, validation_seeds
 
 T_AGENT = 740.0
 """s: the shipped policies are trained at T = 740 s."""
@@ -543,6 +560,227 @@ def plot_schedule(
     plt.close(fig)
 
 
+PRACTICAL_AGENT = "DAgger, expected-rate point"
+"""The agent's method name in the practical sweep's record, that of the practical clone's own records
+(results/practical/clone-test)."""
+AT_THE_POINT = "trained at the point"
+SHIPPED_PRACTICAL = Path("agents/pretrained/ppo-RisUav-v0-practical.zip")
+
+
+def trained_at(policy: Any) -> tuple[float, float, float, float]:
+    """(T s, beta_min, alpha, phi rad) of the practical env a policy was trained on, from its metadata."""
+    kwargs = policy.metadata.get("env_kwargs", {})
+    if kwargs.get("phase_mode") != "practical":
+        raise ValueError(f"trained on phase_mode = {kwargs.get('phase_mode')!r}, not the practical RIS")
+    phi = make_phase_model("practical", beta_phi=kwargs.get("beta_phi")).reflection.phi
+    return (
+        float(kwargs.get("T", T_AGENT)),
+        float(kwargs.get("beta_min", PAPER_BETA_MIN)),
+        float(kwargs.get("beta_alpha", PAPER_ALPHA)),
+        float(phi),
+    )
+
+
+def _same_env(a: tuple[float, ...], b: tuple[float, ...]) -> bool:
+    return bool(np.allclose(a, b, rtol=1e-12, atol=0.0))
+
+
+def clones_by_point(folder: Path) -> dict[tuple[float, ...], tuple[Path, Any]]:
+    """Every ``folder/*/model.zip``, keyed by ``trained_at``; two clones of one env are refused."""
+    found: dict[tuple[float, ...], tuple[Path, Any]] = {}
+    paths = sorted(folder.glob("*/model.zip"))
+    if not paths:
+        raise ValueError(f"--clones {folder}: no */model.zip there")
+    for path in paths:
+        policy = load_policy(path)
+        try:
+            key = trained_at(policy)
+        except ValueError as exc:
+            raise ValueError(f"--clones {path}: {exc}") from None
+        for other in found:
+            if _same_env(key, other):
+                raise ValueError(f"--clones {path} and {found[other][0]}: two clones of one env")
+        found[key] = (path, policy)
+    return found
+
+
+def clone_at(clones: dict[tuple[float, ...], tuple[Path, Any]], env: tuple[float, ...]) -> tuple[Path, Any]:
+    """The clone trained at ``env`` (T, beta_min, alpha, phi); ``ValueError`` naming it where none is."""
+    for key, clone in clones.items():
+        if _same_env(key, env):
+            return clone
+    T, beta_min, alpha, phi = env
+    raise ValueError(
+        f"--clones: no clone trained at T = {T:g} s, beta_min = {beta_min:g}, alpha = {alpha:g},"
+        f" phi = {phi / np.pi:g} pi (train one with ris-uav imitate --env-kwargs phase_mode=practical"
+        f" T={T:g} beta_min={beta_min:g} beta_alpha={alpha:g})"
+    )
+
+
+def practical_rate(policy: Any, scenario: Scenario, seed: int, beta_min: float, alpha: float, phi: float) -> float:
+    """R-bar (bps/Hz) of ``policy`` flown on draw ``seed`` of the practical env of (beta_min, alpha, phi):
+    ``average_rate`` of the flown trajectory under that phase model, as the sweep scores its designs."""
+    channel, _ = draw_flight(scenario, seed)
+    method = PolicyMethod(
+        policy,
+        PRACTICAL_AGENT,
+        env_kwargs={"T": scenario.T, "beta_min": beta_min, "beta_alpha": alpha, "beta_phi": phi},
+        phase_mode="practical",
+    )
+    model = make_phase_model("practical", beta_min=beta_min, beta_phi=phi, beta_alpha=alpha)
+    return average_rate(scenario, channel, method.trajectory(scenario, channel), model)
+
+
+def _sweep_point(point: dict) -> tuple[float, float]:
+    """(beta_min, alpha) of a practical sweep record's point."""
+    if point["sweep"] == "beta_min":
+        return float(point["value"]), PAPER_ALPHA
+    return PAPER_BETA_MIN, float(point["value"])
+
+
+def add_practical_agent(
+    sweep: dict, candidates_at: Any, validation: list[int], log: Any = print
+) -> tuple[list[dict], dict[str, Any]]:
+    """The practical sweep record's draws with the agent's R-bar added at every point, and the choice.
+
+    ``candidates_at(beta_min, alpha)`` lists the (label, path, policy) candidates of a point; each flies
+    the ``validation`` draws, and the one of largest mean R-bar there is scored on the sweep's draws. A
+    point that appears in both sweeps (the paper's fit) is chosen and flown once."""
+    scenario = Scenario(T=float(sweep["T"]))
+    phi = float(sweep["beta_phi"])
+    chosen: dict[tuple[float, float], dict[str, Any]] = {}
+    draws = copy.deepcopy(sweep["per_draw"])
+    for i, point in enumerate(sweep["per_draw"][0]["points"]):
+        beta_min, alpha = _sweep_point(point)
+        if (beta_min, alpha) not in chosen:
+            candidates = candidates_at(beta_min, alpha)
+            scores = []
+            for label, path, policy in candidates:
+                rates = [practical_rate(policy, scenario, s, beta_min, alpha, phi) for s in validation]
+                mean = float(np.mean(rates))
+                scores.append({"candidate": label, "model": str(path), "mean": mean, "per_draw": rates})
+                log(f"beta_min {beta_min:g}, alpha {alpha:g}: {label} {mean:.4f} on validation")
+            best = max(range(len(scores)), key=lambda k: scores[k]["mean"])
+            policy = candidates[best][2]
+            test = [practical_rate(policy, scenario, d["seed"], beta_min, alpha, phi) for d in draws]
+            chosen[(beta_min, alpha)] = {
+                "beta_min": beta_min,
+                "alpha": alpha,
+                "validation": scores,
+                "chosen": scores[best]["candidate"],
+                "model": scores[best]["model"],
+                "test": test,
+            }
+            log(f"beta_min {beta_min:g}, alpha {alpha:g}: {scores[best]['candidate']} {np.mean(test):.4f} on test")
+        for k, d in enumerate(draws):
+            d["points"][i][PRACTICAL_AGENT] = chosen[(beta_min, alpha)]["test"][k]
+    return draws, {f"beta_min={b:g},alpha={a:g}": v for (b, a), v in chosen.items()}
+
+
+def _practical_notes(record: dict) -> list[str]:
+    """The protocol and the validation choice, markdown lines of the record's practical.md."""
+    sweep = record["sweep_record"]
+    rows = []
+    for entry in record["validation"].values():
+        for score in entry["validation"]:
+            rows.append(
+                [
+                    f"{entry['beta_min']:g}",
+                    f"{entry['alpha']:g}",
+                    score["candidate"],
+                    f"`{score['model']}`",
+                    f"{score['mean']:.4f}",
+                    "yes" if score["candidate"] == entry["chosen"] else "",
+                ]
+            )
+    header = ["beta_min", "alpha", "candidate", "model", "R-bar, validation (bps/Hz)", "chosen"]
+    return [
+        f"The baselines' numbers are copied from `{record['sweep_path']}`, written by `{sweep['command']}`"
+        f" ({sweep['date_utc']}, `{sweep['machine']['uname']}`, {sweep['machine']['nproc']} CPUs).",
+        "",
+        f"{PRACTICAL_AGENT}: at every point, the clone trained on training draws of that point's env at"
+        f" T = {record['T']:g} s (`ris-uav imitate`, expected-rate target; its run.json) or another candidate"
+        f" below, whichever has the larger mean R-bar on {len(record['validation_seeds'])} validation draws"
+        f" (seeds {record['validation_seeds'][0]}..{record['validation_seeds'][-1]}); the chosen one scored once"
+        " on the test draws above. Every policy flies the point's practical env.",
+        "",
+        "### The validation choice",
+        "",
+        *markdown_table(header, rows),
+        "",
+    ]
+
+
+def _practical_options(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--sweep", type=Path, required=True, help="practical.json of `ris-uav compare`")
+    parser.add_argument("--clones", type=Path, required=True, help="folder of one clone folder per sweep point")
+    parser.add_argument(
+        "--also",
+        type=Path,
+        action="append",
+        default=None,
+        help=f"a policy zip flown at every point as a candidate (repeatable; default {SHIPPED_PRACTICAL})",
+    )
+    parser.add_argument("--validation-draws", type=int, default=8, help="validation draws of the choice (default 8)")
+    parser.add_argument("--out", type=Path, required=True, help="folder for practical.json, .md and .png")
+    add_overwrite_argument(parser)
+
+
+def _run_practical(args: argparse.Namespace, setting: Any) -> int:
+    """The practical sweep's figure and tables (``baselines.practical_sweep``) with the agent's curve:
+    at every point the ``--clones`` clone trained there or an ``--also`` policy, chosen on validation draws,
+    scored once on the sweep's test draws (``add_practical_agent``)."""
+    if set(args.env_kwargs) - {"phase_mode"}:
+        raise ValueError(f"--env-kwargs {args.env_kwargs}: the practical sweep's record sets beta_min and alpha")
+    sweep = read_json(args.sweep)
+    if tuple(sweep.get("curves", practical_sweep.CURVES)) != practical_sweep.CURVES:
+        raise ValueError(f"--sweep {args.sweep}: expected the baselines' record, it has curves {sweep['curves']}")
+    if sweep["seed_range"] != "test" or sweep["seeds"] != test_seeds(sweep["draws"], sweep["seeds"][0] - TEST.start):
+        raise ValueError(f"--sweep {args.sweep}: expected a record of test draws (the agent is scored once, there)")
+    if args.validation_draws < 1:
+        raise ValueError(f"--validation-draws {args.validation_draws}: expected >= 1")
+    clones = clones_by_point(args.clones)
+    also = []
+    for path in args.also if args.also is not None else [SHIPPED_PRACTICAL]:
+        policy = load_policy(path)
+        try:
+            T_s, beta_min, alpha, _ = trained_at(policy)
+        except ValueError as exc:
+            raise ValueError(f"--also {path}: {exc}") from None
+        also.append((f"trained at T = {T_s:g} s, beta_min = {beta_min:g}, alpha = {alpha:g}", path, policy))
+    T, phi = float(sweep["T"]), float(sweep["beta_phi"])
+
+    def candidates_at(beta_min: float, alpha: float) -> list[tuple[str, Path, Any]]:
+        return [(AT_THE_POINT, *clone_at(clones, (T, beta_min, alpha, phi))), *also]
+
+    for point in sweep["per_draw"][0]["points"]:
+        candidates_at(*_sweep_point(point))  # every clone there before anything is flown
+    outputs = claim_outputs([args.out / f"practical.{ext}" for ext in ("json", "md", "png")], args.overwrite)
+    validation = validation_seeds(args.validation_draws)
+    began, load_start = time.perf_counter(), os.getloadavg()
+    draws, chosen = add_practical_agent(sweep, candidates_at, validation)
+    curves = (*practical_sweep.CURVES, PRACTICAL_AGENT)
+    record = {
+        **provenance(getattr(args, "command_line", None)),
+        "sweep_path": str(args.sweep),
+        "sweep_record": {k: sweep[k] for k in ("command", "date_utc", "machine")},
+        "curves": list(curves),
+        **{k: sweep[k] for k in ("draws", "seed_range", "seeds", "T", "M", "beta_phi")},
+        "validation_seeds": validation,
+        "validation": chosen,
+        "wall_s": time.perf_counter() - began,
+        "load_average": {"start": list(load_start), "end": list(os.getloadavg())},
+        "summary": practical_sweep.summary(draws, curves),
+        "per_draw": draws,
+    }
+    record["notes"] = _practical_notes(record)
+    write_json(outputs[0], record)
+    write_text(outputs[1], practical_sweep.markdown(record))
+    practical_sweep.figure(record, outputs[2])
+    print(f"wrote {', '.join(str(p) for p in outputs)}")
+    return 0
+
+
 def _energy_options(parser: argparse.ArgumentParser) -> None:
     from baselines.energy.figures import configure as energy_configure
 
@@ -564,6 +802,7 @@ for _family in (
     Family("figures", "schedule", _schedule_options, _run_schedule),
     Family("figures", "moving", _moving_options, _run_moving),
     Family("figures", "energy", _energy_options, _run_energy),
+    Family("figures", "practical", _practical_options, _run_practical),
 ):
     register_family(_family)
 

@@ -19,8 +19,8 @@ The committed record (a few CPU-minutes)::
 
 It writes practical.json (every draw's numbers and the provenance), practical.md (the tables)
 and practical.png under ``--out``. ``summary``, ``markdown`` and ``figure`` also draw a record with
-more curves (``record["curves"]``, each added to every point of every draw): ``agents.practical_sweep``
-adds the agent's that way, which this layer cannot fly (it imports no agents).
+more curves (``record["curves"]``, each added to every point of every draw): ``ris-uav figures`` (its
+"practical" family) adds the agent's that way, which this layer cannot fly (it imports no agents).
 """
 
 from __future__ import annotations

@@ -399,7 +399,11 @@ for _setting in (
         parts={"phase": ("practical", "practical+bits", "practical+csi", "practical+bits+csi")},
         expert="practical hover",
         compare="practical",
-        plots=("R-bar against beta_min and alpha: SCA ideal model, SCA matched, HT (baselines.practical_sweep)",),
+        figures="practical",
+        plots=(
+            "R-bar against beta_min and alpha: SCA ideal model, SCA matched, HT (baselines.practical_sweep)",
+            "the same with the agent's curve (ris-uav figures --sweep practical.json --clones ...)",
+        ),
     ),
 ):
     register_setting(_setting)

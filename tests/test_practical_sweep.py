@@ -1,5 +1,6 @@
 """The practical-RIS sweep's record with an added curve (``baselines.practical_sweep``) and the agent's
-curve (``agents.practical_sweep``): the validation choice, the scoring on the sweep's draws, the refusals."""
+curve (``ris-uav figures``' "practical" family): the validation choice, the scoring on the sweep's draws,
+the refusals."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 import ris_uav_env  # noqa: F401  (registers the ids)
-from agents import practical_sweep as agent_sweep
+from agents import figures
 from baselines import practical
 from baselines import practical_sweep as sweep
 from baselines.stats import t_half_width
@@ -22,6 +23,7 @@ from ris_uav_env.seeds import test_seeds, validation_seeds
 
 ROOT = Path(__file__).resolve().parents[1]
 PHI = make_phase_model("practical").reflection.phi
+PRACTICAL = ["--env", "RisUav-v0", "--env-kwargs", "phase_mode=practical"]
 
 
 class Constant:
@@ -51,19 +53,19 @@ def fake_draws(rng: np.random.Generator, curves: tuple[str, ...], n: int = 3) ->
 
 
 def test_summary_table_and_figure_carry_an_added_curve(tmp_path):
-    curves = (*sweep.CURVES, agent_sweep.AGENT)
+    curves = (*sweep.CURVES, figures.PRACTICAL_AGENT)
     draws = fake_draws(np.random.default_rng(3), curves)
     s = sweep.summary(draws, curves)
     entry = s["points"]["alpha=2.4"]
-    agent = np.array([d["points"][1][agent_sweep.AGENT] for d in draws])
+    agent = np.array([d["points"][1][figures.PRACTICAL_AGENT] for d in draws])
     mismatched = np.array([d["points"][1][practical.MISMATCHED] for d in draws])
     matched = np.array([d["points"][1][practical.MATCHED] for d in draws])
-    gap = entry["minus_mismatched"][agent_sweep.AGENT]
+    gap = entry["minus_mismatched"][figures.PRACTICAL_AGENT]
     assert gap["mean"] == pytest.approx(np.mean(agent - mismatched), rel=1e-12)
     assert gap["ci95"] == pytest.approx(t_half_width(agent - mismatched), rel=1e-12)
     assert gap["min"] == pytest.approx(np.min(agent - mismatched), rel=1e-12)
-    assert entry["ratio_to_matched"][agent_sweep.AGENT] == pytest.approx(np.mean(agent / matched), rel=1e-12)
-    assert set(entry["ratio_to_matched"]) == {agent_sweep.AGENT}  # the baselines get no ratio column
+    assert entry["ratio_to_matched"][figures.PRACTICAL_AGENT] == pytest.approx(np.mean(agent / matched), rel=1e-12)
+    assert set(entry["ratio_to_matched"]) == {figures.PRACTICAL_AGENT}  # the baselines get no ratio column
     assert practical.MISMATCHED not in entry["minus_mismatched"]
     record = {
         "command": "test",
@@ -80,13 +82,13 @@ def test_summary_table_and_figure_carry_an_added_curve(tmp_path):
         "summary": s,
     }
     text = sweep.markdown(record)
-    assert f"| {agent_sweep.AGENT} - {practical.MISMATCHED} |" in text
-    assert f"| {agent_sweep.AGENT} / {practical.MATCHED} |" in text
+    assert f"| {figures.PRACTICAL_AGENT} - {practical.MISMATCHED} |" in text
+    assert f"| {figures.PRACTICAL_AGENT} / {practical.MATCHED} |" in text
     assert "a note" in text
     sweep.figure(record, tmp_path / "f.png")
     assert (tmp_path / "f.png").stat().st_size > 10_000
     baselines_only = sweep.markdown({**record, "curves": list(sweep.CURVES)})
-    assert agent_sweep.AGENT not in baselines_only and f" / {practical.MATCHED}" not in baselines_only
+    assert figures.PRACTICAL_AGENT not in baselines_only and f" / {practical.MATCHED}" not in baselines_only
 
 
 def flown_rate(policy: Constant, T: float, seed: int, beta_min: float, alpha: float) -> float:
@@ -115,7 +117,7 @@ def test_the_agent_is_chosen_on_validation_and_scored_on_the_sweeps_draws():
         return [("east", "east.zip", east), ("hover", "hover.zip", hover)]
 
     validation = validation_seeds(1)
-    draws, chosen = agent_sweep.add_agent(record, candidates_at, validation, log=lambda _: None)
+    draws, chosen = figures.add_practical_agent(record, candidates_at, validation, log=lambda _: None)
     assert set(chosen) == {"beta_min=0.5,alpha=1.6", "beta_min=0.2,alpha=1.6"}
     for i, (beta_min, alpha) in enumerate([(0.5, 1.6), (0.2, 1.6)]):
         entry = chosen[f"beta_min={beta_min:g},alpha={alpha:g}"]
@@ -126,31 +128,31 @@ def test_the_agent_is_chosen_on_validation_and_scored_on_the_sweeps_draws():
         assert entry["chosen"] == winner
         for d in draws:
             expected = flown_rate({"east": east, "hover": hover}[winner], T, d["seed"], beta_min, alpha)
-            assert d["points"][i][agent_sweep.AGENT] == pytest.approx(expected, rel=1e-9)
+            assert d["points"][i][figures.PRACTICAL_AGENT] == pytest.approx(expected, rel=1e-9)
     assert record["per_draw"][0]["points"][0] == points[0]  # the sweep's record is left as it was
 
 
 def test_clones_are_found_by_the_env_they_were_trained_on(tmp_path):
-    shipped = ROOT / agent_sweep.SHIPPED
+    shipped = ROOT / figures.SHIPPED_PRACTICAL
     (tmp_path / "a").mkdir()
     shutil.copy(shipped, tmp_path / "a" / "model.zip")
-    clones = agent_sweep.clones_by_point(tmp_path)
-    assert agent_sweep.clone_at(clones, (740.0, 0.2, 1.6, PHI))[0] == tmp_path / "a" / "model.zip"
+    clones = figures.clones_by_point(tmp_path)
+    assert figures.clone_at(clones, (740.0, 0.2, 1.6, PHI))[0] == tmp_path / "a" / "model.zip"
     with pytest.raises(ValueError, match=r"no clone trained at T = 100 s, beta_min = 0.2, alpha = 1.6"):
-        agent_sweep.clone_at(clones, (100.0, 0.2, 1.6, PHI))
+        figures.clone_at(clones, (100.0, 0.2, 1.6, PHI))
     (tmp_path / "b").mkdir()
     shutil.copy(shipped, tmp_path / "b" / "model.zip")
     with pytest.raises(ValueError, match="two clones of one env"):
-        agent_sweep.clones_by_point(tmp_path)
+        figures.clones_by_point(tmp_path)
 
 
 def test_the_command_refuses_a_record_of_validation_draws(tmp_path, capsys):
     (tmp_path / "clones" / "a").mkdir(parents=True)
-    shutil.copy(ROOT / agent_sweep.SHIPPED, tmp_path / "clones" / "a" / "model.zip")
+    shutil.copy(ROOT / figures.SHIPPED_PRACTICAL, tmp_path / "clones" / "a" / "model.zip")
     record = {"seed_range": "validation", "draws": 2, "seeds": validation_seeds(2), "T": 740.0, "beta_phi": PHI}
     (tmp_path / "practical.json").write_text(json.dumps(record))
     argv = ["--sweep", str(tmp_path / "practical.json"), "--clones", str(tmp_path / "clones"), "--out", str(tmp_path)]
-    assert agent_sweep.main(argv) == 2
+    assert figures.main([*PRACTICAL, *argv]) == 2
     err = capsys.readouterr().err
     assert "expected a record of test draws" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "practical.md").exists()
@@ -187,24 +189,28 @@ def test_the_command_writes_the_record_with_the_agents_curve(tmp_path):
         ],
     }
     (tmp_path / "practical.json").write_text(json.dumps(record))
-    shipped = str(ROOT / agent_sweep.SHIPPED)
+    shipped = str(ROOT / figures.SHIPPED_PRACTICAL)
     argv = ["--sweep", str(tmp_path / "practical.json"), "--clones", str(tmp_path / "clones"), "--also", shipped]
-    assert agent_sweep.main([*argv, "--validation-draws", "1", "--out", str(tmp_path / "out")]) == 0
+    assert figures.main([*PRACTICAL, *argv, "--validation-draws", "1", "--out", str(tmp_path / "out")]) == 0
     out = json.loads((tmp_path / "out" / "practical.json").read_text())
-    assert out["command"].startswith("python -m agents.practical_sweep --sweep")
-    assert out["sweep_record"]["command"] == "ris-uav compare ..." and out["curves"][-1] == agent_sweep.AGENT
+    assert out["command"].startswith(
+        "python -m agents.figures --env RisUav-v0 --env-kwargs phase_mode=practical --sweep"
+    )
+    assert out["sweep_record"]["command"] == "ris-uav compare ..." and out["curves"][-1] == figures.PRACTICAL_AGENT
     assert list(out["validation"]) == ["beta_min=0.2,alpha=1.6"]
     entry = out["validation"]["beta_min=0.2,alpha=1.6"]
     assert [c["candidate"] for c in entry["validation"]] == [
-        agent_sweep.AT_THE_POINT,
+        figures.AT_THE_POINT,
         "trained at T = 740 s, beta_min = 0.2, alpha = 1.6",
     ]
-    chosen = agent_sweep.load_policy(entry["model"])
+    chosen = figures.load_policy(entry["model"])
     for d in out["per_draw"]:
-        flown = agent_sweep.agent_rate(chosen, Scenario(T=T), d["seed"], 0.2, 1.6, PHI)
+        flown = figures.practical_rate(chosen, Scenario(T=T), d["seed"], 0.2, 1.6, PHI)
         for point, given in zip(d["points"], points, strict=True):
             assert {c: point[c] for c in sweep.CURVES} == {c: given[c] for c in sweep.CURVES}  # copied, not redone
-            assert point[agent_sweep.AGENT] == pytest.approx(flown, rel=1e-12)
-    assert agent_sweep.AGENT in (tmp_path / "out" / "practical.md").read_text()
+            assert point[figures.PRACTICAL_AGENT] == pytest.approx(flown, rel=1e-12)
+    assert figures.PRACTICAL_AGENT in (tmp_path / "out" / "practical.md").read_text()
     assert (tmp_path / "out" / "practical.png").stat().st_size > 10_000
-    assert agent_sweep.main([*argv, "--validation-draws", "1", "--out", str(tmp_path / "out")]) == 2  # no overwrite
+    assert (
+        figures.main([*PRACTICAL, *argv, "--validation-draws", "1", "--out", str(tmp_path / "out")]) == 2
+    )  # no overwrite
