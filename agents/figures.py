@@ -47,7 +47,6 @@ import ris_uav_env  # noqa: F401  (registers the ids)
 from agents.cli import run_standalone
 from agents.policy import load_policy
 from agents.safe_io import read_json
-from baselines import practical_sweep
 from baselines.compare import PolicyMethod
 from baselines.settings import (
     Family,
@@ -730,6 +729,8 @@ def _run_practical(args: argparse.Namespace, setting: Any) -> int:
     """The practical sweep's figure and tables (``baselines.practical_sweep``) with the agent's curve:
     at every point the ``--clones`` clone trained there or an ``--also`` policy, chosen on validation draws,
     scored once on the sweep's test draws (``add_practical_agent``)."""
+    from baselines import practical_sweep
+
     if set(args.env_kwargs) - {"phase_mode"}:
         raise ValueError(f"--env-kwargs {args.env_kwargs}: the practical sweep's record sets beta_min and alpha")
     sweep = read_json(args.sweep)

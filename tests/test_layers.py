@@ -158,6 +158,7 @@ LAZY_MODULES = frozenset(
         "baselines.mobility",
         "baselines.multiuser",
         "baselines.practical",
+        "baselines.practical_sweep",
         "baselines.sca",
         "ris_uav_env.functional",
     }
