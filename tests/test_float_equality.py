@@ -37,6 +37,13 @@ ALLOWED = {
         "the same jitted step twice in one process: the guard replaces the action by the zero action"
     ),
     "test_jax_ppo.py::test_ris_uav_evaluate_scores_a_jax_trained_policy": "env_kwargs is the literal it was given",
+    "test_jax_ppo.py::test_train_seeds_split_over_two_cpu_devices_write_a_run_each": (
+        "seeds and device counts are ints; the weights compare with a tolerance"
+    ),
+    "test_practical_sweep.py::test_the_command_writes_the_record_with_the_agents_curve": (
+        "names and lists of names; the baselines' values are JSON copies of the sweep record's (a float's repr"
+        " reads back exactly), the agent's compare with a tolerance"
+    ),
     "test_layers.py::_graph": "sets of module names",
     "test_layers.py::test_function_level_imports_only_keep_an_extra_lazy": "sets of module names",
     "test_safe_resume.py::test_restore_equals_sb3_load_of_a_clean_checkpoint": (
