@@ -41,6 +41,17 @@ class CyclicHover:
     plans: NDArray[np.float64]
 
 
+@dataclass(frozen=True)
+class Design:
+    """A flight plan of the K UAVs, what ``fly`` commands: ``trajectory`` (K, N, 2) m, q_k[n];
+    ``schedule`` (N, K), the user UAV k serves in slot n; ``ris_uav`` (N,), the UAV whose served
+    link the RIS is aligned to in slot n (eq. 12)."""
+
+    trajectory: NDArray[np.float64]
+    schedule: NDArray[np.int64]
+    ris_uav: NDArray[np.int64]
+
+
 def plan(fleet: Fleet) -> CyclicHover:
     """The groups, hover points and HT trajectories of ``fleet`` (see the module docstring)."""
     order = np.lexsort((np.arange(fleet.U), fleet.users[:, 0]))
@@ -58,34 +69,43 @@ def plan(fleet: Fleet) -> CyclicHover:
     return CyclicHover(groups, hover, plans)
 
 
-def actions(fleet: Fleet, heuristic: CyclicHover, q: NDArray[np.float64], n: int) -> NDArray[np.float32]:
+def heuristic_design(fleet: Fleet, heuristic: CyclicHover | None = None) -> Design:
+    """The heuristic's ``Design``: its HT plans; in slot n (1-based) UAV k serves the
+    ((n - 1) mod G_k)-th user of its group and the RIS is aligned to UAV (n - 1) mod K's link."""
+    heuristic = plan(fleet) if heuristic is None else heuristic
+    n = np.arange(fleet.scenario.N)
+    schedule = np.stack([np.array(group)[n % len(group)] for group in heuristic.groups], axis=1)
+    return Design(heuristic.plans, schedule, n % fleet.K)
+
+
+def actions(fleet: Fleet, design: Design, q: NDArray[np.float64], n: int) -> NDArray[np.float32]:
     """The joint action (``RisUavMultiUav-v0``'s Box) of slot n at the positions q = q[n] (K, 2) m:
-    each UAV's move towards its plan's point of slot n + 1 (units of D, at most one), a score of 1
-    for the user it serves and 0 for the others, and a bid of 1 for UAV (n - 1) mod K, 0 else."""
-    K, U, D = fleet.K, fleet.U, fleet.scenario.D
+    each UAV's move towards the design's point of slot n + 1 (units of D, at most one), a score of
+    1 for the user it serves and 0 for the others, and a bid of 1 for the design's RIS UAV, 0 else."""
+    K, U, N, D = fleet.K, fleet.U, fleet.scenario.N, fleet.scenario.D
     a = np.zeros((K, action_size(U)), dtype=np.float64)
-    target = heuristic.plans[:, min(n, fleet.scenario.N - 1)]
+    target = design.trajectory[:, min(n, N - 1)]
     move = (target - q) / D
     a[:, :2] = move / np.maximum(np.hypot(move[:, 0], move[:, 1]), 1.0)[:, None]
-    for k, group in enumerate(heuristic.groups):
-        a[k, 2 + group[(n - 1) % len(group)]] = 1.0
-    a[(n - 1) % K, 2 + U] = 1.0
+    a[np.arange(K), 2 + design.schedule[n - 1]] = 1.0
+    a[design.ris_uav[n - 1], 2 + U] = 1.0
     return a.ravel().astype(np.float32)
 
 
-def fly(seed: int, **env_kwargs: Any) -> dict[str, Any]:
-    """Fly the heuristic through ``RisUavMultiUav-v0`` made with ``env_kwargs``, on the draw of
-    ``reset(seed=seed)``; returns the last info (``trajectory``, ``schedule``, ``ris_links``,
+def fly(seed: int, design: Design | None = None, **env_kwargs: Any) -> dict[str, Any]:
+    """Fly ``design`` (default: the heuristic's, ``heuristic_design``) through
+    ``RisUavMultiUav-v0`` made with ``env_kwargs``, on the draw of ``reset(seed=seed)``, in closed
+    loop (module docstring); returns the last info (``trajectory``, ``schedule``, ``ris_links``,
     ``user_rates`` bps/Hz and ``objective``) with each slot's separation status under
     ``"separations"``."""
     env = gym.make(ENV_ID, **env_kwargs)
     core = env.unwrapped
-    heuristic = plan(core.fleet)
+    design = heuristic_design(core.fleet) if design is None else design
     env.reset(seed=seed)
     statuses = []
     n, done = 0, False
     while not done:
         n += 1
-        _, _, done, _, info = env.step(actions(core.fleet, heuristic, core.flight.q, n))
+        _, _, done, _, info = env.step(actions(core.fleet, design, core.flight.q, n))
         statuses.append(info["separation"])
     return {**info, "separations": statuses}

@@ -234,13 +234,15 @@ def draw_links(fleet: Fleet, rng: np.random.Generator) -> tuple[NDArray[np.compl
 def link_coefficients(
     fleet: Fleet, h_tilde: NDArray[np.complex128], h_rg: NDArray[np.complex128], q: NDArray[np.float64]
 ) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    """The pieces of eq. (5) of every link at the UAVs' positions q (K, 2) m: the direct term
-    a0 = h_UG,k,u (K, U) (eq. 2) and the cascaded coefficients c_{k,u,i} = conj(h_RG,u,i) h_UR,k,i
-    (K, U, M) (eqs. 3-4), from ``channel.cascade_coefficients`` user by user."""
-    a0 = np.empty(h_tilde.shape, dtype=np.complex128)
-    c = np.empty((*h_tilde.shape, h_rg.shape[-1]), dtype=np.complex128)
+    """The pieces of eq. (5) of every link at the UAVs' positions q (..., K, 2) m (leading axes:
+    slots, say): the direct term a0 = h_UG,k,u (..., K, U) (eq. 2) and the cascaded coefficients
+    c_{k,u,i} = conj(h_RG,u,i) h_UR,k,i (..., K, U, M) (eqs. 3-4), from
+    ``channel.cascade_coefficients`` user by user."""
+    shape = (*q.shape[:-1], h_tilde.shape[-1])
+    a0 = np.empty(shape, dtype=np.complex128)
+    c = np.empty((*shape, h_rg.shape[-1]), dtype=np.complex128)
     for u, sc in enumerate(fleet.user_scenarios):
-        a0[:, u], c[:, u] = cascade_coefficients(sc, ChannelBatch(h_tilde[:, u], h_rg[u]), q[:, 0], q[:, 1])
+        a0[..., u], c[..., u, :] = cascade_coefficients(sc, ChannelBatch(h_tilde[:, u], h_rg[u]), q[..., 0], q[..., 1])
     return a0, c
 
 
@@ -251,16 +253,19 @@ def ris_phases(
     q: NDArray[np.float64],
     link: tuple[int, int],
 ) -> NDArray[np.float64]:
-    """The RIS phases theta (M,) rad of one slot: eq. (12) for the RIS link ``link = (k, u)``,
-    UAV k at q[k] serving user u (``channel.optimal_phases``)."""
+    """The RIS phases theta (..., M) rad: eq. (12) for the RIS link ``link = (k, u)``, UAV k at
+    q[..., k, :] (q (..., K, 2) m; leading axes: slots, say) serving user u
+    (``channel.optimal_phases``)."""
     k, u = link
     channel = Channel(h_tilde=complex(h_tilde[k, u]), h_rg=h_rg[u])
-    return optimal_phases(fleet.user_scenarios[u], channel, float(q[k, 0]), float(q[k, 1]))
+    q = np.asarray(q, dtype=np.float64)
+    return optimal_phases(fleet.user_scenarios[u], channel, q[..., k, 0], q[..., k, 1])
 
 
 def link_snr(scenario: Scenario, a0: NDArray, c: NDArray, theta: NDArray) -> NDArray[np.float64]:
-    """Every link's SNR under the phases theta (M,): gamma0 |a0 + sum_i c_i e^{j theta_i}|^2
-    (eq. 5; ``channel.amplitude_with``), linear, (K, U)."""
+    """Every link's SNR under the phases theta (..., M): gamma0 |a0 + sum_i c_i e^{j theta_i}|^2
+    (eq. 5; ``channel.amplitude_with``), linear, (..., K, U) for a0 (..., K, U), c (..., K, U, M)
+    (theta broadcast against c: (..., 1, 1, M) for one phase vector per slot)."""
     return scenario.gamma0 * np.abs(amplitude_with(a0, c, theta)) ** 2
 
 
