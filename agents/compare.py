@@ -29,12 +29,14 @@ COMPARE_FAMILIES: dict[str, str] = {
     "composition": "baselines.composition",
     "instances": "baselines.instances",
     "practical": "baselines.practical_sweep",
+    "multi-uav": "baselines.multi_uav_report",
 }
 """``ris-uav compare``'s own families (``Setting.compare``) -> the module with their ``configure`` and
 ``run``, imported when the command runs (``settings.lazy``): the b-bit and CSI sweeps of ``RisUav-v0``;
 the multi-user baselines against T; Dinkelbach-SCA and its heuristics against T; the moving-users
 baselines against the user speed; the multi-user baselines against b and eps; SCA and the heuristic
-on drawn instances; the practical RIS's designs against beta_min and alpha. A family from outside
+on drawn instances; the practical RIS's designs against beta_min and alpha; several UAVs' BCD-SCA,
+heuristic and bound per fleet. A family from outside
 registers a ``settings.Family("compare", ...)``."""
 SWEEPS_ITS_SETTINGS = ("variants", "schedule")
 """The families whose report makes its envs itself: they take no env kwargs."""

@@ -141,17 +141,17 @@ class EnergyMethod:
 @dataclass
 class FlightMethod:
     """A design of a multi-user flight (``baselines.multiuser.Flight``): ``solver`` names the
-    function of ``baselines.multiuser`` (``bcd_sca``, ``hover_heuristic``) that returns its
-    ``MultiUserResult`` (trajectory, schedule, min rate of the served users)."""
+    function of ``module`` (default ``baselines.multiuser``: ``bcd_sca``, ``hover_heuristic``) that
+    returns its ``MultiUserResult`` (trajectory, schedule, min rate of the served users); for
+    several UAVs, ``baselines.multi_uav_bcd`` (``bcd_sca``, ``heuristic`` of a ``Draw``)."""
 
     name: str
     solver: str
     phase_mode: str = "optimal"
+    module: str = "baselines.multiuser"
 
     def design(self, flight: Any) -> Any:
-        from baselines import multiuser
-
-        return getattr(multiuser, self.solver)(flight)
+        return getattr(importlib.import_module(self.module), self.solver)(flight)
 
 
 class PolicyMethod:

@@ -136,6 +136,13 @@ def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, An
     return [FlightMethod("BCD-SCA", "bcd_sca"), FlightMethod("heuristic", "hover_heuristic")]
 
 
+def _multi_uav_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
+    """BCD-SCA and the cyclic hover heuristic of several UAVs (``baselines.multi_uav_bcd``), each
+    designing a ``multi_uav_bcd.Draw`` and flown through the env; the bound is the report's."""
+    module = "baselines.multi_uav_bcd"
+    return [FlightMethod("BCD-SCA", "bcd_sca", module=module), FlightMethod("heuristic", "heuristic", module=module)]
+
+
 def _phase_model(env_kwargs: Mapping[str, Any]) -> Any:
     return make_phase_model(**{k: v for k, v in env_kwargs.items() if k in PHASE_ARGUMENTS})
 
@@ -388,6 +395,16 @@ for _setting in (
         compare="schedule",
         figures="schedule",
         plots=("one draw's top views, slots coloured by served user", "min rate against T"),
+    ),
+    Setting(
+        "multi-UAV",
+        "RisUavMultiUav-v0",
+        _multi_uav_baselines,
+        reference=("BCD-SCA",),
+        # The env's max-min objective (the variant names none, so its own part reads "rate").
+        parts={"objective": ("rate", "maxmin")},
+        compare="multi-uav",
+        plots=("min rate of BCD-SCA, the cyclic hover heuristic and the bound per fleet (baselines.multi_uav_report)",),
     ),
     Setting(
         "practical RIS",

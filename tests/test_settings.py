@@ -27,10 +27,7 @@ from ris_uav_env.options import parse_env_kwargs
 from ris_uav_env.phases import draw_flight
 from ris_uav_env.scenario import Scenario
 
-NO_SETTING_YET = {
-    "RisUavMultiUav-v0": "several UAVs: their setting comes with its BCD-SCA and bound (issue 34); the cyclic hover"
-    " heuristic (baselines.multi_uav) is flown by tests/test_multi_uav_heuristic.py",
-}
+NO_SETTING_YET: dict[str, str] = {}
 """Registered ids with no pipeline setting yet, with the reason: each must still be refused in one line."""
 
 
