@@ -139,6 +139,7 @@ nav:
           - "Record: throughput": results/multiuser/bench/bench.md
       - Several UAVs:
           - "Record: the cyclic hover heuristic": results/multi_uav/heuristic.md
+          - "Record: BCD-SCA, the heuristic and the bound": results/multi_uav/bcd.md
       - Moving users:
           - Moving ground users: results/mobility.md
           - "Record: one user, speed sweep": results/mobility/paper/sweep.md

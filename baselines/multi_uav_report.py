@@ -2,8 +2,8 @@
 upper bound of several UAVs (``baselines.multi_uav_bcd``) per fleet (the "multi-uav" compare family).
 
 For each fleet K x U (``--fleets``, default 2x4 and 3x6), each T (``--T``, default 200 s) and each
-of ``--draws`` seeds of ``--split`` (``ris_uav_env.seeds``: validation seeds to choose on, test seeds
-to score once): the draw of ``gym.make("RisUavMultiUav-v0", K=K, T=T, users=LAYOUTS[U],
+of ``--draws`` seeds of ``--seed-range`` (``ris_uav_env.seeds``: validation seeds to choose on, test
+seeds to score once, the default): the draw of ``gym.make("RisUavMultiUav-v0", K=K, T=T, users=LAYOUTS[U],
 **env_kwargs).reset(seed=s)``, the setting's methods (``baselines.settings``: BCD-SCA and the
 heuristic), each flown through the env, and ``multi_uav_bcd.upper_bound``. Reported per fleet: each
 method's mean min rate (the env's objective) with its 95% CI (Student t over the draws), BCD-SCA /
@@ -37,7 +37,7 @@ from ris_uav_env.records import (
     write_json,
     write_text,
 )
-from ris_uav_env.seeds import test_seeds, validation_seeds
+from ris_uav_env.seeds import add_seed_range_argument, scored_seeds
 
 LAYOUTS: dict[int, tuple[tuple[float, float], ...]] = {
     4: DEFAULT_USERS,
@@ -46,7 +46,6 @@ LAYOUTS: dict[int, tuple[tuple[float, float], ...]] = {
 """The users (m) of a fleet with U users: the default four (``multiuser.DEFAULT_USERS``), and for
 U = 6 two more, 300 m either side of the RIS, 40 m south of it."""
 METHODS: tuple[str, ...] = ("BCD-SCA", "heuristic")
-SPLITS = {"validation": validation_seeds, "test": test_seeds}
 FIXED_BY_THE_REPORT = ("K", "users", "T")
 
 
@@ -135,7 +134,7 @@ def report_markdown(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
     seeds = meta["seeds"]
     lines = [f"# {ENV_ID}: BCD-SCA, the cyclic hover heuristic and the upper bound", "", *provenance_markdown(meta), ""]
     lines += [
-        f"{len(seeds)} {meta['split']} draws per fleet (seeds {seeds[0]} to {seeds[-1]}, the channels of "
+        f"{len(seeds)} {meta['seed_range']} draws per fleet (seeds {seeds[0]} to {seeds[-1]}, the channels of "
         "`env.reset(seed=s)`), max-min, orthogonal bands, the default lanes and d_min, users "
         "`baselines.multi_uav_report.LAYOUTS`. Min rate min_u Rbar_u in bps/Hz (the env's objective of the "
         "flown flight), mean ± 95% CI (Student t over the draws). Methods: `baselines.multi_uav_bcd` "
@@ -199,9 +198,7 @@ def report_markdown(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--draws", type=int, default=8, help="draws per fleet (default 8)")
-    parser.add_argument(
-        "--split", choices=sorted(SPLITS), default="validation", help="the seeds' range (default validation)"
-    )
+    add_seed_range_argument(parser)
     parser.add_argument("--fleets", nargs="+", default=["2x4", "3x6"], help="fleets KxU (default 2x4 3x6)")
     parser.add_argument("--T", type=float, nargs="+", default=[200.0], help="flight times, s (default 200)")
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
@@ -223,7 +220,7 @@ def run(args: argparse.Namespace) -> int:
     if args.draws < 2:
         raise ValueError(f"--draws {args.draws}: need at least 2 draws for a confidence interval")
     fleets = [parse_fleet(text) for text in args.fleets]
-    seeds = SPLITS[args.split](args.draws)
+    seeds = scored_seeds(args.seed_range, args.draws)
     out = args.out if args.out is not None else fresh_run_dir("multi_uav")
     out.mkdir(parents=True, exist_ok=True)
     json_path, md_path = claim_outputs([out / "bcd.json", out / "bcd.md"], args.overwrite)
@@ -241,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
         **provenance(getattr(args, "command_line", None)),
         "env_id": ENV_ID,
         "env_kwargs": env_kwargs,
-        "split": args.split,
+        "seed_range": args.seed_range,
         "seeds": seeds,
         "fleets": args.fleets,
         "T": args.T,

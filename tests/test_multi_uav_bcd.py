@@ -137,7 +137,7 @@ def test_the_setting_reports_bcd_sca_the_heuristic_and_the_bound(tmp_path):
     assert [m.name for m in setting.baselines({}, {})] == ["BCD-SCA", "heuristic"]
     parser = argparse.ArgumentParser()
     report_configure(parser)
-    args = parser.parse_args(["--draws", "2", "--fleets", "2x4", "--T", "40", "--out", str(tmp_path)])
+    args = parser.parse_args(["--draws", "2", "--seed-range", "validation", "--fleets", "2x4", "--T", "40", "--out", str(tmp_path)])
     args.env_kwargs = {}
     assert report_run(args) == 0
     record = json.loads((tmp_path / "bcd.json").read_text())
