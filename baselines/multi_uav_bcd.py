@@ -35,8 +35,9 @@ eq. (5) under the slot's phases: eq. (13) for the RIS link, the exact sum for th
   q^r + alpha (q* - q^r), alpha = 1, 1/2, 1/4, whose points keep constraint (1) and the linearised
   separation (both convex, met at q^r and q*), and so the separation.
 
-Start: the cyclic hover heuristic (``baselines.multi_uav``) flown through the env. Every accepted
-iterate raises the exact min rate of the plan (``history``). The design of each BCD iteration is
+Starts (``START_NAMES``): the cyclic hover heuristic (``baselines.multi_uav``), and each UAV
+serving its group by the several-users hover heuristic (``group_hover_design``), each flown through
+the env. Every accepted iterate raises the exact min rate of the plan (``history``). The design of each BCD iteration is
 flown through the env in closed loop (``multi_uav.fly``), and the best flown one is returned, with
 the env's score, the one reported. The env's separation keeps more than d_min: it turns a commanded
 joint move from which the UAVs' straight dashes to their qF would come closer than d_min
@@ -62,7 +63,9 @@ from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from baselines import bounds
-from baselines.multi_uav import Design, fly, heuristic_design
+from baselines.multi_uav import Design, fly, heuristic_design, plan
+from baselines.multiuser.flight import Flight
+from baselines.multiuser.heuristics import hover_heuristic
 from baselines.multiuser.schedule import _ROUNDING, dual_bound
 from baselines.sca import KM, MARGIN, Lemma1
 from ris_uav_env.channel import Channel, distances, rate
@@ -79,6 +82,9 @@ LINE_SEARCH = (1.0, 0.5, 0.25)
 SEPARATION_SLACK = 1e-3
 """Relative margin over d_min that the trajectory step keeps (where the previous iterate has it), so
 that the solver's tolerance never takes a planned pair below d_min."""
+START_NAMES: tuple[str, ...] = ("heuristic", "group hover")
+"""BCD's starts (``starts``): the cyclic hover heuristic, and each UAV's group served by the
+several-users hover heuristic."""
 MAX_COLUMNS = 400_000
 """The most LP columns (N U^K K) block (a) builds; a larger instance is refused in one line."""
 
@@ -393,17 +399,26 @@ def _with_time(result: MultiUavResult, seconds: float) -> MultiUavResult:
     return MultiUavResult(**{**result.__dict__, "wall_time_s": seconds})
 
 
-def bcd_sca(d: Draw, *, max_iter: int = DEFAULT_MAX_ITER, epsilon: float = DEFAULT_EPSILON) -> MultiUavResult:
-    """BCD-SCA (module docstring) from the heuristic's flown flight, flown through the env."""
-    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
-        raise ValueError(f"max_iter = {max_iter!r}: expected a whole number of BCD iterations >= 0")
-    if not (isinstance(epsilon, (int, float)) and np.isfinite(epsilon) and epsilon > 0):
-        raise ValueError(f"epsilon = {epsilon!r}: expected a finite number > 0")
-    began = time.perf_counter()
+def group_hover_design(d: Draw) -> Design:
+    """Each UAV serves the group the cyclic heuristic gives it (``multi_uav.plan``) as one UAV
+    serves several users: ``multiuser.hover_heuristic`` on UAV k's endpoints and its links to its
+    group (the users' best hover points in the best order, the hover slots water-filled); the RIS
+    link rotates over the UAVs, UAV (n - 1) mod K in slot n."""
     fleet = d.fleet
-    _check_size(fleet)
-    start = heuristic(d)
-    # The flown flight is the start: it meets constraint (1) and d_min as the env keeps them.
+    N = fleet.scenario.N
+    trajectory = np.empty((fleet.K, N, 2))
+    schedule = np.empty((N, fleet.K), dtype=np.int64)
+    for k, group in enumerate(plan(fleet).groups):
+        channels = tuple(Channel(complex(d.h_tilde[k, u]), d.h_rg[u]) for u in group)
+        result = hover_heuristic(Flight(fleet.uav_scenarios[k], fleet.users[list(group)], channels))
+        trajectory[k] = result.trajectory
+        schedule[:, k] = np.asarray(group)[np.asarray(result.schedule)]
+    return Design(trajectory, schedule, np.arange(N) % fleet.K)
+
+
+def _bcd_run(d: Draw, name: str, start: MultiUavResult, max_iter: int, epsilon: float) -> MultiUavResult:
+    """BCD from the flown ``start`` (it meets constraint (1) and d_min as the env keeps them): the
+    best flown iterate, ``start`` itself included."""
     design = Design(start.trajectory, start.design.schedule, start.design.ris_uav)
     value = float(design_rates(d, design).min())
     history = [value]
@@ -418,15 +433,47 @@ def bcd_sca(d: Draw, *, max_iter: int = DEFAULT_MAX_ITER, epsilon: float = DEFAU
             if new_value <= value:
                 break
             design, value = moved, new_value
-        flown = _flown("BCD-SCA", f"BCD from heuristic, iteration {iterations}", d, design, value)
+        flown = _flown("BCD-SCA", f"BCD from {name}, iteration {iterations}", d, design, value)
         if flown.min_rate > best.min_rate:
             best = flown
         gain = (value - history[-1]) / max(value, 1e-300)
         history.append(value)
         if gain < epsilon:
             break
-    extra = {"method": "BCD-SCA", "history": history, "iterations": iterations}
-    return MultiUavResult(**{**best.__dict__, **extra, "wall_time_s": time.perf_counter() - began})
+    return MultiUavResult(**{**best.__dict__, "method": "BCD-SCA", "history": history, "iterations": iterations})
+
+
+def bcd_sca(
+    d: Draw,
+    *,
+    start_names: tuple[str, ...] | list[str] = START_NAMES,
+    max_iter: int = DEFAULT_MAX_ITER,
+    epsilon: float = DEFAULT_EPSILON,
+) -> MultiUavResult:
+    """BCD-SCA (module docstring) from each start of ``start_names`` flown through the env (the
+    cyclic hover heuristic, "heuristic"; ``group_hover_design``, "group hover"); the best flown
+    result (``start`` names it, ``history`` and ``iterations`` are its run's)."""
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
+        raise ValueError(f"max_iter = {max_iter!r}: expected a whole number of BCD iterations >= 0")
+    if not (isinstance(epsilon, (int, float)) and np.isfinite(epsilon) and epsilon > 0):
+        raise ValueError(f"epsilon = {epsilon!r}: expected a finite number > 0")
+    unknown = sorted(set(start_names) - set(START_NAMES))
+    if unknown or not start_names:
+        raise ValueError(f"start_names = {list(start_names)!r}: expected a non-empty subset of {START_NAMES}")
+    began = time.perf_counter()
+    _check_size(d.fleet)
+    best: MultiUavResult | None = None
+    for name in start_names:
+        if name == "heuristic":
+            start = heuristic(d)
+        else:
+            design = group_hover_design(d)
+            start = _flown("group hover", "group hover", d, design, float(design_rates(d, design).min()))
+        run = _bcd_run(d, name, start, max_iter, epsilon)
+        if best is None or run.min_rate > best.min_rate:
+            best = run
+    assert best is not None
+    return _with_time(best, time.perf_counter() - began)
 
 
 # ------------------------------------------------------------------ the bound
