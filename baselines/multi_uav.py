@@ -14,7 +14,8 @@ with a fixed period: in slot n the RIS is aligned (eq. 12) to the link of UAV (n
 
 The plan is flown in closed loop: in every slot each UAV commands the move to its plan's next
 point from where it is, and the env's projections (constraint 1, the separation d_min) act on
-it as on any action, so the flight is the env's and every constraint holds.
+it as on any action, so the flight is the env's and every constraint holds. ``fly`` flies any
+``Design`` (trajectories, schedule, RIS links) this way: BCD-SCA's (``baselines.multi_uav_bcd``) too.
 """
 
 from __future__ import annotations

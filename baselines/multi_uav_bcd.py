@@ -115,7 +115,8 @@ class MultiUavResult:
 
     Attributes:
         method: "BCD-SCA" or "heuristic".
-        start: what the flown design came from ("heuristic", or "BCD from heuristic").
+        start: what the flown design came from ("heuristic", "group hover", or "BCD from S,
+            iteration i" for the start S).
         design: the commanded ``Design``.
         trajectory: the flown trajectories (K, N, 2) m (the env's ``info["trajectory"]``).
         user_rates: the flown users' average rates (U,) bps/Hz; ``min_rate`` their min, the env's

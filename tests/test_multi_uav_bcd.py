@@ -101,6 +101,9 @@ def test_bcd_sca_is_feasible_beats_the_heuristic_and_stays_below_the_bound(seed)
     for result in (bcd, heur):
         check_flight(d.fleet, result.trajectory)
         assert mb.feasible(d.fleet, result.trajectory)
+        # The reported score is the env's of the flown flight.
+        flown = Design(result.trajectory, result.design.schedule, result.design.ris_uav)
+        np.testing.assert_allclose(result.user_rates, mb.design_rates(d, flown), rtol=1e-9)
     assert bcd.min_rate > heur.min_rate
     assert np.all(np.diff(bcd.history) >= 0)
     assert mb.upper_bound(d) >= bcd.min_rate
@@ -123,6 +126,8 @@ def test_bad_input_is_one_line():
         mb.bcd_sca(d, max_iter=-1)
     with pytest.raises(ValueError, match="epsilon"):
         mb.bcd_sca(d, epsilon=0.0)
+    with pytest.raises(ValueError, match="start_names"):
+        mb.bcd_sca(d, start_names=["straight"])
     with pytest.raises(ValueError, match="MAX_COLUMNS"):
         mb.bcd_sca(mb.draw(0, K=4, T=200.0, users=[list(p) for p in LAYOUTS[6]]))
     with pytest.raises(ValueError, match="--fleets"):
@@ -137,7 +142,9 @@ def test_the_setting_reports_bcd_sca_the_heuristic_and_the_bound(tmp_path):
     assert [m.name for m in setting.baselines({}, {})] == ["BCD-SCA", "heuristic"]
     parser = argparse.ArgumentParser()
     report_configure(parser)
-    args = parser.parse_args(["--draws", "2", "--seed-range", "validation", "--fleets", "2x4", "--T", "40", "--out", str(tmp_path)])
+    args = parser.parse_args(
+        ["--draws", "2", "--seed-range", "validation", "--fleets", "2x4", "--T", "40", "--out", str(tmp_path)]
+    )
     args.env_kwargs = {}
     assert report_run(args) == 0
     record = json.loads((tmp_path / "bcd.json").read_text())
