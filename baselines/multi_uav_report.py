@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines import multi_uav_bcd as mb
 from baselines.executor import Executor
 from baselines.settings import setting_of
 from baselines.stats import t_half_width
@@ -62,8 +63,6 @@ def parse_fleet(text: str) -> tuple[int, int]:
 
 def draw_task(K: int, U: int, T: float, seed: int, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """One draw: the methods' flown results and the bound (rates in bps/Hz, times in s)."""
-    from baselines import multi_uav_bcd as mb
-
     d = mb.draw(seed, K=K, T=float(T), users=[list(p) for p in LAYOUTS[U]], **env_kwargs)
     record: dict[str, Any] = {"K": K, "U": U, "T": T, "seed": seed}
     for method in setting_of(ENV_ID, env_kwargs).baselines(env_kwargs, {}):
