@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -154,3 +155,13 @@ def test_the_setting_reports_bcd_sca_the_heuristic_and_the_bound(tmp_path):
     args.env_kwargs = {"K": 3}
     with pytest.raises(ValueError, match="--env-kwargs"):
         report_run(args)
+
+
+def test_the_committed_record_recomputes_on_its_first_draw():
+    # The heuristic is NumPy physics of a fixed plan (rel 1e-9); the bound's dual weights come from
+    # HiGHS, whose last bits may differ on another CPU (rel 1e-6).
+    path = Path(__file__).resolve().parents[1] / "results" / "multi_uav" / "bcd.json"
+    first = json.loads(path.read_text())["records"][0]
+    d = mb.draw(first["seed"], K=first["K"], T=first["T"], users=[list(p) for p in LAYOUTS[first["U"]]])
+    assert mb.heuristic(d).min_rate == pytest.approx(first["heuristic"]["min_rate"], rel=1e-9)
+    assert mb.upper_bound(d) == pytest.approx(first["upper bound"], rel=1e-6)
