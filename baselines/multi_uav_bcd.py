@@ -1,7 +1,7 @@
 """BCD-SCA of several UAVs sharing one RIS (``RisUavMultiUav-v0``) and a certified upper bound.
 
 The problem (Wu, Zeng and Zhang, "Joint trajectory and communication design for multi-UAV enabled
-wireless networks", IEEE TWC 2018, problem (6), on the RIS downlink of ``ris_uav_env.multi_uav``):
+wireless networks", IEEE TWC 2018, Sec. III, on the RIS downlink of ``ris_uav_env.multi_uav``):
 choose the trajectories q_k (N, 2) m of the K UAVs, the user s_k[n] each serves in slot n and the
 UAV k*[n] whose served link the RIS is aligned to (eq. 12), to
 
@@ -10,7 +10,7 @@ UAV k*[n] whose served link the RIS is aligned to (eq. 12), to
 subject to constraint (1) for each UAV (|q_k[n+1] - q_k[n]| <= D, q_k[1] = q0_k,
 |q_k[N] - qF_k| <= D) and the separation |q_k[n] - q_j[n]| >= d_min. R_{k,u}[n] is eq. (6) of
 eq. (5) under the slot's phases: eq. (13) for the RIS link, the exact sum for the others
-(``multi_uav.link_snr``). BCD alternates two blocks, as Wu-Zeng-Zhang's Algorithm 2:
+(``multi_uav.link_snr``). BCD alternates two blocks, as Wu-Zeng-Zhang's algorithm does:
 
 * **(a) scheduling and the RIS link, q fixed.** A slot's *configuration* c = (s_1 .. s_K, k*) gives
   user u the exact rate r_{n,c,u} = sum_k [s_k = u] R_{k,u}[n] under the phases of link
@@ -29,9 +29,9 @@ eq. (5) under the slot's phases: eq. (13) for the RIS link, the exact sum for th
   another link; its exact rate at the current iterate plus the first-order change of its direct
   part log2(1 + gamma0 A^2 d_UG^-kappa) is the model (a surrogate, not a bound). The separation
   ``|q_k[n] - q_j[n]|^2 >= d_min^2`` is replaced by its first-order expansion at the previous
-  iterate q^r, ``2 (q_k^r - q_j^r) . (q_k - q_j) - |q_k^r - q_j^r|^2 >= d_min^2`` (Wu-Zeng-Zhang,
-  eq. 25): |x|^2 is convex, so the expansion is below it and every point that meets it meets the
-  separation. The step is accepted by the *exact* min rate: a backtracking line search on
+  iterate q^r, ``2 (q_k^r - q_j^r) . (q_k - q_j) - |q_k^r - q_j^r|^2 >= d_min^2``, as Wu-Zeng-Zhang
+  linearise their collision constraint: |x|^2 is convex, so the expansion is below it and every
+  point that meets it meets the separation. The step is accepted by the *exact* min rate: a backtracking line search on
   q^r + alpha (q* - q^r), alpha = 1, 1/2, 1/4, whose points keep constraint (1) and the linearised
   separation (both convex, met at q^r and q*), and so the separation.
 
@@ -239,14 +239,14 @@ def _check_size(fleet: Fleet) -> None:
         )
 
 
-def schedule_step(d: Draw, design: Design) -> tuple[Design, float, float]:
+def schedule_step(d: Draw, design: Design) -> tuple[Design, float]:
     """Block (a) at ``design``'s trajectory: the LP, rounded and improved, against ``design``'s own
-    configurations improved; the better. Returns (design, its exact min rate, the LP's eta)."""
+    configurations improved; the better. Returns (design, its exact min rate)."""
     fleet = d.fleet
     served, ris = configurations(fleet.K, fleet.U)
     rates = configuration_rates(link_table(d, design.trajectory), served, ris)
     N = rates.shape[0]
-    x, relaxed = schedule_lp(rates)
+    x, _ = schedule_lp(rates)
     # ``configurations``' order: c = k* U^K + sum_k s_k U^(K-1-k) (itertools.product's).
     own = design.ris_uav * fleet.U**fleet.K + design.schedule @ (fleet.U ** np.arange(fleet.K - 1, -1, -1))
     best_choice, best_value = own, -np.inf
@@ -256,7 +256,7 @@ def schedule_step(d: Draw, design: Design) -> tuple[Design, float, float]:
         if value > best_value:
             best_choice, best_value = choice, value
     new = Design(design.trajectory, served[best_choice], ris[best_choice])
-    return new, best_value, relaxed
+    return new, best_value
 
 
 # ------------------------------------------------------------------ block (b)
@@ -327,7 +327,7 @@ class TrajectoryStep:
             e0 = (qr[k] - qr[j]) / KM  # (N, 2)
             gap0 = np.hypot(e0[:, 0], e0[:, 1])
             target = np.minimum(fleet.d_min * (1 + SEPARATION_SLACK) / KM, gap0)
-            # |x|^2 >= 2 x^r . x - |x^r|^2 >= target^2 (Wu-Zeng-Zhang eq. 25).
+            # |x|^2 >= 2 x^r . x - |x^r|^2 >= target^2 (Wu-Zeng-Zhang's linearised collision constraint).
             constraints.append(2 * cp.sum(cp.multiply(e0, Q[k] - Q[j]), axis=1) - np.sum(e0**2, axis=1) >= target**2)
         constraints += [user_rate[u] >= eta for u in range(U)]
         problem = cp.Problem(cp.Maximize(eta), constraints)
@@ -428,7 +428,7 @@ def _bcd_run(d: Draw, name: str, start: MultiUavResult, max_iter: int, epsilon: 
     iterations = 0
     while iterations < max_iter:
         iterations += 1
-        design, value, _ = schedule_step(d, design)
+        design, value = schedule_step(d, design)
         for _ in range(SCA_STEPS):
             moved, new_value = trajectory_step(d, step, design, value)
             if new_value <= value:
