@@ -49,17 +49,20 @@ import gymnasium as gym
 import numpy as np
 
 import ris_uav_env  # noqa: F401  (registers the ids)
+from baselines import multi_uav_bcd
 from baselines.compare import compare
 from baselines.mobility.sweep import draw
+from baselines.multi_uav_report import LAYOUTS
 from baselines.settings import setting_of
 from baselines.stats import BOOTSTRAP_RESAMPLES, bootstrap_ci
 from ris_uav_env.seeds import scored_seeds
 
-KINDS = ("rate", "schedule", "bits-schedule", "energy", "moving")
+KINDS = ("rate", "schedule", "bits-schedule", "energy", "moving", "multi-uav")
 """How a task's baselines are scored on a draw: ``compare`` of the setting's baselines (one
 user), the setting's multi-user designs of the draw's ``Flight``, those designs flown through a
 b-bit env (``baselines.composition.quantised_after``), ``baselines.energy.scores.score_draw``,
-``baselines.mobility``'s designs on the draw's user path."""
+``baselines.mobility``'s designs on the draw's user path, the several-UAV designs of the draw
+(``baselines.multi_uav_bcd``), each flown through the env."""
 
 
 @dataclass(frozen=True)
@@ -232,6 +235,20 @@ TASKS: dict[str, Task] = {
             "four Gauss-Markov users at 4 m/s, T = 100 s",
             {"k": 10},
         ),
+        *(
+            Task(
+                f"multi-uav-K{K}",
+                "RisUavMultiUav-v0",
+                {"K": K, "T": 200.0, "users": [list(p) for p in users]},
+                "multi-uav",
+                ("BCD-SCA",),
+                ("heuristic",),
+                10,
+                MIN_RATE,
+                f"{K} UAVs, {len(users)} users, one RIS, T = 200 s",
+            )
+            for K, users in ((2, LAYOUTS[4]), (3, LAYOUTS[6]))
+        ),
     )
 }
 """Every task, in table order. MPC re-plans from the users' positions held fixed (``baselines.
@@ -329,12 +346,20 @@ def _moving_values(task: Task, seed: int) -> dict[str, float]:
     return out
 
 
+def _multi_uav_values(task: Task, seed: int) -> dict[str, float]:
+    """The several-UAV designs of the draw (``baselines.multi_uav_bcd.draw``), flown through the env."""
+    d = multi_uav_bcd.draw(seed, **dict(task.env_kwargs))
+    methods = setting_of(task.env_id, task.env_kwargs).baselines(task.env_kwargs, {})
+    return {m.name: m.design(d).min_rate for m in methods if m.name in task.methods}
+
+
 _SCORERS = {
     "rate": _rate_values,
     "schedule": _schedule_values,
     "bits-schedule": _bits_schedule_values,
     "energy": _energy_values,
     "moving": _moving_values,
+    "multi-uav": _multi_uav_values,
 }
 
 

@@ -18,6 +18,7 @@ from agents import benchmark as command
 from agents.cli import main
 from baselines import benchmark
 from baselines.benchmark import TASKS
+from baselines.multi_uav_report import LAYOUTS
 from ris_uav_env.records import provenance
 from ris_uav_env.rollout import fly
 from ris_uav_env.seeds import TEST, VALIDATION
@@ -38,6 +39,9 @@ ISSUE_TASKS = {
     "practical-beta0.5": ("RisUav-v0", {"phase_mode": "practical", "beta_min": 0.5}),
     "moving-one": ("RisUavRandom-v0", {"T_range": [100.0, 100.0], "user_speed": 3.0}),
     "moving-four": ("RisUavMultiUser-v0", {"T": 100.0, "user_speed": 4.0}),
+    # Issue 34: several UAVs at K = 2 and K = 3.
+    "multi-uav-K2": ("RisUavMultiUav-v0", {"K": 2, "T": 200.0, "users": [list(p) for p in LAYOUTS[4]]}),
+    "multi-uav-K3": ("RisUavMultiUav-v0", {"K": 3, "T": 200.0, "users": [list(p) for p in LAYOUTS[6]]}),
 }
 
 
@@ -51,7 +55,7 @@ def test_registry_has_the_issue_tasks_with_their_settings_methods() -> None:
     for task in TASKS.values():
         assert task.kind in benchmark.KINDS and task.reference and task.heuristics
         setting = setting_of(task.env_id, task.env_kwargs)  # every task is a registered setting
-        if task.kind in ("rate", "schedule"):
+        if task.kind in ("rate", "schedule", "multi-uav"):
             assert task.reference == setting.reference, task.name
             names = [m.name for m in setting.baselines(task.env_kwargs, {})]
             assert set(task.methods) <= set(names), (task.name, names)
@@ -372,3 +376,35 @@ def test_a_policy_file_goes_to_the_task_its_metadata_names() -> None:
     }
     found = command.policy_tasks([str(p) for p in files.values()], benchmark.get_tasks(None))
     assert found == {task: [str(path)] for task, path in files.items()}
+
+
+class FleetReplay:
+    """A policy flying a several-UAV design through ``env``: ``baselines.multi_uav.actions`` at the
+    env's positions, as ``baselines.multi_uav.fly`` does."""
+
+    def __init__(self, env: Any, design: Any) -> None:
+        self.env, self.design, self.n = env, design, 0
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True) -> Any:
+        from baselines.multi_uav import actions
+
+        u = self.env.unwrapped
+        self.n = 1 if episode_start is not None and episode_start[0] else self.n + 1
+        return actions(u.fleet, self.design, u.flight.q, self.n), None
+
+
+@pytest.mark.slow
+def test_a_policy_flying_the_multi_uav_designs_scores_their_values_on_the_same_draw() -> None:
+    """The several-UAV task's baselines (BCD-SCA and the heuristic, flown through the env) and a
+    policy replaying their designs through the task's env score the same draw alike."""
+    from baselines import multi_uav_bcd
+
+    seed = TEST.start + 1
+    task = TASKS["multi-uav-K2"]
+    values = benchmark.baseline_values(task, seed)
+    d = multi_uav_bcd.draw(seed, **dict(task.env_kwargs))
+    env = benchmark.make_env(task)
+    for method, result in (("heuristic", multi_uav_bcd.heuristic(d)), ("BCD-SCA", multi_uav_bcd.bcd_sca(d))):
+        R = benchmark.fly_policy(task, FleetReplay(env, result.design), seed, env)
+        np.testing.assert_allclose(R, values[method], rtol=1e-9)
+    assert values["BCD-SCA"] > values["heuristic"]
