@@ -175,7 +175,8 @@ nav:
       - PPO in JAX:
           - "Record: JAX PPO against SB3 PPO": results/jax/ppo/summary.md
           - "Record: configuration on validation draws": results/jax/ppo/selection.md
-          - "Record: several seeds in one program": results/jax/seeds/seeds.md
+          - "Record: several seeds in one program": results/jax/seeds/README.md
+          - "Record: several seeds in one program, the table": results/jax/seeds/seeds.md
       - Throughput and Ray:
           - Throughput, Ray vs local: results/benchmarks.md
           - "Record: throughput": results/bench.md
