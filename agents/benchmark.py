@@ -77,6 +77,9 @@ RECORD = "benchmark.json"
 TABLE = "benchmark.md"
 PROFILE = "profile.png"
 AGGREGATES = "aggregates.png"
+DEFAULT_SEEDS = {"sb3-ppo": (0, 1, 2), "sb3-sac": (0, 1, 2), "jax-ppo": (0, 1, 2, 3, 4)}
+"""A recipe's training seeds where ``--seeds`` is not given: the issue's counts (at least 3 for SB3, 5 for
+PPO in JAX, whose seeds train together in one program)."""
 RECIPES = {"sb3-ppo": ("sb3", "ppo"), "sb3-sac": ("sb3", "sac"), "jax-ppo": ("jax", "ppo")}
 """``--recipe`` -> the ``ris-uav train --backend --algo`` it trains: Stable-Baselines3 with the
 hyperparameters of ``agents/hyperparams``, or PPO in JAX (``agents.jax_ppo``, its ``PPOConfig``)."""
@@ -101,7 +104,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--recipe", choices=sorted(RECIPES), help="train on every task, then score the final models")
     parser.add_argument("--budget", type=int, help="a recipe's env steps per task and seed (--quick: 512)")
-    parser.add_argument("--seeds", type=int, nargs="+", help="a recipe's training seeds (default: 0 1 2)")
+    parser.add_argument(
+        "--seeds", type=int, nargs="+", help="a recipe's training seeds (default: 0 1 2; jax-ppo: 0 1 2 3 4)"
+    )
     parser.add_argument(
         "--cpu-devices",
         type=int,
@@ -252,7 +257,7 @@ def run(args: argparse.Namespace) -> int:
         else {
             "recipe": args.recipe,
             "budget": args.budget if args.budget is not None else QUICK_BUDGET,
-            "seeds": args.seeds if args.seeds is not None else [0, 1, 2],
+            "seeds": args.seeds if args.seeds is not None else list(DEFAULT_SEEDS[args.recipe]),
             "quick": bool(args.quick),
         }
     )

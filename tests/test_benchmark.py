@@ -408,3 +408,9 @@ def test_a_policy_flying_the_multi_uav_designs_scores_their_values_on_the_same_d
         R = benchmark.fly_policy(task, FleetReplay(env, result.design), seed, env)
         np.testing.assert_allclose(R, values[method], rtol=1e-9)
     assert values["BCD-SCA"] > values["heuristic"]
+
+
+def test_every_recipe_has_the_issues_seed_count_by_default() -> None:
+    assert set(command.DEFAULT_SEEDS) == set(command.RECIPES)
+    assert len(command.DEFAULT_SEEDS["jax-ppo"]) >= 5
+    assert all(len(seeds) >= 3 and len(set(seeds)) == len(seeds) for seeds in command.DEFAULT_SEEDS.values())
