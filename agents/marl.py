@@ -1,0 +1,248 @@
+"""Multi-agent PPO on the PettingZoo env of several UAVs, with RLlib's multi-agent API (the ``ray``
+and ``pettingzoo`` extras).
+
+The env is ``ris_uav_env.multi_uav_pettingzoo.parallel_env`` in RLlib's own wrapper,
+``ray.rllib.env.wrappers.pettingzoo_env.ParallelPettingZooEnv``, trained by RLlib's PPO on its
+current API stack (``PPOConfig().multi_agent(policies=..., policy_mapping_fn=...)``). Two learners,
+``VARIANTS``:
+
+* ``"ippo"``: independent PPO, one RLModule per UAV (``uav_k`` -> module ``uav_k``), each with its
+  own actor and its own critic on that UAV's observation.
+* ``"shared"``: parameter-shared PPO, one RLModule for every UAV (every agent -> ``shared``), trained
+  on all the agents' samples. The agents' observations differ (own position first), so the shared
+  policy still acts per UAV.
+
+Neither is MAPPO: a centralised critic (on ``state()``) has an RLlib example only on the old API
+stack, so it is left out rather than hand-written. Each agent's observation already holds every
+UAV's position, the users and their received rates, so the critics see most of the global state.
+
+Every training episode is a training draw (``ris_uav_env.seeds.TRAINING``): the env's reset is
+seeded ``seed``, ``seed + 1``, ... per env runner, never a validation or test seed.
+
+Example (``tests/test_marl.py`` runs a tiny one)::
+
+    from agents.marl import train, fly_policy
+
+    trained = train("shared", iterations=2, env_config={"K": 2, "T": 20})
+    info = fly_policy(trained, seed=10000)   # a validation draw
+    print(info["objective"])                  # the flight's min user rate, bps/Hz
+    trained.stop()
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ris_uav_env.multi_uav_pettingzoo import parallel_env
+from ris_uav_env.seeds import TRAINING, check_not_test
+
+ENV_NAME = "RisUavMultiUavParallel-v0"
+VARIANTS: tuple[str, ...] = ("ippo", "shared")
+SHARED_MODULE = "shared"
+DRAWS_PER_SEED = 1000
+
+
+def _training_env_class() -> type:
+    """``ParallelPettingZooEnv`` whose resets walk the training seeds (imported here: Ray is an extra)."""
+    from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
+
+    class TrainingDraws(ParallelPettingZooEnv):  # type: ignore[misc]
+        """RLlib seeds each of an env runner's envs once (``seed`` s, s + 1, ... over its envs); that
+        env's resets are then the training draws 1000 s, 1000 s + 1, ... (so that the envs of one
+        runner fly distinct draws for their first 1000 flights each)."""
+
+        def __init__(self, env: Any, first_seed: int) -> None:
+            super().__init__(env)
+            self.next_seed = first_seed
+
+        def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+            if seed is not None:
+                self.next_seed = DRAWS_PER_SEED * seed
+            draw = TRAINING[self.next_seed % len(TRAINING)]
+            self.next_seed += 1
+            return super().reset(seed=draw, options=options)
+
+    return TrainingDraws
+
+
+def env_creator(env_config: dict[str, Any]) -> Any:
+    """The creator given to ``register_env``: the PettingZoo env made with ``env_config`` (the keyword
+    arguments of ``RisUavMultiUav-v0``) in RLlib's wrapper, reset on the training seeds."""
+    kwargs = dict(env_config)
+    first = int(kwargs.pop("first_seed", 0)) + 1000 * int(getattr(env_config, "worker_index", 0))
+    return _training_env_class()(parallel_env(**kwargs), first)
+
+
+def register(name: str = ENV_NAME) -> str:
+    """Register ``env_creator`` under ``name`` for RLlib and return ``name``."""
+    from ray.tune.registry import register_env
+
+    register_env(name, env_creator)
+    return name
+
+
+def module_of(variant: str, agent: str) -> str:
+    """The RLModule that acts for ``agent`` in ``variant``."""
+    return agent if variant == "ippo" else SHARED_MODULE
+
+
+def check_variant(variant: str) -> str:
+    if variant not in VARIANTS:
+        raise ValueError(f"variant = {variant!r}: expected one of {', '.join(VARIANTS)}")
+    return variant
+
+
+def ppo_config(
+    variant: str,
+    env_config: dict[str, Any] | None = None,
+    *,
+    episodes_per_batch: int = 8,
+    num_envs: int = 1,
+    num_epochs: int = 4,
+    lr: float = 3e-4,
+    seed: int = 0,
+) -> Any:
+    """A ``PPOConfig`` (current API stack) of ``variant`` on the PettingZoo env with ``env_config``:
+    sampled in the driver (no env runner processes, so it fits a 2-CPU machine) from
+    ``num_envs`` envs at once, a train batch of ``episodes_per_batch`` flights (N env steps each, K
+    agent steps per env step)."""
+    from ray.rllib.algorithms.ppo import PPOConfig
+    from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
+    from ray.rllib.core.rl_module.rl_module import RLModuleSpec
+
+    check_variant(variant)
+    env_config = dict(env_config or {})
+    probe = parallel_env(**{k: v for k, v in env_config.items() if k != "first_seed"})
+    agents = list(probe.possible_agents)
+    n_slots = probe.fleet.scenario.N
+    modules = sorted({module_of(variant, a) for a in agents})
+    batch = episodes_per_batch * n_slots
+    return (
+        PPOConfig()
+        .environment(register(), env_config={**env_config, "first_seed": seed})
+        .env_runners(num_env_runners=0, num_envs_per_env_runner=num_envs)
+        .learners(num_learners=0)
+        .multi_agent(
+            policies=set(modules),
+            policy_mapping_fn=(lambda aid, *args, **kwargs: module_of(variant, aid)),
+        )
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={m: RLModuleSpec() for m in modules}))
+        .training(
+            train_batch_size_per_learner=batch,
+            minibatch_size=min(512, batch),
+            num_epochs=num_epochs,
+            lr=lr,
+            gamma=1.0,
+            lambda_=0.95,
+        )
+        .debugging(seed=seed)
+    )
+
+
+@dataclass
+class Trained:
+    """An RLlib algorithm trained on the env, with the rows of its training iterations."""
+
+    variant: str
+    env_config: dict[str, Any]
+    algo: Any
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    def stop(self) -> None:
+        self.algo.stop()
+
+
+def train(
+    variant: str,
+    iterations: int,
+    env_config: dict[str, Any] | None = None,
+    *,
+    seed: int = 0,
+    **config_kwargs: Any,
+) -> Trained:
+    """Build ``ppo_config(variant, env_config, seed=seed, **config_kwargs)`` and train it for
+    ``iterations`` iterations; each row: ``iteration``, ``env_steps`` and ``objective_mean`` (the
+    mean return of the sampled flights: the min user rate, bps/Hz, as every agent's return is the
+    objective). Needs a connected Ray (``ray_session``)."""
+    if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+        raise ValueError(f"iterations = {iterations!r}: expected a whole number >= 1")
+    env_config = dict(env_config or {})
+    began = time.perf_counter()
+    algo = ppo_config(variant, env_config, seed=seed, **config_kwargs).build_algo()
+    trained = Trained(variant, env_config, algo)
+    for _ in range(iterations):
+        result = algo.train()
+        runners = result.get("env_runners", {})
+        returns = runners.get("agent_episode_returns_mean") or {}
+        first = returns.get("uav_0")
+        trained.rows.append(
+            {
+                "iteration": int(result["training_iteration"]),
+                "env_steps": int(runners.get("num_env_steps_sampled_lifetime", 0)),
+                "objective_mean": None if first is None else float(first),
+            }
+        )
+    trained.wall_time_s = time.perf_counter() - began
+    return trained
+
+
+def act(trained: Trained, obs: dict[str, Any], rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
+    """Every agent's action for the observations ``obs``: the mean of its Gaussian, or with ``rng`` a
+    sample of it drawn from ``rng`` (the policy PPO trained, which acts by sampling). RLlib's
+    ``TorchDiagGaussian`` takes its inputs as the means, then the log standard deviations."""
+    import torch
+
+    actions = {}
+    for agent, o in obs.items():
+        module = trained.algo.get_module(module_of(trained.variant, agent))
+        with torch.no_grad():
+            out = module.forward_inference({"obs": torch.as_tensor(np.asarray(o, dtype=np.float32)[None])})
+        mean, log_std = np.split(out["action_dist_inputs"][0].numpy().astype(np.float64), 2)
+        a = mean if rng is None else mean + np.exp(log_std) * rng.standard_normal(mean.shape)
+        actions[agent] = a.astype(np.float32)
+    return actions
+
+
+def fly_policy(trained: Trained, seed: int, *, deterministic: bool = True, allow_test: bool = False) -> dict[str, Any]:
+    """One flight of the trained policy on draw ``seed`` of the env (its ``env_config``); the last info
+    (``objective``: the min user rate, bps/Hz). ``deterministic``: the Gaussians' means; otherwise
+    samples from a generator seeded by ``seed``, so a flight is reproducible. Test seeds only with
+    ``allow_test`` (scored once)."""
+    if not allow_test:
+        check_not_test([seed], "scoring a multi-agent policy during selection")
+    env = parallel_env(**trained.env_config)
+    obs, _ = env.reset(seed=seed)
+    rng = None if deterministic else np.random.default_rng(seed)
+    info: dict[str, Any] = {}
+    while env.agents:
+        obs, _, _, _, infos = env.step(act(trained, obs, rng))
+        info = infos["uav_0"]
+    return info
+
+
+class ray_session:  # noqa: N801 - used as a context manager, like open()
+    """A private local Ray of ``num_cpus`` CPUs for the block (``address="local"``), shut down after;
+    a Ray already connected is used as it is and left running."""
+
+    def __init__(self, num_cpus: int = 2) -> None:
+        self.num_cpus = num_cpus
+        self.started = False
+
+    def __enter__(self) -> ray_session:
+        import ray
+
+        if not ray.is_initialized():
+            ray.init(address="local", num_cpus=self.num_cpus, include_dashboard=False, log_to_driver=False)
+            self.started = True
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.started:
+            import ray
+
+            ray.shutdown()
