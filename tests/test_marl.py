@@ -57,15 +57,15 @@ def test_a_tiny_training_run_gives_a_policy_that_flies_the_env(session: None, va
 
 
 def test_training_envs_fly_training_draws_only() -> None:
-    env = marl.env_creator({**ENV, "first_seed": 0})
-    env.reset(seed=7)
-    first = env.par_env.flight.h_tilde.copy()
-    env.reset()
-    again = marl.env_creator(ENV)
-    again.reset(seed=7)
-    np.testing.assert_array_equal(again.par_env.flight.h_tilde, first)
-    assert env.next_seed == 7 * marl.DRAWS_PER_SEED + 2
-    assert (7 * marl.DRAWS_PER_SEED + 1) % len(TRAINING) in TRAINING
+    """RLlib seeds an env once (s); its flights are then the training draws 1000 s, 1000 s + 1, ..."""
+    env = marl.env_creator(ENV)
+    plain = parallel_env(**ENV)
+    for seed, draw in ((7, 7000), (None, 7001), (None, 7002)):
+        env.reset(seed=seed)
+        plain.reset(seed=draw)
+        assert draw in TRAINING
+        np.testing.assert_array_equal(env.par_env.flight.h_tilde, plain.flight.h_tilde)
+        np.testing.assert_array_equal(env.par_env.flight.h_rg, plain.flight.h_rg)
 
 
 def test_an_unknown_variant_is_refused_in_one_line() -> None:
