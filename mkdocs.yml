@@ -143,6 +143,7 @@ nav:
           - "Record: the cyclic hover heuristic": results/multi_uav/heuristic.md
           - "Record: BCD-SCA, the heuristic and the bound": results/multi_uav/bcd.md
           - "Record: one BCD-SCA flight": results/multi_uav/bcd_figure.md
+          - "Record: RLlib multi-agent learners": results/multi_uav/learners/learners.md
       - Moving users:
           - Moving ground users: results/mobility.md
           - "Record: one user, speed sweep": results/mobility/paper/sweep.md

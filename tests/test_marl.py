@@ -19,7 +19,12 @@ from agents import marl
 from ris_uav_env.multi_uav_pettingzoo import parallel_env
 from ris_uav_env.seeds import TRAINING, test_seeds
 
-pytestmark = [pytest.mark.slow, pytest.mark.filterwarnings("ignore:os.fork\\(\\) was called:RuntimeWarning")]
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.filterwarnings("ignore:os.fork\\(\\) was called:RuntimeWarning"),
+    # RLlib registers its multi-agent wrapper with gymnasium once per algorithm built.
+    pytest.mark.filterwarnings("ignore:.*Overriding environment rllib-multi-agent-env-v0:UserWarning"),
+]
 
 ENV = {"K": 2, "T": 40.0}
 
