@@ -91,6 +91,7 @@ def module_of(variant: str, agent: str) -> str:
 
 
 def check_variant(variant: str) -> str:
+    """``variant`` if it is one of ``VARIANTS``; ``ValueError`` (one line) otherwise."""
     if variant not in VARIANTS:
         raise ValueError(f"variant = {variant!r}: expected one of {', '.join(VARIANTS)}")
     return variant
@@ -110,11 +111,11 @@ def ppo_config(
     sampled in the driver (no env runner processes, so it fits a 2-CPU machine) from
     ``num_envs`` envs at once, a train batch of ``episodes_per_batch`` flights (N env steps each, K
     agent steps per env step)."""
+    check_variant(variant)
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
-    check_variant(variant)
     env_config = dict(env_config or {})
     probe = parallel_env(**{k: v for k, v in env_config.items() if k != "first_seed"})
     agents = list(probe.possible_agents)

@@ -1,26 +1,33 @@
-"""``agents.marl``: RLlib's multi-agent PPO on the PettingZoo env of several UAVs, end to end on the real engine.
+"""``agents.marl``: RLlib's multi-agent PPO on the PettingZoo env of several UAVs, end to end on the real engine,
+and its committed record (``results/multi_uav/learners``).
 
 A tiny run per variant (K = 2, T = 40 s, one PPO iteration of two flights) on a private local Ray:
 it trains, and the trained modules act in a fresh env for a whole flight. Slow tier: Ray and torch
-take some tens of seconds to start on a shared 2-CPU machine.
+take some tens of seconds to start on a shared 2-CPU machine. The record's checks are fast.
 """
 
 from __future__ import annotations
 
+import importlib.util
+import json
 from collections.abc import Iterator
+from pathlib import Path
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pytest
 
-pytest.importorskip("ray.rllib")
 pytest.importorskip("pettingzoo")
 
 from agents import marl
+from baselines import multi_uav_bcd as mb
 from ris_uav_env.multi_uav_pettingzoo import parallel_env
-from ris_uav_env.seeds import TRAINING, test_seeds
+from ris_uav_env.seeds import TEST, TRAINING, VALIDATION, test_seeds
 
+RECORD = Path(__file__).resolve().parents[1] / "results" / "multi_uav" / "learners"
+needs_ray = pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs the ray extra")
 pytestmark = [
-    pytest.mark.slow,
     pytest.mark.filterwarnings("ignore:os.fork\\(\\) was called:RuntimeWarning"),
     # RLlib registers its multi-agent wrapper with gymnasium once per algorithm built.
     pytest.mark.filterwarnings("ignore:.*Overriding environment rllib-multi-agent-env-v0:UserWarning"),
@@ -31,10 +38,13 @@ ENV = {"K": 2, "T": 40.0}
 
 @pytest.fixture(scope="module")
 def session() -> Iterator[None]:
+    pytest.importorskip("ray.rllib")
     with marl.ray_session(num_cpus=2):
         yield
 
 
+@pytest.mark.slow
+@needs_ray
 @pytest.mark.parametrize("variant", marl.VARIANTS)
 def test_a_tiny_training_run_gives_a_policy_that_flies_the_env(session: None, variant: str) -> None:
     trained = marl.train(variant, 1, ENV, seed=3, episodes_per_batch=2, num_envs=2)
@@ -61,6 +71,8 @@ def test_a_tiny_training_run_gives_a_policy_that_flies_the_env(session: None, va
         trained.stop()
 
 
+@pytest.mark.slow
+@needs_ray
 def test_training_envs_fly_training_draws_only() -> None:
     """RLlib seeds an env once (s); its flights are then the training draws 1000 s, 1000 s + 1, ..."""
     env = marl.env_creator(ENV)
@@ -76,3 +88,48 @@ def test_training_envs_fly_training_draws_only() -> None:
 def test_an_unknown_variant_is_refused_in_one_line() -> None:
     with pytest.raises(ValueError, match="variant = 'mappo'"):
         marl.ppo_config("mappo", ENV)
+
+
+# ------------------------------------------------------------------ the committed record
+def _script() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("learners_record", RECORD / "learners.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _record(folder: Path = RECORD) -> dict[str, Any]:
+    return json.loads((folder / "learners.json").read_text())
+
+
+@pytest.mark.parametrize("folder", [RECORD, RECORD / "seed1"], ids=["seed0", "seed1"])
+def test_the_committed_markdown_is_the_records(folder: Path) -> None:
+    if not (folder / "learners.json").exists():
+        pytest.skip(f"no record in {folder}")
+    assert (folder / "learners.md").read_text() == _script().markdown(_record(folder))
+
+
+def test_the_choice_is_made_on_validation_and_scored_once_on_test() -> None:
+    record = _record()
+    validation, test = record["validation"], record["test"]
+    assert all(s in VALIDATION for s in validation["seeds"]) and all(s in TEST for s in test["seeds"])
+    learners = {name: v for name, v in validation["scores"].items() if name not in ("heuristic", "BCD-SCA")}
+    assert len(learners) == 2 * len(marl.VARIANTS)
+    assert record["choice"] == max(learners, key=lambda name: np.mean(learners[name]))
+    assert set(test["scores"]) == {record["choice"], "heuristic", "BCD-SCA"}
+
+
+def test_the_record_baselines_agree_with_the_bcd_record_and_recompute() -> None:
+    # Same draws as results/multi_uav/bcd.json's K = 2 rows: the heuristic is NumPy physics of a fixed plan
+    # (rel 1e-9); BCD-SCA's LPs come from HiGHS, whose last bits may differ on another CPU (rel 1e-6).
+    record = _record()
+    bcd = json.loads((RECORD.parent / "bcd.json").read_text())["records"]
+    rows = {r["seed"]: r for r in bcd if r["K"] == 2 and r["U"] == 4}
+    test = record["test"]
+    for j, seed in enumerate(test["seeds"]):
+        assert test["scores"]["heuristic"][j] == pytest.approx(rows[seed]["heuristic"]["min_rate"], rel=1e-9)
+        assert test["scores"]["BCD-SCA"][j] == pytest.approx(rows[seed]["BCD-SCA"]["min_rate"], rel=1e-6)
+    first = record["validation"]["seeds"][0]
+    d = mb.draw(first, **record["env_kwargs"])
+    assert mb.heuristic(d).min_rate == pytest.approx(record["validation"]["scores"]["heuristic"][0], rel=1e-9)
