@@ -16,17 +16,19 @@ Neither is MAPPO: a centralised critic (on ``state()``) has an RLlib example onl
 stack, so it is left out rather than hand-written. Each agent's observation already holds every
 UAV's position, the users and their received rates, so the critics see most of the global state.
 
-Every training episode is a training draw (``ris_uav_env.seeds.TRAINING``): the env's reset is
-seeded ``seed``, ``seed + 1``, ... per env runner, never a validation or test seed.
+Every training flight is a training draw (``ris_uav_env.seeds.TRAINING``), never a validation or
+test seed: RLlib seeds each env once, with s, and that env then flies draws 1000 s, 1000 s + 1, ...
+(``DRAWS_PER_SEED``).
 
 Example (``tests/test_marl.py`` runs a tiny one)::
 
-    from agents.marl import train, fly_policy
+    from agents.marl import fly_policy, ray_session, train
 
-    trained = train("shared", iterations=2, env_config={"K": 2, "T": 20})
-    info = fly_policy(trained, seed=10000)   # a validation draw
-    print(info["objective"])                  # the flight's min user rate, bps/Hz
-    trained.stop()
+    with ray_session(num_cpus=2):
+        trained = train("shared", iterations=2, env_config={"K": 2, "T": 40})
+        info = fly_policy(trained, seed=10000, deterministic=False)  # a validation draw
+        print(info["objective"])  # the flight's min user rate, bps/Hz
+        trained.stop()
 """
 
 from __future__ import annotations
@@ -55,9 +57,9 @@ def _training_env_class() -> type:
         env's resets are then the training draws 1000 s, 1000 s + 1, ... (so that the envs of one
         runner fly distinct draws for their first 1000 flights each)."""
 
-        def __init__(self, env: Any, first_seed: int) -> None:
+        def __init__(self, env: Any) -> None:
             super().__init__(env)
-            self.next_seed = first_seed
+            self.next_seed = 0
 
         def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
             if seed is not None:
@@ -72,9 +74,7 @@ def _training_env_class() -> type:
 def env_creator(env_config: dict[str, Any]) -> Any:
     """The creator given to ``register_env``: the PettingZoo env made with ``env_config`` (the keyword
     arguments of ``RisUavMultiUav-v0``) in RLlib's wrapper, reset on the training seeds."""
-    kwargs = dict(env_config)
-    first = int(kwargs.pop("first_seed", 0)) + 1000 * int(getattr(env_config, "worker_index", 0))
-    return _training_env_class()(parallel_env(**kwargs), first)
+    return _training_env_class()(parallel_env(**dict(env_config)))
 
 
 def register(name: str = ENV_NAME) -> str:
@@ -117,14 +117,14 @@ def ppo_config(
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     env_config = dict(env_config or {})
-    probe = parallel_env(**{k: v for k, v in env_config.items() if k != "first_seed"})
+    probe = parallel_env(**env_config)
     agents = list(probe.possible_agents)
     n_slots = probe.fleet.scenario.N
     modules = sorted({module_of(variant, a) for a in agents})
     batch = episodes_per_batch * n_slots
     return (
         PPOConfig()
-        .environment(register(), env_config={**env_config, "first_seed": seed})
+        .environment(register(), env_config=env_config)
         .env_runners(num_env_runners=0, num_envs_per_env_runner=num_envs)
         .learners(num_learners=0)
         .multi_agent(

@@ -53,7 +53,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--iterations", type=int, default=40, help="PPO iterations per variant")
     parser.add_argument("--episodes-per-batch", type=int, default=8, help="flights per PPO iteration")
     parser.add_argument("--num-envs", type=int, default=8, help="envs sampled at once")
-    parser.add_argument("--seed", type=int, default=0, help="training seed (first training draw 1000 x seed)")
+    parser.add_argument("--seed", type=int, default=0, help="RLlib seed (networks, sampling, env seeds)")
     parser.add_argument("--draws", type=int, default=8, help="validation draws (seeds from 10000)")
     parser.add_argument("--test-draws", type=int, default=0, help="test draws to score the choice on once")
     parser.add_argument("--num-cpus", type=int, default=2, help="CPUs of the local Ray")
