@@ -41,7 +41,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--U", type=int, choices=sorted(LAYOUTS), default=6, help="users (default 6)")
     parser.add_argument("--T", type=float, default=200.0, help="flight time, s (default 200)")
     parser.add_argument("--draw", type=int, default=0, help="the validation draw (default 0: seed 10000)")
-    parser.add_argument("--out", type=Path, default=Path("results/multi_uav"), help="folder of the figure")
+    parser.add_argument("--out", type=Path, required=True, help="folder of the figure (results/multi_uav to commit)")
     add_overwrite_argument(parser)
 
 

@@ -53,7 +53,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--draws", type=int, default=20, help="validation draws (seeds from 10000)")
     parser.add_argument("--K", type=int, nargs="+", default=[2, 3], help="numbers of UAVs")
     parser.add_argument("--T", type=float, nargs="+", default=[100.0, 200.0], help="flight times, s")
-    parser.add_argument("--out", type=Path, default=Path("results/multi_uav"), help="folder of the record")
+    parser.add_argument("--out", type=Path, required=True, help="folder of the record (results/multi_uav to commit)")
     add_overwrite_argument(parser)
 
 

@@ -57,7 +57,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--draws", type=int, default=8, help="validation draws (seeds from 10000)")
     parser.add_argument("--test-draws", type=int, default=0, help="test draws to score the choice on once")
     parser.add_argument("--num-cpus", type=int, default=2, help="CPUs of the local Ray")
-    parser.add_argument("--out", type=Path, default=Path("results/multi_uav/learners"), help="folder of the record")
+    parser.add_argument("--out", type=Path, required=True, help="folder of the record")
     add_overwrite_argument(parser)
 
 
