@@ -72,6 +72,31 @@ def sqrt(x: Any) -> Any:
     return np.sqrt(x) if type(x) is np.ndarray else namespace(x).sqrt(x)
 
 
+def power(x: Any, p: float) -> Any:
+    """``x ** p`` for x > 0, as ``exp(p log x)`` for JAX: XLA's CPU power with a non-integer
+    exponent does not vectorise (about 5 ns an element in float32, against 1.3 ns for the two
+    vectorised calls). Python floats and NumPy arrays keep ``**``, whose result they round
+    exactly as before."""
+    kind = type(x)
+    if kind is float or kind is np.ndarray:
+        return x**p
+    if is_jax(x):
+        import jax.numpy as jnp
+
+        return jnp.exp(p * jnp.log(x))
+    return x**p
+
+
+def over(a: Any, d: Any) -> Any:
+    """``a / d`` for a distance ``d = v ** 0.5`` (``channel.distances``), as ``a * exp(-log d)``
+    for JAX: XLA folds ``a / v ** 0.5`` into ``a * v ** -0.5``, its slow power (``power``)."""
+    if type(d) is float or type(d) is np.ndarray or not is_jax(d):
+        return a / d
+    import jax.numpy as jnp
+
+    return a * jnp.exp(-jnp.log(d))
+
+
 def hypot(x: Any, y: Any) -> Any:
     """sqrt(x^2 + y^2): ``math.hypot`` for one NumPy pair (a loop's slot, as the NumPy paths of
     ``mobility`` always computed it: it rounds differently from ``np.hypot``), the namespace's
@@ -84,8 +109,9 @@ def hypot(x: Any, y: Any) -> Any:
 def unit_order(x: Any) -> Any:
     """The order of values in [0, 1] along the last axis (``argsort``), for JAX: one sort of
     integer keys, the value quantised to the float's resolution in the high bits and the index
-    in the low bits (ties within that resolution go by index). XLA's CPU sort of one integer
-    array runs several times faster than its ``argsort``, a sort of two arrays."""
+    in the low bits (ties within that resolution go by index), by ``bitonic_sort``. XLA's CPU
+    ``argsort`` (a sort of two arrays) is several times slower than its sort of one integer
+    array, and that sort is 1.7 times slower than the network at 90 elements a row."""
     import jax.numpy as jnp
 
     n = x.shape[-1]
@@ -93,5 +119,30 @@ def unit_order(x: Any) -> Any:
     key = jnp.int64 if x.dtype == jnp.float64 else jnp.int32
     levels = 2 ** (8 * jnp.dtype(key).itemsize - 1 - index_bits)
     quantised = jnp.minimum(jnp.floor(x * levels), levels - 1).astype(key)
-    keys = jnp.sort(quantised * (1 << index_bits) + jnp.arange(n, dtype=key), axis=-1)
+    keys = bitonic_sort(quantised * (1 << index_bits) + jnp.arange(n, dtype=key))
     return keys & ((1 << index_bits) - 1)
+
+
+def bitonic_sort(keys: Any) -> Any:
+    """JAX integer ``keys`` sorted along the last axis by Batcher's bitonic network (Knuth,
+    TAOCP vol. 3, 5.3.4): the row padded with the dtype's largest value to n = 2^p entries,
+    then p (p + 1) / 2 stages, each a min and a max of entry pairs (i, i + j) laid out by a
+    reshape, so every stage is one elementwise loop over the batch that XLA vectorises."""
+    import jax.numpy as jnp
+
+    lead, m = keys.shape[:-1], keys.shape[-1]
+    n = 1 << max(0, (m - 1).bit_length())
+    x = jnp.concatenate([keys, jnp.full((*lead, n - m), jnp.iinfo(keys.dtype).max, keys.dtype)], axis=-1)
+    k = 2
+    while k <= n:
+        j = k // 2
+        while j >= 1:
+            pairs = x.reshape(*lead, n // (2 * j), 2, j)
+            low, high = jnp.minimum(pairs[..., 0, :], pairs[..., 1, :]), jnp.maximum(pairs[..., 0, :], pairs[..., 1, :])
+            # Block b of 2j entries sorts descending where its first index b 2j has bit k set.
+            descending = jnp.asarray((np.arange(n // (2 * j)) * 2 * j) & k != 0)[:, None]
+            first, second = jnp.where(descending, high, low), jnp.where(descending, low, high)
+            x = jnp.stack([first, second], axis=-2).reshape(*lead, n)
+            j //= 2
+        k *= 2
+    return x[..., :m]

@@ -309,9 +309,12 @@ def bench_functional(settings: dict[str, Any], setups: dict[str, dict[str, Any]]
       the state staying in JAX arrays;
     * ``lax.scan``: one jitted call of ``reset`` and a ``lax.scan`` of ``step`` over the N slots.
 
-    Actions come from a bank of 16 batches drawn beforehand (a (16, K, 2) JAX array indexed
-    inside the scan). Compilation is timed apart (``compile_s``) and excluded from the rates;
-    each rate is the best of ``settings["repeats"]``, wall-clock (CPU time in the record).
+    Actions come from a bank of 16 batches drawn beforehand, uniform on [-1, 1]^2 (a (16, K, 2)
+    array), indexed by the slot in the NumPy and the ``jit(vmap(step))`` loops; inside the
+    ``lax.scan`` each env's action starts at the bank's first batch and turns by its own angle
+    (from the second) every slot, so that no slot-indexed read enters the scanned step.
+    Compilation is timed apart (``compile_s``) and excluded from the rates; each rate is the best
+    of ``settings["repeats"]``, wall-clock (CPU time in the record).
     Returns one row per setup and size; ``jax`` is imported here only.
     """
     import jax
@@ -353,15 +356,20 @@ def _functional_row(env_kwargs: dict[str, Any], K: int, repeats: int) -> dict[st
 
     def episode(keys: Any, bank: Any) -> Any:
         _, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
+        # Each env's action turns by its own angle every slot, from the bank's first batch (the
+        # second gives the angles): indexing the bank by the slot inside the scan, as the loops
+        # above do, costs XLA's CPU backend more than the physics (a dynamic slice fused into
+        # the step's elementwise loop keeps it from vectorising: 3.3 of 13.3 ns an env-step).
+        start = bank[0, :, 0] + 1j * bank[0, :, 1]
+        turn = jnp.exp(1j * jnp.pi * bank[1, :, 0])
 
-        def body(carry: Any, i: Any) -> Any:
-            state, total = carry
-            _, state, reward, _, _ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-                keys, state, bank[i % ACTION_BANK], params
-            )
-            return (state, total + reward), None
+        def body(carry: Any, _: Any) -> Any:
+            state, total, a = carry
+            action = jnp.stack([a.real, a.imag], axis=-1)
+            _, state, reward, _, _ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(keys, state, action, params)
+            return (state, total + reward, a * turn), None
 
-        (_, total), _ = jax.lax.scan(body, (state, jnp.zeros(keys.shape[0])), jnp.arange(N))
+        (_, total, _), _ = jax.lax.scan(body, (state, jnp.zeros(keys.shape[0]), start), None, length=N)
         return total
 
     scan = jax.jit(episode)

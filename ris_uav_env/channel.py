@@ -15,7 +15,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env._xp import is_jax, namespace
+from ris_uav_env._xp import is_jax, namespace, over, power
 from ris_uav_env.scenario import SNR_MAX, Scenario
 
 _LN2 = float(np.log(2.0))
@@ -198,7 +198,7 @@ def check_channel_snr(scenario: Scenario, channel: Channel, what: str, z_R: floa
 
 def snr_aligned(scenario: Scenario, A: ArrayLike, B: ArrayLike, d_UG: ArrayLike, d_UR: ArrayLike) -> NDArray:
     """SNR with the optimal phases: gamma0 |A d_UG^(-kappa/2) + B / d_UR|^2 (eq. 13), linear."""
-    return scenario.gamma0 * (A * d_UG ** (-0.5 * scenario.kappa) + B / d_UR) ** 2
+    return scenario.gamma0 * (A * power(d_UG, -0.5 * scenario.kappa) + over(B, d_UR)) ** 2
 
 
 def optimal_phases(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
@@ -239,7 +239,7 @@ def cascade_coefficients(
     xp = namespace(x, y, channel.h_rg)
     d_UG, d_UR = distances(scenario, x, y)
     phi_UR = xp.asarray((scenario.w_R[0] - xp.asarray(x)) / d_UR)
-    h_UG = xp.sqrt(scenario.rho * d_UG**-scenario.kappa) * channel.h_tilde  # eq. (2)
+    h_UG = xp.sqrt(scenario.rho * power(d_UG, -scenario.kappa)) * channel.h_tilde  # eq. (2)
     magnitude, angle, slope = cascade_polar(scenario, channel)
     c = magnitude / xp.asarray(d_UR)[..., None] * xp.exp(1j * (angle + slope * phi_UR[..., None]))
     return h_UG, c

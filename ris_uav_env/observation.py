@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from gymnasium import spaces
 
-from ris_uav_env._xp import is_jax, namespace, ops
+from ris_uav_env._xp import is_jax, namespace, ops, over, power
 from ris_uav_env.channel import distances, gains_of, hover_rate, rate, rg_distance
 from ris_uav_env.registry import BACKENDS, get_factory, register_factory
 from ris_uav_env.scenario import Scenario
@@ -289,8 +289,8 @@ class InstanceObservation(ObservationModel):
         and the rate there."""
         sc = self._scenario
         d_UG, d_UR = distances(sc, x, y)
-        direct = self._A * d_UG ** (-0.5 * sc.kappa)
-        reflected = self._B / d_UR
+        direct = self._A * power(d_UG, -0.5 * sc.kappa)
+        reflected = over(self._B, d_UR)
         total = direct + reflected
         return reflected / ops(x).maximum(total, _TINY_AMPLITUDE), rate(sc.gamma0 * total * total)
 

@@ -41,7 +41,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ris_uav_env._xp import is_jax, namespace, unit_order
+from ris_uav_env._xp import is_jax, namespace, power, unit_order
 from ris_uav_env.channel import (
     Channel,
     ChannelBatch,
@@ -419,7 +419,7 @@ def _snr_discrete(
     # Both sides times d_UR: |c_i| d_UR = magnitude_i is fixed for the flight. Element i's term
     # of the "nearest" assignment is magnitude_i e^{j psi_i} = e^{-j pi / L} u_i with
     # u_i = magnitude_i e^{j 2 pi first_i / L}.
-    a = direct * d_UG ** (-0.5 * scenario.kappa) * d_UR
+    a = direct * power(d_UG, -0.5 * scenario.kappa) * d_UR
     spin, half_turn, rotation, inverse, gap = sweep
     if batch:
         base, step, unwind = batch_parts
@@ -441,12 +441,18 @@ def _snr_discrete(
         ranked = xp.take_along_axis(u, order, axis=-1)
         if xp is np:
             U = np.cumsum(ranked, axis=-1)
+            ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
+            swept = np.abs(ends[..., :, None] + U[..., None, :]).reshape(*U.shape[:-1], -1).max(axis=-1)
         else:
             # Two real cumulative sums: XLA's complex one on CPU costs about twice as much.
             U = xp.cumsum(ranked.real, axis=-1) + 1j * xp.cumsum(ranked.imag, axis=-1)
-        ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
-        swept = xp.abs(ends[..., :, None] + U[..., None, :])
-        best = xp.maximum(nearest, gap * swept.reshape(*swept.shape[:-2], -1).max(axis=-1))
+            ends = rotation[:, 0] * a[..., None] + inverse * U[..., -1:]
+            # The largest squared modulus, then one root: XLA's complex abs on CPU is a scaled
+            # hypot, about as costly as the rest of the sweep.
+            sums = ends[..., :, None] + U[..., None, :]
+            squared = sums.real * sums.real + sums.imag * sums.imag
+            swept = xp.sqrt(squared.reshape(*squared.shape[:-2], -1).max(axis=-1))
+        best = xp.maximum(nearest, gap * swept)
         return scenario.gamma0 * (best / d_UR) ** 2
     u = magnitude * np.exp(spin * first)
     nearest = abs(a + half_turn * complex(u.sum()))
