@@ -202,16 +202,18 @@ def snr_aligned(scenario: Scenario, A: ArrayLike, B: ArrayLike, d_UG: ArrayLike,
 
 
 def optimal_phases(scenario: Scenario, channel: Channel, x: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
-    """RIS phases theta_i[n] of eq. (12) in [0, 2 pi), rad, shape ``x.shape + (M,)``."""
+    """RIS phases theta_i[n] of eq. (12) in [0, 2 pi), rad, shape ``x.shape + (M,)`` (NumPy or JAX
+    arrays: ``ris_uav_env.multi_uav`` aligns the RIS under both)."""
+    xp = namespace(x, y, channel.h_rg)
     _, d_UR = distances(scenario, x, y)
-    phi_UR = (scenario.w_R[0] - np.asarray(x)) / d_UR
+    phi_UR = xp.asarray((scenario.w_R[0] - xp.asarray(x)) / d_UR)
     i = np.arange(scenario.M)
     theta = (
-        np.angle(channel.h_tilde)[..., None]
-        + np.angle(channel.h_rg)
-        + 2 * np.pi * scenario.d_over_lambda * np.multiply.outer(phi_UR, i)
+        xp.angle(channel.h_tilde)[..., None]
+        + xp.angle(channel.h_rg)
+        + 2 * np.pi * scenario.d_over_lambda * (phi_UR[..., None] * i)
     )
-    return np.mod(theta, 2 * np.pi)
+    return xp.mod(theta, 2 * np.pi)
 
 
 def cascade_polar(scenario: Scenario, channel: Channel) -> tuple[NDArray, NDArray, NDArray]:

@@ -37,7 +37,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -45,6 +45,7 @@ from gymnasium import spaces
 from gymnasium.envs.registration import register, registry
 from numpy.typing import NDArray
 
+from ris_uav_env._xp import may_hold, namespace
 from ris_uav_env.actions import MoveScheduleAction
 from ris_uav_env.channel import (
     Channel,
@@ -56,7 +57,8 @@ from ris_uav_env.channel import (
     optimal_phases,
     rate,
 )
-from ris_uav_env.flight import advance, clip_action
+from ris_uav_env.flight import clip_action
+from ris_uav_env.motion import move
 from ris_uav_env.multiuser import DEFAULT_USERS, check_users, draw_user_channels, user_rates, user_scenarios
 from ris_uav_env.objectives import Objective, get_objective
 from ris_uav_env.observation import centre
@@ -104,10 +106,11 @@ def check_points(name: str, value: Any, K: int) -> NDArray[np.float64]:
     return array
 
 
-def pair_distances(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """|q_k - q_j| over the pairs k < j of positions q (..., K, 2) in m: (..., K (K - 1) / 2)."""
+def pair_distances(q: Any) -> Any:
+    """|q_k - q_j| over the pairs k < j of positions q (..., K, 2) in m: (..., K (K - 1) / 2)
+    (NumPy or JAX arrays)."""
     i, j = np.triu_indices(q.shape[-2], k=1)
-    return np.hypot(q[..., i, 0] - q[..., j, 0], q[..., i, 1] - q[..., j, 1])
+    return namespace(q).hypot(q[..., i, 0] - q[..., j, 0], q[..., i, 1] - q[..., j, 1])
 
 
 def min_separation(q: NDArray[np.float64]) -> float:
@@ -116,29 +119,38 @@ def min_separation(q: NDArray[np.float64]) -> float:
     return float(d.min()) if d.size else math.inf
 
 
-def dash_plan(q: NDArray[np.float64], q_F: NDArray[np.float64], D: float, moves: int) -> NDArray[np.float64]:
+def dash_plan(q: Any, q_F: Any, D: float, moves: int) -> Any:
     """Every UAV's dash to its qF: straight at D per slot, then hovering at qF (m).
 
-    Row j (j = 0 .. ``moves``) is where the UAVs at q (K, 2) are after j slots of it:
-    ``q + min(j D, |qF - q|) (qF - q) / |qF - q|``; shape (moves + 1, K, 2). From a position
-    within ``moves * D`` of qF it meets constraint (1) in every slot."""
+    Row j (j = 0 .. ``moves``) is where the UAVs at q (..., K, 2) are after j slots of it:
+    ``q + min(j D, |qF - q|) (qF - q) / |qF - q|``; shape (..., moves + 1, K, 2) (NumPy or JAX
+    arrays). From a position within ``moves * D`` of qF it meets constraint (1) in every slot."""
+    xp = namespace(q)
     g = q_F - q
-    d = np.hypot(g[:, 0], g[:, 1])
-    u = g / np.maximum(d, _TINY)[:, None]
-    step = np.minimum(np.arange(moves + 1)[:, None] * D, d[None, :])
-    return q[None] + step[..., None] * u[None]
+    d = xp.hypot(g[..., 0], g[..., 1])
+    u = g / xp.maximum(d, _TINY)[..., None]
+    step = xp.minimum(np.arange(moves + 1)[:, None] * D, d[..., None, :])
+    return q[..., None, :, :] + step[..., None] * u[..., None, :, :]
+
+
+def dash_safe_mask(q: Any, q_F: Any, D: float, rows: int, moves: Any, d_min: float) -> Any:
+    """Where the dash plans of the UAVs at q (..., K, 2) (``dash_plan``) keep every pair at least
+    d_min (1 + ``SEPARATION_MARGIN``) apart in each of their slots 0 .. ``moves`` (the positions q
+    included): a bool (...). ``rows`` (a Python int, at least ``moves``) is how many slots are
+    planned, so that ``moves`` may be a traced array under JAX; the slots past ``moves`` are masked
+    out. A UAV that has arrived hovers at its qF, so slots past the last arrival repeat it."""
+    xp = namespace(q, moves)
+    gaps = pair_distances(dash_plan(q, q_F, D, rows))  # (..., rows + 1, pairs)
+    beyond = np.arange(rows + 1) > xp.asarray(moves)[..., None]
+    return xp.all((gaps >= d_min * (1.0 + SEPARATION_MARGIN)) | beyond[..., None], axis=(-2, -1))
 
 
 def dash_safe(q: NDArray[np.float64], q_F: NDArray[np.float64], D: float, moves: int, d_min: float) -> bool:
-    """Whether the dash plan of the UAVs at q (``dash_plan``) keeps every pair at least
-    d_min (1 + ``SEPARATION_MARGIN``) apart in each of its slots (the positions q included). Only
-    the slots until the last UAV arrives are checked: after them the UAVs hover at their qF."""
-    if len(q) < 2:
-        return True
+    """``dash_safe_mask`` of one fleet's positions q (K, 2), planned only until the last UAV
+    arrives (after that the UAVs hover at their qF)."""
     g = q_F - q
     arrive = math.ceil(float(np.max(np.hypot(g[:, 0], g[:, 1]))) / D)
-    plan = dash_plan(q, q_F, D, max(0, min(moves, arrive)))
-    return bool(pair_distances(plan).min() >= d_min * (1.0 + SEPARATION_MARGIN))
+    return bool(dash_safe_mask(np.asarray(q), q_F, D, max(0, min(moves, arrive)), moves, d_min))
 
 
 # ------------------------------------------------------------------ the fleet
@@ -153,6 +165,8 @@ class Fleet:
         d_min: the minimum separation, m.
         uav_scenarios: UAV k's scenario (q_0 = q0s[k], q_F = qFs[k]), whose constraint (1) it flies.
         user_scenarios: user u's scenario (w_G = users[u]), whose channel (eqs. 2-4) its links use.
+        interference: all UAVs on one band, each link's rate by its SINR (``link_sinr``); False:
+            orthogonal bands, each link's rate by its SNR.
     """
 
     scenario: Scenario
@@ -162,6 +176,7 @@ class Fleet:
     d_min: float
     uav_scenarios: tuple[Scenario, ...]
     user_scenarios: tuple[Scenario, ...]
+    interference: bool = False
 
     @property
     def K(self) -> int:
@@ -173,10 +188,17 @@ class Fleet:
 
 
 def make_fleet(
-    scenario: Scenario, K: int = 2, users: Any = None, q0s: Any = None, qFs: Any = None, d_min: float = 10.0
+    scenario: Scenario,
+    K: int = 2,
+    users: Any = None,
+    q0s: Any = None,
+    qFs: Any = None,
+    d_min: float = 10.0,
+    interference: bool = False,
 ) -> Fleet:
     """A validated ``Fleet``: K in 1 .. ``MAX_UAVS``, the users (``multiuser.check_users``, default
-    ``DEFAULT_USERS``), q0s and qFs (default ``default_endpoints``), d_min > 0 (m).
+    ``DEFAULT_USERS``), q0s and qFs (default ``default_endpoints``), d_min > 0 (m), ``interference``
+    a bool.
 
     Raises:
         ValueError: one line naming the argument: a K out of range, an endpoint that T cannot
@@ -187,6 +209,8 @@ def make_fleet(
     if isinstance(K, bool) or not isinstance(K, (int, np.integer)) or not 1 <= K <= MAX_UAVS:
         raise ValueError(f"K = {K!r}: expected a whole number of UAVs from 1 to {MAX_UAVS}")
     K = int(K)
+    if not isinstance(interference, (bool, np.bool_)):
+        raise ValueError(f"interference = {interference!r}: expected True (one band, SINR) or False (orthogonal bands)")
     if isinstance(d_min, bool) or not isinstance(d_min, (int, float, np.integer, np.floating)) or not d_min > 0:
         raise ValueError(f"d_min = {d_min!r}: expected a positive separation in m")
     d_min = float(d_min)
@@ -212,7 +236,8 @@ def make_fleet(
             f"q0s, qFs: the UAVs' straight dashes from q0s to qFs at v_max pass within d_min = {d_min:g} m of each"
             " other, so the separation could not be guaranteed (multi_uav.separate)"
         )
-    return Fleet(scenario, q0s, qFs, users, d_min, tuple(uav_scenarios), user_scenarios(scenario, users))
+    stations = user_scenarios(scenario, users)
+    return Fleet(scenario, q0s, qFs, users, d_min, tuple(uav_scenarios), stations, bool(interference))
 
 
 # ------------------------------------------------------------------ the links
@@ -231,96 +256,142 @@ def draw_links(fleet: Fleet, rng: np.random.Generator) -> tuple[NDArray[np.compl
     return h_tilde, h_rg
 
 
-def link_coefficients(
-    fleet: Fleet, h_tilde: NDArray[np.complex128], h_rg: NDArray[np.complex128], q: NDArray[np.float64]
-) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
-    """The pieces of eq. (5) of every link at the UAVs' positions q (..., K, 2) m (leading axes:
-    slots, say): the direct term a0 = h_UG,k,u (..., K, U) (eq. 2) and the cascaded coefficients
-    c_{k,u,i} = conj(h_RG,u,i) h_UR,k,i (..., K, U, M) (eqs. 3-4), from
-    ``channel.cascade_coefficients`` user by user."""
-    shape = (*q.shape[:-1], h_tilde.shape[-1])
-    a0 = np.empty(shape, dtype=np.complex128)
-    c = np.empty((*shape, h_rg.shape[-1]), dtype=np.complex128)
+def link_coefficients(fleet: Fleet, h_tilde: Any, h_rg: Any, q: Any) -> tuple[Any, Any]:
+    """The pieces of eq. (5) of every link at the UAVs' positions q (..., K, 2) m: the direct term
+    a0 = h_UG,k,u (..., K, U) (eq. 2) and the cascaded coefficients c_{k,u,i} = conj(h_RG,u,i)
+    h_UR,k,i (..., K, U, M) (eqs. 3-4), from ``channel.cascade_coefficients`` user by user.
+
+    The draws h_tilde (..., K, U) and h_RG (..., U, M) have the flights' leading axes (a batch of
+    flights) or none (one flight's draws, against q's leading axes of slots, say). NumPy or JAX."""
+    xp = namespace(q, h_tilde, h_rg)
+    a0, c = [], []
     for u, sc in enumerate(fleet.user_scenarios):
-        a0[..., u], c[..., u, :] = cascade_coefficients(sc, ChannelBatch(h_tilde[:, u], h_rg[u]), q[..., 0], q[..., 1])
-    return a0, c
+        channel = ChannelBatch(h_tilde[..., u], h_rg[..., u, None, :])
+        a0_u, c_u = cascade_coefficients(sc, channel, q[..., 0], q[..., 1])
+        a0.append(a0_u)
+        c.append(c_u)
+    return xp.stack(a0, axis=-1), xp.stack(c, axis=-2)
 
 
-def ris_phases(
-    fleet: Fleet,
-    h_tilde: NDArray[np.complex128],
-    h_rg: NDArray[np.complex128],
-    q: NDArray[np.float64],
-    link: tuple[int, int],
-) -> NDArray[np.float64]:
+def ris_phases(fleet: Fleet, h_tilde: Any, h_rg: Any, q: Any, link: tuple[int, int]) -> Any:
     """The RIS phases theta (..., M) rad: eq. (12) for the RIS link ``link = (k, u)``, UAV k at
-    q[..., k, :] (q (..., K, 2) m; leading axes: slots, say) serving user u
-    (``channel.optimal_phases``)."""
+    q[..., k, :] (q (..., K, 2) m; leading axes: slots, say; one flight's draws h_tilde (K, U),
+    h_RG (U, M)) serving user u (``channel.optimal_phases``)."""
     k, u = link
     channel = Channel(h_tilde=complex(h_tilde[k, u]), h_rg=h_rg[u])
     q = np.asarray(q, dtype=np.float64)
     return optimal_phases(fleet.user_scenarios[u], channel, q[..., k, 0], q[..., k, 1])
 
 
-def link_snr(scenario: Scenario, a0: NDArray, c: NDArray, theta: NDArray) -> NDArray[np.float64]:
+def _pick(xp: Any, a: Any, index: Any, axis: int) -> Any:
+    """The entry of ``a`` at ``index`` (one per flight: a's leading shape) along ``axis`` (-1 or
+    -2), that axis dropped."""
+    picked = xp.take_along_axis(a, index[(..., *([None] * -axis))], axis=axis)
+    return xp.squeeze(picked, axis=axis)
+
+
+def aligned_phases(fleet: Fleet, h_tilde: Any, h_rg: Any, q: Any, k: Any, u: Any) -> Any:
+    """The RIS phases theta (..., M) rad of a batch of flights (draws h_tilde (..., K, U), h_RG
+    (..., U, M), positions q (..., K, 2) m): eq. (12) for each flight's RIS link (k, u), two
+    (...) int arrays (``channel.optimal_phases``; it reads only the RIS's geometry of the
+    scenario, so the base one serves every user). NumPy or JAX, the link traced."""
+    xp = namespace(q, h_tilde, k)
+    channel = ChannelBatch(_pick(xp, _pick(xp, h_tilde, k, -2), u, -1), _pick(xp, h_rg, u, -2))
+    q_k = _pick(xp, q, k, -2)
+    return optimal_phases(fleet.scenario, channel, q_k[..., 0], q_k[..., 1])
+
+
+def link_snr(scenario: Scenario, a0: Any, c: Any, theta: Any) -> Any:
     """Every link's SNR under the phases theta (..., M): gamma0 |a0 + sum_i c_i e^{j theta_i}|^2
     (eq. 5; ``channel.amplitude_with``), linear, (..., K, U) for a0 (..., K, U), c (..., K, U, M)
     (theta broadcast against c: (..., 1, 1, M) for one phase vector per slot)."""
-    return scenario.gamma0 * np.abs(amplitude_with(a0, c, theta)) ** 2
+    amplitude = amplitude_with(a0, c, theta)
+    return scenario.gamma0 * namespace(amplitude).abs(amplitude) ** 2
 
 
-def link_rates(
-    fleet: Fleet,
-    h_tilde: NDArray[np.complex128],
-    h_rg: NDArray[np.complex128],
-    q: NDArray[np.float64],
-    link: tuple[int, int],
-) -> NDArray[np.float64]:
-    """Every link's rate log2(1 + gamma_{k,u}) (eq. 6), bps/Hz (K, U), at the positions q (K, 2)
-    m with the RIS aligned to ``link`` (``ris_phases``): eq. (13) for that link, eq. (5) under
-    its phases for the others."""
+def link_sinr(gamma: Any) -> Any:
+    """Every link's SINR when all UAVs share one band (``interference=True``):
+    gamma_{k,u} / (1 + sum_{j != k} gamma_{j,u}), linear, (..., K, U), from the SNRs gamma (..., K,
+    U) of ``link_snr`` under the slot's phases. Every UAV transmits in every slot, so UAV j's
+    power reaches user u through the direct link and the RIS whichever user j serves; eq. (5)'s
+    gamma0 = P / sigma^2 already normalises each term by the noise, so the noise term is 1."""
+    xp = namespace(gamma)
+    others = xp.asarray(1.0 - np.eye(gamma.shape[-2]), dtype=gamma.dtype)  # (k, j): j != k
+    interference = xp.sum(others[:, :, None] * gamma[..., None, :, :], axis=-2)
+    return gamma / (1.0 + interference)
+
+
+def _rates(fleet: Fleet, a0: Any, c: Any, theta: Any) -> Any:
+    """Every link's rate (eq. 6), bps/Hz (..., K, U): of its SNR under the phases theta (orthogonal
+    bands), or of its SINR (``link_sinr``) where the fleet's UAVs share one band."""
+    gamma = link_snr(fleet.scenario, a0, c, theta)
+    return rate(link_sinr(gamma) if fleet.interference else gamma)
+
+
+def link_rates(fleet: Fleet, h_tilde: Any, h_rg: Any, q: Any, link: tuple[int, int]) -> NDArray[np.float64]:
+    """Every link's rate log2(1 + gamma_{k,u}) (eq. 6), bps/Hz (..., K, U), at the positions q
+    (..., K, 2) m with the RIS aligned to ``link`` (``ris_phases``): eq. (13) for that link, eq.
+    (5) under its phases for the others (their SINR where the UAVs share one band)."""
     a0, c = link_coefficients(fleet, h_tilde, h_rg, q)
-    return rate(link_snr(fleet.scenario, a0, c, ris_phases(fleet, h_tilde, h_rg, q, link)))
+    return _rates(fleet, a0, c, ris_phases(fleet, h_tilde, h_rg, q, link)[..., None, None, :])
 
 
 # ------------------------------------------------------------------ the moves
-def own_moves(
-    fleet: Fleet, q: NDArray[np.float64], n: int, N: int, a: NDArray[np.float64]
-) -> tuple[NDArray[np.float64], tuple[bool, ...]]:
-    """Each UAV's move of slot n on its own: q_k[n+1] from q_k[n] = q[k] and the action a[k] (units
-    of D), under constraint (1) of its scenario (``flight.advance``). Returns the positions (K, 2)
-    m and where the projection onto the reachable set acted."""
-    z = np.empty_like(q)
-    projected = []
-    for k, sc in enumerate(fleet.uav_scenarios):
-        x, y, hit, _ = advance(sc, float(q[k, 0]), float(q[k, 1]), n, N, float(a[k, 0]), float(a[k, 1]))
-        z[k] = x, y
-        projected.append(bool(hit))
-    return z, tuple(projected)
+def _column(xp: Any, a: Any, k: int, value: Any) -> Any:
+    """``a`` (..., K, 2) with UAV k's row replaced by ``value`` (..., 2) (a selection, no arithmetic)."""
+    return xp.where((np.arange(a.shape[-2]) == k)[:, None], value[..., None, :], a)
 
 
-def _reachable(fleet: Fleet, k: int, p: NDArray, z: NDArray, n: int, N: int) -> NDArray[np.float64]:
-    """A point of UAV k's reachable set disk(p, D) ∩ disk(qF_k, (N - n) D) near z: ``advance`` of
-    the move (z - p) / D (the nearest point of disk(p, D), then the projection onto the reach)."""
-    D = fleet.scenario.D
-    x, y, _, _ = advance(fleet.uav_scenarios[k], float(p[0]), float(p[1]), n, N, *((z - p) / D).tolist())
-    return np.array([x, y])
+def _move(fleet: Fleet, k: int, p: Any, a: Any, reach: Any) -> tuple[Any, Any]:
+    """UAV k's move from p (..., 2) m by the action a (..., 2) (units of D) under constraint (1):
+    ``motion.move`` onto disk(p, D) ∩ disk(qF_k, reach), as ``flight.advance`` moves one UAV.
+    Returns the point (..., 2) and where the projection onto the reach acted."""
+    xp = namespace(p, a)
+    x_F, y_F = (float(v) for v in fleet.qFs[k])
+    x, y, hit = move(p[..., 0], p[..., 1], a[..., 0], a[..., 1], fleet.scenario.D, x_F, y_F, reach)
+    return xp.stack([x, y], axis=-1), hit
 
 
-def separate(fleet: Fleet, q: NDArray[np.float64], z: NDArray[np.float64], n: int, N: int) -> tuple[NDArray, str]:
+def _reach(xp: Any, N: int, n: Any, D: float) -> Any:
+    """(N - n) D: how far from qF a UAV may be after the move of slot n (eq. 1b); at least D, so
+    that a flight past its last slot (whose move is discarded) still has a disk to project onto."""
+    return xp.maximum(N - n, 1) * D
+
+
+def own_moves(fleet: Fleet, q: Any, n: Any, a: Any) -> tuple[Any, Any]:
+    """Each UAV's move of slot n on its own: q_k[n+1] from q_k[n] = q[..., k, :] and the action
+    a[..., k, :] (units of D), under constraint (1) of its scenario (``_move``), for q and a
+    (..., K, 2); ``n`` an int or a (...) array. Returns the positions (..., K, 2) m and where the
+    projection acted (..., K)."""
+    xp = namespace(q, a)
+    reach = _reach(xp, fleet.scenario.N, n, fleet.scenario.D)
+    moved = [_move(fleet, k, q[..., k, :], a[..., k, :], reach) for k in range(fleet.K)]
+    return xp.stack([z for z, _ in moved], axis=-2), xp.stack([hit for _, hit in moved], axis=-1)
+
+
+SEPARATION_STATUSES = ("commanded", "repaired", "partial", "fallback", "")
+"""``separate``'s status codes, by index ("" in slot N, which has no move)."""
+
+
+def separate(fleet: Fleet, q: Any, z: Any, n: Any) -> tuple[Any, Any]:
     """The joint move of slot n: the UAVs' own moves z (``own_moves``) from q = q[n], made to keep
-    the separation. Returns q[n+1] (K, 2) m and how it was found:
+    the separation, for a batch of flights (q, z (..., K, 2) m; ``n`` an int, or a (...) array under
+    JAX, below N). Returns q[n+1] (..., K, 2) m and how it was found, an index into
+    ``SEPARATION_STATUSES`` (...):
 
     * ``"commanded"``: z itself, when it is *safe*: every pair at least d_min (1 + margin) apart
-      and the UAVs' dashes from z (``dash_safe``) keeping that in every later slot;
+      and the UAVs' dashes from z (``dash_safe_mask``) keeping that in every later slot;
     * ``"repaired"``: otherwise, up to ``REPAIR_SWEEPS`` passes over the pairs k < j closer than
       d_min (1 + 2 margin): both are moved apart along the line through them, each by half the
       shortfall (along q_j[n] - q_k[n] where they coincide), and put back into its own reachable
-      set (``_reachable``); kept when the result is safe;
+      set (``_move`` of the repaired point); kept when the result is safe;
     * ``"partial"``: otherwise, the fewest UAVs take the first slot of their dash (``dash_plan``)
       while the others keep their own moves z: the first safe choice, the subsets of the UAVs in
       ``itertools.combinations`` order by size (K <= 4: at most 14 checks);
     * ``"fallback"``: otherwise, every UAV takes the first slot of its dash.
+
+    Each choice is a masked selection over the batch, with no branch on the values (it jits); under
+    NumPy the work no flight needs is skipped (``_xp.may_hold``).
 
     Why the fallback always keeps the separation: the start is safe (``make_fleet`` checks it),
     and every position the env moves to is safe. A commanded, repaired or partial one is checked. The
@@ -331,43 +402,58 @@ def separate(fleet: Fleet, q: NDArray[np.float64], z: NDArray[np.float64], n: in
     constraint (1) hold in every slot, whatever the actions; the price is that the env turns a
     commanded move that would leave the safe set, even one an optimiser could complete.
     """
-    D = fleet.scenario.D
-    d_min = fleet.d_min
+    xp = namespace(q, z, n)
+    sc = fleet.scenario
+    D, N, K = sc.D, sc.N, fleet.K
+    q_F = xp.asarray(fleet.qFs, dtype=q.dtype)
     moves = N - n - 1  # slots after q[n+1]
+    # The dash plans are as long as the slots left: one int in lockstep, the longest under JAX.
+    rows = max(moves, 0) if isinstance(n, int) else max(N - 2, 0)
 
-    def safe(points: NDArray) -> bool:
-        return dash_safe(points, fleet.qFs, D, moves, d_min)
+    def safe(points: Any) -> Any:
+        return dash_safe_mask(points, q_F, D, rows, moves, fleet.d_min)
 
-    if safe(z):
-        return z, "commanded"
-    target = d_min * (1.0 + 2.0 * SEPARATION_MARGIN)
-    repaired = z.copy()
-    pairs = list(zip(*np.triu_indices(fleet.K, k=1), strict=True))
-    for _ in range(REPAIR_SWEEPS):
-        for i, j in pairs:
-            e = repaired[j] - repaired[i]
-            gap = float(np.hypot(*e))
-            if gap >= target:
-                continue
-            if gap <= _TINY:
-                e = q[j] - q[i]  # q[n] is separated, so this is a direction
-                gap_q = float(np.hypot(*e))
-                e = e / gap_q
-            else:
-                e = e / gap
-            push = 0.5 * (target - gap) * e
-            repaired[i] = _reachable(fleet, i, q[i], repaired[i] - push, n, N)
-            repaired[j] = _reachable(fleet, j, q[j], repaired[j] + push, n, N)
-        if safe(repaired):
-            return repaired, "repaired"
-    dash = dash_plan(q, fleet.qFs, D, 1)[1]
-    for size in range(1, fleet.K):
-        for dashing in itertools.combinations(range(fleet.K), size):
-            mixed = z.copy()
-            mixed[list(dashing)] = dash[list(dashing)]
-            if safe(mixed):
-                return mixed, "partial"
-    return dash, "fallback"
+    commanded = safe(z)
+    status = xp.where(commanded, 0, 3)
+    result = z
+    need = ~commanded
+    if may_hold(xp, need):
+        target = fleet.d_min * (1.0 + 2.0 * SEPARATION_MARGIN)
+        reach = _reach(xp, N, n, D)
+        repaired = z
+        for _ in range(REPAIR_SWEEPS):
+            for i, j in itertools.combinations(range(K), 2):
+                e = repaired[..., j, :] - repaired[..., i, :]
+                gap = xp.hypot(e[..., 0], e[..., 1])
+                short = need & (gap < target)
+                if not may_hold(xp, short):
+                    continue
+                e_q = q[..., j, :] - q[..., i, :]  # q[n] is separated, so this is a direction
+                coincide = gap <= _TINY
+                length = xp.where(coincide, xp.hypot(e_q[..., 0], e_q[..., 1]), gap)
+                push = (0.5 * (target - gap))[..., None] * (xp.where(coincide[..., None], e_q, e) / length[..., None])
+                p_i, _ = _move(fleet, i, q[..., i, :], (repaired[..., i, :] - push - q[..., i, :]) / D, reach)
+                p_j, _ = _move(fleet, j, q[..., j, :], (repaired[..., j, :] + push - q[..., j, :]) / D, reach)
+                p_i = xp.where(short[..., None], p_i, repaired[..., i, :])
+                p_j = xp.where(short[..., None], p_j, repaired[..., j, :])
+                repaired = _column(xp, _column(xp, repaired, i, p_i), j, p_j)
+            found = need & safe(repaired)
+            result = xp.where(found[..., None, None], repaired, result)
+            status = xp.where(found, 1, status)
+            need = need & ~found
+            if not may_hold(xp, need):
+                break
+    if may_hold(xp, need):
+        dash = dash_plan(q, q_F, D, 1)[..., 1, :, :]
+        for size in range(1, K):
+            for dashing in itertools.combinations(range(K), size):
+                mixed = xp.where(np.isin(np.arange(K), dashing)[:, None], dash, z)
+                found = need & safe(mixed)
+                result = xp.where(found[..., None, None], mixed, result)
+                status = xp.where(found, 2, status)
+                need = need & ~found
+        result = xp.where(need[..., None, None], dash, result)
+    return result, status
 
 
 # ------------------------------------------------------------------ actions
@@ -376,13 +462,86 @@ def action_size(U: int) -> int:
     return 3 + U
 
 
-def decode(a: NDArray[np.float64], U: int) -> tuple[NDArray, NDArray, int]:
-    """The K UAVs' actions a (K, 3 + U), clipped to [-1, 1]: their moves (K, 2) in units of D, the
-    user each serves (K,) (the argmax of its scores, ``actions.MoveScheduleAction``: the lowest
-    index on a tie) and the UAV whose link the RIS is aligned to (the highest bid, the lowest index
-    on a tie)."""
-    a_x, a_y, served = _MOVE_SCHEDULE.select(a[:, : 2 + U])
-    return np.stack([a_x, a_y], axis=-1), np.asarray(served), int(np.argmax(a[:, 2 + U]))
+def decode(a: Any, U: int) -> tuple[Any, Any, Any]:
+    """The K UAVs' actions a (..., K, 3 + U), clipped to [-1, 1]: their moves (..., K, 2) in units
+    of D, the user each serves (..., K) (the argmax of its scores, ``actions.MoveScheduleAction``:
+    the lowest index on a tie) and the UAV whose link the RIS is aligned to (...) (the highest bid,
+    the lowest index on a tie). NumPy or JAX."""
+    xp = namespace(a)
+    a_x, a_y, served = _MOVE_SCHEDULE.select(a[..., : 2 + U])
+    return xp.stack([a_x, a_y], axis=-1), served, xp.argmax(a[..., 2 + U], axis=-1)
+
+
+# ------------------------------------------------------------------ one slot
+class Slot(NamedTuple):
+    """What ``fly_slot`` returns for slot n of a batch of flights (leading axes ...).
+
+    Attributes:
+        rates: every link's rate at q[n] under the slot's phases, bps/Hz (..., K, U).
+        served: the user each UAV served, (..., K).
+        link_uav, link_user: the RIS link (UAV, user), (...) each.
+        reward: f(S[n]) - f(S[n-1]) of the objective f, bps/Hz (...).
+        S: what each user has received after the slot, bps/Hz (..., U).
+        q: q[n+1] (..., K, 2) m (q[n] after slot N).
+        projected: where a UAV's own projection (constraint 1) acted, (..., K).
+        separation: ``separate``'s status, an index into ``SEPARATION_STATUSES`` (...) (4 in slot N).
+    """
+
+    rates: Any
+    served: Any
+    link_uav: Any
+    link_user: Any
+    reward: Any
+    S: Any
+    q: Any
+    projected: Any
+    separation: Any
+
+
+def fly_slot(
+    fleet: Fleet,
+    objective: Objective,
+    h_tilde: Any,
+    h_rg: Any,
+    q: Any,
+    n: Any,
+    S: Any,
+    moves: Any,
+    served: Any,
+    link_uav: Any,
+) -> Slot:
+    """Slot n of a batch of flights, the one step of every backend (the single-agent and PettingZoo
+    envs at batch 1, the vector env over its flights, the functional backend under JAX): serve at
+    q[n] (UAV k serves user served[..., k]; the RIS aligned by eq. (12) to UAV link_uav's link, the
+    other links under its phases, eq. 5), credit the users, then move the UAVs by ``moves`` (units
+    of D; ``own_moves``, then ``separate``).
+
+    Arrays (NumPy or JAX) with the flights' leading axes: draws h_tilde (..., K, U), h_RG (..., U,
+    M), q (..., K, 2) m, S (..., U) bps/Hz (what each user has received before the slot), moves
+    (..., K, 2), served (..., K) and link_uav (...) ints; ``n`` an int (flights in lockstep) or a
+    (...) array (traced). Pure: nothing is changed. A flight past slot N keeps its place."""
+    xp = namespace(q, h_tilde, moves, n)
+    N = fleet.scenario.N
+    link_user = _pick(xp, served, link_uav, -1)
+    a0, c = link_coefficients(fleet, h_tilde, h_rg, q)
+    theta = aligned_phases(fleet, h_tilde, h_rg, q, link_uav, link_user)
+    rates = _rates(fleet, a0, c, theta[..., None, None, :])
+    # User u receives, in its own band or slot, the rate of each UAV that serves it.
+    own = _pick(xp, rates, served, -1)  # (..., K)
+    serves = served[..., None] == np.arange(fleet.U)  # (..., K, U)
+    S_next = S + xp.sum(xp.where(serves, own[..., None], 0.0), axis=-2) / N
+    reward = objective.value(S_next) - objective.value(S)
+    last = n == N
+    if isinstance(last, (bool, np.bool_)) and last:  # flights in lockstep: slot N has no move
+        none = xp.zeros(served.shape, dtype=bool)
+        return Slot(rates, served, link_uav, link_user, reward, S_next, q, none, xp.full(link_uav.shape, 4))
+    z, projected = own_moves(fleet, q, n, moves)
+    q_next, status = separate(fleet, q, z, n)
+    # A traced slot index: a flight past its last slot keeps its place.
+    q_next = xp.where(xp.asarray(last)[..., None, None], q, q_next)
+    projected = projected & ~xp.asarray(last)[..., None]
+    status = xp.where(last, 4, status)
+    return Slot(rates, served, link_uav, link_user, reward, S_next, q_next, projected, status)
 
 
 # ------------------------------------------------------------------ one flight
@@ -412,8 +571,8 @@ class SlotResult:
 
 
 class MultiUavFlight:
-    """The state of one flight of ``fleet`` (positions, slot, received rates) and its step: the
-    one core the Gymnasium env and the PettingZoo env are shells of."""
+    """The state of one flight of ``fleet`` (positions, slot, received rates) and its step, the
+    batch of one of ``fly_slot``: the state the Gymnasium env and the PettingZoo env are shells of."""
 
     def __init__(
         self, fleet: Fleet, objective: Objective, h_tilde: NDArray[np.complex128], h_rg: NDArray[np.complex128]
@@ -440,30 +599,29 @@ class MultiUavFlight:
     def aligned_rates(self) -> NDArray[np.float64]:
         """Each link's rate if the RIS were aligned to it at q[n] (eq. 13; ``multiuser.user_rates``),
         bps/Hz (K, U): what the observation shows of the channel."""
-        fleet = self.fleet
-        return user_rates(fleet.scenario, fleet.users, self.A, self.B, self.q[:, 0], self.q[:, 1])
+        return aligned_rates(self.fleet, self.A, self.B, self.q)
 
-    def step(self, moves: NDArray[np.float64], served: NDArray, link_uav: int) -> SlotResult:
+    def step(self, moves: Any, served: Any, link_uav: Any) -> SlotResult:
         """Serve slot n at q[n] (UAV k serves user served[k]; the RIS aligned to UAV link_uav's
-        link), credit the users, then move the UAVs by ``moves`` (K, 2), units of D."""
-        fleet, n, N = self.fleet, self.n, self.N
+        link), credit the users, then move the UAVs by ``moves`` (K, 2), units of D (``fly_slot``)."""
+        n = self.n
+        served = np.asarray(served)
+        slot = fly_slot(
+            *(self.fleet, self.objective, self.h_tilde[None], self.h_rg[None], self.q[None], n, self.S[None]),
+            *(np.asarray(moves, dtype=np.float64)[None], served[None], np.asarray([link_uav])),
+        )
+        positions = self.q
         link = (int(link_uav), int(served[link_uav]))
-        rates = link_rates(fleet, self.h_tilde, self.h_rg, self.q, link)
-        received = np.bincount(served, weights=rates[np.arange(fleet.K), served], minlength=fleet.U) / N
-        before = float(self.objective.value(self.S))
-        self.S = self.S + received
-        reward = float(self.objective.value(self.S)) - before
-        positions = self.q.copy()
-        self.schedule.append(np.array(served))
+        self.S = slot.S[0]
+        self.schedule.append(served.copy())
         self.links.append(link)
-        status = ""
-        projected: tuple[bool, ...] = (False,) * fleet.K
-        if n < N:
-            z, projected = own_moves(fleet, self.q, n, N, moves)
-            self.q, status = separate(fleet, self.q, z, n, N)
+        if n < self.N:
+            self.q = slot.q[0]
             self.path.append(self.q.copy())
         self.n = n + 1
-        return SlotResult(n, rates, np.array(served), link, reward, projected, status, positions)
+        projected = tuple(bool(v) for v in slot.projected[0])
+        status = SEPARATION_STATUSES[int(slot.separation[0])]
+        return SlotResult(n, slot.rates[0], served, link, float(slot.reward[0]), projected, status, positions)
 
     def summary(self) -> dict[str, Any]:
         """The flight's trajectory (K, N, 2) m, schedule (N, K), RIS links (N, 2), users' average
@@ -475,6 +633,12 @@ class MultiUavFlight:
             "user_rates": self.S.copy(),
             "objective": float(self.objective.value(self.S)),
         }
+
+
+def aligned_rates(fleet: Fleet, A: Any, B: Any, q: Any) -> Any:
+    """Each link's rate if the RIS were aligned to it alone (eq. 13; ``multiuser.user_rates``),
+    bps/Hz (..., K, U), at q (..., K, 2) m from eq. (13)'s gains A (..., K, U) and B (..., U)."""
+    return user_rates(fleet.scenario, fleet.users, A, B[..., None, :], q[..., 0], q[..., 1])
 
 
 # ------------------------------------------------------------------ observations
@@ -530,23 +694,47 @@ class MultiUavObservation:
         bounds = np.array([b for part in parts for b in part], dtype=np.float64)
         return spaces.Box(bounds[:, 0].astype(np.float32), bounds[:, 1].astype(np.float32), dtype=np.float32)
 
-    def _entries(self, flight: MultiUavFlight) -> tuple[NDArray, NDArray, float, NDArray, NDArray]:
-        sc = self.fleet.scenario
-        kleft = max(flight.N - flight.n + 1, 0)
-        position = (flight.q - self.c) / self.L
-        g = flight.q - self.fleet.qFs
-        slack = (kleft * sc.D - np.hypot(g[:, 0], g[:, 1])) / self.L
-        r = flight.aligned_rates()
-        return position, slack, kleft / flight.N, r / (1.0 + r), flight.S / (1.0 + flight.S)
+    def entries(self, q: Any, n: Any, S: Any, A: Any, B: Any) -> tuple[Any, Any, Any, Any, Any]:
+        """The observation's dynamic entries of a batch of flights (NumPy or JAX): the positions
+        (..., K, 2), slacks (..., K), time left (... or a scalar), the links' aligned shares
+        r / (1 + r) (..., K, U) and S / (1 + S) (..., U), from q (..., K, 2) m, the slot ``n`` (an
+        int, or (...)), S (..., U) and eq. (13)'s gains A (..., K, U), B (..., U)."""
+        xp = namespace(q, S, n)
+        fleet = self.fleet
+        sc = fleet.scenario
+        kleft = xp.maximum(sc.N - n + 1, 0)
+        position = (q - self.c) / self.L
+        g = q - fleet.qFs
+        slack = (xp.asarray(kleft)[..., None] * sc.D - xp.hypot(g[..., 0], g[..., 1])) / self.L
+        r = aligned_rates(fleet, A, B, q)
+        return position, slack, kleft / sc.N, r / (1.0 + r), S / (1.0 + S)
+
+    def observe(self, q: Any, n: Any, S: Any, A: Any, B: Any) -> Any:
+        """The global observations (..., ``global_space`` size) float32 of a batch of flights
+        (``entries``' arguments), NumPy or JAX."""
+        xp = namespace(q, S, n)
+        position, slack, time_left, shares, received = self.entries(q, n, S, A, B)
+        batch = received.shape[:-1]
+        parts = (
+            position.reshape(*batch, -1),
+            slack,
+            xp.broadcast_to(xp.asarray(time_left, dtype=slack.dtype)[..., None], (*batch, 1)),
+            shares.reshape(*batch, -1),
+            xp.broadcast_to(xp.asarray(self.users, dtype=slack.dtype), (*batch, len(self.users))),
+            received,
+        )
+        return xp.concatenate(parts, axis=-1).astype(np.float32)
+
+    def _of(self, flight: MultiUavFlight) -> tuple[Any, ...]:
+        return flight.q[None], flight.n, flight.S[None], flight.A[None], flight.B[None]
 
     def global_obs(self, flight: MultiUavFlight) -> NDArray[np.float32]:
-        position, slack, time_left, shares, S = self._entries(flight)
-        parts = (position.ravel(), slack, [time_left], shares.ravel(), self.users, S)
-        return np.concatenate(parts).astype(np.float32)
+        return self.observe(*self._of(flight))[0]
 
     def agent_obs(self, flight: MultiUavFlight) -> list[NDArray[np.float32]]:
         """Each agent's observation, in UAV order."""
-        position, slack, time_left, shares, S = self._entries(flight)
+        position, slack, time_left, shares, S = self.entries(*self._of(flight))
+        position, slack, shares, S = position[0], slack[0], shares[0], S[0]
         out = []
         for k in range(self.fleet.K):
             others = np.delete(position, k, axis=0).ravel()
@@ -577,15 +765,10 @@ def build(
     for the rest, q_0 and q_F centring the default lanes).
 
     Raises:
-        ValueError: one line naming the argument: ``interference=True`` (one band with SINR, not
-            modelled yet), an objective other than ``OBJECTIVE_NAMES``, a ``SCENARIO_REFUSED``
-            field, or what ``make_scenario`` and ``make_fleet`` refuse.
+        ValueError: one line naming the argument: an ``interference`` that is not a bool, an
+            objective other than ``OBJECTIVE_NAMES``, a ``SCENARIO_REFUSED`` field, or what
+            ``make_scenario`` and ``make_fleet`` refuse.
     """
-    if interference is not False:
-        raise ValueError(
-            f"interference = {interference!r}: all UAVs on one band with SINR is not modelled yet; the UAVs serve in"
-            " orthogonal bands (interference=False)"
-        )
     for name, why in SCENARIO_REFUSED.items():
         if name in fields:
             raise ValueError(f"{name} = {fields[name]!r}: {why}")
@@ -593,7 +776,7 @@ def build(
     if goal.name not in OBJECTIVE_NAMES or goal.per_slot or goal.per_joule:
         raise ValueError(f"objective = {goal.name!r}: several UAVs take {', '.join(map(repr, OBJECTIVE_NAMES))}")
     base = make_scenario(scenario, fields)
-    return make_fleet(base, K, users, q0s, qFs, d_min), goal
+    return make_fleet(base, K, users, q0s, qFs, d_min, interference), goal
 
 
 class RisUavMultiUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):

@@ -241,7 +241,7 @@ def test_observations_stay_in_their_boxes_and_seeds_repeat() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"interference": True}, "interference = True: all UAVs on one band with SINR is not modelled yet"),
+        ({"interference": "yes"}, r"interference = 'yes': expected True \(one band, SINR\) or False"),
         ({"K": 5}, "K = 5: expected a whole number of UAVs from 1 to 4"),
         ({"K": 0}, "K = 0"),
         ({"d_min": -1.0}, "d_min = -1.0"),
