@@ -52,6 +52,7 @@ import gymnasium as gym
 import jax
 import jax.numpy as jnp
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 from gymnasium.experimental.functional import FuncEnv
 
 from ris_uav_env import functional_parts as fp
@@ -503,9 +504,11 @@ def _concrete(tree: Any) -> bool:
     return not any(isinstance(leaf, jax.core.Tracer) for leaf in jax.tree_util.tree_leaves(tree))
 
 
-def make(env_id: str = "RisUav-v0", **kwargs: Any) -> tuple[FunctionalRisUav, EnvParams]:
+def make(env_id: str = "RisUav-v0", **kwargs: Any) -> tuple[Any, Any]:
     """The functional env of a registered id and its default ``EnvParams``; ``kwargs`` are the
     NumPy env's (``gym.make(env_id, **kwargs)``), e.g. ``phase_bits=1`` or ``csi_error=0.1``.
+    ``RisUavMultiUav-v0`` gets its own shell over the same core
+    (``multi_uav_functional.FunctionalMultiUav`` and ``MultiUavParams``).
 
     Raises:
         ValueError: for an id that is not a ris_uav_env id, a setting the NumPy env refuses, or
@@ -516,5 +519,7 @@ def make(env_id: str = "RisUav-v0", **kwargs: Any) -> tuple[FunctionalRisUav, En
     spec = gym.spec(env_id)
     if not str(spec.entry_point).startswith("ris_uav_env."):
         raise ValueError(f"{env_id!r} is not a ris_uav_env id")
-    env = FunctionalRisUav(**{**spec.kwargs, **kwargs})
+    # A shell of its own (several UAVs: ``multi_uav_functional``) is named by its NumPy env's class.
+    own = getattr(load_env_creator(spec.entry_point), "functional_entry_point", None)
+    env = (FunctionalRisUav if own is None else load_env_creator(own))(**{**spec.kwargs, **kwargs})
     return env, env.default_params()

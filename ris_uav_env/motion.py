@@ -16,7 +16,7 @@ _TINY = 1e-300
 _CORNER_MARGIN = 1.0 + 1e-12
 
 
-def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, reach: Any) -> tuple[Any, Any, Any]:
+def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: Any, y_F: Any, reach: Any) -> tuple[Any, Any, Any]:
     """Next position q[n+1] from q[n] = (x, y) and the action a = (a_x, a_y), in m.
 
     The commanded move is ``D * a``, with ``a`` scaled back to the unit disk when
@@ -26,6 +26,8 @@ def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, r
     replaced by its Euclidean projection onto the feasible set
     ``disk(q[n], D) ∩ disk(qF, reach)``: the projection onto ``disk(qF, reach)`` when that
     stays within D of q[n], else the nearer corner of the lens.
+
+    qF = (x_F, y_F) is one point, or per UAV (arrays of x's shape: several UAVs, each to its own).
 
     Returns ``(x_next, y_next, projected)``, ``projected`` true where the projection acted.
     """
@@ -61,8 +63,8 @@ def move(x: Any, y: Any, a_x: Any, a_y: Any, D: float, x_F: float, y_F: float, r
         e_y[rows],
         dist[rows],
         D,
-        x_F,
-        y_F,
+        _rows(x_F, rows),
+        _rows(y_F, rows),
         _rows(reach, rows),
     )
     x_next = p_x.copy()

@@ -128,7 +128,7 @@ def dash_plan(q: Any, q_F: Any, D: float, moves: int) -> Any:
     xp = namespace(q)
     g = q_F - q
     d = xp.hypot(g[..., 0], g[..., 1])
-    u = g / xp.maximum(d, _TINY)[..., None]
+    u = g / xp.where(d > 0.0, d, 1.0)[..., None]  # a UAV at its qF stays there
     step = xp.minimum(np.arange(moves + 1)[:, None] * D, d[..., None, :])
     return q[..., None, :, :] + step[..., None] * u[..., None, :, :]
 
@@ -337,19 +337,25 @@ def link_rates(fleet: Fleet, h_tilde: Any, h_rg: Any, q: Any, link: tuple[int, i
 
 
 # ------------------------------------------------------------------ the moves
-def _column(xp: Any, a: Any, k: int, value: Any) -> Any:
-    """``a`` (..., K, 2) with UAV k's row replaced by ``value`` (..., 2) (a selection, no arithmetic)."""
-    return xp.where((np.arange(a.shape[-2]) == k)[:, None], value[..., None, :], a)
+def _column(xp: Any, a: Any, k: Any, value: Any) -> Any:
+    """``a`` (..., K, 2) with UAV k's row replaced by ``value`` (..., 2) (a selection, no arithmetic;
+    ``k`` an int or a traced one)."""
+    return xp.where((xp.arange(a.shape[-2]) == k)[:, None], value[..., None, :], a)
 
 
-def _move(fleet: Fleet, k: int, p: Any, a: Any, reach: Any) -> tuple[Any, Any]:
-    """UAV k's move from p (..., 2) m by the action a (..., 2) (units of D) under constraint (1):
-    ``motion.move`` onto disk(p, D) ∩ disk(qF_k, reach), as ``flight.advance`` moves one UAV.
-    Returns the point (..., 2) and where the projection onto the reach acted."""
-    xp = namespace(p, a)
-    x_F, y_F = (float(v) for v in fleet.qFs[k])
-    x, y, hit = move(p[..., 0], p[..., 1], a[..., 0], a[..., 1], fleet.scenario.D, x_F, y_F, reach)
-    return xp.stack([x, y], axis=-1), hit
+def _move(D: float, p: Any, a: Any, q_F: Any, reach: Any) -> tuple[Any, Any]:
+    """Moves of UAVs from p (..., J, 2) m by the actions a (..., J, 2) (units of D) under constraint
+    (1): ``motion.move`` onto disk(p, D) ∩ disk(qF, reach) with each UAV's own qF (J, 2) m, as
+    ``flight.advance`` moves one UAV; ``reach`` a scalar or (...). Returns the points (..., J, 2)
+    and where the projection onto the reach acted (..., J)."""
+    xp = namespace(p, a, q_F)
+    shape = p.shape[:-1]
+    # ``motion.move`` takes one axis of UAVs: every flight's, flattened.
+    flat = [v.reshape(-1) for v in (p[..., 0], p[..., 1], a[..., 0], a[..., 1])]
+    q_F = xp.broadcast_to(q_F, p.shape)
+    reach = xp.broadcast_to(xp.asarray(reach)[..., None], shape).reshape(-1)
+    x, y, hit = move(*flat, D, q_F[..., 0].reshape(-1), q_F[..., 1].reshape(-1), reach)
+    return xp.stack([x, y], axis=-1).reshape(p.shape), hit.reshape(shape)
 
 
 def _reach(xp: Any, N: int, n: Any, D: float) -> Any:
@@ -364,9 +370,8 @@ def own_moves(fleet: Fleet, q: Any, n: Any, a: Any) -> tuple[Any, Any]:
     (..., K, 2); ``n`` an int or a (...) array. Returns the positions (..., K, 2) m and where the
     projection acted (..., K)."""
     xp = namespace(q, a)
-    reach = _reach(xp, fleet.scenario.N, n, fleet.scenario.D)
-    moved = [_move(fleet, k, q[..., k, :], a[..., k, :], reach) for k in range(fleet.K)]
-    return xp.stack([z for z, _ in moved], axis=-2), xp.stack([hit for _, hit in moved], axis=-1)
+    sc = fleet.scenario
+    return _move(sc.D, q, a, xp.asarray(fleet.qFs, dtype=q.dtype), _reach(xp, sc.N, n, sc.D))
 
 
 SEPARATION_STATUSES = ("commanded", "repaired", "partial", "fallback", "")
@@ -414,44 +419,76 @@ def separate(fleet: Fleet, q: Any, z: Any, n: Any) -> tuple[Any, Any]:
         return dash_safe_mask(points, q_F, D, rows, moves, fleet.d_min)
 
     commanded = safe(z)
-    status = xp.where(commanded, 0, 3)
+    status = xp.where(commanded, 0, 3).astype(np.int32)
     result = z
     need = ~commanded
     if may_hold(xp, need):
         target = fleet.d_min * (1.0 + 2.0 * SEPARATION_MARGIN)
         reach = _reach(xp, N, n, D)
-        repaired = z
-        for _ in range(REPAIR_SWEEPS):
-            for i, j in itertools.combinations(range(K), 2):
-                e = repaired[..., j, :] - repaired[..., i, :]
-                gap = xp.hypot(e[..., 0], e[..., 1])
-                short = need & (gap < target)
-                if not may_hold(xp, short):
-                    continue
-                e_q = q[..., j, :] - q[..., i, :]  # q[n] is separated, so this is a direction
-                coincide = gap <= _TINY
-                length = xp.where(coincide, xp.hypot(e_q[..., 0], e_q[..., 1]), gap)
-                push = (0.5 * (target - gap))[..., None] * (xp.where(coincide[..., None], e_q, e) / length[..., None])
-                p_i, _ = _move(fleet, i, q[..., i, :], (repaired[..., i, :] - push - q[..., i, :]) / D, reach)
-                p_j, _ = _move(fleet, j, q[..., j, :], (repaired[..., j, :] + push - q[..., j, :]) / D, reach)
-                p_i = xp.where(short[..., None], p_i, repaired[..., i, :])
-                p_j = xp.where(short[..., None], p_j, repaired[..., j, :])
-                repaired = _column(xp, _column(xp, repaired, i, p_i), j, p_j)
+
+        def pair(i: Any, j: Any, repaired: Any, need: Any) -> Any:
+            """The repair of the pair (i, j) (ints, or traced under JAX) where it is too close."""
+            e = repaired[..., j, :] - repaired[..., i, :]
+            gap = xp.hypot(e[..., 0], e[..., 1])
+            short = need & (gap < target)
+            if not may_hold(xp, short):
+                return repaired
+            e_q = q[..., j, :] - q[..., i, :]  # q[n] is separated, so this is a direction
+            coincide = gap <= _TINY
+            length = xp.where(coincide, xp.hypot(e_q[..., 0], e_q[..., 1]), gap)
+            push = (0.5 * (target - gap))[..., None] * (xp.where(coincide[..., None], e_q, e) / length[..., None])
+            # Both put back into their own reachable sets, in one call of ``motion.move``.
+            p = xp.stack([q[..., i, :], q[..., j, :]], axis=-2)
+            pushed = xp.stack([repaired[..., i, :] - push, repaired[..., j, :] + push], axis=-2)
+            moved, _ = _move(D, p, (pushed - p) / D, xp.stack([q_F[i], q_F[j]]), reach)
+            p_i = xp.where(short[..., None], moved[..., 0, :], repaired[..., i, :])
+            p_j = xp.where(short[..., None], moved[..., 1, :], repaired[..., j, :])
+            return _column(xp, _column(xp, repaired, i, p_i), j, p_j)
+
+        pairs = list(itertools.combinations(range(K), 2))
+
+        def sweep(carry: tuple[Any, Any, Any, Any]) -> tuple[Any, Any, Any, Any]:
+            repaired, result, status, need = carry
+            if xp is np:
+                for i, j in pairs:
+                    repaired = pair(i, j, repaired, need)
+            else:
+                import jax  # under JAX only: one compiled pair, not one per pair
+
+                index = xp.asarray(pairs)
+                repaired = jax.lax.fori_loop(
+                    0, len(pairs), lambda m, r: pair(index[m, 0], index[m, 1], r, need), repaired
+                )
             found = need & safe(repaired)
             result = xp.where(found[..., None, None], repaired, result)
-            status = xp.where(found, 1, status)
-            need = need & ~found
-            if not may_hold(xp, need):
-                break
+            return repaired, result, xp.where(found, 1, status).astype(np.int32), need & ~found
+
+        carry = (z, result, status, need)
+        if xp is np:
+            for _ in range(REPAIR_SWEEPS):
+                carry = sweep(carry)
+                if not carry[3].any():
+                    break
+        else:
+            import jax  # under JAX only: one compiled sweep, not REPAIR_SWEEPS unrolled ones
+
+            carry = jax.lax.fori_loop(0, REPAIR_SWEEPS, lambda _, c: sweep(c), carry)
+        _, result, status, need = carry
     if may_hold(xp, need):
         dash = dash_plan(q, q_F, D, 1)[..., 1, :, :]
-        for size in range(1, K):
-            for dashing in itertools.combinations(range(K), size):
-                mixed = xp.where(np.isin(np.arange(K), dashing)[:, None], dash, z)
-                found = need & safe(mixed)
-                result = xp.where(found[..., None, None], mixed, result)
-                status = xp.where(found, 2, status)
-                need = need & ~found
+        # Every subset of the UAVs that dash at once, in ``itertools.combinations`` order by size:
+        # the first safe one is taken.
+        subsets = [c for size in range(1, K) for c in itertools.combinations(range(K), size)]
+        if subsets:
+            dashing = np.array([np.isin(np.arange(K), c) for c in subsets])[:, :, None]  # (subsets, K, 1)
+            mixed = xp.where(dashing, dash[..., None, :, :], z[..., None, :, :])  # (..., subsets, K, 2)
+            ok = dash_safe_mask(mixed, q_F, D, rows, xp.asarray(moves)[..., None], fleet.d_min)
+            first = xp.argmax(ok, axis=-1)
+            found = need & xp.any(ok, axis=-1)
+            chosen = xp.take_along_axis(mixed, first[..., None, None, None], axis=-3)[..., 0, :, :]
+            result = xp.where(found[..., None, None], chosen, result)
+            status = xp.where(found, 2, status).astype(np.int32)
+            need = need & ~found
         result = xp.where(need[..., None, None], dash, result)
     return result, status
 
@@ -828,6 +865,8 @@ class RisUavMultiUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
+    functional_entry_point: ClassVar[str] = "ris_uav_env.multi_uav_functional:FunctionalMultiUav"
+    """The shell ``ris_uav_env.functional.make`` builds for this id (over the same ``fly_slot``)."""
 
     def __init__(self, variant: str = "multi-uav", render_mode: str | None = None, **kwargs: Any) -> None:
         if variant != "multi-uav":
@@ -907,4 +946,9 @@ def _not_on_single_uav_shells(
 
 MULTI_UAV = register_variant(Variant("multi-uav", sampler=_not_on_single_uav_shells, observation="paper"))
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="ris_uav_env.multi_uav:RisUavMultiUavEnv", kwargs={"variant": MULTI_UAV.name})
+    register(
+        id=ENV_ID,
+        entry_point="ris_uav_env.multi_uav:RisUavMultiUavEnv",
+        vector_entry_point="ris_uav_env.multi_uav_vector:RisUavMultiUavVectorEnv",
+        kwargs={"variant": MULTI_UAV.name},
+    )

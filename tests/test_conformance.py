@@ -53,9 +53,9 @@ OBS_RTOL = 2.0**-22
 
 
 NOT_FLOWN = {
-    "RisUavMultiUav-v0": "several UAVs fly their own step (ris_uav_env.multi_uav), with no native vector env or"
-    " functional backend yet (issue 34); tests/test_multi_uav.py flies it and checks that the functional backend"
-    " refuses it",
+    "RisUavMultiUav-v0": "several UAVs fly their own step (ris_uav_env.multi_uav.fly_slot), on shells of their own"
+    " (multi_uav_vector, multi_uav_functional) that take none of the single-UAV parts crossed here;"
+    " tests/test_conformance_multi_uav.py flies it on the three backends",
 }
 """Ids of ``ris_uav_env`` entry points that the single-UAV shells do not fly, with the reason."""
 

@@ -31,6 +31,12 @@ CROSSING = {
 }
 # "file::test": why its exact comparisons are meant (the same code twice in one process, integers, copies).
 ALLOWED = {
+    "test_conformance_multi_uav.py::test_single_and_vector_fly_alike": (
+        "the slot (an int), the separation status (a string) and the projected and clipped flags (booleans)"
+    ),
+    "test_conformance_multi_uav.py::fly_single_and_functional": (
+        "the slot (an int), the separation status (a string) and the projected and clipped flags (booleans)"
+    ),
     "test_bounded_load.py::poisoned": "zip member sizes are ints",
     "test_bounded_load.py::test_a_load_of_the_zip_bomb_stays_under_1_gb": "byte counts are ints",
     "test_inputs.py::test_functional_actions_are_checked_and_nan_is_guarded_under_jit": (

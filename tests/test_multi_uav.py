@@ -281,12 +281,18 @@ def test_bad_actions_and_options_are_refused() -> None:
     assert info["clipped"] is True and info["slot"] == 1
 
 
-def test_the_functional_backend_refuses_the_id_in_one_line() -> None:
+def test_the_functional_backend_builds_the_id_and_refuses_bad_arguments_in_one_line() -> None:
+    """``ris_uav_env.functional.make`` builds the id's own shell (``multi_uav_functional``); its
+    flights are held to the NumPy envs' in ``tests/test_conformance_multi_uav.py``."""
     pytest.importorskip("jax")
     from ris_uav_env.functional import make
+    from ris_uav_env.multi_uav_functional import FunctionalMultiUav
 
-    for kwargs in ({}, {"K": 3, "d_min": 20.0}):
-        with pytest.raises(ValueError, match="the functional backend\\) do not run it yet") as caught:
+    fenv, params = make(ENV_ID, K=3, d_min=20.0)
+    assert isinstance(fenv, FunctionalMultiUav) and params.q0s.shape == (3, 2)
+    assert fenv.action_space == gym.make(ENV_ID, K=3, d_min=20.0).action_space
+    for kwargs, match in (({"K": 5}, "K = 5"), ({"render_mode": "human"}, "render_mode")):
+        with pytest.raises(ValueError, match=match) as caught:
             make(ENV_ID, **kwargs)
         assert "\n" not in str(caught.value)
 
