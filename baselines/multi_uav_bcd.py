@@ -102,7 +102,17 @@ class Draw:
 
 
 def draw(seed: int, **env_kwargs: Any) -> Draw:
-    """The ``Draw`` of ``gym.make(RisUavMultiUav-v0, **env_kwargs).reset(seed=seed)``."""
+    """The ``Draw`` of ``gym.make(RisUavMultiUav-v0, **env_kwargs).reset(seed=seed)``.
+
+    Raises:
+        ValueError: for ``interference=True``: BCD-SCA and the bound model each link by its SNR
+            (orthogonal bands), not by the SINR of one shared band.
+    """
+    if env_kwargs.get("interference", False) is not False:
+        raise ValueError(
+            f"interference = {env_kwargs['interference']!r}: BCD-SCA and its bound model orthogonal bands (each"
+            " link's SNR); fly the heuristic (baselines.multi_uav.fly) for one band with SINR"
+        )
     env = gym.make(ENV_ID, **env_kwargs)
     env.reset(seed=seed)
     flight = env.unwrapped.flight

@@ -30,9 +30,12 @@ RTOL = 1e-9
 """Across code paths: relative."""
 
 
-def independent_rates(sc: Scenario, users: np.ndarray, h_tilde: np.ndarray, h_rg: np.ndarray, q: np.ndarray, link):
+def independent_rates(
+    sc: Scenario, users: np.ndarray, h_tilde: np.ndarray, h_rg: np.ndarray, q: np.ndarray, link, one_band=False
+):
     """Every link's rate from eqs. (2)-(6) written out with NumPy: the RIS phases of eq. (12) for
-    ``link``, then |h_UG + h_RG^H Theta h_UR|^2 for every link; and the closed form of eq. (13)."""
+    ``link``, then |h_UG + h_RG^H Theta h_UR|^2 for every link (with ``one_band``, each link's SINR
+    over the other UAVs' power at its user); and the closed form of eq. (13)."""
     rho = 10.0 ** (sc.rho_dB / 10.0)
     gamma0 = sc.P / 10.0 ** ((sc.sigma2_dBm - 30.0) / 10.0)
     i = np.arange(sc.M)
@@ -51,12 +54,18 @@ def independent_rates(sc: Scenario, users: np.ndarray, h_tilde: np.ndarray, h_rg
     k_star, u_star = link
     h_UG, h_UR, d_UG, d_UR = parts(k_star, u_star)
     theta = np.angle(h_UG) - np.angle(np.conj(h_rg[u_star]) * h_UR)  # eq. (12): every path in phase with h_UG
-    rates = np.empty((K, U))
+    snr = np.empty((K, U))
     for k in range(K):
         for u in range(U):
             h_UG, h_UR, _, _ = parts(k, u)
             amplitude = h_UG + np.sum(np.conj(h_rg[u]) * np.exp(1j * theta) * h_UR)  # eq. (5)
-            rates[k, u] = math.log2(1.0 + gamma0 * abs(amplitude) ** 2)
+            snr[k, u] = gamma0 * abs(amplitude) ** 2
+    if one_band:
+        # All UAVs on one band: UAV j's power reaches user u whomever j serves.
+        snr = np.array(
+            [[snr[k, u] / (1.0 + sum(snr[j, u] for j in range(K) if j != k)) for u in range(U)] for k in range(K)]
+        )
+    rates = np.log2(1.0 + snr)
     A = math.sqrt(rho) * abs(h_tilde[k_star, u_star])
     B = math.sqrt(rho) * np.sum(np.abs(h_rg[u_star]))
     aligned = math.log2(1.0 + gamma0 * (A * d_UG ** (-sc.kappa / 2) + B / d_UR) ** 2)  # eq. (13)
@@ -83,6 +92,45 @@ def test_link_rates_equal_eqs_2_to_5_with_the_ris_aligned_to_one_link(K: int, se
         for k, u in others:
             _, own = independent_rates(fleet.scenario, fleet.users, h_tilde, h_rg, q, (k, u))
             assert rates[k, u] < own
+
+
+@pytest.mark.parametrize(("K", "seed"), [(2, 3), (3, 4)])
+def test_one_band_rates_are_the_sinr_over_the_other_uavs_power(K: int, seed: int) -> None:
+    """``interference=True``: every backend's rates (``fly_slot``'s, the env's info) equal the SINR
+    written out here, gamma_{k,u} / (1 + sum_{j != k} gamma_{j,u}) under the slot's phases."""
+    fleet, _ = build(K=K, T=100.0, interference=True)
+    rng = np.random.default_rng(seed)
+    h_tilde, h_rg = draw_links(fleet, rng)
+    q = fleet.q0s + rng.uniform(-300.0, 300.0, (K, 2))
+    for link in [(0, 1), (K - 1, 3)]:
+        expected, _ = independent_rates(fleet.scenario, fleet.users, h_tilde, h_rg, q, link, one_band=True)
+        np.testing.assert_allclose(link_rates(fleet, h_tilde, h_rg, q, link), expected, rtol=RTOL)
+        orthogonal, _ = independent_rates(fleet.scenario, fleet.users, h_tilde, h_rg, q, link)
+        assert (expected < orthogonal).all()
+    env = gym.make(ENV_ID, K=K, T=60.0, interference=True)
+    env.reset(seed=seed)
+    flight = env.unwrapped.flight
+    a = np.zeros((K, action_size(fleet.U)))
+    a[np.arange(K), 2 + np.arange(K)] = 1.0  # UAV k serves user k; the RIS goes to UAV 0's link
+    _, _, _, _, info = env.step(a.ravel())
+    fleet = env.unwrapped.fleet
+    expected, _ = independent_rates(fleet.scenario, fleet.users, flight.h_tilde, flight.h_rg, fleet.q0s, (0, 0), True)
+    np.testing.assert_allclose(info["rate"], expected[np.arange(K), np.arange(K)], rtol=RTOL)
+
+
+def test_the_heuristic_flies_one_band_and_bcd_refuses_it_in_one_line() -> None:
+    """The cyclic hover heuristic's design needs no rates, so it flies ``interference=True``: the
+    same trajectories and schedule, every link's SINR below its SNR, so a lower max-min rate.
+    BCD-SCA (and its bound) model orthogonal bands and refuse it in one line naming the argument."""
+    from baselines import multi_uav, multi_uav_bcd
+
+    shared = multi_uav.fly(0, K=2, T=60.0, interference=True)
+    apart = multi_uav.fly(0, K=2, T=60.0)
+    np.testing.assert_allclose(shared["trajectory"], apart["trajectory"], rtol=RTOL)
+    assert 0 < shared["objective"] < apart["objective"]
+    with pytest.raises(ValueError, match="interference = True: BCD-SCA and its bound model orthogonal") as caught:
+        multi_uav_bcd.draw(0, K=2, T=60.0, interference=True)
+    assert "\n" not in str(caught.value)
 
 
 def check_flight(fleet: Any, trajectory: np.ndarray) -> None:
