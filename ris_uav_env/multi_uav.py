@@ -1,6 +1,12 @@
 """Several UAVs sharing one RIS: the model of ``RisUavMultiUav-v0`` as array functions over the
 one-UAV core, and its single-agent Gymnasium env (the PettingZoo env, an optional extra, is
-``ris_uav_env.multi_uav_pettingzoo.parallel_env``).
+``ris_uav_env.multi_uav_pettingzoo.parallel_env``; the native vector env
+``multi_uav_vector.RisUavMultiUavVectorEnv``; the functional JAX backend
+``multi_uav_functional.FunctionalMultiUav``, from ``ris_uav_env.functional.make``).
+
+The slot is written once (``fly_slot``), over the array namespace of its inputs and with no branch
+on their values: the single-agent and PettingZoo envs fly it at batch 1, the vector env over its
+flights, the functional backend under ``jax.jit``.
 
 The setting follows the multi-UAV design of Wu, Zeng and Zhang ("Joint trajectory and
 communication design for multi-UAV enabled wireless networks", IEEE TWC 2018: scheduling,
@@ -8,7 +14,7 @@ trajectory and collision constraints, max-min) on the RIS downlink of Li et al. 
 
 * K rotary-wing UAVs (default 2, at most ``MAX_UAVS`` = 4) at the altitude z_U (m). UAV k flies
   from q0_k to qF_k in N = T / delta_t slots under constraint (1) of the paper, each on its own
-  (``flight.advance``, the one move of every flight). The default endpoints are lanes
+  (``motion.move``, the move of ``flight.advance``). The default endpoints are lanes
   ``LANE_SPACING`` = 50 m apart in y, symmetric about the paper's q0 = (-500, 20) m and
   qF = (500, 20) m (``default_endpoints``).
 * A minimum separation |q_k[n] - q_j[n]| >= d_min (default 10 m) holds in every slot, enforced by
@@ -28,7 +34,8 @@ trajectory and collision constraints, max-min) on the RIS downlink of Li et al. 
   ``min_u Rbar_u`` (Wu, Zeng, Zhang), or ``"sum"``; the reward of slot n is the change of the
   objective of the rates received so far, so the return telescopes to it (``objectives.py``).
 
-``interference=True`` (all UAVs on one band, SINR) is not modelled yet and is refused in one line.
+``interference=True`` puts all UAVs on one band: each link's rate is that of its SINR,
+``gamma_{k,u} / (1 + sum_{j != k} gamma_{j,u})`` under the slot's phases (``link_sinr``).
 Only gymnasium and numpy are imported here; ``multi_uav_pettingzoo`` imports PettingZoo.
 """
 
@@ -856,12 +863,15 @@ class RisUavMultiUavEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ## Arguments
     ``K`` (1-4), ``users`` ((U, 2) m), ``q0s``, ``qFs`` ((K, 2) m), ``d_min`` (m), ``objective``,
-    ``interference`` (only False), ``scenario`` and ``Scenario`` fields (``T``, ``M``, ...).
+    ``interference`` (one band, SINR; default False: orthogonal bands), ``scenario`` and
+    ``Scenario`` fields (``T``, ``M``, ...).
 
     >>> env = gym.make("RisUavMultiUav-v0", K=3, T=100)
 
     ## Version History
-    * v0: first version (orthogonal bands; no vector or functional backend yet).
+    * v0: first version (orthogonal bands); then ``interference=True``, the native vector env
+      (``gym.make_vec``) and the functional backend (``ris_uav_env.functional.make``), all on
+      ``fly_slot``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": gym.vector.AutoresetMode.NEXT_STEP}
@@ -935,12 +945,12 @@ def _not_on_single_uav_shells(
     d_min: float = 10.0,
     interference: bool = False,
 ) -> Any:
-    """The sampler of the variant ``multi-uav``: refuses, because the single-UAV shells (the vector
-    env, ``ris_uav_env.functional``) cannot fly several UAVs; its arguments are the env's, so a
-    keyword reaches this refusal rather than an unknown-field one."""
+    """The sampler of the variant ``multi-uav``: refuses, because the single-UAV shells
+    (``RisUavVectorEnv``, ``functional.FunctionalRisUav``) cannot fly several UAVs; its arguments
+    are the env's, so a keyword reaches this refusal rather than an unknown-field one."""
     raise ValueError(
-        f"{ENV_ID} (variant 'multi-uav') flies K UAVs in ris_uav_env.multi_uav's own step; the single-UAV shells"
-        " (the vector env, the functional backend) do not run it yet (issue 34)"
+        f"{ENV_ID} (variant 'multi-uav') flies K UAVs on shells of its own over multi_uav.fly_slot: make it with"
+        f" gym.make_vec({ENV_ID!r}, ...) or ris_uav_env.functional.make({ENV_ID!r}, ...), not the single-UAV shells"
     )
 
 
