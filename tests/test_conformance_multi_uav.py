@@ -266,7 +266,7 @@ def test_a_bad_action_is_refused_alike_on_every_backend() -> None:
     size = env.action_space.shape[0]
     with jax.enable_x64(True):
         fenv, params, reset, step = functional(case)
-        _, state = reset(jax.random.PRNGKey(0), params)
+        _, state = reset(jax.random.PRNGKey(0), params, draws(env))  # compiled as in the tests above
     for bad in (np.full(size, np.nan), np.full(size, np.inf), np.zeros(size + 1)):
         with pytest.raises(ValueError, match="action"):
             env.step(bad)
@@ -276,8 +276,8 @@ def test_a_bad_action_is_refused_alike_on_every_backend() -> None:
             fenv.checked_step(None, state, bad, params)
     assert env.unwrapped.flight.n == 1 and envs.n == 1
     with jax.enable_x64(True):
-        _, moved, reward, _, info = step(None, state, jnp.full(size, jnp.nan), params)
-        _, zero, _, _, _ = step(None, state, jnp.zeros(size), params)
+        _, moved, reward, _, info = step(None, state, jnp.full(size, jnp.nan, dtype=jnp.float32), params)
+        _, zero, _, _, _ = step(None, state, jnp.zeros(size, dtype=jnp.float32), params)
     assert bool(info["non_finite_action"]) and np.isfinite(float(reward))
     close(moved.q, zero.q, "the NaN guard's move")
     with pytest.raises(ValueError, match="unknown reset option"):
