@@ -231,8 +231,8 @@ FLOAT32 = [("K=3 lanes to qF", 1e-5)]
 paper's flight for each UAV). Where it does, float32 and float64 are not comparable slot by slot:
 the margin of d_min (``SEPARATION_MARGIN``, 1e-9) is below float32's resolution, and a repaired
 pair sits at d_min (1 + 2e-9), so whether a move is safe is a tie in float32
-(``test_the_separation_margin_is_a_tie_in_float32``); one tie turned the other way moved the
-flights of "K=3 lanes" 4 m apart in slot 5 (seed 11)."""
+(``test_float32_and_float64_part_only_at_a_tie_of_the_separation``); one tie turned the other way
+moved the flights of "K=3 lanes" 4 m apart in slot 5 (seed 11)."""
 
 
 def check_float32(case: str, rtol: float) -> None:
@@ -247,10 +247,34 @@ def test_float32_flies_as_float64(case: str, rtol: float) -> None:
     check_float32(case, rtol)
 
 
-def test_the_separation_margin_is_a_tie_in_float32() -> None:
-    d_min = np.float32(CASES["K=3 lanes"]["d_min"])
-    assert d_min * np.float32(1.0 + SEPARATION_MARGIN) == d_min == d_min * np.float32(1.0 + 2 * SEPARATION_MARGIN)
-    assert 30.0 * (1.0 + SEPARATION_MARGIN) > 30.0
+def statuses_flown(case: str, seed: int, x64: bool) -> tuple[list[int], np.ndarray, np.ndarray]:
+    """The functional env's separation statuses, positions q[n] (N, K, 2) m and min separations at
+    q[n] (N,) m, flown on its own on the single env's draw of ``seed``."""
+    env = gym.make(ENV_ID, **CASES[case])
+    env.reset(seed=seed)
+    with jax.enable_x64(x64):
+        _, params, reset, step = functional(case)
+        _, state = reset(jax.random.PRNGKey(seed), params, draws(env))
+        statuses, positions, gaps = [], [], []
+        for a in actions(case, seed)[:, 0]:
+            _, state, _, _, info = step(None, state, jnp.asarray(a), params)
+            statuses.append(int(info["separation"]))
+            positions.append(np.asarray(info["positions"], dtype=np.float64))
+            gaps.append(float(info["min_separation"]))
+    return statuses, np.array(positions), np.array(gaps)
+
+
+def test_float32_and_float64_part_only_at_a_tie_of_the_separation() -> None:
+    """Where the separation acts, float32 and float64 fly alike until a slot whose q[n] has a pair
+    at d_min within float32's resolution (a pair the repair left at d_min (1 + 2e-9)): there the
+    safety test is a tie in float32, and the two take different choices of ``separate``."""
+    d_min = CASES["K=3 lanes"]["d_min"]
+    assert np.float32(d_min) * np.float32(1.0 + SEPARATION_MARGIN) == np.float32(d_min)  # the margin is lost
+    single, q32, _ = statuses_flown("K=3 lanes", 11, x64=False)
+    double, q64, gaps = statuses_flown("K=3 lanes", 11, x64=True)
+    parted = next(n for n in range(len(double)) if single[n] != double[n])
+    assert abs(gaps[parted] / d_min - 1.0) < 2.0**-23, gaps[parted]
+    close(q32[: parted + 1], q64[: parted + 1], "the positions up to the tie", rtol=1e-6)
 
 
 def test_a_bad_action_is_refused_alike_on_every_backend() -> None:
