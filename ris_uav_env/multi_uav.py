@@ -570,7 +570,7 @@ def fly_slot(
     a0, c = link_coefficients(fleet, h_tilde, h_rg, q)
     theta = aligned_phases(fleet, h_tilde, h_rg, q, link_uav, link_user)
     rates = _rates(fleet, a0, c, theta[..., None, None, :])
-    # User u receives, in its own band or slot, the rate of each UAV that serves it.
+    # User u receives the rate of each UAV that serves it (of its SNR, or of its SINR on one band).
     own = _pick(xp, rates, served, -1)  # (..., K)
     serves = served[..., None] == np.arange(fleet.U)  # (..., K, U)
     S_next = S + xp.sum(xp.where(serves, own[..., None], 0.0), axis=-2) / N
