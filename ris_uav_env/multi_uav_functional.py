@@ -173,6 +173,16 @@ class FunctionalMultiUav:
         check_action(action, self.action_space.shape)
         return self.step(key, state, action, params)
 
+    def step_autoreset(self, key: Any, state: MultiUavState, action: Any, params: MultiUavParams) -> tuple[Any, ...]:
+        """``step``, then a new flight (``reset`` with ``key``'s draws) where this one ended, gymnax's
+        way: the observation is the new flight's, the reward and ``terminated`` the last step's;
+        ``info["final_obs"]`` holds the terminal observation."""
+        k_step, k_reset = jax.random.split(key)
+        obs, next_state, reward, terminated, info = self.step(k_step, state, action, params)
+        reset_obs, reset_state = self.reset(k_reset, params)
+        state_out = jax.tree_util.tree_map(lambda a, b: jnp.where(terminated, a, b), reset_state, next_state)
+        return jnp.where(terminated, reset_obs, obs), state_out, reward, terminated, {**info, "final_obs": obs}
+
     def summary(self, state: MultiUavState, params: MultiUavParams) -> dict[str, Any]:
         """What the NumPy env's last info adds that a state holds: ``user_rates`` (U,) bps/Hz and
         ``objective`` (the trajectory is the states' q, slot by slot)."""

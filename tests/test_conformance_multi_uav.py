@@ -212,6 +212,30 @@ def test_single_and_functional_fly_alike_on_the_other_cases(case: str) -> None:
         fly_single_and_functional(case, seed=5)
 
 
+@pytest.mark.slow
+def test_the_functional_backend_vmaps_and_autoresets() -> None:
+    """A batch of flights under ``jax.vmap`` flies as each flight alone; ``step_autoreset`` starts
+    a new flight after the last slot and keeps the terminal observation."""
+    case = "K=2 lanes"
+    with jax.enable_x64(True):
+        fenv, params, reset, step = functional(case)
+        keys = jax.random.split(jax.random.PRNGKey(0), 3)
+        _, states = jax.jit(jax.vmap(fenv.reset, in_axes=(0, None)))(keys, params)
+        batch_step = jax.jit(jax.vmap(fenv.step, in_axes=(None, 0, 0, None)))
+        auto = jax.jit(fenv.step_autoreset)
+        a = jnp.asarray(actions(case, 0, 3))
+        for n in range(a.shape[0]):
+            _, alone, reward, _, _ = step(None, jax.tree_util.tree_map(lambda x: x[1], states), a[n, 1], params)
+            _, states, rewards, done, _ = batch_step(None, states, a[n], params)
+            close(rewards[1], reward, f"slot {n + 1}: reward")
+            close(states.q[1], alone.q, f"slot {n + 1}: q[n+1]")
+        assert bool(done.all())
+        _, last = reset(keys[0], params)
+        for n in range(a.shape[0]):
+            obs, last, _, done, info = auto(keys[n % 3], last, a[n, 0], params)
+        assert bool(done) and int(last.n) == 1 and info["final_obs"].shape == obs.shape
+
+
 def rewards_flown(case: str, seed: int, x64: bool) -> np.ndarray:
     """The functional env's rewards flown on its own on the single env's draw of ``seed``."""
     env = gym.make(ENV_ID, **CASES[case])
