@@ -429,6 +429,8 @@ def separate(fleet: Fleet, q: Any, z: Any, n: Any) -> tuple[Any, Any]:
     status = xp.where(commanded, 0, 3).astype(np.int32)
     result = z
     need = ~commanded
+    if K < 2:  # one UAV: nothing to keep apart (its shape, not its values)
+        return result, status
     if may_hold(xp, need):
         target = fleet.d_min * (1.0 + 2.0 * SEPARATION_MARGIN)
         reach = _reach(xp, N, n, D)

@@ -48,6 +48,7 @@ CASES: dict[str, dict[str, Any]] = {
     "K=3 lanes": {"K": 3, "T": 60.0, "d_min": 30.0},
     "K=3 lanes sum": {"K": 3, "T": 60.0, "objective": "sum"},
     "K=3 one band": {"K": 3, "T": 60.0, "interference": True},
+    "K=1": {"K": 1, "T": 60.0},
     # The default lanes flown towards qF, the paper's flight for each UAV: they never meet.
     "K=3 lanes to qF": {"K": 3, "T": 60.0, "d_min": 30.0},
 }
