@@ -155,6 +155,27 @@ def test_the_vector_env_autoresets_in_the_same_step_when_asked() -> None:
     close(obs_v[0], single.reset()[0], "the new flight's obs (the generator goes on)", OBS_RTOL)
 
 
+def test_the_vector_env_refuses_bad_arguments_in_one_line() -> None:
+    from ris_uav_env.multi_uav_vector import RisUavMultiUavVectorEnv
+
+    for kwargs, match in (
+        ({"num_envs": 0}, "num_envs = 0"),
+        ({"num_envs": 2, "K": 5}, "K = 5"),
+        ({"num_envs": 2, "render_mode": "rgb_array"}, "render_mode"),
+        ({"num_envs": 2, "autoreset_mode": "Disabled"}, "autoreset_mode"),
+    ):
+        with pytest.raises(ValueError, match=match) as caught:
+            RisUavMultiUavVectorEnv(**kwargs)
+        assert "\n" not in str(caught.value)
+    envs = gym.make_vec(ENV_ID, num_envs=2, T=60.0)
+    with pytest.raises(RuntimeError, match="reset"):
+        envs.step(envs.action_space.sample())
+    with pytest.raises(ValueError, match="reset options"):
+        envs.reset(seed=0, options={"channel": 1})
+    with pytest.raises(ValueError, match="seed"):
+        envs.reset(seed=[0, 1, 2])
+
+
 # ------------------------------------------------------------------ functional
 jax = pytest.importorskip("jax")
 jnp = pytest.importorskip("jax.numpy")
