@@ -88,13 +88,14 @@ def power(x: Any, p: float) -> Any:
 
 
 def over(a: Any, d: Any) -> Any:
-    """``a / d`` for a distance ``d = v ** 0.5`` (``channel.distances``), as ``a * exp(-log d)``
-    for JAX: XLA folds ``a / v ** 0.5`` into ``a * v ** -0.5``, its slow power (``power``)."""
+    """``a / d`` for a distance ``d = v ** 0.5`` (``channel.distances``), as ``a rsqrt(d d)`` for
+    JAX: XLA folds ``a / v ** 0.5`` into ``a * v ** -0.5``, its slow power (``power``), and
+    ``d d`` into v."""
     if type(d) is float or type(d) is np.ndarray or not is_jax(d):
         return a / d
-    import jax.numpy as jnp
+    import jax
 
-    return a * jnp.exp(-jnp.log(d))
+    return a * jax.lax.rsqrt(d * d)
 
 
 def hypot(x: Any, y: Any) -> Any:
