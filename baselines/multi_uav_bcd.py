@@ -45,7 +45,8 @@ joint move from which the UAVs' straight dashes to their qF would come closer th
 (``separations``, and ``model_min_rate`` against ``min_rate``). The flown heuristic is a candidate
 (``start`` = "heuristic"), so BCD-SCA >= the heuristic on every draw by construction.
 
-The bound (``upper_bound``) is in its docstring. Lengths in m, rates in bps/Hz, times in s.
+The aligned bound (``upper_bound``) is in its docstring; the setting's tighter bound is
+``baselines.multi_uav_bound``'s. Lengths in m, rates in bps/Hz, times in s.
 """
 
 from __future__ import annotations
@@ -479,7 +480,8 @@ def bcd_sca(
 
 # ------------------------------------------------------------------ the bound
 def upper_bound(d: Draw, rtol: float = bounds.RTOL) -> float:
-    """An upper bound on min_u Rbar_u (bps/Hz) of every flight of the draw: any trajectories meeting
+    """The *aligned* bound (``multi_uav_bound.configuration_bound``, the setting's, is tighter): an
+    upper bound on min_u Rbar_u (bps/Hz) of every flight of the draw: any trajectories meeting
     constraint (1) (the separation dropped), any schedule (fractional ones included), any RIS
     phases.
 
@@ -495,10 +497,22 @@ def upper_bound(d: Draw, rtol: float = bounds.RTOL) -> float:
     slot, where the env aligns it to one link per slot; so it is loose where a user's rate comes
     mostly through the RIS.
     """
+    return aligned_bound(aligned_caps(d, rtol))
+
+
+def aligned_caps(d: Draw, rtol: float = bounds.RTOL) -> NDArray[np.float64]:
+    """g (K, N, U): the certified cap (bps/Hz) on link (k, u)'s rate in slot n with the RIS aligned
+    to it, over UAV k's reachable set (``bounds.slot_bounds``; ``upper_bound``)."""
     fleet = d.fleet
     g = np.empty((fleet.K, fleet.scenario.N, fleet.U))
     for k, sc in enumerate(fleet.uav_scenarios):
         for u in range(fleet.U):
             link_scenario = sc.replace(w_G=tuple(fleet.users[u]))
             g[k, :, u] = bounds.slot_bounds(link_scenario, Channel(complex(d.h_tilde[k, u]), d.h_rg[u]), rtol)
-    return fleet.K * dual_bound(g.reshape(-1, fleet.U))
+    return g
+
+
+def aligned_bound(g: NDArray[np.float64]) -> float:
+    """``upper_bound`` from the caps g (K, N, U) of ``aligned_caps``: K times the dual bound of the
+    one-UAV schedule over the KN (UAV, slot) pairs, bps/Hz."""
+    return g.shape[0] * dual_bound(g.reshape(-1, g.shape[2]))

@@ -5,11 +5,14 @@ For each fleet K x U (``--fleets``, default 2x4 and 3x6), each T (``--T``, defau
 of ``--draws`` seeds of ``--seed-range`` (``ris_uav_env.seeds``: validation seeds to choose on, test
 seeds to score once, the default): the draw of ``gym.make("RisUavMultiUav-v0", K=K, T=T, users=LAYOUTS[U],
 **env_kwargs).reset(seed=s)``, the setting's methods (``baselines.settings``: BCD-SCA and the
-heuristic), each flown through the env, and ``multi_uav_bcd.upper_bound``. Reported per fleet: each
-method's mean min rate (the env's objective) with its 95% CI (Student t over the draws), BCD-SCA /
-heuristic and BCD-SCA / bound (mean, min), the wins, each method's wall time per draw, feasibility of
+heuristic), each flown through the env, the setting's certified bound
+``multi_uav_bound.configuration_bound`` ("upper bound") and, for comparison, the looser aligned bound
+``multi_uav_bcd.upper_bound`` ("aligned bound"). Reported per fleet: each method's mean min rate (the
+env's objective) with its 95% CI (Student t over the draws), BCD-SCA / heuristic, BCD-SCA / bound and
+BCD-SCA / aligned bound (mean, min), the wins, each method's wall time per draw, feasibility of
 every flown trajectory (``multi_uav_bcd.feasible``), the slots the env's separation flew otherwise
-than commanded, and whether the bound is above every method on every draw. Outputs under ``--out``
+than commanded, whether the bound is above every method on every draw, and whether it is at most the
+aligned bound on every draw. Outputs under ``--out``
 (default a fresh folder under runs/; ``results/multi_uav`` to commit): ``bcd.md`` and ``bcd.json``.
 """
 
@@ -23,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from baselines import multi_uav_bcd as mb
+from baselines import multi_uav_bound as mbb
 from baselines.executor import Executor
 from baselines.settings import setting_of
 from baselines.stats import t_half_width
@@ -79,8 +83,9 @@ def draw_task(K: int, U: int, T: float, seed: int, env_kwargs: dict[str, Any]) -
             "wall_time_s": result.wall_time_s,
         }
     began = time.perf_counter()
-    record["upper bound"] = mb.upper_bound(d)
+    record["upper bound"] = mbb.configuration_bound(d)
     record["upper bound wall_time_s"] = time.perf_counter() - began
+    record["aligned bound"] = mb.upper_bound(d)
     return record
 
 
@@ -97,15 +102,22 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
         bcd = [r["BCD-SCA"]["min_rate"] for r in mine]
         heur = [r["heuristic"]["min_rate"] for r in mine]
         bound = [r["upper bound"] for r in mine]
+        aligned = [r["aligned bound"] for r in mine]
         rows.append(
             {
                 "K": key[0],
                 "U": key[1],
                 "T": key[2],
                 "draws": len(mine),
-                "min rate": {"BCD-SCA": _stats(bcd), "heuristic": _stats(heur), "upper bound": _stats(bound)},
+                "min rate": {
+                    "BCD-SCA": _stats(bcd),
+                    "heuristic": _stats(heur),
+                    "upper bound": _stats(bound),
+                    "aligned bound": _stats(aligned),
+                },
                 "BCD-SCA / heuristic": _stats([b / h for b, h in zip(bcd, heur, strict=True)]),
                 "BCD-SCA / bound": _stats([b / u for b, u in zip(bcd, bound, strict=True)]),
+                "BCD-SCA / aligned bound": _stats([b / u for b, u in zip(bcd, aligned, strict=True)]),
                 "BCD-SCA wins": int(sum(b > h for b, h in zip(bcd, heur, strict=True))),
                 "wall_time_s": {
                     **{m: _stats([r[m]["wall_time_s"] for r in mine]) for m in METHODS},
@@ -119,6 +131,9 @@ def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "all feasible": bool(all(r[m]["feasible"] for r in mine for m in METHODS)),
                 "bound >= every method on every draw": bool(
                     all(r["upper bound"] >= max(r[m]["min_rate"] for m in METHODS) for r in mine)
+                ),
+                "bound <= aligned bound on every draw": bool(
+                    all(r["upper bound"] <= r["aligned bound"] * (1 + 1e-9) for r in mine)
                 ),
             }
         )
@@ -137,22 +152,37 @@ def report_markdown(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         "`env.reset(seed=s)`), max-min, orthogonal bands, the default lanes and d_min, users "
         "`baselines.multi_uav_report.LAYOUTS`. Min rate min_u Rbar_u in bps/Hz (the env's objective of the "
         "flown flight), mean ± 95% CI (Student t over the draws). Methods: `baselines.multi_uav_bcd` "
-        "(BCD-SCA flown through the env, the cyclic hover heuristic flown through the env, the certified "
-        f"upper bound). Wall times per draw with {meta['jobs']} worker process(es) on this shared machine; "
+        "(BCD-SCA flown through the env, the cyclic hover heuristic flown through the env); upper bound: the "
+        "certified configuration bound `baselines.multi_uav_bound.configuration_bound` (one RIS link per slot); "
+        "aligned bound: the looser certified `multi_uav_bcd.upper_bound` (the RIS aligned to every link), for "
+        f"comparison. Wall times per draw with {meta['jobs']} worker process(es) on this shared machine; "
         f"the whole run took {meta['wall_time_s']:.0f} s.",
         "",
     ]
     lines += markdown_table(
-        ["K", "U", "T (s)", "draws", "BCD-SCA", "heuristic", "upper bound", "BCD-SCA / heuristic", "BCD-SCA / bound"],
+        [
+            "K",
+            "U",
+            "T (s)",
+            "draws",
+            "BCD-SCA",
+            "heuristic",
+            "upper bound",
+            "aligned bound",
+            "BCD-SCA / heuristic",
+            "BCD-SCA / bound",
+            "BCD-SCA / aligned bound",
+        ],
         [
             [
                 r["K"],
                 r["U"],
                 f"{r['T']:g}",
                 r["draws"],
-                *(_fmt(r["min rate"][m]) for m in (*METHODS, "upper bound")),
+                *(_fmt(r["min rate"][m]) for m in (*METHODS, "upper bound", "aligned bound")),
                 f"{r['BCD-SCA / heuristic']['mean']:.2f} (min {r['BCD-SCA / heuristic']['min']:.2f})",
                 f"{r['BCD-SCA / bound']['mean']:.3f} (min {r['BCD-SCA / bound']['min']:.3f})",
+                f"{r['BCD-SCA / aligned bound']['mean']:.3f} (min {r['BCD-SCA / aligned bound']['min']:.3f})",
             ]
             for r in rows
         ],
@@ -191,6 +221,7 @@ def report_markdown(rows: list[dict[str, Any]], meta: dict[str, Any]) -> str:
         lines.append(f"{where}: all feasible (constraint 1, d_min): {r['all feasible']}")
         lines.append(f"{where}: BCD-SCA > heuristic on {r['BCD-SCA wins']} / {r['draws']} draws")
         lines.append(f"{where}: bound >= every method on every draw: {r['bound >= every method on every draw']}")
+        lines.append(f"{where}: bound <= aligned bound on every draw: {r['bound <= aligned bound on every draw']}")
     lines += ["```", ""]
     return "\n".join(lines)
 

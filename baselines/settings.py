@@ -138,7 +138,8 @@ def _multiuser_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, An
 
 def _multi_uav_baselines(env_kwargs: Mapping[str, Any], options: Mapping[str, Any]) -> list[Any]:
     """BCD-SCA and the cyclic hover heuristic of several UAVs (``baselines.multi_uav_bcd``), each
-    designing a ``multi_uav_bcd.Draw`` and flown through the env; the bound is the report's."""
+    designing a ``multi_uav_bcd.Draw`` and flown through the env; the bound is the report's
+    (``multi_uav_bound.configuration_bound``)."""
     module = "baselines.multi_uav_bcd"
     return [FlightMethod("BCD-SCA", "bcd_sca", module=module), FlightMethod("heuristic", "heuristic", module=module)]
 
