@@ -35,9 +35,11 @@ eq. (5) under the slot's phases: eq. (13) for the RIS link, the exact sum for th
   q^r + alpha (q* - q^r), alpha = 1, 1/2, 1/4, whose points keep constraint (1) and the linearised
   separation (both convex, met at q^r and q*), and so the separation.
 
-Starts (``START_NAMES``): the cyclic hover heuristic (``baselines.multi_uav``), and each UAV
-serving its group by the several-users hover heuristic (``group_hover_design``), each flown through
-the env. Every accepted iterate raises the exact min rate of the plan (``history``). The design of each BCD iteration is
+Starts (``START_NAMES``): the cyclic hover heuristic (``baselines.multi_uav``); each UAV
+serving its group by the several-users hover heuristic (``group_hover_design``); and the same with
+the groups read off the configuration bound's LP (``bound_groups``: the users each UAV serves in the
+bound's optimal fractional schedule, which a fixed grouping by x misses), each flown through the
+env. Every accepted iterate raises the exact min rate of the plan (``history``). The design of each BCD iteration is
 flown through the env in closed loop (``multi_uav.fly``), and the best flown one is returned, with
 the env's score, the one reported. The env's separation keeps more than d_min: it turns a commanded
 joint move from which the UAVs' straight dashes to their qF would come closer than d_min
@@ -83,9 +85,16 @@ LINE_SEARCH = (1.0, 0.5, 0.25)
 SEPARATION_SLACK = 1e-3
 """Relative margin over d_min that the trajectory step keeps (where the previous iterate has it), so
 that the solver's tolerance never takes a planned pair below d_min."""
-START_NAMES: tuple[str, ...] = ("heuristic", "group hover")
-"""BCD's starts (``starts``): the cyclic hover heuristic, and each UAV's group served by the
-several-users hover heuristic."""
+START_NAMES: tuple[str, ...] = ("heuristic", "group hover", "bound groups")
+"""BCD's starts: the cyclic hover heuristic, each UAV's group served by the several-users hover
+heuristic, and the groups of the bound's LP served so (one start per distinct grouping of
+``BOUND_SHARES``)."""
+BOUND_SHARES: tuple[float, ...] = (0.15, 0.05)
+"""The shares of the slots above which ``bound_groups`` gives a user to a UAV: a grouping close to a
+partition, and one where a user may be served by several UAVs (chosen on validation draws)."""
+BCD_RUNS = 2
+"""BCD runs from this many starts, those of the largest flown min rate (the time of K = 3, U = 6
+kept within minutes; chosen on validation draws)."""
 MAX_COLUMNS = 400_000
 """The most LP columns (N U^K K) block (a) builds; a larger instance is refused in one line."""
 
@@ -116,8 +125,8 @@ class MultiUavResult:
 
     Attributes:
         method: "BCD-SCA" or "heuristic".
-        start: what the flown design came from ("heuristic", "group hover", or "BCD from S,
-            iteration i" for the start S).
+        start: what the flown design came from ("heuristic", "group hover", "bound groups (share >=
+            s)", or "BCD from S, iteration i" for the start S).
         design: the commanded ``Design``.
         trajectory: the flown trajectories (K, N, 2) m (the env's ``info["trajectory"]``).
         user_rates: the flown users' average rates (U,) bps/Hz; ``min_rate`` their min, the env's
@@ -401,21 +410,51 @@ def _with_time(result: MultiUavResult, seconds: float) -> MultiUavResult:
     return MultiUavResult(**{**result.__dict__, "wall_time_s": seconds})
 
 
-def group_hover_design(d: Draw) -> Design:
-    """Each UAV serves the group the cyclic heuristic gives it (``multi_uav.plan``) as one UAV
-    serves several users: ``multiuser.hover_heuristic`` on UAV k's endpoints and its links to its
-    group (the users' best hover points in the best order, the hover slots water-filled); the RIS
-    link rotates over the UAVs, UAV (n - 1) mod K in slot n."""
+def group_design(d: Draw, groups: tuple[tuple[int, ...], ...]) -> Design:
+    """Each UAV k serves ``groups[k]`` (user indices) as one UAV serves several users:
+    ``multiuser.hover_heuristic`` on UAV k's endpoints and its links to its group (the users' best
+    hover points in the best order, the hover slots water-filled); the RIS link rotates over the
+    UAVs, UAV (n - 1) mod K in slot n."""
     fleet = d.fleet
     N = fleet.scenario.N
     trajectory = np.empty((fleet.K, N, 2))
     schedule = np.empty((N, fleet.K), dtype=np.int64)
-    for k, group in enumerate(plan(fleet).groups):
+    for k, group in enumerate(groups):
         channels = tuple(Channel(complex(d.h_tilde[k, u]), d.h_rg[u]) for u in group)
         result = hover_heuristic(Flight(fleet.uav_scenarios[k], fleet.users[list(group)], channels))
         trajectory[k] = result.trajectory
         schedule[:, k] = np.asarray(group)[np.asarray(result.schedule)]
     return Design(trajectory, schedule, np.arange(N) % fleet.K)
+
+
+def group_hover_design(d: Draw) -> Design:
+    """``group_design`` with the groups of the cyclic heuristic (``multi_uav.plan``)."""
+    return group_design(d, plan(d.fleet).groups)
+
+
+def bound_shares(d: Draw) -> NDArray[np.float64]:
+    """tau (K, U): the share of the slots in which UAV k serves user u in the optimal fractional
+    schedule of the configuration bound's LP (``multi_uav_bound``; HiGHS's vertex)."""
+    # multi_uav_bound imports this module: imported here, when a start needs it.
+    from baselines import multi_uav_bound
+
+    fleet = d.fleet
+    x, _ = schedule_lp(multi_uav_bound.configuration_rates(*multi_uav_bound.configuration_caps(d)))
+    served, _ = configurations(fleet.K, fleet.U)
+    per_configuration = x.sum(axis=0) / fleet.scenario.N
+    return np.stack([np.bincount(served[:, k], weights=per_configuration, minlength=fleet.U) for k in range(fleet.K)])
+
+
+def bound_groups(tau: NDArray[np.float64], share: float) -> tuple[tuple[int, ...], ...]:
+    """UAV k's group: the users u with tau[k, u] >= ``share`` (``bound_shares``); a user in no
+    group joins the UAV of its largest share, and a UAV with no user keeps the user of its own
+    largest share."""
+    K, U = tau.shape
+    groups = [[u for u in range(U) if tau[k, u] >= share] or [int(np.argmax(tau[k]))] for k in range(K)]
+    for u in range(U):
+        if not any(u in group for group in groups):
+            groups[int(np.argmax(tau[:, u]))].append(u)
+    return tuple(tuple(sorted(group)) for group in groups)
 
 
 def _bcd_run(d: Draw, name: str, start: MultiUavResult, max_iter: int, epsilon: float) -> MultiUavResult:
@@ -453,8 +492,10 @@ def bcd_sca(
     epsilon: float = DEFAULT_EPSILON,
 ) -> MultiUavResult:
     """BCD-SCA (module docstring) from each start of ``start_names`` flown through the env (the
-    cyclic hover heuristic, "heuristic"; ``group_hover_design``, "group hover"); the best flown
-    result (``start`` names it, ``history`` and ``iterations`` are its run's)."""
+    cyclic hover heuristic, "heuristic"; ``group_hover_design``, "group hover"; ``group_design`` of
+    each distinct ``bound_groups`` of ``BOUND_SHARES``, "bound groups"), run from the ``BCD_RUNS``
+    starts of the largest flown min rate; the best flown result, every start included (``start``
+    names it, ``history`` and ``iterations`` are its run's)."""
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 0:
         raise ValueError(f"max_iter = {max_iter!r}: expected a whole number of BCD iterations >= 0")
     if not (isinstance(epsilon, (int, float)) and np.isfinite(epsilon) and epsilon > 0):
@@ -465,13 +506,27 @@ def bcd_sca(
     began = time.perf_counter()
     _check_size(d.fleet)
     best: MultiUavResult | None = None
+    starts: list[tuple[str, MultiUavResult]] = []
     for name in start_names:
         if name == "heuristic":
-            start = heuristic(d)
+            starts.append((name, heuristic(d)))
+            continue
+        if name == "group hover":
+            designs = {name: group_hover_design(d)}
         else:
-            design = group_hover_design(d)
-            start = _flown("group hover", "group hover", d, design, float(design_rates(d, design).min()))
-        run = _bcd_run(d, name, start, max_iter, epsilon)
+            tau = bound_shares(d)
+            groupings = {bound_groups(tau, share): share for share in reversed(BOUND_SHARES)}
+            designs = {f"bound groups (share >= {share:g})": group_design(d, g) for g, share in groupings.items()}
+        for label, design in designs.items():
+            starts.append((label, _flown(label, label, d, design, float(design_rates(d, design).min()))))
+    # BCD from the best starts only; every start stays a candidate (the heuristic's included).
+    starts.sort(key=lambda start: -start[1].min_rate)
+    for rank, (label, start) in enumerate(starts):
+        run = (
+            _bcd_run(d, label, start, max_iter, epsilon)
+            if rank < BCD_RUNS
+            else MultiUavResult(**{**start.__dict__, "method": "BCD-SCA", "history": [start.min_rate]})
+        )
         if best is None or run.min_rate > best.min_rate:
             best = run
     assert best is not None

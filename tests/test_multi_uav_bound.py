@@ -151,3 +151,17 @@ def test_the_bound_is_above_every_flight_and_at_most_the_aligned_bound(seed):
             _, _, done, _, info = env.step(rng.uniform(-1.0, 1.0, env.action_space.shape))
         assert bound >= info["objective"]
     assert bound <= mb.upper_bound(d) * (1 + 1e-9)
+
+
+def test_the_bound_groups_cover_every_user_and_every_uav():
+    d = mb.draw(5, K=3, T=50.0, users=[[0.0, 70.0], [-150.0, 50.0], [150.0, 50.0], [0.0, -100.0], [300.0, -40.0]])
+    tau = mb.bound_shares(d)
+    assert tau.shape == (3, 5)
+    assert np.all(tau >= -1e-9) and np.all(tau.sum(axis=1) <= 1 + 1e-6)
+    for share in (*mb.BOUND_SHARES, 0.9):
+        groups = mb.bound_groups(tau, share)
+        assert len(groups) == 3 and all(groups)
+        assert set().union(*groups) == set(range(5))
+    # A made-up share table: UAVs 1 and 2 have no share above 0.3 and keep the user of their largest.
+    tau = np.array([[0.5, 0.5, 0.0], [0.0, 0.0, 0.2], [0.0, 0.0, 0.1]])
+    assert mb.bound_groups(tau, 0.3) == ((0, 1), (2,), (2,))
