@@ -142,6 +142,8 @@ nav:
       - Several UAVs:
           - "Record: the cyclic hover heuristic": results/multi_uav/heuristic.md
           - "Record: BCD-SCA, the heuristic and the bound": results/multi_uav/bcd.md
+          - "Record: BCD-SCA from the bound's groups, the configuration bound": results/multi_uav/bound_groups/bcd.md
+          - "Record: rates against T": results/multi_uav/rates_vs_T/README.md
           - "Record: one BCD-SCA flight": results/multi_uav/bcd_figure.md
           - "Record: RLlib multi-agent learners": results/multi_uav/learners/learners.md
           - "Record: RLlib multi-agent learners, seed 1": results/multi_uav/learners/seed1/learners.md
