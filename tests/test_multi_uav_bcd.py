@@ -14,6 +14,7 @@ import pytest
 from test_multi_uav import check_flight
 
 from baselines import multi_uav_bcd as mb
+from baselines import multi_uav_bound as mbb
 from baselines.multi_uav import Design
 from baselines.multi_uav_report import LAYOUTS, parse_fleet
 from baselines.multi_uav_report import configure as report_configure
@@ -151,6 +152,7 @@ def test_the_setting_reports_bcd_sca_the_heuristic_and_the_bound(tmp_path):
     record = json.loads((tmp_path / "bcd.json").read_text())
     (row,) = record["summary"]
     assert row["all feasible"] and row["bound >= every method on every draw"]
+    assert row["bound <= aligned bound on every draw"]
     assert "BCD-SCA" in (tmp_path / "bcd.md").read_text()
     args.env_kwargs = {"K": 3}
     with pytest.raises(ValueError, match="--env-kwargs"):
@@ -165,3 +167,13 @@ def test_the_committed_record_recomputes_on_its_first_draw():
     d = mb.draw(first["seed"], K=first["K"], T=first["T"], users=[list(p) for p in LAYOUTS[first["U"]]])
     assert mb.heuristic(d).min_rate == pytest.approx(first["heuristic"]["min_rate"], rel=1e-9)
     assert mb.upper_bound(d) == pytest.approx(first["upper bound"], rel=1e-6)
+
+
+def test_the_bound_groups_record_recomputes_its_bounds_on_its_first_draw():
+    # The bounds' dual weights come from HiGHS, whose last bits may differ on another CPU (rel 1e-6).
+    path = Path(__file__).resolve().parents[1] / "results" / "multi_uav" / "bound_groups" / "bcd.json"
+    first = json.loads(path.read_text())["records"][0]
+    d = mb.draw(first["seed"], K=first["K"], T=first["T"], users=[list(p) for p in LAYOUTS[first["U"]]])
+    assert mb.heuristic(d).min_rate == pytest.approx(first["heuristic"]["min_rate"], rel=1e-9)
+    assert mbb.configuration_bound(d) == pytest.approx(first["upper bound"], rel=1e-6)
+    assert mb.upper_bound(d) == pytest.approx(first["aligned bound"], rel=1e-6)
