@@ -198,6 +198,8 @@ nav:
           - "Record: settings as parts, ris-uav bench": results/refactor/bench-parts/bench.md
           - "Record: reset fast path and every core, speed": results/refactor/bench-cores/README.md
           - "Record: reset fast path and every core, ris-uav bench": results/refactor/bench-cores/bench.md
+          - "Record: no slow XLA powers, speed": results/refactor/bench-xla/README.md
+          - "Record: no slow XLA powers, ris-uav bench": results/refactor/bench-xla/bench.md
           - "Record: the functional JAX env": results/jax/bench.md
           - "Record: float32 against float64": results/jax/float32.md
           - "Record: float32 against float64, before issue 31": results/jax/float32_before.md

@@ -429,11 +429,13 @@ def _snr_discrete(
             progression[..., 0] = 1.0
             progression[..., 1:] = w
             np.cumprod(progression, axis=-1, out=progression)  # w^i
+            u = base * progression * unwind[whole.astype(int) & (len(unwind) - 1)]
         else:
-            # w^i as one exponential per element: XLA's complex cumprod on CPU costs about three.
-            progression = xp.exp(step * phi_UR[..., None] * xp.arange(first.shape[-1]))
-            unwind, rotation = (xp.asarray(v, dtype=progression.dtype) for v in (unwind, rotation))
-        u = base * progression * unwind[whole.astype(int) & (len(unwind) - 1)]
+            # JAX pays one complex exponential per element either way (XLA's complex cumprod on
+            # CPU costs about three), so it takes u_i = magnitude_i e^{j 2 pi first_i / L} as the
+            # scalar path does: no gather of the unwinding factor, and an argument below 2 pi / L.
+            u = magnitude * xp.exp(spin * first)
+            rotation = xp.asarray(rotation, dtype=u.dtype)
         nearest = xp.abs(a + half_turn * u.sum(axis=-1))
         if not optimal:
             return scenario.gamma0 * (nearest / d_UR) ** 2
