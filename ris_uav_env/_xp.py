@@ -74,9 +74,8 @@ def sqrt(x: Any) -> Any:
 
 def power(x: Any, p: float) -> Any:
     """``x ** p`` for x > 0, as ``exp(p log x)`` for JAX: XLA's CPU power with a non-integer
-    exponent does not vectorise (about 5 ns an element in float32, against 1.3 ns for the two
-    vectorised calls). Python floats and NumPy arrays keep ``**``, whose result they round
-    exactly as before."""
+    exponent does not vectorise: it costs several times the two vectorised calls. Python floats
+    and NumPy arrays keep ``**``, whose result they round exactly as before."""
     kind = type(x)
     if kind is float or kind is np.ndarray:
         return x**p
@@ -112,7 +111,7 @@ def unit_order(x: Any) -> Any:
     integer keys, the value quantised to the float's resolution in the high bits and the index
     in the low bits (ties within that resolution go by index), by ``bitonic_sort``. XLA's CPU
     ``argsort`` (a sort of two arrays) is several times slower than its sort of one integer
-    array, and that sort is 1.7 times slower than the network at 90 elements a row."""
+    array, and at 90 elements a row that sort is slower than the network."""
     import jax.numpy as jnp
 
     n = x.shape[-1]

@@ -358,8 +358,8 @@ def _functional_row(env_kwargs: dict[str, Any], K: int, repeats: int) -> dict[st
         _, state = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
         # Each env's action turns by its own angle every slot, from the bank's first batch (the
         # second gives the angles): indexing the bank by the slot inside the scan, as the loops
-        # above do, costs XLA's CPU backend more than the physics (a dynamic slice fused into
-        # the step's elementwise loop keeps it from vectorising: 3.3 of 13.3 ns an env-step).
+        # above do, costs XLA's CPU backend a large share of the step (a dynamic slice fused
+        # into the step's elementwise loop keeps that loop from vectorising).
         start = bank[0, :, 0] + 1j * bank[0, :, 1]
         turn = jnp.exp(1j * jnp.pi * bank[1, :, 0])
 
