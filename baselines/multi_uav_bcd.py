@@ -65,11 +65,12 @@ import scipy.sparse as sparse
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
-from baselines import bounds
+from baselines import bounds, multi_uav_bound
 from baselines.multi_uav import Design, fly, heuristic_design, plan
+from baselines.multi_uav_bound import Draw, aligned_bound, aligned_caps, configurations
 from baselines.multiuser.flight import Flight
 from baselines.multiuser.heuristics import hover_heuristic
-from baselines.multiuser.schedule import _ROUNDING, dual_bound
+from baselines.multiuser.schedule import _ROUNDING
 from baselines.sca import KM, MARGIN, Lemma1
 from ris_uav_env.channel import Channel, distances, rate
 from ris_uav_env.multi_uav import ENV_ID, Fleet, link_coefficients, link_snr, pair_distances, ris_phases
@@ -97,18 +98,6 @@ BCD_RUNS = 2
 kept within minutes; chosen on validation draws)."""
 MAX_COLUMNS = 400_000
 """The most LP columns (N U^K K) block (a) builds; a larger instance is refused in one line."""
-
-
-@dataclass(frozen=True)
-class Draw:
-    """One flight of ``RisUavMultiUav-v0``: the env kwargs and seed that make it, the fleet and the
-    links' random parts of ``reset(seed=seed)`` (``multi_uav.draw_links``)."""
-
-    env_kwargs: dict[str, Any]
-    seed: int
-    fleet: Fleet
-    h_tilde: NDArray[np.complex128]
-    h_rg: NDArray[np.complex128]
 
 
 def draw(seed: int, **env_kwargs: Any) -> Draw:
@@ -175,14 +164,6 @@ def link_table(d: Draw, trajectory: NDArray[np.float64]) -> NDArray[np.float64]:
         theta = ris_phases(fleet, d.h_tilde, d.h_rg, q, (k, u))  # (N, M)
         table[..., k, u] = rate(link_snr(fleet.scenario, a0, c, theta[:, None, None, :]))
     return table
-
-
-def configurations(K: int, U: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Every configuration of a slot: the users served (C, K) and the RIS UAV (C,), C = U^K K;
-    configuration c = (s, k*) is ``served[c], ris_uav[c]``."""
-    served = np.array(list(itertools.product(range(U), repeat=K)), dtype=np.int64).reshape(-1, K)
-    C0 = len(served)
-    return np.tile(served, (K, 1)), np.repeat(np.arange(K), C0)
 
 
 def configuration_rates(table: NDArray[np.float64], served: NDArray[np.int64], ris_uav: NDArray[np.int64]) -> NDArray:
@@ -445,9 +426,6 @@ def group_hover_design(d: Draw) -> Design:
 def bound_shares(d: Draw) -> NDArray[np.float64]:
     """tau (K, U): the share of the slots in which UAV k serves user u in the optimal fractional
     schedule of the configuration bound's LP (``multi_uav_bound``; HiGHS's vertex)."""
-    # multi_uav_bound imports this module: imported here, when a start needs it.
-    from baselines import multi_uav_bound
-
     fleet = d.fleet
     x, _ = schedule_lp(multi_uav_bound.configuration_rates(*multi_uav_bound.configuration_caps(d)))
     served, _ = configurations(fleet.K, fleet.U)
@@ -563,21 +541,3 @@ def upper_bound(d: Draw, rtol: float = bounds.RTOL) -> float:
     mostly through the RIS.
     """
     return aligned_bound(aligned_caps(d, rtol))
-
-
-def aligned_caps(d: Draw, rtol: float = bounds.RTOL) -> NDArray[np.float64]:
-    """g (K, N, U): the certified cap (bps/Hz) on link (k, u)'s rate in slot n with the RIS aligned
-    to it, over UAV k's reachable set (``bounds.slot_bounds``; ``upper_bound``)."""
-    fleet = d.fleet
-    g = np.empty((fleet.K, fleet.scenario.N, fleet.U))
-    for k, sc in enumerate(fleet.uav_scenarios):
-        for u in range(fleet.U):
-            link_scenario = sc.replace(w_G=tuple(fleet.users[u]))
-            g[k, :, u] = bounds.slot_bounds(link_scenario, Channel(complex(d.h_tilde[k, u]), d.h_rg[u]), rtol)
-    return g
-
-
-def aligned_bound(g: NDArray[np.float64]) -> float:
-    """``upper_bound`` from the caps g (K, N, U) of ``aligned_caps``: K times the dual bound of the
-    one-UAV schedule over the KN (UAV, slot) pairs, bps/Hz."""
-    return g.shape[0] * dual_bound(g.reshape(-1, g.shape[2]))

@@ -49,20 +49,63 @@ Lengths in m, rates in bps/Hz.
 
 from __future__ import annotations
 
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
 import numpy as np
 import scipy.sparse as sparse
 from numpy.typing import NDArray
 from scipy.optimize import linprog
 
 from baselines import bounds
-from baselines.multi_uav_bcd import Draw, aligned_bound, aligned_caps, configurations
+from baselines.multiuser.schedule import dual_bound
 from ris_uav_env.channel import Channel
+from ris_uav_env.multi_uav import Fleet
 
 _ROUNDING = 1e-12
 """Relative margin for float rounding (``bounds``'s)."""
 FFT_POINTS = 2**18
 """Grid points P of ``cross_array_factors`` per period: the certificate's margin is pi sum_i i |w_i| /
 P, at most pi (M - 1) / P of sum_i |w_i| (1e-3 of it for M = 90)."""
+
+
+@dataclass(frozen=True)
+class Draw:
+    """One flight of ``RisUavMultiUav-v0``: the env kwargs and seed that make it, the fleet and the
+    links' random parts of ``reset(seed=seed)`` (``multi_uav.draw_links``)."""
+
+    env_kwargs: dict[str, Any]
+    seed: int
+    fleet: Fleet
+    h_tilde: NDArray[np.complex128]
+    h_rg: NDArray[np.complex128]
+
+
+def configurations(K: int, U: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Every configuration of a slot: the users served (C, K) and the RIS UAV (C,), C = U^K K;
+    configuration c = (s, k*) is ``served[c], ris_uav[c]``."""
+    served = np.array(list(itertools.product(range(U), repeat=K)), dtype=np.int64).reshape(-1, K)
+    C0 = len(served)
+    return np.tile(served, (K, 1)), np.repeat(np.arange(K), C0)
+
+
+def aligned_caps(d: Draw, rtol: float = bounds.RTOL) -> NDArray[np.float64]:
+    """g (K, N, U): the certified cap (bps/Hz) on link (k, u)'s rate in slot n with the RIS aligned
+    to it, over UAV k's reachable set (``bounds.slot_bounds``; ``multi_uav_bcd.upper_bound``)."""
+    fleet = d.fleet
+    g = np.empty((fleet.K, fleet.scenario.N, fleet.U))
+    for k, sc in enumerate(fleet.uav_scenarios):
+        for u in range(fleet.U):
+            link_scenario = sc.replace(w_G=tuple(fleet.users[u]))
+            g[k, :, u] = bounds.slot_bounds(link_scenario, Channel(complex(d.h_tilde[k, u]), d.h_rg[u]), rtol)
+    return g
+
+
+def aligned_bound(g: NDArray[np.float64]) -> float:
+    """``multi_uav_bcd.upper_bound`` from the caps g (K, N, U) of ``aligned_caps``: K times the dual bound of the
+    one-UAV schedule over the KN (UAV, slot) pairs, bps/Hz."""
+    return g.shape[0] * dual_bound(g.reshape(-1, g.shape[2]))
 
 
 def cross_array_factors(h_rg: NDArray[np.complex128]) -> NDArray[np.float64]:
@@ -109,7 +152,7 @@ def configuration_caps(d: Draw, rtol: float = bounds.RTOL) -> tuple[NDArray[np.f
 
 
 def configuration_rates(g: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """r[n, c, u] (N, C, U) bps/Hz: what configuration c (``multi_uav_bcd.configurations``) can give
+    """r[n, c, u] (N, C, U) bps/Hz: what configuration c (``configurations``) can give
     user u in slot n at most, from the caps of ``configuration_caps``."""
     K, N, U = g.shape
     served, ris = configurations(K, U)
