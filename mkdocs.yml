@@ -147,6 +147,7 @@ nav:
           - "Record: one BCD-SCA flight": results/multi_uav/bcd_figure.md
           - "Record: RLlib multi-agent learners": results/multi_uav/learners/learners.md
           - "Record: RLlib multi-agent learners, seed 1": results/multi_uav/learners/seed1/learners.md
+          - "Record: RLlib IPPO, shared PPO and MAPPO": results/multi_uav/learners/mappo/learners.md
       - Moving users:
           - Moving ground users: results/mobility.md
           - "Record: one user, speed sweep": results/mobility/paper/sweep.md

@@ -11,10 +11,13 @@ current API stack (``PPOConfig().multi_agent(policies=..., policy_mapping_fn=...
 * ``"shared"``: parameter-shared PPO, one RLModule for every UAV (every agent -> ``shared``), trained
   on all the agents' samples. The agents' observations differ (own position first), so the shared
   policy still acts per UAV.
-
-Neither is MAPPO: a centralised critic (on ``state()``) has an RLlib example only on the old API
-stack, so it is left out rather than hand-written. Each agent's observation already holds every
-UAV's position, the users and their received rates, so the critics see most of the global state.
+* ``"mappo"``: MAPPO (Yu et al., "The surprising effectiveness of PPO in cooperative multi-agent
+  games", NeurIPS 2022): the shared actor of ``"shared"`` on the agent's own observation, and a
+  centralised critic on the agent-specific global state (the agent's observation followed by
+  ``state()``, the single-agent env's observation: every UAV's slack and link rates too). Each
+  agent observes ``WithState``'s concatenation; ``CentralCritic``, an RLModule of RLlib's current
+  API stack, reads only the first part for the actor. The critic trains, the actor acts: at
+  execution a UAV needs only its own observation.
 
 Every training flight is a training draw (``ris_uav_env.seeds.TRAINING``), never a validation or
 test seed: RLlib seeds each env once, with s, and that env then flies draws 1000 s, 1000 s + 1, ...
@@ -38,12 +41,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from gymnasium import spaces
 
 from ris_uav_env.multi_uav_pettingzoo import parallel_env
 from ris_uav_env.seeds import TRAINING, check_not_test
 
 ENV_NAME = "RisUavMultiUavParallel-v0"
-VARIANTS: tuple[str, ...] = ("ippo", "shared")
+VARIANTS: tuple[str, ...] = ("ippo", "shared", "mappo")
+MAPPO_ENV_NAME = "RisUavMultiUavParallelWithState-v0"
 SHARED_MODULE = "shared"
 DRAWS_PER_SEED = 1000
 
@@ -71,18 +76,107 @@ def _training_env_class() -> type:
     return TrainingDraws
 
 
-def env_creator(env_config: dict[str, Any]) -> Any:
-    """The creator given to ``register_env``: the PettingZoo env made with ``env_config`` (the keyword
-    arguments of ``RisUavMultiUav-v0``) in RLlib's wrapper, reset on the training seeds."""
-    return _training_env_class()(parallel_env(**dict(env_config)))
+def with_state_class() -> type:
+    """``WithState``, the PettingZoo wrapper of MAPPO's observations (imported here: PettingZoo is an
+    extra)."""
+
+    from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+    class WithState(BaseParallelWrapper):  # type: ignore[misc]
+        """Each agent observes its own observation followed by ``state()`` (float32): the input of
+        MAPPO's centralised critic, whose actor reads the first ``local_size`` entries only."""
+
+        def __init__(self, env: Any) -> None:
+            super().__init__(env)
+            agent = env.possible_agents[0]
+            self.local_size = int(env.observation_space(agent).shape[0])
+            state = env.state_space
+            self.observation_spaces = {
+                a: spaces.Box(
+                    np.concatenate([env.observation_space(a).low, state.low]),
+                    np.concatenate([env.observation_space(a).high, state.high]),
+                    dtype=np.float32,
+                )
+                for a in env.possible_agents
+            }
+
+        def observation_space(self, agent: str) -> Any:
+            return self.observation_spaces[agent]
+
+        def _with_state(self, obs: dict[str, Any]) -> dict[str, Any]:
+            state = self.env.state()
+            return {a: np.concatenate([o, state]).astype(np.float32) for a, o in obs.items()}
+
+        def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+            obs, infos = self.env.reset(seed=seed, options=options)
+            return self._with_state(obs), infos
+
+        def step(self, actions: dict[str, Any]) -> Any:
+            obs, rewards, terminations, truncations, infos = self.env.step(actions)
+            return self._with_state(obs), rewards, terminations, truncations, infos
+
+    return WithState
 
 
-def register(name: str = ENV_NAME) -> str:
-    """Register ``env_creator`` under ``name`` for RLlib and return ``name``."""
+def flight_env(variant: str, env_config: dict[str, Any] | None = None) -> Any:
+    """The PettingZoo env that ``variant``'s modules observe, made with ``env_config`` (the keyword
+    arguments of ``RisUavMultiUav-v0``): ``WithState`` of it for ``"mappo"``."""
+    env = parallel_env(**dict(env_config or {}))
+    return with_state_class()(env) if check_variant(variant) == "mappo" else env
+
+
+def env_creator(env_config: dict[str, Any], variant: str = "shared") -> Any:
+    """The creator given to ``register_env``: ``flight_env(variant, env_config)`` in RLlib's wrapper,
+    reset on the training seeds."""
+    return _training_env_class()(flight_env(variant, env_config))
+
+
+def register(variant: str = "shared") -> str:
+    """Register ``variant``'s ``env_creator`` for RLlib and return its name."""
     from ray.tune.registry import register_env
 
-    register_env(name, env_creator)
-    return name
+    if check_variant(variant) == "mappo":
+        register_env(MAPPO_ENV_NAME, lambda config: env_creator(config, "mappo"))
+        return MAPPO_ENV_NAME
+    register_env(ENV_NAME, env_creator)
+    return ENV_NAME
+
+
+def central_critic_class() -> type:
+    """``CentralCritic``, MAPPO's RLModule (imported here: Ray and torch are extras)."""
+    import torch
+    from ray.rllib.core.columns import Columns
+    from ray.rllib.core.rl_module.apis import ValueFunctionAPI
+    from ray.rllib.core.rl_module.torch import TorchRLModule
+
+    def mlp(inputs: int, hidden: list[int], outputs: int) -> Any:
+        # PyTorch's default initialisation, as RLlib's default PPO module (DefaultModelConfig) has.
+        layers: list[Any] = []
+        for width in hidden:
+            layers += [torch.nn.Linear(inputs, width), torch.nn.Tanh()]
+            inputs = width
+        return torch.nn.Sequential(*layers, torch.nn.Linear(inputs, outputs))
+
+    class CentralCritic(TorchRLModule, ValueFunctionAPI):  # type: ignore[misc]
+        """An actor on the first ``local_size`` observation entries (the agent's own observation) and
+        a critic on all of them (the agent-specific global state), each an MLP of ``hidden`` tanh
+        units; the actor's outputs are the means and log standard deviations of a diagonal
+        Gaussian (RLlib's default distribution for a Box)."""
+
+        def setup(self) -> None:
+            self.local_size = int(self.model_config["local_size"])
+            hidden = list(self.model_config.get("hidden", [256, 256]))
+            actions = int(np.prod(self.action_space.shape))
+            self.actor = mlp(self.local_size, hidden, 2 * actions)
+            self.critic = mlp(int(self.observation_space.shape[0]), hidden, 1)
+
+        def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+            return {Columns.ACTION_DIST_INPUTS: self.actor(batch[Columns.OBS][..., : self.local_size])}
+
+        def compute_values(self, batch: dict[str, Any], embeddings: Any = None) -> Any:
+            return self.critic(batch[Columns.OBS]).squeeze(-1)
+
+    return CentralCritic
 
 
 def module_of(variant: str, agent: str) -> str:
@@ -117,21 +211,26 @@ def ppo_config(
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
 
     env_config = dict(env_config or {})
-    probe = parallel_env(**env_config)
+    probe = flight_env(variant, env_config)
     agents = list(probe.possible_agents)
     n_slots = probe.fleet.scenario.N
     modules = sorted({module_of(variant, a) for a in agents})
+    spec = (
+        RLModuleSpec(module_class=central_critic_class(), model_config={"local_size": probe.local_size})
+        if variant == "mappo"
+        else RLModuleSpec()
+    )
     batch = episodes_per_batch * n_slots
     return (
         PPOConfig()
-        .environment(register(), env_config=env_config)
+        .environment(register(variant), env_config=env_config)
         .env_runners(num_env_runners=0, num_envs_per_env_runner=num_envs)
         .learners(num_learners=0)
         .multi_agent(
             policies=set(modules),
             policy_mapping_fn=(lambda aid, *args, **kwargs: module_of(variant, aid)),
         )
-        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={m: RLModuleSpec() for m in modules}))
+        .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs=dict.fromkeys(modules, spec)))
         .training(
             train_batch_size_per_learner=batch,
             minibatch_size=min(512, batch),
@@ -193,9 +292,10 @@ def train(
 
 
 def act(trained: Trained, obs: dict[str, Any], rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
-    """Every agent's action for the observations ``obs``: the mean of its Gaussian, or with ``rng`` a
-    sample of it drawn from ``rng`` (the policy PPO trained, which acts by sampling). RLlib's
-    ``TorchDiagGaussian`` takes its inputs as the means, then the log standard deviations."""
+    """Every agent's action for the observations ``obs`` (``flight_env(trained.variant)``'s): the mean of
+    its Gaussian, or with ``rng`` a sample of it drawn from ``rng`` (the policy PPO trained, which acts
+    by sampling). RLlib's ``TorchDiagGaussian`` takes its inputs as the means, then the log standard
+    deviations."""
     import torch
 
     actions = {}
@@ -216,7 +316,7 @@ def fly_policy(trained: Trained, seed: int, *, deterministic: bool = True, allow
     ``allow_test`` (scored once)."""
     if not allow_test:
         check_not_test([seed], "scoring a multi-agent policy during selection")
-    env = parallel_env(**trained.env_config)
+    env = flight_env(trained.variant, trained.env_config)
     obs, _ = env.reset(seed=seed)
     rng = None if deterministic else np.random.default_rng(seed)
     info: dict[str, Any] = {}

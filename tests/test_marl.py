@@ -56,7 +56,7 @@ def test_a_tiny_training_run_gives_a_policy_that_flies_the_env(session: None, va
         assert row["env_steps"] >= 2 * N
         assert row["objective_mean"] is not None and row["objective_mean"] >= 0.0
 
-        env = parallel_env(**ENV)
+        env = marl.flight_env(variant, ENV)
         obs, _ = env.reset(seed=10_000)
         actions = marl.act(trained, obs)
         assert set(actions) == {"uav_0", "uav_1"}
@@ -85,9 +85,46 @@ def test_training_envs_fly_training_draws_only() -> None:
         np.testing.assert_array_equal(env.par_env.flight.h_rg, plain.flight.h_rg)
 
 
+def test_mappo_agents_observe_their_own_observation_then_the_global_state() -> None:
+    env, plain = marl.flight_env("mappo", ENV), parallel_env(**ENV)
+    obs, _ = env.reset(seed=10_000)
+    local, _ = plain.reset(seed=10_000)
+    rng = np.random.default_rng(0)
+    while env.agents:
+        for agent, o in obs.items():
+            assert env.observation_space(agent).contains(o)
+            np.testing.assert_array_equal(o[: env.local_size], local[agent])
+            np.testing.assert_array_equal(o[env.local_size :], plain.state())
+        actions = {a: rng.uniform(-1, 1, size=env.action_space(a).shape).astype(np.float32) for a in env.agents}
+        obs, *_ = env.step(actions)
+        local, *_ = plain.step(actions)
+
+
+@pytest.mark.slow
+@needs_ray
+def test_the_central_critic_acts_on_the_local_part_and_values_the_whole() -> None:
+    import gymnasium as gym
+    import torch
+
+    env = marl.flight_env("mappo", ENV)
+    space = env.observation_space("uav_0")
+    module = marl.central_critic_class()(
+        observation_space=space, action_space=env.action_space("uav_0"), model_config={"local_size": env.local_size}
+    )
+    assert isinstance(space, gym.spaces.Box)
+    obs = torch.as_tensor(np.stack([space.sample() for _ in range(4)]))
+    moved = obs.clone()
+    moved[:, env.local_size :] += 0.5
+    with torch.no_grad():
+        a, b = (module.forward_inference({"obs": o})["action_dist_inputs"] for o in (obs, moved))
+        v, w = (module.compute_values({"obs": o}) for o in (obs, moved))
+    torch.testing.assert_close(a, b, rtol=0, atol=0)
+    assert v.shape == (4,) and not torch.allclose(v, w)
+
+
 def test_an_unknown_variant_is_refused_in_one_line() -> None:
-    with pytest.raises(ValueError, match="variant = 'mappo'"):
-        marl.ppo_config("mappo", ENV)
+    with pytest.raises(ValueError, match="variant = 'qmix'"):
+        marl.ppo_config("qmix", ENV)
 
 
 # ------------------------------------------------------------------ the committed record
@@ -103,28 +140,35 @@ def _record(folder: Path = RECORD) -> dict[str, Any]:
     return json.loads((folder / "learners.json").read_text())
 
 
-@pytest.mark.parametrize("folder", [RECORD, RECORD / "seed1"], ids=["seed0", "seed1"])
+@pytest.mark.parametrize("folder", [RECORD, RECORD / "seed1", RECORD / "mappo"], ids=["seed0", "seed1", "mappo"])
 def test_the_committed_markdown_is_the_records(folder: Path) -> None:
     if not (folder / "learners.json").exists():
         pytest.skip(f"no record in {folder}")
     assert (folder / "learners.md").read_text() == _script().markdown(_record(folder))
 
 
-def test_the_choice_is_made_on_validation_and_scored_once_on_test() -> None:
-    record = _record()
+@pytest.mark.parametrize("folder", [RECORD, RECORD / "mappo"], ids=["first", "mappo"])
+def test_the_choice_is_made_on_validation_and_scored_once_on_test(folder: Path) -> None:
+    record = _record(folder)
     validation, test = record["validation"], record["test"]
     assert all(s in VALIDATION for s in validation["seeds"]) and all(s in TEST for s in test["seeds"])
     learners = {name: v for name, v in validation["scores"].items() if name not in ("heuristic", "BCD-SCA")}
-    assert len(learners) == 2 * len(marl.VARIANTS)
+    assert len(learners) == 2 * len(record["training"])
     assert record["choice"] == max(learners, key=lambda name: np.mean(learners[name]))
     assert set(test["scores"]) == {record["choice"], "heuristic", "BCD-SCA"}
 
 
-def test_the_record_baselines_agree_with_the_bcd_record_and_recompute() -> None:
-    # Same draws as results/multi_uav/bcd.json's K = 2 rows: the heuristic is NumPy physics of a fixed plan
-    # (rel 1e-9); BCD-SCA's LPs come from HiGHS, whose last bits may differ on another CPU (rel 1e-6).
-    record = _record()
-    bcd = json.loads((RECORD.parent / "bcd.json").read_text())["records"]
+@pytest.mark.parametrize(
+    ("folder", "bcd_record"),
+    [(RECORD, RECORD.parent / "bcd.json"), (RECORD / "mappo", RECORD.parent / "bound_groups" / "bcd.json")],
+    ids=["first", "mappo"],
+)
+def test_the_record_baselines_agree_with_the_bcd_record_and_recompute(folder: Path, bcd_record: Path) -> None:
+    # Same draws as the BCD-SCA record's K = 2 rows (the first learners' record came before the bound's
+    # groups, the MAPPO one after): the heuristic is NumPy physics of a fixed plan (rel 1e-9); BCD-SCA's LPs
+    # come from HiGHS, whose last bits may differ on another CPU (rel 1e-6).
+    record = _record(folder)
+    bcd = json.loads(bcd_record.read_text())["records"]
     rows = {r["seed"]: r for r in bcd if r["K"] == 2 and r["U"] == 4}
     test = record["test"]
     for j, seed in enumerate(test["seeds"]):

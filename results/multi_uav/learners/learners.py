@@ -1,6 +1,6 @@
-"""Two multi-agent learners from RLlib (``agents.marl``: IPPO and parameter-shared PPO) against the
-cyclic hover heuristic and BCD-SCA (``baselines.multi_uav_bcd``) on the same draws of
-``RisUavMultiUav-v0``'s PettingZoo env.
+"""Multi-agent learners from RLlib (``agents.marl``: IPPO, parameter-shared PPO and MAPPO, or those
+of ``--variants``) against the cyclic hover heuristic and BCD-SCA (``baselines.multi_uav_bcd``) on
+the same draws of ``RisUavMultiUav-v0``'s PettingZoo env.
 
 Each variant trains with the same seed and budget (``--iterations`` PPO iterations of
 ``--episodes-per-batch`` flights on training draws), then flies its policy on ``--draws`` validation
@@ -50,6 +50,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--K", type=int, default=2, help="UAVs")
     parser.add_argument("--U", type=int, default=4, choices=sorted(LAYOUTS), help="users")
     parser.add_argument("--T", type=float, default=200.0, help="flight time, s")
+    parser.add_argument(
+        "--variants", nargs="+", choices=marl.VARIANTS, default=list(marl.VARIANTS), help="learners to train"
+    )
     parser.add_argument("--iterations", type=int, default=40, help="PPO iterations per variant")
     parser.add_argument("--episodes-per-batch", type=int, default=8, help="flights per PPO iteration")
     parser.add_argument("--num-envs", type=int, default=8, help="envs sampled at once")
@@ -95,7 +98,7 @@ def run(args: argparse.Namespace) -> int:
     training: dict[str, Any] = {}
     trained: dict[str, marl.Trained] = {}
     with marl.ray_session(args.num_cpus):
-        for variant in marl.VARIANTS:
+        for variant in dict.fromkeys(args.variants):
             trained[variant] = marl.train(
                 variant,
                 args.iterations,
@@ -159,6 +162,19 @@ def _row(name: str, values: list[float], ref: dict[str, list[float]]) -> tuple[s
     )
 
 
+TITLES = {"ippo": "IPPO", "shared": "parameter-shared PPO", "mappo": "MAPPO"}
+ROLES = {
+    "ippo": "`ippo` one policy and critic per UAV",
+    "shared": "`shared` one policy for both",
+    "mappo": "`mappo` the shared policy with a centralised critic on the agent-specific global state",
+}
+COUNTS = {2: "two", 4: "four", 6: "six"}
+
+
+def _listed(words: list[str]) -> str:
+    return words[0] if len(words) == 1 else f"{', '.join(words[:-1])} and {words[-1]}"
+
+
 def markdown(record: dict[str, Any]) -> str:
     env, cfg, val = record["env_kwargs"], record["config"], record["validation"]
     header = ("method", "min rate (bps/Hz), mean ± 95% CI", "/ BCD-SCA", "- heuristic (paired)", "- BCD-SCA (paired)")
@@ -168,13 +184,14 @@ def markdown(record: dict[str, Any]) -> str:
         f"{v}: {t['rows'][-1]['env_steps']} env steps, {t['wall_time_s']:.0f} s" for v, t in record["training"].items()
     )
     lines = [
-        "# RisUavMultiUav-v0 (PettingZoo): RLlib IPPO and parameter-shared PPO against the baselines",
+        f"# RisUavMultiUav-v0 (PettingZoo): RLlib {_listed([TITLES[v] for v in record['training']])} against the "
+        "baselines",
         "",
         *provenance_markdown(record),
         "",
         f"K = {env['K']} UAVs, U = {len(env['users'])} users, T = {env['T']:g} s, max-min, orthogonal bands. "
         f"Learners: `agents.marl` (RLlib {record['machine']['versions'].get('ray', '?')} PPO, multi-agent API, "
-        f"`ParallelPettingZooEnv`): `ippo` one policy and critic per UAV, `shared` one policy for both. "
+        f"`ParallelPettingZooEnv`): {', '.join(ROLES[v] for v in record['training'])}. "
         f"Each trained {cfg['iterations']} iterations of {cfg['episodes_per_batch']} flights on training draws "
         f"({runs}), "
         "each scored acting by its Gaussians' means (`mean`) and by samples of them seeded by the draw "
@@ -186,7 +203,8 @@ def markdown(record: dict[str, Any]) -> str:
         "",
         *markdown_table(header, rows),
         "",
-        f"Choice: **{record['choice']}**, the highest mean validation min rate of the four learners.",
+        f"Choice: **{record['choice']}**, the highest mean validation min rate of the "
+        f"{COUNTS[2 * len(record['training'])]} learners.",
         "",
     ]
     test = record["test"]
