@@ -116,7 +116,14 @@ MESSAGES = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(set(MESSAGES) - {"wrong shape (any width)"}))
+# Each bomb takes seconds to build: the policy's is the fast tier's (the CLI cases build it too), the others the slow's.
+@pytest.mark.parametrize(
+    "case",
+    [
+        pytest.param(case, marks=pytest.mark.slow) if case.startswith("bomb:") and case != "bomb:policy.pth" else case
+        for case in sorted(set(MESSAGES) - {"wrong shape (any width)"})
+    ],
+)
 def test_load_policy_refuses_each_poison_in_one_line(case: str, tmp_path: Path, bombs: Bombs) -> None:
     evil = poisoned(case, PRETRAINED / "ppo-RisUav-v0.zip", tmp_path / "evil.zip", bombs)
     with pytest.raises(ValueError) as refusal:

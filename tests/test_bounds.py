@@ -49,6 +49,7 @@ def test_bound_above_every_method_and_random_flights(T: int, seed: int) -> None:
         assert info["average_rate"] <= ub
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_bound_holds_for_another_geometry() -> None:
     sc = Scenario(T=80, w_G=(150.0, -60.0), w_R=(-120.0, 40.0), q_0=(-400.0, -100.0), q_F=(300.0, 250.0))
     for seed in range(3):

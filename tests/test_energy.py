@@ -204,6 +204,7 @@ def test_the_bound_is_the_scenarios_or_the_objectives() -> None:
     assert free.a_max == A_MAX and not meets_acceleration(free.trajectory, sc.q_F, sc.delta_t, 2.0)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_weighted_sca_traces_the_trade_off(flights: list) -> None:
     """Price 0 maximises R-bar; the price EE* lands on Dinkelbach-SCA's EE; a dearer joule
     spends fewer of them. Every point is flyable."""
@@ -221,6 +222,7 @@ def test_weighted_sca_traces_the_trade_off(flights: list) -> None:
         be.weighted_sca(sc, channel, -1.0)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_energy_scores_resume_keeps_the_scored_draws_and_scores_the_rest(tmp_path, capsys) -> None:
     """``ris-uav compare`` of the energy setting: one record per T, resumable, never written over."""
     import json

@@ -71,6 +71,7 @@ def test_shipped_policy_reproduces_its_first_test_draw(name: str) -> None:
     assert rate == pytest.approx(pinned["average_rate"], rel=LEARNED_REL)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_dinkelbach_beats_every_heuristic_on_every_draw_of_the_figure() -> None:
     """The EE-against-T figure's check, from its committed record, and its first draw at the
     smallest T recomputed (the optimiser's numbers to rel 1e-9)."""

@@ -91,6 +91,7 @@ def test_kept_slots_are_even_and_hold_both_ends() -> None:
     assert kept_slots(5, 100) == [0, 1, 2, 3, 4, 5]
 
 
+@pytest.mark.slow  # seconds of rendering frames: the slow tier
 def test_animate_writes_a_gif_and_its_record_and_keeps_an_existing_one(tmp_path, capsys) -> None:
     pytest.importorskip("stable_baselines3")
     import json

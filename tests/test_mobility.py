@@ -392,7 +392,8 @@ def test_baselines_score_what_the_env_pays(env_id: str) -> None:
     assert results["genie"].average_rate >= max(results["open_loop"].average_rate, results["track"].average_rate)
 
 
-@pytest.mark.parametrize("env_id", ["RisUav-v0", "RisUavMultiUser-v0"])
+# The several-users case: the slow tier (seconds of MPC).
+@pytest.mark.parametrize("env_id", ["RisUav-v0", pytest.param("RisUavMultiUser-v0", marks=pytest.mark.slow)])
 def test_mpc_does_not_peek(env_id: str) -> None:
     """Change the path after slot n: MPC's decisions up to slot n (positions q[1..n+1] and the
     schedule of slots 1..n) are unchanged, and it does react afterwards."""
@@ -432,6 +433,7 @@ def test_baseline_inputs_are_checked() -> None:
 
 
 # -------------------------------------------------------------------------- commands
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_sweep_and_figure_commands(tmp_path: object, capsys: pytest.CaptureFixture[str]) -> None:
     """``ris-uav compare`` and ``figures`` of a moving-users setting: the sweep's rows are the
     baselines on the env's draws; the figure flies a policy on the very same draws."""

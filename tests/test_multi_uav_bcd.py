@@ -96,7 +96,7 @@ def test_the_trajectory_step_keeps_the_separation_of_close_uavs():
     assert mb.feasible(d.fleet, new, d_min_tolerance=1e-6)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])  # seed 1: the slow tier
 def test_bcd_sca_is_feasible_beats_the_heuristic_and_stays_below_the_bound(seed):
     d = mb.draw(seed, K=2, T=50.0)
     bcd, heur = mb.bcd_sca(d), mb.heuristic(d)
@@ -138,6 +138,7 @@ def test_bad_input_is_one_line():
         parse_fleet("2x5")
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_the_setting_reports_bcd_sca_the_heuristic_and_the_bound(tmp_path):
     setting = setting_of(ENV_ID)
     assert setting.compare == "multi-uav"
@@ -169,6 +170,7 @@ def test_the_committed_record_recomputes_on_its_first_draw():
     assert mb.upper_bound(d) == pytest.approx(first["upper bound"], rel=1e-6)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_the_bound_groups_record_recomputes_its_bounds_on_its_first_draw():
     # The bounds' dual weights come from HiGHS, whose last bits may differ on another CPU (rel 1e-6).
     path = Path(__file__).resolve().parents[1] / "results" / "multi_uav" / "bound_groups" / "bcd.json"

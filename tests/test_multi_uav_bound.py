@@ -51,6 +51,7 @@ def test_a_cross_links_cascade_is_the_array_factor_of_the_phi_gap():
                     assert F <= Fmax[u, link[1]]
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_the_array_factor_certificate_holds_on_a_fine_grid():
     d = mb.draw(3, K=2, T=50.0)
     Fmax = mbb.cross_array_factors(d.h_rg)
@@ -136,6 +137,7 @@ def test_any_simplex_weights_give_an_upper_bound_on_the_lp():
         assert mbb.weighted_bound(r, w) >= eta * (1 - 1e-9)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_bound_is_above_every_flight_and_at_most_the_aligned_bound(seed):
     d = mb.draw(seed, K=2, T=50.0)
@@ -153,6 +155,7 @@ def test_the_bound_is_above_every_flight_and_at_most_the_aligned_bound(seed):
     assert bound <= mb.upper_bound(d) * (1 + 1e-9)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_the_bound_groups_cover_every_user_and_every_uav():
     d = mb.draw(5, K=3, T=50.0, users=[[0.0, 70.0], [-150.0, 50.0], [150.0, 50.0], [0.0, -100.0], [300.0, -40.0]])
     tau = mb.bound_shares(d)

@@ -256,6 +256,7 @@ def test_a_design_the_env_cannot_fly_is_refused() -> None:
         composition.fly(env, COMPOSITION_SEED, jumped)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_composition_report_writes_its_files_and_refuses_a_used_out(tmp_path: Path, capsys) -> None:
     """``ris-uav compare`` of the multi-user b-bit setting runs ``baselines.composition``."""
     from agents.cli import main
@@ -290,6 +291,7 @@ def test_composition_report_writes_its_files_and_refuses_a_used_out(tmp_path: Pa
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_committed_composition_first_draw_is_reproduced() -> None:
     from baselines import composition
 

@@ -279,6 +279,7 @@ def test_bad_arguments_are_refused_at_make(kwargs, word):
         gym.make("RisUav-v0", **kwargs)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_optimisers_trace_under_jit_and_vmap_as_numpy_computes_them():
     """The same functions on JAX arrays (float64) under ``jax.jit`` and ``jax.vmap``: the NumPy
     results within 1e-12, though JAX runs every outer Newton iteration and NumPy stops early."""

@@ -14,6 +14,7 @@ from ris_uav_env.phases import average_rate, make_phase_model, slot_rates
 SC = Scenario(T=60)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_matched_is_at_least_mismatched_on_every_draw_and_the_bound_holds():
     methods = practical.methods({"phase_mode": "practical"}, {})
     for seed in range(3):

@@ -104,6 +104,7 @@ def flown_rate(policy: Constant, T: float, seed: int, beta_min: float, alpha: fl
     return float(np.mean(rewards))
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_the_agent_is_chosen_on_validation_and_scored_on_the_sweeps_draws():
     T = 50.0
     seeds = test_seeds(2)

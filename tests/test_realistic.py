@@ -361,6 +361,7 @@ def test_quantisation_aware_sca():
         discrete.quantisation_factor(0)
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_variants_command_writes_tables_and_figures(tmp_path):
     from agents.cli import main
 
@@ -384,6 +385,7 @@ def test_variants_command_writes_tables_and_figures(tmp_path):
     assert (tmp_path / "bits.png").stat().st_size > 10_000 and (tmp_path / "csi.png").stat().st_size > 10_000
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_variants_figures_add_policies_on_the_sweeps_draws(tmp_path):
     import json
 
@@ -408,6 +410,7 @@ def test_variants_figures_add_policies_on_the_sweeps_draws(tmp_path):
     assert (tmp_path / "bits_agents.png").stat().st_size > 10_000 and (tmp_path / "csi_agents.png").exists()
 
 
+@pytest.mark.slow  # seconds of optimiser or sweep time: the slow tier
 def test_variants_csi_sweep_with_an_estimate_per_slot(tmp_path):
     """``--csi-refresh slot``: each draw's methods are scored with the per-slot model, and a
     policy added by ``ris-uav figures`` flies that model on the same draws."""
