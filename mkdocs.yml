@@ -148,6 +148,7 @@ nav:
           - "Record: RLlib multi-agent learners": results/multi_uav/learners/learners.md
           - "Record: RLlib multi-agent learners, seed 1": results/multi_uav/learners/seed1/learners.md
           - "Record: RLlib IPPO, shared PPO and MAPPO": results/multi_uav/learners/mappo/learners.md
+          - "Record: RLlib IPPO, shared PPO and MAPPO, seed 1": results/multi_uav/learners/mappo/seed1/learners.md
       - Moving users:
           - Moving ground users: results/mobility.md
           - "Record: one user, speed sweep": results/mobility/paper/sweep.md

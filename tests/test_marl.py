@@ -140,7 +140,11 @@ def _record(folder: Path = RECORD) -> dict[str, Any]:
     return json.loads((folder / "learners.json").read_text())
 
 
-@pytest.mark.parametrize("folder", [RECORD, RECORD / "seed1", RECORD / "mappo"], ids=["seed0", "seed1", "mappo"])
+@pytest.mark.parametrize(
+    "folder",
+    [RECORD, RECORD / "seed1", RECORD / "mappo", RECORD / "mappo" / "seed1"],
+    ids=["seed0", "seed1", "mappo", "mappo-seed1"],
+)
 def test_the_committed_markdown_is_the_records(folder: Path) -> None:
     if not (folder / "learners.json").exists():
         pytest.skip(f"no record in {folder}")
