@@ -36,6 +36,7 @@ Example (``tests/test_marl.py`` runs a tiny one)::
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -79,7 +80,6 @@ def _training_env_class() -> type:
 def with_state_class() -> type:
     """``WithState``, the PettingZoo wrapper of MAPPO's observations (imported here: PettingZoo is an
     extra)."""
-
     from pettingzoo.utils.wrappers import BaseParallelWrapper
 
     class WithState(BaseParallelWrapper):  # type: ignore[misc]
@@ -105,7 +105,7 @@ def with_state_class() -> type:
 
         def _with_state(self, obs: dict[str, Any]) -> dict[str, Any]:
             state = self.env.state()
-            return {a: np.concatenate([o, state]).astype(np.float32) for a, o in obs.items()}
+            return {a: np.concatenate([o, state], dtype=np.float32) for a, o in obs.items()}
 
         def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
             obs, infos = self.env.reset(seed=seed, options=options)
@@ -135,11 +135,9 @@ def register(variant: str = "shared") -> str:
     """Register ``variant``'s ``env_creator`` for RLlib and return its name."""
     from ray.tune.registry import register_env
 
-    if check_variant(variant) == "mappo":
-        register_env(MAPPO_ENV_NAME, lambda config: env_creator(config, "mappo"))
-        return MAPPO_ENV_NAME
-    register_env(ENV_NAME, env_creator)
-    return ENV_NAME
+    name = MAPPO_ENV_NAME if check_variant(variant) == "mappo" else ENV_NAME
+    register_env(name, functools.partial(env_creator, variant=variant))
+    return name
 
 
 def central_critic_class() -> type:
