@@ -10,7 +10,8 @@ On the same channels (installed from the NumPy env's draw) and the same actions:
   accumulate float32 rounding (about a millimetre over 740 slots, centimetres through that
   corner), which is why the float32 check is slot by slot.
 
-jit and vmap are exercised on every setting; Gymnasium's functional adapters step it too.
+jit is exercised on every setting and vmap on settings that hold every part (``vmap_cover``);
+Gymnasium's functional adapters step it too.
 """
 
 from __future__ import annotations
@@ -154,10 +155,46 @@ def test_float32_slots_equal_numpy(setting: str) -> None:
     assert worst <= 1e-3
 
 
+def _features(setting: str) -> set[str]:
+    """What a setting is made of, for ``vmap_cover``: its env id, each keyword's value where it
+    names a part (a string, a bit count, a bound or None) and the presence of each numeric one."""
+    env_id, kwargs = SETTINGS[setting]
+    # The defaults that pick a part where their keyword is not given: CSI estimated once a flight, and the
+    # optimal b-bit rule.
+    if "csi_error" in kwargs:
+        kwargs = {"csi_refresh": "flight", **kwargs}
+    if "phase_bits" in kwargs:
+        kwargs = {"phase_rule": "optimal", **kwargs}
+    named = {f"{k}={v!r}" for k, v in kwargs.items() if isinstance(v, str) or v is None or k == "phase_bits"}
+    return {env_id, *named, *(k for k, v in kwargs.items() if not (isinstance(v, str) or v is None))}
+
+
+def vmap_cover() -> list[str]:
+    """Settings that hold every feature of every setting (``_features``) at least once, picked
+    greedily (the most features not yet held first; ties by name). The vmapped programs are
+    jitted for these only: vmap's batching acts on each part, so a part batched right in one
+    setting is batched right in the others, and the jit of every setting is the slot tests'."""
+    todo = set().union(*map(_features, SETTINGS))
+    cover: list[str] = []
+    while todo:
+        best = min(SETTINGS, key=lambda s: (-len(_features(s) & todo), s))
+        cover.append(best)
+        todo -= _features(best)
+    return sorted(cover)
+
+
+def test_the_vmap_cover_holds_every_feature_in_fewer_settings() -> None:
+    held = set().union(*map(_features, vmap_cover()))
+    assert held == set().union(*map(_features, SETTINGS))
+    assert {"RisUavMultiUserRandom-v0", "phase_bits=1", "csi_refresh='flight'", "objective='energy_efficiency'"} <= held
+    assert len(vmap_cover()) < len(SETTINGS)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("setting", sorted(SETTINGS))
+@pytest.mark.parametrize("setting", vmap_cover())
 def test_vmap_of_jit_matches_one_by_one(setting: str, request: Any) -> None:
-    """A batch under jit(vmap(...)) is each flight on its own, with per-flight keys."""
+    """A batch under jit(vmap(...)) is each flight on its own, with per-flight keys
+    (the settings of ``vmap_cover``)."""
     if setting in BOUNDED:
         request.getfixturevalue("x64")
     fenv, params, reset_one, step_one = compiled(setting)

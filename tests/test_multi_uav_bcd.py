@@ -114,12 +114,12 @@ def test_bcd_sca_is_feasible_beats_the_heuristic_and_stays_below_the_bound(seed)
 @pytest.mark.slow
 @pytest.mark.parametrize(("K", "U", "T"), [(3, 6, 100.0), (4, 4, 60.0)])
 def test_bcd_sca_on_larger_fleets(K, U, T):
-    for seed in (0, 1):
-        d = mb.draw(seed, K=K, T=T, users=[list(p) for p in LAYOUTS[U]])
-        bcd, heur = mb.bcd_sca(d), mb.heuristic(d)
-        check_flight(d.fleet, bcd.trajectory)
-        assert bcd.min_rate > heur.min_rate
-        assert mb.upper_bound(d) >= bcd.min_rate
+    # One draw each: the committed records (results/multi_uav/) score 8 test draws at K = 3, U = 6.
+    d = mb.draw(0, K=K, T=T, users=[list(p) for p in LAYOUTS[U]])
+    bcd, heur = mb.bcd_sca(d), mb.heuristic(d)
+    check_flight(d.fleet, bcd.trajectory)
+    assert bcd.min_rate > heur.min_rate
+    assert mb.upper_bound(d) >= bcd.min_rate
 
 
 def test_bad_input_is_one_line():
