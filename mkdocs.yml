@@ -181,6 +181,8 @@ nav:
       - PPO in JAX:
           - "Record: JAX PPO against SB3 PPO": results/jax/ppo/summary.md
           - "Record: configuration on validation draws": results/jax/ppo/selection.md
+          - "Record: SB3 PPO's steps to 0.99, validation draws": results/jax/ppo/sb3_steps.md
+          - "Record: compilation against the run": results/jax/ppo/compile_split.md
           - "Record: several seeds in one program": results/jax/seeds/README.md
           - "Record: several seeds in one program, the table": results/jax/seeds/seeds.md
       - Throughput and Ray:

@@ -62,6 +62,22 @@ CANDIDATES: dict[str, dict[str, Any]] = {
     "sb3-like-600k": {**SB3_LIKE, "total_timesteps": 600_000},
     "32x256-anneal-lr6e-4-600k": {**FAST, "learning_rate": 6e-4, "total_timesteps": 600_000},
     "sb3-like-1M": {**SB3_LIKE, "total_timesteps": 1_000_000},
+    "32x256-anneal-lr6e-4-1200k": {**FAST, "learning_rate": 6e-4, "total_timesteps": 1_200_000},
+    "32x256-anneal-lr6e-4-2400k": {**FAST, "learning_rate": 6e-4, "total_timesteps": 2_400_000},
+    "128x64-anneal-lr6e-4-1200k": {
+        **FAST,
+        "n_envs": 128,
+        "n_steps": 64,
+        "learning_rate": 6e-4,
+        "total_timesteps": 1_200_000,
+    },
+    "64x128-anneal-lr6e-4-1200k": {
+        **FAST,
+        "n_envs": 64,
+        "n_steps": 128,
+        "learning_rate": 6e-4,
+        "total_timesteps": 1_200_000,
+    },
     "32x256-anneal-lr6e-4-h32": {**FAST, "learning_rate": 6e-4, "hidden": (32, 32), "total_timesteps": 300_000},
     "32x256-anneal-lr6e-4-h32-600k": {**FAST, "learning_rate": 6e-4, "hidden": (32, 32), "total_timesteps": 600_000},
 }
