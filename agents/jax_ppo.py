@@ -319,19 +319,27 @@ class Trainer:
         leaves = jax.tree_util.tree_leaves(init_params(seed, self.n_obs, self.n_act, self.config))
         return np.concatenate([np.ravel(x) for x in leaves])
 
+    @functools.cached_property
+    def _programs(self) -> tuple[Callable[..., Any], Callable[..., Any]]:
+        """``jax.jit`` of ``train`` and of ``train`` vmapped over seeds, made once per trainer, so that
+        a second call of the same shape reuses the compiled program."""
+        import jax
+
+        return jax.jit(self.train), jax.jit(jax.vmap(self.train))
+
     def fit(self, seed: int) -> tuple[Runner, dict[str, Any]]:
-        """The whole run of ``seed`` under one ``jax.jit`` (compiled on this call), finished."""
+        """The whole run of ``seed`` under one ``jax.jit`` (compiled on this trainer's first call), finished."""
         import jax
 
         key = jax.random.key(seed, impl=PRNG_IMPL)
-        return jax.block_until_ready(jax.jit(self.train)(key, self.initial(seed)))
+        return jax.block_until_ready(self._programs[0](key, self.initial(seed)))
 
     def fit_seeds(self, seeds: list[int]) -> list[tuple[Runner, dict[str, Any]]]:
         """The runs of ``seeds`` as one program, ``train`` vmapped over them under one ``jax.jit``
-        (compiled on this call). Their keys are ``SEEDS_PRNG_IMPL``'s, whose batched draws are each
-        key's own: run i is a function of ``seeds[i]`` alone (the same in any list, up to the rounding
-        of batched kernels), but not ``fit(seeds[i])``'s stream (``PRNG_IMPL``'s batched draws mix the
-        keys of a batch).
+        (compiled on this trainer's first call with as many seeds). Their keys are ``SEEDS_PRNG_IMPL``'s,
+        whose batched draws are each key's own: run i is a function of ``seeds[i]`` alone (the same in
+        any list, up to the rounding of batched kernels), but not ``fit(seeds[i])``'s stream
+        (``PRNG_IMPL``'s batched draws mix the keys of a batch).
 
         With several JAX devices (on a CPU, one per core: ``XLA_FLAGS=--xla_force_host_platform_device_count``,
         which ``--cpu-devices`` sets) the seeds are split over them, each device running its share on
@@ -350,7 +358,7 @@ class Trainer:
 
             split = NamedSharding(Mesh(np.array(devices), ("seed",)), PartitionSpec("seed"))
             keys, thetas = jax.device_put(keys, split), jax.device_put(thetas, split)
-        runners, metrics = jax.block_until_ready(jax.jit(jax.vmap(self.train))(keys, thetas))
+        runners, metrics = jax.block_until_ready(self._programs[1](keys, thetas))
         return [jax.tree_util.tree_map(functools.partial(_row, i), (runners, metrics)) for i in range(len(seeds))]
 
 
