@@ -636,6 +636,9 @@ def _figures(record: dict[str, Any], out: Path, reps: int) -> None:
         n: np.array([[a[s]["ci95"][0] for s in AGGREGATE_NAMES], [a[s]["ci95"][1] for s in AGGREGATE_NAMES]])
         for n, a in summary["aggregates"].items()
     }
+    # rliable sizes the figure by its rows and places the label in figure fractions: the figure is made
+    # at least 1.5 in tall and the label kept 0.55 in below the axes, clear of the tick labels.
+    height = max(1.5, 0.6 * len(points))
     fig, _ = plot_utils.plot_interval_estimates(
         points,
         intervals,
@@ -644,8 +647,8 @@ def _figures(record: dict[str, Any], out: Path, reps: int) -> None:
         xlabel="normalised score (0 heuristic, 1 optimiser)",
         max_ticks=3,
         subfigure_width=4.5,
-        row_height=0.6,
-        xlabel_y_coordinate=-0.4,
+        row_height=height / len(points),
+        xlabel_y_coordinate=-0.55 / height,
     )
     save_figure(fig, out / AGGREGATES, dpi=130, bbox_inches="tight")
     plt.close(fig)
