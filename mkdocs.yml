@@ -57,7 +57,11 @@ nav:
       - Comparing with SCA: tutorials/compare.md
       - Adding a setting: tutorials/variant.md
   - The ris-uav command: cli.md
-  - The benchmark: benchmark.md
+  - The benchmark:
+      - The benchmark: benchmark.md
+      - The leaderboard: leaderboard.md
+      - "Record: the leaderboard run": results/benchmark/leaderboard/README.md
+      - "Record: the leaderboard's tables": results/benchmark/leaderboard/benchmark.md
   - Scaling out (Ray, RLlib): scaling.md
   - The functional JAX env: jax.md
   - PPO in JAX: jax-ppo.md

@@ -627,7 +627,9 @@ def _figures(record: dict[str, Any], out: Path, reps: int) -> None:
         xlabel=r"normalised score $\tau$ (0 heuristic, 1 optimiser)",
         ylabel=r"fraction of runs with score $> \tau$",
     )
-    ax.legend([*profiles], loc="lower left")
+    # The lines, one per entry in ``profiles``' order (the CI bands are artists too: a legend of labels
+    # alone would pair the second label with the first band).
+    ax.legend(ax.get_lines()[: len(profiles)], [*profiles], loc="lower left")
     fig.tight_layout()
     save_figure(fig, out / PROFILE, dpi=130)
     plt.close(fig)
@@ -650,6 +652,12 @@ def _figures(record: dict[str, Any], out: Path, reps: int) -> None:
         row_height=height / len(points),
         xlabel_y_coordinate=-0.55 / height,
     )
+    for axis in fig.axes:
+        # An entry with one run a task has a zero-width CI at an end of the range: a margin keeps its
+        # point off the frame.
+        low, high = axis.get_xlim()
+        pad = 0.05 * (high - low)
+        axis.set_xlim(low - pad, high + pad)
     save_figure(fig, out / AGGREGATES, dpi=130, bbox_inches="tight")
     plt.close(fig)
 

@@ -414,3 +414,18 @@ def test_every_recipe_has_the_issues_seed_count_by_default() -> None:
     assert set(command.DEFAULT_SEEDS) == set(command.RECIPES)
     assert len(command.DEFAULT_SEEDS["jax-ppo"]) >= 5
     assert all(len(seeds) >= 3 and len(set(seeds)) == len(seeds) for seeds in command.DEFAULT_SEEDS.values())
+
+
+RECORDS = sorted((Path(__file__).resolve().parents[1] / "results" / "benchmark").glob("*/benchmark.json"))
+"""The committed benchmark records (the quick run, the leaderboard)."""
+
+
+@pytest.mark.parametrize("path", RECORDS, ids=lambda p: p.parent.name)
+def test_a_committed_records_tables_are_rendered_from_its_json(path: Path) -> None:
+    """``benchmark.md`` is ``agents.benchmark.markdown`` of the committed ``benchmark.json``: the tables
+    say what the record holds."""
+    assert command.markdown(json.loads(path.read_text())) == (path.parent / "benchmark.md").read_text()
+
+
+def test_the_leaderboard_is_among_the_committed_records() -> None:
+    assert "leaderboard" in {p.parent.name for p in RECORDS}
