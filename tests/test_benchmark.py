@@ -4,6 +4,7 @@ of the baselines and of a policy being the same, and the ``--quick`` run (resume
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -420,11 +421,19 @@ RECORDS = sorted((Path(__file__).resolve().parents[1] / "results" / "benchmark")
 """The committed benchmark records (the quick run, the leaderboard)."""
 
 
+NUMBER = re.compile(r"-?\d+\.\d+")
+
+
 @pytest.mark.parametrize("path", RECORDS, ids=lambda p: p.parent.name)
 def test_a_committed_records_tables_are_rendered_from_its_json(path: Path) -> None:
     """``benchmark.md`` is ``agents.benchmark.markdown`` of the committed ``benchmark.json``: the tables
-    say what the record holds."""
-    assert command.markdown(json.loads(path.read_text())) == (path.parent / "benchmark.md").read_text()
+    say what the record holds. The text between numbers is equal; each printed decimal is within one unit
+    of its last place (the heuristic's ratio is a mean the tables compute on this CPU)."""
+    rendered, committed = command.markdown(json.loads(path.read_text())), (path.parent / "benchmark.md").read_text()
+    assert NUMBER.split(rendered) == NUMBER.split(committed)
+    pairs = list(zip(NUMBER.findall(rendered), NUMBER.findall(committed), strict=True))
+    for ours, theirs in pairs:
+        assert abs(float(ours) - float(theirs)) <= 10.0 ** -len(theirs.partition(".")[2]), (ours, theirs)
 
 
 def test_the_leaderboard_is_among_the_committed_records() -> None:

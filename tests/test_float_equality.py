@@ -50,6 +50,9 @@ ALLOWED = {
         "names and lists of names; the baselines' values are JSON copies of the sweep record's (a float's repr"
         " reads back exactly), the agent's compare with a tolerance"
     ),
+    "test_benchmark.py::test_a_committed_records_tables_are_rendered_from_its_json": (
+        "the text between the tables' numbers (strings); the numbers compare within one unit of their last place"
+    ),
     "test_layers.py::_graph": "sets of module names",
     "test_layers.py::test_function_level_imports_only_keep_an_extra_lazy": "sets of module names",
     "test_safe_resume.py::test_restore_equals_sb3_load_of_a_clean_checkpoint": (
