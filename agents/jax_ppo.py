@@ -319,20 +319,27 @@ class Trainer:
         leaves = jax.tree_util.tree_leaves(init_params(seed, self.n_obs, self.n_act, self.config))
         return np.concatenate([np.ravel(x) for x in leaves])
 
+    # Made once per trainer, so that a second call of the same shape reuses the compiled program.
     @functools.cached_property
-    def _programs(self) -> tuple[Callable[..., Any], Callable[..., Any]]:
-        """``jax.jit`` of ``train`` and of ``train`` vmapped over seeds, made once per trainer, so that
-        a second call of the same shape reuses the compiled program."""
+    def _jitted(self) -> Callable[..., Any]:
+        """``jax.jit`` of ``train``."""
         import jax
 
-        return jax.jit(self.train), jax.jit(jax.vmap(self.train))
+        return jax.jit(self.train)
+
+    @functools.cached_property
+    def _jitted_seeds(self) -> Callable[..., Any]:
+        """``jax.jit`` of ``train`` vmapped over seeds."""
+        import jax
+
+        return jax.jit(jax.vmap(self.train))
 
     def fit(self, seed: int) -> tuple[Runner, dict[str, Any]]:
         """The whole run of ``seed`` under one ``jax.jit`` (compiled on this trainer's first call), finished."""
         import jax
 
         key = jax.random.key(seed, impl=PRNG_IMPL)
-        return jax.block_until_ready(self._programs[0](key, self.initial(seed)))
+        return jax.block_until_ready(self._jitted(key, self.initial(seed)))
 
     def fit_seeds(self, seeds: list[int]) -> list[tuple[Runner, dict[str, Any]]]:
         """The runs of ``seeds`` as one program, ``train`` vmapped over them under one ``jax.jit``
@@ -358,7 +365,7 @@ class Trainer:
 
             split = NamedSharding(Mesh(np.array(devices), ("seed",)), PartitionSpec("seed"))
             keys, thetas = jax.device_put(keys, split), jax.device_put(thetas, split)
-        runners, metrics = jax.block_until_ready(self._programs[1](keys, thetas))
+        runners, metrics = jax.block_until_ready(self._jitted_seeds(keys, thetas))
         return [jax.tree_util.tree_map(functools.partial(_row, i), (runners, metrics)) for i in range(len(seeds))]
 
 

@@ -157,7 +157,7 @@ def test_float32_slots_equal_numpy(setting: str) -> None:
 
 def _features(setting: str) -> set[str]:
     """What a setting is made of, for ``vmap_cover``: its env id, each keyword's value where it
-    names a part (a string, a bit count, a bound or None) and the presence of each numeric one."""
+    names a part (a string, a bit count or None) and the presence of each other numeric one."""
     env_id, kwargs = SETTINGS[setting]
     # The defaults that pick a part where their keyword is not given: CSI estimated once a flight, and the
     # optimal b-bit rule.
@@ -165,8 +165,8 @@ def _features(setting: str) -> set[str]:
         kwargs = {"csi_refresh": "flight", **kwargs}
     if "phase_bits" in kwargs:
         kwargs = {"phase_rule": "optimal", **kwargs}
-    named = {f"{k}={v!r}" for k, v in kwargs.items() if isinstance(v, str) or v is None or k == "phase_bits"}
-    return {env_id, *named, *(k for k, v in kwargs.items() if not (isinstance(v, str) or v is None))}
+    named = {k for k, v in kwargs.items() if isinstance(v, str) or v is None or k == "phase_bits"}
+    return {env_id, *(f"{k}={kwargs[k]!r}" for k in named), *(set(kwargs) - named)}
 
 
 def vmap_cover() -> list[str]:
